@@ -1,0 +1,33 @@
+"""mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio."""
+
+from mag.candidates import Candidate, grid_candidates, read_candidates_csv
+from mag.evaluate import evaluate
+from mag.exceptions import MagError
+from mag.objects import GraspObject, load_object
+from mag.results import Evaluation
+from mag.robot import Robot, RobotOptions, load_robot
+from mag.scoring import PRESETS, Preset, Weights, parse_weights
+from mag.task import Task, TaskSpace, load_task
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Candidate",
+    "Evaluation",
+    "GraspObject",
+    "MagError",
+    "PRESETS",
+    "Preset",
+    "Robot",
+    "RobotOptions",
+    "Task",
+    "TaskSpace",
+    "Weights",
+    "evaluate",
+    "grid_candidates",
+    "load_object",
+    "load_robot",
+    "load_task",
+    "parse_weights",
+    "read_candidates_csv",
+]

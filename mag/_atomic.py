@@ -1,0 +1,30 @@
+"""Write output files atomically: to a temporary file beside the target, then rename."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TextIO
+
+from mag.exceptions import UsageError
+
+
+@contextlib.contextmanager
+def atomic_text(path: str | Path, newline: str = "") -> Iterator[TextIO]:
+    """Open a temporary text file next to ``path``; on success rename it to ``path``, else remove it."""
+    path = Path(path)
+    if not path.parent.exists():
+        raise UsageError(f"directory {str(path.parent)!r} does not exist; expected an existing directory",
+                         source=path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as fh:
+            yield fh
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise

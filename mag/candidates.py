@@ -1,0 +1,140 @@
+"""Grasp candidates: the default grid over an object's outline, or an explicit CSV list."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag.exceptions import InputFileError
+from mag.objects import GraspObject
+
+DEFAULT_PITCH = 0.1
+"""Default grid pitch h in [m] (spec section 3)."""
+
+EDGE_TOLERANCE = 1e-9
+"""A grid point within this distance of the outline [m] counts as inside."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A grasp candidate: a grasp frame in the object frame.
+
+    Attributes:
+        id: 1-based id (grid row-major order, or file order).
+        r_p: (3,) vector from the object COM to the grasp point, object frame, in [m] (paper eq. 2).
+        R_g: (3, 3) orientation of the EE frame relative to the object frame (identity: spec section 1).
+        is_com: True for the candidate at the COM.
+    """
+
+    id: int
+    r_p: NDArray[np.float64]
+    R_g: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
+    is_com: bool = False
+
+    def __post_init__(self) -> None:
+        """Make the arrays read-only float arrays."""
+        for name in ("r_p", "R_g"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+
+def distance_to_outline(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(P,) distance [m] of (P, 2) points to the nearest edge of a closed polygon (N, 2)."""
+    a = outline[None, :, :]
+    b = np.roll(outline, -1, axis=0)[None, :, :]
+    ab = b - a
+    ap = points[:, None, :] - a
+    t = np.clip(np.sum(ap * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.min(np.linalg.norm(points[:, None, :] - closest, axis=-1), axis=1)
+
+
+def inside_outline(points: NDArray[np.float64], outline: NDArray[np.float64],
+                   tol: float = EDGE_TOLERANCE) -> NDArray[np.bool_]:
+    """(P,) True where (P, 2) points are inside the polygon (even-odd rule) or within ``tol`` [m] of its edge."""
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    x, y = points[:, 0:1], points[:, 1:2]
+    x1, y1 = outline[None, :, 0], outline[None, :, 1]
+    x2, y2 = np.roll(outline[:, 0], -1)[None], np.roll(outline[:, 1], -1)[None]
+    crosses = (y1 > y) != (y2 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
+    inside = (np.sum(crosses & (xc > x), axis=1) % 2) == 1
+    return inside | (distance_to_outline(points, outline) <= tol)
+
+
+def inside_polygon(point: NDArray[np.float64], outline: NDArray[np.float64], tol: float = EDGE_TOLERANCE) -> bool:
+    """True if one (2,) ``point`` is inside the polygon or within ``tol`` [m] of its edge."""
+    return bool(inside_outline(np.asarray(point, dtype=float)[None], outline, tol)[0])
+
+
+def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Candidate, ...]:
+    """Default candidates of spec section 3.
+
+    Per axis ``ceil(extent / h) + 1`` evenly spaced points over the outline's bounding box
+    (edges included, pitch at most h), kept where inside the outline or within 1e-9 m of its
+    edge, except a point on the COM; then the COM itself, last. Ids are 1-based, row-major
+    (rows by increasing y, then x).
+
+    Args:
+        obj: Object with a planar outline (object frame).
+        pitch: Maximum grid pitch h in [m].
+    """
+    if obj.outline is None:
+        raise InputFileError("the object has no planar outline to place grid candidates on", source=obj.source)
+    if not pitch > 0.0:
+        raise InputFileError(f"got {pitch!r}; expected a positive grid pitch in m", field="pitch")
+    lo, hi = obj.outline.min(axis=0), obj.outline.max(axis=0)
+    axes = []
+    for k in range(2):
+        extent = hi[k] - lo[k]
+        count = math.ceil(extent / pitch - 1e-9) + 1
+        axes.append(np.linspace(lo[k], hi[k], count))
+    X, Y = np.meshgrid(axes[0], axes[1])  # rows by increasing y, then x
+    points = np.column_stack([X.ravel(), Y.ravel()])
+    keep = inside_outline(points, obj.outline) & (np.hypot(points[:, 0], points[:, 1]) > EDGE_TOLERANCE)
+    out = [Candidate(id=i + 1, r_p=np.array([x, y, 0.0])) for i, (x, y) in enumerate(points[keep])]
+    out.append(Candidate(id=len(out) + 1, r_p=np.zeros(3), is_com=True))
+    return tuple(out)
+
+
+def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
+    """Read candidates from a CSV with header ``rx,ry`` or ``rx,ry,rz`` (object frame, [m]).
+
+    Ids follow file order (1-based). A row at the COM (|r_p| <= 1e-12 m) is marked as the COM.
+
+    Raises:
+        InputFileError: missing file, wrong header, non-numeric value or an empty list.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError("file not found", source=path)
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
+    header = [c.strip().lower() for c in rows[0]]
+    if header not in (["rx", "ry"], ["rx", "ry", "rz"]):
+        raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz'", source=path,
+                             field="header")
+    out: list[Candidate] = []
+    for line_no, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            raise InputFileError(f"got {row!r}; expected numbers in m", source=path, field=f"line {line_no}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise InputFileError(f"got {row!r}; expected finite numbers", source=path, field=f"line {line_no}")
+        r = np.array(vals + [0.0] * (3 - len(vals)))
+        out.append(Candidate(id=len(out) + 1, r_p=r, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+    if not out:
+        raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
+    return tuple(out)

@@ -1,0 +1,139 @@
+"""The `mag` command line: parse options, call the evaluator, print and write results (no physics here)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from mag.candidates import read_candidates_csv
+from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task, resolve
+from mag.evaluate import check_lc, evaluate
+from mag.exceptions import MagError
+from mag.objects import load_object
+from mag.results import Evaluation
+from mag.robot import load_robot
+from mag.scoring import parse_weights
+from mag.task import load_task
+
+app = typer.Typer(
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    help="Multi-Aspect Grasp (MAG) index: where an arm should grasp an object, and with which IK branch.",
+)
+
+
+def _fail(exc: MagError) -> None:
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(exc.exit_code)
+
+
+def format_ranking(ev: Evaluation, top: int = 10) -> str:
+    """The ranking as a text table, best first; the COM row is marked."""
+    ranked = ev.ranking()
+    shown = ranked if top <= 0 else ranked[:top]
+    w = ev.weights
+    lines = [
+        f"{ev.object} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
+        f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
+        f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
+        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7}",
+    ]
+    rank_of = {int(i): r + 1 for r, i in enumerate(ranked)}
+
+    def line(i: int) -> str:
+        mark = "  <- COM" if ev.is_com[i] else ""
+        return (f"{rank_of[int(i)]:>4} {ev.ids[i]:>4} {ev.r_p[i, 0]:>9.4f} {ev.r_p[i, 1]:>9.4f} {ev.r_p[i, 2]:>7.3f} "
+                f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f}{mark}")
+
+    lines += [line(i) for i in shown]
+    hidden_com = [i for i in ranked if ev.is_com[i] and i not in set(shown.tolist())]
+    if hidden_com:
+        lines.append("   ...")
+        lines += [line(i) for i in hidden_com]
+    n_bad = int((~ev.feasible).sum())
+    lines.append(f"{len(ranked)} feasible pairs of {len(ev)}; {n_bad} infeasible (reasons in --out)")
+    return "\n".join(lines)
+
+
+def _out_path(out: Path, name: str, several: bool) -> Path:
+    return out.with_name(f"{out.stem}_{name}{out.suffix}") if several else out
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    robot: Optional[str] = typer.Option(
+        None, "--robot", help="Robot URDF path (its sidecar <stem>.yaml is read when present). "
+        "Default: the paper's planar 3R arm, robots/planar_3r.urdf."),
+    object_: Optional[list[str]] = typer.Option(
+        None, "--object", help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m]); "
+        "repeatable. Default: the paper's three objects (l_shape, rectangle, bar)."),
+    task: Optional[str] = typer.Option(
+        None, "--task", help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
+        "[m/s^2]. Default: the paper's line, tasks/paper_line.yaml."),
+    weights: str = typer.Option(
+        "default", "--weights", help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
+        "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3."),
+    lc: str = typer.Option(
+        "1.0", "--lc", help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
+        "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G."),
+    candidates: Optional[Path] = typer.Option(
+        None, "--candidates", help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
+        "Default: a grid at <= 0.1 m pitch over the outline, plus the COM."),
+    out: Optional[Path] = typer.Option(
+        None, "--out", help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG. With several "
+        "objects, one file per object: <stem>_<object>.csv."),
+    trace: Optional[Path] = typer.Option(
+        None, "--trace", help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
+        "D, P [W] per candidate and branch."),
+    top: int = typer.Option(10, "--top", help="Rows of the ranking to print (0: all)."),
+) -> None:
+    """Rank grasp candidates and IK branches by the MAG index along a task.
+
+    With no options, evaluates the paper's case study: the planar 3R arm (Table 2) carrying each
+    of the three objects (Table 3) along the paper's path.
+    """
+    try:
+        w = parse_weights(weights)
+        lc_value = check_lc(lc)
+        robot_model = load_robot(resolve(robot) if robot else paper_robot())
+        task_model = load_task(resolve(task) if task else paper_task())
+        paths = [resolve(o) for o in object_] if object_ else [paper_object(n) for n in PAPER_OBJECTS]
+        objects = [load_object(p) for p in paths]
+        cands = read_candidates_csv(candidates) if candidates is not None else None
+        several = len(objects) > 1
+        for obj in objects:
+            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value)
+            typer.echo(format_ranking(ev, top))
+            if out is not None:
+                target = _out_path(out, obj.name, several)
+                ev.to_csv(target)
+                typer.echo(f"wrote {target}")
+            if trace is not None:
+                target = _out_path(trace, obj.name, several)
+                ev.trace_to_csv(target)
+                typer.echo(f"wrote {target}")
+            typer.echo("")
+    except MagError as exc:
+        _fail(exc)
+
+
+@app.command("version")
+def version_cmd() -> None:
+    """Print the mag version."""
+    from mag import __version__
+
+    typer.echo(__version__)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

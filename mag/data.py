@@ -1,0 +1,47 @@
+"""Where the bundled data (robots/, objects/, tasks/) lives, and the built-in paper case."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+PAPER_ROBOT = "robots/planar_3r.urdf"
+PAPER_TASK = "tasks/paper_line.yaml"
+PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
+
+
+def data_root() -> Path:
+    """Directory holding ``robots/``, ``objects/`` and ``tasks/``.
+
+    Installed wheels carry them in ``mag/_data``; a source checkout (editable install) has them
+    at the repository top level, next to the package.
+    """
+    here = Path(__file__).resolve().parent
+    bundled = here / "_data"
+    if (bundled / "robots").is_dir():
+        return bundled
+    return here.parent
+
+
+def resolve(path: str | Path) -> Path:
+    """A user path as given if it exists (relative to the working directory), else relative to
+    :func:`data_root` (so ``robots/planar_3r.urdf`` works from anywhere)."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    candidate = data_root() / p
+    return candidate if candidate.exists() else p
+
+
+def paper_object(name: str) -> Path:
+    """Path of one of the paper's objects (``l_shape``, ``rectangle``, ``bar``)."""
+    return data_root() / "objects" / f"{name}.yaml"
+
+
+def paper_robot() -> Path:
+    """Path of the paper's planar 3R arm URDF."""
+    return data_root() / PAPER_ROBOT
+
+
+def paper_task() -> Path:
+    """Path of the paper's task file."""
+    return data_root() / PAPER_TASK

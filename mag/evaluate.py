@@ -1,0 +1,129 @@
+"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (spec sections 5-7)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mag.candidates import Candidate, grid_candidates
+from mag.data import resolve
+from mag.exceptions import TaskError, UsageError
+from mag.ik import IKSolver, solver_for
+from mag.indices import LcOption
+from mag.objects import GraspObject, load_object
+from mag.results import Evaluation
+from mag.robot import Robot, load_robot
+from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, time_average
+from mag.series import pair_series
+from mag.task import Task, load_task
+
+
+def _as_robot(robot: Robot | str | Path) -> Robot:
+    return robot if isinstance(robot, Robot) else load_robot(resolve(robot))
+
+
+def _as_object(obj: GraspObject | str | Path) -> GraspObject:
+    return obj if isinstance(obj, GraspObject) else load_object(resolve(obj))
+
+
+def _as_task(task: Task | str | Path) -> Task:
+    return task if isinstance(task, Task) else load_task(resolve(task))
+
+
+def check_lc(lc: LcOption) -> LcOption:
+    """Validate the characteristic length option."""
+    if isinstance(lc, str):
+        if lc.strip().lower() == "unit":
+            return "unit"
+        try:
+            lc = float(lc)
+        except ValueError:
+            raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc") from None
+    if not np.isfinite(lc) or lc <= 0:
+        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
+    return float(lc)
+
+
+def evaluate(
+    robot: Robot | str | Path,
+    obj: GraspObject | str | Path,
+    task: Task | str | Path,
+    *,
+    candidates: Sequence[Candidate] | None = None,
+    weights: str | Weights | tuple[float, float, float] = "default",
+    lc: LcOption = 1.0,
+    ik: IKSolver | None = None,
+) -> Evaluation:
+    """Score every (candidate, branch) pair of an arm carrying an object along a task.
+
+    Args:
+        robot: A loaded :class:`~mag.robot.Robot` or a URDF path (sidecar next to it).
+        obj: A :class:`~mag.objects.GraspObject` or an object YAML path.
+        task: A :class:`~mag.task.Task` or a task YAML path.
+        candidates: Grasp candidates (default: the spec's grid at 0.1 m pitch).
+        weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
+        lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
+        ik: IK solver (default: the one the robot's sidecar names).
+
+    Returns:
+        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
+
+    Raises:
+        UsageError: bad weights, Lc, or an empty candidate list.
+        TaskError: the task needs more joints than the arm has, or no pair is feasible.
+        MagError: any input file problem.
+    """
+    w = parse_weights(weights)
+    lc = check_lc(lc)
+    robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
+    cands = tuple(candidates) if candidates is not None else grid_candidates(obj)
+    if not cands:
+        raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
+    space = task.space
+    m = len(space.rows)
+    if robot.nv < m:
+        raise TaskError(f"a {space.value} task constrains {m} task-space rows but {robot.name} has {robot.nv} "
+                        f"joints; expected an arm with at least {m}", source=task.source or task.name)
+    solver = ik if ik is not None else solver_for(robot)
+    path = task.sample()
+    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc)
+    feasible = series.feasible
+    if not feasible.any():
+        common = Counter(r.split(" at t")[0] for r in series.reasons).most_common(1)[0][0]
+        raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(feasible)} pairs; most "
+                        f"common reason: {common}); expected a task inside the arm's workspace",
+                        source=task.source or task.name)
+    d, p = normalise_over_pairs(np.nan_to_num(series.D), np.nan_to_num(series.P), feasible)
+    C = np.where(feasible, time_average(np.nan_to_num(series.CN), path.t), np.nan)
+    D = time_average(d, path.t)
+    R = time_average(p, path.t)
+    picked = [cands[i] for i in series.candidate_index]
+    return Evaluation(
+        robot=robot.name,
+        object=obj.name,
+        task=task.name,
+        weights=w,
+        lc=lc,
+        t=path.t,
+        ids=np.array([c.id for c in picked], dtype=np.int64),
+        is_com=np.array([c.is_com for c in picked], dtype=bool),
+        r_p=np.array([c.r_p for c in picked]).reshape(len(picked), 3),
+        branches=series.branches,
+        feasible=feasible,
+        reasons=series.reasons,
+        C=C,
+        D=D,
+        R=R,
+        MAG=mag_index(C, D, R, w),
+        q=series.q,
+        qd=series.qd,
+        qdd=series.qdd,
+        tau=series.tau,
+        CN=series.CN,
+        Dm=series.D,
+        P=series.P,
+        joint_names=tuple(robot.joint_names),
+    )

@@ -1,0 +1,231 @@
+"""EE trajectories of a grasp, task Jacobians and joint rates by differential kinematics."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.candidates import Candidate
+from mag.robot import Robot
+from mag.task import ObjectTrajectory, TaskSpace
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+SINGULAR_RATIO = 1e-9
+"""A task Jacobian with sigma_min / sigma_max below this is singular (spec section 7)."""
+
+
+@dataclass(frozen=True)
+class EETrajectory:
+    """Tool-frame paths of grasp candidates, world frame (spec sections 1 and 9).
+
+    Arrays carry an optional leading candidate axis C: (C, K, ...) for a batch, (K, ...) for one.
+
+    Attributes:
+        t: (K,) times [s].
+        p: ([C,] K, 3) EE position [m].
+        R: ([C,] K, 3, 3) EE orientation.
+        twist: ([C,] K, 6) world-aligned EE twist [v; omega] in [m/s; rad/s].
+        accel: ([C,] K, 6) classical EE acceleration [a; alpha] in [m/s^2; rad/s^2].
+        r_world: ([C,] K, 3) grasp point seen from the COM, world axes (``R r_p``) [m].
+    """
+
+    t: NDArray[np.float64]
+    p: NDArray[np.float64]
+    R: NDArray[np.float64]
+    twist: NDArray[np.float64]
+    accel: NDArray[np.float64]
+    r_world: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        """Number of candidates of a batch."""
+        return 0 if self.p.ndim == 2 else int(self.p.shape[0])
+
+    def at(self, i: int) -> EETrajectory:
+        """Candidate ``i`` of a batch, unbatched."""
+        return EETrajectory(t=self.t, p=self.p[i], R=self.R[i], twist=self.twist[i], accel=self.accel[i],
+                            r_world=self.r_world[i])
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cross product over the last axis (broadcasting), without numpy.cross's axis shuffling."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def ee_trajectories(obj_path: ObjectTrajectory, candidates: Sequence[Candidate]) -> EETrajectory:
+    """Rigid-grasp EE paths of all candidates at once (batched over C candidates).
+
+    ``p_ee = p + R r_p``, ``R_ee = R R_g``, ``v_ee = v + omega x R r_p``,
+    ``a_ee = a + alpha x R r_p + omega x (omega x R r_p)`` (spec section 9).
+    """
+    r_p = np.array([c.r_p for c in candidates]).reshape(len(candidates), 3)
+    R_g = np.array([c.R_g for c in candidates]).reshape(len(candidates), 3, 3)
+    r = np.einsum("kij,cj->cki", obj_path.R, r_p)
+    w, al = obj_path.omega[None], obj_path.alpha[None]
+    v = obj_path.v[None] + _cross(w, r)
+    a = obj_path.a[None] + _cross(al, r) + _cross(w, _cross(w, r))
+    C, K = r.shape[:2]
+    return EETrajectory(
+        t=obj_path.t,
+        p=obj_path.p[None] + r,
+        R=np.einsum("kij,cjl->ckil", obj_path.R, R_g),
+        twist=np.concatenate([v, np.broadcast_to(w, (C, K, 3))], axis=-1),
+        accel=np.concatenate([a, np.broadcast_to(al, (C, K, 3))], axis=-1),
+        r_world=r,
+    )
+
+
+def ee_trajectory(obj_path: ObjectTrajectory, candidate: Candidate) -> EETrajectory:
+    """The EE path of one candidate (unbatched :func:`ee_trajectories`)."""
+    return ee_trajectories(obj_path, [candidate]).at(0)
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Joint path and rates at M stacked samples (any mix of pairs and times).
+
+    Attributes:
+        q: (M, nq) configurations.
+        qd: (M, nv) joint velocities [rad/s] (NaN where J is singular).
+        qdd: (M, nv) joint accelerations [rad/s^2] (NaN where J is singular).
+        J: (M, m, nv) task Jacobians (rows of the world-aligned frame Jacobian).
+        jacobian_ratio: (M,) sigma_min / sigma_max of J where it is near or below
+            :data:`SINGULAR_RATIO`, a certified lower bound of it elsewhere.
+    """
+
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    qdd: NDArray[np.float64]
+    J: NDArray[np.float64]
+    jacobian_ratio: NDArray[np.float64]
+
+
+def task_jacobians(robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, task rows only."""
+    model, data, fid = robot.model, robot.data, robot.ee_frame_id
+    out = np.empty((len(q), 6, robot.nv))
+    for k in range(len(q)):
+        out[k] = pin.computeFrameJacobian(model, data, q[k], fid, LWA)
+    return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
+
+
+def singular_value_ratio(J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """sigma_min / sigma_max of each (m, n) matrix of a stack, in one batched SVD (0 for a zero matrix)."""
+    sv = np.linalg.svd(J, compute_uv=False)
+    top = sv[..., 0]
+    return np.where(top > 0, sv[..., -1] / np.where(top > 0, top, 1.0), 0.0)
+
+
+def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
+                           ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Batched ``J^#`` with a singularity test, decomposing only the matrices that need it.
+
+    ``J^#`` is the inverse of a square J or the right inverse ``J^T (J J^T)^-1`` of a wide J.
+    With ``A = J`` (square) or ``A = J J^T`` (wide), ``1 / (|A|_F |A^-1|_F)`` is a lower bound of
+    cond(A)^-1 (within a factor m), and cond(A) = cond(J) or cond(J)^2. Where that bound clears
+    ``tol`` the matrix is certainly regular; elsewhere sigma_min / sigma_max is computed exactly by SVD.
+
+    Args:
+        J: (M, m, n) task Jacobians, m <= n.
+        tol: Singularity threshold on sigma_min / sigma_max.
+
+    Returns:
+        ``(J_sharp, ratio, regular)``: (M, n, m) right inverses (garbage where singular),
+        (M,) sigma_min / sigma_max where below the certified band and a lower bound of it
+        elsewhere, and the (M,) mask ``ratio >= tol``.
+    """
+    m, n = J.shape[1:]
+    A = J if m == n else J @ np.swapaxes(J, 1, 2)
+    try:
+        with np.errstate(all="ignore"):
+            A_inv = np.linalg.inv(A)
+            bound = 1.0 / (np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(A_inv, axis=(1, 2)))
+    except np.linalg.LinAlgError:  # an exactly singular matrix in the batch
+        A_inv = np.full_like(A, np.nan)
+        bound = np.zeros(len(J))
+    if m != n:
+        bound = np.sqrt(bound)
+    ratio = np.where(np.isfinite(bound), bound, 0.0)
+    unsure = ~(ratio >= tol)
+    if unsure.any():
+        ratio[unsure] = singular_value_ratio(J[unsure])
+    regular = ratio >= tol
+    if np.isnan(A_inv).any() and regular.any():
+        A_inv[regular] = np.linalg.inv(A[regular])
+    J_sharp = A_inv if m == n else np.swapaxes(J, 1, 2) @ A_inv
+    return J_sharp, ratio, regular
+
+
+def apply(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Batched matrix-vector product ``A[k] @ x[k]``: (M, n, m) x (M, m) -> (M, n)."""
+    return np.einsum("kij,kj->ki", A, x)
+
+
+def classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
+                   space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m) ``Jdot qd``: the tool frame's classical acceleration at (q, qd, qdd = 0), world-aligned.
+
+    Uses ``forwardKinematics(q, qd, 0)`` then ``getFrameClassicalAcceleration`` (not
+    ``getFrameJacobianTimeVariation @ qd``, which misses the classical term).
+    """
+    model, data, fid = robot.model, robot.data, robot.ee_frame_id
+    zero = np.zeros(robot.nv)
+    out = np.empty((len(q), 6))
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k], qd[k], zero)
+        out[k] = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
+    return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
+
+
+def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
+                         accel: NDArray[np.float64], space: TaskSpace) -> JointMotion:
+    """Joint rates by differential kinematics at M stacked samples (spec section 5), never by differences.
+
+    ``qd = J^# v_ee``; ``qdd = J^# (a_ee - Jdot qd)``. Rates are NaN at samples whose task
+    Jacobian is singular (ratio below :data:`SINGULAR_RATIO`).
+
+    Args:
+        robot: The arm.
+        q: (M, nq) configurations.
+        twist: (M, 6) EE twists [v; omega], world-aligned.
+        accel: (M, 6) classical EE accelerations [a; alpha], world-aligned.
+        space: Task space selecting the rows.
+    """
+    rows = list(space.rows)
+    J = task_jacobians(robot, q, space)
+    J_sharp, ratio, ok = checked_pseudo_inverse(J)
+    qd = np.full((len(q), robot.nv), np.nan)
+    qdd = np.full((len(q), robot.nv), np.nan)
+    if ok.all():
+        qd = apply(J_sharp, twist[:, rows])
+        qdd = apply(J_sharp, accel[:, rows] - classical_bias(robot, q, qd, space))
+    elif ok.any():
+        J_ok = J_sharp[ok]
+        qd_ok = apply(J_ok, twist[ok][:, rows])
+        bias = classical_bias(robot, q[ok], qd_ok, space)
+        qd[ok] = qd_ok
+        qdd[ok] = apply(J_ok, accel[ok][:, rows] - bias)
+    return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
+
+
+def joint_motion(robot: Robot, q: NDArray[np.float64], ee: EETrajectory, space: TaskSpace) -> JointMotion:
+    """Joint rates along one EE path: :func:`joint_motion_stacked` with (K, nq) q and the path's twists."""
+    return joint_motion_stacked(robot, q, ee.twist, ee.accel, space)
+
+
+def inverse_dynamics(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
+                     qdd: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, nv) joint torques ``RNEA(q, qd, qdd)`` [N m] of the model as it is (payload, armature, gravity)."""
+    model, data = robot.model, robot.data
+    out = np.empty((len(q), robot.nv))
+    for k in range(len(q)):
+        out[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
+    return out

@@ -1,0 +1,183 @@
+"""Evaluation results: per-pair indices and per-sample traces; ranking, filtering, CSV and numpy export."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag._atomic import atomic_text
+from mag.scoring import Weights, mag_index, parse_weights
+
+RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG")
+
+
+def _fmt_pos(x: float) -> str:
+    """Grasp-point coordinate as written in CSVs: rounded to 1e-12 m."""
+    v = round(float(x), 12) + 0.0
+    return repr(v)
+
+
+def _fmt(x: float) -> str:
+    return "" if not np.isfinite(x) else repr(float(x))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """MAG results of every (candidate, branch) pair, N pairs over K samples.
+
+    Pair arrays (length N) are in candidate order, then branch order. Per-sample arrays are
+    (N, K[, nv]) and NaN for infeasible pairs.
+
+    Attributes:
+        robot: Robot name. object: Object name. task: Task name.
+        weights: Weights used for ``MAG``. lc: Characteristic length [m] or ``"unit"``.
+        t: (K,) sample times [s].
+        ids: (N,) candidate ids. is_com: (N,) True for the COM candidate.
+        r_p: (N, 3) grasp points in the object frame [m].
+        branches: (N,) branch names. feasible: (N,). reasons: (N,) "" for feasible pairs.
+        C, D, R, MAG: (N,) indices in [0, 1] (NaN when infeasible).
+        q, qd, qdd, tau: (N, K, nq|nv) joint path [rad], rates [rad/s, rad/s^2], torques [N m].
+        CN, Dm, P: (N, K) inverse condition number, manipulability D, actuator power P [W].
+        joint_names: names of the joints, velocity order.
+    """
+
+    robot: str
+    object: str
+    task: str
+    weights: Weights
+    lc: float | str
+    t: NDArray[np.float64]
+    ids: NDArray[np.int64]
+    is_com: NDArray[np.bool_]
+    r_p: NDArray[np.float64]
+    branches: NDArray[np.str_]
+    feasible: NDArray[np.bool_]
+    reasons: NDArray[np.str_]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    R: NDArray[np.float64]
+    MAG: NDArray[np.float64]
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    qdd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    CN: NDArray[np.float64]
+    Dm: NDArray[np.float64]
+    P: NDArray[np.float64]
+    joint_names: tuple[str, ...]
+
+    def __len__(self) -> int:
+        """Number of (candidate, branch) pairs."""
+        return len(self.ids)
+
+    def ranking(self) -> NDArray[np.int64]:
+        """Indices of the feasible pairs, best MAG first (ties: lower id, then branch order)."""
+        idx = np.flatnonzero(self.feasible)
+        order = np.lexsort((idx, -self.MAG[idx]))
+        return idx[order]
+
+    def best(self) -> int:
+        """Index of the best pair (highest MAG)."""
+        ranked = self.ranking()
+        if ranked.size == 0:
+            raise ValueError("no feasible pair")
+        return int(ranked[0])
+
+    def row(self, i: int) -> dict[str, object]:
+        """Pair ``i`` as a plain dict with the CSV columns."""
+        return {
+            "id": int(self.ids[i]),
+            "rx": float(self.r_p[i, 0]),
+            "ry": float(self.r_p[i, 1]),
+            "rz": float(self.r_p[i, 2]),
+            "branch": str(self.branches[i]),
+            "feasible": bool(self.feasible[i]),
+            "reason": str(self.reasons[i]),
+            "C": float(self.C[i]),
+            "D": float(self.D[i]),
+            "R": float(self.R[i]),
+            "MAG": float(self.MAG[i]),
+            "is_com": bool(self.is_com[i]),
+        }
+
+    def select(self, mask: NDArray[np.bool_]) -> Evaluation:
+        """A new result with the pairs where ``mask`` is True (indices are kept, not renormalised)."""
+        mask = np.asarray(mask, dtype=bool)
+        fields = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            fields[f.name] = v[mask] if isinstance(v, np.ndarray) and v.shape[:1] == mask.shape and f.name != "t" \
+                else v
+        return Evaluation(**fields)
+
+    def filter(self, *, branch: str | None = None, feasible: bool | None = None,
+               min_mag: float | None = None, ids: list[int] | None = None) -> Evaluation:
+        """Pairs matching every given condition."""
+        mask = np.ones(len(self), dtype=bool)
+        if branch is not None:
+            mask &= self.branches == branch
+        if feasible is not None:
+            mask &= self.feasible == feasible
+        if min_mag is not None:
+            mask &= np.nan_to_num(self.MAG, nan=-np.inf) >= min_mag
+        if ids is not None:
+            mask &= np.isin(self.ids, ids)
+        return self.select(mask)
+
+    def reweight(self, weights: str | Weights | tuple[float, float, float]) -> Evaluation:
+        """The same C, D, R with other weights (no physics recomputed)."""
+        w = parse_weights(weights)
+        return dataclasses.replace(self, weights=w, MAG=mag_index(self.C, self.D, self.R, w))
+
+    def to_arrays(self) -> dict[str, NDArray]:
+        """Plain numpy arrays of the per-pair columns and the per-sample traces."""
+        return {
+            "id": self.ids.copy(), "r_p": self.r_p.copy(), "branch": self.branches.copy(),
+            "feasible": self.feasible.copy(), "reason": self.reasons.copy(), "is_com": self.is_com.copy(),
+            "C": self.C.copy(), "D": self.D.copy(), "R": self.R.copy(), "MAG": self.MAG.copy(),
+            "t": self.t.copy(), "q": self.q.copy(), "qd": self.qd.copy(), "qdd": self.qdd.copy(),
+            "tau": self.tau.copy(), "CN": self.CN.copy(), "Dm": self.Dm.copy(), "P": self.P.copy(),
+        }
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per pair, columns ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` (atomic).
+
+        Grasp points in [m] (object frame) rounded to 1e-12; infeasible rows keep their reason and
+        leave the indices empty.
+        """
+        with atomic_text(path) as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(RESULT_COLUMNS)
+            for i in range(len(self)):
+                w.writerow([
+                    int(self.ids[i]), _fmt_pos(self.r_p[i, 0]), _fmt_pos(self.r_p[i, 1]), _fmt_pos(self.r_p[i, 2]),
+                    self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
+                    _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
+                ])
+
+    def trace_to_csv(self, path: str | Path) -> None:
+        """Write the per-sample values, one row per (pair, sample) (atomic).
+
+        Columns: ``id, branch, k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s],
+        ``qdd_<joint>`` [rad/s^2], ``tau_<joint>`` [N m], ``CN``, ``D``, ``P`` [W].
+        """
+        nq, nv = self.q.shape[-1], self.qd.shape[-1]
+        qn = list(self.joint_names) if nq == nv else [str(i) for i in range(nq)]
+        vn = list(self.joint_names)
+        header = (["id", "branch", "feasible", "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
+                  + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"])
+        with atomic_text(path) as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(header)
+            for i in range(len(self)):
+                feas = "true" if self.feasible[i] else "false"
+                for k, tk in enumerate(self.t):
+                    vals = np.concatenate([self.q[i, k], self.qd[i, k], self.qdd[i, k], self.tau[i, k],
+                                           [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
+                    w.writerow([int(self.ids[i]), self.branches[i], feas, k, repr(float(tk))]
+                               + [_fmt(v) for v in vals])

@@ -1,0 +1,405 @@
+"""Robot models: URDF + optional YAML sidecar into one Pinocchio Model, EE frame, payload fusion."""
+
+from __future__ import annotations
+
+import enum
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag._yaml import as_float, as_vector, load_yaml_mapping
+from mag.exceptions import FrameNotFound, InputFileError, ModelError
+from mag.task import TaskSpace
+
+TOOL_FRAME = "mag_tool"
+"""Name of the frame mag adds when a TCP offset is given."""
+
+
+class IKKind(str, enum.Enum):
+    """Inverse-kinematics solver a robot uses."""
+
+    ANALYTIC_3R = "analytic_3r"
+    NUMERICAL = "numerical"
+
+
+@dataclass
+class Robot:
+    """A serial arm loaded into Pinocchio, with the tool frame and payload slot.
+
+    ``model`` and ``data`` are built once and reused; :func:`set_payload` assigns
+    ``arm inertia + payload`` to the last joint's body in place (no model rebuild).
+
+    Attributes:
+        name: Robot name.
+        model: Pinocchio model (armature included, base placed in the world).
+        data: Pinocchio data of ``model``, reused by every computation.
+        ee_frame: Name of the tool frame.
+        ee_frame_id: Its Pinocchio frame id.
+        payload_joint: Joint whose body carries the grasped object (parent of the tool frame).
+        arm_inertia: The arm's own inertia of that body (kept to undo payloads).
+        task_space: Default task space for planar or spatial tasks.
+        ik: IK solver kind.
+        source: URDF path.
+        base_in_world: Placement of the arm's base (its root joints' parent) in the world.
+        warnings: Non-fatal remarks from loading.
+    """
+
+    name: str
+    model: pin.Model
+    data: pin.Data
+    ee_frame: str
+    ee_frame_id: int
+    payload_joint: int
+    arm_inertia: pin.Inertia
+    task_space: TaskSpace = TaskSpace.SPATIAL
+    ik: IKKind = IKKind.NUMERICAL
+    source: Path | None = None
+    base_in_world: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def nq(self) -> int:
+        """Configuration size."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Velocity size (joint count for revolute/prismatic joints)."""
+        return int(self.model.nv)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the moving joints, in velocity order."""
+        return [str(n) for n in list(self.model.names)[1:]]
+
+
+def set_payload(robot: Robot, mass: float, com_in_ee: NDArray[np.float64], inertia_in_ee: NDArray[np.float64]) -> None:
+    """Fuse a rigid payload into the last body: ``inertia = arm + payload`` (in place).
+
+    Args:
+        robot: The robot; its model's inertia of ``payload_joint`` is overwritten.
+        mass: Payload mass in [kg] (0 removes the payload).
+        com_in_ee: (3,) payload COM in the tool frame [m] (for a grasp at r_p: ``-R_g^T r_p``).
+        inertia_in_ee: (3, 3) payload inertia about its COM, tool-frame axes [kg m^2].
+    """
+    if mass == 0.0:
+        robot.model.inertias[robot.payload_joint] = robot.arm_inertia.copy()
+        return
+    payload = pin.Inertia(float(mass), np.asarray(com_in_ee, dtype=float), np.asarray(inertia_in_ee, dtype=float))
+    in_joint = robot.model.frames[robot.ee_frame_id].placement.act(payload)
+    robot.model.inertias[robot.payload_joint] = robot.arm_inertia + in_joint
+
+
+def clear_payload(robot: Robot) -> None:
+    """Restore the arm's own inertia of the last body."""
+    robot.model.inertias[robot.payload_joint] = robot.arm_inertia.copy()
+
+
+def frame_names(model: pin.Model) -> list[str]:
+    """All frame names of a model, in model order."""
+    return [str(f.name) for f in model.frames]
+
+
+def frame_id(model: pin.Model, name: str, source: Path | str | None = None, field_name: str = "ee_frame") -> int:
+    """Frame id of ``name``, raising :class:`FrameNotFound` with the valid names (Pinocchio returns an
+    out-of-range id instead of raising)."""
+    if not model.existFrame(name):
+        valid = [n for n in frame_names(model) if n != "universe"]
+        raise FrameNotFound(name, valid, source=source, field=field_name)
+    return int(model.getFrameId(name))
+
+
+def _check_urdf_xml(path: Path) -> None:
+    if not path.is_file():
+        raise InputFileError("file not found; expected a URDF file", source=path)
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise InputFileError(f"malformed XML: {exc}", source=path) from None
+    if root.tag != "robot":
+        raise InputFileError(f"root element <{root.tag}>; expected <robot>", source=path)
+    if root.find("link") is None:
+        raise InputFileError("no <link> element; expected a URDF robot", source=path)
+
+
+def _check_inertias(model: pin.Model, path: Path) -> None:
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        name = str(model.names[j])
+        if inertia.mass < 0.0 or not np.isfinite(inertia.mass):
+            raise ModelError(f"mass {inertia.mass}; expected >= 0 kg", source=path, field=f"body of joint {name}")
+        if inertia.mass > 0.0:
+            eig = np.linalg.eigvalsh(np.asarray(inertia.inertia))
+            if eig[0] < -1e-12:
+                raise ModelError(
+                    f"inertia eigenvalues {np.round(eig, 9).tolist()}; expected positive semi-definite kg m^2",
+                    source=path,
+                    field=f"body of joint {name}",
+                )
+
+
+def _check_link_inertials(path: Path) -> None:
+    """Check each <inertial> for a negative mass or a non-PD inertia, naming the link."""
+    root = ET.parse(path).getroot()
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"link {link.get('name')!r}"
+        m_el, i_el = inertial.find("mass"), inertial.find("inertia")
+        try:
+            mass = float(m_el.get("value")) if m_el is not None else 0.0
+        except (TypeError, ValueError):
+            raise InputFileError("mass value is not a number; expected kg", source=path, field=where) from None
+        if not np.isfinite(mass) or mass < 0.0:
+            raise ModelError(f"mass {mass}; expected a non-negative mass in kg", source=path, field=where)
+        if i_el is None:
+            continue
+        try:
+            v = {k: float(i_el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        except ValueError:
+            raise InputFileError("inertia value is not a number; expected kg m^2", source=path, field=where) from None
+        I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
+        eig = np.linalg.eigvalsh(I)
+        if mass > 0.0 and eig[0] <= 0.0:
+            raise ModelError(
+                f"inertia eigenvalues {np.round(eig, 9).tolist()}; expected a positive-definite inertia in kg m^2",
+                source=path,
+                field=where,
+            )
+
+
+def sidecar_path(urdf: Path) -> Path:
+    """The sidecar YAML next to a URDF: same stem, ``.yaml``."""
+    return urdf.with_suffix(".yaml")
+
+
+@dataclass(frozen=True)
+class RobotOptions:
+    """What a URDF cannot carry (sidecar YAML fields or CLI options); None means "from the sidecar/default".
+
+    Attributes:
+        ee_frame: Tool frame name.
+        tcp_xyz: (3,) TCP offset in the EE frame [m]; tcp_rpy: roll-pitch-yaw [rad].
+        base_xyz: (3,) base position in the world [m]; base_rpy: roll-pitch-yaw [rad].
+        armature: Reflected rotor inertia, scalar or one per velocity [kg m^2].
+        locked_joints: Joint name -> value [rad or m] of joints to lock; joints off the chain
+            to the EE frame are locked at their neutral value unless given here.
+        task_space: Task space override.
+        ik: IK solver override.
+    """
+
+    ee_frame: str | None = None
+    tcp_xyz: tuple[float, float, float] | None = None
+    tcp_rpy: tuple[float, float, float] | None = None
+    base_xyz: tuple[float, float, float] | None = None
+    base_rpy: tuple[float, float, float] | None = None
+    armature: float | tuple[float, ...] | None = None
+    locked_joints: dict[str, float] | None = None
+    task_space: TaskSpace | None = None
+    ik: IKKind | None = None
+
+
+def read_sidecar(path: Path) -> RobotOptions:
+    """Read a robot sidecar YAML into :class:`RobotOptions`."""
+    data: dict[str, Any] = load_yaml_mapping(path)
+    known = {"ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik"}
+    unknown = set(data) - known
+    if unknown:
+        raise InputFileError(f"unknown fields {sorted(unknown)}; expected {sorted(known)}", source=path)
+
+    def pose(key: str) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
+        if key not in data:
+            return None, None
+        raw = data[key]
+        if not isinstance(raw, dict):
+            raise InputFileError("expected {xyz: [m], rpy: [rad]}", source=path, field=key)
+        xyz = tuple(as_vector(raw.get("xyz", [0, 0, 0]), 3, path, f"{key}.xyz"))
+        rpy = tuple(as_vector(raw.get("rpy", [0, 0, 0]), 3, path, f"{key}.rpy"))
+        return xyz, rpy
+
+    tcp_xyz, tcp_rpy = pose("tcp")
+    base_xyz, base_rpy = pose("base")
+    armature: float | tuple[float, ...] | None = None
+    if "armature" in data:
+        raw = data["armature"]
+        if isinstance(raw, list):
+            armature = tuple(as_float(v, path, f"armature[{i}]", "an armature in kg m^2") for i, v in enumerate(raw))
+        else:
+            armature = as_float(raw, path, "armature", "an armature in kg m^2")
+    locked = None
+    if "locked_joints" in data:
+        raw = data["locked_joints"]
+        if not isinstance(raw, dict):
+            raise InputFileError("expected a mapping joint name -> value", source=path, field="locked_joints")
+        locked = {str(k): as_float(v, path, f"locked_joints.{k}") for k, v in raw.items()}
+    task_space = None
+    if "task_space" in data:
+        try:
+            task_space = TaskSpace(data["task_space"])
+        except ValueError:
+            raise InputFileError(f"got {data['task_space']!r}; expected 'planar' or 'spatial'", source=path,
+                                 field="task_space") from None
+    ik = None
+    if "ik" in data:
+        try:
+            ik = IKKind(data["ik"])
+        except ValueError:
+            raise InputFileError(f"got {data['ik']!r}; expected one of {[k.value for k in IKKind]}", source=path,
+                                 field="ik") from None
+    ee = data.get("ee_frame")
+    return RobotOptions(
+        ee_frame=None if ee is None else str(ee),
+        tcp_xyz=tcp_xyz,  # type: ignore[arg-type]
+        tcp_rpy=tcp_rpy,  # type: ignore[arg-type]
+        base_xyz=base_xyz,  # type: ignore[arg-type]
+        base_rpy=base_rpy,  # type: ignore[arg-type]
+        armature=armature,
+        locked_joints=locked,
+        task_space=task_space,
+        ik=ik,
+    )
+
+
+def _merge(a: RobotOptions, b: RobotOptions) -> RobotOptions:
+    """Options of ``b`` where set, else ``a``."""
+    return RobotOptions(**{k: (getattr(b, k) if getattr(b, k) is not None else getattr(a, k))
+                           for k in RobotOptions.__dataclass_fields__})
+
+
+def _default_ee_frame(model: pin.Model) -> str:
+    """The last frame attached to the deepest joint of the model."""
+    deepest = max(range(model.nframes), key=lambda f: (len(model.supports[model.frames[f].parentJoint]), f))
+    return str(model.frames[deepest].name)
+
+
+def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar: str | Path | None = None,
+               name: str | None = None) -> Robot:
+    """Load a serial arm from a URDF (+ sidecar YAML next to it, if any) into one Pinocchio model.
+
+    The chain from the root to the EE frame is kept; every other joint is locked with
+    ``pinocchio.buildReducedModel`` at its value in ``locked_joints`` (default: neutral).
+
+    Args:
+        urdf: URDF path.
+        options: Overrides of the sidecar values.
+        sidecar: Sidecar path (default: ``<urdf stem>.yaml`` when it exists).
+        name: Robot name (default: the URDF stem).
+
+    Raises:
+        InputFileError: missing or malformed file.
+        ModelError: bad inertial values, floating base, bad armature size.
+        FrameNotFound: unknown EE frame.
+    """
+    urdf = Path(urdf)
+    _check_urdf_xml(urdf)
+    _check_link_inertials(urdf)
+    side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
+    if sidecar is not None and not side.is_file():
+        raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
+    opts = read_sidecar(side) if side.is_file() else RobotOptions()
+    if options is not None:
+        opts = _merge(opts, options)
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+    except (ValueError, RuntimeError) as exc:
+        raise InputFileError(f"Pinocchio cannot build a model: {exc}", source=urdf) from None
+    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        raise ModelError("floating base; expected a fixed-base arm", source=urdf, field="root joint")
+    _check_inertias(model, urdf)
+    warnings: list[str] = []
+
+    ee_name = opts.ee_frame or _default_ee_frame(model)
+    fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
+    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
+    fid = frame_id(model, ee_name, side)
+
+    if opts.armature is not None:
+        arm = np.broadcast_to(np.asarray(opts.armature, dtype=float), (model.nv,)) if np.ndim(opts.armature) == 0 \
+            else np.asarray(opts.armature, dtype=float)
+        if arm.shape != (model.nv,):
+            raise ModelError(f"{arm.size} values; expected 1 or {model.nv} (one per joint velocity)", source=side,
+                             field="armature")
+        if np.any(arm < 0):
+            raise ModelError("expected non-negative armature in kg m^2", source=side, field="armature")
+        model.armature = np.array(arm)
+
+    if opts.tcp_xyz is not None or opts.tcp_rpy is not None:
+        tcp = pin.SE3(pin.rpy.rpyToMatrix(*(opts.tcp_rpy or (0, 0, 0))), np.array(opts.tcp_xyz or (0, 0, 0)))
+        parent = model.frames[fid]
+        frame = pin.Frame(TOOL_FRAME, parent.parentJoint, fid, parent.placement * tcp, pin.FrameType.OP_FRAME)
+        fid = int(model.addFrame(frame))
+        ee_name = TOOL_FRAME
+
+    base = pin.SE3.Identity()
+    if opts.base_xyz is not None or opts.base_rpy is not None:
+        base = pin.SE3(pin.rpy.rpyToMatrix(*(opts.base_rpy or (0, 0, 0))), np.array(opts.base_xyz or (0, 0, 0)))
+        place_base(model, base)
+
+    payload_joint = int(model.frames[fid].parentJoint)
+    if payload_joint == 0:
+        raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
+                         field="ee_frame")
+    return Robot(
+        name=name or urdf.stem,
+        model=model,
+        data=model.createData(),
+        ee_frame=ee_name,
+        ee_frame_id=fid,
+        payload_joint=payload_joint,
+        arm_inertia=model.inertias[payload_joint].copy(),
+        task_space=opts.task_space or TaskSpace.SPATIAL,
+        ik=opts.ik or IKKind.NUMERICAL,
+        source=urdf,
+        base_in_world=base,
+        warnings=warnings,
+    )
+
+
+def place_base(model: pin.Model, base_in_world: pin.SE3) -> None:
+    """Place the arm's base in the world: premultiply the placements of everything on the universe."""
+    for j in range(1, model.njoints):
+        if model.parents[j] == 0:
+            model.jointPlacements[j] = base_in_world * model.jointPlacements[j]
+    for f in range(model.nframes):
+        fr = model.frames[f]
+        if fr.parentJoint == 0 and fr.name != "universe":
+            fr.placement = base_in_world * fr.placement
+            model.frames[f] = fr
+
+
+def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,
+                     warnings: list[str]) -> pin.Model:
+    """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``)."""
+    chain = set(int(j) for j in model.supports[model.frames[fid].parentJoint])
+    for jname in locked:
+        if not model.existJointName(jname):
+            valid = [str(n) for n in list(model.names)[1:]]
+            raise ModelError(f"unknown joint {jname!r}; expected one of: {', '.join(valid)}", source=source,
+                             field="locked_joints")
+    to_lock = [j for j in range(1, model.njoints) if j not in chain or str(model.names[j]) in locked]
+    if not to_lock:
+        return model
+    q_ref = pin.neutral(model)
+    for jname, value in locked.items():
+        j = model.getJointId(jname)
+        if model.nqs[j] != 1:
+            raise ModelError(f"joint {jname!r} has nq = {model.nqs[j]}; only 1-DoF joints can be locked at a value",
+                             source=source, field="locked_joints")
+        q_ref[model.idx_qs[j]] = value
+    armature = {str(model.names[j]): model.armature[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]].copy()
+                for j in range(1, model.njoints)}
+    reduced = pin.buildReducedModel(model, to_lock, q_ref)
+    # Older Pinocchio releases dropped the armature in buildReducedModel: restore it by joint name.
+    for j in range(1, reduced.njoints):
+        sl = slice(reduced.idx_vs[j], reduced.idx_vs[j] + reduced.nvs[j])
+        kept = armature[str(reduced.names[j])]
+        if not np.allclose(reduced.armature[sl], kept):
+            reduced.armature[sl] = kept
+    warnings.append("locked joints: " + ", ".join(str(model.names[j]) for j in to_lock))
+    return reduced

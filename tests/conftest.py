@@ -1,0 +1,39 @@
+"""Shared fixtures: the repository's paper data, loaded once per session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import mag
+from mag.robot import Robot
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).resolve().parent / "data"
+PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def arm() -> Robot:
+    return mag.load_robot(ROOT / "robots" / "planar_3r.urdf")
+
+
+@pytest.fixture(scope="session")
+def paper_task() -> mag.Task:
+    return mag.load_task(ROOT / "tasks" / "paper_line.yaml")
+
+
+@pytest.fixture(scope="session")
+def objects() -> dict[str, mag.GraspObject]:
+    return {name: mag.load_object(ROOT / "objects" / f"{name}.yaml") for name in PAPER_OBJECTS}
+
+
+@pytest.fixture(scope="session")
+def paper_results(arm, paper_task, objects) -> dict[str, mag.Evaluation]:
+    return {name: mag.evaluate(arm, obj, paper_task) for name, obj in objects.items()}

@@ -1,0 +1,73 @@
+"""The public Python API: exports, result ranking, filtering and export."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+import mag
+from mag.exceptions import TaskError, UsageError
+
+
+def test_all_names_exist():
+    """Every name in __all__ is importable and __all__ is sorted."""
+    for name in mag.__all__:
+        assert hasattr(mag, name), name
+    assert list(mag.__all__) == sorted(mag.__all__)
+
+
+def test_evaluate_accepts_paths(root):
+    """evaluate() takes file paths as well as loaded records."""
+    ev = mag.evaluate(root / "robots/planar_3r.urdf", root / "objects/rectangle.yaml", root / "tasks/paper_line.yaml",
+                      candidates=[mag.Candidate(id=1, r_p=np.zeros(3), is_com=True)])
+    assert len(ev) == 2 and ev.feasible.all()
+
+
+def test_ranking_filter_reweight_arrays(paper_results, tmp_path):
+    """ranking() is best-first, filter() and reweight() keep C, D, R, to_arrays() is plain numpy."""
+    ev = paper_results["rectangle"]
+    order = ev.ranking()
+    assert np.all(np.diff(ev.MAG[order]) <= 0)
+    assert ev.best() == order[0] and ev.is_com[ev.best()]
+    neg = ev.filter(branch="negative")
+    assert set(neg.branches) == {"negative"} and len(neg) == 85
+    kin = ev.reweight("kinematic")
+    np.testing.assert_allclose(kin.MAG, 0.25 * ev.C + 0.5 * ev.D + 0.25 * ev.R)
+    arrays = ev.to_arrays()
+    assert arrays["q"].shape == (170, 101, 3) and isinstance(arrays["MAG"], np.ndarray)
+    ev.to_csv(tmp_path / "r.csv")
+    assert len(list(csv.DictReader((tmp_path / "r.csv").open()))) == 170
+
+
+def test_kinematic_weights_usually_beat_the_com(paper_results):
+    """With kinematic weights the COM no longer ranks first (spec section 8)."""
+    ev = paper_results["rectangle"].reweight("kinematic")
+    assert not ev.is_com[ev.best()]
+
+
+def test_empty_candidates_and_bad_lc(arm, objects, paper_task):
+    """An empty candidate list and a bad Lc are usage errors."""
+    with pytest.raises(UsageError, match="empty candidate list"):
+        mag.evaluate(arm, objects["rectangle"], paper_task, candidates=[])
+    with pytest.raises(UsageError, match="positive length"):
+        mag.evaluate(arm, objects["rectangle"], paper_task, lc=0.0)
+
+
+def test_spatial_task_on_planar_arm_is_refused(arm, objects, paper_task):
+    """A spatial task on a 3-joint arm says so instead of returning D = 0."""
+    import dataclasses
+
+    spatial = dataclasses.replace(paper_task, space=mag.TaskSpace.SPATIAL)
+    with pytest.raises(TaskError, match="constrains 6 task-space rows but planar_3r has 3 joints"):
+        mag.evaluate(arm, objects["rectangle"], spatial)
+
+
+def test_unit_lc_changes_only_c(arm, objects, paper_task, paper_results):
+    """lc='unit' changes C but not D or R."""
+    ev = mag.evaluate(arm, objects["rectangle"], paper_task, lc="unit")
+    ref = paper_results["rectangle"]
+    np.testing.assert_allclose(ev.D, ref.D)
+    np.testing.assert_allclose(ev.R, ref.R)
+    assert not np.allclose(ev.C, ref.C)

@@ -1,0 +1,77 @@
+"""Default candidate grids and CSV candidate lists (spec section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mag.candidates import grid_candidates, inside_polygon, read_candidates_csv
+from mag.exceptions import InputFileError
+
+
+@pytest.mark.parametrize("name,count", [("l_shape", 89), ("rectangle", 85), ("bar", 105)])
+def test_grid_counts_and_com_last(objects, name, count):
+    """Counts 89, 85, 105 with the COM as the last id."""
+    cands = grid_candidates(objects[name])
+    assert len(cands) == count
+    assert cands[-1].is_com and cands[-1].id == count
+    np.testing.assert_array_equal(cands[-1].r_p, 0.0)
+    assert [c.id for c in cands] == list(range(1, count + 1))
+
+
+def test_grid_is_row_major(objects):
+    """Ids go by increasing y, then x, with pitch at most 0.1 m."""
+    cands = grid_candidates(objects["rectangle"])[:-1]
+    r = np.array([c.r_p for c in cands])
+    order = np.lexsort((r[:, 0], r[:, 1]))
+    np.testing.assert_array_equal(order, np.arange(len(cands)))
+    assert r[0, 0] == pytest.approx(-0.625) and r[1, 0] - r[0, 0] == pytest.approx(1.25 / 13)
+
+
+def test_l_shape_centroid_and_notch(objects):
+    """The L-shape COM is its centroid (0.578571, 0.278571) and no candidate lies in the notch."""
+    obj = objects["l_shape"]
+    np.testing.assert_allclose(obj.com_in_drawing, [0.5785714285714286, 0.2785714285714286])
+    drawing = np.array([c.r_p[:2] for c in grid_candidates(obj)]) + obj.com_in_drawing
+    in_notch = (drawing[:, 0] > 0.3 + 1e-9) & (drawing[:, 1] > 0.3 + 1e-9)
+    assert not in_notch.any()
+
+
+def test_bar_grid_skips_grid_point_on_com(objects):
+    """The bar's grid has a point on the COM: it is dropped and the COM appended once."""
+    cands = grid_candidates(objects["bar"])
+    assert sum(np.linalg.norm(c.r_p) < 1e-9 for c in cands) == 1
+
+
+def test_inside_polygon_edge_tolerance():
+    """Points on the edge count as inside; points beyond 1e-9 m do not."""
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    assert inside_polygon(np.array([1.0, 0.5]), square)
+    assert inside_polygon(np.array([1.0 + 5e-10, 0.5]), square)
+    assert not inside_polygon(np.array([1.0 + 1e-6, 0.5]), square)
+
+
+def test_csv_candidates_follow_file_order(tmp_path):
+    """Explicit lists keep file order as ids; rz defaults to 0; the COM is recognised."""
+    f = tmp_path / "c.csv"
+    f.write_text("rx,ry\n0.1,0.2\n0,0\n-0.3,0.1\n")
+    cands = read_candidates_csv(f)
+    assert [c.id for c in cands] == [1, 2, 3]
+    assert cands[1].is_com and not cands[0].is_com
+    np.testing.assert_array_equal(cands[2].r_p, [-0.3, 0.1, 0.0])
+
+
+@pytest.mark.parametrize("text,match", [
+    ("x,y\n0,0\n", "expected 'rx,ry' or 'rx,ry,rz'"),
+    ("rx,ry\n", "empty candidate list"),
+    ("", "empty candidate list"),
+    ("rx,ry\n0.1,abc\n", "expected numbers"),
+    ("rx,ry,rz\n0.1,0.2\n", "expected 3"),
+])
+def test_bad_candidate_csv(tmp_path, text, match):
+    """A wrong header, an empty list or a bad value names the file and what was expected."""
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(InputFileError, match=match) as info:
+        read_candidates_csv(f)
+    assert str(f) in str(info.value)

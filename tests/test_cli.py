@@ -1,0 +1,233 @@
+"""The `mag` CLI on the paper case and on bad input: exit codes and one-line messages."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+from mag import __version__ as mag_version
+from mag.cli import app
+
+runner = CliRunner()
+URDF = str(ROOT / "robots" / "planar_3r.urdf")
+RECT = str(ROOT / "objects" / "rectangle.yaml")
+TASK = str(ROOT / "tasks" / "paper_line.yaml")
+
+
+def run(*args: str):
+    return runner.invoke(app, list(args))
+
+
+def _error_line(result) -> str:
+    text = (result.stderr if hasattr(result, "stderr") else result.output).strip()
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1, text
+    assert "Traceback" not in result.output
+    return lines[0]
+
+
+def test_paper_case_csv(tmp_path):
+    """The paper case exits 0 and writes the promised columns with the COM row first in the ranking."""
+    out = tmp_path / "rect.csv"
+    result = run("evaluate", "--robot", URDF, "--object", RECT, "--task", TASK, "--out", str(out))
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG"]
+    assert len(rows) == 170
+    com = [r for r in rows if r["id"] == "85"]
+    assert {r["branch"] for r in com} == {"positive", "negative"}
+    ranking = result.output.splitlines()
+    assert "<- COM" in ranking[2] and ranking[2].split()[1] == "85"
+
+
+def test_no_options_runs_builtin_paper_case(tmp_path):
+    """`mag evaluate` alone ranks the three paper objects."""
+    result = run("evaluate", "--top", "3")
+    assert result.exit_code == 0, result.output
+    for name in ("l_shape", "rectangle", "bar"):
+        assert f"{name} on planar_3r" in result.output
+    assert result.output.count("<- COM") >= 3
+
+
+def test_several_objects_write_one_csv_each(tmp_path):
+    """With several objects, --out writes <stem>_<object>.csv per object."""
+    out = tmp_path / "res.csv"
+    result = run("evaluate", "--out", str(out), "--top", "1")
+    assert result.exit_code == 0, result.output
+    for name in ("l_shape", "rectangle", "bar"):
+        assert (tmp_path / f"res_{name}.csv").stat().st_size > 0
+
+
+def test_trace_csv(tmp_path):
+    """--trace writes per-sample q, qd, qdd, tau, CN, D, P per candidate and branch."""
+    cands = tmp_path / "c.csv"
+    cands.write_text("rx,ry\n0,0\n0.2,0.1\n")
+    trace = tmp_path / "trace.csv"
+    result = run("evaluate", "--object", RECT, "--candidates", str(cands), "--trace", str(trace))
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(trace.open()))
+    assert len(rows) == 2 * 2 * 101
+    for col in ("t", "q_joint1", "qd_joint3", "qdd_joint2", "tau_joint1", "CN", "D", "P"):
+        assert col in rows[0]
+    assert float(rows[0]["P"]) == 0.0 and float(rows[50]["P"]) > 0.0
+
+
+def test_help_states_units():
+    """`mag evaluate --help` explains every option with its unit."""
+    result = run("evaluate", "--help")
+    assert result.exit_code == 0
+    for text in ("--robot", "--object", "--task", "--weights", "--lc", "--candidates", "--out", "--trace", "[m]"):
+        assert text in result.output
+
+
+@pytest.mark.parametrize("args,code,needle", [
+    (["--weights", "0.5,0.5,0.5"], 2, "summing to 1"),
+    (["--weights", "-0.2,0.6,0.6"], 2, "non-negative"),
+    (["--lc", "-1"], 2, "positive length"),
+    (["--robot", "nope.urdf"], 1, "nope.urdf: file not found"),
+    (["--object", "missing.yaml"], 1, "missing.yaml: file not found"),
+])
+def test_bad_options(args, code, needle):
+    """Bad option values give one line and the documented exit code."""
+    result = run("evaluate", "--object", RECT, *args)
+    assert result.exit_code == code, result.output
+    assert needle in _error_line(result)
+
+
+def _copy_arm(tmp_path, urdf_edit=None, sidecar_edit=None):
+    urdf = tmp_path / "arm.urdf"
+    text = (ROOT / "robots" / "planar_3r.urdf").read_text()
+    urdf.write_text(urdf_edit(text) if urdf_edit else text)
+    side = (ROOT / "robots" / "planar_3r.yaml").read_text()
+    (tmp_path / "arm.yaml").write_text(sidecar_edit(side) if sidecar_edit else side)
+    return str(urdf)
+
+
+def test_malformed_urdf(tmp_path):
+    """A truncated URDF names the file and the XML problem."""
+    urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t[: len(t) // 2])
+    result = run("evaluate", "--robot", urdf, "--object", RECT)
+    assert result.exit_code == 1
+    assert "arm.urdf: malformed XML" in _error_line(result)
+
+
+def test_negative_mass(tmp_path):
+    """A negative link mass names the link and the expected value."""
+    urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t.replace('value="6.1"', 'value="-6.1"'))
+    result = run("evaluate", "--robot", urdf, "--object", RECT)
+    assert result.exit_code == 1
+    assert "link 'link3': mass -6.1; expected a non-negative mass in kg" in _error_line(result)
+
+
+def test_non_positive_definite_inertia(tmp_path):
+    """A link inertia with a negative moment is rejected naming the link."""
+    urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t.replace('izz="0.192"', 'izz="-0.192"'))
+    result = run("evaluate", "--robot", urdf, "--object", RECT)
+    assert result.exit_code == 1
+    assert "link 'link3'" in _error_line(result) and "positive-definite" in _error_line(result)
+
+
+def test_unknown_ee_frame(tmp_path):
+    """An unknown EE frame in the sidecar lists the valid frames."""
+    urdf = _copy_arm(tmp_path, sidecar_edit=lambda t: t.replace("ee_frame: ee", "ee_frame: gripper"))
+    result = run("evaluate", "--robot", urdf, "--object", RECT)
+    assert result.exit_code == 1
+    line = _error_line(result)
+    assert "arm.yaml: ee_frame: unknown frame 'gripper'; expected one of:" in line and "link3" in line
+
+
+def test_malformed_sidecar(tmp_path):
+    """A malformed sidecar YAML names the file."""
+    urdf = _copy_arm(tmp_path, sidecar_edit=lambda t: t + "\nik: [unclosed\n")
+    result = run("evaluate", "--robot", urdf, "--object", RECT)
+    assert result.exit_code == 1
+    assert "arm.yaml: malformed YAML" in _error_line(result)
+
+
+@pytest.mark.parametrize("edit,needle", [
+    (lambda t: t.replace("mass: 22.27", "mass: -22.27"), "mass: got -22.27; expected a positive mass in kg"),
+    (lambda t: t.replace("izz: 3.4611", "izz: -3.4611"), "inertia: principal moments"),
+    (lambda t: t.replace("izz: 3.4611", "izz: 30.0"), "triangle inequality"),
+    (lambda t: t.replace("mass: 22.27", "mass: heavy"), "mass: got 'heavy'; expected a number"),
+    (lambda t: t.replace("outline:", "outlines:"), "outline: missing"),
+    (lambda t: "mass: [oops\n" + t, "malformed YAML"),
+])
+def test_bad_object_file(tmp_path, edit, needle):
+    """Object-file errors name the file and the field."""
+    f = tmp_path / "obj.yaml"
+    f.write_text(edit(open(RECT).read()))
+    result = run("evaluate", "--object", str(f))
+    assert result.exit_code == 1
+    line = _error_line(result)
+    assert line.startswith(f"error: {f}") and needle in line
+
+
+@pytest.mark.parametrize("edit,needle", [
+    (lambda t: t.replace("samples: 101", "samples: 1"), "samples: got 1; expected an integer >= 2"),
+    (lambda t: t.replace("duration: 2.0", "duration: -2.0"), "duration: got -2.0; expected a positive duration"),
+    (lambda t: t.replace("gravity: [0.0, -9.81, 0.0]", "gravity: [0, -9.81]"), "gravity: got"),
+])
+def test_bad_task_file(tmp_path, edit, needle):
+    """Task-file errors name the file and the field."""
+    f = tmp_path / "task.yaml"
+    f.write_text(edit(open(TASK).read()))
+    result = run("evaluate", "--object", RECT, "--task", str(f))
+    assert result.exit_code == 1
+    assert needle in _error_line(result)
+
+
+def test_unreachable_task(tmp_path):
+    """A task out of the arm's reach is an error naming the task, not an empty table."""
+    f = tmp_path / "far.yaml"
+    f.write_text(open(TASK).read().replace("[0.0, 1.0, 0.0]", "[5.0, 1.0, 0.0]").replace("[1.5, 1.0, 0.0]",
+                                                                                      "[6.0, 1.0, 0.0]"))
+    result = run("evaluate", "--object", RECT, "--task", str(f))
+    assert result.exit_code == 1
+    line = _error_line(result)
+    assert "far.yaml" in line and "no (candidate, branch) pair is feasible" in line and "unreachable" in line
+
+
+def test_unreachable_candidates_are_rows(tmp_path):
+    """Unreachable candidates are rows with feasible=false and a reason, and the run succeeds."""
+    cands = tmp_path / "c.csv"
+    cands.write_text("rx,ry\n0,0\n-3.0,0.0\n")
+    out = tmp_path / "o.csv"
+    result = run("evaluate", "--object", RECT, "--candidates", str(cands), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    rows = [r for r in csv.DictReader(out.open()) if r["id"] == "2"]
+    assert all(r["feasible"] == "false" and r["reason"].startswith("unreachable") and r["MAG"] == "" for r in rows)
+
+
+def test_empty_and_wrong_header_candidates(tmp_path):
+    """An empty candidate list and a wrong header are errors naming the file."""
+    empty = tmp_path / "e.csv"
+    empty.write_text("rx,ry\n")
+    wrong = tmp_path / "w.csv"
+    wrong.write_text("x,y\n0,0\n")
+    for f, needle in ((empty, "empty candidate list"), (wrong, "expected 'rx,ry' or 'rx,ry,rz'")):
+        result = run("evaluate", "--object", RECT, "--candidates", str(f))
+        assert result.exit_code == 1
+        assert str(f) in _error_line(result) and needle in _error_line(result)
+
+
+def test_output_directory_missing_leaves_nothing(tmp_path):
+    """An --out into a missing directory fails cleanly (no partial file)."""
+    result = run("evaluate", "--object", RECT, "--out", str(tmp_path / "no" / "r.csv"))
+    assert result.exit_code == 2
+    assert "does not exist" in _error_line(result)
+    assert not (tmp_path / "no").exists()
+
+
+def test_console_script_installed():
+    """The `mag` console script is installed next to this interpreter and answers."""
+    import subprocess
+    import sysconfig
+
+    exe = shutil.which("mag", path=sysconfig.get_path("scripts"))
+    assert exe is not None
+    done = subprocess.run([exe, "version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == mag_version
