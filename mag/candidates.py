@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.exceptions import InputFileError
@@ -104,8 +105,101 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
     return tuple(out)
 
 
+def approach_frame(inward_normal: NDArray[np.float64]) -> NDArray[np.float64]:
+    """EE orientation in the object frame with its approach axis z along ``inward_normal``.
+
+    x is the object's z axis (or its x axis when z is nearly parallel to the normal) made
+    orthogonal to the approach axis; y = z cross x.
+    """
+    z = np.asarray(inward_normal, dtype=float)
+    z = z / np.linalg.norm(z)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = ref - ref.dot(z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _cells(extent: float, pitch: float) -> NDArray[np.float64]:
+    """Centres of ceil(extent / h) equal cells over [-extent/2, extent/2] (pitch at most h)."""
+    n = max(1, math.ceil(extent / pitch - 1e-9))
+    return (np.arange(n) + 0.5) * (extent / n) - extent / 2
+
+
+def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int = 0) -> tuple[Candidate, ...]:
+    """Candidates on the surface of a box, cylinder or mesh, approach axis along the inward normal.
+
+    Box: the centres of a grid of cells of at most ``pitch`` on each face (+x, -x, +y, -y, +z, -z).
+    Cylinder (axis z): rings on the lateral surface, then grids on both caps. Mesh: points sampled
+    evenly on the surface (trimesh, ``seed``), about one per pitch^2 of area. Ids in that order.
+    """
+    if not pitch > 0.0:
+        raise InputFileError(f"got {pitch!r}; expected a positive pitch in m", field="pitch")
+    points: list[NDArray[np.float64]] = []
+    normals: list[NDArray[np.float64]] = []
+    if obj.shape == "box":
+        half = np.asarray(obj.size) / 2
+        for axis in range(3):
+            u, v = [k for k in range(3) if k != axis]
+            for sign in (1.0, -1.0):
+                for b in _cells(2 * half[v], pitch):
+                    for a in _cells(2 * half[u], pitch):
+                        p = np.zeros(3)
+                        p[axis], p[u], p[v] = sign * half[axis], a, b
+                        n = np.zeros(3)
+                        n[axis] = sign
+                        points.append(p)
+                        normals.append(n)
+    elif obj.shape == "cylinder":
+        r, length = obj.size
+        n_ring = max(3, math.ceil(2 * np.pi * r / pitch - 1e-9))
+        for z in _cells(length, pitch):
+            for k in range(n_ring):
+                ang = 2 * np.pi * k / n_ring
+                n = np.array([np.cos(ang), np.sin(ang), 0.0])
+                points.append(np.array([r * n[0], r * n[1], z]))
+                normals.append(n)
+        for sign in (1.0, -1.0):
+            for y in _cells(2 * r, pitch):
+                for x in _cells(2 * r, pitch):
+                    if x * x + y * y <= r * r:
+                        points.append(np.array([x, y, sign * length / 2]))
+                        normals.append(np.array([0.0, 0.0, sign]))
+    elif obj.shape == "mesh":
+        import trimesh
+
+        mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
+        mesh.apply_scale(obj.size[0] if obj.size else 1.0)
+        count = max(1, math.ceil(mesh.area / pitch**2))
+        pts, faces = trimesh.sample.sample_surface_even(mesh, count, radius=0.5 * pitch, seed=seed)
+        for p, f in zip(pts, faces, strict=True):
+            points.append(np.asarray(p) - obj.mesh_offset)
+            normals.append(np.asarray(mesh.face_normals[f]))
+    else:
+        raise InputFileError(f"shape {obj.shape!r} has no surface; expected box, cylinder or mesh",
+                             source=obj.source, field="shape")
+    return tuple(Candidate(id=i + 1, r_p=p, R_g=approach_frame(-n))
+                 for i, (p, n) in enumerate(zip(points, normals, strict=True)))
+
+
+def default_candidates(obj: GraspObject, spatial: bool, pitch: float = DEFAULT_PITCH) -> tuple[Candidate, ...]:
+    """The grid over the outline (+ COM) for planar tasks, surface candidates for spatial ones."""
+    if spatial and obj.shape != "polygon":
+        return surface_candidates(obj, pitch)
+    return grid_candidates(obj, pitch)
+
+
+HEADERS = (
+    ["rx", "ry"],
+    ["rx", "ry", "rz"],
+    ["rx", "ry", "rz", "qx", "qy", "qz", "qw"],
+    ["rx", "ry", "rz", "roll", "pitch", "yaw"],
+)
+
+
 def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
-    """Read candidates from a CSV with header ``rx,ry`` or ``rx,ry,rz`` (object frame, [m]).
+    """Read candidates from a CSV (object frame): grasp point ``rx,ry[,rz]`` [m], optionally the EE
+    orientation relative to the object as a unit quaternion ``qx,qy,qz,qw`` or as roll-pitch-yaw
+    ``roll,pitch,yaw`` [rad] (R = Rz(yaw) Ry(pitch) Rx(roll)); identity when absent.
 
     Ids follow file order (1-based). A row at the COM (|r_p| <= 1e-12 m) is marked as the COM.
 
@@ -120,9 +214,9 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     if not rows:
         raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
     header = [c.strip().lower() for c in rows[0]]
-    if header not in (["rx", "ry"], ["rx", "ry", "rz"]):
-        raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz'", source=path,
-                             field="header")
+    if header not in HEADERS:
+        raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
+                             "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
     out: list[Candidate] = []
     for line_no, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -133,8 +227,17 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
             raise InputFileError(f"got {row!r}; expected numbers in m", source=path, field=f"line {line_no}") from None
         if not all(math.isfinite(v) for v in vals):
             raise InputFileError(f"got {row!r}; expected finite numbers", source=path, field=f"line {line_no}")
-        r = np.array(vals + [0.0] * (3 - len(vals)))
-        out.append(Candidate(id=len(out) + 1, r_p=r, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+        r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
+        R_g = np.eye(3)
+        if len(vals) == 7:
+            quat = np.array(vals[3:])
+            if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+                raise InputFileError(f"quaternion {vals[3:]}; expected a unit quaternion qx,qy,qz,qw", source=path,
+                                     field=f"line {line_no}")
+            R_g = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+        elif len(vals) == 6:
+            R_g = pin.rpy.rpyToMatrix(*vals[3:])
+        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return tuple(out)

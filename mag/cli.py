@@ -14,7 +14,7 @@ from mag.evaluate import check_lc, evaluate
 from mag.exceptions import MagError
 from mag.objects import load_object
 from mag.results import Evaluation
-from mag.robot import load_robot
+from mag.robot import RobotOptions, load_robot_by_name_or_path
 from mag.scoring import parse_weights
 from mag.task import load_task
 
@@ -41,14 +41,17 @@ def format_ranking(ev: Evaluation, top: int = 10) -> str:
         f"{ev.object} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
         f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
         f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
-        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7}",
+        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}",
     ]
     rank_of = {int(i): r + 1 for r, i in enumerate(ranked)}
 
     def line(i: int) -> str:
         mark = "  <- COM" if ev.is_com[i] else ""
+        if ev.saturated[i]:
+            mark += "  SATURATED"
         return (f"{rank_of[int(i)]:>4} {ev.ids[i]:>4} {ev.r_p[i, 0]:>9.4f} {ev.r_p[i, 1]:>9.4f} {ev.r_p[i, 2]:>7.3f} "
-                f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f}{mark}")
+                f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f} "
+                f"{ev.max_tau_ratio[i]:>7.3f}{mark}")
 
     lines += [line(i) for i in shown]
     hidden_com = [i for i in ranked if ev.is_com[i] and i not in set(shown.tolist())]
@@ -56,8 +59,55 @@ def format_ranking(ev: Evaluation, top: int = 10) -> str:
         lines.append("   ...")
         lines += [line(i) for i in hidden_com]
     n_bad = int((~ev.feasible).sum())
-    lines.append(f"{len(ranked)} feasible pairs of {len(ev)}; {n_bad} infeasible (reasons in --out)")
+    n_sat = int((ev.saturated & ev.feasible).sum())
+    lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible "
+                 "(reasons in --out)")
     return "\n".join(lines)
+
+
+def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) not in sizes:
+        from mag.exceptions import UsageError
+
+        raise UsageError(f"got {text!r}; expected {' or '.join(str(n) for n in sizes)} comma-separated numbers "
+                         f"({unit})", field=option)
+    return values
+
+
+def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock: list[str] | None,
+                  armature: str | None) -> RobotOptions:
+    """RobotOptions from the CLI strings (None where not given)."""
+    from mag.exceptions import UsageError
+
+    tcp_v = _floats(tcp, (3, 6), "--tcp", "x,y,z [m][,roll,pitch,yaw [rad]]")
+    base_v = _floats(base, (3, 6), "--base", "x,y,z [m][,roll,pitch,yaw [rad]]")
+    arm_v = _floats(armature, tuple(range(1, 64)), "--armature", "kg m^2, one or one per joint")
+    locked = None
+    if lock:
+        locked = {}
+        for item in lock:
+            name, sep, value = item.partition("=")
+            try:
+                locked[name.strip()] = float(value)
+            except ValueError:
+                raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock") from None
+            if not sep:
+                raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock")
+    return RobotOptions(
+        ee_frame=ee_frame,
+        tcp_xyz=tcp_v[:3] if tcp_v else None,  # type: ignore[arg-type]
+        tcp_rpy=(tcp_v[3:] if len(tcp_v) == 6 else (0.0, 0.0, 0.0)) if tcp_v else None,  # type: ignore[arg-type]
+        base_xyz=base_v[:3] if base_v else None,  # type: ignore[arg-type]
+        base_rpy=(base_v[3:] if len(base_v) == 6 else (0.0, 0.0, 0.0)) if base_v else None,  # type: ignore[arg-type]
+        armature=(arm_v[0] if len(arm_v) == 1 else arm_v) if arm_v else None,
+        locked_joints=locked,
+    )
 
 
 def _out_path(out: Path, name: str, several: bool) -> Path:
@@ -67,7 +117,8 @@ def _out_path(out: Path, name: str, several: bool) -> Path:
 @app.command("evaluate")
 def evaluate_cmd(
     robot: Optional[str] = typer.Option(
-        None, "--robot", help="Robot URDF path (its sidecar <stem>.yaml is read when present). "
+        None, "--robot", help="Robot URDF path (its sidecar <stem>.yaml is read when present) or a name: "
+        "planar_3r, panda, ur3, ur5, ur10, xarm7, kinova, z1, ... (see `mag robots`). "
         "Default: the paper's planar 3R arm, robots/planar_3r.urdf."),
     object_: Optional[list[str]] = typer.Option(
         None, "--object", help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m]); "
@@ -91,6 +142,17 @@ def evaluate_cmd(
         None, "--trace", help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
         "D, P [W] per candidate and branch."),
     top: int = typer.Option(10, "--top", help="Rows of the ranking to print (0: all)."),
+    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", help="Tool frame name (overrides the sidecar)."),
+    tcp: Optional[str] = typer.Option(None, "--tcp", help="TCP offset in the tool frame: x,y,z [m][,roll,pitch,yaw "
+                                      "[rad]]."),
+    base: Optional[str] = typer.Option(None, "--base", help="Base pose in the world: x,y,z [m][,roll,pitch,yaw "
+                                       "[rad]]."),
+    lock: Optional[list[str]] = typer.Option(None, "--lock", help="Lock a joint: JOINT=VALUE [rad or m]; repeatable. "
+                                             "Joints off the chain to the tool frame are locked at 0 by default."),
+    armature: Optional[str] = typer.Option(None, "--armature", help="Reflected rotor inertia [kg m^2]: one value "
+                                           "or one per joint."),
+    reject_saturated: bool = typer.Option(False, "--reject-saturated", help="Make pairs whose peak |tau| or |qd| "
+                                          "exceeds the URDF effort [N m] or velocity [rad/s] limit infeasible."),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -100,14 +162,16 @@ def evaluate_cmd(
     try:
         w = parse_weights(weights)
         lc_value = check_lc(lc)
-        robot_model = load_robot(resolve(robot) if robot else paper_robot())
+        opts = robot_options(ee_frame, tcp, base, lock, armature)
+        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), opts)
         task_model = load_task(resolve(task) if task else paper_task())
         paths = [resolve(o) for o in object_] if object_ else [paper_object(n) for n in PAPER_OBJECTS]
         objects = [load_object(p) for p in paths]
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
         for obj in objects:
-            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value)
+            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
+                          reject_saturated=reject_saturated)
             typer.echo(format_ranking(ev, top))
             if out is not None:
                 target = _out_path(out, obj.name, several)
@@ -120,6 +184,30 @@ def evaluate_cmd(
             typer.echo("")
     except MagError as exc:
         _fail(exc)
+
+
+@app.command("inspect")
+def inspect_cmd(
+    robot: str = typer.Argument(..., help="Robot URDF path or name (see `mag robots`)."),
+    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", help="Tool frame name (overrides the sidecar)."),
+) -> None:
+    """Joints, frames, the chain to the EE frame, mass, DoF and warnings of a robot."""
+    from mag.inspect import inspect_robot
+
+    try:
+        typer.echo(inspect_robot(robot, RobotOptions(ee_frame=ee_frame)))
+    except MagError as exc:
+        _fail(exc)
+
+
+@app.command("robots")
+def robots_cmd() -> None:
+    """List the robots known by name (mag's own and example-robot-data's fixed-base arms)."""
+    from mag.robot_library import NAMED_ROBOTS
+
+    for entry in NAMED_ROBOTS.values():
+        where = "mag" if entry.bundled else "example-robot-data"
+        typer.echo(f"{entry.name:<16} tool frame {entry.ee_frame:<24} ({where}: {entry.relative})")
 
 
 @app.command("version")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mag.candidates import Candidate, grid_candidates
+from mag.candidates import Candidate, default_candidates
 from mag.data import resolve
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
@@ -17,8 +17,8 @@ from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
 from mag.robot import Robot, load_robot
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, time_average
-from mag.series import pair_series
-from mag.task import Task, load_task
+from mag.series import actuator_limits, pair_series
+from mag.task import Task, TaskSpace, load_task
 
 
 def _as_robot(robot: Robot | str | Path) -> Robot:
@@ -56,6 +56,7 @@ def evaluate(
     weights: str | Weights | tuple[float, float, float] = "default",
     lc: LcOption = 1.0,
     ik: IKSolver | None = None,
+    reject_saturated: bool = False,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -67,6 +68,8 @@ def evaluate(
         weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
         lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
+        reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
+            limit infeasible (they are always flagged ``saturated``).
 
     Returns:
         An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
@@ -79,7 +82,7 @@ def evaluate(
     w = parse_weights(weights)
     lc = check_lc(lc)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    cands = tuple(candidates) if candidates is not None else grid_candidates(obj)
+    cands = tuple(candidates) if candidates is not None else default_candidates(obj, task.space is TaskSpace.SPATIAL)
     if not cands:
         raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
     space = task.space
@@ -90,9 +93,14 @@ def evaluate(
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc)
-    feasible = series.feasible
+    reasons = series.reasons.astype(object)
+    limits = actuator_limits(robot, series.tau, series.qd, series.feasible)
+    if reject_saturated:
+        sat = limits.saturated & series.feasible
+        reasons[sat] = limits.reasons[sat]
+    feasible = reasons == ""
     if not feasible.any():
-        common = Counter(r.split(" at t")[0] for r in series.reasons).most_common(1)[0][0]
+        common = Counter(r.split(" at t")[0] for r in reasons).most_common(1)[0][0]
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(feasible)} pairs; most "
                         f"common reason: {common}); expected a task inside the arm's workspace",
                         source=task.source or task.name)
@@ -113,7 +121,7 @@ def evaluate(
         r_p=np.array([c.r_p for c in picked]).reshape(len(picked), 3),
         branches=series.branches,
         feasible=feasible,
-        reasons=series.reasons,
+        reasons=reasons.astype(str),
         C=C,
         D=D,
         R=R,
@@ -126,4 +134,7 @@ def evaluate(
         Dm=series.D,
         P=series.P,
         joint_names=tuple(robot.joint_names),
+        max_tau_ratio=limits.max_tau_ratio,
+        max_qd_ratio=limits.max_qd_ratio,
+        saturated=limits.saturated,
     )

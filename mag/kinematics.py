@@ -185,12 +185,39 @@ def classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64]
     return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
 
 
+def jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
+                              space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m, nv) exact time derivatives of the world-aligned task Jacobian at (q, qd).
+
+    Built from Pinocchio's LOCAL Jacobian J_l and its time variation dJ_l (the true derivative
+    of the body Jacobian): ``d/dt J_lwa = blkdiag(R, R) dJ_l + blkdiag([w]x R, [w]x R) J_l``,
+    with w the world angular velocity of the frame. ``Jdot qd`` is then the classical bias.
+    """
+    rows = list(space.rows)
+    model, data, fid = robot.model, robot.data, robot.ee_frame_id
+    LOCAL = pin.ReferenceFrame.LOCAL
+    out = np.empty((len(q), 6, robot.nv))
+    for k in range(len(q)):
+        pin.computeJointJacobiansTimeVariation(model, data, q[k], qd[k])
+        pin.updateFramePlacement(model, data, fid)
+        J_l = pin.getFrameJacobian(model, data, fid, LOCAL)
+        dJ_l = pin.getFrameJacobianTimeVariation(model, data, fid, LOCAL)
+        R = data.oMf[fid].rotation
+        w = R @ (J_l[3:] @ qd[k])
+        WR = np.cross(w, R, axisa=0, axisb=0, axisc=0)  # [w]x R
+        out[k, :3] = R @ dJ_l[:3] + WR @ J_l[:3]
+        out[k, 3:] = R @ dJ_l[3:] + WR @ J_l[3:]
+    return out[:, rows]
+
+
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
                          accel: NDArray[np.float64], space: TaskSpace) -> JointMotion:
     """Joint rates by differential kinematics at M stacked samples (spec section 5), never by differences.
 
-    ``qd = J^# v_ee``; ``qdd = J^# (a_ee - Jdot qd)``. Rates are NaN at samples whose task
-    Jacobian is singular (ratio below :data:`SINGULAR_RATIO`).
+    ``qd = J^# v_ee``; ``qdd = J^# (a_ee - Jdot qd)``, plus, for a redundant arm (J wide), the
+    null-space term ``(I - J^+ J) Jdot^T (J J^T)^-1 v`` that makes qdd the exact derivative of the
+    minimum-norm qd (no self-motion is added). Rates are NaN at samples whose task Jacobian is
+    singular (ratio below :data:`SINGULAR_RATIO`).
 
     Args:
         robot: The arm.
@@ -204,15 +231,25 @@ def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np
     J_sharp, ratio, ok = checked_pseudo_inverse(J)
     qd = np.full((len(q), robot.nv), np.nan)
     qdd = np.full((len(q), robot.nv), np.nan)
-    if ok.all():
-        qd = apply(J_sharp, twist[:, rows])
-        qdd = apply(J_sharp, accel[:, rows] - classical_bias(robot, q, qd, space))
-    elif ok.any():
-        J_ok = J_sharp[ok]
-        qd_ok = apply(J_ok, twist[ok][:, rows])
-        bias = classical_bias(robot, q[ok], qd_ok, space)
-        qd[ok] = qd_ok
-        qdd[ok] = apply(J_ok, accel[ok][:, rows] - bias)
+    if ok.any():
+        every = bool(ok.all())
+        pick = slice(None) if every else ok
+        Js, v, a, qk = J_sharp[pick], twist[pick][:, rows], accel[pick][:, rows], q[pick]
+        qd_ok = apply(Js, v)
+        if J.shape[1] == J.shape[2]:
+            qdd_ok = apply(Js, a - classical_bias(robot, qk, qd_ok, space))
+        else:
+            # Redundant: qd = J^+ v is resolved with no self-motion (null-space term zero), and qdd is its
+            # exact derivative: J^+ (a - Jdot qd) + (I - J^+ J) Jdot^T (J J^T)^-1 v.
+            Jk = J[pick]
+            Jdot = jacobian_time_derivatives(robot, qk, qd_ok, space)
+            bias = np.einsum("kij,kj->ki", Jdot, qd_ok)
+            y = np.linalg.solve(Jk @ np.swapaxes(Jk, 1, 2), v[..., None])[..., 0]
+            u = np.einsum("kji,kj->ki", Jdot, y)
+            null_u = u - apply(Js, np.einsum("kij,kj->ki", Jk, u))
+            qdd_ok = apply(Js, a - bias) + null_u
+        qd[pick] = qd_ok
+        qdd[pick] = qdd_ok
     return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
 
 

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
 from mag.exceptions import InputFileError
 
-SHAPES = ("polygon",)
+SHAPES = ("polygon", "box", "cylinder", "mesh")
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -34,6 +34,10 @@ class GraspObject:
         com_in_drawing: (2,) position of the COM in the drawing frame of the outline in [m].
         source: File the object was read from, if any.
         note: Free text on where the values come from.
+        shape: ``polygon`` (planar lamina), ``box``, ``cylinder`` (axis along z) or ``mesh``.
+        size: Box (a, b, c) edge lengths along x, y, z; cylinder (radius, length) [m].
+        mesh_file: Mesh file of a ``mesh`` object.
+        mesh_offset: (3,) COM in the mesh file's coordinates [m] (object frame = mesh axes at the COM).
     """
 
     name: str
@@ -43,6 +47,10 @@ class GraspObject:
     com_in_drawing: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     source: Path | None = None
     note: str = ""
+    shape: str = "polygon"
+    size: tuple[float, ...] = ()
+    mesh_file: Path | None = None
+    mesh_offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         """Check mass and inertia and make the arrays read-only."""
@@ -117,8 +125,91 @@ def inertia_from_mapping(value: Any, path: Path, field_name: str = "inertia") ->
     )
 
 
+def box_inertia(mass: float, size: tuple[float, float, float]) -> NDArray[np.float64]:
+    """Inertia about the COM of a uniform box with edges (a, b, c) along x, y, z [kg m^2]."""
+    a, b, c = size
+    return mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+def cylinder_inertia(mass: float, radius: float, length: float) -> NDArray[np.float64]:
+    """Inertia about the COM of a uniform solid cylinder, axis along z [kg m^2]."""
+    lateral = mass * (3 * radius**2 + length**2) / 12.0
+    return np.diag([lateral, lateral, 0.5 * mass * radius**2])
+
+
+def _mass_inertia(data: dict[str, Any], path: Path, volume: float,
+                  unit_inertia: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    """Mass and inertia given, or computed from ``density`` [kg/m^3] for a uniform solid."""
+    if "mass" in data:
+        mass = as_float(data["mass"], path, "mass")
+        if "inertia" in data:
+            return mass, inertia_from_mapping(data["inertia"], path)
+        return mass, mass * unit_inertia
+    if "density" in data:
+        rho = as_float(data["density"], path, "density")
+        if rho <= 0:
+            raise InputFileError(f"got {rho!r}; expected a positive density in kg/m^3", source=path, field="density")
+        mass = rho * volume
+        return mass, mass * unit_inertia
+    raise InputFileError("missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]", source=path,
+                         field="mass")
+
+
+def _positive_sizes(value: Any, count: int, path: Path, field_name: str) -> tuple[float, ...]:
+    sizes = tuple(as_vector(value, count, path, field_name))
+    if min(sizes) <= 0:
+        raise InputFileError(f"got {list(sizes)}; expected positive sizes in m", source=path, field=field_name)
+    return sizes
+
+
+def _load_solid(data: dict[str, Any], path: Path, shape: str) -> GraspObject:
+    name = str(data.get("name", path.stem))
+    note = str(data.get("note", ""))
+    if shape == "box":
+        size = _positive_sizes(require(data, "size", path, "[a, b, c] edge lengths in m"), 3, path, "size")
+        mass, inertia = _mass_inertia(data, path, float(np.prod(size)), box_inertia(1.0, size))  # type: ignore[arg-type]
+        a, b = size[0] / 2, size[1] / 2
+        outline = np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
+        return GraspObject(name=name, mass=mass, inertia=inertia, outline=outline, source=path, note=note,
+                           shape="box", size=size)
+    if shape == "cylinder":
+        r = _positive_sizes([require(data, "radius", path, "a radius in m")], 1, path, "radius")[0]
+        length = _positive_sizes([require(data, "length", path, "a length in m")], 1, path, "length")[0]
+        mass, inertia = _mass_inertia(data, path, float(np.pi * r * r * length), cylinder_inertia(1.0, r, length))
+        return GraspObject(name=name, mass=mass, inertia=inertia, outline=None, source=path, note=note,
+                           shape="cylinder", size=(r, length))
+    # mesh
+    import trimesh
+
+    rel = Path(str(require(data, "file", path, "a mesh file path (relative to the YAML file)")))
+    mesh_path = rel if rel.is_absolute() else path.parent / rel
+    if not mesh_path.is_file():
+        raise InputFileError(f"mesh file {str(mesh_path)!r} not found; expected an existing STL/OBJ/PLY file",
+                             source=path, field="file")
+    try:
+        mesh = trimesh.load_mesh(mesh_path, force="mesh")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise InputFileError(f"cannot read mesh {str(mesh_path)!r}: {exc}", source=path, field="file") from None
+    scale = as_float(data.get("scale", 1.0), path, "scale")
+    mesh.apply_scale(scale)
+    if not mesh.is_watertight or mesh.volume <= 0:
+        raise InputFileError("mesh is not a closed solid; expected a watertight mesh to compute its inertia",
+                             source=path, field="file")
+    com = np.asarray(mesh.center_mass, dtype=float)
+    unit = np.asarray(mesh.moment_inertia, dtype=float) / float(mesh.mass)  # trimesh: density 1 -> mass = volume
+    mass, inertia = _mass_inertia(data, path, float(mesh.volume), unit)
+    if "mass" in data and "inertia" not in data:
+        inertia = mass * unit
+    return GraspObject(name=name, mass=mass, inertia=inertia, outline=None, source=path, note=note,
+                       shape="mesh", mesh_file=mesh_path, mesh_offset=com, size=(scale,))
+
+
 def load_object(path: str | Path) -> GraspObject:
-    """Read an object YAML file (see ``objects/*.yaml``).
+    """Read an object YAML file (see ``objects/*.yaml`` and ``objects/README.md``).
+
+    Shapes: ``polygon`` (outline, mass, inertia), ``box`` (size), ``cylinder`` (radius, length,
+    axis z) and ``mesh`` (file, through trimesh); solids take ``mass`` [kg] with an optional
+    ``inertia``, or a ``density`` [kg/m^3] from which both are computed (uniform solid).
 
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
@@ -128,6 +219,8 @@ def load_object(path: str | Path) -> GraspObject:
     shape = data.get("shape", "polygon")
     if shape not in SHAPES:
         raise InputFileError(f"got {shape!r}; expected one of {', '.join(SHAPES)}", source=path, field="shape")
+    if shape != "polygon":
+        return _load_solid(data, path, shape)
     mass = as_float(require(data, "mass", path, "a positive mass in kg"), path, "mass")
     inertia = inertia_from_mapping(require(data, "inertia", path, "{ixx, iyy, izz} in kg m^2"), path)
     raw = require(data, "outline", path, "a list of [x, y] vertices in m")

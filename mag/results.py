@@ -13,7 +13,8 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.scoring import Weights, mag_index, parse_weights
 
-RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG")
+RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
+                  "max_tau_ratio", "max_qd_ratio", "saturated")
 
 
 def _fmt_pos(x: float) -> str:
@@ -44,6 +45,8 @@ class Evaluation:
         q, qd, qdd, tau: (N, K, nq|nv) joint path [rad], rates [rad/s, rad/s^2], torques [N m].
         CN, Dm, P: (N, K) inverse condition number, manipulability D, actuator power P [W].
         joint_names: names of the joints, velocity order.
+        max_tau_ratio, max_qd_ratio: (N,) peak |tau| / effort limit and |qd| / velocity limit.
+        saturated: (N,) True where a ratio exceeds 1.
     """
 
     robot: str
@@ -70,6 +73,9 @@ class Evaluation:
     Dm: NDArray[np.float64]
     P: NDArray[np.float64]
     joint_names: tuple[str, ...]
+    max_tau_ratio: NDArray[np.float64]
+    max_qd_ratio: NDArray[np.float64]
+    saturated: NDArray[np.bool_]
 
     def __len__(self) -> int:
         """Number of (candidate, branch) pairs."""
@@ -102,6 +108,9 @@ class Evaluation:
             "D": float(self.D[i]),
             "R": float(self.R[i]),
             "MAG": float(self.MAG[i]),
+            "max_tau_ratio": float(self.max_tau_ratio[i]),
+            "max_qd_ratio": float(self.max_qd_ratio[i]),
+            "saturated": bool(self.saturated[i]),
             "is_com": bool(self.is_com[i]),
         }
 
@@ -140,12 +149,15 @@ class Evaluation:
             "id": self.ids.copy(), "r_p": self.r_p.copy(), "branch": self.branches.copy(),
             "feasible": self.feasible.copy(), "reason": self.reasons.copy(), "is_com": self.is_com.copy(),
             "C": self.C.copy(), "D": self.D.copy(), "R": self.R.copy(), "MAG": self.MAG.copy(),
+            "max_tau_ratio": self.max_tau_ratio.copy(), "max_qd_ratio": self.max_qd_ratio.copy(),
+            "saturated": self.saturated.copy(),
             "t": self.t.copy(), "q": self.q.copy(), "qd": self.qd.copy(), "qdd": self.qdd.copy(),
             "tau": self.tau.copy(), "CN": self.CN.copy(), "Dm": self.Dm.copy(), "P": self.P.copy(),
         }
 
     def to_csv(self, path: str | Path) -> None:
-        """Write one row per pair, columns ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` (atomic).
+        """Write one row per pair (atomic): ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` then
+        ``max_tau_ratio,max_qd_ratio,saturated``.
 
         Grasp points in [m] (object frame) rounded to 1e-12; infeasible rows keep their reason and
         leave the indices empty.
@@ -158,6 +170,8 @@ class Evaluation:
                     int(self.ids[i]), _fmt_pos(self.r_p[i, 0]), _fmt_pos(self.r_p[i, 1]), _fmt_pos(self.r_p[i, 2]),
                     self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
                     _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
+                    _fmt(self.max_tau_ratio[i]), _fmt(self.max_qd_ratio[i]),
+                    "true" if self.saturated[i] else "false",
                 ])
 
     def trace_to_csv(self, path: str | Path) -> None:

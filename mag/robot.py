@@ -111,10 +111,13 @@ def frame_id(model: pin.Model, name: str, source: Path | str | None = None, fiel
     if not model.existFrame(name):
         valid = [n for n in frame_names(model) if n != "universe"]
         raise FrameNotFound(name, valid, source=source, field=field_name)
-    return int(model.getFrameId(name))
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    preferred = [i for i in matches if model.frames[i].type in (pin.FrameType.OP_FRAME, pin.FrameType.BODY)]
+    return int((preferred or matches)[0])
 
 
-def _check_urdf_xml(path: Path) -> None:
+def check_urdf_xml(path: Path) -> None:
+    """Raise unless ``path`` is an existing, well-formed URDF XML file with at least one link."""
     if not path.is_file():
         raise InputFileError("file not found; expected a URDF file", source=path)
     try:
@@ -143,8 +146,13 @@ def _check_inertias(model: pin.Model, path: Path) -> None:
                 )
 
 
-def _check_link_inertials(path: Path) -> None:
-    """Check each <inertial> for a negative mass or a non-PD inertia, naming the link."""
+def _check_link_inertials(path: Path) -> list[str]:
+    """Check each <inertial> for a negative mass or an inertia with a negative principal moment.
+
+    A singular (zero or rod-like) inertia with a positive mass is accepted with a warning: real
+    URDFs carry point masses. Returns the warnings.
+    """
+    warnings: list[str] = []
     root = ET.parse(path).getroot()
     for link in root.iter("link"):
         inertial = link.find("inertial")
@@ -166,12 +174,15 @@ def _check_link_inertials(path: Path) -> None:
             raise InputFileError("inertia value is not a number; expected kg m^2", source=path, field=where) from None
         I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
         eig = np.linalg.eigvalsh(I)
-        if mass > 0.0 and eig[0] <= 0.0:
+        if eig[0] < -1e-12:
             raise ModelError(
                 f"inertia eigenvalues {np.round(eig, 9).tolist()}; expected a positive-definite inertia in kg m^2",
                 source=path,
                 field=where,
             )
+        if mass > 0.0 and eig[0] <= 1e-12:
+            warnings.append(f"{where}: singular inertia (principal moments {np.round(eig, 9).tolist()} kg m^2)")
+    return warnings
 
 
 def sidecar_path(urdf: Path) -> Path:
@@ -297,8 +308,8 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         FrameNotFound: unknown EE frame.
     """
     urdf = Path(urdf)
-    _check_urdf_xml(urdf)
-    _check_link_inertials(urdf)
+    check_urdf_xml(urdf)
+    inertial_warnings = _check_link_inertials(urdf)
     side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
     if sidecar is not None and not side.is_file():
         raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
@@ -309,10 +320,12 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         model = pin.buildModelFromUrdf(str(urdf))
     except (ValueError, RuntimeError) as exc:
         raise InputFileError(f"Pinocchio cannot build a model: {exc}", source=urdf) from None
-    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
-        raise ModelError("floating base; expected a fixed-base arm", source=urdf, field="root joint")
+    for j in range(1, model.njoints):
+        if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
+            raise ModelError(f"joint {model.names[j]!r} is a {model.joints[j].shortname()[10:]} joint (floating "
+                             "base); expected a fixed-base serial arm", source=urdf, field="joint")
     _check_inertias(model, urdf)
-    warnings: list[str] = []
+    warnings: list[str] = list(inertial_warnings)
 
     ee_name = opts.ee_frame or _default_ee_frame(model)
     fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
@@ -371,6 +384,27 @@ def place_base(model: pin.Model, base_in_world: pin.SE3) -> None:
         if fr.parentJoint == 0 and fr.name != "universe":
             fr.placement = base_in_world * fr.placement
             model.frames[f] = fr
+
+
+def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = None) -> Robot:
+    """Load ``spec`` as a URDF path (sidecar next to it) or as a name of :mod:`mag.robot_library`.
+
+    A path is tried first (relative to the working directory, then to mag's data); a string that
+    is not an existing file and has no ``.urdf`` suffix is looked up by name, with the named
+    robot's default tool frame unless ``options`` or a sidecar names another.
+    """
+    from mag.data import resolve
+    from mag.robot_library import resolve_named_robot
+
+    path = resolve(spec)
+    if path.is_file() or str(spec).lower().endswith(".urdf") or "/" in str(spec):
+        return load_robot(path, options)
+    urdf, entry = resolve_named_robot(str(spec))
+    opts = options or RobotOptions()
+    sidecar = sidecar_path(urdf)
+    if opts.ee_frame is None and not (sidecar.is_file() and read_sidecar(sidecar).ee_frame):
+        opts = _merge(opts, RobotOptions(ee_frame=entry.ee_frame))
+    return load_robot(urdf, opts, name=entry.name)
 
 
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,

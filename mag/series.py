@@ -183,3 +183,52 @@ def _torques(robot: Robot, obj: GraspObject, candidates: Sequence[Candidate], ci
         clear_payload(robot)
         model.gravity.linear = gravity_before
     tau[order] = out.reshape(len(order), K, nv)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Peak actuator use of each pair against the URDF limits.
+
+    Attributes:
+        max_tau_ratio: (N,) max over the path and joints of |tau_k| / effort_k (NaN if no joint has an effort limit).
+        max_qd_ratio: (N,) max of |qd_k| / velocity_k (NaN if no joint has a velocity limit).
+        saturated: (N,) True where either ratio exceeds 1.
+        reasons: (N,) why a pair is saturated ("" otherwise).
+    """
+
+    max_tau_ratio: NDArray[np.float64]
+    max_qd_ratio: NDArray[np.float64]
+    saturated: NDArray[np.bool_]
+    reasons: NDArray[np.str_]
+
+
+def actuator_limits(robot: Robot, tau: NDArray[np.float64], qd: NDArray[np.float64],
+                    feasible: NDArray[np.bool_]) -> ActuatorLimits:
+    """Peak |tau| / effort and |qd| / velocity per pair (joints with a zero limit are skipped)."""
+    names = robot.joint_names
+    N = len(tau)
+    out = {}
+    which = {}
+    for key, values, limit in (("tau", tau, robot.model.effortLimit), ("qd", qd, robot.model.velocityLimit)):
+        limit = np.asarray(limit, dtype=float)
+        use = np.isfinite(limit) & (limit > 0)
+        ratio = np.full(N, np.nan)
+        joint = np.zeros(N, dtype=int)
+        if use.any():
+            with np.errstate(invalid="ignore"):
+                r = np.abs(values[:, :, use]) / limit[use]
+                per_joint = np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=1)
+            ratio = np.where(feasible, per_joint.max(axis=1), np.nan)
+            joint = np.flatnonzero(use)[per_joint.argmax(axis=1)]
+        out[key] = ratio
+        which[key] = joint
+    saturated = (np.nan_to_num(out["tau"]) > 1.0) | (np.nan_to_num(out["qd"]) > 1.0)
+    reasons = np.array([""] * N, dtype=object)
+    for i in np.flatnonzero(saturated):
+        parts = []
+        if np.nan_to_num(out["tau"][i]) > 1.0:
+            parts.append(f"joint {names[which['tau'][i]]} peak |tau| = {out['tau'][i]:.3g} x effort limit")
+        if np.nan_to_num(out["qd"][i]) > 1.0:
+            parts.append(f"joint {names[which['qd'][i]]} peak |qd| = {out['qd'][i]:.3g} x velocity limit")
+        reasons[i] = "saturated: " + "; ".join(parts)
+    return ActuatorLimits(out["tau"], out["qd"], saturated, reasons.astype(str))

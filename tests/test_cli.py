@@ -36,7 +36,7 @@ def test_paper_case_csv(tmp_path):
     result = run("evaluate", "--robot", URDF, "--object", RECT, "--task", TASK, "--out", str(out))
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(out.open()))
-    assert list(rows[0]) == ["id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG"]
+    assert list(rows[0])[:11] == ["id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG"]
     assert len(rows) == 170
     com = [r for r in rows if r["id"] == "85"]
     assert {r["branch"] for r in com} == {"positive", "negative"}

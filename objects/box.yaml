@@ -1,0 +1,6 @@
+# A small box for spatial tasks: 0.20 x 0.10 x 0.08 m, 2 kg, uniform (inertia computed from size).
+name: box
+shape: box
+size: [0.20, 0.10, 0.08]   # [m] edges along the object's x, y, z
+mass: 2.0                  # [kg]; inertia omitted: computed for a uniform box about its COM
+source: "mag example object (not from the paper)"

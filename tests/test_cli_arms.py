@@ -1,0 +1,139 @@
+"""CLI over general arms: named robots, inspect, saturation, and bad robot input."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+from mag.cli import app
+
+runner = CliRunner()
+BOX = str(ROOT / "objects" / "box.yaml")
+SPATIAL = str(ROOT / "tasks" / "spatial_line.yaml")
+RECT = str(ROOT / "objects" / "rectangle.yaml")
+
+
+def run(*args: str):
+    return runner.invoke(app, list(args))
+
+
+def _error_line(result) -> str:
+    text = (result.stderr if hasattr(result, "stderr") else result.output).strip()
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_evaluate_named_arm_on_box(tmp_path, robot):
+    """`mag evaluate --robot panda|ur5` ranks box grasps with branches, saturation and reasons."""
+    out = tmp_path / "r.csv"
+    result = run("evaluate", "--robot", robot, "--object", BOX, "--task", SPATIAL, "--out", str(out))
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(out.open()))
+    feasible = [r for r in rows if r["feasible"] == "true"]
+    assert len(feasible) >= 5
+    assert {r["branch"] for r in feasible} >= {"b1", "b2"}
+    assert all(r["saturated"] in ("true", "false") and r["max_tau_ratio"] for r in feasible)
+    assert all(r["reason"] for r in rows if r["feasible"] == "false")
+    ranking = [ln for ln in result.output.splitlines() if ln[:4].strip().isdigit()]
+    mags = [float(ln.split()[9]) for ln in ranking]
+    assert mags == sorted(mags, reverse=True)
+
+
+def test_reject_saturated(tmp_path):
+    """With effort limits the paper case exceeds, pairs are flagged; --reject-saturated drops them."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text((ROOT / "robots" / "planar_3r.urdf").read_text().replace('effort="10000"', 'effort="660"'))
+    (tmp_path / "arm.yaml").write_text((ROOT / "robots" / "planar_3r.yaml").read_text())
+    out = tmp_path / "r.csv"
+    result = run("evaluate", "--robot", str(urdf), "--object", RECT, "--out", str(out))
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(out.open()))
+    saturated = [r for r in rows if r["saturated"] == "true"]
+    assert saturated and all(float(r["max_tau_ratio"]) > 1 for r in saturated)
+    result = run("evaluate", "--robot", str(urdf), "--object", RECT, "--out", str(out), "--reject-saturated")
+    assert result.exit_code == 0, result.output
+    rows2 = {(r["id"], r["branch"]): r for r in csv.DictReader(out.open())}
+    for r in saturated:
+        r2 = rows2[(r["id"], r["branch"])]
+        assert r2["feasible"] == "false" and r2["reason"].startswith("saturated: joint")
+
+
+def test_inspect_panda():
+    """`mag inspect panda` lists joints with limits, the chain, the mass, DoF and warnings."""
+    result = run("inspect", "panda")
+    assert result.exit_code == 0, result.output
+    for text in ("DoF: nq = 7, nv = 7", "panda_joint4", "chain to the tool frame: universe -> panda_joint1",
+                 "total moving mass:", "locked joints: panda_finger_joint1", "mimics"):
+        assert text in result.output
+
+
+def test_inspect_kinova_warns_about_continuous_joints():
+    """Continuous joints (nq = 2) are reported."""
+    result = run("inspect", "kinova")
+    assert result.exit_code == 0
+    assert "is continuous (nq = 2: cos, sin)" in result.output
+
+
+def test_robots_lists_names():
+    """`mag robots` lists the named arms."""
+    result = run("robots")
+    for name in ("panda", "ur3", "ur5", "ur10", "xarm7", "kinova", "z1"):
+        assert name in result.output
+
+
+def test_unknown_robot_name_lists_valid_names():
+    """An unknown robot name is a usage error listing the valid names."""
+    result = run("evaluate", "--robot", "pandas", "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 2
+    line = _error_line(result)
+    assert "unknown robot 'pandas'" in line and "panda, ur3, ur5" in line
+
+
+def test_unknown_ee_frame_option():
+    """--ee-frame with an unknown name lists the valid frames."""
+    result = run("evaluate", "--robot", "ur5", "--ee-frame", "flange", "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 1
+    line = _error_line(result)
+    assert "unknown frame 'flange'" in line and "tool0" in line
+
+
+def test_floating_base_rejected(tmp_path):
+    """A model with a floating joint is refused naming the joint."""
+    urdf = tmp_path / "float.urdf"
+    urdf.write_text(
+        '<robot name="f"><link name="world"/><link name="body"><inertial><mass value="1"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="free" type="floating"><parent link="world"/><child link="body"/></joint></robot>')
+    result = run("evaluate", "--robot", str(urdf), "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 1
+    assert "floating base" in _error_line(result)
+
+
+def test_missing_and_malformed_urdf_inspect(tmp_path):
+    """inspect on a missing or malformed URDF gives one line naming the file."""
+    result = run("inspect", str(tmp_path / "none.urdf"))
+    assert result.exit_code == 1 and "file not found" in _error_line(result)
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")
+    result = run("inspect", str(bad))
+    assert result.exit_code == 1 and "bad.urdf" in _error_line(result)
+
+
+def test_spatial_task_on_too_few_joints():
+    """A spatial task on the 3R arm is an error, not D = 0 everywhere."""
+    result = run("evaluate", "--robot", "planar_3r", "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 1
+    assert "expected an arm with at least 6" in _error_line(result)
+
+
+def test_bad_tcp_and_lock_options():
+    """Malformed --tcp and --lock values are usage errors."""
+    result = run("evaluate", "--robot", "ur5", "--tcp", "0,0", "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 2 and "--tcp" in _error_line(result)
+    result = run("evaluate", "--robot", "panda", "--lock", "panda_joint7", "--object", BOX, "--task", SPATIAL)
+    assert result.exit_code == 2 and "JOINT=VALUE" in _error_line(result)

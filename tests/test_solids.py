@@ -1,0 +1,96 @@
+"""Boxes, cylinders and meshes: inertias, surface candidates and oriented candidate files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROOT
+
+import mag
+from mag.candidates import read_candidates_csv, surface_candidates
+from mag.exceptions import InputFileError
+from mag.objects import box_inertia, cylinder_inertia
+
+
+def test_box_inertia_computed_from_size():
+    """A box without an inertia gets the uniform-box formula m/12 (b^2 + c^2, ...)."""
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    a, b, c = 0.20, 0.10, 0.08
+    np.testing.assert_allclose(np.diag(box.inertia), 2.0 / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]))
+
+
+def test_cylinder_mass_and_inertia_from_density():
+    """Density x volume gives the mass; inertia is the solid-cylinder formula."""
+    cyl = mag.load_object(ROOT / "objects" / "cylinder.yaml")
+    mass = 2700.0 * np.pi * 0.04**2 * 0.20
+    assert cyl.mass == pytest.approx(mass)
+    np.testing.assert_allclose(cyl.inertia, cylinder_inertia(mass, 0.04, 0.20))
+    assert cyl.inertia[0, 0] == pytest.approx(mass * (3 * 0.04**2 + 0.2**2) / 12)
+
+
+def test_mesh_inertia_matches_the_box_formula(tmp_path):
+    """A box exported as an STL mesh gets the same mass and inertia through trimesh as the formula."""
+    import trimesh
+
+    trimesh.creation.box(extents=(0.3, 0.2, 0.1)).export(tmp_path / "box.stl")
+    (tmp_path / "m.yaml").write_text("name: meshbox\nshape: mesh\nfile: box.stl\ndensity: 1000\n")
+    obj = mag.load_object(tmp_path / "m.yaml")
+    mass = 1000 * 0.3 * 0.2 * 0.1
+    assert obj.mass == pytest.approx(mass)
+    np.testing.assert_allclose(obj.inertia, box_inertia(mass, (0.3, 0.2, 0.1)), rtol=1e-6, atol=1e-9)  # STL float32
+    cands = surface_candidates(obj, pitch=0.1)
+    assert len(cands) >= 10
+    for c in cands:
+        on_face = np.isclose(np.abs(c.r_p), [0.15, 0.1, 0.05], atol=1e-6)
+        assert on_face.any()
+        np.testing.assert_allclose(c.R_g.T @ c.R_g, np.eye(3), atol=1e-12)
+
+
+def test_missing_mesh_file(tmp_path):
+    """A mesh object whose file is missing names the YAML, the field and the path."""
+    f = tmp_path / "m.yaml"
+    f.write_text("shape: mesh\nfile: nowhere.stl\nmass: 1.0\n")
+    with pytest.raises(InputFileError, match="file: mesh file .*nowhere.stl.* not found"):
+        mag.load_object(f)
+
+
+def test_box_surface_candidates_approach_along_inward_normal():
+    """Box candidates lie on the faces with the EE z axis along the inward normal."""
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    cands = surface_candidates(box)
+    assert len(cands) == 10
+    half = np.array([0.10, 0.05, 0.04])
+    for c in cands:
+        axis = int(np.argmax(np.abs(c.r_p) / half))
+        assert abs(c.r_p[axis]) == pytest.approx(half[axis])
+        inward = -np.sign(c.r_p[axis]) * np.eye(3)[axis]
+        np.testing.assert_allclose(c.R_g[:, 2], inward, atol=1e-12)
+        assert np.linalg.det(c.R_g) == pytest.approx(1.0)
+
+
+def test_candidates_with_orientations(tmp_path):
+    """Candidate files may carry a quaternion (qx,qy,qz,qw) or roll-pitch-yaw [rad]."""
+    q = tmp_path / "q.csv"
+    q.write_text("rx,ry,rz,qx,qy,qz,qw\n0.1,0,0,0,0,0.7071067811865476,0.7071067811865476\n")
+    r = tmp_path / "r.csv"
+    r.write_text("rx,ry,rz,roll,pitch,yaw\n0.1,0,0,0,0,1.5707963267948966\n")
+    Rq = read_candidates_csv(q)[0].R_g
+    Rr = read_candidates_csv(r)[0].R_g
+    np.testing.assert_allclose(Rq, pin.rpy.rpyToMatrix(0, 0, np.pi / 2), atol=1e-12)
+    np.testing.assert_allclose(Rr, Rq, atol=1e-12)
+    bad = tmp_path / "b.csv"
+    bad.write_text("rx,ry,rz,qx,qy,qz,qw\n0,0,0,0,0,0,2\n")
+    with pytest.raises(InputFileError, match="expected a unit quaternion"):
+        read_candidates_csv(bad)
+
+
+def test_grasp_orientation_rotates_the_fused_inertia(arm, paper_task, objects):
+    """A grasp orientation about z (R_g) keeps C but changes the EE path, hence q."""
+    rect = objects["rectangle"]
+    plain = mag.Candidate(id=1, r_p=np.zeros(3), is_com=True)
+    turned = mag.Candidate(id=1, r_p=np.zeros(3), R_g=pin.rpy.rpyToMatrix(0, 0, 0.3), is_com=True)
+    a = mag.evaluate(arm, rect, paper_task, candidates=[plain])
+    b = mag.evaluate(arm, rect, paper_task, candidates=[turned])
+    np.testing.assert_allclose(a.C, b.C)
+    assert not np.allclose(a.q, b.q)
