@@ -196,18 +196,30 @@ def jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[
     rows = list(space.rows)
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     LOCAL = pin.ReferenceFrame.LOCAL
-    out = np.empty((len(q), 6, robot.nv))
-    for k in range(len(q)):
+    M, nv = len(q), robot.nv
+    J_l = np.empty((M, 6, nv))
+    dJ_l = np.empty((M, 6, nv))
+    R = np.empty((M, 3, 3))
+    for k in range(M):
         pin.computeJointJacobiansTimeVariation(model, data, q[k], qd[k])
-        pin.updateFramePlacement(model, data, fid)
-        J_l = pin.getFrameJacobian(model, data, fid, LOCAL)
-        dJ_l = pin.getFrameJacobianTimeVariation(model, data, fid, LOCAL)
-        R = data.oMf[fid].rotation
-        w = R @ (J_l[3:] @ qd[k])
-        WR = np.cross(w, R, axisa=0, axisb=0, axisc=0)  # [w]x R
-        out[k, :3] = R @ dJ_l[:3] + WR @ J_l[:3]
-        out[k, 3:] = R @ dJ_l[3:] + WR @ J_l[3:]
+        R[k] = pin.updateFramePlacement(model, data, fid).rotation
+        J_l[k] = pin.getFrameJacobian(model, data, fid, LOCAL)
+        dJ_l[k] = pin.getFrameJacobianTimeVariation(model, data, fid, LOCAL)
+    w = np.einsum("kij,kj->ki", R, np.einsum("kij,kj->ki", J_l[:, 3:], qd))
+    WR = skew_batch(w) @ R  # [w]x R
+    out = np.empty((M, 6, nv))
+    out[:, :3] = R @ dJ_l[:, :3] + WR @ J_l[:, :3]
+    out[:, 3:] = R @ dJ_l[:, 3:] + WR @ J_l[:, 3:]
     return out[:, rows]
+
+
+def skew_batch(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, 3, 3) cross-product matrices of (M, 3) vectors."""
+    out = np.zeros(w.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
 
 
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],

@@ -1,11 +1,14 @@
 """Numerical IK with branches: seeded damped least squares on SE(3), dedup, tracking along a path.
 
 Branches are the distinct IK solutions at t = 0 found from reproducible seeded starts
-(uniform within the joint limits). Each branch is tracked sample by sample: an RK4 predictor
-integrates ``qd = J^# v_ee`` (the minimum-norm rates, so a redundant arm's path is consistent
-with the rates :func:`mag.kinematics.joint_motion_stacked` reports), then a damped Newton
-corrector with minimum-norm steps removes the drift. A corrector that does not converge, or
-that moves the joints by more than :attr:`NumericalIK.jump_tolerance`, means the branch is lost.
+(uniform within the joint limits); for a redundant arm each start is first slid along its
+self-motion to the nearest minimum of a joint-centring cost, so that the branches are isolated
+postures. Each branch is tracked sample by sample: a predictor (for a redundant arm an RK4
+integration of ``qd = J^+ v_ee``, the minimum-norm rates, so that its path is consistent with
+the rates :func:`mag.kinematics.joint_motion_stacked` reports; for a square arm a first-order
+step), then a damped Newton corrector with minimum-norm steps removes the drift. A corrector
+that does not converge, or that moves the joints by more than :attr:`NumericalIK.jump_tolerance`,
+means the branch is lost.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ class NumericalIK(PerPathSolver):
         branch_tolerance: Two solutions closer than this (max joint distance, revolute angles
             compared modulo 2 pi) [rad or m] are one branch.
         jump_tolerance: Largest Newton correction after the predictor before a branch counts as lost [rad].
-        substeps: RK4 substeps between samples.
+        substeps: RK4 substeps between samples (redundant arms).
         max_branches: Keep at most this many branches (the ones found most often, then in order).
     """
 
@@ -64,7 +67,7 @@ class NumericalIK(PerPathSolver):
     damping: float = 1e-8
     branch_tolerance: float = 1e-3
     jump_tolerance: float = 1e-2
-    substeps: int = 2
+    substeps: int = 1
     max_branches: int = 16
 
     # ------------------------------------------------------------------ solving
@@ -222,6 +225,37 @@ class NumericalIK(PerPathSolver):
         J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, LWA)[rows]
         return J.T @ np.linalg.solve(J @ J.T, v)
 
+    def _predict(self, robot: Robot, q0: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64],
+                 k: int, dt: float, rows: list[int], redundant: bool) -> NDArray[np.float64]:
+        """Joint configuration at sample k + 1 predicted from sample k.
+
+        Redundant arms integrate ``qd = J^+ v(t)`` with RK4 (``substeps`` per interval, v(t) a cubic
+        Hermite of the sampled task velocity and acceleration), so that the tracked path is the one
+        whose rates the evaluator reports. Square arms have a unique local solution: a second-order
+        Taylor step is enough for the corrector.
+        """
+        model = robot.model
+        if not redundant:
+            qd = self._rates(robot, q0, v[k], rows)
+            return pin.integrate(model, q0, dt * qd)
+        h = dt / self.substeps
+        qp = q0
+        for s in range(self.substeps):
+            t0 = s * h
+
+            def vel(tau: float) -> NDArray[np.float64]:
+                u = tau / dt
+                h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+                h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+                return h00 * v[k] + h10 * dt * a[k] + h01 * v[k + 1] + h11 * dt * a[k + 1]
+
+            k1 = self._rates(robot, qp, vel(t0), rows)
+            k2 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k1), vel(t0 + 0.5 * h), rows)
+            k3 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k2), vel(t0 + 0.5 * h), rows)
+            k4 = self._rates(robot, pin.integrate(model, qp, h * k3), vel(t0 + h), rows)
+            qp = pin.integrate(model, qp, h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
+        return qp
+
     def track(self, robot: Robot, q_start: NDArray[np.float64], ee: EETrajectory, space: TaskSpace
               ) -> tuple[NDArray[np.float64] | None, str]:
         """Follow one branch along the EE path; ``(q path, "")`` or ``(None, reason)``."""
@@ -235,28 +269,13 @@ class NumericalIK(PerPathSolver):
             return None, "IK did not converge at t = 0 s"
         q[0] = qk
         v, a = ee.twist[:, rows], ee.accel[:, rows]
+        redundant = robot.nv > len(rows)
         for k in range(K - 1):
             dt = ee.t[k + 1] - ee.t[k]
-            h = dt / self.substeps
-            qp = q[k]
-            for s in range(self.substeps):
-                t0 = s * h
-
-                def vel(tau: float, k: int = k, dt: float = dt) -> NDArray[np.float64]:
-                    # cubic Hermite of the task velocity from its samples and derivatives
-                    u = tau / dt
-                    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
-                    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
-                    return h00 * v[k] + h10 * dt * a[k] + h01 * v[k + 1] + h11 * dt * a[k + 1]
-
-                try:
-                    k1 = self._rates(robot, qp, vel(t0), rows)
-                    k2 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k1), vel(t0 + 0.5 * h), rows)
-                    k3 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k2), vel(t0 + 0.5 * h), rows)
-                    k4 = self._rates(robot, pin.integrate(model, qp, h * k3), vel(t0 + h), rows)
-                except np.linalg.LinAlgError:
-                    return None, f"branch lost at t = {ee.t[k + 1]:.4g} s (singular Jacobian)"
-                qp = pin.integrate(model, qp, h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
+            try:
+                qp = self._predict(robot, q[k], v, a, k, dt, rows, redundant)
+            except np.linalg.LinAlgError:
+                return None, f"branch lost at t = {ee.t[k + 1]:.4g} s (singular Jacobian)"
             qn, ok = self.solve(robot, qp, targets[k + 1], rows)
             jump = float(np.max(np.abs(pin.difference(model, qp, qn))))
             if not ok or jump > self.jump_tolerance:
