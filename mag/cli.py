@@ -27,6 +27,44 @@ app = typer.Typer(
 )
 
 
+class DelayedProgress:
+    """A rich progress bar on stderr that appears only after ``delay`` seconds, on a terminal, unless quiet."""
+
+    def __init__(self, label: str, quiet: bool = False, delay: float = 1.0) -> None:
+        """Prepare (nothing is drawn yet)."""
+        import time
+
+        self.enabled = not quiet and sys.stderr.isatty()
+        self.label = label
+        self.delay = delay
+        self.start = time.monotonic()
+        self.bar = None
+        self.task = None
+
+    def __call__(self, done: int, total: int) -> None:
+        """Report progress; starts the bar once the delay has passed."""
+        import time
+
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.monotonic() - self.start < self.delay:
+                return
+            from rich.console import Console
+            from rich.progress import Progress
+
+            self.bar = Progress(console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task(self.label, total=total)
+        self.bar.update(self.task, completed=done, total=total)
+
+    def close(self) -> None:
+        """Remove the bar."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
 def _fail(exc: MagError) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(exc.exit_code)
@@ -153,6 +191,9 @@ def evaluate_cmd(
                                            "or one per joint."),
     reject_saturated: bool = typer.Option(False, "--reject-saturated", help="Make pairs whose peak |tau| or |qd| "
                                           "exceeds the URDF effort [N m] or velocity [rad/s] limit infeasible."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the object grasping map (PNG or SVG; planar "
+                                        "objects). With several objects: <stem>_<object>.png."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -170,9 +211,19 @@ def evaluate_cmd(
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
         for obj in objects:
-            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
-                          reject_saturated=reject_saturated)
+            bar = DelayedProgress(f"{obj.name}: IK", quiet)
+            try:
+                ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
+                              reject_saturated=reject_saturated, progress=bar)
+            finally:
+                bar.close()
             typer.echo(format_ranking(ev, top))
+            if plot is not None:
+                from mag import plots
+
+                target = _out_path(plot, obj.name, several)
+                plots.save(plots.grasp_map(ev, obj), target)
+                typer.echo(f"wrote {target}")
             if out is not None:
                 target = _out_path(out, obj.name, several)
                 ev.to_csv(target)
@@ -184,6 +235,80 @@ def evaluate_cmd(
             typer.echo("")
     except MagError as exc:
         _fail(exc)
+
+
+@app.command("map")
+def map_cmd(
+    out: Path = typer.Option(..., "--out", help="Image file to write: .png or .svg."),
+    robot: Optional[str] = typer.Option(None, "--robot", help="Robot URDF path or name (default: the paper's 3R)."),
+    object_: str = typer.Option("rectangle", "--object", help="Object YAML or a paper object name "
+                                "(l_shape, rectangle, bar)."),
+    task: Optional[str] = typer.Option(None, "--task", help="Task YAML (default: the paper's line)."),
+    weights: str = typer.Option("default", "--weights", help="default, static, kinematic, dynamic or W1,W2,W3."),
+    lc: str = typer.Option("1.0", "--lc", help="Characteristic length Lc [m] or 'unit'."),
+    kind: str = typer.Option("mag", "--kind", help="mag (Fig. 6), indices (Fig. 7), weights (Fig. 8), time "
+                             "(best pair over time) or arm (stick drawing of the best pair)."),
+    branch: Optional[str] = typer.Option(None, "--branch", help="Only this IK branch (default: one panel each)."),
+    ids: bool = typer.Option(False, "--ids", help="Write candidate ids on the map."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm."""
+    from mag import plots
+
+    kinds = ("mag", "indices", "weights", "time", "arm")
+    try:
+        if kind not in kinds:
+            from mag.exceptions import UsageError
+
+            raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
+        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
+        obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else resolve(object_)
+        obj = load_object(obj_path)
+        task_model = load_task(resolve(task) if task else paper_task())
+        bar = DelayedProgress(f"{obj.name}: IK", quiet)
+        try:
+            ev = evaluate(robot_model, obj, task_model, weights=parse_weights(weights), lc=check_lc(lc),
+                          progress=bar)
+        finally:
+            bar.close()
+        if branch is not None:
+            if branch not in set(ev.branches.tolist()):
+                from mag.exceptions import UsageError
+
+                raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
+                                 field="--branch")
+            ev = ev.filter(branch=branch)
+        best = ev.best()
+        figure = {
+            "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids),
+            "indices": lambda: plots.index_comparison(ev),
+            "weights": lambda: plots.weights_maps(ev, obj),
+            "time": lambda: plots.time_series(ev, best),
+            "arm": lambda: plots.arm_drawing(robot_model, ev, best, obj),
+        }[kind]()
+        plots.save(figure, out)
+        typer.echo(f"wrote {out}")
+    except MagError as exc:
+        _fail(exc)
+
+
+@app.command("paper")
+def paper_cmd(
+    out: Path = typer.Option(Path("paper_figures"), "--out", help="Directory for the figures and report.md."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Regenerate every figure of the paper's section 4 for the three objects, and a Markdown report."""
+    from mag.report import write_paper
+
+    bar = DelayedProgress("paper figures", quiet)
+    try:
+        files = write_paper(out, progress=bar)
+    except MagError as exc:
+        _fail(exc)
+    finally:
+        bar.close()
+    for f in files:
+        typer.echo(f"wrote {f}")
 
 
 @app.command("inspect")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +57,7 @@ def evaluate(
     lc: LcOption = 1.0,
     ik: IKSolver | None = None,
     reject_saturated: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -70,6 +71,7 @@ def evaluate(
         ik: IK solver (default: the one the robot's sidecar names).
         reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
             limit infeasible (they are always flagged ``saturated``).
+        progress: Called as ``progress(done, total)`` while candidates are solved.
 
     Returns:
         An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
@@ -92,7 +94,7 @@ def evaluate(
                         f"joints; expected an arm with at least {m}", source=task.source or task.name)
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
-    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc)
+    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress)
     reasons = series.reasons.astype(object)
     limits = actuator_limits(robot, series.tau, series.qd, series.feasible)
     if reject_saturated:

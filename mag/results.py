@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
-from mag.scoring import Weights, mag_index, parse_weights
+from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
                   "max_tau_ratio", "max_qd_ratio", "saturated")
@@ -142,6 +142,11 @@ class Evaluation:
         """The same C, D, R with other weights (no physics recomputed)."""
         w = parse_weights(weights)
         return dataclasses.replace(self, weights=w, MAG=mag_index(self.C, self.D, self.R, w))
+
+    def normalised(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Per-instant normalised terms ``d(t) = D / D_max(t)`` and ``p(t) = 1 - P / P_max(t)`` (N, K),
+        the maxima over this result's feasible pairs (spec section 7); NaN for infeasible pairs."""
+        return normalise_over_pairs(np.nan_to_num(self.Dm), np.nan_to_num(self.P), self.feasible)
 
     def to_arrays(self) -> dict[str, NDArray]:
         """Plain numpy arrays of the per-pair columns and the per-sample traces."""

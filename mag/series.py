@@ -6,7 +6,7 @@ Data are reused and the payload is swapped once per candidate.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +23,7 @@ from mag.indices import (
     manipulability,
     object_jacobian,
 )
-from mag.kinematics import SINGULAR_RATIO, ee_trajectories, joint_motion_stacked
+from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_stacked
 from mag.objects import GraspObject
 from mag.robot import Robot, clear_payload, set_payload
 from mag.task import ObjectTrajectory, TaskSpace
@@ -73,6 +73,7 @@ def pair_series(
     *,
     lc: LcOption = 1.0,
     load_fraction: float = 1.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> PairSeries:
     """Every (candidate, branch) pair's series for one arm carrying ``load_fraction`` of the object.
 
@@ -86,6 +87,7 @@ def pair_series(
         gravity: (3,) world gravity [m/s^2].
         lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
         load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
+        progress: Called as ``progress(done, total)`` with candidates solved so far (IK is the slow part).
     """
     K, nq, nv, m = len(path.t), robot.nq, robot.nv, len(space.rows)
     ees = ee_trajectories(path, candidates)
@@ -94,7 +96,17 @@ def pair_series(
     names: list[str] = []
     reasons: list[str] = []
     paths: list[NDArray[np.float64] | None] = []
-    for ci, branches in enumerate(solver.branches_many(robot, ees, space)):
+    C = len(candidates)
+    chunk = max(1, -(-C // 20))
+    per_candidate: list[list] = []
+    for start in range(0, C, chunk):
+        stop = min(C, start + chunk)
+        sub = EETrajectory(t=ees.t, p=ees.p[start:stop], R=ees.R[start:stop], twist=ees.twist[start:stop],
+                           accel=ees.accel[start:stop], r_world=ees.r_world[start:stop])
+        per_candidate += solver.branches_many(robot, sub, space)
+        if progress is not None:
+            progress(stop, C)
+    for ci, branches in enumerate(per_candidate):
         for branch in branches:
             reason = branch.reason
             if branch.q is not None and not reason:

@@ -1,0 +1,167 @@
+"""Figures: expected axes and artists, value ranges, marked best points; `mag map` and `mag paper`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PAPER_OBJECTS
+from typer.testing import CliRunner
+
+from mag import plots
+from mag.cli import app
+
+runner = CliRunner()
+
+
+def _line(ax, label):
+    found = [ln for ln in ax.get_lines() if ln.get_label() == label]
+    assert found, f"no {label!r} marker"
+    return found[0]
+
+
+def _contour(ax):
+    sets = [c for c in ax.collections if hasattr(c, "levels")]
+    assert len(sets) == 1
+    return sets[0]
+
+
+@pytest.mark.parametrize("name", PAPER_OBJECTS)
+def test_grasp_map_range_and_best(paper_results, objects, name):
+    """One panel per branch; the contour spans exactly the branch's MAG range; the star is the arg-max."""
+    ev = paper_results[name]
+    fig = plots.grasp_map(ev, objects[name])
+    panels = [ax for ax in fig.axes if ax.get_title().startswith(name)]
+    assert len(panels) == 2 and len(fig.axes) == 4  # two maps and their colour bars
+    for ax, branch in zip(panels, ("positive", "negative"), strict=True):
+        sel = (ev.branches == branch) & ev.feasible
+        cs = _contour(ax)
+        assert cs.levels[0] == pytest.approx(ev.MAG[sel].min()) and cs.levels[-1] == pytest.approx(ev.MAG[sel].max())
+        i = np.flatnonzero(sel)[np.argmax(ev.MAG[sel])]
+        np.testing.assert_allclose(np.ravel(_line(ax, "best").get_data()), ev.r_p[i, :2])
+        np.testing.assert_allclose(np.ravel(_line(ax, "COM").get_data()), [0.0, 0.0])
+    plots.plt.close(fig)
+
+
+def test_l_shape_notch_is_masked(paper_results, objects):
+    """No filled region of the L-shape map reaches into the notch (drawing x > 0.3 and y > 0.3)."""
+    fig = plots.grasp_map(paper_results["l_shape"], objects["l_shape"])
+    com = objects["l_shape"].com_in_drawing
+    for ax in fig.axes[:2]:
+        cs = _contour(ax)
+        vertices = np.vstack([p.vertices for p in cs.get_paths() if len(p.vertices)])
+        x, y = vertices[:, 0] + com[0], vertices[:, 1] + com[1]
+        assert len(vertices) > 100
+        assert not np.any((x > 0.3 + 1e-6) & (y > 0.3 + 1e-6))
+    plots.plt.close(fig)
+
+
+def test_index_comparison_marks_best_of_each(paper_results):
+    """C, D, R and MAG are drawn per branch, each with its arg-max marked."""
+    ev = paper_results["rectangle"]
+    fig = plots.index_comparison(ev)
+    assert len(fig.axes) == 2
+    for ax, branch in zip(fig.axes, ("positive", "negative"), strict=True):
+        sel = (ev.branches == branch) & ev.feasible
+        for key in ("C", "D", "R", "MAG"):
+            v = getattr(ev, key)[sel]
+            best_id = ev.ids[sel][np.argmax(v)]
+            marker = _line(ax, f"best {key} (id {best_id})")
+            assert marker.get_ydata()[0] == pytest.approx(v.max())
+    plots.plt.close(fig)
+
+
+def test_weights_maps_best_points(paper_results, objects):
+    """Fig. 8: three weight sets per branch, each map's star at its own arg-max."""
+    ev = paper_results["bar"]
+    ws = ((0.8, 0.1, 0.1), (0.1, 0.8, 0.1), (0.1, 0.1, 0.8))
+    fig = plots.weights_maps(ev, objects["bar"], ws)
+    maps = [ax for ax in fig.axes if ax.get_title().startswith("W =")]
+    assert len(maps) == 6
+    sel = (ev.branches == "positive") & ev.feasible
+    for ax, w in zip(maps[:3], ws, strict=True):
+        v = w[0] * ev.C + w[1] * ev.D + w[2] * ev.R
+        i = np.flatnonzero(sel)[np.argmax(v[sel])]
+        np.testing.assert_allclose(np.ravel(_line(ax, "best").get_data()), ev.r_p[i, :2])
+    plots.plt.close(fig)
+
+
+def test_time_series_and_arm_drawing(paper_results, arm, objects):
+    """The time series has six panels of K points; the arm drawing shows the chosen instants."""
+    ev = paper_results["rectangle"]
+    fig = plots.time_series(ev, ev.best())
+    assert len(fig.axes) == 6
+    assert all(len(ln.get_xdata()) == len(ev.t) for ax in fig.axes for ln in ax.get_lines())
+    plots.plt.close(fig)
+    fig = plots.arm_drawing(arm, ev, ev.best(), objects["rectangle"], instants=4)
+    arm_lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("t = ")]
+    assert len(arm_lines) == 4
+    # the drawn tool point is the EE target: object COM path point + R r_p (COM grasp: the COM itself)
+    x, y = arm_lines[0].get_data()
+    assert (x[-1], y[-1]) == pytest.approx((0.0, 1.0), abs=1e-9)
+    plots.plt.close(fig)
+
+
+def test_arm_drawing_in_3d(box_panda):
+    """For a spatial arm the drawing is 3D."""
+    robot, ev, obj = box_panda
+    fig = plots.arm_drawing(robot, ev, ev.best(), obj, instants=3)
+    assert fig.axes[0].name == "3d"
+    plots.plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def box_panda():
+    from conftest import ROOT
+
+    import mag
+    from mag.candidates import surface_candidates
+    from mag.robot import load_robot_by_name_or_path
+
+    robot = load_robot_by_name_or_path("panda")
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    ev = mag.evaluate(robot, box, mag.load_task(ROOT / "tasks" / "spatial_line.yaml"),
+                      candidates=surface_candidates(box)[6:8])
+    return robot, ev, box
+
+
+def _valid_image(path):
+    data = path.read_bytes()
+    assert len(data) > 1000
+    if path.suffix == ".png":
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    else:
+        assert b"<svg" in data[:2000]
+
+
+def test_mag_map_png_and_svg(tmp_path):
+    """`mag map` writes a valid PNG or SVG; a bad suffix is a usage error."""
+    for suffix, kind in ((".png", "mag"), (".svg", "indices")):
+        out = tmp_path / f"m{suffix}"
+        result = runner.invoke(app, ["map", "--object", "l_shape", "--kind", kind, "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        _valid_image(out)
+    result = runner.invoke(app, ["map", "--object", "bar", "--out", str(tmp_path / "m.jpg")])
+    assert result.exit_code == 2 and "expected a .png or .svg file" in result.output
+
+
+def test_evaluate_plot_option(tmp_path):
+    """`mag evaluate --plot` writes the grasp map next to the ranking."""
+    out = tmp_path / "map.png"
+    result = runner.invoke(app, ["evaluate", "--object", "objects/rectangle.yaml", "--plot", str(out)])
+    assert result.exit_code == 0, result.output
+    _valid_image(out)
+
+
+def test_mag_paper_writes_everything(tmp_path):
+    """`mag paper` writes 5 figures and a CSV per object and a report with the section 5 check."""
+    out = tmp_path / "paper"
+    result = runner.invoke(app, ["paper", "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    for name in PAPER_OBJECTS:
+        for stem in (f"fig6_{name}_map", f"fig7_{name}_indices", f"fig8_{name}_weights", f"time_{name}_best",
+                     f"arm_{name}_best"):
+            _valid_image(out / f"{stem}.png")
+        assert (out / f"results_{name}.csv").stat().st_size > 1000
+    report = (out / "report.md").read_text()
+    assert "## Section 5 check" in report and "ranks first in 6 of 6" in report
+    assert report.count("| 1 | ") >= 6
