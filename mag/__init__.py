@@ -5,7 +5,7 @@ from mag.evaluate import evaluate
 from mag.exceptions import MagError
 from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
-from mag.robot import Robot, RobotOptions, load_robot
+from mag.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
 from mag.scoring import PRESETS, Preset, Weights, parse_weights
 from mag.task import Task, TaskSpace, load_task
 
@@ -27,6 +27,7 @@ __all__ = [
     "grid_candidates",
     "load_object",
     "load_robot",
+    "load_robot_by_name_or_path",
     "load_task",
     "parse_weights",
     "read_candidates_csv",

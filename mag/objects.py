@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
+from mag.data import resolve
 from mag.exceptions import InputFileError
 
 SHAPES = ("polygon", "box", "cylinder", "mesh")
@@ -214,7 +215,7 @@ def load_object(path: str | Path) -> GraspObject:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    path = Path(path)
+    path = resolve(path)
     data = load_yaml_mapping(path)
     shape = data.get("shape", "polygon")
     if shape not in SHAPES:

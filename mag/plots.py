@@ -1,6 +1,7 @@
 """Figures: grasp maps (paper Fig. 6), index comparison (Fig. 7), weights (Fig. 8), time series, arm drawings.
 
-Every function returns a :class:`matplotlib.figure.Figure` (Agg backend, nothing shown).
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no global
+state, no backend switch, nothing shown); save it with :func:`save` or ``fig.savefig``.
 Markers carry labels (``"best"``, ``"COM"``) so that they can be found on the axes.
 """
 
@@ -9,21 +10,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import matplotlib
+import matplotlib.tri as mtri
+import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.tri as mtri  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
-
-from mag.candidates import inside_outline  # noqa: E402
-from mag.objects import GraspObject  # noqa: E402
-from mag.results import Evaluation  # noqa: E402
-from mag.robot import Robot  # noqa: E402
-from mag.scoring import Weights, mag_index, parse_weights  # noqa: E402
+from mag.candidates import inside_outline
+from mag.objects import GraspObject
+from mag.results import Evaluation
+from mag.robot import Robot
+from mag.scoring import Weights, mag_index, parse_weights
 
 INDEX_COLOURS = {"C": "tab:blue", "D": "tab:orange", "R": "tab:green", "MAG": "black"}
 
@@ -87,7 +84,8 @@ def grasp_map(ev: Evaluation, obj: GraspObject, *, branches: Sequence[str] | Non
     """
     names = list(branches) if branches is not None else branch_names(ev)
     vals = ev.MAG if values is None else values
-    fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.2), squeeze=False)
+    fig = Figure(figsize=(5.2 * len(names), 4.2))
+    axes = fig.subplots(1, len(names), squeeze=False)
     for ax, b in zip(axes[0], names, strict=True):
         _map_panel(ax, ev, obj, vals, b, show_ids, f"{ev.object}: {label}, branch {b}", fig, label)
     fig.suptitle(f"Object grasping map, {ev.robot}, task {ev.task}")
@@ -98,7 +96,8 @@ def grasp_map(ev: Evaluation, obj: GraspObject, *, branches: Sequence[str] | Non
 def index_comparison(ev: Evaluation, *, branches: Sequence[str] | None = None) -> Figure:
     """C, D, R and MAG against candidate id (paper Fig. 7), one panel per branch, best of each marked."""
     names = list(branches) if branches is not None else branch_names(ev)
-    fig, axes = plt.subplots(len(names), 1, figsize=(10.5, 3.2 * len(names)), squeeze=False)
+    fig = Figure(figsize=(10.5, 3.2 * len(names)))
+    axes = fig.subplots(len(names), 1, squeeze=False)
     for ax, b in zip(axes[:, 0], names, strict=True):
         sel = (ev.branches == b) & ev.feasible
         ids = ev.ids[sel]
@@ -124,7 +123,8 @@ def weights_maps(ev: Evaluation, obj: GraspObject, weights: Sequence[Weights | t
     """Maps of MAG for several weight sets side by side (paper Fig. 8), one row per branch."""
     names = list(branches) if branches is not None else branch_names(ev)
     ws = [parse_weights(w) for w in weights]
-    fig, axes = plt.subplots(len(names), len(ws), figsize=(4.8 * len(ws), 3.9 * len(names)), squeeze=False)
+    fig = Figure(figsize=(4.8 * len(ws), 3.9 * len(names)))
+    axes = fig.subplots(len(names), len(ws), squeeze=False)
     for r, b in enumerate(names):
         for c, w in enumerate(ws):
             values = mag_index(ev.C, ev.D, ev.R, w)
@@ -140,7 +140,8 @@ def time_series(ev: Evaluation, index: int) -> Figure:
     """CN(t), d(t), p(t), joint angles, torques and power of one (candidate, branch) pair."""
     d, p = ev.normalised()
     t = ev.t
-    fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True)
+    fig = Figure(figsize=(11, 8.5))
+    axes = fig.subplots(3, 2, sharex=True)
     ax = axes[0, 0]
     ax.plot(t, ev.CN[index], label="CN")
     ax.plot(t, d[index], label="d = D / D_max")
@@ -212,9 +213,9 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, i
         M = data.oMf[robot.ee_frame_id]
         frames.append((k, pts, _object_outline_world(obj, M.translation, M.rotation, ev.r_p[index], R_g)))
     planar = all(np.allclose(f[1][:, 2], 0.0, atol=1e-9) for f in frames)
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(111) if planar else fig.add_subplot(111, projection="3d")
-    cmap = plt.get_cmap("plasma")
+    cmap = matplotlib.colormaps["plasma"]
     for n, (k, pts, outline) in enumerate(frames):
         colour = cmap(n / max(1, len(frames) - 1))
         coords = (pts[:, 0], pts[:, 1]) if planar else (pts[:, 0], pts[:, 1], pts[:, 2])
@@ -235,7 +236,7 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, i
 
 
 def save(fig: Figure, path) -> None:
-    """Save a figure (PNG or SVG by suffix) atomically, then close it."""
+    """Save a figure (PNG or SVG by suffix) atomically."""
     import os
     import tempfile
     from pathlib import Path
@@ -257,4 +258,3 @@ def save(fig: Figure, path) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        plt.close(fig)

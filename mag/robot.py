@@ -307,7 +307,9 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         ModelError: bad inertial values, floating base, bad armature size.
         FrameNotFound: unknown EE frame.
     """
-    urdf = Path(urdf)
+    from mag.data import resolve
+
+    urdf = resolve(urdf)
     check_urdf_xml(urdf)
     inertial_warnings = _check_link_inertials(urdf)
     side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)

@@ -11,6 +11,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
+from mag.data import resolve
 from mag.exceptions import InputFileError
 
 
@@ -157,7 +158,7 @@ def load_task(path: str | Path) -> Task:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    path = Path(path)
+    path = resolve(path)
     data = load_yaml_mapping(path)
     space_raw = data.get("space", "spatial")
     try:

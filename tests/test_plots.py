@@ -39,7 +39,6 @@ def test_grasp_map_range_and_best(paper_results, objects, name):
         i = np.flatnonzero(sel)[np.argmax(ev.MAG[sel])]
         np.testing.assert_allclose(np.ravel(_line(ax, "best").get_data()), ev.r_p[i, :2])
         np.testing.assert_allclose(np.ravel(_line(ax, "COM").get_data()), [0.0, 0.0])
-    plots.plt.close(fig)
 
 
 def test_l_shape_notch_is_masked(paper_results, objects):
@@ -52,7 +51,6 @@ def test_l_shape_notch_is_masked(paper_results, objects):
         x, y = vertices[:, 0] + com[0], vertices[:, 1] + com[1]
         assert len(vertices) > 100
         assert not np.any((x > 0.3 + 1e-6) & (y > 0.3 + 1e-6))
-    plots.plt.close(fig)
 
 
 def test_index_comparison_marks_best_of_each(paper_results):
@@ -67,7 +65,6 @@ def test_index_comparison_marks_best_of_each(paper_results):
             best_id = ev.ids[sel][np.argmax(v)]
             marker = _line(ax, f"best {key} (id {best_id})")
             assert marker.get_ydata()[0] == pytest.approx(v.max())
-    plots.plt.close(fig)
 
 
 def test_weights_maps_best_points(paper_results, objects):
@@ -82,7 +79,6 @@ def test_weights_maps_best_points(paper_results, objects):
         v = w[0] * ev.C + w[1] * ev.D + w[2] * ev.R
         i = np.flatnonzero(sel)[np.argmax(v[sel])]
         np.testing.assert_allclose(np.ravel(_line(ax, "best").get_data()), ev.r_p[i, :2])
-    plots.plt.close(fig)
 
 
 def test_time_series_and_arm_drawing(paper_results, arm, objects):
@@ -91,14 +87,12 @@ def test_time_series_and_arm_drawing(paper_results, arm, objects):
     fig = plots.time_series(ev, ev.best())
     assert len(fig.axes) == 6
     assert all(len(ln.get_xdata()) == len(ev.t) for ax in fig.axes for ln in ax.get_lines())
-    plots.plt.close(fig)
     fig = plots.arm_drawing(arm, ev, ev.best(), objects["rectangle"], instants=4)
     arm_lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("t = ")]
     assert len(arm_lines) == 4
     # the drawn tool point is the EE target: object COM path point + R r_p (COM grasp: the COM itself)
     x, y = arm_lines[0].get_data()
     assert (x[-1], y[-1]) == pytest.approx((0.0, 1.0), abs=1e-9)
-    plots.plt.close(fig)
 
 
 def test_arm_drawing_in_3d(box_panda):
@@ -106,7 +100,6 @@ def test_arm_drawing_in_3d(box_panda):
     robot, ev, obj = box_panda
     fig = plots.arm_drawing(robot, ev, ev.best(), obj, instants=3)
     assert fig.axes[0].name == "3d"
-    plots.plt.close(fig)
 
 
 @pytest.fixture(scope="module")
