@@ -11,7 +11,7 @@ import typer
 from mag.candidates import read_candidates_csv
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task, resolve
 from mag.evaluate import check_lc, evaluate
-from mag.exceptions import MagError
+from mag.exceptions import MagError, UsageError
 from mag.objects import load_object
 from mag.results import Evaluation
 from mag.robot import RobotOptions, load_robot_by_name_or_path
@@ -192,14 +192,32 @@ def evaluate_cmd(
     reject_saturated: bool = typer.Option(False, "--reject-saturated", help="Make pairs whose peak |tau| or |qd| "
                                           "exceeds the URDF effort [N m] or velocity [rad/s] limit infeasible."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the object grasping map (PNG or SVG; planar "
-                                        "objects). With several objects: <stem>_<object>.png."),
+                                        "objects). With several objects: <stem>_<object>.png. With --scene: the "
+                                        "pair map of a two-arm scene."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="Scene YAML: several arms (robot, base pose [m, rad]) "
+                                        "holding one object along one task. Ranks tuples of grasps, one per arm."),
+    load_sharing: Optional[str] = typer.Option(None, "--load-sharing", help="With --scene: equal (each arm carries "
+                                               "1/n of the object) or min-norm (object wrench by G^+)."),
+    min_distance: Optional[float] = typer.Option(None, "--min-distance", help="With --scene: minimum distance "
+                                                 "between grasp points [m]."),
+    max_tuples: Optional[int] = typer.Option(None, "--max-tuples", help="With --scene: keep the best N feasible "
+                                             "tuples in the output (all are scored)."),
+    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", help="With --scene: drop each "
+                                             "arm's infeasible pairs before forming tuples (reported)."),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
     With no options, evaluates the paper's case study: the planar 3R arm (Table 2) carrying each
     of the three objects (Table 3) along the paper's path.
     """
+    if scene is not None:
+        if robot or object_ or task or candidates:
+            _fail(UsageError("--scene names the robots, object, task and candidates; expected no --robot, "
+                             "--object, --task or --candidates with it", field="--scene"))
+        _evaluate_scene(scene, weights if weights != "default" else None, load_sharing, min_distance, max_tuples,
+                        prefilter, out, trace, plot, top, quiet)
+        return
     try:
         w = parse_weights(weights)
         lc_value = check_lc(lc)
@@ -233,6 +251,57 @@ def evaluate_cmd(
                 ev.trace_to_csv(target)
                 typer.echo(f"wrote {target}")
             typer.echo("")
+    except MagError as exc:
+        _fail(exc)
+
+
+def format_coop_ranking(ev, top: int = 10) -> str:
+    """The cooperative ranking as a text table, best first."""
+    ranked = ev.ranking()
+    shown = ranked if top <= 0 else ranked[:top]
+    w = ev.weights
+    lines = [f"scene {ev.scene}: arms {', '.join(ev.arm_names)}; load sharing {ev.load_sharing.value}; weights "
+             f"({w.w1:g}, {w.w2:g}, {w.w3:g})"]
+    width = max(8, max((len(ev.label(i)[0]) for i in shown), default=8))
+    bwidth = max(10, max((len(ev.label(i)[1]) for i in shown), default=10))
+    lines.append(f"{'rank':>4} {'ids':<{width}} {'branches':<{bwidth}} {'C':>7} {'D':>7} {'R':>7} {'MAG':>7}")
+    for rank, i in enumerate(shown, start=1):
+        ids, branches = ev.label(i)
+        lines.append(f"{rank:>4} {ids:<{width}} {branches:<{bwidth}} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} "
+                     f"{ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f}")
+    lines.append(f"{len(ranked)} feasible tuples of {len(ev)} listed")
+    lines += [f"note: {n}" for n in ev.notes]
+    return "\n".join(lines)
+
+
+def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, min_distance: float | None,
+                    max_tuples: int | None, prefilter: bool | None, out: Path | None, trace: Path | None,
+                    plot: Path | None, top: int, quiet: bool) -> None:
+    from mag.coop import evaluate_scene
+    from mag.scene import LoadSharing, load_scene
+
+    try:
+        if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
+            raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
+        sc = load_scene(path)
+        bar = DelayedProgress(f"{sc.name}: arms", quiet)
+        try:
+            ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
+                                max_tuples=max_tuples, prefilter=prefilter, progress=bar)
+        finally:
+            bar.close()
+        typer.echo(format_coop_ranking(ev, top))
+        if out is not None:
+            ev.to_csv(out)
+            typer.echo(f"wrote {out}")
+        if trace is not None:
+            ev.trace_to_csv(trace)
+            typer.echo(f"wrote {trace}")
+        if plot is not None:
+            from mag import plots
+
+            plots.save(plots.pair_map(ev), plot)
+            typer.echo(f"wrote {plot}")
     except MagError as exc:
         _fail(exc)
 

@@ -23,11 +23,14 @@ class BranchPath:
         name: Branch name (``positive``/``negative`` for the 3R arm, ``b1``... for numerical IK).
         q: (K, nq) continuous joint path, or None when the branch is not feasible.
         reason: Why the branch is infeasible ("" when feasible).
+        posture: (nq,) posture the null-space term of a redundant arm pulls towards (the branch's
+            start), or None (square arms; no self-motion term).
     """
 
     name: str
     q: NDArray[np.float64] | None
     reason: str = ""
+    posture: NDArray[np.float64] | None = None
 
     @property
     def feasible(self) -> bool:

@@ -222,14 +222,38 @@ def skew_batch(w: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+NULL_SPACE_GAIN = 1.0
+"""Gain k [1/s] of the redundant arms' null-space pull ``z = -k (q - q_posture)`` towards a posture."""
+
+
+def null_space_velocity(robot: Robot, q: NDArray[np.float64], posture: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, nv) ``z = -k (q - q_posture)`` (Pinocchio difference, so continuous joints work) [rad/s]."""
+    return np.array([-NULL_SPACE_GAIN * pin.difference(robot.model, p, x) for x, p in zip(q, posture, strict=True)])
+
+
+def redundant_rates(J: NDArray[np.float64], J_sharp: NDArray[np.float64], v: NDArray[np.float64],
+                    z: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``qd = J^+ v + (I - J^+ J) z`` for stacked wide Jacobians (``z = None``: minimum norm)."""
+    qd = apply(J_sharp, v)
+    if z is not None:
+        qd = qd + z - apply(J_sharp, apply(J, z))
+    return qd
+
+
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
-                         accel: NDArray[np.float64], space: TaskSpace) -> JointMotion:
+                         accel: NDArray[np.float64], space: TaskSpace,
+                         posture: NDArray[np.float64] | None = None) -> JointMotion:
     """Joint rates by differential kinematics at M stacked samples (spec section 5), never by differences.
 
-    ``qd = J^# v_ee``; ``qdd = J^# (a_ee - Jdot qd)``, plus, for a redundant arm (J wide), the
-    null-space term ``(I - J^+ J) Jdot^T (J J^T)^-1 v`` that makes qdd the exact derivative of the
-    minimum-norm qd (no self-motion is added). Rates are NaN at samples whose task Jacobian is
-    singular (ratio below :data:`SINGULAR_RATIO`).
+    Square J: ``qd = J^-1 v``, ``qdd = J^-1 (a - Jdot qd)``. Redundant (wide) J, with the
+    null-space pull ``z = -k (q - q_posture)`` (:data:`NULL_SPACE_GAIN`; none without ``posture``)::
+
+        qd  = J^+ v + N z,                                   N = I - J^+ J,  W = (J J^T)^-1
+        qdd = J^+ (a - Jdot qd) + N [Jdot^T W (v - J z) - k qd]
+
+    which is the exact time derivative of that qd along the path (so q, qd and qdd are mutually
+    consistent when q follows qd, as the numerical IK tracker makes it). Rates are NaN at samples
+    whose task Jacobian is singular (ratio below :data:`SINGULAR_RATIO`).
 
     Args:
         robot: The arm.
@@ -237,6 +261,7 @@ def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np
         twist: (M, 6) EE twists [v; omega], world-aligned.
         accel: (M, 6) classical EE accelerations [a; alpha], world-aligned.
         space: Task space selecting the rows.
+        posture: (M, nq) posture each sample's null-space term pulls towards (redundant arms only).
     """
     rows = list(space.rows)
     J = task_jacobians(robot, q, space)
@@ -247,27 +272,32 @@ def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np
         every = bool(ok.all())
         pick = slice(None) if every else ok
         Js, v, a, qk = J_sharp[pick], twist[pick][:, rows], accel[pick][:, rows], q[pick]
-        qd_ok = apply(Js, v)
         if J.shape[1] == J.shape[2]:
+            qd_ok = apply(Js, v)
             qdd_ok = apply(Js, a - classical_bias(robot, qk, qd_ok, space))
         else:
-            # Redundant: qd = J^+ v is resolved with no self-motion (null-space term zero), and qdd is its
-            # exact derivative: J^+ (a - Jdot qd) + (I - J^+ J) Jdot^T (J J^T)^-1 v.
             Jk = J[pick]
+            z = None if posture is None else null_space_velocity(robot, qk, posture[pick])
+            qd_ok = redundant_rates(Jk, Js, v, z)
             Jdot = jacobian_time_derivatives(robot, qk, qd_ok, space)
             bias = np.einsum("kij,kj->ki", Jdot, qd_ok)
-            y = np.linalg.solve(Jk @ np.swapaxes(Jk, 1, 2), v[..., None])[..., 0]
+            rhs = v if z is None else v - apply(Jk, z)
+            y = np.linalg.solve(Jk @ np.swapaxes(Jk, 1, 2), rhs[..., None])[..., 0]
             u = np.einsum("kji,kj->ki", Jdot, y)
-            null_u = u - apply(Js, np.einsum("kij,kj->ki", Jk, u))
-            qdd_ok = apply(Js, a - bias) + null_u
+            if z is not None:
+                u = u - NULL_SPACE_GAIN * qd_ok
+            qdd_ok = apply(Js, a - bias) + u - apply(Js, apply(Jk, u))
         qd[pick] = qd_ok
         qdd[pick] = qdd_ok
     return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
 
 
-def joint_motion(robot: Robot, q: NDArray[np.float64], ee: EETrajectory, space: TaskSpace) -> JointMotion:
-    """Joint rates along one EE path: :func:`joint_motion_stacked` with (K, nq) q and the path's twists."""
-    return joint_motion_stacked(robot, q, ee.twist, ee.accel, space)
+def joint_motion(robot: Robot, q: NDArray[np.float64], ee: EETrajectory, space: TaskSpace,
+                 posture: NDArray[np.float64] | None = None) -> JointMotion:
+    """Joint rates along one EE path: :func:`joint_motion_stacked` with (K, nq) q, the path's twists and,
+    for a redundant arm, the branch's (nq,) null-space posture."""
+    stacked = None if posture is None else np.broadcast_to(posture, q.shape)
+    return joint_motion_stacked(robot, q, ee.twist, ee.accel, space, stacked)
 
 
 def inverse_dynamics(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],

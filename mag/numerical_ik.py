@@ -20,7 +20,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.ik import BranchPath, PerPathSolver
-from mag.kinematics import LWA, EETrajectory
+from mag.kinematics import LWA, EETrajectory, null_space_velocity, redundant_rates
 from mag.robot import Robot
 from mag.task import TaskSpace
 
@@ -220,22 +220,25 @@ class NumericalIK(PerPathSolver):
         return [found[i] for i in order]
 
     # ------------------------------------------------------------------ tracking
-    def _rates(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], rows: list[int]
-               ) -> NDArray[np.float64]:
+    def _rates(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], rows: list[int],
+               posture: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """``J^+ v`` plus, with a posture, the null-space pull of :func:`mag.kinematics.joint_motion_stacked`."""
         J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, LWA)[rows]
-        return J.T @ np.linalg.solve(J @ J.T, v)
+        J_sharp = J.T @ np.linalg.inv(J @ J.T)
+        z = None if posture is None else null_space_velocity(robot, q[None], posture[None])
+        return redundant_rates(J[None], J_sharp[None], v[None], z)[0]
 
     def _predict(self, robot: Robot, q0: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64],
-                 k: int, dt: float, rows: list[int], redundant: bool) -> NDArray[np.float64]:
+                 k: int, dt: float, rows: list[int], posture: NDArray[np.float64] | None) -> NDArray[np.float64]:
         """Joint configuration at sample k + 1 predicted from sample k.
 
-        Redundant arms integrate ``qd = J^+ v(t)`` with RK4 (``substeps`` per interval, v(t) a cubic
-        Hermite of the sampled task velocity and acceleration), so that the tracked path is the one
-        whose rates the evaluator reports. Square arms have a unique local solution: a second-order
-        Taylor step is enough for the corrector.
+        Redundant arms (``posture`` given) integrate ``qd = J^+ v(t) + N z(q)`` with RK4
+        (``substeps`` per interval, v(t) a cubic Hermite of the sampled task velocity and acceleration),
+        so that the tracked path is the one whose rates the evaluator reports. Square arms have a unique
+        local solution: a first-order step is enough for the corrector.
         """
         model = robot.model
-        if not redundant:
+        if posture is None:
             qd = self._rates(robot, q0, v[k], rows)
             return pin.integrate(model, q0, dt * qd)
         h = dt / self.substeps
@@ -249,10 +252,10 @@ class NumericalIK(PerPathSolver):
                 h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
                 return h00 * v[k] + h10 * dt * a[k] + h01 * v[k + 1] + h11 * dt * a[k + 1]
 
-            k1 = self._rates(robot, qp, vel(t0), rows)
-            k2 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k1), vel(t0 + 0.5 * h), rows)
-            k3 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k2), vel(t0 + 0.5 * h), rows)
-            k4 = self._rates(robot, pin.integrate(model, qp, h * k3), vel(t0 + h), rows)
+            k1 = self._rates(robot, qp, vel(t0), rows, posture)
+            k2 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k1), vel(t0 + 0.5 * h), rows, posture)
+            k3 = self._rates(robot, pin.integrate(model, qp, 0.5 * h * k2), vel(t0 + 0.5 * h), rows, posture)
+            k4 = self._rates(robot, pin.integrate(model, qp, h * k3), vel(t0 + h), rows, posture)
             qp = pin.integrate(model, qp, h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4))
         return qp
 
@@ -269,11 +272,11 @@ class NumericalIK(PerPathSolver):
             return None, "IK did not converge at t = 0 s"
         q[0] = qk
         v, a = ee.twist[:, rows], ee.accel[:, rows]
-        redundant = robot.nv > len(rows)
+        posture = q[0].copy() if robot.nv > len(rows) else None
         for k in range(K - 1):
             dt = ee.t[k + 1] - ee.t[k]
             try:
-                qp = self._predict(robot, q[k], v, a, k, dt, rows, redundant)
+                qp = self._predict(robot, q[k], v, a, k, dt, rows, posture)
             except np.linalg.LinAlgError:
                 return None, f"branch lost at t = {ee.t[k + 1]:.4g} s (singular Jacobian)"
             qn, ok = self.solve(robot, qp, targets[k + 1], rows)
@@ -291,7 +294,8 @@ class NumericalIK(PerPathSolver):
             return [BranchPath("b1", None, f"unreachable at t = {ee.t[0]:.4g} s (no IK solution from "
                                           f"{self.seeds} starts)")]
         out = []
+        redundant = robot.nv > len(space.rows)
         for i, q0 in enumerate(starts, start=1):
             q, reason = self.track(robot, q0, ee, space)
-            out.append(BranchPath(f"b{i}", q, reason))
+            out.append(BranchPath(f"b{i}", q, reason, posture=q[0].copy() if redundant and q is not None else None))
         return out

@@ -258,3 +258,60 @@ def save(fig: Figure, path) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def pair_map(ev) -> Figure:
+    """Two-arm scenes: MAG over (candidate of arm 1) x (candidate of arm 2), one panel per branch pair,
+    plus the object's outline with the best pair drawn.
+
+    Args:
+        ev: A :class:`mag.coop.CoopEvaluation` of two arms.
+    """
+    if ev.n_arms != 2:
+        from mag.exceptions import UsageError
+
+        raise UsageError(f"a pair map needs two arms; the scene has {ev.n_arms}", field="plot")
+    combos = list(dict.fromkeys((str(a), str(b)) for a, b in ev.branches))
+    ids = np.unique(ev.ids)
+    pos = {int(c): k for k, c in enumerate(ids)}
+    cols = int(np.ceil(np.sqrt(len(combos))))
+    rows = int(np.ceil(len(combos) / cols))
+    fig = Figure(figsize=(4.2 * cols + 5.5, 3.8 * rows + 0.6), layout="constrained")
+    grid_spec = fig.add_gridspec(rows, cols + 1, width_ratios=[1.0] * cols + [1.3])
+    axes = [fig.add_subplot(grid_spec[k // cols, k % cols]) for k in range(len(combos))]
+    axes.append(fig.add_subplot(grid_spec[:, cols]))
+    feas = ev.feasible
+    lo, hi = float(np.nanmin(ev.MAG[feas])), float(np.nanmax(ev.MAG[feas]))
+    best = ev.best()
+    for ax, (b1, b2) in zip(axes, combos, strict=False):
+        grid = np.full((len(ids), len(ids)), np.nan)
+        sel = np.flatnonzero(feas & (ev.branches[:, 0] == b1) & (ev.branches[:, 1] == b2))
+        for i in sel:
+            grid[pos[int(ev.ids[i, 1])], pos[int(ev.ids[i, 0])]] = ev.MAG[i]
+        image = ax.imshow(grid, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect="auto",
+                          extent=(ids[0] - 0.5, ids[-1] + 0.5, ids[0] - 0.5, ids[-1] + 0.5))
+        if sel.size:
+            k = sel[int(np.argmax(ev.MAG[sel]))]
+            ax.plot([ev.ids[k, 0]], [ev.ids[k, 1]], marker="*", color="white", mec="black", ms=14, ls="none",
+                    label="best")
+        ax.set_xlabel(f"candidate of {ev.arm_names[0]}")
+        ax.set_ylabel(f"candidate of {ev.arm_names[1]}")
+        ax.set_title(f"{b1} | {b2}")
+    fig.colorbar(image, ax=axes[:-1], shrink=0.85, label=f"MAG [{lo:.4f}, {hi:.4f}]")
+    ax = axes[-1]
+    if ev.outline is not None:
+        closed = np.vstack([ev.outline, ev.outline[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], color="0.2", lw=1.2, label="outline")
+    pts = ev.r_p[best]
+    ax.plot(pts[:, 0], pts[:, 1], "-", color="0.5", lw=1)
+    for a, marker in zip(range(2), ("s", "D"), strict=True):
+        ax.plot([pts[a, 0]], [pts[a, 1]], marker=marker, ms=10, ls="none",
+                label=f"{ev.arm_names[a]}: id {ev.ids[best, a]} ({ev.branches[best, a]})")
+    ax.plot([0.0], [0.0], marker="o", mfc="none", mec="tab:red", mew=2, ms=12, ls="none", label="COM")
+    ax.set_aspect("equal")
+    ax.set_xlabel("rx [m]")
+    ax.set_ylabel("ry [m]")
+    ax.set_title(f"best pair {ev.label(best)[0]}: MAG {ev.MAG[best]:.4f}")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3))
+    fig.suptitle(f"{ev.object_name}: two-arm grasp pairs, scene {ev.scene}")
+    return fig

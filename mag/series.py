@@ -96,6 +96,7 @@ def pair_series(
     names: list[str] = []
     reasons: list[str] = []
     paths: list[NDArray[np.float64] | None] = []
+    postures: list[NDArray[np.float64] | None] = []
     C = len(candidates)
     chunk = max(1, -(-C // 20))
     per_candidate: list[list] = []
@@ -115,6 +116,7 @@ def pair_series(
             names.append(branch.name)
             reasons.append(reason)
             paths.append(branch.q)
+            postures.append(branch.posture)
     N = len(cand_idx)
     ci_arr = np.array(cand_idx, dtype=np.int64)
     q = np.full((N, K, nq), np.nan)
@@ -134,7 +136,11 @@ def pair_series(
     if gi.size:
         twist = ees.twist[ci_arr[gi]].reshape(-1, 6)
         accel = ees.accel[ci_arr[gi]].reshape(-1, 6)
-        motion = joint_motion_stacked(robot, q[gi].reshape(-1, nq), twist, accel, space)
+        posture = None
+        if any(postures[i] is not None for i in gi):
+            posture = np.repeat(np.array([postures[i] if postures[i] is not None else q[i, 0] for i in gi]), K,
+                                axis=0)
+        motion = joint_motion_stacked(robot, q[gi].reshape(-1, nq), twist, accel, space, posture)
         ratio = motion.jacobian_ratio.reshape(gi.size, K)
         J[gi] = motion.J.reshape(gi.size, K, m, nv)
         qd[gi] = motion.qd.reshape(gi.size, K, nv)

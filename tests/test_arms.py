@@ -114,12 +114,13 @@ def test_redundant_joint_path_is_consistent_with_rates(box, spatial_task):
     ee = ee_trajectory(fine.sample(), cand)
     branch = NumericalIK().branches(robot, ee, TaskSpace.SPATIAL)[0]
     assert branch.feasible, branch.reason
-    motion = joint_motion(robot, branch.q, ee, TaskSpace.SPATIAL)
+    assert branch.posture is not None
+    motion = joint_motion(robot, branch.q, ee, TaskSpace.SPATIAL, branch.posture)
     dt = fine.duration / (fine.samples - 1)
     qd_fd = (branch.q[2:] - branch.q[:-2]) / (2 * dt)
     qdd_fd = (motion.qd[2:] - motion.qd[:-2]) / (2 * dt)
     np.testing.assert_allclose(motion.qd[1:-1], qd_fd, atol=5e-5)  # O(dt^2) difference error
-    np.testing.assert_allclose(motion.qdd[1:-1], qdd_fd, atol=1e-3)
+    np.testing.assert_allclose(motion.qdd[1:-1], qdd_fd, atol=5e-4)
     np.testing.assert_allclose(np.einsum("kij,kj->ki", motion.J, motion.qd), ee.twist, atol=1e-10)
 
 

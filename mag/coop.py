@@ -1,0 +1,388 @@
+"""Cooperative grasps: n arms holding one object, tuples of candidates and branches (spec section 10).
+
+Each arm's (candidate, branch) series is computed once (:func:`mag.series.pair_series`); tuples
+are then combined with array operations, so the physics grows with arms x candidates x branches
+and only the cheap combination grows with the number of tuples.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag._atomic import atomic_text
+from mag.exceptions import TaskError, UsageError
+from mag.ik import solver_for
+from mag.indices import grasp_matrix, inverse_condition_number
+from mag.kinematics import ee_trajectories
+from mag.results import _fmt, _fmt_pos
+from mag.scene import LoadSharing, Scene
+from mag.scoring import ZERO, Weights, mag_index, parse_weights, time_average
+from mag.series import PairSeries, pair_series
+from mag.task import ObjectTrajectory, TaskSpace
+
+CHUNK = 4096
+"""Tuples combined per batch (bounds memory for min-norm load sharing)."""
+
+
+@dataclass(frozen=True)
+class CoopEvaluation:
+    """MAG of T cooperative grasps (ordered tuples of candidates, one branch per arm) of n arms.
+
+    Attributes:
+        scene: Scene name. arm_names: (n,) names. weights, lc, load_sharing: as evaluated.
+        t: (K,) sample times [s].
+        ids: (T, n) candidate ids per arm. branches: (T, n) branch names. r_p: (T, n, 3) grasp points [m].
+        feasible: (T,). reasons: (T,) ``arm i (name): ...`` or "".
+        C, D, R, MAG: (T,) indices (NaN for infeasible tuples).
+        pair_index: (T, n) index of each arm's pair in ``series[i]``.
+        series: per arm, its (candidate, branch) series (load share 1/n, or no payload for min-norm).
+        space: task space. r_world: (C, K, 3) grasp points seen from the COM, world axes [m].
+        wrench: (K, 6) object wrench at the COM [N; N m] (used by min-norm load sharing).
+        object_name, outline: the object's name and planar outline (object frame) [m], for pictures.
+        notes: what was dropped or capped (pre-filter, cap on tuples).
+    """
+
+    scene: str
+    arm_names: tuple[str, ...]
+    weights: Weights
+    lc: float | str
+    load_sharing: LoadSharing
+    t: NDArray[np.float64]
+    ids: NDArray[np.int64]
+    branches: NDArray[np.str_]
+    r_p: NDArray[np.float64]
+    feasible: NDArray[np.bool_]
+    reasons: NDArray[np.str_]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    R: NDArray[np.float64]
+    MAG: NDArray[np.float64]
+    pair_index: NDArray[np.int64]
+    series: tuple[PairSeries, ...]
+    space: TaskSpace
+    r_world: NDArray[np.float64]
+    wrench: NDArray[np.float64]
+    object_name: str = ""
+    outline: NDArray[np.float64] | None = None
+    notes: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        """Number of tuples."""
+        return len(self.ids)
+
+    @property
+    def n_arms(self) -> int:
+        """Number of arms."""
+        return len(self.arm_names)
+
+    def ranking(self) -> NDArray[np.int64]:
+        """Indices of feasible tuples, best MAG first (ties by enumeration order)."""
+        idx = np.flatnonzero(self.feasible)
+        return idx[np.lexsort((idx, -self.MAG[idx]))]
+
+    def best(self) -> int:
+        """Index of the best tuple."""
+        r = self.ranking()
+        if r.size == 0:
+            raise ValueError("no feasible tuple")
+        return int(r[0])
+
+    def label(self, i: int) -> tuple[str, str]:
+        """``("12|40", "positive|negative")`` of tuple ``i``."""
+        return ("|".join(str(int(x)) for x in self.ids[i]), "|".join(str(b) for b in self.branches[i]))
+
+    def row(self, i: int) -> dict[str, object]:
+        """Tuple ``i`` as a plain dict."""
+        ids, branches = self.label(i)
+        out: dict[str, object] = {"ids": ids, "branches": branches}
+        for a in range(self.n_arms):
+            out[f"rx_{a + 1}"], out[f"ry_{a + 1}"], out[f"rz_{a + 1}"] = (float(v) for v in self.r_p[i, a])
+        out.update(feasible=bool(self.feasible[i]), reason=str(self.reasons[i]), C=float(self.C[i]),
+                   D=float(self.D[i]), R=float(self.R[i]), MAG=float(self.MAG[i]))
+        return out
+
+    def reweight(self, weights: str | Weights | tuple[float, float, float]) -> CoopEvaluation:
+        """Same C, D, R with other weights."""
+        w = parse_weights(weights)
+        return dataclasses.replace(self, weights=w, MAG=mag_index(self.C, self.D, self.R, w))
+
+    def to_arrays(self) -> dict[str, NDArray]:
+        """Plain numpy arrays of the per-tuple columns."""
+        return {"ids": self.ids.copy(), "branches": self.branches.copy(), "r_p": self.r_p.copy(),
+                "feasible": self.feasible.copy(), "reason": self.reasons.copy(), "C": self.C.copy(),
+                "D": self.D.copy(), "R": self.R.copy(), "MAG": self.MAG.copy(), "t": self.t.copy()}
+
+    def columns(self) -> list[str]:
+        """CSV header: ids, branches, rx_i, ry_i, rz_i per arm, feasible, reason, C, D, R, MAG."""
+        cols = ["ids", "branches"]
+        for a in range(1, self.n_arms + 1):
+            cols += [f"rx_{a}", f"ry_{a}", f"rz_{a}"]
+        return cols + ["feasible", "reason", "C", "D", "R", "MAG"]
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write one row per tuple (atomic); grasp points [m] rounded to 1e-12."""
+        with atomic_text(path) as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(self.columns())
+            for i in range(len(self)):
+                ids, branches = self.label(i)
+                pos = [_fmt_pos(v) for a in range(self.n_arms) for v in self.r_p[i, a]]
+                w.writerow([ids, branches, *pos, "true" if self.feasible[i] else "false", self.reasons[i],
+                            _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i])])
+
+    def trace_to_csv(self, path: str | Path, top: int = 5) -> None:
+        """Per-sample values of the ``top`` best tuples, one row per (tuple, arm, sample) (atomic).
+
+        Columns: ``ids, branches, arm, k, t`` [s], ``q_j`` [rad], ``qd_j`` [rad/s], ``qdd_j`` [rad/s^2],
+        ``tau_j`` [N m] (this arm's share), ``D`` and ``P`` [W] of the arm. With min-norm load sharing the
+        torques are the arm's RNEA without payload plus ``J^T f_i``.
+        """
+        chosen = self.ranking()[:top]
+        taus = _tuple_torques(self, chosen)
+        with atomic_text(path) as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            nv_max = max(s.qd.shape[-1] for s in self.series)
+            nq_max = max(s.q.shape[-1] for s in self.series)
+            w.writerow(["ids", "branches", "arm", "k", "t"] + [f"q_{j}" for j in range(nq_max)]
+                       + [f"qd_{j}" for j in range(nv_max)] + [f"qdd_{j}" for j in range(nv_max)]
+                       + [f"tau_{j}" for j in range(nv_max)] + ["D", "P"])
+            for n, i in enumerate(chosen):
+                ids, branches = self.label(i)
+                for a, s in enumerate(self.series):
+                    p = self.pair_index[i, a]
+                    tau = taus[a][n]
+                    power = np.abs(tau * s.qd[p]).sum(axis=-1)
+                    for k, tk in enumerate(self.t):
+                        pad_q = [""] * (nq_max - s.q.shape[-1])
+                        pad_v = [""] * (nv_max - s.qd.shape[-1])
+                        w.writerow([ids, branches, self.arm_names[a], k, repr(float(tk))]
+                                   + [_fmt(v) for v in s.q[p, k]] + pad_q + [_fmt(v) for v in s.qd[p, k]] + pad_v
+                                   + [_fmt(v) for v in s.qdd[p, k]] + pad_v + [_fmt(v) for v in tau[k]] + pad_v
+                                   + [_fmt(s.D[p, k]), _fmt(power[k])])
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def object_wrench(obj_mass: float, inertia: NDArray[np.float64], path: ObjectTrajectory,
+                  gravity: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(K, 6) wrench the arms must apply at the COM, world axes: ``[m (a - g); I_w alpha + w x I_w w]``."""
+    Iw = path.R @ inertia @ np.swapaxes(path.R, 1, 2)
+    Iw_w = np.einsum("kij,kj->ki", Iw, path.omega)
+    moment = np.einsum("kij,kj->ki", Iw, path.alpha) + np.cross(path.omega, Iw_w)
+    return np.hstack([obj_mass * (path.a - gravity), moment])
+
+
+def _enumerate(scene: Scene, series: list[PairSeries], prefilter: bool, min_distance: float
+               ) -> NDArray[np.int64]:
+    """(T, n) pair indices of all ordered tuples with distinct candidates (and the minimum distance)."""
+    pools = [np.flatnonzero(s.feasible) if prefilter else np.arange(len(s.branches)) for s in series]
+    grids = np.meshgrid(*pools, indexing="ij")
+    tuples = np.stack([g.ravel() for g in grids], axis=1).astype(np.int64)
+    cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(len(series))], axis=1)
+    keep = np.ones(len(tuples), dtype=bool)
+    r = np.array([c.r_p for c in scene.candidates])
+    for a in range(len(series)):
+        for b in range(a + 1, len(series)):
+            keep &= cand[:, a] != cand[:, b]
+            if min_distance > 0:
+                keep &= np.linalg.norm(r[cand[:, a]] - r[cand[:, b]], axis=1) >= min_distance
+    return tuples[keep]
+
+
+def _stacked_cn(scene: Scene, cand: NDArray[np.int64], space: TaskSpace, lc: float | str) -> NDArray[np.float64]:
+    """CN = sigma_min / sigma_max of [G_hat_1 ... G_hat_n] per tuple of candidate indices (object frame)."""
+    r = np.array([c.r_p for c in scene.candidates])
+    G = grasp_matrix(r, space, lc)  # (C, m, m)
+    out = np.empty(len(cand))
+    for s in range(0, len(cand), 8 * CHUNK):
+        block = cand[s:s + 8 * CHUNK]
+        stacked = np.concatenate([G[block[:, a]] for a in range(block.shape[1])], axis=2)
+        out[s:s + 8 * CHUNK] = inverse_condition_number(stacked)
+    return out
+
+
+def _min_norm_torques(series: tuple[PairSeries, ...], tuples: NDArray[np.int64],
+                      r_world: NDArray[np.float64], wrench: NDArray[np.float64], space: TaskSpace
+                      ) -> list[NDArray[np.float64]]:
+    """Per arm (Tc, K, nv) torques ``RNEA_i (no payload) + J_i^T f_i`` with ``f = G^+ w`` (no internal force)."""
+    rows = list(space.rows)
+    w = wrench[:, rows]
+    Gs = []
+    for a, s in enumerate(series):
+        cand = s.candidate_index[tuples[:, a]]
+        Gs.append(grasp_matrix(r_world[cand], space))  # (Tc, K, m, m)
+    GGt = sum(G @ np.swapaxes(G, -1, -2) for G in Gs)
+    y = np.linalg.solve(GGt, np.broadcast_to(w, GGt.shape[:-1])[..., None])  # (Tc, K, m, 1)
+    out = []
+    for a, s in enumerate(series):
+        p = tuples[:, a]
+        f = np.swapaxes(Gs[a], -1, -2) @ y  # (Tc, K, m, 1)
+        out.append(s.tau[p] + (np.swapaxes(s.J[p], -1, -2) @ f)[..., 0])
+    return out
+
+
+def _tuple_torques(ev: CoopEvaluation, chosen: NDArray[np.int64]) -> list[NDArray[np.float64]]:
+    """Per arm (len(chosen), K, nv) torques of chosen tuples."""
+    if ev.load_sharing is LoadSharing.EQUAL:
+        return [s.tau[ev.pair_index[chosen, a]] for a, s in enumerate(ev.series)]
+    return _min_norm_torques(ev.series, ev.pair_index[chosen], ev.r_world, ev.wrench, ev.space)
+
+
+# ---------------------------------------------------------------------------------------------- evaluation
+def evaluate_scene(
+    scene: Scene,
+    *,
+    weights: str | Weights | tuple[float, float, float] | None = None,
+    load_sharing: LoadSharing | str | None = None,
+    min_distance: float | None = None,
+    max_tuples: int | None = None,
+    prefilter: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> CoopEvaluation:
+    """Score every ordered tuple of distinct candidates (one per arm) with a branch per arm.
+
+    Args:
+        scene: The scene (arms with base poses, object, task, candidates).
+        weights: Override of the scene's weights.
+        load_sharing: ``equal`` (each arm carries 1/n of the object, fused to its last link) or
+            ``min-norm`` (the object wrench distributed by ``G^+``, no internal force).
+        min_distance: Minimum distance between two arms' grasp points [m].
+        max_tuples: Keep only the best ``max_tuples`` feasible tuples in the result (all are scored).
+        prefilter: Drop each arm's infeasible pairs before forming tuples (reported in ``notes``).
+        progress: Called as ``progress(done, total)`` over arms.
+
+    Raises:
+        UsageError: more arms than candidates, bad weights.
+        TaskError: an arm reaches no candidate, or no tuple is feasible.
+    """
+    w = parse_weights(weights if weights is not None else scene.weights)
+    sharing = LoadSharing(load_sharing) if load_sharing is not None else scene.load_sharing
+    min_d = scene.min_distance if min_distance is None else float(min_distance)
+    cap = scene.max_tuples if max_tuples is None else max_tuples
+    pre = scene.prefilter if prefilter is None else prefilter
+    n = len(scene.arms)
+    where = scene.source or scene.name
+    if n > len(scene.candidates):
+        raise UsageError(f"{n} arms but {len(scene.candidates)} candidates; expected at least one distinct candidate "
+                         "per arm", source=where, field="arms")
+    task, obj = scene.task, scene.object
+    space = task.space
+    path = task.sample()
+    K = len(path.t)
+    series: list[PairSeries] = []
+    notes: list[str] = []
+    for a, arm in enumerate(scene.arms):
+        if arm.robot.nv < len(space.rows):
+            raise TaskError(f"arm {arm.name!r} has {arm.robot.nv} joints; a {space.value} task needs at least "
+                            f"{len(space.rows)}", source=where, field="arms")
+        cands = [dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates]
+        share = 1.0 / n if sharing is LoadSharing.EQUAL else 0.0
+        s = pair_series(arm.robot, obj, path, cands, solver_for(arm.robot), space, task.gravity, lc=scene.lc,
+                        load_fraction=share)
+        if not s.feasible.any():
+            common = Counter(r.split(" at t")[0] for r in s.reasons).most_common(1)[0][0]
+            base = arm.robot.base_in_world
+            raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
+                            f"{np.round(base.translation, 4).tolist()} m ({common}); expected a base from which "
+                            "the arm reaches the object along the task", source=where, field="arms")
+        if pre:
+            dropped = int((~s.feasible).sum())
+            notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped {dropped} of {len(s.reasons)} infeasible "
+                         "(candidate, branch) pairs")
+        series.append(s)
+        if progress is not None:
+            progress(a + 1, n)
+
+    tuples = _enumerate(scene, series, pre, min_d)
+    if len(tuples) == 0:
+        raise TaskError("no tuple of distinct candidates satisfies the minimum distance; expected a smaller "
+                        "min_distance", source=where, field="min_distance")
+    feasible = np.ones(len(tuples), dtype=bool)
+    reasons = np.full(len(tuples), "", dtype=object)
+    for a in range(n - 1, -1, -1):
+        bad = ~series[a].feasible[tuples[:, a]]
+        feasible &= ~bad
+        for i in np.flatnonzero(bad):
+            reasons[i] = f"arm {a + 1} ({scene.arms[a].name}): {series[a].reasons[tuples[i, a]]}"
+    if not feasible.any():
+        raise TaskError("no feasible tuple; every combination has an arm that cannot follow the task",
+                        source=where)
+    cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(n)], axis=1)
+    C = _stacked_cn(scene, cand, space, scene.lc)
+
+    ft = tuples[feasible]
+    D_terms = np.zeros(len(ft))
+    R_terms = np.zeros(len(ft))
+    for a, s in enumerate(series):
+        used = np.unique(ft[:, a])
+        D_max = s.D[used].max(axis=0)
+        Dz = D_max <= ZERO
+        dbar = time_average(np.where(Dz, 0.0, np.nan_to_num(s.D) / np.where(Dz, 1.0, D_max)), path.t)
+        D_terms += dbar[ft[:, a]]
+        if sharing is LoadSharing.EQUAL:
+            P_max = s.P[used].max(axis=0)
+            Pz = P_max <= ZERO
+            rbar = time_average(np.where(Pz, 1.0, 1.0 - np.nan_to_num(s.P) / np.where(Pz, 1.0, P_max)), path.t)
+            R_terms += rbar[ft[:, a]]
+    r_world = ee_trajectories(path, scene.candidates).r_world
+    wrench = object_wrench(obj.mass, obj.inertia, path, task.gravity)
+    if sharing is LoadSharing.MIN_NORM:
+
+        def powers(block: NDArray[np.int64]) -> list[NDArray[np.float64]]:
+            taus = _min_norm_torques(tuple(series), block, r_world, wrench, space)
+            return [np.abs(tau * series[a].qd[block[:, a]]).sum(axis=-1) for a, tau in enumerate(taus)]
+
+        P_max = [np.zeros(K) for _ in range(n)]
+        for s0 in range(0, len(ft), CHUNK):
+            for a, P in enumerate(powers(ft[s0:s0 + CHUNK])):
+                P_max[a] = np.maximum(P_max[a], P.max(axis=0))
+        for s0 in range(0, len(ft), CHUNK):
+            for a, P in enumerate(powers(ft[s0:s0 + CHUNK])):
+                Pz = P_max[a] <= ZERO
+                p = np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max[a]))
+                R_terms[s0:s0 + CHUNK] += time_average(p, path.t)
+
+    D = np.full(len(tuples), np.nan)
+    R = np.full(len(tuples), np.nan)
+    D[feasible] = D_terms / n
+    R[feasible] = R_terms / n
+    C = np.where(feasible, C, np.nan)
+    MAG = mag_index(C, D, R, w)
+
+    keep = np.arange(len(tuples))
+    if cap is not None and cap < int(feasible.sum()):
+        order = np.flatnonzero(feasible)[np.lexsort((np.flatnonzero(feasible), -MAG[feasible]))]
+        keep = np.sort(order[:cap])
+        notes.append(f"cap: kept the best {cap} of {int(feasible.sum())} feasible tuples "
+                     f"({len(tuples) - int(feasible.sum())} infeasible not listed)")
+    r_p = np.array([c.r_p for c in scene.candidates])
+    result = CoopEvaluation(
+        scene=scene.name,
+        arm_names=tuple(a.name for a in scene.arms),
+        weights=w,
+        lc=scene.lc,
+        load_sharing=sharing,
+        t=path.t,
+        ids=np.array([[scene.candidates[c].id for c in row] for row in cand[keep]], dtype=np.int64).reshape(-1, n),
+        branches=np.stack([series[a].branches[tuples[keep, a]] for a in range(n)], axis=1),
+        r_p=r_p[cand[keep]],
+        feasible=feasible[keep],
+        reasons=reasons[keep].astype(str),
+        C=C[keep], D=D[keep], R=R[keep], MAG=MAG[keep],
+        pair_index=tuples[keep],
+        series=tuple(series),
+        space=space,
+        r_world=r_world,
+        wrench=wrench,
+        object_name=obj.name,
+        outline=obj.outline,
+        notes=tuple(notes),
+    )
+    return result

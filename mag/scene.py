@@ -1,0 +1,166 @@
+"""Scenes: several arms holding one object along one task (spec section 10), read from YAML."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag._yaml import as_float, as_vector, load_yaml_mapping, require
+from mag.candidates import Candidate, default_candidates, read_candidates_csv
+from mag.data import resolve
+from mag.exceptions import InputFileError
+from mag.objects import GraspObject, load_object
+from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
+from mag.scoring import Weights, parse_weights
+from mag.task import Task, TaskSpace, load_task
+
+
+class LoadSharing(str, enum.Enum):
+    """How the object's load is split between the arms."""
+
+    EQUAL = "equal"
+    """Each arm carries 1/n of the object's mass and inertia, fused to its last link (the paper)."""
+    MIN_NORM = "min-norm"
+    """The object wrench is distributed by the pseudo-inverse of G (no internal force)."""
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One arm of a scene.
+
+    Attributes:
+        name: Unique arm name.
+        robot: The loaded robot (base placed in the world).
+        R_g: (3, 3) EE orientation relative to the object at the grasp (identity, or an approach angle).
+    """
+
+    name: str
+    robot: Robot
+    R_g: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Arms, object, task, candidates, weights and load-sharing model of a cooperative evaluation."""
+
+    name: str
+    arms: tuple[Arm, ...]
+    object: GraspObject
+    task: Task
+    candidates: tuple[Candidate, ...]
+    weights: Weights
+    load_sharing: LoadSharing
+    lc: float | str = 1.0
+    min_distance: float = 0.0
+    max_tuples: int | None = None
+    prefilter: bool = False
+    source: Path | None = None
+
+
+def _path(value: Any, scene: Path, field: str) -> Path:
+    if not isinstance(value, str):
+        raise InputFileError(f"got {value!r}; expected a file path", source=scene, field=field)
+    p = Path(value)
+    near = scene.parent / p
+    return near if not p.is_absolute() and near.exists() else resolve(p)
+
+
+def _pose(raw: Any, scene: Path, field: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    if not isinstance(raw, dict):
+        raise InputFileError("expected {xyz: [x, y, z] m, rpy: [r, p, y] rad}", source=scene, field=field)
+    xyz = tuple(as_vector(raw.get("xyz", [0, 0, 0]), 3, scene, f"{field}.xyz"))
+    rpy = tuple(as_vector(raw.get("rpy", [0, 0, 0]), 3, scene, f"{field}.rpy"))
+    return xyz, rpy
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a scene YAML (see ``scenes/*.yaml`` and ``scenes/README.md``).
+
+    Raises:
+        InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields.
+        MagError: any problem of the robot, object or task files it names.
+    """
+    path = resolve(path)
+    data = load_yaml_mapping(path)
+    arms_raw = data.get("arms")
+    if not isinstance(arms_raw, list) or not arms_raw:
+        raise InputFileError("no arms; expected a list of at least one arm {name, robot, base}", source=path,
+                             field="arms")
+    obj = load_object(_path(require(data, "object", path, "an object YAML path"), path, "object"))
+    task = load_task(_path(require(data, "task", path, "a task YAML path"), path, "task"))
+    names: list[str] = []
+    arms = []
+    for i, raw in enumerate(arms_raw):
+        field = f"arms[{i}]"
+        if not isinstance(raw, dict):
+            raise InputFileError("expected a mapping {name, robot, base, ...}", source=path, field=field)
+        name = str(raw.get("name", f"arm{i + 1}"))
+        if name in names:
+            raise InputFileError(f"duplicate arm name {name!r}; expected unique names", source=path,
+                                 field=f"{field}.name")
+        names.append(name)
+        spec = require(raw, "robot", path, "a URDF path or a robot name")
+        near = path.parent / str(spec)
+        robot_spec: str | Path = near if near.exists() else str(spec)
+        base_xyz = base_rpy = tcp_xyz = tcp_rpy = None
+        if "base" in raw:
+            base_xyz, base_rpy = _pose(raw["base"], path, f"{field}.base")
+        if "tcp" in raw:
+            tcp_xyz, tcp_rpy = _pose(raw["tcp"], path, f"{field}.tcp")
+        locked = raw.get("locked_joints")
+        if locked is not None and not isinstance(locked, dict):
+            raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
+        opts = RobotOptions(
+            ee_frame=raw.get("ee_frame"),
+            base_xyz=base_xyz,  # type: ignore[arg-type]
+            base_rpy=base_rpy,  # type: ignore[arg-type]
+            tcp_xyz=tcp_xyz,  # type: ignore[arg-type]
+            tcp_rpy=tcp_rpy,  # type: ignore[arg-type]
+            locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
+            if locked else None,
+        )
+        robot = load_robot_by_name_or_path(robot_spec, opts)
+        grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
+        arms.append(Arm(name=name, robot=robot, R_g=np.asarray(pin.rpy.rpyToMatrix(*grasp))))
+
+    cand_raw = data.get("candidates", {})
+    if isinstance(cand_raw, str):
+        candidates = read_candidates_csv(_path(cand_raw, path, "candidates"))
+    elif isinstance(cand_raw, dict):
+        pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
+        candidates = default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
+    else:
+        raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")
+    sharing_raw = data.get("load_sharing", "equal")
+    try:
+        sharing = LoadSharing(sharing_raw)
+    except ValueError:
+        raise InputFileError(f"got {sharing_raw!r}; expected 'equal' or 'min-norm'", source=path,
+                             field="load_sharing") from None
+    try:
+        weights = parse_weights(data.get("weights", "default"))
+    except Exception as exc:  # UsageError: re-raise naming the file
+        raise InputFileError(str(exc), source=path) from None
+    lc_raw = data.get("lc", 1.0)
+    lc: float | str = "unit" if lc_raw == "unit" else as_float(lc_raw, path, "lc")
+    max_tuples = data.get("max_tuples")
+    return Scene(
+        name=str(data.get("name", path.stem)),
+        arms=tuple(arms),
+        object=obj,
+        task=task,
+        candidates=candidates,
+        weights=weights,
+        load_sharing=sharing,
+        lc=lc,
+        min_distance=as_float(data.get("min_distance", 0.0), path, "min_distance"),
+        max_tuples=None if max_tuples is None else int(as_float(max_tuples, path, "max_tuples")),
+        prefilter=bool(data.get("prefilter", False)),
+        source=path,
+    )

@@ -1,0 +1,196 @@
+"""Cooperative grasps (spec section 10): tuples, load sharing, normalisation per arm, bad scenes."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+import mag
+from mag.cli import app
+from mag.coop import _min_norm_torques, evaluate_scene, object_wrench
+from mag.exceptions import MagError
+from mag.indices import grasp_matrix
+from mag.scene import load_scene
+from mag.task import TaskSpace
+
+SCENES = ROOT / "scenes"
+
+
+@pytest.fixture(scope="module")
+def two_bar():
+    return evaluate_scene(load_scene(SCENES / "two_3r_bar.yaml"))
+
+
+def test_one_arm_scene_reproduces_single_arm(paper_results):
+    """A one-arm scene gives the single-arm C, D, R, MAG, ids and branches exactly."""
+    coop = evaluate_scene(load_scene(SCENES / "one_3r_bar.yaml"))
+    single = paper_results["bar"]
+    assert len(coop) == len(single)
+    np.testing.assert_array_equal(coop.ids[:, 0], single.ids)
+    np.testing.assert_array_equal(coop.branches[:, 0], single.branches)
+    np.testing.assert_array_equal(coop.feasible, single.feasible)
+    for key in ("C", "D", "R", "MAG"):
+        np.testing.assert_allclose(getattr(coop, key), getattr(single, key), rtol=0, atol=1e-12, equal_nan=True)
+
+
+def test_one_arm_min_norm_equals_fused_payload():
+    """min-norm with one arm: RNEA without payload + J^T G^-1 w equals the fused-payload torque to 1e-9."""
+    scene = load_scene(SCENES / "one_3r_bar.yaml")
+    fused = evaluate_scene(scene, load_sharing="equal")
+    spread = evaluate_scene(scene, load_sharing="min-norm")
+    chosen = np.flatnonzero(fused.feasible)[::17]
+    tau = _min_norm_torques(spread.series, spread.pair_index[chosen], spread.r_world, spread.wrench,
+                            TaskSpace.PLANAR)[0]
+    np.testing.assert_allclose(tau, fused.series[0].tau[fused.pair_index[chosen, 0]], atol=1e-9)
+    np.testing.assert_allclose(spread.MAG, fused.MAG, atol=1e-9, equal_nan=True)
+
+
+def test_stacked_cn_equals_independent_svd(two_bar):
+    """CN of [G_hat_1 G_hat_2] equals sigma_min / sigma_max from numpy's SVD of the 3 x 6 matrix."""
+    ev = two_bar
+    for i in np.flatnonzero(ev.feasible)[::997]:
+        blocks = [np.array([[1, 0, 0], [0, 1, 0], [-r[1], r[0], 1]]) for r in ev.r_p[i]]
+        s = np.linalg.svd(np.hstack(blocks), compute_uv=False)
+        assert ev.C[i] == pytest.approx(s[-1] / s[0], abs=1e-12)
+
+
+def test_equal_sharing_torques_are_single_arm_with_half_object(two_bar):
+    """Under equal sharing each arm's torques equal its single-arm inverse dynamics with a 1/2 object."""
+    scene = load_scene(SCENES / "two_3r_bar.yaml")
+    half = dataclasses.replace(scene.object, mass=scene.object.mass / 2, inertia=scene.object.inertia / 2)
+    i = two_bar.best()
+    for a, arm in enumerate(scene.arms):
+        cid = int(two_bar.ids[i, a])
+        cand = [c for c in scene.candidates if c.id == cid]
+        single = mag.evaluate(arm.robot, half, scene.task, candidates=cand)
+        k = list(single.branches).index(two_bar.branches[i, a])
+        np.testing.assert_allclose(two_bar.series[a].tau[two_bar.pair_index[i, a]], single.tau[k], atol=1e-9)
+
+
+def test_min_norm_wrenches_balance_the_object_without_internal_force():
+    """With n = 3 arms, G f = w and f has no component in the null space of G (no internal force)."""
+    scene = load_scene(SCENES / "three_3r_bar.yaml")
+    ev = evaluate_scene(scene, load_sharing="min-norm", max_tuples=50)
+    path = scene.task.sample()
+    w = object_wrench(scene.object.mass, scene.object.inertia, path, scene.task.gravity)[:, [0, 1, 5]]
+    i = ev.best()
+    cand_idx = [[c.id for c in scene.candidates].index(int(x)) for x in ev.ids[i]]
+    G = np.concatenate([grasp_matrix(ev.r_world[c], TaskSpace.PLANAR) for c in cand_idx], axis=-1)  # (K, 3, 9)
+    f = np.linalg.pinv(G) @ w[..., None]
+    np.testing.assert_allclose((G @ f)[..., 0], w, atol=1e-9)
+    null = np.eye(9) - np.linalg.pinv(G) @ G
+    np.testing.assert_allclose(null @ f, 0.0, atol=1e-9)
+    # the implementation's torques are RNEA + J^T f_i with exactly these f_i
+    taus = _min_norm_torques(ev.series, ev.pair_index[[i]], ev.r_world, ev.wrench, TaskSpace.PLANAR)
+    for a, s in enumerate(ev.series):
+        p = ev.pair_index[i, a]
+        expected = s.tau[p] + np.einsum("kji,kj->ki", s.J[p], f[:, 3 * a:3 * a + 3, 0])
+        np.testing.assert_allclose(taus[a][0], expected, atol=1e-8)
+
+
+def test_tuples_are_ordered_distinct_and_normalised_per_arm(two_bar):
+    """Tuples are ordered (12|4 differs from 4|12), never repeat a candidate, and indices lie in [0, 1]."""
+    ev = two_bar
+    assert np.all(ev.ids[:, 0] != ev.ids[:, 1])
+    labels = {ev.label(i) for i in range(len(ev))}
+    assert ("1|2", "positive|positive") in labels and ("2|1", "positive|positive") in labels
+    f = ev.feasible
+    for v in (ev.C, ev.D, ev.R, ev.MAG):
+        assert np.all((v[f] >= 0) & (v[f] <= 1))
+    assert all(r.startswith("arm ") for r in ev.reasons[~f])
+
+
+def test_three_arms_and_min_distance():
+    """Three arms: grasp points at least min_distance apart; the cap keeps the best tuples."""
+    scene = load_scene(SCENES / "three_3r_bar.yaml")
+    ev = evaluate_scene(scene, max_tuples=100)
+    assert ev.n_arms == 3 and len(ev) == 100 and ev.feasible.all()
+    for a in range(3):
+        for b in range(a + 1, 3):
+            assert np.all(np.linalg.norm(ev.r_p[:, a] - ev.r_p[:, b], axis=1) >= 0.3 - 1e-12)
+    assert any(n.startswith("cap: kept the best 100") for n in ev.notes)
+    assert np.all(np.diff(ev.MAG[ev.ranking()]) <= 0)
+
+
+def _scene_file(tmp_path, text: str):
+    f = tmp_path / "scene.yaml"
+    f.write_text(text.replace("ROOT", str(ROOT)))
+    return f
+
+
+BASE = """name: s
+object: ROOT/objects/bar.yaml
+task: ROOT/tasks/paper_line.yaml
+"""
+
+
+@pytest.mark.parametrize("body,needle", [
+    ("arms: []\n", "arms: no arms; expected a list of at least one arm"),
+    ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n",
+     "duplicate arm name 'a'"),
+])
+def test_bad_scene_files(tmp_path, body, needle):
+    """A scene with no arms or with two arms of the same name is refused, naming the file and field."""
+    with pytest.raises(MagError, match=needle):
+        load_scene(_scene_file(tmp_path, BASE + body))
+
+
+def test_base_out_of_reach(tmp_path):
+    """A base from which no candidate is reachable gives a clear message, not an empty table."""
+    f = _scene_file(tmp_path, BASE + "arms:\n  - {name: far, robot: ROOT/robots/planar_3r.urdf, "
+                               "base: {xyz: [9.0, 0.0, 0.0]}}\n")
+    with pytest.raises(MagError, match="arm 'far': no candidate is reachable from its base at \\[9.0, 0.0, 0.0\\]"):
+        evaluate_scene(load_scene(f))
+
+
+def test_more_arms_than_candidates(tmp_path):
+    """n larger than the number of candidates is a usage error."""
+    cands = tmp_path / "c.csv"
+    cands.write_text("rx,ry\n0,0\n")
+    f = _scene_file(tmp_path, BASE + f"candidates: {cands}\narms:\n"
+                               "  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n"
+                               "  - {name: b, robot: ROOT/robots/planar_3r.urdf, base: {xyz: [1.5, 0, 0]}}\n")
+    with pytest.raises(MagError, match="2 arms but 1 candidates"):
+        evaluate_scene(load_scene(f))
+
+
+def test_cli_scene(tmp_path):
+    """`mag evaluate --scene` ranks pairs and writes ids, branches, rx_i, ry_i, rz_i, ... and a pair map."""
+    out, plot, trace = tmp_path / "pairs.csv", tmp_path / "pairs.png", tmp_path / "trace.csv"
+    result = CliRunner().invoke(app, ["evaluate", "--scene", str(SCENES / "two_3r_bar.yaml"), "--out", str(out),
+                                      "--plot", str(plot), "--trace", str(trace), "--top", "3"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["ids", "branches", "rx_1", "ry_1", "rz_1", "rx_2", "ry_2", "rz_2", "feasible",
+                             "reason", "C", "D", "R", "MAG"]
+    assert len(rows) == 105 * 104 * 4
+    assert "|" in rows[0]["ids"] and rows[0]["branches"].count("|") == 1
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    trace_rows = list(csv.DictReader(trace.open()))
+    assert len(trace_rows) == 5 * 2 * 101
+    lines = result.output.splitlines()
+    assert lines[2].split()[0] == "1" and "|" in lines[2].split()[1]
+
+
+def test_cli_scene_rejects_robot_option():
+    """--scene with --robot is a usage error."""
+    result = CliRunner().invoke(app, ["evaluate", "--scene", str(SCENES / "two_3r_bar.yaml"), "--robot", "ur5"])
+    assert result.exit_code == 2 and "--scene names the robots" in result.output
+
+
+def test_two_panda_box_scene():
+    """Two Pandas facing each other rank box grasp pairs (a subset of the candidates, for speed)."""
+    scene = load_scene(SCENES / "two_panda_box.yaml")
+    assert [a.robot.nv for a in scene.arms] == [7, 7]
+    small = dataclasses.replace(scene, candidates=scene.candidates[28:40], max_tuples=None)
+    ev = evaluate_scene(small)
+    assert ev.feasible.sum() > 0
+    best = ev.best()
+    assert ev.ids[best, 0] != ev.ids[best, 1]
+    assert np.linalg.norm(ev.r_p[best, 0] - ev.r_p[best, 1]) >= 0.2
+    assert set(ev.branches[best]) <= {f"b{i}" for i in range(1, 17)}
