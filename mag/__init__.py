@@ -1,11 +1,13 @@
 """mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio."""
 
 from mag.candidates import Candidate, grid_candidates, read_candidates_csv
+from mag.coop import CoopEvaluation, evaluate_scene
 from mag.evaluate import evaluate
 from mag.exceptions import MagError
 from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
 from mag.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
+from mag.scene import LoadSharing, Scene, load_scene
 from mag.scoring import PRESETS, Preset, Weights, parse_weights
 from mag.task import Task, TaskSpace, load_task
 
@@ -13,21 +15,26 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Candidate",
+    "CoopEvaluation",
     "Evaluation",
     "GraspObject",
+    "LoadSharing",
     "MagError",
     "PRESETS",
     "Preset",
     "Robot",
     "RobotOptions",
+    "Scene",
     "Task",
     "TaskSpace",
     "Weights",
     "evaluate",
+    "evaluate_scene",
     "grid_candidates",
     "load_object",
     "load_robot",
     "load_robot_by_name_or_path",
+    "load_scene",
     "load_task",
     "parse_weights",
     "read_candidates_csv",

@@ -81,6 +81,34 @@ def section5_rows(ev: Evaluation) -> list[str]:
             f"| {f['kinematic_best']} |" for f in section5_facts(ev)]
 
 
+def cooperative_section(out: Path, written: list[Path]) -> list[str]:
+    """Two Table 2 arms carrying the bar (scenes/two_3r_bar.yaml): pair map and both load-sharing models."""
+    from mag.coop import evaluate_scene
+    from mag.data import data_root
+    from mag.scene import load_scene
+
+    scene = load_scene(data_root() / "scenes" / "two_3r_bar.yaml")
+    lines = ["## Cooperative grasps: two arms carrying the bar", "",
+             f"Scene `two_3r_bar`: arms {', '.join(a.name for a in scene.arms)} with bases at "
+             + ", ".join(f"{np.round(a.robot.base_in_world.translation[:2], 3).tolist()} m" for a in scene.arms)
+             + f"; {len(scene.candidates)} candidates; ordered tuples of distinct candidates with a branch per arm.",
+             ""]
+    for sharing in ("equal", "min-norm"):
+        ev = evaluate_scene(scene, load_sharing=sharing)
+        fig = out / f"coop_two_3r_bar_{sharing}_pairs.png"
+        plots.save(plots.pair_map(ev), fig)
+        written.append(fig)
+        lines += [f"### Load sharing `{sharing}` (`{fig.name}`)", "",
+                  f"{int(ev.feasible.sum())} feasible tuples of {len(ev)}.", "",
+                  "| rank | ids | branches | C | D | R | MAG |", "|---|---|---|---|---|---|---|"]
+        for rank, i in enumerate(ev.ranking()[:5], start=1):
+            ids, branches = ev.label(i)
+            lines.append(f"| {rank} | {ids} | {branches} | {ev.C[i]:.4f} | {ev.D[i]:.4f} | {ev.R[i]:.4f} | "
+                         f"{ev.MAG[i]:.4f} |")
+        lines.append("")
+    return lines
+
+
 def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -> list[Path]:
     """Regenerate the paper's section 4 figures and ``report.md`` into ``out``; returns the files written."""
     out.mkdir(parents=True, exist_ok=True)
@@ -139,6 +167,7 @@ def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -
         if progress is not None:
             progress(n + 1, steps)
     report += ["## Section 5 check", "", section5_text(facts), "", *checks, ""]
+    report += cooperative_section(out, written)
     path = out / "report.md"
     with atomic_text(path) as fh:
         fh.write("\n".join(report))

@@ -22,9 +22,9 @@ def kernel_path(monkeypatch):
 
 
 def test_notebooks_found():
-    """The three notebooks are in the repository."""
+    """The four notebooks are in the repository."""
     assert [p.name for p in NOTEBOOKS] == ["01_paper_case_study.ipynb", "02_planner_api.ipynb",
-                                           "03_redundant_arm.ipynb"]
+                                           "03_redundant_arm.ipynb", "04_cooperative.ipynb"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

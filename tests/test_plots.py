@@ -157,4 +157,7 @@ def test_mag_paper_writes_everything(tmp_path):
         assert (out / f"results_{name}.csv").stat().st_size > 1000
     report = (out / "report.md").read_text()
     assert "## Section 5 check" in report and "ranks first in 6 of 6" in report
+    assert "## Cooperative grasps: two arms carrying the bar" in report
+    for sharing in ("equal", "min-norm"):
+        _valid_image(out / f"coop_two_3r_bar_{sharing}_pairs.png")
     assert report.count("| 1 | ") >= 6
