@@ -15,16 +15,13 @@ import argparse
 import dataclasses
 import time
 
-import numpy as np
-import pinocchio as pin
+from floor import bare_pinocchio_seconds
 
 import mag
 from mag.candidates import surface_candidates
 from mag.data import data_root
 from mag.numerical_ik import NumericalIK
 from mag.robot import load_robot_by_name_or_path
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class TimedIK(NumericalIK):
@@ -58,17 +55,7 @@ def floor(robot: mag.Robot, ev: mag.Evaluation) -> float:
     q = ev.q[f].reshape(-1, robot.nq)
     qd = ev.qd[f].reshape(-1, robot.nv)
     qdd = ev.qdd[f].reshape(-1, robot.nv)
-    model, data, fid = robot.model, robot.data, robot.ee_frame_id
-    zero = np.zeros(robot.nv)
-    t0 = time.perf_counter()
-    jac = np.empty((len(q), 6, robot.nv))
-    for k in range(len(q)):
-        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, LWA)
-        pin.forwardKinematics(model, data, q[k], qd[k], zero)
-        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        pin.rnea(model, data, q[k], qd[k], qdd[k])
-    np.linalg.svd(jac, compute_uv=False)
-    return time.perf_counter() - t0
+    return bare_pinocchio_seconds(robot.model, robot.data, robot.ee_frame_id, q, qd, qdd, list(range(6)))
 
 
 def main() -> None:

@@ -14,12 +14,10 @@ import argparse
 import time
 
 import numpy as np
-import pinocchio as pin
+from floor import bare_pinocchio_seconds
 
 import mag
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def time_evaluation(robot, objects, task) -> tuple[float, int, list[mag.Evaluation]]:
@@ -33,21 +31,11 @@ def time_evaluation(robot, objects, task) -> tuple[float, int, list[mag.Evaluati
 
 def time_floor(robot, results: list[mag.Evaluation]) -> float:
     """Seconds for the bare Pinocchio calls at the same states, plus one batched SVD."""
-    model, data, fid = robot.model, robot.data, robot.ee_frame_id
     states = [(ev.q[i], ev.qd[i], ev.qdd[i]) for ev in results for i in np.flatnonzero(ev.feasible)]
     q = np.concatenate([s[0] for s in states])
     qd = np.concatenate([s[1] for s in states])
     qdd = np.concatenate([s[2] for s in states])
-    zero = np.zeros(model.nv)
-    t0 = time.perf_counter()
-    jac = np.empty((len(q), 6, model.nv))
-    for k in range(len(q)):
-        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, LWA)
-        pin.forwardKinematics(model, data, q[k], qd[k], zero)
-        pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        pin.rnea(model, data, q[k], qd[k], qdd[k])
-    np.linalg.svd(jac[:, [0, 1, 5]], compute_uv=False)
-    return time.perf_counter() - t0
+    return bare_pinocchio_seconds(robot.model, robot.data, robot.ee_frame_id, q, qd, qdd, [0, 1, 5])
 
 
 def main() -> None:

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import yaml
 
 from mag.exceptions import InputFileError
+
+E = TypeVar("E", bound=Enum)
 
 
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
@@ -46,6 +49,15 @@ def as_float(value: Any, path: Path, field: str, what: str = "a number") -> floa
     if not np.isfinite(out):
         raise InputFileError(f"got {value!r}; expected a finite {what}", source=path, field=field)
     return out
+
+
+def as_choice(value: Any, choices: type[E], path: Path, field: str) -> E:
+    """Convert to a member of the str Enum ``choices`` or raise listing the accepted values."""
+    try:
+        return choices(value)
+    except ValueError:
+        accepted = ", ".join(repr(c.value) for c in choices)  # type: ignore[attr-defined]
+        raise InputFileError(f"got {value!r}; expected one of {accepted}", source=path, field=field) from None
 
 
 def as_vector(value: Any, size: int, path: Path, field: str) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._arrays import readonly
 from mag.exceptions import InputFileError
 from mag.objects import GraspObject
 
@@ -40,9 +41,7 @@ class Candidate:
     def __post_init__(self) -> None:
         """Make the arrays read-only float arrays."""
         for name in ("r_p", "R_g"):
-            a = np.array(getattr(self, name), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
 
 def distance_to_outline(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -24,7 +24,7 @@ from mag.indices import grasp_matrix, inverse_condition_number
 from mag.kinematics import ee_trajectories
 from mag.results import _fmt, _fmt_pos
 from mag.scene import LoadSharing, Scene
-from mag.scoring import ZERO, Weights, mag_index, parse_weights, time_average
+from mag.scoring import ZERO, Weights, mag_index, parse_weights, rank_feasible, time_average
 from mag.series import PairSeries, pair_series
 from mag.task import ObjectTrajectory, TaskSpace
 
@@ -85,8 +85,7 @@ class CoopEvaluation:
 
     def ranking(self) -> NDArray[np.int64]:
         """Indices of feasible tuples, best MAG first (ties by enumeration order)."""
-        idx = np.flatnonzero(self.feasible)
-        return idx[np.lexsort((idx, -self.MAG[idx]))]
+        return rank_feasible(self.feasible, self.MAG)
 
     def best(self) -> int:
         """Index of the best tuple."""
@@ -358,8 +357,7 @@ def evaluate_scene(
 
     keep = np.arange(len(tuples))
     if cap is not None and cap < int(feasible.sum()):
-        order = np.flatnonzero(feasible)[np.lexsort((np.flatnonzero(feasible), -MAG[feasible]))]
-        keep = np.sort(order[:cap])
+        keep = np.sort(rank_feasible(feasible, MAG)[:cap])
         notes.append(f"cap: kept the best {cap} of {int(feasible.sum())} feasible tuples "
                      f"({len(tuples) - int(feasible.sum())} infeasible not listed)")
     r_p = np.array([c.r_p for c in scene.candidates])

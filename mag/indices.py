@@ -10,6 +10,7 @@ from typing import Literal, Union
 import numpy as np
 from numpy.typing import NDArray
 
+from mag._arrays import skew
 from mag.task import TaskSpace
 
 COM_RADIUS = 1e-12
@@ -17,15 +18,6 @@ COM_RADIUS = 1e-12
 
 LcOption = Union[float, Literal["unit"]]
 """Characteristic length Lc in [m], or ``"unit"`` for eq. 5/6 literally (Lc = |r_p|)."""
-
-
-def skew(r: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(..., 3, 3) cross-product matrices ``[r]x`` of (..., 3) vectors."""
-    out = np.zeros(r.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -r[..., 2], r[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = r[..., 2], -r[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -r[..., 1], r[..., 0]
-    return out
 
 
 def grasp_matrix(r: NDArray[np.float64], space: TaskSpace, lc: LcOption = 1.0) -> NDArray[np.float64]:

@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._arrays import skew
 from mag.candidates import Candidate
 from mag.robot import Robot
 from mag.task import ObjectTrajectory, TaskSpace
@@ -206,20 +207,11 @@ def jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[
         J_l[k] = pin.getFrameJacobian(model, data, fid, LOCAL)
         dJ_l[k] = pin.getFrameJacobianTimeVariation(model, data, fid, LOCAL)
     w = np.einsum("kij,kj->ki", R, np.einsum("kij,kj->ki", J_l[:, 3:], qd))
-    WR = skew_batch(w) @ R  # [w]x R
+    WR = skew(w) @ R  # [w]x R
     out = np.empty((M, 6, nv))
     out[:, :3] = R @ dJ_l[:, :3] + WR @ J_l[:, :3]
     out[:, 3:] = R @ dJ_l[:, 3:] + WR @ J_l[:, 3:]
     return out[:, rows]
-
-
-def skew_batch(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, 3, 3) cross-product matrices of (M, 3) vectors."""
-    out = np.zeros(w.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
-    return out
 
 
 NULL_SPACE_GAIN = 1.0

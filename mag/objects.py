@@ -9,17 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mag._arrays import readonly
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve
 from mag.exceptions import InputFileError
 
 SHAPES = ("polygon", "box", "cylinder", "mesh")
-
-
-def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -60,10 +55,10 @@ class GraspObject:
             raise InputFileError(f"got {self.mass!r}; expected a positive mass in kg", source=where, field="mass")
         inertia = np.asarray(self.inertia, dtype=float)
         check_inertia(inertia, where, "inertia")
-        object.__setattr__(self, "inertia", _readonly(inertia))
+        object.__setattr__(self, "inertia", readonly(inertia))
         if self.outline is not None:
-            object.__setattr__(self, "outline", _readonly(self.outline))
-        object.__setattr__(self, "com_in_drawing", _readonly(self.com_in_drawing))
+            object.__setattr__(self, "outline", readonly(self.outline))
+        object.__setattr__(self, "com_in_drawing", readonly(self.com_in_drawing))
 
 
 def check_inertia(inertia: NDArray[np.float64], source: object, field_name: str) -> None:

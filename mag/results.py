@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
-from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights
+from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
                   "max_tau_ratio", "max_qd_ratio", "saturated")
@@ -83,9 +83,7 @@ class Evaluation:
 
     def ranking(self) -> NDArray[np.int64]:
         """Indices of the feasible pairs, best MAG first (ties: lower id, then branch order)."""
-        idx = np.flatnonzero(self.feasible)
-        order = np.lexsort((idx, -self.MAG[idx]))
-        return idx[order]
+        return rank_feasible(self.feasible, self.MAG)
 
     def best(self) -> int:
         """Index of the best pair (highest MAG)."""

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag._yaml import as_float, as_vector, load_yaml_mapping
+from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping
 from mag.exceptions import FrameNotFound, InputFileError, ModelError
 from mag.task import TaskSpace
 
@@ -249,20 +249,8 @@ def read_sidecar(path: Path) -> RobotOptions:
         if not isinstance(raw, dict):
             raise InputFileError("expected a mapping joint name -> value", source=path, field="locked_joints")
         locked = {str(k): as_float(v, path, f"locked_joints.{k}") for k, v in raw.items()}
-    task_space = None
-    if "task_space" in data:
-        try:
-            task_space = TaskSpace(data["task_space"])
-        except ValueError:
-            raise InputFileError(f"got {data['task_space']!r}; expected 'planar' or 'spatial'", source=path,
-                                 field="task_space") from None
-    ik = None
-    if "ik" in data:
-        try:
-            ik = IKKind(data["ik"])
-        except ValueError:
-            raise InputFileError(f"got {data['ik']!r}; expected one of {[k.value for k in IKKind]}", source=path,
-                                 field="ik") from None
+    task_space = as_choice(data["task_space"], TaskSpace, path, "task_space") if "task_space" in data else None
+    ik = as_choice(data["ik"], IKKind, path, "ik") if "ik" in data else None
     ee = data.get("ee_frame")
     return RobotOptions(
         ee_frame=None if ee is None else str(ee),

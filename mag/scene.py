@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag._yaml import as_float, as_vector, load_yaml_mapping, require
+from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.candidates import Candidate, default_candidates, read_candidates_csv
 from mag.data import resolve
 from mag.exceptions import InputFileError
@@ -137,12 +137,7 @@ def load_scene(path: str | Path) -> Scene:
         candidates = default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
     else:
         raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")
-    sharing_raw = data.get("load_sharing", "equal")
-    try:
-        sharing = LoadSharing(sharing_raw)
-    except ValueError:
-        raise InputFileError(f"got {sharing_raw!r}; expected 'equal' or 'min-norm'", source=path,
-                             field="load_sharing") from None
+    sharing = as_choice(data.get("load_sharing", "equal"), LoadSharing, path, "load_sharing")
     try:
         weights = parse_weights(data.get("weights", "default"))
     except Exception as exc:  # UsageError: re-raise naming the file

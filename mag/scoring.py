@@ -107,6 +107,12 @@ def time_average(y: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.f
     return np.trapezoid(y, t, axis=-1) / (t[-1] - t[0])
 
 
+def rank_feasible(feasible: NDArray[np.bool_], values: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Indices of the feasible entries, highest value first (ties: lower index first)."""
+    idx = np.flatnonzero(feasible)
+    return idx[np.lexsort((idx, -values[idx]))]
+
+
 def mag_index(C: NDArray[np.float64], D: NDArray[np.float64], R: NDArray[np.float64],
               weights: Weights) -> NDArray[np.float64]:
     """``MAG = W1 C + W2 D + W3 R`` (eq. 11)."""

@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag._yaml import as_float, as_vector, load_yaml_mapping, require
+from mag._arrays import readonly
+from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve
 from mag.exceptions import InputFileError
 
@@ -27,12 +28,6 @@ class TaskSpace(str, enum.Enum):
     def rows(self) -> tuple[int, ...]:
         """Indices of the constrained rows in Pinocchio's [linear; angular] ordering."""
         return (0, 1, 5) if self is TaskSpace.PLANAR else (0, 1, 2, 3, 4, 5)
-
-
-def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -112,7 +107,7 @@ class Task:
                     raise InputFileError("expected a rotation about +z only for a planar task", source=where,
                                          field=name)
         for name in ("p0", "p1", "R0", "R1", "gravity"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
     def sample(self) -> ObjectTrajectory:
         """The K samples of the COM path with velocities and accelerations (analytic, no differences)."""
@@ -127,13 +122,13 @@ class Task:
         w_world = self.R0 @ w_body
         R = np.array([self.R0 @ pin.exp3(si * w_body) for si in s])
         return ObjectTrajectory(
-            t=_readonly(t),
-            p=_readonly(self.p0 + s[:, None] * dp),
-            R=_readonly(R),
-            v=_readonly(sd[:, None] * dp),
-            omega=_readonly(sd[:, None] * w_world),
-            a=_readonly(sdd[:, None] * dp),
-            alpha=_readonly(sdd[:, None] * w_world),
+            t=readonly(t),
+            p=readonly(self.p0 + s[:, None] * dp),
+            R=readonly(R),
+            v=readonly(sd[:, None] * dp),
+            omega=readonly(sd[:, None] * w_world),
+            a=readonly(sdd[:, None] * dp),
+            alpha=readonly(sdd[:, None] * w_world),
         )
 
 
@@ -160,11 +155,7 @@ def load_task(path: str | Path) -> Task:
     """
     path = resolve(path)
     data = load_yaml_mapping(path)
-    space_raw = data.get("space", "spatial")
-    try:
-        space = TaskSpace(space_raw)
-    except ValueError:
-        raise InputFileError(f"got {space_raw!r}; expected 'planar' or 'spatial'", source=path, field="space") from None
+    space = as_choice(data.get("space", "spatial"), TaskSpace, path, "space")
     p0, R0 = _pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start")
     p1, R1 = _pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end")
     samples_raw = require(data, "samples", path, "an integer >= 2")

@@ -14,6 +14,15 @@ DATA = Path(__file__).resolve().parent / "data"
 PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
 
 
+def error_line(result) -> str:
+    """The single non-empty line a failed CLI run printed (asserting there is exactly one, no traceback)."""
+    text = (result.stderr if hasattr(result, "stderr") else result.output).strip()
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1, text
+    assert "Traceback" not in result.output
+    return lines[0]
+
+
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT

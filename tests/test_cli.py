@@ -6,7 +6,7 @@ import csv
 import shutil
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, error_line
 from typer.testing import CliRunner
 
 from mag import __version__ as mag_version
@@ -20,14 +20,6 @@ TASK = str(ROOT / "tasks" / "paper_line.yaml")
 
 def run(*args: str):
     return runner.invoke(app, list(args))
-
-
-def _error_line(result) -> str:
-    text = (result.stderr if hasattr(result, "stderr") else result.output).strip()
-    lines = [ln for ln in text.splitlines() if ln.strip()]
-    assert len(lines) == 1, text
-    assert "Traceback" not in result.output
-    return lines[0]
 
 
 def test_paper_case_csv(tmp_path):
@@ -95,7 +87,7 @@ def test_bad_options(args, code, needle):
     """Bad option values give one line and the documented exit code."""
     result = run("evaluate", "--object", RECT, *args)
     assert result.exit_code == code, result.output
-    assert needle in _error_line(result)
+    assert needle in error_line(result)
 
 
 def _copy_arm(tmp_path, urdf_edit=None, sidecar_edit=None):
@@ -112,7 +104,7 @@ def test_malformed_urdf(tmp_path):
     urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t[: len(t) // 2])
     result = run("evaluate", "--robot", urdf, "--object", RECT)
     assert result.exit_code == 1
-    assert "arm.urdf: malformed XML" in _error_line(result)
+    assert "arm.urdf: malformed XML" in error_line(result)
 
 
 def test_negative_mass(tmp_path):
@@ -120,7 +112,7 @@ def test_negative_mass(tmp_path):
     urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t.replace('value="6.1"', 'value="-6.1"'))
     result = run("evaluate", "--robot", urdf, "--object", RECT)
     assert result.exit_code == 1
-    assert "link 'link3': mass -6.1; expected a non-negative mass in kg" in _error_line(result)
+    assert "link 'link3': mass -6.1; expected a non-negative mass in kg" in error_line(result)
 
 
 def test_non_positive_definite_inertia(tmp_path):
@@ -128,7 +120,7 @@ def test_non_positive_definite_inertia(tmp_path):
     urdf = _copy_arm(tmp_path, urdf_edit=lambda t: t.replace('izz="0.192"', 'izz="-0.192"'))
     result = run("evaluate", "--robot", urdf, "--object", RECT)
     assert result.exit_code == 1
-    assert "link 'link3'" in _error_line(result) and "positive-definite" in _error_line(result)
+    assert "link 'link3'" in error_line(result) and "positive-definite" in error_line(result)
 
 
 def test_unknown_ee_frame(tmp_path):
@@ -136,7 +128,7 @@ def test_unknown_ee_frame(tmp_path):
     urdf = _copy_arm(tmp_path, sidecar_edit=lambda t: t.replace("ee_frame: ee", "ee_frame: gripper"))
     result = run("evaluate", "--robot", urdf, "--object", RECT)
     assert result.exit_code == 1
-    line = _error_line(result)
+    line = error_line(result)
     assert "arm.yaml: ee_frame: unknown frame 'gripper'; expected one of:" in line and "link3" in line
 
 
@@ -145,7 +137,7 @@ def test_malformed_sidecar(tmp_path):
     urdf = _copy_arm(tmp_path, sidecar_edit=lambda t: t + "\nik: [unclosed\n")
     result = run("evaluate", "--robot", urdf, "--object", RECT)
     assert result.exit_code == 1
-    assert "arm.yaml: malformed YAML" in _error_line(result)
+    assert "arm.yaml: malformed YAML" in error_line(result)
 
 
 @pytest.mark.parametrize("edit,needle", [
@@ -162,7 +154,7 @@ def test_bad_object_file(tmp_path, edit, needle):
     f.write_text(edit(open(RECT).read()))
     result = run("evaluate", "--object", str(f))
     assert result.exit_code == 1
-    line = _error_line(result)
+    line = error_line(result)
     assert line.startswith(f"error: {f}") and needle in line
 
 
@@ -177,7 +169,7 @@ def test_bad_task_file(tmp_path, edit, needle):
     f.write_text(edit(open(TASK).read()))
     result = run("evaluate", "--object", RECT, "--task", str(f))
     assert result.exit_code == 1
-    assert needle in _error_line(result)
+    assert needle in error_line(result)
 
 
 def test_unreachable_task(tmp_path):
@@ -187,7 +179,7 @@ def test_unreachable_task(tmp_path):
                                                                                       "[6.0, 1.0, 0.0]"))
     result = run("evaluate", "--object", RECT, "--task", str(f))
     assert result.exit_code == 1
-    line = _error_line(result)
+    line = error_line(result)
     assert "far.yaml" in line and "no (candidate, branch) pair is feasible" in line and "unreachable" in line
 
 
@@ -211,14 +203,14 @@ def test_empty_and_wrong_header_candidates(tmp_path):
     for f, needle in ((empty, "empty candidate list"), (wrong, "expected 'rx,ry' or 'rx,ry,rz'")):
         result = run("evaluate", "--object", RECT, "--candidates", str(f))
         assert result.exit_code == 1
-        assert str(f) in _error_line(result) and needle in _error_line(result)
+        assert str(f) in error_line(result) and needle in error_line(result)
 
 
 def test_output_directory_missing_leaves_nothing(tmp_path):
     """An --out into a missing directory fails cleanly (no partial file)."""
     result = run("evaluate", "--object", RECT, "--out", str(tmp_path / "no" / "r.csv"))
     assert result.exit_code == 2
-    assert "does not exist" in _error_line(result)
+    assert "does not exist" in error_line(result)
     assert not (tmp_path / "no").exists()
 
 

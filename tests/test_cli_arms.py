@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, error_line
 from typer.testing import CliRunner
 
 from mag.cli import app
@@ -18,13 +18,6 @@ RECT = str(ROOT / "objects" / "rectangle.yaml")
 
 def run(*args: str):
     return runner.invoke(app, list(args))
-
-
-def _error_line(result) -> str:
-    text = (result.stderr if hasattr(result, "stderr") else result.output).strip()
-    lines = [ln for ln in text.splitlines() if ln.strip()]
-    assert len(lines) == 1, text
-    return lines[0]
 
 
 @pytest.mark.parametrize("robot", ["panda", "ur5"])
@@ -90,7 +83,7 @@ def test_unknown_robot_name_lists_valid_names():
     """An unknown robot name is a usage error listing the valid names."""
     result = run("evaluate", "--robot", "pandas", "--object", BOX, "--task", SPATIAL)
     assert result.exit_code == 2
-    line = _error_line(result)
+    line = error_line(result)
     assert "unknown robot 'pandas'" in line and "panda, ur3, ur5" in line
 
 
@@ -98,7 +91,7 @@ def test_unknown_ee_frame_option():
     """--ee-frame with an unknown name lists the valid frames."""
     result = run("evaluate", "--robot", "ur5", "--ee-frame", "flange", "--object", BOX, "--task", SPATIAL)
     assert result.exit_code == 1
-    line = _error_line(result)
+    line = error_line(result)
     assert "unknown frame 'flange'" in line and "tool0" in line
 
 
@@ -111,29 +104,29 @@ def test_floating_base_rejected(tmp_path):
         '<joint name="free" type="floating"><parent link="world"/><child link="body"/></joint></robot>')
     result = run("evaluate", "--robot", str(urdf), "--object", BOX, "--task", SPATIAL)
     assert result.exit_code == 1
-    assert "floating base" in _error_line(result)
+    assert "floating base" in error_line(result)
 
 
 def test_missing_and_malformed_urdf_inspect(tmp_path):
     """inspect on a missing or malformed URDF gives one line naming the file."""
     result = run("inspect", str(tmp_path / "none.urdf"))
-    assert result.exit_code == 1 and "file not found" in _error_line(result)
+    assert result.exit_code == 1 and "file not found" in error_line(result)
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'>")
     result = run("inspect", str(bad))
-    assert result.exit_code == 1 and "bad.urdf" in _error_line(result)
+    assert result.exit_code == 1 and "bad.urdf" in error_line(result)
 
 
 def test_spatial_task_on_too_few_joints():
     """A spatial task on the 3R arm is an error, not D = 0 everywhere."""
     result = run("evaluate", "--robot", "planar_3r", "--object", BOX, "--task", SPATIAL)
     assert result.exit_code == 1
-    assert "expected an arm with at least 6" in _error_line(result)
+    assert "expected an arm with at least 6" in error_line(result)
 
 
 def test_bad_tcp_and_lock_options():
     """Malformed --tcp and --lock values are usage errors."""
     result = run("evaluate", "--robot", "ur5", "--tcp", "0,0", "--object", BOX, "--task", SPATIAL)
-    assert result.exit_code == 2 and "--tcp" in _error_line(result)
+    assert result.exit_code == 2 and "--tcp" in error_line(result)
     result = run("evaluate", "--robot", "panda", "--lock", "panda_joint7", "--object", BOX, "--task", SPATIAL)
-    assert result.exit_code == 2 and "JOINT=VALUE" in _error_line(result)
+    assert result.exit_code == 2 and "JOINT=VALUE" in error_line(result)

@@ -1,0 +1,22 @@
+"""Small array helpers shared by the records and the maths (no Pinocchio)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def readonly(a: ArrayLike) -> NDArray[np.float64]:
+    """A float copy of ``a`` that cannot be written (frozen dataclasses are only shallowly frozen)."""
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+def skew(r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 3, 3) cross-product matrices ``[r]x`` of (..., 3) vectors."""
+    out = np.zeros(r.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -r[..., 2], r[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = r[..., 2], -r[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -r[..., 1], r[..., 0]
+    return out
