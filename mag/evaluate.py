@@ -92,6 +92,9 @@ def evaluate(
     if robot.nv < m:
         raise TaskError(f"a {space.value} task constrains {m} task-space rows but {robot.name} has {robot.nv} "
                         f"joints; expected an arm with at least {m}", source=task.source or task.name)
+    if robot.task_space is TaskSpace.PLANAR and space is TaskSpace.SPATIAL:
+        raise TaskError(f"{robot.name} works in the x-y plane (its sidecar says task_space: planar); expected a "
+                        "planar task", source=task.source or task.name, field="space")
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress)

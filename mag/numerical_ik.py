@@ -104,30 +104,41 @@ class NumericalIK(PerPathSolver):
                         posture: NDArray[np.float64], scale: NDArray[np.float64]
                         ) -> tuple[NDArray[np.float64], bool]:
         """Slide a redundant arm's solution along its self-motion to the nearest local minimum of
-        ``sum(((q - posture) / scale)^2)`` while reaching ``target``.
+        ``c(q) = sum(((q - posture) / scale)^2)`` while reaching ``target``.
 
         Projected gradient in the metric ``W = diag(1 / scale^2)``: ``dq = -0.5 N_W (q - posture)``
-        with ``N_W = I - W^-1 J^T (J W^-1 J^T)^-1 J`` (steps capped at 0.2 rad), each followed by a
-        DLS correction back onto the target. Converged when the step is below 1e-10; a start that does
-        not converge within 200 steps is dropped (so branches do not depend on where a start stopped).
+        with ``N_W = I - W^-1 J^T (J W^-1 J^T)^-1 J``, each step (at most 0.1 rad, halved until the
+        corrected point lowers c) followed by a DLS correction back onto the target. Converged when
+        the step is below 1e-9 rad; a start that does not converge within 300 steps is dropped (so
+        branches do not depend on where a start stopped).
         """
         model = robot.model
         W_inv = scale**2
-        q = self._wrapped(robot, q)
-        for _ in range(200):
-            q, ok = self.solve(robot, q, target, rows)
-            if not ok:
-                return q, False
+
+        def cost(x: NDArray[np.float64]) -> float:
+            return float(np.sum((pin.difference(model, posture, x) / scale) ** 2))
+
+        q, ok = self.solve(robot, self._wrapped(robot, q), target, rows)
+        if not ok:
+            return q, False
+        for _ in range(300):
             J = pin.computeFrameJacobian(model, robot.data, q, robot.ee_frame_id, LWA)[rows]
             JW = J * W_inv
             d = pin.difference(model, posture, q)
             dq = -0.5 * (d - JW.T @ np.linalg.solve(JW @ J.T, J @ d))
             size = float(np.max(np.abs(dq)))
-            if size < 1e-10:
+            if size < 1e-9:
                 return q, True
-            if size > 0.2:
-                dq *= 0.2 / size
-            q = pin.integrate(model, q, dq)
+            step = dq * min(1.0, 0.1 / size)
+            c0 = cost(q)
+            for _attempt in range(8):
+                q_try, ok = self.solve(robot, pin.integrate(model, q, step), target, rows)
+                if ok and cost(q_try) < c0:
+                    q = q_try
+                    break
+                step = 0.5 * step
+            else:
+                return q, size < 1e-6
         return q, False
 
     def _wrapped(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -42,7 +42,8 @@ class Robot:
         ee_frame_id: Its Pinocchio frame id.
         payload_joint: Joint whose body carries the grasped object (parent of the tool frame).
         arm_inertia: The arm's own inertia of that body (kept to undo payloads).
-        task_space: Default task space for planar or spatial tasks.
+        task_space: Task space the arm works in: ``planar`` arms (sidecar) accept planar tasks only;
+            ``spatial`` (default) arms accept either.
         ik: IK solver kind.
         source: URDF path.
         base_in_world: Placement of the arm's base (its root joints' parent) in the world.

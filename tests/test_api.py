@@ -71,3 +71,10 @@ def test_unit_lc_changes_only_c(arm, objects, paper_task, paper_results):
     np.testing.assert_allclose(ev.D, ref.D)
     np.testing.assert_allclose(ev.R, ref.R)
     assert not np.allclose(ev.C, ref.C)
+
+
+def test_planar_sidecar_refuses_spatial_tasks():
+    """An arm declared planar (sidecar task_space: planar) refuses a spatial task, naming the reason."""
+    xarm = mag.load_robot_by_name_or_path("xarm7", mag.RobotOptions(task_space=mag.TaskSpace.PLANAR))
+    with pytest.raises(TaskError, match="works in the x-y plane"):
+        mag.evaluate(xarm, "objects/box.yaml", "tasks/spatial_line.yaml")

@@ -223,3 +223,30 @@ def test_console_script_installed():
     assert exe is not None
     done = subprocess.run([exe, "version"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == mag_version
+
+
+def test_progress_bar_only_on_a_terminal_after_the_delay(monkeypatch):
+    """The progress bar stays off when quiet or not on a terminal, and starts after its delay on one."""
+    import io
+
+    from mag.cli import DelayedProgress
+
+    assert not DelayedProgress("x", quiet=True).enabled
+    monkeypatch.setattr("sys.stderr", io.StringIO())
+    off = DelayedProgress("x")
+    off(1, 2)
+    assert not off.enabled and off.bar is None
+
+    class FakeTTY(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr("sys.stderr", FakeTTY())
+    slow = DelayedProgress("x", delay=3600.0)
+    slow(1, 10)
+    assert slow.enabled and slow.bar is None  # not yet: evaluation shorter than the delay
+    now = DelayedProgress("x", delay=0.0)
+    now(3, 10)
+    assert now.bar is not None and now.bar.tasks[0].completed == 3
+    now.close()
+    assert now.bar is None
