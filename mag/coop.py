@@ -22,7 +22,7 @@ from mag.exceptions import TaskError, UsageError
 from mag.ik import solver_for
 from mag.indices import grasp_matrix, inverse_condition_number
 from mag.kinematics import ee_trajectories
-from mag.results import _fmt, _fmt_pos
+from mag.results import RankedResult, _fmt, _fmt_pos
 from mag.scene import LoadSharing, Scene
 from mag.scoring import ZERO, Weights, mag_index, parse_weights, rank_feasible, time_average
 from mag.series import PairSeries, pair_series
@@ -33,7 +33,7 @@ CHUNK = 4096
 
 
 @dataclass(frozen=True)
-class CoopEvaluation:
+class CoopEvaluation(RankedResult):
     """MAG of T cooperative grasps (ordered tuples of candidates, one branch per arm) of n arms.
 
     Attributes:
@@ -74,25 +74,10 @@ class CoopEvaluation:
     outline: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
 
-    def __len__(self) -> int:
-        """Number of tuples."""
-        return len(self.ids)
-
     @property
     def n_arms(self) -> int:
         """Number of arms."""
         return len(self.arm_names)
-
-    def ranking(self) -> NDArray[np.int64]:
-        """Indices of feasible tuples, best MAG first (ties by enumeration order)."""
-        return rank_feasible(self.feasible, self.MAG)
-
-    def best(self) -> int:
-        """Index of the best tuple."""
-        r = self.ranking()
-        if r.size == 0:
-            raise ValueError("no feasible tuple")
-        return int(r[0])
 
     def label(self, i: int) -> tuple[str, str]:
         """``("12|40", "positive|negative")`` of tuple ``i``."""

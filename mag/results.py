@@ -27,8 +27,31 @@ def _fmt(x: float) -> str:
     return "" if not np.isfinite(x) else repr(float(x))
 
 
+class RankedResult:
+    """Ranking shared by single-arm and cooperative results (needs ``feasible``, ``MAG`` and ``ids``)."""
+
+    feasible: NDArray[np.bool_]
+    MAG: NDArray[np.float64]
+    ids: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        """Number of scored rows (pairs or tuples)."""
+        return len(self.ids)
+
+    def ranking(self) -> NDArray[np.int64]:
+        """Indices of the feasible rows, best MAG first (ties: enumeration order)."""
+        return rank_feasible(self.feasible, self.MAG)
+
+    def best(self) -> int:
+        """Index of the best row (highest MAG)."""
+        ranked = self.ranking()
+        if ranked.size == 0:
+            raise ValueError("no feasible row")
+        return int(ranked[0])
+
+
 @dataclass(frozen=True)
-class Evaluation:
+class Evaluation(RankedResult):
     """MAG results of every (candidate, branch) pair, N pairs over K samples.
 
     Pair arrays (length N) are in candidate order, then branch order. Per-sample arrays are
@@ -76,21 +99,6 @@ class Evaluation:
     max_tau_ratio: NDArray[np.float64]
     max_qd_ratio: NDArray[np.float64]
     saturated: NDArray[np.bool_]
-
-    def __len__(self) -> int:
-        """Number of (candidate, branch) pairs."""
-        return len(self.ids)
-
-    def ranking(self) -> NDArray[np.int64]:
-        """Indices of the feasible pairs, best MAG first (ties: lower id, then branch order)."""
-        return rank_feasible(self.feasible, self.MAG)
-
-    def best(self) -> int:
-        """Index of the best pair (highest MAG)."""
-        ranked = self.ranking()
-        if ranked.size == 0:
-            raise ValueError("no feasible pair")
-        return int(ranked[0])
 
     def row(self, i: int) -> dict[str, object]:
         """Pair ``i`` as a plain dict with the CSV columns."""
