@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -38,8 +38,8 @@ class DelayedProgress:
         self.label = label
         self.delay = delay
         self.start = time.monotonic()
-        self.bar = None
-        self.task = None
+        self.bar: Any = None
+        self.task: Any = None
 
     def __call__(self, done: int, total: int) -> None:
         """Report progress; starts the bar once the delay has passed."""
@@ -76,7 +76,7 @@ def format_ranking(ev: Evaluation, top: int = 10) -> str:
     shown = ranked if top <= 0 else ranked[:top]
     w = ev.weights
     lines = [
-        f"{ev.object} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
+        f"{ev.object_name} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
         f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
         f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
         f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}",
@@ -418,4 +418,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

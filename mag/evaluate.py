@@ -33,7 +33,7 @@ def _as_task(task: Task | str | Path) -> Task:
     return task if isinstance(task, Task) else load_task(resolve(task))
 
 
-def check_lc(lc: LcOption) -> LcOption:
+def check_lc(lc: LcOption | str) -> LcOption:
     """Validate the characteristic length option."""
     if isinstance(lc, str):
         if lc.strip().lower() == "unit":
@@ -116,7 +116,7 @@ def evaluate(
     picked = [cands[i] for i in series.candidate_index]
     return Evaluation(
         robot=robot.name,
-        object=obj.name,
+        object_name=obj.name,
         task=task.name,
         weights=w,
         lc=lc,

@@ -87,7 +87,7 @@ def grasp_map(ev: Evaluation, obj: GraspObject, *, branches: Sequence[str] | Non
     fig = Figure(figsize=(5.2 * len(names), 4.2))
     axes = fig.subplots(1, len(names), squeeze=False)
     for ax, b in zip(axes[0], names, strict=True):
-        _map_panel(ax, ev, obj, vals, b, show_ids, f"{ev.object}: {label}, branch {b}", fig, label)
+        _map_panel(ax, ev, obj, vals, b, show_ids, f"{ev.object_name}: {label}, branch {b}", fig, label)
     fig.suptitle(f"Object grasping map, {ev.robot}, task {ev.task}")
     fig.tight_layout()
     return fig
@@ -110,7 +110,7 @@ def index_comparison(ev: Evaluation, *, branches: Sequence[str] | None = None) -
                         label=f"best {key} (id {ids[k]})")
         ax.set_xlabel("candidate id")
         ax.set_ylabel("index")
-        ax.set_title(f"{ev.object}: indices per candidate, branch {b}")
+        ax.set_title(f"{ev.object_name}: indices per candidate, branch {b}")
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -131,7 +131,7 @@ def weights_maps(ev: Evaluation, obj: GraspObject, weights: Sequence[Weights | t
             label = f"MAG {w.w1:g},{w.w2:g},{w.w3:g}"
             _map_panel(axes[r, c], ev, obj, values, b, False, f"W = ({w.w1:g}, {w.w2:g}, {w.w3:g}), {b}", fig,
                        label)
-    fig.suptitle(f"{ev.object}: the best grasp moves with the weights")
+    fig.suptitle(f"{ev.object_name}: the best grasp moves with the weights")
     fig.tight_layout()
     return fig
 
@@ -167,7 +167,7 @@ def time_series(ev: Evaluation, index: int) -> Figure:
         a.set_xlabel("t [s]")
     for a in axes.ravel():
         a.grid(alpha=0.3)
-    fig.suptitle(f"{ev.object}: candidate {ev.ids[index]}, branch {ev.branches[index]} "
+    fig.suptitle(f"{ev.object_name}: candidate {ev.ids[index]}, branch {ev.branches[index]} "
                  f"(C {ev.C[index]:.3f}, D {ev.D[index]:.3f}, R {ev.R[index]:.3f}, MAG {ev.MAG[index]:.3f})")
     fig.tight_layout()
     return fig
@@ -230,7 +230,7 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, i
     if not planar:
         ax.set_zlabel("z [m]")
     ax.legend(fontsize=8)
-    ax.set_title(f"{ev.robot} holding {ev.object}: candidate {ev.ids[index]}, branch {ev.branches[index]}")
+    ax.set_title(f"{ev.robot} holding {ev.object_name}: candidate {ev.ids[index]}, branch {ev.branches[index]}")
     fig.tight_layout()
     return fig
 

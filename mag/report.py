@@ -40,7 +40,7 @@ def section5_facts(ev: Evaluation) -> list[dict[str, object]]:
         com = int(np.flatnonzero(sub.is_com)[0])
         kin = sub.reweight("kinematic")
         out.append({
-            "object": ev.object, "branch": b,
+            "object": ev.object_name, "branch": b,
             "com_rank": int(np.flatnonzero(order == com)[0]) + 1,
             "margin": float(sub.MAG[order[0]] - sub.MAG[order[1]]),
             "best_D": int(sub.ids[int(np.argmax(sub.D))]), "best_R": int(sub.ids[int(np.argmax(sub.R))]),

@@ -58,7 +58,7 @@ class Evaluation(RankedResult):
     (N, K[, nv]) and NaN for infeasible pairs.
 
     Attributes:
-        robot: Robot name. object: Object name. task: Task name.
+        robot: Robot name. object_name: Object name. task: Task name.
         weights: Weights used for ``MAG``. lc: Characteristic length [m] or ``"unit"``.
         t: (K,) sample times [s].
         ids: (N,) candidate ids. is_com: (N,) True for the COM candidate.
@@ -73,7 +73,7 @@ class Evaluation(RankedResult):
     """
 
     robot: str
-    object: str
+    object_name: str
     task: str
     weights: Weights
     lc: float | str
