@@ -174,8 +174,9 @@ def evaluate_cmd(
         None, "--candidates", help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
         "Default: a grid at <= 0.1 m pitch over the outline, plus the COM."),
     out: Optional[Path] = typer.Option(
-        None, "--out", help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG. With several "
-        "objects, one file per object: <stem>_<object>.csv."),
+        None, "--out", help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
+        "max_tau_ratio,max_qd_ratio,saturated and the grasp quaternion. With several objects, one file per "
+        "object: <stem>_<object>.csv."),
     trace: Optional[Path] = typer.Option(
         None, "--trace", help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
         "D, P [W] per candidate and branch."),

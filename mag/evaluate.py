@@ -124,6 +124,7 @@ def evaluate(
         ids=np.array([c.id for c in picked], dtype=np.int64),
         is_com=np.array([c.is_com for c in picked], dtype=bool),
         r_p=np.array([c.r_p for c in picked]).reshape(len(picked), 3),
+        R_g=np.array([c.R_g for c in picked]).reshape(len(picked), 3, 3),
         branches=series.branches,
         feasible=feasible,
         reasons=reasons.astype(str),

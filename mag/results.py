@@ -8,13 +8,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
-                  "max_tau_ratio", "max_qd_ratio", "saturated")
+                  "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw")
+
+
+def grasp_quaternion(R: NDArray[np.float64]) -> list[str]:
+    """``qx, qy, qz, qw`` of a grasp orientation, as CSV strings."""
+    q = pin.Quaternion(np.asarray(R, dtype=float)).coeffs()  # x, y, z, w
+    return [repr(round(float(v), 15) + 0.0) for v in q]
 
 
 def _fmt_pos(x: float) -> str:
@@ -63,6 +70,7 @@ class Evaluation(RankedResult):
         t: (K,) sample times [s].
         ids: (N,) candidate ids. is_com: (N,) True for the COM candidate.
         r_p: (N, 3) grasp points in the object frame [m].
+        R_g: (N, 3, 3) EE orientation relative to the object at each grasp.
         branches: (N,) branch names. feasible: (N,). reasons: (N,) "" for feasible pairs.
         C, D, R, MAG: (N,) indices in [0, 1] (NaN when infeasible).
         q, qd, qdd, tau: (N, K, nq|nv) joint path [rad], rates [rad/s, rad/s^2], torques [N m].
@@ -81,6 +89,7 @@ class Evaluation(RankedResult):
     ids: NDArray[np.int64]
     is_com: NDArray[np.bool_]
     r_p: NDArray[np.float64]
+    R_g: NDArray[np.float64]
     branches: NDArray[np.str_]
     feasible: NDArray[np.bool_]
     reasons: NDArray[np.str_]
@@ -168,7 +177,8 @@ class Evaluation(RankedResult):
 
     def to_csv(self, path: str | Path) -> None:
         """Write one row per pair (atomic): ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` then
-        ``max_tau_ratio,max_qd_ratio,saturated``.
+        ``max_tau_ratio,max_qd_ratio,saturated`` and the grasp orientation ``grasp_qx..grasp_qw``
+        (EE relative to the object; the object is fused at ``-R_g^T r_p`` in the tool frame).
 
         Grasp points in [m] (object frame) rounded to 1e-12; infeasible rows keep their reason and
         leave the indices empty.
@@ -182,27 +192,31 @@ class Evaluation(RankedResult):
                     self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
                     _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
                     _fmt(self.max_tau_ratio[i]), _fmt(self.max_qd_ratio[i]),
-                    "true" if self.saturated[i] else "false",
+                    "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
                 ])
 
     def trace_to_csv(self, path: str | Path) -> None:
         """Write the per-sample values, one row per (pair, sample) (atomic).
 
-        Columns: ``id, branch, k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s],
-        ``qdd_<joint>`` [rad/s^2], ``tau_<joint>`` [N m], ``CN``, ``D``, ``P`` [W].
+        Columns: ``id, branch, feasible``, the grasp ``rx, ry, rz`` [m] and ``grasp_qx..grasp_qw``,
+        ``k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s], ``qdd_<joint>`` [rad/s^2],
+        ``tau_<joint>`` [N m] (RNEA with the object fused to the last link, armature and task gravity),
+        ``CN``, ``D``, ``P`` [W].
         """
         nq, nv = self.q.shape[-1], self.qd.shape[-1]
         qn = list(self.joint_names) if nq == nv else [str(i) for i in range(nq)]
         vn = list(self.joint_names)
-        header = (["id", "branch", "feasible", "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
+        header = (["id", "branch", "feasible", "rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
+                   "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
                   + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"])
         with atomic_text(path) as fh:
             w = csv.writer(fh, lineterminator="\n")
             w.writerow(header)
             for i in range(len(self)):
                 feas = "true" if self.feasible[i] else "false"
+                grasp = [_fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
                 for k, tk in enumerate(self.t):
                     vals = np.concatenate([self.q[i, k], self.qd[i, k], self.qdd[i, k], self.tau[i, k],
                                            [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
-                    w.writerow([int(self.ids[i]), self.branches[i], feas, k, repr(float(tk))]
+                    w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
                                + [_fmt(v) for v in vals])

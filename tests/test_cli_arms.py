@@ -130,3 +130,34 @@ def test_bad_tcp_and_lock_options():
     assert result.exit_code == 2 and "--tcp" in error_line(result)
     result = run("evaluate", "--robot", "panda", "--lock", "panda_joint7", "--object", BOX, "--task", SPATIAL)
     assert result.exit_code == 2 and "JOINT=VALUE" in error_line(result)
+
+
+def test_trace_describes_its_own_dynamics(tmp_path):
+    """From the trace alone (grasp point and orientation, q, qd, qdd) Pinocchio's RNEA with the box fused
+    at -R_g^T r_p and the task gravity gives the traced torques."""
+    import numpy as np
+    import pinocchio as pin
+
+    import mag
+    from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
+
+    trace = tmp_path / "t.csv"
+    result = run("evaluate", "--robot", "ur5", "--object", BOX, "--task", SPATIAL, "--trace", str(trace))
+    assert result.exit_code == 0, result.output
+    rows = [r for r in csv.DictReader(trace.open()) if r["feasible"] == "true"][::97]
+    assert rows
+    robot = load_robot_by_name_or_path("ur5")
+    box = mag.load_object(BOX)
+    names = robot.joint_names
+    robot.model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    data = robot.model.createData()
+    try:
+        for r in rows:
+            r_p = np.array([float(r[k]) for k in ("rx", "ry", "rz")])
+            qx, qy, qz, qw = (float(r[k]) for k in ("grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw"))
+            R_g = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
+            set_payload(robot, box.mass, -R_g.T @ r_p, R_g.T @ box.inertia @ R_g)
+            q, qd, qdd, tau = (np.array([float(r[f"{p}_{n}"]) for n in names]) for p in ("q", "qd", "qdd", "tau"))
+            np.testing.assert_allclose(pin.rnea(robot.model, data, q, qd, qdd), tau, atol=1e-9)
+    finally:
+        clear_payload(robot)
