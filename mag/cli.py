@@ -9,7 +9,7 @@ from typing import Any, Optional
 import typer
 
 from mag.candidates import read_candidates_csv
-from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task, resolve
+from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
 from mag.evaluate import check_lc, evaluate
 from mag.exceptions import MagError, UsageError
 from mag.objects import load_object
@@ -224,8 +224,8 @@ def evaluate_cmd(
         lc_value = check_lc(lc)
         opts = robot_options(ee_frame, tcp, base, lock, armature)
         robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), opts)
-        task_model = load_task(resolve(task) if task else paper_task())
-        paths = [resolve(o) for o in object_] if object_ else [paper_object(n) for n in PAPER_OBJECTS]
+        task_model = load_task(task if task else paper_task())
+        paths = list(object_) if object_ else [paper_object(n) for n in PAPER_OBJECTS]
         objects = [load_object(p) for p in paths]
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
@@ -332,9 +332,9 @@ def map_cmd(
 
             raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
         robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
-        obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else resolve(object_)
+        obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else object_
         obj = load_object(obj_path)
-        task_model = load_task(resolve(task) if task else paper_task())
+        task_model = load_task(task if task else paper_task())
         bar = DelayedProgress(f"{obj.name}: IK", quiet)
         try:
             ev = evaluate(robot_model, obj, task_model, weights=parse_weights(weights), lc=check_lc(lc),

@@ -319,19 +319,18 @@ def evaluate_scene(
     wrench = object_wrench(obj.mass, obj.inertia, path, task.gravity)
     if sharing is LoadSharing.MIN_NORM:
 
-        def powers(block: NDArray[np.int64]) -> list[NDArray[np.float64]]:
+        # Each arm's power depends on the whole tuple: (feasible tuples, K) per arm, computed in chunks
+        # (the torques are the large intermediate), then normalised by its maximum over the tuples.
+        powers = [np.empty((len(ft), K)) for _ in range(n)]
+        for s0 in range(0, len(ft), CHUNK):
+            block = ft[s0:s0 + CHUNK]
             taus = _min_norm_torques(tuple(series), block, r_world, wrench, space)
-            return [np.abs(tau * series[a].qd[block[:, a]]).sum(axis=-1) for a, tau in enumerate(taus)]
-
-        P_max = [np.zeros(K) for _ in range(n)]
-        for s0 in range(0, len(ft), CHUNK):
-            for a, P in enumerate(powers(ft[s0:s0 + CHUNK])):
-                P_max[a] = np.maximum(P_max[a], P.max(axis=0))
-        for s0 in range(0, len(ft), CHUNK):
-            for a, P in enumerate(powers(ft[s0:s0 + CHUNK])):
-                Pz = P_max[a] <= ZERO
-                p = np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max[a]))
-                R_terms[s0:s0 + CHUNK] += time_average(p, path.t)
+            for a, tau in enumerate(taus):
+                powers[a][s0:s0 + CHUNK] = np.abs(tau * series[a].qd[block[:, a]]).sum(axis=-1)
+        for P in powers:
+            P_max = P.max(axis=0)
+            Pz = P_max <= ZERO
+            R_terms += time_average(np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max)), path.t)
 
     D = np.full(len(tuples), np.nan)
     R = np.full(len(tuples), np.nan)

@@ -9,28 +9,27 @@ from pathlib import Path
 import numpy as np
 
 from mag.candidates import Candidate, default_candidates
-from mag.data import resolve
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
 from mag.indices import LcOption
 from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
-from mag.robot import Robot, load_robot
+from mag.robot import Robot, load_robot_by_name_or_path
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, time_average
 from mag.series import actuator_limits, pair_series
 from mag.task import Task, TaskSpace, load_task
 
 
 def _as_robot(robot: Robot | str | Path) -> Robot:
-    return robot if isinstance(robot, Robot) else load_robot(resolve(robot))
+    return robot if isinstance(robot, Robot) else load_robot_by_name_or_path(robot)
 
 
 def _as_object(obj: GraspObject | str | Path) -> GraspObject:
-    return obj if isinstance(obj, GraspObject) else load_object(resolve(obj))
+    return obj if isinstance(obj, GraspObject) else load_object(obj)
 
 
 def _as_task(task: Task | str | Path) -> Task:
-    return task if isinstance(task, Task) else load_task(resolve(task))
+    return task if isinstance(task, Task) else load_task(task)
 
 
 def check_lc(lc: LcOption | str) -> LcOption:
@@ -62,7 +61,7 @@ def evaluate(
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
     Args:
-        robot: A loaded :class:`~mag.robot.Robot` or a URDF path (sidecar next to it).
+        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name.
         obj: A :class:`~mag.objects.GraspObject` or an object YAML path.
         task: A :class:`~mag.task.Task` or a task YAML path.
         candidates: Grasp candidates (default: the spec's grid at 0.1 m pitch).

@@ -8,20 +8,18 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from mag.data import resolve
 from mag.exceptions import InputFileError
 from mag.robot import Robot, RobotOptions, check_urdf_xml, load_robot_by_name_or_path
 
 
 def urdf_path_of(spec: str) -> Path:
     """The URDF file behind a path or a robot name."""
-    path = resolve(spec)
-    if path.is_file() or str(spec).lower().endswith(".urdf") or "/" in str(spec):
-        check_urdf_xml(path)
-        return path
-    from mag.robot_library import resolve_named_robot
+    from mag.robot_library import urdf_for
 
-    return resolve_named_robot(spec)[0]
+    path, entry = urdf_for(spec)
+    if entry is None:
+        check_urdf_xml(path)
+    return path
 
 
 def urdf_warnings(path: Path) -> list[str]:

@@ -13,7 +13,8 @@ means the branch is lost.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -25,22 +26,26 @@ from mag.robot import Robot
 from mag.task import TaskSpace
 
 
-def _revolute_joints(model: pin.Model) -> list[int]:
-    """Ids of the bounded 1-DoF revolute joints (2 pi periodic angles)."""
-    return [j for j in range(1, model.njoints)
-            if model.nqs[j] == 1 and model.joints[j].shortname().startswith("JointModelR")]
+class JointMasks(NamedTuple):
+    """Coordinate masks of a model: bounded revolute angles (2 pi periodic) and 1-DoF joints."""
+
+    revolute_q: NDArray[np.bool_]
+    revolute_v: NDArray[np.bool_]
+    one_dof_q: NDArray[np.bool_]
 
 
-def _q_mask(model: pin.Model, joints: list[int]) -> NDArray[np.bool_]:
-    mask = np.zeros(model.nq, dtype=bool)
-    mask[[model.idx_qs[j] for j in joints]] = True
-    return mask
-
-
-def _v_mask(model: pin.Model, joints: list[int]) -> NDArray[np.bool_]:
-    mask = np.zeros(model.nv, dtype=bool)
-    mask[[model.idx_vs[j] for j in joints]] = True
-    return mask
+def joint_masks(model: pin.Model) -> JointMasks:
+    """The :class:`JointMasks` of ``model``."""
+    rev = [j for j in range(1, model.njoints)
+           if model.nqs[j] == 1 and model.joints[j].shortname().startswith("JointModelR")]
+    one = [j for j in range(1, model.njoints) if model.nqs[j] == 1]
+    masks = []
+    for size, index, joints in ((model.nq, model.idx_qs, rev), (model.nv, model.idx_vs, rev),
+                                (model.nq, model.idx_qs, one)):
+        m = np.zeros(size, dtype=bool)
+        m[[index[j] for j in joints]] = True
+        masks.append(m)
+    return JointMasks(*masks)
 
 
 @dataclass
@@ -69,6 +74,13 @@ class NumericalIK(PerPathSolver):
     jump_tolerance: float = 1e-2
     substeps: int = 1
     max_branches: int = 16
+    _masks: tuple[int, JointMasks] | None = field(default=None, init=False, repr=False, compare=False)
+
+    def masks(self, robot: Robot) -> JointMasks:
+        """Joint masks of ``robot`` (computed once per model)."""
+        if self._masks is None or self._masks[0] != id(robot.model):
+            self._masks = (id(robot.model), joint_masks(robot.model))
+        return self._masks[1]
 
     # ------------------------------------------------------------------ solving
     def _error(self, robot: Robot, q: NDArray[np.float64], target: pin.SE3, rows: list[int]
@@ -143,7 +155,7 @@ class NumericalIK(PerPathSolver):
 
     def _wrapped(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Revolute angles wrapped into (-pi, pi]."""
-        mask = _q_mask(robot.model, _revolute_joints(robot.model))
+        mask = self.masks(robot).revolute_q
         q = q.copy()
         q[mask] = np.pi - np.mod(np.pi - q[mask], 2 * np.pi)
         return q
@@ -172,23 +184,22 @@ class NumericalIK(PerPathSolver):
     def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits); None if impossible."""
         model = robot.model
-        mask = _q_mask(model, _revolute_joints(model))
-        q = q.copy()
-        q[mask] = np.pi - np.mod(np.pi - q[mask], 2 * np.pi)
+        masks = self.masks(robot)
+        mask = masks.revolute_q
+        q = self._wrapped(robot, q)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
         for i in np.flatnonzero(mask):
             if q[i] < lo[i]:
                 q[i] += 2 * np.pi * np.ceil((lo[i] - q[i]) / (2 * np.pi))
             elif q[i] > hi[i]:
                 q[i] -= 2 * np.pi * np.ceil((q[i] - hi[i]) / (2 * np.pi))
-        one_dof = _q_mask(model, [j for j in range(1, model.njoints) if model.nqs[j] == 1])
-        if np.any(one_dof & ((q < lo - 1e-12) | (q > hi + 1e-12))):
+        if np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12))):
             return None
         return q
 
     def _distance(self, robot: Robot, a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
         d = pin.difference(robot.model, a, b)
-        mask_v = _v_mask(robot.model, _revolute_joints(robot.model))
+        mask_v = self.masks(robot).revolute_v
         d[mask_v] = np.pi - np.mod(np.pi - d[mask_v], 2 * np.pi)
         return float(np.max(np.abs(d)))
 

@@ -131,22 +131,6 @@ def check_urdf_xml(path: Path) -> None:
         raise InputFileError("no <link> element; expected a URDF robot", source=path)
 
 
-def _check_inertias(model: pin.Model, path: Path) -> None:
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        name = str(model.names[j])
-        if inertia.mass < 0.0 or not np.isfinite(inertia.mass):
-            raise ModelError(f"mass {inertia.mass}; expected >= 0 kg", source=path, field=f"body of joint {name}")
-        if inertia.mass > 0.0:
-            eig = np.linalg.eigvalsh(np.asarray(inertia.inertia))
-            if eig[0] < -1e-12:
-                raise ModelError(
-                    f"inertia eigenvalues {np.round(eig, 9).tolist()}; expected positive semi-definite kg m^2",
-                    source=path,
-                    field=f"body of joint {name}",
-                )
-
-
 def _check_link_inertials(path: Path) -> list[str]:
     """Check each <inertial> for a negative mass or an inertia with a negative principal moment.
 
@@ -315,7 +299,6 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
             raise ModelError(f"joint {model.names[j]!r} is a {model.joints[j].shortname()[10:]} joint (floating "
                              "base); expected a fixed-base serial arm", source=urdf, field="joint")
-    _check_inertias(model, urdf)
     warnings: list[str] = list(inertial_warnings)
 
     ee_name = opts.ee_frame or _default_ee_frame(model)
@@ -384,13 +367,11 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
     is not an existing file and has no ``.urdf`` suffix is looked up by name, with the named
     robot's default tool frame unless ``options`` or a sidecar names another.
     """
-    from mag.data import resolve
-    from mag.robot_library import resolve_named_robot
+    from mag.robot_library import urdf_for
 
-    path = resolve(spec)
-    if path.is_file() or str(spec).lower().endswith(".urdf") or "/" in str(spec):
-        return load_robot(path, options)
-    urdf, entry = resolve_named_robot(str(spec))
+    urdf, entry = urdf_for(spec)
+    if entry is None:
+        return load_robot(urdf, options)
     opts = options or RobotOptions()
     sidecar = sidecar_path(urdf)
     if opts.ee_frame is None and not (sidecar.is_file() and read_sidecar(sidecar).ee_frame):

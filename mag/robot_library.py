@@ -69,6 +69,20 @@ def example_robot_data_root() -> Path | None:
     return None
 
 
+def urdf_for(spec: str | Path) -> tuple[Path, NamedRobot | None]:
+    """The URDF behind ``spec`` and its named-robot record (None for a path).
+
+    ``spec`` is a path when it exists (relative to the working directory, then to mag's data),
+    ends in ``.urdf`` or contains a ``/``; otherwise it is a robot name.
+    """
+    from mag.data import resolve
+
+    path = resolve(spec)
+    if path.is_file() or str(spec).lower().endswith(".urdf") or "/" in str(spec):
+        return path, None
+    return resolve_named_robot(str(spec))
+
+
 def resolve_named_robot(name: str) -> tuple[Path, NamedRobot]:
     """URDF path and record of a named robot.
 

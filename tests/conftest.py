@@ -14,6 +14,15 @@ DATA = Path(__file__).resolve().parent / "data"
 PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
 
 
+def run_cli(*args: str):
+    """Invoke the `mag` CLI in-process (typer's CliRunner) with these arguments."""
+    from typer.testing import CliRunner
+
+    from mag.cli import app
+
+    return CliRunner().invoke(app, list(args))
+
+
 def error_line(result) -> str:
     """The single non-empty line a failed CLI run printed (asserting there is exactly one, no traceback)."""
     text = (result.stderr if hasattr(result, "stderr") else result.output).strip()

@@ -6,20 +6,15 @@ import csv
 import shutil
 
 import pytest
-from conftest import ROOT, error_line
-from typer.testing import CliRunner
+from conftest import ROOT, error_line, run_cli
 
 from mag import __version__ as mag_version
-from mag.cli import app
 
-runner = CliRunner()
 URDF = str(ROOT / "robots" / "planar_3r.urdf")
 RECT = str(ROOT / "objects" / "rectangle.yaml")
 TASK = str(ROOT / "tasks" / "paper_line.yaml")
 
-
-def run(*args: str):
-    return runner.invoke(app, list(args))
+run = run_cli
 
 
 def test_paper_case_csv(tmp_path):

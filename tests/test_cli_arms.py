@@ -5,19 +5,13 @@ from __future__ import annotations
 import csv
 
 import pytest
-from conftest import ROOT, error_line
-from typer.testing import CliRunner
+from conftest import ROOT, error_line, run_cli
 
-from mag.cli import app
-
-runner = CliRunner()
 BOX = str(ROOT / "objects" / "box.yaml")
 SPATIAL = str(ROOT / "tasks" / "spatial_line.yaml")
 RECT = str(ROOT / "objects" / "rectangle.yaml")
 
-
-def run(*args: str):
-    return runner.invoke(app, list(args))
+run = run_cli
 
 
 @pytest.mark.parametrize("robot", ["panda", "ur5"])
