@@ -1,12 +1,13 @@
-"""Benchmark: general arms (Panda 7-DoF, UR5 6-DoF) carrying a box along a spatial line.
+"""Benchmark: general arms (Panda 7-DoF, UR5 6-DoF, xarm7 7-DoF) carrying a box along a spatial line.
 
-200 surface candidates, all IK branches, 101 samples. Prints per arm the pair-samples per second
-of the whole evaluation, the share of its time spent in numerical IK (branch search + tracking),
-and, timed in the same run, a floor: the same Pinocchio calls (frame Jacobian, forward
-kinematics + frame classical acceleration, RNEA) in a bare Python loop over the evaluated states
-plus one batched SVD of the Jacobians.
+200 surface candidates, all IK branches, 101 samples. For each arm it times the whole evaluation
+(`mag.evaluate`, with ``--jobs`` processes) and, in the same run, a floor: bare Pinocchio physics at
+the evaluated states (frame Jacobian, forward kinematics + frame classical acceleration, RNEA, in a
+Python loop), one batched SVD of the Jacobians, plus one batched EAIK call per evaluated sample
+where EAIK applies (UR5, Panda). It prints, per arm,
+``<arm>: total X.XX s, total/floor Y.YY`` and, last, ``worst total/floor (panda, ur5): Y.YY``.
 
-Run: python benchmarks/bench_arms.py [--candidates 200] [--samples 101]
+Run: python benchmarks/bench_arms.py [--candidates 200] [--samples 101] [--jobs 1] [--arms panda,ur5,xarm7]
 """
 
 from __future__ import annotations
@@ -15,27 +16,16 @@ import argparse
 import dataclasses
 import time
 
+import numpy as np
 from floor import bare_pinocchio_seconds
 
 import mag
 from mag.candidates import surface_candidates
 from mag.data import data_root
-from mag.numerical_ik import NumericalIK
-from mag.robot import load_robot_by_name_or_path
-
-
-class TimedIK(NumericalIK):
-    """NumericalIK that accumulates the wall time spent in it."""
-
-    spent: float = 0.0
-
-    def branches_many(self, robot, ees, space):  # type: ignore[override]
-        """Time the parent's work."""
-        t0 = time.perf_counter()
-        try:
-            return super().branches_many(robot, ees, space)
-        finally:
-            self.spent += time.perf_counter() - t0
+from mag.ik import EAIKSolver, choose_ik, solver_for
+from mag.ik.eaik_ik import base_frame_poses
+from mag.kinematics import ee_trajectories
+from mag.robot import IKKind, load_robot_by_name_or_path
 
 
 def candidates(obj: mag.GraspObject, count: int) -> list[mag.Candidate]:
@@ -47,6 +37,20 @@ def candidates(obj: mag.GraspObject, count: int) -> list[mag.Candidate]:
         cands = surface_candidates(obj, pitch)
     step = len(cands) / count
     return [dataclasses.replace(cands[int(i * step)], id=i + 1) for i in range(count)]
+
+
+def eaik_floor(robot: mag.Robot, solver: EAIKSolver, ev: mag.Evaluation, task: mag.Task,
+               cands: list[mag.Candidate]) -> float:
+    """Seconds of one batched EAIK call over every evaluated (feasible pair, sample) pose."""
+    f = ev.feasible
+    index = {c.id: i for i, c in enumerate(cands)}
+    picked = [cands[index[int(i)]] for i in ev.ids[f]]
+    poses = base_frame_poses(robot, ee_trajectories(task.sample(), picked)).reshape(-1, 4, 4)
+    eaik_robot = solver.chain.solver(0.0)
+    listed = list(poses)
+    t0 = time.perf_counter()
+    eaik_robot.calculate_IK_batched(listed, 1)
+    return time.perf_counter() - t0
 
 
 def floor(robot: mag.Robot, ev: mag.Evaluation) -> float:
@@ -63,26 +67,34 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--candidates", type=int, default=200)
     parser.add_argument("--samples", type=int, default=101)
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--arms", default="panda,ur5,xarm7")
+    parser.add_argument("--ik", default="auto", help="auto, eaik or numerical")
     args = parser.parse_args()
     root = data_root()
     box = mag.load_object(root / "objects" / "box.yaml")
     task = dataclasses.replace(mag.load_task(root / "tasks" / "spatial_line.yaml"), samples=args.samples)
     cands = candidates(box, args.candidates)
-    for name in ("panda", "ur5"):
-        robot = load_robot_by_name_or_path(name)
-        ik = TimedIK()
+    ratios = {}
+    for name in args.arms.split(","):
+        robot = load_robot_by_name_or_path(name, mag.RobotOptions(ik=IKKind(args.ik)))
+        choice = choose_ik(robot)
+        solver = solver_for(robot)
         t0 = time.perf_counter()
-        ev = mag.evaluate(robot, box, task, candidates=cands, ik=ik)
+        ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=args.jobs)
         total = time.perf_counter() - t0
-        samples = int(ev.feasible.sum()) * len(ev.t)
         fl = floor(robot, ev)
-        print(f"{name}: {len(cands)} candidates, {len(ev)} pairs ({int(ev.feasible.sum())} feasible), "
-              f"{len(ev.t)} samples")
-        print(f"  evaluation: {total:.2f} s, {samples / total:,.0f} pair-samples/s; IK share {ik.spent / total:.0%}")
-        print(f"  physics after IK: {total - ik.spent:.3f} s, {samples / max(total - ik.spent, 1e-9):,.0f} "
-              f"pair-samples/s")
-        print(f"  floor (bare Pinocchio + batched SVD): {fl:.3f} s, {samples / fl:,.0f} pair-samples/s")
-        print(f"  ratio (evaluation without IK / floor): {(total - ik.spent) / fl:.2f}")
+        if isinstance(solver, EAIKSolver):
+            fl += eaik_floor(robot, solver, ev, task, cands)
+        samples = int(ev.feasible.sum()) * len(ev.t)
+        ratios[name] = total / fl
+        print(f"  {name}: IK {choice.kind.value} ({choice.why})")
+        print(f"  {len(cands)} candidates, {len(ev)} pairs ({int(ev.feasible.sum())} feasible), {len(ev.t)} samples, "
+              f"jobs {args.jobs}: {samples / total:,.0f} pair-samples/s; floor {fl:.3f} s")
+        print(f"{name}: total {total:.2f} s, total/floor {total / fl:.2f}")
+    worst = [ratios[a] for a in ("panda", "ur5") if a in ratios]
+    if worst:
+        print(f"worst total/floor (panda, ur5): {np.max(worst):.2f}")
 
 
 if __name__ == "__main__":

@@ -196,6 +196,8 @@ def evaluate_cmd(
                                         "objects). With several objects: <stem>_<object>.png. With --scene: the "
                                         "pair map of a two-arm scene."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes over the candidates "
+                                       "(default: all cores). Results are byte-identical whatever N is."),
     scene: Optional[str] = typer.Option(None, "--scene", help="Scene YAML: several arms (robot, base pose [m, rad]) "
                                         "holding one object along one task. Ranks tuples of grasps, one per arm."),
     load_sharing: Optional[str] = typer.Option(None, "--load-sharing", help="With --scene: equal (each arm carries "
@@ -233,7 +235,7 @@ def evaluate_cmd(
             bar = DelayedProgress(f"{obj.name}: IK", quiet)
             try:
                 ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
-                              reject_saturated=reject_saturated, progress=bar)
+                              reject_saturated=reject_saturated, progress=bar, jobs=jobs)
             finally:
                 bar.close()
             typer.echo(format_ranking(ev, top))

@@ -271,7 +271,7 @@ def evaluate_scene(
         s = pair_series(arm.robot, obj, path, cands, solver_for(arm.robot), space, task.gravity, lc=scene.lc,
                         load_fraction=share)
         if not s.feasible.any():
-            common = Counter(r.split(" at t")[0] for r in s.reasons).most_common(1)[0][0]
+            common = Counter(w.kind.value for w in s.why if w is not None).most_common(1)[0][0]
             base = arm.robot.base_in_world
             raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
                             f"{np.round(base.translation, 4).tolist()} m ({common}); expected a base from which "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -46,6 +47,15 @@ def check_lc(lc: LcOption | str) -> LcOption:
     return float(lc)
 
 
+def check_jobs(jobs: int | None) -> int:
+    """Worker processes: a positive integer, or None for every core of the machine."""
+    if jobs is None:
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise UsageError(f"got {jobs!r}; expected a positive number of processes (or None: all cores)", field="jobs")
+    return int(jobs)
+
+
 def evaluate(
     robot: Robot | str | Path,
     obj: GraspObject | str | Path,
@@ -57,6 +67,7 @@ def evaluate(
     ik: IKSolver | None = None,
     reject_saturated: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    jobs: int | None = 1,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -71,6 +82,7 @@ def evaluate(
         reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
             limit infeasible (they are always flagged ``saturated``).
         progress: Called as ``progress(done, total)`` while candidates are solved.
+        jobs: Worker processes over candidates (None: all cores); the result does not depend on it.
 
     Returns:
         An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
@@ -96,7 +108,8 @@ def evaluate(
                         "planar task", source=task.source or task.name, field="space")
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
-    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress)
+    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
+                         jobs=check_jobs(jobs))
     reasons = series.reasons.astype(object)
     limits = actuator_limits(robot, series.tau, series.qd, series.feasible)
     if reject_saturated:
@@ -104,7 +117,8 @@ def evaluate(
         reasons[sat] = limits.reasons[sat]
     feasible = reasons == ""
     if not feasible.any():
-        common = Counter(r.split(" at t")[0] for r in reasons).most_common(1)[0][0]
+        kinds = [w.kind.value if w is not None else "saturated" for w in series.why]
+        common = Counter(kinds).most_common(1)[0][0]
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(feasible)} pairs; most "
                         f"common reason: {common}); expected a task inside the arm's workspace",
                         source=task.source or task.name)

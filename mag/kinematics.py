@@ -232,6 +232,40 @@ def redundant_rates(J: NDArray[np.float64], J_sharp: NDArray[np.float64], v: NDA
     return qd
 
 
+def joint_motion_held(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
+                      accel: NDArray[np.float64], space: TaskSpace, held: NDArray[np.bool_]) -> JointMotion:
+    """Joint rates of a redundant arm that holds the joints of ``held`` still (docs/method.md#redundant-arms).
+
+    With the free columns ``J_f`` of the task Jacobian square: ``qd_f = J_f^-1 v``,
+    ``qdd_f = J_f^-1 (a - Jdot qd)``, and ``qd = qdd = 0`` on the held joints. The singularity
+    test is on ``J_f`` (the matrix the rates invert); the returned ``J`` is the whole arm's.
+
+    Args:
+        robot: The arm.
+        q: (M, nq) configurations.
+        twist: (M, 6) EE twists [v; omega], world-aligned [m/s, rad/s].
+        accel: (M, 6) classical EE accelerations, world-aligned [m/s^2, rad/s^2].
+        space: Task space selecting the rows.
+        held: (nv,) True on the held joints; the others must be as many as the task rows.
+    """
+    rows = list(space.rows)
+    free = np.flatnonzero(~held)
+    J = task_jacobians(robot, q, space)
+    Jf = J[:, :, free]
+    Jf_inv, ratio, ok = checked_pseudo_inverse(Jf)
+    qd = np.full((len(q), robot.nv), np.nan)
+    qdd = np.full((len(q), robot.nv), np.nan)
+    if ok.any():
+        pick = slice(None) if bool(ok.all()) else ok
+        qd_ok = np.zeros((len(q[pick]), robot.nv))
+        qd_ok[:, free] = apply(Jf_inv[pick], twist[pick][:, rows])
+        qdd_ok = np.zeros_like(qd_ok)
+        qdd_ok[:, free] = apply(Jf_inv[pick], accel[pick][:, rows] - classical_bias(robot, q[pick], qd_ok, space))
+        qd[pick] = qd_ok
+        qdd[pick] = qdd_ok
+    return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
+
+
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
                          accel: NDArray[np.float64], space: TaskSpace,
                          posture: NDArray[np.float64] | None = None) -> JointMotion:
@@ -290,13 +324,3 @@ def joint_motion(robot: Robot, q: NDArray[np.float64], ee: EETrajectory, space: 
     for a redundant arm, the branch's (nq,) null-space posture."""
     stacked = None if posture is None else np.broadcast_to(posture, q.shape)
     return joint_motion_stacked(robot, q, ee.twist, ee.accel, space, stacked)
-
-
-def inverse_dynamics(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
-                     qdd: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, nv) joint torques ``RNEA(q, qd, qdd)`` [N m] of the model as it is (payload, armature, gravity)."""
-    model, data = robot.model, robot.data
-    out = np.empty((len(q), robot.nv))
-    for k in range(len(q)):
-        out[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
-    return out

@@ -23,7 +23,10 @@ TOOL_FRAME = "mag_tool"
 class IKKind(str, enum.Enum):
     """Inverse-kinematics solver a robot uses."""
 
+    AUTO = "auto"
+    """Analytic 3R where the chain is one, else EAIK where it applies, else numerical."""
     ANALYTIC_3R = "analytic_3r"
+    EAIK = "eaik"
     NUMERICAL = "numerical"
 
 
@@ -58,7 +61,7 @@ class Robot:
     payload_joint: int
     arm_inertia: pin.Inertia
     task_space: TaskSpace = TaskSpace.SPATIAL
-    ik: IKKind = IKKind.NUMERICAL
+    ik: IKKind = IKKind.AUTO
     source: Path | None = None
     base_in_world: pin.SE3 = field(default_factory=pin.SE3.Identity)
     warnings: list[str] = field(default_factory=list)
@@ -341,7 +344,7 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         payload_joint=payload_joint,
         arm_inertia=model.inertias[payload_joint].copy(),
         task_space=opts.task_space or TaskSpace.SPATIAL,
-        ik=opts.ik or IKKind.NUMERICAL,
+        ik=opts.ik or IKKind.AUTO,
         source=urdf,
         base_in_world=base,
         warnings=warnings,

@@ -1,11 +1,15 @@
 """Per-(candidate, branch) time series of one arm: IK, rates, torques, CN, D, P (spec sections 5-6).
 
-Stacks every pair's samples so that decompositions run once, batched; Pinocchio's Model and
-Data are reused and the payload is swapped once per candidate.
+Stacks every pair's samples so that decompositions run once, batched. Each work unit takes its own
+copy of the arm's Pinocchio Model (payload and gravity are written there, never into the shared
+model), so evaluations can run from several threads or processes at once.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
+import dataclasses
+import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -14,7 +18,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.candidates import Candidate
-from mag.ik import IKSolver, check_limits
+from mag.ik.base import BranchPath, IKSolver, check_limits
 from mag.indices import (
     LcOption,
     actuator_power,
@@ -23,8 +27,9 @@ from mag.indices import (
     manipulability,
     object_jacobian,
 )
-from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_stacked
+from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_held, joint_motion_stacked
 from mag.objects import GraspObject
+from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot, clear_payload, set_payload
 from mag.task import ObjectTrajectory, TaskSpace
 
@@ -36,9 +41,9 @@ class PairSeries:
     Attributes:
         candidate_index: (N,) index into the candidate list.
         branches: (N,) branch names.
-        reasons: (N,) "" for feasible pairs, else why not.
+        why: (N,) None for feasible pairs, else the :class:`~mag.reasons.Reason` against them.
         q: (N, K, nq) [rad]; qd, qdd, tau: (N, K, nv) [rad/s], [rad/s^2], [N m].
-        J: (N, K, m, nv) task Jacobians.
+        J: (N, K, m, nv) task Jacobians (world-aligned rows of the task space).
         CN: (N, K) inverse condition number of the normalised grasp matrix.
         D: (N, K) manipulability sqrt(det(J* J*^T)).
         P: (N, K) actuator power [W].
@@ -46,7 +51,7 @@ class PairSeries:
 
     candidate_index: NDArray[np.int64]
     branches: NDArray[np.str_]
-    reasons: NDArray[np.str_]
+    why: tuple[Reason | None, ...]
     q: NDArray[np.float64]
     qd: NDArray[np.float64]
     qdd: NDArray[np.float64]
@@ -59,7 +64,43 @@ class PairSeries:
     @property
     def feasible(self) -> NDArray[np.bool_]:
         """(N,) pairs with no reason against them."""
-        return self.reasons == ""
+        return np.array([w is None for w in self.why], dtype=bool)
+
+    @property
+    def reasons(self) -> NDArray[np.str_]:
+        """(N,) reasons as text ("" for feasible pairs)."""
+        return np.array(["" if w is None else w.text for w in self.why], dtype=object).astype(str)
+
+
+CHUNK = 16
+"""Candidates per work unit. Fixed, so that results do not depend on how many processes run them."""
+
+
+@dataclass(frozen=True)
+class SeriesJob:
+    """Everything one arm's series needs, shared read-only by the work units.
+
+    Attributes:
+        robot: The arm (never mutated: each unit works on its own copy of the model).
+        obj: The object (mass [kg], inertia about the COM [kg m^2]).
+        path: Sampled object COM path, world frame.
+        candidates: Grasp candidates.
+        solver: IK solver giving the arm's branches.
+        space: Task space (rows of the Jacobian).
+        gravity: (3,) world gravity [m/s^2].
+        lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
+        load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
+    """
+
+    robot: Robot
+    obj: GraspObject
+    path: ObjectTrajectory
+    candidates: tuple[Candidate, ...]
+    solver: IKSolver
+    space: TaskSpace
+    gravity: NDArray[np.float64]
+    lc: LcOption = 1.0
+    load_fraction: float = 1.0
 
 
 def pair_series(
@@ -74,11 +115,15 @@ def pair_series(
     lc: LcOption = 1.0,
     load_fraction: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
+    jobs: int = 1,
 ) -> PairSeries:
     """Every (candidate, branch) pair's series for one arm carrying ``load_fraction`` of the object.
 
+    Candidates are processed in units of :data:`CHUNK`, on ``jobs`` processes; the units are the
+    same whatever ``jobs`` is, so the result is bit for bit the same.
+
     Args:
-        robot: The arm (its model's payload and gravity are restored on return).
+        robot: The arm (not modified).
         obj: The object (mass [kg], inertia about the COM [kg m^2]).
         path: Sampled object COM path, world frame.
         candidates: Grasp candidates.
@@ -87,60 +132,161 @@ def pair_series(
         gravity: (3,) world gravity [m/s^2].
         lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
         load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
-        progress: Called as ``progress(done, total)`` with candidates solved so far (IK is the slow part).
+        progress: Called as ``progress(done, total)`` with candidates done so far.
+        jobs: Worker processes (1: in this process).
     """
-    K, nq, nv, m = len(path.t), robot.nq, robot.nv, len(space.rows)
-    ees = ee_trajectories(path, candidates)
+    job = SeriesJob(robot, obj, path, tuple(candidates), solver, space, np.asarray(gravity, dtype=float), lc,
+                    load_fraction)
+    units = [(start, min(len(job.candidates), start + CHUNK)) for start in range(0, len(job.candidates), CHUNK)]
+    parts = run_units(job, units, jobs, progress)
+    return concatenate(parts)
 
-    cand_idx: list[int] = []
-    names: list[str] = []
-    reasons: list[str] = []
-    paths: list[NDArray[np.float64] | None] = []
-    postures: list[NDArray[np.float64] | None] = []
-    C = len(candidates)
-    chunk = max(1, -(-C // 20))
-    per_candidate: list[list] = []
-    for start in range(0, C, chunk):
-        stop = min(C, start + chunk)
-        sub = EETrajectory(t=ees.t, p=ees.p[start:stop], R=ees.R[start:stop], twist=ees.twist[start:stop],
-                           accel=ees.accel[start:stop], r_world=ees.r_world[start:stop])
-        per_candidate += solver.branches_many(robot, sub, space)
-        if progress is not None:
-            progress(stop, C)
-    for ci, branches in enumerate(per_candidate):
-        for branch in branches:
+
+def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
+              progress: Callable[[int, int], None] | None) -> list[PairSeries]:
+    """The series of each unit ``(start, stop)`` of candidates, in order (on ``jobs`` processes)."""
+    total = len(job.candidates)
+    parts: list[PairSeries] = []
+    if jobs <= 1 or len(units) <= 1:
+        for start, stop in units:
+            parts.append(unit_series(job, start, stop))
+            if progress is not None:
+                progress(stop, total)
+        return parts
+    global _JOB
+    _JOB = job
+    try:
+        ctx = multiprocessing.get_context("fork")
+        with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx) as pool:
+            for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
+                parts.append(part)
+                if progress is not None:
+                    progress(stop, total)
+    finally:
+        _JOB = None
+    return parts
+
+
+_JOB: SeriesJob | None = None
+"""The job a forked worker inherits (set only while a pool runs)."""
+
+
+def _unit_in_worker(unit: tuple[int, int]) -> PairSeries:
+    assert _JOB is not None
+    return unit_series(_JOB, *unit)
+
+
+def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
+    """One series from units computed on consecutive candidate ranges (candidate indices already global)."""
+    if len(parts) == 1:
+        return parts[0]
+    cat = {name: np.concatenate([getattr(p, name) for p in parts])
+           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "CN", "D", "P")}
+    return PairSeries(why=tuple(w for p in parts for w in p.why), **cat)
+
+
+def isolated(robot: Robot) -> Robot:
+    """A copy of ``robot`` with its own Pinocchio Model and Data, free to take a payload and gravity."""
+    model = pin.Model(robot.model)
+    return dataclasses.replace(robot, model=model, data=model.createData())
+
+
+def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
+    """The series of candidates ``start:stop``: the named stages in order.
+
+    solve IK branches -> joint motion -> singularity check -> dynamics -> per-sample indices.
+    """
+    arm = isolated(job.robot)
+    cands = job.candidates[start:stop]
+    ees = ee_trajectories(job.path, cands)
+    branches = job.solver.branches_many(arm, ees, job.space)
+    pairs = flatten_branches(arm, branches, job.path.t)
+    K, N = len(job.path.t), len(pairs.index)
+    m, nv = len(job.space.rows), arm.nv
+    qd, qdd = np.full((N, K, nv), np.nan), np.full((N, K, nv), np.nan)
+    J = np.full((N, K, m, nv), np.nan)
+    tau = np.full((N, K, nv), np.nan)
+    D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
+    why = list(pairs.why)
+    joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J)
+    good = np.array([w is None for w in why], dtype=bool)
+    gi = np.flatnonzero(good)
+    if gi.size:
+        torques(arm, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
+        D[gi] = manipulability(object_jacobian(ees.r_world[pairs.index[gi]], J[gi], job.space))
+        P[gi] = actuator_power(tau[gi], qd[gi])
+    # Singular values of G_hat(R r_p) equal those of G_hat(r_p): G(R r) = diag(R, R) G(r) diag(R, R)^T
+    # (planar: R about z), so CN is constant along the path; one decomposition per candidate.
+    r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
+    CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
+    CN = np.where(good[:, None], CN_c[pairs.index][:, None], np.nan) * np.ones((1, K))
+    return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=pairs.q,
+                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P)
+
+
+@dataclass(frozen=True)
+class FlatBranches:
+    """The branches of a unit as pairs: candidate index, name, reason, path, self-motion."""
+
+    index: NDArray[np.int64]
+    names: NDArray[np.str_]
+    why: tuple[Reason | None, ...]
+    q: NDArray[np.float64]
+    postures: tuple[NDArray[np.float64] | None, ...]
+    held: tuple[tuple[int, ...], ...]
+
+
+def flatten_branches(robot: Robot, branches: list[list[BranchPath]], t: NDArray[np.float64]) -> FlatBranches:
+    """Pairs of a unit, with the joint-limit check applied to every tracked path."""
+    index, names, why, paths, postures, held = [], [], [], [], [], []
+    for ci, per_candidate in enumerate(branches):
+        for branch in per_candidate:
             reason = branch.reason
-            if branch.q is not None and not reason:
-                reason = check_limits(robot, branch.q, path.t)
-            cand_idx.append(ci)
+            if branch.q is not None and reason is None:
+                reason = check_limits(robot, branch.q, t)
+            index.append(ci)
             names.append(branch.name)
-            reasons.append(reason)
+            why.append(reason)
             paths.append(branch.q)
             postures.append(branch.posture)
-    N = len(cand_idx)
-    ci_arr = np.array(cand_idx, dtype=np.int64)
-    q = np.full((N, K, nq), np.nan)
+            held.append(branch.held_joints)
+    q = np.full((len(index), len(t), robot.nq), np.nan)
     for i, qi in enumerate(paths):
         if qi is not None:
             q[i] = qi
-    qd = np.full((N, K, nv), np.nan)
-    qdd = np.full((N, K, nv), np.nan)
-    tau = np.full((N, K, nv), np.nan)
-    J = np.full((N, K, m, nv), np.nan)
-    D = np.full((N, K), np.nan)
-    P = np.full((N, K), np.nan)
+    return FlatBranches(np.array(index, dtype=np.int64), np.array(names, dtype=str), tuple(why), q,
+                        tuple(postures), tuple(held))
 
-    good = np.array([not r for r in reasons], dtype=bool)
-    gi = np.flatnonzero(good)
-    r_world = ees.r_world
-    if gi.size:
-        twist = ees.twist[ci_arr[gi]].reshape(-1, 6)
-        accel = ees.accel[ci_arr[gi]].reshape(-1, 6)
-        posture = None
-        if any(postures[i] is not None for i in gi):
-            posture = np.repeat(np.array([postures[i] if postures[i] is not None else q[i, 0] for i in gi]), K,
-                                axis=0)
-        motion = joint_motion_stacked(robot, q[gi].reshape(-1, nq), twist, accel, space, posture)
+
+def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: TaskSpace, why: list[Reason | None],
+                qd: NDArray[np.float64], qdd: NDArray[np.float64], J: NDArray[np.float64]) -> None:
+    """Fill ``qd``, ``qdd``, ``J`` of the feasible pairs by differential kinematics; mark singular pairs.
+
+    Pairs are grouped by self-motion (square arm, held joints, null-space posture) so that each
+    group's Pinocchio passes and decompositions run once, stacked.
+    """
+    K, nq, nv = pairs.q.shape[1], robot.nq, robot.nv
+    m = len(space.rows)
+    groups: dict[tuple[int, ...] | None, list[int]] = {}
+    for i, w in enumerate(why):
+        if w is None:
+            key = pairs.held[i] if pairs.held[i] else (None if pairs.postures[i] is None else (-1,))
+            groups.setdefault(key, []).append(i)
+    t = ees.t
+    for key, members in groups.items():
+        gi = np.array(members)
+        twist = ees.twist[pairs.index[gi]].reshape(-1, 6)
+        accel = ees.accel[pairs.index[gi]].reshape(-1, 6)
+        qs = pairs.q[gi].reshape(-1, nq)
+        if key is None:
+            motion = joint_motion_stacked(robot, qs, twist, accel, space)
+        elif key == (-1,):
+            posture = np.repeat(np.array([pairs.postures[i] for i in gi]), K, axis=0)
+            motion = joint_motion_stacked(robot, qs, twist, accel, space, posture)
+        else:
+            mask = np.zeros(nv, dtype=bool)
+            mask[list(key)] = True
+            motion = joint_motion_held(robot, qs, twist, accel, space, mask)
         ratio = motion.jacobian_ratio.reshape(gi.size, K)
         J[gi] = motion.J.reshape(gi.size, K, m, nv)
         qd[gi] = motion.qd.reshape(gi.size, K, nv)
@@ -149,33 +295,16 @@ def pair_series(
             bad = ratio[row] < SINGULAR_RATIO
             if bad.any():
                 k = int(np.argmax(bad))
-                reasons[i] = (f"singular task Jacobian at t = {path.t[k]:.4g} s "
-                              f"(sigma_min/sigma_max = {ratio[row, k]:.3g})")
-        good = np.array([not r for r in reasons], dtype=bool)
-        _torques(robot, obj, candidates, ci_arr, good, q, qd, qdd, tau, gravity, load_fraction)
-        gi = np.flatnonzero(good)
-        D[gi] = manipulability(object_jacobian(r_world[ci_arr[gi]], J[gi], space))
-        P[gi] = actuator_power(tau[gi], qd[gi])
-    # Singular values of G_hat(R r_p) equal those of G_hat(r_p): G(R r) = diag(R, R) G(r) diag(R, R)^T
-    # (planar: R about z), so CN is constant along the path; one decomposition per candidate.
-    r_object = np.array([c.r_p for c in candidates]).reshape(len(candidates), 3)
-    CN_c = inverse_condition_number(grasp_matrix(r_object, space, lc))
-    CN = np.where(good[:, None], CN_c[ci_arr][:, None], np.nan) * np.ones((1, K))
-    return PairSeries(
-        candidate_index=ci_arr,
-        branches=np.array(names, dtype=str),
-        reasons=np.array(reasons, dtype=object).astype(str),
-        q=q, qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P,
-    )
+                why[i] = Reason(ReasonKind.SINGULAR, t=float(t[k]), value=float(ratio[row, k]), limit=SINGULAR_RATIO)
 
 
-def _torques(robot: Robot, obj: GraspObject, candidates: Sequence[Candidate], ci: NDArray[np.int64],
-             good: NDArray[np.bool_], q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
-             tau: NDArray[np.float64], gravity: NDArray[np.float64], load_fraction: float) -> None:
-    """Fill ``tau`` by RNEA with the object fused to the last link, swapping the payload once per candidate.
+def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
+            good: NDArray[np.bool_], q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
+            tau: NDArray[np.float64]) -> None:
+    """Fill ``tau`` by RNEA with the object fused to the last link (docs/method.md#actuator-power).
 
-    Pairs are grouped by candidate, so one pass over the stacked samples changes the payload only
-    when the candidate changes.
+    ``arm`` is the unit's own copy of the robot: the payload and the task gravity are written
+    into its model, once per candidate (pairs are grouped by candidate).
     """
     nq, nv = q.shape[-1], qd.shape[-1]
     rows = np.flatnonzero(good)
@@ -186,20 +315,16 @@ def _torques(robot: Robot, obj: GraspObject, candidates: Sequence[Candidate], ci
     switch = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
     bounds = np.r_[switch, len(owner)]
     out = np.empty((len(owner), nv))
-    model, data = robot.model, robot.data
-    gravity_before = model.gravity.linear.copy()
-    model.gravity.linear = np.asarray(gravity, dtype=float)
-    try:
-        for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
-            cand = candidates[int(owner[start])]
-            RgT = cand.R_g.T
-            set_payload(robot, load_fraction * obj.mass, -RgT @ cand.r_p,
-                        load_fraction * (RgT @ obj.inertia @ cand.R_g))
-            for k in range(start, stop):
-                out[k] = pin.rnea(model, data, qs[k], vs[k], as_[k])
-    finally:
-        clear_payload(robot)
-        model.gravity.linear = gravity_before
+    model, data = arm.model, arm.data
+    model.gravity.linear = np.asarray(job.gravity, dtype=float)
+    share = job.load_fraction
+    for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
+        cand = candidates[int(owner[begin])]
+        RgT = cand.R_g.T
+        set_payload(arm, share * job.obj.mass, -RgT @ cand.r_p, share * (RgT @ job.obj.inertia @ cand.R_g))
+        for k in range(begin, end):
+            out[k] = pin.rnea(model, data, qs[k], vs[k], as_[k])
+    clear_payload(arm)
     tau[order] = out.reshape(len(order), K, nv)
 
 

@@ -11,9 +11,9 @@ from conftest import ROOT
 
 import mag
 from mag.candidates import surface_candidates
-from mag.ik import Analytic3R
-from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion
-from mag.numerical_ik import NumericalIK
+from mag.ik import Analytic3R, solver_for
+from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
+from mag.ik.numerical import NumericalIK
 from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
 from mag.task import TaskSpace
 
@@ -106,22 +106,29 @@ def test_D_for_a_redundant_arm_matches_an_independent_computation(box, spatial_t
         assert ev.Dm[i, k] == pytest.approx(np.sqrt(np.linalg.det(J_star @ J_star.T)), rel=1e-9)
 
 
-def test_redundant_joint_path_is_consistent_with_rates(box, spatial_task):
-    """For the Panda, central differences of q(t) match qd, and of qd match qdd (fine sampling)."""
+@pytest.mark.parametrize("solver", ["eaik", "numerical"])
+def test_redundant_joint_path_is_consistent_with_rates(box, spatial_task, solver):
+    """For the Panda (EAIK or numerical IK), central differences of q(t) match qd, and of qd match qdd;
+    the held redundancy joint does not move and J qd is the EE twist."""
     robot = load_robot_by_name_or_path("panda")
     fine = dataclasses.replace(spatial_task, samples=801)
     cand = surface_candidates(box)[7]
     ee = ee_trajectory(fine.sample(), cand)
-    branch = NumericalIK().branches(robot, ee, TaskSpace.SPATIAL)[0]
-    assert branch.feasible, branch.reason
-    assert branch.posture is not None
-    motion = joint_motion(robot, branch.q, ee, TaskSpace.SPATIAL, branch.posture)
+    ik = solver_for(robot) if solver == "eaik" else NumericalIK()
+    branch = next(b for b in ik.branches(robot, ee, TaskSpace.SPATIAL) if b.feasible)
+    assert len(branch.held_joints) == 1
+    held = np.zeros(robot.nv, dtype=bool)
+    held[list(branch.held_joints)] = True
+    motion = joint_motion_held(robot, branch.q, ee.twist, ee.accel, TaskSpace.SPATIAL, held)
     dt = fine.duration / (fine.samples - 1)
-    qd_fd = (branch.q[2:] - branch.q[:-2]) / (2 * dt)
-    qdd_fd = (motion.qd[2:] - motion.qd[:-2]) / (2 * dt)
-    np.testing.assert_allclose(motion.qd[1:-1], qd_fd, atol=5e-5)  # O(dt^2) difference error
-    np.testing.assert_allclose(motion.qdd[1:-1], qdd_fd, atol=5e-4)
+
+    def d_dt(x):  # fourth-order central differences, O(dt^4)
+        return (-x[4:] + 8 * x[3:-1] - 8 * x[1:-3] + x[:-4]) / (12 * dt)
+
+    np.testing.assert_allclose(motion.qd[2:-2], d_dt(branch.q), atol=5e-6)
+    np.testing.assert_allclose(motion.qdd[2:-2], d_dt(motion.qd), atol=5e-5)
     np.testing.assert_allclose(np.einsum("kij,kj->ki", motion.J, motion.qd), ee.twist, atol=1e-10)
+    assert np.ptp(branch.q[:, list(branch.held_joints)]) == 0.0
 
 
 def test_jacobian_time_derivative_is_exact():

@@ -60,7 +60,7 @@ def test_unreachable_sample_makes_branch_infeasible(arm, paper_task):
     """A grasp point that puts the wrist beyond L1 + L2 gives an 'unreachable' reason."""
     ee = _ee_path(paper_task, r_p=(-1.5, 0.8, 0.0))
     for branch in Analytic3R().branches(arm, ee, TaskSpace.PLANAR):
-        assert not branch.feasible and branch.reason.startswith("unreachable at t =")
+        assert not branch.feasible and branch.reason.text.startswith("unreachable at t =")
 
 
 def test_rates_match_finite_differences_of_the_joint_path(arm, paper_task):

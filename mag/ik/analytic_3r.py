@@ -1,92 +1,22 @@
-"""Inverse kinematics along a path: the IK interface and the analytic planar 3R solver."""
+"""Closed-form IK of the planar 3R arm, both elbow branches (docs/method.md#ik-of-the-3r-arm)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.exceptions import ModelError
+from mag.ik.base import BranchPath, continuous_path
 from mag.kinematics import EETrajectory
+from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
 from mag.task import TaskSpace
 
-
-@dataclass(frozen=True)
-class BranchPath:
-    """One IK branch tracked along the path.
-
-    Attributes:
-        name: Branch name (``positive``/``negative`` for the 3R arm, ``b1``... for numerical IK).
-        q: (K, nq) continuous joint path, or None when the branch is not feasible.
-        reason: Why the branch is infeasible ("" when feasible).
-        posture: (nq,) posture the null-space term of a redundant arm pulls towards (the branch's
-            start), or None (square arms; no self-motion term).
-    """
-
-    name: str
-    q: NDArray[np.float64] | None
-    reason: str = ""
-    posture: NDArray[np.float64] | None = None
-
-    @property
-    def feasible(self) -> bool:
-        """True when the branch reaches every sample."""
-        return self.q is not None
-
-
-class IKSolver(Protocol):
-    """Solves IK along EE paths and returns the arm's branches."""
-
-    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
-        """All branches of the arm for one (unbatched) EE path."""
-        ...
-
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
-        ...
-
-
-class PerPathSolver:
-    """Mixin: solve a batch candidate by candidate with :meth:`branches`."""
-
-    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
-        """All branches for one EE path (to be implemented)."""
-        raise NotImplementedError
-
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Branches per candidate, one :meth:`branches` call each."""
-        return [self.branches(robot, ees.at(i), space) for i in range(len(ees))]
-
-
-def wrap_to_pi(angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap angles into (-pi, pi] [rad]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-
-
-def continuous_path(angles: NDArray[np.float64]) -> NDArray[np.float64]:
-    """First sample wrapped into (-pi, pi], later samples unwrapped from it (spec section 2).
-
-    Args:
-        angles: ([C,] K, n) joint angles [rad], time on the second-to-last axis.
-    """
-    unwrapped = np.unwrap(angles, axis=-2)
-    first = unwrapped[..., :1, :]
-    return unwrapped + (wrap_to_pi(first) - first)
-
-
-def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -> str:
-    """Reason string for the first joint-limit violation on a path, "" if none."""
-    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
-    bad = (q < lo - 1e-12) | (q > hi + 1e-12)
-    if not bad.any():
-        return ""
-    k, i = np.argwhere(bad)[0]
-    name = robot.joint_names[i] if robot.nq == robot.nv else f"q[{i}]"
-    return f"joint {name} limit [{lo[i]:.4g}, {hi[i]:.4g}] rad violated at t = {t[k]:.4g} s (q = {q[k, i]:.6g})"
+PLACEMENT_TOLERANCE = 1e-12
+"""Tolerance [m, -] of the structural checks on the joint placements of a planar 3R model."""
 
 
 @dataclass(frozen=True)
@@ -101,6 +31,9 @@ class Planar3RGeometry:
 def planar_3r_geometry(robot: Robot) -> Planar3RGeometry:
     """Read L1, L2, L3 from a planar 3R model (three revolute-z joints in series along +x).
 
+    Placements are read relative to the arm's base, so a base placed anywhere in the world
+    (turned in its plane, hung from a ceiling) keeps the arm analytic.
+
     Raises:
         ModelError: the model is not a planar 3R arm of that form.
     """
@@ -111,13 +44,18 @@ def planar_3r_geometry(robot: Robot) -> Planar3RGeometry:
                          source=robot.source, field="ik")
 
     def along_x(M: pin.SE3, what: str) -> float:
-        if not (np.allclose(M.rotation, np.eye(3), atol=1e-12) and np.allclose(M.translation[1:], 0, atol=1e-12)):
+        tol = PLACEMENT_TOLERANCE
+        if not (np.allclose(M.rotation, np.eye(3), atol=tol) and np.allclose(M.translation[1:], 0, atol=tol)):
             raise ModelError(f"{what} is not a pure translation along +x; analytic_3r IK does not apply",
                              source=robot.source, field="ik")
         return float(M.translation[0])
 
-    if not np.allclose(m.jointPlacements[1].translation, 0, atol=1e-12):
-        along_x(m.jointPlacements[1], "joint 1 placement")
+    first = robot.base_in_world.actInv(m.jointPlacements[1])
+    if not np.allclose(first.translation, 0, atol=PLACEMENT_TOLERANCE):
+        along_x(first, "joint 1 placement (in the base frame)")
+    elif not np.allclose(first.rotation, np.eye(3), atol=PLACEMENT_TOLERANCE):
+        raise ModelError("joint 1 is turned in the base frame; analytic_3r IK does not apply", source=robot.source,
+                         field="ik")
     tool = m.frames[robot.ee_frame_id]
     if tool.parentJoint != 3:
         raise ModelError("the tool frame is not on link 3; analytic_3r IK does not apply", source=robot.source,
@@ -129,8 +67,15 @@ def planar_3r_geometry(robot: Robot) -> Planar3RGeometry:
     )
 
 
+def check_planar_base(robot: Robot) -> None:
+    """Raise unless the base keeps the arm's plane in the world x-y plane (base z along +z or -z)."""
+    if abs(abs(robot.base_in_world.rotation[2, 2]) - 1.0) > 1e-9:
+        raise ModelError("the base turns the arm's plane out of the world x-y plane; expected a base rotated about "
+                         "z (or flipped, z down) for a planar task", source=robot.source, field="base")
+
+
 class Analytic3R:
-    """Closed-form IK of the planar 3R arm, both elbow branches (spec section 5, paper appendix corrected).
+    """Closed-form IK of the planar 3R arm, both elbow branches (paper appendix, corrected).
 
     With the wrist ``w = p_ee - L3 (cos phi, sin phi)``, ``alpha = atan2(wy, wx)``,
     ``c = (|w|^2 + L1^2 - L2^2) / (2 L1)``: ``theta1 = alpha +- acos(c / |w|)``
@@ -160,6 +105,7 @@ class Analytic3R:
         """Both branches for every candidate of a batch, vectorised over candidates and samples."""
         if space is not TaskSpace.PLANAR:
             raise ModelError("analytic_3r IK needs a planar task", source=robot.source, field="ik")
+        check_planar_base(robot)
         g = self.geometry(robot)
         base = robot.base_in_world
         p = (ees.p - base.translation) @ base.rotation  # base frame, (C, K, 3)
@@ -183,19 +129,9 @@ class Analytic3R:
         for c in range(p.shape[0]):
             if unreachable[c].any():
                 k = int(np.argmax(unreachable[c]))
-                reason = f"unreachable at t = {ees.t[k]:.4g} s (wrist at {rw[c, k]:.4g} m from joint 1)"
+                reason = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[k]), value=float(rw[c, k]),
+                                detail=f"wrist at {rw[c, k]:.4g} m from joint 1")
                 out.append([BranchPath(name, None, reason) for name in self.names])
             else:
                 out.append([BranchPath(name, q[c]) for name, q in zip(self.names, per_branch, strict=True)])
         return out
-
-
-def solver_for(robot: Robot) -> IKSolver:
-    """The IK solver named by the robot's sidecar."""
-    from mag.robot import IKKind
-
-    if robot.ik is IKKind.ANALYTIC_3R:
-        return Analytic3R()
-    from mag.numerical_ik import NumericalIK
-
-    return NumericalIK()

@@ -1,0 +1,30 @@
+"""Inverse kinematics along a path: the solver interface and the solvers (docs/method.md#inverse-kinematics).
+
+``base`` holds the branch record and the limit check; ``analytic_3r``, ``eaik_ik`` and ``numerical``
+are the solvers (each imports only ``base``); ``select`` picks one for an arm.
+"""
+
+from mag.angles import wrap_to_pi
+from mag.ik.analytic_3r import Analytic3R, Planar3RGeometry, planar_3r_geometry
+from mag.ik.base import BranchPath, IKSolver, check_limits, continuous_path
+from mag.ik.eaik_ik import EAIKChain, EAIKSolver, chain_of
+from mag.ik.numerical import NumericalIK
+from mag.ik.select import IKChoice, choose_ik, solver_for
+
+__all__ = [
+    "Analytic3R",
+    "BranchPath",
+    "EAIKChain",
+    "EAIKSolver",
+    "IKChoice",
+    "IKSolver",
+    "NumericalIK",
+    "Planar3RGeometry",
+    "chain_of",
+    "check_limits",
+    "choose_ik",
+    "continuous_path",
+    "planar_3r_geometry",
+    "solver_for",
+    "wrap_to_pi",
+]

@@ -1,0 +1,78 @@
+"""The IK interface: branch records, the solver protocol, angle wrapping and the joint-limit check."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag.angles import wrap_to_pi
+from mag.kinematics import EETrajectory
+from mag.reasons import Reason, ReasonKind
+from mag.robot import Robot
+from mag.task import TaskSpace
+
+LIMIT_TOLERANCE = 1e-12
+"""A joint counts as inside its position limits up to this margin [rad or m]."""
+
+
+@dataclass(frozen=True)
+class BranchPath:
+    """One IK branch tracked along the path.
+
+    Attributes:
+        name: Branch name (``positive``/``negative`` for the 3R arm, ``b1``... for general arms).
+        q: (K, nq) continuous joint path, or None when the branch is not feasible.
+        reason: Why the branch is infeasible (None when feasible).
+        posture: (nq,) posture of a redundant arm's null-space pull (numerical IK), or None.
+        held_joints: Velocity indices of the joints a redundant arm holds still along the path (its
+            redundancy parameters; docs/method.md#redundant-arms), empty for a square arm.
+    """
+
+    name: str
+    q: NDArray[np.float64] | None
+    reason: Reason | None = None
+    posture: NDArray[np.float64] | None = None
+    held_joints: tuple[int, ...] = ()
+
+    @property
+    def feasible(self) -> bool:
+        """True when the branch reaches every sample."""
+        return self.q is not None and self.reason is None
+
+
+class IKSolver(Protocol):
+    """Solves IK along EE paths and returns the arm's branches."""
+
+    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
+        """All branches of the arm for one (unbatched) EE path."""
+        ...
+
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
+        """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
+        ...
+
+
+def continuous_path(angles: NDArray[np.float64]) -> NDArray[np.float64]:
+    """First sample wrapped into (-pi, pi], later samples unwrapped from it (docs/method.md#joint-paths).
+
+    Args:
+        angles: ([C,] K, n) joint angles [rad], time on the second-to-last axis.
+    """
+    unwrapped = np.unwrap(angles, axis=-2)
+    first = unwrapped[..., :1, :]
+    return unwrapped + (wrap_to_pi(first) - first)
+
+
+def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -> Reason | None:
+    """The first joint-limit violation on a (K, nq) path, or None."""
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    bad = (q < lo - LIMIT_TOLERANCE) | (q > hi + LIMIT_TOLERANCE)
+    if not bad.any():
+        return None
+    k, i = np.argwhere(bad)[0]
+    name = robot.joint_names[i] if robot.nq == robot.nv else f"q[{i}]"
+    return Reason(ReasonKind.JOINT_LIMIT, t=float(t[k]), joint=name, value=float(q[k, i]),
+                  limit=(float(lo[i]), float(hi[i])))

@@ -1,0 +1,456 @@
+"""Analytic IK of 6R chains, and of 7R arms with one joint as redundancy parameter, through EAIK.
+
+EAIK (Ostermeier, Kulz, Althoff, "EAIK: A Toolbox for Efficient Analytical Inverse Kinematics by
+Subproblem Decomposition", IEEE RA-L 2025) returns every IK solution of a chain whose joint axes
+admit a known subproblem decomposition. The chain is described by its joint axes ``H`` and the
+offsets ``P`` between points on consecutive axes, read here from the reduced Pinocchio model at
+q = 0 in the arm's base frame (never from a second URDF parse), with the tool frame's rotation.
+
+- 6R arms: all solutions at every sample; branches are the distinct solutions at t = 0, each
+  followed by continuity (docs/method.md#branches-of-general-arms).
+- 7R arms: the joint whose locking leaves an exact decomposition is the redundancy parameter.
+  A branch holds it at the value that minimises the joint-centring cost along the self-motion
+  of the start pose (found on a scan of that joint refined by Brent's method), and keeps it still
+  along the path: the arm then moves as the 6R chain of the other joints, so it is at rest
+  whenever its task is (docs/method.md#redundant-arms).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag.angles import wrap_to_pi
+from mag.ik.base import LIMIT_TOLERANCE, BranchPath
+from mag.kinematics import EETrajectory
+from mag.reasons import Reason, ReasonKind
+from mag.robot import Robot
+from mag.task import TaskSpace
+
+try:  # EAIK is a declared dependency; a broken install only disables this solver.
+    import eaik.pybindings.EAIK as _eaik
+except ImportError:  # pragma: no cover - exercised only without the wheel
+    _eaik = None
+
+_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
+
+EXACT_CHECK_TOLERANCE = 1e-9
+"""An EAIK solution counts as exact when it reproduces the pose to this SE(3) error [m, rad]."""
+
+
+BATCH_MIN = 256
+"""Poses from which one batched EAIK call is cheaper than a loop of single calls."""
+
+
+@dataclass(frozen=True)
+class EAIKChain:
+    """A revolute chain in EAIK's H-P form, base frame, at q = 0.
+
+    Attributes:
+        H: (n, 3) unit joint axes.
+        P: (n + 1, 3) offsets [m]: base origin to joint 1, joint i to joint i + 1, joint n to the tool.
+        R_tool: (3, 3) tool-frame orientation at q = 0.
+        continuous: (n,) True for continuous joints (Pinocchio nq = 2: cos, sin).
+        locked: Joint index (0-based) of a 7R arm's redundancy parameter, or None for a 6R arm.
+        family: EAIK's kinematic family of the (locked) chain.
+    """
+
+    H: NDArray[np.float64]
+    P: NDArray[np.float64]
+    R_tool: NDArray[np.float64]
+    continuous: NDArray[np.bool_]
+    locked: int | None
+    family: str
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(len(self.H))
+
+    def solver(self, locked_value: float = 0.0):  # noqa: ANN201 - EAIK's pybind type
+        """An EAIK robot for this chain (a 7R arm's redundancy joint fixed at ``locked_value`` [rad])."""
+        fixed = [] if self.locked is None else [(self.locked, float(locked_value))]
+        return _eaik.Robot(self.H.T, self.P.T, self.R_tool, fixed, True)
+
+
+def _joint_axis(joint) -> NDArray[np.float64] | None:  # noqa: ANN001 - Pinocchio JointModel
+    """Unit axis of a revolute joint in its own frame, or None for any other joint kind."""
+    kind = joint.shortname()
+    for prefix in ("JointModelRUB", "JointModelR"):
+        if kind.startswith(prefix) and kind[len(prefix):] in _AXES:
+            return _AXES[kind[len(prefix):]]
+    if kind in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
+        axis = np.asarray(joint.extract().axis, dtype=float)
+        return axis / np.linalg.norm(axis)
+    return None
+
+
+def chain_of(robot: Robot) -> tuple[EAIKChain | None, str]:
+    """The EAIK chain of ``robot``, or None and why EAIK does not apply (one line)."""
+    if _eaik is None:
+        return None, "the eaik package is not installed"
+    m = robot.model
+    n = m.njoints - 1
+    if n not in (6, 7):
+        return None, f"{n} joints; EAIK needs 6 (or 7 with one locked as redundancy parameter)"
+    if list(m.parents)[1:] != list(range(n)):
+        return None, "the joints are not one serial chain"
+    data = m.createData()
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(m, data, pin.neutral(m))
+    base = robot.base_in_world
+    H, P, continuous = [], [], []
+    previous = np.zeros(3)
+    for j in range(1, m.njoints):
+        axis = _joint_axis(m.joints[j])
+        if axis is None:
+            return None, f"joint {m.names[j]} is a {m.joints[j].shortname()[10:]} joint; EAIK needs revolute joints"
+        M = base.actInv(data.oMi[j])
+        H.append(M.rotation @ axis)
+        P.append(M.translation - previous)
+        previous = M.translation
+        continuous.append(m.nqs[j] == 2)
+    tool = base.actInv(data.oMf[robot.ee_frame_id])
+    P.append(tool.translation - previous)
+    args = (np.array(H), np.array(P), np.array(tool.rotation), np.array(continuous))
+    if n == 6:
+        chain = EAIKChain(*args, locked=None, family="")
+        robot6 = chain.solver()
+        if not robot6.has_known_decomposition():
+            return None, f"EAIK knows no decomposition of this 6R chain ({robot6.get_kinematic_family()})"
+        if not _exact_on_samples(robot, chain):
+            return None, "EAIK's solutions of this chain are not exact (least-squares family)"
+        return EAIKChain(*args, locked=None, family=str(robot6.get_kinematic_family())), ""
+    tried = []
+    for locked in reversed(range(n)):
+        chain = EAIKChain(*args, locked=locked, family="")
+        solver = chain.solver(0.0)
+        if solver.has_known_decomposition() and _exact_on_samples(robot, chain):
+            return EAIKChain(*args, locked=locked, family=str(solver.get_kinematic_family())), ""
+        tried.append(str(m.names[locked + 1]))
+    return None, f"locking any one joint ({', '.join(reversed(tried))}) leaves no exact EAIK decomposition"
+
+
+def _exact_on_samples(robot: Robot, chain: EAIKChain, count: int = 8) -> bool:
+    """True when EAIK recovers seeded random configurations exactly (its solution set holds each one)."""
+    import pinocchio as pin
+
+    m = robot.model
+    data = m.createData()
+    rng = np.random.default_rng(12345)
+    lo = np.maximum(np.where(np.isfinite(m.lowerPositionLimit), m.lowerPositionLimit, -np.pi), -np.pi)
+    hi = np.minimum(np.where(np.isfinite(m.upperPositionLimit), m.upperPositionLimit, np.pi), np.pi)
+    for _ in range(count):
+        angles = np.array([rng.uniform(-np.pi, np.pi) if c else 0.0 for c in chain.continuous])
+        q_idx = 0
+        for i, c in enumerate(chain.continuous):
+            if not c:
+                angles[i] = rng.uniform(lo[q_idx], hi[q_idx])
+            q_idx += 2 if c else 1
+        solver = chain.solver(angles[chain.locked] if chain.locked is not None else 0.0)
+        q = angles_to_q(chain, angles[None])[0]
+        pin.framesForwardKinematics(m, data, q)
+        T = robot.base_in_world.actInv(data.oMf[robot.ee_frame_id]).homogeneous
+        sol = solver.calculate_IK(T)
+        Q = np.asarray(sol.Q, dtype=float).reshape(-1, chain.n)
+        exact = ~np.asarray(sol.is_LS, dtype=bool).reshape(-1)
+        if not exact.any():
+            return False
+        gap = np.max(np.abs(wrap_to_pi(Q[exact] - angles)), axis=1)
+        if gap.min() > 1e-6:
+            return False
+    return True
+
+
+def _wrap_fast(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angles into [-pi, pi] [rad] (either end at exactly pi: for distances, not for canonical values)."""
+    return angle - (2.0 * np.pi) * np.round(angle / (2.0 * np.pi))
+
+
+def angles_to_q(chain: EAIKChain, angles: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., nq) Pinocchio configurations of (..., n) joint angles [rad] (continuous joints as cos, sin)."""
+    if not chain.continuous.any():
+        return np.array(angles, dtype=float)
+    parts = []
+    for i, c in enumerate(chain.continuous):
+        a = angles[..., i]
+        parts += [np.cos(a), np.sin(a)] if c else [a]
+    return np.stack(parts, axis=-1)
+
+
+def _solve_batch(solver, poses: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # noqa: ANN001
+    """Exact solutions of (M, 4, 4) poses: (M, S, n) angles, NaN-padded where a pose has fewer or none,
+    and (M,) True where EAIK found only least-squares solutions (out of reach)."""
+    if len(poses) >= BATCH_MIN:
+        sols = solver.calculate_IK_batched(list(poses), 1)
+    else:  # a batched call costs ~0.4 ms of set-up: solve few poses one by one
+        sols = [solver.calculate_IK(p) for p in poses]
+    Q = np.concatenate([s.Q for s in sols]).reshape(-1, n)
+    exact = ~np.concatenate([s.is_LS for s in sols]).astype(bool)
+    sizes = np.array([len(s.is_LS) for s in sols])
+    owner = np.repeat(np.arange(len(sols)), sizes)[exact]
+    Q = Q[exact]
+    counts = np.bincount(owner, minlength=len(sols))
+    rank = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    out = np.full((len(sols), max(1, int(counts.max(initial=0))), n), np.nan)
+    out[owner, rank] = Q
+    return out, counts == 0
+
+
+def base_frame_poses(robot: Robot, ees: EETrajectory) -> NDArray[np.float64]:
+    """(C, K, 4, 4) tool poses of a batch in the arm's base frame."""
+    base = robot.base_in_world
+    C, K = ees.p.shape[:2]
+    T = np.zeros((C, K, 4, 4))
+    T[..., :3, :3] = np.einsum("ji,ckjl->ckil", base.rotation, ees.R)
+    T[..., :3, 3] = (ees.p - base.translation) @ base.rotation
+    T[..., 3, 3] = 1.0
+    return T
+
+
+@dataclass
+class EAIKSolver:
+    """Analytic IK with branches for 6R chains and 7R arms (one joint held), through EAIK.
+
+    Attributes:
+        chain: The arm's :class:`EAIKChain`.
+        scan: Scan points of a 7R arm's redundancy joint at t = 0.
+        branch_tolerance: Two start solutions closer than this (max joint distance modulo 2 pi)
+            [rad] are one branch.
+        jump_tolerance: Largest joint step [rad] between a branch's prediction (linear
+            extrapolation of its last two samples) and the nearest solution before the branch is lost.
+    """
+
+    chain: EAIKChain
+    scan: int = 64
+    branch_tolerance: float = 1e-3
+    jump_tolerance: float = 0.2
+    _scan_solvers: list = field(default_factory=list, init=False, repr=False)
+
+    # ------------------------------------------------------------------ branches at t = 0
+    def _canonical(self, robot: Robot, angles: NDArray[np.float64], lo: NDArray[np.float64] | None = None,
+                   hi: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Angles wrapped into (-pi, pi], then shifted by 2 pi multiples into the joint limits where possible."""
+        a = wrap_to_pi(angles)
+        if lo is None or hi is None:
+            lo, hi = self._angle_limits(robot)
+        two_pi = 2.0 * np.pi
+        a = np.where(a < lo, a + two_pi * np.ceil((lo - a) / two_pi), a)
+        a = np.where(a > hi, a - two_pi * np.ceil((a - hi) / two_pi), a)
+        return a
+
+    def _angle_limits(self, robot: Robot) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(n,) lower and upper angle limits [rad] (continuous joints: -inf, inf)."""
+        m = robot.model
+        lo, hi = np.full(self.chain.n, -np.inf), np.full(self.chain.n, np.inf)
+        iq = 0
+        for i, c in enumerate(self.chain.continuous):
+            if not c:
+                lo[i], hi[i] = m.lowerPositionLimit[iq], m.upperPositionLimit[iq]
+            iq += 2 if c else 1
+        return lo, hi
+
+    def _distinct(self, robot: Robot, solutions: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """Canonical, deduplicated solutions in lexicographic order (rounded to 1e-6 rad)."""
+        found: list[NDArray[np.float64]] = []
+        lo, hi = self._angle_limits(robot)
+        for a in solutions[np.isfinite(solutions[:, 0])]:
+            qc = self._canonical(robot, a, lo, hi)
+            if all(np.max(np.abs(wrap_to_pi(qc - other))) >= self.branch_tolerance for other in found):
+                found.append(qc)
+        return sorted(found, key=lambda x: tuple(np.round(x, 6)))
+
+    def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
+        lo, hi = self._angle_limits(robot)
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        mid = np.where(bounded, 0.5 * (lo + hi), 0.0)
+        half = np.where(bounded, 0.5 * (hi - lo), np.pi)
+        d = np.where(bounded, angles - mid, wrap_to_pi(angles))
+        return np.sum((d / half) ** 2, axis=-1)
+
+    def _scan_values(self, robot: Robot) -> NDArray[np.float64]:
+        lo, hi = self._angle_limits(robot)
+        L = self.chain.locked
+        assert L is not None
+        a, b = (lo[L], hi[L]) if np.isfinite(lo[L]) and np.isfinite(hi[L]) else (-np.pi, np.pi)
+        return np.linspace(a, b, self.scan)
+
+    def _scan_solver(self, robot: Robot, j: int):  # noqa: ANN202
+        if not self._scan_solvers:
+            self._scan_solvers = [self.chain.solver(v) for v in self._scan_values(robot)]
+        return self._scan_solvers[j]
+
+    def _redundant_starts(self, robot: Robot, poses: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
+        """Posture-optimal solutions of a 7R arm at C base-frame poses (docs/method.md#redundant-arms).
+
+        The self-motion of each pose is sampled on :attr:`scan` values of the redundancy joint
+        (all exact solutions at each); each solution is linked to its nearest neighbour at the next
+        and previous values, which traces the self-motion curves. A branch starts at each discrete
+        local minimum of the joint-centring cost along a curve, moved to the vertex of the parabola
+        through it and its two neighbours; minima outside the joint limits are dropped.
+        """
+        n = self.chain.n
+        values = self._scan_values(robot)
+        per_value = [_solve_batch(self._scan_solver(robot, j), poses, n)[0] for j in range(len(values))]
+        C, J = len(poses), len(values)
+        table = np.full((C, J, max(x.shape[1] for x in per_value), n), np.nan)
+        for j, x in enumerate(per_value):
+            table[:, j, : x.shape[1]] = x
+        S = table.shape[2]
+        finite = np.isfinite(table[..., 0])
+        cost = np.where(finite, self._posture_cost(robot, np.nan_to_num(table)), np.inf)
+        # gap[c, j, a, b]: solution a at scan value j + 1 to solution b at j
+        gap = np.max(np.abs(_wrap_fast(table[:, 1:, :, None, :] - table[:, :-1, None, :, :])), axis=-1)
+        gap = np.where(np.isfinite(gap), gap, np.inf)
+        link = 4 * self.jump_tolerance
+        nxt = np.argmin(gap, axis=2)  # (C, J-1, S): for b at j, the nearest a at j+1
+        nxt_ok = np.take_along_axis(gap, nxt[:, :, None, :], axis=2)[:, :, 0, :] < link
+        prv = np.argmin(gap, axis=3)  # (C, J-1, S): for a at j+1, the nearest b at j
+        prv_ok = np.take_along_axis(gap, prv[:, :, :, None], axis=3)[:, :, :, 0] < link
+        cost_next = np.full((C, J, S), np.inf)
+        cost_next[:, :-1] = np.where(nxt_ok, np.take_along_axis(cost[:, 1:], nxt, axis=2), np.inf)
+        cost_prev = np.full((C, J, S), np.inf)
+        cost_prev[:, 1:] = np.where(prv_ok, np.take_along_axis(cost[:, :-1], prv, axis=2), np.inf)
+        minima = finite & (cost <= cost_next) & (cost <= cost_prev)
+        lo, hi = self._angle_limits(robot)
+        step = values[1] - values[0]
+        starts: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
+        for c, j, s in zip(*np.nonzero(minima), strict=True):
+            v = float(values[j])
+            c0, c1, c2 = cost_prev[c, j, s], cost[c, j, s], cost_next[c, j, s]
+            if np.isfinite(c0) and np.isfinite(c2) and c0 - 2 * c1 + c2 > 0:
+                v += 0.5 * step * (c0 - c2) / (c0 - 2 * c1 + c2)
+            a = self._solution_near(poses[c], v, table[c, j, s])
+            if a is not None:
+                a = self._canonical(robot, a, lo, hi)
+                if np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE)):
+                    starts[c].append(a)
+        return [self._distinct(robot, np.array(x).reshape(-1, n)) for x in starts]
+
+    def _solution_near(self, pose: NDArray[np.float64], value: float, guess: NDArray[np.float64]
+                       ) -> NDArray[np.float64] | None:
+        """The exact solution with the redundancy joint at ``value`` nearest to ``guess``, or None."""
+        sol = self.chain.solver(value).calculate_IK(pose)
+        Q = np.asarray(sol.Q).reshape(-1, self.chain.n)[~np.asarray(sol.is_LS, dtype=bool)]
+        if not len(Q):
+            return None
+        d = np.max(np.abs(_wrap_fast(Q - guess)), axis=1)
+        s = int(np.argmin(d))
+        return Q[s] if d[s] < 4 * self.jump_tolerance else None
+
+    def start_solutions(self, robot: Robot, poses: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
+        """(n,) start angles of each branch at each of C base-frame poses (C, 4, 4), in a stable order."""
+        if self.chain.locked is not None:
+            return self._redundant_starts(robot, poses)
+        Q = _solve_batch(self.chain.solver(), poses, self.chain.n)[0]
+        return [self._distinct(robot, x) for x in Q]
+
+    # ------------------------------------------------------------------ tracking
+    def track(self, starts: NDArray[np.float64], solutions: NDArray[np.float64], out_of_reach: NDArray[np.bool_],
+              t: NDArray[np.float64], names: Sequence[str] | None = None
+              ) -> tuple[NDArray[np.float64], list[Reason | None]]:
+        """Follow B branches along K samples by continuity.
+
+        Args:
+            starts: (B, n) start angles [rad].
+            solutions: (B, K, S, n) exact solutions of each branch's IK at each sample (NaN-padded).
+            out_of_reach: (B, K) True where EAIK found no exact solution.
+            t: (K,) times [s].
+            names: (n,) joint names used in the reasons.
+
+        Returns:
+            ``(angles, reasons)``: (B, K, n) continuous angle paths (NaN after a loss) and per branch
+            None or the :class:`Reason` it was lost.
+        """
+        B, K = out_of_reach.shape
+        n = starts.shape[1]
+        names = list(names) if names is not None else [f"joint {i + 1}" for i in range(n)]
+        held = ""
+        if self.chain.locked is not None:
+            held = f" with {names[self.chain.locked]} held"
+        path = np.full((B, K, n), np.nan)
+        path[:, 0] = starts
+        alive = np.ones(B, dtype=bool)
+        reasons: list[Reason | None] = [None] * B
+        for k in range(1, K):
+            prev = path[:, k - 1]
+            pred = prev if k == 1 else 2.0 * prev - path[:, k - 2]
+            diff = _wrap_fast(solutions[:, k] - pred[:, None, :])  # (B, S, n)
+            dist = np.max(np.abs(diff), axis=2)
+            dist = np.where(np.isfinite(dist), dist, np.inf)
+            order = np.argsort(dist, axis=1)
+            best = order[:, 0]
+            d1 = dist[np.arange(B), best]
+            d2 = dist[np.arange(B), order[:, 1]] if dist.shape[1] > 1 else np.full(B, np.inf)
+            step = diff[np.arange(B), best]
+            for b in np.flatnonzero(alive):
+                why = None
+                if out_of_reach[b, k]:
+                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]),
+                                 detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
+                elif d1[b] > self.jump_tolerance:
+                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), value=float(d1[b]), limit=self.jump_tolerance,
+                                 detail=f"the nearest analytic solution is {d1[b]:.3g} rad from the branch's "
+                                        "prediction: it ends at a workspace boundary or singularity between samples")
+                elif d1[b] > 1e-6 and d2[b] < 2.0 * d1[b]:
+                    other = diff[b, order[b, 1]] - diff[b, best[b]]
+                    j = int(np.argmax(np.abs(other)))
+                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=names[j], value=float(d1[b]),
+                                 detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
+                                        "a singularity or the workspace boundary")
+                if why is not None:
+                    alive[b] = False
+                    reasons[b] = why
+            path[alive, k] = pred[alive] + step[alive]
+        return path, reasons
+
+    # ------------------------------------------------------------------ the solver interface
+    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
+        """All branches along one EE path."""
+        batch = EETrajectory(t=ee.t, p=ee.p[None], R=ee.R[None], twist=ee.twist[None], accel=ee.accel[None],
+                             r_world=ee.r_world[None])
+        return self.branches_many(robot, batch, space)[0]
+
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
+        """Branches of every candidate of a batch: analytic starts, then all solutions along each path."""
+        n, L = self.chain.n, self.chain.locked
+        T = base_frame_poses(robot, ees)
+        C, K = T.shape[:2]
+        starts = self.start_solutions(robot, T[:, 0])
+        owners = [(c, a) for c in range(C) for a in starts[c]]
+        out: list[list[BranchPath]] = [[] for _ in range(C)]
+        if owners:
+            if L is None:
+                sol, far = _solve_batch(self.chain.solver(), T.reshape(-1, 4, 4), n)
+                sol, far = sol.reshape(C, K, -1, n), far.reshape(C, K)
+                idx = np.array([c for c, _ in owners])
+                per_branch, far_b = sol[idx], far[idx]
+            else:
+                per = [_solve_batch(self.chain.solver(a[L]), T[c], n) for c, a in owners]
+                S = max(s.shape[1] for s, _ in per)
+                per_branch = np.full((len(owners), K, S, n), np.nan)
+                for i, (s, _) in enumerate(per):
+                    per_branch[i, :, : s.shape[1]] = s
+                far_b = np.array([f for _, f in per])
+            paths, reasons = self.track(np.array([a for _, a in owners]), per_branch, far_b, ees.t,
+                                        robot.joint_names)
+            q = angles_to_q(self.chain, paths)
+            counter = [0] * C
+            for i, (c, _) in enumerate(owners):
+                counter[c] += 1
+                feasible = reasons[i] is None
+                out[c].append(BranchPath(f"b{counter[c]}", q[i] if feasible else None, reasons[i],
+                                         held_joints=() if L is None else (self._velocity_index(robot, L),)))
+        for c in range(C):
+            if not out[c]:
+                out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
+                                                         detail="EAIK finds no exact IK solution"))]
+        return out
+
+    def _velocity_index(self, robot: Robot, joint: int) -> int:
+        return int(robot.model.idx_vs[joint + 1])

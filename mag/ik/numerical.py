@@ -1,0 +1,412 @@
+"""Numerical IK with branches for any serial arm: damped least squares in lockstep over many problems.
+
+Branches are the distinct IK solutions at t = 0 found from reproducible seeded starts (the same
+:attr:`NumericalIK.seeds` configurations, uniform within the joint limits, for every candidate).
+A redundant arm's solution is first slid along its self-motion to the nearest local minimum of
+the joint-centring cost, so that branches are isolated postures; the branch then holds still the
+joints that QR pivoting of its task Jacobian ranks last at that posture (its redundancy
+parameters) and moves the others as a square arm (docs/method.md#redundant-arms).
+
+Every problem of a batch (all candidates x seeds at t = 0, all branches along the path) advances
+in lockstep: one Python loop makes the Pinocchio calls, the damped least-squares algebra runs
+stacked in numpy. Tracking is a first-order predictor ``q + dt J_f^-1 v`` followed by a Newton
+corrector on the free joints; a corrector that does not converge, or that moves the joints by more
+than :attr:`NumericalIK.jump_tolerance`, means the branch is lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+from numpy.typing import NDArray
+
+from mag.angles import wrap_to_pi
+from mag.ik.base import BranchPath
+from mag.kinematics import LWA, EETrajectory
+from mag.reasons import Reason, ReasonKind
+from mag.robot import Robot
+from mag.task import TaskSpace
+
+
+class JointMasks(NamedTuple):
+    """Coordinate masks of a model: bounded revolute angles (2 pi periodic) and 1-DoF joints."""
+
+    revolute_q: NDArray[np.bool_]
+    revolute_v: NDArray[np.bool_]
+    one_dof_q: NDArray[np.bool_]
+
+
+def joint_masks(model: pin.Model) -> JointMasks:
+    """The :class:`JointMasks` of ``model``."""
+    rev = [j for j in range(1, model.njoints)
+           if model.nqs[j] == 1 and model.joints[j].shortname().startswith("JointModelR")]
+    one = [j for j in range(1, model.njoints) if model.nqs[j] == 1]
+    masks = []
+    for size, index, joints in ((model.nq, model.idx_qs, rev), (model.nv, model.idx_vs, rev),
+                                (model.nq, model.idx_qs, one)):
+        m = np.zeros(size, dtype=bool)
+        m[[index[j] for j in joints]] = True
+        masks.append(m)
+    return JointMasks(*masks)
+
+
+@dataclass
+class NumericalIK:
+    """Seeded damped-least-squares IK with branch tracking (works for any serial arm).
+
+    Attributes:
+        seeds: Number of seeded starts at t = 0 (the same configurations for every candidate).
+        seed: Random seed of the starts.
+        tolerance: Convergence threshold on the task-space error norm [m, rad].
+        max_iterations: Newton iterations of a solve from a seed.
+        damping: Levenberg-Marquardt damping lambda^2 of the DLS step.
+        branch_tolerance: Two solutions closer than this (max joint distance, revolute angles
+            compared modulo 2 pi) [rad or m] are one branch.
+        jump_tolerance: Largest Newton correction after the predictor before a branch counts as lost [rad].
+        max_branches: Keep at most this many branches (the ones found most often, then in order).
+        posture_steps: Newton steps along the self-motion of a redundant start.
+        stall_iterations: A solve whose error has not halved over this many iterations is abandoned.
+    """
+
+    seeds: int = 48
+    seed: int = 0
+    tolerance: float = 1e-11
+    max_iterations: int = 100
+    damping: float = 1e-8
+    branch_tolerance: float = 1e-3
+    jump_tolerance: float = 1e-2
+    max_branches: int = 16
+    posture_steps: int = 60
+    stall_iterations: int = 40
+    _masks: tuple[int, JointMasks] | None = field(default=None, init=False, repr=False, compare=False)
+
+    def masks(self, robot: Robot) -> JointMasks:
+        """Joint masks of ``robot`` (computed once per model)."""
+        if self._masks is None or self._masks[0] != id(robot.model):
+            self._masks = (id(robot.model), joint_masks(robot.model))
+        return self._masks[1]
+
+    # ------------------------------------------------------------------ lockstep solving
+    def _errors(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(M, m) world-aligned SE(3) errors ``blkdiag(R, R) log6(M^-1 T)`` and (M, m, nv) task Jacobians."""
+        model, data, fid = robot.model, robot.data, robot.ee_frame_id
+        M = len(q)
+        J = np.empty((M, 6, robot.nv))
+        err = np.empty((M, 6))
+        for i in range(M):
+            J[i] = pin.computeFrameJacobian(model, data, q[i], fid, LWA)
+            oMf = data.oMf[fid]
+            nu = pin.log6(oMf.actInv(targets[i])).vector
+            R = oMf.rotation
+            err[i, :3] = R @ nu[:3]
+            err[i, 3:] = R @ nu[3:]
+        return err[:, rows], J[:, rows]
+
+    def _jacobians(self, robot: Robot, q: NDArray[np.float64], rows: list[int]) -> NDArray[np.float64]:
+        """(M, m, nv) world-aligned task Jacobians at (M, nq) configurations."""
+        model, data, fid = robot.model, robot.data, robot.ee_frame_id
+        J = np.empty((len(q), 6, robot.nv))
+        for i in range(len(q)):
+            J[i] = pin.computeFrameJacobian(model, data, q[i], fid, LWA)
+        return J[:, rows]
+
+    def _integrate(self, robot: Robot, q: NDArray[np.float64], dq: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``pin.integrate`` over a stack (plain addition when every joint is 1-DoF)."""
+        if robot.nq == robot.nv:
+            return q + dq
+        return np.array([pin.integrate(robot.model, a, b) for a, b in zip(q, dq, strict=True)])
+
+    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: list[pin.SE3], rows: list[int],
+                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Damped least squares from (M, nq) starts to M targets, in lockstep.
+
+        Minimum-norm steps ``dq = J^T (J J^T + lambda^2 I)^-1 e`` on the joints of ``free`` ((M, nv)
+        masks; all joints when None). A problem stops when its error norm is below
+        :attr:`tolerance`, or when its error has not halved over :attr:`stall_iterations` iterations.
+
+        Returns:
+            ``(q, converged)``: (M, nq) and (M,) booleans.
+        """
+        q = np.array(q0, dtype=float)
+        M = len(q)
+        done = np.zeros(M, dtype=bool)
+        active = np.arange(M)
+        best = np.full(M, np.inf)
+        stale = np.zeros(M, dtype=int)
+        m = len(rows)
+        eye = self.damping * np.eye(m)
+        for _ in range((max_iterations or self.max_iterations) + 1):
+            if not active.size:
+                break
+            err, J = self._errors(robot, q[active], [targets[i] for i in active], rows)
+            norm = np.linalg.norm(err, axis=1)
+            ok = norm < self.tolerance
+            done[active[ok]] = True
+            improving = norm < 0.5 * best[active]
+            best[active] = np.where(improving, norm, best[active])
+            stale[active] = np.where(improving, 0, stale[active] + 1)
+            keep = ~ok & (stale[active] < self.stall_iterations)
+            active, err, J = active[keep], err[keep], J[keep]
+            if not active.size:
+                break
+            if free is not None:
+                J = J * free[active][:, None, :]
+            step = np.swapaxes(J, 1, 2) @ np.linalg.solve(J @ np.swapaxes(J, 1, 2) + eye, err[..., None])
+            q[active] = self._integrate(robot, q[active], step[..., 0])
+        return q, done
+
+    def _wrapped(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Revolute angles wrapped into (-pi, pi] ((..., nq) stacks)."""
+        mask = self.masks(robot).revolute_q
+        q = np.array(q, dtype=float)
+        q[..., mask] = wrap_to_pi(q[..., mask])
+        return q
+
+    # ------------------------------------------------------------------ redundant starts
+    def _centring(self, robot: Robot) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Posture (nq,) at mid-range and per-velocity scale (nv,) of the joint-centring cost."""
+        model = robot.model
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3)
+        posture = np.where(bounded, 0.5 * (lo + hi), pin.neutral(model))
+        scale_q = np.where(bounded, 0.5 * (hi - lo), np.pi)
+        scale = np.full(robot.nv, np.pi)
+        for j in range(1, model.njoints):
+            if model.nqs[j] == 1:
+                scale[model.idx_vs[j]] = scale_q[model.idx_qs[j]]
+        return posture, scale
+
+    def _difference(self, robot: Robot, a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M, nv) ``pin.difference(a, b)`` over stacks (plain subtraction for 1-DoF joints)."""
+        if robot.nq == robot.nv:
+            return b - a
+        return np.array([pin.difference(robot.model, x, y) for x, y in zip(a, b, strict=True)])
+
+    def posture_optimal_many(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+                             ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Slide redundant solutions along their self-motion to the nearest local minimum of the
+        joint-centring cost ``c(q) = sum(((q - q_mid) / half_range)^2)``, in lockstep.
+
+        Newton steps on the self-motion: with ``N`` an orthonormal basis of the null space of J and
+        ``W = diag(1 / half_range^2)``, ``dq = -N (N^T W N)^-1 N^T W (q - q_mid)``, at most 0.2 rad,
+        halved until the corrected point lowers c; converged when the step is below 1e-9 rad.
+        A start that does not converge within :attr:`posture_steps` steps is dropped, so that
+        branches do not depend on where a start stopped.
+        """
+        posture, scale = self._centring(robot)
+        W = 1.0 / scale**2
+        M = len(q)
+        m = len(rows)
+        q = np.array(q, dtype=float)
+        done = np.zeros(M, dtype=bool)
+        alive = np.ones(M, dtype=bool)
+        shrink = np.ones(M)
+        for _ in range(self.posture_steps):
+            active = np.flatnonzero(alive & ~done)
+            if not active.size:
+                break
+            J = self._jacobians(robot, q[active], rows)
+            _, _, Vt = np.linalg.svd(J)
+            N = np.swapaxes(Vt[:, m:, :], 1, 2)  # (A, nv, nv - m)
+            d = self._difference(robot, np.broadcast_to(posture, q[active].shape), q[active])
+            g = np.einsum("aik,ai->ak", N, W * d)
+            H = np.einsum("aik,i,ail->akl", N, W, N)
+            dq = -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g[..., None])[..., 0])
+            size = np.max(np.abs(dq), axis=1)
+            converged = size < 1e-9
+            done[active[converged]] = True
+            active, dq, size, d = active[~converged], dq[~converged], size[~converged], d[~converged]
+            if not active.size:
+                break
+            dq = dq * (np.minimum(1.0, 0.2 / size) * shrink[active])[:, None]
+            trial, ok = self.solve_many(robot, self._integrate(robot, q[active], dq), [targets[i] for i in active],
+                                        rows, max_iterations=20)
+            c0 = np.sum(W * d**2, axis=1)
+            dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
+            better = ok & (np.sum(W * dt**2, axis=1) < c0)
+            q[active[better]] = trial[better]
+            shrink[active[better]] = 1.0
+            shrink[active[~better]] *= 0.5
+            alive[active[~better & (shrink[active] < 2.0**-8)]] = False
+            # a step that no longer lowers c at 1/256 of its size: a minimum up to that resolution
+            done[active[~better & (shrink[active] < 2.0**-8) & (size < 1e-6)]] = True
+        return q, done
+
+    # ------------------------------------------------------------------ branches at t = 0
+    def _seeds(self, robot: Robot) -> NDArray[np.float64]:
+        """(seeds, nq) starts uniform within the joint limits (continuous joints: an angle in [-pi, pi])."""
+        model = robot.model
+        rng = np.random.default_rng(self.seed)
+        lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.pi)
+        hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.pi)
+        lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
+        starts = []
+        for _ in range(self.seeds):
+            v = np.zeros(model.nv)
+            q = pin.neutral(model)
+            for j in range(1, model.njoints):
+                iq, nq_j, iv = model.idx_qs[j], model.nqs[j], model.idx_vs[j]
+                if nq_j == 1:
+                    q[iq] = rng.uniform(lo[iq], hi[iq])
+                else:
+                    v[iv] = rng.uniform(-np.pi, np.pi)
+            starts.append(pin.integrate(model, q, v))
+        return np.array(starts)
+
+    def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits); None if impossible."""
+        model = robot.model
+        masks = self.masks(robot)
+        q = self._wrapped(robot, q)
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        for i in np.flatnonzero(masks.revolute_q):
+            if q[i] < lo[i]:
+                q[i] += 2 * np.pi * np.ceil((lo[i] - q[i]) / (2 * np.pi))
+            elif q[i] > hi[i]:
+                q[i] -= 2 * np.pi * np.ceil((q[i] - hi[i]) / (2 * np.pi))
+        if np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12))):
+            return None
+        return q
+
+    def _distance(self, robot: Robot, a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+        d = pin.difference(robot.model, a, b)
+        mask_v = self.masks(robot).revolute_v
+        d[mask_v] = wrap_to_pi(d[mask_v])
+        return float(np.max(np.abs(d)))
+
+    def start_branches_many(self, robot: Robot, targets: list[pin.SE3], space: TaskSpace
+                            ) -> list[list[NDArray[np.float64]]]:
+        """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order."""
+        rows = list(space.rows)
+        seeds = self._seeds(robot)
+        S, C = len(seeds), len(targets)
+        q0 = np.tile(seeds, (C, 1))
+        owner_targets = [targets[c] for c in range(C) for _ in range(S)]
+        q, ok = self.solve_many(robot, q0, owner_targets, rows)
+        if robot.nv > len(rows) and ok.any():
+            idx = np.flatnonzero(ok)
+            slid, good = self.posture_optimal_many(robot, self._wrapped(robot, q[idx]),
+                                                   [owner_targets[i] for i in idx], rows)
+            q[idx] = slid
+            ok[idx] = good
+        out = []
+        for c in range(C):
+            found: list[NDArray[np.float64]] = []
+            hits: list[int] = []
+            for s in range(S):
+                if not ok[c * S + s]:
+                    continue
+                qc = self._canonical(robot, q[c * S + s])
+                if qc is None:
+                    continue
+                for i, other in enumerate(found):
+                    if self._distance(robot, qc, other) < self.branch_tolerance:
+                        hits[i] += 1
+                        break
+                else:
+                    found.append(qc)
+                    hits.append(1)
+            order = sorted(range(len(found)), key=lambda i: tuple(np.round(found[i], 6)))
+            order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
+            order = sorted(order, key=lambda i: tuple(np.round(found[i], 6)))
+            out.append([found[i] for i in order])
+        return out
+
+    def start_branches(self, robot: Robot, target: pin.SE3, space: TaskSpace) -> list[NDArray[np.float64]]:
+        """Distinct IK solutions at one pose (see :meth:`start_branches_many`)."""
+        return self.start_branches_many(robot, [target], space)[0]
+
+    def held_joints(self, robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> tuple[int, ...]:
+        """Velocity indices a redundant branch holds still: the columns QR pivoting of J(q) ranks last."""
+        rows = list(space.rows)
+        if robot.nv <= len(rows):
+            return ()
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, LWA)[rows]
+        _, _, pivots = scipy.linalg.qr(J, pivoting=True)
+        return tuple(sorted(int(i) for i in pivots[len(rows):]))
+
+    # ------------------------------------------------------------------ tracking
+    def track_many(self, robot: Robot, q_start: NDArray[np.float64], held: list[tuple[int, ...]],
+                   ees: EETrajectory, owner: NDArray[np.int64], space: TaskSpace
+                   ) -> tuple[NDArray[np.float64], list[Reason | None]]:
+        """Follow B branches along their EE paths in lockstep.
+
+        Args:
+            robot: The arm.
+            q_start: (B, nq) branch starts at t = 0.
+            held: Per branch, the velocity indices held still.
+            ees: The batch of EE paths.
+            owner: (B,) candidate index of each branch into ``ees``.
+            space: Task space.
+
+        Returns:
+            ``(q, reasons)``: (B, K, nq) paths (NaN after a loss) and per branch None or why it was lost.
+        """
+        rows = list(space.rows)
+        B, K = len(q_start), len(ees.t)
+        free = np.ones((B, robot.nv), dtype=bool)
+        for b, h in enumerate(held):
+            free[b, list(h)] = False
+        q = np.full((B, K, robot.nq), np.nan)
+        reasons: list[Reason | None] = [None] * B
+        targets0 = [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in owner]
+        q[:, 0], ok = self.solve_many(robot, q_start, targets0, rows, free)
+        for b in np.flatnonzero(~ok):
+            reasons[b] = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]), detail="IK did not converge")
+        alive = ok.copy()
+        v = ees.twist[owner][:, :, rows]
+        for k in range(K - 1):
+            idx = np.flatnonzero(alive)
+            if not idx.size:
+                break
+            dt = ees.t[k + 1] - ees.t[k]
+            Jf = self._jacobians(robot, q[idx, k], rows) * free[idx][:, None, :]
+            # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
+            qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
+            qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
+            tk = [pin.SE3(ees.R[owner[i], k + 1], ees.p[owner[i], k + 1]) for i in idx]
+            qn, conv = self.solve_many(robot, qp, tk, rows, free[idx], max_iterations=20)
+            jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
+            lost = ~conv | (jump > self.jump_tolerance)
+            for row in np.flatnonzero(lost):
+                b = idx[row]
+                alive[b] = False
+                reasons[b] = Reason(ReasonKind.BRANCH_LOST, t=float(ees.t[k + 1]), value=float(jump[row]),
+                                    limit=self.jump_tolerance,
+                                    detail=f"IK correction {jump[row]:.3g} rad > {self.jump_tolerance:g} or no "
+                                           "convergence")
+            q[idx[~lost], k + 1] = qn[~lost]
+        return q, reasons
+
+    # ------------------------------------------------------------------ the solver interface
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
+        """Branches at t = 0 of every candidate of a batch, tracked along the paths in lockstep."""
+        C = len(ees)
+        starts = self.start_branches_many(robot, [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in range(C)], space)
+        owner = np.array([c for c in range(C) for _ in starts[c]], dtype=np.int64)
+        out: list[list[BranchPath]] = [[] for _ in range(C)]
+        if owner.size:
+            q0 = np.array([a for c in range(C) for a in starts[c]])
+            held = [self.held_joints(robot, a, space) for a in q0]
+            paths, reasons = self.track_many(robot, q0, held, ees, owner, space)
+            for b, c in enumerate(owner):
+                feasible = reasons[b] is None
+                out[c].append(BranchPath(f"b{len(out[c]) + 1}", paths[b] if feasible else None, reasons[b],
+                                         held_joints=held[b]))
+        for c in range(C):
+            if not out[c]:
+                out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
+                                                         detail=f"no IK solution from {self.seeds} starts"))]
+        return out
+
+    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
+        """Branches along one EE path."""
+        batch = EETrajectory(t=ee.t, p=ee.p[None], R=ee.R[None], twist=ee.twist[None], accel=ee.accel[None],
+                             r_world=ee.r_world[None])
+        return self.branches_many(robot, batch, space)[0]

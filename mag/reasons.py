@@ -1,0 +1,66 @@
+"""Why a (candidate, branch) pair is infeasible, as data: a kind, a time, a joint, a value and a limit.
+
+Records are built where the check is made (IK, limits, singularity, saturation) and rendered to
+text only at the edges (CSV, console, error messages), see docs/method.md#feasibility.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+
+class ReasonKind(str, enum.Enum):
+    """The check a pair failed."""
+
+    UNREACHABLE = "unreachable"
+    """No IK solution for the pose (out of the workspace)."""
+    BRANCH_LOST = "branch lost"
+    """The branch cannot be followed continuously (it leaves the workspace, merges or jumps)."""
+    JOINT_LIMIT = "joint limit"
+    """A joint leaves its position limits."""
+    SINGULAR = "singular"
+    """The task Jacobian is singular (sigma_min / sigma_max below the threshold)."""
+    SATURATED = "saturated"
+    """Peak torque or joint speed above the URDF effort or velocity limit."""
+    PARTNER = "partner arm"
+    """Another arm of a cooperative tuple is infeasible."""
+
+
+@dataclass(frozen=True)
+class Reason:
+    """One infeasibility.
+
+    Attributes:
+        kind: Which check failed.
+        t: Time of the first failing sample [s], or None.
+        joint: Joint name involved, or None.
+        value: The offending value (joint angle [rad], ratio, distance [m], ...), or None.
+        limit: The limit it was compared with, or None.
+        detail: Free text rendered after the time, in parentheses (may be empty).
+    """
+
+    kind: ReasonKind
+    t: float | None = None
+    joint: str | None = None
+    value: float | None = None
+    limit: tuple[float, float] | float | None = None
+    detail: str = ""
+
+    @property
+    def text(self) -> str:
+        """The one-line text of the CSV ``reason`` column."""
+        where = "" if self.t is None else f" at t = {self.t:.4g} s"
+        if self.kind is ReasonKind.SATURATED:
+            return f"saturated: {self.detail}"
+        if self.kind is ReasonKind.JOINT_LIMIT and isinstance(self.limit, tuple):
+            lo, hi = self.limit
+            return f"joint {self.joint} limit [{lo:.4g}, {hi:.4g}] rad violated{where} (q = {self.value:.6g})"
+        if self.kind is ReasonKind.SINGULAR:
+            return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g})"
+        tail = f" ({self.detail})" if self.detail else ""
+        return f"{self.kind.value}{where}{tail}"
+
+    def __str__(self) -> str:
+        """Same as :attr:`text`."""
+        return self.text
