@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from mag.exceptions import InputFileError
+from mag.exceptions import InputFileError, MagError
+from mag.ik.select import choose_ik
 from mag.robot import Robot, RobotOptions, check_urdf_xml, load_robot_by_name_or_path
 
 
@@ -83,6 +84,11 @@ def describe(robot: Robot) -> list[str]:
     pin.framesForwardKinematics(m, data, pin.neutral(m))
     p = data.oMf[robot.ee_frame_id].translation
     lines.append(f"tool frame at the neutral configuration: {np.round(p, 4).tolist()} m")
+    try:
+        choice = choose_ik(robot)
+        lines.append(f"IK: {choice.kind.value} (sidecar ik: {robot.ik.value}): {choice.why}")
+    except MagError as exc:
+        lines.append(f"IK: none applies: {exc.detail}")
     lines.append("frames: " + ", ".join(f.name for f in m.frames if f.name != "universe"))
     return lines
 

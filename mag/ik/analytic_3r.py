@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.exceptions import ModelError
+from mag.exceptions import ModelError, TaskError
 from mag.ik.base import BranchPath, continuous_path
 from mag.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
@@ -110,6 +110,10 @@ class Analytic3R:
         base = robot.base_in_world
         p = (ees.p - base.translation) @ base.rotation  # base frame, (C, K, 3)
         R = np.einsum("ji,ckjl->ckil", base.rotation, ees.R)
+        if np.any(np.abs(R[..., 2, 2] - 1.0) > 1e-9):
+            raise TaskError("the EE target's z axis is not the planar arm's z axis (base frame); an arm hung upside "
+                            "down needs the grasp orientation flipped (rpy [pi, 0, 0])", source=robot.source,
+                            field="grasp orientation")
         phi = np.arctan2(R[..., 1, 0], R[..., 0, 0])
         wx = p[..., 0] - g.L3 * np.cos(phi)
         wy = p[..., 1] - g.L3 * np.sin(phi)

@@ -38,11 +38,14 @@ def choose_ik(robot: Robot) -> IKChoice:
             raise ModelError(f"EAIK does not apply: {why_not}; expected ik: auto or numerical", source=robot.source,
                              field="ik")
         return IKChoice(IKKind.EAIK, _eaik_why(robot, chain))
-    try:
-        planar_3r_geometry(robot)
-        return IKChoice(IKKind.ANALYTIC_3R, "a planar 3R chain (three revolute-z joints along +x): closed form")
-    except ModelError as exc:
-        not_3r = exc.detail
+    if robot.model.njoints == 4:
+        try:
+            planar_3r_geometry(robot)
+            return IKChoice(IKKind.ANALYTIC_3R, "a planar 3R chain (three revolute-z joints along +x): closed form")
+        except ModelError as exc:
+            not_3r = exc.detail
+    else:
+        not_3r = f"{robot.model.njoints - 1} joints, not 3"
     if chain is not None:
         return IKChoice(IKKind.EAIK, _eaik_why(robot, chain))
     return IKChoice(IKKind.NUMERICAL, f"no analytic solver applies (analytic_3r: {not_3r}; EAIK: {why_not})")
