@@ -80,7 +80,7 @@ class NumericalIK:
     branch_tolerance: float = 1e-3
     jump_tolerance: float = 1e-2
     max_branches: int = 16
-    posture_steps: int = 60
+    posture_steps: int = 300
     stall_iterations: int = 40
     _masks: tuple[int, JointMasks] | None = field(default=None, init=False, repr=False, compare=False)
 
@@ -194,19 +194,24 @@ class NumericalIK:
         joint-centring cost ``c(q) = sum(((q - q_mid) / half_range)^2)``, in lockstep.
 
         Newton steps on the self-motion: with ``N`` an orthonormal basis of the null space of J and
-        ``W = diag(1 / half_range^2)``, ``dq = -N (N^T W N)^-1 N^T W (q - q_mid)``, at most 0.2 rad,
-        halved until the corrected point lowers c; converged when the step is below 1e-9 rad.
-        A start that does not converge within :attr:`posture_steps` steps is dropped, so that
+        ``W = diag(1 / half_range^2)``, ``dq = -N (N^T W N)^-1 N^T W (q - q_mid)``; for a one-dimensional
+        self-motion the curvature ``N^T W N`` is replaced, after the first step, by the secant estimate
+        from the last two directional derivatives (superlinear where the curve bends). Each step is at
+        most 0.2 rad, halved until the DLS-corrected point lowers c; converged when the step is below
+        1e-9 rad. A start that does not converge within :attr:`posture_steps` steps is dropped, so that
         branches do not depend on where a start stopped.
         """
         posture, scale = self._centring(robot)
         W = 1.0 / scale**2
-        M = len(q)
+        M, nv = len(q), robot.nv
         m = len(rows)
         q = np.array(q, dtype=float)
         done = np.zeros(M, dtype=bool)
         alive = np.ones(M, dtype=bool)
         shrink = np.ones(M)
+        secant = nv - m == 1
+        n_prev, g_prev, s_prev = np.zeros((M, nv)), np.zeros(M), np.zeros(M)
+        history = np.zeros(M, dtype=bool)
         for _ in range(self.posture_steps):
             active = np.flatnonzero(alive & ~done)
             if not active.size:
@@ -215,13 +220,25 @@ class NumericalIK:
             _, _, Vt = np.linalg.svd(J)
             N = np.swapaxes(Vt[:, m:, :], 1, 2)  # (A, nv, nv - m)
             d = self._difference(robot, np.broadcast_to(posture, q[active].shape), q[active])
-            g = np.einsum("aik,ai->ak", N, W * d)
-            H = np.einsum("aik,i,ail->akl", N, W, N)
-            dq = -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g[..., None])[..., 0])
+            if secant:
+                n = N[:, :, 0]
+                n = n * np.where(np.sum(n * n_prev[active], axis=1) < 0, -1.0, 1.0)[:, None]
+                g = np.sum(n * W * d, axis=1)
+                h = np.sum(n * W * n, axis=1)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    h_sec = (g - g_prev[active]) / s_prev[active]
+                use = history[active] & np.isfinite(h_sec) & (h_sec > 1e-3 * h)
+                h = np.where(use, h_sec, h)
+                dq = -(g / h)[:, None] * n
+            else:
+                g_k = np.einsum("aik,ai->ak", N, W * d)
+                H = np.einsum("aik,i,ail->akl", N, W, N)
+                dq = -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g_k[..., None])[..., 0])
             size = np.max(np.abs(dq), axis=1)
             converged = size < 1e-9
             done[active[converged]] = True
-            active, dq, size, d = active[~converged], dq[~converged], size[~converged], d[~converged]
+            keep = ~converged
+            active, dq, size, d = active[keep], dq[keep], size[keep], d[keep]
             if not active.size:
                 break
             dq = dq * (np.minimum(1.0, 0.2 / size) * shrink[active])[:, None]
@@ -230,6 +247,12 @@ class NumericalIK:
             c0 = np.sum(W * d**2, axis=1)
             dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
             better = ok & (np.sum(W * dt**2, axis=1) < c0)
+            if secant:
+                moved = self._difference(robot, q[active], trial)
+                s_prev[active] = np.sum(moved * n[keep], axis=1)
+                g_prev[active] = g[keep]
+                n_prev[active] = n[keep]
+                history[active] = better
             q[active[better]] = trial[better]
             shrink[active[better]] = 1.0
             shrink[active[~better]] *= 0.5
