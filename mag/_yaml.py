@@ -56,7 +56,7 @@ def as_choice(value: Any, choices: type[E], path: Path, field: str) -> E:
     try:
         return choices(value)
     except ValueError:
-        accepted = ", ".join(repr(c.value) for c in choices)  # type: ignore[attr-defined]
+        accepted = ", ".join(repr(c.value) for c in choices)
         raise InputFileError(f"got {value!r}; expected one of {accepted}", source=path, field=field) from None
 
 

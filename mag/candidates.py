@@ -8,17 +8,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag._arrays import readonly
 from mag.exceptions import InputFileError
 from mag.objects import GraspObject
+from mag.pose import rotation_from_quaternion, rotation_from_rpy
 
 DEFAULT_PITCH = 0.1
 """Default grid pitch h in [m] (spec section 3)."""
 
-EDGE_TOLERANCE = 1e-9
+EDGE_TOLERANCE = tol.EDGE_TOLERANCE
 """A grid point within this distance of the outline [m] counts as inside."""
 
 
@@ -94,7 +95,7 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
     axes = []
     for k in range(2):
         extent = hi[k] - lo[k]
-        count = math.ceil(extent / pitch - 1e-9) + 1
+        count = math.ceil(extent / pitch - tol.GRID_ROUNDING) + 1
         axes.append(np.linspace(lo[k], hi[k], count))
     X, Y = np.meshgrid(axes[0], axes[1])  # rows by increasing y, then x
     points = np.column_stack([X.ravel(), Y.ravel()])
@@ -120,8 +121,8 @@ def approach_frame(inward_normal: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _cells(extent: float, pitch: float) -> NDArray[np.float64]:
     """Centres of ceil(extent / h) equal cells over [-extent/2, extent/2] (pitch at most h)."""
-    n = max(1, math.ceil(extent / pitch - 1e-9))
-    return (np.arange(n) + 0.5) * (extent / n) - extent / 2
+    n = max(1, math.ceil(extent / pitch - tol.GRID_ROUNDING))
+    return np.asarray((np.arange(n) + 0.5) * (extent / n) - extent / 2, dtype=np.float64)
 
 
 def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int = 0) -> tuple[Candidate, ...]:
@@ -150,7 +151,7 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
                         normals.append(n)
     elif obj.shape == "cylinder":
         r, length = obj.size
-        n_ring = max(3, math.ceil(2 * np.pi * r / pitch - 1e-9))
+        n_ring = max(3, math.ceil(2 * np.pi * r / pitch - tol.GRID_ROUNDING))
         for z in _cells(length, pitch):
             for k in range(n_ring):
                 ang = 2 * np.pi * k / n_ring
@@ -164,7 +165,7 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
                         points.append(np.array([x, y, sign * length / 2]))
                         normals.append(np.array([0.0, 0.0, sign]))
     elif obj.shape == "mesh":
-        import trimesh
+        import trimesh  # here, not at the top: 0.7 s of import time, needed only for mesh objects
 
         mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
         mesh.apply_scale(obj.size[0] if obj.size else 1.0)
@@ -229,14 +230,14 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
         r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
         R_g = np.eye(3)
         if len(vals) == 7:
-            quat = np.array(vals[3:])
-            if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+            try:
+                R_g = rotation_from_quaternion(vals[3:])
+            except ValueError:
                 raise InputFileError(f"quaternion {vals[3:]}; expected a unit quaternion qx,qy,qz,qw", source=path,
-                                     field=f"line {line_no}")
-            R_g = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+                                     field=f"line {line_no}") from None
         elif len(vals) == 6:
-            R_g = pin.rpy.rpyToMatrix(*vals[3:])
-        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+            R_g = rotation_from_rpy(vals[3:])
+        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS)))
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return tuple(out)

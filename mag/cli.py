@@ -3,18 +3,28 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Any, Optional
 
 import typer
+from rich.console import Console
+from rich.progress import Progress
 
+from mag import __version__, plots
 from mag.candidates import read_candidates_csv
+from mag.coop import evaluate_scene
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
 from mag.evaluate import check_lc, evaluate
 from mag.exceptions import MagError, UsageError
+from mag.inspect import inspect_robot
 from mag.objects import load_object
+from mag.pose import parse_pose_option
+from mag.report import write_paper
 from mag.results import Evaluation
 from mag.robot import RobotOptions, load_robot_by_name_or_path
+from mag.robot_library import NAMED_ROBOTS
+from mag.scene import LoadSharing, load_scene
 from mag.scoring import parse_weights
 from mag.task import load_task
 
@@ -32,8 +42,6 @@ class DelayedProgress:
 
     def __init__(self, label: str, quiet: bool = False, delay: float = 1.0) -> None:
         """Prepare (nothing is drawn yet)."""
-        import time
-
         self.enabled = not quiet and sys.stderr.isatty()
         self.label = label
         self.delay = delay
@@ -43,16 +51,11 @@ class DelayedProgress:
 
     def __call__(self, done: int, total: int) -> None:
         """Report progress; starts the bar once the delay has passed."""
-        import time
-
         if not self.enabled:
             return
         if self.bar is None:
             if time.monotonic() - self.start < self.delay:
                 return
-            from rich.console import Console
-            from rich.progress import Progress
-
             self.bar = Progress(console=Console(stderr=True), transient=True)
             self.bar.start()
             self.task = self.bar.add_task(self.label, total=total)
@@ -111,8 +114,6 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
     except ValueError:
         values = ()
     if len(values) not in sizes:
-        from mag.exceptions import UsageError
-
         raise UsageError(f"got {text!r}; expected {' or '.join(str(n) for n in sizes)} comma-separated numbers "
                          f"({unit})", field=option)
     return values
@@ -121,10 +122,6 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
 def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock: list[str] | None,
                   armature: str | None) -> RobotOptions:
     """RobotOptions from the CLI strings (None where not given)."""
-    from mag.exceptions import UsageError
-
-    tcp_v = _floats(tcp, (3, 6), "--tcp", "x,y,z [m][,roll,pitch,yaw [rad]]")
-    base_v = _floats(base, (3, 6), "--base", "x,y,z [m][,roll,pitch,yaw [rad]]")
     arm_v = _floats(armature, tuple(range(1, 64)), "--armature", "kg m^2, one or one per joint")
     locked = None
     if lock:
@@ -139,10 +136,8 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock")
     return RobotOptions(
         ee_frame=ee_frame,
-        tcp_xyz=tcp_v[:3] if tcp_v else None,  # type: ignore[arg-type]
-        tcp_rpy=(tcp_v[3:] if len(tcp_v) == 6 else (0.0, 0.0, 0.0)) if tcp_v else None,  # type: ignore[arg-type]
-        base_xyz=base_v[:3] if base_v else None,  # type: ignore[arg-type]
-        base_rpy=(base_v[3:] if len(base_v) == 6 else (0.0, 0.0, 0.0)) if base_v else None,  # type: ignore[arg-type]
+        tcp=parse_pose_option(tcp, "--tcp"),
+        base=parse_pose_option(base, "--base"),
         armature=(arm_v[0] if len(arm_v) == 1 else arm_v) if arm_v else None,
         locked_joints=locked,
     )
@@ -238,8 +233,6 @@ def evaluate_cmd(
                 bar.close()
             typer.echo(format_ranking(ev, top))
             if plot is not None:
-                from mag import plots
-
                 target = _out_path(plot, obj.name, several)
                 plots.save(plots.grasp_map(ev, obj), target)
                 typer.echo(f"wrote {target}")
@@ -278,9 +271,6 @@ def format_coop_ranking(ev, top: int = 10) -> str:
 def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, min_distance: float | None,
                     max_tuples: int | None, prefilter: bool | None, out: Path | None, trace: Path | None,
                     plot: Path | None, top: int, quiet: bool) -> None:
-    from mag.coop import evaluate_scene
-    from mag.scene import LoadSharing, load_scene
-
     try:
         if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
@@ -299,8 +289,6 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
             ev.trace_to_csv(trace)
             typer.echo(f"wrote {trace}")
         if plot is not None:
-            from mag import plots
-
             plots.save(plots.pair_map(ev), plot)
             typer.echo(f"wrote {plot}")
     except MagError as exc:
@@ -323,13 +311,9 @@ def map_cmd(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm."""
-    from mag import plots
-
     kinds = ("mag", "indices", "weights", "time", "arm")
     try:
         if kind not in kinds:
-            from mag.exceptions import UsageError
-
             raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
         robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
         obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else object_
@@ -343,8 +327,6 @@ def map_cmd(
             bar.close()
         if branch is not None:
             if branch not in set(ev.branches.tolist()):
-                from mag.exceptions import UsageError
-
                 raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
                                  field="--branch")
             ev = ev.filter(branch=branch)
@@ -368,8 +350,6 @@ def paper_cmd(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Regenerate every figure of the paper's section 4 for the three objects, and a Markdown report."""
-    from mag.report import write_paper
-
     bar = DelayedProgress("paper figures", quiet)
     try:
         files = write_paper(out, progress=bar)
@@ -387,8 +367,6 @@ def inspect_cmd(
     ee_frame: Optional[str] = typer.Option(None, "--ee-frame", help="Tool frame name (overrides the sidecar)."),
 ) -> None:
     """Joints, frames, the chain to the EE frame, mass, DoF and warnings of a robot."""
-    from mag.inspect import inspect_robot
-
     try:
         typer.echo(inspect_robot(robot, RobotOptions(ee_frame=ee_frame)))
     except MagError as exc:
@@ -398,8 +376,6 @@ def inspect_cmd(
 @app.command("robots")
 def robots_cmd() -> None:
     """List the robots known by name (mag's own and example-robot-data's fixed-base arms)."""
-    from mag.robot_library import NAMED_ROBOTS
-
     for entry in NAMED_ROBOTS.values():
         where = "mag" if entry.bundled else "example-robot-data"
         typer.echo(f"{entry.name:<16} tool frame {entry.ee_frame:<24} ({where}: {entry.relative})")
@@ -408,8 +384,6 @@ def robots_cmd() -> None:
 @app.command("version")
 def version_cmd() -> None:
     """Print the mag version."""
-    from mag import __version__
-
     typer.echo(__version__)
 
 

@@ -20,9 +20,9 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.exceptions import TaskError, UsageError
 from mag.ik import solver_for
-from mag.indices import grasp_matrix, inverse_condition_number
+from mag.indices import LcOption, grasp_matrix, inverse_condition_number
 from mag.kinematics import ee_trajectories
-from mag.results import RankedResult, _fmt, _fmt_pos
+from mag.results import RankedResult, fmt, fmt_pos
 from mag.scene import LoadSharing, Scene
 from mag.scoring import ZERO, Weights, mag_index, parse_weights, rank_feasible, time_average
 from mag.series import PairSeries, pair_series
@@ -53,7 +53,7 @@ class CoopEvaluation(RankedResult):
     scene: str
     arm_names: tuple[str, ...]
     weights: Weights
-    lc: float | str
+    lc: LcOption
     load_sharing: LoadSharing
     t: NDArray[np.float64]
     ids: NDArray[np.int64]
@@ -118,9 +118,9 @@ class CoopEvaluation(RankedResult):
             w.writerow(self.columns())
             for i in range(len(self)):
                 ids, branches = self.label(i)
-                pos = [_fmt_pos(v) for a in range(self.n_arms) for v in self.r_p[i, a]]
+                pos = [fmt_pos(v) for a in range(self.n_arms) for v in self.r_p[i, a]]
                 w.writerow([ids, branches, *pos, "true" if self.feasible[i] else "false", self.reasons[i],
-                            _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i])])
+                            fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i])])
 
     def trace_to_csv(self, path: str | Path, top: int = 5) -> None:
         """Per-sample values of the ``top`` best tuples, one row per (tuple, arm, sample) (atomic).
@@ -148,9 +148,9 @@ class CoopEvaluation(RankedResult):
                         pad_q = [""] * (nq_max - s.q.shape[-1])
                         pad_v = [""] * (nv_max - s.qd.shape[-1])
                         w.writerow([ids, branches, self.arm_names[a], k, repr(float(tk))]
-                                   + [_fmt(v) for v in s.q[p, k]] + pad_q + [_fmt(v) for v in s.qd[p, k]] + pad_v
-                                   + [_fmt(v) for v in s.qdd[p, k]] + pad_v + [_fmt(v) for v in tau[k]] + pad_v
-                                   + [_fmt(s.D[p, k]), _fmt(power[k])])
+                                   + [fmt(v) for v in s.q[p, k]] + pad_q + [fmt(v) for v in s.qd[p, k]] + pad_v
+                                   + [fmt(v) for v in s.qdd[p, k]] + pad_v + [fmt(v) for v in tau[k]] + pad_v
+                                   + [fmt(s.D[p, k]), fmt(power[k])])
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -180,7 +180,7 @@ def _enumerate(scene: Scene, series: list[PairSeries], prefilter: bool, min_dist
     return tuples[keep]
 
 
-def _stacked_cn(scene: Scene, cand: NDArray[np.int64], space: TaskSpace, lc: float | str) -> NDArray[np.float64]:
+def _stacked_cn(scene: Scene, cand: NDArray[np.int64], space: TaskSpace, lc: LcOption) -> NDArray[np.float64]:
     """CN = sigma_min / sigma_max of [G_hat_1 ... G_hat_n] per tuple of candidate indices (object frame)."""
     r = np.array([c.r_p for c in scene.candidates])
     G = grasp_matrix(r, space, lc)  # (C, m, m)
@@ -202,7 +202,7 @@ def _min_norm_torques(series: tuple[PairSeries, ...], tuples: NDArray[np.int64],
     for a, s in enumerate(series):
         cand = s.candidate_index[tuples[:, a]]
         Gs.append(grasp_matrix(r_world[cand], space))  # (Tc, K, m, m)
-    GGt = sum(G @ np.swapaxes(G, -1, -2) for G in Gs)
+    GGt = np.sum([G @ np.swapaxes(G, -1, -2) for G in Gs], axis=0)
     y = np.linalg.solve(GGt, np.broadcast_to(w, GGt.shape[:-1])[..., None])  # (Tc, K, m, 1)
     out = []
     for a, s in enumerate(series):

@@ -11,10 +11,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._arrays import skew
-from mag.task import TaskSpace
+from mag.space import TaskSpace
+from mag.tolerances import COM_RADIUS
 
-COM_RADIUS = 1e-12
-"""A grasp point closer than this to the COM [m] is the COM (``unit`` normalisation keeps G there)."""
+__all__ = ["COM_RADIUS", "LcOption", "actuator_power", "grasp_matrix", "inverse_condition_number",
+           "manipulability", "object_jacobian"]
 
 LcOption = Union[float, Literal["unit"]]
 """Characteristic length Lc in [m], or ``"unit"`` for eq. 5/6 literally (Lc = |r_p|)."""

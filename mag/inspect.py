@@ -10,12 +10,11 @@ import pinocchio as pin
 
 from mag.exceptions import InputFileError
 from mag.robot import Robot, RobotOptions, check_urdf_xml, load_robot_by_name_or_path
+from mag.robot_library import urdf_for
 
 
 def urdf_path_of(spec: str) -> Path:
     """The URDF file behind a path or a robot name."""
-    from mag.robot_library import urdf_for
-
     path, entry = urdf_for(spec)
     if entry is None:
         check_urdf_xml(path)
@@ -28,7 +27,7 @@ def urdf_warnings(path: Path) -> list[str]:
     Raises:
         InputFileError: yourdfpy cannot parse the file (the message names the element when it can).
     """
-    import yourdfpy
+    import yourdfpy  # here, not at the top: it pulls in trimesh (0.6 s) and only `mag inspect` needs it
 
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:

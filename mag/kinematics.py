@@ -162,7 +162,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
     if np.isnan(A_inv).any() and regular.any():
         A_inv[regular] = np.linalg.inv(A[regular])
     J_sharp = A_inv if m == n else np.swapaxes(J, 1, 2) @ A_inv
-    return J_sharp, ratio, regular
+    return np.asarray(J_sharp, dtype=np.float64), ratio, regular
 
 
 def apply(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:

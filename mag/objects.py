@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag._arrays import readonly
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve
@@ -61,11 +62,11 @@ class GraspObject:
         object.__setattr__(self, "com_in_drawing", readonly(self.com_in_drawing))
 
 
-def check_inertia(inertia: NDArray[np.float64], source: object, field_name: str) -> None:
+def check_inertia(inertia: NDArray[np.float64], source: str | Path | None, field_name: str) -> None:
     """Raise unless ``inertia`` is a symmetric positive-definite, physically consistent 3x3 matrix."""
     if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
         raise InputFileError("expected a finite 3x3 inertia matrix in kg m^2", source=source, field=field_name)
-    if not np.allclose(inertia, inertia.T, atol=1e-12):
+    if not np.allclose(inertia, inertia.T, atol=tol.INERTIA_SYMMETRY):
         raise InputFileError("expected a symmetric inertia matrix", source=source, field=field_name)
     eig = np.linalg.eigvalsh(inertia)
     if eig[0] <= 0.0:
@@ -74,7 +75,7 @@ def check_inertia(inertia: NDArray[np.float64], source: object, field_name: str)
             source=source,
             field=field_name,
         )
-    if eig[0] + eig[1] < eig[2] * (1.0 - 1e-9):
+    if eig[0] + eig[1] < eig[2] * (1.0 - tol.TRIANGLE_INEQUALITY):
         raise InputFileError(
             f"principal moments {np.round(eig, 6).tolist()} break the triangle inequality "
             "I1 + I2 >= I3; expected a physical inertia",
@@ -89,7 +90,7 @@ def polygon_centroid(outline: NDArray[np.float64]) -> NDArray[np.float64]:
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cross = x * yn - xn * y
     area = 0.5 * cross.sum()
-    if abs(area) < 1e-12:
+    if abs(area) < tol.DEGENERATE_AREA:
         raise ValueError("degenerate polygon (zero area)")
     cx = ((x + xn) * cross).sum() / (6.0 * area)
     cy = ((y + yn) * cross).sum() / (6.0 * area)
@@ -175,7 +176,7 @@ def _load_solid(data: dict[str, Any], path: Path, shape: str) -> GraspObject:
         return GraspObject(name=name, mass=mass, inertia=inertia, outline=None, source=path, note=note,
                            shape="cylinder", size=(r, length))
     # mesh
-    import trimesh
+    import trimesh  # here, not at the top: 0.7 s of import time, needed only for mesh objects
 
     rel = Path(str(require(data, "file", path, "a mesh file path (relative to the YAML file)")))
     mesh_path = rel if rel.is_absolute() else path.parent / rel

@@ -7,7 +7,10 @@ Markers carry labels (``"best"``, ``"COM"``) so that they can be found on the ax
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 
 import matplotlib
 import matplotlib.tri as mtri
@@ -16,7 +19,9 @@ import pinocchio as pin
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag.candidates import inside_outline
+from mag.exceptions import UsageError
 from mag.objects import GraspObject
 from mag.results import Evaluation
 from mag.robot import Robot
@@ -43,7 +48,7 @@ def _map_panel(ax, ev: Evaluation, obj: GraspObject, values: NDArray[np.float64]
         if obj.outline is not None:
             cx = x[tri.triangles].mean(axis=1)
             cy = y[tri.triangles].mean(axis=1)
-            tri.set_mask(~inside_outline(np.column_stack([cx, cy]), obj.outline, tol=1e-9))
+            tri.set_mask(~inside_outline(np.column_stack([cx, cy]), obj.outline, tol=tol.EDGE_TOLERANCE))
         lo, hi = float(v.min()), float(v.max())
         levels = np.linspace(lo, hi, 21) if hi > lo else np.array([lo - 1e-12, hi + 1e-12])
         cs = ax.tricontourf(tri, v, levels=levels, cmap="viridis")
@@ -228,21 +233,15 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, i
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if not planar:
-        ax.set_zlabel("z [m]")
+        ax.set_zlabel("z [m]")  # type: ignore[union-attr]  # a 3D Axes (projection="3d")
     ax.legend(fontsize=8)
     ax.set_title(f"{ev.robot} holding {ev.object_name}: candidate {ev.ids[index]}, branch {ev.branches[index]}")
     fig.tight_layout()
     return fig
 
 
-def save(fig: Figure, path) -> None:
+def save(fig: Figure, path: str | Path) -> None:
     """Save a figure (PNG or SVG by suffix) atomically."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    from mag.exceptions import UsageError
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".png", ".svg"):
@@ -268,8 +267,6 @@ def pair_map(ev) -> Figure:
         ev: A :class:`mag.coop.CoopEvaluation` of two arms.
     """
     if ev.n_arms != 2:
-        from mag.exceptions import UsageError
-
         raise UsageError(f"a pair map needs two arms; the scene has {ev.n_arms}", field="plot")
     combos = list(dict.fromkeys((str(a), str(b)) for a, b in ev.branches))
     ids = np.unique(ev.ids)

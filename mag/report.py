@@ -4,16 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from mag import plots
 from mag._atomic import atomic_text
-from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
+from mag.coop import evaluate_scene
+from mag.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
 from mag.evaluate import evaluate
 from mag.objects import load_object
 from mag.results import Evaluation
 from mag.robot import load_robot
+from mag.scene import load_scene
 from mag.task import load_task
 
 FIG8_WEIGHTS = ((0.8, 0.1, 0.1), (0.1, 0.8, 0.1), (0.1, 0.1, 0.8))
@@ -30,7 +33,7 @@ def _table(ev: Evaluation, branch: str, top: int = 5) -> list[str]:
     return lines
 
 
-def section5_facts(ev: Evaluation) -> list[dict[str, object]]:
+def section5_facts(ev: Evaluation) -> list[dict[str, Any]]:
     """Per branch: COM rank, margin to the runner-up, whether the COM also maximises C, D, R, and the
     best id with kinematic weights."""
     out = []
@@ -53,7 +56,7 @@ def section5_facts(ev: Evaluation) -> list[dict[str, object]]:
     return out
 
 
-def section5_text(facts: list[dict[str, object]]) -> str:
+def section5_text(facts: list[dict[str, Any]]) -> str:
     """The section 5 conclusion, stated from the numbers."""
     n = len(facts)
     first = sum(f["com_rank"] == 1 for f in facts)
@@ -83,10 +86,6 @@ def section5_rows(ev: Evaluation) -> list[str]:
 
 def cooperative_section(out: Path, written: list[Path]) -> list[str]:
     """Two Table 2 arms carrying the bar (scenes/two_3r_bar.yaml): pair map and both load-sharing models."""
-    from mag.coop import evaluate_scene
-    from mag.data import data_root
-    from mag.scene import load_scene
-
     scene = load_scene(data_root() / "scenes" / "two_3r_bar.yaml")
     lines = ["## Cooperative grasps: two arms carrying the bar", "",
              f"Scene `two_3r_bar`: arms {', '.join(a.name for a in scene.arms)} with bases at "
@@ -121,7 +120,7 @@ def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -
     checks = ["| object | branch | COM rank | margin to 2nd | best D id | best R id | best id, kinematic weights |",
               "|---|---|---|---|---|---|---|"]
     steps = len(PAPER_OBJECTS)
-    facts: list[dict[str, object]] = []
+    facts: list[dict[str, Any]] = []
     for n, name in enumerate(PAPER_OBJECTS):
         obj = load_object(paper_object(name))
         ev = evaluate(robot, obj, task)

@@ -6,11 +6,13 @@ import csv
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag._atomic import atomic_text
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
 
@@ -24,13 +26,14 @@ def grasp_quaternion(R: NDArray[np.float64]) -> list[str]:
     return [repr(round(float(v), 15) + 0.0) for v in q]
 
 
-def _fmt_pos(x: float) -> str:
-    """Grasp-point coordinate as written in CSVs: rounded to 1e-12 m."""
-    v = round(float(x), 12) + 0.0
+def fmt_pos(x: float) -> str:
+    """A grasp-point coordinate [m] as written in CSVs: rounded to 1e-12 m (-0.0 written as 0.0)."""
+    v = round(float(x), tol.CSV_POSITION_DECIMALS) + 0.0
     return repr(v)
 
 
-def _fmt(x: float) -> str:
+def fmt(x: float) -> str:
+    """A value as written in CSVs: full precision (``repr``), empty when NaN or infinite."""
     return "" if not np.isfinite(x) else repr(float(x))
 
 
@@ -132,7 +135,7 @@ class Evaluation(RankedResult):
     def select(self, mask: NDArray[np.bool_]) -> Evaluation:
         """A new result with the pairs where ``mask`` is True (indices are kept, not renormalised)."""
         mask = np.asarray(mask, dtype=bool)
-        fields = {}
+        fields: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             fields[f.name] = v[mask] if isinstance(v, np.ndarray) and v.shape[:1] == mask.shape and f.name != "t" \
@@ -188,10 +191,10 @@ class Evaluation(RankedResult):
             w.writerow(RESULT_COLUMNS)
             for i in range(len(self)):
                 w.writerow([
-                    int(self.ids[i]), _fmt_pos(self.r_p[i, 0]), _fmt_pos(self.r_p[i, 1]), _fmt_pos(self.r_p[i, 2]),
+                    int(self.ids[i]), fmt_pos(self.r_p[i, 0]), fmt_pos(self.r_p[i, 1]), fmt_pos(self.r_p[i, 2]),
                     self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
-                    _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
-                    _fmt(self.max_tau_ratio[i]), _fmt(self.max_qd_ratio[i]),
+                    fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i]),
+                    fmt(self.max_tau_ratio[i]), fmt(self.max_qd_ratio[i]),
                     "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
                 ])
 
@@ -214,9 +217,9 @@ class Evaluation(RankedResult):
             w.writerow(header)
             for i in range(len(self)):
                 feas = "true" if self.feasible[i] else "false"
-                grasp = [_fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
+                grasp = [fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
                 for k, tk in enumerate(self.t):
                     vals = np.concatenate([self.q[i, k], self.qd[i, k], self.qdd[i, k], self.tau[i, k],
                                            [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
                     w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
-                               + [_fmt(v) for v in vals])
+                               + [fmt(v) for v in vals])

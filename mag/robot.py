@@ -12,9 +12,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping
-from mag.exceptions import FrameNotFound, InputFileError, ModelError
-from mag.task import TaskSpace
+from mag import tolerances as tol
+from mag._yaml import as_choice, as_float, load_yaml_mapping
+from mag.data import resolve
+from mag.exceptions import FrameNotFound, InputFileError, ModelError, UsageError
+from mag.pose import Pose, read_pose
+from mag.robot_library import urdf_for
+from mag.space import TaskSpace
 
 TOOL_FRAME = "mag_tool"
 """Name of the frame mag adds when a TCP offset is given."""
@@ -146,7 +150,7 @@ def _check_link_inertials(path: Path) -> list[str]:
         where = f"link {link.get('name')!r}"
         m_el, i_el = inertial.find("mass"), inertial.find("inertia")
         try:
-            mass = float(m_el.get("value")) if m_el is not None else 0.0
+            mass = float(m_el.get("value", "")) if m_el is not None else 0.0
         except (TypeError, ValueError):
             raise InputFileError("mass value is not a number; expected kg", source=path, field=where) from None
         if not np.isfinite(mass) or mass < 0.0:
@@ -159,13 +163,13 @@ def _check_link_inertials(path: Path) -> list[str]:
             raise InputFileError("inertia value is not a number; expected kg m^2", source=path, field=where) from None
         I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
         eig = np.linalg.eigvalsh(I)
-        if eig[0] < -1e-12:
+        if eig[0] < -tol.URDF_INERTIA_EIGEN:
             raise ModelError(
                 f"inertia eigenvalues {np.round(eig, 9).tolist()}; expected a positive-definite inertia in kg m^2",
                 source=path,
                 field=where,
             )
-        if mass > 0.0 and eig[0] <= 1e-12:
+        if mass > 0.0 and eig[0] <= tol.URDF_INERTIA_EIGEN:
             warnings.append(f"{where}: singular inertia (principal moments {np.round(eig, 9).tolist()} kg m^2)")
     return warnings
 
@@ -181,8 +185,8 @@ class RobotOptions:
 
     Attributes:
         ee_frame: Tool frame name.
-        tcp_xyz: (3,) TCP offset in the EE frame [m]; tcp_rpy: roll-pitch-yaw [rad].
-        base_xyz: (3,) base position in the world [m]; base_rpy: roll-pitch-yaw [rad].
+        tcp: Fixed TCP offset in the URDF tool frame (anything :meth:`Pose.of` accepts).
+        base: Pose of the arm's base in the world (anything :meth:`Pose.of` accepts).
         armature: Reflected rotor inertia, scalar or one per velocity [kg m^2].
         locked_joints: Joint name -> value [rad or m] of joints to lock; joints off the chain
             to the EE frame are locked at their neutral value unless given here.
@@ -191,14 +195,22 @@ class RobotOptions:
     """
 
     ee_frame: str | None = None
-    tcp_xyz: tuple[float, float, float] | None = None
-    tcp_rpy: tuple[float, float, float] | None = None
-    base_xyz: tuple[float, float, float] | None = None
-    base_rpy: tuple[float, float, float] | None = None
+    tcp: Pose | None = None
+    base: Pose | None = None
     armature: float | tuple[float, ...] | None = None
     locked_joints: dict[str, float] | None = None
     task_space: TaskSpace | None = None
     ik: IKKind | None = None
+
+    def __post_init__(self) -> None:
+        """Convert the poses to :class:`Pose` (a Pose, an SE3, a 4x4 transform or x,y,z[,r,p,y])."""
+        for name in ("tcp", "base"):
+            value = getattr(self, name)
+            if value is not None:
+                try:
+                    object.__setattr__(self, name, Pose.of(value))
+                except ValueError as exc:
+                    raise UsageError(str(exc), field=name) from None
 
 
 def read_sidecar(path: Path) -> RobotOptions:
@@ -209,18 +221,8 @@ def read_sidecar(path: Path) -> RobotOptions:
     if unknown:
         raise InputFileError(f"unknown fields {sorted(unknown)}; expected {sorted(known)}", source=path)
 
-    def pose(key: str) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
-        if key not in data:
-            return None, None
-        raw = data[key]
-        if not isinstance(raw, dict):
-            raise InputFileError("expected {xyz: [m], rpy: [rad]}", source=path, field=key)
-        xyz = tuple(as_vector(raw.get("xyz", [0, 0, 0]), 3, path, f"{key}.xyz"))
-        rpy = tuple(as_vector(raw.get("rpy", [0, 0, 0]), 3, path, f"{key}.rpy"))
-        return xyz, rpy
-
-    tcp_xyz, tcp_rpy = pose("tcp")
-    base_xyz, base_rpy = pose("base")
+    tcp = read_pose(data["tcp"], path, "tcp") if "tcp" in data else None
+    base = read_pose(data["base"], path, "base") if "base" in data else None
     armature: float | tuple[float, ...] | None = None
     if "armature" in data:
         raw = data["armature"]
@@ -239,10 +241,8 @@ def read_sidecar(path: Path) -> RobotOptions:
     ee = data.get("ee_frame")
     return RobotOptions(
         ee_frame=None if ee is None else str(ee),
-        tcp_xyz=tcp_xyz,  # type: ignore[arg-type]
-        tcp_rpy=tcp_rpy,  # type: ignore[arg-type]
-        base_xyz=base_xyz,  # type: ignore[arg-type]
-        base_rpy=base_rpy,  # type: ignore[arg-type]
+        tcp=tcp,
+        base=base,
         armature=armature,
         locked_joints=locked,
         task_space=task_space,
@@ -280,8 +280,6 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         ModelError: bad inertial values, floating base, bad armature size.
         FrameNotFound: unknown EE frame.
     """
-    from mag.data import resolve
-
     urdf = resolve(urdf)
     check_urdf_xml(urdf)
     inertial_warnings = _check_link_inertials(urdf)
@@ -316,16 +314,16 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
             raise ModelError("expected non-negative armature in kg m^2", source=side, field="armature")
         model.armature = np.array(arm)
 
-    if opts.tcp_xyz is not None or opts.tcp_rpy is not None:
-        tcp = pin.SE3(pin.rpy.rpyToMatrix(*(opts.tcp_rpy or (0, 0, 0))), np.array(opts.tcp_xyz or (0, 0, 0)))
+    if opts.tcp is not None:
+        tcp = opts.tcp.to_se3()
         parent = model.frames[fid]
         frame = pin.Frame(TOOL_FRAME, parent.parentJoint, fid, parent.placement * tcp, pin.FrameType.OP_FRAME)
         fid = int(model.addFrame(frame))
         ee_name = TOOL_FRAME
 
     base = pin.SE3.Identity()
-    if opts.base_xyz is not None or opts.base_rpy is not None:
-        base = pin.SE3(pin.rpy.rpyToMatrix(*(opts.base_rpy or (0, 0, 0))), np.array(opts.base_xyz or (0, 0, 0)))
+    if opts.base is not None:
+        base = opts.base.to_se3()
         place_base(model, base)
 
     payload_joint = int(model.frames[fid].parentJoint)
@@ -367,8 +365,6 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
     is not an existing file and has no ``.urdf`` suffix is looked up by name, with the named
     robot's default tool frame unless ``options`` or a sidecar names another.
     """
-    from mag.robot_library import urdf_for
-
     urdf, entry = urdf_for(spec)
     if entry is None:
         return load_robot(urdf, options)

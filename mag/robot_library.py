@@ -10,7 +10,7 @@ import importlib.metadata
 from dataclasses import dataclass
 from pathlib import Path
 
-from mag.data import data_root
+from mag.data import data_root, resolve
 from mag.exceptions import UsageError
 
 
@@ -75,8 +75,6 @@ def urdf_for(spec: str | Path) -> tuple[Path, NamedRobot | None]:
     ``spec`` is a path when it exists (relative to the working directory, then to mag's data),
     ends in ``.urdf`` or contains a ``/``; otherwise it is a robot name.
     """
-    from mag.data import resolve
-
     path = resolve(spec)
     if path.is_file() or str(spec).lower().endswith(".urdf") or "/" in str(spec):
         return path, None

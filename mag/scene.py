@@ -8,17 +8,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.candidates import Candidate, default_candidates, read_candidates_csv
 from mag.data import resolve
 from mag.exceptions import InputFileError
+from mag.indices import LcOption
 from mag.objects import GraspObject, load_object
+from mag.pose import read_pose, rotation_from_rpy
 from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
 from mag.scoring import Weights, parse_weights
-from mag.task import Task, TaskSpace, load_task
+from mag.space import TaskSpace
+from mag.task import Task, load_task
 
 
 class LoadSharing(str, enum.Enum):
@@ -56,7 +58,7 @@ class Scene:
     candidates: tuple[Candidate, ...]
     weights: Weights
     load_sharing: LoadSharing
-    lc: float | str = 1.0
+    lc: LcOption = 1.0
     min_distance: float = 0.0
     max_tuples: int | None = None
     prefilter: bool = False
@@ -69,14 +71,6 @@ def _path(value: Any, scene: Path, field: str) -> Path:
     p = Path(value)
     near = scene.parent / p
     return near if not p.is_absolute() and near.exists() else resolve(p)
-
-
-def _pose(raw: Any, scene: Path, field: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    if not isinstance(raw, dict):
-        raise InputFileError("expected {xyz: [x, y, z] m, rpy: [r, p, y] rad}", source=scene, field=field)
-    xyz = tuple(as_vector(raw.get("xyz", [0, 0, 0]), 3, scene, f"{field}.xyz"))
-    rpy = tuple(as_vector(raw.get("rpy", [0, 0, 0]), 3, scene, f"{field}.rpy"))
-    return xyz, rpy
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -108,26 +102,19 @@ def load_scene(path: str | Path) -> Scene:
         spec = require(raw, "robot", path, "a URDF path or a robot name")
         near = path.parent / str(spec)
         robot_spec: str | Path = near if near.exists() else str(spec)
-        base_xyz = base_rpy = tcp_xyz = tcp_rpy = None
-        if "base" in raw:
-            base_xyz, base_rpy = _pose(raw["base"], path, f"{field}.base")
-        if "tcp" in raw:
-            tcp_xyz, tcp_rpy = _pose(raw["tcp"], path, f"{field}.tcp")
         locked = raw.get("locked_joints")
         if locked is not None and not isinstance(locked, dict):
             raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
         opts = RobotOptions(
             ee_frame=raw.get("ee_frame"),
-            base_xyz=base_xyz,  # type: ignore[arg-type]
-            base_rpy=base_rpy,  # type: ignore[arg-type]
-            tcp_xyz=tcp_xyz,  # type: ignore[arg-type]
-            tcp_rpy=tcp_rpy,  # type: ignore[arg-type]
+            base=read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None,
+            tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
             locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
             if locked else None,
         )
         robot = load_robot_by_name_or_path(robot_spec, opts)
         grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
-        arms.append(Arm(name=name, robot=robot, R_g=np.asarray(pin.rpy.rpyToMatrix(*grasp))))
+        arms.append(Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp)))
 
     cand_raw = data.get("candidates", {})
     if isinstance(cand_raw, str):
@@ -143,7 +130,7 @@ def load_scene(path: str | Path) -> Scene:
     except Exception as exc:  # UsageError: re-raise naming the file
         raise InputFileError(str(exc), source=path) from None
     lc_raw = data.get("lc", 1.0)
-    lc: float | str = "unit" if lc_raw == "unit" else as_float(lc_raw, path, "lc")
+    lc: LcOption = "unit" if lc_raw == "unit" else as_float(lc_raw, path, "lc")
     max_tuples = data.get("max_tuples")
     return Scene(
         name=str(data.get("name", path.stem)),

@@ -1,4 +1,4 @@
-"""Normalisation over candidates, time averages, weights and the MAG index (spec section 7)."""
+"""Normalisation over candidates, time averages, weights and the MAG index (docs/method.md#normalisation-over-pairs)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag.exceptions import UsageError
 
-ZERO = 1e-12
-"""D_max or P_max at or below this counts as zero."""
+ZERO = tol.NORMALISER_ZERO
+"""D_max or P_max at or below this counts as zero (alias of :data:`mag.tolerances.NORMALISER_ZERO`)."""
 
 
 class Preset(str, enum.Enum):
@@ -44,7 +45,7 @@ class Weights:
         ws = (self.w1, self.w2, self.w3)
         if not all(np.isfinite(w) for w in ws) or min(ws) < 0.0:
             raise UsageError(f"got {ws}; expected non-negative weights", field="weights")
-        if abs(sum(ws) - 1.0) > 1e-6:
+        if abs(sum(ws) - 1.0) > tol.WEIGHT_SUM:
             raise UsageError(f"got {ws} summing to {sum(ws):.6g}; expected weights summing to 1 (within 1e-6)",
                              field="weights")
 

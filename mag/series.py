@@ -145,7 +145,7 @@ def pair_series(
         J[gi] = motion.J.reshape(gi.size, K, m, nv)
         qd[gi] = motion.qd.reshape(gi.size, K, nv)
         qdd[gi] = motion.qdd.reshape(gi.size, K, nv)
-        for row, i in enumerate(gi):
+        for row, i in enumerate(gi.tolist()):
             bad = ratio[row] < SINGULAR_RATIO
             if bad.any():
                 k = int(np.argmax(bad))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,24 +9,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag._arrays import readonly
 from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve
 from mag.exceptions import InputFileError
+from mag.pose import Pose, read_pose
+from mag.space import TaskSpace
 
-
-class TaskSpace(str, enum.Enum):
-    """Rows of the world-aligned 6D EE twist the task constrains."""
-
-    PLANAR = "planar"
-    """(vx, vy, wz): the x-y plane, rotations about +z."""
-    SPATIAL = "spatial"
-    """All six rows (vx, vy, vz, wx, wy, wz)."""
-
-    @property
-    def rows(self) -> tuple[int, ...]:
-        """Indices of the constrained rows in Pinocchio's [linear; angular] ordering."""
-        return (0, 1, 5) if self is TaskSpace.PLANAR else (0, 1, 2, 3, 4, 5)
+__all__ = ["ObjectTrajectory", "Task", "TaskSpace", "load_task"]
 
 
 @dataclass(frozen=True)
@@ -60,7 +50,7 @@ class ObjectTrajectory:
 
 @dataclass(frozen=True)
 class Task:
-    """A point-to-point move of the object COM pose (spec sections 4 and 9).
+    """A point-to-point move of the object COM pose (docs/method.md#the-task).
 
     Position ``p0 + s (p1 - p0)``, orientation ``R0 exp(s log(R0^T R1))``, with the quintic
     time scaling ``s = 10 u^3 - 15 u^4 + 6 u^5``, ``u = t / T``.
@@ -96,14 +86,14 @@ class Task:
             raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
         for name in ("R0", "R1"):
             R = np.asarray(getattr(self, name), dtype=float)
-            if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=tol.ROTATION) or np.linalg.det(R) < 0:
                 raise InputFileError("expected a rotation matrix", source=where, field=name)
         if self.space is TaskSpace.PLANAR:
             for name, p in (("start.position", self.p0), ("end.position", self.p1)):
-                if abs(p[2]) > 1e-12:
+                if abs(p[2]) > tol.PLANAR:
                     raise InputFileError(f"z = {p[2]}; expected 0 for a planar task", source=where, field=name)
             for name, R in (("start.rpy_deg", self.R0), ("end.rpy_deg", self.R1)):
-                if abs(R[2, 2] - 1.0) > 1e-12:
+                if abs(R[2, 2] - 1.0) > tol.PLANAR:
                     raise InputFileError("expected a rotation about +z only for a planar task", source=where,
                                          field=name)
         for name in ("p0", "p1", "R0", "R1", "gravity"):
@@ -132,21 +122,6 @@ class Task:
         )
 
 
-def _pose(data: object, path: Path, field: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    if not isinstance(data, dict):
-        raise InputFileError("expected a mapping with position and rpy_deg", source=path, field=field)
-    p = as_vector(require(data, "position", path, f"{field}.position: [x, y, z] in m"), 3, path, f"{field}.position")
-    if "quaternion" in data:
-        qv = as_vector(data["quaternion"], 4, path, f"{field}.quaternion")
-        if abs(np.linalg.norm(qv) - 1.0) > 1e-6:
-            raise InputFileError("expected a unit quaternion [x, y, z, w]", source=path, field=f"{field}.quaternion")
-        R = pin.Quaternion(qv[3], qv[0], qv[1], qv[2]).toRotationMatrix()
-    else:
-        rpy = as_vector(data.get("rpy_deg", [0.0, 0.0, 0.0]), 3, path, f"{field}.rpy_deg")
-        R = pin.rpy.rpyToMatrix(*np.deg2rad(rpy))
-    return p, np.asarray(R)
-
-
 def load_task(path: str | Path) -> Task:
     """Read a task YAML file (see ``tasks/paper_line.yaml``).
 
@@ -156,18 +131,20 @@ def load_task(path: str | Path) -> Task:
     path = resolve(path)
     data = load_yaml_mapping(path)
     space = as_choice(data.get("space", "spatial"), TaskSpace, path, "space")
-    p0, R0 = _pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start")
-    p1, R1 = _pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end")
+    start: Pose = read_pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start",
+                            require_position=True)
+    end: Pose = read_pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end",
+                          require_position=True)
     samples_raw = require(data, "samples", path, "an integer >= 2")
     if isinstance(samples_raw, bool) or not isinstance(samples_raw, int):
         raise InputFileError(f"got {samples_raw!r}; expected an integer >= 2", source=path, field="samples")
     return Task(
         name=str(data.get("name", path.stem)),
         space=space,
-        p0=p0,
-        p1=p1,
-        R0=R0,
-        R1=R1,
+        p0=start.position,
+        p1=end.position,
+        R0=start.rotation,
+        R1=end.rotation,
         duration=as_float(require(data, "duration", path, "a positive duration in s"), path, "duration"),
         samples=samples_raw,
         gravity=as_vector(require(data, "gravity", path, "[gx, gy, gz] in m/s^2"), 3, path, "gravity"),
