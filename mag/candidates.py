@@ -17,7 +17,7 @@ from mag.objects import GraspObject
 from mag.pose import rotation_from_quaternion, rotation_from_rpy
 
 DEFAULT_PITCH = 0.1
-"""Default grid pitch h in [m] (spec section 3)."""
+"""Default grid pitch h in [m] (docs/method.md#candidate-grid)."""
 
 EDGE_TOLERANCE = tol.EDGE_TOLERANCE
 """A grid point within this distance of the outline [m] counts as inside."""
@@ -30,7 +30,8 @@ class Candidate:
     Attributes:
         id: 1-based id (grid row-major order, or file order).
         r_p: (3,) vector from the object COM to the grasp point, object frame, in [m] (paper eq. 2).
-        R_g: (3, 3) orientation of the EE frame relative to the object frame (identity: spec section 1).
+        R_g: (3, 3) orientation of the EE frame relative to the object frame (identity by default;
+            docs/method.md#end-effector-path).
         is_com: True for the candidate at the COM.
     """
 
@@ -76,7 +77,7 @@ def inside_polygon(point: NDArray[np.float64], outline: NDArray[np.float64], tol
 
 
 def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Candidate, ...]:
-    """Default candidates of spec section 3.
+    """Default candidates (docs/method.md#candidate-grid).
 
     Per axis ``ceil(extent / h) + 1`` evenly spaced points over the outline's bounding box
     (edges included, pitch at most h), kept where inside the outline or within 1e-9 m of its

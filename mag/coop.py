@@ -1,4 +1,4 @@
-"""Cooperative grasps: n arms holding one object, tuples of candidates and branches (spec section 10).
+"""Cooperative grasps: n arms holding one object, tuples of candidates and branches (docs/method.md#cooperating-arms).
 
 Each arm's (candidate, branch) series is computed once (:func:`mag.series.pair_series`); tuples
 are then combined with array operations, so the physics grows with arms x candidates x branches

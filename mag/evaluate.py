@@ -1,4 +1,4 @@
-"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (spec sections 5-7)."""
+"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (docs/method.md#overview)."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def evaluate(
         robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name.
         obj: A :class:`~mag.objects.GraspObject` or an object YAML path.
         task: A :class:`~mag.task.Task` or a task YAML path.
-        candidates: Grasp candidates (default: the spec's grid at 0.1 m pitch).
+        candidates: Grasp candidates (default: the grid of docs/method.md#candidate-grid).
         weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
         lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).

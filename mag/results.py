@@ -163,7 +163,8 @@ class Evaluation(RankedResult):
 
     def normalised(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Per-instant normalised terms ``d(t) = D / D_max(t)`` and ``p(t) = 1 - P / P_max(t)`` (N, K),
-        the maxima over this result's feasible pairs (spec section 7); NaN for infeasible pairs."""
+        the maxima over this result's feasible pairs (docs/method.md#normalisation-over-pairs); NaN for
+        infeasible pairs."""
         return normalise_over_pairs(np.nan_to_num(self.Dm), np.nan_to_num(self.P), self.feasible)
 
     def to_arrays(self) -> dict[str, NDArray]:

@@ -1,4 +1,4 @@
-"""Scenes: several arms holding one object along one task (spec section 10), read from YAML."""
+"""Scenes: several arms holding one object along one task (docs/method.md#cooperating-arms), read from YAML."""
 
 from __future__ import annotations
 

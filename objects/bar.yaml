@@ -1,4 +1,4 @@
-# Bar of Cheraghpour, Moosavian and Nahvi (2011), Table 3; MAG_SPEC.md section 3.
+# Bar of Cheraghpour, Moosavian and Nahvi (2011), Table 3; docs/method.md#case-study-data.
 name: bar
 shape: polygon
 # Outline in a drawing frame [m]; the object frame is these axes translated to the centroid.

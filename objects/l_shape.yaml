@@ -1,8 +1,8 @@
-# L-shape of Cheraghpour, Moosavian and Nahvi (2011), Table 3; MAG_SPEC.md section 3.
+# L-shape of Cheraghpour, Moosavian and Nahvi (2011), Table 3; docs/method.md#case-study-data.
 name: l_shape
 shape: polygon
 # Outline in a drawing frame [m]. The paper gives only the 1.5 x 0.9 m envelope; the
-# leg width 0.3 m is the spec's choice. The object frame is these axes translated to
+# leg width 0.3 m is our choice. The object frame is these axes translated to
 # the centroid of the outline, (0.578571..., 0.278571...) in this frame.
 outline: [[0.0, 0.0], [1.5, 0.0], [1.5, 0.3], [0.3, 0.3], [0.3, 0.9], [0.0, 0.9]]
 mass: 23.7                                       # [kg], Table 3 as printed

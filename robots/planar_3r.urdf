@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   Planar 3R arm of Cheraghpour, Moosavian and Nahvi (2011), Table 2, as fixed by
-  MAG_SPEC.md section 2. Every joint rotates about its local +z, link i runs along
+  docs/method.md#case-study-data. Every joint rotates about its local +z, link i runs along
   its local +x with its COM at L_i / 2; joint i+1 sits at x = L_i. The tool frame
   "ee" is the tip of link 3 (x = L3), axes aligned with link 3.
   Units: m, kg, kg m^2 (inertia about the link COM, link axes), rad.

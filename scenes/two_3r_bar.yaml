@@ -1,4 +1,4 @@
-# Two Table 2 arms carrying the bar (Table 3) along the paper path (MAG_SPEC.md section 4).
+# Two Table 2 arms carrying the bar (Table 3) along the paper path (docs/method.md#the-task).
 # Arm "left" stands at the origin as in the paper; arm "right" stands 1.5 m further along x,
 # so that the pair straddles the path. Each carries half the bar (equal load sharing, the
 # paper's assumption).

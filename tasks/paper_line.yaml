@@ -1,4 +1,4 @@
-# The paper's manipulation task (section 3.1), as fixed by MAG_SPEC.md section 4:
+# The paper's manipulation task (section 3.1), as fixed by docs/method.md#the-task:
 # the object COM moves from (0, 1) to (1.5, 1) m with a quintic time scaling,
 # orientation fixed at 10 deg about +z, in a vertical plane (y up).
 name: paper_line

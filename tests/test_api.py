@@ -42,7 +42,7 @@ def test_ranking_filter_reweight_arrays(paper_results, tmp_path):
 
 
 def test_kinematic_weights_usually_beat_the_com(paper_results):
-    """With kinematic weights the COM no longer ranks first (spec section 8)."""
+    """With kinematic weights the COM no longer ranks first (docs/method.md#checks-against-the-paper)."""
     ev = paper_results["rectangle"].reweight("kinematic")
     assert not ev.is_com[ev.best()]
 

@@ -1,4 +1,4 @@
-"""Default candidate grids and CSV candidate lists (spec section 3)."""
+"""Default candidate grids and CSV candidate lists (docs/method.md#candidate-grid)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Cooperative grasps (spec section 10): tuples, load sharing, normalisation per arm, bad scenes."""
+"""Cooperative grasps (docs/method.md#cooperating-arms): tuples, load sharing, normalisation per arm, bad scenes."""
 
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ def test_both_branches_reach_the_pose(arm, paper_task):
 
 
 def test_branch_signs(arm, paper_task):
-    """The positive branch has theta2 <= 0, the negative theta2 >= 0 (spec section 5)."""
+    """The positive branch has theta2 <= 0, the negative theta2 >= 0 (docs/method.md#analytic-3r-ik)."""
     ee = _ee_path(paper_task)
     pos, neg = Analytic3R().branches(arm, ee, TaskSpace.PLANAR)
     assert (pos.name, neg.name) == ("positive", "negative")
@@ -86,7 +86,7 @@ def test_task_jacobian_maps_qd_to_ee_twist(arm, paper_task):
 
 
 def test_ee_trajectory_of_rotating_object():
-    """v_ee = v + w x R r_p and a_ee adds alpha x R r_p + w x (w x R r_p) (spec section 9)."""
+    """v_ee = v + w x R r_p and a_ee adds alpha x R r_p + w x (w x R r_p) (docs/method.md#end-effector-path)."""
     from mag.task import Task
 
     task = Task(name="spin", space=TaskSpace.PLANAR, p0=np.array([1.0, 1.0, 0.0]), p1=np.array([1.0, 1.0, 0.0]),

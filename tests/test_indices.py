@@ -1,4 +1,4 @@
-"""Grasp matrix, CN and D: the identities of spec section 8 (eqs. 22-23, 26-27, Proposition 2)."""
+"""Grasp matrix, CN and D: eqs. 22-23, 26-27 and Proposition 2 (docs/method.md#checks-against-the-paper)."""
 
 from __future__ import annotations
 

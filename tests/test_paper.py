@@ -47,7 +47,7 @@ def test_com_ranks_first_with_default_weights(paper_results, name, branch):
 
 @pytest.mark.parametrize("name", PAPER_OBJECTS)
 def test_com_wins_through_c_not_d_or_r(paper_results, name):
-    """The COM maximises C; it maximises neither D nor R (spec section 8)."""
+    """The COM maximises C; it maximises neither D nor R (docs/method.md#checks-against-the-paper)."""
     ev = paper_results[name].filter(feasible=True)
     com = ev.is_com
     assert np.all(ev.C[com] == pytest.approx(1.0)) and np.all(ev.C[~com] < 1.0)

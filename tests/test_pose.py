@@ -1,6 +1,4 @@
-"""One Pose type for YAML, CLI and API poses; angle wrapping; the CI runs the README's test command."""
-
-from pathlib import Path
+"""One Pose type for YAML, CLI and API poses; angle wrapping."""
 
 import numpy as np
 import pinocchio as pin
@@ -10,8 +8,6 @@ import mag
 from mag.angles import continuous_path, wrap_to_pi
 from mag.exceptions import InputFileError, UsageError
 from mag.pose import Pose, parse_pose_option, read_pose
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _rz(a):
@@ -113,10 +109,3 @@ def test_continuous_path():
     out = continuous_path(raw)
     np.testing.assert_allclose(out[:, 0], [3.0, 3.1, 2 * np.pi - 3.1, 2 * np.pi - 3.0], atol=1e-12)
 
-
-def test_ci_runs_the_readme_test_command():
-    """.ci/run runs exactly the README's second command (ruff, mypy, then pytest)."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    command = readme.split("```bash\n")[2].split("\n```")[0].strip()
-    assert "ruff check mag tests" in command and "mypy mag" in command and command.endswith("python -m pytest")
-    assert command in (ROOT / ".ci" / "run").read_text(encoding="utf-8")

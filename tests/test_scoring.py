@@ -1,4 +1,4 @@
-"""Weights, per-instant normalisation and time averages (spec section 7)."""
+"""Weights, per-instant normalisation and time averages (docs/method.md#normalisation-over-pairs)."""
 
 from __future__ import annotations
 
