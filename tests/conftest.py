@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 import mag
+from mag.cli import app
 from mag.robot import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -16,10 +18,6 @@ PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
 
 def run_cli(*args: str):
     """Invoke the `mag` CLI in-process (typer's CliRunner) with these arguments."""
-    from typer.testing import CliRunner
-
-    from mag.cli import app
-
     return CliRunner().invoke(app, list(args))
 
 

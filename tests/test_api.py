@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -57,8 +58,6 @@ def test_empty_candidates_and_bad_lc(arm, objects, paper_task):
 
 def test_spatial_task_on_planar_arm_is_refused(arm, objects, paper_task):
     """A spatial task on a 3-joint arm says so instead of returning D = 0."""
-    import dataclasses
-
     spatial = dataclasses.replace(paper_task, space=mag.TaskSpace.SPATIAL)
     with pytest.raises(TaskError, match="constrains 6 task-space rows but planar_3r has 3 joints"):
         mag.evaluate(arm, objects["rectangle"], spatial)

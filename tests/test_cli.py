@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import csv
+import io
 import shutil
+import subprocess
+import sysconfig
 
 import pytest
 from conftest import ROOT, error_line, run_cli
 
 from mag import __version__ as mag_version
+from mag.cli import DelayedProgress
 
 URDF = str(ROOT / "robots" / "planar_3r.urdf")
 RECT = str(ROOT / "objects" / "rectangle.yaml")
@@ -211,9 +215,6 @@ def test_output_directory_missing_leaves_nothing(tmp_path):
 
 def test_console_script_installed():
     """The `mag` console script is installed next to this interpreter and answers."""
-    import subprocess
-    import sysconfig
-
     exe = shutil.which("mag", path=sysconfig.get_path("scripts"))
     assert exe is not None
     done = subprocess.run([exe, "version"], capture_output=True, text=True, timeout=120)
@@ -222,10 +223,6 @@ def test_console_script_installed():
 
 def test_progress_bar_only_on_a_terminal_after_the_delay(monkeypatch):
     """The progress bar stays off when quiet or not on a terminal, and starts after its delay on one."""
-    import io
-
-    from mag.cli import DelayedProgress
-
     assert not DelayedProgress("x", quiet=True).enabled
     monkeypatch.setattr("sys.stderr", io.StringIO())
     off = DelayedProgress("x")

@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import ROOT, error_line, run_cli
+
+import mag
+from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
 
 BOX = str(ROOT / "objects" / "box.yaml")
 SPATIAL = str(ROOT / "tasks" / "spatial_line.yaml")
@@ -129,12 +134,6 @@ def test_bad_tcp_and_lock_options():
 def test_trace_describes_its_own_dynamics(tmp_path):
     """From the trace alone (grasp point and orientation, q, qd, qdd) Pinocchio's RNEA with the box fused
     at -R_g^T r_p and the task gravity gives the traced torques."""
-    import numpy as np
-    import pinocchio as pin
-
-    import mag
-    from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
-
     trace = tmp_path / "t.csv"
     result = run("evaluate", "--robot", "ur5", "--object", BOX, "--task", SPATIAL, "--trace", str(trace))
     assert result.exit_code == 0, result.output

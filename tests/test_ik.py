@@ -8,10 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mag.angles import continuous_path, wrap_to_pi
 from mag.candidates import Candidate
-from mag.ik import Analytic3R, continuous_path, wrap_to_pi
-from mag.kinematics import ee_trajectory, joint_motion
-from mag.task import TaskSpace
+from mag.ik import Analytic3R
+from mag.kinematics import checked_pseudo_inverse, ee_trajectory, joint_motion, singular_value_ratio
+from mag.task import Task, TaskSpace
 
 
 def _ee_path(task, r_p=(0.2, -0.1, 0.0)):
@@ -87,8 +88,6 @@ def test_task_jacobian_maps_qd_to_ee_twist(arm, paper_task):
 
 def test_ee_trajectory_of_rotating_object():
     """v_ee = v + w x R r_p and a_ee adds alpha x R r_p + w x (w x R r_p) (docs/method.md#end-effector-path)."""
-    from mag.task import Task
-
     task = Task(name="spin", space=TaskSpace.PLANAR, p0=np.array([1.0, 1.0, 0.0]), p1=np.array([1.0, 1.0, 0.0]),
                 R0=np.eye(3), R1=pin.rpy.rpyToMatrix(0, 0, 1.0), duration=1.0, samples=11,
                 gravity=np.array([0, -9.81, 0]))
@@ -110,8 +109,6 @@ def test_ee_trajectory_of_rotating_object():
 
 def test_checked_pseudo_inverse_flags_singular_matrices():
     """Regular, near-singular (ratio 1e-11) and exactly singular Jacobians are told apart, square and wide."""
-    from mag.kinematics import checked_pseudo_inverse, singular_value_ratio
-
     rng = np.random.default_rng(9)
     U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     V, _ = np.linalg.qr(rng.normal(size=(3, 3)))

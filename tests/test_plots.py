@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER_OBJECTS
+from conftest import PAPER_OBJECTS, ROOT
 from typer.testing import CliRunner
 
+import mag
 from mag import plots
+from mag.candidates import surface_candidates
 from mag.cli import app
+from mag.robot import load_robot_by_name_or_path
 
 runner = CliRunner()
 
@@ -104,12 +107,6 @@ def test_arm_drawing_in_3d(box_panda):
 
 @pytest.fixture(scope="module")
 def box_panda():
-    from conftest import ROOT
-
-    import mag
-    from mag.candidates import surface_candidates
-    from mag.robot import load_robot_by_name_or_path
-
     robot = load_robot_by_name_or_path("panda")
     box = mag.load_object(ROOT / "objects" / "box.yaml")
     ev = mag.evaluate(robot, box, mag.load_task(ROOT / "tasks" / "spatial_line.yaml"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+import trimesh
 from conftest import ROOT
 
 import mag
@@ -31,8 +32,6 @@ def test_cylinder_mass_and_inertia_from_density():
 
 def test_mesh_inertia_matches_the_box_formula(tmp_path):
     """A box exported as an STL mesh gets the same mass and inertia through trimesh as the formula."""
-    import trimesh
-
     trimesh.creation.box(extents=(0.3, 0.2, 0.1)).export(tmp_path / "box.stl")
     (tmp_path / "m.yaml").write_text("name: meshbox\nshape: mesh\nfile: box.stl\ndensity: 1000\n")
     obj = mag.load_object(tmp_path / "m.yaml")
