@@ -17,12 +17,12 @@ from mag.task import ObjectTrajectory, TaskSpace
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 SINGULAR_RATIO = 1e-9
-"""A task Jacobian with sigma_min / sigma_max below this is singular (spec section 7)."""
+"""A task Jacobian with sigma_min / sigma_max below this is singular (docs/method.md#feasibility)."""
 
 
 @dataclass(frozen=True)
 class EETrajectory:
-    """Tool-frame paths of grasp candidates, world frame (spec sections 1 and 9).
+    """Tool-frame paths of grasp candidates, world frame (docs/method.md#end-effector-path).
 
     Arrays carry an optional leading candidate axis C: (C, K, ...) for a batch, (K, ...) for one.
 
@@ -65,7 +65,7 @@ def ee_trajectories(obj_path: ObjectTrajectory, candidates: Sequence[Candidate])
     """Rigid-grasp EE paths of all candidates at once (batched over C candidates).
 
     ``p_ee = p + R r_p``, ``R_ee = R R_g``, ``v_ee = v + omega x R r_p``,
-    ``a_ee = a + alpha x R r_p + omega x (omega x R r_p)`` (spec section 9).
+    ``a_ee = a + alpha x R r_p + omega x (omega x R r_p)`` (docs/method.md#end-effector-path).
     """
     r_p = np.array([c.r_p for c in candidates]).reshape(len(candidates), 3)
     R_g = np.array([c.R_g for c in candidates]).reshape(len(candidates), 3, 3)
@@ -162,7 +162,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
     if np.isnan(A_inv).any() and regular.any():
         A_inv[regular] = np.linalg.inv(A[regular])
     J_sharp = A_inv if m == n else np.swapaxes(J, 1, 2) @ A_inv
-    return J_sharp, ratio, regular
+    return np.asarray(J_sharp, dtype=np.float64), ratio, regular
 
 
 def apply(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -269,7 +269,7 @@ def joint_motion_held(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.fl
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
                          accel: NDArray[np.float64], space: TaskSpace,
                          posture: NDArray[np.float64] | None = None) -> JointMotion:
-    """Joint rates by differential kinematics at M stacked samples (spec section 5), never by differences.
+    """Joint rates by differential kinematics at M stacked samples (docs/method.md#joint-rates), never by differences.
 
     Square J: ``qd = J^-1 v``, ``qdd = J^-1 (a - Jdot qd)``. Redundant (wide) J, with the
     null-space pull ``z = -k (q - q_posture)`` (:data:`NULL_SPACE_GAIN`; none without ``posture``)::

@@ -1,4 +1,4 @@
-"""Per-(candidate, branch) time series of one arm: IK, rates, torques, CN, D, P (spec sections 5-6).
+"""Per-(candidate, branch) time series of one arm: IK, rates, torques, CN, D, P (docs/method.md#overview).
 
 Stacks every pair's samples so that decompositions run once, batched. Each work unit takes its own
 copy of the arm's Pinocchio Model (payload and gravity are written there, never into the shared
@@ -291,7 +291,7 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
         J[gi] = motion.J.reshape(gi.size, K, m, nv)
         qd[gi] = motion.qd.reshape(gi.size, K, nv)
         qdd[gi] = motion.qdd.reshape(gi.size, K, nv)
-        for row, i in enumerate(gi):
+        for row, i in enumerate(gi.tolist()):
             bad = ratio[row] < SINGULAR_RATIO
             if bad.any():
                 k = int(np.argmax(bad))
@@ -301,7 +301,7 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
 def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
             good: NDArray[np.bool_], q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
             tau: NDArray[np.float64]) -> None:
-    """Fill ``tau`` by RNEA with the object fused to the last link (docs/method.md#actuator-power).
+    """Fill ``tau`` by RNEA with the object fused to the last link (docs/method.md#actuator-power-p).
 
     ``arm`` is the unit's own copy of the robot: the payload and the task gravity are written
     into its model, once per candidate (pairs are grouped by candidate).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -42,7 +43,7 @@ def test_ranking_filter_reweight_arrays(paper_results, tmp_path):
 
 
 def test_kinematic_weights_usually_beat_the_com(paper_results):
-    """With kinematic weights the COM no longer ranks first (spec section 8)."""
+    """With kinematic weights the COM no longer ranks first (docs/method.md#checks-against-the-paper)."""
     ev = paper_results["rectangle"].reweight("kinematic")
     assert not ev.is_com[ev.best()]
 
@@ -57,8 +58,6 @@ def test_empty_candidates_and_bad_lc(arm, objects, paper_task):
 
 def test_spatial_task_on_planar_arm_is_refused(arm, objects, paper_task):
     """A spatial task on a 3-joint arm says so instead of returning D = 0."""
-    import dataclasses
-
     spatial = dataclasses.replace(paper_task, space=mag.TaskSpace.SPATIAL)
     with pytest.raises(TaskError, match="constrains 6 task-space rows but planar_3r has 3 joints"):
         mag.evaluate(arm, objects["rectangle"], spatial)

@@ -12,8 +12,8 @@ from conftest import ROOT
 import mag
 from mag.candidates import surface_candidates
 from mag.ik import Analytic3R, solver_for
-from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
 from mag.ik.numerical import NumericalIK
+from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
 from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
 from mag.task import TaskSpace
 

@@ -150,7 +150,7 @@ def test_turned_base_equals_the_task_turned_with_it(name, rpy, xyz, box, spatial
     cands = None if planar else surface_candidates(box)[4:7]
     M = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
     here = mag.evaluate(load_robot_by_name_or_path(name), obj, task, candidates=cands)
-    there = mag.evaluate(load_robot_by_name_or_path(name, RobotOptions(base_xyz=xyz, base_rpy=rpy)), obj,
+    there = mag.evaluate(load_robot_by_name_or_path(name, RobotOptions(base=(*xyz, *rpy))), obj,
                          _turn_task(task, M), candidates=cands)
     np.testing.assert_array_equal(here.feasible, there.feasible)
     f = here.feasible
@@ -169,8 +169,8 @@ def test_planar_arm_hung_from_a_ceiling(paper_task, objects):
     grid = mag.grid_candidates(bar)
     hung = [dataclasses.replace(c, R_g=flip) for c in grid]
     mirrored = [dataclasses.replace(c, r_p=np.array([c.r_p[0], -c.r_p[1], 0.0])) for c in grid]
-    ceiling = load_robot_by_name_or_path("robots/planar_3r.urdf", RobotOptions(base_xyz=(0.0, 2.5, 0.0),
-                                                                                 base_rpy=(np.pi, 0.0, 0.0)))
+    ceiling = load_robot_by_name_or_path("robots/planar_3r.urdf", RobotOptions(base=(0.0, 2.5, 0.0, np.pi, 0.0,
+                                                                                       0.0)))
     upright = load_robot_by_name_or_path("robots/planar_3r.urdf")
     Rm = pin.rpy.rpyToMatrix(0.0, 0.0, -np.deg2rad(10.0))
     task_m = dataclasses.replace(paper_task, p0=np.array([0.0, 1.5, 0.0]), p1=np.array([1.5, 1.5, 0.0]), R0=Rm,
@@ -192,7 +192,7 @@ def test_turned_base_with_numerical_ik(box, spatial_task):
     cands = surface_candidates(box)[4:6]
     opts = RobotOptions(ik=IKKind.NUMERICAL)
     here = mag.evaluate(load_robot_by_name_or_path("ur5", opts), box, spatial_task, candidates=cands)
-    there = mag.evaluate(load_robot_by_name_or_path("ur5", dataclasses.replace(opts, base_xyz=xyz, base_rpy=rpy)),
+    there = mag.evaluate(load_robot_by_name_or_path("ur5", dataclasses.replace(opts, base=(*xyz, *rpy))),
                          box, _turn_task(spatial_task, M), candidates=cands)
     f = here.feasible
     np.testing.assert_array_equal(f, there.feasible)
@@ -201,7 +201,7 @@ def test_turned_base_with_numerical_ik(box, spatial_task):
 
 def test_planar_arm_tilted_out_of_its_plane_is_refused(paper_task, objects):
     """A planar 3R base tilted about x (not a flip) would leave the task plane: a clear error, not wrong numbers."""
-    robot = load_robot_by_name_or_path("robots/planar_3r.urdf", RobotOptions(base_rpy=(0.4, 0.0, 0.0)))
+    robot = load_robot_by_name_or_path("robots/planar_3r.urdf", RobotOptions(base=(0.0, 0.0, 0.0, 0.4, 0.0, 0.0)))
     with pytest.raises(mag.MagError, match="out of the world x-y plane"):
         mag.evaluate(robot, objects["bar"], paper_task)
 

@@ -1,4 +1,4 @@
-"""Closed-form IK of the planar 3R arm, both elbow branches (docs/method.md#ik-of-the-3r-arm)."""
+"""Closed-form IK of the planar 3R arm, both elbow branches (docs/method.md#analytic-3r-ik)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
 
+from mag.angles import continuous_path
 from mag.exceptions import ModelError, TaskError
-from mag.ik.base import BranchPath, continuous_path
+from mag.ik.base import BranchPath
 from mag.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot

@@ -8,13 +8,13 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from mag.angles import wrap_to_pi
 from mag.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
 from mag.task import TaskSpace
+from mag.tolerances import JOINT_LIMIT_SLACK
 
-LIMIT_TOLERANCE = 1e-12
+LIMIT_TOLERANCE = JOINT_LIMIT_SLACK
 """A joint counts as inside its position limits up to this margin [rad or m]."""
 
 
@@ -53,17 +53,6 @@ class IKSolver(Protocol):
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
         """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
         ...
-
-
-def continuous_path(angles: NDArray[np.float64]) -> NDArray[np.float64]:
-    """First sample wrapped into (-pi, pi], later samples unwrapped from it (docs/method.md#joint-paths).
-
-    Args:
-        angles: ([C,] K, n) joint angles [rad], time on the second-to-last axis.
-    """
-    unwrapped = np.unwrap(angles, axis=-2)
-    first = unwrapped[..., :1, :]
-    return unwrapped + (wrap_to_pi(first) - first)
 
 
 def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -> Reason | None:

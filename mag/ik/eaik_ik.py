@@ -166,6 +166,11 @@ def _exact_on_samples(robot: Robot, chain: EAIKChain, count: int = 8) -> bool:
     return True
 
 
+def _order_key(angles: NDArray[np.float64]) -> tuple[float, ...]:
+    """Sort key of a branch: its angles rounded to 1e-6 rad."""
+    return tuple(float(v) for v in np.round(np.asarray(angles, dtype=float), 6).ravel())
+
+
 def _wrap_fast(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     """Angles into [-pi, pi] [rad] (either end at exactly pi: for distances, not for canonical values)."""
     return angle - (2.0 * np.pi) * np.round(angle / (2.0 * np.pi))
@@ -175,7 +180,7 @@ def angles_to_q(chain: EAIKChain, angles: NDArray[np.float64]) -> NDArray[np.flo
     """(..., nq) Pinocchio configurations of (..., n) joint angles [rad] (continuous joints as cos, sin)."""
     if not chain.continuous.any():
         return np.array(angles, dtype=float)
-    parts = []
+    parts: list[NDArray[np.float64]] = []
     for i, c in enumerate(chain.continuous):
         a = angles[..., i]
         parts += [np.cos(a), np.sin(a)] if c else [a]
@@ -262,7 +267,7 @@ class EAIKSolver:
             qc = self._canonical(robot, a, lo, hi)
             if all(np.max(np.abs(wrap_to_pi(qc - other))) >= self.branch_tolerance for other in found):
                 found.append(qc)
-        return sorted(found, key=lambda x: tuple(np.round(x, 6)))
+        return sorted(found, key=_order_key)
 
     def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""

@@ -380,7 +380,7 @@ class NumericalIK:
         reasons: list[Reason | None] = [None] * B
         targets0 = [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in owner]
         q[:, 0], ok = self.solve_many(robot, q_start, targets0, rows, free)
-        for b in np.flatnonzero(~ok):
+        for b in np.flatnonzero(~ok).tolist():
             reasons[b] = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]), detail="IK did not converge")
         alive = ok.copy()
         v = ees.twist[owner][:, :, rows]
