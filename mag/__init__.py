@@ -4,12 +4,13 @@ from mag.candidates import Candidate, grid_candidates, read_candidates_csv
 from mag.coop import CoopEvaluation, evaluate_scene
 from mag.evaluate import evaluate
 from mag.exceptions import MagError
+from mag.grasp import Grasp
 from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
 from mag.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
 from mag.scene import LoadSharing, Scene, load_scene
 from mag.scoring import PRESETS, Preset, Weights, parse_weights
-from mag.task import Task, TaskSpace, load_task
+from mag.task import LineTask, SampledTask, Task, TaskSpace, load_task
 
 __version__ = "0.1.0"
 
@@ -17,13 +18,16 @@ __all__ = [
     "Candidate",
     "CoopEvaluation",
     "Evaluation",
+    "Grasp",
     "GraspObject",
+    "LineTask",
     "LoadSharing",
     "MagError",
     "PRESETS",
     "Preset",
     "Robot",
     "RobotOptions",
+    "SampledTask",
     "Scene",
     "Task",
     "TaskSpace",

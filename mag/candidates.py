@@ -240,3 +240,89 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return tuple(out)
+
+
+def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3,) outward unit normal of a solid's surface nearest to ``point`` (object frame [m]).
+
+    Box: the face with the smallest distance to the point (ties: +x, -x, +y, -y, +z, -z order);
+    cylinder (axis z): the lateral surface or a cap, whichever is nearer; mesh: the face of the
+    closest surface point (trimesh).
+    """
+    r = np.asarray(point, dtype=float)
+    if obj.shape == "box":
+        half = np.asarray(obj.size) / 2
+        gaps = [(half[axis] - sign * r[axis], axis, sign) for axis in range(3) for sign in (1.0, -1.0)]
+        _, axis, sign = min(gaps, key=lambda g: g[0])
+        n = np.zeros(3)
+        n[axis] = sign
+        return n
+    if obj.shape == "cylinder":
+        radius, length = obj.size
+        rho = math.hypot(r[0], r[1])
+        cap = length / 2 - abs(r[2])
+        if radius - rho <= cap and rho > 1e-12:
+            return np.array([r[0] / rho, r[1] / rho, 0.0])
+        return np.array([0.0, 0.0, 1.0 if r[2] >= 0 else -1.0])
+    import trimesh
+
+    mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
+    mesh.apply_scale(obj.size[0] if obj.size else 1.0)
+    _, _, face = trimesh.proximity.closest_point(mesh, (r + obj.mesh_offset)[None])
+    return np.asarray(mesh.face_normals[int(face[0])], dtype=float)
+
+
+def default_orientation(obj: GraspObject, point: NDArray[np.float64], spatial: bool) -> NDArray[np.float64]:
+    """The EE orientation (3, 3) relative to the object that the default candidates use at ``point``.
+
+    Planar tasks and polygon objects: identity (spec section 1). Solids in spatial tasks: the approach
+    axis z along the inward normal of the nearest surface, as :func:`surface_candidates` does.
+    """
+    if spatial and obj.shape != "polygon":
+        return approach_frame(-outward_normal(obj, point))
+    return np.eye(3)
+
+
+def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[Candidate, ...]:
+    """Candidates from any accepted form, ids 1..N in the given order (Candidate lists keep their ids).
+
+    Args:
+        candidates: A sequence of :class:`Candidate`; (N, 3) grasp points ``r_p`` in the object frame
+            [m] (orientation: :func:`default_orientation`); (N, 4, 4) grasp poses or (N, 7) rows
+            ``x, y, z, qx, qy, qz, qw`` (EE frame in the object frame, [m] and a unit quaternion);
+            or a sequence of ``pinocchio.SE3`` (same meaning).
+        obj: The object (its kind sets the default orientation of bare points).
+        spatial: True for a spatial task.
+
+    Raises:
+        UsageError: empty, wrong shape, mixed types, non-finite values or a non-rigid pose.
+    """
+    from mag.exceptions import UsageError
+    from mag.trajectory import poses_to_arrays
+
+    forms = "a list of Candidate or pinocchio.SE3, or an (N, 3), (N, 4, 4) or (N, 7) array"
+    if isinstance(candidates, (list, tuple)) and candidates and all(isinstance(c, Candidate) for c in candidates):
+        return tuple(candidates)
+    if isinstance(candidates, (list, tuple)) and candidates and any(isinstance(c, (Candidate, pin.SE3))
+                                                                    for c in candidates):
+        if not all(isinstance(c, pin.SE3) for c in candidates):
+            raise UsageError(f"mixed types; expected {forms}", field="candidates")
+        p, R = poses_to_arrays(list(candidates), None, "candidates")
+    else:
+        try:
+            arr = np.asarray(candidates, dtype=float)
+        except (TypeError, ValueError):
+            raise UsageError(f"got {type(candidates).__name__}; expected {forms}", field="candidates") from None
+        if arr.size == 0:
+            raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
+        if arr.ndim == 2 and arr.shape[1] == 3:
+            if not np.all(np.isfinite(arr)):
+                raise UsageError("non-finite grasp point; expected finite numbers in m", field="candidates")
+            return tuple(Candidate(id=i + 1, r_p=r, R_g=default_orientation(obj, r, spatial),
+                                   is_com=bool(np.linalg.norm(r) <= 1e-12)) for i, r in enumerate(arr))
+        if not ((arr.ndim == 3 and arr.shape[1:] == (4, 4)) or (arr.ndim == 2 and arr.shape[1] == 7)):
+            raise UsageError(f"shape {arr.shape}; expected (N, 3) grasp points, (N, 4, 4) or (N, 7) grasp poses in "
+                             "the object frame", field="candidates")
+        p, R = poses_to_arrays(arr, None, "candidates")
+    return tuple(Candidate(id=i + 1, r_p=p[i], R_g=R[i], is_com=bool(np.linalg.norm(p[i]) <= 1e-12))
+                 for i in range(len(p)))

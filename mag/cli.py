@@ -72,7 +72,7 @@ def _fail(exc: MagError) -> None:
 
 def format_ranking(ev: Evaluation, top: int = 10) -> str:
     """The ranking as a text table, best first; the COM row is marked."""
-    ranked = ev.ranking()
+    ranked = ev.ranking_indices()
     shown = ranked if top <= 0 else ranked[:top]
     w = ev.weights
     lines = [
@@ -163,7 +163,8 @@ def evaluate_cmd(
         "repeatable. Default: the paper's three objects (l_shape, rectangle, bar)."),
     task: Optional[str] = typer.Option(
         None, "--task", help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
-        "[m/s^2]. Default: the paper's line, tasks/paper_line.yaml."),
+        "[m/s^2] (or waypoints, or a trajectory file); or a trajectory CSV (t,x,y,z,qx,qy,qz,qw[,vx..wz]) or "
+        "NPZ. Default: the paper's line, tasks/paper_line.yaml."),
     weights: str = typer.Option(
         "default", "--weights", help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
         "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3."),
@@ -175,8 +176,8 @@ def evaluate_cmd(
         "Default: a grid at <= 0.1 m pitch over the outline, plus the COM."),
     out: Optional[Path] = typer.Option(
         None, "--out", help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
-        "max_tau_ratio,max_qd_ratio,saturated and the grasp quaternion. With several objects, one file per "
-        "object: <stem>_<object>.csv."),
+        "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion and is_com; .json writes JSON, .parquet "
+        "Parquet, '-' CSV to stdout. With several objects, one file per object: <stem>_<object>.csv."),
     trace: Optional[Path] = typer.Option(
         None, "--trace", help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
         "D, P [W] per candidate and branch."),
@@ -229,6 +230,13 @@ def evaluate_cmd(
         objects = [load_object(p) for p in paths]
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
+        to_stdout = out is not None and str(out) == "-"
+        if to_stdout and several:
+            raise UsageError("--out - writes one CSV to stdout; expected one --object", field="--out")
+
+        def say(text: str) -> None:
+            typer.echo(text, err=to_stdout)  # stdout carries only the CSV with --out -
+
         for obj in objects:
             bar = DelayedProgress(f"{obj.name}: IK", quiet)
             try:
@@ -236,22 +244,23 @@ def evaluate_cmd(
                               reject_saturated=reject_saturated, progress=bar)
             finally:
                 bar.close()
-            typer.echo(format_ranking(ev, top))
+            say(format_ranking(ev, top))
             if plot is not None:
                 from mag import plots
 
                 target = _out_path(plot, obj.name, several)
                 plots.save(plots.grasp_map(ev, obj), target)
-                typer.echo(f"wrote {target}")
+                say(f"wrote {target}")
             if out is not None:
-                target = _out_path(out, obj.name, several)
-                ev.to_csv(target)
-                typer.echo(f"wrote {target}")
+                target = out if to_stdout else _out_path(out, obj.name, several)
+                ev.write(target)
+                if not to_stdout:
+                    say(f"wrote {target}")
             if trace is not None:
                 target = _out_path(trace, obj.name, several)
                 ev.trace_to_csv(target)
-                typer.echo(f"wrote {target}")
-            typer.echo("")
+                say(f"wrote {target}")
+            say("")
     except MagError as exc:
         _fail(exc)
 
@@ -348,7 +357,7 @@ def map_cmd(
                 raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
                                  field="--branch")
             ev = ev.filter(branch=branch)
-        best = ev.best()
+        best = ev.best_index()
         figure = {
             "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids),
             "indices": lambda: plots.index_comparison(ev),

@@ -74,6 +74,14 @@ class CoopEvaluation(RankedResult):
     outline: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
 
+    def ranking(self) -> NDArray[np.int64]:
+        """Indices of the feasible tuples, best MAG first (ties: enumeration order)."""
+        return self.ranking_indices()
+
+    def best(self) -> int:
+        """Index of the best tuple (highest MAG)."""
+        return self.best_index()
+
     @property
     def n_arms(self) -> int:
         """Number of arms."""

@@ -32,6 +32,32 @@ def resolve(path: str | Path) -> Path:
     return candidate if candidate.exists() else p
 
 
+def bundled_names(folder: str) -> list[str]:
+    """Names (file stems) of the bundled YAML files in ``objects/``, ``tasks/``, ... (sorted)."""
+    return sorted(p.stem for p in (data_root() / folder).glob("*.yaml"))
+
+
+def resolve_data(spec: str | Path, folder: str) -> Path:
+    """A path (as :func:`resolve`), or a bundled name such as ``"rectangle"`` in ``objects/``.
+
+    A spec that is no existing file, has no suffix and no ``/`` is looked up as ``<folder>/<spec>.yaml``.
+
+    Raises:
+        InputFileError: such a name is not bundled (the message lists the bundled names).
+    """
+    from mag.exceptions import InputFileError
+
+    path = resolve(spec)
+    text = str(spec)
+    if path.exists() or Path(text).suffix or "/" in text or "\\" in text:
+        return path
+    named = data_root() / folder / f"{text}.yaml"
+    if named.is_file():
+        return named
+    raise InputFileError(f"no such file or bundled name; expected a path or one of: "
+                         f"{', '.join(bundled_names(folder))}", source=text)
+
+
 def paper_object(name: str) -> Path:
     """Path of one of the paper's objects (``l_shape``, ``rectangle``, ``bar``)."""
     return data_root() / "objects" / f"{name}.yaml"

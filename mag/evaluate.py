@@ -7,8 +7,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
 
-from mag.candidates import Candidate, default_candidates
+from mag.candidates import Candidate, as_candidates, default_candidates
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
 from mag.indices import LcOption
@@ -51,7 +53,7 @@ def evaluate(
     obj: GraspObject | str | Path,
     task: Task | str | Path,
     *,
-    candidates: Sequence[Candidate] | None = None,
+    candidates: Sequence[Candidate] | Sequence[pin.SE3] | NDArray[np.float64] | None = None,
     weights: str | Weights | tuple[float, float, float] = "default",
     lc: LcOption = 1.0,
     ik: IKSolver | None = None,
@@ -61,10 +63,17 @@ def evaluate(
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
     Args:
-        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name.
-        obj: A :class:`~mag.objects.GraspObject` or an object YAML path.
-        task: A :class:`~mag.task.Task` or a task YAML path.
-        candidates: Grasp candidates (default: the spec's grid at 0.1 m pitch).
+        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name
+            (``"panda"``, ``"planar_3r"``, ...).
+        obj: A :class:`~mag.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
+        task: A :class:`~mag.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name
+            (``"paper_line"``).
+        candidates: Grasp candidates in the object frame, ids 1..N in order (a Candidate list keeps its
+            ids): Candidates; (N, 3) grasp points [m] (default orientation of the object kind:
+            identity for planar tasks and polygons, approach along the inward surface normal for
+            solids); (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz, qw`` grasp poses (EE frame in the
+            object frame); or a list of ``pinocchio.SE3``. Default: the spec's grid at 0.1 m pitch
+            (planar) or the surface candidates (spatial solids).
         weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
         lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
@@ -73,19 +82,19 @@ def evaluate(
         progress: Called as ``progress(done, total)`` while candidates are solved.
 
     Returns:
-        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
+        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
+        :class:`~mag.results.Grasp` records best first.
 
     Raises:
-        UsageError: bad weights, Lc, or an empty candidate list.
+        UsageError: bad weights, Lc, or an empty or malformed candidate list.
         TaskError: the task needs more joints than the arm has, or no pair is feasible.
         MagError: any input file problem.
     """
     w = parse_weights(weights)
     lc = check_lc(lc)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    cands = tuple(candidates) if candidates is not None else default_candidates(obj, task.space is TaskSpace.SPATIAL)
-    if not cands:
-        raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
+    spatial = task.space is TaskSpace.SPATIAL
+    cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
     space = task.space
     m = len(space.rows)
     if robot.nv < m:
@@ -142,4 +151,5 @@ def evaluate(
         max_tau_ratio=limits.max_tau_ratio,
         max_qd_ratio=limits.max_qd_ratio,
         saturated=limits.saturated,
+        object_path=path,
     )

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import readonly
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
-from mag.data import resolve
+from mag.data import resolve_data
 from mag.exceptions import InputFileError
 
 SHAPES = ("polygon", "box", "cylinder", "mesh")
@@ -200,8 +200,9 @@ def _load_solid(data: dict[str, Any], path: Path, shape: str) -> GraspObject:
                        shape="mesh", mesh_file=mesh_path, mesh_offset=com, size=(scale,))
 
 
-def load_object(path: str | Path) -> GraspObject:
-    """Read an object YAML file (see ``objects/*.yaml`` and ``objects/README.md``).
+def load_object(path: GraspObject | str | Path) -> GraspObject:
+    """Read an object YAML file (see ``objects/*.yaml`` and ``objects/README.md``), a bundled object
+    by name (``"rectangle"``, ``"box"``, ...) or return a loaded :class:`GraspObject` as is.
 
     Shapes: ``polygon`` (outline, mass, inertia), ``box`` (size), ``cylinder`` (radius, length,
     axis z) and ``mesh`` (file, through trimesh); solids take ``mass`` [kg] with an optional
@@ -210,7 +211,9 @@ def load_object(path: str | Path) -> GraspObject:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    path = resolve(path)
+    if isinstance(path, GraspObject):
+        return path
+    path = resolve_data(path, "objects")
     data = load_yaml_mapping(path)
     shape = data.get("shape", "polygon")
     if shape not in SHAPES:

@@ -128,7 +128,7 @@ def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -
         csv_path = out / f"results_{name}.csv"
         ev.to_csv(csv_path)
         written.append(csv_path)
-        best = ev.best()
+        best = ev.best_index()
         figures = {
             f"fig6_{name}_map.png": plots.grasp_map(ev, obj),
             f"fig7_{name}_indices.png": plots.index_comparison(ev),

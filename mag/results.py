@@ -1,21 +1,34 @@
-"""Evaluation results: per-pair indices and per-sample traces; ranking, filtering, CSV and numpy export."""
+"""Evaluation results: per-pair indices and per-sample traces; ranking, filtering, CSV/JSON/Parquet, numpy
+and pandas export."""
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import json
+import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TextIO
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
+from mag.exceptions import MagError, UsageError
+from mag.grasp import Grasp
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
+from mag.task import ObjectTrajectory
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
-                  "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw")
+                  "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
+                  "is_com")
+"""Columns of the results CSV, of :meth:`Evaluation.row`, :meth:`Evaluation.to_dataframe` and the JSON rows."""
+
+OUTPUT_FORMATS = {".json": "json", ".parquet": "parquet", ".pq": "parquet"}
+"""Output suffixes other than CSV (every other suffix writes CSV)."""
 
 
 def grasp_quaternion(R: NDArray[np.float64]) -> list[str]:
@@ -45,13 +58,21 @@ class RankedResult:
         """Number of scored rows (pairs or tuples)."""
         return len(self.ids)
 
-    def ranking(self) -> NDArray[np.int64]:
-        """Indices of the feasible rows, best MAG first (ties: enumeration order)."""
-        return rank_feasible(self.feasible, self.MAG)
+    def ranking_indices(self, feasible_only: bool = True) -> NDArray[np.int64]:
+        """Row indices, best MAG first (ties: enumeration order); with ``feasible_only=False`` the
+        infeasible rows follow, in enumeration order."""
+        ranked = rank_feasible(self.feasible, self.MAG)
+        if feasible_only:
+            return ranked
+        return np.concatenate([ranked, np.flatnonzero(~np.asarray(self.feasible))]).astype(np.int64)
 
-    def best(self) -> int:
-        """Index of the best row (highest MAG)."""
-        ranked = self.ranking()
+    def best_index(self) -> int:
+        """Index of the best row (highest MAG).
+
+        Raises:
+            ValueError: no row is feasible.
+        """
+        ranked = self.ranking_indices()
         if ranked.size == 0:
             raise ValueError("no feasible row")
         return int(ranked[0])
@@ -78,6 +99,7 @@ class Evaluation(RankedResult):
         joint_names: names of the joints, velocity order.
         max_tau_ratio, max_qd_ratio: (N,) peak |tau| / effort limit and |qd| / velocity limit.
         saturated: (N,) True where a ratio exceeds 1.
+        object_path: The task's object COM path (world), used for the EE poses of :meth:`grasp`.
     """
 
     robot: str
@@ -108,9 +130,52 @@ class Evaluation(RankedResult):
     max_tau_ratio: NDArray[np.float64]
     max_qd_ratio: NDArray[np.float64]
     saturated: NDArray[np.bool_]
+    object_path: ObjectTrajectory | None = None
+
+    def grasp(self, i: int) -> Grasp:
+        """Pair ``i`` as a :class:`~mag.grasp.Grasp`: indices, grasp and EE poses, joint path.
+
+        Raises:
+            UsageError: the evaluation carries no object path (built without one), so no world pose.
+        """
+        i = int(i)
+        if self.object_path is None:
+            raise UsageError("this evaluation has no object path; expected one made by mag.evaluate",
+                             field="object_path")
+        in_object = pin.SE3(np.array(self.R_g[i], dtype=float), np.array(self.r_p[i], dtype=float))
+        object0 = pin.SE3(np.array(self.object_path.R[0]), np.array(self.object_path.p[0]))
+
+        def frozen(a: NDArray) -> NDArray:
+            out = np.array(a, dtype=float)
+            out.setflags(write=False)
+            return out
+
+        return Grasp(
+            index=i, candidate_id=int(self.ids[i]), branch=str(self.branches[i]), C=float(self.C[i]),
+            D=float(self.D[i]), R=float(self.R[i]), MAG=float(self.MAG[i]), feasible=bool(self.feasible[i]),
+            reason=str(self.reasons[i]), saturated=bool(self.saturated[i]),
+            max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
+            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(self.q[i]),
+            qd=frozen(self.qd[i]), qdd=frozen(self.qdd[i]), tau=frozen(self.tau[i]), is_com=bool(self.is_com[i]),
+        )
+
+    def ranking(self, feasible_only: bool = True) -> list[Grasp]:
+        """:class:`~mag.grasp.Grasp` records, best MAG first (ties: enumeration order); with
+        ``feasible_only=False`` the infeasible pairs follow. Indices: :meth:`ranking_indices`."""
+        return [self.grasp(i) for i in self.ranking_indices(feasible_only)]
+
+    def best(self) -> Grasp:
+        """The best pair (highest MAG) as a :class:`~mag.grasp.Grasp`; its index: :meth:`best_index`.
+
+        Raises:
+            ValueError: no pair is feasible.
+        """
+        return self.grasp(self.best_index())
 
     def row(self, i: int) -> dict[str, object]:
-        """Pair ``i`` as a plain dict with the CSV columns."""
+        """Pair ``i`` as a plain dict with the CSV columns (:data:`RESULT_COLUMNS`): grasp point [m] in
+        the object frame, indices (NaN when infeasible), limit ratios, grasp quaternion, ``is_com``."""
+        qx, qy, qz, qw = (float(v) for v in pin.Quaternion(np.asarray(self.R_g[i], dtype=float)).coeffs())
         return {
             "id": int(self.ids[i]),
             "rx": float(self.r_p[i, 0]),
@@ -126,6 +191,7 @@ class Evaluation(RankedResult):
             "max_tau_ratio": float(self.max_tau_ratio[i]),
             "max_qd_ratio": float(self.max_qd_ratio[i]),
             "saturated": bool(self.saturated[i]),
+            "grasp_qx": qx, "grasp_qy": qy, "grasp_qz": qz, "grasp_qw": qw,
             "is_com": bool(self.is_com[i]),
         }
 
@@ -175,25 +241,101 @@ class Evaluation(RankedResult):
             "tau": self.tau.copy(), "CN": self.CN.copy(), "Dm": self.Dm.copy(), "P": self.P.copy(),
         }
 
-    def to_csv(self, path: str | Path) -> None:
-        """Write one row per pair (atomic): ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` then
-        ``max_tau_ratio,max_qd_ratio,saturated`` and the grasp orientation ``grasp_qx..grasp_qw``
-        (EE relative to the object; the object is fused at ``-R_g^T r_p`` in the tool frame).
+    def to_csv(self, path: str | Path | TextIO) -> None:
+        """Write one row per pair (atomic; or to an open text stream such as ``sys.stdout``):
+        ``id,rx,ry,rz,branch,feasible,reason,C,D,R,MAG`` then ``max_tau_ratio,max_qd_ratio,saturated``,
+        the grasp orientation ``grasp_qx..grasp_qw`` (EE relative to the object; the object is fused at
+        ``-R_g^T r_p`` in the tool frame) and ``is_com``.
 
         Grasp points in [m] (object frame) rounded to 1e-12; infeasible rows keep their reason and
         leave the indices empty.
         """
+        if hasattr(path, "write"):
+            self._write_csv(path)  # type: ignore[arg-type]
+            return
+        with atomic_text(path) as fh:  # type: ignore[arg-type]
+            self._write_csv(fh)
+
+    def _write_csv(self, fh: TextIO) -> None:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(RESULT_COLUMNS)
+        for i in range(len(self)):
+            w.writerow([
+                int(self.ids[i]), _fmt_pos(self.r_p[i, 0]), _fmt_pos(self.r_p[i, 1]), _fmt_pos(self.r_p[i, 2]),
+                self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
+                _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
+                _fmt(self.max_tau_ratio[i]), _fmt(self.max_qd_ratio[i]),
+                "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
+                "true" if self.is_com[i] else "false",
+            ])
+
+    def to_dataframe(self) -> Any:
+        """A ``pandas.DataFrame``, one row per (candidate, branch) pair, with the CSV columns
+        (:data:`RESULT_COLUMNS`; NaN indices for infeasible pairs).
+
+        Raises:
+            MagError: pandas is not installed (``pip install 'mag[pandas]'``).
+        """
+        pd = _pandas()
+        rows = [self.row(i) for i in range(len(self))]
+        frame = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+        return frame.astype({"id": "int64", "feasible": "bool", "saturated": "bool", "is_com": "bool",
+                             "branch": "str", "reason": "str"})
+
+    def to_json(self, path: str | Path) -> None:
+        """Write the results as JSON (atomic): ``robot``, ``object``, ``task``, ``weights`` (W1, W2, W3),
+        ``lc``, ``columns`` and ``rows`` (one object per pair with the CSV columns; NaN as null)."""
+        def clean(v: object) -> object:
+            return None if isinstance(v, float) and not math.isfinite(v) else v
+
+        w = self.weights
+        doc = {"robot": self.robot, "object": self.object_name, "task": self.task, "weights": [w.w1, w.w2, w.w3],
+               "lc": self.lc, "columns": list(RESULT_COLUMNS),
+               "rows": [{k: clean(v) for k, v in self.row(i).items()} for i in range(len(self))]}
         with atomic_text(path) as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            w.writerow(RESULT_COLUMNS)
-            for i in range(len(self)):
-                w.writerow([
-                    int(self.ids[i]), _fmt_pos(self.r_p[i, 0]), _fmt_pos(self.r_p[i, 1]), _fmt_pos(self.r_p[i, 2]),
-                    self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
-                    _fmt(self.C[i]), _fmt(self.D[i]), _fmt(self.R[i]), _fmt(self.MAG[i]),
-                    _fmt(self.max_tau_ratio[i]), _fmt(self.max_qd_ratio[i]),
-                    "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
-                ])
+            json.dump(doc, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+
+    def to_parquet(self, path: str | Path) -> None:
+        """Write :meth:`to_dataframe` as Parquet (atomic: a temporary file, then renamed).
+
+        Raises:
+            MagError: pandas or pyarrow is not installed (``pip install 'mag[pandas]'``).
+        """
+        import contextlib
+        import os
+        import tempfile
+
+        frame = self.to_dataframe()
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise MagError("Parquet output needs pyarrow; expected `pip install 'mag[pandas]'`",
+                           field="parquet") from None
+        path = Path(path)
+        if not path.parent.exists():
+            raise UsageError(f"directory {str(path.parent)!r} does not exist; expected an existing directory",
+                             source=path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        try:
+            frame.to_parquet(tmp, index=False)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
+
+    def write(self, path: str | Path) -> str:
+        """Write the per-pair results in the format of ``path``'s suffix: ``.json`` JSON, ``.parquet``
+        (or ``.pq``) Parquet, anything else CSV; ``"-"`` writes CSV to standard output. Returns the
+        format name."""
+        if str(path) == "-":
+            self.to_csv(sys.stdout)
+            return "csv"
+        kind = OUTPUT_FORMATS.get(Path(path).suffix.lower(), "csv")
+        {"json": self.to_json, "parquet": self.to_parquet, "csv": self.to_csv}[kind](path)
+        return kind
 
     def trace_to_csv(self, path: str | Path) -> None:
         """Write the per-sample values, one row per (pair, sample) (atomic).
@@ -220,3 +362,13 @@ class Evaluation(RankedResult):
                                            [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
                     w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
                                + [_fmt(v) for v in vals])
+
+
+def _pandas() -> Any:
+    """The pandas module, or a MagError naming the extra to install."""
+    try:
+        import pandas
+    except ImportError:
+        raise MagError("DataFrame and Parquet output need pandas; expected `pip install 'mag[pandas]'`",
+                       field="pandas") from None
+    return pandas

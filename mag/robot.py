@@ -262,7 +262,7 @@ def _default_ee_frame(model: pin.Model) -> str:
     return str(model.frames[deepest].name)
 
 
-def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar: str | Path | None = None,
+def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *, sidecar: str | Path | None = None,
                name: str | None = None) -> Robot:
     """Load a serial arm from a URDF (+ sidecar YAML next to it, if any) into one Pinocchio model.
 
@@ -270,18 +270,31 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
     ``pinocchio.buildReducedModel`` at its value in ``locked_joints`` (default: neutral).
 
     Args:
-        urdf: URDF path.
+        urdf: URDF path, a robot name of :mod:`mag.robot_library` (``"panda"``, ``"ur5"``,
+            ``"planar_3r"``, ...; see :func:`load_robot_by_name_or_path`), or a loaded
+            :class:`Robot`, returned as is.
         options: Overrides of the sidecar values.
         sidecar: Sidecar path (default: ``<urdf stem>.yaml`` when it exists).
-        name: Robot name (default: the URDF stem).
+        name: Robot name (default: the URDF stem, or the given robot name).
 
     Raises:
         InputFileError: missing or malformed file.
         ModelError: bad inertial values, floating base, bad armature size.
         FrameNotFound: unknown EE frame.
+        UsageError: unknown robot name, or options given with a loaded Robot.
     """
     from mag.data import resolve
+    from mag.robot_library import urdf_for
 
+    if isinstance(urdf, Robot):
+        if options is not None or sidecar is not None or name is not None:
+            from mag.exceptions import UsageError
+
+            raise UsageError("options, sidecar or name given with an already loaded Robot; expected a URDF path or "
+                             "robot name with them", field="robot")
+        return urdf
+    if sidecar is None and name is None and urdf_for(urdf)[1] is not None:
+        return load_robot_by_name_or_path(urdf, options)
     urdf = resolve(urdf)
     check_urdf_xml(urdf)
     inertial_warnings = _check_link_inertials(urdf)

@@ -1,10 +1,17 @@
-"""Manipulation tasks: the object COM pose path, its time samples, and gravity."""
+"""Manipulation tasks: the object COM pose path, its time samples, and gravity.
+
+A :class:`Task` is either a :class:`LineTask` (point-to-point move with quintic timing, spec
+section 4) or a :class:`SampledTask` (a planner's own samples, :meth:`Task.from_samples`).
+"""
 
 from __future__ import annotations
 
+import abc
 import enum
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -12,7 +19,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import readonly
 from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
-from mag.data import resolve
+from mag.data import resolve_data
 from mag.exceptions import InputFileError
 
 
@@ -58,8 +65,104 @@ class ObjectTrajectory:
         return float(self.t[-1] - self.t[0])
 
 
+class _TaskMeta(abc.ABCMeta):
+    """Makes ``Task(name=..., p0=..., ...)`` build a :class:`LineTask` (the form older code uses)."""
+
+    def __call__(cls, *args: Any, **kwargs: Any) -> Any:
+        """``Task(...)`` with the line fields is ``LineTask(...)``; subclasses construct as usual."""
+        if cls is Task:
+            return LineTask(*args, **kwargs)
+        return super().__call__(*args, **kwargs)
+
+
+class Task(metaclass=_TaskMeta):
+    """A manipulation task: what the evaluator needs of one (spec sections 4 and 9).
+
+    Every task has ``name``, ``space`` (:class:`TaskSpace`), ``gravity`` ((3,) world [m/s^2]),
+    ``source`` (the file it came from, or None) and :meth:`sample`, the object COM path at its K
+    samples. ``Task(name=..., p0=..., ...)`` builds a :class:`LineTask`; :meth:`from_samples`
+    builds a :class:`SampledTask` from a planner's trajectory.
+    """
+
+    name: str
+    space: TaskSpace
+    gravity: NDArray[np.float64]
+    source: Path | None
+
+    @abc.abstractmethod
+    def sample(self) -> ObjectTrajectory:
+        """The object COM pose, velocity and acceleration at the task's K samples (world frame)."""
+
+    @classmethod
+    def from_samples(
+        cls,
+        t: Any,
+        poses: Any,
+        twists: Any = None,
+        accels: Any = None,
+        *,
+        gravity: Any,
+        space: TaskSpace | str = "spatial",
+        name: str = "samples",
+        source: Path | None = None,
+    ) -> SampledTask:
+        """A task through a planner's samples of the object COM pose (evaluated at those samples).
+
+        Args:
+            t: (K,) strictly increasing sample times [s], K >= 4.
+            poses: Object COM frame in the world at each sample: (K, 4, 4) homogeneous transforms,
+                a sequence of K ``pinocchio.SE3``, or (K, 7) rows ``x, y, z, qx, qy, qz, qw``
+                (position [m], unit quaternion).
+            twists: (K, 6) world-aligned ``vx, vy, vz, wx, wy, wz``: COM velocity [m/s] and angular
+                velocity [rad/s]. None: from a cubic spline of the positions (not-a-knot ends) and
+                scipy's ``RotationSpline`` of the orientations.
+            accels: (K, 6) their time derivatives [m/s^2, rad/s^2]. None: the splines' second
+                derivatives, or, when ``twists`` are given, the derivative of a cubic spline
+                through them.
+            gravity: (3,) gravity in the world frame [m/s^2].
+            space: ``"spatial"`` or ``"planar"`` (then z = 0, rotations about +z only).
+            name: Task name.
+            source: The file the samples came from (for error messages).
+
+        Raises:
+            MagError: fewer than 4 samples, times not strictly increasing, a pose that is not a rigid
+                transform (det R != 1 or R not orthonormal, to 1e-6), or an array of the wrong shape.
+        """
+        from mag import trajectory as tr
+
+        where = source if source is not None else name
+        tk = tr.check_times(t, where)
+        p, R = tr.poses_to_arrays(poses, where)
+        K = len(tk)
+        if len(p) != K:
+            raise tr._error(where, "poses", f"{len(p)} poses for {K} times; expected one pose per time")
+        fitted: list[str] = []
+        if twists is None:
+            tw, ac = tr.fit_rates(tk, p, R)
+            fitted.append("twists")
+            if accels is None:
+                fitted.append("accels")
+        else:
+            tw = tr.check_rates(twists, K, where, "twists")
+            if accels is None:
+                ac = tr.differentiate(tk, tw)
+                fitted.append("accels")
+        if accels is not None:
+            ac = tr.check_rates(accels, K, where, "accels")
+        try:
+            space_v = TaskSpace(space)
+        except ValueError:
+            raise tr._error(where, "space", f"got {space!r}; expected 'spatial' or 'planar'") from None
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise tr._error(where, "gravity", f"got {gravity!r}; expected (3,) finite gravity in m/s^2")
+        path = ObjectTrajectory(t=readonly(tk), p=readonly(p), R=readonly(R), v=readonly(tw[:, :3]),
+                                omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
+        return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=tuple(fitted))
+
+
 @dataclass(frozen=True)
-class Task:
+class LineTask(Task):
     """A point-to-point move of the object COM pose (spec sections 4 and 9).
 
     Position ``p0 + s (p1 - p0)``, orientation ``R0 exp(s log(R0^T R1))``, with the quintic
@@ -132,6 +235,60 @@ class Task:
         )
 
 
+
+PLANAR_TOLERANCE = 1e-9
+"""Largest out-of-plane value (z [m], tilt, vz, wx, wy and their rates) of a planar sampled task."""
+
+
+@dataclass(frozen=True)
+class SampledTask(Task):
+    """A task given by samples of the object COM trajectory (see :meth:`Task.from_samples`).
+
+    Attributes:
+        name: Task name.
+        space: Task space (planar or spatial).
+        path: The K samples: times [s], COM poses in the world, world-aligned twists and accelerations.
+        gravity: (3,) gravity in the world frame [m/s^2].
+        source: File the samples came from, or None.
+        fitted: Which of ``"twists"``, ``"accels"`` were fitted by splines rather than given.
+    """
+
+    name: str
+    space: TaskSpace
+    path: ObjectTrajectory
+    gravity: NDArray[np.float64]
+    source: Path | None = None
+    fitted: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        """Check the planar constraints and make gravity read-only."""
+        where = self.source or self.name
+        if self.space is TaskSpace.PLANAR:
+            P = self.path
+            checks = (("poses.z", P.p[:, 2]), ("poses.rotation", P.R[:, 2, 2] - 1.0), ("twists.vz", P.v[:, 2]),
+                      ("twists.wx,wy", P.omega[:, :2]), ("accels.az", P.a[:, 2]), ("accels.alphax,alphay", P.alpha[:, :2]))
+            for field_name, values in checks:
+                worst = float(np.max(np.abs(values)))
+                if worst > PLANAR_TOLERANCE:
+                    raise InputFileError(f"out-of-plane value {worst:.3g}; expected 0 for a planar task (x-y plane, "
+                                         "rotations about +z)", source=where, field=field_name)
+        object.__setattr__(self, "gravity", readonly(self.gravity))
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample [s]."""
+        return self.path.duration
+
+    @property
+    def samples(self) -> int:
+        """Number of samples K."""
+        return len(self.path.t)
+
+    def sample(self) -> ObjectTrajectory:
+        """The samples as given (twists and accelerations given or spline-fitted, see ``fitted``)."""
+        return self.path
+
+
 def _pose(data: object, path: Path, field: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     if not isinstance(data, dict):
         raise InputFileError("expected a mapping with position and rpy_deg", source=path, field=field)
@@ -147,29 +304,115 @@ def _pose(data: object, path: Path, field: str) -> tuple[NDArray[np.float64], ND
     return p, np.asarray(R)
 
 
-def load_task(path: str | Path) -> Task:
-    """Read a task YAML file (see ``tasks/paper_line.yaml``).
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+"""Gravity [m/s^2] of a bare trajectory file (CSV, or NPZ without ``gravity``): world z up."""
+
+DEFAULT_WAYPOINT_SAMPLES = 101
+"""K of a ``waypoints:`` task without ``samples:``."""
+
+
+def _samples(data: dict[str, Any], path: Path, default: int | None, minimum: int) -> int:
+    raw = data.get("samples", default) if default is not None else require(data, "samples", path,
+                                                                             f"an integer >= {minimum}")
+    if isinstance(raw, bool) or not isinstance(raw, int) or raw < minimum:
+        raise InputFileError(f"got {raw!r}; expected an integer >= {minimum}", source=path, field="samples")
+    return raw
+
+
+def load_trajectory_file(path: str | Path, *, gravity: Any = None, space: TaskSpace | str | None = None,
+                         name: str | None = None) -> SampledTask:
+    """A :class:`SampledTask` from a trajectory CSV or ``.npz`` file (evaluated at its samples).
+
+    CSV header ``t,x,y,z,qx,qy,qz,qw[,vx,vy,vz,wx,wy,wz[,ax,ay,az,alphax,alphay,alphaz]]`` [s, m,
+    unit quaternion, m/s, rad/s, m/s^2, rad/s^2]; NPZ arrays ``t`` (K,), ``poses`` ((K, 4, 4) or
+    (K, 7)), optional ``twists``, ``accels`` (K, 6), ``gravity`` (3,) and ``space``. Poses are the
+    object COM in the world; rates are world-aligned; missing rates are spline-fitted
+    (:meth:`Task.from_samples`).
+
+    Args:
+        path: The ``.csv`` or ``.npz`` file.
+        gravity: (3,) world gravity [m/s^2]; default: the NPZ's ``gravity``, else (0, 0, -9.81).
+        space: ``spatial`` or ``planar``; default: the NPZ's ``space``, else spatial.
+        name: Task name (default: the file stem).
+
+    Raises:
+        InputFileError: unreadable file, bad header or arrays, or a bad trajectory.
+    """
+    from mag.trajectory import read_trajectory_csv, read_trajectory_npz
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        arrays: dict[str, Any] = read_trajectory_csv(path)
+    elif suffix == ".npz":
+        arrays = read_trajectory_npz(path)
+    else:
+        raise InputFileError(f"suffix {path.suffix!r}; expected a trajectory .csv or .npz", source=path)
+    if gravity is None:
+        gravity = arrays.get("gravity", DEFAULT_GRAVITY)
+    if space is None:
+        space = str(arrays["space"]) if "space" in arrays else "spatial"
+    return Task.from_samples(arrays["t"], arrays["poses"], arrays.get("twists"), arrays.get("accels"),
+                             gravity=gravity, space=space, name=name or path.stem, source=path)
+
+
+def load_task(path: Task | str | Path) -> Task:
+    """Read a task: a task YAML, a trajectory CSV/NPZ, a bundled name (``"paper_line"``) or a Task.
+
+    A task YAML has ``name``, ``space`` (planar or spatial), ``gravity`` [m/s^2] and one of
+    (see ``tasks/``):
+
+    - ``start``/``end`` poses ``{position [m], rpy_deg}``, ``duration`` [s], ``samples``: a
+      :class:`LineTask` (quintic timing);
+    - ``waypoints``: a list of at least 4 ``{t [s], position [m], rpy_deg}`` (or ``quaternion``),
+      interpolated by splines (:mod:`mag.trajectory`) and sampled uniformly ``samples`` times
+      (default 101) from the first to the last waypoint;
+    - ``trajectory: FILE``: a CSV or NPZ of samples (path relative to the YAML), see
+      :func:`load_trajectory_file`.
 
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    path = resolve(path)
+    if isinstance(path, Task):
+        return path
+    path = resolve_data(path, "tasks")
+    if path.suffix.lower() in (".csv", ".npz"):
+        return load_trajectory_file(path)
     data = load_yaml_mapping(path)
+    kinds = [k for k in ("start", "waypoints", "trajectory") if k in data]
+    if len(kinds) != 1:
+        raise InputFileError(f"has {', '.join(kinds) or 'none'}; expected exactly one of start/end (a line), "
+                             "waypoints or trajectory", source=path)
     space = as_choice(data.get("space", "spatial"), TaskSpace, path, "space")
+    name = str(data.get("name", path.stem))
+    gravity = as_vector(require(data, "gravity", path, "[gx, gy, gz] in m/s^2"), 3, path, "gravity")
+    if kinds[0] == "waypoints":
+        from mag.trajectory import resample, waypoint_poses
+
+        tw, pw, Rw = waypoint_poses(data["waypoints"], path)
+        K = _samples(data, path, DEFAULT_WAYPOINT_SAMPLES, 4)
+        tk, pk, Rk, twists, accels = resample(tw, pw, Rw, K)
+        poses = np.zeros((K, 4, 4))
+        poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = Rk, pk, 1.0
+        task = Task.from_samples(tk, poses, twists, accels, gravity=gravity, space=space, name=name, source=path)
+        return dataclasses.replace(task, fitted=("twists", "accels"))
+    if kinds[0] == "trajectory":
+        file = data["trajectory"]
+        if not isinstance(file, str) or not file.strip():
+            raise InputFileError(f"got {file!r}; expected a .csv or .npz file path", source=path, field="trajectory")
+        target = Path(file) if Path(file).is_absolute() else path.parent / file
+        return load_trajectory_file(target, gravity=gravity, space=space, name=name)
     p0, R0 = _pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start")
     p1, R1 = _pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end")
-    samples_raw = require(data, "samples", path, "an integer >= 2")
-    if isinstance(samples_raw, bool) or not isinstance(samples_raw, int):
-        raise InputFileError(f"got {samples_raw!r}; expected an integer >= 2", source=path, field="samples")
-    return Task(
-        name=str(data.get("name", path.stem)),
+    return LineTask(
+        name=name,
         space=space,
         p0=p0,
         p1=p1,
         R0=R0,
         R1=R1,
         duration=as_float(require(data, "duration", path, "a positive duration in s"), path, "duration"),
-        samples=samples_raw,
-        gravity=as_vector(require(data, "gravity", path, "[gx, gy, gz] in m/s^2"), 3, path, "gravity"),
+        samples=_samples(data, path, None, 2),
+        gravity=gravity,
         source=path,
     )

@@ -28,9 +28,9 @@ def test_evaluate_accepts_paths(root):
 def test_ranking_filter_reweight_arrays(paper_results, tmp_path):
     """ranking() is best-first, filter() and reweight() keep C, D, R, to_arrays() is plain numpy."""
     ev = paper_results["rectangle"]
-    order = ev.ranking()
+    order = ev.ranking_indices()
     assert np.all(np.diff(ev.MAG[order]) <= 0)
-    assert ev.best() == order[0] and ev.is_com[ev.best()]
+    assert ev.best_index() == order[0] and ev.is_com[ev.best_index()]
     neg = ev.filter(branch="negative")
     assert set(neg.branches) == {"negative"} and len(neg) == 85
     kin = ev.reweight("kinematic")
@@ -44,7 +44,7 @@ def test_ranking_filter_reweight_arrays(paper_results, tmp_path):
 def test_kinematic_weights_usually_beat_the_com(paper_results):
     """With kinematic weights the COM no longer ranks first (spec section 8)."""
     ev = paper_results["rectangle"].reweight("kinematic")
-    assert not ev.is_com[ev.best()]
+    assert not ev.is_com[ev.best_index()]
 
 
 def test_empty_candidates_and_bad_lc(arm, objects, paper_task):

@@ -84,10 +84,10 @@ def test_weights_maps_best_points(paper_results, objects):
 def test_time_series_and_arm_drawing(paper_results, arm, objects):
     """The time series has six panels of K points; the arm drawing shows the chosen instants."""
     ev = paper_results["rectangle"]
-    fig = plots.time_series(ev, ev.best())
+    fig = plots.time_series(ev, ev.best_index())
     assert len(fig.axes) == 6
     assert all(len(ln.get_xdata()) == len(ev.t) for ax in fig.axes for ln in ax.get_lines())
-    fig = plots.arm_drawing(arm, ev, ev.best(), objects["rectangle"], instants=4)
+    fig = plots.arm_drawing(arm, ev, ev.best_index(), objects["rectangle"], instants=4)
     arm_lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("t = ")]
     assert len(arm_lines) == 4
     # the drawn tool point is the EE target: object COM path point + R r_p (COM grasp: the COM itself)
@@ -98,7 +98,7 @@ def test_time_series_and_arm_drawing(paper_results, arm, objects):
 def test_arm_drawing_in_3d(box_panda):
     """For a spatial arm the drawing is 3D."""
     robot, ev, obj = box_panda
-    fig = plots.arm_drawing(robot, ev, ev.best(), obj, instants=3)
+    fig = plots.arm_drawing(robot, ev, ev.best_index(), obj, instants=3)
     assert fig.axes[0].name == "3d"
 
 
