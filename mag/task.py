@@ -7,8 +7,8 @@ section 4) or a :class:`SampledTask` (a planner's own samples, :meth:`Task.from_
 from __future__ import annotations
 
 import abc
-import enum
 import dataclasses
+import enum
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,8 +114,8 @@ class Task(metaclass=_TaskMeta):
                 a sequence of K ``pinocchio.SE3``, or (K, 7) rows ``x, y, z, qx, qy, qz, qw``
                 (position [m], unit quaternion).
             twists: (K, 6) world-aligned ``vx, vy, vz, wx, wy, wz``: COM velocity [m/s] and angular
-                velocity [rad/s]. None: from a cubic spline of the positions (not-a-knot ends) and
-                scipy's ``RotationSpline`` of the orientations.
+                velocity [rad/s]. None: from not-a-knot cubic splines (scipy's ``CubicSpline``) of
+                the positions and of the unit quaternions (:class:`mag.trajectory.PoseSpline`).
             accels: (K, 6) their time derivatives [m/s^2, rad/s^2]. None: the splines' second
                 derivatives, or, when ``twists`` are given, the derivative of a cubic spline
                 through them.
@@ -266,12 +266,15 @@ class SampledTask(Task):
         if self.space is TaskSpace.PLANAR:
             P = self.path
             checks = (("poses.z", P.p[:, 2]), ("poses.rotation", P.R[:, 2, 2] - 1.0), ("twists.vz", P.v[:, 2]),
-                      ("twists.wx,wy", P.omega[:, :2]), ("accels.az", P.a[:, 2]), ("accels.alphax,alphay", P.alpha[:, :2]))
+                      ("twists.wx,wy", P.omega[:, :2]), ("accels.az", P.a[:, 2]),
+                      ("accels.alphax,alphay", P.alpha[:, :2]))
             for field_name, values in checks:
                 worst = float(np.max(np.abs(values)))
                 if worst > PLANAR_TOLERANCE:
-                    raise InputFileError(f"out-of-plane value {worst:.3g}; expected 0 for a planar task (x-y plane, "
-                                         "rotations about +z)", source=where, field=field_name)
+                    from mag.trajectory import _error
+
+                    raise _error(where, field_name, f"out-of-plane value {worst:.3g}; expected 0 for a planar task "
+                                 "(x-y plane, rotations about +z)")
         object.__setattr__(self, "gravity", readonly(self.gravity))
 
     @property

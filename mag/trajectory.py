@@ -4,10 +4,9 @@ Poses are the object COM frame in the world. Twists and accelerations are world-
 ``vx vy vz wx wy wz`` in [m/s, rad/s] and their time derivatives [m/s^2, rad/s^2], the linear
 part being the COM velocity (``dp/dt``) and the angular part the angular velocity in world axes.
 
-Missing rates come from a twice-differentiable fit through the samples: scipy's
-:class:`~scipy.interpolate.CubicSpline` (not-a-knot ends) for positions and
-:class:`~scipy.spatial.transform.RotationSpline` for orientations (its body-frame rates turned
-into world axes, ``omega = R w_body``, ``alpha = R dw_body/dt``). Given twists without
+Missing rates come from a twice-differentiable fit through the samples (:class:`PoseSpline`):
+scipy's :class:`~scipy.interpolate.CubicSpline` (not-a-knot ends) of the positions and of the
+sign-continuous unit quaternions, with the angular rates in closed form. Given twists without
 accelerations are differentiated with a cubic spline of the twists themselves.
 """
 
@@ -126,7 +125,7 @@ def check_times(t: Any, source: str | Path | None, field: str = "t") -> NDArray[
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         k = int(bad[0])
-        raise _error(source, f"{field}[{k + 1}]", f"time {t[k + 1]!r} after {t[k]!r}; expected strictly "
+        raise _error(source, f"{field}[{k + 1}]", f"time {float(t[k + 1])!r} after {float(t[k])!r}; expected strictly "
                      "increasing times")
     return t
 
@@ -144,23 +143,58 @@ def check_rates(x: Any, K: int, source: str | Path | None, field: str) -> NDArra
     return arr
 
 
+def _vec_mul_conj(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Vector part of ``a ⊗ conj(b)`` for (K, 4) quaternions ``x, y, z, w``."""
+    va, wa, vb, wb = a[:, :3], a[:, 3:], b[:, :3], b[:, 3:]
+    return wb * va - wa * vb - np.cross(va, vb)
+
+
+class PoseSpline:
+    """A C2 fit through K poses: not-a-knot cubic splines of the positions and of the unit quaternions.
+
+    The quaternions are made sign-continuous, splined component-wise and normalised; the world
+    angular velocity and acceleration follow in closed form from the spline ``q(t)`` (``s = |q|``):
+    ``omega = 2 vec(q' ⊗ q*) / s^2`` and ``alpha = (2 vec(q'' ⊗ q*) - 2 (q · q') omega) / s^2``.
+    Errors against a smooth path are O(h^3) for rates and O(h^2) for accelerations, up to the ends.
+    (scipy's ``RotationSpline`` pins the end rates to the end chords, which makes its angular
+    acceleration only first-order accurate at the ends; see the README.)
+
+    Args:
+        t: (K,) strictly increasing times [s], K >= 4.
+        p: (K, 3) positions [m].
+        R: (K, 3, 3) rotations.
+    """
+
+    def __init__(self, t: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64]) -> None:
+        """Fit the splines."""
+        from scipy.interpolate import CubicSpline
+
+        q = np.array([pin.Quaternion(np.asarray(Rk)).coeffs() for Rk in R])  # x, y, z, w
+        for k in range(1, len(q)):
+            if q[k] @ q[k - 1] < 0:
+                q[k] = -q[k]
+        self.position = CubicSpline(t, p, axis=0)
+        self.quaternion = CubicSpline(t, q, axis=0)
+
+    def rotations(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(K, 3, 3) rotations at times ``t`` [s] (normalised spline quaternions)."""
+        q = self.quaternion(t)
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        return np.array([pin.Quaternion(qk[3], qk[0], qk[1], qk[2]).toRotationMatrix() for qk in q])
+
+    def rates(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """World-aligned twists and accelerations (K, 6) at times ``t``: ``[v, omega]``, ``[a, alpha]``."""
+        q, qd, qdd = self.quaternion(t), self.quaternion(t, 1), self.quaternion(t, 2)
+        s2 = np.sum(q * q, axis=1)[:, None]
+        omega = 2 * _vec_mul_conj(qd, q) / s2
+        alpha = (2 * _vec_mul_conj(qdd, q) - 2 * np.sum(q * qd, axis=1)[:, None] * omega) / s2
+        return (np.hstack([self.position(t, 1), omega]), np.hstack([self.position(t, 2), alpha]))
+
+
 def fit_rates(t: NDArray[np.float64], p: NDArray[np.float64],
               R: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Spline-fitted world-aligned twists and accelerations (K, 6) at the sample times.
-
-    Positions: cubic spline (not-a-knot), first and second derivatives. Orientations: scipy's
-    ``RotationSpline`` (C2), whose rates are in body axes, turned to world axes by ``R``
-    (``omega = R w_b``; ``alpha = R dw_b/dt``, since ``dR/dt w_b = R [w_b]x w_b = 0``).
-    """
-    from scipy.interpolate import CubicSpline
-    from scipy.spatial.transform import Rotation, RotationSpline
-
-    cs = CubicSpline(t, p, axis=0)
-    rs = RotationSpline(t, Rotation.from_matrix(R))
-    w_b, dw_b = rs(t, 1), rs(t, 2)
-    omega = np.einsum("kij,kj->ki", R, w_b)
-    alpha = np.einsum("kij,kj->ki", R, dw_b)
-    return np.hstack([cs(t, 1), omega]), np.hstack([cs(t, 2), alpha])
+    """Spline-fitted world-aligned twists and accelerations (K, 6) at the sample times (:class:`PoseSpline`)."""
+    return PoseSpline(t, p, R).rates(t)
 
 
 def differentiate(t: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -268,19 +302,11 @@ def waypoint_poses(waypoints: Any, path: Path) -> tuple[NDArray[np.float64], NDA
 
 def resample(t: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64],
              samples: int) -> tuple[NDArray[np.float64], ...]:
-    """Uniform samples (K = ``samples`` on [t0, tW]) of the splines through waypoints.
+    """Uniform samples (K = ``samples`` on [t0, tW]) of the :class:`PoseSpline` through waypoints.
 
-    Returns ``t (K,), p (K, 3), R (K, 3, 3), twists (K, 6), accels (K, 6)``, world-aligned, with the
-    splines of :func:`fit_rates` evaluated between the waypoints.
+    Returns ``t (K,), p (K, 3), R (K, 3, 3), twists (K, 6), accels (K, 6)``, world-aligned.
     """
-    from scipy.interpolate import CubicSpline
-    from scipy.spatial.transform import Rotation, RotationSpline
-
-    cs = CubicSpline(t, p, axis=0)
-    rs = RotationSpline(t, Rotation.from_matrix(R))
+    spline = PoseSpline(t, p, R)
     tk = np.linspace(t[0], t[-1], samples)
-    Rk = rs(tk).as_matrix()
-    omega = np.einsum("kij,kj->ki", Rk, rs(tk, 1))
-    alpha = np.einsum("kij,kj->ki", Rk, rs(tk, 2))
-    return tk, cs(tk), Rk, np.hstack([cs(tk, 1), omega]), np.hstack([cs(tk, 2), alpha])
-
+    twists, accels = spline.rates(tk)
+    return tk, spline.position(tk), spline.rotations(tk), twists, accels
