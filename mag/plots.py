@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mag.candidates import inside_outline
+from mag.grasp import Grasp
 from mag.objects import GraspObject
 from mag.results import Evaluation
 from mag.robot import Robot
@@ -136,8 +137,10 @@ def weights_maps(ev: Evaluation, obj: GraspObject, weights: Sequence[Weights | t
     return fig
 
 
-def time_series(ev: Evaluation, index: int) -> Figure:
-    """CN(t), d(t), p(t), joint angles, torques and power of one (candidate, branch) pair."""
+def time_series(ev: Evaluation, index: int | Grasp) -> Figure:
+    """CN(t), d(t), p(t), joint angles, torques and power of one (candidate, branch) pair (its row
+    index or its :class:`~mag.grasp.Grasp`)."""
+    index = index.index if isinstance(index, Grasp) else index
     d, p = ev.normalised()
     t = ev.t
     fig = Figure(figsize=(11, 8.5))
@@ -201,9 +204,11 @@ def _object_outline_world(obj: GraspObject, p_ee: NDArray[np.float64], R_ee: NDA
     return p_obj + pts @ R_obj.T
 
 
-def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, instants: int = 5,
+def arm_drawing(robot: Robot, ev: Evaluation, index: int | Grasp, obj: GraspObject, *, instants: int = 5,
                 candidate_R_g: NDArray[np.float64] | None = None) -> Figure:
-    """Stick drawing of the arm holding the object at a few instants (2D for planar arms, else 3D)."""
+    """Stick drawing of the arm holding the object at a few instants (2D for planar arms, else 3D);
+    ``index`` is the pair's row or its :class:`~mag.grasp.Grasp`."""
+    index = index.index if isinstance(index, Grasp) else index
     data = robot.model.createData()
     ks = np.linspace(0, len(ev.t) - 1, instants).round().astype(int)
     R_g = np.eye(3) if candidate_R_g is None else candidate_R_g

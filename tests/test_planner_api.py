@@ -200,7 +200,8 @@ def test_dataframe_json_and_parquet_round_trips(paper_results, tmp_path):
     assert df["is_com"].sum() == 2 and df["feasible"].dtype == bool
     ev.to_json(tmp_path / "r.json")
     doc = json.loads((tmp_path / "r.json").read_text())
-    assert doc["robot"] == "planar_3r" and doc["columns"] == list(RESULT_COLUMNS) and doc["weights"] == [0.33, 0.33, 0.34]
+    assert doc["robot"] == "planar_3r" and doc["columns"] == list(RESULT_COLUMNS)
+    assert doc["weights"] == [0.33, 0.33, 0.34]
     back = pd.DataFrame(doc["rows"], columns=doc["columns"])
     pd.testing.assert_frame_equal(back.astype(df.dtypes.to_dict()), df)
     ev.to_parquet(tmp_path / "r.parquet")
