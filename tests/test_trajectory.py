@@ -253,3 +253,23 @@ def test_cli_task_npz_and_out_stdout(tmp_path, paper_task):
     assert len(got) == 170 and [r["id"] for r in got] == [r["id"] for r in want]
     for g, w in zip(got, want, strict=True):
         assert abs(float(g["MAG"]) - float(w["MAG"])) < 1e-9
+
+
+def test_more_malformed_inputs(tmp_path, paper_task):
+    """A 4x4 pose with a bad bottom row, a NaN time, an unknown NPZ array and a .txt trajectory are refused."""
+    exact = paper_task.sample()
+    M = _matrices(exact)
+    M[4, 3, 0] = 0.5
+    with pytest.raises(UsageError, match=r"poses\[4\]: bottom row is not \[0, 0, 0, 1\]"):
+        mag.Task.from_samples(exact.t, M, gravity=paper_task.gravity)
+    t = exact.t.copy()
+    t[2] = np.nan
+    with pytest.raises(UsageError, match="non-finite time"):
+        mag.Task.from_samples(t, _matrices(exact), gravity=paper_task.gravity)
+    np.savez(tmp_path / "x.npz", t=exact.t, poses=_matrices(exact), velocities=np.zeros((101, 6)))
+    with pytest.raises(InputFileError, match="unknown arrays velocities"):
+        mag.load_task(tmp_path / "x.npz")
+    (tmp_path / "t.yaml").write_text("gravity: [0, 0, -9.81]\ntrajectory: path.txt\n")
+    (tmp_path / "path.txt").write_text("t\n")
+    with pytest.raises(InputFileError, match="suffix '.txt'; expected a trajectory .csv or .npz"):
+        mag.load_task(tmp_path / "t.yaml")
