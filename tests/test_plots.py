@@ -27,24 +27,45 @@ def _contour(ax):
 
 @pytest.mark.parametrize("name", PAPER_OBJECTS)
 def test_grasp_map_range_and_best(paper_results, objects, name):
-    """One panel per branch; the contour spans exactly the branch's MAG range; the star is the arg-max."""
+    """One panel per branch on one colour scale spanning both branches' MAG; the star is each arg-max."""
     ev = paper_results[name]
     fig = plots.grasp_map(ev, objects[name])
     panels = [ax for ax in fig.axes if ax.get_title().startswith(name)]
-    assert len(panels) == 2 and len(fig.axes) == 4  # two maps and their colour bars
+    assert len(panels) == 2 and len(fig.axes) == 3  # two maps and one shared colour bar
+    both = ev.MAG[ev.feasible]
     for ax, branch in zip(panels, ("positive", "negative"), strict=True):
         sel = (ev.branches == branch) & ev.feasible
         cs = _contour(ax)
-        assert cs.levels[0] == pytest.approx(ev.MAG[sel].min()) and cs.levels[-1] == pytest.approx(ev.MAG[sel].max())
+        assert cs.levels[0] == pytest.approx(both.min()) and cs.levels[-1] == pytest.approx(both.max())
+        assert (cs.norm.vmin, cs.norm.vmax) == pytest.approx((both.min(), both.max()))
         i = np.flatnonzero(sel)[np.argmax(ev.MAG[sel])]
         np.testing.assert_allclose(np.ravel(_line(ax, "best").get_data()), ev.r_p[i, :2])
         np.testing.assert_allclose(np.ravel(_line(ax, "COM").get_data()), [0.0, 0.0])
+    _round_ticks(fig.axes[-1])
+    _legend_has(fig, "best of the map", "COM", "outline")
+
+
+def _round_ticks(bar_ax):
+    """Colour-bar ticks inside the range at round values (k x 10^n, k in 1, 2, 2.5, 5)."""
+    ticks = [t for t in bar_ax.get_yticks() if bar_ax.get_ylim()[0] - 1e-12 <= t <= bar_ax.get_ylim()[1] + 1e-12]
+    assert len(ticks) >= 2
+    step = np.diff(ticks)
+    assert np.allclose(step, step[0])
+    mant = step[0] / 10 ** np.floor(np.log10(step[0]))
+    assert min(abs(mant - k) for k in (1, 2, 2.5, 5, 10)) < 1e-6
+    assert np.allclose(np.asarray(ticks) / step[0], np.round(np.asarray(ticks) / step[0]))
+
+
+def _legend_has(fig, *labels):
+    texts = {t.get_text() for leg in fig.legends for t in leg.get_texts()}
+    assert set(labels) <= texts, texts
 
 
 def test_l_shape_notch_is_masked(paper_results, objects):
     """No filled region of the L-shape map reaches into the notch (drawing x > 0.3 and y > 0.3)."""
     fig = plots.grasp_map(paper_results["l_shape"], objects["l_shape"])
     com = objects["l_shape"].com_in_drawing
+    assert fig.axes[0].get_title().startswith("l_shape") and fig.axes[1].get_title().startswith("l_shape")
     for ax in fig.axes[:2]:
         cs = _contour(ax)
         vertices = np.vstack([p.vertices for p in cs.get_paths() if len(p.vertices)])
@@ -73,7 +94,9 @@ def test_weights_maps_best_points(paper_results, objects):
     ws = ((0.8, 0.1, 0.1), (0.1, 0.8, 0.1), (0.1, 0.1, 0.8))
     fig = plots.weights_maps(ev, objects["bar"], ws)
     maps = [ax for ax in fig.axes if ax.get_title().startswith("W =")]
-    assert len(maps) == 6
+    assert len(maps) == 6 and len(fig.axes) == 7  # six maps, one colour bar
+    norms = {(_contour(ax).norm.vmin, _contour(ax).norm.vmax) for ax in maps}
+    assert len(norms) == 1
     sel = (ev.branches == "positive") & ev.feasible
     for ax, w in zip(maps[:3], ws, strict=True):
         v = w[0] * ev.C + w[1] * ev.D + w[2] * ev.R
@@ -122,19 +145,21 @@ def _valid_image(path):
     assert len(data) > 1000
     if path.suffix == ".png":
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    elif path.suffix == ".pdf":
+        assert data[:5] == b"%PDF-"
     else:
         assert b"<svg" in data[:2000]
 
 
 def test_mag_map_png_and_svg(tmp_path):
-    """`mag map` writes a valid PNG or SVG; a bad suffix is a usage error."""
-    for suffix, kind in ((".png", "mag"), (".svg", "indices")):
+    """`mag map` writes a valid PNG, SVG or PDF; a bad suffix is a usage error."""
+    for suffix, kind in ((".png", "mag"), (".svg", "indices"), (".pdf", "weights")):
         out = tmp_path / f"m{suffix}"
         result = runner.invoke(app, ["map", "--object", "l_shape", "--kind", kind, "--out", str(out)])
         assert result.exit_code == 0, result.output
         _valid_image(out)
     result = runner.invoke(app, ["map", "--object", "bar", "--out", str(tmp_path / "m.jpg")])
-    assert result.exit_code == 2 and "expected a .png or .svg file" in result.output
+    assert result.exit_code == 2 and "expected a .png, .svg or .pdf file" in result.output
 
 
 def test_evaluate_plot_option(tmp_path):
