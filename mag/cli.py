@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 from typing import Any, Optional
 
+import click
 import typer
 
 from mag.candidates import read_candidates_csv
@@ -19,30 +20,66 @@ from mag.scoring import parse_weights
 from mag.task import load_task
 
 app = typer.Typer(
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     no_args_is_help=True,
-    rich_markup_mode=None,
+    rich_markup_mode="markdown",
+    context_settings={"help_option_names": ["-h", "--help"]},
     help="Multi-Aspect Grasp (MAG) index: where an arm should grasp an object, and with which IK branch.",
 )
+
+# Help panels of `mag evaluate` (the lead's --jobs option belongs in PANEL_PERFORMANCE).
+PANEL_INPUTS = "Inputs"
+PANEL_TASK = "Task"
+PANEL_SCORING = "Scoring"
+PANEL_PERFORMANCE = "Performance"
+PANEL_OUTPUTS = "Outputs"
+PANEL_ROBOT = "Robot overrides"
+PANEL_SCENE = "Several arms (--scene)"
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from mag import __version__
+
+        typer.echo(f"mag {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the mag version and exit."),
+) -> None:
+    """Multi-Aspect Grasp (MAG) index: where an arm should grasp an object, and with which IK branch."""
 
 
 class DelayedProgress:
     """A rich progress bar on stderr that appears only after ``delay`` seconds, on a terminal, unless quiet."""
 
-    def __init__(self, label: str, quiet: bool = False, delay: float = 1.0) -> None:
-        """Prepare (nothing is drawn yet)."""
+    def __init__(self, label: str, quiet: bool = False, delay: float = 1.0, stages: tuple[str, str] | None = None
+                 ) -> None:
+        """Prepare (nothing is drawn yet). ``stages``: the stage named while progress runs and the one
+        named once it is complete (for the evaluator: IK, then physics and scoring)."""
         import time
 
         self.enabled = not quiet and sys.stderr.isatty()
         self.label = label
+        self.stages = stages
         self.delay = delay
         self.start = time.monotonic()
         self.bar: Any = None
         self.task: Any = None
 
-    def __call__(self, done: int, total: int) -> None:
-        """Report progress; starts the bar once the delay has passed."""
+    def describe(self, done: int, total: int, stage: str | None = None) -> str:
+        """The bar's text: label and the stage it is in."""
+        if stage is None and self.stages is not None:
+            stage = self.stages[1] if done >= total else self.stages[0]
+        return f"{self.label}: {stage}" if stage else self.label
+
+    def __call__(self, done: int, total: int, stage: str | None = None) -> None:
+        """Report progress (and the stage it is in); starts the bar once the delay has passed."""
         import time
 
         if not self.enabled:
@@ -55,8 +92,8 @@ class DelayedProgress:
 
             self.bar = Progress(console=Console(stderr=True), transient=True)
             self.bar.start()
-            self.task = self.bar.add_task(self.label, total=total)
-        self.bar.update(self.task, completed=done, total=total)
+            self.task = self.bar.add_task(self.describe(done, total, stage), total=total)
+        self.bar.update(self.task, completed=done, total=total, description=self.describe(done, total, stage))
 
     def close(self) -> None:
         """Remove the bar."""
@@ -152,85 +189,165 @@ def _out_path(out: Path, name: str, several: bool) -> Path:
     return out.with_name(f"{out.stem}_{name}{out.suffix}") if several else out
 
 
+def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None) -> None:
+    """Refuse an output path before any computation: its directory must exist, its suffix be known."""
+    if path is None:
+        return
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise UsageError(f"got {path.name!r}; expected a {', '.join(suffixes[:-1])} or {suffixes[-1]} file"
+                         if len(suffixes) > 1 else f"got {path.name!r}; expected a {suffixes[0]} file", field=option)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"directory {str(parent)!r} does not exist; expected an existing directory", field=option)
+
+
+def spatial_tasks() -> list[str]:
+    """Bundled tasks whose ``space`` is spatial, as ``tasks/NAME.yaml``."""
+    from mag._yaml import load_yaml_mapping
+    from mag.data import data_root
+
+    out = []
+    for f in sorted((data_root() / "tasks").glob("*.yaml")):
+        try:
+            if load_yaml_mapping(f).get("space") == "spatial":
+                out.append(f"tasks/{f.name}")
+        except MagError:
+            continue
+    return out
+
+
+def _require_task_for_spatial(robot_model, task: str | None) -> None:
+    """A spatial arm has no default task (the paper's line is planar): ask for one by name."""
+    from mag.task import TaskSpace
+
+    if task is None and robot_model.task_space is TaskSpace.SPATIAL:
+        raise UsageError(f"{robot_model.name} is a spatial arm and the default task (the paper's line) is planar; "
+                         f"expected --task with a spatial task, e.g. {', '.join(spatial_tasks())}", field="--task")
+
+
+def _evaluation_bar(name: str, quiet: bool) -> DelayedProgress:
+    return DelayedProgress(name, quiet, stages=("IK", "physics and scoring"))
+
+
 @app.command("evaluate")
 def evaluate_cmd(
     robot: Optional[str] = typer.Option(
-        None, "--robot", help="Robot URDF path (its sidecar <stem>.yaml is read when present) or a name: "
+        None, "--robot", metavar="PATH|NAME", rich_help_panel=PANEL_INPUTS,
+        help="Robot URDF path (its sidecar STEM.yaml is read when present) or a name: "
         "planar_3r, panda, ur3, ur5, ur10, xarm7, kinova, z1, ... (see `mag robots`). "
         "Default: the paper's planar 3R arm, robots/planar_3r.urdf."),
     object_: Optional[list[str]] = typer.Option(
-        None, "--object", help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m]); "
+        None, "--object", metavar="PATH", rich_help_panel=PANEL_INPUTS,
+        help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m] or a solid shape); "
         "repeatable. Default: the paper's three objects (l_shape, rectangle, bar)."),
-    task: Optional[str] = typer.Option(
-        None, "--task", help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
-        "[m/s^2]. Default: the paper's line, tasks/paper_line.yaml."),
-    weights: str = typer.Option(
-        "default", "--weights", help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
-        "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3."),
-    lc: str = typer.Option(
-        "1.0", "--lc", help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
-        "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G."),
     candidates: Optional[Path] = typer.Option(
-        None, "--candidates", help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
-        "Default: a grid at <= 0.1 m pitch over the outline, plus the COM."),
+        None, "--candidates", metavar="PATH", rich_help_panel=PANEL_INPUTS,
+        help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
+        "Default: a grid at <= 0.1 m pitch over the outline, plus the COM (surface cells for solids)."),
+    task: Optional[str] = typer.Option(
+        None, "--task", metavar="PATH", rich_help_panel=PANEL_TASK,
+        help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
+        "[m/s^2]. Default for planar arms: the paper's line, tasks/paper_line.yaml; spatial arms need one."),
+    weights: Optional[str] = typer.Option(
+        None, "--weights", metavar="NAME|W1,W2,W3", rich_help_panel=PANEL_SCORING,
+        help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
+        "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3. With --scene: overrides the "
+        "scene's weights. Default: default (or the scene's)."),
+    lc: Optional[str] = typer.Option(
+        None, "--lc", metavar="M|unit", rich_help_panel=PANEL_SCORING,
+        help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
+        "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G."),
+    reject_saturated: bool = typer.Option(
+        False, "--reject-saturated", rich_help_panel=PANEL_SCORING,
+        help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
+        "infeasible."),
     out: Optional[Path] = typer.Option(
-        None, "--out", help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
+        None, "--out", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+        help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
         "max_tau_ratio,max_qd_ratio,saturated and the grasp quaternion. With several objects, one file per "
-        "object: <stem>_<object>.csv."),
+        "object: STEM_OBJECT.csv."),
     trace: Optional[Path] = typer.Option(
-        None, "--trace", help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
+        None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+        help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
         "D, P [W] per candidate and branch."),
-    top: int = typer.Option(10, "--top", help="Rows of the ranking to print (0: all)."),
-    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", help="Tool frame name (overrides the sidecar)."),
-    tcp: Optional[str] = typer.Option(None, "--tcp", help="TCP offset in the tool frame: x,y,z [m][,roll,pitch,yaw "
-                                      "[rad]]."),
-    base: Optional[str] = typer.Option(None, "--base", help="Base pose in the world: x,y,z [m][,roll,pitch,yaw "
-                                       "[rad]]."),
-    lock: Optional[list[str]] = typer.Option(None, "--lock", help="Lock a joint: JOINT=VALUE [rad or m]; repeatable. "
-                                             "Joints off the chain to the tool frame are locked at 0 by default."),
-    armature: Optional[str] = typer.Option(None, "--armature", help="Reflected rotor inertia [kg m^2]: one value "
-                                           "or one per joint."),
-    reject_saturated: bool = typer.Option(False, "--reject-saturated", help="Make pairs whose peak |tau| or |qd| "
-                                          "exceeds the URDF effort [N m] or velocity [rad/s] limit infeasible."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the object grasping map (PNG or SVG; planar "
-                                        "objects). With several objects: <stem>_<object>.png. With --scene: the "
-                                        "pair map of a two-arm scene."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
-    scene: Optional[str] = typer.Option(None, "--scene", help="Scene YAML: several arms (robot, base pose [m, rad]) "
-                                        "holding one object along one task. Ranks tuples of grasps, one per arm."),
-    load_sharing: Optional[str] = typer.Option(None, "--load-sharing", help="With --scene: equal (each arm carries "
-                                               "1/n of the object) or min-norm (object wrench by G^+)."),
-    min_distance: Optional[float] = typer.Option(None, "--min-distance", help="With --scene: minimum distance "
-                                                 "between grasp points [m]."),
-    max_tuples: Optional[int] = typer.Option(None, "--max-tuples", help="With --scene: keep the best N feasible "
-                                             "tuples in the output (all are scored)."),
-    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", help="With --scene: drop each "
-                                             "arm's infeasible pairs before forming tuples (reported)."),
+    plot: Optional[Path] = typer.Option(
+        None, "--plot", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+        help="Write the object grasping map (PNG, SVG or PDF; outline, box faces, unrolled cylinder or 3D "
+        "points). With several objects: STEM_OBJECT.png. With --scene: the pair map of a two-arm scene."),
+    top: int = typer.Option(10, "--top", metavar="N", rich_help_panel=PANEL_OUTPUTS,
+                            help="Rows of the ranking to print (0: all)."),
+    quiet: bool = typer.Option(False, "--quiet", rich_help_panel=PANEL_OUTPUTS, help="No progress bar."),
+    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", metavar="NAME", rich_help_panel=PANEL_ROBOT,
+                                           help="Tool frame name (overrides the sidecar)."),
+    tcp: Optional[str] = typer.Option(None, "--tcp", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
+                                      help="TCP offset in the tool frame: x,y,z [m][,roll,pitch,yaw [rad]]."),
+    base: Optional[str] = typer.Option(None, "--base", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
+                                       help="Base pose in the world: x,y,z [m][,roll,pitch,yaw [rad]]."),
+    lock: Optional[list[str]] = typer.Option(None, "--lock", metavar="JOINT=VALUE", rich_help_panel=PANEL_ROBOT,
+                                             help="Lock a joint at VALUE [rad or m]; repeatable. Joints off the "
+                                             "chain to the tool frame are locked at 0 by default."),
+    armature: Optional[str] = typer.Option(None, "--armature", metavar="KG_M2[,...]", rich_help_panel=PANEL_ROBOT,
+                                           help="Reflected rotor inertia [kg m^2]: one value or one per joint."),
+    scene: Optional[str] = typer.Option(None, "--scene", metavar="PATH", rich_help_panel=PANEL_SCENE,
+                                        help="Scene YAML: several arms (robot, base pose [m, rad]) holding one "
+                                        "object along one task. Ranks tuples of grasps, one per arm."),
+    load_sharing: Optional[str] = typer.Option(None, "--load-sharing", metavar="equal|min-norm",
+                                               rich_help_panel=PANEL_SCENE,
+                                               help="With --scene: equal (each arm carries 1/n of the object) "
+                                               "or min-norm (object wrench by G^+)."),
+    min_distance: Optional[float] = typer.Option(None, "--min-distance", metavar="M", rich_help_panel=PANEL_SCENE,
+                                                 help="With --scene: minimum distance between grasp points [m]."),
+    max_tuples: Optional[int] = typer.Option(None, "--max-tuples", metavar="N", rich_help_panel=PANEL_SCENE,
+                                             help="With --scene: keep the best N feasible tuples in the output "
+                                             "(all are scored)."),
+    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", rich_help_panel=PANEL_SCENE,
+                                             help="With --scene: drop each arm's infeasible pairs before forming "
+                                             "tuples (reported)."),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
     With no options, evaluates the paper's case study: the planar 3R arm (Table 2) carrying each
     of the three objects (Table 3) along the paper's path.
     """
+    try:
+        check_output(out, "--out")
+        check_output(trace, "--trace")
+        check_output(plot, "--plot", FIGURE_SUFFIXES)
+        if scene is not None:
+            given = {"--robot": robot, "--object": object_, "--task": task, "--candidates": candidates,
+                     "--lc": lc, "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock,
+                     "--armature": armature, "--reject-saturated": reject_saturated or None}
+            clash = [k for k, v in given.items() if v]
+            if clash:
+                raise UsageError(f"{', '.join(clash)} would be ignored: the scene file names the robots (with their "
+                                 "tool, base and locks), object, task, candidates and Lc; expected none of them "
+                                 "with --scene", field="--scene")
+        else:
+            scene_only = {"--load-sharing": load_sharing, "--min-distance": min_distance,
+                          "--max-tuples": max_tuples, "--prefilter/--no-prefilter": prefilter}
+            clash = [k for k, v in scene_only.items() if v is not None]
+            if clash:
+                raise UsageError(f"{', '.join(clash)} apply only to several arms; expected --scene with them",
+                                 field=clash[0])
+    except MagError as exc:
+        _fail(exc)
     if scene is not None:
-        if robot or object_ or task or candidates:
-            _fail(UsageError("--scene names the robots, object, task and candidates; expected no --robot, "
-                             "--object, --task or --candidates with it", field="--scene"))
-        _evaluate_scene(scene, weights if weights != "default" else None, load_sharing, min_distance, max_tuples,
+        _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples,
                         prefilter, out, trace, plot, top, quiet)
         return
     try:
-        w = parse_weights(weights)
-        lc_value = check_lc(lc)
+        w = parse_weights(weights if weights is not None else "default")
+        lc_value = check_lc(lc if lc is not None else "1.0")
         opts = robot_options(ee_frame, tcp, base, lock, armature)
         robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), opts)
+        _require_task_for_spatial(robot_model, task)
         task_model = load_task(task if task else paper_task())
         paths = list(object_) if object_ else [paper_object(n) for n in PAPER_OBJECTS]
         objects = [load_object(p) for p in paths]
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
         for obj in objects:
-            bar = DelayedProgress(f"{obj.name}: IK", quiet)
+            bar = _evaluation_bar(obj.name, quiet)
             try:
                 ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
                               reject_saturated=reject_saturated, progress=bar)
@@ -309,52 +426,62 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
 
 @app.command("map")
 def map_cmd(
-    out: Path = typer.Option(..., "--out", help="Image file to write: .png or .svg."),
-    robot: Optional[str] = typer.Option(None, "--robot", help="Robot URDF path or name (default: the paper's 3R)."),
-    object_: str = typer.Option("rectangle", "--object", help="Object YAML or a paper object name "
-                                "(l_shape, rectangle, bar)."),
-    task: Optional[str] = typer.Option(None, "--task", help="Task YAML (default: the paper's line)."),
-    weights: str = typer.Option("default", "--weights", help="default, static, kinematic, dynamic or W1,W2,W3."),
-    lc: str = typer.Option("1.0", "--lc", help="Characteristic length Lc [m] or 'unit'."),
-    kind: str = typer.Option("mag", "--kind", help="mag (Fig. 6), indices (Fig. 7), weights (Fig. 8), time "
-                             "(best pair over time) or arm (stick drawing of the best pair)."),
-    branch: Optional[str] = typer.Option(None, "--branch", help="Only this IK branch (default: one panel each)."),
+    out: Path = typer.Option(..., "--out", metavar="PATH", help="Image file to write: .png, .svg or .pdf."),
+    robot: Optional[str] = typer.Option(None, "--robot", metavar="PATH|NAME",
+                                        help="Robot URDF path or name (default: the paper's 3R)."),
+    object_: str = typer.Option("rectangle", "--object", metavar="PATH|NAME",
+                                help="Object YAML or a paper object name (l_shape, rectangle, bar)."),
+    task: Optional[str] = typer.Option(None, "--task", metavar="PATH",
+                                       help="Task YAML (default for planar arms: the paper's line)."),
+    candidates: Optional[Path] = typer.Option(None, "--candidates", metavar="PATH",
+                                              help="CSV of grasp points (as for `mag evaluate`)."),
+    weights: str = typer.Option("default", "--weights", metavar="NAME|W1,W2,W3",
+                                help="default, static, kinematic, dynamic or W1,W2,W3."),
+    lc: str = typer.Option("1.0", "--lc", metavar="M|unit", help="Characteristic length Lc [m] or 'unit'."),
+    kind: str = typer.Option("mag", "--kind", metavar="KIND",
+                             help="mag (Fig. 6), indices (Fig. 7), weights (Fig. 8), time "
+                             "(best pair over time) or arm (drawing of the best pair holding the object)."),
+    branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
+                                         help="Only this IK branch (default: one panel each for named branches, "
+                                         "each point's best branch for numerical IK's b1, b2, ...)."),
     ids: bool = typer.Option(False, "--ids", help="Write candidate ids on the map."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
-    """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm."""
+    """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm.
+
+    Planar objects are mapped over their outline; boxes face by face, cylinders unrolled, meshes in 3D.
+    """
     from mag import plots
 
     kinds = ("mag", "indices", "weights", "time", "arm")
     try:
         if kind not in kinds:
-            from mag.exceptions import UsageError
-
             raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
+        check_output(out, "--out", FIGURE_SUFFIXES)
         robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
+        _require_task_for_spatial(robot_model, task)
         obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else object_
         obj = load_object(obj_path)
         task_model = load_task(task if task else paper_task())
-        bar = DelayedProgress(f"{obj.name}: IK", quiet)
+        cands = read_candidates_csv(candidates) if candidates is not None else None
+        bar = _evaluation_bar(obj.name, quiet)
         try:
-            ev = evaluate(robot_model, obj, task_model, weights=parse_weights(weights), lc=check_lc(lc),
-                          progress=bar)
+            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights),
+                          lc=check_lc(lc), progress=bar)
         finally:
             bar.close()
         if branch is not None:
             if branch not in set(ev.branches.tolist()):
-                from mag.exceptions import UsageError
-
                 raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
                                  field="--branch")
             ev = ev.filter(branch=branch)
-        best = ev.best()
+        chosen = [branch] if branch is not None else None
         figure = {
-            "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids),
+            "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids, branches=chosen),
             "indices": lambda: plots.index_comparison(ev),
-            "weights": lambda: plots.weights_maps(ev, obj),
-            "time": lambda: plots.time_series(ev, best),
-            "arm": lambda: plots.arm_drawing(robot_model, ev, best, obj),
+            "weights": lambda: plots.weights_maps(ev, obj, branches=chosen),
+            "time": lambda: plots.time_series(ev, plots.best_pair(ev)),
+            "arm": lambda: plots.arm_drawing(robot_model, ev, plots.best_pair(ev), obj),
         }[kind]()
         plots.save(figure, out)
         typer.echo(f"wrote {out}")
@@ -364,13 +491,14 @@ def map_cmd(
 
 @app.command("paper")
 def paper_cmd(
-    out: Path = typer.Option(Path("paper_figures"), "--out", help="Directory for the figures and report.md."),
+    out: Path = typer.Option(Path("paper_figures"), "--out", metavar="PATH",
+                             help="Directory for the figures and report.md."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Regenerate every figure of the paper's section 4 for the three objects, and a Markdown report."""
     from mag.report import write_paper
 
-    bar = DelayedProgress("paper figures", quiet)
+    bar = DelayedProgress("paper", quiet)
     try:
         files = write_paper(out, progress=bar)
     except MagError as exc:
@@ -383,8 +511,9 @@ def paper_cmd(
 
 @app.command("inspect")
 def inspect_cmd(
-    robot: str = typer.Argument(..., help="Robot URDF path or name (see `mag robots`)."),
-    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", help="Tool frame name (overrides the sidecar)."),
+    robot: str = typer.Argument(..., metavar="ROBOT", help="Robot URDF path or name (see `mag robots`)."),
+    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", metavar="NAME",
+                                           help="Tool frame name (overrides the sidecar)."),
 ) -> None:
     """Joints, frames, the chain to the EE frame, mass, DoF and warnings of a robot."""
     from mag.inspect import inspect_robot
@@ -413,9 +542,36 @@ def version_cmd() -> None:
     typer.echo(__version__)
 
 
+def _quiet_pipe() -> None:
+    """The reader closed the pipe: drop what is left of stdout and end with status 0."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.__stdout__.fileno())
+    sys.exit(0)
+
+
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point; a closed pipe (``mag evaluate | head -2``) ends quietly with status 0."""
+    try:
+        code = app(standalone_mode=False)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _quiet_pipe()
+    except SystemExit as exc:
+        # click answers EPIPE by wrapping stdout in its PacifyFlushWrapper and exiting with 1
+        if exc.code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            _quiet_pipe()
+        raise
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        typer.echo("Aborted!", err=True)
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

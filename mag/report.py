@@ -81,7 +81,7 @@ def section5_rows(ev: Evaluation) -> list[str]:
             f"| {f['kinematic_best']} |" for f in section5_facts(ev)]
 
 
-def cooperative_section(out: Path, written: list[Path]) -> list[str]:
+def cooperative_section(out: Path, written: list[Path], step: Callable[[str], None] | None = None) -> list[str]:
     """Two Table 2 arms carrying the bar (scenes/two_3r_bar.yaml): pair map and both load-sharing models."""
     from mag.coop import evaluate_scene
     from mag.data import data_root
@@ -98,7 +98,10 @@ def cooperative_section(out: Path, written: list[Path]) -> list[str]:
         fig = out / f"coop_two_3r_bar_{sharing}_pairs.png"
         plots.save(plots.pair_map(ev), fig)
         written.append(fig)
+        if step is not None:
+            step(fig.name)
         lines += [f"### Load sharing `{sharing}` (`{fig.name}`)", "",
+                  f"![Pair map, load sharing {sharing}]({fig.name})", "",
                   f"{int(ev.feasible.sum())} feasible tuples of {len(ev)}.", "",
                   "| rank | ids | branches | C | D | R | MAG |", "|---|---|---|---|---|---|---|"]
         for rank, i in enumerate(ev.ranking()[:5], start=1):
@@ -109,8 +112,37 @@ def cooperative_section(out: Path, written: list[Path]) -> list[str]:
     return lines
 
 
-def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Regenerate the paper's section 4 figures and ``report.md`` into ``out``; returns the files written."""
+def overlap_warning(robot, ev: Evaluation, index: int, obj) -> list[str]:
+    """A report warning when links of the drawn arm pass through the object it holds (empty if none)."""
+    from mag.overlap import links_through_object
+
+    hits = links_through_object(robot, ev, index, obj)
+    if not hits:
+        return []
+    parts = ", ".join(f"link {j} at {100 * share:.0f}% of the samples" for j, share in hits.items())
+    return [f"> **Warning:** in the arm drawing the links pass through the object they hold ({parts}). The paper's "
+            "planar model ignores collisions between the arm and the object; treat this grasp as a kinematic "
+            "idealisation.", ""]
+
+
+def _paper_figure(kind: str, robot, ev: Evaluation, obj, best: int):
+    """One figure of the paper's section 4 (drawn only when asked, to keep one figure in memory)."""
+    if kind == "fig6":
+        return plots.grasp_map(ev, obj)
+    if kind == "fig7":
+        return plots.index_comparison(ev)
+    if kind == "fig8":
+        return plots.weights_maps(ev, obj, FIG8_WEIGHTS)
+    if kind == "time":
+        return plots.time_series(ev, best)
+    return plots.arm_drawing(robot, ev, best, obj)
+
+
+def write_paper(out: Path, progress: Callable[..., None] | None = None) -> list[Path]:
+    """Regenerate the paper's section 4 figures and ``report.md`` into ``out``; returns the files written.
+
+    ``progress(done, total, stage)`` is called after the evaluation of each object and after each figure.
+    """
     out.mkdir(parents=True, exist_ok=True)
     robot = load_robot(paper_robot())
     task = load_task(paper_task())
@@ -120,27 +152,38 @@ def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -
               "weights (0.33, 0.33, 0.34), Lc = 1 m, 101 samples.", ""]
     checks = ["| object | branch | COM rank | margin to 2nd | best D id | best R id | best id, kinematic weights |",
               "|---|---|---|---|---|---|---|"]
-    steps = len(PAPER_OBJECTS)
+    kinds = ("fig6", "fig7", "fig8", "time", "arm")
+    steps = len(PAPER_OBJECTS) * (1 + len(kinds)) + 2
+    done = 0
+
+    def step(stage: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, steps, stage)
+
     facts: list[dict[str, object]] = []
-    for n, name in enumerate(PAPER_OBJECTS):
+    for name in PAPER_OBJECTS:
         obj = load_object(paper_object(name))
         ev = evaluate(robot, obj, task)
+        step(f"{name}: evaluated")
         csv_path = out / f"results_{name}.csv"
         ev.to_csv(csv_path)
         written.append(csv_path)
         best = ev.best()
-        figures = {
-            f"fig6_{name}_map.png": plots.grasp_map(ev, obj),
-            f"fig7_{name}_indices.png": plots.index_comparison(ev),
-            f"fig8_{name}_weights.png": plots.weights_maps(ev, obj, FIG8_WEIGHTS),
-            f"time_{name}_best.png": plots.time_series(ev, best),
-            f"arm_{name}_best.png": plots.arm_drawing(robot, ev, best, obj),
-        }
-        for fname, fig in figures.items():
-            plots.save(fig, out / fname)
+        for kind, suffix in zip(kinds, ("map", "indices", "weights", "best", "best"), strict=True):
+            fname = f"{kind}_{name}_{suffix}.png"
+            plots.save(_paper_figure(kind, robot, ev, obj, best), out / fname)
             written.append(out / fname)
+            step(fname)
         report += [f"## {name}", "", f"Results: `{csv_path.name}`. Best pair: candidate {ev.ids[best]}, branch "
-                   f"{ev.branches[best]}, MAG {ev.MAG[best]:.4f}.", ""]
+                   f"{ev.branches[best]}, MAG {ev.MAG[best]:.4f}.", "",
+                   f"![Fig. 6, {name}: object grasping map](fig6_{name}_map.png)", "",
+                   f"![Fig. 7, {name}: C, D, R and MAG per candidate](fig7_{name}_indices.png)", "",
+                   f"![Fig. 8, {name}: maps for three weight sets](fig8_{name}_weights.png)", "",
+                   f"![{name}: the best pair over time](time_{name}_best.png)", "",
+                   f"![{name}: the arm holding the object at the best pair](arm_{name}_best.png)", "",
+                   *overlap_warning(robot, ev, best, obj)]
         for b in plots.branch_names(ev):
             sub = ev.filter(branch=b, feasible=True)
             i = int(np.argmax(sub.MAG))
@@ -164,10 +207,8 @@ def write_paper(out: Path, progress: Callable[[int, int], None] | None = None) -
                                                         for i in range(len(bad))), ""]
         checks += section5_rows(ev)
         facts += section5_facts(ev)
-        if progress is not None:
-            progress(n + 1, steps)
     report += ["## Section 5 check", "", section5_text(facts), "", *checks, ""]
-    report += cooperative_section(out, written)
+    report += cooperative_section(out, written, step)
     path = out / "report.md"
     with atomic_text(path) as fh:
         fh.write("\n".join(report))

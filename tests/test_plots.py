@@ -186,3 +186,21 @@ def test_mag_paper_writes_everything(tmp_path):
     for sharing in ("equal", "min-norm"):
         _valid_image(out / f"coop_two_3r_bar_{sharing}_pairs.png")
     assert report.count("| 1 | ") >= 6
+
+
+def test_paper_report_embeds_images_and_warns(tmp_path):
+    """report.md embeds every figure it writes, warns where the 3R's links pass through the object,
+    and the progress callback advances once per evaluation and per figure."""
+    from mag.report import write_paper
+
+    calls = []
+    files = write_paper(tmp_path, progress=lambda done, total, stage: calls.append((done, total, stage)))
+    report = (tmp_path / "report.md").read_text()
+    images = [f.name for f in files if f.suffix == ".png"]
+    assert len(images) == 17
+    for name in images:
+        assert f"]({name})" in report, name
+    assert report.count("**Warning:** in the arm drawing the links pass through the object") == 3
+    assert "link 3 at 100% of the samples" in report
+    assert [c[0] for c in calls] == list(range(1, 21)) and {c[1] for c in calls} == {20}
+    assert calls[1][2] == "fig6_l_shape_map.png"
