@@ -180,7 +180,7 @@ def test_cli_scene(tmp_path):
 def test_cli_scene_rejects_robot_option():
     """--scene with --robot is a usage error."""
     result = CliRunner().invoke(app, ["evaluate", "--scene", str(SCENES / "two_3r_bar.yaml"), "--robot", "ur5"])
-    assert result.exit_code == 2 and "--scene names the robots" in result.output
+    assert result.exit_code == 2 and "the scene file names the robots" in result.output
 
 
 def test_two_panda_box_scene():

@@ -1,0 +1,112 @@
+"""Command-line conventions: help, version, completion, metavars, panels, ignored options, early checks, pipes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT, error_line, run_cli
+
+import mag
+import mag.cli
+from mag.cli import DelayedProgress
+
+
+def test_short_help_and_version():
+    """-h is --help at every level; --version prints the package version."""
+    for args in (["-h"], ["evaluate", "-h"], ["map", "-h"]):
+        result = run_cli(*args)
+        assert result.exit_code == 0 and "Usage:" in result.output, args
+    result = run_cli("--version")
+    assert result.exit_code == 0 and result.output.strip() == f"mag {mag.__version__}"
+
+
+def test_completion_is_offered():
+    """Shell completion can be installed or shown."""
+    text = run_cli("-h").output
+    assert "--install-completion" in text and "--show-completion" in text
+
+
+def test_evaluate_help_panels_and_metavars():
+    """evaluate's options are grouped into panels and show PATH, NAME, X,Y,Z metavars, never <str>."""
+    from typer.testing import CliRunner
+
+    text = CliRunner().invoke(mag.cli.app, ["evaluate", "-h"], env={"COLUMNS": "160"}).output
+    for panel in ("Inputs", "Task", "Scoring", "Outputs", "Robot overrides", "Several arms"):
+        assert f"─ {panel}" in text, panel
+    for metavar in ("PATH|NAME", "PATH", "NAME|W1,W2,W3", "X,Y,Z[,R,P,Y]", "JOINT=VALUE", "NAME"):
+        assert metavar in text, metavar
+    assert "<str>" not in text and "<list[str]>" not in text and "<float>" not in text and "<int>" not in text
+    assert "[m, deg]" in text  # units in brackets survive the help markup
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--load-sharing", "equal"], "--load-sharing apply only to several arms"),
+    (["--max-tuples", "3"], "--max-tuples apply only to several arms"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--lc", "0.5"], "--lc would be ignored"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--tcp", "0,0,0.1"], "--tcp would be ignored"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--reject-saturated"], "--reject-saturated would be ignored"),
+])
+def test_ignored_options_are_errors(args, needle):
+    result = run_cli("evaluate", *args)
+    assert result.exit_code == 2
+    assert needle in error_line(result)
+
+
+def test_weights_take_effect_on_a_scene(tmp_path):
+    """--weights default overrides a scene's own (kinematic) weights instead of being dropped."""
+    text = (ROOT / "scenes" / "one_3r_bar.yaml").read_text().replace("../", f"{ROOT}/")
+    scene = tmp_path / "kin.yaml"
+    scene.write_text(text.replace("weights: default", "weights: kinematic"))
+    own = run_cli("evaluate", "--scene", str(scene), "--top", "1", "--quiet")
+    over = run_cli("evaluate", "--scene", str(scene), "--top", "1", "--quiet", "--weights", "default")
+    assert own.exit_code == 0 and over.exit_code == 0, own.output + over.output
+    assert "weights (0.25, 0.5, 0.25)" in own.output.splitlines()[0]
+    assert "weights (0.33, 0.33, 0.34)" in over.output.splitlines()[0]
+
+
+def test_spatial_arm_needs_a_task():
+    """A spatial arm without --task is a usage error naming the bundled spatial tasks."""
+    result = run_cli("evaluate", "--robot", "ur5", "--object", "objects/box.yaml")
+    assert result.exit_code == 2
+    line = error_line(result)
+    assert "ur5 is a spatial arm" in line and "tasks/spatial_line.yaml" in line
+
+
+@pytest.fixture
+def no_evaluation(monkeypatch):
+    def refuse(*_a, **_k):
+        raise AssertionError("evaluate was called before the output paths were checked")
+
+    monkeypatch.setattr(mag.cli, "evaluate", refuse)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["evaluate", "--plot", "/nonexistent-dir/map.png"], "--plot: directory '/nonexistent-dir' does not exist"),
+    (["evaluate", "--out", "/nonexistent-dir/r.csv"], "--out: directory '/nonexistent-dir' does not exist"),
+    (["evaluate", "--trace", "/nonexistent-dir/t.csv"], "--trace: directory"),
+    (["evaluate", "--plot", "map.jpg"], "expected a .png, .svg or .pdf file"),
+    (["map", "--out", "map.gif"], "expected a .png, .svg or .pdf file"),
+])
+def test_output_paths_checked_before_computation(no_evaluation, args, needle):
+    result = run_cli(*args)
+    assert result.exit_code == 2
+    assert needle in error_line(result)
+
+
+def test_closed_pipe_exits_zero_quietly():
+    """`mag evaluate | head -2` exits 0 with nothing on stderr."""
+    cmd = f"set -o pipefail; {sys.executable} -m mag.cli evaluate --top 0 | head -2"
+    proc = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert len(proc.stdout.splitlines()) == 2
+
+
+def test_progress_names_its_stage():
+    """The evaluator's bar says IK while candidates are solved, then physics and scoring."""
+    bar = DelayedProgress("box", stages=("IK", "physics and scoring"))
+    assert bar.describe(3, 10) == "box: IK"
+    assert bar.describe(10, 10) == "box: physics and scoring"
+    assert DelayedProgress("paper").describe(2, 20, "fig6_l_shape_map.png") == "paper: fig6_l_shape_map.png"
