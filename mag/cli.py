@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 import click
+import numpy as np
 import typer
 
 from mag.candidates import read_candidates_csv
@@ -507,6 +508,95 @@ def paper_cmd(
         bar.close()
     for f in files:
         typer.echo(f"wrote {f}")
+
+
+@app.command("view")
+def view_cmd(
+    robot: Optional[str] = typer.Option(None, "--robot", metavar="PATH|NAME",
+                                        help="Robot URDF path or name (default: the paper's 3R)."),
+    object_: str = typer.Option("rectangle", "--object", metavar="PATH|NAME",
+                                help="Object YAML or a paper object name (l_shape, rectangle, bar)."),
+    task: Optional[str] = typer.Option(None, "--task", metavar="PATH",
+                                       help="Task YAML (default for planar arms: the paper's line)."),
+    candidates: Optional[Path] = typer.Option(None, "--candidates", metavar="PATH",
+                                              help="CSV of grasp points (as for `mag evaluate`)."),
+    weights: str = typer.Option("default", "--weights", metavar="NAME|W1,W2,W3",
+                                help="Weights that pick the best grasp."),
+    candidate: Optional[int] = typer.Option(None, "--id", metavar="ID",
+                                            help="Candidate id to show (default: the best pair's)."),
+    branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
+                                         help="IK branch to show (default: the candidate's best)."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="PATH",
+                                       help="Write a static view instead of serving: .png (three instants) or "
+                                       ".glb (the start pose, for any glTF viewer)."),
+    port: int = typer.Option(8080, "--port", metavar="N", help="Port of the viewer on 127.0.0.1."),
+    collision: bool = typer.Option(False, "--collision", help="Show the collision meshes instead of the visual ones."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
+
+    Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install 'mag[view]'.
+    """
+    from mag import view
+
+    try:
+        if out is not None:
+            check_output(out, "--out", view.STATIC_FORMATS)
+        else:
+            view._import_viser()
+        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
+        _require_task_for_spatial(robot_model, task)
+        obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
+        task_model = load_task(task if task else paper_task())
+        cands = read_candidates_csv(candidates) if candidates is not None else None
+        bar = _evaluation_bar(obj.name, quiet)
+        try:
+            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights), progress=bar)
+        finally:
+            bar.close()
+        index = pick_pair(ev, candidate, branch)
+        scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision else "visual",
+                                 every=1 if out is None else 5)
+        for note in scene.notes:
+            typer.echo(f"note: {note}")
+        if out is not None:
+            view.write_static(scene, out)
+            typer.echo(f"wrote {out}")
+            return
+        viewer = view.GraspView(scene, port=port)
+    except MagError as exc:
+        _fail(exc)
+    typer.echo(f"{scene.title}\nviewer at {viewer.url} (Ctrl-C to stop)")
+    viewer.play()
+    try:
+        while True:
+            import time
+
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+
+
+def pick_pair(ev: Evaluation, candidate: int | None, branch: str | None) -> int:
+    """Index of the pair to show: the best overall, or the best of a candidate id and/or a branch."""
+    sel = ev.feasible.copy()
+    if candidate is not None:
+        if candidate not in set(ev.ids.tolist()):
+            raise UsageError(f"got {candidate}; expected a candidate id from {int(ev.ids.min())} to "
+                             f"{int(ev.ids.max())}", field="--id")
+        sel &= ev.ids == candidate
+    if branch is not None:
+        names = list(dict.fromkeys(str(b) for b in ev.branches))
+        if branch not in names:
+            raise UsageError(f"got {branch!r}; expected one of {', '.join(names)}", field="--branch")
+        sel &= ev.branches == branch
+    if not sel.any():
+        raise UsageError("no feasible pair matches; expected a feasible candidate and branch (see `mag evaluate`)",
+                         field="--id" if candidate is not None else "--branch")
+    idx = np.flatnonzero(sel)
+    return int(idx[np.argmax(ev.MAG[idx])])
 
 
 @app.command("inspect")

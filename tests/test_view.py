@@ -1,0 +1,105 @@
+"""The 3D grasp view: scene poses from Pinocchio, a headless viser server on 127.0.0.1, static PNG/GLB."""
+
+from __future__ import annotations
+
+import socket
+import urllib.request
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROOT, error_line, run_cli
+
+import mag
+from mag.candidates import surface_candidates
+from mag.robot import load_robot_by_name_or_path
+from mag.view import OBJECT_NODE, GraspView, grasp_scene, write_static
+
+
+@pytest.fixture(scope="module")
+def ur5_box():
+    robot = load_robot_by_name_or_path("ur5")
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    ev = mag.evaluate(robot, box, mag.load_task(ROOT / "tasks" / "spatial_line.yaml"),
+                      candidates=surface_candidates(box)[6:8])
+    return robot, ev, box
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_scene_places_the_arm_meshes_and_the_object(ur5_box):
+    """Every visual geometry of the UR5 URDF is a part; the box sits at the task's start pose at t = 0 and the
+    tool frame touches the grasp point at every sample."""
+    robot, ev, box = ur5_box
+    i = ev.best()
+    scene = grasp_scene(robot, ev, i, box, every=10)
+    geom = pin.buildGeomFromUrdf(robot.model, str(robot.source), pin.GeometryType.VISUAL,
+                                 package_dirs=[str(robot.source.parents[4])])
+    names = [p.name for p in scene.parts]
+    assert names[:-1] == [f"/robot/{g.name}" for g in geom.geometryObjects] and names[-1] == OBJECT_NODE
+    T0 = scene.poses[0, -1]
+    np.testing.assert_allclose(T0[:3, 3], [0.5, -0.15, 0.35], atol=1e-4)
+    np.testing.assert_allclose(T0[:3, :3], np.eye(3), atol=1e-4)
+    Tend = scene.poses[-1, -1]
+    np.testing.assert_allclose(Tend[:3, 3], [0.5, 0.15, 0.45], atol=1e-4)
+    np.testing.assert_allclose(Tend[:3, :3], pin.rpy.rpyToMatrix(0, 0, np.radians(30)), atol=1e-4)
+    data = robot.model.createData()
+    for n, k in enumerate(np.append(np.arange(0, len(ev.t), 10), len(ev.t) - 1)[:len(scene.t)]):
+        pin.framesForwardKinematics(robot.model, data, ev.q[i, k])
+        grasp_world = scene.poses[n, -1][:3, :3] @ ev.r_p[i] + scene.poses[n, -1][:3, 3]
+        np.testing.assert_allclose(grasp_world, data.oMf[robot.ee_frame_id].translation, atol=1e-6)
+
+
+def test_headless_server_serves_the_scene(ur5_box):
+    """The viewer listens on 127.0.0.1 only, serves its page, and holds the links and the object at their poses."""
+    robot, ev, box = ur5_box
+    scene = grasp_scene(robot, ev, ev.best(), box, every=10)
+    port = _free_port()
+    view = GraspView(scene, port=port)
+    try:
+        assert view.server.get_host() == "127.0.0.1"
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as page:
+            assert page.status == 200 and b"<html" in page.read(4000).lower()
+        assert set(view.handles) == {p.name for p in scene.parts}
+        for k in (0, len(scene.t) - 1):
+            view.show(k)
+            for part, T in zip(scene.parts, scene.poses[k], strict=True):
+                np.testing.assert_allclose(view.handles[part.name].position, T[:3, 3], atol=1e-6)
+            h = view.handles[OBJECT_NODE]
+            R = pin.Quaternion(*h.wxyz).toRotationMatrix()  # w, x, y, z
+            np.testing.assert_allclose(R, scene.poses[k, -1][:3, :3], atol=1e-6)
+        import zstandard  # viser's .viser recording: 8-byte length, then a zstd frame of msgpack messages
+
+        blob = view.server.get_scene_serializer().serialize()
+        raw = zstandard.ZstdDecompressor().decompress(blob[8:], max_output_size=int.from_bytes(blob[:8], "little"))
+        for part in scene.parts:
+            assert part.name.encode() in raw, part.name
+    finally:
+        view.stop()
+    with pytest.raises(OSError), socket.create_connection(("127.0.0.1", port), timeout=2):
+        pass
+
+
+def test_static_png_and_glb(ur5_box, tmp_path):
+    robot, ev, box = ur5_box
+    scene = grasp_scene(robot, ev, ev.best(), box, every=25)
+    write_static(scene, tmp_path / "v.png")
+    assert (tmp_path / "v.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    write_static(scene, tmp_path / "v.glb")
+    assert (tmp_path / "v.glb").read_bytes()[:4] == b"glTF"
+
+
+def test_view_cli_static_3r_and_errors(tmp_path):
+    """`mag view --out` on the paper's 3R (no meshes: cylinders) writes a PNG; bad ids and suffixes are refused."""
+    out = tmp_path / "v.png"
+    result = run_cli("view", "--object", "bar", "--out", str(out), "--quiet")
+    assert result.exit_code == 0, result.output
+    assert "links drawn as cylinders" in result.output and out.stat().st_size > 1000
+    result = run_cli("view", "--object", "bar", "--id", "999", "--out", str(out), "--quiet")
+    assert result.exit_code == 2 and "--id: got 999" in error_line(result)
+    result = run_cli("view", "--out", str(tmp_path / "v.html"))
+    assert result.exit_code == 2 and "expected a .png or .glb file" in error_line(result)
