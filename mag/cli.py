@@ -527,8 +527,8 @@ def view_cmd(
     branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
                                          help="IK branch to show (default: the candidate's best)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="PATH",
-                                       help="Write a static view instead of serving: .png (three instants) or "
-                                       ".glb (the start pose, for any glTF viewer)."),
+                                       help="Write a static view instead of serving: .png (three instants, "
+                                       "collision meshes) or .glb (the start pose, for any glTF viewer)."),
     port: int = typer.Option(8080, "--port", metavar="N", help="Port of the viewer on 127.0.0.1."),
     collision: bool = typer.Option(False, "--collision", help="Show the collision meshes instead of the visual ones."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
@@ -555,7 +555,8 @@ def view_cmd(
         finally:
             bar.close()
         index = pick_pair(ev, candidate, branch)
-        scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision else "visual",
+        light = out is not None and out.suffix.lower() == ".png"  # matplotlib draws the coarser collision meshes
+        scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision or light else "visual",
                                  every=1 if out is None else 5)
         for note in scene.notes:
             typer.echo(f"note: {note}")

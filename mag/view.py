@@ -31,6 +31,8 @@ ROBOT_NODE = "/robot"
 LAMINA_THICKNESS = 0.02
 """Thickness [m] given to a planar object (a lamina) in the 3D view."""
 STATIC_FORMATS = (".png", ".glb")
+LIGHT = np.array([0.4, -0.5, 0.77]) / np.linalg.norm([0.4, -0.5, 0.77])
+"""Direction of the light of static PNG views (world frame)."""
 
 
 @dataclass(frozen=True)
@@ -295,9 +297,11 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
             if len(mesh.faces) > 4000:
                 mesh = mesh.convex_hull  # keep the PNG light; the browser view has the full meshes
             v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
-            shade = np.asarray(part.colour) / 255.0
-            ax.add_collection3d(Poly3DCollection(v[mesh.faces], facecolor=(*shade, alpha), edgecolor="none",
-                                                 label="_part"))
+            normals = mesh.face_normals @ T[:3, :3].T
+            light = 0.35 + 0.65 * np.abs(normals @ LIGHT)  # two-sided Lambert shading
+            rgb = np.clip(np.outer(light, np.asarray(part.colour) / 255.0), 0.0, 1.0)
+            ax.add_collection3d(Poly3DCollection(v[mesh.faces], facecolors=np.column_stack([rgb, np.full(len(rgb),
+                                                 alpha)]), edgecolor="none", label="_part"))
             corners.append(v)
     allv = np.vstack(corners)
     centre, half = (allv.max(axis=0) + allv.min(axis=0)) / 2, (allv.max(axis=0) - allv.min(axis=0)).max() / 2

@@ -1,0 +1,49 @@
+"""The README's console examples of the paper's 3R arm are the current output (`...` stands for rows left out).
+
+Examples of general arms (the Panda) are not compared: their numbers follow the numerical IK, which changes.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+
+import pytest
+from conftest import ROOT, run_cli
+
+README = (ROOT / "README.md").read_text()
+
+
+def _examples() -> list[tuple[str, list[str]]]:
+    """(first command of a bash block, lines of the plain block right after it) for the 3R examples."""
+    out = []
+    for bash, text in re.findall(r"```bash\n([^`]*)```[ \t]*\n\s*```\n([^`]*)```", README):
+        command = bash.replace("\\\n", " ").strip().splitlines()[0].split("#")[0].strip()
+        if "planar_3r" in command or "_3r_" in command:
+            out.append((command, text.rstrip("\n").splitlines()))
+    return out
+
+
+def _matches(expected: list[str], actual: list[str]) -> bool:
+    """Line-by-line equality where a line '...' (any indentation) matches any run of lines."""
+    if not expected:
+        return not actual
+    head, rest = expected[0], expected[1:]
+    if head.strip() == "...":
+        return any(_matches(rest, actual[k:]) for k in range(len(actual) + 1))
+    return bool(actual) and actual[0].rstrip() == head.rstrip() and _matches(rest, actual[1:])
+
+
+def test_readme_has_3r_examples():
+    assert len(_examples()) >= 2
+
+
+@pytest.mark.parametrize("command,expected", _examples(), ids=lambda v: v if isinstance(v, str) else "")
+def test_readme_console_example(command, expected, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the examples write results.csv, pairs.png, ... into the working directory
+    args = shlex.split(command)
+    assert args[0] == "mag"
+    result = run_cli(*args[1:], "--quiet")
+    assert result.exit_code == 0, result.output
+    actual = result.output.rstrip("\n").splitlines()
+    assert _matches(expected, actual), "\n".join(actual)
