@@ -487,7 +487,8 @@ def pair_map(ev) -> Figure:
         ax.set_xlabel(f"candidate of {ev.arm_names[0]}")
         ax.set_ylabel(f"candidate of {ev.arm_names[1]}")
         ax.set_title(f"{b1} | {b2}")
-    fig.colorbar(image, ax=axes[:-1], shrink=0.85, label=f"MAG [{lo:.4f}, {hi:.4f}]")
+    fig.colorbar(image, ax=axes[:-1], shrink=0.85, ticks=MaxNLocator(6, steps=[1, 2, 2.5, 5, 10]),
+                 label=f"MAG  (range {lo:.4f} to {hi:.4f})")
     ax = axes[-1]
     if ev.outline is not None:
         closed = np.vstack([ev.outline, ev.outline[:1]])

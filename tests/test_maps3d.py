@@ -188,3 +188,22 @@ def test_no_feasible_pair_is_a_mag_error(solids):
     none = ev.filter(feasible=False)
     with pytest.raises(MagError, match="no feasible"):
         plots.best_pair(none)
+
+
+def test_panda_box_map_from_the_issue(tmp_path):
+    """The case that died in qhull: `mag map --robot panda --object objects/box.yaml --task tasks/spatial_line.yaml`
+    (here on four surface candidates with their grasp orientations, to keep the Panda's IK short)."""
+    import pinocchio as pin
+
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    rows = ["rx,ry,rz,qx,qy,qz,qw"]
+    for c in surface_candidates(box)[4:8]:
+        q = pin.Quaternion(c.R_g).coeffs()
+        rows.append(",".join(repr(float(v)) for v in [*c.r_p, *q]))
+    (tmp_path / "c.csv").write_text("\n".join(rows) + "\n")
+    for kind in ("mag", "arm"):
+        out = tmp_path / f"{kind}.png"
+        result = run_cli("map", "--robot", "panda", "--object", "objects/box.yaml", "--task", "tasks/spatial_line.yaml",
+                         "--candidates", str(tmp_path / "c.csv"), "--kind", kind, "--ids", "--out", str(out), "--quiet")
+        assert result.exit_code == 0, result.output
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
