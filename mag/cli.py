@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 from typing import Any, Optional
 
-import click
 import numpy as np
 import typer
 
@@ -645,24 +644,14 @@ def _quiet_pipe() -> None:
 def main() -> None:
     """Console-script entry point; a closed pipe (``mag evaluate | head -2``) ends quietly with status 0."""
     try:
-        code = app(standalone_mode=False)
-        sys.stdout.flush()
+        app()
     except BrokenPipeError:
         _quiet_pipe()
     except SystemExit as exc:
-        # click answers EPIPE by wrapping stdout in its PacifyFlushWrapper and exiting with 1
+        # click (vendored by typer) answers EPIPE by wrapping stdout in its PacifyFlushWrapper and exiting with 1
         if exc.code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
             _quiet_pipe()
         raise
-    except typer.Exit as exc:
-        sys.exit(exc.exit_code)
-    except click.ClickException as exc:
-        exc.show()
-        sys.exit(exc.exit_code)
-    except click.exceptions.Abort:
-        typer.echo("Aborted!", err=True)
-        sys.exit(1)
-    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -110,3 +110,14 @@ def test_progress_names_its_stage():
     assert bar.describe(3, 10) == "box: IK"
     assert bar.describe(10, 10) == "box: physics and scoring"
     assert DelayedProgress("paper").describe(2, 20, "fig6_l_shape_map.png") == "paper: fig6_l_shape_map.png"
+
+
+def test_console_entry_point_usage_errors():
+    """Through the console entry point (main), an unknown option is a usage error with no traceback."""
+    proc = subprocess.run([sys.executable, "-m", "mag.cli", "evaluate", "--bogus"], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert proc.returncode == 2
+    assert "No such option: --bogus" in proc.stderr and "Traceback" not in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "mag.cli", "--version"], capture_output=True, text=True, cwd=ROOT,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"mag {mag.__version__}"
