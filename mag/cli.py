@@ -49,7 +49,7 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+    version: bool = typer.Option(False, "--version", metavar="", callback=_version, is_eager=True,
                                  help="Print the mag version and exit."),
 ) -> None:
     """Multi-Aspect Grasp (MAG) index: where an arm should grasp an object, and with which IK branch."""
@@ -258,7 +258,7 @@ def evaluate_cmd(
         help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
         "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G."),
     reject_saturated: bool = typer.Option(
-        False, "--reject-saturated", rich_help_panel=PANEL_SCORING,
+        False, "--reject-saturated", metavar="", rich_help_panel=PANEL_SCORING,
         help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
         "infeasible."),
     out: Optional[Path] = typer.Option(
@@ -276,7 +276,7 @@ def evaluate_cmd(
         "points). With several objects: STEM_OBJECT.png. With --scene: the pair map of a two-arm scene."),
     top: int = typer.Option(10, "--top", metavar="N", rich_help_panel=PANEL_OUTPUTS,
                             help="Rows of the ranking to print (0: all)."),
-    quiet: bool = typer.Option(False, "--quiet", rich_help_panel=PANEL_OUTPUTS, help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", metavar="", rich_help_panel=PANEL_OUTPUTS, help="No progress bar."),
     ee_frame: Optional[str] = typer.Option(None, "--ee-frame", metavar="NAME", rich_help_panel=PANEL_ROBOT,
                                            help="Tool frame name (overrides the sidecar)."),
     tcp: Optional[str] = typer.Option(None, "--tcp", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
@@ -300,7 +300,8 @@ def evaluate_cmd(
     max_tuples: Optional[int] = typer.Option(None, "--max-tuples", metavar="N", rich_help_panel=PANEL_SCENE,
                                              help="With --scene: keep the best N feasible tuples in the output "
                                              "(all are scored)."),
-    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", rich_help_panel=PANEL_SCENE,
+    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", metavar="",
+                                             rich_help_panel=PANEL_SCENE,
                                              help="With --scene: drop each arm's infeasible pairs before forming "
                                              "tuples (reported)."),
 ) -> None:
@@ -444,8 +445,8 @@ def map_cmd(
     branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
                                          help="Only this IK branch (default: one panel each for named branches, "
                                          "each point's best branch for numerical IK's b1, b2, ...)."),
-    ids: bool = typer.Option(False, "--ids", help="Write candidate ids on the map."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    ids: bool = typer.Option(False, "--ids", metavar="", help="Write candidate ids on the map."),
+    quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
 ) -> None:
     """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm.
 
@@ -493,7 +494,7 @@ def map_cmd(
 def paper_cmd(
     out: Path = typer.Option(Path("paper_figures"), "--out", metavar="PATH",
                              help="Directory for the figures and report.md."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
 ) -> None:
     """Regenerate every figure of the paper's section 4 for the three objects, and a Markdown report."""
     from mag.report import write_paper
@@ -529,8 +530,9 @@ def view_cmd(
                                        help="Write a static view instead of serving: .png (three instants, "
                                        "collision meshes) or .glb (the start pose, for any glTF viewer)."),
     port: int = typer.Option(8080, "--port", metavar="N", help="Port of the viewer on 127.0.0.1."),
-    collision: bool = typer.Option(False, "--collision", help="Show the collision meshes instead of the visual ones."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    collision: bool = typer.Option(False, "--collision", metavar="",
+                                   help="Show the collision meshes instead of the visual ones."),
+    quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
 ) -> None:
     """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
 

@@ -39,6 +39,7 @@ def test_evaluate_help_panels_and_metavars():
         assert metavar in text, metavar
     assert "<str>" not in text and "<list[str]>" not in text and "<float>" not in text and "<int>" not in text
     assert "[m, deg]" in text  # units in brackets survive the help markup
+    assert text.count("<bool>") == 1  # only typer's own --help; flags show no type
 
 
 @pytest.mark.parametrize("args,needle", [
