@@ -38,7 +38,7 @@ app = typer.Typer(
     help="Multi-Aspect Grasp (MAG) index: where an arm should grasp an object, and with which IK branch.",
 )
 
-# Help panels of `mag evaluate` (the lead's --jobs option belongs in PANEL_PERFORMANCE).
+# Help panels of `mag evaluate`.
 PANEL_INPUTS = "Inputs"
 PANEL_TASK = "Task"
 PANEL_SCORING = "Scoring"
