@@ -118,9 +118,9 @@ def evaluate(
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
-                         jobs=check_jobs(jobs))
+                         jobs=check_jobs(jobs), at_times=task.at_times)
     reasons = series.reasons.astype(object)
-    limits = actuator_limits(robot, series.tau, series.qd, series.feasible)
+    limits = actuator_limits(robot, series.tau, series.qd, series.feasible, (series.tau_peak, series.qd_peak))
     if reject_saturated:
         sat = limits.saturated & series.feasible
         reasons[sat] = limits.reasons[sat]

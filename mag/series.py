@@ -29,6 +29,7 @@ from mag.indices import (
 )
 from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_held, joint_motion_stacked
 from mag.objects import GraspObject
+from mag.peaks import check_peaks
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot, clear_payload, set_payload
 from mag.task import ObjectTrajectory, TaskSpace
@@ -47,6 +48,9 @@ class PairSeries:
         CN: (N, K) inverse condition number of the normalised grasp matrix.
         D: (N, K) manipulability sqrt(det(J* J*^T)).
         P: (N, K) actuator power [W].
+        tau_peak: (N, nv) max over time of |tau_k| / effort_k, samples and refined points between them
+            (NaN for joints without a limit or infeasible pairs; docs/method.md#peaks-between-samples).
+        qd_peak: (N, nv) the same for |qd_k| / velocity_k.
     """
 
     candidate_index: NDArray[np.int64]
@@ -60,6 +64,8 @@ class PairSeries:
     CN: NDArray[np.float64]
     D: NDArray[np.float64]
     P: NDArray[np.float64]
+    tau_peak: NDArray[np.float64]
+    qd_peak: NDArray[np.float64]
 
     @property
     def feasible(self) -> NDArray[np.bool_]:
@@ -101,6 +107,7 @@ class SeriesJob:
     gravity: NDArray[np.float64]
     lc: LcOption = 1.0
     load_fraction: float = 1.0
+    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None
 
 
 def pair_series(
@@ -116,6 +123,7 @@ def pair_series(
     load_fraction: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
     jobs: int = 1,
+    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None,
 ) -> PairSeries:
     """Every (candidate, branch) pair's series for one arm carrying ``load_fraction`` of the object.
 
@@ -134,9 +142,11 @@ def pair_series(
         load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
         progress: Called as ``progress(done, total)`` with candidates done so far.
         jobs: Worker processes (1: in this process).
+        at_times: The task's path at any times (``Task.at_times``), to check peaks between samples;
+            None checks the samples only.
     """
     job = SeriesJob(robot, obj, path, tuple(candidates), solver, space, np.asarray(gravity, dtype=float), lc,
-                    load_fraction)
+                    load_fraction, at_times)
     units = [(start, min(len(job.candidates), start + CHUNK)) for start in range(0, len(job.candidates), CHUNK)]
     parts = run_units(job, units, jobs, progress)
     return concatenate(parts)
@@ -181,7 +191,8 @@ def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
     if len(parts) == 1:
         return parts[0]
     cat = {name: np.concatenate([getattr(p, name) for p in parts])
-           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "CN", "D", "P")}
+           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "CN", "D", "P", "tau_peak",
+                        "qd_peak")}
     return PairSeries(why=tuple(w for p in parts for w in p.why), **cat)
 
 
@@ -208,20 +219,32 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     tau = np.full((N, K, nv), np.nan)
     D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
     why = list(pairs.why)
-    joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J)
+    ratio = np.full((N, K), np.inf)
+    joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     if gi.size:
         torques(arm, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
+    peaks = check_peaks(arm, job.space, job.path.t, job.at_times, [cands[i] for i in pairs.index], pairs.q, qd,
+                        tau, ratio, list(pairs.held), good, job.gravity, job.load_fraction * job.obj.mass,
+                        job.load_fraction * job.obj.inertia)
+    for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
+        why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
+                        limit=SINGULAR_RATIO, detail="between samples")
+    good = np.array([w is None for w in why], dtype=bool)
+    gi = np.flatnonzero(good)
+    if gi.size:
         D[gi] = manipulability(object_jacobian(ees.r_world[pairs.index[gi]], J[gi], job.space))
         P[gi] = actuator_power(tau[gi], qd[gi])
+    tau_peak = np.where(good[:, None], peaks.tau_ratio, np.nan)
+    qd_peak = np.where(good[:, None], peaks.qd_ratio, np.nan)
     # Singular values of G_hat(R r_p) equal those of G_hat(r_p): G(R r) = diag(R, R) G(r) diag(R, R)^T
     # (planar: R about z), so CN is constant along the path; one decomposition per candidate.
     r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
     CN = np.where(good[:, None], CN_c[pairs.index][:, None], np.nan) * np.ones((1, K))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=pairs.q,
-                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P)
+                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
 
 
 @dataclass(frozen=True)
@@ -259,8 +282,10 @@ def flatten_branches(robot: Robot, branches: list[list[BranchPath]], t: NDArray[
 
 
 def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: TaskSpace, why: list[Reason | None],
-                qd: NDArray[np.float64], qdd: NDArray[np.float64], J: NDArray[np.float64]) -> None:
-    """Fill ``qd``, ``qdd``, ``J`` of the feasible pairs by differential kinematics; mark singular pairs.
+                qd: NDArray[np.float64], qdd: NDArray[np.float64], J: NDArray[np.float64],
+                ratio_out: NDArray[np.float64]) -> None:
+    """Fill ``qd``, ``qdd``, ``J`` and the (N, K) Jacobian ratios of the feasible pairs by differential
+    kinematics; mark singular pairs.
 
     Pairs are grouped by self-motion (square arm, held joints, null-space posture) so that each
     group's Pinocchio passes and decompositions run once, stacked.
@@ -288,6 +313,7 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
             mask[list(key)] = True
             motion = joint_motion_held(robot, qs, twist, accel, space, mask)
         ratio = motion.jacobian_ratio.reshape(gi.size, K)
+        ratio_out[gi] = ratio
         J[gi] = motion.J.reshape(gi.size, K, m, nv)
         qd[gi] = motion.qd.reshape(gi.size, K, nv)
         qdd[gi] = motion.qdd.reshape(gi.size, K, nv)
@@ -346,8 +372,14 @@ class ActuatorLimits:
 
 
 def actuator_limits(robot: Robot, tau: NDArray[np.float64], qd: NDArray[np.float64],
-                    feasible: NDArray[np.bool_]) -> ActuatorLimits:
-    """Peak |tau| / effort and |qd| / velocity per pair (joints with a zero limit are skipped)."""
+                    feasible: NDArray[np.bool_], peaks: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+                    ) -> ActuatorLimits:
+    """Peak |tau| / effort and |qd| / velocity per pair (joints with a zero limit are skipped).
+
+    ``peaks``: per-joint (N, nv) ratios already maximised over the samples and the refined points
+    between them (:attr:`PairSeries.tau_peak`, :attr:`PairSeries.qd_peak`); without them, the
+    samples of ``tau`` and ``qd`` only.
+    """
     names = robot.joint_names
     N = len(tau)
     out = {}
@@ -359,7 +391,10 @@ def actuator_limits(robot: Robot, tau: NDArray[np.float64], qd: NDArray[np.float
         joint = np.zeros(N, dtype=int)
         if use.any():
             with np.errstate(invalid="ignore"):
-                r = np.abs(values[:, :, use]) / limit[use]
+                if peaks is not None:
+                    r = (peaks[0] if key == "tau" else peaks[1])[:, None, use]
+                else:
+                    r = np.abs(values[:, :, use]) / limit[use]
                 per_joint = np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=1)
             ratio = np.where(feasible, per_joint.max(axis=1), np.nan)
             joint = np.flatnonzero(use)[per_joint.argmax(axis=1)]

@@ -81,6 +81,10 @@ class Task(metaclass=_TaskMeta):
     def sample(self) -> ObjectTrajectory:
         """The object COM pose, velocity and acceleration at the task's K samples (world frame)."""
 
+    def at_times(self, t: NDArray[np.float64]) -> ObjectTrajectory | None:
+        """The path at any times in [0, T], or None when the task is known only at its samples."""
+        return None
+
     @classmethod
     def from_samples(
         cls,
@@ -202,8 +206,12 @@ class LineTask(Task):
 
     def sample(self) -> ObjectTrajectory:
         """The K samples of the COM path with velocities and accelerations (analytic, no differences)."""
+        return self.at_times(np.linspace(0.0, self.duration, int(self.samples)))
+
+    def at_times(self, t: NDArray[np.float64]) -> ObjectTrajectory:
+        """The COM path at any times ``t`` in [0, T] [s] (used to check peaks between samples)."""
         T = self.duration
-        t = np.linspace(0.0, T, int(self.samples))
+        t = np.asarray(t, dtype=float)
         u = t / T
         s = 10 * u**3 - 15 * u**4 + 6 * u**5
         sd = (30 * u**2 - 60 * u**3 + 30 * u**4) / T

@@ -247,3 +247,30 @@ def test_bad_jobs_is_a_usage_error(box, spatial_task):
     """jobs must be a positive integer."""
     with pytest.raises(mag.MagError, match="expected a positive number of processes"):
         mag.evaluate("ur5", box, spatial_task, candidates=surface_candidates(box)[:1], jobs=0)
+
+
+def test_saturation_flags_do_not_depend_on_the_sampling(box, spatial_task):
+    """With the Panda's velocity limits set between the K = 51 sampled peak and the true peak of one pair,
+    the saturation flags at K = 51 equal those at K = 401 (peaks are refined between samples), although the
+    51 samples alone miss that pair's saturation."""
+    cands = surface_candidates(box)
+    coarse, fine = (dataclasses.replace(spatial_task, samples=k) for k in (51, 401))
+    robot = load_robot_by_name_or_path("panda")
+    ev51 = mag.evaluate(robot, box, coarse, candidates=cands)
+    ev401 = mag.evaluate(robot, box, fine, candidates=cands)
+    f = ev51.feasible & ev401.feasible
+    sampled = np.array([np.abs(ev51.qd[i]).max(axis=0) / robot.model.velocityLimit if f[i] else np.zeros(7)
+                        for i in range(len(f))]).max(axis=1)
+    true_peak = ev401.max_qd_ratio
+    np.testing.assert_allclose(ev51.max_qd_ratio[f], true_peak[f], rtol=1e-6)  # refined at K = 51 too
+    gap = np.where(f, true_peak - sampled, -np.inf)
+    p = int(np.argmax(gap))
+    assert gap[p] > 1e-3 * true_peak[p]
+    scale = 0.5 * (sampled[p] + true_peak[p])  # limits x scale: saturated, but not at the 51 samples
+    slow = load_robot_by_name_or_path("panda")
+    slow.model.velocityLimit = slow.model.velocityLimit * scale
+    a = mag.evaluate(slow, box, coarse, candidates=cands)
+    b = mag.evaluate(slow, box, fine, candidates=cands)
+    np.testing.assert_array_equal(a.saturated, b.saturated)
+    assert a.saturated[p]
+    assert np.nanmax(np.abs(a.qd[p]) / slow.model.velocityLimit) < 1.0  # the samples alone would miss it

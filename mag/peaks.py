@@ -1,0 +1,234 @@
+"""Peaks between samples: actuator use and singularity checked on a refined time grid.
+
+The scores (C, D, R) are time averages over the task's K samples. The feasibility flags are not:
+a joint torque or speed that exceeds its limit, or a Jacobian that turns singular, between two
+samples must be caught whatever K is. Around every sampled local maximum of the torque or speed
+ratio (|tau_k| / effort_k, |qd_k| / velocity_k) above :data:`RATIO_FLOOR`, and every sampled local
+minimum of the Jacobian's sigma_min / sigma_max below :data:`SINGULAR_WATCH`, the two adjacent
+intervals are bisected :data:`LEVELS` times, following the peak: at each level the midpoints of
+the intervals next to the current extreme are evaluated exactly (the task's path at that time,
+IK corrected from a cubic Hermite guess of q, rates by differential kinematics, RNEA with the
+payload). See docs/method.md#peaks-between-samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.candidates import Candidate
+from mag.ik.numerical import NumericalIK
+from mag.kinematics import joint_motion_held, joint_motion_stacked
+from mag.robot import Robot, set_payload
+from mag.space import TaskSpace
+from mag.task import ObjectTrajectory
+
+LEVELS = 8
+"""Bisections around each peak: the peak is located to dt / 2^LEVELS."""
+
+RATIO_FLOOR = 0.1
+"""Sampled torque or speed ratios below this are not refined (a limit is far)."""
+
+SINGULAR_WATCH = 1e-3
+"""Sampled sigma_min / sigma_max below this are refined (a singularity may sit between samples)."""
+
+
+@dataclass(frozen=True)
+class PeakCheck:
+    """Extremes of one arm's pairs over the samples and the refined points.
+
+    Attributes:
+        tau_ratio: (N, nv) max over time of |tau_k| / effort_k (NaN for joints without a limit).
+        qd_ratio: (N, nv) max over time of |qd_k| / velocity_k (NaN for joints without a limit).
+        jacobian_ratio: (N,) min over time of sigma_min / sigma_max of the rates' Jacobian.
+        t_jacobian: (N,) time of that minimum [s].
+        refined: (N,) number of points evaluated between samples.
+    """
+
+    tau_ratio: NDArray[np.float64]
+    qd_ratio: NDArray[np.float64]
+    jacobian_ratio: NDArray[np.float64]
+    t_jacobian: NDArray[np.float64]
+    refined: NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class PointState:
+    """Evaluated states of M (pair, time) points."""
+
+    ok: NDArray[np.bool_]
+    tau: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    jacobian_ratio: NDArray[np.float64]
+
+
+def _limits(values: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., nv) |values| / limit, NaN where the joint has no positive finite limit."""
+    limit = np.asarray(limit, dtype=float)
+    use = np.isfinite(limit) & (limit > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(use, np.abs(values) / np.where(use, limit, 1.0), np.nan)
+
+
+def _path_point(at: ObjectTrajectory, r_p: NDArray[np.float64], R_g: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """EE pose, twist and acceleration of M rigid grasps at M path points (docs/method.md#end-effector-path)."""
+    r = np.einsum("mij,mj->mi", at.R, r_p)
+    w, al = at.omega, at.alpha
+    v = at.v + np.cross(w, r)
+    a = at.a + np.cross(al, r) + np.cross(w, np.cross(w, r))
+    p = at.p + r
+    R = at.R @ R_g
+    return p, R, np.concatenate([v, w], axis=1), np.concatenate([a, al], axis=1)
+
+
+def _hermite(q0: NDArray[np.float64], v0: NDArray[np.float64], q1: NDArray[np.float64], v1: NDArray[np.float64],
+             h: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cubic Hermite guess of q at fraction ``s`` of intervals of length ``h`` [s]."""
+    s = s[:, None]
+    h = h[:, None]
+    return ((2 * s**3 - 3 * s**2 + 1) * q0 + (s**3 - 2 * s**2 + s) * h * v0 + (-2 * s**3 + 3 * s**2) * q1
+            + (s**3 - s**2) * h * v1)
+
+
+def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidates: list[Candidate],
+                    q_guess: NDArray[np.float64], held: list[tuple[int, ...]], gravity: NDArray[np.float64],
+                    mass: float, inertia: NDArray[np.float64], corrector: NumericalIK) -> PointState:
+    """Exact states at M points: IK from the guesses, rates, torques with the payload (``arm`` is a unit's copy)."""
+    rows = list(space.rows)
+    M = len(q_guess)
+    r_p = np.array([c.r_p for c in candidates]).reshape(M, 3)
+    R_g = np.array([c.R_g for c in candidates]).reshape(M, 3, 3)
+    p, R, twist, accel = _path_point(at, r_p, R_g)
+    free = np.ones((M, arm.nv), dtype=bool)
+    for i, h in enumerate(held):
+        free[i, list(h)] = False
+    targets = [pin.SE3(R[i], p[i]) for i in range(M)]
+    q, ok = corrector.solve_many(arm, q_guess, targets, rows, free, max_iterations=20)
+    ok &= np.max(np.abs(q - q_guess), axis=1) < corrector.jump_tolerance
+    tau = np.full((M, arm.nv), np.nan)
+    qd = np.full((M, arm.nv), np.nan)
+    ratio = np.full(M, np.nan)
+    keys = sorted(set(held))
+    model, data = arm.model, arm.data
+    model.gravity.linear = np.asarray(gravity, dtype=float)
+    for key in keys:
+        idx = np.array([i for i in range(M) if held[i] == key and ok[i]], dtype=int)
+        if not idx.size:
+            continue
+        if key:
+            mask = np.zeros(arm.nv, dtype=bool)
+            mask[list(key)] = True
+            motion = joint_motion_held(arm, q[idx], twist[idx], accel[idx], space, mask)
+        else:
+            motion = joint_motion_stacked(arm, q[idx], twist[idx], accel[idx], space)
+        qd[idx], ratio[idx] = motion.qd, motion.jacobian_ratio
+        for row, i in enumerate(idx.tolist()):
+            if not np.all(np.isfinite(motion.qd[row])):
+                continue
+            cand = candidates[i]
+            RgT = cand.R_g.T
+            set_payload(arm, mass, -RgT @ cand.r_p, RgT @ inertia @ cand.R_g)
+            tau[i] = pin.rnea(model, data, q[i], motion.qd[row], motion.qdd[row])
+    return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
+
+
+def _local_extremes(values: NDArray[np.float64], floor: float) -> list[int]:
+    """Indices of the sampled local maxima of ``values`` at or above ``floor`` (ends included)."""
+    v = np.where(np.isfinite(values), values, -np.inf)
+    left = np.r_[-np.inf, v[:-1]]
+    right = np.r_[v[1:], -np.inf]
+    return np.flatnonzero((v >= left) & (v >= right) & (v >= floor)).tolist()
+
+
+def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, candidates: list[Candidate],
+                q: NDArray[np.float64], qd: NDArray[np.float64], tau: NDArray[np.float64],
+                jacobian_ratio: NDArray[np.float64], held: list[tuple[int, ...]], feasible: NDArray[np.bool_],
+                gravity: NDArray[np.float64], mass: float, inertia: NDArray[np.float64]) -> PeakCheck:
+    """Refine each feasible pair's torque, speed and singularity extremes between samples.
+
+    Args:
+        arm: The unit's copy of the arm (its payload is overwritten).
+        space: Task space.
+        t: (K,) sample times [s].
+        at_times: ``task.at_times``: the object path at any times (None: no refinement).
+        candidates: (N,) each pair's candidate.
+        q, qd, tau: (N, K, ...) the sampled series.
+        jacobian_ratio: (N, K) sampled sigma_min / sigma_max of the rates' Jacobian.
+        held: (N,) each pair's held joints.
+        feasible: (N,) pairs to check.
+        gravity: (3,) world gravity [m/s^2].
+        mass, inertia: The payload this arm carries [kg, kg m^2 about its COM].
+    """
+    N = len(q)
+    effort, velocity = arm.model.effortLimit, arm.model.velocityLimit
+    tau_r = _limits(tau, effort)  # (N, K, nv)
+    qd_r = _limits(qd, velocity)
+    out_tau = np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=1, initial=-np.inf)
+    out_qd = np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=1, initial=-np.inf)
+    out_tau = np.where(np.isfinite(out_tau), out_tau, np.nan)
+    out_qd = np.where(np.isfinite(out_qd), out_qd, np.nan)
+    jac = np.where(feasible[:, None], jacobian_ratio, np.inf)
+    k_min = np.argmin(jac, axis=1)
+    out_jac = jac[np.arange(N), k_min]
+    out_tj = t[k_min]
+    refined = np.zeros(N, dtype=np.int64)
+    if at_times is None or arm.nq != arm.nv or N == 0:
+        return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
+    corrector = NumericalIK()
+    # one watch per (pair, quantity, sampled extreme): a bracket [lo, hi] around the current best time
+    watches: list[tuple[int, str, float, float, float]] = []  # pair, quantity, best t, half-width, value
+    dt = np.diff(t)
+    for i in np.flatnonzero(feasible).tolist():
+        series = {"tau": np.nanmax(tau_r[i], axis=1, initial=-np.inf),
+                  "qd": np.nanmax(qd_r[i], axis=1, initial=-np.inf),
+                  "jac": -np.log10(np.maximum(jacobian_ratio[i], 1e-300))}
+        floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
+        for name, values in series.items():
+            for k in _local_extremes(values, floors[name]):
+                width = float(max(dt[k - 1] if k > 0 else 0.0, dt[k] if k < len(dt) else 0.0))
+                watches.append((i, name, float(t[k]), width, float(values[k])))
+    for _ in range(LEVELS):
+        if not watches:
+            break
+        points: list[tuple[int, float]] = []
+        for i, _name, tb, width, _v in watches:
+            for t_mid in (tb - 0.5 * width, tb + 0.5 * width):
+                if t[0] < t_mid < t[-1]:
+                    points.append((i, t_mid))
+        if not points:
+            break
+        pair = np.array([p[0] for p in points])
+        tp = np.array([p[1] for p in points])
+        k = np.clip(np.searchsorted(t, tp) - 1, 0, len(t) - 2)
+        h = t[k + 1] - t[k]
+        guess = _hermite(q[pair, k], qd[pair, k], q[pair, k + 1], qd[pair, k + 1], h, (tp - t[k]) / h)
+        state = evaluate_points(arm, space, at_times(tp), [candidates[i] for i in pair], guess,
+                                [held[i] for i in pair], gravity, mass, inertia, corrector)
+        tau_p = np.nanmax(_limits(state.tau, effort), axis=1, initial=-np.inf)
+        qd_p = np.nanmax(_limits(state.qd, velocity), axis=1, initial=-np.inf)
+        jac_p = np.where(state.ok, state.jacobian_ratio, 0.0)
+        np.add.at(refined, pair, 1)
+        for row, i in enumerate(pair.tolist()):
+            out_tau[i] = np.fmax(out_tau[i], _limits(state.tau[row], effort))
+            out_qd[i] = np.fmax(out_qd[i], _limits(state.qd[row], velocity))
+            if jac_p[row] < out_jac[i]:
+                out_jac[i], out_tj[i] = jac_p[row], tp[row]
+        value_of = {"tau": tau_p, "qd": qd_p, "jac": -np.log10(np.maximum(jac_p, 1e-300))}
+        lookup: dict[tuple[int, float], int] = {(i, float(x)): row for row, (i, x) in enumerate(points)}
+        moved = []
+        for i, name, tb, width, v in watches:
+            best_t, best_v = tb, v
+            for tq in (tb - 0.5 * width, tb + 0.5 * width):
+                hit = lookup.get((i, tq))
+                if hit is not None and value_of[name][hit] > best_v:
+                    best_t, best_v = tq, float(value_of[name][hit])
+            moved.append((i, name, best_t, 0.5 * width, best_v))
+        watches = moved
+    return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
+
+
+__all__ = ["LEVELS", "RATIO_FLOOR", "SINGULAR_WATCH", "PeakCheck", "check_peaks", "evaluate_points"]
