@@ -203,9 +203,9 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             break
         pair = np.array([p[0] for p in points])
         tp = np.array([p[1] for p in points])
-        k = np.clip(np.searchsorted(t, tp) - 1, 0, len(t) - 2)
-        h = t[k + 1] - t[k]
-        guess = _hermite(q[pair, k], qd[pair, k], q[pair, k + 1], qd[pair, k + 1], h, (tp - t[k]) / h)
+        kk = np.clip(np.searchsorted(t, tp) - 1, 0, len(t) - 2)
+        h = t[kk + 1] - t[kk]
+        guess = _hermite(q[pair, kk], qd[pair, kk], q[pair, kk + 1], qd[pair, kk + 1], h, (tp - t[kk]) / h)
         state = evaluate_points(arm, space, at_times(tp), [candidates[i] for i in pair], guess,
                                 [held[i] for i in pair], gravity, mass, inertia, corrector)
         tau_p = np.nanmax(_limits(state.tau, effort), axis=1, initial=-np.inf)
