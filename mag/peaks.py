@@ -199,6 +199,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             for t_mid in (tb - 0.5 * width, tb + 0.5 * width):
                 if t[0] < t_mid < t[-1]:
                     points.append((i, t_mid))
+        points = list(dict.fromkeys(points))  # a pair's torque and speed peaks may share a point
         if not points:
             break
         pair = np.array([p[0] for p in points])
@@ -208,13 +209,15 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
         guess = _hermite(q[pair, kk], qd[pair, kk], q[pair, kk + 1], qd[pair, kk + 1], h, (tp - t[kk]) / h)
         state = evaluate_points(arm, space, at_times(tp), [candidates[i] for i in pair], guess,
                                 [held[i] for i in pair], gravity, mass, inertia, corrector)
-        tau_p = np.nanmax(_limits(state.tau, effort), axis=1, initial=-np.inf)
-        qd_p = np.nanmax(_limits(state.qd, velocity), axis=1, initial=-np.inf)
+        tau_pj, qd_pj = _limits(state.tau, effort), _limits(state.qd, velocity)
+        tau_p = np.nanmax(tau_pj, axis=1, initial=-np.inf)
+        qd_p = np.nanmax(qd_pj, axis=1, initial=-np.inf)
         jac_p = np.where(state.ok, state.jacobian_ratio, 0.0)
         np.add.at(refined, pair, 1)
-        for row, i in enumerate(pair.tolist()):
-            out_tau[i] = np.fmax(out_tau[i], _limits(state.tau[row], effort))
-            out_qd[i] = np.fmax(out_qd[i], _limits(state.qd[row], velocity))
+        np.fmax.at(out_tau, pair, tau_pj)
+        np.fmax.at(out_qd, pair, qd_pj)
+        for row in np.flatnonzero(jac_p < out_jac[pair]).tolist():
+            i = int(pair[row])
             if jac_p[row] < out_jac[i]:
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
         value_of = {"tau": tau_p, "qd": qd_p, "jac": -np.log10(np.maximum(jac_p, 1e-300))}
