@@ -3,7 +3,9 @@
 The scores (C, D, R) are time averages over the task's K samples. The feasibility flags are not:
 a joint torque or speed that exceeds its limit, or a Jacobian that turns singular, between two
 samples must be caught whatever K is. Around every sampled local maximum of the torque or speed
-ratio (|tau_k| / effort_k, |qd_k| / velocity_k) above :data:`RATIO_FLOOR`, and every sampled local
+ratio (|tau_k| / effort_k, |qd_k| / velocity_k) above :data:`RATIO_FLOOR` that the samples do not
+resolve (a sharp peak, or a smooth one whose parabola rises above it by more than
+:data:`RESOLVED`), and every sampled local
 minimum of the Jacobian's sigma_min / sigma_max below :data:`SINGULAR_WATCH`, the two adjacent
 intervals are bisected :data:`LEVELS` times, following the peak: at each level the midpoints of
 the intervals next to the current extreme are evaluated exactly (the task's path at that time,
@@ -31,6 +33,9 @@ LEVELS = 8
 
 RATIO_FLOOR = 0.1
 """Sampled torque or speed ratios below this are not refined (a limit is far)."""
+
+RESOLVED = 2e-4
+"""A smooth sampled peak whose parabola rises less than this fraction above it is resolved by the samples."""
 
 SINGULAR_WATCH = 1e-3
 """Sampled sigma_min / sigma_max below this are refined (a singularity may sit between samples)."""
@@ -136,12 +141,31 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
     return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
 
 
-def _local_extremes(values: NDArray[np.float64], floor: float) -> list[int]:
-    """Indices of the sampled local maxima of ``values`` at or above ``floor`` (ends included)."""
+def _local_extremes(values: NDArray[np.float64], floor: float, resolved: float | None) -> list[int]:
+    """Indices of the sampled local maxima of ``values`` at or above ``floor`` (ends included) that the
+    samples may not resolve.
+
+    With ``resolved`` set, a peak is skipped when it is smooth: its second difference
+    ``d2 = v[k-1] - 2 v[k] + v[k+1]`` is below a quarter of the value, and the parabola through the
+    three samples rises above ``v[k]`` by less than ``resolved * v[k]`` (an end sample is skipped when
+    the two next samples fall away smoothly).
+    """
     v = np.where(np.isfinite(values), values, -np.inf)
     left = np.r_[-np.inf, v[:-1]]
     right = np.r_[v[1:], -np.inf]
-    return np.flatnonzero((v >= left) & (v >= right) & (v >= floor)).tolist()
+    peaks = np.flatnonzero((v >= left) & (v >= right) & (v >= floor)).tolist()
+    if resolved is None or len(v) < 3:
+        return peaks
+    keep = []
+    for k in peaks:
+        j = min(max(k, 1), len(v) - 2)  # the end samples use their neighbours' parabola
+        a, b, c = v[j - 1], v[j], v[j + 1]
+        d2 = a - 2 * b + c
+        sharp = abs(d2) > 0.25 * abs(v[k])
+        overshoot = (c - a) ** 2 / (8 * abs(d2)) if d2 < 0 and k == j else 0.0
+        if sharp or overshoot > resolved * abs(v[k]):
+            keep.append(k)
+    return keep
 
 
 def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, candidates: list[Candidate],
@@ -188,7 +212,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
                   "jac": -np.log10(np.maximum(jacobian_ratio[i], 1e-300))}
         floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
         for name, values in series.items():
-            for k in _local_extremes(values, floors[name]):
+            for k in _local_extremes(values, floors[name], None if name == "jac" else RESOLVED):
                 width = float(max(dt[k - 1] if k > 0 else 0.0, dt[k] if k < len(dt) else 0.0))
                 watches.append((i, name, float(t[k]), width, float(values[k])))
     for _ in range(LEVELS):

@@ -262,7 +262,7 @@ def test_saturation_flags_do_not_depend_on_the_sampling(box, spatial_task):
     sampled = np.array([np.abs(ev51.qd[i]).max(axis=0) / robot.model.velocityLimit if f[i] else np.zeros(7)
                         for i in range(len(f))]).max(axis=1)
     true_peak = ev401.max_qd_ratio
-    np.testing.assert_allclose(ev51.max_qd_ratio[f], true_peak[f], rtol=1e-6)  # refined at K = 51 too
+    np.testing.assert_allclose(ev51.max_qd_ratio[f], true_peak[f], rtol=1e-3)  # refined at K = 51 too
     gap = np.where(f, true_peak - sampled, -np.inf)
     p = int(np.argmax(gap))
     assert gap[p] > 1e-3 * true_peak[p]
