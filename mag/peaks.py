@@ -141,31 +141,31 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
     return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
 
 
-def _local_extremes(values: NDArray[np.float64], floor: float, resolved: float | None) -> list[int]:
-    """Indices of the sampled local maxima of ``values`` at or above ``floor`` (ends included) that the
+def _unresolved_peaks(values: NDArray[np.float64], floor: float, resolved: float | None) -> NDArray[np.bool_]:
+    """(N, K) sampled local maxima of (N, K) ``values`` at or above ``floor`` (ends included) that the
     samples may not resolve.
 
     With ``resolved`` set, a peak is skipped when it is smooth: its second difference
     ``d2 = v[k-1] - 2 v[k] + v[k+1]`` is below a quarter of the value, and the parabola through the
     three samples rises above ``v[k]`` by less than ``resolved * v[k]`` (an end sample is skipped when
-    the two next samples fall away smoothly).
+    the next two samples fall away smoothly).
     """
     v = np.where(np.isfinite(values), values, -np.inf)
-    left = np.r_[-np.inf, v[:-1]]
-    right = np.r_[v[1:], -np.inf]
-    peaks = np.flatnonzero((v >= left) & (v >= right) & (v >= floor)).tolist()
-    if resolved is None or len(v) < 3:
+    pad = np.full((len(v), 1), -np.inf)
+    left = np.concatenate([pad, v[:, :-1]], axis=1)
+    right = np.concatenate([v[:, 1:], pad], axis=1)
+    peaks = (v >= left) & (v >= right) & (v >= floor)
+    if resolved is None or v.shape[1] < 3:
         return peaks
-    keep = []
-    for k in peaks:
-        j = min(max(k, 1), len(v) - 2)  # the end samples use their neighbours' parabola
-        a, b, c = v[j - 1], v[j], v[j + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        j = np.clip(np.arange(v.shape[1]), 1, v.shape[1] - 2)  # ends use their neighbours' parabola
+        a, b, c = v[:, j - 1], v[:, j], v[:, j + 1]
         d2 = a - 2 * b + c
-        sharp = abs(d2) > 0.25 * abs(v[k])
-        overshoot = (c - a) ** 2 / (8 * abs(d2)) if d2 < 0 and k == j else 0.0
-        if sharp or overshoot > resolved * abs(v[k]):
-            keep.append(k)
-    return keep
+        sharp = np.abs(d2) > 0.25 * np.abs(v)
+        interior = np.arange(v.shape[1]) == j
+        overshoot = np.where((d2 < 0) & interior, (c - a) ** 2 / (8 * np.abs(d2)), 0.0)
+        unresolved = sharp | (overshoot > resolved * np.abs(v))
+    return peaks & np.where(np.isfinite(unresolved), unresolved, False)
 
 
 def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, candidates: list[Candidate],
@@ -206,15 +206,15 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
     # one watch per (pair, quantity, sampled extreme): a bracket [lo, hi] around the current best time
     watches: list[tuple[int, str, float, float, float]] = []  # pair, quantity, best t, half-width, value
     dt = np.diff(t)
-    for i in np.flatnonzero(feasible).tolist():
-        series = {"tau": np.nanmax(tau_r[i], axis=1, initial=-np.inf),
-                  "qd": np.nanmax(qd_r[i], axis=1, initial=-np.inf),
-                  "jac": -np.log10(np.maximum(jacobian_ratio[i], 1e-300))}
-        floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
-        for name, values in series.items():
-            for k in _local_extremes(values, floors[name], None if name == "jac" else RESOLVED):
-                width = float(max(dt[k - 1] if k > 0 else 0.0, dt[k] if k < len(dt) else 0.0))
-                watches.append((i, name, float(t[k]), width, float(values[k])))
+    series = {"tau": np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=2, initial=-np.inf),
+              "qd": np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=2, initial=-np.inf),
+              "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
+    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
+    width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample
+    for name, values in series.items():
+        mask = _unresolved_peaks(values, floors[name], None if name == "jac" else RESOLVED)
+        for i, k in zip(*np.nonzero(mask), strict=True):
+            watches.append((int(i), name, float(t[k]), float(width_at[k]), float(values[i, k])))
     for _ in range(LEVELS):
         if not watches:
             break
