@@ -1,30 +1,236 @@
-"""Write output files atomically: to a temporary file beside the target, then rename."""
+"""Write output files atomically: to a temporary file beside the target, then rename.
+
+Targets are regular files only (a symlink is followed to the file it names); ``-`` is standard
+output. Files get the permissions of the umask (``0666 & ~umask``), like any file a shell creates.
+Inside :func:`transaction` the renames are held back until the whole block succeeds, so that all
+outputs of a run are committed together or not at all. Temporary files are removed on any error,
+on ``KeyboardInterrupt``, on the signals :func:`install_signal_cleanup` catches, and at exit.
+"""
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import contextvars
+import errno
+import io
 import os
+import signal
+import stat
+import sys
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from mag.exceptions import UsageError
+from mag.exceptions import OutputError, UsageError
+
+STDOUT = "-"
+"""Output path meaning standard output."""
+
+_LIVE: set[str] = set()
+"""Temporary files not yet renamed or removed (cleaned on signals and at exit)."""
+
+_ERRNO_TEXT = {
+    errno.EACCES: "permission denied; expected a writable directory",
+    errno.EPERM: "operation not permitted; expected a writable directory",
+    errno.EROFS: "read-only file system; expected a writable directory",
+    errno.ENOSPC: "no space left on device; expected free space for the output",
+    errno.EDQUOT: "disk quota exceeded; expected free space for the output",
+    errno.EISDIR: "is a directory; expected a file path",
+    errno.ENOTDIR: "a parent is not a directory; expected a path inside a directory",
+    errno.ENOENT: "directory does not exist; expected an existing directory",
+    errno.ENAMETOOLONG: "file name too long; expected a shorter path",
+    errno.EFBIG: "file too large for the file system",
+}
+
+
+def os_error(exc: OSError, path: str | Path) -> OutputError:
+    """A one-line :class:`OutputError` for a failed write of ``path``."""
+    text = _ERRNO_TEXT.get(exc.errno or 0, f"{exc.strerror or exc}; expected a writable regular file")
+    return OutputError(text, source=path)
+
+
+def umask_mode() -> int:
+    """``0o666 & ~umask``: the mode a new regular file gets (the umask is read, then restored)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _cleanup_all() -> None:
+    for tmp in list(_LIVE):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        _LIVE.discard(tmp)
+
+
+atexit.register(_cleanup_all)
+
+
+class Interrupted(BaseException):  # noqa: N818 - mirrors KeyboardInterrupt
+    """Raised by the handlers of :func:`install_signal_cleanup` so that every ``finally`` runs."""
+
+    def __init__(self, signum: int) -> None:
+        """Record the signal number."""
+        super().__init__(signum)
+        self.signum = signum
+
+
+def install_signal_cleanup() -> None:
+    """Turn SIGINT, SIGTERM, SIGHUP and SIGQUIT into :class:`Interrupted` (temporary files are then removed
+    as the stack unwinds, and no library turns Ctrl-C into its own exit). Main thread only; a no-op elsewhere."""
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT"):
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        with contextlib.suppress(ValueError, OSError):  # not the main thread
+            signal.signal(sig, handler)
+
+
+@dataclass
+class Transaction:
+    """Outputs written but not yet renamed into place (see :func:`transaction`)."""
+
+    staged: list[tuple[str, Path]] = field(default_factory=list)
+    stdout: list[str] = field(default_factory=list)
+
+    def commit(self) -> None:
+        """Rename every staged file into place, then write what goes to standard output."""
+        try:
+            for tmp, target in self.staged:
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    raise os_error(exc, target) from None
+                _LIVE.discard(tmp)
+        finally:
+            self.rollback()
+        for text in self.stdout:
+            sys.stdout.write(text)
+        sys.stdout.flush()
+
+    def rollback(self) -> None:
+        """Remove every staged temporary file."""
+        for tmp, _ in self.staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            _LIVE.discard(tmp)
+        self.staged.clear()
+
+
+_TX: contextvars.ContextVar[Transaction | None] = contextvars.ContextVar("mag_output_tx", default=None)
+
+
+@contextlib.contextmanager
+def transaction() -> Iterator[Transaction]:
+    """All outputs written inside the block are committed together when it succeeds, or not at all."""
+    outer = _TX.get()
+    if outer is not None:  # nested: the outer block commits
+        yield outer
+        return
+    tx = Transaction()
+    token = _TX.set(tx)
+    try:
+        yield tx
+    except BaseException:
+        tx.rollback()
+        raise
+    finally:
+        _TX.reset(token)
+    tx.commit()
+
+
+def regular_target(path: str | Path) -> Path:
+    """The file to write for ``path``: a symlink is followed; raise :class:`UsageError` unless it is a
+    regular file (or does not exist yet) in an existing, writable directory."""
+    path = Path(path)
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise UsageError(_ERRNO_TEXT.get(exc.errno or 0, str(exc.strerror)), source=path) from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        what = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise UsageError(f"is {what}; expected a regular file path (or - for standard output)", source=path)
+    parent = target.parent
+    if not parent.exists():
+        raise UsageError(f"directory {str(parent)!r} does not exist; expected an existing directory", source=path)
+    if not parent.is_dir():
+        raise UsageError(f"{str(parent)!r} is not a directory; expected a path inside a directory", source=path)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        reason = "read-only file system" if _read_only_fs(parent) else "permission denied"
+        raise UsageError(f"directory {str(parent)!r}: {reason}; expected a writable directory", source=path)
+    return target
+
+
+def _read_only_fs(directory: Path) -> bool:
+    try:
+        return bool(os.statvfs(directory).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[str]:
+    """A temporary file name next to ``path`` to write to; renamed to ``path`` on success (or staged in
+    the current :func:`transaction`), removed on failure."""
+    target = regular_target(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    except OSError as exc:
+        raise os_error(exc, path) from None
+    _LIVE.add(tmp)
+    try:
+        try:
+            os.fchmod(fd, umask_mode())
+        finally:
+            os.close(fd)
+        try:
+            yield tmp
+        except OSError as exc:
+            raise os_error(exc, path) from None
+        tx = _TX.get()
+        if tx is not None:
+            tx.staged.append((tmp, target))
+            return
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:
+            raise os_error(exc, path) from None
+        _LIVE.discard(tmp)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        _LIVE.discard(tmp)
+        raise
 
 
 @contextlib.contextmanager
 def atomic_text(path: str | Path, newline: str = "") -> Iterator[TextIO]:
-    """Open a temporary text file next to ``path``; on success rename it to ``path``, else remove it."""
-    path = Path(path)
-    if not path.parent.exists():
-        raise UsageError(f"directory {str(path.parent)!r} does not exist; expected an existing directory",
-                         source=path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as fh:
+    """Open a temporary text file next to ``path`` (UTF-8); on success rename it to ``path``, else remove it.
+
+    ``-`` writes to standard output (held back until the current :func:`transaction` commits).
+    """
+    if str(path) == STDOUT:
+        buf = io.StringIO(newline=newline)
+        yield buf
+        tx = _TX.get()
+        if tx is not None:
+            tx.stdout.append(buf.getvalue())
+        else:
+            sys.stdout.write(buf.getvalue())
+            sys.stdout.flush()
+        return
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
             yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise

@@ -14,12 +14,81 @@ from mag.exceptions import InputFileError
 E = TypeVar("E", bound=Enum)
 
 
+class LimitedSafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` (same tags, no Python objects) that also refuses alias bombs and duplicate keys.
+
+    At most :data:`mag.budget.MAX_YAML_ALIASES` aliases and :data:`mag.budget.MAX_YAML_NODES` nodes once
+    aliases are expanded (a shared node counts once per reference).
+    """
+
+    aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102 - PyYAML hook
+        from mag.budget import MAX_YAML_ALIASES
+
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_YAML_ALIASES:
+                raise _Limit(f"more than {MAX_YAML_ALIASES} aliases; expected a file without alias expansion bombs")
+        return super().compose_node(parent, index)
+
+    def construct_document(self, node: Any) -> Any:  # noqa: D102 - PyYAML hook
+        _check_expanded_size(node)
+        return super().construct_document(node)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:  # noqa: D102 - PyYAML hook
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+            if key is not None and key in seen and key_node.tag != "tag:yaml.org,2002:merge":
+                raise _Limit(f"duplicate key {key!r} (line {key_node.start_mark.line + 1}); expected each key once")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+class _Limit(Exception):
+    """A limit of :class:`LimitedSafeLoader` was hit."""
+
+
+def _check_expanded_size(root: Any) -> None:
+    from mag.budget import MAX_YAML_NODES
+
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    while stack:  # iterative post-order walk: no recursion limit on deep files
+        node, done = stack.pop()
+        if id(node) in sizes:
+            continue
+        children = []
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [n for kv in node.value for n in kv]
+        if done:
+            total = 1 + sum(sizes[id(c)] for c in children)
+            sizes[id(node)] = total
+            if total > MAX_YAML_NODES:
+                raise _Limit(f"more than {MAX_YAML_NODES} nodes once aliases are expanded; expected a smaller file")
+        else:
+            stack.append((node, True))
+            stack += [(c, False) for c in children if id(c) not in sizes]
+
+
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping (``yaml.safe_load`` only)."""
+    """Read a YAML file whose top level is a mapping (safe tags only, see :class:`LimitedSafeLoader`)."""
+    from mag.budget import check_file_size
+
     if not path.is_file():
         raise InputFileError("file not found", source=path)
+    check_file_size(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=LimitedSafeLoader)  # noqa: S506 - safe subclass
+    except _Limit as exc:
+        raise InputFileError(str(exc), source=path) from None
+    except RecursionError:
+        raise InputFileError("nested too deeply; expected a flat YAML record", source=path) from None
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 YAML file", source=path) from None
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" (line {line + 1})" if line is not None else ""

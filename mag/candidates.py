@@ -39,9 +39,22 @@ class Candidate:
     is_com: bool = False
 
     def __post_init__(self) -> None:
-        """Make the arrays read-only float arrays."""
-        for name in ("r_p", "R_g"):
-            object.__setattr__(self, name, readonly(getattr(self, name)))
+        """Check the grasp point (finite, (3,)) and orientation (a rotation), make the arrays read-only."""
+        from mag.exceptions import UsageError
+
+        try:
+            r = np.asarray(self.r_p, dtype=float)
+            R = np.asarray(self.R_g, dtype=float)
+        except (TypeError, ValueError):
+            raise UsageError(f"got r_p={self.r_p!r}, R_g={self.R_g!r}; expected numbers", field="candidate") from None
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise UsageError(f"got {np.array2string(r.ravel()[:6])} of shape {r.shape}; expected 3 finite numbers in m",
+                             field=f"candidate {self.id}: r_p")
+        if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6) \
+                or np.linalg.det(R) < 0:
+            raise UsageError("expected a rotation matrix (orthonormal, det +1)", field=f"candidate {self.id}: R_g")
+        object.__setattr__(self, "r_p", readonly(r))
+        object.__setattr__(self, "R_g", readonly(R))
 
 
 def distance_to_outline(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -90,12 +103,13 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
         raise InputFileError("the object has no planar outline to place grid candidates on", source=obj.source)
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive grid pitch in m", field="pitch")
+    from mag import budget
+
     lo, hi = obj.outline.min(axis=0), obj.outline.max(axis=0)
-    axes = []
-    for k in range(2):
-        extent = hi[k] - lo[k]
-        count = math.ceil(extent / pitch - 1e-9) + 1
-        axes.append(np.linspace(lo[k], hi[k], count))
+    counts = [math.ceil((hi[k] - lo[k]) / pitch - 1e-9) + 1 for k in range(2)]
+    budget.check(budget.grid_bytes(counts[0] * counts[1], len(obj.outline)),
+                 f"a grid of {counts[0]} x {counts[1]} candidates (pitch {pitch:g} m)", source=obj.source)
+    axes = [np.linspace(lo[k], hi[k], counts[k]) for k in range(2)]
     X, Y = np.meshgrid(axes[0], axes[1])  # rows by increasing y, then x
     points = np.column_stack([X.ravel(), Y.ravel()])
     keep = inside_outline(points, obj.outline) & (np.hypot(points[:, 0], points[:, 1]) > EDGE_TOLERANCE)
@@ -133,6 +147,12 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
     """
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive pitch in m", field="pitch")
+    from mag import budget
+
+    dims = [float(s) for s in obj.size[:3]] if obj.shape != "mesh" else []
+    area = (2 * (dims[0] * dims[1] + dims[1] * dims[2] + dims[0] * dims[2]) if obj.shape == "box"
+            else 2 * np.pi * dims[0] * (dims[0] + dims[1]) if obj.shape == "cylinder" else 0.0)
+    budget.check(2000.0 * (area / pitch**2 + 6), f"surface candidates at pitch {pitch:g} m", source=obj.source)
     points: list[NDArray[np.float64]] = []
     normals: list[NDArray[np.float64]] = []
     if obj.shape == "box":
@@ -205,11 +225,23 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     Raises:
         InputFileError: missing file, wrong header, non-numeric value or an empty list.
     """
+    from mag.budget import check_file_size
+    from mag.schemas import validate
+
     path = Path(path)
     if not path.is_file():
         raise InputFileError("file not found", source=path)
-    with path.open(newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    check_file_size(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            numbered = [(reader.line_num, r) for r in reader]
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 CSV file", source=path) from None
+    except (OSError, csv.Error) as exc:
+        raise InputFileError(f"cannot read: {exc}", source=path) from None
+    numbered = [(n, r) for n, r in numbered if r and any(c.strip() for c in r)]
+    rows = [r for _, r in numbered]
     if not rows:
         raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
     header = [c.strip().lower() for c in rows[0]]
@@ -217,7 +249,7 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
         raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
                              "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
     out: list[Candidate] = []
-    for line_no, row in enumerate(rows[1:], start=2):
+    for line_no, row in numbered[1:]:
         if len(row) != len(header):
             raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
         try:
@@ -226,6 +258,8 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
             raise InputFileError(f"got {row!r}; expected numbers in m", source=path, field=f"line {line_no}") from None
         if not all(math.isfinite(v) for v in vals):
             raise InputFileError(f"got {row!r}; expected finite numbers", source=path, field=f"line {line_no}")
+        validate("candidates", dict(zip(header, vals, strict=True)), path, prefix=f"line {line_no}",
+                 joiner=", column ")
         r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
         R_g = np.eye(3)
         if len(vals) == 7:

@@ -8,6 +8,7 @@ from typing import Any, Optional
 
 import typer
 
+from mag import guard
 from mag.candidates import read_candidates_csv
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
 from mag.evaluate import check_lc, evaluate
@@ -66,7 +67,7 @@ class DelayedProgress:
 
 
 def _fail(exc: MagError) -> None:
-    typer.echo(f"error: {exc}", err=True)
+    typer.echo("error: " + " ".join(part.strip() for part in str(exc).splitlines() if part.strip()), err=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -206,6 +207,7 @@ def evaluate_cmd(
                                              "tuples in the output (all are scored)."),
     prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", help="With --scene: drop each "
                                              "arm's infeasible pairs before forming tuples (reported)."),
+    max_memory: Optional[str] = typer.Option(None, "--max-memory", help=guard.MAX_MEMORY_HELP),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -216,10 +218,12 @@ def evaluate_cmd(
         if robot or object_ or task or candidates:
             _fail(UsageError("--scene names the robots, object, task and candidates; expected no --robot, "
                              "--object, --task or --candidates with it", field="--scene"))
-        _evaluate_scene(scene, weights if weights != "default" else None, load_sharing, min_distance, max_tuples,
-                        prefilter, out, trace, plot, top, quiet)
+        with guard.budget(max_memory):
+            _evaluate_scene(scene, weights if weights != "default" else None, load_sharing, min_distance,
+                            max_tuples, prefilter, out, trace, plot, top, quiet)
         return
     try:
+        guard.check_top(top)
         w = parse_weights(weights)
         lc_value = check_lc(lc)
         opts = robot_options(ee_frame, tcp, base, lock, armature)
@@ -229,29 +233,36 @@ def evaluate_cmd(
         objects = [load_object(p) for p in paths]
         cands = read_candidates_csv(candidates) if candidates is not None else None
         several = len(objects) > 1
-        for obj in objects:
-            bar = DelayedProgress(f"{obj.name}: IK", quiet)
-            try:
-                ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
-                              reject_saturated=reject_saturated, progress=bar)
-            finally:
-                bar.close()
-            typer.echo(format_ranking(ev, top))
-            if plot is not None:
-                from mag import plots
+        to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot},
+                                         [o.name for o in objects], several,
+                                         guard.robot_inputs(robot_model) + [o.source for o in objects]
+                                         + [task_model.source, candidates])
+        wrote: list[str] = []
+        with guard.budget(max_memory), guard.all_or_nothing():
+            for obj in objects:
+                bar = DelayedProgress(f"{obj.name}: IK", quiet)
+                try:
+                    ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
+                                  reject_saturated=reject_saturated, progress=bar)
+                finally:
+                    bar.close()
+                typer.echo(format_ranking(ev, top), err=to_err)
+                if plot is not None:
+                    from mag import plots
 
-                target = _out_path(plot, obj.name, several)
-                plots.save(plots.grasp_map(ev, obj), target)
-                typer.echo(f"wrote {target}")
-            if out is not None:
-                target = _out_path(out, obj.name, several)
-                ev.to_csv(target)
-                typer.echo(f"wrote {target}")
-            if trace is not None:
-                target = _out_path(trace, obj.name, several)
-                ev.trace_to_csv(target)
-                typer.echo(f"wrote {target}")
-            typer.echo("")
+                    target = _out_path(plot, obj.name, several)
+                    plots.save(plots.grasp_map(ev, obj), target)
+                    wrote.append(f"wrote {target}")
+                if out is not None:
+                    target = guard.derived(out, obj.name, several)
+                    ev.to_csv(target)
+                    wrote.append(f"wrote {target}")
+                if trace is not None:
+                    target = guard.derived(trace, obj.name, several)
+                    ev.trace_to_csv(target)
+                    wrote.append(f"wrote {target}")
+                typer.echo("", err=to_err)
+        guard.echo_written(wrote, to_err)
     except MagError as exc:
         _fail(exc)
 
@@ -284,25 +295,31 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
     try:
         if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
+        guard.check_top(top)
         sc = load_scene(path)
+        to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot}, [], False,
+                                         guard.scene_inputs(sc))
         bar = DelayedProgress(f"{sc.name}: arms", quiet)
-        try:
-            ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
-                                max_tuples=max_tuples, prefilter=prefilter, progress=bar)
-        finally:
-            bar.close()
-        typer.echo(format_coop_ranking(ev, top))
-        if out is not None:
-            ev.to_csv(out)
-            typer.echo(f"wrote {out}")
-        if trace is not None:
-            ev.trace_to_csv(trace)
-            typer.echo(f"wrote {trace}")
-        if plot is not None:
-            from mag import plots
+        wrote: list[str] = []
+        with guard.all_or_nothing():
+            try:
+                ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
+                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar)
+            finally:
+                bar.close()
+            typer.echo(format_coop_ranking(ev, top), err=to_err)
+            if out is not None:
+                ev.to_csv(out)
+                wrote.append(f"wrote {out}")
+            if trace is not None:
+                ev.trace_to_csv(trace)
+                wrote.append(f"wrote {trace}")
+            if plot is not None:
+                from mag import plots
 
-            plots.save(plots.pair_map(ev), plot)
-            typer.echo(f"wrote {plot}")
+                plots.save(plots.pair_map(ev), plot)
+                wrote.append(f"wrote {plot}")
+        guard.echo_written(wrote, to_err)
     except MagError as exc:
         _fail(exc)
 
@@ -321,6 +338,7 @@ def map_cmd(
     branch: Optional[str] = typer.Option(None, "--branch", help="Only this IK branch (default: one panel each)."),
     ids: bool = typer.Option(False, "--ids", help="Write candidate ids on the map."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    max_memory: Optional[str] = typer.Option(None, "--max-memory", help=guard.MAX_MEMORY_HELP),
 ) -> None:
     """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm."""
     from mag import plots
@@ -335,10 +353,13 @@ def map_cmd(
         obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else object_
         obj = load_object(obj_path)
         task_model = load_task(task if task else paper_task())
+        guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
+                                + [obj.source, task_model.source])
         bar = DelayedProgress(f"{obj.name}: IK", quiet)
         try:
-            ev = evaluate(robot_model, obj, task_model, weights=parse_weights(weights), lc=check_lc(lc),
-                          progress=bar)
+            with guard.budget(max_memory):
+                ev = evaluate(robot_model, obj, task_model, weights=parse_weights(weights), lc=check_lc(lc),
+                              progress=bar)
         finally:
             bar.close()
         if branch is not None:
@@ -372,7 +393,9 @@ def paper_cmd(
 
     bar = DelayedProgress("paper figures", quiet)
     try:
-        files = write_paper(out, progress=bar)
+        guard.check_output_dir(out)
+        with guard.all_or_nothing(), guard.os_errors(out):
+            files = write_paper(out, progress=bar)
     except MagError as exc:
         _fail(exc)
     finally:
@@ -413,9 +436,9 @@ def version_cmd() -> None:
     typer.echo(__version__)
 
 
-def main() -> None:
-    """Console-script entry point."""
-    app()
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: one-line errors, exit 1 (bad data) or 2 (bad usage), 130 on Ctrl-C."""
+    guard.run(app, argv)
 
 
 if __name__ == "__main__":

@@ -163,10 +163,17 @@ def object_wrench(obj_mass: float, inertia: NDArray[np.float64], path: ObjectTra
     return np.hstack([obj_mass * (path.a - gravity), moment])
 
 
-def _enumerate(scene: Scene, series: list[PairSeries], prefilter: bool, min_distance: float
-               ) -> NDArray[np.int64]:
+def _enumerate(scene: Scene, series: list[PairSeries], prefilter: bool, min_distance: float,
+               min_norm: bool = False) -> NDArray[np.int64]:
     """(T, n) pair indices of all ordered tuples with distinct candidates (and the minimum distance)."""
+    from mag import budget
+
     pools = [np.flatnonzero(s.feasible) if prefilter else np.arange(len(s.branches)) for s in series]
+    total = float(np.prod([float(len(p)) for p in pools]))
+    K = series[0].D.shape[-1] if series and series[0].D.ndim == 2 else 1
+    budget.check(budget.tuple_bytes(int(total), len(series), K, min_norm),
+                 f"{' x '.join(str(len(p)) for p in pools)} = {total:.3g} tuples of (candidate, branch) pairs",
+                 source=scene.source or scene.name)
     grids = np.meshgrid(*pools, indexing="ij")
     tuples = np.stack([g.ravel() for g in grids], axis=1).astype(np.int64)
     cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(len(series))], axis=1)
@@ -246,10 +253,27 @@ def evaluate_scene(
         UsageError: more arms than candidates, bad weights.
         TaskError: an arm reaches no candidate, or no tuple is feasible.
     """
+    from mag import budget
+    from mag.evaluate import check_lc
+
+    if not isinstance(scene, Scene):
+        raise UsageError(f"got {type(scene).__name__}; expected a Scene (mag.load_scene)", field="scene")
     w = parse_weights(weights if weights is not None else scene.weights)
-    sharing = LoadSharing(load_sharing) if load_sharing is not None else scene.load_sharing
-    min_d = scene.min_distance if min_distance is None else float(min_distance)
+    try:
+        sharing = LoadSharing(load_sharing) if load_sharing is not None else scene.load_sharing
+    except ValueError:
+        raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="load_sharing") from None
+    min_d = scene.min_distance if min_distance is None else min_distance
+    if isinstance(min_d, bool) or not isinstance(min_d, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(min_d) or min_d < 0:
+        raise UsageError(f"got {min_d!r}; expected a distance >= 0 in m", field="min_distance")
+    min_d = float(min_d)
     cap = scene.max_tuples if max_tuples is None else max_tuples
+    if cap is not None and (isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 1):
+        raise UsageError(f"got {cap!r}; expected a positive number of tuples", field="max_tuples")
+    check_lc(scene.lc)
+    if not scene.arms:
+        raise UsageError("no arms; expected at least one arm", field="arms")
     pre = scene.prefilter if prefilter is None else prefilter
     n = len(scene.arms)
     where = scene.source or scene.name
@@ -268,6 +292,8 @@ def evaluate_scene(
                             f"{len(space.rows)}", source=where, field="arms")
         cands = [dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates]
         share = 1.0 / n if sharing is LoadSharing.EQUAL else 0.0
+        budget.check(budget.pair_series_bytes(len(cands), 8, K, arm.robot.nq, arm.robot.nv),
+                     f"arm {arm.name!r}: {len(cands)} candidates x {K} samples", source=where)
         s = pair_series(arm.robot, obj, path, cands, solver_for(arm.robot), space, task.gravity, lc=scene.lc,
                         load_fraction=share)
         if not s.feasible.any():
@@ -284,7 +310,7 @@ def evaluate_scene(
         if progress is not None:
             progress(a + 1, n)
 
-    tuples = _enumerate(scene, series, pre, min_d)
+    tuples = _enumerate(scene, series, pre, min_d, sharing is LoadSharing.MIN_NORM)
     if len(tuples) == 0:
         raise TaskError("no tuple of distinct candidates satisfies the minimum distance; expected a smaller "
                         "min_distance", source=where, field="min_distance")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 PAPER_ROBOT = "robots/planar_3r.urdf"
@@ -25,6 +26,10 @@ def data_root() -> Path:
 def resolve(path: str | Path) -> Path:
     """A user path as given if it exists (relative to the working directory), else relative to
     :func:`data_root` (so ``robots/planar_3r.urdf`` works from anywhere)."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        from mag.exceptions import UsageError
+
+        raise UsageError(f"got {type(path).__name__} {str(path)[:60]!r}; expected a file path", field="path")
     p = Path(path)
     if p.exists() or p.is_absolute():
         return p

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mag import budget
 from mag.candidates import Candidate, default_candidates
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
@@ -20,20 +21,50 @@ from mag.series import actuator_limits, pair_series
 from mag.task import Task, TaskSpace, load_task
 
 
+def _expect(value: object, types: tuple[type, ...], argument: str, what: str) -> None:
+    if not isinstance(value, types) or isinstance(value, bool):
+        raise UsageError(f"got {type(value).__name__} {str(value)[:60]!r}; expected {what}", field=argument)
+
+
 def _as_robot(robot: Robot | str | Path) -> Robot:
+    _expect(robot, (Robot, str, Path), "robot", "a Robot, a URDF path or a robot name")
     return robot if isinstance(robot, Robot) else load_robot_by_name_or_path(robot)
 
 
 def _as_object(obj: GraspObject | str | Path) -> GraspObject:
+    _expect(obj, (GraspObject, str, Path), "obj", "a GraspObject or an object YAML path")
     return obj if isinstance(obj, GraspObject) else load_object(obj)
 
 
 def _as_task(task: Task | str | Path) -> Task:
+    _expect(task, (Task, str, Path), "task", "a Task or a task YAML path")
     return task if isinstance(task, Task) else load_task(task)
+
+
+def check_candidates(candidates: object) -> tuple[Candidate, ...]:
+    """A tuple of :class:`Candidate` from a sequence of them (UsageError naming the bad item otherwise)."""
+    if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__iter__"):
+        raise UsageError(f"got {type(candidates).__name__}; expected a sequence of Candidate", field="candidates")
+    out = tuple(candidates)  # type: ignore[call-overload]
+    for i, c in enumerate(out):
+        if not isinstance(c, Candidate):
+            raise UsageError(f"got {type(c).__name__}; expected a Candidate", field=f"candidates[{i}]")
+    return out
+
+
+def _branch_bound(robot: Robot, solver: object) -> int:
+    """Most IK branches a solver returns per candidate (for the memory estimate)."""
+    bound = getattr(solver, "max_branches", None)
+    if isinstance(bound, int) and bound > 0:
+        return bound
+    names = getattr(solver, "names", None)
+    return len(names) if isinstance(names, (tuple, list)) and names else 8
 
 
 def check_lc(lc: LcOption | str) -> LcOption:
     """Validate the characteristic length option."""
+    if isinstance(lc, bool) or not isinstance(lc, (str, int, float, np.floating, np.integer)):
+        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
     if isinstance(lc, str):
         if lc.strip().lower() == "unit":
             return "unit"
@@ -83,7 +114,8 @@ def evaluate(
     w = parse_weights(weights)
     lc = check_lc(lc)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    cands = tuple(candidates) if candidates is not None else default_candidates(obj, task.space is TaskSpace.SPATIAL)
+    cands = check_candidates(candidates) if candidates is not None \
+        else default_candidates(obj, task.space is TaskSpace.SPATIAL)
     if not cands:
         raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
     space = task.space
@@ -95,6 +127,10 @@ def evaluate(
         raise TaskError(f"{robot.name} works in the x-y plane (its sidecar says task_space: planar); expected a "
                         "planar task", source=task.source or task.name, field="space")
     solver = ik if ik is not None else solver_for(robot)
+    branches = _branch_bound(robot, solver)
+    budget.check(budget.pair_series_bytes(len(cands), branches, int(task.samples), robot.nq, robot.nv),
+                 f"{len(cands)} candidates x {branches} IK branches x {task.samples} samples",
+                 source=task.source or task.name)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress)
     reasons = series.reasons.astype(object)

@@ -49,3 +49,11 @@ class FrameNotFound(ModelError):
 
 class TaskError(MagError):
     """The task cannot be evaluated (for example no candidate is reachable)."""
+
+
+class BudgetError(MagError):
+    """A problem would need more memory (or more items) than the budget allows; the message names the knob."""
+
+
+class OutputError(MagError):
+    """An output file cannot be written (permissions, read-only or full file system, not a directory, ...)."""

@@ -210,8 +210,11 @@ def load_object(path: str | Path) -> GraspObject:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
+    from mag.schemas import validate
+
     path = resolve(path)
     data = load_yaml_mapping(path)
+    validate("object", data, path)
     shape = data.get("shape", "polygon")
     if shape not in SHAPES:
         raise InputFileError(f"got {shape!r}; expected one of {', '.join(SHAPES)}", source=path, field="shape")

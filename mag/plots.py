@@ -237,27 +237,17 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, i
 
 def save(fig: Figure, path) -> None:
     """Save a figure (PNG or SVG by suffix) atomically."""
-    import os
-    import tempfile
     from pathlib import Path
 
+    from mag._atomic import atomic_path
     from mag.exceptions import UsageError
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".png", ".svg"):
         raise UsageError(f"got {path.name!r}; expected a .png or .svg file", field="plot")
-    if not path.parent.exists():
-        raise UsageError(f"directory {str(path.parent)!r} does not exist; expected an existing directory",
-                         source=path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=suffix) as tmp:
         fig.savefig(tmp, dpi=130, format=suffix[1:])
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def pair_map(ev) -> Figure:

@@ -170,6 +170,46 @@ def _check_link_inertials(path: Path) -> list[str]:
     return warnings
 
 
+def _check_joints(path: Path) -> None:
+    """Check each moving <joint>: a finite non-zero axis, finite ordered limits, non-negative effort/velocity."""
+    root = ET.parse(path).getroot()
+    for joint in root.iter("joint"):
+        kind = joint.get("type", "")
+        if kind not in ("revolute", "continuous", "prismatic"):
+            continue
+        where = f"joint {joint.get('name')!r}"
+        axis_el = joint.find("axis")
+        if axis_el is not None:
+            text = axis_el.get("xyz", "1 0 0")
+            try:
+                axis = np.array([float(v) for v in text.split()])
+            except ValueError:
+                axis = np.array([])
+            if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
+                raise ModelError(f"axis {text!r}; expected three finite numbers, not all zero", source=path,
+                                 field=where)
+        lim = joint.find("limit")
+        if lim is None:
+            continue
+        vals: dict[str, float] = {}
+        for key in ("lower", "upper", "effort", "velocity"):
+            raw = lim.get(key)
+            if raw is None:
+                continue
+            try:
+                vals[key] = float(raw)
+            except ValueError:
+                raise InputFileError(f"limit {key}={raw!r}; expected a number", source=path, field=where) from None
+            if np.isnan(vals[key]):
+                raise ModelError(f"limit {key}={raw!r}; expected a number", source=path, field=where)
+        if kind != "continuous" and "lower" in vals and "upper" in vals and vals["lower"] > vals["upper"]:
+            raise ModelError(f"limits lower={vals['lower']:g} > upper={vals['upper']:g}; expected lower <= upper",
+                             source=path, field=where)
+        for key in ("effort", "velocity"):
+            if vals.get(key, 0.0) < 0:
+                raise ModelError(f"limit {key}={vals[key]:g}; expected a non-negative {key}", source=path, field=where)
+
+
 def sidecar_path(urdf: Path) -> Path:
     """The sidecar YAML next to a URDF: same stem, ``.yaml``."""
     return urdf.with_suffix(".yaml")
@@ -203,11 +243,10 @@ class RobotOptions:
 
 def read_sidecar(path: Path) -> RobotOptions:
     """Read a robot sidecar YAML into :class:`RobotOptions`."""
+    from mag.schemas import validate
+
     data: dict[str, Any] = load_yaml_mapping(path)
-    known = {"ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik"}
-    unknown = set(data) - known
-    if unknown:
-        raise InputFileError(f"unknown fields {sorted(unknown)}; expected {sorted(known)}", source=path)
+    validate("sidecar", data, path)
 
     def pose(key: str) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
         if key not in data:
@@ -285,15 +324,22 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
     urdf = resolve(urdf)
     check_urdf_xml(urdf)
     inertial_warnings = _check_link_inertials(urdf)
+    _check_joints(urdf)
     side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
     if sidecar is not None and not side.is_file():
         raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
     opts = read_sidecar(side) if side.is_file() else RobotOptions()
     if options is not None:
         opts = _merge(opts, options)
+    from mag.quiet import quiet_stderr
+
     try:
-        model = pin.buildModelFromUrdf(str(urdf))
+        with quiet_stderr() as noise:
+            model = pin.buildModelFromUrdf(str(urdf))
     except (ValueError, RuntimeError) as exc:
+        detail = noise.text().strip().splitlines()
+        if detail:
+            exc = RuntimeError(f"{exc} ({detail[0].strip()})")
         raise InputFileError(f"Pinocchio cannot build a model: {exc}", source=urdf) from None
     for j in range(1, model.njoints):
         if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
@@ -303,18 +349,10 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
 
     ee_name = opts.ee_frame or _default_ee_frame(model)
     fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
+    if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
+        _set_armature(model, fid, opts.armature, side)
     model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
     fid = frame_id(model, ee_name, side)
-
-    if opts.armature is not None:
-        arm = np.broadcast_to(np.asarray(opts.armature, dtype=float), (model.nv,)) if np.ndim(opts.armature) == 0 \
-            else np.asarray(opts.armature, dtype=float)
-        if arm.shape != (model.nv,):
-            raise ModelError(f"{arm.size} values; expected 1 or {model.nv} (one per joint velocity)", source=side,
-                             field="armature")
-        if np.any(arm < 0):
-            raise ModelError("expected non-negative armature in kg m^2", source=side, field="armature")
-        model.armature = np.array(arm)
 
     if opts.tcp_xyz is not None or opts.tcp_rpy is not None:
         tcp = pin.SE3(pin.rpy.rpyToMatrix(*(opts.tcp_rpy or (0, 0, 0))), np.array(opts.tcp_xyz or (0, 0, 0)))
@@ -346,6 +384,29 @@ def load_robot(urdf: str | Path, options: RobotOptions | None = None, *, sidecar
         base_in_world=base,
         warnings=warnings,
     )
+
+
+def _set_armature(model: pin.Model, fid: int, armature: float | tuple[float, ...], source: Path) -> None:
+    """Assign the armature [kg m^2] to the full model: one value, one per velocity of the chain root -> EE
+    frame (in chain order, before any joint is locked), or one per velocity of the whole model."""
+    chain = [int(j) for j in model.supports[model.frames[fid].parentJoint] if j > 0]
+    chain_v = [v for j in chain for v in range(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])]
+    arm = np.asarray(armature, dtype=float)
+    if arm.ndim > 1 or not np.all(np.isfinite(arm)):
+        raise ModelError(f"got {armature!r}; expected finite numbers in kg m^2", source=source, field="armature")
+    if np.any(arm < 0):
+        raise ModelError("expected non-negative armature in kg m^2", source=source, field="armature")
+    full = np.array(model.armature, dtype=float)
+    if arm.ndim == 0:
+        full[:] = float(arm)
+    elif arm.size == len(chain_v):
+        full[chain_v] = arm
+    elif arm.size == model.nv:
+        full[:] = arm
+    else:
+        raise ModelError(f"{arm.size} values; expected 1 or {len(chain_v)} (one per joint velocity of the chain to "
+                         "the tool frame)", source=source, field="armature")
+    model.armature = full
 
 
 def place_base(model: pin.Model, base_in_world: pin.SE3) -> None:

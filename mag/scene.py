@@ -86,8 +86,11 @@ def load_scene(path: str | Path) -> Scene:
         InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields.
         MagError: any problem of the robot, object or task files it names.
     """
+    from mag.schemas import validate
+
     path = resolve(path)
     data = load_yaml_mapping(path)
+    validate("scene", data, path)
     arms_raw = data.get("arms")
     if not isinstance(arms_raw, list) or not arms_raw:
         raise InputFileError("no arms; expected a list of at least one arm {name, robot, base}", source=path,

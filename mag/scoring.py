@@ -72,8 +72,14 @@ def parse_weights(spec: str | Preset | Weights | tuple[float, float, float] | li
             raise UsageError(f"got {spec!r}; expected default, static, kinematic, dynamic or W1,W2,W3",
                              field="weights")
         return Weights(*values)
-    values = [float(x) for x in spec]
-    if len(values) != 3:
+    if not isinstance(spec, (tuple, list, np.ndarray)):
+        raise UsageError(f"got {type(spec).__name__}; expected a preset name, 'W1,W2,W3' or three numbers",
+                         field="weights")
+    try:
+        values = [float(x) for x in spec if not isinstance(x, (bool, str))]
+    except (TypeError, ValueError):
+        values = []
+    if len(values) != 3 or len(spec) != 3:
         raise UsageError(f"got {spec!r}; expected three weights", field="weights")
     return Weights(*values)
 

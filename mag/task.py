@@ -89,14 +89,33 @@ class Task:
     def __post_init__(self) -> None:
         """Check the values and make arrays read-only."""
         where = self.source or self.name
+        for name in ("p0", "p1", "gravity"):
+            try:
+                v = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                v = np.full(1, np.nan)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise InputFileError(f"got {np.array2string(v.ravel()[:6])}; expected 3 finite numbers", source=where,
+                                     field=name)
+            object.__setattr__(self, name, v)
+        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)):
+            raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
+        if not isinstance(self.duration, (int, float, np.floating, np.integer)) or isinstance(self.duration, bool):
+            raise InputFileError(f"got {self.duration!r}; expected a positive duration in s", source=where,
+                                 field="duration")
+        if not isinstance(self.space, TaskSpace):
+            raise InputFileError(f"got {self.space!r}; expected a TaskSpace", source=where, field="space")
         if not np.isfinite(self.duration) or self.duration <= 0:
             raise InputFileError(f"got {self.duration!r}; expected a positive duration in s", source=where,
                                  field="duration")
         if int(self.samples) != self.samples or self.samples < 2:
             raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
         for name in ("R0", "R1"):
-            R = np.asarray(getattr(self, name), dtype=float)
-            if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            try:
+                R = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                R = np.zeros(1)
+            if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
                 raise InputFileError("expected a rotation matrix", source=where, field=name)
         if self.space is TaskSpace.PLANAR:
             for name, p in (("start.position", self.p0), ("end.position", self.p1)):
@@ -153,8 +172,11 @@ def load_task(path: str | Path) -> Task:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
+    from mag.schemas import validate
+
     path = resolve(path)
     data = load_yaml_mapping(path)
+    validate("task", data, path)
     space = as_choice(data.get("space", "spatial"), TaskSpace, path, "space")
     p0, R0 = _pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start")
     p1, R1 = _pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end")

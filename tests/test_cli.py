@@ -136,11 +136,12 @@ def test_malformed_sidecar(tmp_path):
 
 
 @pytest.mark.parametrize("edit,needle", [
-    (lambda t: t.replace("mass: 22.27", "mass: -22.27"), "mass: got -22.27; expected a positive mass in kg"),
-    (lambda t: t.replace("izz: 3.4611", "izz: -3.4611"), "inertia: principal moments"),
+    (lambda t: t.replace("mass: 22.27", "mass: -22.27"), "mass: got -22.27; expected a number > 0"),
+    (lambda t: t.replace("izz: 3.4611", "izz: -3.4611"), "inertia.izz: got -3.4611; expected a number > 0"),
     (lambda t: t.replace("izz: 3.4611", "izz: 30.0"), "triangle inequality"),
     (lambda t: t.replace("mass: 22.27", "mass: heavy"), "mass: got 'heavy'; expected a number"),
-    (lambda t: t.replace("outline:", "outlines:"), "outline: missing"),
+    (lambda t: t.replace("outline:", "outlines:"), "unknown key 'outlines'; did you mean 'outline'?"),
+    (lambda t: t.replace("izz: 3.4611", "izz: 3.4611, ixy: 2.0"), "inertia: principal moments"),
     (lambda t: "mass: [oops\n" + t, "malformed YAML"),
 ])
 def test_bad_object_file(tmp_path, edit, needle):
@@ -154,8 +155,8 @@ def test_bad_object_file(tmp_path, edit, needle):
 
 
 @pytest.mark.parametrize("edit,needle", [
-    (lambda t: t.replace("samples: 101", "samples: 1"), "samples: got 1; expected an integer >= 2"),
-    (lambda t: t.replace("duration: 2.0", "duration: -2.0"), "duration: got -2.0; expected a positive duration"),
+    (lambda t: t.replace("samples: 101", "samples: 1"), "samples: got 1; expected a number >= 2"),
+    (lambda t: t.replace("duration: 2.0", "duration: -2.0"), "duration: got -2.0; expected a number >= 0.001"),
     (lambda t: t.replace("gravity: [0.0, -9.81, 0.0]", "gravity: [0, -9.81]"), "gravity: got"),
 ])
 def test_bad_task_file(tmp_path, edit, needle):

@@ -130,7 +130,7 @@ task: ROOT/tasks/paper_line.yaml
 
 
 @pytest.mark.parametrize("body,needle", [
-    ("arms: []\n", "arms: no arms; expected a list of at least one arm"),
+    ("arms: []\n", "arms: got \\[\\]; expected at least 1 item"),
     ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n",
      "duplicate arm name 'a'"),
 ])

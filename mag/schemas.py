@@ -1,0 +1,687 @@
+"""One declared schema per input file kind (pydantic v2, unknown keys refused), and their translation
+into mag's one-line errors.
+
+Each loader (:func:`mag.objects.load_object`, :func:`mag.task.load_task`, :func:`mag.scene.load_scene`,
+:func:`mag.robot.read_sidecar`, :func:`mag.candidates.read_candidates_csv`) validates the raw mapping
+with :func:`validate` first; the existing record constructors then build the values. The ranges
+stated here are physical bounds for a grasped object handled by robot arms (not tuning knobs).
+
+``python -m mag.schemas`` rewrites ``docs/schemas/<kind>.schema.json`` and the README reference
+tables; tests check both are up to date.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mag.exceptions import InputFileError
+
+# ---------------------------------------------------------------------------------------------- ranges
+MAX_MASS = 1.0e4
+"""Largest object mass [kg]."""
+MAX_INERTIA = 1.0e5
+"""Largest inertia component [kg m^2]."""
+MAX_SIZE = 10.0
+"""Largest object dimension or outline coordinate [m]."""
+MAX_DENSITY = 1.0e5
+"""Largest density [kg/m^3] (osmium: 22 600)."""
+MAX_POSITION = 100.0
+"""Largest world coordinate of a pose or a base [m]."""
+MAX_DURATION = 1.0e4
+"""Longest task [s]."""
+MIN_DURATION = 1.0e-3
+"""Shortest task [s]."""
+MAX_SAMPLES = 100_000
+"""Most time samples of a task."""
+MAX_GRAVITY = 100.0
+"""Largest gravity component [m/s^2]."""
+MAX_ANGLE_DEG = 720.0
+"""Largest angle in degrees."""
+MAX_ANGLE_RAD = 4 * math.pi
+"""Largest angle in radians."""
+MIN_PITCH = 1.0e-3
+"""Smallest grid pitch [m]."""
+MAX_LC = 100.0
+"""Largest characteristic length [m]."""
+MAX_TUPLES = 10_000_000
+"""Largest cap on listed tuples."""
+MAX_ARMS = 8
+"""Most arms in a scene."""
+MAX_VERTICES = 1000
+"""Most outline vertices."""
+MAX_ARMATURE = 100.0
+"""Largest armature [kg m^2]."""
+MAX_JOINT_VALUE = 1000.0
+"""Largest locked joint value [rad or m]."""
+MAX_WAYPOINTS = 10_000
+"""Most task waypoints."""
+
+
+class Strict(BaseModel):
+    """Base of every schema: unknown keys are errors, numbers finite, no coercion from strings."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+def _num(lo: float | None = None, hi: float | None = None, *, gt: float | None = None, unit: str = "",
+         what: str = "") -> Any:
+    """A finite number (int or float, never bool) in a stated range."""
+    desc = " ".join(s for s in (what, f"[{unit}]" if unit else "") if s)
+    return Annotated[float, Field(ge=lo, le=hi, gt=gt, description=desc)]
+
+
+Length = _num(-MAX_SIZE, MAX_SIZE, unit="m", what="coordinate")
+Position = _num(-MAX_POSITION, MAX_POSITION, unit="m", what="position")
+Vec3Pos = Annotated[list[Position], Field(min_length=3, max_length=3, description="[x, y, z] [m]")]
+Deg = _num(-MAX_ANGLE_DEG, MAX_ANGLE_DEG, unit="deg", what="angle")
+Rad = _num(-MAX_ANGLE_RAD, MAX_ANGLE_RAD, unit="rad", what="angle")
+Vec3Rad = Annotated[list[Rad], Field(min_length=3, max_length=3, description="[roll, pitch, yaw] [rad]")]
+Unit = _num(-MAX_SIZE, MAX_SIZE, what="quaternion component (the quaternion must have norm 1)")
+Text = Annotated[str, Field(max_length=10_000)]
+Name = Annotated[str, Field(min_length=1, max_length=200)]
+FilePath = Annotated[str, Field(min_length=1, max_length=4096, description="file path (relative to this file)")]
+
+
+def _unit_quaternion(q: list[float] | None) -> list[float] | None:
+    if q is not None and abs(math.sqrt(sum(v * v for v in q)) - 1.0) > 1e-6:
+        raise ValueError(f"norm {math.sqrt(sum(v * v for v in q)):.6g}; expected a unit quaternion [x, y, z, w]")
+    return q
+
+
+# ---------------------------------------------------------------------------------------------- objects
+class InertiaSchema(Strict):
+    """Inertia about the COM, object axes [kg m^2]; products default to 0."""
+
+    ixx: Annotated[float, Field(gt=0, le=MAX_INERTIA, description="moment [kg m^2]")]
+    iyy: Annotated[float, Field(gt=0, le=MAX_INERTIA, description="moment [kg m^2]")]
+    izz: Annotated[float, Field(gt=0, le=MAX_INERTIA, description="moment [kg m^2]")]
+    ixy: _num(-MAX_INERTIA, MAX_INERTIA, unit="kg m^2", what="product") = 0.0
+    ixz: _num(-MAX_INERTIA, MAX_INERTIA, unit="kg m^2", what="product") = 0.0
+    iyz: _num(-MAX_INERTIA, MAX_INERTIA, unit="kg m^2", what="product") = 0.0
+
+
+Mass = Annotated[float, Field(gt=0, le=MAX_MASS, description="mass [kg]")]
+Density = Annotated[float, Field(gt=0, le=MAX_DENSITY, description="density of a uniform solid [kg/m^3]")]
+Size = Annotated[float, Field(gt=0, le=MAX_SIZE, description="length [m]")]
+InertiaValue = Union[InertiaSchema, Annotated[list[Annotated[list[_num(-MAX_INERTIA, MAX_INERTIA)],
+                                                               Field(min_length=3, max_length=3)]],
+                                               Field(min_length=3, max_length=3)]]
+
+
+class _ObjectCommon(Strict):
+    name: Name | None = None
+    source: Text | None = None
+    note: Text | None = None
+
+
+def segments_cross(outline: np.ndarray) -> tuple[int, int] | None:
+    """First pair (i, j) of non-adjacent edges of a closed polygon that touch or cross, else None."""
+    n = len(outline)
+    a, b = outline, np.roll(outline, -1, axis=0)
+
+    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for i in range(n):
+        j = np.arange(i + 1, n)
+        j = j[(j != i + 1) & ~((i == 0) & (j == n - 1))]  # skip adjacent edges (they share a vertex)
+        if len(j) == 0:
+            continue
+        p1, p2, q1, q2 = a[i], b[i], a[j], b[j]
+        o1, o2 = orient(p1, p2, q1), orient(p1, p2, q2)
+        o3, o4 = orient(q1, q2, p1[None]), orient(q1, q2, p2[None])
+        proper = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+        collinear = (o1 == 0) & (o2 == 0)
+        if np.any(collinear):  # collinear segments: overlap of their projections
+            lo1, hi1 = np.minimum(p1, p2), np.maximum(p1, p2)
+            lo2, hi2 = np.minimum(q1, q2), np.maximum(q1, q2)
+            overlap = np.all((lo2 <= hi1) & (lo1 <= hi2), axis=-1)
+            proper = np.where(collinear, overlap, proper)
+        hit = np.flatnonzero(proper)
+        if len(hit):
+            return i, int(j[hit[0]])
+    return None
+
+
+class PolygonObject(_ObjectCommon):
+    """A planar lamina: outline [m] in a drawing frame, mass [kg], inertia about the COM [kg m^2]."""
+
+    shape: Literal["polygon"] = "polygon"
+    outline: Annotated[list[Annotated[list[Length], Field(min_length=2, max_length=2)]],
+                       Field(min_length=3, max_length=MAX_VERTICES,
+                             description="simple polygon, >= 3 [x, y] vertices [m]")]
+    mass: Mass
+    inertia: InertiaValue
+
+    @field_validator("outline")
+    @classmethod
+    def _simple(cls, v: list[list[float]]) -> list[list[float]]:
+        pts = np.asarray(v, dtype=float)
+        x, y = pts[:, 0], pts[:, 1]
+        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        if abs(area) < 1e-9:
+            raise ValueError(f"area {area:.3g} m^2; expected a simple polygon with a positive area")
+        hit = segments_cross(pts)
+        if hit is not None:
+            raise ValueError(f"edges {hit[0]} and {hit[1]} intersect; expected a simple (non-self-intersecting) "
+                             "polygon")
+        return v
+
+
+class BoxObject(_ObjectCommon):
+    """A uniform box: edges (a, b, c) along x, y, z [m]; mass [kg] (+ inertia) or density."""
+
+    shape: Literal["box"]
+    size: Annotated[list[Size], Field(min_length=3, max_length=3, description="[a, b, c] edges [m]")]
+    mass: Mass | None = None
+    inertia: InertiaValue | None = None
+    density: Density | None = None
+
+
+class CylinderObject(_ObjectCommon):
+    """A uniform solid cylinder, axis along z: radius, length [m]; mass [kg] (+ inertia) or density."""
+
+    shape: Literal["cylinder"]
+    radius: Size
+    length: Size
+    mass: Mass | None = None
+    inertia: InertiaValue | None = None
+    density: Density | None = None
+
+
+class MeshObject(_ObjectCommon):
+    """A closed triangle mesh (STL/OBJ/PLY, through trimesh); mass [kg] (+ inertia) or density."""
+
+    shape: Literal["mesh"]
+    file: FilePath
+    scale: Annotated[float, Field(gt=0, le=1000.0, description="scale factor of the mesh coordinates")] = 1.0
+    mass: Mass | None = None
+    inertia: InertiaValue | None = None
+    density: Density | None = None
+
+
+def _mass_or_density(m: Any) -> Any:
+    if m.mass is None and m.density is None:
+        raise ValueError("missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")
+    if m.mass is not None and m.density is not None:
+        raise ValueError("both mass and density given; expected one of them")
+    if m.inertia is not None and m.mass is None:
+        raise ValueError("inertia without mass; expected mass with it")
+    return m
+
+
+for _cls in (BoxObject, CylinderObject, MeshObject):
+    _cls._solid = model_validator(mode="after")(_mass_or_density)  # type: ignore[attr-defined]
+    _cls.model_rebuild(force=True)
+
+OBJECT_SHAPES: dict[str, type[Strict]] = {"polygon": PolygonObject, "box": BoxObject, "cylinder": CylinderObject,
+                                          "mesh": MeshObject}
+
+
+# ---------------------------------------------------------------------------------------------- tasks
+class PoseSchema(Strict):
+    """A COM pose: position [m], and roll-pitch-yaw [deg] or a unit quaternion [x, y, z, w]."""
+
+    position: Vec3Pos
+    rpy_deg: Annotated[list[Deg], Field(min_length=3, max_length=3, description="[roll, pitch, yaw] [deg]")] | None \
+        = None
+    quaternion: Annotated[list[Unit], Field(min_length=4, max_length=4, description="unit [x, y, z, w]")] | None = None
+
+    _unit = field_validator("quaternion")(_unit_quaternion)
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> PoseSchema:
+        if self.rpy_deg is not None and self.quaternion is not None:
+            raise ValueError("both rpy_deg and quaternion given; expected one of them")
+        return self
+
+
+class WaypointSchema(Strict):
+    """A timed COM pose of a waypoint task: t [s], position [m], rpy_deg [deg]."""
+
+    t: Annotated[float, Field(ge=0, le=MAX_DURATION, description="time [s]")]
+    position: Vec3Pos
+    rpy_deg: Annotated[list[Deg], Field(min_length=3, max_length=3, description="[roll, pitch, yaw] [deg]")] = \
+        [0.0, 0.0, 0.0]
+
+
+class TaskSchema(Strict):
+    """A point-to-point COM move (quintic time scaling), or waypoints / a trajectory file."""
+
+    name: Name | None = None
+    space: Literal["planar", "spatial"] = "spatial"
+    start: PoseSchema | None = None
+    end: PoseSchema | None = None
+    duration: Annotated[float, Field(ge=MIN_DURATION, le=MAX_DURATION, description="T [s]")] | None = None
+    samples: Annotated[int, Field(ge=2, le=MAX_SAMPLES, description="K, uniform on [0, T]")]
+    gravity: Annotated[list[_num(-MAX_GRAVITY, MAX_GRAVITY, unit="m/s^2")], Field(min_length=3, max_length=3,
+                                                                                  description="[m/s^2], world")]
+    waypoints: Annotated[list[WaypointSchema], Field(min_length=2, max_length=MAX_WAYPOINTS,
+                                                     description="timed poses, t increasing")] | None = None
+    trajectory: FilePath | None = None
+
+    @model_validator(mode="after")
+    def _one_path(self) -> TaskSchema:
+        given = [k for k in ("start", "waypoints", "trajectory") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise ValueError(f"{' and '.join(given)} given; expected one path: start/end, waypoints or trajectory")
+        if not given or given == ["start"]:
+            missing = [k for k in ("start", "end", "duration") if getattr(self, k) is None]
+            if missing:
+                raise ValueError(f"missing {', '.join(missing)}; expected start, end (poses) and duration [s]")
+        elif self.end is not None:
+            raise ValueError("end given with waypoints or trajectory; expected start/end only for a line")
+        if self.waypoints is not None:
+            ts = [w.t for w in self.waypoints]
+            if any(b <= a for a, b in zip(ts, ts[1:])):
+                raise ValueError(f"waypoint times {ts}; expected strictly increasing times [s]")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------- sidecar
+class PoseRadSchema(Strict):
+    """A placement: xyz [m] and roll-pitch-yaw [rad]."""
+
+    xyz: Vec3Pos = [0.0, 0.0, 0.0]
+    rpy: Vec3Rad = [0.0, 0.0, 0.0]
+
+
+Armature = Annotated[float, Field(ge=0, le=MAX_ARMATURE, description="reflected rotor inertia [kg m^2]")]
+LockedJoints = dict[Name, _num(-MAX_JOINT_VALUE, MAX_JOINT_VALUE, unit="rad or m")]
+
+
+class SidecarSchema(Strict):
+    """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK."""
+
+    ee_frame: Name | None = None
+    tcp: PoseRadSchema | None = None
+    base: PoseRadSchema | None = None
+    armature: Armature | Annotated[list[Armature], Field(min_length=1, max_length=64)] | None = None
+    locked_joints: LockedJoints | None = None
+    task_space: Literal["planar", "spatial"] | None = None
+    ik: Literal["analytic_3r", "numerical"] | None = None
+
+
+# ---------------------------------------------------------------------------------------------- scenes
+class ArmSchema(Strict):
+    """One arm of a scene: robot (URDF path or name), base pose, optional tool and grasp rotation."""
+
+    name: Name | None = None
+    robot: Name
+    base: PoseRadSchema | None = None
+    tcp: PoseRadSchema | None = None
+    ee_frame: Name | None = None
+    locked_joints: LockedJoints | None = None
+    grasp_rpy: Vec3Rad = [0.0, 0.0, 0.0]
+
+
+class GridSchema(Strict):
+    """The default candidates at a grid pitch [m]."""
+
+    pitch: Annotated[float, Field(ge=MIN_PITCH, le=MAX_SIZE, description="grid pitch h [m]")] = 0.1
+
+
+Weight = Annotated[float, Field(ge=0, le=1, description="weight")]
+
+
+class SceneSchema(Strict):
+    """Several arms holding one object along one task."""
+
+    name: Name | None = None
+    object: FilePath
+    task: FilePath
+    arms: Annotated[list[ArmSchema], Field(min_length=1, max_length=MAX_ARMS)]
+    candidates: FilePath | GridSchema = GridSchema()
+    weights: Literal["default", "static", "kinematic", "dynamic"] | Annotated[
+        list[Weight], Field(min_length=3, max_length=3)] | Annotated[str, Field(pattern=r"^[^,]+,[^,]+,[^,]+$")] \
+        = "default"
+    load_sharing: Literal["equal", "min-norm"] = "equal"
+    lc: Annotated[float, Field(gt=0, le=MAX_LC, description="Lc [m]")] | Literal["unit"] = 1.0
+    min_distance: Annotated[float, Field(ge=0, le=MAX_SIZE, description="between grasp points [m]")] = 0.0
+    max_tuples: Annotated[int, Field(ge=1, le=MAX_TUPLES, description="best feasible tuples kept")] | None = None
+    prefilter: bool = False
+
+
+# ---------------------------------------------------------------------------------------------- candidates
+CandLen = _num(-MAX_SIZE, MAX_SIZE, unit="m", what="grasp point")
+
+
+class CandidateRow(Strict):
+    """One row of a candidates CSV (object frame): rx, ry[, rz] [m], optional quaternion or rpy [rad]."""
+
+    rx: CandLen
+    ry: CandLen
+    rz: CandLen = 0.0
+    qx: Unit | None = None
+    qy: Unit | None = None
+    qz: Unit | None = None
+    qw: Unit | None = None
+    roll: Rad | None = None
+    pitch: Rad | None = None
+    yaw: Rad | None = None
+
+    @model_validator(mode="after")
+    def _orientation(self) -> CandidateRow:
+        q = [self.qx, self.qy, self.qz, self.qw]
+        if all(v is not None for v in q):
+            _unit_quaternion(q)  # type: ignore[arg-type]
+        return self
+
+
+SCHEMAS: dict[str, type[BaseModel] | dict[str, type[Strict]]] = {
+    "object": OBJECT_SHAPES,
+    "task": TaskSchema,
+    "scene": SceneSchema,
+    "sidecar": SidecarSchema,
+    "candidates": CandidateRow,
+}
+"""Every input file kind and its schema (objects: one model per shape)."""
+
+
+# ---------------------------------------------------------------------------------------------- errors
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _inner_models(annotation: Any) -> list[type[BaseModel]]:
+    """Pydantic models reachable from an annotation (through Optional, Union, list, dict, Annotated)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    out: list[type[BaseModel]] = []
+    for arg in typing.get_args(annotation):
+        out += _inner_models(arg)
+    return out
+
+
+def _known_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
+    """Field names of the model that holds the key at ``loc`` (its last element is the unknown key)."""
+    models = [model]
+    for step in loc[:-1]:
+        if isinstance(step, int):
+            continue
+        nxt: list[type[BaseModel]] = []
+        for m in models:
+            if step in m.model_fields:
+                nxt += _inner_models(m.model_fields[step].annotation)
+        models = nxt or models
+    return sorted({k for m in models for k in m.model_fields})
+
+
+def _field_name(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for step in loc:
+        if isinstance(step, int):
+            out += f"[{step}]"
+        elif step in ("function-after", "function-plain") or "[" in str(step) or str(step).startswith(("list", "dict")):
+            continue
+        else:
+            out += f".{step}" if out else str(step)
+    return out
+
+
+def _clean_loc(loc: tuple[Any, ...], model: type[BaseModel] | None) -> tuple[Any, ...]:
+    """Drop pydantic's union-branch tags (``list[...]``, ``InertiaSchema``, ``literal[...]``) from a location."""
+    names = set()
+    if model is not None:
+        stack = [model]
+        seen: set[type] = set()
+        while stack:
+            m = stack.pop()
+            if m in seen:
+                continue
+            seen.add(m)
+            for name, f in m.model_fields.items():
+                names.add(name)
+                stack += _inner_models(f.annotation)
+    out = []
+    for step in loc:
+        if isinstance(step, int) or step in names:
+            out.append(step)
+    return tuple(out)
+
+
+def _expected(err: dict[str, Any]) -> str:
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        sym = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
+        bound = next(iter(ctx.values()))
+        return f"a number {sym} {bound:g}" if isinstance(bound, (int, float)) else f"a value {sym} {bound}"
+    if kind == "finite_number":
+        return "a finite number"
+    if kind in ("float_type", "int_type", "float_parsing", "int_from_float"):
+        return "an integer" if kind.startswith("int") else "a number"
+    if kind == "too_short":
+        n = ctx.get("min_length")
+        return f"at least {n} item{'' if n == 1 else 's'}"
+    if kind == "too_long":
+        n = ctx.get("max_length")
+        return f"at most {n} item{'' if n == 1 else 's'}"
+    if kind == "literal_error":
+        return f"one of {ctx.get('expected')}"
+    if kind == "missing":
+        return "a value (required)"
+    if kind == "value_error":
+        return str(ctx.get("error", err["msg"]))
+    msg = err["msg"]
+    return msg[0].lower() + msg[1:] if msg else kind
+
+
+def _priority(err: dict[str, Any]) -> tuple[int, int]:
+    """Order errors so that the most telling one is reported: unknown key, missing, range, then type."""
+    if err["type"] in ("extra_forbidden", "missing"):
+        return (0 if err["type"] == "extra_forbidden" else 1), -len(err["loc"])
+    return 2, -len(err["loc"]) * 10 + (0 if err["type"] == "value_error" else 1 if "type" not in err["type"] else 2)
+
+
+def translate(exc: ValidationError, model: type[BaseModel], source: str | Path | None,
+              prefix: str = "", joiner: str = ".") -> InputFileError:
+    """The one-line :class:`InputFileError` of the most telling error of a pydantic ValidationError."""
+    errors = sorted(exc.errors(include_url=False), key=_priority)
+    err = errors[0]
+    loc = _clean_loc(tuple(err["loc"]), model)
+    if err["type"] == "extra_forbidden":
+        loc = (*loc, err["loc"][-1])
+    field = _field_name(loc)
+    if prefix:
+        field = f"{prefix}{joiner}{field}" if field else prefix
+    if err["type"] == "extra_forbidden":
+        key = str(err["loc"][-1])
+        known = _known_keys(model, loc)
+        field = _field_name(loc[:-1])
+        if prefix:
+            field = f"{prefix}{joiner}{field}" if field else prefix
+        close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return InputFileError(f"unknown key {key!r}{hint} (expected one of: {', '.join(known)})", source=source,
+                              field=field or None)
+    if err["type"] == "missing":
+        return InputFileError("missing; expected a value (required)", source=source, field=field)
+    detail = f"got {_short(err.get('input'))}; expected {_expected(err)}"
+    if err["type"] == "value_error":
+        detail = _expected(err)
+    return InputFileError(detail, source=source, field=field or None)
+
+
+def validate(kind: str, data: Any, source: str | Path | None, prefix: str = "", joiner: str = ".") -> BaseModel:
+    """Validate a raw mapping (from YAML or a CSV row) against the schema of ``kind``.
+
+    Raises:
+        InputFileError: naming the file, the field, the value got and what was expected.
+    """
+    schema = SCHEMAS[kind]
+    if isinstance(schema, dict):  # objects: one schema per shape
+        shape = data.get("shape", "polygon") if isinstance(data, dict) else None
+        if shape not in schema:
+            raise InputFileError(f"got {_short(shape)}; expected one of {', '.join(schema)}", source=source,
+                                 field="shape")
+        schema = schema[shape]
+    if not isinstance(data, dict):
+        raise InputFileError(f"got {_short(data)}; expected a mapping", source=source, field=prefix or None)
+    try:
+        return schema.model_validate(data)
+    except ValidationError as exc:
+        raise translate(exc, schema, source, prefix, joiner) from None
+
+
+# ---------------------------------------------------------------------------------------------- generated docs
+def json_schemas() -> dict[str, dict[str, Any]]:
+    """JSON Schema (draft 2020-12, as pydantic writes it) of every kind."""
+    out: dict[str, dict[str, Any]] = {}
+    for kind, schema in SCHEMAS.items():
+        if isinstance(schema, dict):
+            defs: dict[str, Any] = {}
+            variants = []
+            for model in schema.values():
+                js = model.model_json_schema(ref_template="#/$defs/{model}")
+                defs.update(js.pop("$defs", {}))
+                defs[model.__name__] = js
+                variants.append({"$ref": f"#/$defs/{model.__name__}"})
+            out[kind] = {"title": "mag object file", "anyOf": variants, "$defs": defs}
+        else:
+            js = schema.model_json_schema()
+            js["title"] = f"mag {kind} {'row' if kind == 'candidates' else 'file'}"
+            out[kind] = js
+        out[kind]["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    return out
+
+
+_KEYS = ("ge", "gt", "le", "lt", "min_length", "max_length")
+_SYM = {"ge": ">=", "gt": ">", "le": "<=", "lt": "<", "min_length": "len >=", "max_length": "len <="}
+
+
+def _constraints(annotation: Any, found: list[str], desc: list[str]) -> None:
+    """Collect range texts and descriptions from Annotated metadata, through Optional/Union/list."""
+    if typing.get_origin(annotation) is Annotated:
+        for m in typing.get_args(annotation)[1:]:
+            _meta(m, found, desc)
+        _constraints(typing.get_args(annotation)[0], found, desc)
+        return
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is list:
+        inner: list[str] = []
+        _constraints(args[0], inner, desc)
+        found += [f"each {t}" for t in inner]
+    elif origin is dict:
+        inner = []
+        _constraints(args[1], inner, desc)
+        found += [f"each value {t}" for t in inner]
+    else:
+        for arg in args:
+            _constraints(arg, found, desc)
+
+
+def _meta(m: Any, found: list[str], desc: list[str]) -> None:
+    for sub in getattr(m, "metadata", []) or []:
+        _meta(sub, found, desc)
+    for k in _KEYS:
+        v = getattr(m, k, None)
+        if v is not None and not callable(v):
+            found.append(f"{_SYM[k]} {v:g}" if isinstance(v, (int, float)) else f"{_SYM[k]} {v}")
+    d = getattr(m, "description", None)
+    if isinstance(d, str) and d:
+        desc.append(d)
+
+
+def _field_rows(model: type[BaseModel], prefix: str = "") -> list[str]:
+    rows = []
+    for name, f in model.model_fields.items():
+        key = f"{prefix}{name}"
+        found: list[str] = []
+        desc: list[str] = [f.description] if f.description else []
+        for m in f.metadata:
+            _meta(m, found, desc)
+        _constraints(f.annotation, found, desc)
+        inner = _inner_models(f.annotation)
+        rng = ", ".join(dict.fromkeys(found)).replace("each each", "each")
+        for n in (2, 3, 4):
+            rng = rng.replace(f"len >= {n}, len <= {n}", f"len {n}").replace(f"len >= {n}, each len <= {n}",
+                                                                              f"each len {n}")
+        default = "required" if f.is_required() else f"`{f.default!r}`" if f.default is not None else "none"
+        if inner:
+            desc.append((inner[0].__doc__ or "").strip().splitlines()[0])
+        kind = _plain_type(f.annotation)
+        rows.append(f"| `{key}` | {kind} | {rng} | {default} | {'; '.join(dict.fromkeys(desc))} |")
+        for m in inner:
+            if m is not model and len(prefix) < 40:
+                rows += _field_rows(m, prefix=f"{key}.")
+    return rows
+
+
+def _plain_type(annotation: Any) -> str:
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is Annotated:
+        return _plain_type(args[0])
+    if origin is list:
+        return f"list of {_plain_type(args[0])}"
+    if origin is dict:
+        return f"map {_plain_type(args[0])} -> {_plain_type(args[1])}"
+    if origin is Literal:
+        return " or ".join(f"`{a}`" for a in args)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return f"{annotation.__name__.removesuffix('Schema')} (below)"
+    if args:  # Union / Optional
+        return " or ".join(dict.fromkeys(_plain_type(a) for a in args if a is not type(None)))
+    return {"float": "number", "int": "integer", "str": "text", "bool": "true/false"}.get(
+        getattr(annotation, "__name__", ""), getattr(annotation, "__name__", str(annotation)))
+
+
+def reference_tables() -> str:
+    """Markdown reference tables of every input kind, generated from the schemas."""
+    out = []
+    for kind, schema in SCHEMAS.items():
+        models = list(schema.values()) if isinstance(schema, dict) else [schema]
+        for model in models:
+            shape = next((k for k, v in schema.items() if v is model), "") if isinstance(schema, dict) else ""
+            title = f"{kind} (`shape: {shape}`)" if shape else kind
+            doc = (model.__doc__ or "").strip().splitlines()[0]
+            out += [f"#### {title}", "", doc, "", "| key | type | range | default | meaning |", "|---|---|---|---|---|",
+                    *_field_rows(model), ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+README_BEGIN = "<!-- schema tables: generated by `python -m mag.schemas`; do not edit -->"
+README_END = "<!-- end of schema tables -->"
+
+
+def render_readme(text: str) -> str:
+    """README text with the block between the markers replaced by :func:`reference_tables`."""
+    head, sep, rest = text.partition(README_BEGIN)
+    if not sep:
+        raise ValueError("README has no schema-table marker")
+    _, sep2, tail = rest.partition(README_END)
+    if not sep2:
+        raise ValueError("README has no end-of-schema-table marker")
+    return f"{head}{README_BEGIN}\n\n{reference_tables()}\n{README_END}{tail}"
+
+
+def write_all(root: Path) -> list[Path]:
+    """Write docs/schemas/<kind>.schema.json and the README tables under ``root``; returns the files."""
+    import json
+
+    out_dir = root / "docs" / "schemas"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for kind, js in json_schemas().items():
+        p = out_dir / f"{kind}.schema.json"
+        p.write_text(json.dumps(js, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+        written.append(p)
+    readme = root / "README.md"
+    readme.write_text(render_readme(readme.read_text(encoding="utf-8")), encoding="utf-8")
+    written.append(readme)
+    return written
+
+
+if __name__ == "__main__":  # pragma: no cover - maintenance script
+    for p in write_all(Path(__file__).resolve().parents[1]):
+        print(f"wrote {p}")
