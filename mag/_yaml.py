@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from enum import Enum
 from pathlib import Path
 from typing import Any, TypeVar
@@ -44,6 +45,11 @@ class LimitedSafeLoader(yaml.SafeLoader):
                 raise _Limit(f"duplicate key {key!r} (line {key_node.start_mark.line + 1}); expected each key once")
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+
+LimitedSafeLoader.add_implicit_resolver(  # YAML 1.2 floats without a dot (1e308, 5E-3), strings in PyYAML's 1.1
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
 class _Limit(Exception):

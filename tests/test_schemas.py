@@ -1,0 +1,224 @@
+"""Strict inputs: one schema per file kind, unknown keys with suggestions, physical ranges, URDF checks."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from strict_helpers import run_main
+
+import mag
+from mag import schemas
+from mag._yaml import load_yaml_mapping
+from mag.exceptions import InputFileError, MagError, ModelError
+from mag.robot import RobotOptions, load_robot
+
+RECT = ROOT / "objects" / "rectangle.yaml"
+TASK = ROOT / "tasks" / "paper_line.yaml"
+URDF = ROOT / "robots" / "planar_3r.urdf"
+
+
+def _edited(tmp_path, src, old, new, name=None):
+    text = src.read_text()
+    assert old in text, old
+    f = tmp_path / (name or src.name)
+    f.write_text(text.replace(old, new, 1))
+    return f
+
+
+def test_misspelled_task_key_is_an_error_with_a_suggestion(tmp_path):
+    """`rpy:` instead of `rpy_deg:` used to be ignored (the 10 deg turn silently lost)."""
+    f = _edited(tmp_path, TASK, "rpy_deg: [0.0, 0.0, 10.0]  # roll", "rpy: [0.0, 0.0, 10.0]  # roll")
+    r = run_main("evaluate", "--object", str(RECT), "--task", str(f))
+    assert r.code == 1
+    assert r.error_line() == (f"error: {f}: start: unknown key 'rpy'; did you mean 'rpy_deg'? "
+                              "(expected one of: position, quaternion, rpy_deg)")
+
+
+def test_misspelled_object_key(tmp_path):
+    f = _edited(tmp_path, RECT, "inertia:", "inertiaa:")
+    with pytest.raises(InputFileError, match="unknown key 'inertiaa'; did you mean 'inertia'"):
+        mag.load_object(f)
+
+
+@pytest.mark.parametrize("src,old,new,needle", [
+    (RECT, "mass: 22.27", "mass: 1e308", "mass: got 1e+308; expected a number <= 10000"),
+    (RECT, "mass: 22.27", "mass: .nan", "mass: got nan; expected a finite number"),
+    (RECT, "mass: 22.27", "mass: true", "mass: got True; expected a number"),
+    (RECT, "mass: 22.27", "mass: '22.27'", "mass: got '22.27'; expected a number"),
+    (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]",
+     "[0, 0], [4, 0], [4, 2], [1, -1], [0, 2]", "outline: edges 0 and 2 intersect; expected a simple (non-self-intersecting) polygon"),
+    (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]", "[0, 0], [1, 0], [2, 0]",
+     "expected a simple polygon with a positive area"),
+    (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]",
+     "[-500, -0.25], [500, -0.25], [500, 0.25], [-500, 0.25]", "outline[0][0]: got -500; expected a number >= -10"),
+    (TASK, "duration: 2.0", "duration: 1e-300", "duration: got 1e-300; expected a number >= 0.001"),
+    (TASK, "samples: 101", "samples: 10000000", "samples: got 10000000; expected a number <= 100000"),
+    (TASK, "samples: 101", "samples: 5.5", "samples: got 5.5; expected an integer"),
+    (TASK, "gravity: [0.0, -9.81, 0.0]", "gravity: [0.0, .inf, 0.0]", "gravity[1]: got inf; expected a finite"),
+    (TASK, "rpy_deg: [0.0, 0.0, 10.0]  # roll-pitch-yaw of the object frame [deg]",
+     "rpy_deg: [0.0, 0.0, 10.0]\n  quaternion: [0, 0, 0, 1]",
+     "both rpy_deg and quaternion given"),
+])
+def test_ranges_and_shapes(tmp_path, src, old, new, needle):
+    f = _edited(tmp_path, src, old, new)
+    with pytest.raises(InputFileError) as info:
+        (mag.load_object if src == RECT else mag.load_task)(f)
+    assert needle in str(info.value) and str(info.value).startswith(str(f))
+
+
+def test_bundled_files_pass_their_schemas():
+    for f in sorted((ROOT / "objects").glob("*.yaml")):
+        mag.load_object(f)
+    for f in sorted((ROOT / "tasks").glob("*.yaml")):
+        mag.load_task(f)
+    for f in sorted((ROOT / "scenes").glob("*.yaml")):
+        schemas.validate("scene", load_yaml_mapping(f), f)
+
+
+def test_segments_cross_against_hand_checked_polygons():
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
+    l_shape = np.array([[0, 0], [1.5, 0], [1.5, 0.3], [0.3, 0.3], [0.3, 0.9], [0, 0.9]])
+    bowtie = np.array([[0, 0], [1, 1], [1, 0], [0, 1]], dtype=float)  # edges 0 and 2 cross at (0.5, 0.5)
+    touching = np.array([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2]], dtype=float)  # vertex 3 lies on edge 0
+    assert schemas.segments_cross(square) is None
+    assert schemas.segments_cross(l_shape) is None
+    assert schemas.segments_cross(bowtie) == (0, 2)
+    assert schemas.segments_cross(touching) == (0, 2)
+
+
+@pytest.mark.parametrize("body,needle", [
+    ("max_tuples: 0\n", "max_tuples: got 0; expected a number >= 1"),
+    ("max_tuples: -5\n", "max_tuples: got -5; expected a number >= 1"),
+    ("lc: 0\n", "lc: got 0; expected a number > 0"),
+    ("min_distance: -1\n", "min_distance: got -1; expected a number >= 0"),
+    ("candidates: {pitch: -1}\n", "candidates.pitch: got -1; expected a number >= 0.001"),
+    ("candidates: {pich: 0.1}\n", "candidates: unknown key 'pich'; did you mean 'pitch'?"),
+    ("weights: [0.5, 0.5, x]\n", "weights[2]: got 'x'; expected a number"),
+])
+def test_bad_scene_values_name_the_file(tmp_path, body, needle):
+    for name in ("objects", "tasks", "robots"):
+        shutil.copytree(ROOT / name, tmp_path / name)
+    (tmp_path / "scenes").mkdir()
+    f = tmp_path / "scenes" / "s.yaml"
+    text = (ROOT / "scenes" / "two_3r_bar.yaml").read_text()
+    text = text.replace("candidates: {pitch: 0.1}", "").replace("weights: default", "")
+    f.write_text(text + body)
+    with pytest.raises(InputFileError) as info:
+        mag.load_scene(f)
+    assert str(info.value).startswith(str(f)) and needle in str(info.value)
+
+
+def test_sidecar_unknown_key_suggests(tmp_path):
+    shutil.copy(URDF, tmp_path / "arm.urdf")
+    (tmp_path / "arm.yaml").write_text((ROOT / "robots" / "planar_3r.yaml").read_text().replace("ee_frame:", "ee_fram:"))
+    with pytest.raises(InputFileError, match="unknown key 'ee_fram'; did you mean 'ee_frame'"):
+        load_robot(tmp_path / "arm.urdf")
+
+
+def test_candidates_csv_rows_numbered_as_in_the_file_and_ranges(tmp_path):
+    f = tmp_path / "c.csv"
+    f.write_text("rx,ry\n0.1,0.0\n\n\n0.2,nan\n")
+    with pytest.raises(InputFileError, match=r"line 5: got \['0.2', 'nan'\]; expected finite numbers"):
+        mag.read_candidates_csv(f)
+    f.write_text("rx,ry\n0.1,0.0\n50,0\n")
+    with pytest.raises(InputFileError, match="line 3, column rx: got 50.0; expected a number <= 10"):
+        mag.read_candidates_csv(f)
+
+
+def test_non_utf8_inputs_are_one_line_errors(tmp_path):
+    f = tmp_path / "c.csv"
+    f.write_bytes("rx,ry\n0.1,0.0\n0.2,0.\xe9\n".encode("latin-1"))
+    r = run_main("evaluate", "--object", str(RECT), "--candidates", str(f))
+    assert r.code == 1 and "not UTF-8 text" in r.error_line()
+    g = tmp_path / "o.yaml"
+    g.write_bytes(RECT.read_bytes().replace(b"rectangle", "r\xe9ctangle".encode("latin-1")))
+    r = run_main("evaluate", "--object", str(g))
+    assert r.code == 1 and "not UTF-8 text" in r.error_line()
+
+
+def test_yaml_alias_bomb_is_refused_quickly(tmp_path):
+    lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for prev, cur in zip("abcdefgh", "bcdefghi"):
+        lines.append(f"{cur}: &{cur} [" + ",".join([f"*{prev}"] * 9) + "]")
+    f = tmp_path / "bomb.yaml"
+    f.write_text("\n".join(lines) + "\n")
+    t0 = time.perf_counter()
+    with pytest.raises(InputFileError, match="more than 1000000 nodes once aliases are expanded"):
+        mag.load_object(f)
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_yaml_duplicate_keys_are_refused(tmp_path):
+    f = _edited(tmp_path, RECT, "mass: 22.27", "mass: 22.27\nmass: 2.0")
+    with pytest.raises(InputFileError, match="duplicate key 'mass'"):
+        mag.load_object(f)
+
+
+def _urdf(tmp_path, old, new):
+    text = URDF.read_text()
+    assert old in text
+    f = tmp_path / "arm.urdf"
+    f.write_text(text.replace(old, new, 1))
+    return f
+
+
+def test_zero_joint_axis_is_a_model_error(tmp_path):
+    f = _urdf(tmp_path, '<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>')
+    with pytest.raises(ModelError, match="joint 'joint1': axis '0 0 0'; expected three finite numbers, not all zero"):
+        load_robot(f)
+
+
+def test_inverted_joint_limits_are_a_model_error(tmp_path):
+    f = _urdf(tmp_path, 'lower="-6.283185307179586" upper="6.283185307179586"', 'lower="1.0" upper="-1.0"')
+    r = run_main("evaluate", "--robot", str(f), "--object", str(RECT))
+    assert r.code == 1
+    assert "joint 'joint1': limits lower=1 > upper=-1; expected lower <= upper" in r.error_line()
+
+
+def test_urdfdom_messages_do_not_reach_stderr(tmp_path, capfd):
+    """A URDF that parses as XML but that urdfdom rejects: its C++ 'Error:' lines are folded into one line."""
+    f = _urdf(tmp_path, '<parent link="link1"/>', '<parent link="no_such_link"/>')
+    with pytest.raises(MagError) as info:
+        load_robot(f)
+    captured = capfd.readouterr()
+    assert captured.err == "" and captured.out == ""
+    assert "Pinocchio cannot build a model" in str(info.value)
+
+
+def test_locked_joint_reduces_the_sidecar_armature():
+    """`--lock joint1=0.5` on the paper arm: the sidecar's 3 armature values follow the 2 joints kept."""
+    robot = load_robot(URDF, RobotOptions(locked_joints={"joint1": 0.5}))
+    assert robot.nv == 2 and robot.joint_names == ["joint2", "joint3"]
+    np.testing.assert_array_equal(robot.model.armature, [2.0, 2.0])
+    r = run_main("evaluate", "--lock", "joint1=0.5", "--object", str(RECT))
+    assert r.code == 1 and "planar_3r has 2 joints" in r.error_line()  # a real reason, not the armature
+
+
+def test_task_waypoints_and_trajectory_shapes():
+    base = {"samples": 5, "gravity": [0, 0, -9.81]}
+    ok = schemas.validate("task", {**base, "waypoints": [{"t": 0, "position": [0, 0, 0]},
+                                                         {"t": 1, "position": [0.1, 0, 0], "rpy_deg": [0, 0, 5]}]}, "t")
+    assert len(ok.waypoints) == 2
+    schemas.validate("task", {**base, "trajectory": "path.csv"}, "t")
+    with pytest.raises(InputFileError, match="waypoint times"):
+        schemas.validate("task", {**base, "waypoints": [{"t": 1, "position": [0, 0, 0]},
+                                                        {"t": 1, "position": [0, 0, 0]}]}, "t")
+    with pytest.raises(InputFileError, match="expected one path"):
+        schemas.validate("task", {**base, "trajectory": "p.csv", "waypoints": [{"t": 0, "position": [0, 0, 0]},
+                                                                              {"t": 1, "position": [0, 0, 0]}]}, "t")
+
+
+def test_json_schema_files_are_up_to_date():
+    for kind, js in schemas.json_schemas().items():
+        f = ROOT / "docs" / "schemas" / f"{kind}.schema.json"
+        assert json.loads(f.read_text()) == js, f"{f} is stale: run python -m mag.schemas"
+
+
+def test_readme_reference_tables_are_up_to_date():
+    text = (ROOT / "README.md").read_text()
+    assert schemas.render_readme(text) == text, "README schema tables are stale: run python -m mag.schemas"
