@@ -151,6 +151,10 @@ def regular_target(path: str | Path) -> Path:
     regular file (or does not exist yet) in an existing, writable directory."""
     path = Path(path)
     target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    for p in (os.path.abspath(path), os.path.realpath(path)):
+        if p.startswith(("/dev/", "/proc/")) or p in ("/dev", "/proc"):
+            raise UsageError(f"is a device or process file ({p}); expected a regular file path (or - for standard "
+                             "output)", source=path)
     try:
         st = os.stat(target)
     except FileNotFoundError:

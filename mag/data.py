@@ -31,10 +31,15 @@ def resolve(path: str | Path) -> Path:
 
         raise UsageError(f"got {type(path).__name__} {str(path)[:60]!r}; expected a file path", field="path")
     p = Path(path)
-    if p.exists() or p.is_absolute():
-        return p
-    candidate = data_root() / p
-    return candidate if candidate.exists() else p
+    try:
+        if p.exists() or p.is_absolute():
+            return p
+        candidate = data_root() / p
+        return candidate if candidate.exists() else p
+    except OSError as exc:  # e.g. a directory on the way that cannot be searched
+        from mag.exceptions import InputFileError
+
+        raise InputFileError(f"cannot access: {exc.strerror}; expected a readable file", source=p) from None
 
 
 def paper_object(name: str) -> Path:

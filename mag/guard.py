@@ -135,6 +135,11 @@ def run(app: Any, argv: list[str] | None = None) -> None:
         code = 1
     except BrokenPipeError:
         code = 1
+    except OSError as exc:  # an input that cannot be read, found late
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"error: {where}{exc.strerror or exc}; expected a readable input and a writable output",
+              file=sys.stderr)
+        code = 1
     except Exception as exc:  # last resort: one line, never a traceback
         print(f"error: internal error ({type(exc).__name__}: {_one_line(str(exc))[:300]}); please report it",
               file=sys.stderr)

@@ -1,0 +1,220 @@
+"""Safe outputs: regular files only, atomic, umask permissions, all-or-nothing, clean on errors and signals."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import resource
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import ROOT
+from strict_helpers import run_main
+
+RECT = str(ROOT / "objects" / "rectangle.yaml")
+BAR = str(ROOT / "objects" / "bar.yaml")
+TASK = ROOT / "tasks" / "paper_line.yaml"
+
+
+@pytest.fixture()
+def fast_task(tmp_path):
+    """The paper task with 11 samples (same path, faster)."""
+    f = tmp_path / "fast.yaml"
+    f.write_text(TASK.read_text().replace("samples: 101", "samples: 11"))
+    return str(f)
+
+
+@pytest.fixture()
+def few(tmp_path):
+    """Three candidates on the rectangle."""
+    f = tmp_path / "few.csv"
+    f.write_text("rx,ry\n0.0,0.0\n0.3,0.1\n-0.3,-0.1\n")
+    return str(f)
+
+
+def _listing(d):
+    return sorted(p.name for p in d.iterdir())
+
+
+def test_out_symlink_writes_the_file_it_names(tmp_path, fast_task, few):
+    target = tmp_path / "real.csv"
+    target.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(link))
+    assert r.code == 0, r.err
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_text().startswith("id,rx,ry,rz,branch")
+
+
+def test_out_fifo_is_a_usage_error_before_any_work(tmp_path, fast_task, few):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(fifo))
+    assert r.code == 2
+    assert r.error_line() == f"error: {fifo}: is a FIFO; expected a regular file path (or - for standard output)"
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and r.out == ""  # untouched, nothing computed or printed
+
+
+@pytest.mark.parametrize("device", ["/dev/full", "/dev/null", "/dev/stdout"])
+def test_out_device_is_refused(device, fast_task, few):
+    if not os.path.exists(device):
+        pytest.skip(f"{device} absent")
+    before = os.stat(device, follow_symlinks=True).st_mode
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", device)
+    assert r.code == 2 and "expected a regular file path" in r.error_line()
+    assert os.stat(device).st_mode == before
+
+
+@pytest.mark.parametrize("make,needle", [
+    (lambda d: str(d), "is a directory"),
+    (lambda d: str(d / "missing" / "x.csv"), "does not exist"),
+    (lambda d: (d / "file").write_text("x") and str(d / "file" / "x.csv"), "is not a directory"),
+])
+def test_out_bad_places(tmp_path, fast_task, few, make, needle):
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", make(tmp_path))
+    assert r.code == 2 and needle in r.error_line()
+
+
+def test_out_equal_to_an_input_or_another_output(tmp_path, fast_task, few):
+    obj = tmp_path / "o.yaml"
+    shutil.copy(RECT, obj)
+    before = obj.read_bytes()
+    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out", str(obj))
+    assert r.code == 2 and "is the input file" in r.error_line() and obj.read_bytes() == before
+    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out",
+                 str(tmp_path / "a.csv"), "--trace", str(tmp_path / "." / "a.csv"))
+    assert r.code == 2 and "also written by --out" in r.error_line()
+    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out", few)
+    assert r.code == 2 and "is the input file" in r.error_line()
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
+def test_outputs_get_the_umask_permissions(tmp_path, fast_task, few, mask):
+    old = os.umask(mask)
+    try:
+        r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out",
+                     str(tmp_path / "r.csv"), "--trace", str(tmp_path / "t.csv"))
+    finally:
+        os.umask(old)
+    assert r.code == 0, r.err
+    for name in ("r.csv", "t.csv"):
+        assert stat.S_IMODE(os.stat(tmp_path / name).st_mode) == 0o666 & ~mask
+
+
+def test_all_outputs_or_none(tmp_path, fast_task, few):
+    """The second object cannot be carried (every pair saturates): no CSV of the first one either."""
+    heavy = tmp_path / "heavy.yaml"
+    heavy.write_text(open(RECT).read().replace("mass: 22.27", "mass: 9000.0").replace("name: rectangle", "name: heavy"))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "r_rectangle.csv").write_text("previous\n")
+    r = run_main("evaluate", "--object", RECT, "--object", str(heavy), "--task", fast_task, "--candidates", few,
+                 "--reject-saturated", "--out", str(out / "r.csv"), "--trace", str(out / "t.csv"))
+    assert r.code == 1 and "no (candidate, branch) pair is feasible" in r.error_line()
+    assert _listing(out) == ["r_rectangle.csv"] and (out / "r_rectangle.csv").read_text() == "previous\n"
+
+
+def test_dash_is_standard_output(tmp_path, fast_task, few):
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", "-")
+    assert r.code == 0, r.err
+    rows = list(csv.DictReader(io.StringIO(r.out)))
+    assert len(rows) == 6 and rows[0]["id"] == "1"  # 3 candidates x 2 branches; the ranking went to stderr
+    assert "rank" in r.err
+    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", "-",
+                 "--trace", "-")
+    assert r.code == 2 and "standard output is already written by --out" in r.error_line()
+
+
+def test_paper_out_existing_file_is_a_usage_error(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    r = run_main("paper", "--out", str(f))
+    assert r.code == 2 and "exists and is not a directory" in r.error_line()
+
+
+def _cli(*args, **kw):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "mag.cli", *args], capture_output=True, text=True, env=env,
+                          cwd=kw.pop("cwd", None), **kw)
+
+
+def test_read_only_directory_as_an_unprivileged_user(tmp_path, fast_task, few):
+    """As `nobody` (via setpriv) a read-only directory is a one-line usage error; as root, EACCES cannot happen."""
+    setpriv = shutil.which("setpriv")
+    if os.geteuid() != 0 or setpriv is None:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+        r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out",
+                     str(ro / "x.csv"))
+        ro.chmod(0o755)
+        if os.geteuid() == 0:
+            pytest.skip("root without setpriv: permissions are not enforced")
+        assert r.code == 2 and "permission denied" in r.error_line()
+        return
+    import tempfile
+
+    base = Path(tempfile.mkdtemp(prefix="mag-ro-"))  # pytest's tmp_path is under a 0700 directory
+    os.chmod(base, 0o755)
+    for f in (fast_task, few):
+        shutil.copy(f, base)
+    ro = base / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    cmd = [setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups", sys.executable, "-m", "mag.cli",
+           "evaluate", "--object", RECT, "--task", str(base / "fast.yaml"), "--candidates", str(base / "few.csv"),
+           "--out", str(ro / "x.csv")]
+    probe = subprocess.run([setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups", sys.executable, "-c",
+                            "import mag"], capture_output=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    if probe.returncode != 0:
+        pytest.skip(f"nobody cannot import mag here: {probe.stderr.decode()[-200:]}")
+    r = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd="/")
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert lines == [f"error: {ro / 'x.csv'}: directory {str(ro)!r}: permission denied; expected a writable "
+                     "directory"]
+    assert _listing(ro) == []
+    ro.chmod(0o755)
+    shutil.rmtree(base)
+
+
+def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, fast_task, few):
+    """A real write failure (RLIMIT_FSIZE: EFBIG after 2 kB) while writing the trace."""
+    out = tmp_path / "o"
+    out.mkdir()
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))
+
+    r = _cli("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(out / "r.csv"),
+             "--trace", str(out / "t.csv"), preexec_fn=limit)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 1 and len(lines) == 1 and "file too large" in lines[0], r.stderr
+    assert _listing(out) == []
+
+
+@pytest.mark.parametrize("sig,code,message", [(signal.SIGINT, 130, "interrupted"),
+                                              (signal.SIGTERM, 143, "interrupted (signal 15)")])
+def test_signals_leave_nothing_behind(tmp_path, sig, code, message):
+    out = tmp_path / "o"
+    out.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "mag.cli", "evaluate", "--quiet", "--out", str(out / "r.csv"),
+                          "--trace", str(out / "t.csv")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         text=True, env=env)
+    time.sleep(1.2)  # imports done, evaluating the paper case (several seconds with traces)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    if p.returncode == 0:
+        pytest.skip("the run finished before the signal")
+    assert p.returncode == code and err.strip().splitlines()[-1] == message and "Traceback" not in err
+    assert _listing(out) == []
