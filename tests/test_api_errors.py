@@ -1,0 +1,178 @@
+"""One error family: bad API calls raise MagError subclasses naming the argument; budgets stop early."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from strict_helpers import run_main
+
+import mag
+from mag import budget
+from mag.candidates import Candidate, grid_candidates
+from mag.coop import evaluate_scene
+from mag.exceptions import BudgetError, InputFileError, MagError, UsageError
+from mag.objects import GraspObject
+
+RECT = ROOT / "objects" / "rectangle.yaml"
+
+
+@pytest.fixture(scope="module")
+def fast_task(paper_task):
+    return dataclasses.replace(paper_task, samples=11)
+
+
+@pytest.mark.parametrize("kwargs,cls,needle", [
+    ({"gravity": np.array([0.0, np.nan, 0.0])}, InputFileError, "gravity: got [ 0. nan  0.]; expected 3 finite"),
+    ({"gravity": np.zeros(2)}, InputFileError, "gravity: got"),
+    ({"p0": [0.0, "x", 0.0]}, InputFileError, "p0: got"),
+    ({"samples": 2.5}, InputFileError, "samples: got 2.5; expected an integer >= 2"),
+    ({"duration": "2"}, InputFileError, "duration: got '2'"),
+    ({"R0": np.zeros((3, 3))}, InputFileError, "R0: expected a rotation matrix"),
+])
+def test_bad_task_values(paper_task, kwargs, cls, needle):
+    with pytest.raises(cls) as info:
+        dataclasses.replace(paper_task, **kwargs)
+    assert needle in str(info.value)
+
+
+def test_nan_gravity_no_longer_gives_feasible_pairs(paper_task):
+    with pytest.raises(MagError, match="gravity"):
+        mag.Task(**{f.name: getattr(paper_task, f.name) for f in dataclasses.fields(paper_task)
+                    if f.name != "gravity"}, gravity=np.array([np.nan, 0.0, 0.0]))
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"r_p": np.zeros(3), "R_g": np.zeros((3, 3))}, "candidate 1: R_g: expected a rotation matrix"),
+    ({"r_p": np.zeros(3), "R_g": -np.eye(3)}, "R_g: expected a rotation matrix"),
+    ({"r_p": np.array([0.0, np.inf, 0.0])}, "r_p: got"),
+    ({"r_p": np.zeros(2)}, "expected 3 finite numbers in m"),
+    ({"r_p": "abc"}, "expected numbers"),
+])
+def test_bad_candidates(kwargs, needle):
+    with pytest.raises(UsageError) as info:
+        Candidate(id=1, **kwargs)
+    assert needle in str(info.value)
+
+
+@pytest.mark.parametrize("call,needle", [
+    (lambda a, o, t: mag.evaluate(5, o, t), "robot: got int"),
+    (lambda a, o, t: mag.evaluate(a, None, t), "obj: got NoneType"),
+    (lambda a, o, t: mag.evaluate(a, o, [1, 2]), "task: got list"),
+    (lambda a, o, t: mag.evaluate(a, o, t, candidates=[1, 2]), "candidates[0]: got int; expected a Candidate"),
+    (lambda a, o, t: mag.evaluate(a, o, t, candidates=7), "candidates: got int"),
+    (lambda a, o, t: mag.evaluate(a, o, t, weights=("a", "b", "c")), "weights: got"),
+    (lambda a, o, t: mag.evaluate(a, o, t, weights=5), "weights: got int"),
+    (lambda a, o, t: mag.evaluate(a, o, t, weights=[0.5, 0.5, True]), "weights: got"),
+    (lambda a, o, t: mag.evaluate(a, o, t, lc=None), "lc: got None"),
+    (lambda a, o, t: mag.evaluate(a, o, t, lc=[1.0]), "lc: got [1.0]"),
+    (lambda a, o, t: mag.load_object(123), "path: got int"),
+    (lambda a, o, t: mag.load_task(None), "path: got NoneType"),
+])
+def test_bad_api_calls_are_usage_errors(arm, objects, fast_task, call, needle):
+    with pytest.raises(UsageError) as info:
+        call(arm, objects["rectangle"], fast_task)
+    assert needle in str(info.value)
+
+
+@pytest.fixture(scope="module")
+def small_scene():
+    sc = mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml")
+    task = dataclasses.replace(sc.task, samples=5)
+    return dataclasses.replace(sc, task=task, candidates=sc.candidates[::20])
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"min_distance": -1.0}, "min_distance: got -1.0; expected a distance >= 0"),
+    ({"min_distance": float("nan")}, "min_distance: got nan"),
+    ({"max_tuples": 0}, "max_tuples: got 0; expected a positive number"),
+    ({"max_tuples": -5}, "max_tuples: got -5"),
+    ({"load_sharing": "both"}, "load_sharing: got 'both'; expected equal or min-norm"),
+])
+def test_bad_scene_arguments(small_scene, kwargs, needle):
+    with pytest.raises(UsageError) as info:
+        evaluate_scene(small_scene, **kwargs)
+    assert needle in str(info.value)
+
+
+def test_scene_lc_zero_is_an_error_not_a_traceback(small_scene):
+    with pytest.raises(UsageError, match="lc: got 0"):
+        evaluate_scene(dataclasses.replace(small_scene, lc=0))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("--top", "-5"), "--top: got -5"),
+    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--min-distance", "-1"), "min_distance: got -1.0"),
+    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--max-tuples", "0"), "max_tuples: got 0"),
+    (("--max-memory", "lots"), "--max-memory: got 'lots'"),
+])
+def test_cli_bad_values_exit_2(args, needle):
+    r = run_main("evaluate", *args)
+    assert r.code == 2 and needle in r.error_line()
+
+
+def test_click_usage_errors_are_one_line():
+    r = run_main("evaluate", "--bogus")
+    assert r.code == 2 and r.error_line().startswith("error: No such option: --bogus")
+    r = run_main("evaluate", "--top", "many")
+    assert r.code == 2 and "--top" in r.error_line()
+
+
+# ---------------------------------------------------------------------------------------------- budgets
+def test_parse_size():
+    assert budget.parse_size("2G") == 2 * 2**30
+    assert budget.parse_size("500M") == 500 * 2**20
+    assert budget.parse_size("1.5GiB") == int(1.5 * 2**30)
+    for bad in ("0", "-1G", "lots", "5X", "100"):
+        with pytest.raises(UsageError, match="--max-memory"):
+            budget.parse_size(bad)
+
+
+def test_default_budget_is_a_fraction_of_the_machine():
+    assert budget.max_memory() == int(budget.DEFAULT_FRACTION * budget.machine_memory())
+    with budget.memory_limit("64M") as limit:
+        assert limit == budget.max_memory() == 64 * 2**20
+    assert budget.max_memory() == int(budget.DEFAULT_FRACTION * budget.machine_memory())
+
+
+def test_huge_sample_count_stops_before_computing(arm, objects, fast_task):
+    """10 million samples (19 GiB of series before): refused in well under a second, naming the knob."""
+    big = dataclasses.replace(fast_task, samples=10_000_000)
+    t0 = time.perf_counter()
+    with budget.memory_limit("4G"), pytest.raises(BudgetError, match="--max-memory") as info:
+        mag.evaluate(arm, objects["rectangle"], big)
+    assert time.perf_counter() - t0 < 1.0
+    assert "10000000 samples" in str(info.value)
+
+
+def test_estimate_matches_the_arrays_it_bounds(arm, objects, fast_task):
+    """The pair-series estimate is an upper bound of the arrays of an actual evaluation (but not wildly so)."""
+    ev = mag.evaluate(arm, objects["rectangle"], fast_task)
+    actual = sum(np.asarray(getattr(ev, k)).nbytes for k in ("q", "qd", "qdd", "tau", "CN", "Dm", "P"))
+    n_cand = len(set(ev.ids.tolist()))
+    est = budget.pair_series_bytes(n_cand, 2, len(ev.t), arm.nq, arm.nv)
+    assert actual < est < 20 * actual
+
+
+def test_large_outline_grid_is_refused_before_allocating():
+    """A 1000 m outline at 0.1 m pitch (10^8 points, 6.6 GB before) is a budget error."""
+    obj = GraspObject(name="huge", mass=1.0, inertia=np.eye(3),
+                      outline=np.array([[-500.0, -500.0], [500.0, -500.0], [500.0, 500.0], [-500.0, 500.0]]))
+    with budget.memory_limit("1G"), pytest.raises(BudgetError, match="10001 x 10001 candidates"):
+        grid_candidates(obj, 0.1)
+
+
+def test_cli_max_memory_names_the_knob():
+    r = run_main("evaluate", "--object", str(RECT), "--max-memory", "1M")
+    assert r.code == 1
+    assert "more than the memory budget 1.0 MiB; expected a smaller problem or a larger --max-memory" \
+        in r.error_line()
+
+
+def test_scene_tuples_are_budgeted(small_scene):
+    sc = dataclasses.replace(small_scene, candidates=mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml").candidates)
+    with budget.memory_limit("4M"), pytest.raises(BudgetError, match=r"210 x 210 = 4.41e\+04 tuples .*--max-memory"):
+        evaluate_scene(sc)  # each arm's series fits in 4 MiB, the 44 100 tuples do not
