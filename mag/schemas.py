@@ -520,7 +520,7 @@ def validate(kind: str, data: Any, source: str | Path | None, prefix: str = "", 
     schema = SCHEMAS[kind]
     if isinstance(schema, dict):  # objects: one schema per shape
         shape = data.get("shape", "polygon") if isinstance(data, dict) else None
-        if shape not in schema:
+        if not isinstance(shape, str) or shape not in schema:
             raise InputFileError(f"got {_short(shape)}; expected one of {', '.join(schema)}", source=source,
                                  field="shape")
         schema = schema[shape]
