@@ -99,7 +99,7 @@ def load_yaml_mapping(path: Path) -> dict[str, Any]:
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" (line {line + 1})" if line is not None else ""
         raise InputFileError(f"malformed YAML{where}: {getattr(exc, 'problem', exc)}", source=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise InputFileError(f"cannot read: {exc}", source=path) from None
     if not isinstance(data, dict):
         raise InputFileError("expected a YAML mapping at the top level", source=path)

@@ -127,7 +127,8 @@ def segments_cross(outline: np.ndarray) -> tuple[int, int] | None:
     a, b = outline, np.roll(outline, -1, axis=0)
 
     def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
 
     for i in range(n):
         j = np.arange(i + 1, n)
@@ -280,7 +281,7 @@ class TaskSchema(Strict):
             raise ValueError("end given with waypoints or trajectory; expected start/end only for a line")
         if self.waypoints is not None:
             ts = [w.t for w in self.waypoints]
-            if any(b <= a for a, b in zip(ts, ts[1:])):
+            if any(b <= a for a, b in zip(ts, ts[1:], strict=False)):
                 raise ValueError(f"waypoint times {ts}; expected strictly increasing times [s]")
         return self
 

@@ -115,7 +115,8 @@ class Task:
                 R = np.asarray(getattr(self, name), dtype=float)
             except (TypeError, ValueError):
                 R = np.zeros(1)
-            if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) \
+                    or np.linalg.det(R) < 0:
                 raise InputFileError("expected a rotation matrix", source=where, field=name)
         if self.space is TaskSpace.PLANAR:
             for name, p in (("start.position", self.p0), ("end.position", self.p1)):

@@ -51,7 +51,8 @@ def test_misspelled_object_key(tmp_path):
     (RECT, "mass: 22.27", "mass: true", "mass: got True; expected a number"),
     (RECT, "mass: 22.27", "mass: '22.27'", "mass: got '22.27'; expected a number"),
     (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]",
-     "[0, 0], [4, 0], [4, 2], [1, -1], [0, 2]", "outline: edges 0 and 2 intersect; expected a simple (non-self-intersecting) polygon"),
+     "[0, 0], [4, 0], [4, 2], [1, -1], [0, 2]",
+     "outline: edges 0 and 2 intersect; expected a simple (non-self-intersecting) polygon"),
     (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]", "[0, 0], [1, 0], [2, 0]",
      "expected a simple polygon with a positive area"),
     (RECT, "[-0.625, -0.25], [0.625, -0.25], [0.625, 0.25], [-0.625, 0.25]",
@@ -115,7 +116,8 @@ def test_bad_scene_values_name_the_file(tmp_path, body, needle):
 
 def test_sidecar_unknown_key_suggests(tmp_path):
     shutil.copy(URDF, tmp_path / "arm.urdf")
-    (tmp_path / "arm.yaml").write_text((ROOT / "robots" / "planar_3r.yaml").read_text().replace("ee_frame:", "ee_fram:"))
+    sidecar = (ROOT / "robots" / "planar_3r.yaml").read_text()
+    (tmp_path / "arm.yaml").write_text(sidecar.replace("ee_frame:", "ee_fram:"))
     with pytest.raises(InputFileError, match="unknown key 'ee_fram'; did you mean 'ee_frame'"):
         load_robot(tmp_path / "arm.urdf")
 
@@ -143,7 +145,7 @@ def test_non_utf8_inputs_are_one_line_errors(tmp_path):
 
 def test_yaml_alias_bomb_is_refused_quickly(tmp_path):
     lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
-    for prev, cur in zip("abcdefgh", "bcdefghi"):
+    for prev, cur in zip("abcdefgh", "bcdefghi", strict=True):
         lines.append(f"{cur}: &{cur} [" + ",".join([f"*{prev}"] * 9) + "]")
     f = tmp_path / "bomb.yaml"
     f.write_text("\n".join(lines) + "\n")
