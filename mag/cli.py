@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any, Optional
@@ -111,7 +112,7 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
         values = ()
-    if len(values) not in sizes:
+    if len(values) not in sizes or not all(math.isfinite(v) for v in values):
         from mag.exceptions import UsageError
 
         raise UsageError(f"got {text!r}; expected {' or '.join(str(n) for n in sizes)} comma-separated numbers "
@@ -136,7 +137,7 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
                 locked[name.strip()] = float(value)
             except ValueError:
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock") from None
-            if not sep:
+            if not sep or not math.isfinite(locked[name.strip()]):
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock")
     return RobotOptions(
         ee_frame=ee_frame,

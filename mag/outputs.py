@@ -29,7 +29,8 @@ def derived(path: Path | None, name: str, several: bool) -> Path | None:
     """``<stem>_<name><suffix>`` when one option writes one file per object; ``-`` stays ``-``."""
     if path is None or not several or str(path) == STDOUT:
         return path
-    return path.with_name(f"{path.stem}_{name}{path.suffix}")
+    safe = "".join("_" if c in "/\\\x00" else c for c in name) or "object"
+    return path.with_name(f"{path.stem}_{safe}{path.suffix}")
 
 
 def check_outputs(outputs: dict[str, Iterable[Path | None]], inputs: Iterable[str | Path | None]) -> bool:

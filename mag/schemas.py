@@ -115,8 +115,12 @@ InertiaValue = Union[InertiaSchema, Annotated[list[Annotated[list[_num(-MAX_INER
                                                Field(min_length=3, max_length=3)]]
 
 
+ObjectName = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^/\\\x00]+$",
+                                  description="object name (no path separators: it names output files)")]
+
+
 class _ObjectCommon(Strict):
-    name: Name | None = None
+    name: ObjectName | None = None
     source: Text | None = None
     note: Text | None = None
 
@@ -315,7 +319,7 @@ class ArmSchema(Strict):
     """One arm of a scene: robot (URDF path or name), base pose, optional tool and grasp rotation."""
 
     name: Name | None = None
-    robot: Name
+    robot: Annotated[str, Field(min_length=1, max_length=4096, description="URDF path or robot name")]
     base: PoseRadSchema | None = None
     tcp: PoseRadSchema | None = None
     ee_frame: Name | None = None

@@ -176,3 +176,20 @@ def test_scene_tuples_are_budgeted(small_scene):
     sc = dataclasses.replace(small_scene, candidates=mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml").candidates)
     with budget.memory_limit("4M"), pytest.raises(BudgetError, match=r"210 x 210 = 4.41e\+04 tuples .*--max-memory"):
         evaluate_scene(sc)  # each arm's series fits in 4 MiB, the 44 100 tuples do not
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("--lock", "joint1=nan"), "--lock: got 'joint1=nan'"),
+    (("--base", "0,0,nan"), "--base: got '0,0,nan'"),
+    (("--armature", "inf"), "--armature: got 'inf'"),
+])
+def test_cli_non_finite_numbers_exit_2(args, needle):
+    r = run_main("evaluate", "--object", str(RECT), *args)
+    assert r.code == 2 and needle in r.error_line()
+
+
+def test_object_name_cannot_escape_the_output_directory(tmp_path):
+    f = tmp_path / "o.yaml"
+    f.write_text(RECT.read_text().replace("name: rectangle", "name: ../../evil"))
+    with pytest.raises(InputFileError, match="name: got '../../evil'; expected string should match pattern"):
+        mag.load_object(f)
