@@ -51,8 +51,12 @@ class GraspObject:
     def __post_init__(self) -> None:
         """Check mass and inertia and make the arrays read-only."""
         where = self.source or self.name
-        if not np.isfinite(self.mass) or self.mass <= 0.0:
-            raise InputFileError(f"got {self.mass!r}; expected a positive mass in kg", source=where, field="mass")
+        from mag.schemas import MAX_MASS
+
+        if isinstance(self.mass, bool) or not isinstance(self.mass, (int, float, np.floating, np.integer)) \
+                or not np.isfinite(self.mass) or not 0.0 < self.mass <= MAX_MASS:
+            raise InputFileError(f"got {self.mass!r}; expected a mass in kg in (0, {MAX_MASS:g}]", source=where,
+                                 field="mass")
         inertia = np.asarray(self.inertia, dtype=float)
         check_inertia(inertia, where, "inertia")
         object.__setattr__(self, "inertia", readonly(inertia))

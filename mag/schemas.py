@@ -421,14 +421,10 @@ def _known_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
 
 
 def _field_name(loc: tuple[Any, ...]) -> str:
+    """``arms[0].base.xyz`` from a cleaned pydantic location."""
     out = ""
     for step in loc:
-        if isinstance(step, int):
-            out += f"[{step}]"
-        elif step in ("function-after", "function-plain") or "[" in str(step) or str(step).startswith(("list", "dict")):
-            continue
-        else:
-            out += f".{step}" if out else str(step)
+        out += f"[{step}]" if isinstance(step, int) else (f".{step}" if out else str(step))
     return out
 
 

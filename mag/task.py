@@ -105,9 +105,11 @@ class Task:
                                  field="duration")
         if not isinstance(self.space, TaskSpace):
             raise InputFileError(f"got {self.space!r}; expected a TaskSpace", source=where, field="space")
-        if not np.isfinite(self.duration) or self.duration <= 0:
-            raise InputFileError(f"got {self.duration!r}; expected a positive duration in s", source=where,
-                                 field="duration")
+        from mag.schemas import MAX_DURATION, MIN_DURATION
+
+        if not np.isfinite(self.duration) or not MIN_DURATION <= self.duration <= MAX_DURATION:
+            raise InputFileError(f"got {self.duration!r}; expected a duration in s in [{MIN_DURATION:g}, "
+                                 f"{MAX_DURATION:g}]", source=where, field="duration")
         if int(self.samples) != self.samples or self.samples < 2:
             raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
         for name in ("R0", "R1"):

@@ -193,3 +193,11 @@ def test_object_name_cannot_escape_the_output_directory(tmp_path):
     f.write_text(RECT.read_text().replace("name: rectangle", "name: ../../evil"))
     with pytest.raises(InputFileError, match="name: got '../../evil'; expected string should match pattern"):
         mag.load_object(f)
+
+
+def test_api_records_have_the_schema_ranges(paper_task, objects):
+    """mass 1e308 or duration 1e-300 gave "feasible" rows with -inf ratios; the records now refuse them."""
+    with pytest.raises(InputFileError, match=r"mass: got 1e\+308; expected a mass in kg in \(0, 10000\]"):
+        dataclasses.replace(objects["rectangle"], mass=1e308)
+    with pytest.raises(InputFileError, match=r"duration: got 1e-300; expected a duration in s in \[0.001, 10000\]"):
+        dataclasses.replace(paper_task, duration=1e-300)
