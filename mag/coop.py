@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +24,7 @@ from mag.indices import grasp_matrix, inverse_condition_number
 from mag.kinematics import ee_trajectories
 from mag.results import RankedResult, _fmt, _fmt_pos
 from mag.scene import LoadSharing, Scene
-from mag.scoring import ZERO, Weights, mag_index, parse_weights, rank_feasible, time_average
+from mag.scoring import ZERO, Weights, mag_index, parse_weights, time_average
 from mag.series import PairSeries, pair_series
 from mag.task import ObjectTrajectory, TaskSpace
 
@@ -163,30 +163,6 @@ def object_wrench(obj_mass: float, inertia: NDArray[np.float64], path: ObjectTra
     return np.hstack([obj_mass * (path.a - gravity), moment])
 
 
-def _enumerate(scene: Scene, series: list[PairSeries], prefilter: bool, min_distance: float,
-               min_norm: bool = False) -> NDArray[np.int64]:
-    """(T, n) pair indices of all ordered tuples with distinct candidates (and the minimum distance)."""
-    from mag import budget
-
-    pools = [np.flatnonzero(s.feasible) if prefilter else np.arange(len(s.branches)) for s in series]
-    total = float(np.prod([float(len(p)) for p in pools]))
-    K = series[0].D.shape[-1] if series and series[0].D.ndim == 2 else 1
-    budget.check(budget.tuple_bytes(int(total), len(series), K, min_norm),
-                 f"{' x '.join(str(len(p)) for p in pools)} = {total:.3g} tuples of (candidate, branch) pairs",
-                 source=scene.source or scene.name)
-    grids = np.meshgrid(*pools, indexing="ij")
-    tuples = np.stack([g.ravel() for g in grids], axis=1).astype(np.int64)
-    cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(len(series))], axis=1)
-    keep = np.ones(len(tuples), dtype=bool)
-    r = np.array([c.r_p for c in scene.candidates])
-    for a in range(len(series)):
-        for b in range(a + 1, len(series)):
-            keep &= cand[:, a] != cand[:, b]
-            if min_distance > 0:
-                keep &= np.linalg.norm(r[cand[:, a]] - r[cand[:, b]], axis=1) >= min_distance
-    return tuples[keep]
-
-
 def _stacked_cn(scene: Scene, cand: NDArray[np.int64], space: TaskSpace, lc: float | str) -> NDArray[np.float64]:
     """CN = sigma_min / sigma_max of [G_hat_1 ... G_hat_n] per tuple of candidate indices (object frame)."""
     r = np.array([c.r_p for c in scene.candidates])
@@ -224,6 +200,163 @@ def _tuple_torques(ev: CoopEvaluation, chosen: NDArray[np.int64]) -> list[NDArra
     if ev.load_sharing is LoadSharing.EQUAL:
         return [s.tau[ev.pair_index[chosen, a]] for a, s in enumerate(ev.series)]
     return _min_norm_torques(ev.series, ev.pair_index[chosen], ev.r_world, ev.wrench, ev.space)
+
+
+# ---------------------------------------------------------------------------------------------- tuples
+TUPLE_CHUNK = 1 << 17
+"""Tuples enumerated and scored per block: the full product of the arms' pairs is never built."""
+
+
+def _tuple_blocks(scene: Scene, series: list[PairSeries], pools: list[NDArray[np.int64]], min_distance: float
+                  ) -> Iterator[NDArray[np.int64]]:
+    """Blocks of (T_b, n) pair indices of the ordered tuples with distinct candidates (and the minimum
+    distance), in the order of ``meshgrid(*pools, indexing="ij")`` (C order over the pools)."""
+    sizes = [len(p) for p in pools]
+    total = int(np.prod([float(s) for s in sizes])) if sizes else 0
+    r = np.array([c.r_p for c in scene.candidates])
+    n = len(series)
+    for start in range(0, total, TUPLE_CHUNK):
+        flat = np.arange(start, min(total, start + TUPLE_CHUNK), dtype=np.int64)
+        idx = np.unravel_index(flat, sizes)
+        tuples = np.stack([pools[a][idx[a]] for a in range(n)], axis=1).astype(np.int64)
+        cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(n)], axis=1)
+        keep = np.ones(len(tuples), dtype=bool)
+        for a in range(n):
+            for b in range(a + 1, n):
+                keep &= cand[:, a] != cand[:, b]
+                if min_distance > 0:
+                    keep &= np.linalg.norm(r[cand[:, a]] - r[cand[:, b]], axis=1) >= min_distance
+        if keep.any():
+            yield tuples[keep]
+
+
+def _feasible_and_reasons(scene: Scene, series: list[PairSeries], tuples: NDArray[np.int64]
+                          ) -> tuple[NDArray[np.bool_], NDArray[np.object_]]:
+    """Per tuple: all arms feasible, else the reason of the first arm that is not."""
+    feasible = np.ones(len(tuples), dtype=bool)
+    reasons = np.full(len(tuples), "", dtype=object)
+    for a in range(len(series) - 1, -1, -1):
+        bad = ~series[a].feasible[tuples[:, a]]
+        feasible &= ~bad
+        for i in np.flatnonzero(bad):
+            reasons[i] = f"arm {a + 1} ({scene.arms[a].name}): {series[a].reasons[tuples[i, a]]}"
+    return feasible, reasons
+
+
+def _powers(series: list[PairSeries], ft: NDArray[np.int64], r_world: NDArray[np.float64],
+            wrench: NDArray[np.float64], space: TaskSpace) -> list[NDArray[np.float64]]:
+    """Per arm (len(ft), K) actuator power of feasible tuples under min-norm load sharing [W]."""
+    K = series[0].qd.shape[1]
+    powers = [np.empty((len(ft), K)) for _ in series]
+    for s0 in range(0, len(ft), CHUNK):
+        block = ft[s0:s0 + CHUNK]
+        taus = _min_norm_torques(tuple(series), block, r_world, wrench, space)
+        for a, tau in enumerate(taus):
+            powers[a][s0:s0 + CHUNK] = np.abs(tau * series[a].qd[block[:, a]]).sum(axis=-1)
+    return powers
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """The tuples kept for the result, with their indices, and the notes."""
+
+    tuples: NDArray[np.int64]
+    cand: NDArray[np.int64]
+    feasible: NDArray[np.bool_]
+    reasons: NDArray[np.object_]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    R: NDArray[np.float64]
+    MAG: NDArray[np.float64]
+    notes: list[str]
+
+
+def _score_tuples(scene: Scene, series: list[PairSeries], prefilter: bool, min_distance: float,
+                  sharing: LoadSharing, cap: int | None, w: Weights, t: NDArray[np.float64],
+                  r_world: NDArray[np.float64], wrench: NDArray[np.float64], where: object) -> _Scored:
+    """Score every ordered tuple in blocks (two passes: the per-arm normalisers, then the indices) and keep
+    all of them, or only the best ``cap`` feasible ones, without building the full product."""
+    from mag import budget
+
+    n, K, space = len(series), len(t), scene.task.space
+    min_norm = sharing is LoadSharing.MIN_NORM
+    pools = [np.flatnonzero(s.feasible) if prefilter else np.arange(len(s.branches)) for s in series]
+    # Pass 1: count the tuples, mark the pairs used by feasible tuples, and (min-norm) each arm's P_max(t).
+    n_valid = n_feasible = 0
+    used = [np.zeros(len(s.branches), dtype=bool) for s in series]
+    P_max = [np.full(K, -np.inf) for _ in series]
+    for tuples in _tuple_blocks(scene, series, pools, min_distance):
+        feasible, _ = _feasible_and_reasons(scene, series, tuples)
+        n_valid += len(tuples)
+        n_feasible += int(feasible.sum())
+        ft = tuples[feasible]
+        for a in range(n):
+            used[a][ft[:, a]] = True
+        if min_norm and len(ft):
+            for a, P in enumerate(_powers(series, ft, r_world, wrench, space)):
+                P_max[a] = np.maximum(P_max[a], P.max(axis=0))
+    if n_valid == 0:
+        raise TaskError("no tuple of distinct candidates satisfies the minimum distance; expected a smaller "
+                        "min_distance", source=where, field="min_distance")
+    if n_feasible == 0:
+        raise TaskError("no feasible tuple; every combination has an arm that cannot follow the task", source=where)
+    capped = cap is not None and cap < n_feasible
+    budget.check(budget.tuple_bytes(cap if capped else n_valid, n, K, False),
+                 f"{cap if capped else n_valid} tuples listed", source=where)
+    dbar, rbar = [], []
+    for a, s in enumerate(series):
+        D_max = s.D[used[a]].max(axis=0)
+        Dz = D_max <= ZERO
+        dbar.append(time_average(np.where(Dz, 0.0, np.nan_to_num(s.D) / np.where(Dz, 1.0, D_max)), t))
+        if not min_norm:
+            Pm = s.P[used[a]].max(axis=0)
+            Pz = Pm <= ZERO
+            rbar.append(time_average(np.where(Pz, 1.0, 1.0 - np.nan_to_num(s.P) / np.where(Pz, 1.0, Pm)), t))
+    # Pass 2: the indices of every tuple; keep all, or merge each block into the best ``cap``.
+    parts: list[tuple] = []
+    offset = 0
+    for tuples in _tuple_blocks(scene, series, pools, min_distance):
+        feasible, reasons = _feasible_and_reasons(scene, series, tuples)
+        cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(n)], axis=1)
+        C = _stacked_cn(scene, cand, space, scene.lc)
+        ft = tuples[feasible]
+        D_terms = np.zeros(len(ft))
+        R_terms = np.zeros(len(ft))
+        for a in range(n):
+            D_terms += dbar[a][ft[:, a]]
+            if not min_norm:
+                R_terms += rbar[a][ft[:, a]]
+        if min_norm and len(ft):
+            for a, P in enumerate(_powers(series, ft, r_world, wrench, space)):
+                Pz = P_max[a] <= ZERO
+                R_terms += time_average(np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max[a])), t)
+        D = np.full(len(tuples), np.nan)
+        R = np.full(len(tuples), np.nan)
+        D[feasible] = D_terms / n
+        R[feasible] = R_terms / n
+        C = np.where(feasible, C, np.nan)
+        MAG = mag_index(C, D, R, w)
+        pos = offset + np.arange(len(tuples))
+        offset += len(tuples)
+        block = (pos, tuples, cand, feasible, reasons, C, D, R, MAG)
+        if capped:
+            block = tuple(x[feasible] for x in block)
+            if parts:
+                block = tuple(np.concatenate([x, y]) for x, y in zip(parts[0], block, strict=True))
+            order = np.lexsort((block[0], -block[8]))[:cap]  # best MAG first, ties by position
+            parts = [tuple(x[order] for x in block)]
+        else:
+            parts.append(block)
+    merged = tuple(np.concatenate([p[k] for p in parts]) for k in range(9))
+    if capped:
+        order = np.argsort(merged[0], kind="stable")  # back to enumeration order
+        merged = tuple(x[order] for x in merged)
+    notes = []
+    if capped:
+        notes.append(f"cap: kept the best {cap} of {n_feasible} feasible tuples "
+                     f"({n_valid - n_feasible} infeasible not listed)")
+    _, tuples, cand, feasible, reasons, C, D, R, MAG = merged
+    return _Scored(tuples, cand, feasible, reasons, C, D, R, MAG, notes)
 
 
 # ---------------------------------------------------------------------------------------------- evaluation
@@ -310,66 +443,11 @@ def evaluate_scene(
         if progress is not None:
             progress(a + 1, n)
 
-    tuples = _enumerate(scene, series, pre, min_d, sharing is LoadSharing.MIN_NORM)
-    if len(tuples) == 0:
-        raise TaskError("no tuple of distinct candidates satisfies the minimum distance; expected a smaller "
-                        "min_distance", source=where, field="min_distance")
-    feasible = np.ones(len(tuples), dtype=bool)
-    reasons = np.full(len(tuples), "", dtype=object)
-    for a in range(n - 1, -1, -1):
-        bad = ~series[a].feasible[tuples[:, a]]
-        feasible &= ~bad
-        for i in np.flatnonzero(bad):
-            reasons[i] = f"arm {a + 1} ({scene.arms[a].name}): {series[a].reasons[tuples[i, a]]}"
-    if not feasible.any():
-        raise TaskError("no feasible tuple; every combination has an arm that cannot follow the task",
-                        source=where)
-    cand = np.stack([series[a].candidate_index[tuples[:, a]] for a in range(n)], axis=1)
-    C = _stacked_cn(scene, cand, space, scene.lc)
-
-    ft = tuples[feasible]
-    D_terms = np.zeros(len(ft))
-    R_terms = np.zeros(len(ft))
-    for a, s in enumerate(series):
-        used = np.unique(ft[:, a])
-        D_max = s.D[used].max(axis=0)
-        Dz = D_max <= ZERO
-        dbar = time_average(np.where(Dz, 0.0, np.nan_to_num(s.D) / np.where(Dz, 1.0, D_max)), path.t)
-        D_terms += dbar[ft[:, a]]
-        if sharing is LoadSharing.EQUAL:
-            P_max = s.P[used].max(axis=0)
-            Pz = P_max <= ZERO
-            rbar = time_average(np.where(Pz, 1.0, 1.0 - np.nan_to_num(s.P) / np.where(Pz, 1.0, P_max)), path.t)
-            R_terms += rbar[ft[:, a]]
     r_world = ee_trajectories(path, scene.candidates).r_world
     wrench = object_wrench(obj.mass, obj.inertia, path, task.gravity)
-    if sharing is LoadSharing.MIN_NORM:
-
-        # Each arm's power depends on the whole tuple: (feasible tuples, K) per arm, computed in chunks
-        # (the torques are the large intermediate), then normalised by its maximum over the tuples.
-        powers = [np.empty((len(ft), K)) for _ in range(n)]
-        for s0 in range(0, len(ft), CHUNK):
-            block = ft[s0:s0 + CHUNK]
-            taus = _min_norm_torques(tuple(series), block, r_world, wrench, space)
-            for a, tau in enumerate(taus):
-                powers[a][s0:s0 + CHUNK] = np.abs(tau * series[a].qd[block[:, a]]).sum(axis=-1)
-        for P in powers:
-            P_max = P.max(axis=0)
-            Pz = P_max <= ZERO
-            R_terms += time_average(np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max)), path.t)
-
-    D = np.full(len(tuples), np.nan)
-    R = np.full(len(tuples), np.nan)
-    D[feasible] = D_terms / n
-    R[feasible] = R_terms / n
-    C = np.where(feasible, C, np.nan)
-    MAG = mag_index(C, D, R, w)
-
-    keep = np.arange(len(tuples))
-    if cap is not None and cap < int(feasible.sum()):
-        keep = np.sort(rank_feasible(feasible, MAG)[:cap])
-        notes.append(f"cap: kept the best {cap} of {int(feasible.sum())} feasible tuples "
-                     f"({len(tuples) - int(feasible.sum())} infeasible not listed)")
+    scored = _score_tuples(scene, series, pre, min_d, sharing, cap, w, path.t, r_world, wrench, where)
+    notes += scored.notes
+    tuples, cand = scored.tuples, scored.cand
     r_p = np.array([c.r_p for c in scene.candidates])
     result = CoopEvaluation(
         scene=scene.name,
@@ -378,13 +456,13 @@ def evaluate_scene(
         lc=scene.lc,
         load_sharing=sharing,
         t=path.t,
-        ids=np.array([[scene.candidates[c].id for c in row] for row in cand[keep]], dtype=np.int64).reshape(-1, n),
-        branches=np.stack([series[a].branches[tuples[keep, a]] for a in range(n)], axis=1),
-        r_p=r_p[cand[keep]],
-        feasible=feasible[keep],
-        reasons=reasons[keep].astype(str),
-        C=C[keep], D=D[keep], R=R[keep], MAG=MAG[keep],
-        pair_index=tuples[keep],
+        ids=np.array([[scene.candidates[c].id for c in row] for row in cand], dtype=np.int64).reshape(-1, n),
+        branches=np.stack([series[a].branches[tuples[:, a]] for a in range(n)], axis=1),
+        r_p=r_p[cand],
+        feasible=scored.feasible,
+        reasons=scored.reasons.astype(str),
+        C=scored.C, D=scored.D, R=scored.R, MAG=scored.MAG,
+        pair_index=tuples,
         series=tuple(series),
         space=space,
         r_world=r_world,
