@@ -50,11 +50,24 @@ class Candidate:
         if r.shape != (3,) or not np.all(np.isfinite(r)):
             raise UsageError(f"got {np.array2string(r.ravel()[:6])} of shape {r.shape}; expected 3 finite numbers in m",
                              field=f"candidate {self.id}: r_p")
-        if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6) \
-                or np.linalg.det(R) < 0:
+        if R.shape != (3, 3) or not _is_rotation(R):
             raise UsageError("expected a rotation matrix (orthonormal, det +1)", field=f"candidate {self.id}: R_g")
         object.__setattr__(self, "r_p", readonly(r))
         object.__setattr__(self, "R_g", readonly(R))
+
+
+_EYE = np.eye(3)
+
+
+def _is_rotation(R: NDArray[np.float64], tol: float = 1e-6) -> bool:
+    """True for a finite orthonormal 3x3 matrix with det +1 (NaN fails every comparison)."""
+    if (R == _EYE).all():
+        return True
+    if not float(np.abs(R.T @ R - _EYE).max()) <= tol:
+        return False
+    det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1]) - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+           + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+    return bool(det > 0)
 
 
 def distance_to_outline(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -226,7 +239,7 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
         InputFileError: missing file, wrong header, non-numeric value or an empty list.
     """
     from mag.budget import check_file_size
-    from mag.schemas import validate
+    from mag.schemas import validate_rows
 
     path = Path(path)
     if not path.is_file():
@@ -248,7 +261,7 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     if header not in HEADERS:
         raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
                              "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
-    out: list[Candidate] = []
+    parsed: list[tuple[int, list[float]]] = []
     for line_no, row in numbered[1:]:
         if len(row) != len(header):
             raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
@@ -258,8 +271,11 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
             raise InputFileError(f"got {row!r}; expected numbers in m", source=path, field=f"line {line_no}") from None
         if not all(math.isfinite(v) for v in vals):
             raise InputFileError(f"got {row!r}; expected finite numbers", source=path, field=f"line {line_no}")
-        validate("candidates", dict(zip(header, vals, strict=True)), path, prefix=f"line {line_no}",
-                 joiner=", column ")
+        parsed.append((line_no, vals))
+    validate_rows("candidates", [dict(zip(header, vals, strict=True)) for _, vals in parsed], path,
+                  [f"line {n}" for n, _ in parsed], joiner=", column ")
+    out: list[Candidate] = []
+    for line_no, vals in parsed:
         r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
         R_g = np.eye(3)
         if len(vals) == 7:

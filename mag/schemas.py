@@ -533,6 +533,28 @@ def validate(kind: str, data: Any, source: str | Path | None, prefix: str = "", 
         raise translate(exc, schema, source, prefix, joiner) from None
 
 
+def validate_rows(kind: str, rows: list[dict[str, Any]], source: str | Path | None, prefixes: list[str],
+                  joiner: str = ".") -> None:
+    """Validate many rows of one kind at once (one pydantic call); the first bad row is reported as by
+    :func:`validate`, with its prefix (``line 12``)."""
+    from pydantic import TypeAdapter
+
+    schema = SCHEMAS[kind]
+    assert not isinstance(schema, dict)
+    adapter = _ADAPTERS.get(kind)
+    if adapter is None:
+        adapter = _ADAPTERS[kind] = TypeAdapter(list[schema])  # type: ignore[valid-type]
+    try:
+        adapter.validate_python(rows)
+    except ValidationError as exc:
+        first = min(int(e["loc"][0]) for e in exc.errors(include_url=False) if e["loc"])
+        validate(kind, rows[first], source, prefixes[first], joiner)
+        raise InputFileError(f"row {first + 1} does not match the {kind} schema", source=source) from None
+
+
+_ADAPTERS: dict[str, Any] = {}
+
+
 # ---------------------------------------------------------------------------------------------- generated docs
 def json_schemas() -> dict[str, dict[str, Any]]:
     """JSON Schema (draft 2020-12, as pydantic writes it) of every kind."""
