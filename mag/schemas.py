@@ -371,13 +371,8 @@ class CandidateRow(Strict):
     roll: Rad | None = None
     pitch: Rad | None = None
     yaw: Rad | None = None
-
-    @model_validator(mode="after")
-    def _orientation(self) -> CandidateRow:
-        q = [self.qx, self.qy, self.qz, self.qw]
-        if all(v is not None for v in q):
-            _unit_quaternion(q)  # type: ignore[arg-type]
-        return self
+    # The unit norm of (qx, qy, qz, qw) is checked by read_candidates_csv (a per-row Python validator here
+    # would triple the time of a 100k-row file).
 
 
 SCHEMAS: dict[str, type[BaseModel] | dict[str, type[Strict]]] = {
