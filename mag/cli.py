@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -12,7 +14,9 @@ import typer
 from rich.console import Console
 from rich.progress import Progress
 
-from mag import __version__, plots
+from mag import __version__, guard
+from mag._atomic import Interrupted
+from mag.budget import parse_size
 from mag.candidates import read_candidates_csv
 from mag.coop import evaluate_scene
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
@@ -21,7 +25,6 @@ from mag.exceptions import MagError, UsageError
 from mag.inspect import inspect_robot
 from mag.objects import load_object
 from mag.pose import parse_pose_option
-from mag.report import write_paper
 from mag.results import Evaluation
 from mag.robot import RobotOptions, load_robot_by_name_or_path
 from mag.robot_library import NAMED_ROBOTS
@@ -106,7 +109,7 @@ class DelayedProgress:
 
 
 def _fail(exc: MagError) -> None:
-    typer.echo(f"error: {exc}", err=True)
+    typer.echo("error: " + " ".join(part.strip() for part in str(exc).splitlines() if part.strip()), err=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -150,7 +153,7 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
         values = ()
-    if len(values) not in sizes:
+    if len(values) not in sizes or not all(math.isfinite(v) for v in values):
         raise UsageError(f"got {text!r}; expected {' or '.join(str(n) for n in sizes)} comma-separated numbers "
                          f"({unit})", field=option)
     return values
@@ -169,7 +172,7 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
                 locked[name.strip()] = float(value)
             except ValueError:
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock") from None
-            if not sep:
+            if not sep or not math.isfinite(locked[name.strip()]):
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock")
     return RobotOptions(
         ee_frame=ee_frame,
@@ -180,10 +183,6 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
     )
 
 
-def _out_path(out: Path, name: str, several: bool) -> Path:
-    return out.with_name(f"{out.stem}_{name}{out.suffix}") if several else out
-
-
 def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None) -> None:
     """Refuse an output path before any computation: its directory must exist, its suffix be known."""
     if path is None:
@@ -192,6 +191,8 @@ def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | Non
         raise UsageError(f"got {path.name!r}; expected a {', '.join(suffixes[:-1])} or {suffixes[-1]} file"
                          if len(suffixes) > 1 else f"got {path.name!r}; expected a {suffixes[0]} file", field=option)
     parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise UsageError(f"{str(parent)!r} is not a directory; expected a path inside a directory", field=option)
     if not parent.is_dir():
         raise UsageError(f"directory {str(parent)!r} does not exist; expected an existing directory", field=option)
 
@@ -302,6 +303,8 @@ def evaluate_cmd(
                                              rich_help_panel=PANEL_SCENE,
                                              help="With --scene: drop each arm's infeasible pairs before forming "
                                              "tuples (reported)."),
+    max_memory: Optional[str] = typer.Option(None, "--max-memory", metavar="SIZE", rich_help_panel=PANEL_PERFORMANCE,
+                                             help=guard.MAX_MEMORY_HELP),
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -312,6 +315,8 @@ def evaluate_cmd(
         check_output(out, "--out")
         check_output(trace, "--trace")
         check_output(plot, "--plot", FIGURE_SUFFIXES)
+        if max_memory is not None:
+            parse_size(max_memory)
         if scene is not None:
             given = {"--robot": robot, "--object": object_, "--task": task, "--candidates": candidates,
                      "--lc": lc, "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock,
@@ -331,10 +336,12 @@ def evaluate_cmd(
     except MagError as exc:
         _fail(exc)
     if scene is not None:
-        _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples,
-                        prefilter, out, trace, plot, top, quiet)
+        with guard.budget(max_memory):
+            _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples,
+                            prefilter, out, trace, plot, top, quiet)
         return
     try:
+        guard.check_top(top)
         w = parse_weights(weights if weights is not None else "default")
         lc_value = check_lc(lc if lc is not None else "1.0")
         opts = robot_options(ee_frame, tcp, base, lock, armature)
@@ -348,32 +355,40 @@ def evaluate_cmd(
         to_stdout = out is not None and str(out) == "-"
         if to_stdout and several:
             raise UsageError("--out - writes one CSV to stdout; expected one --object", field="--out")
+        to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot},
+                                         [o.name for o in objects], several,
+                                         guard.robot_inputs(robot_model) + [o.source for o in objects]
+                                         + [task_model.source, candidates]) or to_stdout
 
         def say(text: str) -> None:
-            typer.echo(text, err=to_stdout)  # stdout carries only the CSV with --out -
+            typer.echo(text, err=to_err)  # stdout carries only the CSV with --out -
 
-        for obj in objects:
-            bar = _evaluation_bar(obj.name, quiet)
-            try:
-                ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
-                              reject_saturated=reject_saturated, progress=bar, jobs=jobs)
-            finally:
-                bar.close()
-            say(format_ranking(ev, top))
-            if plot is not None:
-                target = _out_path(plot, obj.name, several)
-                plots.save(plots.grasp_map(ev, obj), target)
-                say(f"wrote {target}")
-            if out is not None:
-                target = out if to_stdout else _out_path(out, obj.name, several)
-                ev.write(target)
-                if not to_stdout:
-                    say(f"wrote {target}")
-            if trace is not None:
-                target = _out_path(trace, obj.name, several)
-                ev.trace_to_csv(target)
-                say(f"wrote {target}")
-            say("")
+        wrote: list[str] = []
+        with guard.budget(max_memory), guard.all_or_nothing():
+            for obj in objects:
+                bar = _evaluation_bar(obj.name, quiet)
+                try:
+                    ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
+                                  reject_saturated=reject_saturated, progress=bar, jobs=jobs)
+                finally:
+                    bar.close()
+                say(format_ranking(ev, top))
+                if plot is not None:
+                    from mag import plots  # matplotlib only when a figure is asked for
+
+                    target = guard.derived(plot, obj.name, several)
+                    plots.save(plots.grasp_map(ev, obj), target)
+                    wrote.append(f"wrote {target}")
+                if out is not None:
+                    target = guard.derived(out, obj.name, several)
+                    ev.write(target)
+                    wrote.append(f"wrote {target}")
+                if trace is not None:
+                    target = guard.derived(trace, obj.name, several)
+                    ev.trace_to_csv(target)
+                    wrote.append(f"wrote {target}")
+                say("")
+        guard.echo_written(wrote, to_err)
     except MagError as exc:
         _fail(exc)
 
@@ -403,23 +418,31 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
     try:
         if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
+        guard.check_top(top)
         sc = load_scene(path)
+        to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot}, [], False,
+                                         guard.scene_inputs(sc))
         bar = DelayedProgress(f"{sc.name}: arms", quiet)
-        try:
-            ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
-                                max_tuples=max_tuples, prefilter=prefilter, progress=bar)
-        finally:
-            bar.close()
-        typer.echo(format_coop_ranking(ev, top))
-        if out is not None:
-            ev.to_csv(out)
-            typer.echo(f"wrote {out}")
-        if trace is not None:
-            ev.trace_to_csv(trace)
-            typer.echo(f"wrote {trace}")
-        if plot is not None:
-            plots.save(plots.pair_map(ev), plot)
-            typer.echo(f"wrote {plot}")
+        wrote: list[str] = []
+        with guard.all_or_nothing():
+            try:
+                ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
+                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar)
+            finally:
+                bar.close()
+            typer.echo(format_coop_ranking(ev, top), err=to_err)
+            if out is not None:
+                ev.to_csv(out)
+                wrote.append(f"wrote {out}")
+            if trace is not None:
+                ev.trace_to_csv(trace)
+                wrote.append(f"wrote {trace}")
+            if plot is not None:
+                from mag import plots
+
+                plots.save(plots.pair_map(ev), plot)
+                wrote.append(f"wrote {plot}")
+        guard.echo_written(wrote, to_err)
     except MagError as exc:
         _fail(exc)
 
@@ -446,11 +469,14 @@ def map_cmd(
                                          "each point's best branch for numerical IK's b1, b2, ...)."),
     ids: bool = typer.Option(False, "--ids", metavar="", help="Write candidate ids on the map."),
     quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
+    max_memory: Optional[str] = typer.Option(None, "--max-memory", metavar="SIZE", help=guard.MAX_MEMORY_HELP),
 ) -> None:
     """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm.
 
     Planar objects are mapped over their outline; boxes face by face, cylinders unrolled, meshes in 3D.
     """
+    from mag import plots
+
     kinds = ("mag", "indices", "weights", "time", "arm")
     try:
         if kind not in kinds:
@@ -462,10 +488,13 @@ def map_cmd(
         obj = load_object(obj_path)
         task_model = load_task(task if task else paper_task())
         cands = read_candidates_csv(candidates) if candidates is not None else None
+        guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
+                                + [obj.source, task_model.source, candidates])
         bar = _evaluation_bar(obj.name, quiet)
         try:
-            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights),
-                          lc=check_lc(lc), progress=bar)
+            with guard.budget(max_memory):
+                ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights),
+                              lc=check_lc(lc), progress=bar)
         finally:
             bar.close()
         if branch is not None:
@@ -494,9 +523,13 @@ def paper_cmd(
     quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
 ) -> None:
     """Regenerate every figure of the paper's section 4 for the three objects, and a Markdown report."""
+    from mag.report import write_paper
+
     bar = DelayedProgress("paper", quiet)
     try:
-        files = write_paper(out, progress=bar)
+        guard.check_output_dir(out)
+        with guard.all_or_nothing(), guard.os_errors(out):
+            files = write_paper(out, progress=bar)
     except MagError as exc:
         _fail(exc)
     finally:
@@ -545,6 +578,9 @@ def view_cmd(
         obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
         task_model = load_task(task if task else paper_task())
         cands = read_candidates_csv(candidates) if candidates is not None else None
+        if out is not None:
+            guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
+                                    + [obj.source, task_model.source, candidates])
         bar = _evaluation_bar(obj.name, quiet)
         try:
             ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights), progress=bar)
@@ -567,11 +603,12 @@ def view_cmd(
     viewer.play()
     try:
         while True:
-            import time
-
             time.sleep(0.5)
     except KeyboardInterrupt:
         pass
+    except Interrupted as exc:  # guard.run's signal handler: Ctrl-C is the viewer's normal stop
+        if exc.signum != signal.SIGINT:
+            raise
     finally:
         viewer.stop()
 
@@ -623,26 +660,10 @@ def version_cmd() -> None:
     typer.echo(__version__)
 
 
-def _quiet_pipe() -> None:
-    """The reader closed the pipe: drop what is left of stdout and end with status 0."""
-    import os
-
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)  # the process's standard output
-    sys.exit(0)
-
-
-def main() -> None:
-    """Console-script entry point; a closed pipe (``mag evaluate | head -2``) ends quietly with status 0."""
-    try:
-        app()
-    except BrokenPipeError:
-        _quiet_pipe()
-    except SystemExit as exc:
-        # click (vendored by typer) answers EPIPE by wrapping stdout in its PacifyFlushWrapper and exiting with 1
-        if exc.code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
-            _quiet_pipe()
-        raise
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: one-line errors, exit 1 (bad data) or 2 (bad usage), 130 on Ctrl-C; a
+    closed pipe (``mag evaluate | head -2``) ends quietly with status 0 (see :func:`mag.guard.run`)."""
+    guard.run(app, argv)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import budget
 from mag.candidates import Candidate, as_candidates, default_candidates
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
@@ -23,20 +24,46 @@ from mag.series import actuator_limits, pair_series
 from mag.task import Task, TaskSpace, load_task
 
 
+def _expect(value: object, types: tuple[type, ...], argument: str, what: str) -> None:
+    if not isinstance(value, types) or isinstance(value, bool):
+        raise UsageError(f"got {type(value).__name__} {str(value)[:60]!r}; expected {what}", field=argument)
+
+
 def _as_robot(robot: Robot | str | Path) -> Robot:
+    _expect(robot, (Robot, str, Path), "robot", "a Robot, a URDF path or a robot name")
     return robot if isinstance(robot, Robot) else load_robot_by_name_or_path(robot)
 
 
 def _as_object(obj: GraspObject | str | Path) -> GraspObject:
+    _expect(obj, (GraspObject, str, Path), "obj", "a GraspObject or an object YAML path")
     return obj if isinstance(obj, GraspObject) else load_object(obj)
 
 
 def _as_task(task: Task | str | Path) -> Task:
+    _expect(task, (Task, str, Path), "task", "a Task or a task YAML path")
     return task if isinstance(task, Task) else load_task(task)
+
+
+def branch_bound(robot: Robot, solver: object) -> int:
+    """Most IK branches ``solver`` returns per candidate, for the memory estimate: its ``max_branches``
+    (analytic 3R: 2, EAIK: 16, numerical: its cap), else the number of its branch names, else 8."""
+    bound = getattr(solver, "max_branches", None)
+    if isinstance(bound, int) and bound > 0:
+        return bound
+    names = getattr(solver, "names", None)
+    return len(names) if isinstance(names, (tuple, list)) and names else 8
+
+
+def _sample_count(task: Task) -> int:
+    """K of a task without sampling it (a LineTask and a SampledTask say; any other task is sampled)."""
+    k = getattr(task, "samples", None)
+    return int(k) if isinstance(k, (int, np.integer)) and not isinstance(k, bool) else len(task.sample().t)
 
 
 def check_lc(lc: LcOption | str) -> LcOption:
     """Validate the characteristic length option."""
+    if isinstance(lc, bool) or not isinstance(lc, (str, int, float, np.floating, np.integer)):
+        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
     if isinstance(lc, str):
         if lc.strip().lower() == "unit":
             return "unit"
@@ -116,6 +143,9 @@ def evaluate(
         raise TaskError(f"{robot.name} works in the x-y plane (its sidecar says task_space: planar); expected a "
                         "planar task", source=task.source or task.name, field="space")
     solver = ik if ik is not None else solver_for(robot)
+    branches, K = branch_bound(robot, solver), _sample_count(task)
+    budget.check(budget.pair_series_bytes(len(cands), branches, K, robot.nq, robot.nv),
+                 f"{len(cands)} candidates x {branches} IK branches x {K} samples", source=task.source or task.name)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
                          jobs=check_jobs(jobs))

@@ -7,7 +7,6 @@ import csv
 import dataclasses
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -305,9 +304,7 @@ class Evaluation(RankedResult):
         Raises:
             MagError: pandas or pyarrow is not installed (``pip install 'mag[pandas]'``).
         """
-        import contextlib
-        import os
-        import tempfile
+        from mag._atomic import atomic_path
 
         frame = self.to_dataframe()
         try:
@@ -315,26 +312,15 @@ class Evaluation(RankedResult):
         except ImportError:
             raise MagError("Parquet output needs pyarrow; expected `pip install 'mag[pandas]'`",
                            field="parquet") from None
-        path = Path(path)
-        if not path.parent.exists():
-            raise UsageError(f"directory {str(path.parent)!r} does not exist; expected an existing directory",
-                             source=path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             frame.to_parquet(tmp, index=False)
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-            raise
 
     def write(self, path: str | Path) -> str:
         """Write the per-pair results in the format of ``path``'s suffix: ``.json`` JSON, ``.parquet``
         (or ``.pq``) Parquet, anything else CSV; ``"-"`` writes CSV to standard output. Returns the
         format name."""
         if str(path) == "-":
-            self.to_csv(sys.stdout)
+            self.to_csv("-")  # held back until the run's outputs are committed (mag._atomic.transaction)
             return "csv"
         kind = OUTPUT_FORMATS.get(Path(path).suffix.lower(), "csv")
         {"json": self.to_json, "parquet": self.to_parquet, "csv": self.to_csv}[kind](path)
