@@ -42,9 +42,35 @@ class Candidate:
     is_com: bool = False
 
     def __post_init__(self) -> None:
-        """Make the arrays read-only float arrays."""
-        for name in ("r_p", "R_g"):
-            object.__setattr__(self, name, readonly(getattr(self, name)))
+        """Check the grasp point (finite, (3,)) and orientation (a rotation), make the arrays read-only."""
+        from mag.exceptions import UsageError
+
+        try:
+            r = np.asarray(self.r_p, dtype=float)
+            R = np.asarray(self.R_g, dtype=float)
+        except (TypeError, ValueError):
+            raise UsageError(f"got r_p={self.r_p!r}, R_g={self.R_g!r}; expected numbers", field="candidate") from None
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise UsageError(f"got {np.array2string(r.ravel()[:6])} of shape {r.shape}; expected 3 finite numbers in m",
+                             field=f"candidate {self.id}: r_p")
+        if R.shape != (3, 3) or not _is_rotation(R):
+            raise UsageError("expected a rotation matrix (orthonormal, det +1)", field=f"candidate {self.id}: R_g")
+        object.__setattr__(self, "r_p", readonly(r))
+        object.__setattr__(self, "R_g", readonly(R))
+
+
+_EYE = np.eye(3)
+
+
+def _is_rotation(R: NDArray[np.float64], tol: float = 1e-6) -> bool:
+    """True for a finite orthonormal 3x3 matrix with det +1 (NaN fails every comparison)."""
+    if (R == _EYE).all():
+        return True
+    if not float(np.abs(R.T @ R - _EYE).max()) <= tol:
+        return False
+    det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1]) - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+           + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+    return bool(det > 0)
 
 
 def distance_to_outline(points: NDArray[np.float64], outline: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -93,12 +119,13 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
         raise InputFileError("the object has no planar outline to place grid candidates on", source=obj.source)
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive grid pitch in m", field="pitch")
+    from mag import budget
+
     lo, hi = obj.outline.min(axis=0), obj.outline.max(axis=0)
-    axes = []
-    for k in range(2):
-        extent = hi[k] - lo[k]
-        count = math.ceil(extent / pitch - tol.GRID_ROUNDING) + 1
-        axes.append(np.linspace(lo[k], hi[k], count))
+    counts = [math.ceil((hi[k] - lo[k]) / pitch - tol.GRID_ROUNDING) + 1 for k in range(2)]
+    budget.check(budget.grid_bytes(counts[0] * counts[1], len(obj.outline)),
+                 f"a grid of {counts[0]} x {counts[1]} candidates (pitch {pitch:g} m)", source=obj.source)
+    axes = [np.linspace(lo[k], hi[k], counts[k]) for k in range(2)]
     X, Y = np.meshgrid(axes[0], axes[1])  # rows by increasing y, then x
     points = np.column_stack([X.ravel(), Y.ravel()])
     keep = inside_outline(points, obj.outline) & (np.hypot(points[:, 0], points[:, 1]) > EDGE_TOLERANCE)
@@ -136,6 +163,12 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
     """
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive pitch in m", field="pitch")
+    from mag import budget
+
+    dims = [float(s) for s in obj.size[:3]] if obj.shape != "mesh" else []
+    area = (2 * (dims[0] * dims[1] + dims[1] * dims[2] + dims[0] * dims[2]) if obj.shape == "box"
+            else 2 * np.pi * dims[0] * (dims[0] + dims[1]) if obj.shape == "cylinder" else 0.0)
+    budget.check(2000.0 * (area / pitch**2 + 6), f"surface candidates at pitch {pitch:g} m", source=obj.source)
     points: list[NDArray[np.float64]] = []
     normals: list[NDArray[np.float64]] = []
     if obj.shape == "box":
@@ -208,19 +241,31 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     Raises:
         InputFileError: missing file, wrong header, non-numeric value or an empty list.
     """
+    from mag.budget import check_file_size
+    from mag.schemas import validate_rows
+
     path = Path(path)
     if not path.is_file():
         raise InputFileError("file not found", source=path)
-    with path.open(newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    check_file_size(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            numbered = [(reader.line_num, r) for r in reader]
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 CSV file", source=path) from None
+    except (OSError, csv.Error) as exc:
+        raise InputFileError(f"cannot read: {exc}", source=path) from None
+    numbered = [(n, r) for n, r in numbered if r and any(c.strip() for c in r)]
+    rows = [r for _, r in numbered]
     if not rows:
         raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
     header = [c.strip().lower() for c in rows[0]]
     if header not in HEADERS:
         raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
                              "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
-    out: list[Candidate] = []
-    for line_no, row in enumerate(rows[1:], start=2):
+    parsed: list[tuple[int, list[float]]] = []
+    for line_no, row in numbered[1:]:
         if len(row) != len(header):
             raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
         try:
@@ -229,6 +274,11 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
             raise InputFileError(f"got {row!r}; expected numbers in m", source=path, field=f"line {line_no}") from None
         if not all(math.isfinite(v) for v in vals):
             raise InputFileError(f"got {row!r}; expected finite numbers", source=path, field=f"line {line_no}")
+        parsed.append((line_no, vals))
+    validate_rows("candidates", [dict(zip(header, vals, strict=True)) for _, vals in parsed], path,
+                  [f"line {n}" for n, _ in parsed], joiner=", column ")
+    out: list[Candidate] = []
+    for line_no, vals in parsed:
         r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
         R_g = np.eye(3)
         if len(vals) == 7:
@@ -303,6 +353,13 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
     from mag.trajectory import poses_to_arrays  # mag.trajectory imports this module
 
     forms = "a list of Candidate or pinocchio.SE3, or an (N, 3), (N, 4, 4) or (N, 7) array"
+    if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__len__"):
+        raise UsageError(f"got {type(candidates).__name__}; expected {forms}", field="candidates")
+    if isinstance(candidates, (list, tuple)):
+        for i, c in enumerate(candidates):
+            if not isinstance(c, (Candidate, pin.SE3, list, tuple, np.ndarray)):
+                raise UsageError(f"got {type(c).__name__}; expected a Candidate, a pinocchio.SE3 or a row of numbers",
+                                 field=f"candidates[{i}]")
     if isinstance(candidates, (list, tuple)) and candidates and all(isinstance(c, Candidate) for c in candidates):
         return tuple(candidates)
     if isinstance(candidates, (list, tuple)) and candidates and any(isinstance(c, (Candidate, pin.SE3))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 PAPER_ROBOT = "robots/planar_3r.urdf"
@@ -25,11 +26,20 @@ def data_root() -> Path:
 def resolve(path: str | Path) -> Path:
     """A user path as given if it exists (relative to the working directory), else relative to
     :func:`data_root` (so ``robots/planar_3r.urdf`` works from anywhere)."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        from mag.exceptions import UsageError
+
+        raise UsageError(f"got {type(path).__name__} {str(path)[:60]!r}; expected a file path", field="path")
     p = Path(path)
-    if p.exists() or p.is_absolute():
-        return p
-    candidate = data_root() / p
-    return candidate if candidate.exists() else p
+    try:
+        if p.exists() or p.is_absolute():
+            return p
+        candidate = data_root() / p
+        return candidate if candidate.exists() else p
+    except OSError as exc:  # e.g. a directory on the way that cannot be searched
+        from mag.exceptions import InputFileError
+
+        raise InputFileError(f"cannot access: {exc.strerror}; expected a readable file", source=p) from None
 
 
 def bundled_names(folder: str) -> list[str]:

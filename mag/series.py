@@ -10,6 +10,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import multiprocessing
+import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -167,7 +168,8 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
     _JOB = job
     try:
         ctx = multiprocessing.get_context("fork")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx) as pool:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
+                                                    initializer=_default_signals) as pool:
             for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
                 parts.append(part)
                 if progress is not None:
@@ -179,6 +181,19 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
 
 _JOB: SeriesJob | None = None
 """The job a forked worker inherits (set only while a pool runs)."""
+
+WORKER_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+"""Signals whose handlers a forked worker resets to the default (mag.guard.run installs its own)."""
+
+
+def _default_signals() -> None:
+    """Worker initializer: default handling of the signals :func:`mag._atomic.install_signal_cleanup`
+    catches, so that a forked worker ends on Ctrl-C or SIGTERM instead of raising the parent's
+    ``Interrupted`` (the parent alone cleans up its temporary files and reports the interruption)."""
+    for name in WORKER_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, signal.SIG_DFL)
 
 
 def _unit_in_worker(unit: tuple[int, int]) -> PairSeries:

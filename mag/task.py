@@ -184,14 +184,36 @@ class LineTask(Task):
     def __post_init__(self) -> None:
         """Check the values and make arrays read-only."""
         where = self.source or self.name
-        if not np.isfinite(self.duration) or self.duration <= 0:
+        for name in ("p0", "p1", "gravity"):
+            try:
+                v = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                v = np.full(1, np.nan)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise InputFileError(f"got {np.array2string(v.ravel()[:6])}; expected 3 finite numbers", source=where,
+                                     field=name)
+            object.__setattr__(self, name, v)
+        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)):
+            raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
+        if not isinstance(self.duration, (int, float, np.floating, np.integer)) or isinstance(self.duration, bool):
             raise InputFileError(f"got {self.duration!r}; expected a positive duration in s", source=where,
                                  field="duration")
+        if not isinstance(self.space, TaskSpace):
+            raise InputFileError(f"got {self.space!r}; expected a TaskSpace", source=where, field="space")
+        from mag.schemas import MAX_DURATION, MIN_DURATION
+
+        if not np.isfinite(self.duration) or not MIN_DURATION <= self.duration <= MAX_DURATION:
+            raise InputFileError(f"got {self.duration!r}; expected a duration in s in [{MIN_DURATION:g}, "
+                                 f"{MAX_DURATION:g}]", source=where, field="duration")
         if int(self.samples) != self.samples or self.samples < 2:
             raise InputFileError(f"got {self.samples!r}; expected an integer >= 2", source=where, field="samples")
         for name in ("R0", "R1"):
-            R = np.asarray(getattr(self, name), dtype=float)
-            if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=tol.ROTATION) or np.linalg.det(R) < 0:
+            try:
+                R = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                R = np.zeros(1)
+            if R.shape != (3, 3) or not np.all(np.isfinite(R)) \
+                    or not np.allclose(R.T @ R, np.eye(3), atol=tol.ROTATION) or np.linalg.det(R) < 0:
                 raise InputFileError("expected a rotation matrix", source=where, field=name)
         if self.space is TaskSpace.PLANAR:
             for name, p in (("start.position", self.p0), ("end.position", self.p1)):
@@ -357,12 +379,15 @@ def load_task(path: Task | str | Path) -> Task:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
+    from mag.schemas import validate
+
     if isinstance(path, Task):
         return path
     path = resolve_data(path, "tasks")
     if path.suffix.lower() in (".csv", ".npz"):
         return load_trajectory_file(path)
     data = load_yaml_mapping(path)
+    validate("task", data, path)
     kinds = [k for k in ("start", "waypoints", "trajectory") if k in data]
     if len(kinds) != 1:
         raise InputFileError(f"has {', '.join(kinds) or 'none'}; expected exactly one of start/end (a line), "

@@ -318,14 +318,7 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    import os
-    import tempfile
+    from mag._atomic import atomic_path
 
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(path, suffix=path.suffix) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)

@@ -84,6 +84,8 @@ class Analytic3R:
     """
 
     names = ("positive", "negative")
+    max_branches = 2
+    """Branches per candidate (elbow up/down; the memory estimate of mag.evaluate)."""
 
     def __init__(self) -> None:
         """Create the solver; link lengths are read from the first robot it sees, once."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -229,6 +230,10 @@ class EAIKSolver:
         jump_tolerance: Largest joint step [rad] between a branch's prediction (linear
             extrapolation of its last two samples) and the nearest solution before the branch is lost.
     """
+
+    max_branches: ClassVar[int] = 16
+    """Most branches per candidate, for the memory estimate of mag.evaluate: a 6R chain has at most 16 IK
+    solutions (EAIK returns all of them); a 7R arm's posture-optimal starts are estimated by the same 16."""
 
     chain: EAIKChain
     scan: int = 64
