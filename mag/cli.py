@@ -405,6 +405,48 @@ def robots_cmd() -> None:
         typer.echo(f"{entry.name:<16} tool frame {entry.ee_frame:<24} ({where}: {entry.relative})")
 
 
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Optional[Path] = typer.Argument(None, help="Sweep YAML: lists of robots, objects, tasks, weights, "
+                                                "bases [m, rad] and lc [m], and their product or a list of "
+                                                "combinations (see the README)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output directory: results/<job_id>.parquet per job and "
+                                       "the index sweep.parquet. Finished jobs found there are skipped."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="Worker processes (default: one per core)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://HOST:8786), or "
+                                            "'local' for a LocalCluster of --jobs workers on 127.0.0.1."),
+    summary: Optional[Path] = typer.Option(None, "--summary", help="Print the best combination per object and a "
+                                           "table of the jobs of a finished (or interrupted) sweep DIR."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the jobs recorded as failed."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar or job log."),
+) -> None:
+    """Evaluate many robots x objects x tasks x weights x bases, resumably, on all cores or a Dask cluster."""
+    from mag.sweep import run_sweep
+    from mag.sweep_report import make_progress
+    from mag.sweep_report import summary as sweep_summary
+
+    try:
+        if summary is not None:
+            if sweep_file is not None or out is not None:
+                raise UsageError("--summary DIR reads a finished sweep; expected no SWEEP.yaml or --out with it",
+                                 field="--summary")
+            typer.echo(sweep_summary(summary))
+            return
+        if sweep_file is None or out is None:
+            raise UsageError("expected SWEEP.yaml --out DIR (or --summary DIR)", field="sweep")
+        run = run_sweep(sweep_file, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
+                        progress=make_progress(quiet))
+    except MagError as exc:
+        _fail(exc)
+    typer.echo(f"{run.total} jobs: {run.done} done, {run.failed} failed, {run.skipped} skipped, {run.pending} "
+               f"pending; index {run.index}")
+    if run.interrupted:
+        typer.echo("interrupted: the finished jobs are on disk; run the same command again to finish", err=True)
+        raise typer.Exit(130)
+    if run.failed:
+        raise typer.Exit(1)
+
+
 @app.command("version")
 def version_cmd() -> None:
     """Print the mag version."""

@@ -201,10 +201,18 @@ class RobotOptions:
     ik: IKKind | None = None
 
 
+SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik")
+"""Fields a robot sidecar YAML (or a sweep's robot entry) may set."""
+
+
 def read_sidecar(path: Path) -> RobotOptions:
     """Read a robot sidecar YAML into :class:`RobotOptions`."""
-    data: dict[str, Any] = load_yaml_mapping(path)
-    known = {"ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik"}
+    return options_from_mapping(load_yaml_mapping(path), path)
+
+
+def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
+    """:class:`RobotOptions` from sidecar fields already read from ``path`` (errors name ``path``)."""
+    known = set(SIDECAR_FIELDS)
     unknown = set(data) - known
     if unknown:
         raise InputFileError(f"unknown fields {sorted(unknown)}; expected {sorted(known)}", source=path)
