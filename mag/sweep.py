@@ -86,7 +86,7 @@ def _previous_times(index: Path) -> dict[str, float]:
         table = pq.read_table(index, columns=["job_id", "wall_time_s"]).to_pydict()
     except (OSError, KeyError, ValueError):
         return {}
-    return {j: t for j, t in zip(table["job_id"], table["wall_time_s"]) if t is not None}
+    return {j: t for j, t in zip(table["job_id"], table["wall_time_s"], strict=True) if t is not None}
 
 
 def _row(job: Job, record: dict[str, Any] | None, this_run: str, wall: float | None, result: str) -> dict[str, Any]:

@@ -176,7 +176,7 @@ class DaskEngine:
             return
         with self._client() as client:
             futures = client.map(run_job, list(jobs), key=[f"mag-job-{j.job_id}" for j in jobs], pure=False)
-            by_key = {f.key: j for f, j in zip(futures, jobs)}
+            by_key = {f.key: j for f, j in zip(futures, jobs, strict=True)}
             try:
                 for fut in as_completed(futures):
                     job = by_key[fut.key]

@@ -118,8 +118,9 @@ def summary(out: str | Path, width: int = 60) -> str:
     for obj, group in done.groupby("object", sort=False):
         best = group.loc[group["MAG"].idxmax()]
         where = " ".join(f"{k}={best[k]}" for k in keys)
-        lines.append(f"  {obj}: {where}: grasp id {int(best['best_id'])} ({best['best_rx']:.4f}, {best['best_ry']:.4f}, "
-                     f"{best['best_rz']:.4f}) m, branch {best['best_branch']}, MAG {best['MAG']:.4f}")
+        point = f"({best['best_rx']:.4f}, {best['best_ry']:.4f}, {best['best_rz']:.4f}) m"
+        lines.append(f"  {obj}: {where}: grasp id {int(best['best_id'])} {point}, branch {best['best_branch']}, "
+                     f"MAG {best['MAG']:.4f}")
     cols = [("job_id", 16), ("robot", 12), ("object", 10), ("task", 12), ("weights", 9), ("base", 8), ("lc", 5),
             ("status", 7)]
     head = " ".join(f"{c:<{w}}" for c, w in cols) + f" {'best':>5} {'branch':<12} {'MAG':>7} {'time[s]':>8}  error"
