@@ -242,7 +242,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     from mag import __version__
 
-    path = Path(path)
+    path = resolve(path)
     data = load_yaml_mapping(path)
     _check_keys(data, TOP_FIELDS, path, "")
     robots = [_robot(r, i, path) for i, r in enumerate(_as_list(data, "robots", path, True))]

@@ -332,3 +332,28 @@ def test_job_whose_worker_dies_twice_is_recorded_failed(tmp_path):
     assert not (out / "results" / f"{bad[0]['job_id']}.parquet").exists()
     again = run_sweep(sweep, out, jobs=1)
     assert (again.skipped, again.done) == (1, 1)
+
+
+def test_dask_killed_worker_job_is_retried(tmp_path):
+    """On a LocalCluster, a worker SIGKILLed mid-job is restarted by its nanny and the job rerun: all jobs done."""
+    pytest.importorskip("distributed")
+    sweep, out = slow_sweep(tmp_path, n_objects=1), tmp_path / "out"
+    killer = KillWorkers(times=1)
+    run = run_sweep(sweep, out, jobs=1, scheduler="local", progress=killer)
+    assert len(killer.killed) == 1
+    assert (run.done, run.failed, run.pending) == (2, 0, 0)
+    assert result_files(out) == result_files_of(sweep, tmp_path / "pool")
+
+
+def result_files_of(sweep: Path, out: Path) -> dict[str, bytes]:
+    run_sweep(sweep, out, jobs=1)
+    return result_files(out)
+
+
+def test_shipped_sweep_file_loads():
+    """sweeps/paper_arms.yaml (the README's example) is 2 robots x 3 objects x 2 weights x 2 bases."""
+    sweep = load_sweep(ROOT / "sweeps" / "paper_arms.yaml")
+    assert sweep.name == "paper_arms" and len(sweep.jobs) == 24
+    assert {j.robot for j in sweep.jobs} == {"planar_3r", "3r_low_gear"}
+    assert {j.base for j in sweep.jobs} == {"origin", "shifted"}
+    assert {j.robot_options.base_xyz for j in sweep.jobs} == {(0.0, 0.0, 0.0), (0.25, 0.0, 0.0)}

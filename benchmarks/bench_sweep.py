@@ -1,0 +1,78 @@
+"""Benchmark: a 24-job sweep, serially in one process and on 2 workers (``mag sweep --jobs 2``).
+
+The jobs: the paper's 3R arm on the paper's line and the UR5 on tasks/spatial_line.yaml, each with
+the three paper objects and the box, under three weight presets (2 x 4 x 3 = 24). Prints the jobs
+per second both ways, the cost per job, and last ``speed-up on 2 workers: X.XX``.
+
+Run: python benchmarks/bench_sweep.py [--scheduler local]   (needs the mag[sweep] extra)
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from mag.data import data_root
+from mag.sweep import run_sweep
+from mag.sweep_job import run_job
+from mag.sweep_spec import load_sweep
+
+OBJECTS = ("l_shape", "rectangle", "bar", "box")
+WEIGHTS = ("default", "static", "dynamic")
+
+
+def write_sweep(folder: Path) -> Path:
+    """The benchmark's sweep file: each robot with its own task, every object, every preset."""
+    root = data_root()
+    combos = [{"robot": robot, "task": task, "object": obj, "weights": w}
+              for robot, task in (("planar_3r", "paper_line"), ("ur5", "spatial_line"))
+              for obj in OBJECTS for w in WEIGHTS]
+    body = {"name": "bench_sweep", "robots": ["planar_3r", "ur5"],
+            "objects": [str(root / "objects" / f"{o}.yaml") for o in OBJECTS],
+            "tasks": [str(root / "tasks" / "paper_line.yaml"), str(root / "tasks" / "spatial_line.yaml")],
+            "weights": list(WEIGHTS), "combinations": combos}
+    path = folder / "bench_sweep.yaml"
+    path.write_text(yaml.safe_dump(body, sort_keys=False))
+    return path
+
+
+def main() -> None:
+    """Run and print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scheduler", default=None, help="also time a Dask scheduler (address or 'local')")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = write_sweep(Path(tmp))
+        jobs = load_sweep(sweep).jobs
+        assert len(jobs) == 24
+
+        t0 = time.perf_counter()
+        results = [run_job(j) for j in jobs]
+        serial = time.perf_counter() - t0
+        failed = [r.record["error"] for r in results if r.status != "done"]
+        per_job = {f"{j.robot}/{j.object}": r.wall_time_s for j, r in zip(jobs, results, strict=True)}
+        print(f"serial, one process: {len(jobs)} jobs in {serial:.2f} s = {len(jobs) / serial:.3f} jobs/s "
+              f"({serial / len(jobs):.3f} s per job; {len(failed)} failed)")
+        for key in dict.fromkeys(per_job):
+            print(f"  {key:<22} {per_job[key]:8.3f} s per job")
+
+        t0 = time.perf_counter()
+        run = run_sweep(sweep, Path(tmp) / "pool", jobs=2)
+        pool = time.perf_counter() - t0
+        print(f"process pool, 2 workers: {run.done} done, {run.failed} failed in {pool:.2f} s = "
+              f"{len(jobs) / pool:.3f} jobs/s (worker start-up and result writing included)")
+        if args.scheduler:
+            t0 = time.perf_counter()
+            run = run_sweep(sweep, Path(tmp) / "dask", jobs=2, scheduler=args.scheduler)
+            dask = time.perf_counter() - t0
+            print(f"dask ({args.scheduler}), 2 workers: {run.done} done in {dask:.2f} s = "
+                  f"{len(jobs) / dask:.3f} jobs/s")
+    print(f"speed-up on 2 workers: {serial / pool:.2f}")
+
+
+if __name__ == "__main__":
+    main()
