@@ -54,11 +54,13 @@ def main() -> None:
         results = [run_job(j) for j in jobs]
         serial = time.perf_counter() - t0
         failed = [r.record["error"] for r in results if r.status != "done"]
-        per_job = {f"{j.robot}/{j.object}": r.wall_time_s for j, r in zip(jobs, results, strict=True)}
+        per_job: dict[str, list[float]] = {}
+        for j, r in zip(jobs, results, strict=True):
+            per_job.setdefault(f"{j.robot}/{j.object}", []).append(r.wall_time_s)
         print(f"serial, one process: {len(jobs)} jobs in {serial:.2f} s = {len(jobs) / serial:.3f} jobs/s "
               f"({serial / len(jobs):.3f} s per job; {len(failed)} failed)")
-        for key in dict.fromkeys(per_job):
-            print(f"  {key:<22} {per_job[key]:8.3f} s per job")
+        for key, times in per_job.items():
+            print(f"  {key:<22} {sum(times) / len(times):8.3f} s per job (mean of {len(times)} weight presets)")
 
         t0 = time.perf_counter()
         run = run_sweep(sweep, Path(tmp) / "pool", jobs=2)

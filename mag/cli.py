@@ -438,6 +438,9 @@ def sweep_cmd(
                         progress=make_progress(quiet))
     except MagError as exc:
         _fail(exc)
+    except KeyboardInterrupt:
+        typer.echo("interrupted before the jobs started", err=True)
+        raise typer.Exit(130) from None
     typer.echo(f"{run.total} jobs: {run.done} done, {run.failed} failed, {run.skipped} skipped, {run.pending} "
                f"pending; index {run.index}")
     if run.interrupted:

@@ -111,13 +111,17 @@ class PoolEngine:
                         except BrokenProcessPool:
                             broken = True
                             continue
+                        except Exception as exc:  # noqa: BLE001 - the job could not reach the worker
+                            result = transport_failure(job, exc)
                         del inflight[fut]
                         on_result(result)
                     if broken:
-                        return list(inflight.values())
-            return []
-        finally:
+                        break
+        except BaseException:
             _stop(pool)
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
+        return list(inflight.values())
 
     def _run_alone(self, job: Job, on_result: OnResult) -> None:
         pool = self._pool(1)
@@ -185,14 +189,14 @@ class DaskEngine:
                     except KilledWorker:
                         result = killed_result(job, "Dask worker")
                     except Exception as exc:  # noqa: BLE001 - e.g. the job could not reach the worker
-                        result = _transport_failure(job, exc)
+                        result = transport_failure(job, exc)
                     fut.release()
                     on_result(result)
             finally:
                 client.cancel(futures)
 
 
-def _transport_failure(job: Job, exc: BaseException) -> JobResult:
+def transport_failure(job: Job, exc: BaseException) -> JobResult:
     """A failed result for a job that raised outside :func:`run_job` (serialisation, lost scheduler); like a
     killed job it keeps no result file, so the next run tries it again."""
     from mag import __version__
@@ -205,6 +209,8 @@ def _transport_failure(job: Job, exc: BaseException) -> JobResult:
 def make_engine(jobs: int | None, scheduler: str | None) -> Engine:
     """The engine for ``--jobs`` / ``--scheduler`` (default: a pool with one worker per core)."""
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise UsageError(f"got {workers}; expected at least 1 worker", field="--jobs")
     if scheduler is not None:
         return DaskEngine(scheduler, workers)
     return PoolEngine(workers)

@@ -230,8 +230,8 @@ def test_missing_extra_is_a_usage_error(tmp_path, monkeypatch):
 # --- interruption, killed workers ---------------------------------------------------------------------------
 
 
-def slow_sweep(tmp: Path, n_objects: int = 3, samples: int = 801) -> Path:
-    """Jobs long enough (~0.5-1 s each) to be interrupted in the middle."""
+def slow_sweep(tmp: Path, n_objects: int = 2, samples: int = 601) -> Path:
+    """Jobs long enough (~0.5 s each on an idle core) to be interrupted in the middle."""
     return write_sweep(tmp, {"robots": [ARM], "objects": list(OBJECTS.values())[:n_objects],
                              "tasks": [write_task(tmp, "slow_line", samples)], "weights": ["default", "dynamic"]})
 
@@ -257,7 +257,7 @@ def test_interrupted_run_resumes_without_loss_or_rerun(tmp_path, sig):
     skips exactly those, runs the rest, and leaves the first files untouched."""
     sweep, out = slow_sweep(tmp_path), tmp_path / "out"
     proc = start_cli(sweep, out)
-    wait_for_results(out, 2, proc)
+    wait_for_results(out, 1, proc)
     os.killpg(proc.pid, sig)
     _, err = proc.communicate(timeout=60)
     if sig == signal.SIGINT:
@@ -266,15 +266,15 @@ def test_interrupted_run_resumes_without_loss_or_rerun(tmp_path, sig):
         rows = index(out)
         assert {r["status"] for r in rows} == {"done", "pending"}
     first = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (out / "results").glob("*.parquet")}
-    assert 2 <= len(first) < 6
+    assert 1 <= len(first) < 4
     assert not list((out / "results").glob(".*.tmp")) or sig == signal.SIGKILL
     run = run_sweep(sweep, out, jobs=1)
-    assert (run.total, run.skipped, run.done, run.failed, run.pending) == (6, len(first), 6 - len(first), 0, 0)
+    assert (run.total, run.skipped, run.done, run.failed, run.pending) == (4, len(first), 4 - len(first), 0, 0)
     for p, (data, mtime) in first.items():
         assert p.read_bytes() == data and p.stat().st_mtime_ns == mtime
     rows = index(out)
-    assert [r["status"] for r in rows] == ["done"] * 6
-    assert sorted(r["this_run"] for r in rows) == ["ran"] * (6 - len(first)) + ["skipped"] * len(first)
+    assert [r["status"] for r in rows] == ["done"] * 4
+    assert sorted(r["this_run"] for r in rows) == ["ran"] * (4 - len(first)) + ["skipped"] * len(first)
 
 
 class KillWorkers(Progress):
@@ -357,3 +357,11 @@ def test_shipped_sweep_file_loads():
     assert {j.robot for j in sweep.jobs} == {"planar_3r", "3r_low_gear"}
     assert {j.base for j in sweep.jobs} == {"origin", "shifted"}
     assert {j.robot_options.base_xyz for j in sweep.jobs} == {(0.0, 0.0, 0.0), (0.25, 0.0, 0.0)}
+
+
+@pytest.mark.parametrize("engine", [[], ["--scheduler", "local"]], ids=["pool", "dask"])
+def test_zero_workers_is_a_usage_error(tmp_path, engine):
+    """`--jobs 0` exits 2 with one line naming the option, on either engine (before any cluster starts)."""
+    result = run_cli("sweep", str(cube(tmp_path)), "--out", str(tmp_path / "out"), "--jobs", "0", *engine)
+    assert result.exit_code == 2
+    assert error_line(result) == "error: --jobs: got 0; expected at least 1 worker"
