@@ -14,6 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import yaml
 
 from mag.data import data_root
@@ -67,6 +68,9 @@ def main() -> None:
         pool = time.perf_counter() - t0
         print(f"process pool, 2 workers: {run.done} done, {run.failed} failed in {pool:.2f} s = "
               f"{len(jobs) / pool:.3f} jobs/s (worker start-up and result writing included)")
+        busy = sum(pq.read_table(run.index, columns=["wall_time_s"]).column(0).to_pylist())
+        print(f"  job time summed over the workers: {busy:.2f} s ({busy / serial:.2f} x the serial sum: above 1 "
+              f"when the cores are shared with other work); idle or waiting: {2 * pool - busy:.2f} worker-s")
         if args.scheduler:
             t0 = time.perf_counter()
             run = run_sweep(sweep, Path(tmp) / "dask", jobs=2, scheduler=args.scheduler)

@@ -175,13 +175,16 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
         progress.job(job, result)
 
     interrupted = False
-    progress.start(len(to_run), skipped)
     try:
-        engine.run(to_run, on_result)
+        with engine.open():
+            progress.start(len(to_run), skipped)
+            try:
+                engine.run(to_run, on_result)
+            finally:
+                progress.close()
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        progress.close()
         write_index(out / INDEX_NAME, [rows[j.job_id] for j in sweep.jobs])
     pending = sum(1 for r in rows.values() if r["this_run"] == "pending")
     return SweepRun(total=len(sweep.jobs), done=counts["done"], failed=counts["failed"], skipped=skipped,

@@ -16,7 +16,7 @@ from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Protocol
+from typing import Any, Protocol
 
 from mag.exceptions import UsageError
 from mag.sweep_job import JobResult, run_job
@@ -30,8 +30,11 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_N
 class Engine(Protocol):
     """Runs jobs and reports each result in the parent process."""
 
+    def open(self) -> contextlib.AbstractContextManager[object]:
+        """Connect or start what the engine needs (raises UsageError when it cannot); closed on exit."""
+
     def run(self, jobs: Sequence[Job], on_result: OnResult) -> None:
-        """Run every job; ``on_result`` is called once per job (KeyboardInterrupt stops early)."""
+        """Run every job, inside :meth:`open`; ``on_result`` is called once per job (Ctrl-C stops early)."""
 
 
 def killed_result(job: Job, detail: str) -> JobResult:
@@ -79,6 +82,10 @@ class PoolEngine:
         if workers < 1:
             raise UsageError(f"got {workers}; expected at least 1 worker", field="--jobs")
         self.workers = workers
+
+    def open(self) -> contextlib.AbstractContextManager[object]:
+        """Nothing to open: pools are started by :meth:`run`."""
+        return contextlib.nullcontext()
 
     def _pool(self, workers: int) -> ProcessPoolExecutor:
         with _single_thread_env():
@@ -139,9 +146,20 @@ class DaskEngine:
     LocalCluster of ``workers`` single-threaded processes on 127.0.0.1)."""
 
     def __init__(self, address: str, workers: int) -> None:
-        """Keep the address; nothing starts until :meth:`run`."""
+        """Keep the address; nothing starts until :meth:`open`."""
         self.address = address
         self.workers = workers
+        self.client: Any = None
+
+    @contextlib.contextmanager
+    def open(self) -> Iterator[object]:
+        """Connect to the scheduler (or start the LocalCluster) for the duration of the block."""
+        with self._client() as client:
+            self.client = client
+            try:
+                yield client
+            finally:
+                self.client = None
 
     @contextlib.contextmanager
     def _client(self) -> Iterator[object]:
@@ -150,7 +168,7 @@ class DaskEngine:
 
         if self.address != "local":
             try:
-                client = Client(self.address, timeout="10s")
+                client = Client(self.address, timeout="5s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise UsageError(f"cannot reach the Dask scheduler {self.address!r}: {exc}; expected a running "
                                  "scheduler (dask scheduler) or 'local'", field="--scheduler") from None
@@ -178,22 +196,24 @@ class DaskEngine:
 
         if not jobs:
             return
-        with self._client() as client:
-            futures = client.map(run_job, list(jobs), key=[f"mag-job-{j.job_id}" for j in jobs], pure=False)
-            by_key = {f.key: j for f, j in zip(futures, jobs, strict=True)}
-            try:
-                for fut in as_completed(futures):
-                    job = by_key[fut.key]
-                    try:
-                        result = fut.result()
-                    except KilledWorker:
-                        result = killed_result(job, "Dask worker")
-                    except Exception as exc:  # noqa: BLE001 - e.g. the job could not reach the worker
-                        result = transport_failure(job, exc)
-                    fut.release()
-                    on_result(result)
-            finally:
-                client.cancel(futures)
+        client = self.client
+        if client is None:
+            raise RuntimeError("DaskEngine.run called outside DaskEngine.open()")
+        futures = client.map(run_job, list(jobs), key=[f"mag-job-{j.job_id}" for j in jobs], pure=False)
+        by_key = {f.key: j for f, j in zip(futures, jobs, strict=True)}
+        try:
+            for fut in as_completed(futures):
+                job = by_key[fut.key]
+                try:
+                    result = fut.result()
+                except KilledWorker:
+                    result = killed_result(job, "Dask worker")
+                except Exception as exc:  # noqa: BLE001 - e.g. the job could not reach the worker
+                    result = transport_failure(job, exc)
+                fut.release()
+                on_result(result)
+        finally:
+            client.cancel(futures)
 
 
 def transport_failure(job: Job, exc: BaseException) -> JobResult:

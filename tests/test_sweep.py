@@ -19,6 +19,7 @@ from conftest import ROOT, error_line, run_cli
 import mag
 from mag.exceptions import InputFileError, UsageError
 from mag.sweep import Progress, run_sweep
+from mag.sweep_job import run_job
 from mag.sweep_spec import load_sweep
 
 pq = pytest.importorskip("pyarrow.parquet")
@@ -147,12 +148,17 @@ def test_job_ids_hash_inputs_file_contents_and_version(tmp_path, monkeypatch):
 
 
 def test_pool_and_local_cluster_give_identical_results(tmp_path):
-    """A 2 x 2 x 2 sweep gives the same result files, byte for byte, on the pool and on a 2-worker LocalCluster,
-    and each file holds exactly what `mag.evaluate` gives for that combination."""
-    pytest.importorskip("distributed")
+    """A 2 x 2 x 2 sweep gives the same result files, byte for byte, on the pool and on a running 2-worker
+    LocalCluster (--scheduler ADDRESS), and each file holds exactly what `mag.evaluate` gives."""
+    distributed = pytest.importorskip("distributed")
     sweep = cube(tmp_path)
     pool = run_sweep(sweep, tmp_path / "pool", jobs=2)
-    dask = run_sweep(sweep, tmp_path / "dask", jobs=2, scheduler="local")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+    try:
+        dask = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    finally:
+        cluster.close()
     assert (pool.done, pool.failed, dask.done, dask.failed) == (8, 0, 8, 0)
     a, b = result_files(tmp_path / "pool"), result_files(tmp_path / "dask")
     assert len(a) == 8 and a == b
@@ -178,12 +184,12 @@ def test_pool_and_local_cluster_give_identical_results(tmp_path):
             expected = float(want[col]) if want[col] else np.nan
             assert np.isclose(got[col], expected, rtol=0, atol=1e-12, equal_nan=True), col
     row = next(r for r in index(tmp_path / "pool") if r["job_id"] == job.job_id)
-    best = ev.ranking()[0]
-    best = int(best) if not hasattr(best, "id") else None  # issue 11 turns ranking() into Grasp records
-    if best is not None:
-        assert (row["best_id"], row["best_branch"], row["MAG"]) == (int(ev.ids[best]), ev.branches[best],
-                                                                    float(ev.MAG[best]))
-    assert row["MAG"] == float(np.nanmax(np.where(ev.feasible, ev.MAG, np.nan)))
+    best = int(np.nanargmax(np.where(ev.feasible, ev.MAG, np.nan)))  # first of the highest MAG
+    assert (row["best_id"], row["best_branch"], row["MAG"]) == (int(ev.ids[best]), ev.branches[best],
+                                                                float(ev.MAG[best]))
+    heavy = next(r for r in index(tmp_path / "pool") if (r["robot"], r["object"], r["task"]) ==
+                 ("planar_3r", "l_shape", "short_line"))
+    assert heavy["R"] != row["R"]  # the armature override reached the model
 
 
 def test_bad_combination_is_recorded_and_the_rest_done(tmp_path):
@@ -350,13 +356,32 @@ def result_files_of(sweep: Path, out: Path) -> dict[str, bytes]:
     return result_files(out)
 
 
-def test_shipped_sweep_file_loads():
-    """sweeps/paper_arms.yaml (the README's example) is 2 robots x 3 objects x 2 weights x 2 bases."""
+def test_shipped_sweep_file_loads_and_places_the_base():
+    """sweeps/paper_arms.yaml (the README's example) is 2 robots x 3 objects x 2 weights x 2 bases, and a
+    shifted-base job scores what `mag.evaluate` gives for the arm loaded with that base."""
     sweep = load_sweep(ROOT / "sweeps" / "paper_arms.yaml")
     assert sweep.name == "paper_arms" and len(sweep.jobs) == 24
     assert {j.robot for j in sweep.jobs} == {"planar_3r", "3r_low_gear"}
     assert {j.base for j in sweep.jobs} == {"origin", "shifted"}
     assert {j.robot_options.base_xyz for j in sweep.jobs} == {(0.0, 0.0, 0.0), (0.25, 0.0, 0.0)}
+    job = next(j for j in sweep.jobs if (j.robot, j.object, j.weights, j.base) ==
+               ("planar_3r", "rectangle", "default", "shifted"))
+    result = run_job(job)
+    robot = mag.load_robot(ARM, mag.RobotOptions(base_xyz=(0.25, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0)))
+    ev = mag.evaluate(robot, OBJECTS["rectangle"], TASK)
+    assert result.status == "done"
+    assert result.record["MAG"] == float(np.nanmax(np.where(ev.feasible, ev.MAG, np.nan)))
+    origin = mag.evaluate(ARM, OBJECTS["rectangle"], TASK)
+    assert result.record["MAG"] != float(np.nanmax(np.where(origin.feasible, origin.MAG, np.nan)))
+
+
+def test_unreachable_scheduler_is_one_line_error(tmp_path):
+    """--scheduler pointing at no scheduler exits 2 with one line naming the option and the address."""
+    pytest.importorskip("distributed")
+    result = run_cli("sweep", str(cube(tmp_path)), "--out", str(tmp_path / "out"), "--scheduler",
+                     "tcp://127.0.0.1:9")
+    assert result.exit_code == 2, result.output
+    assert error_line(result).startswith("error: --scheduler: cannot reach the Dask scheduler 'tcp://127.0.0.1:9'")
 
 
 @pytest.mark.parametrize("engine", [[], ["--scheduler", "local"]], ids=["pool", "dask"])
