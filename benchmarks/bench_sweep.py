@@ -2,7 +2,8 @@
 
 The jobs: the paper's 3R arm on the paper's line and the UR5 on tasks/spatial_line.yaml, each with
 the three paper objects and the box, under three weight presets (2 x 4 x 3 = 24). Prints the jobs
-per second both ways, the cost per job, and last ``speed-up on 2 workers: X.XX``.
+per second both ways, the cost per job, a control (a bare Python loop on 2 processes: what the machine
+gives two workers at that moment), and last ``speed-up on 2 workers: X.XX``.
 
 Run: python benchmarks/bench_sweep.py [--scheduler local]   (needs the mag[sweep] extra)
 """
@@ -41,6 +42,29 @@ def write_sweep(folder: Path) -> Path:
     return path
 
 
+def spin(n: int) -> float:
+    """Seconds of a bare Python loop of ``n`` additions (the control: no numpy, no I/O)."""
+    t0 = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i
+    return time.perf_counter() - t0
+
+
+def control_speedup(n: int = 20_000_000) -> float:
+    """Speed-up of two bare loops on two processes over the same two loops one after the other: the most
+    the machine gives two workers right now (2.0 on two free cores)."""
+    import multiprocessing
+
+    alone = spin(n) + spin(n)
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(spin, [1000, 1000])  # start-up outside the timing
+        t0 = time.perf_counter()
+        pool.map(spin, [n, n])
+        both = time.perf_counter() - t0
+    return alone / both
+
+
 def main() -> None:
     """Run and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -77,6 +101,7 @@ def main() -> None:
             dask = time.perf_counter() - t0
             print(f"dask ({args.scheduler}), 2 workers: {run.done} done in {dask:.2f} s = "
                   f"{len(jobs) / dask:.3f} jobs/s")
+    print(f"control, a bare Python loop on 2 processes: speed-up {control_speedup():.2f} (2.00 on two free cores)")
     print(f"speed-up on 2 workers: {serial / pool:.2f}")
 
 
