@@ -136,8 +136,10 @@ class PoolEngine:
             result = pool.submit(run_job, job).result()
         except BrokenProcessPool:
             result = killed_result(job, "process pool worker")
-        finally:
+        except BaseException:
             _stop(pool)
+            raise
+        pool.shutdown(wait=True)
         on_result(result)
 
 
