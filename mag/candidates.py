@@ -11,14 +11,16 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import tolerances as tol
 from mag._arrays import readonly
-from mag.exceptions import InputFileError
+from mag.exceptions import InputFileError, UsageError
 from mag.objects import GraspObject
+from mag.pose import rotation_from_quaternion, rotation_from_rpy
 
 DEFAULT_PITCH = 0.1
-"""Default grid pitch h in [m] (spec section 3)."""
+"""Default grid pitch h in [m] (docs/method.md#candidate-grid)."""
 
-EDGE_TOLERANCE = 1e-9
+EDGE_TOLERANCE = tol.EDGE_TOLERANCE
 """A grid point within this distance of the outline [m] counts as inside."""
 
 
@@ -29,7 +31,8 @@ class Candidate:
     Attributes:
         id: 1-based id (grid row-major order, or file order).
         r_p: (3,) vector from the object COM to the grasp point, object frame, in [m] (paper eq. 2).
-        R_g: (3, 3) orientation of the EE frame relative to the object frame (identity: spec section 1).
+        R_g: (3, 3) orientation of the EE frame relative to the object frame (identity by default;
+            docs/method.md#end-effector-path).
         is_com: True for the candidate at the COM.
     """
 
@@ -75,7 +78,7 @@ def inside_polygon(point: NDArray[np.float64], outline: NDArray[np.float64], tol
 
 
 def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Candidate, ...]:
-    """Default candidates of spec section 3.
+    """Default candidates (docs/method.md#candidate-grid).
 
     Per axis ``ceil(extent / h) + 1`` evenly spaced points over the outline's bounding box
     (edges included, pitch at most h), kept where inside the outline or within 1e-9 m of its
@@ -94,7 +97,7 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
     axes = []
     for k in range(2):
         extent = hi[k] - lo[k]
-        count = math.ceil(extent / pitch - 1e-9) + 1
+        count = math.ceil(extent / pitch - tol.GRID_ROUNDING) + 1
         axes.append(np.linspace(lo[k], hi[k], count))
     X, Y = np.meshgrid(axes[0], axes[1])  # rows by increasing y, then x
     points = np.column_stack([X.ravel(), Y.ravel()])
@@ -120,8 +123,8 @@ def approach_frame(inward_normal: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _cells(extent: float, pitch: float) -> NDArray[np.float64]:
     """Centres of ceil(extent / h) equal cells over [-extent/2, extent/2] (pitch at most h)."""
-    n = max(1, math.ceil(extent / pitch - 1e-9))
-    return (np.arange(n) + 0.5) * (extent / n) - extent / 2
+    n = max(1, math.ceil(extent / pitch - tol.GRID_ROUNDING))
+    return np.asarray((np.arange(n) + 0.5) * (extent / n) - extent / 2, dtype=np.float64)
 
 
 def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int = 0) -> tuple[Candidate, ...]:
@@ -150,7 +153,7 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
                         normals.append(n)
     elif obj.shape == "cylinder":
         r, length = obj.size
-        n_ring = max(3, math.ceil(2 * np.pi * r / pitch - 1e-9))
+        n_ring = max(3, math.ceil(2 * np.pi * r / pitch - tol.GRID_ROUNDING))
         for z in _cells(length, pitch):
             for k in range(n_ring):
                 ang = 2 * np.pi * k / n_ring
@@ -164,7 +167,7 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
                         points.append(np.array([x, y, sign * length / 2]))
                         normals.append(np.array([0.0, 0.0, sign]))
     elif obj.shape == "mesh":
-        import trimesh
+        import trimesh  # here, not at the top: 0.7 s of import time, needed only for mesh objects
 
         mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
         mesh.apply_scale(obj.size[0] if obj.size else 1.0)
@@ -229,14 +232,99 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
         r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
         R_g = np.eye(3)
         if len(vals) == 7:
-            quat = np.array(vals[3:])
-            if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+            try:
+                R_g = rotation_from_quaternion(vals[3:])
+            except ValueError:
                 raise InputFileError(f"quaternion {vals[3:]}; expected a unit quaternion qx,qy,qz,qw", source=path,
-                                     field=f"line {line_no}")
-            R_g = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+                                     field=f"line {line_no}") from None
         elif len(vals) == 6:
-            R_g = pin.rpy.rpyToMatrix(*vals[3:])
-        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+            R_g = rotation_from_rpy(vals[3:])
+        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS)))
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return tuple(out)
+
+
+def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3,) outward unit normal of a solid's surface nearest to ``point`` (object frame [m]).
+
+    Box: the face with the smallest distance to the point (ties: +x, -x, +y, -y, +z, -z order);
+    cylinder (axis z): the lateral surface or a cap, whichever is nearer; mesh: the face of the
+    closest surface point (trimesh).
+    """
+    r = np.asarray(point, dtype=float)
+    if obj.shape == "box":
+        half = np.asarray(obj.size) / 2
+        gaps = [(half[axis] - sign * r[axis], axis, sign) for axis in range(3) for sign in (1.0, -1.0)]
+        _, axis, sign = min(gaps, key=lambda g: g[0])
+        n = np.zeros(3)
+        n[axis] = sign
+        return n
+    if obj.shape == "cylinder":
+        radius, length = obj.size
+        rho = math.hypot(r[0], r[1])
+        cap = length / 2 - abs(r[2])
+        if radius - rho <= cap and rho > 1e-12:
+            return np.array([r[0] / rho, r[1] / rho, 0.0])
+        return np.array([0.0, 0.0, 1.0 if r[2] >= 0 else -1.0])
+    import trimesh
+
+    mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
+    mesh.apply_scale(obj.size[0] if obj.size else 1.0)
+    _, _, face = trimesh.proximity.closest_point(mesh, (r + obj.mesh_offset)[None])
+    return np.asarray(mesh.face_normals[int(face[0])], dtype=float)
+
+
+def default_orientation(obj: GraspObject, point: NDArray[np.float64], spatial: bool) -> NDArray[np.float64]:
+    """The EE orientation (3, 3) relative to the object that the default candidates use at ``point``.
+
+    Planar tasks and polygon objects: identity (spec section 1). Solids in spatial tasks: the approach
+    axis z along the inward normal of the nearest surface, as :func:`surface_candidates` does.
+    """
+    if spatial and obj.shape != "polygon":
+        return approach_frame(-outward_normal(obj, point))
+    return np.eye(3)
+
+
+def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[Candidate, ...]:
+    """Candidates from any accepted form, ids 1..N in the given order (Candidate lists keep their ids).
+
+    Args:
+        candidates: A sequence of :class:`Candidate`; (N, 3) grasp points ``r_p`` in the object frame
+            [m] (orientation: :func:`default_orientation`); (N, 4, 4) grasp poses or (N, 7) rows
+            ``x, y, z, qx, qy, qz, qw`` (EE frame in the object frame, [m] and a unit quaternion);
+            or a sequence of ``pinocchio.SE3`` (same meaning).
+        obj: The object (its kind sets the default orientation of bare points).
+        spatial: True for a spatial task.
+
+    Raises:
+        UsageError: empty, wrong shape, mixed types, non-finite values or a non-rigid pose.
+    """
+    from mag.trajectory import poses_to_arrays  # mag.trajectory imports this module
+
+    forms = "a list of Candidate or pinocchio.SE3, or an (N, 3), (N, 4, 4) or (N, 7) array"
+    if isinstance(candidates, (list, tuple)) and candidates and all(isinstance(c, Candidate) for c in candidates):
+        return tuple(candidates)
+    if isinstance(candidates, (list, tuple)) and candidates and any(isinstance(c, (Candidate, pin.SE3))
+                                                                    for c in candidates):
+        if not all(isinstance(c, pin.SE3) for c in candidates):
+            raise UsageError(f"mixed types; expected {forms}", field="candidates")
+        p, R = poses_to_arrays(list(candidates), None, "candidates")
+    else:
+        try:
+            arr = np.asarray(candidates, dtype=float)
+        except (TypeError, ValueError):
+            raise UsageError(f"got {type(candidates).__name__}; expected {forms}", field="candidates") from None
+        if arr.size == 0:
+            raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
+        if arr.ndim == 2 and arr.shape[1] == 3:
+            if not np.all(np.isfinite(arr)):
+                raise UsageError("non-finite grasp point; expected finite numbers in m", field="candidates")
+            return tuple(Candidate(id=i + 1, r_p=r, R_g=default_orientation(obj, r, spatial),
+                                   is_com=bool(np.linalg.norm(r) <= 1e-12)) for i, r in enumerate(arr))
+        if not ((arr.ndim == 3 and arr.shape[1:] == (4, 4)) or (arr.ndim == 2 and arr.shape[1] == 7)):
+            raise UsageError(f"shape {arr.shape}; expected (N, 3) grasp points, (N, 4, 4) or (N, 7) grasp poses in "
+                             "the object frame", field="candidates")
+        p, R = poses_to_arrays(arr, None, "candidates")
+    return tuple(Candidate(id=i + 1, r_p=p[i], R_g=R[i], is_com=bool(np.linalg.norm(p[i]) <= 1e-12))
+                 for i in range(len(p)))

@@ -1,14 +1,17 @@
-"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (spec sections 5-7)."""
+"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (docs/method.md#overview)."""
 
 from __future__ import annotations
 
+import os
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
 
-from mag.candidates import Candidate, default_candidates
+from mag.candidates import Candidate, as_candidates, default_candidates
 from mag.exceptions import TaskError, UsageError
 from mag.ik import IKSolver, solver_for
 from mag.indices import LcOption
@@ -46,46 +49,64 @@ def check_lc(lc: LcOption | str) -> LcOption:
     return float(lc)
 
 
+def check_jobs(jobs: int | None) -> int:
+    """Worker processes: a positive integer, or None for every core of the machine."""
+    if jobs is None:
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise UsageError(f"got {jobs!r}; expected a positive number of processes (or None: all cores)", field="jobs")
+    return int(jobs)
+
+
 def evaluate(
     robot: Robot | str | Path,
     obj: GraspObject | str | Path,
     task: Task | str | Path,
     *,
-    candidates: Sequence[Candidate] | None = None,
+    candidates: Sequence[Candidate] | Sequence[pin.SE3] | NDArray[np.float64] | None = None,
     weights: str | Weights | tuple[float, float, float] = "default",
     lc: LcOption = 1.0,
     ik: IKSolver | None = None,
     reject_saturated: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    jobs: int | None = 1,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
     Args:
-        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name.
-        obj: A :class:`~mag.objects.GraspObject` or an object YAML path.
-        task: A :class:`~mag.task.Task` or a task YAML path.
-        candidates: Grasp candidates (default: the spec's grid at 0.1 m pitch).
+        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name
+            (``"panda"``, ``"planar_3r"``, ...).
+        obj: A :class:`~mag.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
+        task: A :class:`~mag.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name
+            (``"paper_line"``).
+        candidates: Grasp candidates in the object frame, ids 1..N in order (a Candidate list keeps its
+            ids): Candidates; (N, 3) grasp points [m] (default orientation of the object kind:
+            identity for planar tasks and polygons, approach along the inward surface normal for
+            solids); (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz, qw`` grasp poses (EE frame in the
+            object frame); or a list of ``pinocchio.SE3``. Default: the grid of
+            docs/method.md#candidate-grid at 0.1 m pitch (planar) or the surface candidates (spatial solids).
         weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
         lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
         reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
             limit infeasible (they are always flagged ``saturated``).
         progress: Called as ``progress(done, total)`` while candidates are solved.
+        jobs: Worker processes over candidates (None: all cores); the result does not depend on it.
 
     Returns:
-        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair.
+        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
+        :class:`~mag.results.Grasp` records best first.
 
     Raises:
-        UsageError: bad weights, Lc, or an empty candidate list.
+        UsageError: bad weights, Lc, or an empty or malformed candidate list.
         TaskError: the task needs more joints than the arm has, or no pair is feasible.
         MagError: any input file problem.
     """
     w = parse_weights(weights)
     lc = check_lc(lc)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    cands = tuple(candidates) if candidates is not None else default_candidates(obj, task.space is TaskSpace.SPATIAL)
-    if not cands:
-        raise UsageError("empty candidate list; expected at least one grasp candidate", field="candidates")
+    spatial = task.space is TaskSpace.SPATIAL
+    cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
     space = task.space
     m = len(space.rows)
     if robot.nv < m:
@@ -96,7 +117,8 @@ def evaluate(
                         "planar task", source=task.source or task.name, field="space")
     solver = ik if ik is not None else solver_for(robot)
     path = task.sample()
-    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress)
+    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
+                         jobs=check_jobs(jobs))
     reasons = series.reasons.astype(object)
     limits = actuator_limits(robot, series.tau, series.qd, series.feasible)
     if reject_saturated:
@@ -104,7 +126,8 @@ def evaluate(
         reasons[sat] = limits.reasons[sat]
     feasible = reasons == ""
     if not feasible.any():
-        common = Counter(r.split(" at t")[0] for r in reasons).most_common(1)[0][0]
+        kinds = [w.kind.value if w is not None else "saturated" for w in series.why]
+        common = Counter(kinds).most_common(1)[0][0]
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(feasible)} pairs; most "
                         f"common reason: {common}); expected a task inside the arm's workspace",
                         source=task.source or task.name)
@@ -142,4 +165,5 @@ def evaluate(
         max_tau_ratio=limits.max_tau_ratio,
         max_qd_ratio=limits.max_qd_ratio,
         saturated=limits.saturated,
+        object_path=path,
     )

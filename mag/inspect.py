@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from mag.exceptions import InputFileError
+from mag.exceptions import InputFileError, MagError
+from mag.ik.select import choose_ik
 from mag.robot import Robot, RobotOptions, check_urdf_xml, load_robot_by_name_or_path
+from mag.robot_library import urdf_for
 
 
 def urdf_path_of(spec: str) -> Path:
     """The URDF file behind a path or a robot name."""
-    from mag.robot_library import urdf_for
-
     path, entry = urdf_for(spec)
     if entry is None:
         check_urdf_xml(path)
@@ -28,7 +28,7 @@ def urdf_warnings(path: Path) -> list[str]:
     Raises:
         InputFileError: yourdfpy cannot parse the file (the message names the element when it can).
     """
-    import yourdfpy
+    import yourdfpy  # here, not at the top: it pulls in trimesh (0.6 s) and only `mag inspect` needs it
 
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
@@ -83,6 +83,11 @@ def describe(robot: Robot) -> list[str]:
     pin.framesForwardKinematics(m, data, pin.neutral(m))
     p = data.oMf[robot.ee_frame_id].translation
     lines.append(f"tool frame at the neutral configuration: {np.round(p, 4).tolist()} m")
+    try:
+        choice = choose_ik(robot)
+        lines.append(f"IK: {choice.kind.value} (sidecar ik: {robot.ik.value}): {choice.why}")
+    except MagError as exc:
+        lines.append(f"IK: none applies: {exc.detail}")
     lines.append("frames: " + ", ".join(f.name for f in m.frames if f.name != "universe"))
     return lines
 

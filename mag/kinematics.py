@@ -17,12 +17,12 @@ from mag.task import ObjectTrajectory, TaskSpace
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 SINGULAR_RATIO = 1e-9
-"""A task Jacobian with sigma_min / sigma_max below this is singular (spec section 7)."""
+"""A task Jacobian with sigma_min / sigma_max below this is singular (docs/method.md#feasibility)."""
 
 
 @dataclass(frozen=True)
 class EETrajectory:
-    """Tool-frame paths of grasp candidates, world frame (spec sections 1 and 9).
+    """Tool-frame paths of grasp candidates, world frame (docs/method.md#end-effector-path).
 
     Arrays carry an optional leading candidate axis C: (C, K, ...) for a batch, (K, ...) for one.
 
@@ -65,7 +65,7 @@ def ee_trajectories(obj_path: ObjectTrajectory, candidates: Sequence[Candidate])
     """Rigid-grasp EE paths of all candidates at once (batched over C candidates).
 
     ``p_ee = p + R r_p``, ``R_ee = R R_g``, ``v_ee = v + omega x R r_p``,
-    ``a_ee = a + alpha x R r_p + omega x (omega x R r_p)`` (spec section 9).
+    ``a_ee = a + alpha x R r_p + omega x (omega x R r_p)`` (docs/method.md#end-effector-path).
     """
     r_p = np.array([c.r_p for c in candidates]).reshape(len(candidates), 3)
     R_g = np.array([c.R_g for c in candidates]).reshape(len(candidates), 3, 3)
@@ -162,7 +162,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
     if np.isnan(A_inv).any() and regular.any():
         A_inv[regular] = np.linalg.inv(A[regular])
     J_sharp = A_inv if m == n else np.swapaxes(J, 1, 2) @ A_inv
-    return J_sharp, ratio, regular
+    return np.asarray(J_sharp, dtype=np.float64), ratio, regular
 
 
 def apply(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -232,10 +232,44 @@ def redundant_rates(J: NDArray[np.float64], J_sharp: NDArray[np.float64], v: NDA
     return qd
 
 
+def joint_motion_held(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
+                      accel: NDArray[np.float64], space: TaskSpace, held: NDArray[np.bool_]) -> JointMotion:
+    """Joint rates of a redundant arm that holds the joints of ``held`` still (docs/method.md#redundant-arms).
+
+    With the free columns ``J_f`` of the task Jacobian square: ``qd_f = J_f^-1 v``,
+    ``qdd_f = J_f^-1 (a - Jdot qd)``, and ``qd = qdd = 0`` on the held joints. The singularity
+    test is on ``J_f`` (the matrix the rates invert); the returned ``J`` is the whole arm's.
+
+    Args:
+        robot: The arm.
+        q: (M, nq) configurations.
+        twist: (M, 6) EE twists [v; omega], world-aligned [m/s, rad/s].
+        accel: (M, 6) classical EE accelerations, world-aligned [m/s^2, rad/s^2].
+        space: Task space selecting the rows.
+        held: (nv,) True on the held joints; the others must be as many as the task rows.
+    """
+    rows = list(space.rows)
+    free = np.flatnonzero(~held)
+    J = task_jacobians(robot, q, space)
+    Jf = J[:, :, free]
+    Jf_inv, ratio, ok = checked_pseudo_inverse(Jf)
+    qd = np.full((len(q), robot.nv), np.nan)
+    qdd = np.full((len(q), robot.nv), np.nan)
+    if ok.any():
+        pick = slice(None) if bool(ok.all()) else ok
+        qd_ok = np.zeros((len(q[pick]), robot.nv))
+        qd_ok[:, free] = apply(Jf_inv[pick], twist[pick][:, rows])
+        qdd_ok = np.zeros_like(qd_ok)
+        qdd_ok[:, free] = apply(Jf_inv[pick], accel[pick][:, rows] - classical_bias(robot, q[pick], qd_ok, space))
+        qd[pick] = qd_ok
+        qdd[pick] = qdd_ok
+    return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
+
+
 def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.float64],
                          accel: NDArray[np.float64], space: TaskSpace,
                          posture: NDArray[np.float64] | None = None) -> JointMotion:
-    """Joint rates by differential kinematics at M stacked samples (spec section 5), never by differences.
+    """Joint rates by differential kinematics at M stacked samples (docs/method.md#joint-rates), never by differences.
 
     Square J: ``qd = J^-1 v``, ``qdd = J^-1 (a - Jdot qd)``. Redundant (wide) J, with the
     null-space pull ``z = -k (q - q_posture)`` (:data:`NULL_SPACE_GAIN`; none without ``posture``)::
@@ -290,13 +324,3 @@ def joint_motion(robot: Robot, q: NDArray[np.float64], ee: EETrajectory, space: 
     for a redundant arm, the branch's (nq,) null-space posture."""
     stacked = None if posture is None else np.broadcast_to(posture, q.shape)
     return joint_motion_stacked(robot, q, ee.twist, ee.accel, space, stacked)
-
-
-def inverse_dynamics(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
-                     qdd: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, nv) joint torques ``RNEA(q, qd, qdd)`` [N m] of the model as it is (payload, armature, gravity)."""
-    model, data = robot.model, robot.data
-    out = np.empty((len(q), robot.nv))
-    for k in range(len(q)):
-        out[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
-    return out

@@ -17,6 +17,7 @@ from typing import Any
 from mag._yaml import as_float, as_vector, load_yaml_mapping
 from mag.data import data_root, resolve
 from mag.exceptions import InputFileError, MagError
+from mag.indices import LcOption
 from mag.robot import SIDECAR_FIELDS, RobotOptions, options_from_mapping, sidecar_path
 from mag.scoring import parse_weights
 
@@ -55,7 +56,7 @@ class Job:
     object_path: str
     task_path: str
     weights_value: tuple[float, float, float]
-    lc_value: float | str
+    lc_value: LcOption
     reject_saturated: bool
     digests: tuple[tuple[str, str], ...]
 
@@ -218,7 +219,7 @@ def _base(raw: Any, i: int, path: Path) -> tuple[str, tuple[float, ...], tuple[f
     return label, xyz, rpy
 
 
-def _lc(raw: Any, i: int, path: Path) -> tuple[str, float | str]:
+def _lc(raw: Any, i: int, path: Path) -> tuple[str, LcOption]:
     field = f"lc[{i}]"
     if isinstance(raw, str) and raw.strip().lower() == "unit":
         return "unit", "unit"
@@ -260,7 +261,8 @@ def load_sweep(path: str | Path) -> Sweep:
     reject = data.get("reject_saturated", False)
     if not isinstance(reject, bool):
         raise _fail(path, "reject_saturated", f"got {reject!r}; expected true or false")
-    axes = {"robot": robots, "object": objects, "task": tasks, "weights": weights, "base": bases, "lc": lcs}
+    axes: dict[str, list[Any]] = {"robot": robots, "object": objects, "task": tasks, "weights": weights,
+                                  "base": bases, "lc": lcs}
     combos = _combinations(data.get("combinations", "product"), axes, path)
 
     version = __version__

@@ -8,10 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mag.angles import continuous_path, wrap_to_pi
 from mag.candidates import Candidate
-from mag.ik import Analytic3R, continuous_path, wrap_to_pi
-from mag.kinematics import ee_trajectory, joint_motion
-from mag.task import TaskSpace
+from mag.ik import Analytic3R
+from mag.kinematics import checked_pseudo_inverse, ee_trajectory, joint_motion, singular_value_ratio
+from mag.task import Task, TaskSpace
 
 
 def _ee_path(task, r_p=(0.2, -0.1, 0.0)):
@@ -32,7 +33,7 @@ def test_both_branches_reach_the_pose(arm, paper_task):
 
 
 def test_branch_signs(arm, paper_task):
-    """The positive branch has theta2 <= 0, the negative theta2 >= 0 (spec section 5)."""
+    """The positive branch has theta2 <= 0, the negative theta2 >= 0 (docs/method.md#analytic-3r-ik)."""
     ee = _ee_path(paper_task)
     pos, neg = Analytic3R().branches(arm, ee, TaskSpace.PLANAR)
     assert (pos.name, neg.name) == ("positive", "negative")
@@ -60,7 +61,7 @@ def test_unreachable_sample_makes_branch_infeasible(arm, paper_task):
     """A grasp point that puts the wrist beyond L1 + L2 gives an 'unreachable' reason."""
     ee = _ee_path(paper_task, r_p=(-1.5, 0.8, 0.0))
     for branch in Analytic3R().branches(arm, ee, TaskSpace.PLANAR):
-        assert not branch.feasible and branch.reason.startswith("unreachable at t =")
+        assert not branch.feasible and branch.reason.text.startswith("unreachable at t =")
 
 
 def test_rates_match_finite_differences_of_the_joint_path(arm, paper_task):
@@ -86,9 +87,7 @@ def test_task_jacobian_maps_qd_to_ee_twist(arm, paper_task):
 
 
 def test_ee_trajectory_of_rotating_object():
-    """v_ee = v + w x R r_p and a_ee adds alpha x R r_p + w x (w x R r_p) (spec section 9)."""
-    from mag.task import Task
-
+    """v_ee = v + w x R r_p and a_ee adds alpha x R r_p + w x (w x R r_p) (docs/method.md#end-effector-path)."""
     task = Task(name="spin", space=TaskSpace.PLANAR, p0=np.array([1.0, 1.0, 0.0]), p1=np.array([1.0, 1.0, 0.0]),
                 R0=np.eye(3), R1=pin.rpy.rpyToMatrix(0, 0, 1.0), duration=1.0, samples=11,
                 gravity=np.array([0, -9.81, 0]))
@@ -110,8 +109,6 @@ def test_ee_trajectory_of_rotating_object():
 
 def test_checked_pseudo_inverse_flags_singular_matrices():
     """Regular, near-singular (ratio 1e-11) and exactly singular Jacobians are told apart, square and wide."""
-    from mag.kinematics import checked_pseudo_inverse, singular_value_ratio
-
     rng = np.random.default_rng(9)
     U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     V, _ = np.linalg.qr(rng.normal(size=(3, 3)))
