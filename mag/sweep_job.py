@@ -12,17 +12,14 @@ import time
 import traceback
 from dataclasses import dataclass
 
-import numpy as np
-import pinocchio as pin
-
 from mag.exceptions import MagError
 from mag.results import RESULT_COLUMNS, Evaluation
 from mag.scoring import rank_feasible
 from mag.sweep_spec import Job, file_digest
 
 KEY_COLUMNS = ("job_id", "robot", "object", "task", "weights", "base", "lc")
-JOB_COLUMNS = (*KEY_COLUMNS, *RESULT_COLUMNS, "is_com")
-"""Columns of a job's result file: its keys, then the ``mag evaluate --out`` columns, then ``is_com``."""
+JOB_COLUMNS = (*KEY_COLUMNS, *RESULT_COLUMNS)
+"""Columns of a job's result file: its keys, then the ``mag evaluate --out`` columns."""
 METADATA_KEY = b"mag.job"
 """Parquet schema-metadata key holding the job record (JSON) in each result file."""
 
@@ -47,18 +44,12 @@ class JobResult:
 
 
 def _table_columns(job: Job, ev: Evaluation) -> dict[str, object]:
+    """The job's keys, then the ``--out`` columns from :meth:`Evaluation.row`, one list per column."""
     n = len(ev.ids)
-    quats = np.array([pin.Quaternion(np.asarray(R, dtype=float)).coeffs() for R in ev.R_g]).reshape(n, 4)
+    rows = [ev.row(i) for i in range(n)]
     cols: dict[str, object] = {"job_id": [job.job_id] * n}
     cols.update({k: [v] * n for k, v in job.keys().items()})
-    cols.update({
-        "id": ev.ids.astype(np.int64), "rx": ev.r_p[:, 0], "ry": ev.r_p[:, 1], "rz": ev.r_p[:, 2],
-        "branch": [str(b) for b in ev.branches], "feasible": ev.feasible.astype(bool),
-        "reason": [str(r) for r in ev.reasons], "C": ev.C, "D": ev.D, "R": ev.R, "MAG": ev.MAG,
-        "max_tau_ratio": ev.max_tau_ratio, "max_qd_ratio": ev.max_qd_ratio, "saturated": ev.saturated.astype(bool),
-        "grasp_qx": quats[:, 0], "grasp_qy": quats[:, 1], "grasp_qz": quats[:, 2], "grasp_qw": quats[:, 3],
-        "is_com": ev.is_com.astype(bool),
-    })
+    cols.update({c: [r[c] for r in rows] for c in RESULT_COLUMNS})
     return cols
 
 

@@ -7,6 +7,7 @@ overrides, base, weights, Lc, its keys and the mag version, so an edited input f
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -18,13 +19,13 @@ from mag._yaml import as_float, as_vector, load_yaml_mapping
 from mag.data import data_root, resolve
 from mag.exceptions import InputFileError, MagError
 from mag.indices import LcOption
+from mag.pose import ORIENTATION_KEYS, POSITION_KEYS, Pose, read_pose
 from mag.robot import SIDECAR_FIELDS, RobotOptions, options_from_mapping, sidecar_path
 from mag.scoring import parse_weights
 
 TOP_FIELDS = ("name", "robots", "objects", "tasks", "weights", "bases", "lc", "combinations", "reject_saturated")
 ROBOT_FIELDS = ("robot", "name", *SIDECAR_FIELDS)
 FILE_FIELDS = ("path", "name")
-BASE_FIELDS = ("name", "xyz", "rpy")
 COMBO_FIELDS = ("robot", "object", "task", "weights", "base", "lc")
 DEFAULT_BASE = "default"
 """Key of the base entry used when the sweep lists no ``bases``: the robot's own (sidecar) base."""
@@ -208,15 +209,18 @@ def _weights(raw: Any, i: int, path: Path) -> tuple[str, tuple[float, float, flo
     return label, w.as_tuple()
 
 
-def _base(raw: Any, i: int, path: Path) -> tuple[str, tuple[float, ...], tuple[float, ...]]:
+def _base(raw: Any, i: int, path: Path) -> tuple[str, Pose | None]:
+    """A base entry: ``name`` and a pose (``xyz`` [m], ``rpy`` [rad], ... as in a robot sidecar's ``base``)."""
     field = f"bases[{i}]"
     if not isinstance(raw, dict):
         raise _fail(path, field, f"got {raw!r}; expected a mapping {{name, xyz: [m], rpy: [rad]}}")
-    _check_keys(raw, BASE_FIELDS, path, field)
-    xyz = tuple(float(v) for v in as_vector(raw.get("xyz", [0, 0, 0]), 3, path, f"{field}.xyz"))
-    rpy = tuple(float(v) for v in as_vector(raw.get("rpy", [0, 0, 0]), 3, path, f"{field}.rpy"))
+    for key in raw:
+        if key != "name" and key not in (*POSITION_KEYS, *ORIENTATION_KEYS, "matrix"):
+            raise _fail(path, f"{field}.{key}", "unknown field; expected one of name, "
+                        f"{', '.join((*POSITION_KEYS, *ORIENTATION_KEYS, 'matrix'))}")
+    pose = read_pose({k: v for k, v in raw.items() if k != "name"}, path, field)
     label = _label(raw["name"], path, f"{field}.name") if "name" in raw else f"base{i}"
-    return label, xyz, rpy
+    return label, pose
 
 
 def _lc(raw: Any, i: int, path: Path) -> tuple[str, LcOption]:
@@ -252,7 +256,7 @@ def load_sweep(path: str | Path) -> Sweep:
     tasks = [_file_entry(t, i, path, "tasks", "tasks") for i, t in enumerate(_as_list(data, "tasks", path, True))]
     weights = [_weights(w, i, path) for i, w in enumerate(_as_list(data, "weights", path, False) or ["default"])]
     bases = [_base(b, i, path) for i, b in enumerate(_as_list(data, "bases", path, False))] or \
-        [(DEFAULT_BASE, (), ())]
+        [(DEFAULT_BASE, None)]
     lcs = [_lc(v, i, path) for i, v in enumerate(_as_list(data, "lc", path, False) or [1.0])]
     for key, labels in (("robots", [r.label for r in robots]), ("objects", [o[0] for o in objects]),
                         ("tasks", [t[0] for t in tasks]), ("weights", [w[0] for w in weights]),
@@ -268,15 +272,14 @@ def load_sweep(path: str | Path) -> Sweep:
     version = __version__
     jobs = []
     seen: dict[str, int] = {}
-    for n, (r, (olab, ofile), (tlab, tfile), (wlab, wval), (blab, bxyz, brpy), (clab, cval)) in enumerate(combos):
-        options = r.options
-        if bxyz:
-            options = RobotOptions(**{**options.__dict__, "base_xyz": bxyz, "base_rpy": brpy})
+    for n, (r, (olab, ofile), (tlab, tfile), (wlab, wval), (blab, base), (clab, cval)) in enumerate(combos):
+        options = r.options if base is None else dataclasses.replace(r.options, base=base)
+        base_key = None if base is None else [base.position.tolist(), base.rotation.tolist()]
         files = (*r.files, ofile, tfile)
         digests = tuple((str(f), file_digest(f)) for f in files)
         keys = {"robot": r.label, "object": olab, "task": tlab, "weights": wlab, "base": blab, "lc": clab}
         job_id = _job_id({"mag": version, "keys": keys, "robot": r.spec if not Path(r.spec).is_absolute() else "",
-                          "overrides": r.overrides, "base": [bxyz, brpy], "files": [d for _, d in digests],
+                          "overrides": r.overrides, "base": base_key, "files": [d for _, d in digests],
                           "weights": wval, "lc": cval, "reject_saturated": reject})
         if job_id in seen:
             raise _fail(path, "combinations", f"combination {n} repeats combination {seen[job_id]} ({keys}); "

@@ -121,7 +121,7 @@ def test_product_and_explicit_combinations(tmp_path):
     assert [(j.object, j.weights, j.lc, j.base) for j in jobs] == [("bar", "0.5,0.25,0.25", "unit", "raised"),
                                                                     ("l_shape", "default", "1", "raised")]
     assert jobs[0].weights_value == (0.5, 0.25, 0.25) and jobs[0].lc_value == "unit"
-    assert jobs[0].robot_options.base_xyz == (0.0, 0.1, 0.0)
+    assert jobs[0].robot_options.base.position.tolist() == [0.0, 0.1, 0.0]
 
 
 def test_job_ids_hash_inputs_file_contents_and_version(tmp_path, monkeypatch):
@@ -363,11 +363,11 @@ def test_shipped_sweep_file_loads_and_places_the_base():
     assert sweep.name == "paper_arms" and len(sweep.jobs) == 24
     assert {j.robot for j in sweep.jobs} == {"planar_3r", "3r_low_gear"}
     assert {j.base for j in sweep.jobs} == {"origin", "shifted"}
-    assert {j.robot_options.base_xyz for j in sweep.jobs} == {(0.0, 0.0, 0.0), (0.25, 0.0, 0.0)}
+    assert {tuple(j.robot_options.base.position) for j in sweep.jobs} == {(0.0, 0.0, 0.0), (0.25, 0.0, 0.0)}
     job = next(j for j in sweep.jobs if (j.robot, j.object, j.weights, j.base) ==
                ("planar_3r", "rectangle", "default", "shifted"))
     result = run_job(job)
-    robot = mag.load_robot(ARM, mag.RobotOptions(base_xyz=(0.25, 0.0, 0.0), base_rpy=(0.0, 0.0, 0.0)))
+    robot = mag.load_robot(ARM, mag.RobotOptions(base=(0.25, 0.0, 0.0)))
     ev = mag.evaluate(robot, OBJECTS["rectangle"], TASK)
     assert result.status == "done"
     assert result.record["MAG"] == float(np.nanmax(np.where(ev.feasible, ev.MAG, np.nan)))
