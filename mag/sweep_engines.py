@@ -60,6 +60,11 @@ def _single_thread_env() -> Iterator[None]:
                 os.environ[k] = v
 
 
+def _ready() -> int:
+    """A no-op job that proves a worker is up."""
+    return os.getpid()
+
+
 def _ignore_sigint() -> None:
     """Pool-worker initializer: Ctrl-C is handled by the parent, which stops the workers."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -75,21 +80,44 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 
 
 class PoolEngine:
-    """``--jobs N``: a ``concurrent.futures`` pool of N spawned processes, at most N jobs in flight."""
+    """``--jobs N``: a ``concurrent.futures`` pool of N processes, at most N jobs in flight.
+
+    The first pool is forked (where the platform can) in :meth:`open`, before the progress bar starts
+    a thread, so its workers start at once with mag already imported; pools started later (to retry
+    after a worker died) are spawned, which is safe with threads running.
+    """
 
     def __init__(self, workers: int) -> None:
         """Check the worker count."""
         if workers < 1:
             raise UsageError(f"got {workers}; expected at least 1 worker", field="--jobs")
         self.workers = workers
+        self._first: ProcessPoolExecutor | None = None
 
-    def open(self) -> contextlib.AbstractContextManager[object]:
-        """Nothing to open: pools are started by :meth:`run`."""
-        return contextlib.nullcontext()
+    @contextlib.contextmanager
+    def open(self) -> Iterator[object]:
+        """Start the first pool's workers now; stop any pool left when the block exits."""
+        import pyarrow.parquet  # noqa: F401 - imported once here, inherited by the forked workers
 
-    def _pool(self, workers: int) -> ProcessPoolExecutor:
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        pool = self._pool(self.workers, method)
+        try:
+            for fut in [pool.submit(_ready) for _ in range(self.workers)]:
+                fut.result()
+        except BaseException:
+            _stop(pool)
+            raise
+        self._first = pool
+        try:
+            yield pool
+        finally:
+            if self._first is not None:
+                _stop(self._first)
+                self._first = None
+
+    def _pool(self, workers: int, method: str = "spawn") -> ProcessPoolExecutor:
         with _single_thread_env():
-            return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+            return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
                                        initializer=_ignore_sigint)
 
     def run(self, jobs: Sequence[Job], on_result: OnResult) -> None:
@@ -101,7 +129,7 @@ class PoolEngine:
                 self._run_alone(job, on_result)
 
     def _run_until_broken(self, queue: deque[Job], on_result: OnResult) -> list[Job]:
-        pool = self._pool(self.workers)
+        pool, self._first = (self._first, None) if self._first is not None else (self._pool(self.workers), None)
         inflight: dict[Future[JobResult], Job] = {}
         try:
             with _single_thread_env():

@@ -12,8 +12,10 @@ import time
 import traceback
 from dataclasses import dataclass
 
+from mag.evaluate import evaluate
 from mag.exceptions import MagError
 from mag.results import RESULT_COLUMNS, Evaluation
+from mag.robot import load_robot_by_name_or_path
 from mag.scoring import rank_feasible
 from mag.sweep_spec import Job, file_digest
 
@@ -86,9 +88,6 @@ def _best(ev: Evaluation) -> dict[str, object]:
 
 def evaluate_job(job: Job) -> Evaluation:
     """Load the job's inputs (checking they still hash as when the sweep was planned) and evaluate."""
-    from mag.evaluate import evaluate
-    from mag.robot import load_robot_by_name_or_path
-
     for path, digest in job.digests:
         try:
             now = file_digest(path)
