@@ -238,3 +238,10 @@ def atomic_text(path: str | Path, newline: str = "") -> Iterator[TextIO]:
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
             yield fh
+
+
+def atomic_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`): all or nothing, umask permissions."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)

@@ -256,11 +256,20 @@ class RobotOptions:
                     raise UsageError(str(exc), field=name) from None
 
 
+SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik")
+"""Fields a robot sidecar YAML (or a sweep's robot entry) may set."""
+
+
 def read_sidecar(path: Path) -> RobotOptions:
     """Read a robot sidecar YAML into :class:`RobotOptions`."""
+    return options_from_mapping(load_yaml_mapping(path), path)
+
+
+def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
+    """:class:`RobotOptions` from sidecar fields already read from ``path``, validated by the sidecar
+    schema (errors name ``path``)."""
     from mag.schemas import validate
 
-    data: dict[str, Any] = load_yaml_mapping(path)
     validate("sidecar", data, path)
 
     tcp = read_pose(data["tcp"], path, "tcp") if "tcp" in data else None
