@@ -338,7 +338,7 @@ def evaluate_cmd(
     if scene is not None:
         with guard.budget(max_memory):
             _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples,
-                            prefilter, out, trace, plot, top, quiet)
+                            prefilter, out, trace, plot, top, quiet, jobs)
         return
     try:
         guard.check_top(top)
@@ -414,7 +414,7 @@ def format_coop_ranking(ev, top: int = 10) -> str:
 
 def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, min_distance: float | None,
                     max_tuples: int | None, prefilter: bool | None, out: Path | None, trace: Path | None,
-                    plot: Path | None, top: int, quiet: bool) -> None:
+                    plot: Path | None, top: int, quiet: bool, jobs: int | None = None) -> None:
     try:
         if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
@@ -427,7 +427,7 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
         with guard.all_or_nothing():
             try:
                 ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
-                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar)
+                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar, jobs=jobs)
             finally:
                 bar.close()
             typer.echo(format_coop_ranking(ev, top), err=to_err)

@@ -25,7 +25,7 @@ from mag.indices import LcOption, grasp_matrix, inverse_condition_number
 from mag.kinematics import ee_trajectories
 from mag.results import RankedResult, fmt, fmt_pos
 from mag.scene import LoadSharing, Scene
-from mag.scoring import ZERO, Weights, mag_index, parse_weights, time_average
+from mag.scoring import Weights, dexterity_term, energy_term, mag_index, parse_weights, time_average
 from mag.series import PairSeries, pair_series
 from mag.task import ObjectTrajectory, TaskSpace
 
@@ -316,13 +316,9 @@ def _score_tuples(scene: Scene, series: list[PairSeries], prefilter: bool, min_d
     budget.check(budget.tuple_bytes(listed, n, K, False), f"{listed} tuples listed", source=where)
     dbar, rbar = [], []
     for a, s in enumerate(series):
-        D_max = s.D[used[a]].max(axis=0)
-        Dz = D_max <= ZERO
-        dbar.append(time_average(np.where(Dz, 0.0, np.nan_to_num(s.D) / np.where(Dz, 1.0, D_max)), t))
+        dbar.append(time_average(dexterity_term(np.nan_to_num(s.D), s.D[used[a]].max(axis=0)), t))
         if not min_norm:
-            Pm = s.P[used[a]].max(axis=0)
-            Pz = Pm <= ZERO
-            rbar.append(time_average(np.where(Pz, 1.0, 1.0 - np.nan_to_num(s.P) / np.where(Pz, 1.0, Pm)), t))
+            rbar.append(time_average(energy_term(np.nan_to_num(s.P), s.P[used[a]].max(axis=0)), t))
     # Pass 2: the indices of every tuple; keep all, or merge each block into the best ``cap``.
     parts: list[tuple] = []
     offset = 0
@@ -339,8 +335,7 @@ def _score_tuples(scene: Scene, series: list[PairSeries], prefilter: bool, min_d
                 R_terms += rbar[a][ft[:, a]]
         if min_norm and len(ft):
             for a, P in enumerate(_powers(series, ft, r_world, wrench, space)):
-                Pz = P_max[a] <= ZERO
-                R_terms += time_average(np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max[a])), t)
+                R_terms += time_average(energy_term(P, P_max[a]), t)
         D = np.full(len(tuples), np.nan)
         R = np.full(len(tuples), np.nan)
         D[feasible] = D_terms / n
@@ -380,6 +375,7 @@ def evaluate_scene(
     max_tuples: int | None = None,
     prefilter: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
+    jobs: int | None = 1,
 ) -> CoopEvaluation:
     """Score every ordered tuple of distinct candidates (one per arm) with a branch per arm.
 
@@ -392,13 +388,14 @@ def evaluate_scene(
         max_tuples: Keep only the best ``max_tuples`` feasible tuples in the result (all are scored).
         prefilter: Drop each arm's infeasible pairs before forming tuples (reported in ``notes``).
         progress: Called as ``progress(done, total)`` over arms.
+        jobs: Worker processes over each arm's candidates (None: all cores); results do not depend on it.
 
     Raises:
         UsageError: more arms than candidates, bad weights.
         TaskError: an arm reaches no candidate, or no tuple is feasible.
     """
     from mag import budget
-    from mag.evaluate import branch_bound, check_lc
+    from mag.evaluate import branch_bound, check_jobs, check_lc
 
     if not isinstance(scene, Scene):
         raise UsageError(f"got {type(scene).__name__}; expected a Scene (mag.load_scene)", field="scene")
@@ -419,6 +416,7 @@ def evaluate_scene(
     if not scene.arms:
         raise UsageError("no arms; expected at least one arm", field="arms")
     pre = scene.prefilter if prefilter is None else prefilter
+    n_jobs = check_jobs(jobs)
     n = len(scene.arms)
     where = scene.source or scene.name
     if n > len(scene.candidates):
@@ -441,7 +439,8 @@ def evaluate_scene(
         budget.check(budget.pair_series_bytes(len(cands), branches, K, arm.robot.nq, arm.robot.nv),
                      f"arm {arm.name!r}: {len(cands)} candidates x {branches} IK branches x {K} samples",
                      source=where)
-        s = pair_series(arm.robot, obj, path, cands, solver, space, task.gravity, lc=scene.lc, load_fraction=share)
+        s = pair_series(arm.robot, obj, path, cands, solver, space, task.gravity, lc=scene.lc, load_fraction=share,
+                        jobs=n_jobs, at_times=task.at_times)
         if not s.feasible.any():
             common = Counter(w.kind.value for w in s.why if w is not None).most_common(1)[0][0]
             base = arm.robot.base_in_world

@@ -101,12 +101,24 @@ def normalise_over_pairs(D: NDArray[np.float64], P: NDArray[np.float64],
     p = np.full(P.shape, np.nan)
     if not feasible.any():
         return d, p
-    D_max = D[feasible].max(axis=0)
-    P_max = P[feasible].max(axis=0)
-    Dz, Pz = D_max <= ZERO, P_max <= ZERO
-    d[feasible] = np.where(Dz, 0.0, D[feasible] / np.where(Dz, 1.0, D_max))
-    p[feasible] = np.where(Pz, 1.0, 1.0 - P[feasible] / np.where(Pz, 1.0, P_max))
+    d[feasible] = dexterity_term(D[feasible], D[feasible].max(axis=0))
+    p[feasible] = energy_term(P[feasible], P[feasible].max(axis=0))
     return d, p
+
+
+def dexterity_term(D: NDArray[np.float64], D_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``d = D / D_max(t)``, 0 where ``D_max <= 1e-12`` (the zero rule, docs/method.md#normalisation-over-pairs).
+
+    The one normaliser of single-arm and cooperative scoring. Args: D (..., K); D_max (K,).
+    """
+    Dz = D_max <= ZERO
+    return np.where(Dz, 0.0, D / np.where(Dz, 1.0, D_max))
+
+
+def energy_term(P: NDArray[np.float64], P_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``p = 1 - P / P_max(t)``, 1 where ``P_max <= 1e-12`` (both ends of a rest-to-rest task). Args: P (..., K) [W]."""
+    Pz = P_max <= ZERO
+    return np.where(Pz, 1.0, 1.0 - P / np.where(Pz, 1.0, P_max))
 
 
 def time_average(y: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -274,3 +274,13 @@ def test_saturation_flags_do_not_depend_on_the_sampling(box, spatial_task):
     np.testing.assert_array_equal(a.saturated, b.saturated)
     assert a.saturated[p]
     assert np.nanmax(np.abs(a.qd[p]) / slow.model.velocityLimit) < 1.0  # the samples alone would miss it
+
+
+def test_scene_jobs_identical():
+    """A two-arm scene scores the same tuples, bit for bit, on one process and on two."""
+    scene = mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml")
+    one = mag.evaluate_scene(scene, max_tuples=50, jobs=1)
+    two = mag.evaluate_scene(scene, max_tuples=50, jobs=2)
+    np.testing.assert_array_equal(one.ids, two.ids)
+    for key in ("C", "D", "R", "MAG"):
+        np.testing.assert_array_equal(getattr(one, key), getattr(two, key))
