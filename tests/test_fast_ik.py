@@ -284,3 +284,21 @@ def test_scene_jobs_identical():
     np.testing.assert_array_equal(one.ids, two.ids)
     for key in ("C", "D", "R", "MAG"):
         np.testing.assert_array_equal(getattr(one, key), getattr(two, key))
+
+
+def test_four_threads_share_one_robot(box, spatial_task):
+    """Four threads evaluating with one Robot get the serial result bit for bit (no shared model is mutated)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    robot = load_robot_by_name_or_path("ur5")
+    cands = surface_candidates(box)[:6]
+    inertia_before = robot.model.inertias[robot.payload_joint].copy()
+    gravity_before = robot.model.gravity.linear.copy()
+    serial = mag.evaluate(robot, box, spatial_task, candidates=cands)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(lambda _: mag.evaluate(robot, box, spatial_task, candidates=cands), range(4)))
+    for ev in results:
+        for key in ("C", "D", "R", "MAG", "tau", "q"):
+            np.testing.assert_array_equal(getattr(ev, key), getattr(serial, key))
+    assert robot.model.inertias[robot.payload_joint] == inertia_before
+    np.testing.assert_array_equal(robot.model.gravity.linear, gravity_before)
