@@ -148,7 +148,7 @@ def evaluate(
                  f"{len(cands)} candidates x {branches} IK branches x {K} samples", source=task.source or task.name)
     path = task.sample()
     series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
-                         jobs=check_jobs(jobs), at_times=task.at_times)
+                         jobs=check_jobs(jobs), at_times=task.at_times, keep_jacobians=False)
     reasons = series.reasons.astype(object)
     limits = actuator_limits(robot, series.tau, series.qd, series.feasible, (series.tau_peak, series.qd_peak))
     if reject_saturated:

@@ -45,7 +45,8 @@ class PairSeries:
         branches: (N,) branch names.
         why: (N,) None for feasible pairs, else the :class:`~mag.reasons.Reason` against them.
         q: (N, K, nq) [rad]; qd, qdd, tau: (N, K, nv) [rad/s], [rad/s^2], [N m].
-        J: (N, K, m, nv) task Jacobians (world-aligned rows of the task space).
+        J: (N, K, m, nv) task Jacobians (world-aligned rows of the task space); (N, 0, m, nv) when
+            not kept.
         CN: (N, K) inverse condition number of the normalised grasp matrix.
         D: (N, K) manipulability sqrt(det(J* J*^T)).
         P: (N, K) actuator power [W].
@@ -109,6 +110,7 @@ class SeriesJob:
     lc: LcOption = 1.0
     load_fraction: float = 1.0
     at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None
+    keep_jacobians: bool = True
 
 
 def pair_series(
@@ -125,6 +127,7 @@ def pair_series(
     progress: Callable[[int, int], None] | None = None,
     jobs: int = 1,
     at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None,
+    keep_jacobians: bool = True,
 ) -> PairSeries:
     """Every (candidate, branch) pair's series for one arm carrying ``load_fraction`` of the object.
 
@@ -145,9 +148,12 @@ def pair_series(
         jobs: Worker processes (1: in this process).
         at_times: The task's path at any times (``Task.at_times``), to check peaks between samples;
             None checks the samples only.
+        keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
+            load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
+            and the transfer from worker processes.
     """
     job = SeriesJob(robot, obj, path, tuple(candidates), solver, space, np.asarray(gravity, dtype=float), lc,
-                    load_fraction, at_times)
+                    load_fraction, at_times, keep_jacobians)
     units = [(start, min(len(job.candidates), start + CHUNK)) for start in range(0, len(job.candidates), CHUNK)]
     parts = run_units(job, units, jobs, progress)
     return concatenate(parts)
@@ -258,6 +264,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
     CN = np.where(good[:, None], CN_c[pairs.index][:, None], np.nan) * np.ones((1, K))
+    if not job.keep_jacobians:
+        J = J[:, :0]
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=pairs.q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
 

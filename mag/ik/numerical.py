@@ -9,9 +9,11 @@ parameters) and moves the others as a square arm (docs/method.md#redundant-arms)
 
 Every problem of a batch (all candidates x seeds at t = 0, all branches along the path) advances
 in lockstep: one Python loop makes the Pinocchio calls, the damped least-squares algebra runs
-stacked in numpy. Tracking is a first-order predictor ``q + dt J_f^-1 v`` followed by a Newton
-corrector on the free joints; a corrector that does not converge, or that moves the joints by more
-than :attr:`NumericalIK.jump_tolerance`, means the branch is lost.
+stacked in numpy. Tracking is a predictor (``q + dt J_f^+ v`` for the first two steps, then the
+quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform samples) followed by a Newton corrector
+on the free joints; a corrector that does not converge, or that moves the joints by more than
+:attr:`NumericalIK.jump_tolerance`, means the branch is lost. The rates the evaluator reports come
+from differential kinematics at the tracked configurations, not from the predictor.
 """
 
 from __future__ import annotations
@@ -389,10 +391,14 @@ class NumericalIK:
             if not idx.size:
                 break
             dt = ees.t[k + 1] - ees.t[k]
-            Jf = self._jacobians(robot, q[idx, k], rows) * free[idx][:, None, :]
-            # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
-            qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
-            qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
+            if k >= 2 and robot.nq == robot.nv and np.allclose(np.diff(ees.t[k - 2:k + 2]), dt, rtol=1e-9):
+                # quadratic extrapolation of the last three samples (uniform times): an O(dt^3) predictor
+                qp = 3.0 * q[idx, k] - 3.0 * q[idx, k - 1] + q[idx, k - 2]
+            else:
+                Jf = self._jacobians(robot, q[idx, k], rows) * free[idx][:, None, :]
+                # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
+                qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
+                qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
             tk = [pin.SE3(ees.R[owner[i], k + 1], ees.p[owner[i], k + 1]) for i in idx]
             qn, conv = self.solve_many(robot, qp, tk, rows, free[idx], max_iterations=20)
             jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
