@@ -161,10 +161,14 @@ def pair_series(
 
 def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
               progress: Callable[[int, int], None] | None) -> list[PairSeries]:
-    """The series of each unit ``(start, stop)`` of candidates, in order (on ``jobs`` processes)."""
+    """The series of each unit ``(start, stop)`` of candidates, in order (on ``jobs`` processes).
+
+    Workers are forked (they inherit the job without pickling the Pinocchio model); where the
+    platform cannot fork (Windows), the units run in this process, with the same result.
+    """
     total = len(job.candidates)
     parts: list[PairSeries] = []
-    if jobs <= 1 or len(units) <= 1:
+    if jobs <= 1 or len(units) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         for start, stop in units:
             parts.append(unit_series(job, start, stop))
             if progress is not None:
