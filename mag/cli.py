@@ -331,7 +331,8 @@ def evaluate_cmd(
                           "--max-tuples": max_tuples, "--prefilter/--no-prefilter": prefilter}
             clash = [k for k, v in scene_only.items() if v is not None]
             if clash:
-                raise UsageError(f"{', '.join(clash)} apply only to several arms; expected --scene with them",
+                verb = "applies" if len(clash) == 1 else "apply"
+                raise UsageError(f"{verb} only to several arms; expected --scene with {', '.join(clash)}",
                                  field=clash[0])
     except MagError as exc:
         _fail(exc)

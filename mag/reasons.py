@@ -55,7 +55,7 @@ class Reason:
             return f"saturated: {self.detail}"
         if self.kind is ReasonKind.JOINT_LIMIT and isinstance(self.limit, tuple):
             lo, hi = self.limit
-            return f"joint {self.joint} limit [{lo:.4g}, {hi:.4g}] rad violated{where} (q = {self.value:.6g})"
+            return f"joint {self.joint} limit [{lo:.6g}, {hi:.6g}] rad violated{where} (q = {self.value:.6g})"
         if self.kind is ReasonKind.SINGULAR:
             return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g})"
         tail = f" ({self.detail})" if self.detail else ""

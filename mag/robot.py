@@ -368,7 +368,11 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     warnings: list[str] = list(inertial_warnings)
 
     ee_name = opts.ee_frame or _default_ee_frame(model)
-    fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
+    from_option = options is not None and options.ee_frame is not None
+    if from_option:  # the name came from the caller (--ee-frame or the API), not from the sidecar
+        fid = frame_id(model, ee_name, urdf, field_name="--ee-frame / ee_frame option")
+    else:
+        fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
     if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
         _set_armature(model, fid, opts.armature, side)
     model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)

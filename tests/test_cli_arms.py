@@ -92,6 +92,7 @@ def test_unknown_ee_frame_option():
     assert result.exit_code == 1
     line = error_line(result)
     assert "unknown frame 'flange'" in line and "tool0" in line
+    assert "--ee-frame" in line and ".yaml" not in line  # the option is named, not a sidecar the user did not write
 
 
 def test_floating_base_rejected(tmp_path):

@@ -43,8 +43,8 @@ def test_evaluate_help_panels_and_metavars():
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["--load-sharing", "equal"], "--load-sharing apply only to several arms"),
-    (["--max-tuples", "3"], "--max-tuples apply only to several arms"),
+    (["--load-sharing", "equal"], "--load-sharing: applies only to several arms"),
+    (["--max-tuples", "3"], "--max-tuples: applies only to several arms"),
     (["--scene", "scenes/one_3r_bar.yaml", "--lc", "0.5"], "--lc would be ignored"),
     (["--scene", "scenes/one_3r_bar.yaml", "--tcp", "0,0,0.1"], "--tcp would be ignored"),
     (["--scene", "scenes/one_3r_bar.yaml", "--reject-saturated"], "--reject-saturated would be ignored"),
