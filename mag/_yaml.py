@@ -15,12 +15,10 @@ from mag.exceptions import InputFileError
 E = TypeVar("E", bound=Enum)
 
 
-class LimitedSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` (same tags, no Python objects) that also refuses alias bombs and duplicate keys.
-
-    At most :data:`mag.budget.MAX_YAML_ALIASES` aliases and :data:`mag.budget.MAX_YAML_NODES` nodes once
-    aliases are expanded (a shared node counts once per reference).
-    """
+class _LimitComposer(yaml.SafeLoader):
+    """Composes (never constructs) a YAML document to check it before ``yaml.safe_load`` reads it:
+    at most :data:`mag.budget.MAX_YAML_ALIASES` aliases, at most :data:`mag.budget.MAX_YAML_NODES` nodes
+    once aliases are expanded (a shared node counts once per reference), and no duplicate keys."""
 
     aliases = 0
 
@@ -33,27 +31,40 @@ class LimitedSafeLoader(yaml.SafeLoader):
                 raise _Limit(f"more than {MAX_YAML_ALIASES} aliases; expected a file without alias expansion bombs")
         return super().compose_node(parent, index)
 
-    def construct_document(self, node: Any) -> Any:  # noqa: D102 - PyYAML hook
-        _check_expanded_size(node)
-        return super().construct_document(node)
-
-    def construct_mapping(self, node: Any, deep: bool = False) -> Any:  # noqa: D102 - PyYAML hook
+    def compose_mapping_node(self, anchor: Any) -> Any:  # noqa: D102 - PyYAML hook
+        node = super().compose_mapping_node(anchor)
         seen: set[Any] = set()
         for key_node, _ in node.value:
             key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
             if key is not None and key in seen and key_node.tag != "tag:yaml.org,2002:merge":
                 raise _Limit(f"duplicate key {key!r} (line {key_node.start_mark.line + 1}); expected each key once")
             seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+        return node
 
 
-LimitedSafeLoader.add_implicit_resolver(  # YAML 1.2 floats without a dot (1e308, 5E-3), strings in PyYAML's 1.1
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."))
+_EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
+"""Plain scalars YAML 1.2 reads as floats but PyYAML's 1.1 rules leave as strings (1e308, 5E-3)."""
+
+
+def _yaml12_floats(node: Any, value: Any) -> Any:
+    """``value`` (from ``yaml.safe_load``) with its unquoted exponent numbers (``mass: 2e1``) read as
+    floats, walking the composed ``node`` tree alongside (quoted strings stay strings)."""
+    if isinstance(node, yaml.ScalarNode):
+        if node.style is None and isinstance(value, str) and _EXP_FLOAT.match(value):
+            return float(value)
+        return value
+    if isinstance(node, yaml.SequenceNode) and isinstance(value, list) and len(value) == len(node.value):
+        return [_yaml12_floats(n, v) for n, v in zip(node.value, value, strict=True)]
+    if isinstance(node, yaml.MappingNode) and isinstance(value, dict):
+        for key_node, value_node in node.value:
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+            if isinstance(key, str) and key in value:  # merged (<<) entries keep PyYAML's reading
+                value[key] = _yaml12_floats(value_node, value[key])
+    return value
 
 
 class _Limit(Exception):
-    """A limit of :class:`LimitedSafeLoader` was hit."""
+    """A limit of :class:`_LimitComposer` was hit."""
 
 
 def _check_expanded_size(root: Any) -> None:
@@ -81,14 +92,21 @@ def _check_expanded_size(root: Any) -> None:
 
 
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping (safe tags only, see :class:`LimitedSafeLoader`)."""
+    """Read a YAML file whose top level is a mapping (``yaml.safe_load``, after the checks of
+    :class:`_LimitComposer`)."""
     from mag.budget import check_file_size
 
     if not path.is_file():
         raise InputFileError("file not found", source=path)
     check_file_size(path)
     try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=LimitedSafeLoader)  # noqa: S506 - safe subclass
+        text = path.read_text(encoding="utf-8")
+        root = yaml.compose(text, Loader=_LimitComposer)  # checks only: builds nodes, no objects
+        if root is not None:
+            _check_expanded_size(root)
+        data = yaml.safe_load(text)
+        if root is not None:
+            data = _yaml12_floats(root, data)
     except _Limit as exc:
         raise InputFileError(str(exc), source=path) from None
     except RecursionError:
