@@ -26,7 +26,7 @@ from mag.kinematics import ee_trajectories
 from mag.results import RankedResult, fmt, fmt_pos
 from mag.scene import LoadSharing, Scene
 from mag.scoring import Weights, dexterity_term, energy_term, mag_index, parse_weights, time_average
-from mag.series import PairSeries, pair_series
+from mag.series import PairSeries, SeriesJob, pair_series
 from mag.task import ObjectTrajectory, TaskSpace
 
 CHUNK = 4096
@@ -439,8 +439,9 @@ def evaluate_scene(
         budget.check(budget.pair_series_bytes(len(cands), branches, K, arm.robot.nq, arm.robot.nv),
                      f"arm {arm.name!r}: {len(cands)} candidates x {branches} IK branches x {K} samples",
                      source=where)
-        s = pair_series(arm.robot, obj, path, cands, solver, space, task.gravity, lc=scene.lc, load_fraction=share,
-                        jobs=n_jobs, at_times=task.at_times)
+        job = SeriesJob(arm.robot, obj, path, tuple(cands), solver, space, np.asarray(task.gravity, dtype=float),
+                        scene.lc, share, at_times=task.at_times)
+        s = pair_series(job, jobs=n_jobs)
         if not s.feasible.any():
             common = Counter(w.kind.value for w in s.why if w is not None).most_common(1)[0][0]
             base = arm.robot.base_in_world

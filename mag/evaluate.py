@@ -20,7 +20,7 @@ from mag.objects import GraspObject, load_object
 from mag.results import Evaluation
 from mag.robot import Robot, load_robot_by_name_or_path
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, time_average
-from mag.series import actuator_limits, pair_series
+from mag.series import SeriesJob, actuator_limits, pair_series
 from mag.task import Task, TaskSpace, load_task
 
 
@@ -147,8 +147,9 @@ def evaluate(
     budget.check(budget.pair_series_bytes(len(cands), branches, K, robot.nq, robot.nv),
                  f"{len(cands)} candidates x {branches} IK branches x {K} samples", source=task.source or task.name)
     path = task.sample()
-    series = pair_series(robot, obj, path, cands, solver, space, task.gravity, lc=lc, progress=progress,
-                         jobs=check_jobs(jobs), at_times=task.at_times, keep_jacobians=False)
+    job = SeriesJob(robot, obj, path, tuple(cands), solver, space, np.asarray(task.gravity, dtype=float), lc,
+                    at_times=task.at_times, keep_jacobians=False)
+    series = pair_series(job, jobs=check_jobs(jobs), progress=progress)
     reasons = series.reasons.astype(object)
     limits = actuator_limits(robot, series.tau, series.qd, series.feasible, (series.tau_peak, series.qd_peak))
     if reject_saturated:

@@ -98,6 +98,11 @@ class SeriesJob:
         gravity: (3,) world gravity [m/s^2].
         lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
         load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
+        at_times: The task's path at any times (``Task.at_times``), to check peaks between samples;
+            None checks the samples only.
+        keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
+            load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
+            and the transfer from worker processes.
     """
 
     robot: Robot
@@ -113,50 +118,20 @@ class SeriesJob:
     keep_jacobians: bool = True
 
 
-def pair_series(
-    robot: Robot,
-    obj: GraspObject,
-    path: ObjectTrajectory,
-    candidates: Sequence[Candidate],
-    solver: IKSolver,
-    space: TaskSpace,
-    gravity: NDArray[np.float64],
-    *,
-    lc: LcOption = 1.0,
-    load_fraction: float = 1.0,
-    progress: Callable[[int, int], None] | None = None,
-    jobs: int = 1,
-    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None,
-    keep_jacobians: bool = True,
-) -> PairSeries:
-    """Every (candidate, branch) pair's series for one arm carrying ``load_fraction`` of the object.
+def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
+    """Every (candidate, branch) pair's series for one arm carrying ``job.load_fraction`` of the object.
 
     Candidates are processed in units of :data:`CHUNK`, on ``jobs`` processes; the units are the
     same whatever ``jobs`` is, so the result is bit for bit the same.
 
     Args:
-        robot: The arm (not modified).
-        obj: The object (mass [kg], inertia about the COM [kg m^2]).
-        path: Sampled object COM path, world frame.
-        candidates: Grasp candidates.
-        solver: IK solver giving the arm's branches.
-        space: Task space (rows of the Jacobian).
-        gravity: (3,) world gravity [m/s^2].
-        lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
-        load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
-        progress: Called as ``progress(done, total)`` with candidates done so far.
+        job: The arm, object, path, candidates, solver and options (see :class:`SeriesJob`).
         jobs: Worker processes (1: in this process).
-        at_times: The task's path at any times (``Task.at_times``), to check peaks between samples;
-            None checks the samples only.
-        keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
-            load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
-            and the transfer from worker processes.
+        progress: Called as ``progress(done, total)`` with candidates done so far.
     """
-    job = SeriesJob(robot, obj, path, tuple(candidates), solver, space, np.asarray(gravity, dtype=float), lc,
-                    load_fraction, at_times, keep_jacobians)
-    units = [(start, min(len(job.candidates), start + CHUNK)) for start in range(0, len(job.candidates), CHUNK)]
-    parts = run_units(job, units, jobs, progress)
-    return concatenate(parts)
+    n = len(job.candidates)
+    units = [(start, min(n, start + CHUNK)) for start in range(0, n, CHUNK)]
+    return concatenate(run_units(job, units, jobs, progress))
 
 
 def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
