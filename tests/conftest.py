@@ -46,6 +46,16 @@ def paper_task() -> mag.Task:
 
 
 @pytest.fixture(scope="session")
+def box() -> mag.GraspObject:
+    return mag.load_object(ROOT / "objects" / "box.yaml")
+
+
+@pytest.fixture(scope="session")
+def spatial_task() -> mag.Task:
+    return mag.load_task(ROOT / "tasks" / "spatial_line.yaml")
+
+
+@pytest.fixture(scope="session")
 def objects() -> dict[str, mag.GraspObject]:
     return {name: mag.load_object(ROOT / "objects" / f"{name}.yaml") for name in PAPER_OBJECTS}
 

@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ROOT
 
 import mag
 from mag.candidates import surface_candidates
@@ -16,16 +15,6 @@ from mag.ik.numerical import NumericalIK
 from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
 from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
 from mag.task import TaskSpace
-
-
-@pytest.fixture(scope="module")
-def box():
-    return mag.load_object(ROOT / "objects" / "box.yaml")
-
-
-@pytest.fixture(scope="module")
-def spatial_task():
-    return mag.load_task(ROOT / "tasks" / "spatial_line.yaml")
 
 
 @pytest.fixture(scope="module", params=["panda", "ur5"])

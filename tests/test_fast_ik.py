@@ -16,16 +16,6 @@ from mag.ik.eaik_ik import angles_to_q
 from mag.robot import IKKind, RobotOptions, load_robot_by_name_or_path
 
 
-@pytest.fixture(scope="module")
-def box():
-    return mag.load_object(ROOT / "objects" / "box.yaml")
-
-
-@pytest.fixture(scope="module")
-def spatial_task():
-    return mag.load_task(ROOT / "tasks" / "spatial_line.yaml")
-
-
 @pytest.mark.parametrize("name", ["ur3", "ur5", "ur10", "z1", "kinova", "panda"])
 def test_eaik_solutions_match_pinocchio_fk(name):
     """Every exact EAIK solution at a pose reached by a random configuration puts the tool frame on that

@@ -23,11 +23,6 @@ def ur5():
 
 
 @pytest.fixture(scope="module")
-def spatial_task():
-    return mag.load_task(ROOT / "tasks" / "spatial_line.yaml")
-
-
-@pytest.fixture(scope="module")
 def mesh_object(tmp_path_factory):
     import trimesh
 
