@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from mag.exceptions import ModelError
 from mag.ik.analytic_3r import Analytic3R, planar_3r_geometry
 from mag.ik.base import IKSolver
-from mag.ik.eaik_ik import EAIKSolver, chain_of
+from mag.ik.eaik_ik import EAIKChain, EAIKSolver, chain_of
 from mag.ik.numerical import NumericalIK
 from mag.robot import IKKind, Robot
 
@@ -19,10 +19,12 @@ class IKChoice:
     Attributes:
         kind: The solver kind picked (never ``auto``).
         why: One line: why this solver applies (and why the earlier ones do not).
+        chain: The arm's EAIK chain when ``kind`` is ``eaik`` (built once, used by the solver).
     """
 
     kind: IKKind
     why: str
+    chain: EAIKChain | None = None
 
 
 def choose_ik(robot: Robot) -> IKChoice:
@@ -37,7 +39,7 @@ def choose_ik(robot: Robot) -> IKChoice:
         if chain is None:
             raise ModelError(f"EAIK does not apply: {why_not}; expected ik: auto or numerical", source=robot.source,
                              field="ik")
-        return IKChoice(IKKind.EAIK, _eaik_why(robot, chain))
+        return IKChoice(IKKind.EAIK, _eaik_why(robot, chain), chain)
     if robot.model.njoints == 4:
         try:
             planar_3r_geometry(robot)
@@ -47,11 +49,11 @@ def choose_ik(robot: Robot) -> IKChoice:
     else:
         not_3r = f"{robot.model.njoints - 1} joints, not 3"
     if chain is not None:
-        return IKChoice(IKKind.EAIK, _eaik_why(robot, chain))
+        return IKChoice(IKKind.EAIK, _eaik_why(robot, chain), chain)
     return IKChoice(IKKind.NUMERICAL, f"no analytic solver applies (analytic_3r: {not_3r}; EAIK: {why_not})")
 
 
-def _eaik_why(robot: Robot, chain) -> str:  # noqa: ANN001
+def _eaik_why(robot: Robot, chain: EAIKChain) -> str:
     if chain.locked is None:
         return f"EAIK: 6R chain of family {chain.family}, all solutions exact"
     name = robot.joint_names[chain.locked]
@@ -64,8 +66,6 @@ def solver_for(robot: Robot) -> IKSolver:
     choice = choose_ik(robot)
     if choice.kind is IKKind.ANALYTIC_3R:
         return Analytic3R()
-    if choice.kind is IKKind.EAIK:
-        chain, _ = chain_of(robot)
-        assert chain is not None
-        return EAIKSolver(chain)
+    if choice.kind is IKKind.EAIK and choice.chain is not None:
+        return EAIKSolver(choice.chain)
     return NumericalIK()
