@@ -131,12 +131,15 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
         else:
             motion = joint_motion_stacked(arm, q[idx], twist[idx], accel[idx], space)
         qd[idx], ratio[idx] = motion.qd, motion.jacobian_ratio
+        carried: Candidate | None = None
         for row, i in enumerate(idx.tolist()):
             if not np.all(np.isfinite(motion.qd[row])):
                 continue
             cand = candidates[i]
-            RgT = cand.R_g.T
-            set_payload(arm, mass, -RgT @ cand.r_p, RgT @ inertia @ cand.R_g)
+            if cand is not carried:  # points come grouped by pair: swap the payload only when it changes
+                RgT = cand.R_g.T
+                set_payload(arm, mass, -RgT @ cand.r_p, RgT @ inertia @ cand.R_g)
+                carried = cand
             tau[i] = pin.rnea(model, data, q[i], motion.qd[row], motion.qdd[row])
     return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
 
