@@ -46,6 +46,11 @@ class EETrajectory:
         """Number of candidates of a batch."""
         return 0 if self.p.ndim == 2 else int(self.p.shape[0])
 
+    def batched(self) -> EETrajectory:
+        """This unbatched path as a batch of one candidate."""
+        return EETrajectory(t=self.t, p=self.p[None], R=self.R[None], twist=self.twist[None],
+                            accel=self.accel[None], r_world=self.r_world[None])
+
     def at(self, i: int) -> EETrajectory:
         """Candidate ``i`` of a batch, unbatched."""
         return EETrajectory(t=self.t, p=self.p[i], R=self.R[i], twist=self.twist[i], accel=self.accel[i],

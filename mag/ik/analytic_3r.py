@@ -99,9 +99,7 @@ class Analytic3R:
 
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
         """Both branches along one path; a branch with an unreachable sample is infeasible."""
-        batch = EETrajectory(t=ee.t, p=ee.p[None], R=ee.R[None], twist=ee.twist[None], accel=ee.accel[None],
-                             r_world=ee.r_world[None])
-        return self.branches_many(robot, batch, space)[0]
+        return self.branches_many(robot, ee.batched(), space)[0]
 
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
         """Both branches for every candidate of a batch, vectorised over candidates and samples."""

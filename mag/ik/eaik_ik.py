@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from mag.angles import wrap_to_pi
+from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import LIMIT_TOLERANCE, BranchPath
 from mag.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
@@ -245,13 +245,9 @@ class EAIKSolver:
     def _canonical(self, robot: Robot, angles: NDArray[np.float64], lo: NDArray[np.float64] | None = None,
                    hi: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Angles wrapped into (-pi, pi], then shifted by 2 pi multiples into the joint limits where possible."""
-        a = wrap_to_pi(angles)
         if lo is None or hi is None:
             lo, hi = self._angle_limits(robot)
-        two_pi = 2.0 * np.pi
-        a = np.where(a < lo, a + two_pi * np.ceil((lo - a) / two_pi), a)
-        a = np.where(a > hi, a - two_pi * np.ceil((a - hi) / two_pi), a)
-        return a
+        return into_limits(angles, lo, hi)
 
     def _angle_limits(self, robot: Robot) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(n,) lower and upper angle limits [rad] (continuous joints: -inf, inf)."""
@@ -422,9 +418,7 @@ class EAIKSolver:
     # ------------------------------------------------------------------ the solver interface
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
         """All branches along one EE path."""
-        batch = EETrajectory(t=ee.t, p=ee.p[None], R=ee.R[None], twist=ee.twist[None], accel=ee.accel[None],
-                             r_world=ee.r_world[None])
-        return self.branches_many(robot, batch, space)[0]
+        return self.branches_many(robot, ee.batched(), space)[0]
 
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
         """Branches of every candidate of a batch: analytic starts, then all solutions along each path."""

@@ -26,7 +26,7 @@ import pinocchio as pin
 import scipy.linalg
 from numpy.typing import NDArray
 
-from mag.angles import wrap_to_pi
+from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import BranchPath
 from mag.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
@@ -288,13 +288,10 @@ class NumericalIK:
         """Revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits); None if impossible."""
         model = robot.model
         masks = self.masks(robot)
-        q = self._wrapped(robot, q)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-        for i in np.flatnonzero(masks.revolute_q):
-            if q[i] < lo[i]:
-                q[i] += 2 * np.pi * np.ceil((lo[i] - q[i]) / (2 * np.pi))
-            elif q[i] > hi[i]:
-                q[i] -= 2 * np.pi * np.ceil((q[i] - hi[i]) / (2 * np.pi))
+        q = np.array(q, dtype=float)
+        rev = masks.revolute_q
+        q[rev] = into_limits(q[rev], lo[rev], hi[rev])
         if np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12))):
             return None
         return q
@@ -436,6 +433,4 @@ class NumericalIK:
 
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
         """Branches along one EE path."""
-        batch = EETrajectory(t=ee.t, p=ee.p[None], R=ee.R[None], twist=ee.twist[None], accel=ee.accel[None],
-                             r_world=ee.r_world[None])
-        return self.branches_many(robot, batch, space)[0]
+        return self.branches_many(robot, ee.batched(), space)[0]
