@@ -34,6 +34,7 @@ from mag.peaks import check_peaks
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot, clear_payload, set_payload
 from mag.task import ObjectTrajectory, TaskSpace
+from mag.tolerances import PATH_JUMP
 
 
 @dataclass(frozen=True)
@@ -221,6 +222,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     why = list(pairs.why)
     ratio = np.full((N, K), np.inf)
     joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
+    mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     if gi.size:
@@ -324,6 +326,33 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
             if bad.any():
                 k = int(np.argmax(bad))
                 why[i] = Reason(ReasonKind.SINGULAR, t=float(t[k]), value=float(ratio[row, k]), limit=SINGULAR_RATIO)
+
+
+def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64], qd: NDArray[np.float64],
+                    qdd: NDArray[np.float64], why: list[Reason | None]) -> None:
+    """Mark the feasible pairs whose joint path jumps between two samples (docs/method.md#peaks-between-samples).
+
+    Over each interval the step of q must be what its rates give: by the Hermite rule
+    ``q[k+1] - q[k] = dt/2 (qd[k] + qd[k+1]) + dt^2/12 (qdd[k] - qdd[k+1]) + O(dt^5)``. A gap above
+    :data:`mag.tolerances.PATH_JUMP` means the branch passes a singularity between the samples (the
+    3R's joint 1 turning by pi as its wrist crosses the base, say), which the samples alone miss.
+    Arms with continuous joints (nq != nv) are not checked.
+    """
+    if robot.nq != robot.nv or len(t) < 2:
+        return
+    dt = np.diff(t)[None, :, None]
+    with np.errstate(invalid="ignore"):
+        gap = np.abs(q[:, 1:] - q[:, :-1] - 0.5 * dt * (qd[:, 1:] + qd[:, :-1])
+                     - dt**2 / 12.0 * (qdd[:, :-1] - qdd[:, 1:]))
+    for i, w in enumerate(why):
+        if w is not None or not np.all(np.isfinite(gap[i])):
+            continue
+        k, j = np.unravel_index(int(np.argmax(gap[i])), gap[i].shape)
+        if gap[i, k, j] > PATH_JUMP:
+            why[i] = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=robot.joint_names[j],
+                            value=float(gap[i, k, j]), limit=PATH_JUMP,
+                            detail=f"joint {robot.joint_names[j]} jumps by {gap[i, k, j]:.3g} rad more than its "
+                                   f"rates give before t = {t[k + 1]:.4g} s: a singularity between samples")
 
 
 def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],

@@ -21,6 +21,11 @@ SINGULAR_RATIO = 1e-9
 """A task Jacobian with sigma_min / sigma_max below this is singular; the pair is infeasible
 (docs/method.md#feasibility)."""
 
+PATH_JUMP = 1e-2
+"""Largest gap [rad or m] between a joint path's step over one interval and the step its rates give
+(the Hermite rule, error O(dt^5)); a larger gap means the branch jumps between samples
+(docs/method.md#peaks-between-samples)."""
+
 JOINT_LIMIT_SLACK = 1e-12
 """[rad or m] A joint value beyond its limit by at most this is within the limit (rounding of the
 IK and unwrapping) (docs/method.md#joint-paths-and-limits)."""

@@ -292,3 +292,17 @@ def test_four_threads_share_one_robot(box, spatial_task):
             np.testing.assert_array_equal(getattr(ev, key), getattr(serial, key))
     assert robot.model.inertias[robot.payload_joint] == inertia_before
     np.testing.assert_array_equal(robot.model.gravity.linear, gravity_before)
+
+
+def test_a_jump_between_samples_makes_the_branch_infeasible(arm, paper_task):
+    """The 3R's wrist crossing its base between two samples turns joint 1 by pi in no time: the samples alone
+    look smooth, the Hermite check of q against its rates flags the jump (a grasp beside it stays feasible)."""
+    L3 = 0.92
+    task = dataclasses.replace(paper_task, p0=np.array([L3 - 0.5, 0.0, 0.0]), p1=np.array([L3 + 0.5, 0.0, 0.0]),
+                               R0=np.eye(3), R1=np.eye(3), samples=100)  # the crossing at T/2 is no sample
+    cands = [mag.Candidate(id=1, r_p=np.zeros(3)), mag.Candidate(id=2, r_p=np.array([0.0, 0.3, 0.0]))]
+    ev = mag.evaluate(arm, "bar", task, candidates=cands)
+    crossing = ev.ids == 1
+    assert not ev.feasible[crossing].any()
+    assert all("jumps by 3.14 rad" in r and "a singularity between samples" in r for r in ev.reasons[crossing])
+    assert ev.feasible[~crossing].all()
