@@ -101,6 +101,18 @@ def pair_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv:
     return FLOAT * samples * (2.0 * candidates * branches * per_pair + 40.0 * candidates)
 
 
+UNIT_CANDIDATES = 16
+"""Candidates per work unit (:data:`mag.series.CHUNK`)."""
+
+
+def streamed_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv: int) -> float:
+    """Upper bound of the series kept when the joint arrays are streamed [bytes]
+    (docs/method.md#bounded-memory): D and P per pair and sample plus one such array for the
+    normalisers' temporaries, and two work units' whole series (one computed, one received)."""
+    unit = pair_series_bytes(min(candidates, UNIT_CANDIDATES), branches, samples, nq, nv)
+    return FLOAT * samples * 3.0 * candidates * branches + 2.0 * unit
+
+
 def grid_bytes(points: int, vertices: int) -> float:
     """Upper bound of the point-in-outline test of a candidate grid [bytes]."""
     return FLOAT * points * (12.0 * vertices + 10.0)

@@ -1,9 +1,7 @@
-"""The orchestrator: score every (grasp candidate, IK branch) pair along a task (docs/method.md#overview)."""
+"""Single-arm entry point: the one-arm case of the scene pipeline (docs/method.md#overview)."""
 
 from __future__ import annotations
 
-import os
-from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -11,17 +9,20 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag import budget
 from mag.candidates import Candidate, as_candidates, default_candidates
-from mag.exceptions import TaskError, UsageError
-from mag.ik import IKSolver, solver_for
+from mag.exceptions import UsageError
+from mag.ik import IKSolver
 from mag.indices import LcOption
 from mag.objects import GraspObject, load_object
+from mag.options import check_jobs, check_lc
+from mag.pipeline import Run, RunOptions, branch_bound, run
 from mag.results import Evaluation
 from mag.robot import Robot, load_robot_by_name_or_path
-from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, time_average
-from mag.series import SeriesJob, actuator_limits, pair_series
+from mag.scene import Arm, LoadSharing, Scene
+from mag.scoring import Weights, parse_weights
 from mag.task import Task, TaskSpace, load_task
+
+__all__ = ["branch_bound", "check_jobs", "check_lc", "evaluate", "one_arm_scene"]
 
 
 def _expect(value: object, types: tuple[type, ...], argument: str, what: str) -> None:
@@ -42,47 +43,6 @@ def _as_object(obj: GraspObject | str | Path) -> GraspObject:
 def _as_task(task: Task | str | Path) -> Task:
     _expect(task, (Task, str, Path), "task", "a Task or a task YAML path")
     return task if isinstance(task, Task) else load_task(task)
-
-
-def branch_bound(robot: Robot, solver: object) -> int:
-    """Most IK branches ``solver`` returns per candidate, for the memory estimate: its ``max_branches``
-    (analytic 3R: 2, EAIK: 16, numerical: its cap), else the number of its branch names, else 8."""
-    bound = getattr(solver, "max_branches", None)
-    if isinstance(bound, int) and bound > 0:
-        return bound
-    names = getattr(solver, "names", None)
-    return len(names) if isinstance(names, (tuple, list)) and names else 8
-
-
-def _sample_count(task: Task) -> int:
-    """K of a task without sampling it (a LineTask and a SampledTask say; any other task is sampled)."""
-    k = getattr(task, "samples", None)
-    return int(k) if isinstance(k, (int, np.integer)) and not isinstance(k, bool) else len(task.sample().t)
-
-
-def check_lc(lc: LcOption | str) -> LcOption:
-    """Validate the characteristic length option."""
-    if isinstance(lc, bool) or not isinstance(lc, (str, int, float, np.floating, np.integer)):
-        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
-    if isinstance(lc, str):
-        if lc.strip().lower() == "unit":
-            return "unit"
-        try:
-            lc = float(lc)
-        except ValueError:
-            raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc") from None
-    if not np.isfinite(lc) or lc <= 0:
-        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
-    return float(lc)
-
-
-def check_jobs(jobs: int | None) -> int:
-    """Worker processes: a positive integer, or None for every core of the machine."""
-    if jobs is None:
-        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
-    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
-        raise UsageError(f"got {jobs!r}; expected a positive number of processes (or None: all cores)", field="jobs")
-    return int(jobs)
 
 
 def evaluate(
@@ -131,70 +91,63 @@ def evaluate(
     """
     w = parse_weights(weights)
     lc = check_lc(lc)
+    n_jobs = check_jobs(jobs)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
     spatial = task.space is TaskSpace.SPATIAL
     cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
-    space = task.space
-    m = len(space.rows)
-    if robot.nv < m:
-        raise TaskError(f"a {space.value} task constrains {m} task-space rows but {robot.name} has {robot.nv} "
-                        f"joints; expected an arm with at least {m}", source=task.source or task.name)
-    if robot.task_space is TaskSpace.PLANAR and space is TaskSpace.SPATIAL:
-        raise TaskError(f"{robot.name} works in the x-y plane (its sidecar says task_space: planar); expected a "
-                        "planar task", source=task.source or task.name, field="space")
-    solver = ik if ik is not None else solver_for(robot)
-    branches, K = branch_bound(robot, solver), _sample_count(task)
-    budget.check(budget.pair_series_bytes(len(cands), branches, K, robot.nq, robot.nv),
-                 f"{len(cands)} candidates x {branches} IK branches x {K} samples", source=task.source or task.name)
-    path = task.sample()
-    job = SeriesJob(robot, obj, path, tuple(cands), solver, space, np.asarray(task.gravity, dtype=float), lc,
-                    at_times=task.at_times, keep_jacobians=False)
-    series = pair_series(job, jobs=check_jobs(jobs), progress=progress)
-    reasons = series.reasons.astype(object)
-    limits = actuator_limits(robot, series.tau, series.qd, series.feasible, (series.tau_peak, series.qd_peak))
-    if reject_saturated:
-        sat = limits.saturated & series.feasible
-        reasons[sat] = limits.reasons[sat]
-    feasible = reasons == ""
-    if not feasible.any():
-        kinds = [w.kind.value if w is not None else "saturated" for w in series.why]
-        common = Counter(kinds).most_common(1)[0][0]
-        raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(feasible)} pairs; most "
-                        f"common reason: {common}); expected a task inside the arm's workspace",
-                        source=task.source or task.name)
-    d, p = normalise_over_pairs(np.nan_to_num(series.D), np.nan_to_num(series.P), feasible)
-    C = np.where(feasible, time_average(np.nan_to_num(series.CN), path.t), np.nan)
-    D = time_average(d, path.t)
-    R = time_average(p, path.t)
-    picked = [cands[i] for i in series.candidate_index]
+    scene = one_arm_scene(robot, obj, task, tuple(cands), w, lc)
+    result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
+                                   progress=progress, scene_messages=False))
+    return as_evaluation(scene, result)
+
+
+def one_arm_scene(robot: Robot, obj: GraspObject, task: Task, candidates: tuple[Candidate, ...], weights: Weights,
+                  lc: LcOption) -> Scene:
+    """The scene of one arm (named after the robot, its grasp orientations the candidates' own)."""
+    return Scene(name=task.name, arms=(Arm(robot.name, robot, np.eye(3)),), object=obj, task=task,
+                 candidates=candidates, weights=weights, load_sharing=LoadSharing.EQUAL, lc=lc, source=task.source)
+
+
+def as_evaluation(scene: Scene, result: Run) -> Evaluation:
+    """The single-arm result of a one-arm run: one row per (candidate, branch) pair, in pair order."""
+    series, limits, scored = result.series[0], result.limits[0], result.scored
+    pairs = scored.tuples[:, 0]
+    identity = len(pairs) == len(series.why) and bool(np.all(pairs == np.arange(len(pairs))))
+
+    def take(x: NDArray) -> NDArray:
+        return x if identity else x[pairs]  # the pairs in order: no copy of the (N, K) series
+
+    picked = [scene.candidates[i] for i in scored.cand[:, 0]]
     return Evaluation(
-        robot=robot.name,
-        object_name=obj.name,
-        task=task.name,
-        weights=w,
-        lc=lc,
-        t=path.t,
+        robot=scene.arms[0].robot.name,
+        object_name=scene.object.name,
+        task=scene.task.name,
+        weights=scene.weights,
+        lc=scene.lc,
+        t=result.path.t,
         ids=np.array([c.id for c in picked], dtype=np.int64),
         is_com=np.array([c.is_com for c in picked], dtype=bool),
         r_p=np.array([c.r_p for c in picked]).reshape(len(picked), 3),
         R_g=np.array([c.R_g for c in picked]).reshape(len(picked), 3, 3),
-        branches=series.branches,
-        feasible=feasible,
-        reasons=reasons.astype(str),
-        C=C,
-        D=D,
-        R=R,
-        MAG=mag_index(C, D, R, w),
-        q=series.q,
-        qd=series.qd,
-        qdd=series.qdd,
-        tau=series.tau,
-        CN=series.CN,
-        Dm=series.D,
-        P=series.P,
-        joint_names=tuple(robot.joint_names),
-        max_tau_ratio=limits.max_tau_ratio,
-        max_qd_ratio=limits.max_qd_ratio,
-        saturated=limits.saturated,
-        object_path=path,
+        branches=take(series.branches),
+        feasible=scored.feasible,
+        reasons=take(series.reasons),
+        C=scored.C,
+        D=scored.D,
+        R=scored.R,
+        MAG=scored.MAG,
+        q=take(series.q),
+        qd=take(series.qd),
+        qdd=take(series.qdd),
+        tau=take(series.tau),
+        CN=take(series.CN),
+        Dm=take(series.D),
+        P=take(series.P),
+        joint_names=tuple(scene.arms[0].robot.joint_names),
+        max_tau_ratio=take(limits.max_tau_ratio),
+        max_qd_ratio=take(limits.max_qd_ratio),
+        saturated=take(limits.saturated),
+        object_path=result.path,
+        pair_index=pairs,
+        series=series,
     )

@@ -39,8 +39,9 @@ def links_through_object(robot: Robot, ev: Evaluation, index: int, obj: GraspObj
     s = np.linspace(0.0, 1.0, 21)[:-1]
     hits: dict[int, int] = {}
     K = len(ev.t)
+    q = ev.joint_series(index).q[0]
     for k in range(K):
-        pts = chain_points(robot, data, ev.q[index, k])
+        pts = chain_points(robot, data, q[k])
         pose = object_pose(data.oMf[robot.ee_frame_id], ev.r_p[index], ev.R_g[index])
         pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]]
         for j in range(len(pts) - 1):

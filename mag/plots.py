@@ -370,15 +370,17 @@ def time_series(ev: Evaluation, index: int | Grasp) -> Figure:
     axes[0, 1].plot(t, ev.Dm[index])
     axes[0, 1].set_ylabel("D = sqrt(det(J* J*^T))")
     names = ev.joint_names
-    for k in range(ev.q.shape[-1]):
-        axes[1, 0].plot(t, ev.q[index, :, k], label=names[k] if ev.q.shape[-1] == len(names) else f"q{k}")
+    rows = ev.joint_series(index)
+    q, qd, tau = rows.q[0], rows.qd[0], rows.tau[0]
+    for k in range(q.shape[-1]):
+        axes[1, 0].plot(t, q[:, k], label=names[k] if q.shape[-1] == len(names) else f"q{k}")
     axes[1, 0].set_ylabel("q [rad]")
     axes[1, 0].legend(fontsize=7)
-    for k in range(ev.tau.shape[-1]):
-        axes[1, 1].plot(t, ev.tau[index, :, k], label=names[k])
+    for k in range(tau.shape[-1]):
+        axes[1, 1].plot(t, tau[:, k], label=names[k])
     axes[1, 1].set_ylabel("tau [N m]")
-    for k in range(ev.qd.shape[-1]):
-        axes[2, 0].plot(t, ev.qd[index, :, k], label=names[k])
+    for k in range(qd.shape[-1]):
+        axes[2, 0].plot(t, qd[:, k], label=names[k])
     axes[2, 0].set_ylabel("qd [rad/s]")
     axes[2, 1].plot(t, ev.P[index], color="tab:red")
     axes[2, 1].set_ylabel("P = sum |tau qd| [W]")
@@ -403,8 +405,9 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int | Grasp, obj: GraspObje
     R_g = ev.R_g[index] if candidate_R_g is None else np.asarray(candidate_R_g)
     edges = wireframe(obj)
     frames = []
+    q = ev.joint_series(index).q[0]
     for k in ks:
-        pts = chain_points(robot, data, ev.q[index, k])
+        pts = chain_points(robot, data, q[k])
         pose = object_pose(data.oMf[robot.ee_frame_id], ev.r_p[index], R_g)
         frames.append((k, pts, [pose.translation + e @ pose.rotation.T for e in edges]))
     planar = all(np.allclose(np.vstack([f[1], *f[2]])[:, 2], 0.0, atol=1e-9) for f in frames)

@@ -20,6 +20,7 @@ from mag._atomic import atomic_text
 from mag.exceptions import MagError, UsageError
 from mag.grasp import Grasp
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
+from mag.series import JointRows, PairSeries
 from mag.task import ObjectTrajectory
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
@@ -101,6 +102,12 @@ class Evaluation(RankedResult):
         max_tau_ratio, max_qd_ratio: (N,) peak |tau| / effort limit and |qd| / velocity limit.
         saturated: (N,) True where a ratio exceeds 1.
         object_path: The task's object COM path (world), used for the EE poses of :meth:`grasp`.
+        pair_index: (N,) each row's pair in ``series``; series: the arm's pair series, to recompute the
+            joint arrays of chosen rows when they were streamed (:meth:`joint_series`).
+
+    Large problems stream (docs/method.md#bounded-memory): ``q``, ``qd``, ``qdd``, ``tau`` are then
+    (N, 0, n) and :meth:`joint_series` (used by :meth:`grasp`, :meth:`trace_to_csv` and the plots)
+    recomputes a row's arrays, bit for bit; ``streamed`` says which case holds.
     """
 
     robot: str
@@ -132,6 +139,28 @@ class Evaluation(RankedResult):
     max_qd_ratio: NDArray[np.float64]
     saturated: NDArray[np.bool_]
     object_path: ObjectTrajectory | None = None
+    pair_index: NDArray[np.int64] | None = None
+    series: PairSeries | None = dataclasses.field(default=None, compare=False, repr=False)
+
+    @property
+    def streamed(self) -> bool:
+        """True when the per-sample joint arrays were not kept (see :meth:`joint_series`)."""
+        return self.q.shape[1] != len(self.t)
+
+    def joint_series(self, i: int) -> JointRows:
+        """q (1, K, nq) [rad], qd, qdd (1, K, nv) [rad/s, rad/s^2], tau (1, K, nv) [N m] of row ``i``:
+        held, or recomputed from the arm's series when streamed.
+
+        Raises:
+            UsageError: the arrays were streamed and this result carries no series to recompute them.
+        """
+        i = int(i)
+        if not self.streamed:
+            return JointRows(self.q[i:i + 1], self.qd[i:i + 1], self.qdd[i:i + 1], self.tau[i:i + 1])
+        if self.series is None or self.pair_index is None:
+            raise UsageError("this evaluation streamed its joint arrays and keeps no series to recompute them; "
+                             "expected one made by mag.evaluate", field="series")
+        return self.series.joint_rows([int(self.pair_index[i])])
 
     def grasp(self, i: int) -> Grasp:
         """Pair ``i`` as a :class:`~mag.grasp.Grasp`: indices, grasp and EE poses, joint path.
@@ -145,6 +174,7 @@ class Evaluation(RankedResult):
                              field="object_path")
         in_object = pin.SE3(np.array(self.R_g[i], dtype=float), np.array(self.r_p[i], dtype=float))
         object0 = pin.SE3(np.array(self.object_path.R[0]), np.array(self.object_path.p[0]))
+        rows = self.joint_series(i)
 
         def frozen(a: NDArray) -> NDArray:
             out = np.array(a, dtype=float)
@@ -156,8 +186,8 @@ class Evaluation(RankedResult):
             D=float(self.D[i]), R=float(self.R[i]), MAG=float(self.MAG[i]), feasible=bool(self.feasible[i]),
             reason=str(self.reasons[i]), saturated=bool(self.saturated[i]),
             max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
-            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(self.q[i]),
-            qd=frozen(self.qd[i]), qdd=frozen(self.qdd[i]), tau=frozen(self.tau[i]), is_com=bool(self.is_com[i]),
+            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(rows.q[0]),
+            qd=frozen(rows.qd[0]), qdd=frozen(rows.qdd[0]), tau=frozen(rows.tau[0]), is_com=bool(self.is_com[i]),
         )
 
     def ranking(self, feasible_only: bool = True) -> list[Grasp]:
@@ -346,8 +376,9 @@ class Evaluation(RankedResult):
             for i in range(len(self)):
                 feas = "true" if self.feasible[i] else "false"
                 grasp = [fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
+                rows = self.joint_series(i)
                 for k, tk in enumerate(self.t):
-                    vals = np.concatenate([self.q[i, k], self.qd[i, k], self.qdd[i, k], self.tau[i, k],
+                    vals = np.concatenate([rows.q[0, k], rows.qd[0, k], rows.qdd[0, k], rows.tau[0, k],
                                            [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
                     w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
                                + [fmt(v) for v in vals])

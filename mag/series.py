@@ -12,12 +12,14 @@ import dataclasses
 import multiprocessing
 import signal
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import budget
 from mag.candidates import Candidate
 from mag.ik.base import BranchPath, IKSolver, check_limits
 from mag.indices import (
@@ -54,6 +56,12 @@ class PairSeries:
         tau_peak: (N, nv) max over time of |tau_k| / effort_k, samples and refined points between them
             (NaN for joints without a limit or infeasible pairs; docs/method.md#peaks-between-samples).
         qd_peak: (N, nv) the same for |qd_k| / velocity_k.
+        source: The job that made the series, to recompute the joint arrays of chosen pairs when
+            they were not kept (:meth:`joint_rows`); None for series built by hand.
+
+    When the job keeps no joint series (``keep_joint_series=False``, large problems:
+    docs/method.md#bounded-memory), ``q``, ``qd``, ``qdd`` and ``tau`` are (N, 0, n) and
+    :meth:`joint_rows` recomputes them, unit by unit, bit for bit.
     """
 
     candidate_index: NDArray[np.int64]
@@ -69,6 +77,48 @@ class PairSeries:
     P: NDArray[np.float64]
     tau_peak: NDArray[np.float64]
     qd_peak: NDArray[np.float64]
+    source: SeriesJob | None = field(default=None, compare=False, repr=False)
+    _units: dict[int, PairSeries] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def kept(self) -> bool:
+        """True when the joint arrays q, qd, qdd, tau of every pair are held (not recomputed)."""
+        return self.q.shape[1] == self.D.shape[1]
+
+    def joint_rows(self, pairs: Sequence[int] | NDArray[np.int64]) -> JointRows:
+        """q, qd, qdd, tau of the pairs ``pairs`` (indices into this series), held or recomputed.
+
+        Recomputation runs each pair's whole work unit (:data:`CHUNK` candidates) again, as the first
+        pass did, so the values are the same bit for bit.
+
+        Raises:
+            ValueError: the joint arrays were not kept and the series has no ``source``.
+        """
+        idx = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        if self.kept:
+            return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
+        if self.source is None:
+            raise ValueError("this series keeps no joint arrays and has no job to recompute them")
+        rows = [self._recomputed(int(p)) for p in idx]
+        K, nq, nv = self.D.shape[1], self.q.shape[2], self.qd.shape[2]
+        stack = [np.array([r[k] for r in rows]).reshape(len(rows), K, n)
+                 for k, n in ((0, nq), (1, nv), (2, nv), (3, nv))]
+        return JointRows(*stack)
+
+    def _recomputed(self, p: int) -> tuple[NDArray[np.float64], ...]:
+        """(q, qd, qdd, tau) of pair ``p`` from its work unit, recomputed once per unit."""
+        assert self.source is not None
+        c = int(self.candidate_index[p])
+        start = c // CHUNK * CHUNK
+        unit = self._units.get(start)
+        if unit is None:
+            job = dataclasses.replace(self.source, keep_joint_series=True)
+            unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
+            self._units.clear()  # one unit at a time: bounded memory
+            self._units[start] = unit
+        match = np.flatnonzero((unit.candidate_index == c) & (unit.branches == self.branches[p]))
+        j = int(match[0])
+        return unit.q[j], unit.qd[j], unit.qdd[j], unit.tau[j]
 
     @property
     def feasible(self) -> NDArray[np.bool_]:
@@ -81,7 +131,17 @@ class PairSeries:
         return np.array(["" if w is None else w.text for w in self.why], dtype=object).astype(str)
 
 
-CHUNK = 16
+@dataclass(frozen=True)
+class JointRows:
+    """Joint arrays of chosen pairs: q (n, K, nq) [rad], qd (n, K, nv) [rad/s], qdd [rad/s^2], tau [N m]."""
+
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    qdd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+
+
+CHUNK = budget.UNIT_CANDIDATES
 """Candidates per work unit. Fixed, so that results do not depend on how many processes run them."""
 
 
@@ -104,6 +164,8 @@ class SeriesJob:
         keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
             load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
             and the transfer from worker processes.
+        keep_joint_series: Keep the (N, K, n) joint arrays q, qd, qdd, tau; False keeps (N, 0, n)
+            arrays and the D, P, CN series only (bounded memory: docs/method.md#bounded-memory).
     """
 
     robot: Robot
@@ -117,6 +179,7 @@ class SeriesJob:
     load_fraction: float = 1.0
     at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None
     keep_jacobians: bool = True
+    keep_joint_series: bool = True
 
 
 def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
@@ -132,7 +195,7 @@ def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int],
     """
     n = len(job.candidates)
     units = [(start, min(n, start + CHUNK)) for start in range(0, n, CHUNK)]
-    return concatenate(run_units(job, units, jobs, progress))
+    return dataclasses.replace(concatenate(run_units(job, units, jobs, progress)), source=job)
 
 
 def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
@@ -191,9 +254,12 @@ def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
     """One series from units computed on consecutive candidate ranges (candidate indices already global)."""
     if len(parts) == 1:
         return parts[0]
-    cat = {name: np.concatenate([getattr(p, name) for p in parts])
-           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "CN", "D", "P", "tau_peak",
+    cat: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts])
+           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "D", "P", "tau_peak",
                         "qd_peak")}
+    # CN is constant along the path (see unit_series): one column, broadcast to (N, K) without copies.
+    cn = np.concatenate([p.CN[:, :1] for p in parts])
+    cat["CN"] = np.broadcast_to(cn, (len(cn), parts[0].CN.shape[1]))
     return PairSeries(why=tuple(w for p in parts for w in p.why), **cat)
 
 
@@ -244,10 +310,13 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     # (planar: R about z), so CN is constant along the path; one decomposition per candidate.
     r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
-    CN = np.where(good[:, None], CN_c[pairs.index][:, None], np.nan) * np.ones((1, K))
+    CN = np.broadcast_to(np.where(good, CN_c[pairs.index], np.nan)[:, None], (N, K))
+    q = pairs.q
     if not job.keep_jacobians:
         J = J[:, :0]
-    return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=pairs.q,
+    if not job.keep_joint_series:
+        q, qd, qdd, tau = q[:, :0], qd[:, :0], qdd[:, :0], tau[:, :0]
+    return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
 
 

@@ -160,8 +160,9 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
         ks = np.append(ks, len(ev.t) - 1)
     notes = []
     sticks = 0
+    q_path = ev.joint_series(index).q[0]
     if geom is None or not parts:
-        pts = chain_points(robot, data, ev.q[index, 0])
+        pts = chain_points(robot, data, q_path[0])
         pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]]
         sticks = len(pts) - 1
         for j in range(sticks):
@@ -173,7 +174,7 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
     poses = np.zeros((len(ks), len(parts), 4, 4))
     gdata = pin.GeometryData(geom) if geom is not None and not sticks else None
     for n, k in enumerate(ks):
-        q = ev.q[index, k]
+        q = q_path[k]
         pts = chain_points(robot, data, q)  # also runs the forward kinematics for the geometry below
         if gdata is not None:
             pin.updateGeometryPlacements(robot.model, data, geom, gdata)

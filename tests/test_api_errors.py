@@ -175,19 +175,19 @@ def test_cli_max_memory_names_the_knob():
 def test_scene_tuples_are_budgeted_and_streamed(small_scene):
     """Each arm's series fits in 4 MiB, the 43 680 listed tuples do not; the best 10 do, and they are the
     first 10 of the full ranking (the product is scored in blocks, never built whole)."""
-    from mag import coop
+    from mag import tuples
 
     sc = dataclasses.replace(small_scene, candidates=mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml").candidates)
     with budget.memory_limit("4M"), pytest.raises(BudgetError, match=r"43680 tuples listed .*--max-memory"):
         evaluate_scene(sc)
     full = evaluate_scene(sc)
-    old = coop.TUPLE_CHUNK
-    coop.TUPLE_CHUNK = 1000  # many blocks: the per-arm maxima and the best 10 are merged across them
+    old = tuples.TUPLE_CHUNK
+    tuples.TUPLE_CHUNK = 1000  # many blocks: the per-arm maxima and the best 10 are merged across them
     try:
         with budget.memory_limit("4M"):
             best = evaluate_scene(sc, max_tuples=10)
     finally:
-        coop.TUPLE_CHUNK = old
+        tuples.TUPLE_CHUNK = old
     top = full.ranking()[:10]
     assert len(best) == 10 and best.notes[-1].startswith("cap: kept the best 10 of")
     np.testing.assert_array_equal(best.pair_index, full.pair_index[np.sort(top)])

@@ -1,0 +1,50 @@
+"""Checks of the evaluation options shared by the API entry points (one-line UsageErrors)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from mag.exceptions import UsageError
+from mag.indices import LcOption
+
+
+def check_lc(lc: LcOption | str) -> LcOption:
+    """Validate the characteristic length option: a positive length [m] or ``"unit"``."""
+    if isinstance(lc, bool) or not isinstance(lc, (str, int, float, np.floating, np.integer)):
+        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
+    if isinstance(lc, str):
+        if lc.strip().lower() == "unit":
+            return "unit"
+        try:
+            lc = float(lc)
+        except ValueError:
+            raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc") from None
+    if not np.isfinite(lc) or lc <= 0:
+        raise UsageError(f"got {lc!r}; expected a positive length in m or 'unit'", field="lc")
+    return float(lc)
+
+
+def check_jobs(jobs: int | None) -> int:
+    """Worker processes: a positive integer, or None for every core of the machine."""
+    if jobs is None:
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise UsageError(f"got {jobs!r}; expected a positive number of processes (or None: all cores)", field="jobs")
+    return int(jobs)
+
+
+def check_min_distance(value: object) -> float:
+    """Validate the least distance between two arms' grasp points: finite and >= 0 [m]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(value) or value < 0:
+        raise UsageError(f"got {value!r}; expected a distance >= 0 in m", field="min_distance")
+    return float(value)
+
+
+def check_cap(value: object) -> int | None:
+    """Validate a cap on listed tuples: None or a positive integer."""
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
+        raise UsageError(f"got {value!r}; expected a positive number of tuples", field="max_tuples")
+    return None if value is None else int(value)
