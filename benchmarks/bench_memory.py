@@ -62,7 +62,8 @@ def main() -> None:
     limit = budget.parse_size(args.max_memory)
     full = budget.pair_series_bytes(args.candidates, 2, 101, 3, 3)
     print(f"whole series estimate {budget.human(full)}: {'streamed' if full > limit else 'kept'}")
-    print(done.stdout.strip().splitlines()[-1] if done.stdout.strip() else "")
+    lines = done.stdout.strip().splitlines()
+    print("\n".join(line for line in lines[1:4] if not line.strip().startswith("...")))
     print(f"candidates: {args.candidates}, pairs: {pairs}, wall {wall:.1f} s, peak memory "
           f"{peak / 2**30:.2f} GiB (budget {limit / 2**30:.2f} GiB)")
 
