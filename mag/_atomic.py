@@ -15,6 +15,7 @@ import contextvars
 import errno
 import io
 import os
+import secrets
 import signal
 import stat
 import sys
@@ -101,15 +102,32 @@ class Transaction:
     stdout: list[str] = field(default_factory=list)
 
     def commit(self) -> None:
-        """Rename every staged file into place, then write what goes to standard output."""
+        """Rename every staged file into place, then write what goes to standard output.
+
+        With several files, the previous content of each target is kept under a hard link (or moved
+        aside) until every rename succeeded: when one fails (the directory turned read-only, the
+        target became a directory, ...), the targets already replaced get their previous content back.
+        """
+        several = len(self.staged) > 1
+        kept: list[tuple[Path, str | None, bool]] = []  # target, its previous content, replaced
         try:
             for tmp, target in self.staged:
                 try:
+                    backup = _keep(target) if several else None
+                    kept.append((target, backup, False))
                     os.replace(tmp, target)
                 except OSError as exc:
                     raise os_error(exc, target) from None
+                kept[-1] = (target, backup, True)
                 _LIVE.discard(tmp)
+        except BaseException:
+            _restore(kept)
+            raise
         finally:
+            for _, backup, _ in kept:
+                if backup is not None:
+                    with contextlib.suppress(OSError):
+                        os.unlink(backup)
             self.rollback()
         for text in self.stdout:
             sys.stdout.write(text)
@@ -122,6 +140,40 @@ class Transaction:
                 os.unlink(tmp)
             _LIVE.discard(tmp)
         self.staged.clear()
+
+
+def _keep(target: Path) -> str | None:
+    """A name beside ``target`` that holds its current content during a commit (None: no such file).
+
+    A hard link when the file system has them, else the file is moved aside (renamed back by
+    :func:`_restore`, or replaced right after)."""
+    if not os.path.isfile(target):
+        return None
+    for _ in range(100):
+        backup = str(target.with_name(f".{target.name}.{secrets.token_hex(4)}.bak"))
+        try:
+            os.link(target, backup)
+            return backup
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EMLINK, errno.ENOSYS):
+                raise
+        if os.path.lexists(backup):
+            continue
+        os.rename(target, backup)  # no hard links here: move aside
+        return backup
+    raise FileExistsError(errno.EEXIST, "no free backup name", str(target))
+
+
+def _restore(kept: list[tuple[Path, str | None, bool]]) -> None:
+    """Give every target touched by a failed commit its previous content back (best effort)."""
+    for target, backup, replaced in reversed(kept):
+        with contextlib.suppress(OSError):
+            if backup is not None:
+                os.replace(backup, target)  # a no-op when backup is a hard link of the untouched target
+            elif replaced:
+                os.unlink(target)  # it did not exist before the commit
 
 
 _TX: contextvars.ContextVar[Transaction | None] = contextvars.ContextVar("mag_output_tx", default=None)
