@@ -129,9 +129,7 @@ class Transaction:
                     with contextlib.suppress(OSError):
                         os.unlink(backup)
             self.rollback()
-        for text in self.stdout:
-            sys.stdout.write(text)
-        sys.stdout.flush()
+        _to_stdout(self.stdout)
 
     def rollback(self) -> None:
         """Remove every staged temporary file."""
@@ -140,6 +138,19 @@ class Transaction:
                 os.unlink(tmp)
             _LIVE.discard(tmp)
         self.staged.clear()
+
+
+def _to_stdout(texts: list[str]) -> None:
+    """Write ``texts`` to standard output; a full or failing stream is an :class:`OutputError` (a closed
+    pipe stays ``BrokenPipeError``, which the CLI ends quietly)."""
+    try:
+        for text in texts:
+            sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise os_error(exc, "standard output") from None
 
 
 def _keep(target: Path) -> str | None:
@@ -284,8 +295,7 @@ def atomic_text(path: str | Path, newline: str = "") -> Iterator[TextIO]:
         if tx is not None:
             tx.stdout.append(buf.getvalue())
         else:
-            sys.stdout.write(buf.getvalue())
-            sys.stdout.flush()
+            _to_stdout([buf.getvalue()])
         return
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline=newline, encoding="utf-8") as fh:

@@ -310,3 +310,15 @@ def test_out_as_a_non_root_user(as_user, fast_task, few, case):
         if ro.exists():
             ro.chmod(0o755)
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_standard_output_on_a_full_device(tmp_path, fast_task, few):
+    """`--out -` with standard output on /dev/full (ENOSPC on every write): one line naming standard output."""
+    if not os.path.exists("/dev/full"):
+        pytest.skip("/dev/full absent")
+    with open("/dev/full", "w") as full:
+        r = subprocess.run(_mag("evaluate", "--quiet", "--object", RECT, "--task", fast_task, "--candidates", few,
+                                "--out", "-"), stdout=full, stderr=subprocess.PIPE, text=True, env=ENV, timeout=120)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert _lines(r.stderr)[-1] == "error: standard output: no space left on device; expected free space for the output"
+    assert not any(ln.startswith(("error", "Exception")) for ln in _lines(r.stderr)[:-1])  # the ranking, then one error
