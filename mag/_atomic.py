@@ -230,6 +230,9 @@ def regular_target(path: str | Path) -> Path:
                 else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
         raise UsageError(f"is {what}; expected a regular file path (or - for standard output)", source=path)
     parent = target.parent
+    if st is not None and _foreign_in_sticky(parent, st):
+        raise UsageError(f"belongs to another user in the sticky directory {str(parent)!r}; expected a file of "
+                         "yours or a new name", source=path)
     if not parent.exists():
         raise UsageError(f"directory {str(parent)!r} does not exist; expected an existing directory", source=path)
     if not parent.is_dir():
@@ -238,6 +241,19 @@ def regular_target(path: str | Path) -> Path:
         reason = "read-only file system" if _read_only_fs(parent) else "permission denied"
         raise UsageError(f"directory {str(parent)!r}: {reason}; expected a writable directory", source=path)
     return target
+
+
+def _foreign_in_sticky(directory: Path, st: os.stat_result) -> bool:
+    """True when replacing the file ``st`` in ``directory`` would fail with EPERM: the directory is sticky
+    (like /tmp) and neither the file nor the directory is ours (root may replace anything)."""
+    euid = os.geteuid()
+    if euid == 0 or st.st_uid == euid:
+        return False
+    try:
+        d = os.stat(directory)
+    except OSError:
+        return False
+    return bool(d.st_mode & stat.S_ISVTX) and d.st_uid != euid
 
 
 def _read_only_fs(directory: Path) -> bool:

@@ -322,3 +322,32 @@ def test_standard_output_on_a_full_device(tmp_path, fast_task, few):
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert _lines(r.stderr)[-1] == "error: standard output: no space left on device; expected free space for the output"
     assert not any(ln.startswith(("error", "Exception")) for ln in _lines(r.stderr)[:-1])  # the ranking, then one error
+
+
+def test_another_users_file_in_a_sticky_directory(as_user, fast_task, few):
+    """In a sticky directory (like /tmp) nobody may not replace root's file (rename gives EPERM): a usage
+    error before any work, and nobody's own previous output is left as it was."""
+    prefix, uid = as_user
+    if uid is None:
+        pytest.skip("needs a file owned by another user: run as root (with setpriv)")
+    base = Path(tempfile.mkdtemp(prefix="mag-sticky-"))
+    try:
+        os.chmod(base, 0o755)
+        for f in (fast_task, few):
+            shutil.copy(f, base)
+        s = base / "s"
+        s.mkdir()
+        s.chmod(0o1777)
+        (s / "r.csv").write_text(OLD["r.csv"])
+        os.chown(s / "r.csv", uid, uid)
+        (s / "t.csv").write_text(OLD["t.csv"])  # root's
+        r = subprocess.run([*prefix, *_mag("evaluate", "--quiet", "--object", RECT, "--task", str(base / "fast.yaml"),
+                                           "--candidates", str(base / "few.csv"), "--out", str(s / "r.csv"),
+                                           "--trace", str(s / "t.csv"))],
+                           capture_output=True, text=True, env=ENV, cwd="/", timeout=120)
+        assert r.returncode == 2 and "Traceback" not in r.stderr
+        assert _lines(r.stderr) == [f"error: {s / 't.csv'}: belongs to another user in the sticky directory "
+                                    f"{str(s)!r}; expected a file of yours or a new name"]
+        assert {p.name: p.read_text() for p in s.iterdir()} == OLD
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
