@@ -56,27 +56,19 @@ def _lines(text: str) -> list[str]:
     return [ln for ln in text.splitlines() if ln.strip()]
 
 
-def _namespace() -> list[str] | str:
-    """The ``unshare`` prefix that gives a private mount namespace, or why there is none."""
+def _namespaces() -> list[list[str]] | str:
+    """The ``unshare`` prefixes that may give a private mount namespace (best first), or why there is none."""
     unshare = shutil.which("unshare")
     if unshare is None:
         return "unshare (util-linux) is not installed"
-    if os.geteuid() == 0:
-        return [unshare, "--mount", "--propagation", "private"]
-    return [unshare, "--user", "--map-root-user", "--mount", "--propagation", "private"]
+    user = [unshare, "--user", "--map-root-user", "--mount", "--propagation", "private"]
+    return [[unshare, "--mount", "--propagation", "private"], user] if os.geteuid() == 0 else [user]
 
 
 Mounted = Callable[[list[dict], list[str]], dict]
 
 
-@pytest.fixture(scope="module")
-def tmpfs() -> Iterator[Mounted]:
-    """Run a command with tmpfs mounts (see tests/fs_sandbox.py); skip when no namespace can mount one."""
-    prefix = _namespace()
-    if isinstance(prefix, str):
-        pytest.skip(prefix)
-    work = Path(tempfile.mkdtemp(prefix="mag-fs-"))
-
+def _runner(prefix: list[str], work: Path) -> Mounted:
     def run(mounts: list[dict], cmd: list[str]) -> dict:
         spec = json.dumps({"mounts": mounts, "cmd": cmd})
         r = subprocess.run([*prefix, sys.executable, str(SANDBOX), spec], capture_output=True, text=True,
@@ -85,14 +77,31 @@ def tmpfs() -> Iterator[Mounted]:
             raise RuntimeError(f"fs_sandbox failed: {r.stderr.strip()[-500:]}")
         return json.loads(r.stdout)
 
+    return run
+
+
+@pytest.fixture(scope="module")
+def tmpfs() -> Iterator[Mounted]:
+    """Run a command with tmpfs mounts (see tests/fs_sandbox.py); skip when no namespace can mount one."""
+    prefixes = _namespaces()
+    if isinstance(prefixes, str):
+        pytest.skip(prefixes)
+    work = Path(tempfile.mkdtemp(prefix="mag-fs-"))
+    why: list[str] = []
     try:
-        try:
-            probe = run([{"dir": str(work / "probe"), "size": f"{PAGE}"}], [sys.executable, "-c", "import mag"])
-        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
-            pytest.skip(f"cannot mount a tmpfs in a private mount namespace here: {exc}")
-        if probe["rc"] != 0:
-            pytest.skip(f"mag cannot be imported inside the mount namespace: {probe['stderr'].strip()[-300:]}")
-        yield run
+        for prefix in prefixes:
+            run = _runner(prefix, work)
+            try:
+                probe = run([{"dir": str(work / "probe"), "size": f"{PAGE}"}], [sys.executable, "-c", "import mag"])
+            except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+                why.append(f"{' '.join(prefix[1:])}: {exc}")
+                continue
+            if probe["rc"] != 0:
+                why.append(f"{' '.join(prefix[1:])}: mag cannot be imported: {probe['stderr'].strip()[-300:]}")
+                continue
+            yield run
+            return
+        pytest.skip(f"cannot mount a tmpfs in a private mount namespace here ({'; '.join(why)})")
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -260,6 +269,8 @@ def as_user() -> Iterator[tuple[list[str], int | None]]:
 @pytest.mark.parametrize("case", ["symlink", "fifo", "read-only dir", "symlink into a read-only dir",
                                   "dangling symlink"])
 def test_out_as_a_non_root_user(as_user, fast_task, few, case):
+    """`--out` on a symlink (its file is written), a FIFO and a read-only directory (usage errors, nothing
+    touched) as a non-root user, through the real CLI."""
     prefix, uid = as_user
     base = Path(tempfile.mkdtemp(prefix="mag-user-"))  # pytest's tmp_path is under a 0700 directory
     w, ro = base / "w", base / "ro"
