@@ -234,16 +234,26 @@ def test_a_commit_of_several_outputs_keeps_no_backup(tmp_path):
     assert os.stat(a).st_nlink == 1 and os.stat(b).st_nlink == 1
 
 
-def test_api_writers_raise_mag_errors_naming_the_path(tmp_path):
+def test_api_writers_raise_mag_errors_naming_the_path(tmp_path, fast_task, few):
     """A directory, a path under a file and a device given to the writers: UsageError, never OSError."""
+    import mag
+
+    ev = mag.evaluate(mag.load_robot(ROOT / "robots" / "planar_3r.urdf"), RECT, fast_task,
+                      candidates=mag.read_candidates_csv(few))
     (tmp_path / "f").write_text("x")
-    for path, needle in [(tmp_path, "is a directory"), (tmp_path / "f" / "x.csv", "is not a directory"),
-                         (Path("/dev/full"), "is a device")]:
-        with pytest.raises(UsageError) as info:
-            with atomic_text(path) as fh:
-                fh.write("x")
-        assert str(info.value).startswith(f"{path}: ") and needle in str(info.value)
-        assert not isinstance(info.value, OSError)
+
+    def text(path: Path) -> None:
+        with atomic_text(path) as fh:
+            fh.write("x")
+
+    for write in (ev.write, ev.trace_to_csv, text):
+        for path, needle in [(tmp_path, "is a directory"), (tmp_path / "f" / "x.csv", "is not a directory"),
+                             (Path("/dev/full"), "is a device")]:
+            with pytest.raises(UsageError) as info:
+                write(path)
+            assert str(info.value).startswith(f"{path}: ") and needle in str(info.value)
+            assert not isinstance(info.value, OSError)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "fast.yaml", "few.csv"]
 
 
 # ------------------------------------------------------------------ as a non-root user
