@@ -15,6 +15,7 @@ import contextvars
 import errno
 import io
 import os
+import secrets
 import signal
 import stat
 import sys
@@ -101,19 +102,34 @@ class Transaction:
     stdout: list[str] = field(default_factory=list)
 
     def commit(self) -> None:
-        """Rename every staged file into place, then write what goes to standard output."""
+        """Rename every staged file into place, then write what goes to standard output.
+
+        With several files, the previous content of each target is kept under a hard link (or moved
+        aside) until every rename succeeded: when one fails (the directory turned read-only, the
+        target became a directory, ...), the targets already replaced get their previous content back.
+        """
+        several = len(self.staged) > 1
+        kept: list[tuple[Path, str | None, bool]] = []  # target, its previous content, replaced
         try:
             for tmp, target in self.staged:
                 try:
+                    backup = _keep(target) if several else None
+                    kept.append((target, backup, False))
                     os.replace(tmp, target)
                 except OSError as exc:
                     raise os_error(exc, target) from None
+                kept[-1] = (target, backup, True)
                 _LIVE.discard(tmp)
+        except BaseException:
+            _restore(kept)
+            raise
         finally:
+            for _, backup, _ in kept:
+                if backup is not None:
+                    with contextlib.suppress(OSError):
+                        os.unlink(backup)
             self.rollback()
-        for text in self.stdout:
-            sys.stdout.write(text)
-        sys.stdout.flush()
+        _to_stdout(self.stdout)
 
     def rollback(self) -> None:
         """Remove every staged temporary file."""
@@ -122,6 +138,53 @@ class Transaction:
                 os.unlink(tmp)
             _LIVE.discard(tmp)
         self.staged.clear()
+
+
+def _to_stdout(texts: list[str]) -> None:
+    """Write ``texts`` to standard output; a full or failing stream is an :class:`OutputError` (a closed
+    pipe stays ``BrokenPipeError``, which the CLI ends quietly)."""
+    try:
+        for text in texts:
+            sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise os_error(exc, "standard output") from None
+
+
+def _keep(target: Path) -> str | None:
+    """A name beside ``target`` that holds its current content during a commit (None: no such file).
+
+    A hard link when the file system has them, else the file is moved aside (renamed back by
+    :func:`_restore`, or replaced right after)."""
+    if not os.path.isfile(target):
+        return None
+    for _ in range(100):
+        backup = str(target.with_name(f".{target.name}.{secrets.token_hex(4)}.bak"))
+        try:
+            os.link(target, backup)
+            return backup
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EMLINK, errno.ENOSYS):
+                raise
+        if os.path.lexists(backup):
+            continue
+        os.rename(target, backup)  # no hard links here: move aside
+        return backup
+    raise FileExistsError(errno.EEXIST, "no free backup name", str(target))
+
+
+def _restore(kept: list[tuple[Path, str | None, bool]]) -> None:
+    """Give every target touched by a failed commit its previous content back (best effort)."""
+    for target, backup, replaced in reversed(kept):
+        with contextlib.suppress(OSError):
+            if backup is not None:
+                os.replace(backup, target)  # a no-op when backup is a hard link of the untouched target
+            elif replaced:
+                os.unlink(target)  # it did not exist before the commit
 
 
 _TX: contextvars.ContextVar[Transaction | None] = contextvars.ContextVar("mag_output_tx", default=None)
@@ -167,6 +230,9 @@ def regular_target(path: str | Path) -> Path:
                 else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
         raise UsageError(f"is {what}; expected a regular file path (or - for standard output)", source=path)
     parent = target.parent
+    if st is not None and _foreign_in_sticky(parent, st):
+        raise UsageError(f"belongs to another user in the sticky directory {str(parent)!r}; expected a file of "
+                         "yours or a new name", source=path)
     if not parent.exists():
         raise UsageError(f"directory {str(parent)!r} does not exist; expected an existing directory", source=path)
     if not parent.is_dir():
@@ -175,6 +241,19 @@ def regular_target(path: str | Path) -> Path:
         reason = "read-only file system" if _read_only_fs(parent) else "permission denied"
         raise UsageError(f"directory {str(parent)!r}: {reason}; expected a writable directory", source=path)
     return target
+
+
+def _foreign_in_sticky(directory: Path, st: os.stat_result) -> bool:
+    """True when replacing the file ``st`` in ``directory`` would fail with EPERM: the directory is sticky
+    (like /tmp) and neither the file nor the directory is ours (root may replace anything)."""
+    euid = os.geteuid()
+    if euid == 0 or st.st_uid == euid:
+        return False
+    try:
+        d = os.stat(directory)
+    except OSError:
+        return False
+    return bool(d.st_mode & stat.S_ISVTX) and d.st_uid != euid
 
 
 def _read_only_fs(directory: Path) -> bool:
@@ -232,8 +311,7 @@ def atomic_text(path: str | Path, newline: str = "") -> Iterator[TextIO]:
         if tx is not None:
             tx.stdout.append(buf.getvalue())
         else:
-            sys.stdout.write(buf.getvalue())
-            sys.stdout.flush()
+            _to_stdout([buf.getvalue()])
         return
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
