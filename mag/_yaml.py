@@ -10,6 +10,7 @@ from typing import Any, TypeVar
 import numpy as np
 import yaml
 
+from mag.budget import MAX_YAML_ALIASES, MAX_YAML_NODES, check_file_size
 from mag.exceptions import InputFileError
 
 E = TypeVar("E", bound=Enum)
@@ -23,7 +24,6 @@ class _LimitComposer(yaml.SafeLoader):
     aliases = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102 - PyYAML hook
-        from mag.budget import MAX_YAML_ALIASES
 
         if self.check_event(yaml.AliasEvent):
             self.aliases += 1
@@ -68,7 +68,6 @@ class _Limit(Exception):
 
 
 def _check_expanded_size(root: Any) -> None:
-    from mag.budget import MAX_YAML_NODES
 
     sizes: dict[int, int] = {}
     stack: list[tuple[Any, bool]] = [(root, False)]
@@ -94,7 +93,6 @@ def _check_expanded_size(root: Any) -> None:
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
     """Read a YAML file whose top level is a mapping (``yaml.safe_load``, after the checks of
     :class:`_LimitComposer`)."""
-    from mag.budget import check_file_size
 
     if not path.is_file():
         raise InputFileError("file not found", source=path)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from mag.exceptions import InputFileError, UsageError
+
 PAPER_ROBOT = "robots/planar_3r.urdf"
 PAPER_TASK = "tasks/paper_line.yaml"
 PAPER_OBJECTS = ("l_shape", "rectangle", "bar")
@@ -27,7 +29,6 @@ def resolve(path: str | Path) -> Path:
     """A user path as given if it exists (relative to the working directory), else relative to
     :func:`data_root` (so ``robots/planar_3r.urdf`` works from anywhere)."""
     if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
-        from mag.exceptions import UsageError
 
         raise UsageError(f"got {type(path).__name__} {str(path)[:60]!r}; expected a file path", field="path")
     p = Path(path)
@@ -37,7 +38,6 @@ def resolve(path: str | Path) -> Path:
         candidate = data_root() / p
         return candidate if candidate.exists() else p
     except OSError as exc:  # e.g. a directory on the way that cannot be searched
-        from mag.exceptions import InputFileError
 
         raise InputFileError(f"cannot access: {exc.strerror}; expected a readable file", source=p) from None
 
@@ -55,7 +55,6 @@ def resolve_data(spec: str | Path, folder: str) -> Path:
     Raises:
         InputFileError: such a name is not bundled (the message lists the bundled names).
     """
-    from mag.exceptions import InputFileError
 
     path = resolve(spec)
     text = str(spec)

@@ -9,6 +9,7 @@ reader that closes the pipe (``mag evaluate | head -2``) ends the run quietly wi
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 from collections.abc import Iterable, Iterator
@@ -19,6 +20,7 @@ from mag._atomic import Interrupted, install_signal_cleanup, os_error, transacti
 from mag.budget import DEFAULT_FRACTION, memory_limit
 from mag.exceptions import MagError, UsageError
 from mag.outputs import check_output_dir, check_outputs, derived
+from mag.robot import sidecar_path
 
 __all__ = ["MAX_MEMORY_HELP", "all_or_nothing", "budget", "check_output_dir", "check_run_outputs", "check_top",
            "derived", "echo_written", "os_errors", "robot_inputs", "run", "scene_inputs"]
@@ -40,7 +42,6 @@ def check_top(top: int) -> None:
 
 def robot_inputs(robot: Any) -> list[Path | None]:
     """The URDF of a loaded robot and its sidecar (when present)."""
-    from mag.robot import sidecar_path
 
     src = getattr(robot, "source", None)
     return [src, sidecar_path(src)] if src is not None else []
@@ -96,7 +97,6 @@ def _one_line(text: str) -> str:
 
 def _quiet_pipe() -> int:
     """The reader closed the pipe: drop what is left of stdout (status 0, nothing on stderr)."""
-    import os
 
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # the process's standard output

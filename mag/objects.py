@@ -14,6 +14,7 @@ from mag._arrays import readonly
 from mag._yaml import as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve_data
 from mag.exceptions import InputFileError
+from mag.schemas import MAX_MASS, validate
 
 SHAPES = ("polygon", "box", "cylinder", "mesh")
 
@@ -52,7 +53,6 @@ class GraspObject:
     def __post_init__(self) -> None:
         """Check mass and inertia and make the arrays read-only."""
         where = self.source or self.name
-        from mag.schemas import MAX_MASS
 
         if isinstance(self.mass, bool) or not isinstance(self.mass, (int, float, np.floating, np.integer)) \
                 or not np.isfinite(self.mass) or not 0.0 < self.mass <= MAX_MASS:
@@ -216,7 +216,6 @@ def load_object(path: GraspObject | str | Path) -> GraspObject:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    from mag.schemas import validate
 
     if isinstance(path, GraspObject):
         return path

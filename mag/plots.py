@@ -11,6 +11,7 @@ import io
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import matplotlib
 import matplotlib.tri as mtri
@@ -23,7 +24,9 @@ from matplotlib.patheffects import withStroke
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
+from mag._atomic import atomic_path
 from mag.candidates import inside_outline
+from mag.exceptions import TaskError, UsageError
 from mag.grasp import Grasp
 from mag.objects import GraspObject
 from mag.overlap import chain_points, object_pose
@@ -57,7 +60,6 @@ def best_pair(ev: Evaluation) -> int:
     Raises:
         TaskError: no pair is feasible (nothing to draw).
     """
-    from mag.exceptions import TaskError
 
     if not ev.feasible.any():
         raise TaskError(f"no feasible (candidate, branch) pair of {len(ev)} for {ev.object_name}; expected at least "
@@ -433,10 +435,7 @@ def arm_drawing(robot: Robot, ev: Evaluation, index: int | Grasp, obj: GraspObje
 
 def save(fig: Figure, path) -> None:
     """Save a figure (PNG, SVG or PDF by suffix) atomically."""
-    from pathlib import Path
 
-    from mag._atomic import atomic_path
-    from mag.exceptions import UsageError
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -454,7 +453,6 @@ def pair_map(ev) -> Figure:
         ev: A :class:`mag.coop.CoopEvaluation` of two arms.
     """
     if ev.n_arms != 2:
-        from mag.exceptions import UsageError
 
         raise UsageError(f"a pair map needs two arms; the scene has {ev.n_arms}", field="plot")
     combos = list(dict.fromkeys((str(a), str(b)) for a, b in ev.branches))

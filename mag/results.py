@@ -16,7 +16,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import tolerances as tol
-from mag._atomic import atomic_text
+from mag._atomic import atomic_path, atomic_text
 from mag.exceptions import MagError, UsageError
 from mag.grasp import Grasp
 from mag.scoring import Weights, mag_index, normalise_over_pairs, parse_weights, rank_feasible
@@ -334,7 +334,6 @@ class Evaluation(RankedResult):
         Raises:
             MagError: pandas or pyarrow is not installed (``pip install 'mag[pandas]'``).
         """
-        from mag._atomic import atomic_path
 
         frame = self.to_dataframe()
         try:

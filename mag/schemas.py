@@ -13,13 +13,14 @@ tables; tests check both are up to date.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from mag.exceptions import InputFileError
 
@@ -550,7 +551,6 @@ def validate_rows(kind: str, rows: list[dict[str, Any]], source: str | Path | No
                   joiner: str = ".") -> None:
     """Validate many rows of one kind at once (one pydantic call); the first bad row is reported as by
     :func:`validate`, with its prefix (``line 12``)."""
-    from pydantic import TypeAdapter
 
     schema = SCHEMAS[kind]
     assert not isinstance(schema, dict)
@@ -703,7 +703,6 @@ def render_readme(text: str) -> str:
 
 def write_all(root: Path) -> list[Path]:
     """Write docs/schemas/<kind>.schema.json and the README tables under ``root``; returns the files."""
-    import json
 
     out_dir = root / "docs" / "schemas"
     out_dir.mkdir(parents=True, exist_ok=True)

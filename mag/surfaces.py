@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mag.candidates import distance_to_outline, inside_outline
 from mag.objects import GraspObject
 
 PLANE_TOLERANCE = 1e-9
@@ -140,7 +141,6 @@ def inside_object(obj: GraspObject, points: NDArray[np.float64], margin: float =
     A planar lamina (polygon) has no thickness: a point is inside when it lies in its plane
     (|z| <= margin) and inside the outline by more than ``margin``.
     """
-    from mag.candidates import distance_to_outline, inside_outline
 
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     if obj.shape == "box":

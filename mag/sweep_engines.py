@@ -18,6 +18,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
+import mag
 from mag.exceptions import UsageError
 from mag.sweep_job import JobResult, run_job
 from mag.sweep_spec import Job
@@ -39,9 +40,8 @@ class Engine(Protocol):
 
 def killed_result(job: Job, detail: str) -> JobResult:
     """A failed result for a job whose worker died on both attempts (no result file is kept for it)."""
-    from mag import __version__
 
-    record: dict[str, object] = {"job_id": job.job_id, "mag_version": __version__, **job.keys(), "status": "failed",
+    record: dict[str, object] = {"job_id": job.job_id, "mag_version": mag.__version__, **job.keys(), "status": "failed",
                                  "error": f"worker died on both attempts ({detail}); retried once"}
     return JobResult(job.job_id, "failed", record, b"", 0.0)
 
@@ -249,9 +249,8 @@ class DaskEngine:
 def transport_failure(job: Job, exc: BaseException) -> JobResult:
     """A failed result for a job that raised outside :func:`run_job` (serialisation, lost scheduler); like a
     killed job it keeps no result file, so the next run tries it again."""
-    from mag import __version__
 
-    record: dict[str, object] = {"job_id": job.job_id, "mag_version": __version__, **job.keys(), "status": "failed",
+    record: dict[str, object] = {"job_id": job.job_id, "mag_version": mag.__version__, **job.keys(), "status": "failed",
                                  "error": f"{type(exc).__name__}: {exc}"}
     return JobResult(job.job_id, "failed", record, b"", 0.0)
 

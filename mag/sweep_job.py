@@ -12,6 +12,7 @@ import time
 import traceback
 from dataclasses import dataclass
 
+import mag
 from mag.evaluate import evaluate
 from mag.exceptions import MagError
 from mag.results import RESULT_COLUMNS, Evaluation
@@ -104,10 +105,9 @@ def evaluate_job(job: Job) -> Evaluation:
 
 def run_job(job: Job) -> JobResult:
     """Evaluate one job; bad input and unexpected exceptions become a ``failed`` result, never a raise."""
-    from mag import __version__
 
     start = time.perf_counter()
-    base: dict[str, object] = {"job_id": job.job_id, "mag_version": __version__, **job.keys()}
+    base: dict[str, object] = {"job_id": job.job_id, "mag_version": mag.__version__, **job.keys()}
     try:
         ev = evaluate_job(job)
         columns = _table_columns(job, ev)

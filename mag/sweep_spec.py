@@ -15,12 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mag
 from mag._yaml import as_float, as_vector, load_yaml_mapping
 from mag.data import data_root, resolve
 from mag.exceptions import InputFileError, MagError
 from mag.indices import LcOption
 from mag.pose import ORIENTATION_KEYS, POSITION_KEYS, Pose, read_pose
 from mag.robot import SIDECAR_FIELDS, RobotOptions, options_from_mapping, sidecar_path
+from mag.robot_library import urdf_for
 from mag.scoring import parse_weights
 
 TOP_FIELDS = ("name", "robots", "objects", "tasks", "weights", "bases", "lc", "combinations", "reject_saturated")
@@ -146,7 +148,6 @@ class _RobotEntry:
 
 
 def _robot(raw: Any, i: int, path: Path) -> _RobotEntry:
-    from mag.robot_library import urdf_for
 
     field = f"robots[{i}]"
     entry = {"robot": raw} if isinstance(raw, str) else raw
@@ -245,7 +246,6 @@ def load_sweep(path: str | Path) -> Sweep:
         InputFileError: the file is missing or malformed, a field is unknown or has a bad value, an
             entry's file is missing, two entries share a name, or a combination names an unknown entry.
     """
-    from mag import __version__
 
     path = resolve(path)
     data = load_yaml_mapping(path)
@@ -269,7 +269,7 @@ def load_sweep(path: str | Path) -> Sweep:
                                   "base": bases, "lc": lcs}
     combos = _combinations(data.get("combinations", "product"), axes, path)
 
-    version = __version__
+    version = mag.__version__
     jobs = []
     seen: dict[str, int] = {}
     for n, (r, (olab, ofile), (tlab, tfile), (wlab, wval), (blab, base), (clab, cval)) in enumerate(combos):

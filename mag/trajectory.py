@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._yaml import as_float, as_vector, require
 from mag.exceptions import InputFileError, MagError, UsageError
 
 RIGID_TOLERANCE = 1e-6
@@ -278,7 +279,6 @@ def waypoint_poses(waypoints: Any, path: Path) -> tuple[NDArray[np.float64], NDA
 
     Each waypoint is ``{t: s, position: [x, y, z] m, rpy_deg: [r, p, y]}`` (or ``quaternion: [x, y, z, w]``).
     """
-    from mag._yaml import as_float, as_vector, require
 
     if not isinstance(waypoints, list) or len(waypoints) < MIN_SAMPLES:
         raise InputFileError(f"expected a list of at least {MIN_SAMPLES} waypoints {{t, position, rpy_deg}}",

@@ -20,7 +20,10 @@ import pinocchio as pin
 import trimesh
 from numpy.typing import NDArray
 
-from mag.exceptions import UsageError
+from mag import plots
+from mag._atomic import atomic_path
+from mag.candidates import inside_outline
+from mag.exceptions import MagError, UsageError
 from mag.objects import GraspObject
 from mag.overlap import chain_points, object_pose
 from mag.results import Evaluation
@@ -120,7 +123,6 @@ def object_mesh(obj: GraspObject) -> trimesh.Trimesh:
         return mesh
     from scipy.spatial import Delaunay
 
-    from mag.candidates import inside_outline
 
     assert obj.outline is not None
     tri = Delaunay(obj.outline)
@@ -199,7 +201,6 @@ def _import_viser():
     try:
         import viser
     except ImportError:
-        from mag.exceptions import MagError
 
         raise MagError("the 3D viewer needs the optional package viser; expected it installed: "
                        "pip install 'mag[view]'") from None
@@ -285,7 +286,6 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
         return
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from mag import plots
 
     fig = plots.MagFigure(figsize=(7.5, 6.5), layout="constrained")
     ax = fig.add_subplot(111, projection="3d")
@@ -319,7 +319,6 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    from mag._atomic import atomic_path
 
     with atomic_path(path, suffix=path.suffix) as tmp, open(tmp, "wb") as fh:
         fh.write(data)

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.angles import into_limits, wrap_to_pi
@@ -100,7 +101,6 @@ def chain_of(robot: Robot) -> tuple[EAIKChain | None, str]:
     if list(m.parents)[1:] != list(range(n)):
         return None, "the joints are not one serial chain"
     data = m.createData()
-    import pinocchio as pin
 
     pin.framesForwardKinematics(m, data, pin.neutral(m))
     base = robot.base_in_world
@@ -138,7 +138,6 @@ def chain_of(robot: Robot) -> tuple[EAIKChain | None, str]:
 
 def _exact_on_samples(robot: Robot, chain: EAIKChain, count: int = 8) -> bool:
     """True when EAIK recovers seeded random configurations exactly (its solution set holds each one)."""
-    import pinocchio as pin
 
     m = robot.model
     data = m.createData()
