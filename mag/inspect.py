@@ -82,7 +82,7 @@ def describe(robot: Robot) -> list[str]:
     data = m.createData()
     pin.framesForwardKinematics(m, data, pin.neutral(m))
     p = data.oMf[robot.ee_frame_id].translation
-    lines.append(f"tool frame at the neutral configuration: {np.round(p, 4).tolist()} m")
+    lines.append(f"tool frame at the neutral configuration: {(np.round(p, 4) + 0.0).tolist()} m")
     try:
         choice = choose_ik(robot)
         lines.append(f"IK: {choice.kind.value} (sidecar ik: {robot.ik.value}): {choice.why}")
