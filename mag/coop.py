@@ -73,6 +73,14 @@ class CoopEvaluation(RankedResult):
     outline: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
 
+    def __repr__(self) -> str:
+        """One line: scene, arms, tuples, the best one (arrays are not printed)."""
+        ranked = self.ranking()
+        best = (f"best {'/'.join(self.label(int(ranked[0])))} MAG {float(self.MAG[ranked[0]]):.4f}"
+                if ranked.size else "no feasible tuple")
+        return (f"CoopEvaluation(scene={self.scene!r}, arms={list(self.arm_names)}, tuples={len(self)}, "
+                f"feasible={int(np.sum(self.feasible))}, samples={len(self.t)}, {best})")
+
     def ranking(self) -> NDArray[np.int64]:
         """Indices of the feasible tuples, best MAG first (ties: enumeration order)."""
         return self.ranking_indices()

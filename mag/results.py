@@ -142,6 +142,15 @@ class Evaluation(RankedResult):
     pair_index: NDArray[np.int64] | None = None
     series: PairSeries | None = dataclasses.field(default=None, compare=False, repr=False)
 
+    def __repr__(self) -> str:
+        """One line: what was evaluated, how many pairs, the best one (arrays are not printed)."""
+        ranked = self.ranking_indices()
+        best = (f"best id {int(self.ids[ranked[0]])} {self.branches[ranked[0]]} MAG {float(self.MAG[ranked[0]]):.4f}"
+                if ranked.size else "no feasible pair")
+        return (f"Evaluation(robot={self.robot!r}, object={self.object_name!r}, task={self.task!r}, "
+                f"pairs={len(self)}, feasible={int(np.sum(self.feasible))}, samples={len(self.t)}, {best}"
+                f"{', streamed' if self.streamed else ''})")
+
     @property
     def streamed(self) -> bool:
         """True when the per-sample joint arrays were not kept (see :meth:`joint_series`)."""

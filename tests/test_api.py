@@ -77,3 +77,13 @@ def test_planar_sidecar_refuses_spatial_tasks():
     xarm = mag.load_robot_by_name_or_path("xarm7", mag.RobotOptions(task_space=mag.TaskSpace.PLANAR))
     with pytest.raises(TaskError, match="works in the x-y plane"):
         mag.evaluate(xarm, "objects/box.yaml", "tasks/spatial_line.yaml")
+
+
+def test_results_print_as_one_line(paper_results):
+    """repr of a result names the case and the best pair in one short line, not 80 kB of arrays."""
+    ev = paper_results["rectangle"]
+    text = repr(ev)
+    best = ev.best()
+    assert "\n" not in text and len(text) < 200
+    assert f"best id {best.candidate_id} {best.branch} MAG {best.MAG:.4f}" in text
+    assert f"pairs={len(ev)}" in text and "rectangle" in text
