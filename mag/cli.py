@@ -6,6 +6,7 @@ import math
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
@@ -17,20 +18,21 @@ from rich.progress import Progress
 from mag import __version__, guard
 from mag._atomic import Interrupted
 from mag.budget import parse_size
-from mag.candidates import read_candidates_csv
+from mag.candidates import Candidate, read_candidates_csv
 from mag.coop import evaluate_scene
 from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
 from mag.evaluate import check_lc, evaluate
 from mag.exceptions import MagError, UsageError
+from mag.indices import LcOption
 from mag.inspect import inspect_robot
-from mag.objects import load_object
+from mag.objects import GraspObject, load_object
 from mag.pose import parse_pose_option
 from mag.results import Evaluation
-from mag.robot import RobotOptions, load_robot_by_name_or_path
+from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
 from mag.robot_library import NAMED_ROBOTS
 from mag.scene import LoadSharing, load_scene
-from mag.scoring import parse_weights
-from mag.task import load_task
+from mag.scoring import Weights, parse_weights
+from mag.task import Task, load_task
 
 app = typer.Typer(
     add_completion=True,
@@ -225,86 +227,111 @@ def _evaluation_bar(name: str, quiet: bool) -> DelayedProgress:
     return DelayedProgress(name, quiet, stages=("IK", "physics and scoring"))
 
 
+# Options of `mag evaluate`, defined here so that the command's signature reads one line per option.
+EV_ROBOT = typer.Option(
+    None, "--robot", metavar="PATH|NAME", rich_help_panel=PANEL_INPUTS,
+    help="Robot URDF path (its sidecar STEM.yaml is read when present) or a name: "
+    "planar_3r, panda, ur3, ur5, ur10, xarm7, kinova, z1, ... (see `mag robots`). "
+    "Default: the paper's planar 3R arm, robots/planar_3r.urdf.")
+EV_OBJECT = typer.Option(
+    None, "--object", metavar="PATH", rich_help_panel=PANEL_INPUTS,
+    help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m] or a solid shape); "
+    "repeatable. Default: the paper's three objects (l_shape, rectangle, bar).")
+EV_CANDIDATES = typer.Option(
+    None, "--candidates", metavar="PATH", rich_help_panel=PANEL_INPUTS,
+    help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
+    "Default: a grid at <= 0.1 m pitch over the outline, plus the COM (surface cells for solids).")
+EV_TASK = typer.Option(
+    None, "--task", metavar="PATH", rich_help_panel=PANEL_TASK,
+    help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
+    "[m/s^2]. Default for planar arms: the paper's line, tasks/paper_line.yaml; spatial arms need one.")
+EV_WEIGHTS = typer.Option(
+    None, "--weights", metavar="NAME|W1,W2,W3", rich_help_panel=PANEL_SCORING,
+    help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
+    "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3. With --scene: overrides the "
+    "scene's weights. Default: default (or the scene's).")
+EV_LC = typer.Option(
+    None, "--lc", metavar="M|unit", rich_help_panel=PANEL_SCORING,
+    help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
+    "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G.")
+EV_REJECT_SATURATED = typer.Option(
+    False, "--reject-saturated", metavar="", rich_help_panel=PANEL_SCORING,
+    help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
+    "infeasible.")
+EV_OUT = typer.Option(
+    None, "--out", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+    help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
+    "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion and is_com; .json writes JSON, .parquet "
+    "Parquet, '-' CSV to stdout. With several objects, one file per object: STEM_OBJECT.csv.")
+EV_TRACE = typer.Option(
+    None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+    help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
+    "D, P [W] per candidate and branch.")
+EV_PLOT = typer.Option(
+    None, "--plot", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
+    help="Write the object grasping map (PNG, SVG or PDF; outline, box faces, unrolled cylinder or 3D "
+    "points). With several objects: STEM_OBJECT.png. With --scene: the pair map of a two-arm scene.")
+EV_TOP = typer.Option(10, "--top", metavar="N", rich_help_panel=PANEL_OUTPUTS,
+                      help="Rows of the ranking to print (0: all).")
+EV_QUIET = typer.Option(False, "--quiet", metavar="", rich_help_panel=PANEL_OUTPUTS, help="No progress bar.")
+EV_EE_FRAME = typer.Option(None, "--ee-frame", metavar="NAME", rich_help_panel=PANEL_ROBOT,
+                           help="Tool frame name (overrides the sidecar).")
+EV_TCP = typer.Option(None, "--tcp", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
+                      help="TCP offset in the tool frame: x,y,z [m][,roll,pitch,yaw [rad]].")
+EV_BASE = typer.Option(None, "--base", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
+                       help="Base pose in the world: x,y,z [m][,roll,pitch,yaw [rad]].")
+EV_LOCK = typer.Option(None, "--lock", metavar="JOINT=VALUE", rich_help_panel=PANEL_ROBOT,
+                       help="Lock a joint at VALUE [rad or m]; repeatable. Joints off the "
+                       "chain to the tool frame are locked at 0 by default.")
+EV_ARMATURE = typer.Option(None, "--armature", metavar="KG_M2[,...]", rich_help_panel=PANEL_ROBOT,
+                           help="Reflected rotor inertia [kg m^2]: one value or one per joint.")
+EV_JOBS = typer.Option(None, "--jobs", "-j", metavar="N", rich_help_panel=PANEL_PERFORMANCE,
+                       help="Worker processes over the candidates (default: all cores). Results "
+                       "are byte-identical whatever N is.")
+EV_SCENE = typer.Option(None, "--scene", metavar="PATH", rich_help_panel=PANEL_SCENE,
+                        help="Scene YAML: several arms (robot, base pose [m, rad]) holding one "
+                        "object along one task. Ranks tuples of grasps, one per arm.")
+EV_LOAD_SHARING = typer.Option(None, "--load-sharing", metavar="equal|min-norm", rich_help_panel=PANEL_SCENE,
+                               help="With --scene: equal (each arm carries 1/n of the object) "
+                               "or min-norm (object wrench by G^+).")
+EV_MIN_DISTANCE = typer.Option(None, "--min-distance", metavar="M", rich_help_panel=PANEL_SCENE,
+                               help="With --scene: minimum distance between grasp points [m].")
+EV_MAX_TUPLES = typer.Option(None, "--max-tuples", metavar="N", rich_help_panel=PANEL_SCENE,
+                             help="With --scene: keep the best N feasible tuples in the output "
+                             "(all are scored).")
+EV_PREFILTER = typer.Option(None, "--prefilter/--no-prefilter", metavar="", rich_help_panel=PANEL_SCENE,
+                            help="With --scene: drop each arm's infeasible pairs before forming "
+                            "tuples (reported).")
+EV_MAX_MEMORY = typer.Option(None, "--max-memory", metavar="SIZE", rich_help_panel=PANEL_PERFORMANCE,
+                             help=guard.MAX_MEMORY_HELP)
+
+
 @app.command("evaluate")
 def evaluate_cmd(
-    robot: Optional[str] = typer.Option(
-        None, "--robot", metavar="PATH|NAME", rich_help_panel=PANEL_INPUTS,
-        help="Robot URDF path (its sidecar STEM.yaml is read when present) or a name: "
-        "planar_3r, panda, ur3, ur5, ur10, xarm7, kinova, z1, ... (see `mag robots`). "
-        "Default: the paper's planar 3R arm, robots/planar_3r.urdf."),
-    object_: Optional[list[str]] = typer.Option(
-        None, "--object", metavar="PATH", rich_help_panel=PANEL_INPUTS,
-        help="Object YAML (mass [kg], inertia [kg m^2] about the COM, outline [m] or a solid shape); "
-        "repeatable. Default: the paper's three objects (l_shape, rectangle, bar)."),
-    candidates: Optional[Path] = typer.Option(
-        None, "--candidates", metavar="PATH", rich_help_panel=PANEL_INPUTS,
-        help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
-        "Default: a grid at <= 0.1 m pitch over the outline, plus the COM (surface cells for solids)."),
-    task: Optional[str] = typer.Option(
-        None, "--task", metavar="PATH", rich_help_panel=PANEL_TASK,
-        help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
-        "[m/s^2]. Default for planar arms: the paper's line, tasks/paper_line.yaml; spatial arms need one."),
-    weights: Optional[str] = typer.Option(
-        None, "--weights", metavar="NAME|W1,W2,W3", rich_help_panel=PANEL_SCORING,
-        help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
-        "default (0.33,0.33,0.34), static, kinematic, dynamic, or W1,W2,W3. With --scene: overrides the "
-        "scene's weights. Default: default (or the scene's)."),
-    lc: Optional[str] = typer.Option(
-        None, "--lc", metavar="M|unit", rich_help_panel=PANEL_SCORING,
-        help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
-        "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G."),
-    reject_saturated: bool = typer.Option(
-        False, "--reject-saturated", metavar="", rich_help_panel=PANEL_SCORING,
-        help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
-        "infeasible."),
-    out: Optional[Path] = typer.Option(
-        None, "--out", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
-        help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
-        "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion and is_com; .json writes JSON, .parquet "
-        "Parquet, '-' CSV to stdout. With several objects, one file per object: STEM_OBJECT.csv."),
-    trace: Optional[Path] = typer.Option(
-        None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
-        help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
-        "D, P [W] per candidate and branch."),
-    plot: Optional[Path] = typer.Option(
-        None, "--plot", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
-        help="Write the object grasping map (PNG, SVG or PDF; outline, box faces, unrolled cylinder or 3D "
-        "points). With several objects: STEM_OBJECT.png. With --scene: the pair map of a two-arm scene."),
-    top: int = typer.Option(10, "--top", metavar="N", rich_help_panel=PANEL_OUTPUTS,
-                            help="Rows of the ranking to print (0: all)."),
-    quiet: bool = typer.Option(False, "--quiet", metavar="", rich_help_panel=PANEL_OUTPUTS, help="No progress bar."),
-    ee_frame: Optional[str] = typer.Option(None, "--ee-frame", metavar="NAME", rich_help_panel=PANEL_ROBOT,
-                                           help="Tool frame name (overrides the sidecar)."),
-    tcp: Optional[str] = typer.Option(None, "--tcp", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
-                                      help="TCP offset in the tool frame: x,y,z [m][,roll,pitch,yaw [rad]]."),
-    base: Optional[str] = typer.Option(None, "--base", metavar="X,Y,Z[,R,P,Y]", rich_help_panel=PANEL_ROBOT,
-                                       help="Base pose in the world: x,y,z [m][,roll,pitch,yaw [rad]]."),
-    lock: Optional[list[str]] = typer.Option(None, "--lock", metavar="JOINT=VALUE", rich_help_panel=PANEL_ROBOT,
-                                             help="Lock a joint at VALUE [rad or m]; repeatable. Joints off the "
-                                             "chain to the tool frame are locked at 0 by default."),
-    armature: Optional[str] = typer.Option(None, "--armature", metavar="KG_M2[,...]", rich_help_panel=PANEL_ROBOT,
-                                           help="Reflected rotor inertia [kg m^2]: one value or one per joint."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", rich_help_panel=PANEL_PERFORMANCE,
-                                       help="Worker processes over the candidates (default: all cores). Results "
-                                       "are byte-identical whatever N is."),
-    scene: Optional[str] = typer.Option(None, "--scene", metavar="PATH", rich_help_panel=PANEL_SCENE,
-                                        help="Scene YAML: several arms (robot, base pose [m, rad]) holding one "
-                                        "object along one task. Ranks tuples of grasps, one per arm."),
-    load_sharing: Optional[str] = typer.Option(None, "--load-sharing", metavar="equal|min-norm",
-                                               rich_help_panel=PANEL_SCENE,
-                                               help="With --scene: equal (each arm carries 1/n of the object) "
-                                               "or min-norm (object wrench by G^+)."),
-    min_distance: Optional[float] = typer.Option(None, "--min-distance", metavar="M", rich_help_panel=PANEL_SCENE,
-                                                 help="With --scene: minimum distance between grasp points [m]."),
-    max_tuples: Optional[int] = typer.Option(None, "--max-tuples", metavar="N", rich_help_panel=PANEL_SCENE,
-                                             help="With --scene: keep the best N feasible tuples in the output "
-                                             "(all are scored)."),
-    prefilter: Optional[bool] = typer.Option(None, "--prefilter/--no-prefilter", metavar="",
-                                             rich_help_panel=PANEL_SCENE,
-                                             help="With --scene: drop each arm's infeasible pairs before forming "
-                                             "tuples (reported)."),
-    max_memory: Optional[str] = typer.Option(None, "--max-memory", metavar="SIZE", rich_help_panel=PANEL_PERFORMANCE,
-                                             help=guard.MAX_MEMORY_HELP),
+    robot: Optional[str] = EV_ROBOT,
+    object_: Optional[list[str]] = EV_OBJECT,
+    candidates: Optional[Path] = EV_CANDIDATES,
+    task: Optional[str] = EV_TASK,
+    weights: Optional[str] = EV_WEIGHTS,
+    lc: Optional[str] = EV_LC,
+    reject_saturated: bool = EV_REJECT_SATURATED,
+    out: Optional[Path] = EV_OUT,
+    trace: Optional[Path] = EV_TRACE,
+    plot: Optional[Path] = EV_PLOT,
+    top: int = EV_TOP,
+    quiet: bool = EV_QUIET,
+    ee_frame: Optional[str] = EV_EE_FRAME,
+    tcp: Optional[str] = EV_TCP,
+    base: Optional[str] = EV_BASE,
+    lock: Optional[list[str]] = EV_LOCK,
+    armature: Optional[str] = EV_ARMATURE,
+    jobs: Optional[int] = EV_JOBS,
+    scene: Optional[str] = EV_SCENE,
+    load_sharing: Optional[str] = EV_LOAD_SHARING,
+    min_distance: Optional[float] = EV_MIN_DISTANCE,
+    max_tuples: Optional[int] = EV_MAX_TUPLES,
+    prefilter: Optional[bool] = EV_PREFILTER,
+    max_memory: Optional[str] = EV_MAX_MEMORY,
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -312,28 +339,12 @@ def evaluate_cmd(
     of the three objects (Table 3) along the paper's path.
     """
     try:
-        check_output(out, "--out")
-        check_output(trace, "--trace")
-        check_output(plot, "--plot", FIGURE_SUFFIXES)
-        if max_memory is not None:
-            parse_size(max_memory)
-        if scene is not None:
-            given = {"--robot": robot, "--object": object_, "--task": task, "--candidates": candidates,
-                     "--lc": lc, "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock,
-                     "--armature": armature, "--reject-saturated": reject_saturated or None}
-            clash = [k for k, v in given.items() if v]
-            if clash:
-                raise UsageError(f"{', '.join(clash)} would be ignored: the scene file names the robots (with their "
-                                 "tool, base and locks), object, task, candidates and Lc; expected none of them "
-                                 "with --scene", field="--scene")
-        else:
-            scene_only = {"--load-sharing": load_sharing, "--min-distance": min_distance,
-                          "--max-tuples": max_tuples, "--prefilter/--no-prefilter": prefilter}
-            clash = [k for k, v in scene_only.items() if v is not None]
-            if clash:
-                verb = "applies" if len(clash) == 1 else "apply"
-                raise UsageError(f"{verb} only to several arms; expected --scene with {', '.join(clash)}",
-                                 field=clash[0])
+        _check_evaluate_options(out, trace, plot, max_memory, scene, single_arm={
+            "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc,
+            "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock, "--armature": armature,
+            "--reject-saturated": reject_saturated or None}, scene_only={
+            "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
+            "--prefilter/--no-prefilter": prefilter})
     except MagError as exc:
         _fail(exc)
     if scene is not None:
@@ -342,56 +353,108 @@ def evaluate_cmd(
                             prefilter, out, trace, plot, top, quiet, jobs)
         return
     try:
-        guard.check_top(top)
-        w = parse_weights(weights if weights is not None else "default")
-        lc_value = check_lc(lc if lc is not None else "1.0")
-        opts = robot_options(ee_frame, tcp, base, lock, armature)
-        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), opts)
-        _require_task_for_spatial(robot_model, task)
-        task_model = load_task(task if task else paper_task())
-        paths = list(object_) if object_ else [paper_object(n) for n in PAPER_OBJECTS]
-        objects = [load_object(p) for p in paths]
-        cands = read_candidates_csv(candidates) if candidates is not None else None
-        several = len(objects) > 1
-        to_stdout = out is not None and str(out) == "-"
-        if to_stdout and several:
-            raise UsageError("--out - writes one CSV to stdout; expected one --object", field="--out")
-        to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot},
-                                         [o.name for o in objects], several,
-                                         guard.robot_inputs(robot_model) + [o.source for o in objects]
-                                         + [task_model.source, candidates]) or to_stdout
-
-        def say(text: str) -> None:
-            typer.echo(text, err=to_err)  # stdout carries only the CSV with --out -
-
-        wrote: list[str] = []
+        run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
+                                 (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
         with guard.budget(max_memory), guard.all_or_nothing():
-            for obj in objects:
-                bar = _evaluation_bar(obj.name, quiet)
-                try:
-                    ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=w, lc=lc_value,
-                                  reject_saturated=reject_saturated, progress=bar, jobs=jobs)
-                finally:
-                    bar.close()
-                say(format_ranking(ev, top))
-                if plot is not None:
-                    from mag import plots  # matplotlib only when a figure is asked for
-
-                    target = guard.derived(plot, obj.name, several)
-                    plots.save(plots.grasp_map(ev, obj), target)
-                    wrote.append(f"wrote {target}")
-                if out is not None:
-                    target = guard.derived(out, obj.name, several)
-                    ev.write(target)
-                    wrote.append(f"wrote {target}")
-                if trace is not None:
-                    target = guard.derived(trace, obj.name, several)
-                    ev.trace_to_csv(target)
-                    wrote.append(f"wrote {target}")
-                say("")
-        guard.echo_written(wrote, to_err)
+            wrote = [line for obj in run.objects for line in _evaluate_object(run, obj, reject_saturated, quiet, jobs)]
+        guard.echo_written(wrote, run.to_err)
     except MagError as exc:
         _fail(exc)
+
+
+def _check_evaluate_options(out: Path | None, trace: Path | None, plot: Path | None, max_memory: str | None,
+                            scene: str | None, single_arm: dict[str, Any], scene_only: dict[str, Any]) -> None:
+    """Output suffixes, the memory size, and no option of the other mode (single arm vs ``--scene``)."""
+    check_output(out, "--out")
+    check_output(trace, "--trace")
+    check_output(plot, "--plot", FIGURE_SUFFIXES)
+    if max_memory is not None:
+        parse_size(max_memory)
+    if scene is not None:
+        clash = [k for k, v in single_arm.items() if v]
+        if clash:
+            raise UsageError(f"{', '.join(clash)} would be ignored: the scene file names the robots (with their "
+                             "tool, base and locks), object, task, candidates and Lc; expected none of them "
+                             "with --scene", field="--scene")
+    else:
+        clash = [k for k, v in scene_only.items() if v is not None]
+        if clash:
+            verb = "applies" if len(clash) == 1 else "apply"
+            raise UsageError(f"{verb} only to several arms; expected --scene with {', '.join(clash)}",
+                             field=clash[0])
+
+
+@dataclass(frozen=True)
+class _SingleArmRun:
+    """The loaded inputs of a single-arm `mag evaluate`, and where its text goes."""
+
+    robot: Robot
+    task: Task
+    objects: list[GraspObject]
+    candidates: tuple[Candidate, ...] | None
+    weights: Weights
+    lc: LcOption
+    several: bool
+    to_err: bool  # stdout carries only the CSV with --out -
+    top: int
+    out: Path | None
+    trace: Path | None
+    plot: Path | None
+
+
+def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str | None, candidates: Path | None,
+                       weights: str | None, lc: str | None, overrides: tuple[Any, ...], top: int,
+                       out: Path | None, trace: Path | None, plot: Path | None) -> _SingleArmRun:
+    """Parse the scoring options, load robot (with the ``robot_options`` overrides), task, objects and
+    candidates, and check the output paths."""
+    guard.check_top(top)
+    w = parse_weights(weights if weights is not None else "default")
+    lc_value = check_lc(lc if lc is not None else "1.0")
+    opts = robot_options(*overrides)
+    robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), opts)
+    _require_task_for_spatial(robot_model, task)
+    task_model = load_task(task if task else paper_task())
+    paths = list(object_) if object_ else [paper_object(n) for n in PAPER_OBJECTS]
+    objects = [load_object(p) for p in paths]
+    cands = read_candidates_csv(candidates) if candidates is not None else None
+    several = len(objects) > 1
+    to_stdout = out is not None and str(out) == "-"
+    if to_stdout and several:
+        raise UsageError("--out - writes one CSV to stdout; expected one --object", field="--out")
+    to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot},
+                                     [o.name for o in objects], several,
+                                     guard.robot_inputs(robot_model) + [o.source for o in objects]
+                                     + [task_model.source, candidates]) or to_stdout
+    return _SingleArmRun(robot_model, task_model, objects, cands, w, lc_value, several, to_err, top, out, trace, plot)
+
+
+def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: bool, quiet: bool,
+                     jobs: int | None) -> list[str]:
+    """Evaluate one object, print its ranking, write its outputs; the ``wrote ...`` lines."""
+    bar = _evaluation_bar(obj.name, quiet)
+    try:
+        ev = evaluate(run.robot, obj, run.task, candidates=run.candidates, weights=run.weights, lc=run.lc,
+                      reject_saturated=reject_saturated, progress=bar, jobs=jobs)
+    finally:
+        bar.close()
+    typer.echo(format_ranking(ev, run.top), err=run.to_err)
+    wrote: list[str] = []
+    if run.plot is not None:
+        from mag import plots  # matplotlib only when a figure is asked for
+
+        target = guard.derived(run.plot, obj.name, run.several)
+        plots.save(plots.grasp_map(ev, obj), target)
+        wrote.append(f"wrote {target}")
+    if run.out is not None:
+        target = guard.derived(run.out, obj.name, run.several)
+        ev.write(target)
+        wrote.append(f"wrote {target}")
+    if run.trace is not None:
+        target = guard.derived(run.trace, obj.name, run.several)
+        ev.trace_to_csv(target)
+        wrote.append(f"wrote {target}")
+    typer.echo("", err=run.to_err)
+    return wrote
 
 
 def format_coop_ranking(ev, top: int = 10) -> str:

@@ -17,6 +17,8 @@ from conftest import run_cli
 
 import mag
 from mag.candidates import Candidate
+from mag.ik.base import LIMIT_TOLERANCE, check_limits
+from mag.reasons import ReasonKind
 from mag.space import TaskSpace
 from mag.task import Task
 
@@ -173,3 +175,36 @@ def test_saturated_pairs_are_infeasible_only_when_rejected(tmp_path, flag):
     assert ev.saturated[behind].all()
     assert bool(ev.feasible[behind].all()) is (not flag)
     assert bool(ev.feasible[behind].any()) is not flag
+
+
+def test_joint_limit_check_on_a_path_touching_both_limits(arm):
+    """check_limits on the paper arm ([-2 pi, 2 pi] on every joint, URDF): a path that touches both limits
+    exactly (and sits within the 1e-12 rad slack) is inside; 1e-9 rad beyond one is a violation at that
+    sample, with the joint's name, the angle and the limits."""
+    two_pi = 2 * np.pi
+    t = np.array([0.0, 0.5, 1.0])
+    q = np.array([[-two_pi, 0.0, two_pi], [0.0, two_pi + 0.5 * LIMIT_TOLERANCE, 0.0], [0.1, 0.2, 0.3]])
+    assert check_limits(arm, q, t) is None
+    for joint, sign in ((1, 1.0), (2, -1.0)):
+        beyond = q.copy()
+        beyond[2, joint] = sign * (two_pi + 1e-9)
+        reason = check_limits(arm, beyond, t)
+        assert reason is not None and reason.kind is ReasonKind.JOINT_LIMIT
+        assert (reason.t, reason.joint, reason.value) == (1.0, f"joint{joint + 1}", sign * (two_pi + 1e-9))
+        assert reason.limit == pytest.approx((-two_pi, two_pi), abs=1e-15)
+
+
+def test_joint_limit_names_the_coordinate_when_nq_differs_from_nv(tmp_path):
+    """joint1 continuous: q = (cos, sin, theta2, theta3), nq = 4 != nv = 3, so a violation in column 2
+    (theta2) is named q[2], not by the joint list (which is in velocity order)."""
+    urdf = arm_copy(tmp_path)
+    tree = ET.parse(urdf)
+    for joint in tree.getroot().iter("joint"):
+        if joint.get("name") == "joint1":
+            joint.set("type", "continuous")
+    tree.write(urdf)
+    robot = mag.load_robot(urdf)
+    assert (robot.nq, robot.nv) == (4, 3)
+    q = np.array([[1.0, 0.0, 7.0, 0.0]])  # theta2 = 7 rad > 2 pi
+    reason = check_limits(robot, q, np.array([0.0]))
+    assert reason is not None and reason.joint == "q[2]" and reason.value == 7.0

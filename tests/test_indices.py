@@ -131,3 +131,46 @@ def test_power_is_sum_of_absolute_joint_powers():
     tau = np.array([[1.0, -2.0, 3.0]])
     qd = np.array([[-0.5, 0.5, 2.0]])
     assert actuator_power(tau, qd)[0] == pytest.approx(0.5 + 1.0 + 6.0)
+
+
+def test_cn_is_smallest_over_largest_singular_value():
+    """CN = sigma_min / sigma_max (eq. 7): diag(1, 2, 4) gives 1/4, and 1/8 for diag(8, 1, 2), batched."""
+    G = np.array([np.diag([1.0, 2.0, 4.0]), np.diag([8.0, 1.0, 2.0])])
+    np.testing.assert_allclose(inverse_condition_number(G), [0.25, 0.125], rtol=1e-14)
+
+
+def test_unit_normalisation_is_per_point_in_a_batch():
+    """lc = 'unit' divides each grasp point's moment block by its own |r|: (3, 4) -> (0.6, 0.8), 1/5 corner."""
+    G = grasp_matrix(np.array([[3.0, 4.0, 0.0], [0.0, 2.0, 0.0]]), TaskSpace.PLANAR, lc="unit")
+    np.testing.assert_allclose(G[0, 2], [-0.8, 0.6, 0.2], rtol=1e-14)
+    np.testing.assert_allclose(G[1, 2], [-1.0, 0.0, 0.5], rtol=1e-14)
+
+
+@pytest.mark.parametrize("lc,match", [(0.0, "lc must be positive, got 0.0"), (-1.0, "lc must be positive"),
+                                      ("metre", "lc must be a length in m or 'unit', got 'metre'")])
+def test_bad_characteristic_length(lc, match):
+    """Lc must be a positive length or 'unit': zero is not a length the moment arm can be divided by."""
+    with pytest.raises(ValueError, match=match):
+        grasp_matrix(np.array([1.0, 0.0, 0.0]), TaskSpace.PLANAR, lc=lc)
+
+
+def test_D_batched_wide_and_below_one():
+    """A batch of wide 2x3 J (leading axis of 2): D = sqrt(det(J J^T)), by hand 0.5 and sqrt(0.02)."""
+    J = np.array([[[0.5, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                  [[0.1, 0.1, 0.0], [0.0, 0.0, 1.0]]])
+    # det(J J^T): 0.25 * 1 = 0.25; (0.01 + 0.01) * 1 = 0.02.
+    np.testing.assert_allclose(manipulability(J), [0.5, np.sqrt(0.02)], rtol=1e-14)
+
+
+def test_D_of_a_rank_deficient_wide_J_is_zero_not_nan():
+    """Rows of J linearly dependent: det(J J^T) = 0 analytically. Round-off may put it slightly below
+    zero (here -2.3e-15 with OpenBLAS/LAPACK); D must then be 0, not NaN."""
+    a = np.array([0.63, 0.83, 0.21])
+    J = np.array([a, 2.3 * a])
+    D = manipulability(J)
+    assert np.isfinite(D) and 0.0 <= D < 1e-6
+
+
+def test_power_with_rates_other_than_their_inverse():
+    """P = |2 * 0.5| + |-3 * 4| = 13 W (a product, which a ratio would make 4 + 0.75)."""
+    assert actuator_power(np.array([2.0, -3.0]), np.array([0.5, 4.0])) == pytest.approx(13.0, rel=1e-15)
