@@ -8,7 +8,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 import typer
@@ -33,6 +33,11 @@ from mag.robot_library import NAMED_ROBOTS
 from mag.scene import LoadSharing, load_scene
 from mag.scoring import Weights, parse_weights
 from mag.task import Task, load_task
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from mag.view import GraspView
 
 app = typer.Typer(
     add_completion=True,
@@ -546,12 +551,7 @@ def map_cmd(
         if kind not in kinds:
             raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
         check_output(out, "--out", FIGURE_SUFFIXES)
-        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
-        _require_task_for_spatial(robot_model, task)
-        obj_path = paper_object(object_) if object_ in PAPER_OBJECTS else object_
-        obj = load_object(obj_path)
-        task_model = load_task(task if task else paper_task())
-        cands = read_candidates_csv(candidates) if candidates is not None else None
+        robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates)
         guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
                                 + [obj.source, task_model.source, candidates])
         bar = _evaluation_bar(obj.name, quiet)
@@ -561,23 +561,41 @@ def map_cmd(
                               lc=check_lc(lc), progress=bar)
         finally:
             bar.close()
-        if branch is not None:
-            if branch not in set(ev.branches.tolist()):
-                raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
-                                 field="--branch")
-            ev = ev.filter(branch=branch)
-        chosen = [branch] if branch is not None else None
-        figure = {
-            "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids, branches=chosen),
-            "indices": lambda: plots.index_comparison(ev),
-            "weights": lambda: plots.weights_maps(ev, obj, branches=chosen),
-            "time": lambda: plots.time_series(ev, plots.best_pair(ev)),
-            "arm": lambda: plots.arm_drawing(robot_model, ev, plots.best_pair(ev), obj),
-        }[kind]()
-        plots.save(figure, out)
+        plots.save(_map_figure(kind, ev, robot_model, obj, branch, ids), out)
         typer.echo(f"wrote {out}")
     except MagError as exc:
         _fail(exc)
+
+
+def _one_object_inputs(robot: str | None, object_: str, task: str | None, candidates: Path | None
+                       ) -> tuple[Robot, GraspObject, Task, tuple[Candidate, ...] | None]:
+    """Robot, object (a path or a paper object's name), task and candidates of `mag map` and `mag view`."""
+    robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
+    _require_task_for_spatial(robot_model, task)
+    obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
+    task_model = load_task(task if task else paper_task())
+    cands = read_candidates_csv(candidates) if candidates is not None else None
+    return robot_model, obj, task_model, cands
+
+
+def _map_figure(kind: str, ev: Evaluation, robot_model: Robot, obj: GraspObject, branch: str | None,
+                ids: bool) -> Figure:
+    """The `mag map --kind` figure of an evaluation, restricted to ``branch`` when one is given."""
+    from mag import plots
+
+    if branch is not None:
+        if branch not in set(ev.branches.tolist()):
+            raise UsageError(f"got {branch!r}; expected one of {', '.join(plots.branch_names(ev))}",
+                             field="--branch")
+        ev = ev.filter(branch=branch)
+    chosen = [branch] if branch is not None else None
+    return {
+        "mag": lambda: plots.grasp_map(ev, obj, show_ids=ids, branches=chosen),
+        "indices": lambda: plots.index_comparison(ev),
+        "weights": lambda: plots.weights_maps(ev, obj, branches=chosen),
+        "time": lambda: plots.time_series(ev, plots.best_pair(ev)),
+        "arm": lambda: plots.arm_drawing(robot_model, ev, plots.best_pair(ev), obj),
+    }[kind]()
 
 
 @app.command("paper")
@@ -637,11 +655,7 @@ def view_cmd(
             check_output(out, "--out", view.STATIC_FORMATS)
         else:
             view._import_viser()
-        robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
-        _require_task_for_spatial(robot_model, task)
-        obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
-        task_model = load_task(task if task else paper_task())
-        cands = read_candidates_csv(candidates) if candidates is not None else None
+        robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates)
         if out is not None:
             guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
                                     + [obj.source, task_model.source, candidates])
@@ -664,6 +678,11 @@ def view_cmd(
     except MagError as exc:
         _fail(exc)
     typer.echo(f"{scene.title}\nviewer at {viewer.url} (Ctrl-C to stop)")
+    _serve_until_interrupted(viewer)
+
+
+def _serve_until_interrupted(viewer: GraspView) -> None:
+    """Play the viewer's animation until Ctrl-C (another signal propagates), then stop the server."""
     viewer.play()
     try:
         while True:

@@ -194,39 +194,14 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
     effort, velocity = arm.model.effortLimit, arm.model.velocityLimit
     tau_r = _limits(tau, effort)  # (N, K, nv)
     qd_r = _limits(qd, velocity)
-    out_tau = np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=1, initial=-np.inf)
-    out_qd = np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=1, initial=-np.inf)
-    out_tau = np.where(np.isfinite(out_tau), out_tau, np.nan)
-    out_qd = np.where(np.isfinite(out_qd), out_qd, np.nan)
-    jac = np.where(feasible[:, None], jacobian_ratio, np.inf)
-    k_min = np.argmin(jac, axis=1)
-    out_jac = jac[np.arange(N), k_min]
-    out_tj = t[k_min]
+    out_tau, out_qd, out_jac, out_tj = _sampled_extremes(t, tau_r, qd_r, jacobian_ratio, feasible)
     refined = np.zeros(N, dtype=np.int64)
     if at_times is None or arm.nq != arm.nv or N == 0:
         return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
     corrector = NumericalIK()
-    # one watch per (pair, quantity, sampled extreme): a bracket [lo, hi] around the current best time
-    watches: list[tuple[int, str, float, float, float]] = []  # pair, quantity, best t, half-width, value
-    dt = np.diff(t)
-    series = {"tau": np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=2, initial=-np.inf),
-              "qd": np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=2, initial=-np.inf),
-              "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
-    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
-    width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample
-    for name, values in series.items():
-        mask = _unresolved_peaks(values, floors[name], None if name == "jac" else RESOLVED)
-        for i, k in zip(*np.nonzero(mask), strict=True):
-            watches.append((int(i), name, float(t[k]), float(width_at[k]), float(values[i, k])))
+    watches = _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible)
     for _ in range(LEVELS):
-        if not watches:
-            break
-        points: list[tuple[int, float]] = []
-        for i, _name, tb, width, _v in watches:
-            for t_mid in (tb - 0.5 * width, tb + 0.5 * width):
-                if t[0] < t_mid < t[-1]:
-                    points.append((i, t_mid))
-        points = list(dict.fromkeys(points))  # a pair's torque and speed peaks may share a point
+        points = _watch_points(watches, t)
         if not points:
             break
         pair = np.array([p[0] for p in points])
@@ -237,8 +212,6 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
         state = evaluate_points(arm, space, at_times(tp), [candidates[i] for i in pair], guess,
                                 [held[i] for i in pair], gravity, mass, inertia, corrector)
         tau_pj, qd_pj = _limits(state.tau, effort), _limits(state.qd, velocity)
-        tau_p = np.nanmax(tau_pj, axis=1, initial=-np.inf)
-        qd_p = np.nanmax(qd_pj, axis=1, initial=-np.inf)
         jac_p = np.where(state.ok, state.jacobian_ratio, 0.0)
         np.add.at(refined, pair, 1)
         np.fmax.at(out_tau, pair, tau_pj)
@@ -247,18 +220,72 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             i = int(pair[row])
             if jac_p[row] < out_jac[i]:
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
-        value_of = {"tau": tau_p, "qd": qd_p, "jac": -np.log10(np.maximum(jac_p, 1e-300))}
-        lookup: dict[tuple[int, float], int] = {(i, float(x)): row for row, (i, x) in enumerate(points)}
-        moved = []
-        for i, name, tb, width, v in watches:
-            best_t, best_v = tb, v
-            for tq in (tb - 0.5 * width, tb + 0.5 * width):
-                hit = lookup.get((i, tq))
-                if hit is not None and value_of[name][hit] > best_v:
-                    best_t, best_v = tq, float(value_of[name][hit])
-            moved.append((i, name, best_t, 0.5 * width, best_v))
-        watches = moved
+        value_of = {"tau": np.nanmax(tau_pj, axis=1, initial=-np.inf), "qd": np.nanmax(qd_pj, axis=1, initial=-np.inf),
+                    "jac": -np.log10(np.maximum(jac_p, 1e-300))}
+        watches = _moved_watches(watches, points, value_of)
     return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
+
+
+_Watch = tuple[int, str, float, float, float]
+"""One watch per (pair, quantity, sampled extreme): pair, quantity ("tau", "qd", "jac"), the current best
+time [s], the half-width of the bracket around it [s], and the value there."""
+
+
+def _sampled_extremes(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: NDArray[np.float64],
+                      jacobian_ratio: NDArray[np.float64], feasible: NDArray[np.bool_]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per pair over the samples: peak torque and speed ratios (N, nv) (NaN for infeasible pairs), the
+    smallest Jacobian ratio (N,) and its time (N,) [s]."""
+    out_tau = np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=1, initial=-np.inf)
+    out_qd = np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=1, initial=-np.inf)
+    out_tau = np.where(np.isfinite(out_tau), out_tau, np.nan)
+    out_qd = np.where(np.isfinite(out_qd), out_qd, np.nan)
+    jac = np.where(feasible[:, None], jacobian_ratio, np.inf)
+    k_min = np.argmin(jac, axis=1)
+    return out_tau, out_qd, jac[np.arange(len(jac)), k_min], t[k_min]
+
+
+def _initial_watches(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: NDArray[np.float64],
+                     jacobian_ratio: NDArray[np.float64], feasible: NDArray[np.bool_]) -> list[_Watch]:
+    """A watch at every unresolved sampled peak of a feasible pair's torque, speed and -log10(Jacobian
+    ratio), bracketed by the longer sample interval next to it."""
+    dt = np.diff(t)
+    series = {"tau": np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=2, initial=-np.inf),
+              "qd": np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=2, initial=-np.inf),
+              "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
+    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
+    width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample
+    watches: list[_Watch] = []
+    for name, values in series.items():
+        mask = _unresolved_peaks(values, floors[name], None if name == "jac" else RESOLVED)
+        for i, k in zip(*np.nonzero(mask), strict=True):
+            watches.append((int(i), name, float(t[k]), float(width_at[k]), float(values[i, k])))
+    return watches
+
+
+def _watch_points(watches: list[_Watch], t: NDArray[np.float64]) -> list[tuple[int, float]]:
+    """The (pair, time) points halfway to each edge of each watch's bracket, inside (t0, tK), once each."""
+    points: list[tuple[int, float]] = []
+    for i, _name, tb, width, _v in watches:
+        for t_mid in (tb - 0.5 * width, tb + 0.5 * width):
+            if t[0] < t_mid < t[-1]:
+                points.append((i, t_mid))
+    return list(dict.fromkeys(points))  # a pair's torque and speed peaks may share a point
+
+
+def _moved_watches(watches: list[_Watch], points: list[tuple[int, float]],
+                   value_of: dict[str, NDArray[np.float64]]) -> list[_Watch]:
+    """Each watch moved to the higher of its two evaluated points when that beats its value, bracket halved."""
+    lookup: dict[tuple[int, float], int] = {(i, float(x)): row for row, (i, x) in enumerate(points)}
+    moved = []
+    for i, name, tb, width, v in watches:
+        best_t, best_v = tb, v
+        for tq in (tb - 0.5 * width, tb + 0.5 * width):
+            hit = lookup.get((i, tq))
+            if hit is not None and value_of[name][hit] > best_v:
+                best_t, best_v = tq, float(value_of[name][hit])
+        moved.append((i, name, best_t, 0.5 * width, best_v))
+    return moved
 
 
 __all__ = ["LEVELS", "RATIO_FLOOR", "SINGULAR_WATCH", "PeakCheck", "check_peaks", "evaluate_points"]

@@ -345,51 +345,15 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     check_urdf_xml(urdf)
     inertial_warnings = _check_link_inertials(urdf)
     _check_joints(urdf)
-    side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
-    if sidecar is not None and not side.is_file():
-        raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
-    opts = read_sidecar(side) if side.is_file() else RobotOptions()
-    if options is not None:
-        opts = _merge(opts, options)
-    from mag.quiet import quiet_stderr
-
-    try:
-        with quiet_stderr() as noise:
-            model = pin.buildModelFromUrdf(str(urdf))
-    except (ValueError, RuntimeError) as exc:
-        detail = noise.text().strip().splitlines()
-        if detail:
-            exc = RuntimeError(f"{exc} ({detail[0].strip()})")
-        raise InputFileError(f"Pinocchio cannot build a model: {exc}", source=urdf) from None
-    for j in range(1, model.njoints):
-        if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
-            raise ModelError(f"joint {model.names[j]!r} is a {model.joints[j].shortname()[10:]} joint (floating "
-                             "base); expected a fixed-base serial arm", source=urdf, field="joint")
+    side, opts = _robot_options(urdf, sidecar, options)
+    model = _build_fixed_base_model(urdf)
     warnings: list[str] = list(inertial_warnings)
+    model, fid, ee_name = _arm_to_tool_frame(model, opts, options is not None and options.ee_frame is not None,
+                                             urdf, side, warnings)
 
-    ee_name = opts.ee_frame or _default_ee_frame(model)
-    from_option = options is not None and options.ee_frame is not None
-    if from_option:  # the name came from the caller (--ee-frame or the API), not from the sidecar
-        fid = frame_id(model, ee_name, urdf, field_name="--ee-frame / ee_frame option")
-    else:
-        fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
-    if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
-        _set_armature(model, fid, opts.armature, side)
-    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
-    fid = frame_id(model, ee_name, side)
-
-    if opts.tcp is not None:
-        tcp = opts.tcp.to_se3()
-        parent = model.frames[fid]
-        frame = pin.Frame(TOOL_FRAME, parent.parentJoint, fid, parent.placement * tcp, pin.FrameType.OP_FRAME)
-        fid = int(model.addFrame(frame))
-        ee_name = TOOL_FRAME
-
-    base = pin.SE3.Identity()
+    base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
     if opts.base is not None:
-        base = opts.base.to_se3()
         place_base(model, base)
-
     payload_joint = int(model.frames[fid].parentJoint)
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
@@ -408,6 +372,62 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         base_in_world=base,
         warnings=warnings,
     )
+
+
+def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions | None) -> tuple[Path, RobotOptions]:
+    """The sidecar path (given, or ``<urdf stem>.yaml``) and its options overridden by ``options``."""
+    side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
+    if sidecar is not None and not side.is_file():
+        raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
+    opts = read_sidecar(side) if side.is_file() else RobotOptions()
+    if options is not None:
+        opts = _merge(opts, options)
+    return side, opts
+
+
+def _build_fixed_base_model(urdf: Path) -> pin.Model:
+    """Pinocchio's model of the URDF (its stderr noise folded into the error), refusing a floating base."""
+    from mag.quiet import quiet_stderr
+
+    try:
+        with quiet_stderr() as noise:
+            model = pin.buildModelFromUrdf(str(urdf))
+    except (ValueError, RuntimeError) as exc:
+        detail = noise.text().strip().splitlines()
+        if detail:
+            exc = RuntimeError(f"{exc} ({detail[0].strip()})")
+        raise InputFileError(f"Pinocchio cannot build a model: {exc}", source=urdf) from None
+    for j in range(1, model.njoints):
+        if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar"):
+            raise ModelError(f"joint {model.names[j]!r} is a {model.joints[j].shortname()[10:]} joint (floating "
+                             "base); expected a fixed-base serial arm", source=urdf, field="joint")
+    return model
+
+
+def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, urdf: Path, side: Path,
+                       warnings: list[str]) -> tuple[pin.Model, int, str]:
+    """Armature, the chain from the root to the EE frame (other joints locked) and the TCP frame.
+
+    ``from_option``: the EE frame name came from the caller (--ee-frame or the API), not from the
+    sidecar (it decides which source an unknown name is blamed on). Returns (model, tool frame id, name).
+    """
+    ee_name = opts.ee_frame or _default_ee_frame(model)
+    if from_option:
+        fid = frame_id(model, ee_name, urdf, field_name="--ee-frame / ee_frame option")
+    else:
+        fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
+    if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
+        _set_armature(model, fid, opts.armature, side)
+    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
+    fid = frame_id(model, ee_name, side)
+
+    if opts.tcp is not None:
+        tcp = opts.tcp.to_se3()
+        parent = model.frames[fid]
+        frame = pin.Frame(TOOL_FRAME, parent.parentJoint, fid, parent.placement * tcp, pin.FrameType.OP_FRAME)
+        fid = int(model.addFrame(frame))
+        ee_name = TOOL_FRAME
+    return model, fid, ee_name
 
 
 def _set_armature(model: pin.Model, fid: int, armature: float | tuple[float, ...], source: Path) -> None:
