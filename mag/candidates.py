@@ -248,15 +248,7 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     if not path.is_file():
         raise InputFileError("file not found", source=path)
     check_file_size(path)
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            numbered = [(reader.line_num, r) for r in reader]
-    except UnicodeDecodeError as exc:
-        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 CSV file", source=path) from None
-    except (OSError, csv.Error) as exc:
-        raise InputFileError(f"cannot read: {exc}", source=path) from None
-    numbered = [(n, r) for n, r in numbered if r and any(c.strip() for c in r)]
+    numbered = _non_empty_rows(path)
     rows = [r for _, r in numbered]
     if not rows:
         raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
@@ -277,22 +269,38 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
         parsed.append((line_no, vals))
     validate_rows("candidates", [dict(zip(header, vals, strict=True)) for _, vals in parsed], path,
                   [f"line {n}" for n, _ in parsed], joiner=", column ")
-    out: list[Candidate] = []
-    for line_no, vals in parsed:
-        r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
-        R_g = np.eye(3)
-        if len(vals) == 7:
-            try:
-                R_g = rotation_from_quaternion(vals[3:])
-            except ValueError:
-                raise InputFileError(f"quaternion {vals[3:]}; expected a unit quaternion qx,qy,qz,qw", source=path,
-                                     field=f"line {line_no}") from None
-        elif len(vals) == 6:
-            R_g = rotation_from_rpy(vals[3:])
-        out.append(Candidate(id=len(out) + 1, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS)))
+    out = [_candidate(i, vals, path, line_no) for i, (line_no, vals) in enumerate(parsed, start=1)]
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return tuple(out)
+
+
+def _non_empty_rows(path: Path) -> list[tuple[int, list[str]]]:
+    """(line number, cells) of the CSV's rows that have a non-blank cell."""
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            numbered = [(reader.line_num, r) for r in reader]
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 CSV file", source=path) from None
+    except (OSError, csv.Error) as exc:
+        raise InputFileError(f"cannot read: {exc}", source=path) from None
+    return [(n, r) for n, r in numbered if r and any(c.strip() for c in r)]
+
+
+def _candidate(cid: int, vals: list[float], path: Path, line_no: int) -> Candidate:
+    """The candidate of one parsed row ``rx, ry[, rz[, quaternion | rpy]]``; the COM when |r_p| <= 1e-12 m."""
+    r = np.array(vals[:3] + [0.0] * (3 - len(vals[:3])))
+    R_g = np.eye(3)
+    if len(vals) == 7:
+        try:
+            R_g = rotation_from_quaternion(vals[3:])
+        except ValueError:
+            raise InputFileError(f"quaternion {vals[3:]}; expected a unit quaternion qx,qy,qz,qw", source=path,
+                                 field=f"line {line_no}") from None
+    elif len(vals) == 6:
+        R_g = rotation_from_rpy(vals[3:])
+    return Candidate(id=cid, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS))
 
 
 def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.float64]:

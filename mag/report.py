@@ -166,44 +166,9 @@ def write_paper(out: Path, progress: Callable[..., None] | None = None) -> list[
         obj = load_object(paper_object(name))
         ev = evaluate(robot, obj, task)
         step(f"{name}: evaluated")
-        csv_path = out / f"results_{name}.csv"
-        ev.to_csv(csv_path)
-        written.append(csv_path)
         best = ev.best_index()
-        for kind, suffix in zip(kinds, ("map", "indices", "weights", "best", "best"), strict=True):
-            fname = f"{kind}_{name}_{suffix}.png"
-            plots.save(_paper_figure(kind, robot, ev, obj, best), out / fname)
-            written.append(out / fname)
-            step(fname)
-        report += [f"## {name}", "", f"Results: `{csv_path.name}`. Best pair: candidate {ev.ids[best]}, branch "
-                   f"{ev.branches[best]}, MAG {ev.MAG[best]:.4f}.", "",
-                   f"![Fig. 6, {name}: object grasping map](fig6_{name}_map.png)", "",
-                   f"![Fig. 7, {name}: C, D, R and MAG per candidate](fig7_{name}_indices.png)", "",
-                   f"![Fig. 8, {name}: maps for three weight sets](fig8_{name}_weights.png)", "",
-                   f"![{name}: the best pair over time](time_{name}_best.png)", "",
-                   f"![{name}: the arm holding the object at the best pair](arm_{name}_best.png)", "",
-                   *overlap_warning(robot, ev, best, obj)]
-        for b in plots.branch_names(ev):
-            sub = ev.filter(branch=b, feasible=True)
-            i = int(np.argmax(sub.MAG))
-            report += [f"### Branch {b}", "", *_table(ev, b), "",
-                       f"Fig. 6 (`fig6_{name}_map.png`), branch {b}: MAG from {np.min(sub.MAG):.4f} to "
-                       f"{np.max(sub.MAG):.4f}; best candidate {sub.ids[i]} at ({sub.r_p[i, 0]:.4f}, "
-                       f"{sub.r_p[i, 1]:.4f}) m.", ""]
-            for key in ("C", "D", "R", "MAG"):
-                v = getattr(sub, key)
-                k = int(np.argmax(v))
-                report.append(f"- Fig. 7 (`fig7_{name}_indices.png`), best {key}: id {sub.ids[k]}, {v[k]:.4f}")
-            for w in FIG8_WEIGHTS:
-                rw = sub.reweight(w)
-                k = int(np.argmax(rw.MAG))
-                report.append(f"- Fig. 8 (`fig8_{name}_weights.png`), W = {w}: best id {rw.ids[k]} at "
-                              f"({rw.r_p[k, 0]:.4f}, {rw.r_p[k, 1]:.4f}) m, MAG {rw.MAG[k]:.4f}")
-            report.append("")
-        bad = ev.filter(feasible=False)
-        if len(bad):
-            report += ["Infeasible pairs: " + "; ".join(f"id {bad.ids[i]} {bad.branches[i]}: {bad.reasons[i]}"
-                                                        for i in range(len(bad))), ""]
+        written += _object_files(out, name, robot, ev, obj, best, kinds, step)
+        report += _object_section(name, robot, ev, obj, best)
         checks += section5_rows(ev)
         facts += section5_facts(ev)
     report += ["## Section 5 check", "", section5_text(facts), "", *checks, ""]
@@ -213,3 +178,57 @@ def write_paper(out: Path, progress: Callable[..., None] | None = None) -> list[
         fh.write("\n".join(report))
     written.append(path)
     return written
+
+
+def _object_files(out: Path, name: str, robot, ev: Evaluation, obj, best: int, kinds: tuple[str, ...],
+                  step: Callable[[str], None]) -> list[Path]:
+    """One paper object's results CSV and figures (``step`` after each figure); the files written."""
+    csv_path = out / f"results_{name}.csv"
+    ev.to_csv(csv_path)
+    written = [csv_path]
+    for kind, suffix in zip(kinds, ("map", "indices", "weights", "best", "best"), strict=True):
+        fname = f"{kind}_{name}_{suffix}.png"
+        plots.save(_paper_figure(kind, robot, ev, obj, best), out / fname)
+        written.append(out / fname)
+        step(fname)
+    return written
+
+
+def _object_section(name: str, robot, ev: Evaluation, obj, best: int) -> list[str]:
+    """The report section of one paper object: best pair, figures, one subsection per branch, infeasible pairs."""
+    report = [f"## {name}", "", f"Results: `results_{name}.csv`. Best pair: candidate {ev.ids[best]}, branch "
+              f"{ev.branches[best]}, MAG {ev.MAG[best]:.4f}.", "",
+              f"![Fig. 6, {name}: object grasping map](fig6_{name}_map.png)", "",
+              f"![Fig. 7, {name}: C, D, R and MAG per candidate](fig7_{name}_indices.png)", "",
+              f"![Fig. 8, {name}: maps for three weight sets](fig8_{name}_weights.png)", "",
+              f"![{name}: the best pair over time](time_{name}_best.png)", "",
+              f"![{name}: the arm holding the object at the best pair](arm_{name}_best.png)", "",
+              *overlap_warning(robot, ev, best, obj)]
+    for b in plots.branch_names(ev):
+        report += _branch_section(name, ev, b)
+    bad = ev.filter(feasible=False)
+    if len(bad):
+        report += ["Infeasible pairs: " + "; ".join(f"id {bad.ids[i]} {bad.branches[i]}: {bad.reasons[i]}"
+                                                    for i in range(len(bad))), ""]
+    return report
+
+
+def _branch_section(name: str, ev: Evaluation, b: str) -> list[str]:
+    """One branch of one object: its table, the MAG range of Fig. 6 and the bests of Figs. 7 and 8."""
+    sub = ev.filter(branch=b, feasible=True)
+    i = int(np.argmax(sub.MAG))
+    report = [f"### Branch {b}", "", *_table(ev, b), "",
+              f"Fig. 6 (`fig6_{name}_map.png`), branch {b}: MAG from {np.min(sub.MAG):.4f} to "
+              f"{np.max(sub.MAG):.4f}; best candidate {sub.ids[i]} at ({sub.r_p[i, 0]:.4f}, "
+              f"{sub.r_p[i, 1]:.4f}) m.", ""]
+    for key in ("C", "D", "R", "MAG"):
+        v = getattr(sub, key)
+        k = int(np.argmax(v))
+        report.append(f"- Fig. 7 (`fig7_{name}_indices.png`), best {key}: id {sub.ids[k]}, {v[k]:.4f}")
+    for w in FIG8_WEIGHTS:
+        rw = sub.reweight(w)
+        k = int(np.argmax(rw.MAG))
+        report.append(f"- Fig. 8 (`fig8_{name}_weights.png`), W = {w}: best id {rw.ids[k]} at "
+                      f"({rw.r_p[k, 0]:.4f}, {rw.r_p[k, 1]:.4f}) m, MAG {rw.MAG[k]:.4f}")
+    report.append("")
+    return report

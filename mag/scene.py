@@ -91,42 +91,8 @@ def load_scene(path: str | Path) -> Scene:
                              field="arms")
     obj = load_object(_path(require(data, "object", path, "an object YAML path"), path, "object"))
     task = load_task(_path(require(data, "task", path, "a task YAML path"), path, "task"))
-    names: list[str] = []
-    arms = []
-    for i, raw in enumerate(arms_raw):
-        field = f"arms[{i}]"
-        if not isinstance(raw, dict):
-            raise InputFileError("expected a mapping {name, robot, base, ...}", source=path, field=field)
-        name = str(raw.get("name", f"arm{i + 1}"))
-        if name in names:
-            raise InputFileError(f"duplicate arm name {name!r}; expected unique names", source=path,
-                                 field=f"{field}.name")
-        names.append(name)
-        spec = require(raw, "robot", path, "a URDF path or a robot name")
-        near = path.parent / str(spec)
-        robot_spec: str | Path = near if near.exists() else str(spec)
-        locked = raw.get("locked_joints")
-        if locked is not None and not isinstance(locked, dict):
-            raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
-        opts = RobotOptions(
-            ee_frame=raw.get("ee_frame"),
-            base=read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None,
-            tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
-            locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
-            if locked else None,
-        )
-        robot = load_robot_by_name_or_path(robot_spec, opts)
-        grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
-        arms.append(Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp)))
-
-    cand_raw = data.get("candidates", {})
-    if isinstance(cand_raw, str):
-        candidates = read_candidates_csv(_path(cand_raw, path, "candidates"))
-    elif isinstance(cand_raw, dict):
-        pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
-        candidates = default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
-    else:
-        raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")
+    arms = _load_arms(arms_raw, path)
+    candidates = _scene_candidates(data.get("candidates", {}), path, obj, task)
     sharing = as_choice(data.get("load_sharing", "equal"), LoadSharing, path, "load_sharing")
     try:
         weights = parse_weights(data.get("weights", "default"))
@@ -137,7 +103,7 @@ def load_scene(path: str | Path) -> Scene:
     max_tuples = data.get("max_tuples")
     return Scene(
         name=str(data.get("name", path.stem)),
-        arms=tuple(arms),
+        arms=arms,
         object=obj,
         task=task,
         candidates=candidates,
@@ -149,3 +115,50 @@ def load_scene(path: str | Path) -> Scene:
         prefilter=bool(data.get("prefilter", False)),
         source=path,
     )
+
+
+def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
+    """The scene's arms, in file order; names default to ``arm1``, ``arm2``, ... and must be unique."""
+    names: list[str] = []
+    arms = []
+    for i, raw in enumerate(arms_raw):
+        field = f"arms[{i}]"
+        if not isinstance(raw, dict):
+            raise InputFileError("expected a mapping {name, robot, base, ...}", source=path, field=field)
+        name = str(raw.get("name", f"arm{i + 1}"))
+        if name in names:
+            raise InputFileError(f"duplicate arm name {name!r}; expected unique names", source=path,
+                                 field=f"{field}.name")
+        names.append(name)
+        arms.append(_load_arm(raw, name, path, field))
+    return tuple(arms)
+
+
+def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
+    """One arm entry: robot (a path next to the scene, or a name) with its tool, base and locks, and grasp_rpy."""
+    spec = require(raw, "robot", path, "a URDF path or a robot name")
+    near = path.parent / str(spec)
+    robot_spec: str | Path = near if near.exists() else str(spec)
+    locked = raw.get("locked_joints")
+    if locked is not None and not isinstance(locked, dict):
+        raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
+    opts = RobotOptions(
+        ee_frame=raw.get("ee_frame"),
+        base=read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None,
+        tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
+        locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
+        if locked else None,
+    )
+    robot = load_robot_by_name_or_path(robot_spec, opts)
+    grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
+    return Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp))
+
+
+def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task) -> tuple[Candidate, ...]:
+    """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid."""
+    if isinstance(cand_raw, str):
+        return read_candidates_csv(_path(cand_raw, path, "candidates"))
+    if isinstance(cand_raw, dict):
+        pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
+        return default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
+    raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")

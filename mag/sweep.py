@@ -150,16 +150,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
     engine = engine_factory(jobs, scheduler)
     progress = progress or Progress()
     times = _previous_times(out / INDEX_NAME)
-    rows: dict[str, dict[str, Any]] = {}
-    to_run: list[Job] = []
-    for job in sweep.jobs:
-        file = results / f"{job.job_id}.parquet"
-        record = read_record(file, job.job_id)
-        if record is not None and (record.get("status") == "done" or not retry_failed):
-            rows[job.job_id] = _row(job, record, "skipped", times.get(job.job_id), f"{RESULTS_DIR}/{file.name}")
-        else:
-            rows[job.job_id] = _row(job, None, "pending", None, "")
-            to_run.append(job)
+    rows, to_run = _plan(sweep.jobs, results, retry_failed, times)
     skipped = len(sweep.jobs) - len(to_run)
     by_id = {j.job_id: j for j in to_run}
     counts = {"done": 0, "failed": 0}
@@ -174,7 +165,34 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
         counts[result.status] = counts.get(result.status, 0) + 1
         progress.job(job, result)
 
-    interrupted = False
+    try:
+        interrupted = _run_jobs(engine, to_run, skipped, progress, on_result)
+    finally:
+        write_index(out / INDEX_NAME, [rows[j.job_id] for j in sweep.jobs])
+    pending = sum(1 for r in rows.values() if r["this_run"] == "pending")
+    return SweepRun(total=len(sweep.jobs), done=counts["done"], failed=counts["failed"], skipped=skipped,
+                    pending=pending, interrupted=interrupted, index=out / INDEX_NAME)
+
+
+def _plan(jobs: tuple[Job, ...], results: Path, retry_failed: bool, times: dict[str, float]
+          ) -> tuple[dict[str, dict[str, Any]], list[Job]]:
+    """Index rows of every job (``skipped`` when its result is on disk, else ``pending``) and the jobs to run."""
+    rows: dict[str, dict[str, Any]] = {}
+    to_run: list[Job] = []
+    for job in jobs:
+        file = results / f"{job.job_id}.parquet"
+        record = read_record(file, job.job_id)
+        if record is not None and (record.get("status") == "done" or not retry_failed):
+            rows[job.job_id] = _row(job, record, "skipped", times.get(job.job_id), f"{RESULTS_DIR}/{file.name}")
+        else:
+            rows[job.job_id] = _row(job, None, "pending", None, "")
+            to_run.append(job)
+    return rows, to_run
+
+
+def _run_jobs(engine: Any, to_run: list[Job], skipped: int, progress: Progress,
+              on_result: Callable[[JobResult], None]) -> bool:
+    """Run the jobs on the engine, reporting progress; True when Ctrl-C stopped the run."""
     try:
         with engine.open():
             progress.start(len(to_run), skipped)
@@ -183,9 +201,5 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
             finally:
                 progress.close()
     except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        write_index(out / INDEX_NAME, [rows[j.job_id] for j in sweep.jobs])
-    pending = sum(1 for r in rows.values() if r["this_run"] == "pending")
-    return SweepRun(total=len(sweep.jobs), done=counts["done"], failed=counts["failed"], skipped=skipped,
-                    pending=pending, interrupted=interrupted, index=out / INDEX_NAME)
+        return True
+    return False

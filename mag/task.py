@@ -128,19 +128,7 @@ class Task(metaclass=_TaskMeta):
         K = len(tk)
         if len(p) != K:
             raise tr._error(where, "poses", f"{len(p)} poses for {K} times; expected one pose per time")
-        fitted: list[str] = []
-        if twists is None:
-            tw, ac = tr.fit_rates(tk, p, R)
-            fitted.append("twists")
-            if accels is None:
-                fitted.append("accels")
-        else:
-            tw = tr.check_rates(twists, K, where, "twists")
-            if accels is None:
-                ac = tr.differentiate(tk, tw)
-                fitted.append("accels")
-        if accels is not None:
-            ac = tr.check_rates(accels, K, where, "accels")
+        tw, ac, fitted = _sample_rates(tk, p, R, twists, accels, where)
         try:
             space_v = TaskSpace(space)
         except ValueError:
@@ -150,7 +138,30 @@ class Task(metaclass=_TaskMeta):
             raise tr._error(where, "gravity", f"got {gravity!r}; expected (3,) finite gravity in m/s^2")
         path = ObjectTrajectory(t=readonly(tk), p=readonly(p), R=readonly(R), v=readonly(tw[:, :3]),
                                 omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
-        return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=tuple(fitted))
+        return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted)
+
+
+def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64], twists: Any, accels: Any,
+                  where: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...]]:
+    """(K, 6) twists and accelerations of :meth:`Task.from_samples`: the given ones (checked), else fitted
+    (splines of the poses, or the derivative of the given twists); and the names of those fitted."""
+    from mag import trajectory as tr
+
+    fitted: list[str] = []
+    K = len(tk)
+    if twists is None:
+        tw, ac = tr.fit_rates(tk, p, R)
+        fitted.append("twists")
+        if accels is None:
+            fitted.append("accels")
+    else:
+        tw = tr.check_rates(twists, K, where, "twists")
+        if accels is None:
+            ac = tr.differentiate(tk, tw)
+            fitted.append("accels")
+    if accels is not None:
+        ac = tr.check_rates(accels, K, where, "accels")
+    return tw, ac, tuple(fitted)
 
 
 @dataclass(frozen=True)
@@ -396,21 +407,32 @@ def load_task(path: Task | str | Path) -> Task:
     name = str(data.get("name", path.stem))
     gravity = as_vector(require(data, "gravity", path, "[gx, gy, gz] in m/s^2"), 3, path, "gravity")
     if kinds[0] == "waypoints":
-        from mag.trajectory import resample, waypoint_poses
-
-        tw, pw, Rw = waypoint_poses(data["waypoints"], path)
-        K = _samples(data, path, DEFAULT_WAYPOINT_SAMPLES, 4)
-        tk, pk, Rk, twists, accels = resample(tw, pw, Rw, K)
-        poses = np.zeros((K, 4, 4))
-        poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = Rk, pk, 1.0
-        task = Task.from_samples(tk, poses, twists, accels, gravity=gravity, space=space, name=name, source=path)
-        return dataclasses.replace(task, fitted=("twists", "accels"))
+        return _waypoint_task(data, path, space, name, gravity)
     if kinds[0] == "trajectory":
         file = data["trajectory"]
         if not isinstance(file, str) or not file.strip():
             raise InputFileError(f"got {file!r}; expected a .csv or .npz file path", source=path, field="trajectory")
         target = Path(file) if Path(file).is_absolute() else path.parent / file
         return load_trajectory_file(target, gravity=gravity, space=space, name=name)
+    return _line_task(data, path, space, name, gravity)
+
+
+def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str,
+                   gravity: NDArray[np.float64]) -> Task:
+    """A task YAML's ``waypoints``: splines sampled uniformly ``samples`` times (rates from the splines)."""
+    from mag.trajectory import resample, waypoint_poses
+
+    tw, pw, Rw = waypoint_poses(data["waypoints"], path)
+    K = _samples(data, path, DEFAULT_WAYPOINT_SAMPLES, 4)
+    tk, pk, Rk, twists, accels = resample(tw, pw, Rw, K)
+    poses = np.zeros((K, 4, 4))
+    poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = Rk, pk, 1.0
+    task = Task.from_samples(tk, poses, twists, accels, gravity=gravity, space=space, name=name, source=path)
+    return dataclasses.replace(task, fitted=("twists", "accels"))
+
+
+def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:
+    """A task YAML's ``start``/``end`` poses, ``duration`` and ``samples``: a :class:`LineTask`."""
     start: Pose = read_pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start",
                             require_position=True)
     end: Pose = read_pose(require(data, "end", path, "a pose {position, rpy_deg}"), path, "end",
