@@ -1,5 +1,6 @@
-"""One test per feasibility check, each failing when its check is removed: joint limits, singularity,
-reach (unreachable at t = 0) and actuator saturation (flag, and --reject-saturated).
+"""One test per feasibility check, each failing when its check is removed: joint limits (the path check
+and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0) and
+actuator saturation (flag, and --reject-saturated). The path-jump check's test is in test_fast_ik.py.
 
 All on the paper's planar 3R arm (a copy of robots/planar_3r.urdf with one attribute changed),
 with expectations derived by hand from the arm's geometry, not from mag's output.
@@ -208,3 +209,22 @@ def test_joint_limit_names_the_coordinate_when_nq_differs_from_nv(tmp_path):
     q = np.array([[1.0, 0.0, 7.0, 0.0]])  # theta2 = 7 rad > 2 pi
     reason = check_limits(robot, q, np.array([0.0]))
     assert reason is not None and reason.joint == "q[2]" and reason.value == 7.0
+
+
+def test_singularity_between_samples_makes_the_pair_infeasible(tmp_path):
+    """L1 = 1 m, L2 = L3 = 0.5 m: the wrist of the COM grasp (phi = 0, so wrist = COM - (0.5, 0)) runs along
+    y = 0.5 m from x = -1 mm to +1 mm, tangent to the inner workspace circle |w| = L1 - L2 = 0.5 m at x = 0,
+    reached at t = T/2 = 1 s (quintic timing, symmetric path): the arm is folded there (theta2 = pi,
+    det J = L1 L2 sin theta2 = 0). With K = 20 samples t = 1 s is no sample (it lies halfway between
+    samples 9 and 10, where |x| ~ 0.1 mm keeps sin theta2 ~ 1e-4 above the singular threshold): only the
+    refinement between samples finds it. A grasp 0.3 m higher keeps the wrist 0.8 m from joint 1: feasible."""
+    urdf = arm_copy(tmp_path, lengths=(1.0, 0.5, 0.5))
+    task = line_task(0.5 - 1e-3, 0.5 + 1e-3, 0.5, 0.0, samples=20)
+    t = np.linspace(0.0, 2.0, 20)
+    assert np.min(np.abs(t - 1.0)) > 0.05  # t = 1 s is not a sample
+    ev = mag.evaluate(urdf, rectangle(), task, candidates=[point(1, 0.0), point(2, 0.0, 0.3)])
+    com = ev.ids == 1
+    assert not ev.feasible[com].any()
+    for reason in ev.reasons[com]:
+        assert reason.startswith("singular task Jacobian at t = 1 s"), reason
+    assert ev.feasible[~com].all()
