@@ -1,5 +1,5 @@
 """One test per feasibility check, each failing when its check is removed: joint limits (the path check
-and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0) and
+and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0; analytic and numerical IK) and
 actuator saturation (flag, and --reject-saturated). The path-jump check's test is in test_fast_ik.py.
 
 All on the paper's planar 3R arm (a copy of robots/planar_3r.urdf with one attribute changed),
@@ -228,3 +228,21 @@ def test_singularity_between_samples_makes_the_pair_infeasible(tmp_path):
     for reason in ev.reasons[com]:
         assert reason.startswith("singular task Jacobian at t = 1 s"), reason
     assert ev.feasible[~com].all()
+
+
+def test_unreachable_with_numerical_ik(box, spatial_task):
+    """Numerical IK (forced on the UR5): a grasp point 3 m beside the box COM, about 3.5 m from the base,
+    is beyond the UR5's reach (a2 + a3 + d4 + d5 + d6 = 0.425 + 0.392 + 0.109 + 0.095 + 0.082 m, about
+    1.1 m), so no seeded start converges: one infeasible row 'unreachable at t = 0 s'. A grasp on the
+    box top stays reachable."""
+    from mag.robot import IKKind, RobotOptions, load_robot_by_name_or_path
+
+    robot = load_robot_by_name_or_path("ur5", RobotOptions(ik=IKKind.NUMERICAL))
+    far = np.array([3.0, 0.0, 0.0])
+    assert np.linalg.norm(spatial_task.sample().p[0] + far) > 3.4
+    cands = [Candidate(id=1, r_p=np.array([0.0, 0.0, 0.05])), Candidate(id=2, r_p=far)]
+    ev = mag.evaluate(robot, box, spatial_task, candidates=cands)
+    assert (ev.ids == 2).sum() == 1
+    (i,) = np.flatnonzero(ev.ids == 2)
+    assert not ev.feasible[i] and ev.reasons[i].startswith("unreachable at t = 0 s (no IK solution"), ev.reasons[i]
+    assert ev.feasible[ev.ids == 1].any()
