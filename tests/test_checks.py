@@ -1,6 +1,7 @@
 """One test per feasibility check, each failing when its check is removed: joint limits (the path check
-and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0; analytic and numerical IK) and
-actuator saturation (flag, and --reject-saturated). The path-jump check's test is in test_fast_ik.py.
+and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0;
+analytic and numerical IK) and actuator saturation (flag, and --reject-saturated). The path-jump
+check's test is in test_fast_ik.py.
 
 All on the paper's planar 3R arm (a copy of robots/planar_3r.urdf with one attribute changed),
 with expectations derived by hand from the arm's geometry, not from mag's output.
