@@ -1,5 +1,7 @@
-"""One test per feasibility check, each failing when its check is removed: joint limits, singularity,
-reach (unreachable at t = 0) and actuator saturation (flag, and --reject-saturated).
+"""One test per feasibility check, each failing when its check is removed: joint limits (the path check
+and check_limits itself), singularity (at a sample and between samples), reach (unreachable at t = 0;
+analytic and numerical IK) and actuator saturation (flag, and --reject-saturated). The path-jump
+check's test is in test_fast_ik.py.
 
 All on the paper's planar 3R arm (a copy of robots/planar_3r.urdf with one attribute changed),
 with expectations derived by hand from the arm's geometry, not from mag's output.
@@ -17,6 +19,8 @@ from conftest import run_cli
 
 import mag
 from mag.candidates import Candidate
+from mag.ik.base import LIMIT_TOLERANCE, check_limits
+from mag.reasons import ReasonKind
 from mag.space import TaskSpace
 from mag.task import Task
 
@@ -173,3 +177,73 @@ def test_saturated_pairs_are_infeasible_only_when_rejected(tmp_path, flag):
     assert ev.saturated[behind].all()
     assert bool(ev.feasible[behind].all()) is (not flag)
     assert bool(ev.feasible[behind].any()) is not flag
+
+
+def test_joint_limit_check_on_a_path_touching_both_limits(arm):
+    """check_limits on the paper arm ([-2 pi, 2 pi] on every joint, URDF): a path that touches both limits
+    exactly (and sits within the 1e-12 rad slack) is inside; 1e-9 rad beyond one is a violation at that
+    sample, with the joint's name, the angle and the limits."""
+    two_pi = 2 * np.pi
+    t = np.array([0.0, 0.5, 1.0])
+    q = np.array([[-two_pi, 0.0, two_pi], [0.0, two_pi + 0.5 * LIMIT_TOLERANCE, 0.0], [0.1, 0.2, 0.3]])
+    assert check_limits(arm, q, t) is None
+    for joint, sign in ((1, 1.0), (2, -1.0)):
+        beyond = q.copy()
+        beyond[2, joint] = sign * (two_pi + 1e-9)
+        reason = check_limits(arm, beyond, t)
+        assert reason is not None and reason.kind is ReasonKind.JOINT_LIMIT
+        assert (reason.t, reason.joint, reason.value) == (1.0, f"joint{joint + 1}", sign * (two_pi + 1e-9))
+        assert reason.limit == pytest.approx((-two_pi, two_pi), abs=1e-15)
+
+
+def test_joint_limit_names_the_coordinate_when_nq_differs_from_nv(tmp_path):
+    """joint1 continuous: q = (cos, sin, theta2, theta3), nq = 4 != nv = 3, so a violation in column 2
+    (theta2) is named q[2], not by the joint list (which is in velocity order)."""
+    urdf = arm_copy(tmp_path)
+    tree = ET.parse(urdf)
+    for joint in tree.getroot().iter("joint"):
+        if joint.get("name") == "joint1":
+            joint.set("type", "continuous")
+    tree.write(urdf)
+    robot = mag.load_robot(urdf)
+    assert (robot.nq, robot.nv) == (4, 3)
+    q = np.array([[1.0, 0.0, 7.0, 0.0]])  # theta2 = 7 rad > 2 pi
+    reason = check_limits(robot, q, np.array([0.0]))
+    assert reason is not None and reason.joint == "q[2]" and reason.value == 7.0
+
+
+def test_singularity_between_samples_makes_the_pair_infeasible(tmp_path):
+    """L1 = 1 m, L2 = L3 = 0.5 m: the wrist of the COM grasp (phi = 0, so wrist = COM - (0.5, 0)) runs along
+    y = 0.5 m from x = -1 mm to +1 mm, tangent to the inner workspace circle |w| = L1 - L2 = 0.5 m at x = 0,
+    reached at t = T/2 = 1 s (quintic timing, symmetric path): the arm is folded there (theta2 = pi,
+    det J = L1 L2 sin theta2 = 0). With K = 20 samples t = 1 s is no sample (it lies halfway between
+    samples 9 and 10, where |x| ~ 0.1 mm keeps sin theta2 ~ 1e-4 above the singular threshold): only the
+    refinement between samples finds it. A grasp 0.3 m higher keeps the wrist 0.8 m from joint 1: feasible."""
+    urdf = arm_copy(tmp_path, lengths=(1.0, 0.5, 0.5))
+    task = line_task(0.5 - 1e-3, 0.5 + 1e-3, 0.5, 0.0, samples=20)
+    t = np.linspace(0.0, 2.0, 20)
+    assert np.min(np.abs(t - 1.0)) > 0.05  # t = 1 s is not a sample
+    ev = mag.evaluate(urdf, rectangle(), task, candidates=[point(1, 0.0), point(2, 0.0, 0.3)])
+    com = ev.ids == 1
+    assert not ev.feasible[com].any()
+    for reason in ev.reasons[com]:
+        assert reason.startswith("singular task Jacobian at t = 1 s"), reason
+    assert ev.feasible[~com].all()
+
+
+def test_unreachable_with_numerical_ik(box, spatial_task):
+    """Numerical IK (forced on the UR5): a grasp point 3 m beside the box COM, about 3.5 m from the base,
+    is beyond the UR5's reach (a2 + a3 + d4 + d5 + d6 = 0.425 + 0.392 + 0.109 + 0.095 + 0.082 m, about
+    1.1 m), so no seeded start converges: one infeasible row 'unreachable at t = 0 s'. A grasp on the
+    box top stays reachable."""
+    from mag.robot import IKKind, RobotOptions, load_robot_by_name_or_path
+
+    robot = load_robot_by_name_or_path("ur5", RobotOptions(ik=IKKind.NUMERICAL))
+    far = np.array([3.0, 0.0, 0.0])
+    assert np.linalg.norm(spatial_task.sample().p[0] + far) > 3.4
+    cands = [Candidate(id=1, r_p=np.array([0.0, 0.0, 0.05])), Candidate(id=2, r_p=far)]
+    ev = mag.evaluate(robot, box, spatial_task, candidates=cands)
+    assert (ev.ids == 2).sum() == 1
+    (i,) = np.flatnonzero(ev.ids == 2)
+    assert not ev.feasible[i] and ev.reasons[i].startswith("unreachable at t = 0 s (no IK solution"), ev.reasons[i]
+    assert ev.feasible[ev.ids == 1].any()
