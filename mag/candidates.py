@@ -11,11 +11,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag import budget
 from mag import tolerances as tol
 from mag._arrays import readonly
+from mag.budget import check_file_size
 from mag.exceptions import InputFileError, UsageError
 from mag.objects import GraspObject
 from mag.pose import rotation_from_quaternion, rotation_from_rpy
+from mag.schemas import validate_rows
+from mag.trajectory import poses_to_arrays
 
 DEFAULT_PITCH = 0.1
 """Default grid pitch h in [m] (docs/method.md#candidate-grid)."""
@@ -43,7 +47,6 @@ class Candidate:
 
     def __post_init__(self) -> None:
         """Check the grasp point (finite, (3,)) and orientation (a rotation), make the arrays read-only."""
-        from mag.exceptions import UsageError
 
         try:
             r = np.asarray(self.r_p, dtype=float)
@@ -119,7 +122,6 @@ def grid_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH) -> tuple[Can
         raise InputFileError("the object has no planar outline to place grid candidates on", source=obj.source)
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive grid pitch in m", field="pitch")
-    from mag import budget
 
     lo, hi = obj.outline.min(axis=0), obj.outline.max(axis=0)
     counts = [math.ceil((hi[k] - lo[k]) / pitch - tol.GRID_ROUNDING) + 1 for k in range(2)]
@@ -163,7 +165,6 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
     """
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive pitch in m", field="pitch")
-    from mag import budget
 
     dims = [float(s) for s in obj.size[:3]] if obj.shape != "mesh" else []
     area = (2 * (dims[0] * dims[1] + dims[1] * dims[2] + dims[0] * dims[2]) if obj.shape == "box"
@@ -241,8 +242,6 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     Raises:
         InputFileError: missing file, wrong header, non-numeric value or an empty list.
     """
-    from mag.budget import check_file_size
-    from mag.schemas import validate_rows
 
     path = Path(path)
     if not path.is_file():
@@ -358,7 +357,6 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
     Raises:
         UsageError: empty, wrong shape, mixed types, non-finite values or a non-rigid pose.
     """
-    from mag.trajectory import poses_to_arrays  # mag.trajectory imports this module
 
     forms = "a list of Candidate or pinocchio.SE3, or an (N, 3), (N, 4, 4) or (N, 7) array"
     if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__len__"):

@@ -17,10 +17,11 @@ from rich.progress import Progress
 
 from mag import __version__, guard
 from mag._atomic import Interrupted
+from mag._yaml import load_yaml_mapping
 from mag.budget import parse_size
 from mag.candidates import Candidate, read_candidates_csv
 from mag.coop import evaluate_scene
-from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
+from mag.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
 from mag.evaluate import check_lc, evaluate
 from mag.exceptions import MagError, UsageError
 from mag.indices import LcOption
@@ -32,7 +33,7 @@ from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
 from mag.robot_library import NAMED_ROBOTS
 from mag.scene import LoadSharing, load_scene
 from mag.scoring import Weights, parse_weights
-from mag.task import Task, load_task
+from mag.task import Task, TaskSpace, load_task
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -61,8 +62,6 @@ FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 def _version(value: bool) -> None:
     if value:
-        from mag import __version__
-
         typer.echo(f"mag {__version__}")
         raise typer.Exit()
 
@@ -206,9 +205,6 @@ def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | Non
 
 def spatial_tasks() -> list[str]:
     """Bundled tasks whose ``space`` is spatial, as ``tasks/NAME.yaml``."""
-    from mag._yaml import load_yaml_mapping
-    from mag.data import data_root
-
     out = []
     for f in sorted((data_root() / "tasks").glob("*.yaml")):
         try:
@@ -221,8 +217,6 @@ def spatial_tasks() -> list[str]:
 
 def _require_task_for_spatial(robot_model, task: str | None) -> None:
     """A spatial arm has no default task (the paper's line is planar): ask for one by name."""
-    from mag.task import TaskSpace
-
     if task is None and robot_model.task_space is TaskSpace.SPATIAL:
         raise UsageError(f"{robot_model.name} is a spatial arm and the default task (the paper's line) is planar; "
                          f"expected --task with a spatial task, e.g. {', '.join(spatial_tasks())}", field="--task")

@@ -16,6 +16,8 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+import typer
+
 from mag._atomic import Interrupted, install_signal_cleanup, os_error, transaction
 from mag.budget import DEFAULT_FRACTION, memory_limit
 from mag.exceptions import MagError, UsageError
@@ -84,7 +86,6 @@ def os_errors(path: Path) -> Iterator[None]:
 
 def echo_written(lines: list[str], to_err: bool) -> None:
     """Print the ``wrote FILE`` lines once the outputs are committed (stderr when stdout carries data)."""
-    import typer
 
     for line in lines:
         if line != "wrote -":
@@ -105,7 +106,6 @@ def _quiet_pipe() -> int:
 
 def run(app: Any, argv: list[str] | None = None) -> None:
     """Run the typer ``app`` and exit with mag's codes and one-line messages (see the module docstring)."""
-    import typer
 
     cx: Any
     try:  # typer >= 0.20 vendors click as typer._click; older releases use click itself

@@ -14,6 +14,7 @@ from mag.coop import evaluate_scene
 from mag.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
 from mag.evaluate import evaluate
 from mag.objects import load_object
+from mag.overlap import links_through_object
 from mag.results import Evaluation
 from mag.robot import load_robot
 from mag.scene import load_scene
@@ -113,7 +114,6 @@ def cooperative_section(out: Path, written: list[Path], step: Callable[[str], No
 
 def overlap_warning(robot, ev: Evaluation, index: int, obj) -> list[str]:
     """A report warning when links of the drawn arm pass through the object it holds (empty if none)."""
-    from mag.overlap import links_through_object
 
     hits = links_through_object(robot, ev, index, obj)
     if not hits:

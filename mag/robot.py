@@ -17,7 +17,9 @@ from mag._yaml import as_choice, as_float, load_yaml_mapping
 from mag.data import resolve
 from mag.exceptions import FrameNotFound, InputFileError, ModelError, UsageError
 from mag.pose import Pose, read_pose
+from mag.quiet import quiet_stderr
 from mag.robot_library import urdf_for
+from mag.schemas import validate
 from mag.space import TaskSpace
 
 TOOL_FRAME = "mag_tool"
@@ -268,7 +270,6 @@ def read_sidecar(path: Path) -> RobotOptions:
 def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
     """:class:`RobotOptions` from sidecar fields already read from ``path``, validated by the sidecar
     schema (errors name ``path``)."""
-    from mag.schemas import validate
 
     validate("sidecar", data, path)
 
@@ -387,7 +388,6 @@ def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions
 
 def _build_fixed_base_model(urdf: Path) -> pin.Model:
     """Pinocchio's model of the URDF (its stderr noise folded into the error), refusing a floating base."""
-    from mag.quiet import quiet_stderr
 
     try:
         with quiet_stderr() as noise:

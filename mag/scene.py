@@ -18,6 +18,7 @@ from mag.indices import LcOption
 from mag.objects import GraspObject, load_object
 from mag.pose import read_pose, rotation_from_rpy
 from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
+from mag.schemas import validate
 from mag.scoring import Weights, parse_weights
 from mag.space import TaskSpace
 from mag.task import Task, load_task
@@ -80,7 +81,6 @@ def load_scene(path: str | Path) -> Scene:
         InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields.
         MagError: any problem of the robot, object or task files it names.
     """
-    from mag.schemas import validate
 
     path = resolve(path)
     data = load_yaml_mapping(path)

@@ -8,6 +8,7 @@ Every file is written whole (temporary file + rename) by the parent process only
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -104,7 +105,6 @@ def _row(job: Job, record: dict[str, Any] | None, this_run: str, wall: float | N
 
 def write_index(path: Path, rows: list[dict[str, Any]]) -> None:
     """Write the index Parquet (atomic)."""
-    import io
 
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -17,12 +17,15 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import tolerances as tol
+from mag import trajectory as tr
 from mag._arrays import readonly
 from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve_data
 from mag.exceptions import InputFileError
 from mag.pose import Pose, read_pose
+from mag.schemas import MAX_DURATION, MIN_DURATION, validate
 from mag.space import TaskSpace
+from mag.trajectory import _error, read_trajectory_csv, read_trajectory_npz, resample, waypoint_poses
 
 
 @dataclass(frozen=True)
@@ -120,7 +123,6 @@ class Task(metaclass=_TaskMeta):
             MagError: fewer than 4 samples, times not strictly increasing, a pose that is not a rigid
                 transform (det R != 1 or R not orthonormal, to 1e-6), or an array of the wrong shape.
         """
-        from mag import trajectory as tr
 
         where = source if source is not None else name
         tk = tr.check_times(t, where)
@@ -145,7 +147,6 @@ def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np
                   where: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...]]:
     """(K, 6) twists and accelerations of :meth:`Task.from_samples`: the given ones (checked), else fitted
     (splines of the poses, or the derivative of the given twists); and the names of those fitted."""
-    from mag import trajectory as tr
 
     fitted: list[str] = []
     K = len(tk)
@@ -211,7 +212,6 @@ class LineTask(Task):
                                  field="duration")
         if not isinstance(self.space, TaskSpace):
             raise InputFileError(f"got {self.space!r}; expected a TaskSpace", source=where, field="space")
-        from mag.schemas import MAX_DURATION, MIN_DURATION
 
         if not np.isfinite(self.duration) or not MIN_DURATION <= self.duration <= MAX_DURATION:
             raise InputFileError(f"got {self.duration!r}; expected a duration in s in [{MIN_DURATION:g}, "
@@ -300,7 +300,6 @@ class SampledTask(Task):
             for field_name, values in checks:
                 worst = float(np.max(np.abs(values)))
                 if worst > PLANAR_TOLERANCE:
-                    from mag.trajectory import _error
 
                     raise _error(where, field_name, f"out-of-plane value {worst:.3g}; expected 0 for a planar task "
                                  "(x-y plane, rotations about +z)")
@@ -355,7 +354,6 @@ def load_trajectory_file(path: str | Path, *, gravity: Any = None, space: TaskSp
     Raises:
         InputFileError: unreadable file, bad header or arrays, or a bad trajectory.
     """
-    from mag.trajectory import read_trajectory_csv, read_trajectory_npz
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -390,7 +388,6 @@ def load_task(path: Task | str | Path) -> Task:
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
-    from mag.schemas import validate
 
     if isinstance(path, Task):
         return path
@@ -420,7 +417,6 @@ def load_task(path: Task | str | Path) -> Task:
 def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str,
                    gravity: NDArray[np.float64]) -> Task:
     """A task YAML's ``waypoints``: splines sampled uniformly ``samples`` times (rates from the splines)."""
-    from mag.trajectory import resample, waypoint_poses
 
     tw, pw, Rw = waypoint_poses(data["waypoints"], path)
     K = _samples(data, path, DEFAULT_WAYPOINT_SAMPLES, 4)

@@ -1,4 +1,4 @@
-"""Code shape: no function in mag/ longer than 60 lines (issue 9).
+"""Code shape (issue 9): no function in mag/ longer than 60 lines, no import cycle, lazy imports only with a reason.
 
 A function's length is ``end_lineno - lineno + 1`` of its ``def`` (decorators excluded, signature and
 docstring included), nested functions and methods counted on their own.
@@ -11,9 +11,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
+MAG = ROOT / "mag"
 
-ALLOWED = {("mag/evaluate.py", "evaluate"), ("mag/coop.py", "evaluate_scene"), ("mag/coop.py", "_score_tuples"),
-           ("mag/ik/numerical.py", "posture_optimal_many")}
+ALLOWED = {("mag/ik/numerical.py", "posture_optimal_many")}
 """Temporary: functions still over the limit while they are being rewritten. Empty it as they are split;
 the second test fails as soon as an entry is no longer needed."""
 
@@ -49,3 +49,77 @@ def test_the_measure_counts_signature_and_docstring_not_decorators():
     """The length rule on a known snippet: a decorated 3-line function (def, docstring, return) is 3 lines."""
     node = ast.parse('@decorator\ndef f(x):\n    """Doc."""\n    return x\n').body[0]
     assert isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 == 3
+
+
+LAZY_IMPORTS = {
+    # optional extras: a clear MagError names the extra when they are missing
+    "pandas": "extra mag[pandas]/mag[sweep]", "pyarrow": "extra mag[pandas]/mag[sweep]",
+    "dask": "extra mag[sweep]", "distributed": "extra mag[sweep]", "viser": "extra mag[view]",
+    # heavy imports that only some commands need (CLI start-up stays under a second)
+    "trimesh": "meshes of solids", "scipy": "splines of planner trajectories", "yourdfpy": "mag inspect",
+    "mpl_toolkits": "3D static views", "rich": "sweep progress bar", "click": "typer's click (two spellings)",
+    "typer": "typer's click (two spellings)",
+    "mag.plots": "matplotlib, for the commands that draw", "mag.view": "mag view",
+    "mag.report": "mag paper", "mag.sweep": "mag sweep", "mag.sweep_report": "mag sweep",
+}
+"""Modules that may be imported inside a function, and why; every other import is at module level."""
+
+
+def _module_level_graph() -> dict[str, set[str]]:
+    """mag module -> the mag modules it imports at module level (the package ``mag`` itself excluded)."""
+    mods = {}
+    for p in MAG.rglob("*.py"):
+        name = ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        mods[name] = p
+    graph: dict[str, set[str]] = {}
+    for name, p in mods.items():
+        deps: set[str] = set()
+        for node in ast.parse(p.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("mag"):
+                deps |= {m for m in [node.module, *(f"{node.module}.{a.name}" for a in node.names)] if m in mods}
+            elif isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name in mods}
+        graph[name] = deps - {"mag"}
+    return graph
+
+
+def test_no_import_cycle_between_modules():
+    """The module-level imports of mag form no cycle (the package __init__ aside, which loads first)."""
+    graph, state, cycles = _module_level_graph(), {}, []
+
+    def visit(u: str, stack: list[str]) -> None:
+        state[u] = 1
+        stack.append(u)
+        for v in sorted(graph[u]):
+            if state.get(v) == 1:
+                cycles.append(" -> ".join(stack[stack.index(v):] + [v]))
+            elif v not in state:
+                visit(v, stack)
+        stack.pop()
+        state[u] = 2
+
+    for u in sorted(graph):
+        if u not in state:
+            visit(u, [])
+    assert not cycles, cycles
+
+
+def test_function_level_imports_have_a_reason():
+    """An import inside a function is an optional extra, a heavy module few commands need, or a cycle
+    breaker listed in LAZY_IMPORTS; everything else is imported at the top of its module."""
+    found = []
+    for path in sorted(MAG.rglob("*.py")):
+        for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    names = [node.module] if node.module != "mag" else [f"mag.{a.name}" for a in node.names]
+                elif isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                else:
+                    continue
+                for name in names:
+                    if not any(name == k or name.startswith(k + ".") for k in LAZY_IMPORTS):
+                        found.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}")
+    assert not found, found
