@@ -57,7 +57,8 @@ class Reason:
             lo, hi = self.limit
             return f"joint {self.joint} limit [{lo:.6g}, {hi:.6g}] rad violated{where} (q = {self.value:.6g})"
         if self.kind is ReasonKind.SINGULAR:
-            return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g})"
+            between = f", {self.detail}" if self.detail else ""
+            return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g}{between})"
         tail = f" ({self.detail})" if self.detail else ""
         return f"{self.kind.value}{where}{tail}"
 

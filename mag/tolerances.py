@@ -10,7 +10,7 @@ from __future__ import annotations
 # --- the method (docs/method.md) -----------------------------------------------------------------
 
 COM_RADIUS = 1e-12
-"""[m] A grasp point closer than this to the object COM is the COM: the ``unit`` normalisation keeps
+"""[m] A grasp point at most this far from the object COM is the COM: the ``unit`` normalisation keeps
 the raw G there and a CSV row there is marked as the COM (docs/method.md#normalised-grasp-matrix)."""
 
 NORMALISER_ZERO = 1e-12

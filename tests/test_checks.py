@@ -227,7 +227,7 @@ def test_singularity_between_samples_makes_the_pair_infeasible(tmp_path):
     com = ev.ids == 1
     assert not ev.feasible[com].any()
     for reason in ev.reasons[com]:
-        assert reason.startswith("singular task Jacobian at t = 1 s"), reason
+        assert reason.startswith("singular task Jacobian at t = 1 s") and reason.endswith(", between samples)"), reason
     assert ev.feasible[~com].all()
 
 
