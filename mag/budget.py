@@ -107,10 +107,11 @@ UNIT_CANDIDATES = 16
 
 def streamed_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv: int) -> float:
     """Upper bound of the series kept when the joint arrays are streamed [bytes]
-    (docs/method.md#bounded-memory): D and P per pair and sample plus one such array for the
-    normalisers' temporaries, and two work units' whole series (one computed, one received)."""
+    (docs/method.md#bounded-memory): D and P per pair and sample, twice (the units' parts and the
+    joined arrays, while they are joined), and two work units' whole series (one computed, one
+    received)."""
     unit = pair_series_bytes(min(candidates, UNIT_CANDIDATES), branches, samples, nq, nv)
-    return FLOAT * samples * 3.0 * candidates * branches + 2.0 * unit
+    return FLOAT * samples * 4.0 * candidates * branches + 2.0 * unit
 
 
 def grid_bytes(points: int, vertices: int) -> float:

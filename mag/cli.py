@@ -485,7 +485,7 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
         sc = load_scene(path)
         to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot}, [], False,
                                          guard.scene_inputs(sc))
-        bar = DelayedProgress(f"{sc.name}: arms", quiet)
+        bar = DelayedProgress(f"{sc.name}: candidates of all arms", quiet)
         wrote: list[str] = []
         with guard.all_or_nothing():
             try:

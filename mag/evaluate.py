@@ -140,7 +140,7 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         qd=take(series.qd),
         qdd=take(series.qdd),
         tau=take(series.tau),
-        CN=take(series.CN),
+        CN=np.array(take(series.CN)) if series.kept else take(series.CN),  # streamed: a read-only broadcast
         Dm=take(series.D),
         P=take(series.P),
         joint_names=tuple(scene.arms[0].robot.joint_names),

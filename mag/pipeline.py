@@ -122,21 +122,31 @@ def branch_bound(robot: Robot, solver: object) -> int:
     return len(names) if isinstance(names, (tuple, list)) and names else 8
 
 
-def keeps_joint_series(scene: Scene, a: int, solver: IKSolver, K: int, keep_jacobians: bool,
-                       name_arm: bool = True) -> bool:
-    """Whether arm ``a``'s joint arrays fit the memory budget (else they are streamed:
-    docs/method.md#bounded-memory); raise :class:`BudgetError` when even the streamed series do not fit."""
-    robot = scene.arms[a].robot
-    C, B = len(scene.candidates), branch_bound(robot, solver)
-    what = f"{C} candidates x {B} IK branches x {K} samples"
-    if name_arm:
-        what = f"arm {scene.arms[a].name!r}: {what}"
-    full = budget.pair_series_bytes(C, B, K, robot.nq, robot.nv)
-    if full <= budget.max_memory() or keep_jacobians:
-        budget.check(full, what, source=scene.source or scene.name)
-        return True
-    budget.check(budget.streamed_series_bytes(C, B, K, robot.nq, robot.nv), what, source=scene.source or scene.name)
-    return False
+def keeps_joint_series(scene: Scene, solvers: list[IKSolver], K: int, min_norm: bool, name_arm: bool = True
+                       ) -> list[bool]:
+    """Per arm, whether its joint arrays are kept: all arms' whole series fit the memory budget together,
+    else they are streamed (docs/method.md#bounded-memory; min-norm sharing always keeps them). Raise
+    :class:`BudgetError` when even that does not fit, naming the largest arm's problem."""
+    C, where = len(scene.candidates), scene.source or scene.name
+    sizes = []
+    for arm, solver in zip(scene.arms, solvers, strict=True):
+        B, robot = branch_bound(arm.robot, solver), arm.robot
+        what = f"{C} candidates x {B} IK branches x {K} samples"
+        sizes.append((f"arm {arm.name!r}: {what}" if name_arm else what,
+                      budget.pair_series_bytes(C, B, K, robot.nq, robot.nv),
+                      budget.streamed_series_bytes(C, B, K, robot.nq, robot.nv)))
+    full = sum(s[1] for s in sizes)
+    if full <= budget.max_memory() or min_norm:
+        budget.check(full, _largest(sizes, 1), source=where)
+        return [True] * len(sizes)
+    budget.check(sum(s[2] for s in sizes), _largest(sizes, 2), source=where)
+    return [False] * len(sizes)
+
+
+def _largest(sizes: list[tuple[str, float, float]], k: int) -> str:
+    """The description of the largest estimate (column ``k``), and how many arms share the budget."""
+    text = max(sizes, key=lambda s: s[k])[0]
+    return text if len(sizes) == 1 else f"{len(sizes)} arms ({text}, ...)"
 
 
 def sample_count(task: Task) -> int:
@@ -205,8 +215,7 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     solvers = [(opts.solvers[a] if opts.solvers is not None else None) or solver_for(arm.robot)
                for a, arm in enumerate(scene.arms)]
     K = sample_count(scene.task)
-    keeps = [keeps_joint_series(scene, a, solvers[a], K, min_norm, opts.scene_messages)
-             for a in range(len(scene.arms))]
+    keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
     path = sample_task(scene.task)
     series, limits, notes = [], [], []
     for a, arm in enumerate(scene.arms):

@@ -163,13 +163,18 @@ class Evaluation(RankedResult):
         Raises:
             UsageError: the arrays were streamed and this result carries no series to recompute them.
         """
-        i = int(i)
+        return self.joint_rows([int(i)])
+
+    def joint_rows(self, rows: list[int] | NDArray[np.int64]) -> JointRows:
+        """q (n, K, nq), qd, qdd, tau (n, K, nv) of rows ``rows``; when streamed, each work unit involved
+        is recomputed once (docs/method.md#bounded-memory)."""
+        idx = np.arange(len(self))[np.asarray(rows, dtype=np.int64)]  # negative indices as numpy reads them
         if not self.streamed:
-            return JointRows(self.q[i:i + 1], self.qd[i:i + 1], self.qdd[i:i + 1], self.tau[i:i + 1])
+            return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
         if self.series is None or self.pair_index is None:
             raise UsageError("this evaluation streamed its joint arrays and keeps no series to recompute them; "
                              "expected one made by mag.evaluate", field="series")
-        return self.series.joint_rows([int(self.pair_index[i])])
+        return self.series.joint_rows(self.pair_index[idx])
 
     def grasp(self, i: int) -> Grasp:
         """Pair ``i`` as a :class:`~mag.grasp.Grasp`: indices, grasp and EE poses, joint path.
@@ -177,13 +182,15 @@ class Evaluation(RankedResult):
         Raises:
             UsageError: the evaluation carries no object path (built without one), so no world pose.
         """
-        i = int(i)
+        return self._grasp(int(i), self.joint_series(int(i)), 0)
+
+    def _grasp(self, i: int, rows: JointRows, r: int) -> Grasp:
+        """Row ``i`` as a Grasp, its joint arrays being row ``r`` of ``rows``."""
         if self.object_path is None:
             raise UsageError("this evaluation has no object path; expected one made by mag.evaluate",
                              field="object_path")
         in_object = pin.SE3(np.array(self.R_g[i], dtype=float), np.array(self.r_p[i], dtype=float))
         object0 = pin.SE3(np.array(self.object_path.R[0]), np.array(self.object_path.p[0]))
-        rows = self.joint_series(i)
 
         def frozen(a: NDArray) -> NDArray:
             out = np.array(a, dtype=float)
@@ -195,14 +202,23 @@ class Evaluation(RankedResult):
             D=float(self.D[i]), R=float(self.R[i]), MAG=float(self.MAG[i]), feasible=bool(self.feasible[i]),
             reason=str(self.reasons[i]), saturated=bool(self.saturated[i]),
             max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
-            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(rows.q[0]),
-            qd=frozen(rows.qd[0]), qdd=frozen(rows.qdd[0]), tau=frozen(rows.tau[0]), is_com=bool(self.is_com[i]),
+            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(rows.q[r]),
+            qd=frozen(rows.qd[r]), qdd=frozen(rows.qdd[r]), tau=frozen(rows.tau[r]), is_com=bool(self.is_com[i]),
         )
 
-    def ranking(self, feasible_only: bool = True) -> list[Grasp]:
+    def ranking(self, feasible_only: bool = True, top: int | None = None) -> list[Grasp]:
         """:class:`~mag.grasp.Grasp` records, best MAG first (ties: enumeration order); with
-        ``feasible_only=False`` the infeasible pairs follow. Indices: :meth:`ranking_indices`."""
-        return [self.grasp(i) for i in self.ranking_indices(feasible_only)]
+        ``feasible_only=False`` the infeasible pairs follow; ``top``: only the first ``top``.
+        Indices: :meth:`ranking_indices`.
+
+        Each record holds its joint path: on a streamed result (docs/method.md#bounded-memory) ask for
+        ``top`` records, the whole ranking recomputes every work unit once and holds every path.
+        """
+        if top is not None and (isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 0):
+            raise UsageError(f"got {top!r}; expected a number of records >= 0 (or None: all)", field="top")
+        chosen = self.ranking_indices(feasible_only)[:top]
+        rows = self.joint_rows(chosen)
+        return [self._grasp(int(i), rows, r) for r, i in enumerate(chosen)]
 
     def best(self) -> Grasp:
         """The best pair (highest MAG) as a :class:`~mag.grasp.Grasp`; its index: :meth:`best_index`.
@@ -271,7 +287,8 @@ class Evaluation(RankedResult):
         return normalise_over_pairs(np.nan_to_num(self.Dm), np.nan_to_num(self.P), self.feasible)
 
     def to_arrays(self) -> dict[str, NDArray]:
-        """Plain numpy arrays of the per-pair columns and the per-sample traces."""
+        """Plain numpy arrays of the per-pair columns and the per-sample traces (on a streamed result
+        ``q``, ``qd``, ``qdd``, ``tau`` are (N, 0, n): use :meth:`joint_rows` for the rows you need)."""
         return {
             "id": self.ids.copy(), "r_p": self.r_p.copy(), "branch": self.branches.copy(),
             "feasible": self.feasible.copy(), "reason": self.reasons.copy(), "is_com": self.is_com.copy(),

@@ -11,6 +11,7 @@ import concurrent.futures
 import dataclasses
 import multiprocessing
 import signal
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,6 +22,7 @@ from numpy.typing import NDArray
 
 from mag import budget
 from mag.candidates import Candidate
+from mag.exceptions import UsageError
 from mag.ik.base import BranchPath, IKSolver, check_limits
 from mag.indices import (
     LcOption,
@@ -88,37 +90,44 @@ class PairSeries:
     def joint_rows(self, pairs: Sequence[int] | NDArray[np.int64]) -> JointRows:
         """q, qd, qdd, tau of the pairs ``pairs`` (indices into this series), held or recomputed.
 
-        Recomputation runs each pair's whole work unit (:data:`CHUNK` candidates) again, as the first
-        pass did, so the values are the same bit for bit.
+        Recomputation runs the work units (:data:`CHUNK` candidates) of the pairs asked for again,
+        each once per call (the last :data:`CACHED_UNITS` are kept for the next call), on the model
+        copy taken when the series was made, so the values are the first pass's bit for bit.
 
         Raises:
-            ValueError: the joint arrays were not kept and the series has no ``source``.
+            UsageError: the joint arrays were not kept and the series has no ``source``.
         """
         idx = np.asarray(pairs, dtype=np.int64).reshape(-1)
         if self.kept:
             return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
         if self.source is None:
-            raise ValueError("this series keeps no joint arrays and has no job to recompute them")
-        rows = [self._recomputed(int(p)) for p in idx]
+            raise UsageError("this series keeps no joint arrays and no job to recompute them; expected a series "
+                             "made by mag.series.pair_series", field="series")
         K, nq, nv = self.D.shape[1], self.q.shape[2], self.qd.shape[2]
-        stack = [np.array([r[k] for r in rows]).reshape(len(rows), K, n)
-                 for k, n in ((0, nq), (1, nv), (2, nv), (3, nv))]
-        return JointRows(*stack)
+        out = JointRows(np.empty((len(idx), K, nq)), np.empty((len(idx), K, nv)), np.empty((len(idx), K, nv)),
+                        np.empty((len(idx), K, nv)))
+        cand = self.candidate_index[idx]
+        for start in np.unique(cand // CHUNK * CHUNK).tolist():
+            unit = self._unit(int(start))
+            for row in np.flatnonzero(cand // CHUNK * CHUNK == start).tolist():
+                p = int(idx[row])
+                j = int(np.flatnonzero((unit.candidate_index == self.candidate_index[p])
+                                       & (unit.branches == self.branches[p]))[0])
+                out.q[row], out.qd[row], out.qdd[row], out.tau[row] = unit.q[j], unit.qd[j], unit.qdd[j], unit.tau[j]
+        return out
 
-    def _recomputed(self, p: int) -> tuple[NDArray[np.float64], ...]:
-        """(q, qd, qdd, tau) of pair ``p`` from its work unit, recomputed once per unit."""
+    def _unit(self, start: int) -> PairSeries:
+        """The work unit starting at candidate ``start`` with its joint arrays, recomputed or cached."""
         assert self.source is not None
-        c = int(self.candidate_index[p])
-        start = c // CHUNK * CHUNK
-        unit = self._units.get(start)
-        if unit is None:
-            job = dataclasses.replace(self.source, keep_joint_series=True)
-            unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
-            self._units.clear()  # one unit at a time: bounded memory
-            self._units[start] = unit
-        match = np.flatnonzero((unit.candidate_index == c) & (unit.branches == self.branches[p]))
-        j = int(match[0])
-        return unit.q[j], unit.qd[j], unit.qdd[j], unit.tau[j]
+        with _RECOMPUTE_LOCK:
+            unit = self._units.pop(start, None)
+            if unit is None:
+                job = dataclasses.replace(self.source, keep_joint_series=True)
+                unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
+            self._units[start] = unit  # most recent last
+            while len(self._units) > CACHED_UNITS:
+                self._units.pop(next(iter(self._units)))
+            return unit
 
     @property
     def feasible(self) -> NDArray[np.bool_]:
@@ -143,6 +152,12 @@ class JointRows:
 
 CHUNK = budget.UNIT_CANDIDATES
 """Candidates per work unit. Fixed, so that results do not depend on how many processes run them."""
+CACHED_UNITS = 4
+"""Recomputed work units a streamed series keeps for the next :meth:`PairSeries.joint_rows` call."""
+_RECOMPUTE_LOCK = threading.Lock()
+"""One recomputation at a time (threads sharing a streamed result share its unit cache)."""
+_POOL_LOCK = threading.Lock()
+"""One process pool at a time: forked workers read the job from the module global :data:`_JOB`."""
 
 
 @dataclass(frozen=True)
@@ -195,7 +210,10 @@ def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int],
     """
     n = len(job.candidates)
     units = [(start, min(n, start + CHUNK)) for start in range(0, n, CHUNK)]
-    return dataclasses.replace(concatenate(run_units(job, units, jobs, progress)), source=job)
+    series = concatenate(run_units(job, units, jobs, progress))
+    # Recomputation (streamed series) works on a copy of the model as it was: later edits of the
+    # caller's robot cannot change the recomputed arrays.
+    return dataclasses.replace(series, source=dataclasses.replace(job, robot=isolated(job.robot)))
 
 
 def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
@@ -214,17 +232,18 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
                 progress(stop, total)
         return parts
     global _JOB
-    _JOB = job
-    try:
-        ctx = multiprocessing.get_context("fork")
-        with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
-                                                    initializer=_default_signals) as pool:
-            for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
-                parts.append(part)
-                if progress is not None:
-                    progress(stop, total)
-    finally:
-        _JOB = None
+    with _POOL_LOCK:
+        _JOB = job
+        try:
+            ctx = multiprocessing.get_context("fork")
+            with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
+                                                        initializer=_default_signals) as pool:
+                for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
+                    parts.append(part)
+                    if progress is not None:
+                        progress(stop, total)
+        finally:
+            _JOB = None
     return parts
 
 
@@ -312,10 +331,12 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
     CN = np.broadcast_to(np.where(good, CN_c[pairs.index], np.nan)[:, None], (N, K))
     q = pairs.q
+    # Fresh empty arrays, not views: a view would keep the unit's whole array alive.
     if not job.keep_jacobians:
-        J = J[:, :0]
+        J = np.empty((N, 0, m, nv))
     if not job.keep_joint_series:
-        q, qd, qdd, tau = q[:, :0], qd[:, :0], qdd[:, :0], tau[:, :0]
+        q = np.empty((N, 0, q.shape[-1]))
+        qd, qdd, tau = (np.empty((N, 0, nv)) for _ in range(3))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
 

@@ -163,8 +163,10 @@ def census(comb: Combination) -> Census:
 
 def normalisers(D: NDArray[np.float64], P: NDArray[np.float64], used: NDArray[np.bool_]
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Stage "normalise": ``D_max(t)`` and ``P_max(t)`` (K,) over the pairs ``used`` (N,) of (N, K) series."""
-    return D[used].max(axis=0), P[used].max(axis=0)
+    """Stage "normalise": ``D_max(t)`` and ``P_max(t)`` (K,) over the pairs ``used`` (N,) of (N, K) series
+    (no copy of the used rows is made)."""
+    where = np.asarray(used, dtype=bool)[:, None]
+    return np.max(D, axis=0, where=where, initial=-np.inf), np.max(P, axis=0, where=where, initial=-np.inf)
 
 
 def averaged_term(values: NDArray[np.float64], peak: NDArray[np.float64], t: NDArray[np.float64],

@@ -105,7 +105,8 @@ def test_streamed_scene_trace_equals_the_kept_one(tmp_path):
     scene = mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml")
     kept = mag.evaluate_scene(scene, max_tuples=20)
     C, K = len(scene.candidates), scene.task.samples
-    limit = max(2**20, int((budget.pair_series_bytes(C, 2, K, 3, 3) + budget.streamed_series_bytes(C, 2, K, 3, 3)) / 2))
+    # The two arms share the budget: between twice the streamed and twice the whole series' estimate.
+    limit = int(budget.pair_series_bytes(C, 2, K, 3, 3) + budget.streamed_series_bytes(C, 2, K, 3, 3))
     with budget.memory_limit(limit):
         streamed = mag.evaluate_scene(scene, max_tuples=20)
     assert all(not s.kept for s in streamed.series) and all(s.kept for s in kept.series)
@@ -121,3 +122,58 @@ def test_a_budget_below_the_streamed_series_stops_before_computing(arm, objects,
     task = dataclasses.replace(paper_task, samples=100_000)
     with budget.memory_limit("1G"), pytest.raises(BudgetError, match=r"would need about .*--max-memory"):
         mag.evaluate(arm, objects["rectangle"], task)
+
+
+def _spread_candidates(n: int) -> list:
+    """``n`` grasp points on a grid inside the paper's 1.25 x 0.5 m rectangle (object frame) [m]."""
+    from mag.candidates import Candidate
+
+    nx = int(np.ceil(np.sqrt(n * 2.5)))
+    xs, ys = np.linspace(-0.6, 0.6, nx), np.linspace(-0.24, 0.24, int(np.ceil(n / nx)))
+    pts = [(x, y) for x in xs for y in ys][:n]
+    return [Candidate(id=i + 1, r_p=np.array([x, y, 0.0])) for i, (x, y) in enumerate(pts)]
+
+
+def test_streamed_memory_stays_within_its_estimate(arm, objects, paper_task):
+    """With jobs = 1 the numpy peak of a streamed run stays under the streamed estimate, a third of the
+    whole series' (no unit's joint arrays outlive the unit)."""
+    import tracemalloc
+
+    cands = _spread_candidates(600)
+    K = paper_task.samples
+    full = budget.pair_series_bytes(len(cands), 2, K, 3, 3)
+    streamed = budget.streamed_series_bytes(len(cands), 2, K, 3, 3)
+    with budget.memory_limit(max(2**20, int((full + streamed) / 2))):
+        tracemalloc.start()
+        try:
+            ev = mag.evaluate(arm, objects["rectangle"], paper_task, candidates=cands, jobs=1)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert ev.streamed
+    assert peak < streamed < full / 3, (peak, streamed, full)
+
+
+def test_recomputation_runs_each_unit_once_and_ignores_later_model_edits(arm, objects, paper_task, paper_results,
+                                                                        monkeypatch):
+    """ranking(top=...) of a streamed result recomputes each work unit it needs once; editing the robot
+    afterwards (armature) does not change the recomputed torques (a model copy is recomputed)."""
+    from mag import series as series_module
+
+    kept = paper_results["rectangle"]
+    robot = mag.load_robot(ROOT / "robots" / "planar_3r.urdf")
+    with budget.memory_limit(_streaming_limit(robot, objects["rectangle"], paper_task)):
+        ev = mag.evaluate(robot, objects["rectangle"], paper_task)
+    robot.model.armature[:] += 1.0  # the caller edits its robot after the evaluation
+    calls = []
+    real = series_module.unit_series
+    monkeypatch.setattr(series_module, "unit_series", lambda job, a, b: calls.append(a) or real(job, a, b))
+    top = ev.ranking(top=10)
+    best = kept.ranking_indices()[:10]
+    units = {int(ev.series.candidate_index[ev.pair_index[i]]) // series_module.CHUNK for i in best}
+    assert len(calls) == len(set(calls)) == len(units)
+    for g, i in zip(top, best, strict=True):
+        np.testing.assert_array_equal(g.tau, kept.tau[i])
+    assert ev.grasp(-1).candidate_id == kept.grasp(-1).candidate_id
+    np.testing.assert_array_equal(ev.grasp(-1).q, kept.q[-1])
+
