@@ -18,6 +18,7 @@ from differential kinematics at the tracked configurations, not from the predict
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -28,6 +29,8 @@ from numpy.typing import NDArray
 
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import BranchPath
+from mag.ik.reach import out_of_reach
+from mag.ik.se3_log import log6_world
 from mag.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
@@ -54,6 +57,25 @@ def joint_masks(model: pin.Model) -> JointMasks:
         m[[index[j] for j in joints]] = True
         masks.append(m)
     return JointMasks(*masks)
+
+
+class Targets(NamedTuple):
+    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]."""
+
+    R: NDArray[np.float64]
+    p: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
+        """The stack of ``poses`` (returned as is when already stacked)."""
+        if isinstance(poses, Targets):
+            return poses
+        return cls(np.array([T.rotation for T in poses]).reshape(-1, 3, 3),
+                   np.array([T.translation for T in poses]).reshape(-1, 3))
+
+    def take(self, index: NDArray[np.int64]) -> Targets:
+        """The targets at ``index``."""
+        return Targets(self.R[index], self.p[index])
 
 
 @dataclass
@@ -93,9 +115,29 @@ class NumericalIK:
         return self._masks[1]
 
     # ------------------------------------------------------------------ lockstep solving
-    def _errors(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+    def _errors(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(M, m) world-aligned SE(3) errors ``blkdiag(R, R) log6(M^-1 T)`` and (M, m, nv) task Jacobians."""
+        """(M, m) world-aligned SE(3) errors ``blkdiag(R, R) log6(M^-1 T)`` and (M, m, nv) task Jacobians.
+
+        One Pinocchio call per problem (Jacobian and frame pose); the ``log6`` runs stacked
+        (:func:`mag.ik.se3_log.log6_world`, Pinocchio's formulas).
+        """
+        model, data, fid = robot.model, robot.data, robot.ee_frame_id
+        M = len(q)
+        J = np.empty((M, 6, robot.nv))
+        H = np.empty((M, 4, 4))
+        oMf, jacobian = data.oMf, pin.computeFrameJacobian
+        for i in range(M):
+            J[i] = jacobian(model, data, q[i], fid, LWA)
+            H[i] = oMf[fid].homogeneous
+        err = log6_world(H, targets.R, targets.p)
+        if len(rows) == 6:
+            return err, J
+        return err[:, rows], J[:, rows]
+
+    def _errors_exact(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_errors` by ``pin.log6`` problem by problem (bit for bit what the seeded starts always used)."""
         model, data, fid = robot.model, robot.data, robot.ee_frame_id
         M = len(q)
         J = np.empty((M, 6, robot.nv))
@@ -103,7 +145,7 @@ class NumericalIK:
         for i in range(M):
             J[i] = pin.computeFrameJacobian(model, data, q[i], fid, LWA)
             oMf = data.oMf[fid]
-            nu = pin.log6(oMf.actInv(targets[i])).vector
+            nu = pin.log6(oMf.actInv(pin.SE3(targets.R[i], targets.p[i]))).vector
             R = oMf.rotation
             err[i, :3] = R @ nu[:3]
             err[i, 3:] = R @ nu[3:]
@@ -123,9 +165,9 @@ class NumericalIK:
             return q + dq
         return np.array([pin.integrate(robot.model, a, b) for a, b in zip(q, dq, strict=True)])
 
-    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: list[pin.SE3], rows: list[int],
-                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None
-                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: Sequence[pin.SE3] | Targets, rows: list[int],
+                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None,
+                   exact: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Damped least squares from (M, nq) starts to M targets, in lockstep.
 
         Minimum-norm steps ``dq = J^T (J J^T + lambda^2 I)^-1 e`` on the joints of ``free`` ((M, nv)
@@ -136,6 +178,7 @@ class NumericalIK:
             ``(q, converged)``: (M, nq) and (M,) booleans.
         """
         q = np.array(q0, dtype=float)
+        targets = Targets.of(targets)
         M = len(q)
         done = np.zeros(M, dtype=bool)
         active = np.arange(M)
@@ -146,7 +189,7 @@ class NumericalIK:
         for _ in range((max_iterations or self.max_iterations) + 1):
             if not active.size:
                 break
-            err, J = self._errors(robot, q[active], [targets[i] for i in active], rows)
+            err, J = (self._errors_exact if exact else self._errors)(robot, q[active], targets.take(active), rows)
             norm = np.linalg.norm(err, axis=1)
             ok = norm < self.tolerance
             done[active[ok]] = True
@@ -190,7 +233,7 @@ class NumericalIK:
             return b - a
         return np.array([pin.difference(robot.model, x, y) for x, y in zip(a, b, strict=True)])
 
-    def posture_optimal_many(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+    def posture_optimal_many(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
                              ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Slide redundant solutions along their self-motion to the nearest local minimum of the
         joint-centring cost ``c(q) = sum(((q - q_mid) / half_range)^2)``, in lockstep.
@@ -244,7 +287,7 @@ class NumericalIK:
             if not active.size:
                 break
             dq = dq * (np.minimum(1.0, 0.2 / size) * shrink[active])[:, None]
-            trial, ok = self.solve_many(robot, self._integrate(robot, q[active], dq), [targets[i] for i in active],
+            trial, ok = self.solve_many(robot, self._integrate(robot, q[active], dq), targets.take(active),
                                         rows, max_iterations=20)
             c0 = np.sum(W * d**2, axis=1)
             dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
@@ -302,43 +345,51 @@ class NumericalIK:
         d[mask_v] = wrap_to_pi(d[mask_v])
         return float(np.max(np.abs(d)))
 
-    def start_branches_many(self, robot: Robot, targets: list[pin.SE3], space: TaskSpace
+    def start_branches_many(self, robot: Robot, targets: Sequence[pin.SE3] | Targets, space: TaskSpace
                             ) -> list[list[NDArray[np.float64]]]:
-        """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order."""
+        """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order.
+
+        Poses provably out of reach (:func:`mag.ik.reach.out_of_reach`) get no starts: none could converge.
+        """
         rows = list(space.rows)
         seeds = self._seeds(robot)
-        S, C = len(seeds), len(targets)
-        q0 = np.tile(seeds, (C, 1))
-        owner_targets = [targets[c] for c in range(C) for _ in range(S)]
-        q, ok = self.solve_many(robot, q0, owner_targets, rows)
+        poses = Targets.of(targets)
+        S, C = len(seeds), len(poses.p)
+        reach = np.flatnonzero(~out_of_reach(robot, poses.R, poses.p))
+        q0 = np.tile(seeds, (len(reach), 1))
+        owner_targets = poses.take(np.repeat(reach, S))
+        q, ok = self.solve_many(robot, q0, owner_targets, rows, exact=True)
         if robot.nv > len(rows) and ok.any():
             idx = np.flatnonzero(ok)
             slid, good = self.posture_optimal_many(robot, self._wrapped(robot, q[idx]),
-                                                   [owner_targets[i] for i in idx], rows)
+                                                   owner_targets.take(idx), rows)
             q[idx] = slid
             ok[idx] = good
-        out = []
-        for c in range(C):
-            found: list[NDArray[np.float64]] = []
-            hits: list[int] = []
-            for s in range(S):
-                if not ok[c * S + s]:
-                    continue
-                qc = self._canonical(robot, q[c * S + s])
-                if qc is None:
-                    continue
-                for i, other in enumerate(found):
-                    if self._distance(robot, qc, other) < self.branch_tolerance:
-                        hits[i] += 1
-                        break
-                else:
-                    found.append(qc)
-                    hits.append(1)
-            order = sorted(range(len(found)), key=lambda i: tuple(np.round(found[i], 6)))
-            order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
-            order = sorted(order, key=lambda i: tuple(np.round(found[i], 6)))
-            out.append([found[i] for i in order])
+        out: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
+        for r, c in enumerate(reach.tolist()):
+            out[c] = self._distinct(robot, q[r * S:(r + 1) * S], ok[r * S:(r + 1) * S])
         return out
+
+    def _distinct(self, robot: Robot, q: NDArray[np.float64], ok: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
+        """The distinct canonical solutions among the converged rows of ``q``: at most :attr:`max_branches`
+        (the ones found most often), in lexicographic order."""
+        found: list[NDArray[np.float64]] = []
+        hits: list[int] = []
+        for s in np.flatnonzero(ok).tolist():
+            qc = self._canonical(robot, q[s])
+            if qc is None:
+                continue
+            for i, other in enumerate(found):
+                if self._distance(robot, qc, other) < self.branch_tolerance:
+                    hits[i] += 1
+                    break
+            else:
+                found.append(qc)
+                hits.append(1)
+        order = sorted(range(len(found)), key=lambda i: tuple(np.round(found[i], 6)))
+        order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
+        order = sorted(order, key=lambda i: tuple(np.round(found[i], 6)))
+        return [found[i] for i in order]
 
     def start_branches(self, robot: Robot, target: pin.SE3, space: TaskSpace) -> list[NDArray[np.float64]]:
         """Distinct IK solutions at one pose (see :meth:`start_branches_many`)."""
@@ -377,7 +428,7 @@ class NumericalIK:
             free[b, list(h)] = False
         q = np.full((B, K, robot.nq), np.nan)
         reasons: list[Reason | None] = [None] * B
-        targets0 = [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in owner]
+        targets0 = Targets(ees.R[owner, 0], ees.p[owner, 0])
         q[:, 0], ok = self.solve_many(robot, q_start, targets0, rows, free)
         for b in np.flatnonzero(~ok).tolist():
             reasons[b] = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]), detail="IK did not converge")
@@ -396,7 +447,7 @@ class NumericalIK:
                 # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
                 qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
                 qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
-            tk = [pin.SE3(ees.R[owner[i], k + 1], ees.p[owner[i], k + 1]) for i in idx]
+            tk = Targets(ees.R[owner[idx], k + 1], ees.p[owner[idx], k + 1])
             qn, conv = self.solve_many(robot, qp, tk, rows, free[idx], max_iterations=20)
             jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
             lost = ~conv | (jump > self.jump_tolerance)
