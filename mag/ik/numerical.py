@@ -448,7 +448,7 @@ class NumericalIK:
                 qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
                 qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
             tk = Targets(ees.R[owner[idx], k + 1], ees.p[owner[idx], k + 1])
-            qn, conv = self.solve_many(robot, qp, tk, rows, free[idx], max_iterations=20)
+            qn, conv = self._correct(robot, q[idx, max(k - 3, 0):k + 1], qp, tk, rows, free[idx])
             jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
             lost = ~conv | (jump > self.jump_tolerance)
             for row in np.flatnonzero(lost):
@@ -460,6 +460,25 @@ class NumericalIK:
                                            "convergence")
             q[idx[~lost], k + 1] = qn[~lost]
         return q, reasons
+
+    def _correct(self, robot: Robot, past: NDArray[np.float64], qp: NDArray[np.float64], targets: Targets,
+                 rows: list[int], free: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Newton corrector of a tracking step from the predictor ``qp`` (M, nq), in lockstep.
+
+        With four past samples ``past`` (M, 4, nq; uniform times, 1-DoF joints) the corrector starts
+        from their cubic extrapolation, an O(dt^4) guess that usually converges in one step; a problem
+        that does not converge from there starts again from ``qp``. Either way the solution is the
+        one the corrector reaches from ``qp`` (the jump test compares the two).
+        """
+        if past.shape[1] < 4 or robot.nq != robot.nv:
+            return self.solve_many(robot, qp, targets, rows, free, max_iterations=20)
+        guess = 4.0 * past[:, 3] - 6.0 * past[:, 2] + 4.0 * past[:, 1] - past[:, 0]
+        qn, conv = self.solve_many(robot, guess, targets, rows, free, max_iterations=20)
+        again = np.flatnonzero(~conv)
+        if again.size:
+            qn[again], conv[again] = self.solve_many(robot, qp[again], targets.take(again), rows, free[again],
+                                                     max_iterations=20)
+        return qn, conv
 
     # ------------------------------------------------------------------ the solver interface
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:

@@ -22,24 +22,44 @@ _PREC2 = _EPS ** (1.0 / 3.0)
 """Pinocchio's ``TaylorSeriesExpansion<double>::precision<2>()``."""
 
 
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross products of (M, 3) stacks (``np.cross`` without its per-call overhead)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _unskew(A: NDArray[np.float64]) -> NDArray[np.float64]:
     """(M, 3) vectors of the antisymmetric parts of (M, 3, 3) matrices (Pinocchio's ``unSkew``)."""
-    return 0.5 * np.stack([A[:, 2, 1] - A[:, 1, 2], A[:, 0, 2] - A[:, 2, 0], A[:, 1, 0] - A[:, 0, 1]], axis=1)
+    out = np.empty((len(A), 3))
+    out[:, 0] = A[:, 2, 1] - A[:, 1, 2]
+    out[:, 1] = A[:, 0, 2] - A[:, 2, 0]
+    out[:, 2] = A[:, 1, 0] - A[:, 0, 1]
+    return 0.5 * out
+
+
+def _trace(A: NDArray[np.float64]) -> NDArray[np.float64]:
+    return A[:, 0, 0] + A[:, 1, 1] + A[:, 2, 2]
 
 
 def _renormalised(R: NDArray[np.float64]) -> NDArray[np.float64]:
     """Pinocchio's ``renormalize_rotation_matrix`` over a stack."""
-    c0 = R[:, :, 0] / np.linalg.norm(R[:, :, 0], axis=1)[:, None]
-    c1 = R[:, :, 1] / np.linalg.norm(R[:, :, 1], axis=1)[:, None]
-    c2 = np.cross(c0, c1)
-    c0 = np.cross(c1, c2)
-    return np.stack([c0, c1, c2], axis=2)
+    c0 = R[:, :, 0] / np.sqrt(np.einsum("ij,ij->i", R[:, :, 0], R[:, :, 0]))[:, None]
+    c1 = R[:, :, 1] / np.sqrt(np.einsum("ij,ij->i", R[:, :, 1], R[:, :, 1]))[:, None]
+    c2 = _cross(c0, c1)
+    out = np.empty_like(R)
+    out[:, :, 0] = _cross(c1, c2)
+    out[:, :, 1] = c1
+    out[:, :, 2] = c2
+    return out
 
 
 def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(w, theta)``: (M, 3) angle-axis vectors [rad] and (M,) angles of (M, 3, 3) rotations."""
     Rn = _renormalised(Re)
-    tr = np.trace(Rn, axis1=1, axis2=2)
+    tr = _trace(Rn)
     cos = 0.5 * (tr - 1.0)
     expansion = np.sqrt(2.0 * (1.0 - cos) + _EPS * _EPS)
     with np.errstate(invalid="ignore"):
@@ -47,7 +67,7 @@ def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.
                          np.where(tr >= -1.0 + _PREC2, np.arccos(np.clip(cos, -1.0, 1.0)), np.pi - expansion),
                          expansion)
     a = _unskew(Rn)
-    n2 = np.sum(a * a, axis=1)
+    n2 = np.einsum("ij,ij->i", a, a)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(theta >= _PREC2, theta / np.sin(theta), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
     w = t[:, None] * a
@@ -69,8 +89,8 @@ def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.f
     Re = Rt @ np.swapaxes(R, 1, 2)
     w, theta = log3_many(Re)
     a = _unskew(Re)
-    t2 = np.sum(a * a, axis=1)
-    tr = np.trace(Re, axis1=1, axis2=2)
+    t2 = np.einsum("ij,ij->i", a, a)
+    tr = _trace(Re)
     st, ct = np.sin(theta), np.cos(theta)
     small = tr >= 3.0 - _PREC2
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -78,6 +98,6 @@ def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.f
         beta = np.where(small, 1.0 / 12.0 + t2 / 720.0, 1.0 / (theta * theta) - st / (2.0 * theta * (1.0 - ct)))
     d = pt - H[:, :3, 3]
     out = np.empty((len(H), 6))
-    out[:, :3] = alpha[:, None] * d - 0.5 * np.cross(w, d) + (beta * np.sum(w * d, axis=1))[:, None] * w
+    out[:, :3] = alpha[:, None] * d - 0.5 * _cross(w, d) + (beta * np.einsum("ij,ij->i", w, d))[:, None] * w
     out[:, 3:] = w
     return out
