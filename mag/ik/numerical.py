@@ -79,6 +79,55 @@ class Targets(NamedTuple):
 
 
 @dataclass
+class _Slide:
+    """State of the lockstep posture slide (:meth:`NumericalIK.posture_optimal_many`) over M problems.
+
+    ``q`` (M, nq) current points; ``done`` converged; ``alive`` not dropped; ``shrink`` step factor;
+    ``W`` (nv,) cost weights [1/rad^2]; ``posture`` (nq,) mid-range posture; ``secant``: the self-motion
+    is one-dimensional, and ``n_prev``, ``g_prev``, ``s_prev``, ``history`` hold the last step's
+    direction, directional derivative, length along it and whether it was accepted.
+    """
+
+    q: NDArray[np.float64]
+    W: NDArray[np.float64]
+    posture: NDArray[np.float64]
+    secant: bool
+    done: NDArray[np.bool_]
+    alive: NDArray[np.bool_]
+    shrink: NDArray[np.float64]
+    n_prev: NDArray[np.float64]
+    g_prev: NDArray[np.float64]
+    s_prev: NDArray[np.float64]
+    history: NDArray[np.bool_]
+
+    @classmethod
+    def start(cls, q: NDArray[np.float64], W: NDArray[np.float64], posture: NDArray[np.float64],
+              secant: bool) -> _Slide:
+        """The state before the first step."""
+        M = len(q)
+        return cls(q, W, posture, secant, np.zeros(M, dtype=bool), np.ones(M, dtype=bool), np.ones(M),
+                   np.zeros((M, len(W))), np.zeros(M), np.zeros(M), np.zeros(M, dtype=bool))
+
+    def remember(self, active: NDArray[np.int64], s: NDArray[np.float64], n: NDArray[np.float64],
+                 better: NDArray[np.bool_]) -> None:
+        """Keep the secant history of the ``active`` problems' last step (their ``g_prev`` is already set)."""
+        self.s_prev[active] = s
+        self.n_prev[active] = n
+        self.history[active] = better
+
+    def accept(self, active: NDArray[np.int64], trial: NDArray[np.float64], better: NDArray[np.bool_],
+               size: NDArray[np.float64]) -> None:
+        """Move to the trial points that lower the cost; halve the others' steps, dropping a problem whose
+        step no longer lowers c at 1/256 of its size (a minimum up to that resolution when the step is tiny)."""
+        self.q[active[better]] = trial[better]
+        self.shrink[active[better]] = 1.0
+        self.shrink[active[~better]] *= 0.5
+        small = ~better & (self.shrink[active] < 2.0**-8)
+        self.alive[active[small]] = False
+        self.done[active[small & (size < 1e-6)]] = True
+
+
+@dataclass
 class NumericalIK:
     """Seeded damped-least-squares IK with branch tracking (works for any serial arm).
 
@@ -247,64 +296,54 @@ class NumericalIK:
         branches do not depend on where a start stopped.
         """
         posture, scale = self._centring(robot)
-        W = 1.0 / scale**2
-        M, nv = len(q), robot.nv
-        m = len(rows)
-        q = np.array(q, dtype=float)
-        done = np.zeros(M, dtype=bool)
-        alive = np.ones(M, dtype=bool)
-        shrink = np.ones(M)
-        secant = nv - m == 1
-        n_prev, g_prev, s_prev = np.zeros((M, nv)), np.zeros(M), np.zeros(M)
-        history = np.zeros(M, dtype=bool)
+        slide = _Slide.start(np.array(q, dtype=float), 1.0 / scale**2, posture, robot.nv - len(rows) == 1)
         for _ in range(self.posture_steps):
-            active = np.flatnonzero(alive & ~done)
+            active = np.flatnonzero(slide.alive & ~slide.done)
             if not active.size:
                 break
-            J = self._jacobians(robot, q[active], rows)
-            _, _, Vt = np.linalg.svd(J)
-            N = np.swapaxes(Vt[:, m:, :], 1, 2)  # (A, nv, nv - m)
-            d = self._difference(robot, np.broadcast_to(posture, q[active].shape), q[active])
-            if secant:
-                n = N[:, :, 0]
-                n = n * np.where(np.sum(n * n_prev[active], axis=1) < 0, -1.0, 1.0)[:, None]
-                g = np.sum(n * W * d, axis=1)
-                h = np.sum(n * W * n, axis=1)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    h_sec = (g - g_prev[active]) / s_prev[active]
-                use = history[active] & np.isfinite(h_sec) & (h_sec > 1e-3 * h)
-                h = np.where(use, h_sec, h)
-                dq = -(g / h)[:, None] * n
-            else:
-                g_k = np.einsum("aik,ai->ak", N, W * d)
-                H = np.einsum("aik,i,ail->akl", N, W, N)
-                dq = -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g_k[..., None])[..., 0])
+            dq, d, n = self._self_motion_step(robot, slide, active, rows)
             size = np.max(np.abs(dq), axis=1)
             converged = size < 1e-9
-            done[active[converged]] = True
+            slide.done[active[converged]] = True
             keep = ~converged
             active, dq, size, d = active[keep], dq[keep], size[keep], d[keep]
             if not active.size:
                 break
-            dq = dq * (np.minimum(1.0, 0.2 / size) * shrink[active])[:, None]
-            trial, ok = self.solve_many(robot, self._integrate(robot, q[active], dq), targets.take(active),
+            dq = dq * (np.minimum(1.0, 0.2 / size) * slide.shrink[active])[:, None]
+            trial, ok = self.solve_many(robot, self._integrate(robot, slide.q[active], dq), targets.take(active),
                                         rows, max_iterations=20)
-            c0 = np.sum(W * d**2, axis=1)
             dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
-            better = ok & (np.sum(W * dt**2, axis=1) < c0)
-            if secant:
-                moved = self._difference(robot, q[active], trial)
-                s_prev[active] = np.sum(moved * n[keep], axis=1)
-                g_prev[active] = g[keep]
-                n_prev[active] = n[keep]
-                history[active] = better
-            q[active[better]] = trial[better]
-            shrink[active[better]] = 1.0
-            shrink[active[~better]] *= 0.5
-            alive[active[~better & (shrink[active] < 2.0**-8)]] = False
-            # a step that no longer lowers c at 1/256 of its size: a minimum up to that resolution
-            done[active[~better & (shrink[active] < 2.0**-8) & (size < 1e-6)]] = True
-        return q, done
+            better = ok & (np.sum(slide.W * dt**2, axis=1) < np.sum(slide.W * d**2, axis=1))
+            if slide.secant:
+                moved = self._difference(robot, slide.q[active], trial)
+                slide.remember(active, np.sum(moved * n[keep], axis=1), n[keep], better)
+            slide.accept(active, trial, better, size)
+        return slide.q, slide.done
+
+    def _self_motion_step(self, robot: Robot, slide: _Slide, active: NDArray[np.int64], rows: list[int]
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Newton step ``dq`` (A, nv) along the self-motion of the ``active`` problems, their offsets
+        ``d = q - q_mid`` (A, nv) and, for a one-dimensional self-motion, its oriented direction (A, nv)."""
+        q = slide.q[active]
+        m, W = len(rows), slide.W
+        J = self._jacobians(robot, q, rows)
+        Q = np.linalg.qr(np.swapaxes(J, 1, 2), mode="complete")[0]
+        N = Q[:, :, m:]  # (A, nv, nv - m): orthonormal basis of the null space of J
+        d = self._difference(robot, np.broadcast_to(slide.posture, q.shape), q)
+        if not slide.secant:
+            g_k = np.einsum("aik,ai->ak", N, W * d)
+            H = np.einsum("aik,i,ail->akl", N, W, N)
+            return -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g_k[..., None])[..., 0]), d, N[:, :, 0]
+        n = N[:, :, 0]
+        n = n * np.where(np.sum(n * slide.n_prev[active], axis=1) < 0, -1.0, 1.0)[:, None]
+        g = np.sum(n * W * d, axis=1)
+        h = np.sum(n * W * n, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h_sec = (g - slide.g_prev[active]) / slide.s_prev[active]
+        use = slide.history[active] & np.isfinite(h_sec) & (h_sec > 1e-3 * h)
+        h = np.where(use, h_sec, h)
+        slide.g_prev[active] = g
+        return -(g / h)[:, None] * n, d, n
 
     # ------------------------------------------------------------------ branches at t = 0
     def _seeds(self, robot: Robot) -> NDArray[np.float64]:
