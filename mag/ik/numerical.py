@@ -73,7 +73,7 @@ class Targets(NamedTuple):
         return cls(np.array([T.rotation for T in poses]).reshape(-1, 3, 3),
                    np.array([T.translation for T in poses]).reshape(-1, 3))
 
-    def take(self, index: NDArray[np.int64]) -> Targets:
+    def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
         """The targets at ``index``."""
         return Targets(self.R[index], self.p[index])
 
@@ -222,6 +222,8 @@ class NumericalIK:
         Minimum-norm steps ``dq = J^T (J J^T + lambda^2 I)^-1 e`` on the joints of ``free`` ((M, nv)
         masks; all joints when None). A problem stops when its error norm is below
         :attr:`tolerance`, or when its error has not halved over :attr:`stall_iterations` iterations.
+        ``exact``: the errors by ``pin.log6`` problem by problem (:meth:`_errors_exact`), as the seeded
+        starts use them; otherwise stacked (:meth:`_errors`).
 
         Returns:
             ``(q, converged)``: (M, nq) and (M,) booleans.
@@ -230,29 +232,37 @@ class NumericalIK:
         targets = Targets.of(targets)
         M = len(q)
         done = np.zeros(M, dtype=bool)
-        active = np.arange(M)
+        idx = np.arange(M)
         best = np.full(M, np.inf)
         stale = np.zeros(M, dtype=int)
-        m = len(rows)
-        eye = self.damping * np.eye(m)
-        for _ in range((max_iterations or self.max_iterations) + 1):
-            if not active.size:
-                break
-            err, J = (self._errors_exact if exact else self._errors)(robot, q[active], targets.take(active), rows)
+        iterations = max_iterations or self.max_iterations
+        stalls = iterations >= self.stall_iterations  # fewer iterations than that: no problem can stall
+        errors = self._errors_exact if exact else self._errors
+        eye = self.damping * np.eye(len(rows))
+        qa, ta = q, targets
+        fa = None if free is None else free[:, None, :]
+        for _ in range(iterations + 1):
+            err, J = errors(robot, qa, ta, rows)
             norm = np.linalg.norm(err, axis=1)
             ok = norm < self.tolerance
-            done[active[ok]] = True
-            improving = norm < 0.5 * best[active]
-            best[active] = np.where(improving, norm, best[active])
-            stale[active] = np.where(improving, 0, stale[active] + 1)
-            keep = ~ok & (stale[active] < self.stall_iterations)
-            active, err, J = active[keep], err[keep], J[keep]
-            if not active.size:
-                break
-            if free is not None:
-                J = J * free[active][:, None, :]
-            step = np.swapaxes(J, 1, 2) @ np.linalg.solve(J @ np.swapaxes(J, 1, 2) + eye, err[..., None])
-            q[active] = self._integrate(robot, q[active], step[..., 0])
+            done[idx[ok]] = True
+            keep = ~ok
+            if stalls:
+                improving = norm < 0.5 * best[idx]
+                best[idx] = np.where(improving, norm, best[idx])
+                stale[idx] = np.where(improving, 0, stale[idx] + 1)
+                keep &= stale[idx] < self.stall_iterations
+            if not keep.all():
+                q[idx] = qa
+                idx, qa, ta, err, J = idx[keep], qa[keep], ta.take(keep), err[keep], J[keep]
+                fa = None if fa is None else fa[keep]
+                if not idx.size:
+                    break
+            if fa is not None:
+                J = J * fa
+            JT = np.swapaxes(J, 1, 2)
+            qa = self._integrate(robot, qa, (JT @ np.linalg.solve(J @ JT + eye, err[..., None]))[..., 0])
+        q[idx] = qa
         return q, done
 
     def _wrapped(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:

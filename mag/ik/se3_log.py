@@ -1,14 +1,16 @@
-"""Stacked SE(3) pose errors: Pinocchio's ``log6`` of ``M^-1 T``, world-aligned, for many poses at once.
+"""Stacked SE(3) pose errors: ``log6(M^-1 T)``, world-aligned, for many poses at once.
 
 The lockstep IK needs, per problem and iteration, the error between the frame pose ``M = (R, p)``
 and its target ``T = (R_t, p_t)``. Written per problem with ``pin.log6`` this costs five Python-level
-calls; here the same formulas as Pinocchio's ``log3``/``log6`` (pinocchio/src/spatial/log.hxx,
-Taylor thresholds included) run stacked in numpy, in the world-aligned form
+calls; here it runs stacked in numpy, in the world-aligned form
 
     w = log3(R_t R^T),   d = p_t - p,   v = alpha d - w x d / 2 + beta (w . d) w,
+    alpha = theta sin(theta) / (2 (1 - cos(theta))),   beta = (1 - alpha) / theta^2,
 
-which is ``blkdiag(R, R) log6(M^-1 T)``: ``R log3(R^T R_t) = log3(R_t R^T)`` and ``alpha``, ``beta``
-depend on the angle alone. Rotations within ~3.5e-3 rad of pi take Pinocchio's own ``log3``.
+which is ``blkdiag(R, R) log6(M^-1 T)`` (``R log3(R^T R_t) = log3(R_t R^T)``; ``alpha``, ``beta``
+depend on the angle alone). The angle is ``atan2(|a|, (tr - 1) / 2)`` with ``a`` the axial vector of
+the antisymmetric part, accurate at small angles; rotations within 0.014 rad of pi take
+Pinocchio's ``log3``. Agrees with ``pin.log6`` to rounding (tests/test_fast_ik.py).
 """
 
 from __future__ import annotations
@@ -17,9 +19,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-_EPS = float(np.finfo(float).eps)
-_PREC2 = _EPS ** (1.0 / 3.0)
-"""Pinocchio's ``TaylorSeriesExpansion<double>::precision<2>()``."""
+NEAR_PI = -1.0 + 1e-4
+"""Rotations whose ``cos(theta)`` is below this (theta > pi - 0.014 rad) use Pinocchio's ``log3``."""
+
+SMALL_ANGLE = 1e-4
+"""Below this angle [rad] ``alpha`` and ``beta`` are taken from their Taylor series."""
 
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -31,47 +35,18 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return out
 
 
-def _unskew(A: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, 3) vectors of the antisymmetric parts of (M, 3, 3) matrices (Pinocchio's ``unSkew``)."""
-    out = np.empty((len(A), 3))
-    out[:, 0] = A[:, 2, 1] - A[:, 1, 2]
-    out[:, 1] = A[:, 0, 2] - A[:, 2, 0]
-    out[:, 2] = A[:, 1, 0] - A[:, 0, 1]
-    return 0.5 * out
-
-
-def _trace(A: NDArray[np.float64]) -> NDArray[np.float64]:
-    return A[:, 0, 0] + A[:, 1, 1] + A[:, 2, 2]
-
-
-def _renormalised(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Pinocchio's ``renormalize_rotation_matrix`` over a stack."""
-    c0 = R[:, :, 0] / np.sqrt(np.einsum("ij,ij->i", R[:, :, 0], R[:, :, 0]))[:, None]
-    c1 = R[:, :, 1] / np.sqrt(np.einsum("ij,ij->i", R[:, :, 1], R[:, :, 1]))[:, None]
-    c2 = _cross(c0, c1)
-    out = np.empty_like(R)
-    out[:, :, 0] = _cross(c1, c2)
-    out[:, :, 1] = c1
-    out[:, :, 2] = c2
-    return out
-
-
 def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(w, theta)``: (M, 3) angle-axis vectors [rad] and (M,) angles of (M, 3, 3) rotations."""
-    Rn = _renormalised(Re)
-    tr = _trace(Rn)
-    cos = 0.5 * (tr - 1.0)
-    expansion = np.sqrt(2.0 * (1.0 - cos) + _EPS * _EPS)
-    with np.errstate(invalid="ignore"):
-        theta = np.where(tr <= 3.0 - _PREC2,
-                         np.where(tr >= -1.0 + _PREC2, np.arccos(np.clip(cos, -1.0, 1.0)), np.pi - expansion),
-                         expansion)
-    a = _unskew(Rn)
-    n2 = np.einsum("ij,ij->i", a, a)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(theta >= _PREC2, theta / np.sin(theta), 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0)
-    w = t[:, None] * a
-    for i in np.flatnonzero(cos < -1.0 + _PREC2).tolist():
+    """``(w, theta)``: (M, 3) angle-axis vectors [rad] and (M,) angles in [0, pi] of (M, 3, 3) rotations."""
+    a = np.empty((len(Re), 3))
+    a[:, 0] = Re[:, 2, 1] - Re[:, 1, 2]
+    a[:, 1] = Re[:, 0, 2] - Re[:, 2, 0]
+    a[:, 2] = Re[:, 1, 0] - Re[:, 0, 1]
+    a *= 0.5  # sin(theta) times the unit axis
+    s = np.sqrt(np.einsum("ij,ij->i", a, a))
+    cos = 0.5 * (Re[:, 0, 0] + Re[:, 1, 1] + Re[:, 2, 2] - 1.0)
+    theta = np.arctan2(s, cos)
+    w = a * np.divide(theta, s, out=np.ones_like(s), where=s > 0)[:, None]
+    for i in np.flatnonzero(cos < NEAR_PI).tolist():
         w[i] = pin.log3(np.ascontiguousarray(Re[i]))
         theta[i] = np.linalg.norm(w[i])
     return w, theta
@@ -85,17 +60,13 @@ def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.f
         Rt: (M, 3, 3) target rotations.
         pt: (M, 3) target positions [m].
     """
-    R = H[:, :3, :3]
-    Re = Rt @ np.swapaxes(R, 1, 2)
-    w, theta = log3_many(Re)
-    a = _unskew(Re)
-    t2 = np.einsum("ij,ij->i", a, a)
-    tr = _trace(Re)
-    st, ct = np.sin(theta), np.cos(theta)
-    small = tr >= 3.0 - _PREC2
+    w, theta = log3_many(Rt @ np.swapaxes(H[:, :3, :3], 1, 2))
+    t2 = theta * theta
+    half = np.sin(0.5 * theta)
+    small = theta < SMALL_ANGLE
     with np.errstate(invalid="ignore", divide="ignore"):
-        alpha = np.where(small, 1.0 - t2 / 12.0 - t2 * t2 / 720.0, theta * st / (2.0 * (1.0 - ct)))
-        beta = np.where(small, 1.0 / 12.0 + t2 / 720.0, 1.0 / (theta * theta) - st / (2.0 * theta * (1.0 - ct)))
+        alpha = np.where(small, 1.0 - t2 / 12.0 - t2 * t2 / 720.0, theta * np.sin(theta) / (4.0 * half * half))
+        beta = np.where(small, 1.0 / 12.0 + t2 / 720.0, (1.0 - alpha) / t2)
     d = pt - H[:, :3, 3]
     out = np.empty((len(H), 6))
     out[:, :3] = alpha[:, None] * d - 0.5 * _cross(w, d) + (beta * np.einsum("ij,ij->i", w, d))[:, None] * w
