@@ -20,3 +20,13 @@ def skew(r: NDArray[np.float64]) -> NDArray[np.float64]:
     out[..., 1, 0], out[..., 1, 2] = r[..., 2], -r[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -r[..., 1], r[..., 0]
     return out
+
+
+def max_abs_last(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``max(|x|)`` over the last axis (NaN where any entry is NaN), by pairwise maxima: for the short
+    last axes of joint vectors this is several times faster than ``np.max(..., axis=-1)``."""
+    a = np.abs(x)
+    out = a[..., 0].copy()
+    for j in range(1, a.shape[-1]):
+        np.maximum(out, a[..., j], out=out)
+    return out

@@ -24,6 +24,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import LIMIT_TOLERANCE, BranchPath
 from mag.kinematics import EETrajectory
@@ -384,35 +385,42 @@ class EAIKSolver:
         alive = np.ones(B, dtype=bool)
         reasons: list[Reason | None] = [None] * B
         for k in range(1, K):
-            prev = path[:, k - 1]
-            pred = prev if k == 1 else 2.0 * prev - path[:, k - 2]
-            diff = _wrap_fast(solutions[:, k] - pred[:, None, :])  # (B, S, n)
-            dist = np.max(np.abs(diff), axis=2)
-            dist = np.where(np.isfinite(dist), dist, np.inf)
+            idx = np.flatnonzero(alive)
+            if not idx.size:
+                break
+            prev = path[idx, k - 1]
+            pred = prev if k == 1 else 2.0 * prev - path[idx, k - 2]
+            diff = _wrap_fast(solutions[idx, k] - pred[:, None, :])  # (A, S, n)
+            dist = max_abs_last(diff)
+            dist[~np.isfinite(dist)] = np.inf
             order = np.argsort(dist, axis=1)
+            r = np.arange(len(idx))
             best = order[:, 0]
-            d1 = dist[np.arange(B), best]
-            d2 = dist[np.arange(B), order[:, 1]] if dist.shape[1] > 1 else np.full(B, np.inf)
-            step = diff[np.arange(B), best]
-            for b in np.flatnonzero(alive):
-                why = None
-                if out_of_reach[b, k]:
+            d1 = dist[r, best]
+            d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
+            step = diff[r, best]
+            far = out_of_reach[idx, k]
+            jump = ~far & (d1 > self.jump_tolerance)
+            meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
+            lost = far | jump | meet
+            for i in np.flatnonzero(lost).tolist():
+                if far[i]:
                     why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]),
                                  detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
-                elif d1[b] > self.jump_tolerance:
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), value=float(d1[b]), limit=self.jump_tolerance,
-                                 detail=f"the nearest analytic solution is {d1[b]:.3g} rad from the branch's "
+                elif jump[i]:
+                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), value=float(d1[i]), limit=self.jump_tolerance,
+                                 detail=f"the nearest analytic solution is {d1[i]:.3g} rad from the branch's "
                                         "prediction: it ends at a workspace boundary or singularity between samples")
-                elif d1[b] > 1e-6 and d2[b] < 2.0 * d1[b]:
-                    other = diff[b, order[b, 1]] - diff[b, best[b]]
+                else:
+                    other = diff[i, order[i, 1]] - diff[i, best[i]]
                     j = int(np.argmax(np.abs(other)))
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=names[j], value=float(d1[b]),
+                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=names[j], value=float(d1[i]),
                                  detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
                                         "a singularity or the workspace boundary")
-                if why is not None:
-                    alive[b] = False
-                    reasons[b] = why
-            path[alive, k] = pred[alive] + step[alive]
+                reasons[int(idx[i])] = why
+            alive[idx[lost]] = False
+            keep = ~lost
+            path[idx[keep], k] = pred[keep] + step[keep]
         return path, reasons
 
     # ------------------------------------------------------------------ the solver interface

@@ -59,6 +59,32 @@ def joint_masks(model: pin.Model) -> JointMasks:
     return JointMasks(*masks)
 
 
+def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(A, n, n - m) orthonormal bases of the null spaces of (A, m, n) full-row-rank matrices.
+
+    One-dimensional null spaces (n = m + 1) solve ``J[:, :m] x = J[:, m]`` (``n = (x, -1) / |(x, -1)|``);
+    the matrices whose first m columns are ill-conditioned for that, and wider ones, take the last
+    columns of a complete QR of ``J^T``. The sign of a basis vector is arbitrary.
+    """
+    A, m, n = J.shape
+    if n != m + 1:
+        return np.linalg.qr(np.swapaxes(J, 1, 2), mode="complete")[0][:, :, m:]
+    out = np.empty((A, n, 1))
+    with np.errstate(all="ignore"):
+        try:
+            x = np.linalg.solve(J[:, :, :m], J[:, :, m:])[:, :, 0]
+        except np.linalg.LinAlgError:  # an exactly singular block in the batch
+            x = np.full((A, m), np.inf)
+    good = np.all(np.abs(x) < 1e6, axis=1)
+    out[:, :m, 0] = x
+    out[:, m, 0] = -1.0
+    out /= np.sqrt(np.einsum("aij,aij->a", out, out))[:, None, None]
+    if not good.all():
+        bad = ~good
+        out[bad] = np.linalg.qr(np.swapaxes(J[bad], 1, 2), mode="complete")[0][:, :, m:]
+    return out
+
+
 class Targets(NamedTuple):
     """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]."""
 
@@ -335,10 +361,9 @@ class NumericalIK:
         """Newton step ``dq`` (A, nv) along the self-motion of the ``active`` problems, their offsets
         ``d = q - q_mid`` (A, nv) and, for a one-dimensional self-motion, its oriented direction (A, nv)."""
         q = slide.q[active]
-        m, W = len(rows), slide.W
+        W = slide.W
         J = self._jacobians(robot, q, rows)
-        Q = np.linalg.qr(np.swapaxes(J, 1, 2), mode="complete")[0]
-        N = Q[:, :, m:]  # (A, nv, nv - m): orthonormal basis of the null space of J
+        N = null_basis(J)  # (A, nv, nv - m): orthonormal basis of the null space of J
         d = self._difference(robot, np.broadcast_to(slide.posture, q.shape), q)
         if not slide.secant:
             g_k = np.einsum("aik,ai->ak", N, W * d)
