@@ -153,7 +153,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
     try:
         with np.errstate(all="ignore"):
             A_inv = np.linalg.inv(A)
-            bound = 1.0 / (np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(A_inv, axis=(1, 2)))
+            bound = 1.0 / np.sqrt(np.einsum("kij,kij->k", A, A) * np.einsum("kij,kij->k", A_inv, A_inv))
     except np.linalg.LinAlgError:  # an exactly singular matrix in the batch
         A_inv = np.full_like(A, np.nan)
         bound = np.zeros(len(J))

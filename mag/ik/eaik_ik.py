@@ -263,13 +263,14 @@ class EAIKSolver:
 
     def _distinct(self, robot: Robot, solutions: NDArray[np.float64]) -> list[NDArray[np.float64]]:
         """Canonical, deduplicated solutions in lexicographic order (rounded to 1e-6 rad)."""
-        found: list[NDArray[np.float64]] = []
         lo, hi = self._angle_limits(robot)
-        for a in solutions[np.isfinite(solutions[:, 0])]:
-            qc = self._canonical(robot, a, lo, hi)
-            if all(np.max(np.abs(wrap_to_pi(qc - other))) >= self.branch_tolerance for other in found):
-                found.append(qc)
-        return sorted(found, key=_order_key)
+        qc = self._canonical(robot, solutions[np.isfinite(solutions[:, 0])], lo, hi)  # (S, n)
+        apart = max_abs_last(wrap_to_pi(qc[:, None, :] - qc[None, :, :])) >= self.branch_tolerance
+        kept: list[int] = []
+        for i in range(len(qc)):
+            if apart[i, kept].all():
+                kept.append(i)
+        return sorted((qc[i] for i in kept), key=_order_key)
 
     def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
