@@ -27,6 +27,7 @@ import pinocchio as pin
 import scipy.linalg
 from numpy.typing import NDArray
 
+from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import BranchPath
 from mag.ik.reach import out_of_reach
@@ -86,10 +87,12 @@ def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 class Targets(NamedTuple):
-    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]."""
+    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
+    (and the same poses as ``pin.SE3`` objects when they were given so, for :meth:`NumericalIK._errors_exact`)."""
 
     R: NDArray[np.float64]
     p: NDArray[np.float64]
+    se3: tuple[pin.SE3, ...] | None = None
 
     @classmethod
     def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
@@ -97,11 +100,19 @@ class Targets(NamedTuple):
         if isinstance(poses, Targets):
             return poses
         return cls(np.array([T.rotation for T in poses]).reshape(-1, 3, 3),
-                   np.array([T.translation for T in poses]).reshape(-1, 3))
+                   np.array([T.translation for T in poses]).reshape(-1, 3), tuple(poses))
 
     def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
-        """The targets at ``index``."""
-        return Targets(self.R[index], self.p[index])
+        """The targets at ``index`` (indices or a mask)."""
+        se3 = None
+        if self.se3 is not None:
+            rows = np.flatnonzero(index) if index.dtype == bool else index
+            se3 = tuple(self.se3[i] for i in rows.tolist())
+        return Targets(self.R[index], self.p[index], se3)
+
+    def pose(self, i: int) -> pin.SE3:
+        """Target ``i`` as a ``pin.SE3``."""
+        return self.se3[i] if self.se3 is not None else pin.SE3(self.R[i], self.p[i])
 
 
 @dataclass
@@ -220,7 +231,7 @@ class NumericalIK:
         for i in range(M):
             J[i] = pin.computeFrameJacobian(model, data, q[i], fid, LWA)
             oMf = data.oMf[fid]
-            nu = pin.log6(oMf.actInv(pin.SE3(targets.R[i], targets.p[i]))).vector
+            nu = pin.log6(oMf.actInv(targets.pose(i))).vector
             R = oMf.rotation
             err[i, :3] = R @ nu[:3]
             err[i, 3:] = R @ nu[3:]
@@ -446,24 +457,32 @@ class NumericalIK:
 
     def _distinct(self, robot: Robot, q: NDArray[np.float64], ok: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
         """The distinct canonical solutions among the converged rows of ``q``: at most :attr:`max_branches`
-        (the ones found most often), in lexicographic order."""
-        found: list[NDArray[np.float64]] = []
+        (the ones found most often), in lexicographic order. A row joins the first earlier distinct
+        solution within :attr:`branch_tolerance` of it (:meth:`_distance`)."""
+        rows = [qc for qc in (self._canonical(robot, q[s]) for s in np.flatnonzero(ok).tolist()) if qc is not None]
+        if not rows:
+            return []
+        qc = np.array(rows)
+        if robot.nq == robot.nv:  # every pairwise _distance at once (the same arithmetic)
+            D = qc[None, :, :] - qc[:, None, :]
+            rev = self.masks(robot).revolute_v
+            D[..., rev] = wrap_to_pi(D[..., rev])
+            near = max_abs_last(D) < self.branch_tolerance
+        else:
+            near = np.array([[self._distance(robot, a, b) < self.branch_tolerance for b in qc] for a in qc])
+        found: list[int] = []
         hits: list[int] = []
-        for s in np.flatnonzero(ok).tolist():
-            qc = self._canonical(robot, q[s])
-            if qc is None:
-                continue
-            for i, other in enumerate(found):
-                if self._distance(robot, qc, other) < self.branch_tolerance:
-                    hits[i] += 1
-                    break
+        for s in range(len(qc)):
+            match = np.flatnonzero(near[s, found]) if found else ()
+            if len(match):
+                hits[int(match[0])] += 1
             else:
-                found.append(qc)
+                found.append(s)
                 hits.append(1)
-        order = sorted(range(len(found)), key=lambda i: tuple(np.round(found[i], 6)))
+        order = sorted(range(len(found)), key=lambda i: tuple(np.round(qc[found[i]], 6)))
         order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
-        order = sorted(order, key=lambda i: tuple(np.round(found[i], 6)))
-        return [found[i] for i in order]
+        order = sorted(order, key=lambda i: tuple(np.round(qc[found[i]], 6)))
+        return [qc[found[i]] for i in order]
 
     def start_branches(self, robot: Robot, target: pin.SE3, space: TaskSpace) -> list[NDArray[np.float64]]:
         """Distinct IK solutions at one pose (see :meth:`start_branches_many`)."""
