@@ -38,6 +38,12 @@ from mag.robot import Robot
 from mag.task import TaskSpace
 
 
+def _uniform(steps: list[float], k: int, n: int) -> bool:
+    """True when the n time steps up to step k (samples k - n + 1 .. k + 1) are equal to step k's
+    within ``np.allclose``'s tolerances (rtol 1e-9, atol 1e-8 s)."""
+    return k >= n - 1 and all(abs(steps[j] - steps[k]) <= 1e-8 + 1e-9 * abs(steps[k]) for j in range(k - n + 1, k))
+
+
 class JointMasks(NamedTuple):
     """Coordinate masks of a model: bounded revolute angles (2 pi periodic) and 1-DoF joints."""
 
@@ -349,7 +355,7 @@ class NumericalIK:
             if not active.size:
                 break
             dq, d, n = self._self_motion_step(robot, slide, active, rows)
-            size = np.max(np.abs(dq), axis=1)
+            size = max_abs_last(dq)
             converged = size < 1e-9
             slide.done[active[converged]] = True
             keep = ~converged
@@ -527,23 +533,13 @@ class NumericalIK:
             reasons[b] = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]), detail="IK did not converge")
         alive = ok.copy()
         v = ees.twist[owner][:, :, rows]
+        steps = np.diff(ees.t).tolist()
         for k in range(K - 1):
             idx = np.flatnonzero(alive)
             if not idx.size:
                 break
-            dt = ees.t[k + 1] - ees.t[k]
-            if k >= 2 and robot.nq == robot.nv and np.allclose(np.diff(ees.t[k - 2:k + 2]), dt, rtol=1e-9):
-                # quadratic extrapolation of the last three samples (uniform times): an O(dt^3) predictor
-                qp = 3.0 * q[idx, k] - 3.0 * q[idx, k - 1] + q[idx, k - 2]
-            else:
-                Jf = self._jacobians(robot, q[idx, k], rows) * free[idx][:, None, :]
-                # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
-                qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
-                qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
             tk = Targets(ees.R[owner[idx], k + 1], ees.p[owner[idx], k + 1])
-            qn, conv = self._correct(robot, q[idx, max(k - 3, 0):k + 1], qp, tk, rows, free[idx])
-            jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
-            lost = ~conv | (jump > self.jump_tolerance)
+            qn, jump, lost = self._track_step(robot, q, idx, k, steps, free[idx], v[idx, k], tk, rows)
             for row in np.flatnonzero(lost):
                 b = idx[row]
                 alive[b] = False
@@ -554,14 +550,36 @@ class NumericalIK:
             q[idx[~lost], k + 1] = qn[~lost]
         return q, reasons
 
+    def _track_step(self, robot: Robot, q: NDArray[np.float64], idx: NDArray[np.int64], k: int, steps: list[float],
+                    free: NDArray[np.bool_], v: NDArray[np.float64], targets: Targets, rows: list[int]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Branches ``idx`` of the (B, K, nq) paths ``q`` from sample k to k + 1: predictor, corrector, jump test.
+
+        Returns:
+            ``(q_next, jump, lost)``: (A, nq) corrected configurations, (A,) corrections from the
+            predictor [rad] and (A,) True where the branch is lost.
+        """
+        if robot.nq == robot.nv and _uniform(steps, k, 3):
+            # quadratic extrapolation of the last three samples (uniform times): an O(dt^3) predictor
+            qp = 3.0 * q[idx, k] - 3.0 * q[idx, k - 1] + q[idx, k - 2]
+        else:
+            Jf = self._jacobians(robot, q[idx, k], rows) * free[:, None, :]
+            # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
+            qd = np.linalg.pinv(Jf) @ v[..., None]
+            qp = self._integrate(robot, q[idx, k], steps[k] * qd[..., 0])
+        past = q[idx, k - 3:k + 1] if _uniform(steps, k, 4) else q[idx, :0]
+        qn, conv = self._correct(robot, past, qp, targets, rows, free)
+        jump = max_abs_last(self._difference(robot, qp, qn))
+        return qn, jump, ~conv | (jump > self.jump_tolerance)
+
     def _correct(self, robot: Robot, past: NDArray[np.float64], qp: NDArray[np.float64], targets: Targets,
                  rows: list[int], free: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Newton corrector of a tracking step from the predictor ``qp`` (M, nq), in lockstep.
 
         With four past samples ``past`` (M, 4, nq; uniform times, 1-DoF joints) the corrector starts
         from their cubic extrapolation, an O(dt^4) guess that usually converges in one step; a problem
-        that does not converge from there starts again from ``qp``. Either way the solution is the
-        one the corrector reaches from ``qp`` (the jump test compares the two).
+        that does not converge from there starts again from ``qp``. The jump test still measures the
+        solution's distance from ``qp``.
         """
         if past.shape[1] < 4 or robot.nq != robot.nv:
             return self.solve_many(robot, qp, targets, rows, free, max_iterations=20)
