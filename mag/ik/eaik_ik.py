@@ -405,24 +405,28 @@ class EAIKSolver:
             meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
             lost = far | jump | meet
             for i in np.flatnonzero(lost).tolist():
-                if far[i]:
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]),
-                                 detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
-                elif jump[i]:
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), value=float(d1[i]), limit=self.jump_tolerance,
-                                 detail=f"the nearest analytic solution is {d1[i]:.3g} rad from the branch's "
-                                        "prediction: it ends at a workspace boundary or singularity between samples")
-                else:
-                    other = diff[i, order[i, 1]] - diff[i, best[i]]
-                    j = int(np.argmax(np.abs(other)))
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=names[j], value=float(d1[i]),
-                                 detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
-                                        "a singularity or the workspace boundary")
-                reasons[int(idx[i])] = why
+                other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
+                reasons[int(idx[i])] = self._loss(float(t[k]), bool(far[i]), float(d1[i]), other, names, held)
             alive[idx[lost]] = False
             keep = ~lost
             path[idx[keep], k] = pred[keep] + step[keep]
         return path, reasons
+
+    def _loss(self, t: float, far: bool, d1: float, other: NDArray[np.float64] | None, names: list[str],
+              held: str) -> Reason:
+        """Why a branch is lost at time ``t`` [s]: out of reach (``far``), the nearest solution ``d1`` [rad]
+        beyond the jump tolerance, or (``other``: the two nearest solutions' difference) two solutions meeting."""
+        if far:
+            return Reason(ReasonKind.BRANCH_LOST, t=t,
+                          detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
+        if other is None:
+            return Reason(ReasonKind.BRANCH_LOST, t=t, value=d1, limit=self.jump_tolerance,
+                          detail=f"the nearest analytic solution is {d1:.3g} rad from the branch's "
+                                 "prediction: it ends at a workspace boundary or singularity between samples")
+        j = int(np.argmax(np.abs(other)))
+        return Reason(ReasonKind.BRANCH_LOST, t=t, joint=names[j], value=d1,
+                      detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
+                             "a singularity or the workspace boundary")
 
     # ------------------------------------------------------------------ the solver interface
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
