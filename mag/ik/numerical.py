@@ -82,10 +82,10 @@ def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
             x = np.linalg.solve(J[:, :, :m], J[:, :, m:])[:, :, 0]
         except np.linalg.LinAlgError:  # an exactly singular block in the batch
             x = np.full((A, m), np.inf)
-    good = np.all(np.abs(x) < 1e6, axis=1)
-    out[:, :m, 0] = x
-    out[:, m, 0] = -1.0
-    out /= np.sqrt(np.einsum("aij,aij->a", out, out))[:, None, None]
+        good = np.all(np.abs(x) < 1e6, axis=1)
+        out[:, :m, 0] = x
+        out[:, m, 0] = -1.0
+        out /= np.sqrt(np.einsum("aij,aij->a", out, out))[:, None, None]
     if not good.all():
         bad = ~good
         out[bad] = np.linalg.qr(np.swapaxes(J[bad], 1, 2), mode="complete")[0][:, :, m:]
