@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 import pinocchio as pin
@@ -105,8 +105,9 @@ class Targets(NamedTuple):
         """The stack of ``poses`` (returned as is when already stacked)."""
         if isinstance(poses, Targets):
             return poses
-        return cls(np.array([T.rotation for T in poses]).reshape(-1, 3, 3),
-                   np.array([T.translation for T in poses]).reshape(-1, 3), tuple(poses))
+        listed = tuple(cast(Sequence[pin.SE3], poses))
+        return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
+                   np.array([T.translation for T in listed]).reshape(-1, 3), listed)
 
     def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
         """The targets at ``index`` (indices or a mask)."""
@@ -479,8 +480,8 @@ class NumericalIK:
         found: list[int] = []
         hits: list[int] = []
         for s in range(len(qc)):
-            match = np.flatnonzero(near[s, found]) if found else ()
-            if len(match):
+            match = np.flatnonzero(near[s, found]) if found else np.zeros(0, dtype=np.int64)
+            if match.size:
                 hits[int(match[0])] += 1
             else:
                 found.append(s)
