@@ -9,11 +9,16 @@ parameters) and moves the others as a square arm (docs/method.md#redundant-arms)
 
 Every problem of a batch (all candidates x seeds at t = 0, all branches along the path) advances
 in lockstep: one Python loop makes the Pinocchio calls, the damped least-squares algebra runs
-stacked in numpy. Tracking is a predictor (``q + dt J_f^+ v`` for the first two steps, then the
-quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform samples) followed by a Newton corrector
-on the free joints; a corrector that does not converge, or that moves the joints by more than
-:attr:`NumericalIK.jump_tolerance`, means the branch is lost. The rates the evaluator reports come
-from differential kinematics at the tracked configurations, not from the predictor.
+stacked in numpy. The seeded starts take their errors from ``pin.log6`` problem by problem (which
+solution a random start reaches depends on the last bit of that arithmetic, so it is kept as it
+always was); everything else uses the stacked ``log6`` of :mod:`mag.ik.se3_log`. Poses provably
+out of reach (:mod:`mag.ik.reach`) get no starts. Tracking is a predictor (``q + dt J_f^+ v`` for
+the first two steps, then the quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform
+samples) and a Newton corrector on the free joints, started from the cubic extrapolation of the
+last four samples; a corrector that does not converge, or whose solution is more than
+:attr:`NumericalIK.jump_tolerance` from the predictor, means the branch is lost. The rates the
+evaluator reports come from differential kinematics at the tracked configurations, not from the
+predictor. Nothing passes between candidates, so results do not depend on how they are batched.
 """
 
 from __future__ import annotations
