@@ -18,7 +18,7 @@ samples) and a Newton corrector on the free joints, started from the cubic extra
 last four samples; a corrector that does not converge, or whose solution is more than
 :attr:`NumericalIK.jump_tolerance` from the predictor, means the branch is lost. The rates the
 evaluator reports come from differential kinematics at the tracked configurations, not from the
-predictor. Nothing passes between candidates, so results do not depend on how they are batched.
+predictor. Nothing passes between candidates, and the work units are fixed: results do not depend on --jobs.
 """
 
 from __future__ import annotations
