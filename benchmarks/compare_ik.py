@@ -3,9 +3,10 @@
 Each tree runs in its own process (``PYTHONPATH=<tree>``) on the first N of the benchmark's box
 candidates (as ``bench_arms.py`` builds them, 101 samples, one process), with its numerical IK
 (``mag.ik.solver_for``, or ``mag.numerical_ik.NumericalIK`` in releases before mag/ik/). It prints
-each tree's time, then the candidates whose branch sets at t = 0 differ (a branch matches one of
-the other tree within 1e-6 rad in every joint), the pairs whose feasibility differs, and the largest
-C, D, R differences over the pairs feasible in both.
+each tree's time, then the candidates whose branch sets at t = 0 differ (as many branches, and
+the same start within 1e-6 rad in every joint for each branch name both trees report a path for:
+a branch lost along the path keeps no q), the pairs whose feasibility differs, and the largest C, D,
+R differences over the pairs feasible in both.
 
 Run: python benchmarks/compare_ik.py OLD_TREE NEW_TREE [--candidates 50] [--arm xarm7]
 (an old release as a tree: ``git worktree add /tmp/old_mag d9d38fd``).
@@ -80,9 +81,9 @@ def main() -> None:
           f"speed-up {a['seconds'] / b['seconds']:.1f}x")
     differ = []
     for c in sorted(set(a["ids"].tolist()) | set(b["ids"].tolist())):
-        qa, qb = a["q"][a["ids"] == c, 0], b["q"][b["ids"] == c, 0]
-        same = len(qa) == len(qb) and all(np.nanmin(np.abs(qb - x).max(axis=1), initial=np.inf) < 1e-6 or
-                                          np.isnan(x).all() for x in qa)
+        qa, qb = a["q"][a["ids"] == c, 0], b["q"][b["ids"] == c, 0]  # branches b1, b2, ... in q(0) order
+        both = np.isfinite(qa).all(axis=1) & np.isfinite(qb).all(axis=1) if len(qa) == len(qb) else None
+        same = both is not None and bool(np.all(np.abs(qa[both] - qb[both]) < 1e-6))
         if not same:
             differ.append(c)
     print(f"candidates whose branches differ: {len(differ)} of {args.candidates} {differ}")
