@@ -382,7 +382,8 @@ class NumericalIK:
     def _self_motion_step(self, robot: Robot, slide: _Slide, active: NDArray[np.int64], rows: list[int]
                           ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Newton step ``dq`` (A, nv) along the self-motion of the ``active`` problems, their offsets
-        ``d = q - q_mid`` (A, nv) and, for a one-dimensional self-motion, its oriented direction (A, nv)."""
+        ``d = q - q_mid`` (A, nv) and, for a one-dimensional self-motion, its oriented direction (A, nv)
+        (whose directional derivative it records in ``slide.g_prev`` for the next secant estimate)."""
         q = slide.q[active]
         W = slide.W
         J = self._jacobians(robot, q, rows)
