@@ -134,10 +134,12 @@ class _Slide:
     ``q`` (M, nq) current points; ``done`` converged; ``alive`` not dropped; ``shrink`` step factor;
     ``W`` (nv,) cost weights [1/rad^2]; ``posture`` (nq,) mid-range posture; ``secant``: the self-motion
     is one-dimensional, and ``n_prev``, ``g_prev``, ``s_prev``, ``history`` hold the last step's
-    direction, directional derivative, length along it and whether it was accepted.
+    direction, directional derivative, length along it and whether it was accepted. ``J`` (M, m, nv):
+    the task Jacobians at ``q``.
     """
 
     q: NDArray[np.float64]
+    J: NDArray[np.float64]
     W: NDArray[np.float64]
     posture: NDArray[np.float64]
     secant: bool
@@ -150,11 +152,11 @@ class _Slide:
     history: NDArray[np.bool_]
 
     @classmethod
-    def start(cls, q: NDArray[np.float64], W: NDArray[np.float64], posture: NDArray[np.float64],
-              secant: bool) -> _Slide:
+    def start(cls, q: NDArray[np.float64], J: NDArray[np.float64], W: NDArray[np.float64],
+              posture: NDArray[np.float64], secant: bool) -> _Slide:
         """The state before the first step."""
         M = len(q)
-        return cls(q, W, posture, secant, np.zeros(M, dtype=bool), np.ones(M, dtype=bool), np.ones(M),
+        return cls(q, J, W, posture, secant, np.zeros(M, dtype=bool), np.ones(M, dtype=bool), np.ones(M),
                    np.zeros((M, len(W))), np.zeros(M), np.zeros(M), np.zeros(M, dtype=bool))
 
     def remember(self, active: NDArray[np.int64], s: NDArray[np.float64], n: NDArray[np.float64],
@@ -164,11 +166,12 @@ class _Slide:
         self.n_prev[active] = n
         self.history[active] = better
 
-    def accept(self, active: NDArray[np.int64], trial: NDArray[np.float64], better: NDArray[np.bool_],
-               size: NDArray[np.float64]) -> None:
+    def accept(self, active: NDArray[np.int64], trial: NDArray[np.float64], J: NDArray[np.float64],
+               better: NDArray[np.bool_], size: NDArray[np.float64]) -> None:
         """Move to the trial points that lower the cost; halve the others' steps, dropping a problem whose
         step no longer lowers c at 1/256 of its size (a minimum up to that resolution when the step is tiny)."""
         self.q[active[better]] = trial[better]
+        self.J[active[better]] = J[better]
         self.shrink[active[better]] = 1.0
         self.shrink[active[~better]] *= 0.5
         small = ~better & (self.shrink[active] < 2.0**-8)
@@ -265,14 +268,16 @@ class NumericalIK:
 
     def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: Sequence[pin.SE3] | Targets, rows: list[int],
                    free: NDArray[np.bool_] | None = None, max_iterations: int | None = None,
-                   exact: bool = False) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+                   exact: bool = False, jacobians: NDArray[np.float64] | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Damped least squares from (M, nq) starts to M targets, in lockstep.
 
         Minimum-norm steps ``dq = J^T (J J^T + lambda^2 I)^-1 e`` on the joints of ``free`` ((M, nv)
         masks; all joints when None). A problem stops when its error norm is below
         :attr:`tolerance`, or when its error has not halved over :attr:`stall_iterations` iterations.
         ``exact``: the errors by ``pin.log6`` problem by problem (:meth:`_errors_exact`), as the seeded
-        starts use them; otherwise stacked (:meth:`_errors`).
+        starts use them; otherwise stacked (:meth:`_errors`). ``jacobians``: an (M, m, nv) array that
+        receives the task Jacobian (all joints) at each converged solution.
 
         Returns:
             ``(q, converged)``: (M, nq) and (M,) booleans.
@@ -295,6 +300,8 @@ class NumericalIK:
             norm = np.linalg.norm(err, axis=1)
             ok = norm < self.tolerance
             done[idx[ok]] = True
+            if jacobians is not None:
+                jacobians[idx[ok]] = J[ok]
             keep = ~ok
             if stalls:
                 improving = norm < 0.5 * best[idx]
@@ -355,7 +362,8 @@ class NumericalIK:
         branches do not depend on where a start stopped.
         """
         posture, scale = self._centring(robot)
-        slide = _Slide.start(np.array(q, dtype=float), 1.0 / scale**2, posture, robot.nv - len(rows) == 1)
+        q = np.array(q, dtype=float)
+        slide = _Slide.start(q, self._jacobians(robot, q, rows), 1.0 / scale**2, posture, robot.nv - len(rows) == 1)
         for _ in range(self.posture_steps):
             active = np.flatnonzero(slide.alive & ~slide.done)
             if not active.size:
@@ -369,14 +377,15 @@ class NumericalIK:
             if not active.size:
                 break
             dq = dq * (np.minimum(1.0, 0.2 / size) * slide.shrink[active])[:, None]
+            Jt = np.empty((len(active), len(rows), robot.nv))
             trial, ok = self.solve_many(robot, self._integrate(robot, slide.q[active], dq), targets.take(active),
-                                        rows, max_iterations=20)
+                                        rows, max_iterations=20, jacobians=Jt)
             dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
             better = ok & (np.sum(slide.W * dt**2, axis=1) < np.sum(slide.W * d**2, axis=1))
             if slide.secant:
                 moved = self._difference(robot, slide.q[active], trial)
                 slide.remember(active, np.sum(moved * n[keep], axis=1), n[keep], better)
-            slide.accept(active, trial, better, size)
+            slide.accept(active, trial, Jt, better, size)
         return slide.q, slide.done
 
     def _self_motion_step(self, robot: Robot, slide: _Slide, active: NDArray[np.int64], rows: list[int]
@@ -386,8 +395,7 @@ class NumericalIK:
         (whose directional derivative it records in ``slide.g_prev`` for the next secant estimate)."""
         q = slide.q[active]
         W = slide.W
-        J = self._jacobians(robot, q, rows)
-        N = null_basis(J)  # (A, nv, nv - m): orthonormal basis of the null space of J
+        N = null_basis(slide.J[active])  # (A, nv, nv - m): orthonormal basis of the null space of J
         d = self._difference(robot, np.broadcast_to(slide.posture, q.shape), q)
         if not slide.secant:
             g_k = np.einsum("aik,ai->ak", N, W * d)
@@ -425,17 +433,16 @@ class NumericalIK:
             starts.append(pin.integrate(model, q, v))
         return np.array(starts)
 
-    def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits); None if impossible."""
+    def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(S, nq) revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits), and (S,)
+        False where that is impossible (a 1-DoF joint outside its limits)."""
         model = robot.model
         masks = self.masks(robot)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
         q = np.array(q, dtype=float)
         rev = masks.revolute_q
-        q[rev] = into_limits(q[rev], lo[rev], hi[rev])
-        if np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12))):
-            return None
-        return q
+        q[:, rev] = into_limits(q[:, rev], lo[rev], hi[rev])
+        return q, ~np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12)), axis=1)
 
     def _distance(self, robot: Robot, a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
         d = pin.difference(robot.model, a, b)
@@ -472,10 +479,10 @@ class NumericalIK:
         """The distinct canonical solutions among the converged rows of ``q``: at most :attr:`max_branches`
         (the ones found most often), in lexicographic order. A row joins the first earlier distinct
         solution within :attr:`branch_tolerance` of it (:meth:`_distance`)."""
-        rows = [qc for qc in (self._canonical(robot, q[s]) for s in np.flatnonzero(ok).tolist()) if qc is not None]
-        if not rows:
+        qc, valid = self._canonical(robot, q[ok])
+        qc = qc[valid]
+        if not len(qc):
             return []
-        qc = np.array(rows)
         if robot.nq == robot.nv:  # every pairwise _distance at once (the same arithmetic)
             D = qc[None, :, :] - qc[:, None, :]
             rev = self.masks(robot).revolute_v
