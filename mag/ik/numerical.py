@@ -99,28 +99,28 @@ def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
 
 class Targets(NamedTuple):
     """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
-    (and the same poses as ``pin.SE3`` objects when they were given so, for :meth:`NumericalIK._errors_exact`)."""
+    (and the same poses as an (M,) object array of ``pin.SE3`` when they were given so, for
+    :meth:`NumericalIK._errors_exact`)."""
 
     R: NDArray[np.float64]
     p: NDArray[np.float64]
-    se3: tuple[pin.SE3, ...] | None = None
+    se3: NDArray[np.object_] | None = None
 
     @classmethod
     def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
         """The stack of ``poses`` (returned as is when already stacked)."""
         if isinstance(poses, Targets):
             return poses
-        listed = tuple(cast(Sequence[pin.SE3], poses))
+        listed = list(cast(Sequence[pin.SE3], poses))
+        se3 = np.empty(len(listed), dtype=object)
+        for i, T in enumerate(listed):
+            se3[i] = T
         return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
-                   np.array([T.translation for T in listed]).reshape(-1, 3), listed)
+                   np.array([T.translation for T in listed]).reshape(-1, 3), se3)
 
     def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
         """The targets at ``index`` (indices or a mask)."""
-        se3 = None
-        if self.se3 is not None:
-            rows = np.flatnonzero(index) if index.dtype == bool else index
-            se3 = tuple(self.se3[i] for i in rows.tolist())
-        return Targets(self.R[index], self.p[index], se3)
+        return Targets(self.R[index], self.p[index], None if self.se3 is None else self.se3[index])
 
     def pose(self, i: int) -> pin.SE3:
         """Target ``i`` as a ``pin.SE3``."""
