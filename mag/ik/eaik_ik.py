@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import LIMIT_TOLERANCE, BranchPath
 from mag.kinematics import EETrajectory
@@ -261,13 +262,14 @@ class EAIKSolver:
 
     def _distinct(self, robot: Robot, solutions: NDArray[np.float64]) -> list[NDArray[np.float64]]:
         """Canonical, deduplicated solutions in lexicographic order (rounded to 1e-6 rad)."""
-        found: list[NDArray[np.float64]] = []
         lo, hi = self._angle_limits(robot)
-        for a in solutions[np.isfinite(solutions[:, 0])]:
-            qc = self._canonical(robot, a, lo, hi)
-            if all(np.max(np.abs(wrap_to_pi(qc - other))) >= self.branch_tolerance for other in found):
-                found.append(qc)
-        return sorted(found, key=_order_key)
+        qc = self._canonical(robot, solutions[np.isfinite(solutions[:, 0])], lo, hi)  # (S, n)
+        apart = max_abs_last(wrap_to_pi(qc[:, None, :] - qc[None, :, :])) >= self.branch_tolerance
+        kept: list[int] = []
+        for i in range(len(qc)):
+            if apart[i, kept].all():
+                kept.append(i)
+        return sorted((qc[i] for i in kept), key=_order_key)
 
     def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
@@ -383,36 +385,47 @@ class EAIKSolver:
         alive = np.ones(B, dtype=bool)
         reasons: list[Reason | None] = [None] * B
         for k in range(1, K):
-            prev = path[:, k - 1]
-            pred = prev if k == 1 else 2.0 * prev - path[:, k - 2]
-            diff = _wrap_fast(solutions[:, k] - pred[:, None, :])  # (B, S, n)
-            dist = np.max(np.abs(diff), axis=2)
-            dist = np.where(np.isfinite(dist), dist, np.inf)
+            idx = np.flatnonzero(alive)
+            if not idx.size:
+                break
+            prev = path[idx, k - 1]
+            pred = prev if k == 1 else 2.0 * prev - path[idx, k - 2]
+            diff = _wrap_fast(solutions[idx, k] - pred[:, None, :])  # (A, S, n)
+            dist = max_abs_last(diff)
+            dist[~np.isfinite(dist)] = np.inf
             order = np.argsort(dist, axis=1)
+            r = np.arange(len(idx))
             best = order[:, 0]
-            d1 = dist[np.arange(B), best]
-            d2 = dist[np.arange(B), order[:, 1]] if dist.shape[1] > 1 else np.full(B, np.inf)
-            step = diff[np.arange(B), best]
-            for b in np.flatnonzero(alive):
-                why = None
-                if out_of_reach[b, k]:
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]),
-                                 detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
-                elif d1[b] > self.jump_tolerance:
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), value=float(d1[b]), limit=self.jump_tolerance,
-                                 detail=f"the nearest analytic solution is {d1[b]:.3g} rad from the branch's "
-                                        "prediction: it ends at a workspace boundary or singularity between samples")
-                elif d1[b] > 1e-6 and d2[b] < 2.0 * d1[b]:
-                    other = diff[b, order[b, 1]] - diff[b, best[b]]
-                    j = int(np.argmax(np.abs(other)))
-                    why = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=names[j], value=float(d1[b]),
-                                 detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
-                                        "a singularity or the workspace boundary")
-                if why is not None:
-                    alive[b] = False
-                    reasons[b] = why
-            path[alive, k] = pred[alive] + step[alive]
+            d1 = dist[r, best]
+            d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
+            step = diff[r, best]
+            far = out_of_reach[idx, k]
+            jump = ~far & (d1 > self.jump_tolerance)
+            meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
+            lost = far | jump | meet
+            for i in np.flatnonzero(lost).tolist():
+                other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
+                reasons[int(idx[i])] = self._loss(float(t[k]), bool(far[i]), float(d1[i]), other, names, held)
+            alive[idx[lost]] = False
+            keep = ~lost
+            path[idx[keep], k] = pred[keep] + step[keep]
         return path, reasons
+
+    def _loss(self, t: float, far: bool, d1: float, other: NDArray[np.float64] | None, names: list[str],
+              held: str) -> Reason:
+        """Why a branch is lost at time ``t`` [s]: out of reach (``far``), the nearest solution ``d1`` [rad]
+        beyond the jump tolerance, or (``other``: the two nearest solutions' difference) two solutions meeting."""
+        if far:
+            return Reason(ReasonKind.BRANCH_LOST, t=t,
+                          detail=f"out of reach{held}: no exact IK solution, only EAIK's least-squares one")
+        if other is None:
+            return Reason(ReasonKind.BRANCH_LOST, t=t, value=d1, limit=self.jump_tolerance,
+                          detail=f"the nearest analytic solution is {d1:.3g} rad from the branch's "
+                                 "prediction: it ends at a workspace boundary or singularity between samples")
+        j = int(np.argmax(np.abs(other)))
+        return Reason(ReasonKind.BRANCH_LOST, t=t, joint=names[j], value=d1,
+                      detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
+                             "a singularity or the workspace boundary")
 
     # ------------------------------------------------------------------ the solver interface
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:

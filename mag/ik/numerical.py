@@ -9,29 +9,44 @@ parameters) and moves the others as a square arm (docs/method.md#redundant-arms)
 
 Every problem of a batch (all candidates x seeds at t = 0, all branches along the path) advances
 in lockstep: one Python loop makes the Pinocchio calls, the damped least-squares algebra runs
-stacked in numpy. Tracking is a predictor (``q + dt J_f^+ v`` for the first two steps, then the
-quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform samples) followed by a Newton corrector
-on the free joints; a corrector that does not converge, or that moves the joints by more than
-:attr:`NumericalIK.jump_tolerance`, means the branch is lost. The rates the evaluator reports come
-from differential kinematics at the tracked configurations, not from the predictor.
+stacked in numpy. The seeded starts take their errors from ``pin.log6`` problem by problem (which
+solution a random start reaches depends on the last bit of that arithmetic, so it is kept as it
+always was); everything else uses the stacked ``log6`` of :mod:`mag.ik.se3_log`. Poses provably
+out of reach (:mod:`mag.ik.reach`) get no starts. Tracking is a predictor (``q + dt J_f^+ v`` for
+the first two steps, then the quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform
+samples) and a Newton corrector on the free joints, started from the cubic extrapolation of the
+last four samples; a corrector that does not converge, or whose solution is more than
+:attr:`NumericalIK.jump_tolerance` from the predictor, means the branch is lost. The rates the
+evaluator reports come from differential kinematics at the tracked configurations, not from the
+predictor. Nothing passes between candidates, and the work units are fixed: results do not depend on --jobs.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 from numpy.typing import NDArray
 
+from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import BranchPath
+from mag.ik.reach import out_of_reach
+from mag.ik.se3_log import log6_world
 from mag.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
 from mag.task import TaskSpace
+
+
+def _uniform(steps: list[float], k: int, n: int) -> bool:
+    """True when the n time steps up to step k (samples k - n + 1 .. k + 1) are equal to step k's
+    within ``np.allclose``'s tolerances (rtol 1e-9, atol 1e-8 s)."""
+    return k >= n - 1 and all(abs(steps[j] - steps[k]) <= 1e-8 + 1e-9 * abs(steps[k]) for j in range(k - n + 1, k))
 
 
 class JointMasks(NamedTuple):
@@ -54,6 +69,114 @@ def joint_masks(model: pin.Model) -> JointMasks:
         m[[index[j] for j in joints]] = True
         masks.append(m)
     return JointMasks(*masks)
+
+
+def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(A, n, n - m) orthonormal bases of the null spaces of (A, m, n) full-row-rank matrices.
+
+    One-dimensional null spaces (n = m + 1) solve ``J[:, :m] x = J[:, m]`` (``n = (x, -1) / |(x, -1)|``);
+    the matrices whose first m columns are ill-conditioned for that, and wider ones, take the last
+    columns of a complete QR of ``J^T``. The sign of a basis vector is arbitrary.
+    """
+    A, m, n = J.shape
+    if n != m + 1:
+        return np.linalg.qr(np.swapaxes(J, 1, 2), mode="complete")[0][:, :, m:]
+    out = np.empty((A, n, 1))
+    with np.errstate(all="ignore"):
+        try:
+            x = np.linalg.solve(J[:, :, :m], J[:, :, m:])[:, :, 0]
+        except np.linalg.LinAlgError:  # an exactly singular block in the batch
+            x = np.full((A, m), np.inf)
+        good = np.all(np.abs(x) < 1e6, axis=1)
+        out[:, :m, 0] = x
+        out[:, m, 0] = -1.0
+        out /= np.sqrt(np.einsum("aij,aij->a", out, out))[:, None, None]
+    if not good.all():
+        bad = ~good
+        out[bad] = np.linalg.qr(np.swapaxes(J[bad], 1, 2), mode="complete")[0][:, :, m:]
+    return out
+
+
+class Targets(NamedTuple):
+    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
+    (and the same poses as an (M,) object array of ``pin.SE3`` when they were given so, for
+    :meth:`NumericalIK._errors_exact`)."""
+
+    R: NDArray[np.float64]
+    p: NDArray[np.float64]
+    se3: NDArray[np.object_] | None = None
+
+    @classmethod
+    def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
+        """The stack of ``poses`` (returned as is when already stacked)."""
+        if isinstance(poses, Targets):
+            return poses
+        listed = list(cast(Sequence[pin.SE3], poses))
+        se3 = np.empty(len(listed), dtype=object)
+        for i, T in enumerate(listed):
+            se3[i] = T
+        return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
+                   np.array([T.translation for T in listed]).reshape(-1, 3), se3)
+
+    def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
+        """The targets at ``index`` (indices or a mask)."""
+        return Targets(self.R[index], self.p[index], None if self.se3 is None else self.se3[index])
+
+    def pose(self, i: int) -> pin.SE3:
+        """Target ``i`` as a ``pin.SE3``."""
+        return self.se3[i] if self.se3 is not None else pin.SE3(self.R[i], self.p[i])
+
+
+@dataclass
+class _Slide:
+    """State of the lockstep posture slide (:meth:`NumericalIK.posture_optimal_many`) over M problems.
+
+    ``q`` (M, nq) current points; ``done`` converged; ``alive`` not dropped; ``shrink`` step factor;
+    ``W`` (nv,) cost weights [1/rad^2]; ``posture`` (nq,) mid-range posture; ``secant``: the self-motion
+    is one-dimensional, and ``n_prev``, ``g_prev``, ``s_prev``, ``history`` hold the last step's
+    direction, directional derivative, length along it and whether it was accepted. ``J`` (M, m, nv):
+    the task Jacobians at ``q``.
+    """
+
+    q: NDArray[np.float64]
+    J: NDArray[np.float64]
+    W: NDArray[np.float64]
+    posture: NDArray[np.float64]
+    secant: bool
+    done: NDArray[np.bool_]
+    alive: NDArray[np.bool_]
+    shrink: NDArray[np.float64]
+    n_prev: NDArray[np.float64]
+    g_prev: NDArray[np.float64]
+    s_prev: NDArray[np.float64]
+    history: NDArray[np.bool_]
+
+    @classmethod
+    def start(cls, q: NDArray[np.float64], J: NDArray[np.float64], W: NDArray[np.float64],
+              posture: NDArray[np.float64], secant: bool) -> _Slide:
+        """The state before the first step."""
+        M = len(q)
+        return cls(q, J, W, posture, secant, np.zeros(M, dtype=bool), np.ones(M, dtype=bool), np.ones(M),
+                   np.zeros((M, len(W))), np.zeros(M), np.zeros(M), np.zeros(M, dtype=bool))
+
+    def remember(self, active: NDArray[np.int64], s: NDArray[np.float64], n: NDArray[np.float64],
+                 better: NDArray[np.bool_]) -> None:
+        """Keep the secant history of the ``active`` problems' last step (their ``g_prev`` is already set)."""
+        self.s_prev[active] = s
+        self.n_prev[active] = n
+        self.history[active] = better
+
+    def accept(self, active: NDArray[np.int64], trial: NDArray[np.float64], J: NDArray[np.float64],
+               better: NDArray[np.bool_], size: NDArray[np.float64]) -> None:
+        """Move to the trial points that lower the cost; halve the others' steps, dropping a problem whose
+        step no longer lowers c at 1/256 of its size (a minimum up to that resolution when the step is tiny)."""
+        self.q[active[better]] = trial[better]
+        self.J[active[better]] = J[better]
+        self.shrink[active[better]] = 1.0
+        self.shrink[active[~better]] *= 0.5
+        small = ~better & (self.shrink[active] < 2.0**-8)
+        self.alive[active[small]] = False
+        self.done[active[small & (size < 1e-6)]] = True
 
 
 @dataclass
@@ -93,9 +216,29 @@ class NumericalIK:
         return self._masks[1]
 
     # ------------------------------------------------------------------ lockstep solving
-    def _errors(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+    def _errors(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(M, m) world-aligned SE(3) errors ``blkdiag(R, R) log6(M^-1 T)`` and (M, m, nv) task Jacobians."""
+        """(M, m) world-aligned SE(3) errors ``blkdiag(R, R) log6(M^-1 T)`` and (M, m, nv) task Jacobians.
+
+        One Pinocchio call per problem (Jacobian and frame pose); the ``log6`` runs stacked
+        (:func:`mag.ik.se3_log.log6_world`, Pinocchio's formulas).
+        """
+        model, data, fid = robot.model, robot.data, robot.ee_frame_id
+        M = len(q)
+        J = np.empty((M, 6, robot.nv))
+        H = np.empty((M, 4, 4))
+        oMf, jacobian = data.oMf, pin.computeFrameJacobian
+        for i in range(M):
+            J[i] = jacobian(model, data, q[i], fid, LWA)
+            H[i] = oMf[fid].homogeneous
+        err = log6_world(H, targets.R, targets.p)
+        if len(rows) == 6:
+            return err, J
+        return err[:, rows], J[:, rows]
+
+    def _errors_exact(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_errors` by ``pin.log6`` problem by problem (bit for bit what the seeded starts always used)."""
         model, data, fid = robot.model, robot.data, robot.ee_frame_id
         M = len(q)
         J = np.empty((M, 6, robot.nv))
@@ -103,7 +246,7 @@ class NumericalIK:
         for i in range(M):
             J[i] = pin.computeFrameJacobian(model, data, q[i], fid, LWA)
             oMf = data.oMf[fid]
-            nu = pin.log6(oMf.actInv(targets[i])).vector
+            nu = pin.log6(oMf.actInv(targets.pose(i))).vector
             R = oMf.rotation
             err[i, :3] = R @ nu[:3]
             err[i, 3:] = R @ nu[3:]
@@ -123,44 +266,59 @@ class NumericalIK:
             return q + dq
         return np.array([pin.integrate(robot.model, a, b) for a, b in zip(q, dq, strict=True)])
 
-    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: list[pin.SE3], rows: list[int],
-                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None
+    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: Sequence[pin.SE3] | Targets, rows: list[int],
+                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None,
+                   exact: bool = False, jacobians: NDArray[np.float64] | None = None
                    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Damped least squares from (M, nq) starts to M targets, in lockstep.
 
         Minimum-norm steps ``dq = J^T (J J^T + lambda^2 I)^-1 e`` on the joints of ``free`` ((M, nv)
         masks; all joints when None). A problem stops when its error norm is below
         :attr:`tolerance`, or when its error has not halved over :attr:`stall_iterations` iterations.
+        ``exact``: the errors by ``pin.log6`` problem by problem (:meth:`_errors_exact`), as the seeded
+        starts use them; otherwise stacked (:meth:`_errors`). ``jacobians``: an (M, m, nv) array that
+        receives the task Jacobian (all joints) at each converged solution.
 
         Returns:
             ``(q, converged)``: (M, nq) and (M,) booleans.
         """
         q = np.array(q0, dtype=float)
+        targets = Targets.of(targets)
         M = len(q)
         done = np.zeros(M, dtype=bool)
-        active = np.arange(M)
+        idx = np.arange(M)
         best = np.full(M, np.inf)
         stale = np.zeros(M, dtype=int)
-        m = len(rows)
-        eye = self.damping * np.eye(m)
-        for _ in range((max_iterations or self.max_iterations) + 1):
-            if not active.size:
-                break
-            err, J = self._errors(robot, q[active], [targets[i] for i in active], rows)
+        iterations = max_iterations or self.max_iterations
+        stalls = iterations >= self.stall_iterations  # fewer iterations than that: no problem can stall
+        errors = self._errors_exact if exact else self._errors
+        eye = self.damping * np.eye(len(rows))
+        qa, ta = q, targets
+        fa = None if free is None else free[:, None, :]
+        for _ in range(iterations + 1):
+            err, J = errors(robot, qa, ta, rows)
             norm = np.linalg.norm(err, axis=1)
             ok = norm < self.tolerance
-            done[active[ok]] = True
-            improving = norm < 0.5 * best[active]
-            best[active] = np.where(improving, norm, best[active])
-            stale[active] = np.where(improving, 0, stale[active] + 1)
-            keep = ~ok & (stale[active] < self.stall_iterations)
-            active, err, J = active[keep], err[keep], J[keep]
-            if not active.size:
-                break
-            if free is not None:
-                J = J * free[active][:, None, :]
-            step = np.swapaxes(J, 1, 2) @ np.linalg.solve(J @ np.swapaxes(J, 1, 2) + eye, err[..., None])
-            q[active] = self._integrate(robot, q[active], step[..., 0])
+            done[idx[ok]] = True
+            if jacobians is not None:
+                jacobians[idx[ok]] = J[ok]
+            keep = ~ok
+            if stalls:
+                improving = norm < 0.5 * best[idx]
+                best[idx] = np.where(improving, norm, best[idx])
+                stale[idx] = np.where(improving, 0, stale[idx] + 1)
+                keep &= stale[idx] < self.stall_iterations
+            if not keep.all():
+                q[idx] = qa
+                idx, qa, ta, err, J = idx[keep], qa[keep], ta.take(keep), err[keep], J[keep]
+                fa = None if fa is None else fa[keep]
+                if not idx.size:
+                    break
+            if fa is not None:
+                J = J * fa
+            JT = np.swapaxes(J, 1, 2)
+            qa = self._integrate(robot, qa, (JT @ np.linalg.solve(J @ JT + eye, err[..., None]))[..., 0])
+        q[idx] = qa
         return q, done
 
     def _wrapped(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -190,7 +348,7 @@ class NumericalIK:
             return b - a
         return np.array([pin.difference(robot.model, x, y) for x, y in zip(a, b, strict=True)])
 
-    def posture_optimal_many(self, robot: Robot, q: NDArray[np.float64], targets: list[pin.SE3], rows: list[int]
+    def posture_optimal_many(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
                              ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Slide redundant solutions along their self-motion to the nearest local minimum of the
         joint-centring cost ``c(q) = sum(((q - q_mid) / half_range)^2)``, in lockstep.
@@ -204,64 +362,55 @@ class NumericalIK:
         branches do not depend on where a start stopped.
         """
         posture, scale = self._centring(robot)
-        W = 1.0 / scale**2
-        M, nv = len(q), robot.nv
-        m = len(rows)
         q = np.array(q, dtype=float)
-        done = np.zeros(M, dtype=bool)
-        alive = np.ones(M, dtype=bool)
-        shrink = np.ones(M)
-        secant = nv - m == 1
-        n_prev, g_prev, s_prev = np.zeros((M, nv)), np.zeros(M), np.zeros(M)
-        history = np.zeros(M, dtype=bool)
+        slide = _Slide.start(q, self._jacobians(robot, q, rows), 1.0 / scale**2, posture, robot.nv - len(rows) == 1)
         for _ in range(self.posture_steps):
-            active = np.flatnonzero(alive & ~done)
+            active = np.flatnonzero(slide.alive & ~slide.done)
             if not active.size:
                 break
-            J = self._jacobians(robot, q[active], rows)
-            _, _, Vt = np.linalg.svd(J)
-            N = np.swapaxes(Vt[:, m:, :], 1, 2)  # (A, nv, nv - m)
-            d = self._difference(robot, np.broadcast_to(posture, q[active].shape), q[active])
-            if secant:
-                n = N[:, :, 0]
-                n = n * np.where(np.sum(n * n_prev[active], axis=1) < 0, -1.0, 1.0)[:, None]
-                g = np.sum(n * W * d, axis=1)
-                h = np.sum(n * W * n, axis=1)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    h_sec = (g - g_prev[active]) / s_prev[active]
-                use = history[active] & np.isfinite(h_sec) & (h_sec > 1e-3 * h)
-                h = np.where(use, h_sec, h)
-                dq = -(g / h)[:, None] * n
-            else:
-                g_k = np.einsum("aik,ai->ak", N, W * d)
-                H = np.einsum("aik,i,ail->akl", N, W, N)
-                dq = -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g_k[..., None])[..., 0])
-            size = np.max(np.abs(dq), axis=1)
+            dq, d, n = self._self_motion_step(robot, slide, active, rows)
+            size = max_abs_last(dq)
             converged = size < 1e-9
-            done[active[converged]] = True
+            slide.done[active[converged]] = True
             keep = ~converged
             active, dq, size, d = active[keep], dq[keep], size[keep], d[keep]
             if not active.size:
                 break
-            dq = dq * (np.minimum(1.0, 0.2 / size) * shrink[active])[:, None]
-            trial, ok = self.solve_many(robot, self._integrate(robot, q[active], dq), [targets[i] for i in active],
-                                        rows, max_iterations=20)
-            c0 = np.sum(W * d**2, axis=1)
+            dq = dq * (np.minimum(1.0, 0.2 / size) * slide.shrink[active])[:, None]
+            Jt = np.empty((len(active), len(rows), robot.nv))
+            trial, ok = self.solve_many(robot, self._integrate(robot, slide.q[active], dq), targets.take(active),
+                                        rows, max_iterations=20, jacobians=Jt)
             dt = self._difference(robot, np.broadcast_to(posture, trial.shape), trial)
-            better = ok & (np.sum(W * dt**2, axis=1) < c0)
-            if secant:
-                moved = self._difference(robot, q[active], trial)
-                s_prev[active] = np.sum(moved * n[keep], axis=1)
-                g_prev[active] = g[keep]
-                n_prev[active] = n[keep]
-                history[active] = better
-            q[active[better]] = trial[better]
-            shrink[active[better]] = 1.0
-            shrink[active[~better]] *= 0.5
-            alive[active[~better & (shrink[active] < 2.0**-8)]] = False
-            # a step that no longer lowers c at 1/256 of its size: a minimum up to that resolution
-            done[active[~better & (shrink[active] < 2.0**-8) & (size < 1e-6)]] = True
-        return q, done
+            better = ok & (np.sum(slide.W * dt**2, axis=1) < np.sum(slide.W * d**2, axis=1))
+            if slide.secant:
+                moved = self._difference(robot, slide.q[active], trial)
+                slide.remember(active, np.sum(moved * n[keep], axis=1), n[keep], better)
+            slide.accept(active, trial, Jt, better, size)
+        return slide.q, slide.done
+
+    def _self_motion_step(self, robot: Robot, slide: _Slide, active: NDArray[np.int64], rows: list[int]
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Newton step ``dq`` (A, nv) along the self-motion of the ``active`` problems, their offsets
+        ``d = q - q_mid`` (A, nv) and, for a one-dimensional self-motion, its oriented direction (A, nv)
+        (whose directional derivative it records in ``slide.g_prev`` for the next secant estimate)."""
+        q = slide.q[active]
+        W = slide.W
+        N = null_basis(slide.J[active])  # (A, nv, nv - m): orthonormal basis of the null space of J
+        d = self._difference(robot, np.broadcast_to(slide.posture, q.shape), q)
+        if not slide.secant:
+            g_k = np.einsum("aik,ai->ak", N, W * d)
+            H = np.einsum("aik,i,ail->akl", N, W, N)
+            return -np.einsum("aik,ak->ai", N, np.linalg.solve(H, g_k[..., None])[..., 0]), d, N[:, :, 0]
+        n = N[:, :, 0]
+        n = n * np.where(np.sum(n * slide.n_prev[active], axis=1) < 0, -1.0, 1.0)[:, None]
+        g = np.sum(n * W * d, axis=1)
+        h = np.sum(n * W * n, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h_sec = (g - slide.g_prev[active]) / slide.s_prev[active]
+        use = slide.history[active] & np.isfinite(h_sec) & (h_sec > 1e-3 * h)
+        h = np.where(use, h_sec, h)
+        slide.g_prev[active] = g
+        return -(g / h)[:, None] * n, d, n
 
     # ------------------------------------------------------------------ branches at t = 0
     def _seeds(self, robot: Robot) -> NDArray[np.float64]:
@@ -284,17 +433,16 @@ class NumericalIK:
             starts.append(pin.integrate(model, q, v))
         return np.array(starts)
 
-    def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits); None if impossible."""
+    def _canonical(self, robot: Robot, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(S, nq) revolute angles shifted by 2 pi multiples into (-pi, pi] (or into the limits), and (S,)
+        False where that is impossible (a 1-DoF joint outside its limits)."""
         model = robot.model
         masks = self.masks(robot)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
         q = np.array(q, dtype=float)
         rev = masks.revolute_q
-        q[rev] = into_limits(q[rev], lo[rev], hi[rev])
-        if np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12))):
-            return None
-        return q
+        q[:, rev] = into_limits(q[:, rev], lo[rev], hi[rev])
+        return q, ~np.any(masks.one_dof_q & ((q < lo - 1e-12) | (q > hi + 1e-12)), axis=1)
 
     def _distance(self, robot: Robot, a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
         d = pin.difference(robot.model, a, b)
@@ -302,43 +450,59 @@ class NumericalIK:
         d[mask_v] = wrap_to_pi(d[mask_v])
         return float(np.max(np.abs(d)))
 
-    def start_branches_many(self, robot: Robot, targets: list[pin.SE3], space: TaskSpace
+    def start_branches_many(self, robot: Robot, targets: Sequence[pin.SE3] | Targets, space: TaskSpace
                             ) -> list[list[NDArray[np.float64]]]:
-        """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order."""
+        """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order.
+
+        Poses provably out of reach (:func:`mag.ik.reach.out_of_reach`) get no starts: none could converge.
+        """
         rows = list(space.rows)
         seeds = self._seeds(robot)
-        S, C = len(seeds), len(targets)
-        q0 = np.tile(seeds, (C, 1))
-        owner_targets = [targets[c] for c in range(C) for _ in range(S)]
-        q, ok = self.solve_many(robot, q0, owner_targets, rows)
+        poses = Targets.of(targets)
+        S, C = len(seeds), len(poses.p)
+        reach = np.flatnonzero(~out_of_reach(robot, poses.R, poses.p))
+        q0 = np.tile(seeds, (len(reach), 1))
+        owner_targets = poses.take(np.repeat(reach, S))
+        q, ok = self.solve_many(robot, q0, owner_targets, rows, exact=True)
         if robot.nv > len(rows) and ok.any():
             idx = np.flatnonzero(ok)
             slid, good = self.posture_optimal_many(robot, self._wrapped(robot, q[idx]),
-                                                   [owner_targets[i] for i in idx], rows)
+                                                   owner_targets.take(idx), rows)
             q[idx] = slid
             ok[idx] = good
-        out = []
-        for c in range(C):
-            found: list[NDArray[np.float64]] = []
-            hits: list[int] = []
-            for s in range(S):
-                if not ok[c * S + s]:
-                    continue
-                qc = self._canonical(robot, q[c * S + s])
-                if qc is None:
-                    continue
-                for i, other in enumerate(found):
-                    if self._distance(robot, qc, other) < self.branch_tolerance:
-                        hits[i] += 1
-                        break
-                else:
-                    found.append(qc)
-                    hits.append(1)
-            order = sorted(range(len(found)), key=lambda i: tuple(np.round(found[i], 6)))
-            order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
-            order = sorted(order, key=lambda i: tuple(np.round(found[i], 6)))
-            out.append([found[i] for i in order])
+        out: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
+        for r, c in enumerate(reach.tolist()):
+            out[c] = self._distinct(robot, q[r * S:(r + 1) * S], ok[r * S:(r + 1) * S])
         return out
+
+    def _distinct(self, robot: Robot, q: NDArray[np.float64], ok: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
+        """The distinct canonical solutions among the converged rows of ``q``: at most :attr:`max_branches`
+        (the ones found most often), in lexicographic order. A row joins the first earlier distinct
+        solution within :attr:`branch_tolerance` of it (:meth:`_distance`)."""
+        qc, valid = self._canonical(robot, q[ok])
+        qc = qc[valid]
+        if not len(qc):
+            return []
+        if robot.nq == robot.nv:  # every pairwise _distance at once (the same arithmetic)
+            D = qc[None, :, :] - qc[:, None, :]
+            rev = self.masks(robot).revolute_v
+            D[..., rev] = wrap_to_pi(D[..., rev])
+            near = max_abs_last(D) < self.branch_tolerance
+        else:
+            near = np.array([[self._distance(robot, a, b) < self.branch_tolerance for b in qc] for a in qc])
+        found: list[int] = []
+        hits: list[int] = []
+        for s in range(len(qc)):
+            match = np.flatnonzero(near[s, found]) if found else np.zeros(0, dtype=np.int64)
+            if match.size:
+                hits[int(match[0])] += 1
+            else:
+                found.append(s)
+                hits.append(1)
+        order = sorted(range(len(found)), key=lambda i: tuple(np.round(qc[found[i]], 6)))
+        order = sorted(order, key=lambda i: -hits[i])[: self.max_branches]
+        order = sorted(order, key=lambda i: tuple(np.round(qc[found[i]], 6)))
+        return [qc[found[i]] for i in order]
 
     def start_branches(self, robot: Robot, target: pin.SE3, space: TaskSpace) -> list[NDArray[np.float64]]:
         """Distinct IK solutions at one pose (see :meth:`start_branches_many`)."""
@@ -377,29 +541,19 @@ class NumericalIK:
             free[b, list(h)] = False
         q = np.full((B, K, robot.nq), np.nan)
         reasons: list[Reason | None] = [None] * B
-        targets0 = [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in owner]
+        targets0 = Targets(ees.R[owner, 0], ees.p[owner, 0])
         q[:, 0], ok = self.solve_many(robot, q_start, targets0, rows, free)
         for b in np.flatnonzero(~ok).tolist():
             reasons[b] = Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]), detail="IK did not converge")
         alive = ok.copy()
         v = ees.twist[owner][:, :, rows]
+        steps = np.diff(ees.t).tolist()
         for k in range(K - 1):
             idx = np.flatnonzero(alive)
             if not idx.size:
                 break
-            dt = ees.t[k + 1] - ees.t[k]
-            if k >= 2 and robot.nq == robot.nv and np.allclose(np.diff(ees.t[k - 2:k + 2]), dt, rtol=1e-9):
-                # quadratic extrapolation of the last three samples (uniform times): an O(dt^3) predictor
-                qp = 3.0 * q[idx, k] - 3.0 * q[idx, k - 1] + q[idx, k - 2]
-            else:
-                Jf = self._jacobians(robot, q[idx, k], rows) * free[idx][:, None, :]
-                # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
-                qd = np.linalg.pinv(Jf) @ v[idx, k][..., None]
-                qp = self._integrate(robot, q[idx, k], dt * qd[..., 0])
-            tk = [pin.SE3(ees.R[owner[i], k + 1], ees.p[owner[i], k + 1]) for i in idx]
-            qn, conv = self.solve_many(robot, qp, tk, rows, free[idx], max_iterations=20)
-            jump = np.max(np.abs(self._difference(robot, qp, qn)), axis=1)
-            lost = ~conv | (jump > self.jump_tolerance)
+            tk = Targets(ees.R[owner[idx], k + 1], ees.p[owner[idx], k + 1])
+            qn, jump, lost = self._track_step(robot, q, idx, k, steps, free[idx], v[idx, k], tk, rows)
             for row in np.flatnonzero(lost):
                 b = idx[row]
                 alive[b] = False
@@ -409,6 +563,47 @@ class NumericalIK:
                                            "convergence")
             q[idx[~lost], k + 1] = qn[~lost]
         return q, reasons
+
+    def _track_step(self, robot: Robot, q: NDArray[np.float64], idx: NDArray[np.int64], k: int, steps: list[float],
+                    free: NDArray[np.bool_], v: NDArray[np.float64], targets: Targets, rows: list[int]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Branches ``idx`` of the (B, K, nq) paths ``q`` from sample k to k + 1: predictor, corrector, jump test.
+
+        Returns:
+            ``(q_next, jump, lost)``: (A, nq) corrected configurations, (A,) corrections from the
+            predictor [rad] and (A,) True where the branch is lost.
+        """
+        if robot.nq == robot.nv and _uniform(steps, k, 3):
+            # quadratic extrapolation of the last three samples (uniform times): an O(dt^3) predictor
+            qp = 3.0 * q[idx, k] - 3.0 * q[idx, k - 1] + q[idx, k - 2]
+        else:
+            Jf = self._jacobians(robot, q[idx, k], rows) * free[:, None, :]
+            # the predictor's minimum-norm rates on the free joints (pinv: safe at a singular sample)
+            qd = np.linalg.pinv(Jf) @ v[..., None]
+            qp = self._integrate(robot, q[idx, k], steps[k] * qd[..., 0])
+        past = q[idx, k - 3:k + 1] if _uniform(steps, k, 4) else q[idx, :0]
+        qn, conv = self._correct(robot, past, qp, targets, rows, free)
+        jump = max_abs_last(self._difference(robot, qp, qn))
+        return qn, jump, ~conv | (jump > self.jump_tolerance)
+
+    def _correct(self, robot: Robot, past: NDArray[np.float64], qp: NDArray[np.float64], targets: Targets,
+                 rows: list[int], free: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Newton corrector of a tracking step from the predictor ``qp`` (M, nq), in lockstep.
+
+        With four past samples ``past`` (M, 4, nq; uniform times, 1-DoF joints) the corrector starts
+        from their cubic extrapolation, an O(dt^4) guess that usually converges in one step; a problem
+        that does not converge from there starts again from ``qp``. The jump test still measures the
+        solution's distance from ``qp``.
+        """
+        if past.shape[1] < 4 or robot.nq != robot.nv:
+            return self.solve_many(robot, qp, targets, rows, free, max_iterations=20)
+        guess = 4.0 * past[:, 3] - 6.0 * past[:, 2] + 4.0 * past[:, 1] - past[:, 0]
+        qn, conv = self.solve_many(robot, guess, targets, rows, free, max_iterations=20)
+        again = np.flatnonzero(~conv)
+        if again.size:
+            qn[again], conv[again] = self.solve_many(robot, qp[again], targets.take(again), rows, free[again],
+                                                     max_iterations=20)
+        return qn, conv
 
     # ------------------------------------------------------------------ the solver interface
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:

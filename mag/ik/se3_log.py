@@ -1,0 +1,74 @@
+"""Stacked SE(3) pose errors: ``log6(M^-1 T)``, world-aligned, for many poses at once.
+
+The lockstep IK needs, per problem and iteration, the error between the frame pose ``M = (R, p)``
+and its target ``T = (R_t, p_t)``. Written per problem with ``pin.log6`` this costs five Python-level
+calls; here it runs stacked in numpy, in the world-aligned form
+
+    w = log3(R_t R^T),   d = p_t - p,   v = alpha d - w x d / 2 + beta (w . d) w,
+    alpha = theta sin(theta) / (2 (1 - cos(theta))),   beta = (1 - alpha) / theta^2,
+
+which is ``blkdiag(R, R) log6(M^-1 T)`` (``R log3(R^T R_t) = log3(R_t R^T)``; ``alpha``, ``beta``
+depend on the angle alone). The angle is ``atan2(|a|, (tr - 1) / 2)`` with ``a`` the axial vector of
+the antisymmetric part, accurate at small angles; rotations within 0.014 rad of pi take
+Pinocchio's ``log3``. Agrees with ``pin.log6`` to rounding (tests/test_fast_ik.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+NEAR_PI = -1.0 + 1e-4
+"""Rotations whose ``cos(theta)`` is below this (theta > pi - 0.014 rad) use Pinocchio's ``log3``."""
+
+SMALL_ANGLE = 1e-4
+"""Below this angle [rad] ``alpha`` and ``beta`` are taken from their Taylor series."""
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross products of (M, 3) stacks (``np.cross`` without its per-call overhead)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(w, theta)``: (M, 3) angle-axis vectors [rad] and (M,) angles in [0, pi] of (M, 3, 3) rotations."""
+    a = np.empty((len(Re), 3))
+    a[:, 0] = Re[:, 2, 1] - Re[:, 1, 2]
+    a[:, 1] = Re[:, 0, 2] - Re[:, 2, 0]
+    a[:, 2] = Re[:, 1, 0] - Re[:, 0, 1]
+    a *= 0.5  # sin(theta) times the unit axis
+    s = np.sqrt(np.einsum("ij,ij->i", a, a))
+    cos = 0.5 * (Re[:, 0, 0] + Re[:, 1, 1] + Re[:, 2, 2] - 1.0)
+    theta = np.arctan2(s, cos)
+    w = a * np.divide(theta, s, out=np.ones_like(s), where=s > 0)[:, None]
+    for i in np.flatnonzero(cos < NEAR_PI).tolist():
+        w[i] = pin.log3(np.ascontiguousarray(Re[i]))
+        theta[i] = np.linalg.norm(w[i])
+    return w, theta
+
+
+def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, 6) errors ``blkdiag(R, R) log6(M^-1 T)`` (linear [m], then angular [rad], world-aligned).
+
+    Args:
+        H: (M, 4, 4) frame poses ``M`` (homogeneous, world frame).
+        Rt: (M, 3, 3) target rotations.
+        pt: (M, 3) target positions [m].
+    """
+    w, theta = log3_many(Rt @ np.swapaxes(H[:, :3, :3], 1, 2))
+    t2 = theta * theta
+    half = np.sin(0.5 * theta)
+    small = theta < SMALL_ANGLE
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha = np.where(small, 1.0 - t2 / 12.0 - t2 * t2 / 720.0, theta * np.sin(theta) / (4.0 * half * half))
+        beta = np.where(small, 1.0 / 12.0 + t2 / 720.0, (1.0 - alpha) / t2)
+    d = pt - H[:, :3, 3]
+    out = np.empty((len(H), 6))
+    out[:, :3] = alpha[:, None] * d - 0.5 * _cross(w, d) + (beta * np.einsum("ij,ij->i", w, d))[:, None] * w
+    out[:, 3:] = w
+    return out
