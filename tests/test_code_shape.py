@@ -13,9 +13,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
 MAG = ROOT / "mag"
 
-ALLOWED = {("mag/ik/numerical.py", "posture_optimal_many")}
-"""Temporary: functions still over the limit while they are being rewritten. Empty it as they are split;
-the second test fails as soon as an entry is no longer needed."""
+ALLOWED: set[tuple[str, str]] = set()
+"""Functions allowed over the limit while they are being rewritten (none now); the second test fails as
+soon as an entry is no longer needed, so the list cannot go stale."""
 
 
 def long_functions() -> dict[tuple[str, str], int]:
