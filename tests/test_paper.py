@@ -19,7 +19,8 @@ def _key(row):
 
 
 def test_rectangle_matches_independent_reference(paper_results, tmp_path):
-    """C, D, R, MAG and feasibility of the rectangle agree to 1e-6 with an independent implementation."""
+    """C, D, R, MAG and feasibility of the rectangle agree to 1e-12 with an independent implementation
+    (the contract asks 1e-6; the largest difference is 3.2e-13)."""
     out = tmp_path / "rectangle.csv"
     paper_results["rectangle"].to_csv(out)
     ref = {_key(r): r for r in _read(DATA / "rectangle_paper_reference.csv")}
@@ -31,7 +32,7 @@ def test_rectangle_matches_independent_reference(paper_results, tmp_path):
         assert int(m["id"]) == int(r["id"]), key
         if r["feasible"] == "true":
             for col in ("C", "D", "R", "MAG"):
-                assert float(m[col]) == pytest.approx(float(r[col]), abs=1e-6), (key, col)
+                assert float(m[col]) == pytest.approx(float(r[col]), abs=1e-12), (key, col)
 
 
 @pytest.mark.parametrize("name", PAPER_OBJECTS)
