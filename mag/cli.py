@@ -147,7 +147,9 @@ def format_ranking(ev: Evaluation, top: int = 10) -> str:
         lines += [line(i) for i in hidden_com]
     n_bad = int((~ev.feasible).sum())
     n_sat = int((ev.saturated & ev.feasible).sum())
-    lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible "
+    n_rejected = int((ev.saturated & ~ev.feasible & np.char.startswith(ev.reasons.astype(str), "saturated")).sum())
+    rejected = f", {n_rejected} of them saturated" if n_rejected else ""
+    lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected} "
                  "(reasons in --out)")
     return "\n".join(lines)
 
@@ -264,8 +266,8 @@ EV_OUT = typer.Option(
     "Parquet, '-' CSV to stdout. With several objects, one file per object: STEM_OBJECT.csv.")
 EV_TRACE = typer.Option(
     None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
-    help="Write per-sample CSV: t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, "
-    "D, P [W] per candidate and branch.")
+    help="Write per-sample CSV, one row per (candidate, branch, sample): id, branch, feasible, the grasp, "
+    "k, t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, D, P [W].")
 EV_PLOT = typer.Option(
     None, "--plot", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write the object grasping map (PNG, SVG or PDF; outline, box faces, unrolled cylinder or 3D "

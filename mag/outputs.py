@@ -38,6 +38,20 @@ def derived(path: Path | None, name: str, several: bool) -> Path | None:
     return path.with_name(f"{path.stem}_{safe}{path.suffix}")
 
 
+PARQUET_SUFFIXES = (".parquet", ".pq")
+"""Output suffixes written as Parquet (they need the ``mag[pandas]`` extra)."""
+
+
+def _require_parquet(path: Path, option: str) -> None:
+    """Raise :class:`UsageError` before any work when a Parquet output cannot be written (extra missing)."""
+    try:
+        import pandas  # noqa: F401
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise UsageError(f"{str(path)!r}: Parquet output needs pandas and pyarrow; expected "
+                         "`pip install 'mag[pandas]'` or a .csv or .json path", field=option) from None
+
+
 def check_outputs(outputs: Mapping[str, Iterable[Path | None]], inputs: Iterable[str | Path | None]) -> bool:
     """Raise :class:`UsageError` unless every output can be written safely; True when one is ``-``.
 
@@ -65,6 +79,8 @@ def check_outputs(outputs: Mapping[str, Iterable[Path | None]], inputs: Iterable
                                      "output only", field=option)
                 stdout_by = option
                 continue
+            if Path(p).suffix.lower() in PARQUET_SUFFIXES:
+                _require_parquet(p, option)
             target = regular_target(p)
             real, ident = _identity(target)
             for key in (real, ident):

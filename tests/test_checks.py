@@ -165,6 +165,9 @@ def test_reject_saturated_makes_the_pair_infeasible(tmp_path):
         assert r["feasible"] == "false" and r["saturated"] == "true"
         assert r["reason"].startswith("saturated: joint joint3 peak |tau|")
     assert all(r["feasible"] == "true" for r in ahead)
+    n_bad = sum(r["feasible"] == "false" for r in rows)
+    n_rejected = sum(r["reason"].startswith("saturated") for r in rows)
+    assert f"{n_bad} infeasible, {n_rejected} of them saturated (reasons in --out)" in result.output
 
 
 @pytest.mark.parametrize("flag", [False, True])

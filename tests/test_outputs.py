@@ -263,3 +263,18 @@ def test_forked_workers_get_default_signal_handlers(monkeypatch):
         for s, h in saved.items():
             signal.signal(s, h)
     assert parts == [(True,) * len(series.WORKER_SIGNALS)] * 2
+
+
+def test_parquet_without_its_extra_is_refused_before_any_work(tmp_path, monkeypatch):
+    """--out r.parquet without pandas/pyarrow: a usage error (exit 2) naming the extra, before the ranking
+    is computed (nothing printed, nothing written)."""
+    import sys
+
+    from conftest import error_line, run_cli
+
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # as if the extra were not installed
+    out = tmp_path / "r.parquet"
+    result = run_cli("evaluate", "--object", "rectangle", "--out", str(out), "--quiet")
+    assert result.exit_code == 2
+    assert "mag[pandas]" in error_line(result) and "rank" not in result.output
+    assert not out.exists() and not list(tmp_path.iterdir())
