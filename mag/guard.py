@@ -18,7 +18,7 @@ from typing import Any
 
 import typer
 
-from mag._atomic import Interrupted, install_signal_cleanup, os_error, transaction
+from mag._atomic import Interrupted, install_signal_cleanup, os_error, regular_target, transaction
 from mag.budget import DEFAULT_FRACTION, memory_limit
 from mag.exceptions import MagError, UsageError
 from mag.outputs import check_output_dir, check_outputs, derived
@@ -57,6 +57,15 @@ def scene_inputs(scene: Any) -> list[Path | None]:
     return files
 
 
+def _not_special(path: Path, option: str) -> None:
+    """Name the given path, not the per-object names derived from it, when it is a device, FIFO,
+    socket or directory (``--out /dev/full`` with several objects)."""
+    p = Path(path)
+    special = str(os.path.abspath(p)).startswith(("/dev/", "/proc/")) or (p.exists() and not p.is_file())
+    if special:
+        regular_target(p)  # raises the one-line usage error naming ``path``
+
+
 def check_run_outputs(options: dict[str, Path | None], names: list[str], several: bool,
                       inputs: Iterable[str | Path | None]) -> bool:
     """Check the outputs of a run (one file per object name when ``several``); True when one is ``-``."""
@@ -64,6 +73,8 @@ def check_run_outputs(options: dict[str, Path | None], names: list[str], several
     for option, path in options.items():
         if path is not None and several and str(path) == "-":
             raise UsageError("- with several objects would mix their files; expected a file path", field=option)
+        if path is not None and several:
+            _not_special(path, option)
         outputs[option] = [derived(path, n, several) for n in names] if several and names else [path]
     return check_outputs(outputs, inputs)
 

@@ -278,3 +278,17 @@ def test_parquet_without_its_extra_is_refused_before_any_work(tmp_path, monkeypa
     assert result.exit_code == 2
     assert "mag[pandas]" in error_line(result) and "rank" not in result.output
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_special_out_with_several_objects_names_the_given_path(tmp_path):
+    """With the three paper objects, --out on a device or a directory is refused naming that path, not the
+    per-object names derived from it (/dev/full_l_shape), and nothing is written next to it."""
+    from conftest import error_line, run_cli
+
+    result = run_cli("evaluate", "--out", "/dev/full", "--quiet")
+    assert result.exit_code == 2
+    assert error_line(result).startswith("error: /dev/full: is a device")
+    result = run_cli("evaluate", "--out", str(tmp_path), "--quiet")
+    assert result.exit_code == 2
+    assert error_line(result).startswith(f"error: {tmp_path}: is a directory")
+    assert not list(tmp_path.parent.glob(f"{tmp_path.name}_*"))
