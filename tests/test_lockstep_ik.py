@@ -144,3 +144,24 @@ def test_xarm7_branches_are_distinct_posture_minima(box, spatial_task):
             assert ok[0] and cost(moved[0]) > cost(q)
     gaps = [np.abs(a - b).max() for i, a in enumerate(branches) for b in branches[i + 1:]]
     assert min(gaps) > ik.branch_tolerance
+
+
+@pytest.mark.parametrize("base", [[0.0, 0.0, 0.4], [0.2, 0.1, 0.4, 0.0, 0.0, 1.0]])
+def test_planar_tasks_are_not_refused_by_the_spatial_reach_test(base):
+    """A planar 3R raised 0.4 m above the task plane (planar tasks leave the height free) reaches targets
+    made by its own forward kinematics: numerical IK finds both elbow branches of every one (the 6D
+    reach bound, which sees the 0.4 m, must not refuse them)."""
+    from mag.pose import Pose
+    from mag.robot import RobotOptions
+
+    robot = load_robot_by_name_or_path("planar_3r", RobotOptions(base=Pose.of(base)))
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    rng = np.random.default_rng(3)
+    targets = []
+    for _ in range(10):
+        pin.framesForwardKinematics(model, data, rng.uniform(-0.3, 0.3, 3))
+        M = data.oMf[fid]
+        yaw = np.arctan2(M.rotation[1, 0], M.rotation[0, 0])
+        targets.append(pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, yaw), M.translation * [1.0, 1.0, 0.0]))
+    branches = NumericalIK().start_branches_many(robot, targets, TaskSpace.PLANAR)
+    assert [len(b) for b in branches] == [2] * len(targets)

@@ -454,13 +454,16 @@ class NumericalIK:
                             ) -> list[list[NDArray[np.float64]]]:
         """Distinct IK solutions at each of C poses, deduplicated (:attr:`branch_tolerance`), in a stable order.
 
-        Poses provably out of reach (:func:`mag.ik.reach.out_of_reach`) get no starts: none could converge.
+        In a spatial task, poses provably out of reach (:func:`mag.ik.reach.out_of_reach`) get no starts:
+        none could converge. The test bounds the whole 6D pose, so a planar task (rows x, y, rz: height
+        and tilt free) is not tested.
         """
         rows = list(space.rows)
         seeds = self._seeds(robot)
         poses = Targets.of(targets)
         S, C = len(seeds), len(poses.p)
-        reach = np.flatnonzero(~out_of_reach(robot, poses.R, poses.p))
+        far = out_of_reach(robot, poses.R, poses.p) if len(rows) == 6 else np.zeros(C, dtype=bool)
+        reach = np.flatnonzero(~far)
         q0 = np.tile(seeds, (len(reach), 1))
         owner_targets = poses.take(np.repeat(reach, S))
         q, ok = self.solve_many(robot, q0, owner_targets, rows, exact=True)
