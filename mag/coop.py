@@ -170,12 +170,6 @@ class CoopEvaluation(RankedResult):
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _min_norm_torques(series: tuple[PairSeries, ...], tuples: NDArray[np.int64], r_world: NDArray[np.float64],
-                      wrench: NDArray[np.float64], space: TaskSpace) -> list[NDArray[np.float64]]:
-    """Per arm (Tc, K, nv) torques under min-norm sharing (:func:`mag.load_sharing.min_norm_torques`)."""
-    return min_norm_torques(series, tuples, r_world, wrench, space)
-
-
 def _tuple_torques(ev: CoopEvaluation, chosen: NDArray[np.int64]) -> list[NDArray[np.float64]]:
     """Per arm (len(chosen), K, nv) torques of chosen tuples."""
     if ev.load_sharing is LoadSharing.EQUAL:

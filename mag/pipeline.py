@@ -161,8 +161,8 @@ def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, k
     (``keep``: hold the joint arrays, see :func:`keeps_joint_series`)."""
     arm, task, n = scene.arms[a], scene.task, len(scene.arms)
     min_norm = opts.sharing is LoadSharing.MIN_NORM
-    cands = tuple(c if np.array_equal(arm.R_g, np.eye(3)) else dataclasses.replace(c, R_g=c.R_g @ arm.R_g)
-                  for c in scene.candidates)
+    cands = scene.candidates if np.array_equal(arm.R_g, np.eye(3)) else tuple(
+        dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
     job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
                     scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
                     keep_joint_series=keep)

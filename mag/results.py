@@ -28,6 +28,9 @@ RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "
                   "is_com")
 """Columns of the results CSV, of :meth:`Evaluation.row`, :meth:`Evaluation.to_dataframe` and the JSON rows."""
 
+TRACE_BLOCK = 256
+"""Rows whose joint arrays :meth:`Evaluation.trace_to_csv` fetches at once."""
+
 OUTPUT_FORMATS = {".json": "json", ".parquet": "parquet", ".pq": "parquet"}
 """Output suffixes other than CSV (every other suffix writes CSV)."""
 
@@ -168,7 +171,11 @@ class Evaluation(RankedResult):
     def joint_rows(self, rows: list[int] | NDArray[np.int64]) -> JointRows:
         """q (n, K, nq), qd, qdd, tau (n, K, nv) of rows ``rows``; when streamed, each work unit involved
         is recomputed once (docs/method.md#bounded-memory)."""
-        idx = np.arange(len(self))[np.asarray(rows, dtype=np.int64)]  # negative indices as numpy reads them
+        idx = np.asarray(rows, dtype=np.int64).reshape(-1)
+        n = len(self)
+        if idx.size and (idx.min() < -n or idx.max() >= n):
+            raise IndexError(f"rows {idx.tolist()} out of range for {n} rows")
+        idx = np.where(idx < 0, idx + n, idx)  # negative indices as numpy reads them
         if not self.streamed:
             return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
         if self.series is None or self.pair_index is None:
@@ -399,11 +406,13 @@ class Evaluation(RankedResult):
             w = csv.writer(fh, lineterminator="\n")
             w.writerow(header)
             for i in range(len(self)):
+                if i % TRACE_BLOCK == 0:  # joint arrays a block of rows at a time (streamed: each unit once)
+                    rows = self.joint_rows(np.arange(i, min(len(self), i + TRACE_BLOCK)))
+                r = i % TRACE_BLOCK
                 feas = "true" if self.feasible[i] else "false"
                 grasp = [fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
-                rows = self.joint_series(i)
                 for k, tk in enumerate(self.t):
-                    vals = np.concatenate([rows.q[0, k], rows.qd[0, k], rows.qdd[0, k], rows.tau[0, k],
+                    vals = np.concatenate([rows.q[r, k], rows.qd[r, k], rows.qdd[r, k], rows.tau[r, k],
                                            [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
                     w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
                                + [fmt(v) for v in vals])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import multiprocessing
 import signal
 import threading
@@ -129,10 +130,12 @@ class PairSeries:
                 self._units.pop(next(iter(self._units)))
             return unit
 
-    @property
+    @functools.cached_property
     def feasible(self) -> NDArray[np.bool_]:
-        """(N,) pairs with no reason against them."""
-        return np.array([w is None for w in self.why], dtype=bool)
+        """(N,) pairs with no reason against them (derived from ``why`` once; read-only)."""
+        out = np.array([w is None for w in self.why], dtype=bool)
+        out.setflags(write=False)
+        return out
 
     @property
     def reasons(self) -> NDArray[np.str_]:

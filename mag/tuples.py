@@ -120,15 +120,20 @@ def tuple_feasibility(series: Sequence[PairSeries], tuples: NDArray[np.int64]
 def stacked_cn(G: NDArray[np.float64], cand: NDArray[np.int64]) -> NDArray[np.float64]:
     """CN = sigma_min / sigma_max of ``[G_hat_1 ... G_hat_n]`` per tuple.
 
+    CN depends on the candidates only, not on the branches: each distinct candidate tuple is
+    decomposed once (a single arm's pairs share their candidate's; two arms with two branches each
+    share four tuples per candidate pair).
+
     Args: G: (C, m, m) normalised grasp matrices of the candidates (object frame); cand: (T, n).
     """
-    out = np.empty(len(cand))
+    distinct, back = np.unique(cand, axis=0, return_inverse=True)
+    out = np.empty(len(distinct))
     step = 1 << 15
-    for s in range(0, len(cand), step):
-        block = cand[s:s + step]
+    for s in range(0, len(distinct), step):
+        block = distinct[s:s + step]
         stacked = np.concatenate([G[block[:, a]] for a in range(block.shape[1])], axis=2)
         out[s:s + step] = inverse_condition_number(stacked)
-    return out
+    return out[back.reshape(-1)]
 
 
 @dataclass(frozen=True)

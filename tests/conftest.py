@@ -63,3 +63,19 @@ def objects() -> dict[str, mag.GraspObject]:
 @pytest.fixture(scope="session")
 def paper_results(arm, paper_task, objects) -> dict[str, mag.Evaluation]:
     return {name: mag.evaluate(arm, obj, paper_task) for name, obj in objects.items()}
+
+
+@pytest.fixture()
+def task11(tmp_path) -> str:
+    """A copy of tasks/paper_line.yaml with 11 samples (same path, faster), as a file path."""
+    f = tmp_path / "fast.yaml"
+    f.write_text((ROOT / "tasks" / "paper_line.yaml").read_text().replace("samples: 101", "samples: 11"))
+    return str(f)
+
+
+@pytest.fixture()
+def few(tmp_path) -> str:
+    """A candidates CSV of three grasp points on the rectangle."""
+    f = tmp_path / "few.csv"
+    f.write_text("rx,ry\n0.0,0.0\n0.3,0.1\n-0.3,-0.1\n")
+    return str(f)

@@ -12,9 +12,10 @@ from typer.testing import CliRunner
 
 import mag
 from mag.cli import app
-from mag.coop import _min_norm_torques, evaluate_scene, object_wrench
+from mag.coop import evaluate_scene, object_wrench
 from mag.exceptions import MagError
 from mag.indices import grasp_matrix
+from mag.load_sharing import min_norm_torques
 from mag.scene import load_scene
 from mag.task import TaskSpace
 
@@ -44,7 +45,7 @@ def test_one_arm_min_norm_equals_fused_payload():
     fused = evaluate_scene(scene, load_sharing="equal")
     spread = evaluate_scene(scene, load_sharing="min-norm")
     chosen = np.flatnonzero(fused.feasible)[::17]
-    tau = _min_norm_torques(spread.series, spread.pair_index[chosen], spread.r_world, spread.wrench,
+    tau = min_norm_torques(spread.series, spread.pair_index[chosen], spread.r_world, spread.wrench,
                             TaskSpace.PLANAR)[0]
     np.testing.assert_allclose(tau, fused.series[0].tau[fused.pair_index[chosen, 0]], atol=1e-9)
     np.testing.assert_allclose(spread.MAG, fused.MAG, atol=1e-9, equal_nan=True)
@@ -86,7 +87,7 @@ def test_min_norm_wrenches_balance_the_object_without_internal_force():
     null = np.eye(9) - np.linalg.pinv(G) @ G
     np.testing.assert_allclose(null @ f, 0.0, atol=1e-9)
     # the implementation's torques are RNEA + J^T f_i with exactly these f_i
-    taus = _min_norm_torques(ev.series, ev.pair_index[[i]], ev.r_world, ev.wrench, TaskSpace.PLANAR)
+    taus = min_norm_torques(ev.series, ev.pair_index[[i]], ev.r_world, ev.wrench, TaskSpace.PLANAR)
     for a, s in enumerate(ev.series):
         p = ev.pair_index[i, a]
         expected = s.tau[p] + np.einsum("kji,kj->ki", s.J[p], f[:, 3 * a:3 * a + 3, 0])

@@ -25,52 +25,36 @@ BAR = str(ROOT / "objects" / "bar.yaml")
 TASK = ROOT / "tasks" / "paper_line.yaml"
 
 
-@pytest.fixture()
-def fast_task(tmp_path):
-    """The paper task with 11 samples (same path, faster)."""
-    f = tmp_path / "fast.yaml"
-    f.write_text(TASK.read_text().replace("samples: 101", "samples: 11"))
-    return str(f)
-
-
-@pytest.fixture()
-def few(tmp_path):
-    """Three candidates on the rectangle."""
-    f = tmp_path / "few.csv"
-    f.write_text("rx,ry\n0.0,0.0\n0.3,0.1\n-0.3,-0.1\n")
-    return str(f)
-
-
 def _listing(d):
     return sorted(p.name for p in d.iterdir())
 
 
-def test_out_symlink_writes_the_file_it_names(tmp_path, fast_task, few):
+def test_out_symlink_writes_the_file_it_names(tmp_path, task11, few):
     target = tmp_path / "real.csv"
     target.write_text("old\n")
     link = tmp_path / "link.csv"
     link.symlink_to(target)
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(link))
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", str(link))
     assert r.code == 0, r.err
     assert link.is_symlink() and os.readlink(link) == str(target)
     assert target.read_text().startswith("id,rx,ry,rz,branch")
 
 
-def test_out_fifo_is_a_usage_error_before_any_work(tmp_path, fast_task, few):
+def test_out_fifo_is_a_usage_error_before_any_work(tmp_path, task11, few):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(fifo))
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", str(fifo))
     assert r.code == 2
     assert r.error_line() == f"error: {fifo}: is a FIFO; expected a regular file path (or - for standard output)"
     assert stat.S_ISFIFO(os.stat(fifo).st_mode) and r.out == ""  # untouched, nothing computed or printed
 
 
 @pytest.mark.parametrize("device", ["/dev/full", "/dev/null", "/dev/stdout"])
-def test_out_device_is_refused(device, fast_task, few):
+def test_out_device_is_refused(device, task11, few):
     if not os.path.exists(device):
         pytest.skip(f"{device} absent")
     before = os.stat(device, follow_symlinks=True).st_mode
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", device)
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", device)
     assert r.code == 2 and "expected a regular file path" in r.error_line()
     assert os.stat(device).st_mode == before
 
@@ -80,29 +64,29 @@ def test_out_device_is_refused(device, fast_task, few):
     (lambda d: str(d / "missing" / "x.csv"), "does not exist"),
     (lambda d: (d / "file").write_text("x") and str(d / "file" / "x.csv"), "is not a directory"),
 ])
-def test_out_bad_places(tmp_path, fast_task, few, make, needle):
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", make(tmp_path))
+def test_out_bad_places(tmp_path, task11, few, make, needle):
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", make(tmp_path))
     assert r.code == 2 and needle in r.error_line()
 
 
-def test_out_equal_to_an_input_or_another_output(tmp_path, fast_task, few):
+def test_out_equal_to_an_input_or_another_output(tmp_path, task11, few):
     obj = tmp_path / "o.yaml"
     shutil.copy(RECT, obj)
     before = obj.read_bytes()
-    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out", str(obj))
+    r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out", str(obj))
     assert r.code == 2 and "is the input file" in r.error_line() and obj.read_bytes() == before
-    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out",
+    r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out",
                  str(tmp_path / "a.csv"), "--trace", str(tmp_path / "." / "a.csv"))
     assert r.code == 2 and "also written by --out" in r.error_line()
-    r = run_main("evaluate", "--object", str(obj), "--task", fast_task, "--candidates", few, "--out", few)
+    r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out", few)
     assert r.code == 2 and "is the input file" in r.error_line()
 
 
 @pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
-def test_outputs_get_the_umask_permissions(tmp_path, fast_task, few, mask):
+def test_outputs_get_the_umask_permissions(tmp_path, task11, few, mask):
     old = os.umask(mask)
     try:
-        r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out",
+        r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out",
                      str(tmp_path / "r.csv"), "--trace", str(tmp_path / "t.csv"))
     finally:
         os.umask(old)
@@ -111,26 +95,26 @@ def test_outputs_get_the_umask_permissions(tmp_path, fast_task, few, mask):
         assert stat.S_IMODE(os.stat(tmp_path / name).st_mode) == 0o666 & ~mask
 
 
-def test_all_outputs_or_none(tmp_path, fast_task, few):
+def test_all_outputs_or_none(tmp_path, task11, few):
     """The second object cannot be carried (every pair saturates): no CSV of the first one either."""
     heavy = tmp_path / "heavy.yaml"
     heavy.write_text(open(RECT).read().replace("mass: 22.27", "mass: 9000.0").replace("name: rectangle", "name: heavy"))
     out = tmp_path / "out"
     out.mkdir()
     (out / "r_rectangle.csv").write_text("previous\n")
-    r = run_main("evaluate", "--object", RECT, "--object", str(heavy), "--task", fast_task, "--candidates", few,
+    r = run_main("evaluate", "--object", RECT, "--object", str(heavy), "--task", task11, "--candidates", few,
                  "--reject-saturated", "--out", str(out / "r.csv"), "--trace", str(out / "t.csv"))
     assert r.code == 1 and "no (candidate, branch) pair is feasible" in r.error_line()
     assert _listing(out) == ["r_rectangle.csv"] and (out / "r_rectangle.csv").read_text() == "previous\n"
 
 
-def test_dash_is_standard_output(tmp_path, fast_task, few):
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", "-")
+def test_dash_is_standard_output(tmp_path, task11, few):
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", "-")
     assert r.code == 0, r.err
     rows = list(csv.DictReader(io.StringIO(r.out)))
     assert len(rows) == 6 and rows[0]["id"] == "1"  # 3 candidates x 2 branches; the ranking went to stderr
     assert "rank" in r.err
-    r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", "-",
+    r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", "-",
                  "--trace", "-")
     assert r.code == 2 and "standard output is already written by --out" in r.error_line()
 
@@ -148,14 +132,14 @@ def _cli(*args, **kw):
                           cwd=kw.pop("cwd", None), **kw)
 
 
-def test_read_only_directory_as_an_unprivileged_user(tmp_path, fast_task, few):
+def test_read_only_directory_as_an_unprivileged_user(tmp_path, task11, few):
     """As `nobody` (via setpriv) a read-only directory is a one-line usage error; as root, EACCES cannot happen."""
     setpriv = shutil.which("setpriv")
     if os.geteuid() != 0 or setpriv is None:
         ro = tmp_path / "ro"
         ro.mkdir()
         ro.chmod(0o555)
-        r = run_main("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out",
+        r = run_main("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out",
                      str(ro / "x.csv"))
         ro.chmod(0o755)
         if os.geteuid() == 0:
@@ -166,7 +150,7 @@ def test_read_only_directory_as_an_unprivileged_user(tmp_path, fast_task, few):
 
     base = Path(tempfile.mkdtemp(prefix="mag-ro-"))  # pytest's tmp_path is under a 0700 directory
     os.chmod(base, 0o755)
-    for f in (fast_task, few):
+    for f in (task11, few):
         shutil.copy(f, base)
     ro = base / "ro"
     ro.mkdir()
@@ -188,7 +172,7 @@ def test_read_only_directory_as_an_unprivileged_user(tmp_path, fast_task, few):
     shutil.rmtree(base)
 
 
-def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, fast_task, few):
+def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, task11, few):
     """A real write failure (RLIMIT_FSIZE: EFBIG after 2 kB) while writing the trace."""
     out = tmp_path / "o"
     out.mkdir()
@@ -197,7 +181,7 @@ def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, fast_task, 
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))
 
-    r = _cli("evaluate", "--object", RECT, "--task", fast_task, "--candidates", few, "--out", str(out / "r.csv"),
+    r = _cli("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", str(out / "r.csv"),
              "--trace", str(out / "t.csv"), preexec_fn=limit)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 1 and len(lines) == 1 and "file too large" in lines[0], r.stderr

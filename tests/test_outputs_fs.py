@@ -32,22 +32,6 @@ PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 NOBODY = ["--reuid=65534", "--regid=65534", "--clear-groups"]
 
 
-@pytest.fixture()
-def fast_task(tmp_path):
-    """The paper task with 11 samples (same path, faster)."""
-    f = tmp_path / "fast.yaml"
-    f.write_text(TASK.read_text().replace("samples: 101", "samples: 11"))
-    return str(f)
-
-
-@pytest.fixture()
-def few(tmp_path):
-    """Three candidates on the rectangle."""
-    f = tmp_path / "few.csv"
-    f.write_text("rx,ry\n0.0,0.0\n0.3,0.1\n-0.3,-0.1\n")
-    return str(f)
-
-
 def _mag(*args: str) -> list[str]:
     return [sys.executable, "-m", "mag.cli", *args]
 
@@ -109,10 +93,10 @@ def tmpfs() -> Iterator[Mounted]:
 OLD = {"r.csv": "old results\n", "t.csv": "old trace\n"}
 
 
-def test_enospc_on_the_second_output_replaces_neither(tmpfs, tmp_path, fast_task, few):
+def test_enospc_on_the_second_output_replaces_neither(tmpfs, tmp_path, task11, few):
     """A 4-page tmpfs holding the old results and trace: the new results fit, the new trace does not."""
     m = str(tmp_path / "m")
-    run = _mag("evaluate", "--quiet", "--object", RECT, "--task", fast_task, "--candidates", few,
+    run = _mag("evaluate", "--quiet", "--object", RECT, "--task", task11, "--candidates", few,
                "--out", f"{m}/r.csv", "--trace", f"{m}/t.csv")
     roomy = tmpfs([{"dir": m, "size": "1m", "files": OLD}], run)  # control: the same run with room
     assert roomy["rc"] == 0, roomy["stderr"]
@@ -147,12 +131,12 @@ except MagError as exc:
     assert res["files"][m] == {"r.csv": "old\n"}
 
 
-def test_read_only_file_system(tmpfs, tmp_path, fast_task, few):
+def test_read_only_file_system(tmpfs, tmp_path, task11, few):
     """--out on a writable tmpfs, --trace on a read-only one: a usage error before any work, both untouched."""
     a, b = str(tmp_path / "a"), str(tmp_path / "b")
     res = tmpfs([{"dir": a, "size": "1m", "files": {"r.csv": OLD["r.csv"]}},
                  {"dir": b, "size": "1m", "files": {"t.csv": OLD["t.csv"]}, "ro": True}],
-                _mag("evaluate", "--quiet", "--object", RECT, "--task", fast_task, "--candidates", few,
+                _mag("evaluate", "--quiet", "--object", RECT, "--task", task11, "--candidates", few,
                      "--out", f"{a}/r.csv", "--trace", f"{b}/t.csv"))
     assert res["rc"] == 2 and "Traceback" not in res["stderr"]
     assert _lines(res["stderr"]) == [f"error: {b}/t.csv: directory {b!r}: read-only file system; expected a "
@@ -178,7 +162,7 @@ except MagError as exc:
 
 
 @pytest.mark.parametrize("case", ["EISDIR", "ENOTDIR"])
-def test_second_output_a_directory_or_under_a_file(tmp_path, fast_task, few, case):
+def test_second_output_a_directory_or_under_a_file(tmp_path, task11, few, case):
     """Through the real CLI: --trace an existing directory (EISDIR) or under a regular file (ENOTDIR)."""
     out = tmp_path / "o"
     out.mkdir()
@@ -191,7 +175,7 @@ def test_second_output_a_directory_or_under_a_file(tmp_path, fast_task, few, cas
         (out / "f").write_text("file\n")
         trace = out / "f" / "t.csv"
         expected = f"error: --trace: {str(out / 'f')!r} is not a directory; expected a path inside a directory"
-    r = subprocess.run(_mag("evaluate", "--quiet", "--object", RECT, "--task", fast_task, "--candidates", few,
+    r = subprocess.run(_mag("evaluate", "--quiet", "--object", RECT, "--task", task11, "--candidates", few,
                             "--out", str(out / "r.csv"), "--trace", str(trace)),
                        capture_output=True, text=True, env=ENV, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr
@@ -234,11 +218,11 @@ def test_a_commit_of_several_outputs_keeps_no_backup(tmp_path):
     assert os.stat(a).st_nlink == 1 and os.stat(b).st_nlink == 1
 
 
-def test_api_writers_raise_mag_errors_naming_the_path(tmp_path, fast_task, few):
+def test_api_writers_raise_mag_errors_naming_the_path(tmp_path, task11, few):
     """A directory, a path under a file and a device given to the writers: UsageError, never OSError."""
     import mag
 
-    ev = mag.evaluate(mag.load_robot(ROOT / "robots" / "planar_3r.urdf"), RECT, fast_task,
+    ev = mag.evaluate(mag.load_robot(ROOT / "robots" / "planar_3r.urdf"), RECT, task11,
                       candidates=mag.read_candidates_csv(few))
     (tmp_path / "f").write_text("x")
 
@@ -278,7 +262,7 @@ def as_user() -> Iterator[tuple[list[str], int | None]]:
 
 @pytest.mark.parametrize("case", ["symlink", "fifo", "read-only dir", "symlink into a read-only dir",
                                   "dangling symlink"])
-def test_out_as_a_non_root_user(as_user, fast_task, few, case):
+def test_out_as_a_non_root_user(as_user, task11, few, case):
     """`--out` on a symlink (its file is written), a FIFO and a read-only directory (usage errors, nothing
     touched) as a non-root user, through the real CLI."""
     prefix, uid = as_user
@@ -286,7 +270,7 @@ def test_out_as_a_non_root_user(as_user, fast_task, few, case):
     w, ro = base / "w", base / "ro"
     try:
         os.chmod(base, 0o755)
-        for f in (fast_task, few):
+        for f in (task11, few):
             shutil.copy(f, base)
         w.mkdir()
         ro.mkdir()
@@ -333,19 +317,19 @@ def test_out_as_a_non_root_user(as_user, fast_task, few, case):
         shutil.rmtree(base, ignore_errors=True)
 
 
-def test_standard_output_on_a_full_device(tmp_path, fast_task, few):
+def test_standard_output_on_a_full_device(tmp_path, task11, few):
     """`--out -` with standard output on /dev/full (ENOSPC on every write): one line naming standard output."""
     if not os.path.exists("/dev/full"):
         pytest.skip("/dev/full absent")
     with open("/dev/full", "w") as full:
-        r = subprocess.run(_mag("evaluate", "--quiet", "--object", RECT, "--task", fast_task, "--candidates", few,
+        r = subprocess.run(_mag("evaluate", "--quiet", "--object", RECT, "--task", task11, "--candidates", few,
                                 "--out", "-"), stdout=full, stderr=subprocess.PIPE, text=True, env=ENV, timeout=120)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert _lines(r.stderr)[-1] == "error: standard output: no space left on device; expected free space for the output"
     assert not any(ln.startswith(("error", "Exception")) for ln in _lines(r.stderr)[:-1])  # the ranking, then one error
 
 
-def test_another_users_file_in_a_sticky_directory(as_user, fast_task, few):
+def test_another_users_file_in_a_sticky_directory(as_user, task11, few):
     """In a sticky directory (like /tmp) nobody may not replace root's file (rename gives EPERM): a usage
     error before any work, and nobody's own previous output is left as it was."""
     prefix, uid = as_user
@@ -354,7 +338,7 @@ def test_another_users_file_in_a_sticky_directory(as_user, fast_task, few):
     base = Path(tempfile.mkdtemp(prefix="mag-sticky-"))
     try:
         os.chmod(base, 0o755)
-        for f in (fast_task, few):
+        for f in (task11, few):
             shutil.copy(f, base)
         s = base / "s"
         s.mkdir()

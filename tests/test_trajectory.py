@@ -208,30 +208,23 @@ def test_waypoints_reproduce_a_cubic_path(tmp_path):
     np.testing.assert_allclose(path.omega[:, 2], np.deg2rad(15.0), rtol=2e-3)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("gravity: [0, 0, -9.81]\nwaypoints: [{t: 0, position: [0, 0, 0]}]\n", "waypoints: expected a list of at least 4"),
-    ("gravity: [0, 0, -9.81]\nwaypoints:\n" + "".join(f"  - {{t: {t}, position: [0, 0, 0]}}\n" for t in (0, 1, 1, 2)),
+@pytest.mark.parametrize("name, text, message", [
+    ("t.yaml", "gravity: [0, 0, -9.81]\nwaypoints: [{t: 0, position: [0, 0, 0]}]\n",
+     "waypoints: expected a list of at least 4"),
+    ("t.yaml", "gravity: [0, 0, -9.81]\nwaypoints:\n"
+     + "".join(f"  - {{t: {t}, position: [0, 0, 0]}}\n" for t in (0, 1, 1, 2)),
      r"waypoints.t\[2\]: time 1.0 after 1.0"),
-    ("gravity: [0, 0, -9.81]\ntrajectory: missing.csv\n", "missing.csv: file not found"),
-    ("gravity: [0, 0, -9.81]\ntrajectory: x.csv\nwaypoints: []\n", "expected exactly one of start/end"),
+    ("t.yaml", "gravity: [0, 0, -9.81]\ntrajectory: missing.csv\n", "missing.csv: file not found"),
+    ("t.yaml", "gravity: [0, 0, -9.81]\ntrajectory: x.csv\nwaypoints: []\n", "expected exactly one of start/end"),
+    ("traj.csv", "t,x,y\n0,0,0\n", "header 't,x,y'; expected t,x,y,z,qx,qy,qz,qw"),
+    ("traj.csv", "t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n1,0,0\n", "line 3: 3 values; expected 8"),
+    ("traj.csv", "t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,one\n", "line 2: got"),
+    ("traj.csv", "t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n1,0,0,0,0,0,0,1\n", "2 samples; expected at least 4"),
 ])
-def test_bad_task_yaml(tmp_path, text, message):
-    """Bad waypoints, a missing trajectory file and two path kinds name the file and field."""
-    f = tmp_path / "t.yaml"
-    f.write_text(text)
-    with pytest.raises(InputFileError, match=message):
-        mag.load_task(f)
-
-
-@pytest.mark.parametrize("text, message", [
-    ("t,x,y\n0,0,0\n", "header 't,x,y'; expected t,x,y,z,qx,qy,qz,qw"),
-    ("t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n1,0,0\n", "line 3: 3 values; expected 8"),
-    ("t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,one\n", "line 2: got"),
-    ("t,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,1\n1,0,0,0,0,0,0,1\n", "2 samples; expected at least 4"),
-])
-def test_bad_trajectory_csv(tmp_path, text, message):
-    """A bad header, a short row, a non-number and too few rows are InputFileErrors naming the line."""
-    f = tmp_path / "traj.csv"
+def test_bad_task_files(tmp_path, name, text, message):
+    """Bad waypoints, a missing trajectory file, two path kinds, and a trajectory CSV with a bad header, a
+    short row, a non-number or too few rows are InputFileErrors naming the file, field or line."""
+    f = tmp_path / name
     f.write_text(text)
     with pytest.raises(InputFileError, match=message):
         mag.load_task(f)

@@ -79,7 +79,7 @@ class EAIKChain:
         return _eaik.Robot(self.H.T, self.P.T, self.R_tool, fixed, True)
 
 
-def _joint_axis(joint) -> NDArray[np.float64] | None:  # noqa: ANN001 - Pinocchio JointModel
+def joint_axis(joint) -> NDArray[np.float64] | None:  # noqa: ANN001 - Pinocchio JointModel
     """Unit axis of a revolute joint in its own frame, or None for any other joint kind."""
     kind = joint.shortname()
     for prefix in ("JointModelRUB", "JointModelR"):
@@ -108,7 +108,7 @@ def chain_of(robot: Robot) -> tuple[EAIKChain | None, str]:
     H, P, continuous = [], [], []
     previous = np.zeros(3)
     for j in range(1, m.njoints):
-        axis = _joint_axis(m.joints[j])
+        axis = joint_axis(m.joints[j])
         if axis is None:
             return None, f"joint {m.names[j]} is a {m.joints[j].shortname()[10:]} joint; EAIK needs revolute joints"
         M = base.actInv(data.oMi[j])

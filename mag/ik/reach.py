@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.ik.eaik_ik import _joint_axis
+from mag.ik.eaik_ik import joint_axis
 from mag.robot import Robot
 
 REACH_MARGIN = 1e-6
@@ -34,7 +34,7 @@ def out_of_reach(robot: Robot, R: NDArray[np.float64], p: NDArray[np.float64]) -
         chain.append(j)
         j = model.parents[j]
     chain.reverse()
-    axes = [_joint_axis(model.joints[j]) for j in chain]
+    axes = [joint_axis(model.joints[j]) for j in chain]
     C = len(p)
     if len(chain) < 2 or any(a is None for a in axes):
         return np.zeros(C, dtype=bool)
