@@ -87,3 +87,20 @@ def test_results_print_as_one_line(paper_results):
     assert "\n" not in text and len(text) < 200
     assert f"best id {best.candidate_id} {best.branch} MAG {best.MAG:.4f}" in text
     assert f"pairs={len(ev)}" in text and "rectangle" in text
+
+
+def test_ranking_top_and_row_range_are_checked(paper_results):
+    """ranking(top=) takes a count >= 0 (a UsageError otherwise); joint rows beyond the result are an
+    IndexError, negative ones count from the end as in numpy."""
+    from mag.exceptions import UsageError
+
+    ev = paper_results["rectangle"]
+    assert [g.index for g in ev.ranking(top=2)] == list(ev.ranking_indices()[:2])
+    for bad in (-1, 1.5, True):
+        with pytest.raises(UsageError, match="top"):
+            ev.ranking(top=bad)
+    with pytest.raises(IndexError):
+        ev.joint_rows([len(ev)])
+    with pytest.raises(IndexError):
+        ev.joint_rows([-len(ev) - 1])
+    np.testing.assert_array_equal(ev.joint_rows([-1]).q[0], ev.q[len(ev) - 1])
