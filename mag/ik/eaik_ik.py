@@ -195,9 +195,10 @@ def _solve_batch(solver, poses: NDArray[np.float64], n: int) -> tuple[NDArray[np
         sols = solver.calculate_IK_batched(list(poses), 1)
     else:  # a batched call costs ~0.4 ms of set-up: solve few poses one by one
         sols = [solver.calculate_IK(p) for p in poses]
+    ls = [s.is_LS for s in sols]  # each attribute read converts to numpy: read it once
     Q = np.concatenate([s.Q for s in sols]).reshape(-1, n)
-    exact = ~np.concatenate([s.is_LS for s in sols]).astype(bool)
-    sizes = np.array([len(s.is_LS) for s in sols])
+    exact = ~np.concatenate(ls).astype(bool)
+    sizes = np.fromiter((len(x) for x in ls), dtype=np.int64, count=len(ls))
     owner = np.repeat(np.arange(len(sols)), sizes)[exact]
     Q = Q[exact]
     counts = np.bincount(owner, minlength=len(sols))
