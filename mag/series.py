@@ -31,13 +31,12 @@ from mag.indices import (
     grasp_matrix,
     inverse_condition_number,
     manipulability,
-    object_jacobian,
 )
 from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_held, joint_motion_stacked
 from mag.objects import GraspObject
 from mag.peaks import check_peaks
 from mag.reasons import Reason, ReasonKind
-from mag.robot import Robot, clear_payload, set_payload
+from mag.robot import Robot, set_payload
 from mag.task import ObjectTrajectory, TaskSpace
 from mag.tolerances import PATH_JUMP
 
@@ -324,7 +323,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     if gi.size:
-        D[gi] = manipulability(object_jacobian(ees.r_world[pairs.index[gi]], J[gi], job.space))
+        # det G = 1 for the raw grasp matrix, so det(J* J*^T) = det(J J^T): D needs no J* (docs/method.md#dexterity-d)
+        D[gi] = manipulability(J[gi])
         P[gi] = actuator_power(tau[gi], qd[gi])
     tau_peak = np.where(good[:, None], peaks.tau_ratio, np.nan)
     qd_peak = np.where(good[:, None], peaks.qd_ratio, np.nan)
@@ -464,18 +464,20 @@ def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDA
     owner = np.repeat(ci[order], K)
     switch = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
     bounds = np.r_[switch, len(owner)]
-    out = np.empty((len(owner), nv))
-    model, data = arm.model, arm.data
-    model.gravity.linear = np.asarray(job.gravity, dtype=float)
+    out = np.empty((nv, len(owner)))
+    arm.model.gravity.linear = np.asarray(job.gravity, dtype=float)
+    # One C++ RNEA call per candidate over all its states (Pinocchio's batched RNEA on one thread: the
+    # same arithmetic as pin.rnea, bit for bit, without a Python call per state). The payload is
+    # written into the pool's own model.
+    pool = pin.ModelPool(arm.model, 1)
+    carrier = dataclasses.replace(arm, model=pool.getModel(0))
     share = job.load_fraction
     for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
         cand = candidates[int(owner[begin])]
         RgT = cand.R_g.T
-        set_payload(arm, share * job.obj.mass, -RgT @ cand.r_p, share * (RgT @ job.obj.inertia @ cand.R_g))
-        for k in range(begin, end):
-            out[k] = pin.rnea(model, data, qs[k], vs[k], as_[k])
-    clear_payload(arm)
-    tau[order] = out.reshape(len(order), K, nv)
+        set_payload(carrier, share * job.obj.mass, -RgT @ cand.r_p, share * (RgT @ job.obj.inertia @ cand.R_g))
+        out[:, begin:end] = pin.rneaInParallel(1, pool, qs[begin:end].T, vs[begin:end].T, as_[begin:end].T)
+    tau[order] = out.T.reshape(len(order), K, nv)
 
 
 @dataclass(frozen=True)

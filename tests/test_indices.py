@@ -103,6 +103,24 @@ def test_D_does_not_depend_on_G_for_square_J():
 
 
 @pytest.mark.parametrize("space", [TaskSpace.PLANAR, TaskSpace.SPATIAL])
+@pytest.mark.parametrize("n", [3, 6, 7])
+def test_D_without_G_equals_eq_8(space, n):
+    """D from the task Jacobian alone (as the evaluation computes it) equals eq. 8 with J* = inv(G^T) J
+    formed by an explicit inverse, square and wide, at random grasp points."""
+    rng = np.random.default_rng(n)
+    m = len(space.rows)
+    if n < m:
+        pytest.skip("fewer joints than task rows")
+    r = rng.normal(size=(10, 3))
+    if space is TaskSpace.PLANAR:
+        r[:, 2] = 0.0
+    J = rng.normal(size=(10, m, n))
+    Js = np.linalg.inv(np.swapaxes(grasp_matrix(r, space), -1, -2)) @ J
+    eq8 = np.sqrt(np.linalg.det(Js @ np.swapaxes(Js, -1, -2)))
+    np.testing.assert_allclose(manipulability(J), eq8, rtol=1e-10)
+
+
+@pytest.mark.parametrize("space", [TaskSpace.PLANAR, TaskSpace.SPATIAL])
 def test_object_jacobian_equals_explicit_inverse(space):
     """The closed-form J* equals inv(G^T) J computed by numpy."""
     rng = np.random.default_rng(2)

@@ -17,7 +17,7 @@ q = 0 in the arm's base frame (never from a second URDF parse), with the tool fr
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -46,6 +46,12 @@ EXACT_CHECK_TOLERANCE = 1e-9
 
 BATCH_MIN = 256
 """Poses from which one batched EAIK call is cheaper than a loop of single calls."""
+
+TRACK_BLOCK = 10
+"""Samples a 7R branch's poses are solved at a time while it is tracked (a lost branch is solved no further)."""
+
+BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], NDArray[np.bool_]]]
+"""``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,42 @@ class EAIKChain:
         """An EAIK robot for this chain (a 7R arm's redundancy joint fixed at ``locked_value`` [rad])."""
         fixed = [] if self.locked is None else [(self.locked, float(locked_value))]
         return _eaik.Robot(self.H.T, self.P.T, self.R_tool, fixed, True)
+
+    @property
+    def end_locked(self) -> bool:
+        """True when a 7R arm's redundancy joint is its first or last: its value then only moves the pose
+        the other six must reach (:meth:`reduced_poses`), so one EAIK robot serves every value."""
+        return self.locked is not None and self.locked in (0, self.n - 1)
+
+    def reduced_poses(self, poses: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M, 4, 4) poses that the chain with its end redundancy joint at 0 must reach so that, with that
+        joint at ``values`` (M,) [rad], the tool reaches ``poses`` (M, 4, 4), base frame.
+
+        In product-of-exponentials form ``T = X_1(q_1) ... X_n(q_n) T_0`` (X_i: rotation about joint i's
+        axis at q = 0, T_0: tool pose at q = 0). Last joint at v: the others reach
+        ``T T_0^-1 X_n(-v) T_0``; first joint at v: ``X_1(-v) T``.
+        """
+        L = self.locked
+        assert L is not None and self.end_locked
+        X = axis_rotations(self.H[L], self.P[: L + 1].sum(axis=0), -np.asarray(values, dtype=float))
+        if L == 0:
+            return X @ poses
+        T0 = np.eye(4)
+        T0[:3, :3], T0[:3, 3] = self.R_tool, self.P.sum(axis=0)
+        return poses @ (np.linalg.inv(T0) @ X @ T0)
+
+
+def axis_rotations(h: NDArray[np.float64], point: NDArray[np.float64], angles: NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+    """(M, 4, 4) rigid rotations by (M,) ``angles`` [rad] about the unit axis ``h`` through ``point`` [m]."""
+    k = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
+    a = np.asarray(angles, dtype=float)[:, None, None]
+    R = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
+    out = np.zeros((len(angles), 4, 4))
+    out[:, :3, :3] = R
+    out[:, :3, 3] = point - R @ point
+    out[:, 3, 3] = 1.0
+    return out
 
 
 def joint_axis(joint) -> NDArray[np.float64] | None:  # noqa: ANN001 - Pinocchio JointModel
@@ -177,6 +219,24 @@ def _wrap_fast(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     return angle - (2.0 * np.pi) * np.round(angle / (2.0 * np.pi))
 
 
+def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], principal: bool) -> NDArray[np.float64]:
+    """``max_j |wrap(solutions_j - pred_j)|`` over the last axis [rad] (NaN where a solution is missing).
+
+    With ``principal`` (every solution angle within [-pi, pi], as EAIK returns them) and ``pred``
+    wrapped into [-pi, pi], each difference lies in [-2 pi, 2 pi], where ``|wrap(x)| = pi - ||x| - pi|``:
+    no rounding to whole turns over the large (..., S, n) array.
+    """
+    if not principal:
+        return max_abs_last(_wrap_fast(solutions - pred))
+    x = np.abs(solutions - _wrap_fast(pred))
+    x -= np.pi
+    np.abs(x, out=x)
+    out = x[..., 0].copy()
+    for j in range(1, x.shape[-1]):
+        np.minimum(out, x[..., j], out=out)
+    return np.pi - out
+
+
 def angles_to_q(chain: EAIKChain, angles: NDArray[np.float64]) -> NDArray[np.float64]:
     """(..., nq) Pinocchio configurations of (..., n) joint angles [rad] (continuous joints as cos, sin)."""
     if not chain.continuous.any():
@@ -240,7 +300,45 @@ class EAIKSolver:
     scan: int = 64
     branch_tolerance: float = 1e-3
     jump_tolerance: float = 0.2
-    _scan_solvers: list = field(default_factory=list, init=False, repr=False)
+    _free_solver: object = field(default=None, init=False, repr=False)
+
+    def __getstate__(self) -> dict:
+        """Pickled without the cached EAIK robot (a pybind object, rebuilt on first use)."""
+        return {**self.__dict__, "_free_solver": None}
+
+    def solve_locked(self, poses: NDArray[np.float64], values: NDArray[np.float64]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Exact solutions of a 7R arm at (M, 4, 4) base-frame poses with its redundancy joint at (M,)
+        ``values`` [rad]: (M, S, n) angles (NaN-padded) and (M,) True where there is none.
+
+        An end redundancy joint takes one batched EAIK call over all poses (:meth:`EAIKChain.reduced_poses`);
+        another takes one call per distinct value.
+        """
+        n, L = self.chain.n, self.chain.locked
+        assert L is not None
+        values = np.asarray(values, dtype=float)
+        if not len(poses):
+            return np.full((0, 1, n), np.nan), np.ones(0, dtype=bool)
+        if self.chain.end_locked:
+            if self._free_solver is None:
+                self._free_solver = self.chain.solver(0.0)
+            sol, far = _solve_batch(self._free_solver, self.chain.reduced_poses(poses, values), n)
+            sol[..., L] = np.where(np.isfinite(sol[..., L]), values[:, None], np.nan)
+            return sol, far
+        return self.solve_per_value(poses, values)
+
+    def solve_per_value(self, poses: NDArray[np.float64], values: NDArray[np.float64]
+                        ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """:meth:`solve_locked` with one EAIK robot per distinct redundancy value (any locked joint)."""
+        n = self.chain.n
+        unique, inverse = np.unique(np.asarray(values, dtype=float), return_inverse=True)
+        parts = [_solve_batch(self.chain.solver(v), poses[inverse == u], n) for u, v in enumerate(unique.tolist())]
+        sol = np.full((len(poses), max((p[0].shape[1] for p in parts), default=1), n), np.nan)
+        far = np.ones(len(poses), dtype=bool)
+        for u, (s_u, f_u) in enumerate(parts):
+            rows = np.flatnonzero(inverse == u)
+            sol[rows, : s_u.shape[1]], far[rows] = s_u, f_u
+        return sol, far
 
     # ------------------------------------------------------------------ branches at t = 0
     def _canonical(self, robot: Robot, angles: NDArray[np.float64], lo: NDArray[np.float64] | None = None,
@@ -288,11 +386,6 @@ class EAIKSolver:
         a, b = (lo[L], hi[L]) if np.isfinite(lo[L]) and np.isfinite(hi[L]) else (-np.pi, np.pi)
         return np.linspace(a, b, self.scan)
 
-    def _scan_solver(self, robot: Robot, j: int):  # noqa: ANN202
-        if not self._scan_solvers:
-            self._scan_solvers = [self.chain.solver(v) for v in self._scan_values(robot)]
-        return self._scan_solvers[j]
-
     def _redundant_starts(self, robot: Robot, poses: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
         """Posture-optimal solutions of a 7R arm at C base-frame poses (docs/method.md#redundant-arms).
 
@@ -304,12 +397,10 @@ class EAIKSolver:
         """
         n = self.chain.n
         values = self._scan_values(robot)
-        per_value = [_solve_batch(self._scan_solver(robot, j), poses, n)[0] for j in range(len(values))]
         C, J = len(poses), len(values)
-        table = np.full((C, J, max(x.shape[1] for x in per_value), n), np.nan)
-        for j, x in enumerate(per_value):
-            table[:, j, : x.shape[1]] = x
-        S = table.shape[2]
+        scanned = self.solve_locked(np.broadcast_to(poses, (J, C, 4, 4)).reshape(-1, 4, 4), np.repeat(values, C))[0]
+        S = scanned.shape[1]
+        table = scanned.reshape(J, C, S, n).transpose(1, 0, 2, 3)  # (C, J, S, n)
         finite = np.isfinite(table[..., 0])
         cost = np.where(finite, self._posture_cost(robot, np.nan_to_num(table)), np.inf)
         # gap[c, j, a, b]: solution a at scan value j + 1 to solution b at j
@@ -327,29 +418,30 @@ class EAIKSolver:
         minima = finite & (cost <= cost_next) & (cost <= cost_prev)
         lo, hi = self._angle_limits(robot)
         step = values[1] - values[0]
+        c, j, s = np.nonzero(minima)
+        c0, c1, c2 = cost_prev[c, j, s], cost[c, j, s], cost_next[c, j, s]
+        curved = np.isfinite(c0) & np.isfinite(c2) & (c0 - 2 * c1 + c2 > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shift = np.where(curved, 0.5 * step * (c0 - c2) / (c0 - 2 * c1 + c2), 0.0)
+        found, a = self._solutions_near(poses[c], values[j] + shift, table[c, j, s])
+        a = self._canonical(robot, a, lo, hi)
+        found &= np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE), axis=1)
         starts: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
-        for c, j, s in zip(*np.nonzero(minima), strict=True):
-            v = float(values[j])
-            c0, c1, c2 = cost_prev[c, j, s], cost[c, j, s], cost_next[c, j, s]
-            if np.isfinite(c0) and np.isfinite(c2) and c0 - 2 * c1 + c2 > 0:
-                v += 0.5 * step * (c0 - c2) / (c0 - 2 * c1 + c2)
-            a = self._solution_near(poses[c], v, table[c, j, s])
-            if a is not None:
-                a = self._canonical(robot, a, lo, hi)
-                if np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE)):
-                    starts[c].append(a)
+        for i in np.flatnonzero(found).tolist():
+            starts[int(c[i])].append(a[i])
         return [self._distinct(robot, np.array(x).reshape(-1, n)) for x in starts]
 
-    def _solution_near(self, pose: NDArray[np.float64], value: float, guess: NDArray[np.float64]
-                       ) -> NDArray[np.float64] | None:
-        """The exact solution with the redundancy joint at ``value`` nearest to ``guess``, or None."""
-        sol = self.chain.solver(value).calculate_IK(pose)
-        Q = np.asarray(sol.Q).reshape(-1, self.chain.n)[~np.asarray(sol.is_LS, dtype=bool)]
-        if not len(Q):
-            return None
-        d = np.max(np.abs(_wrap_fast(Q - guess)), axis=1)
-        s = int(np.argmin(d))
-        return Q[s] if d[s] < 4 * self.jump_tolerance else None
+    def _solutions_near(self, poses: NDArray[np.float64], values: NDArray[np.float64], guesses: NDArray[np.float64]
+                        ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """At each of M poses, the exact solution with the redundancy joint at ``values`` (M,) nearest to
+        ``guesses`` (M, n): (M,) found (within 4 jump tolerances) and (M, n) angles (NaN where not)."""
+        sol = self.solve_locked(poses, values)[0]  # (M, S, n)
+        d = max_abs_last(_wrap_fast(sol - guesses[:, None, :]))
+        d[~np.isfinite(d)] = np.inf
+        best = np.argmin(d, axis=1)
+        r = np.arange(len(poses))
+        found = d[r, best] < 4 * self.jump_tolerance
+        return found, np.where(found[:, None], sol[r, best], np.nan)
 
     def start_solutions(self, robot: Robot, poses: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
         """(n,) start angles of each branch at each of C base-frame poses (C, 4, 4), in a stable order."""
@@ -359,58 +451,112 @@ class EAIKSolver:
         return [self._distinct(robot, x) for x in Q]
 
     # ------------------------------------------------------------------ tracking
-    def track(self, starts: NDArray[np.float64], solutions: NDArray[np.float64], out_of_reach: NDArray[np.bool_],
-              t: NDArray[np.float64], names: Sequence[str] | None = None
+    def track(self, starts: NDArray[np.float64], solve: BlockSolve, K: int, t: NDArray[np.float64],
+              names: Sequence[str] | None = None, block: int = TRACK_BLOCK
               ) -> tuple[NDArray[np.float64], list[Reason | None]]:
         """Follow B branches along K samples by continuity.
 
+        At each sample a branch takes the exact solution nearest to its prediction (linear
+        extrapolation of its last two samples), shifted by whole turns to continue its path; it is
+        lost when there is none (out of reach), when the nearest is beyond :attr:`jump_tolerance`, or
+        when the second nearest is less than twice as far (two solutions meet). Block by block, each
+        branch is first assumed to keep the solution index it takes at the block's first sample, and
+        that assumption is checked at every sample of the block at once; from the first sample where it
+        fails (an index swap or a loss), the branch is followed sample by sample.
+
         Args:
-            starts: (B, n) start angles [rad].
-            solutions: (B, K, S, n) exact solutions of each branch's IK at each sample (NaN-padded).
-            out_of_reach: (B, K) True where EAIK found no exact solution.
+            starts: (B, n) start angles [rad] (sample 0).
+            solve: ``solve(idx, k0, k1)`` gives, for the branches ``idx`` (A,) at samples ``k0:k1``, their
+                exact IK solutions (A, k1 - k0, S, n) (NaN-padded) and (A, k1 - k0) True where EAIK
+                found none. It is asked ``block`` samples at a time, for the branches still alive.
+            K: Number of samples.
             t: (K,) times [s].
             names: (n,) joint names used in the reasons.
+            block: Samples per call of ``solve``.
 
         Returns:
             ``(angles, reasons)``: (B, K, n) continuous angle paths (NaN after a loss) and per branch
             None or the :class:`Reason` it was lost.
         """
-        B, K = out_of_reach.shape
-        n = starts.shape[1]
+        B, n = starts.shape
         names = list(names) if names is not None else [f"joint {i + 1}" for i in range(n)]
-        held = ""
-        if self.chain.locked is not None:
-            held = f" with {names[self.chain.locked]} held"
+        held = "" if self.chain.locked is None else f" with {names[self.chain.locked]} held"
         path = np.full((B, K, n), np.nan)
         path[:, 0] = starts
         alive = np.ones(B, dtype=bool)
         reasons: list[Reason | None] = [None] * B
-        for k in range(1, K):
+        for k0 in range(1, K, block):
             idx = np.flatnonzero(alive)
             if not idx.size:
                 break
-            prev = path[idx, k - 1]
-            pred = prev if k == 1 else 2.0 * prev - path[idx, k - 2]
-            diff = _wrap_fast(solutions[idx, k] - pred[:, None, :])  # (A, S, n)
-            dist = max_abs_last(diff)
-            dist[~np.isfinite(dist)] = np.inf
-            order = np.argsort(dist, axis=1)
-            r = np.arange(len(idx))
-            best = order[:, 0]
-            d1 = dist[r, best]
-            d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
-            step = diff[r, best]
-            far = out_of_reach[idx, k]
-            jump = ~far & (d1 > self.jump_tolerance)
-            meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
-            lost = far | jump | meet
-            for i in np.flatnonzero(lost).tolist():
-                other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
-                reasons[int(idx[i])] = self._loss(float(t[k]), bool(far[i]), float(d1[i]), other, names, held)
-            alive[idx[lost]] = False
-            keep = ~lost
-            path[idx[keep], k] = pred[keep] + step[keep]
+            k1 = min(K, k0 + block)
+            sols, far = solve(idx, k0, k1)
+            checked = self._checked_prefix(path, idx, k0, sols, far)  # (A,) samples taken as assumed
+            for k in range(k0 + int(checked.min()), k1):
+                rows = np.flatnonzero(alive[idx] & (checked <= k - k0))
+                if rows.size:
+                    self._step(path, alive, reasons, idx[rows], k, sols[rows, k - k0], far[rows, k - k0], t, names,
+                               held)
         return path, reasons
+
+    def _checked_prefix(self, path: NDArray[np.float64], idx: NDArray[np.int64], k0: int,
+                        sols: NDArray[np.float64], far: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """Fill ``path`` of branches ``idx`` from sample ``k0`` on, as long as each keeps the solution index it
+        takes at ``k0`` and passes every test of :meth:`_step`; (A,) how many samples each kept."""
+        A, nk = far.shape
+        r = np.arange(A)
+        principal = not bool(np.nanmax(np.abs(sols), initial=0.0) > np.pi)
+        prev1 = path[idx, k0 - 1]
+        pred0 = prev1 if k0 == 1 else 2.0 * prev1 - path[idx, k0 - 2]
+        d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
+        d0[~np.isfinite(d0)] = np.inf
+        s = np.argmin(d0, axis=1)
+        seq = sols[r, :, s]  # (A, nk, n) the assumed solution at each sample
+        steps = _wrap_fast(np.diff(np.concatenate([prev1[:, None], seq], axis=1), axis=1))
+        turns = np.round((prev1[:, None] + np.cumsum(steps, axis=1) - seq) / (2.0 * np.pi))
+        assumed = seq + (2.0 * np.pi) * turns
+        before = np.concatenate([(prev1 if k0 == 1 else path[idx, k0 - 2])[:, None], prev1[:, None], assumed],
+                                axis=1)
+        pred = 2.0 * before[:, 1:-1] - before[:, :-2]
+        if k0 == 1:
+            pred[:, 0] = prev1
+        dist = _angle_gap(sols, pred[:, :, None, :], principal)  # (A, nk, S)
+        dist[~np.isfinite(dist)] = np.inf
+        best = np.argmin(dist, axis=2)
+        d1 = np.take_along_axis(dist, best[..., None], axis=2)[..., 0]
+        d2 = np.partition(dist, 1, axis=2)[..., 1] if dist.shape[2] > 1 else np.full_like(d1, np.inf)
+        ok = ~far & (best == s[:, None]) & (d1 <= self.jump_tolerance) & ~((d1 > 1e-6) & (d2 < 2.0 * d1))
+        kept = np.where(ok.all(axis=1), nk, np.argmin(ok, axis=1))
+        fill = np.arange(nk)[None, :] < kept[:, None]
+        block = path[idx, k0:k0 + nk]
+        block[fill] = assumed[fill]
+        path[idx, k0:k0 + nk] = block
+        return kept
+
+    def _step(self, path: NDArray[np.float64], alive: NDArray[np.bool_], reasons: list[Reason | None],
+              idx: NDArray[np.int64], k: int, sols: NDArray[np.float64], far: NDArray[np.bool_],
+              t: NDArray[np.float64], names: list[str], held: str) -> None:
+        """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost."""
+        prev = path[idx, k - 1]
+        pred = prev if k == 1 else 2.0 * prev - path[idx, k - 2]
+        diff = _wrap_fast(sols - pred[:, None, :])  # (A, S, n)
+        dist = max_abs_last(diff)
+        dist[~np.isfinite(dist)] = np.inf
+        order = np.argsort(dist, axis=1)
+        r = np.arange(len(idx))
+        best = order[:, 0]
+        d1 = dist[r, best]
+        d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
+        step = diff[r, best]
+        jump = ~far & (d1 > self.jump_tolerance)
+        meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
+        lost = far | jump | meet
+        for i in np.flatnonzero(lost).tolist():
+            other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
+            reasons[int(idx[i])] = self._loss(float(t[k]), bool(far[i]), float(d1[i]), other, names, held)
+        alive[idx[lost]] = False
+        keep = ~lost
+        path[idx[keep], k] = pred[keep] + step[keep]
 
     def _loss(self, t: float, far: bool, d1: float, other: NDArray[np.float64] | None, names: list[str],
               held: str) -> Reason:
@@ -435,27 +581,15 @@ class EAIKSolver:
 
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
         """Branches of every candidate of a batch: analytic starts, then all solutions along each path."""
-        n, L = self.chain.n, self.chain.locked
+        L = self.chain.locked
         T = base_frame_poses(robot, ees)
         C, K = T.shape[:2]
         starts = self.start_solutions(robot, T[:, 0])
         owners = [(c, a) for c in range(C) for a in starts[c]]
         out: list[list[BranchPath]] = [[] for _ in range(C)]
         if owners:
-            if L is None:
-                sol, far = _solve_batch(self.chain.solver(), T.reshape(-1, 4, 4), n)
-                sol, far = sol.reshape(C, K, -1, n), far.reshape(C, K)
-                idx = np.array([c for c, _ in owners])
-                per_branch, far_b = sol[idx], far[idx]
-            else:
-                per = [_solve_batch(self.chain.solver(a[L]), T[c], n) for c, a in owners]
-                S = max(s.shape[1] for s, _ in per)
-                per_branch = np.full((len(owners), K, S, n), np.nan)
-                for i, (s, _) in enumerate(per):
-                    per_branch[i, :, : s.shape[1]] = s
-                far_b = np.array([f for _, f in per])
-            paths, reasons = self.track(np.array([a for _, a in owners]), per_branch, far_b, ees.t,
-                                        robot.joint_names)
+            paths, reasons = self.track(np.array([a for _, a in owners]), self._block_solver(T, owners), K, ees.t,
+                                        robot.joint_names, block=K if L is None else TRACK_BLOCK)
             q = angles_to_q(self.chain, paths)
             counter = [0] * C
             for i, (c, _) in enumerate(owners):
@@ -468,6 +602,28 @@ class EAIKSolver:
                 out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
                                                          detail="EAIK finds no exact IK solution"))]
         return out
+
+    def _block_solver(self, T: NDArray[np.float64], owners: list[tuple[int, NDArray[np.float64]]]) -> BlockSolve:
+        """The ``solve`` of :meth:`track` for branches ``owners`` (candidate, start angles) on (C, K, 4, 4) poses.
+
+        A 6R arm's branches of one candidate share its solutions: all of them are solved at once, in one
+        batched call. A 7R branch has its own redundancy value: its poses are solved block by block, only
+        while it is alive.
+        """
+        n, L = self.chain.n, self.chain.locked
+        C, K = T.shape[:2]
+        cand = np.array([c for c, _ in owners])
+        if L is None:
+            sol, far = _solve_batch(self.chain.solver(), T[:, 1:].reshape(-1, 4, 4), n)
+            sol, far = sol.reshape(C, K - 1, -1, n), far.reshape(C, K - 1)
+            return lambda idx, k0, k1: (sol[cand[idx], k0 - 1:k1 - 1], far[cand[idx], k0 - 1:k1 - 1])
+        locked = np.array([a[L] for _, a in owners])
+
+        def solve(idx: NDArray[np.int64], k0: int, k1: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            s, f = self.solve_locked(T[cand[idx], k0:k1].reshape(-1, 4, 4), np.repeat(locked[idx], k1 - k0))
+            return s.reshape(len(idx), k1 - k0, -1, n), f.reshape(len(idx), k1 - k0)
+
+        return solve
 
     def _velocity_index(self, robot: Robot, joint: int) -> int:
         return int(robot.model.idx_vs[joint + 1])

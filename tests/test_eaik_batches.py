@@ -1,0 +1,172 @@
+"""EAIK in batches: a 7R arm's end redundancy joint moved into the target pose, block-checked tracking,
+and the batched RNEA of the torque stage, each against the direct computation."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mag
+from mag.candidates import surface_candidates
+from mag.ik import EAIKSolver, chain_of
+from mag.ik.eaik_ik import EAIKChain, _solve_batch, angles_to_q, base_frame_poses
+from mag.kinematics import ee_trajectories
+from mag.robot import load_robot_by_name_or_path, set_payload
+
+
+def _same_solution_sets(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> None:
+    """Each (S, n) NaN-padded set of ``a`` holds the same solutions as ``b``'s, in any order."""
+    solved = 0
+    for x, y in zip(a, b, strict=True):
+        x, y = x[np.isfinite(x[:, 0])], y[np.isfinite(y[:, 0])]
+        assert len(x) == len(y)
+        if len(x):
+            gap = np.abs(np.angle(np.exp(1j * (x[:, None, :] - y[None, :, :])))).max(axis=2)
+            assert gap.min(axis=1).max() < tol
+            solved += 1
+    assert solved >= len(a) // 3
+
+
+def _random_poses(robot: mag.Robot, chain: EAIKChain, rng: np.random.Generator, count: int) -> np.ndarray:
+    """(count, 4, 4) base-frame tool poses of random configurations."""
+    model, data = robot.model, robot.model.createData()
+    out = []
+    for _ in range(count):
+        q = angles_to_q(chain, rng.uniform(-1.5, 1.5, (1, chain.n)))[0]
+        pin.framesForwardKinematics(model, data, q)
+        out.append(robot.base_in_world.actInv(data.oMf[robot.ee_frame_id]).homogeneous)
+    return np.array(out)
+
+
+def test_last_joint_held_by_moving_the_pose_equals_eaik_with_it_fixed():
+    """Panda (joint 7 held): one EAIK robot on the moved poses gives the solution sets EAIK's own
+    fixed-joint robots give, one per value, and every solution reaches its pose by Pinocchio FK."""
+    robot = load_robot_by_name_or_path("panda")
+    chain, _ = chain_of(robot)
+    assert chain is not None and chain.locked == 6 and chain.end_locked
+    solver = EAIKSolver(chain)
+    rng = np.random.default_rng(3)
+    poses = _random_poses(robot, chain, rng, 12)
+    values = rng.uniform(-2.5, 2.5, len(poses))
+    moved, far = solver.solve_locked(poses, values)
+    direct, far_direct = solver.solve_per_value(poses, values)
+    np.testing.assert_array_equal(far, far_direct)
+    _same_solution_sets(moved, direct)
+    model, data = robot.model, robot.model.createData()
+    for T, sols, v in zip(poses, moved, values, strict=True):
+        for a in sols[np.isfinite(sols[:, 0])]:
+            assert a[6] == v
+            pin.framesForwardKinematics(model, data, angles_to_q(chain, a[None])[0])
+            reached = robot.base_in_world.actInv(data.oMf[robot.ee_frame_id])
+            assert np.linalg.norm(pin.log6(reached.actInv(pin.SE3(T))).vector) < 1e-10
+
+
+def test_first_joint_held_by_moving_the_pose_equals_eaik_with_it_fixed():
+    """A 7R chain made of a base rotation before the UR5's six joints, the first joint held: the moved
+    poses give the fixed-joint robots' solution sets."""
+    ur5 = load_robot_by_name_or_path("ur5")
+    six, _ = chain_of(ur5)
+    assert six is not None
+    H = np.vstack([[0.0, 0.0, 1.0], six.H])
+    P = np.vstack([[0.0, 0.0, 0.0], six.P])
+    chain = EAIKChain(H, P, six.R_tool, np.zeros(7, dtype=bool), locked=0, family="")
+    assert chain.end_locked and chain.solver(0.3).has_known_decomposition()
+    solver = EAIKSolver(chain)
+    rng = np.random.default_rng(5)
+    poses = []
+    for _ in range(10):  # tool poses of the 7R chain by its own solver's forward kinematics
+        poses.append(np.asarray(chain.solver(0.0).fwdkin(rng.uniform(-1.5, 1.5, 7).tolist())))
+    poses = np.array(poses)
+    values = rng.uniform(-np.pi, np.pi, len(poses))
+    moved, far = solver.solve_locked(poses, values)
+    direct, far_direct = solver.solve_per_value(poses, values)
+    np.testing.assert_array_equal(far, far_direct)
+    assert not far.all()
+    _same_solution_sets(moved, direct)
+
+
+@pytest.fixture(scope="module")
+def ur5_case(box, spatial_task):
+    """UR5 on the box task, 24 candidates: solver, robot, base-frame poses (C, K, 4, 4), times, starts."""
+    robot = load_robot_by_name_or_path("ur5")
+    chain, _ = chain_of(robot)
+    solver = EAIKSolver(chain)
+    cands = surface_candidates(box, 0.1)[:24]
+    ees = ee_trajectories(dataclasses.replace(spatial_task, samples=61).sample(), cands)
+    T = base_frame_poses(robot, ees)
+    starts = solver.start_solutions(robot, T[:, 0])
+    return solver, robot, T, ees.t, starts
+
+
+def test_tracking_does_not_depend_on_the_order_or_blocks_of_the_solutions(ur5_case):
+    """The block-checked tracker gives the same paths (1e-12) and the same loss reasons whether EAIK's
+    solutions keep their order, come shuffled at every sample (every block assumption fails and the
+    branch is followed sample by sample) or come one sample per block."""
+    solver, robot, T, t, starts = ur5_case
+    C, K = T.shape[:2]
+    owners = [(c, a) for c in range(C) for a in starts[c]]
+    cand = np.array([c for c, _ in owners])
+    sol, far = _solve_batch(solver.chain.solver(), T.reshape(-1, 4, 4), 6)
+    sol, far = sol.reshape(C, K, -1, 6), far.reshape(C, K)
+    rng = np.random.default_rng(0)
+    shuffled = np.take_along_axis(sol, rng.permuted(np.tile(np.arange(sol.shape[2]), (C, K, 1)), axis=2)[..., None],
+                                  axis=2)
+
+    def solve_from(table):
+        return lambda idx, k0, k1: (table[cand[idx], k0:k1], far[cand[idx], k0:k1])
+
+    start = np.array([a for _, a in owners])
+    names = robot.joint_names
+    ref_path, ref_why = solver.track(start, solve_from(sol), K, t, names, block=K)
+    assert any(w is not None for w in ref_why) and any(w is None for w in ref_why)
+    for table, block in ((shuffled, K), (sol, 1), (shuffled, 7)):
+        path, why = solver.track(start, solve_from(table), K, t, names, block=block)
+        assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
+        np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
+
+
+def test_block_checked_tracking_is_continuous_and_exact(ur5_case):
+    """Every tracked sample is an exact solution of its pose (a whole number of turns away) and no joint
+    steps by more than the jump tolerance between samples."""
+    solver, robot, T, t, starts = ur5_case
+    paths = solver.branches_many(robot, ee_trajectories(
+        dataclasses.replace(mag.load_task(mag.data.data_root() / "tasks" / "spatial_line.yaml"), samples=61).sample(),
+        surface_candidates(mag.load_object(mag.data.data_root() / "objects" / "box.yaml"), 0.1)[:24]),
+        mag.TaskSpace.SPATIAL)
+    model, data = robot.model, robot.model.createData()
+    checked = 0
+    for c, per in enumerate(paths):
+        for b in per:
+            if b.q is None:
+                continue
+            assert np.abs(np.diff(b.q, axis=0)).max() <= solver.jump_tolerance
+            for k in (0, len(t) // 3, len(t) - 1):
+                pin.framesForwardKinematics(model, data, b.q[k])
+                reached = robot.base_in_world.actInv(data.oMf[robot.ee_frame_id])
+                assert np.linalg.norm(pin.log6(reached.actInv(pin.SE3(T[c, k]))).vector) < 1e-10
+                checked += 1
+    assert checked > 50
+
+
+def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
+    """The torque stage (one batched RNEA per candidate on a pool model carrying the payload) equals
+    pin.rnea state by state on a copy of the arm with the same payload, bit for bit."""
+    robot = load_robot_by_name_or_path("ur5")
+    cands = surface_candidates(box, 0.1)[:6]
+    task = dataclasses.replace(spatial_task, samples=21)
+    ev = mag.evaluate(robot, box, task, candidates=cands, jobs=1)
+    rows = np.flatnonzero(ev.feasible)[:5]
+    joint = ev.joint_rows(rows)
+    model = pin.Model(robot.model)
+    model.gravity.linear = np.array(task.gravity, dtype=float)
+    arm = dataclasses.replace(robot, model=model, data=model.createData())
+    by_id = {c.id: c for c in cands}
+    for row, i in enumerate(rows.tolist()):
+        c = by_id[int(ev.ids[i])]
+        set_payload(arm, box.mass, -c.R_g.T @ c.r_p, c.R_g.T @ box.inertia @ c.R_g)
+        expected = np.array([pin.rnea(model, arm.data, joint.q[row, k], joint.qd[row, k], joint.qdd[row, k])
+                             for k in range(len(ev.t))])
+        np.testing.assert_array_equal(joint.tau[row], expected)
