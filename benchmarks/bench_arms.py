@@ -71,6 +71,8 @@ def main() -> None:
     parser.add_argument("--arms", default="panda,ur5,xarm7")
     parser.add_argument("--ik", default="auto", help="auto, eaik or numerical")
     args = parser.parse_args()
+    # As the mag command and its workers do; a planner embedding mag calls it once (mag/allocator.py).
+    print(f"  allocator tuned: {'yes' if mag.tune_allocator() else 'no (not glibc)'}")
     root = data_root()
     box = mag.load_object(root / "objects" / "box.yaml")
     task = dataclasses.replace(mag.load_task(root / "tasks" / "spatial_line.yaml"), samples=args.samples)

@@ -1,5 +1,6 @@
 """mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio."""
 
+from mag.allocator import tune_allocator
 from mag.candidates import Candidate, grid_candidates, read_candidates_csv
 from mag.coop import CoopEvaluation, evaluate_scene
 from mag.evaluate import evaluate
@@ -40,6 +41,7 @@ __all__ = [
     "load_robot_by_name_or_path",
     "load_scene",
     "load_task",
+    "tune_allocator",
     "parse_weights",
     "read_candidates_csv",
 ]

@@ -30,3 +30,12 @@ def max_abs_last(x: NDArray[np.float64]) -> NDArray[np.float64]:
     for j in range(1, a.shape[-1]):
         np.maximum(out, a[..., j], out=out)
     return out
+
+
+def cross_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross products of (M, 3) stacks (``np.cross`` without its per-call overhead)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out

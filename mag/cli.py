@@ -18,6 +18,7 @@ from rich.progress import Progress
 from mag import __version__, guard
 from mag._atomic import Interrupted
 from mag._yaml import load_yaml_mapping
+from mag.allocator import tune_allocator
 from mag.budget import parse_size
 from mag.candidates import Candidate, read_candidates_csv
 from mag.coop import evaluate_scene
@@ -787,6 +788,7 @@ def version_cmd() -> None:
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: one-line errors, exit 1 (bad data) or 2 (bad usage), 130 on Ctrl-C; a
     closed pipe (``mag evaluate | head -2``) ends quietly with status 0 (see :func:`mag.guard.run`)."""
+    tune_allocator()
     guard.run(app, argv)
 
 

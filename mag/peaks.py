@@ -16,13 +16,15 @@ payload). See docs/method.md#peaks-between-samples.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._arrays import cross_rows
 from mag.candidates import Candidate
-from mag.ik.numerical import NumericalIK
+from mag.ik.numerical import NumericalIK, Targets
 from mag.kinematics import joint_motion_held, joint_motion_stacked
 from mag.robot import Robot, set_payload
 from mag.space import TaskSpace
@@ -39,6 +41,19 @@ RESOLVED = 2e-4
 
 SINGULAR_WATCH = 1e-3
 """Sampled sigma_min / sigma_max below this are refined (a singularity may sit between samples)."""
+
+POINT_JUMP = NumericalIK.jump_tolerance
+"""Largest distance [rad] (any joint) of a refined point's IK solution from its Hermite guess."""
+
+
+class PointCorrector(Protocol):
+    """IK at M points from (M, nq) guesses: ``(q, converged)`` (:meth:`NumericalIK.solve_many`'s contract)."""
+
+    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: Targets, rows: list[int],
+                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(M, nq) configurations on the M targets nearest the guesses, and (M,) True where found."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -83,8 +98,9 @@ def _path_point(at: ObjectTrajectory, r_p: NDArray[np.float64], R_g: NDArray[np.
     """EE pose, twist and acceleration of M rigid grasps at M path points (docs/method.md#end-effector-path)."""
     r = np.einsum("mij,mj->mi", at.R, r_p)
     w, al = at.omega, at.alpha
-    v = at.v + np.cross(w, r)
-    a = at.a + np.cross(al, r) + np.cross(w, np.cross(w, r))
+    wr = cross_rows(w, r)
+    v = at.v + wr
+    a = at.a + cross_rows(al, r) + cross_rows(w, wr)
     p = at.p + r
     R = at.R @ R_g
     return p, R, np.concatenate([v, w], axis=1), np.concatenate([a, al], axis=1)
@@ -101,19 +117,21 @@ def _hermite(q0: NDArray[np.float64], v0: NDArray[np.float64], q1: NDArray[np.fl
 
 def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidates: list[Candidate],
                     q_guess: NDArray[np.float64], held: list[tuple[int, ...]], gravity: NDArray[np.float64],
-                    mass: float, inertia: NDArray[np.float64], corrector: NumericalIK) -> PointState:
-    """Exact states at M points: IK from the guesses, rates, torques with the payload (``arm`` is a unit's copy)."""
+                    mass: float, inertia: NDArray[np.float64], corrector: PointCorrector) -> PointState:
+    """Exact states at M points: IK from the guesses, rates, torques with the payload (``arm`` is a unit's copy).
+
+    A point counts only where the corrected q is within :data:`POINT_JUMP` of its guess."""
     rows = list(space.rows)
     M = len(q_guess)
     r_p = np.array([c.r_p for c in candidates]).reshape(M, 3)
     R_g = np.array([c.R_g for c in candidates]).reshape(M, 3, 3)
     p, R, twist, accel = _path_point(at, r_p, R_g)
     free = np.ones((M, arm.nv), dtype=bool)
-    for i, h in enumerate(held):
-        free[i, list(h)] = False
-    targets = [pin.SE3(R[i], p[i]) for i in range(M)]
-    q, ok = corrector.solve_many(arm, q_guess, targets, rows, free, max_iterations=20)
-    ok &= np.max(np.abs(q - q_guess), axis=1) < corrector.jump_tolerance
+    for h in set(held):
+        if h:
+            free[np.ix_([i for i in range(M) if held[i] == h], list(h))] = False
+    q, ok = corrector.solve_many(arm, q_guess, Targets(R, p), rows, free, max_iterations=20)
+    ok &= np.max(np.abs(q - q_guess), axis=1) < POINT_JUMP
     tau = np.full((M, arm.nv), np.nan)
     qd = np.full((M, arm.nv), np.nan)
     ratio = np.full(M, np.nan)
@@ -132,8 +150,9 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
             motion = joint_motion_stacked(arm, q[idx], twist[idx], accel[idx], space)
         qd[idx], ratio[idx] = motion.qd, motion.jacobian_ratio
         carried: Candidate | None = None
+        finite = np.all(np.isfinite(motion.qd), axis=1).tolist()
         for row, i in enumerate(idx.tolist()):
-            if not np.all(np.isfinite(motion.qd[row])):
+            if not finite[row]:
                 continue
             cand = candidates[i]
             if cand is not carried:  # points come grouped by pair: swap the payload only when it changes
@@ -174,7 +193,8 @@ def _unresolved_peaks(values: NDArray[np.float64], floor: float, resolved: float
 def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, candidates: list[Candidate],
                 q: NDArray[np.float64], qd: NDArray[np.float64], tau: NDArray[np.float64],
                 jacobian_ratio: NDArray[np.float64], held: list[tuple[int, ...]], feasible: NDArray[np.bool_],
-                gravity: NDArray[np.float64], mass: float, inertia: NDArray[np.float64]) -> PeakCheck:
+                gravity: NDArray[np.float64], mass: float, inertia: NDArray[np.float64],
+                corrector: PointCorrector | None = None) -> PeakCheck:
     """Refine each feasible pair's torque, speed and singularity extremes between samples.
 
     Args:
@@ -189,6 +209,8 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
         feasible: (N,) pairs to check.
         gravity: (3,) world gravity [m/s^2].
         mass, inertia: The payload this arm carries [kg, kg m^2 about its COM].
+        corrector: IK at the refined points from their cubic Hermite guesses: the arm's analytic
+            solver where it has one (exact solutions), else damped least squares (:class:`NumericalIK`).
     """
     N = len(q)
     effort, velocity = arm.model.effortLimit, arm.model.velocityLimit
@@ -198,7 +220,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
     refined = np.zeros(N, dtype=np.int64)
     if at_times is None or arm.nq != arm.nv or N == 0:
         return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
-    corrector = NumericalIK()
+    corrector = NumericalIK() if corrector is None else corrector
     watches = _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible)
     for _ in range(LEVELS):
         points = _watch_points(watches, t)

@@ -22,9 +22,11 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import budget
+from mag.allocator import tune_allocator
 from mag.candidates import Candidate
 from mag.exceptions import UsageError
 from mag.ik.base import BranchPath, IKSolver, check_limits
+from mag.ik.eaik_ik import EAIKSolver
 from mag.indices import (
     LcOption,
     actuator_power,
@@ -259,7 +261,9 @@ WORKER_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
 def _default_signals() -> None:
     """Worker initializer: default handling of the signals :func:`mag._atomic.install_signal_cleanup`
     catches, so that a forked worker ends on Ctrl-C or SIGTERM instead of raising the parent's
-    ``Interrupted`` (the parent alone cleans up its temporary files and reports the interruption)."""
+    ``Interrupted`` (the parent alone cleans up its temporary files and reports the interruption);
+    and the allocator settings of :func:`mag.allocator.tune_allocator`."""
+    tune_allocator()
     for name in WORKER_SIGNALS:
         sig = getattr(signal, name, None)
         if sig is not None:
@@ -316,7 +320,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
         torques(arm, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
     peaks = check_peaks(arm, job.space, job.path.t, job.at_times, [cands[i] for i in pairs.index], pairs.q, qd,
                         tau, ratio, list(pairs.held), good, job.gravity, job.load_fraction * job.obj.mass,
-                        job.load_fraction * job.obj.inertia)
+                        job.load_fraction * job.obj.inertia,
+                        corrector=job.solver if isinstance(job.solver, EAIKSolver) else None)
     for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
         why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
                         limit=SINGULAR_RATIO, detail="between samples")
@@ -437,11 +442,11 @@ def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64]
     with np.errstate(invalid="ignore"):
         gap = np.abs(q[:, 1:] - q[:, :-1] - 0.5 * dt * (qd[:, 1:] + qd[:, :-1])
                      - dt**2 / 12.0 * (qdd[:, :-1] - qdd[:, 1:]))
-    for i, w in enumerate(why):
-        if w is not None or not np.all(np.isfinite(gap[i])):
-            continue
+    flat = gap.reshape(len(gap), -1)
+    jumps = np.all(np.isfinite(flat), axis=1) & (np.max(flat, axis=1, initial=0.0) > PATH_JUMP)
+    for i in np.flatnonzero(jumps).tolist():  # pairs with a NaN (infeasible) are skipped
         k, j = np.unravel_index(int(np.argmax(gap[i])), gap[i].shape)
-        if gap[i, k, j] > PATH_JUMP:
+        if why[i] is None:
             why[i] = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=robot.joint_names[j],
                             value=float(gap[i, k, j]), limit=PATH_JUMP,
                             detail=f"joint {robot.joint_names[j]} jumps by {gap[i, k, j]:.3g} rad more than its "

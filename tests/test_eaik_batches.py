@@ -4,6 +4,7 @@ and the batched RNEA of the torque stage, each against the direct computation.""
 from __future__ import annotations
 
 import dataclasses
+import platform
 
 import numpy as np
 import pinocchio as pin
@@ -13,7 +14,7 @@ import mag
 from mag.candidates import surface_candidates
 from mag.ik import EAIKSolver, chain_of
 from mag.ik.eaik_ik import EAIKChain, _solve_batch, angles_to_q, base_frame_poses
-from mag.kinematics import ee_trajectories
+from mag.kinematics import batched_inverse, ee_trajectories
 from mag.robot import load_robot_by_name_or_path, set_payload
 
 
@@ -170,3 +171,53 @@ def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
         expected = np.array([pin.rnea(model, arm.data, joint.q[row, k], joint.qd[row, k], joint.qdd[row, k])
                              for k in range(len(ev.t))])
         np.testing.assert_array_equal(joint.tau[row], expected)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_point_corrector_returns_the_exact_solution_nearest_the_guess(name):
+    """The peaks' EAIK corrector: from a guess 1e-3 rad off a configuration it returns that configuration
+    (to 1e-10, a 7R arm's redundancy joint kept at the guess's value); a guess 0.5 rad off every
+    solution is not found and comes back unchanged."""
+    robot = load_robot_by_name_or_path(name)
+    chain, _ = chain_of(robot)
+    solver = EAIKSolver(chain)
+    rng = np.random.default_rng(11)
+    model, data = robot.model, robot.model.createData()
+    q_true = angles_to_q(chain, rng.uniform(-1.2, 1.2, (8, chain.n)))
+    R, p = [], []
+    for q in q_true:
+        pin.framesForwardKinematics(model, data, q)
+        R.append(data.oMf[robot.ee_frame_id].rotation.copy())
+        p.append(data.oMf[robot.ee_frame_id].translation.copy())
+    targets = mag.ik.base.Targets(np.array(R), np.array(p))
+    near = q_true + rng.choice([-1e-3, 1e-3], q_true.shape)
+    if chain.locked is not None:
+        near[:, chain.locked] = q_true[:, chain.locked]
+    q, found = solver.solve_many(robot, near, targets, list(range(6)))
+    assert found.all()
+    np.testing.assert_allclose(q, q_true, atol=1e-10)
+    far = q_true + 0.5
+    q_far, found_far = solver.solve_many(robot, far, targets, list(range(6)))
+    assert not found_far.any()
+    np.testing.assert_array_equal(q_far, far)
+
+
+def test_batched_inverse_is_numpys_inverse_bit_for_bit():
+    """kinematics.batched_inverse (a solve against the identity) gives np.linalg.inv's values exactly, and
+    raises as it does on an exactly singular matrix."""
+    rng = np.random.default_rng(4)
+    for n in (3, 6):
+        A = rng.normal(size=(50, n, n))
+        np.testing.assert_array_equal(batched_inverse(A), np.linalg.inv(A))
+    with pytest.raises(np.linalg.LinAlgError):
+        batched_inverse(np.zeros((2, 6, 6)))
+
+
+def test_allocator_is_tuned_on_glibc_and_nowhere_else(monkeypatch):
+    """tune_allocator sets glibc's thresholds (True here, on Linux with glibc; again on a second call) and
+    changes nothing where the C library is another one."""
+    if platform.libc_ver()[0] != "glibc":
+        pytest.skip("not glibc")
+    assert mag.tune_allocator() and mag.tune_allocator()
+    monkeypatch.setattr(platform, "libc_ver", lambda: ("musl", "1.2"))
+    assert not mag.tune_allocator()

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.kinematics import EETrajectory
@@ -65,3 +67,33 @@ def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -
     name = robot.joint_names[i] if robot.nq == robot.nv else f"q[{i}]"
     return Reason(ReasonKind.JOINT_LIMIT, t=float(t[k]), joint=name, value=float(q[k, i]),
                   limit=(float(lo[i]), float(hi[i])))
+
+
+class Targets(NamedTuple):
+    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
+    (and the same poses as an (M,) object array of ``pin.SE3`` when they were given so, for
+    :meth:`NumericalIK._errors_exact`)."""
+
+    R: NDArray[np.float64]
+    p: NDArray[np.float64]
+    se3: NDArray[np.object_] | None = None
+
+    @classmethod
+    def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
+        """The stack of ``poses`` (returned as is when already stacked)."""
+        if isinstance(poses, Targets):
+            return poses
+        listed = list(cast(Sequence[pin.SE3], poses))
+        se3 = np.empty(len(listed), dtype=object)
+        for i, T in enumerate(listed):
+            se3[i] = T
+        return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
+                   np.array([T.translation for T in listed]).reshape(-1, 3), se3)
+
+    def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
+        """The targets at ``index`` (indices or a mask)."""
+        return Targets(self.R[index], self.p[index], None if self.se3 is None else self.se3[index])
+
+    def pose(self, i: int) -> pin.SE3:
+        """Target ``i`` as a ``pin.SE3``."""
+        return self.se3[i] if self.se3 is not None else pin.SE3(self.R[i], self.p[i])

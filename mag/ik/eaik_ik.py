@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
-from mag.ik.base import LIMIT_TOLERANCE, BranchPath
+from mag.ik.base import LIMIT_TOLERANCE, BranchPath, Targets
 from mag.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
@@ -248,6 +248,17 @@ def angles_to_q(chain: EAIKChain, angles: NDArray[np.float64]) -> NDArray[np.flo
     return np.stack(parts, axis=-1)
 
 
+def q_to_angles(chain: EAIKChain, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., n) joint angles [rad] of (..., nq) Pinocchio configurations (inverse of :func:`angles_to_q`)."""
+    if not chain.continuous.any():
+        return np.array(q, dtype=float)
+    parts, iq = [], 0
+    for c in chain.continuous:
+        parts.append(np.arctan2(q[..., iq + 1], q[..., iq]) if c else q[..., iq])
+        iq += 2 if c else 1
+    return np.stack(parts, axis=-1)
+
+
 def _solve_batch(solver, poses: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # noqa: ANN001
     """Exact solutions of (M, 4, 4) poses: (M, S, n) angles, NaN-padded where a pose has fewer or none,
     and (M,) True where EAIK found only least-squares solutions (out of reach)."""
@@ -339,6 +350,40 @@ class EAIKSolver:
             rows = np.flatnonzero(inverse == u)
             sol[rows, : s_u.shape[1]], far[rows] = s_u, f_u
         return sol, far
+
+    def solve_many(self, robot: Robot, q0: NDArray[np.float64], targets: Targets, rows: list[int],
+                   free: NDArray[np.bool_] | None = None, max_iterations: int | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Exact IK nearest to (M, nq) guesses at M world-frame targets (the corrector of
+        docs/method.md#peaks-between-samples, :class:`mag.peaks.PointCorrector`).
+
+        Each target takes the EAIK solution nearest to its guess (a 7R arm's redundancy joint held at
+        its value in the guess), shifted by whole turns to it. ``rows``, ``free`` and ``max_iterations``
+        are :meth:`NumericalIK.solve_many`'s: EAIK solves the whole pose, as the arm's branches were.
+
+        Returns:
+            ``(q, found)``: (M, nq) configurations (the guess where none is found) and (M,) True where an
+            exact solution lies within :attr:`jump_tolerance` of the guess.
+        """
+        base = robot.base_in_world
+        poses = np.zeros((len(q0), 4, 4))
+        poses[:, :3, :3] = np.einsum("ji,mjl->mil", base.rotation, targets.R)
+        poses[:, :3, 3] = (targets.p - base.translation) @ base.rotation
+        poses[:, 3, 3] = 1.0
+        guess = q_to_angles(self.chain, np.asarray(q0, dtype=float))
+        L = self.chain.locked
+        if L is None:
+            sol = _solve_batch(self.chain.solver(), poses, self.chain.n)[0]
+        else:
+            sol = self.solve_locked(poses, guess[:, L])[0]
+        diff = _wrap_fast(sol - guess[:, None, :])
+        d = max_abs_last(diff)
+        d[~np.isfinite(d)] = np.inf
+        r = np.arange(len(poses))
+        best = np.argmin(d, axis=1)
+        found = d[r, best] < self.jump_tolerance
+        angles = np.where(found[:, None], guess + diff[r, best], guess)
+        return angles_to_q(self.chain, angles), found
 
     # ------------------------------------------------------------------ branches at t = 0
     def _canonical(self, robot: Robot, angles: NDArray[np.float64], lo: NDArray[np.float64] | None = None,

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, cast
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
-from mag.ik.base import BranchPath
+from mag.ik.base import BranchPath, Targets
 from mag.ik.reach import out_of_reach
 from mag.ik.se3_log import log6_world
 from mag.kinematics import LWA, EETrajectory
@@ -95,36 +95,6 @@ def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
         bad = ~good
         out[bad] = np.linalg.qr(np.swapaxes(J[bad], 1, 2), mode="complete")[0][:, :, m:]
     return out
-
-
-class Targets(NamedTuple):
-    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
-    (and the same poses as an (M,) object array of ``pin.SE3`` when they were given so, for
-    :meth:`NumericalIK._errors_exact`)."""
-
-    R: NDArray[np.float64]
-    p: NDArray[np.float64]
-    se3: NDArray[np.object_] | None = None
-
-    @classmethod
-    def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
-        """The stack of ``poses`` (returned as is when already stacked)."""
-        if isinstance(poses, Targets):
-            return poses
-        listed = list(cast(Sequence[pin.SE3], poses))
-        se3 = np.empty(len(listed), dtype=object)
-        for i, T in enumerate(listed):
-            se3[i] = T
-        return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
-                   np.array([T.translation for T in listed]).reshape(-1, 3), se3)
-
-    def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
-        """The targets at ``index`` (indices or a mask)."""
-        return Targets(self.R[index], self.p[index], None if self.se3 is None else self.se3[index])
-
-    def pose(self, i: int) -> pin.SE3:
-        """Target ``i`` as a ``pin.SE3``."""
-        return self.se3[i] if self.se3 is not None else pin.SE3(self.R[i], self.p[i])
 
 
 @dataclass

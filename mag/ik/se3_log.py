@@ -19,20 +19,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag._arrays import cross_rows
+
 NEAR_PI = -1.0 + 1e-4
 """Rotations whose ``cos(theta)`` is below this (theta > pi - 0.014 rad) use Pinocchio's ``log3``."""
 
 SMALL_ANGLE = 1e-4
 """Below this angle [rad] ``alpha`` and ``beta`` are taken from their Taylor series."""
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise cross products of (M, 3) stacks (``np.cross`` without its per-call overhead)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -69,6 +62,6 @@ def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.f
         beta = np.where(small, 1.0 / 12.0 + t2 / 720.0, (1.0 - alpha) / t2)
     d = pt - H[:, :3, 3]
     out = np.empty((len(H), 6))
-    out[:, :3] = alpha[:, None] * d - 0.5 * _cross(w, d) + (beta * np.einsum("ij,ij->i", w, d))[:, None] * w
+    out[:, :3] = alpha[:, None] * d - 0.5 * cross_rows(w, d) + (beta * np.einsum("ij,ij->i", w, d))[:, None] * w
     out[:, 3:] = w
     return out
