@@ -209,11 +209,6 @@ def _exact_on_samples(robot: Robot, chain: EAIKChain, count: int = 8) -> bool:
     return True
 
 
-def _order_key(angles: NDArray[np.float64]) -> tuple[float, ...]:
-    """Sort key of a branch: its angles rounded to 1e-6 rad."""
-    return tuple(float(v) for v in np.round(np.asarray(angles, dtype=float), 6).ravel())
-
-
 def _wrap_fast(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     """Angles into [-pi, pi] [rad] (either end at exactly pi: for distances, not for canonical values)."""
     return angle - (2.0 * np.pi) * np.round(angle / (2.0 * np.pi))
@@ -404,16 +399,22 @@ class EAIKSolver:
             iq += 2 if c else 1
         return lo, hi
 
-    def _distinct(self, robot: Robot, solutions: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-        """Canonical, deduplicated solutions in lexicographic order (rounded to 1e-6 rad)."""
+    def _distinct_many(self, robot: Robot, solutions: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
+        """Per set of (C, S, n) NaN-padded solutions: canonical angles, each solution kept unless it is within
+        :attr:`branch_tolerance` of one kept before it, in lexicographic order of the angles rounded to 1e-6 rad."""
         lo, hi = self._angle_limits(robot)
-        qc = self._canonical(robot, solutions[np.isfinite(solutions[:, 0])], lo, hi)  # (S, n)
-        apart = max_abs_last(wrap_to_pi(qc[:, None, :] - qc[None, :, :])) >= self.branch_tolerance
-        kept: list[int] = []
-        for i in range(len(qc)):
-            if apart[i, kept].all():
-                kept.append(i)
-        return sorted((qc[i] for i in kept), key=_order_key)
+        finite = np.isfinite(solutions[..., 0])  # (C, S)
+        qc = self._canonical(robot, np.where(finite[..., None], solutions, 0.0), lo, hi)
+        apart = max_abs_last(wrap_to_pi(qc[:, :, None, :] - qc[:, None, :, :])) >= self.branch_tolerance
+        kept = np.zeros(finite.shape, dtype=bool)
+        for i in range(finite.shape[1]):
+            kept[:, i] = finite[:, i] & ~np.any(kept & ~apart[:, i, :], axis=1)
+        out: list[list[NDArray[np.float64]]] = []
+        for c in range(len(qc)):
+            rows = qc[c, kept[c]]
+            order = np.lexsort(np.round(rows, 6).T[::-1])  # stable, first column most significant
+            out.append(list(rows[order]))
+        return out
 
     def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
@@ -474,7 +475,11 @@ class EAIKSolver:
         starts: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
         for i in np.flatnonzero(found).tolist():
             starts[int(c[i])].append(a[i])
-        return [self._distinct(robot, np.array(x).reshape(-1, n)) for x in starts]
+        padded = np.full((C, max(1, max((len(x) for x in starts), default=0)), n), np.nan)
+        for row, x in enumerate(starts):
+            if x:
+                padded[row, : len(x)] = x
+        return self._distinct_many(robot, padded)
 
     def _solutions_near(self, poses: NDArray[np.float64], values: NDArray[np.float64], guesses: NDArray[np.float64]
                         ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
@@ -493,7 +498,7 @@ class EAIKSolver:
         if self.chain.locked is not None:
             return self._redundant_starts(robot, poses)
         Q = _solve_batch(self.chain.solver(), poses, self.chain.n)[0]
-        return [self._distinct(robot, x) for x in Q]
+        return self._distinct_many(robot, Q)
 
     # ------------------------------------------------------------------ tracking
     def track(self, starts: NDArray[np.float64], solve: BlockSolve, K: int, t: NDArray[np.float64],
