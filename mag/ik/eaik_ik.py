@@ -555,7 +555,8 @@ class EAIKSolver:
         takes at ``k0`` and passes every test of :meth:`_step`; (A,) how many samples each kept."""
         A, nk = far.shape
         r = np.arange(A)
-        principal = not bool(np.nanmax(np.abs(sols), initial=0.0) > np.pi)
+        flat = sols.reshape(-1)
+        principal = not (np.fmax.reduce(flat, initial=-np.inf) > np.pi or np.fmin.reduce(flat, initial=np.inf) < -np.pi)
         prev1 = path[idx, k0 - 1]
         pred0 = prev1 if k0 == 1 else 2.0 * prev1 - path[idx, k0 - 2]
         d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
@@ -573,8 +574,9 @@ class EAIKSolver:
         dist = _angle_gap(sols, pred[:, :, None, :], principal)  # (A, nk, S)
         dist[~np.isfinite(dist)] = np.inf
         best = np.argmin(dist, axis=2)
-        d1 = np.take_along_axis(dist, best[..., None], axis=2)[..., 0]
-        d2 = np.partition(dist, 1, axis=2)[..., 1] if dist.shape[2] > 1 else np.full_like(d1, np.inf)
+        d1 = dist[r, :, s]  # the assumed solution's distance; where it is the nearest, the others' minimum is d2
+        dist[r, :, s] = np.inf
+        d2 = np.min(dist, axis=2)
         ok = ~far & (best == s[:, None]) & (d1 <= self.jump_tolerance) & ~((d1 > 1e-6) & (d2 < 2.0 * d1))
         kept = np.where(ok.all(axis=1), nk, np.argmin(ok, axis=1))
         fill = np.arange(nk)[None, :] < kept[:, None]
