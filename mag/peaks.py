@@ -93,6 +93,12 @@ def _limits(values: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[
         return np.where(use, np.abs(values) / np.where(use, limit, 1.0), np.nan)
 
 
+def _max_ignoring_nan(values: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
+    """Maximum over ``axis`` ignoring NaN, -inf where all are NaN (``np.nanmax(..., initial=-inf)``'s values
+    without its copy)."""
+    return np.asarray(np.fmax.reduce(values, axis=axis, initial=-np.inf), dtype=np.float64)
+
+
 def _path_point(at: ObjectTrajectory, r_p: NDArray[np.float64], R_g: NDArray[np.float64]
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """EE pose, twist and acceleration of M rigid grasps at M path points (docs/method.md#end-effector-path)."""
@@ -242,7 +248,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             i = int(pair[row])
             if jac_p[row] < out_jac[i]:
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
-        value_of = {"tau": np.nanmax(tau_pj, axis=1, initial=-np.inf), "qd": np.nanmax(qd_pj, axis=1, initial=-np.inf),
+        value_of = {"tau": _max_ignoring_nan(tau_pj, 1), "qd": _max_ignoring_nan(qd_pj, 1),
                     "jac": -np.log10(np.maximum(jac_p, 1e-300))}
         watches = _moved_watches(watches, points, value_of)
     return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
@@ -258,8 +264,8 @@ def _sampled_extremes(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: 
                       ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Per pair over the samples: peak torque and speed ratios (N, nv) (NaN for infeasible pairs), the
     smallest Jacobian ratio (N,) and its time (N,) [s]."""
-    out_tau = np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=1, initial=-np.inf)
-    out_qd = np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=1, initial=-np.inf)
+    out_tau = _max_ignoring_nan(np.where(feasible[:, None, None], tau_r, np.nan), 1)
+    out_qd = _max_ignoring_nan(np.where(feasible[:, None, None], qd_r, np.nan), 1)
     out_tau = np.where(np.isfinite(out_tau), out_tau, np.nan)
     out_qd = np.where(np.isfinite(out_qd), out_qd, np.nan)
     jac = np.where(feasible[:, None], jacobian_ratio, np.inf)
@@ -272,8 +278,8 @@ def _initial_watches(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: N
     """A watch at every unresolved sampled peak of a feasible pair's torque, speed and -log10(Jacobian
     ratio), bracketed by the longer sample interval next to it."""
     dt = np.diff(t)
-    series = {"tau": np.nanmax(np.where(feasible[:, None, None], tau_r, np.nan), axis=2, initial=-np.inf),
-              "qd": np.nanmax(np.where(feasible[:, None, None], qd_r, np.nan), axis=2, initial=-np.inf),
+    series = {"tau": _max_ignoring_nan(np.where(feasible[:, None, None], tau_r, np.nan), 2),
+              "qd": _max_ignoring_nan(np.where(feasible[:, None, None], qd_r, np.nan), 2),
               "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
     floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
     width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample

@@ -15,6 +15,7 @@ from mag.candidates import surface_candidates
 from mag.ik import EAIKSolver, chain_of
 from mag.ik.eaik_ik import EAIKChain, _solve_batch, angles_to_q, base_frame_poses
 from mag.kinematics import batched_inverse, ee_trajectories
+from mag.peaks import _max_ignoring_nan
 from mag.robot import load_robot_by_name_or_path, set_payload
 
 
@@ -221,3 +222,13 @@ def test_allocator_is_tuned_on_glibc_and_nowhere_else(monkeypatch):
     assert mag.tune_allocator() and mag.tune_allocator()
     monkeypatch.setattr(platform, "libc_ver", lambda: ("musl", "1.2"))
     assert not mag.tune_allocator()
+
+
+def test_peak_maxima_ignore_nan_as_nanmax_does():
+    """The peaks' NaN-ignoring maximum equals np.nanmax(..., initial=-inf), all-NaN rows included."""
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(30, 20, 6))
+    x[x < -0.5] = np.nan
+    x[4] = np.nan
+    for axis in (1, 2):
+        np.testing.assert_array_equal(_max_ignoring_nan(x, axis), np.nanmax(x, axis=axis, initial=-np.inf))
