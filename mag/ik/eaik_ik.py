@@ -214,6 +214,12 @@ def _wrap_fast(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     return angle - (2.0 * np.pi) * np.round(angle / (2.0 * np.pi))
 
 
+def _principal(angles: NDArray[np.float64]) -> bool:
+    """True when every (non-NaN) angle lies within [-pi, pi] [rad]."""
+    top = np.fmax.reduce(angles, axis=None, initial=-np.inf)
+    return not (top > np.pi or np.fmin.reduce(angles, axis=None, initial=np.inf) < -np.pi)
+
+
 def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], principal: bool) -> NDArray[np.float64]:
     """``max_j |wrap(solutions_j - pred_j)|`` over the last axis [rad] (NaN where a solution is missing).
 
@@ -450,7 +456,7 @@ class EAIKSolver:
         finite = np.isfinite(table[..., 0])
         cost = np.where(finite, self._posture_cost(robot, np.nan_to_num(table)), np.inf)
         # gap[c, j, a, b]: solution a at scan value j + 1 to solution b at j
-        gap = np.max(np.abs(_wrap_fast(table[:, 1:, :, None, :] - table[:, :-1, None, :, :])), axis=-1)
+        gap = _angle_gap(table[:, 1:, :, None, :], table[:, :-1, None, :, :], _principal(table))
         gap = np.where(np.isfinite(gap), gap, np.inf)
         link = 4 * self.jump_tolerance
         nxt = np.argmin(gap, axis=2)  # (C, J-1, S): for b at j, the nearest a at j+1
@@ -555,8 +561,7 @@ class EAIKSolver:
         takes at ``k0`` and passes every test of :meth:`_step`; (A,) how many samples each kept."""
         A, nk = far.shape
         r = np.arange(A)
-        flat = sols.reshape(-1)
-        principal = not (np.fmax.reduce(flat, initial=-np.inf) > np.pi or np.fmin.reduce(flat, initial=np.inf) < -np.pi)
+        principal = _principal(sols)
         prev1 = path[idx, k0 - 1]
         pred0 = prev1 if k0 == 1 else 2.0 * prev1 - path[idx, k0 - 2]
         d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
