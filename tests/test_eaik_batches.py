@@ -13,7 +13,7 @@ import pytest
 import mag
 from mag.candidates import surface_candidates
 from mag.ik import EAIKSolver, chain_of
-from mag.ik.eaik_ik import EAIKChain, _solve_batch, angles_to_q, base_frame_poses
+from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
 from mag.kinematics import batched_inverse, ee_trajectories
 from mag.peaks import _max_ignoring_nan
 from mag.robot import load_robot_by_name_or_path, set_payload
@@ -232,3 +232,18 @@ def test_peak_maxima_ignore_nan_as_nanmax_does():
     x[4] = np.nan
     for axis in (1, 2):
         np.testing.assert_array_equal(_max_ignoring_nan(x, axis), np.nanmax(x, axis=axis, initial=-np.inf))
+
+
+def test_angle_gap_formula_equals_wrapped_differences():
+    """max |wrap(a - b)| by the principal-angle formula equals the wrapped differences for angles in
+    [-pi, pi] (predictions anywhere); angles outside that range are detected and take the general path."""
+    rng = np.random.default_rng(9)
+    a = rng.uniform(-np.pi, np.pi, (40, 8, 6))
+    a[3, 2] = np.nan
+    b = rng.uniform(-12.0, 12.0, (40, 1, 6))
+    expected = np.max(np.abs(np.angle(np.exp(1j * (a - b)))), axis=-1)
+    assert _principal(a)
+    np.testing.assert_allclose(_angle_gap(a, b, True), expected, rtol=0, atol=1e-12)
+    wide = a + 2 * np.pi
+    assert not _principal(wide)
+    np.testing.assert_allclose(_angle_gap(wide, b, False), expected, rtol=0, atol=1e-12)
