@@ -41,7 +41,7 @@ __all__ = [
     "load_robot_by_name_or_path",
     "load_scene",
     "load_task",
-    "tune_allocator",
     "parse_weights",
     "read_candidates_csv",
+    "tune_allocator",
 ]

@@ -36,6 +36,7 @@ from mag.indices import (
 )
 from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_held, joint_motion_stacked
 from mag.objects import GraspObject
+from mag.openmp import threads_kept
 from mag.peaks import check_peaks
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot, set_payload
@@ -321,7 +322,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     peaks = check_peaks(arm, job.space, job.path.t, job.at_times, [cands[i] for i in pairs.index], pairs.q, qd,
                         tau, ratio, list(pairs.held), good, job.gravity, job.load_fraction * job.obj.mass,
                         job.load_fraction * job.obj.inertia,
-                        corrector=job.solver if isinstance(job.solver, EAIKSolver) else None)
+                        corrector=exact_corrector(job))
     for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
         why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
                         limit=SINGULAR_RATIO, detail="between samples")
@@ -426,6 +427,15 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
                 why[i] = Reason(ReasonKind.SINGULAR, t=float(t[k]), value=float(ratio[row, k]), limit=SINGULAR_RATIO)
 
 
+def exact_corrector(job: SeriesJob) -> EAIKSolver | None:
+    """The IK of the points refined between samples: the arm's EAIK solver on a spatial task (exact
+    solutions of the whole pose, as its branches were found); else None (damped least squares on the
+    task rows, :class:`mag.ik.NumericalIK`)."""
+    if isinstance(job.solver, EAIKSolver) and job.space is TaskSpace.SPATIAL:
+        return job.solver
+    return None
+
+
 def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64], qd: NDArray[np.float64],
                     qdd: NDArray[np.float64], why: list[Reason | None]) -> None:
     """Mark the feasible pairs whose joint path jumps between two samples (docs/method.md#peaks-between-samples).
@@ -436,7 +446,7 @@ def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64]
     3R's joint 1 turning by pi as its wrist crosses the base, say), which the samples alone miss.
     Arms with continuous joints (nq != nv) are not checked.
     """
-    if robot.nq != robot.nv or len(t) < 2:
+    if robot.nq != robot.nv or len(t) < 2 or not len(q):
         return
     dt = np.diff(t)[None, :, None]
     with np.errstate(invalid="ignore"):
@@ -471,18 +481,48 @@ def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDA
     bounds = np.r_[switch, len(owner)]
     out = np.empty((nv, len(owner)))
     arm.model.gravity.linear = np.asarray(job.gravity, dtype=float)
-    # One C++ RNEA call per candidate over all its states (Pinocchio's batched RNEA on one thread: the
-    # same arithmetic as pin.rnea, bit for bit, without a Python call per state). The payload is
-    # written into the pool's own model.
-    pool = pin.ModelPool(arm.model, 1)
-    carrier = dataclasses.replace(arm, model=pool.getModel(0))
+    rnea = batched_rnea(arm)
     share = job.load_fraction
-    for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
-        cand = candidates[int(owner[begin])]
-        RgT = cand.R_g.T
-        set_payload(carrier, share * job.obj.mass, -RgT @ cand.r_p, share * (RgT @ job.obj.inertia @ cand.R_g))
-        out[:, begin:end] = pin.rneaInParallel(1, pool, qs[begin:end].T, vs[begin:end].T, as_[begin:end].T)
+    with threads_kept():
+        for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
+            cand = candidates[int(owner[begin])]
+            RgT = cand.R_g.T
+            set_payload(rnea.carrier, share * job.obj.mass, -RgT @ cand.r_p,
+                        share * (RgT @ job.obj.inertia @ cand.R_g))
+            out[:, begin:end] = rnea(qs[begin:end], vs[begin:end], as_[begin:end])
     tau[order] = out.T.reshape(len(order), K, nv)
+
+
+@dataclass(frozen=True)
+class BatchedRNEA:
+    """RNEA over many states of one model, the payload written into :attr:`carrier`'s model.
+
+    Pinocchio's batched RNEA (``rneaInParallel`` on one thread, a one-model ``ModelPool``: the same
+    arithmetic as ``pin.rnea``, bit for bit, without a Python call per state) where the Pinocchio build
+    has it (OpenMP builds, as on PyPI); a loop of ``pin.rnea`` otherwise.
+    """
+
+    carrier: Robot
+    pool: Any = None
+
+    def __call__(self, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(nv, M) torques [N m] at (M, nq) q, (M, nv) v and a."""
+        if self.pool is not None:
+            return np.asarray(pin.rneaInParallel(1, self.pool, q.T, v.T, a.T))
+        model, data = self.carrier.model, self.carrier.data
+        return np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))]).reshape(len(q), -1).T
+
+
+def batched_rnea(arm: Robot, batched: bool | None = None) -> BatchedRNEA:
+    """A :class:`BatchedRNEA` on a copy of ``arm``'s model (``batched``: force or refuse Pinocchio's batch;
+    None takes it where it exists)."""
+    if batched is None:
+        batched = hasattr(pin, "rneaInParallel") and hasattr(pin, "ModelPool")
+    if batched:
+        pool = pin.ModelPool(arm.model, 1)
+        model = pool.getModel(0)
+        return BatchedRNEA(dataclasses.replace(arm, model=model, data=model.createData()), pool)
+    return BatchedRNEA(isolated(arm))
 
 
 @dataclass(frozen=True)

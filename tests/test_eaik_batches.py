@@ -12,11 +12,13 @@ import pytest
 
 import mag
 from mag.candidates import surface_candidates
-from mag.ik import EAIKSolver, chain_of
+from mag.ik import EAIKSolver, NumericalIK, chain_of
 from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
 from mag.kinematics import batched_inverse, ee_trajectories
 from mag.peaks import _max_ignoring_nan
 from mag.robot import load_robot_by_name_or_path, set_payload
+from mag.series import SeriesJob, batched_rnea, exact_corrector, mark_path_jumps
+from mag.task import TaskSpace
 
 
 def _same_solution_sets(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> None:
@@ -88,6 +90,10 @@ def test_first_joint_held_by_moving_the_pose_equals_eaik_with_it_fixed():
     np.testing.assert_array_equal(far, far_direct)
     assert not far.all()
     _same_solution_sets(moved, direct)
+    fk = chain.solver(0.0)
+    for T, sols in zip(poses, moved, strict=True):  # each solution reaches its pose by the 7R chain's own FK
+        for a in sols[np.isfinite(sols[:, 0])]:
+            np.testing.assert_allclose(np.asarray(fk.fwdkin(a.tolist())), T, atol=1e-10)
 
 
 @pytest.fixture(scope="module")
@@ -128,6 +134,78 @@ def test_tracking_does_not_depend_on_the_order_or_blocks_of_the_solutions(ur5_ca
         path, why = solver.track(start, solve_from(table), K, t, names, block=block)
         assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
         np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
+
+
+def _tracked_sample_by_sample(solver, starts, solve, K, t, names):
+    """The tracking rule applied one sample at a time (EAIKSolver._step alone), the reference of the
+    block-checked tracker."""
+    B = len(starts)
+    path = np.full((B, K, starts.shape[1]), np.nan)
+    path[:, 0] = starts
+    alive = np.ones(B, dtype=bool)
+    why = [None] * B
+    held = "" if solver.chain.locked is None else f" with {names[solver.chain.locked]} held"
+    for k in range(1, K):
+        idx = np.flatnonzero(alive)
+        if not idx.size:
+            break
+        sols, far = solve(idx, k, k + 1)
+        solver._step(path, alive, why, idx, k, sols[:, 0], far[:, 0], t, list(names), held)
+    return path, why
+
+
+def test_block_checked_tracking_equals_the_sample_by_sample_rule(ur5_case, box, spatial_task):
+    """UR5 (solutions shuffled at every sample too) and Panda (7R, solved block by block): the block-checked
+    tracker gives the paths (1e-12) and loss reasons of the rule applied one sample at a time."""
+    solver, robot, T, t, starts = ur5_case
+    C, K = T.shape[:2]
+    owners = [(c, a) for c in range(C) for a in starts[c]]
+    cand = np.array([c for c, _ in owners])
+    sol, far = _solve_batch(solver.chain.solver(), T.reshape(-1, 4, 4), 6)
+    sol, far = sol.reshape(C, K, -1, 6), far.reshape(C, K)
+    rng = np.random.default_rng(1)
+    shuffled = np.take_along_axis(sol, rng.permuted(np.tile(np.arange(sol.shape[2]), (C, K, 1)), axis=2)[..., None],
+                                  axis=2)
+    cases = [(solver, robot, np.array([a for _, a in owners]), K, t,
+              lambda idx, k0, k1, table=table: (table[cand[idx], k0:k1], far[cand[idx], k0:k1]))
+             for table in (sol, shuffled)]
+    panda = load_robot_by_name_or_path("panda")
+    p_solver = EAIKSolver(chain_of(panda)[0])
+    cands = surface_candidates(box, 0.1)[::5][:40]
+    ees = ee_trajectories(dataclasses.replace(spatial_task, samples=41).sample(), cands)
+    Tp = base_frame_poses(panda, ees)
+    p_starts = p_solver.start_solutions(panda, Tp[:, 0])
+    p_owners = [(c, a) for c in range(len(cands)) for a in p_starts[c]]
+    cases.append((p_solver, panda, np.array([a for _, a in p_owners]), 41, ees.t, p_solver._block_solver(Tp, p_owners)))
+    for s, arm, start, KK, tt, solve in cases:
+        ref_path, ref_why = _tracked_sample_by_sample(s, start, solve, KK, tt, arm.joint_names)
+        path, why = s.track(start, solve, KK, tt, arm.joint_names, block=10)
+        assert any(w is not None for w in ref_why) and any(w is None for w in ref_why)
+        assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
+        np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
+
+
+def test_tracking_a_joint_faster_than_half_a_turn_per_sample():
+    """A joint accelerating past pi per sample (each step within the 0.2 rad prediction tolerance) is
+    followed continuously, as the sample-by-sample rule follows it: no whole-turn jumps in the path."""
+    chain = EAIKChain(np.tile([0.0, 0.0, 1.0], (6, 1)), np.zeros((7, 3)), np.eye(3), np.zeros(6, dtype=bool),
+                      locked=None, family="")
+    solver = EAIKSolver(chain)
+    K = 30
+    k = np.arange(K)
+    true = np.zeros((K, 6))
+    true[:, 0] = 0.095 * k**2
+    true[:, 1] = 0.05 * k
+    sols = np.angle(np.exp(1j * true))[None, :, None, :]
+    far = np.zeros((1, K), dtype=bool)
+    t = np.linspace(0.0, 1.0, K)
+
+    def solve(idx, k0, k1):
+        return sols[idx, k0:k1], far[idx, k0:k1]
+
+    path, why = solver.track(true[:1], solve, K, t, block=K)
+    assert why == [None]
+    np.testing.assert_allclose(path[0], true, rtol=0, atol=1e-9)
 
 
 def test_block_checked_tracking_is_continuous_and_exact(ur5_case):
@@ -247,3 +325,54 @@ def test_angle_gap_formula_equals_wrapped_differences():
     wide = a + 2 * np.pi
     assert not _principal(wide)
     np.testing.assert_allclose(_angle_gap(wide, b, False), expected, rtol=0, atol=1e-12)
+
+
+def test_openmp_thread_count_is_kept_across_an_evaluation(box, spatial_task):
+    """Pinocchio's batched RNEA sets the thread's OpenMP default to one thread; the evaluation gives the
+    caller's back."""
+    before = pin.omp_get_max_threads()
+    if before < 2:
+        pytest.skip("one OpenMP thread only")
+    mag.evaluate(load_robot_by_name_or_path("ur5"), box, dataclasses.replace(spatial_task, samples=11),
+                 candidates=surface_candidates(box, 0.1)[:4], jobs=1)
+    assert pin.omp_get_max_threads() == before
+
+
+def test_rnea_fallback_without_the_batch_equals_the_batch():
+    """Where a Pinocchio build has no batched RNEA, the pin.rnea loop gives the same torques bit for bit."""
+    robot = load_robot_by_name_or_path("ur5")
+    rng = np.random.default_rng(2)
+    q, v, a = rng.normal(size=(3, 25, 6))
+    batched, looped = batched_rnea(robot, True), batched_rnea(robot, False)
+    assert batched.pool is not None and looped.pool is None
+    for r in (batched, looped):
+        set_payload(r.carrier, 1.5, np.array([0.0, 0.0, 0.1]), 0.01 * np.eye(3))
+    np.testing.assert_array_equal(batched(q, v, a), looped(q, v, a))
+
+
+def test_exact_corrector_only_for_eaik_on_spatial_tasks(box, spatial_task, paper_task):
+    """Refined points are corrected by EAIK on spatial tasks only; a planar task keeps damped least squares on
+    its three rows (EAIK would solve the whole pose)."""
+    robot = load_robot_by_name_or_path("ur5")
+    chain, _ = chain_of(robot)
+    common = dict(robot=robot, obj=box, path=spatial_task.sample(), candidates=(), gravity=np.zeros(3))
+    assert isinstance(exact_corrector(SeriesJob(solver=EAIKSolver(chain), space=TaskSpace.SPATIAL, **common)),
+                      EAIKSolver)
+    assert exact_corrector(SeriesJob(solver=EAIKSolver(chain), space=TaskSpace.PLANAR, **common)) is None
+    assert exact_corrector(SeriesJob(solver=NumericalIK(), space=TaskSpace.SPATIAL, **common)) is None
+
+
+def test_one_sample_and_no_pairs(ur5_case):
+    """A one-sample path gives the start branches with nothing to track; no pairs leave the path-jump scan
+    nothing to do."""
+    solver, robot, T, t, starts = ur5_case
+    ees = ee_trajectories(dataclasses.replace(mag.load_task(mag.data.data_root() / "tasks" / "spatial_line.yaml"),
+                                              samples=2).sample(), surface_candidates(mag.load_object(
+                                                  mag.data.data_root() / "objects" / "box.yaml"), 0.1)[:3])
+    one = dataclasses.replace(ees, t=ees.t[:1], p=ees.p[:, :1], R=ees.R[:, :1], twist=ees.twist[:, :1],
+                              accel=ees.accel[:, :1], r_world=ees.r_world[:, :1])
+    out = solver.branches_many(robot, one, TaskSpace.SPATIAL)
+    assert [len(b) for b in out] == [len(x) or 1 for x in solver.start_solutions(robot, T[:3, 0])]
+    why: list = []
+    mark_path_jumps(robot, t, np.empty((0, len(t), 6)), np.empty((0, len(t), 6)), np.empty((0, len(t), 6)), why)
+    assert why == []

@@ -50,6 +50,10 @@ BATCH_MIN = 256
 TRACK_BLOCK = 10
 """Samples a 7R branch's poses are solved at a time while it is tracked (a lost branch is solved no further)."""
 
+TRACK_BLOCK_6R = 128
+"""Samples a 6R arm's branches are checked at a time (their poses are solved at once; the block bounds the
+tracker's temporaries on long tasks)."""
+
 BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], NDArray[np.bool_]]]
 """``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
 
@@ -568,14 +572,15 @@ class EAIKSolver:
         d0[~np.isfinite(d0)] = np.inf
         s = np.argmin(d0, axis=1)
         seq = sols[r, :, s]  # (A, nk, n) the assumed solution at each sample
-        steps = _wrap_fast(np.diff(np.concatenate([prev1[:, None], seq], axis=1), axis=1))
-        turns = np.round((prev1[:, None] + np.cumsum(steps, axis=1) - seq) / (2.0 * np.pi))
+        # The path _step makes of them: it continues each sample from the linear prediction, so its rate
+        # changes by the wrapped second difference (a whole number of turns away from seq, whatever the speed).
+        prev2 = prev1 if k0 == 1 else path[idx, k0 - 2]  # sample 1 is predicted by sample 0 alone
+        ext = np.concatenate([prev2[:, None], prev1[:, None], seq], axis=1)
+        rates = (prev1 - prev2)[:, None] + np.cumsum(_wrap_fast(ext[:, 2:] - 2.0 * ext[:, 1:-1] + ext[:, :-2]), axis=1)
+        turns = np.round((prev1[:, None] + np.cumsum(rates, axis=1) - seq) / (2.0 * np.pi))
         assumed = seq + (2.0 * np.pi) * turns
-        before = np.concatenate([(prev1 if k0 == 1 else path[idx, k0 - 2])[:, None], prev1[:, None], assumed],
-                                axis=1)
+        before = np.concatenate([prev2[:, None], prev1[:, None], assumed], axis=1)
         pred = 2.0 * before[:, 1:-1] - before[:, :-2]
-        if k0 == 1:
-            pred[:, 0] = prev1
         dist = _angle_gap(sols, pred[:, :, None, :], principal)  # (A, nk, S)
         dist[~np.isfinite(dist)] = np.inf
         best = np.argmin(dist, axis=2)
@@ -626,7 +631,7 @@ class EAIKSolver:
             return Reason(ReasonKind.BRANCH_LOST, t=t, value=d1, limit=self.jump_tolerance,
                           detail=f"the nearest analytic solution is {d1:.3g} rad from the branch's "
                                  "prediction: it ends at a workspace boundary or singularity between samples")
-        j = int(np.argmax(np.abs(other)))
+        j = int(np.argmax(np.round(np.abs(other), 12)))  # ties within rounding go to the first joint
         return Reason(ReasonKind.BRANCH_LOST, t=t, joint=names[j], value=d1,
                       detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
                              "a singularity or the workspace boundary")
@@ -646,7 +651,7 @@ class EAIKSolver:
         out: list[list[BranchPath]] = [[] for _ in range(C)]
         if owners:
             paths, reasons = self.track(np.array([a for _, a in owners]), self._block_solver(T, owners), K, ees.t,
-                                        robot.joint_names, block=K if L is None else TRACK_BLOCK)
+                                        robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK)
             q = angles_to_q(self.chain, paths)
             counter = [0] * C
             for i, (c, _) in enumerate(owners):
@@ -671,6 +676,8 @@ class EAIKSolver:
         C, K = T.shape[:2]
         cand = np.array([c for c, _ in owners])
         if L is None:
+            if K < 2:  # nothing to track
+                return lambda idx, k0, k1: (np.full((len(idx), 0, 1, n), np.nan), np.ones((len(idx), 0), dtype=bool))
             sol, far = _solve_batch(self.chain.solver(), T[:, 1:].reshape(-1, 4, 4), n)
             sol, far = sol.reshape(C, K - 1, -1, n), far.reshape(C, K - 1)
             return lambda idx, k0, k1: (sol[cand[idx], k0 - 1:k1 - 1], far[cand[idx], k0 - 1:k1 - 1])
