@@ -118,8 +118,9 @@ def task_jacobians(robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> ND
     """(M, m, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, task rows only."""
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     out = np.empty((len(q), 6, robot.nv))
-    for k in range(len(q)):
-        out[k] = pin.computeFrameJacobian(model, data, q[k], fid, LWA)
+    jacobian = pin.computeFrameJacobian  # bound once: the loop is Python-call bound
+    for k, qk in enumerate(q):
+        out[k] = jacobian(model, data, qk, fid, LWA)
     return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
 
 
@@ -191,9 +192,10 @@ def classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64]
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     zero = np.zeros(robot.nv)
     out = np.empty((len(q), 6))
-    for k in range(len(q)):
-        pin.forwardKinematics(model, data, q[k], qd[k], zero)
-        out[k] = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
+    kinematics, acceleration = pin.forwardKinematics, pin.getFrameClassicalAcceleration
+    for k, (qk, vk) in enumerate(zip(q, qd, strict=True)):
+        kinematics(model, data, qk, vk, zero)
+        out[k] = acceleration(model, data, fid, LWA).vector
     return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
 
 
