@@ -7,7 +7,11 @@ Python loop), one batched SVD of the Jacobians, plus one batched EAIK call per e
 where EAIK applies (UR5, Panda). It prints, per arm,
 ``<arm>: total X.XX s, total/floor Y.YY`` and, last, ``worst total/floor (panda, ur5): Y.YY``.
 
+Each arm is evaluated ``--repeat`` times (3), as a planner ranks again and again in one process; the
+fastest evaluation and the fastest floor give the figures, and every run's time is printed.
+
 Run: python benchmarks/bench_arms.py [--candidates 200] [--samples 101] [--jobs 1] [--arms panda,ur5,xarm7]
+[--repeat 3]
 """
 
 from __future__ import annotations
@@ -70,6 +74,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--arms", default="panda,ur5,xarm7")
     parser.add_argument("--ik", default="auto", help="auto, eaik or numerical")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="evaluations per arm; the fastest evaluation and the fastest floor are reported")
     args = parser.parse_args()
     # As the mag command and its workers do; a planner embedding mag calls it once (mag/allocator.py).
     print(f"  allocator tuned: {'yes' if mag.tune_allocator() else 'no (not glibc)'}")
@@ -82,17 +88,22 @@ def main() -> None:
         robot = load_robot_by_name_or_path(name, mag.RobotOptions(ik=IKKind(args.ik)))
         choice = choose_ik(robot)
         solver = solver_for(robot)
-        t0 = time.perf_counter()
-        ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=args.jobs)
-        total = time.perf_counter() - t0
-        fl = floor(robot, ev)
-        if isinstance(solver, EAIKSolver):
-            fl += eaik_floor(robot, solver, ev, task, cands)
+        totals, floors = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=args.jobs)
+            totals.append(time.perf_counter() - t0)
+            fl = floor(robot, ev)
+            if isinstance(solver, EAIKSolver):
+                fl += eaik_floor(robot, solver, ev, task, cands)
+            floors.append(fl)
+        total, fl = min(totals), min(floors)
         samples = int(ev.feasible.sum()) * len(ev.t)
         ratios[name] = total / fl
         print(f"  {name}: IK {choice.kind.value} ({choice.why})")
         print(f"  {len(cands)} candidates, {len(ev)} pairs ({int(ev.feasible.sum())} feasible), {len(ev.t)} samples, "
               f"jobs {args.jobs}: {samples / total:,.0f} pair-samples/s; floor {fl:.3f} s")
+        print(f"  runs: {', '.join(f'{x:.2f}' for x in totals)} s (the first in a fresh process for the first arm)")
         print(f"{name}: total {total:.2f} s, total/floor {total / fl:.2f}")
     worst = [ratios[a] for a in ("panda", "ur5") if a in ratios]
     if worst:
