@@ -22,7 +22,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import budget
-from mag.allocator import tune_allocator
+from mag.allocator import release_free_memory, tune_allocator
 from mag.candidates import Candidate
 from mag.exceptions import UsageError
 from mag.ik.base import BranchPath, IKSolver, check_limits
@@ -240,6 +240,7 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
     with _POOL_LOCK:
         _JOB = job
         try:
+            release_free_memory()  # else parent and workers share the free pages, and each copies those it reuses
             ctx = multiprocessing.get_context("fork")
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
                                                         initializer=_default_signals) as pool:

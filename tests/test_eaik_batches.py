@@ -11,6 +11,7 @@ import pinocchio as pin
 import pytest
 
 import mag
+from mag.allocator import release_free_memory
 from mag.candidates import surface_candidates
 from mag.ik import EAIKSolver, NumericalIK, chain_of
 from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
@@ -253,11 +254,12 @@ def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_point_corrector_returns_the_exact_solution_nearest_the_guess(name):
-    """The peaks' EAIK corrector: from a guess 1e-3 rad off a configuration it returns that configuration
-    (to 1e-10, a 7R arm's redundancy joint kept at the guess's value); a guess 0.5 rad off every
-    solution is not found and comes back unchanged."""
-    robot = load_robot_by_name_or_path(name)
+@pytest.mark.parametrize("base", [None, (0.3, -0.2, 0.5, 0.4, 0.2, 1.0)])
+def test_point_corrector_returns_the_exact_solution_nearest_the_guess(name, base):
+    """The peaks' EAIK corrector (world-frame targets, any base): from a guess 1e-3 rad off a configuration it
+    returns that configuration (to 1e-10, a 7R arm's redundancy joint kept at the guess's value); a guess
+    0.5 rad off every solution is not found and comes back unchanged."""
+    robot = load_robot_by_name_or_path(name, None if base is None else mag.RobotOptions(base=base))
     chain, _ = chain_of(robot)
     solver = EAIKSolver(chain)
     rng = np.random.default_rng(11)
@@ -298,8 +300,10 @@ def test_allocator_is_tuned_on_glibc_and_nowhere_else(monkeypatch):
     if platform.libc_ver()[0] != "glibc":
         pytest.skip("not glibc")
     assert mag.tune_allocator() and mag.tune_allocator()
+    release_free_memory()  # malloc_trim before forking workers: no error, nothing to check from Python
     monkeypatch.setattr(platform, "libc_ver", lambda: ("musl", "1.2"))
     assert not mag.tune_allocator()
+    release_free_memory()
 
 
 def test_peak_maxima_ignore_nan_as_nanmax_does():

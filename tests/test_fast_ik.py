@@ -146,7 +146,7 @@ def test_turned_base_equals_the_task_turned_with_it(name, rpy, xyz, box, spatial
     f = here.feasible
     assert f.sum() >= 2
     np.testing.assert_allclose(here.q[f], there.q[f], atol=1e-9)
-    for key in ("C", "D", "R", "MAG"):
+    for key in ("C", "D", "R", "MAG", "max_tau_ratio", "max_qd_ratio"):  # peaks refined in the base frame too
         np.testing.assert_allclose(getattr(here, key)[f], getattr(there, key)[f], atol=1e-9)
 
 
