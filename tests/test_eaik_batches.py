@@ -110,33 +110,6 @@ def ur5_case(box, spatial_task):
     return solver, robot, T, ees.t, starts
 
 
-def test_tracking_does_not_depend_on_the_order_or_blocks_of_the_solutions(ur5_case):
-    """The block-checked tracker gives the same paths (1e-12) and the same loss reasons whether EAIK's
-    solutions keep their order, come shuffled at every sample (every block assumption fails and the
-    branch is followed sample by sample) or come one sample per block."""
-    solver, robot, T, t, starts = ur5_case
-    C, K = T.shape[:2]
-    owners = [(c, a) for c in range(C) for a in starts[c]]
-    cand = np.array([c for c, _ in owners])
-    sol, far = _solve_batch(solver.chain.solver(), T.reshape(-1, 4, 4), 6)
-    sol, far = sol.reshape(C, K, -1, 6), far.reshape(C, K)
-    rng = np.random.default_rng(0)
-    shuffled = np.take_along_axis(sol, rng.permuted(np.tile(np.arange(sol.shape[2]), (C, K, 1)), axis=2)[..., None],
-                                  axis=2)
-
-    def solve_from(table):
-        return lambda idx, k0, k1: (table[cand[idx], k0:k1], far[cand[idx], k0:k1])
-
-    start = np.array([a for _, a in owners])
-    names = robot.joint_names
-    ref_path, ref_why = solver.track(start, solve_from(sol), K, t, names, block=K)
-    assert any(w is not None for w in ref_why) and any(w is None for w in ref_why)
-    for table, block in ((shuffled, K), (sol, 1), (shuffled, 7)):
-        path, why = solver.track(start, solve_from(table), K, t, names, block=block)
-        assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
-        np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
-
-
 def _tracked_sample_by_sample(solver, starts, solve, K, t, names):
     """The tracking rule applied one sample at a time (EAIKSolver._step alone), the reference of the
     block-checked tracker."""
@@ -156,8 +129,9 @@ def _tracked_sample_by_sample(solver, starts, solve, K, t, names):
 
 
 def test_block_checked_tracking_equals_the_sample_by_sample_rule(ur5_case, box, spatial_task):
-    """UR5 (solutions shuffled at every sample too) and Panda (7R, solved block by block): the block-checked
-    tracker gives the paths (1e-12) and loss reasons of the rule applied one sample at a time."""
+    """UR5 (EAIK's order, and solutions shuffled at every sample: every block assumption then fails) and Panda
+    (7R, solved block by block): the block-checked tracker, in blocks of 10, 1 and 7 samples, gives the paths
+    (1e-12) and loss reasons of the rule applied one sample at a time."""
     solver, robot, T, t, starts = ur5_case
     C, K = T.shape[:2]
     owners = [(c, a) for c in range(C) for a in starts[c]]
@@ -180,10 +154,11 @@ def test_block_checked_tracking_equals_the_sample_by_sample_rule(ur5_case, box, 
     cases.append((p_solver, panda, np.array([a for _, a in p_owners]), 41, ees.t, p_solver._block_solver(Tp, p_owners)))
     for s, arm, start, KK, tt, solve in cases:
         ref_path, ref_why = _tracked_sample_by_sample(s, start, solve, KK, tt, arm.joint_names)
-        path, why = s.track(start, solve, KK, tt, arm.joint_names, block=10)
         assert any(w is not None for w in ref_why) and any(w is None for w in ref_why)
-        assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
-        np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
+        for block in (10, 1, 7):
+            path, why = s.track(start, solve, KK, tt, arm.joint_names, block=block)
+            assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
+            np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
 
 
 def test_tracking_a_joint_faster_than_half_a_turn_per_sample():
