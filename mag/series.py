@@ -10,6 +10,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import functools
+import gc
 import multiprocessing
 import signal
 import threading
@@ -241,6 +242,7 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
         _JOB = job
         try:
             release_free_memory()  # else parent and workers share the free pages, and each copies those it reuses
+            gc.freeze()  # the workers' collections then leave the inherited objects (and their pages) alone
             ctx = multiprocessing.get_context("fork")
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
                                                         initializer=_default_signals) as pool:
@@ -249,6 +251,7 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
                     if progress is not None:
                         progress(stop, total)
         finally:
+            gc.unfreeze()
             _JOB = None
     return parts
 
