@@ -19,14 +19,14 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag._arrays import cross_rows
 from mag.candidates import Candidate
+from mag.dynamics import BatchedRNEA, payload_torques
 from mag.ik.numerical import NumericalIK, Targets
 from mag.kinematics import joint_motion_held, joint_motion_stacked
-from mag.robot import Robot, set_payload
+from mag.robot import Robot
 from mag.space import TaskSpace
 from mag.task import ObjectTrajectory
 
@@ -122,7 +122,7 @@ def _hermite(q0: NDArray[np.float64], v0: NDArray[np.float64], q1: NDArray[np.fl
 
 
 def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidates: list[Candidate],
-                    q_guess: NDArray[np.float64], held: list[tuple[int, ...]], gravity: NDArray[np.float64],
+                    q_guess: NDArray[np.float64], held: list[tuple[int, ...]], rnea: BatchedRNEA,
                     mass: float, inertia: NDArray[np.float64], corrector: PointCorrector) -> PointState:
     """Exact states at M points: IK from the guesses, rates, torques with the payload (``arm`` is a unit's copy).
 
@@ -140,11 +140,9 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
     ok &= np.max(np.abs(q - q_guess), axis=1) < POINT_JUMP
     tau = np.full((M, arm.nv), np.nan)
     qd = np.full((M, arm.nv), np.nan)
+    qdd = np.full((M, arm.nv), np.nan)
     ratio = np.full(M, np.nan)
-    keys = sorted(set(held))
-    model, data = arm.model, arm.data
-    model.gravity.linear = np.asarray(gravity, dtype=float)
-    for key in keys:
+    for key in sorted(set(held)):
         idx = np.array([i for i in range(M) if held[i] == key and ok[i]], dtype=int)
         if not idx.size:
             continue
@@ -154,18 +152,13 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
             motion = joint_motion_held(arm, q[idx], twist[idx], accel[idx], space, mask)
         else:
             motion = joint_motion_stacked(arm, q[idx], twist[idx], accel[idx], space)
-        qd[idx], ratio[idx] = motion.qd, motion.jacobian_ratio
-        carried: Candidate | None = None
-        finite = np.all(np.isfinite(motion.qd), axis=1).tolist()
-        for row, i in enumerate(idx.tolist()):
-            if not finite[row]:
-                continue
-            cand = candidates[i]
-            if cand is not carried:  # points come grouped by pair: swap the payload only when it changes
-                RgT = cand.R_g.T
-                set_payload(arm, mass, -RgT @ cand.r_p, RgT @ inertia @ cand.R_g)
-                carried = cand
-            tau[i] = pin.rnea(model, data, q[i], motion.qd[row], motion.qdd[row])
+        qd[idx], qdd[idx], ratio[idx] = motion.qd, motion.qdd, motion.jacobian_ratio
+    moving = np.flatnonzero(np.all(np.isfinite(qd), axis=1))
+    if moving.size:
+        grasps = list({id(c): c for c in candidates}.values())
+        slot = {id(c): g for g, c in enumerate(grasps)}
+        owner = np.array([slot[id(candidates[i])] for i in moving.tolist()], dtype=np.int64)
+        tau[moving] = payload_torques(rnea, mass, inertia, grasps, owner, q[moving], qd[moving], qdd[moving])
     return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
 
 
@@ -199,12 +192,12 @@ def _unresolved_peaks(values: NDArray[np.float64], floor: float, resolved: float
 def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, candidates: list[Candidate],
                 q: NDArray[np.float64], qd: NDArray[np.float64], tau: NDArray[np.float64],
                 jacobian_ratio: NDArray[np.float64], held: list[tuple[int, ...]], feasible: NDArray[np.bool_],
-                gravity: NDArray[np.float64], mass: float, inertia: NDArray[np.float64],
+                rnea: BatchedRNEA, mass: float, inertia: NDArray[np.float64],
                 corrector: PointCorrector | None = None) -> PeakCheck:
     """Refine each feasible pair's torque, speed and singularity extremes between samples.
 
     Args:
-        arm: The unit's copy of the arm (its payload is overwritten).
+        arm: The unit's copy of the arm (not written: payloads go into ``rnea``'s model).
         space: Task space.
         t: (K,) sample times [s].
         at_times: ``task.at_times``: the object path at any times (None: no refinement).
@@ -213,7 +206,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
         jacobian_ratio: (N, K) sampled sigma_min / sigma_max of the rates' Jacobian.
         held: (N,) each pair's held joints.
         feasible: (N,) pairs to check.
-        gravity: (3,) world gravity [m/s^2].
+        rnea: The unit's batched RNEA under the task's gravity (:func:`mag.dynamics.batched_rnea`).
         mass, inertia: The payload this arm carries [kg, kg m^2 about its COM].
         corrector: IK at the refined points from their cubic Hermite guesses: the arm's analytic
             solver where it has one (exact solutions), else damped least squares (:class:`NumericalIK`).
@@ -238,7 +231,7 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
         h = t[kk + 1] - t[kk]
         guess = _hermite(q[pair, kk], qd[pair, kk], q[pair, kk + 1], qd[pair, kk + 1], h, (tp - t[kk]) / h)
         state = evaluate_points(arm, space, at_times(tp), [candidates[i] for i in pair], guess,
-                                [held[i] for i in pair], gravity, mass, inertia, corrector)
+                                [held[i] for i in pair], rnea, mass, inertia, corrector)
         tau_pj, qd_pj = _limits(state.tau, effort), _limits(state.qd, velocity)
         jac_p = np.where(state.ok, state.jacobian_ratio, 0.0)
         np.add.at(refined, pair, 1)

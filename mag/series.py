@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from mag import budget
 from mag.allocator import release_free_memory, tune_allocator
 from mag.candidates import Candidate
+from mag.dynamics import BatchedRNEA, batched_rnea, payload_torques
 from mag.exceptions import UsageError
 from mag.ik.base import BranchPath, IKSolver, check_limits
 from mag.ik.eaik_ik import EAIKSolver
@@ -37,10 +38,9 @@ from mag.indices import (
 )
 from mag.kinematics import SINGULAR_RATIO, EETrajectory, ee_trajectories, joint_motion_held, joint_motion_stacked
 from mag.objects import GraspObject
-from mag.openmp import threads_kept
 from mag.peaks import check_peaks
 from mag.reasons import Reason, ReasonKind
-from mag.robot import Robot, set_payload
+from mag.robot import Robot
 from mag.task import ObjectTrajectory, TaskSpace
 from mag.tolerances import PATH_JUMP
 
@@ -321,10 +321,11 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
+    rnea = batched_rnea(arm, job.gravity)
     if gi.size:
-        torques(arm, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
+        torques(rnea, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
     peaks = check_peaks(arm, job.space, job.path.t, job.at_times, [cands[i] for i in pairs.index], pairs.q, qd,
-                        tau, ratio, list(pairs.held), good, job.gravity, job.load_fraction * job.obj.mass,
+                        tau, ratio, list(pairs.held), good, rnea, job.load_fraction * job.obj.mass,
                         job.load_fraction * job.obj.inertia,
                         corrector=exact_corrector(job))
     for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
@@ -467,66 +468,17 @@ def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64]
                                    f"rates give before t = {t[k + 1]:.4g} s: a singularity between samples")
 
 
-def torques(arm: Robot, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
+def torques(rnea: BatchedRNEA, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
             good: NDArray[np.bool_], q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
             tau: NDArray[np.float64]) -> None:
-    """Fill ``tau`` by RNEA with the object fused to the last link (docs/method.md#actuator-power-p).
-
-    ``arm`` is the unit's own copy of the robot: the payload and the task gravity are written
-    into its model, once per candidate (pairs are grouped by candidate).
-    """
-    nq, nv = q.shape[-1], qd.shape[-1]
+    """Fill ``tau`` of the ``good`` pairs by RNEA with the object fused to the last link, under the task's
+    gravity (docs/method.md#actuator-power-p; :func:`mag.dynamics.payload_torques`)."""
     rows = np.flatnonzero(good)
-    order = rows[np.argsort(ci[rows], kind="stable")]
-    K = q.shape[1]
-    qs, vs, as_ = q[order].reshape(-1, nq), qd[order].reshape(-1, nv), qdd[order].reshape(-1, nv)
-    owner = np.repeat(ci[order], K)
-    switch = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
-    bounds = np.r_[switch, len(owner)]
-    out = np.empty((nv, len(owner)))
-    arm.model.gravity.linear = np.asarray(job.gravity, dtype=float)
-    rnea = batched_rnea(arm)
-    share = job.load_fraction
-    with threads_kept():
-        for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
-            cand = candidates[int(owner[begin])]
-            RgT = cand.R_g.T
-            set_payload(rnea.carrier, share * job.obj.mass, -RgT @ cand.r_p,
-                        share * (RgT @ job.obj.inertia @ cand.R_g))
-            out[:, begin:end] = rnea(qs[begin:end], vs[begin:end], as_[begin:end])
-    tau[order] = out.T.reshape(len(order), K, nv)
-
-
-@dataclass(frozen=True)
-class BatchedRNEA:
-    """RNEA over many states of one model, the payload written into :attr:`carrier`'s model.
-
-    Pinocchio's batched RNEA (``rneaInParallel`` on one thread, a one-model ``ModelPool``: the same
-    arithmetic as ``pin.rnea``, bit for bit, without a Python call per state) where the Pinocchio build
-    has it (OpenMP builds, as on PyPI); a loop of ``pin.rnea`` otherwise.
-    """
-
-    carrier: Robot
-    pool: Any = None
-
-    def __call__(self, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(nv, M) torques [N m] at (M, nq) q, (M, nv) v and a."""
-        if self.pool is not None:
-            return np.asarray(pin.rneaInParallel(1, self.pool, q.T, v.T, a.T))
-        model, data = self.carrier.model, self.carrier.data
-        return np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))]).reshape(len(q), -1).T
-
-
-def batched_rnea(arm: Robot, batched: bool | None = None) -> BatchedRNEA:
-    """A :class:`BatchedRNEA` on a copy of ``arm``'s model (``batched``: force or refuse Pinocchio's batch;
-    None takes it where it exists)."""
-    if batched is None:
-        batched = hasattr(pin, "rneaInParallel") and hasattr(pin, "ModelPool")
-    if batched:
-        pool = pin.ModelPool(arm.model, 1)
-        model = pool.getModel(0)
-        return BatchedRNEA(dataclasses.replace(arm, model=model, data=model.createData()), pool)
-    return BatchedRNEA(isolated(arm))
+    K, nq, nv = q.shape[1], q.shape[-1], qd.shape[-1]
+    out = payload_torques(rnea, job.obj.mass, job.obj.inertia, candidates, np.repeat(ci[rows], K),
+                          q[rows].reshape(-1, nq), qd[rows].reshape(-1, nv), qdd[rows].reshape(-1, nv),
+                          share=job.load_fraction)
+    tau[rows] = out.reshape(len(rows), K, nv)
 
 
 @dataclass(frozen=True)

@@ -13,12 +13,13 @@ import pytest
 import mag
 from mag.allocator import release_free_memory
 from mag.candidates import surface_candidates
+from mag.dynamics import batched_rnea
 from mag.ik import EAIKSolver, NumericalIK, chain_of
 from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
 from mag.kinematics import batched_inverse, ee_trajectories
 from mag.peaks import _max_ignoring_nan
 from mag.robot import load_robot_by_name_or_path, set_payload
-from mag.series import SeriesJob, batched_rnea, exact_corrector, mark_path_jumps
+from mag.series import SeriesJob, exact_corrector, mark_path_jumps
 from mag.task import TaskSpace
 
 
@@ -322,7 +323,7 @@ def test_rnea_fallback_without_the_batch_equals_the_batch():
     robot = load_robot_by_name_or_path("ur5")
     rng = np.random.default_rng(2)
     q, v, a = rng.normal(size=(3, 25, 6))
-    batched, looped = batched_rnea(robot, True), batched_rnea(robot, False)
+    batched, looped = batched_rnea(robot, batched=True), batched_rnea(robot, batched=False)
     assert batched.pool is not None and looped.pool is None
     for r in (batched, looped):
         set_payload(r.carrier, 1.5, np.array([0.0, 0.0, 0.1]), 0.01 * np.eye(3))
