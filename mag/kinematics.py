@@ -131,13 +131,6 @@ def singular_value_ratio(J: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where(top > 0, sv[..., -1] / np.where(top > 0, top, 1.0), 0.0)
 
 
-def batched_inverse(A: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Inverses of a stack of square matrices: ``np.linalg.inv``'s values bit for bit (the same LAPACK
-    solve against the identity; 0.16 s against 0.20 s for 150 000 random 6 x 6 matrices on their own,
-    about the same inside an evaluation)."""
-    return np.asarray(np.linalg.solve(A, np.broadcast_to(np.eye(A.shape[-1]), A.shape)), dtype=np.float64)
-
-
 def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
                            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Batched ``J^#`` with a singularity test, decomposing only the matrices that need it.
@@ -160,7 +153,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
     A = J if m == n else J @ np.swapaxes(J, 1, 2)
     try:
         with np.errstate(all="ignore"):
-            A_inv = batched_inverse(A)
+            A_inv = np.linalg.inv(A)
             bound = 1.0 / np.sqrt(np.einsum("kij,kij->k", A, A) * np.einsum("kij,kij->k", A_inv, A_inv))
     except np.linalg.LinAlgError:  # an exactly singular matrix in the batch
         A_inv = np.full_like(A, np.nan)
@@ -173,7 +166,7 @@ def checked_pseudo_inverse(J: NDArray[np.float64], tol: float = SINGULAR_RATIO
         ratio[unsure] = singular_value_ratio(J[unsure])
     regular = ratio >= tol
     if np.isnan(A_inv).any() and regular.any():
-        A_inv[regular] = batched_inverse(A[regular])
+        A_inv[regular] = np.linalg.inv(A[regular])
     J_sharp = A_inv if m == n else np.swapaxes(J, 1, 2) @ A_inv
     return np.asarray(J_sharp, dtype=np.float64), ratio, regular
 

@@ -16,7 +16,7 @@ from mag.candidates import surface_candidates
 from mag.dynamics import batched_rnea
 from mag.ik import EAIKSolver, NumericalIK, chain_of
 from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
-from mag.kinematics import batched_inverse, ee_trajectories
+from mag.kinematics import ee_trajectories
 from mag.peaks import _max_ignoring_nan
 from mag.robot import load_robot_by_name_or_path, set_payload
 from mag.series import SeriesJob, exact_corrector, mark_path_jumps
@@ -100,7 +100,7 @@ def test_first_joint_held_by_moving_the_pose_equals_eaik_with_it_fixed():
 
 @pytest.fixture(scope="module")
 def ur5_case(box, spatial_task):
-    """UR5 on the box task, 24 candidates: solver, robot, base-frame poses (C, K, 4, 4), times, starts."""
+    """UR5 on the box task, 24 candidates: solver, robot, base-frame poses (C, K, 4, 4), times, starts, EE paths."""
     robot = load_robot_by_name_or_path("ur5")
     chain, _ = chain_of(robot)
     solver = EAIKSolver(chain)
@@ -108,7 +108,7 @@ def ur5_case(box, spatial_task):
     ees = ee_trajectories(dataclasses.replace(spatial_task, samples=61).sample(), cands)
     T = base_frame_poses(robot, ees)
     starts = solver.start_solutions(robot, T[:, 0])
-    return solver, robot, T, ees.t, starts
+    return solver, robot, T, ees.t, starts, ees
 
 
 def _tracked_sample_by_sample(solver, starts, solve, K, t, names):
@@ -133,7 +133,7 @@ def test_block_checked_tracking_equals_the_sample_by_sample_rule(ur5_case, box, 
     """UR5 (EAIK's order, and solutions shuffled at every sample: every block assumption then fails) and Panda
     (7R, solved block by block): the block-checked tracker, in blocks of 10, 1 and 7 samples, gives the paths
     (1e-12) and loss reasons of the rule applied one sample at a time."""
-    solver, robot, T, t, starts = ur5_case
+    solver, robot, T, t, starts, ees = ur5_case
     C, K = T.shape[:2]
     owners = [(c, a) for c in range(C) for a in starts[c]]
     cand = np.array([c for c, _ in owners])
@@ -188,11 +188,8 @@ def test_tracking_a_joint_faster_than_half_a_turn_per_sample():
 def test_block_checked_tracking_is_continuous_and_exact(ur5_case):
     """Every tracked sample is an exact solution of its pose (a whole number of turns away) and no joint
     steps by more than the jump tolerance between samples."""
-    solver, robot, T, t, starts = ur5_case
-    paths = solver.branches_many(robot, ee_trajectories(
-        dataclasses.replace(mag.load_task(mag.data.data_root() / "tasks" / "spatial_line.yaml"), samples=61).sample(),
-        surface_candidates(mag.load_object(mag.data.data_root() / "objects" / "box.yaml"), 0.1)[:24]),
-        mag.TaskSpace.SPATIAL)
+    solver, robot, T, t, starts, ees = ur5_case
+    paths = solver.branches_many(robot, ees, TaskSpace.SPATIAL)
     model, data = robot.model, robot.model.createData()
     checked = 0
     for c, per in enumerate(paths):
@@ -257,17 +254,6 @@ def test_point_corrector_returns_the_exact_solution_nearest_the_guess(name, base
     q_far, found_far = solver.solve_many(robot, far, targets, list(range(6)))
     assert not found_far.any()
     np.testing.assert_array_equal(q_far, far)
-
-
-def test_batched_inverse_is_numpys_inverse_bit_for_bit():
-    """kinematics.batched_inverse (a solve against the identity) gives np.linalg.inv's values exactly, and
-    raises as it does on an exactly singular matrix."""
-    rng = np.random.default_rng(4)
-    for n in (3, 6):
-        A = rng.normal(size=(50, n, n))
-        np.testing.assert_array_equal(batched_inverse(A), np.linalg.inv(A))
-    with pytest.raises(np.linalg.LinAlgError):
-        batched_inverse(np.zeros((2, 6, 6)))
 
 
 def test_allocator_is_tuned_on_glibc_and_nowhere_else(monkeypatch):
@@ -345,12 +331,9 @@ def test_exact_corrector_only_for_eaik_on_spatial_tasks(box, spatial_task, paper
 def test_one_sample_and_no_pairs(ur5_case):
     """A one-sample path gives the start branches with nothing to track; no pairs leave the path-jump scan
     nothing to do."""
-    solver, robot, T, t, starts = ur5_case
-    ees = ee_trajectories(dataclasses.replace(mag.load_task(mag.data.data_root() / "tasks" / "spatial_line.yaml"),
-                                              samples=2).sample(), surface_candidates(mag.load_object(
-                                                  mag.data.data_root() / "objects" / "box.yaml"), 0.1)[:3])
-    one = dataclasses.replace(ees, t=ees.t[:1], p=ees.p[:, :1], R=ees.R[:, :1], twist=ees.twist[:, :1],
-                              accel=ees.accel[:, :1], r_world=ees.r_world[:, :1])
+    solver, robot, T, t, starts, ees = ur5_case
+    one = dataclasses.replace(ees, t=ees.t[:1], p=ees.p[:3, :1], R=ees.R[:3, :1], twist=ees.twist[:3, :1],
+                              accel=ees.accel[:3, :1], r_world=ees.r_world[:3, :1])
     out = solver.branches_many(robot, one, TaskSpace.SPATIAL)
     assert [len(b) for b in out] == [len(x) or 1 for x in solver.start_solutions(robot, T[:3, 0])]
     why: list = []

@@ -284,15 +284,31 @@ def _solve_batch(solver, poses: NDArray[np.float64], n: int) -> tuple[NDArray[np
     return out, counts == 0
 
 
-def base_frame_poses(robot: Robot, ees: EETrajectory) -> NDArray[np.float64]:
-    """(C, K, 4, 4) tool poses of a batch in the arm's base frame."""
+def base_frame(robot: Robot, R: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 4, 4) tool poses in the arm's base frame, of world-frame (..., 3, 3) rotations, (..., 3) positions [m]."""
     base = robot.base_in_world
-    C, K = ees.p.shape[:2]
-    T = np.zeros((C, K, 4, 4))
-    T[..., :3, :3] = np.einsum("ji,ckjl->ckil", base.rotation, ees.R)
-    T[..., :3, 3] = (ees.p - base.translation) @ base.rotation
+    T = np.zeros(p.shape[:-1] + (4, 4))
+    T[..., :3, :3] = np.einsum("ji,...jl->...il", base.rotation, R)
+    T[..., :3, 3] = (p - base.translation) @ base.rotation
     T[..., 3, 3] = 1.0
     return T
+
+
+def base_frame_poses(robot: Robot, ees: EETrajectory) -> NDArray[np.float64]:
+    """(C, K, 4, 4) tool poses of a batch in the arm's base frame."""
+    return base_frame(robot, ees.R, ees.p)
+
+
+def _nearest(solutions: NDArray[np.float64], guesses: NDArray[np.float64], tolerance: float
+             ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Per row of (M, S, n) NaN-padded solutions, the one nearest (max joint distance modulo 2 pi) to the
+    (M, n) guess: (M,) True where it is within ``tolerance`` [rad], and (M, n) that solution (NaN where not)."""
+    d = max_abs_last(_wrap_fast(solutions - guesses[:, None, :]))
+    d[~np.isfinite(d)] = np.inf
+    r = np.arange(len(solutions))
+    best = np.argmin(d, axis=1)
+    found = d[r, best] < tolerance
+    return found, np.where(found[:, None], solutions[r, best], np.nan)
 
 
 @dataclass
@@ -316,11 +332,17 @@ class EAIKSolver:
     scan: int = 64
     branch_tolerance: float = 1e-3
     jump_tolerance: float = 0.2
-    _free_solver: object = field(default=None, init=False, repr=False)
+    _robot_at_zero: object = field(default=None, init=False, repr=False)
 
     def __getstate__(self) -> dict:
         """Pickled without the cached EAIK robot (a pybind object, rebuilt on first use)."""
-        return {**self.__dict__, "_free_solver": None}
+        return {**self.__dict__, "_robot_at_zero": None}
+
+    def _robot(self):  # noqa: ANN202 - EAIK's pybind type
+        """The chain's EAIK robot (a 7R arm's redundancy joint at 0), made once and reused."""
+        if self._robot_at_zero is None:
+            self._robot_at_zero = self.chain.solver(0.0)
+        return self._robot_at_zero
 
     def solve_locked(self, poses: NDArray[np.float64], values: NDArray[np.float64]
                      ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -336,9 +358,7 @@ class EAIKSolver:
         if not len(poses):
             return np.full((0, 1, n), np.nan), np.ones(0, dtype=bool)
         if self.chain.end_locked:
-            if self._free_solver is None:
-                self._free_solver = self.chain.solver(0.0)
-            sol, far = _solve_batch(self._free_solver, self.chain.reduced_poses(poses, values), n)
+            sol, far = _solve_batch(self._robot(), self.chain.reduced_poses(poses, values), n)
             sol[..., L] = np.where(np.isfinite(sol[..., L]), values[:, None], np.nan)
             return sol, far
         return self.solve_per_value(poses, values)
@@ -370,24 +390,15 @@ class EAIKSolver:
             ``(q, found)``: (M, nq) configurations (the guess where none is found) and (M,) True where an
             exact solution lies within :attr:`jump_tolerance` of the guess.
         """
-        base = robot.base_in_world
-        poses = np.zeros((len(q0), 4, 4))
-        poses[:, :3, :3] = np.einsum("ji,mjl->mil", base.rotation, targets.R)
-        poses[:, :3, 3] = (targets.p - base.translation) @ base.rotation
-        poses[:, 3, 3] = 1.0
+        poses = base_frame(robot, targets.R, targets.p)
         guess = q_to_angles(self.chain, np.asarray(q0, dtype=float))
         L = self.chain.locked
         if L is None:
-            sol = _solve_batch(self.chain.solver(), poses, self.chain.n)[0]
+            sol = _solve_batch(self._robot(), poses, self.chain.n)[0]
         else:
             sol = self.solve_locked(poses, guess[:, L])[0]
-        diff = _wrap_fast(sol - guess[:, None, :])
-        d = max_abs_last(diff)
-        d[~np.isfinite(d)] = np.inf
-        r = np.arange(len(poses))
-        best = np.argmin(d, axis=1)
-        found = d[r, best] < self.jump_tolerance
-        angles = np.where(found[:, None], guess + diff[r, best], guess)
+        found, nearest = _nearest(sol, guess, self.jump_tolerance)
+        angles = np.where(found[:, None], guess + _wrap_fast(nearest - guess), guess)
         return angles_to_q(self.chain, angles), found
 
     # ------------------------------------------------------------------ branches at t = 0
@@ -495,19 +506,13 @@ class EAIKSolver:
                         ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
         """At each of M poses, the exact solution with the redundancy joint at ``values`` (M,) nearest to
         ``guesses`` (M, n): (M,) found (within 4 jump tolerances) and (M, n) angles (NaN where not)."""
-        sol = self.solve_locked(poses, values)[0]  # (M, S, n)
-        d = max_abs_last(_wrap_fast(sol - guesses[:, None, :]))
-        d[~np.isfinite(d)] = np.inf
-        best = np.argmin(d, axis=1)
-        r = np.arange(len(poses))
-        found = d[r, best] < 4 * self.jump_tolerance
-        return found, np.where(found[:, None], sol[r, best], np.nan)
+        return _nearest(self.solve_locked(poses, values)[0], guesses, 4 * self.jump_tolerance)
 
     def start_solutions(self, robot: Robot, poses: NDArray[np.float64]) -> list[list[NDArray[np.float64]]]:
         """(n,) start angles of each branch at each of C base-frame poses (C, 4, 4), in a stable order."""
         if self.chain.locked is not None:
             return self._redundant_starts(robot, poses)
-        Q = _solve_batch(self.chain.solver(), poses, self.chain.n)[0]
+        Q = _solve_batch(self._robot(), poses, self.chain.n)[0]
         return self._distinct_many(robot, Q)
 
     # ------------------------------------------------------------------ tracking
@@ -678,7 +683,7 @@ class EAIKSolver:
         if L is None:
             if K < 2:  # nothing to track
                 return lambda idx, k0, k1: (np.full((len(idx), 0, 1, n), np.nan), np.ones((len(idx), 0), dtype=bool))
-            sol, far = _solve_batch(self.chain.solver(), T[:, 1:].reshape(-1, 4, 4), n)
+            sol, far = _solve_batch(self._robot(), T[:, 1:].reshape(-1, 4, 4), n)
             sol, far = sol.reshape(C, K - 1, -1, n), far.reshape(C, K - 1)
             return lambda idx, k0, k1: (sol[cand[idx], k0 - 1:k1 - 1], far[cand[idx], k0 - 1:k1 - 1])
         locked = np.array([a[L] for _, a in owners])
