@@ -339,3 +339,13 @@ def test_one_sample_and_no_pairs(ur5_case):
     why: list = []
     mark_path_jumps(robot, t, np.empty((0, len(t), 6)), np.empty((0, len(t), 6)), np.empty((0, len(t), 6)), why)
     assert why == []
+
+
+def test_no_poses_to_solve():
+    """A 7R batch with no poses (no posture minimum in a unit) solves to empty arrays, end-locked or not."""
+    chain, _ = chain_of(load_robot_by_name_or_path("panda"))
+    solver = EAIKSolver(chain)
+    sol, far = solver.solve_locked(np.empty((0, 4, 4)), np.empty(0))
+    assert sol.shape == (0, 1, 7) and far.shape == (0,)
+    found, a = solver._solutions_near(np.empty((0, 4, 4)), np.empty(0), np.empty((0, 7)))
+    assert found.shape == (0,) and a.shape == (0, 7)
