@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import skew
 from mag.candidates import Candidate
+from mag.chain_rates import chain_bias, chain_jacobian_rate, is_one_dof_chain
 from mag.robot import Robot
 from mag.task import ObjectTrajectory, TaskSpace
 
@@ -114,14 +115,24 @@ class JointMotion:
     jacobian_ratio: NDArray[np.float64]
 
 
-def task_jacobians(robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
-    """(M, m, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, task rows only."""
+def frame_jacobians(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, 6, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, all six rows."""
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     out = np.empty((len(q), 6, robot.nv))
     jacobian = pin.computeFrameJacobian  # bound once: the loop is Python-call bound
     for k, qk in enumerate(q):
         out[k] = jacobian(model, data, qk, fid, LWA)
-    return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
+    return out
+
+
+def task_jacobians(robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, task rows only."""
+    return _task_rows(frame_jacobians(robot, q), space)
+
+
+def _task_rows(x: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
+    """The task space's rows (axis 1) of a stack of six-row quantities."""
+    return x if space is TaskSpace.SPATIAL else x[:, list(space.rows)]
 
 
 def singular_value_ratio(J: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -177,11 +188,23 @@ def apply(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]
 
 
 def classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
-                   space: TaskSpace) -> NDArray[np.float64]:
+                   space: TaskSpace, J6: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """(M, m) ``Jdot qd``: the tool frame's classical acceleration at (q, qd, qdd = 0), world-aligned.
 
-    Uses ``forwardKinematics(q, qd, 0)`` then ``getFrameClassicalAcceleration`` (not
-    ``getFrameJacobianTimeVariation @ qd``, which misses the classical term).
+    On a chain of 1-DoF joints, given its (M, 6, nv) six-row Jacobians ``J6`` at ``q``, the bias
+    comes from J6's columns (:func:`mag.chain_rates.chain_bias`, an exact identity). Otherwise
+    :func:`pinocchio_classical_bias`.
+    """
+    if J6 is not None and is_one_dof_chain(robot.model):
+        return _task_rows(chain_bias(J6, qd), space)
+    return pinocchio_classical_bias(robot, q, qd, space)
+
+
+def pinocchio_classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
+                             space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m) ``Jdot qd`` by ``forwardKinematics(q, qd, 0)`` then ``getFrameClassicalAcceleration``.
+
+    (Not ``getFrameJacobianTimeVariation @ qd``, which misses the classical term.)
     """
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     zero = np.zeros(robot.nv)
@@ -190,18 +213,30 @@ def classical_bias(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64]
     for k, (qk, vk) in enumerate(zip(q, qd, strict=True)):
         kinematics(model, data, qk, vk, zero)
         out[k] = acceleration(model, data, fid, LWA).vector
-    return out if space is TaskSpace.SPATIAL else out[:, list(space.rows)]
+    return _task_rows(out, space)
 
 
 def jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
-                              space: TaskSpace) -> NDArray[np.float64]:
+                              space: TaskSpace, J6: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """(M, m, nv) exact time derivatives of the world-aligned task Jacobian at (q, qd).
+
+    On a chain of 1-DoF joints, given its (M, 6, nv) six-row Jacobians ``J6`` at ``q``, from J6's
+    columns (:func:`mag.chain_rates.chain_jacobian_rate`). Otherwise
+    :func:`pinocchio_jacobian_time_derivatives`.
+    """
+    if J6 is not None and is_one_dof_chain(robot.model):
+        return _task_rows(chain_jacobian_rate(J6, qd), space)
+    return pinocchio_jacobian_time_derivatives(robot, q, qd, space)
+
+
+def pinocchio_jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[np.float64],
+                                        space: TaskSpace) -> NDArray[np.float64]:
+    """(M, m, nv) time derivatives of the world-aligned task Jacobian, from Pinocchio's LOCAL ones.
 
     Built from Pinocchio's LOCAL Jacobian J_l and its time variation dJ_l (the true derivative
     of the body Jacobian): ``d/dt J_lwa = blkdiag(R, R) dJ_l + blkdiag([w]x R, [w]x R) J_l``,
     with w the world angular velocity of the frame. ``Jdot qd`` is then the classical bias.
     """
-    rows = list(space.rows)
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     LOCAL = pin.ReferenceFrame.LOCAL
     M, nv = len(q), robot.nv
@@ -218,7 +253,7 @@ def jacobian_time_derivatives(robot: Robot, q: NDArray[np.float64], qd: NDArray[
     out = np.empty((M, 6, nv))
     out[:, :3] = R @ dJ_l[:, :3] + WR @ J_l[:, :3]
     out[:, 3:] = R @ dJ_l[:, 3:] + WR @ J_l[:, 3:]
-    return out[:, rows]
+    return _task_rows(out, space)
 
 
 NULL_SPACE_GAIN = 1.0
@@ -257,7 +292,8 @@ def joint_motion_held(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.fl
     """
     rows = list(space.rows)
     free = np.flatnonzero(~held)
-    J = task_jacobians(robot, q, space)
+    J6 = frame_jacobians(robot, q)
+    J = _task_rows(J6, space)
     Jf = J[:, :, free]
     Jf_inv, ratio, ok = checked_pseudo_inverse(Jf)
     qd = np.full((len(q), robot.nv), np.nan)
@@ -267,7 +303,8 @@ def joint_motion_held(robot: Robot, q: NDArray[np.float64], twist: NDArray[np.fl
         qd_ok = np.zeros((len(q[pick]), robot.nv))
         qd_ok[:, free] = apply(Jf_inv[pick], twist[pick][:, rows])
         qdd_ok = np.zeros_like(qd_ok)
-        qdd_ok[:, free] = apply(Jf_inv[pick], accel[pick][:, rows] - classical_bias(robot, q[pick], qd_ok, space))
+        bias = classical_bias(robot, q[pick], qd_ok, space, J6[pick])
+        qdd_ok[:, free] = apply(Jf_inv[pick], accel[pick][:, rows] - bias)
         qd[pick] = qd_ok
         qdd[pick] = qdd_ok
     return JointMotion(q=q, qd=qd, qdd=qdd, J=J, jacobian_ratio=ratio)
@@ -297,22 +334,23 @@ def joint_motion_stacked(robot: Robot, q: NDArray[np.float64], twist: NDArray[np
         posture: (M, nq) posture each sample's null-space term pulls towards (redundant arms only).
     """
     rows = list(space.rows)
-    J = task_jacobians(robot, q, space)
+    J6 = frame_jacobians(robot, q)
+    J = _task_rows(J6, space)
     J_sharp, ratio, ok = checked_pseudo_inverse(J)
     qd = np.full((len(q), robot.nv), np.nan)
     qdd = np.full((len(q), robot.nv), np.nan)
     if ok.any():
         every = bool(ok.all())
         pick = slice(None) if every else ok
-        Js, v, a, qk = J_sharp[pick], twist[pick][:, rows], accel[pick][:, rows], q[pick]
+        Js, v, a, qk, J6k = J_sharp[pick], twist[pick][:, rows], accel[pick][:, rows], q[pick], J6[pick]
         if J.shape[1] == J.shape[2]:
             qd_ok = apply(Js, v)
-            qdd_ok = apply(Js, a - classical_bias(robot, qk, qd_ok, space))
+            qdd_ok = apply(Js, a - classical_bias(robot, qk, qd_ok, space, J6k))
         else:
             Jk = J[pick]
             z = None if posture is None else null_space_velocity(robot, qk, posture[pick])
             qd_ok = redundant_rates(Jk, Js, v, z)
-            Jdot = jacobian_time_derivatives(robot, qk, qd_ok, space)
+            Jdot = jacobian_time_derivatives(robot, qk, qd_ok, space, J6k)
             bias = np.einsum("kij,kj->ki", Jdot, qd_ok)
             rhs = v if z is None else v - apply(Jk, z)
             y = np.linalg.solve(Jk @ np.swapaxes(Jk, 1, 2), rhs[..., None])[..., 0]
