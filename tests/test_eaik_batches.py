@@ -13,7 +13,7 @@ import pytest
 import mag
 from mag.allocator import release_free_memory
 from mag.candidates import surface_candidates
-from mag.dynamics import batched_rnea
+from mag.dynamics import batched_rnea, payload_torques
 from mag.ik import EAIKSolver, NumericalIK, chain_of
 from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
 from mag.kinematics import ee_trajectories
@@ -224,6 +224,28 @@ def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
         expected = np.array([pin.rnea(model, arm.data, joint.q[row, k], joint.qd[row, k], joint.qdd[row, k])
                              for k in range(len(ev.t))])
         np.testing.assert_array_equal(joint.tau[row], expected)
+
+
+def test_payload_torques_do_not_depend_on_the_state_order(box):
+    """States grouped by grasp (slices) and the same states shuffled (grouped by sorting) get the same
+    torques bit for bit, each with its own grasp's payload (checked against pin.rnea)."""
+    robot = load_robot_by_name_or_path("ur5")
+    cands = surface_candidates(box, 0.1)[:3]
+    rng = np.random.default_rng(5)
+    M = 30
+    owner = np.repeat(np.arange(3), M // 3)
+    q, v, a = rng.uniform(-2, 2, (M, 6)), rng.normal(size=(M, 6)), rng.normal(size=(M, 6))
+    rnea = batched_rnea(robot, np.array([0.0, 0.0, -9.81]))
+    grouped = payload_torques(rnea, box.mass, box.inertia, cands, owner, q, v, a)
+    perm = rng.permutation(M)
+    shuffled = payload_torques(rnea, box.mass, box.inertia, cands, owner[perm], q[perm], v[perm], a[perm])
+    np.testing.assert_array_equal(shuffled, grouped[perm])
+    model = pin.Model(robot.model)
+    arm = dataclasses.replace(robot, model=model, data=model.createData())
+    for k in (0, 12, 29):
+        c = cands[owner[k]]
+        set_payload(arm, box.mass, -c.R_g.T @ c.r_p, c.R_g.T @ box.inertia @ c.R_g)
+        np.testing.assert_array_equal(grouped[k], pin.rnea(model, arm.data, q[k], v[k], a[k]))
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
