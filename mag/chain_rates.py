@@ -39,7 +39,8 @@ ONE_DOF_JOINTS = frozenset({
     "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
     "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
 })
-"""Pinocchio joint kinds whose Jacobian column is ``[z x (p_e - p); z]`` or ``[t; 0]``."""
+"""Pinocchio joint kinds whose Jacobian column is ``[z x (p_e - p); z]`` or ``[t; 0]`` (every kind a
+fixed-base URDF gives; spherical, composite, mimic and helical joints are left to Pinocchio's loops)."""
 
 
 def is_one_dof_chain(model: pin.Model) -> bool:

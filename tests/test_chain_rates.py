@@ -116,26 +116,64 @@ def test_jacobian_rate_is_the_central_difference_of_the_jacobian():
     np.testing.assert_allclose(chain_jacobian_rate(_jacobians(model, fid, q), qd), fd, rtol=0, atol=2e-8)
 
 
-def test_other_joint_kinds_take_pinocchio():
-    """A spherical joint breaks the column identities: the dispatch then uses Pinocchio's loops."""
+def _with_joint(kind: str) -> tuple[Robot, int]:
+    """A two-joint arm whose first joint is a ball (spherical) or a composite of two revolute axes."""
     model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    first = pin.JointModelSpherical() if kind == "ball" else pin.JointModelComposite()
+    if kind == "composite":
+        first.addJoint(pin.JointModelRX())
+        first.addJoint(pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.1, 0.0])))
+    j1 = model.addJoint(0, first, pin.SE3.Identity(), kind)
     model.appendBodyToJoint(j1, pin.Inertia.Random(), pin.SE3.Identity())
     j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.4])), "elbow")
     model.appendBodyToJoint(j2, pin.Inertia.Random(), pin.SE3.Identity())
     fid = model.addFrame(pin.Frame("tool", j2, 0, pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])),
                                    pin.FrameType.OP_FRAME))
-    robot = Robot(name="ball", model=model, data=model.createData(), ee_frame="tool", ee_frame_id=fid,
+    robot = Robot(name=kind, model=model, data=model.createData(), ee_frame="tool", ee_frame_id=fid,
                   payload_joint=j2, arm_inertia=model.inertias[j2].copy())
+    return robot, fid
+
+
+@pytest.mark.parametrize("kind", ["ball", "composite"])
+def test_other_joint_kinds_take_pinocchio(kind):
+    """Joint kinds outside the list (a ball joint breaks the column identities) go through Pinocchio's loops."""
+    robot, fid = _with_joint(kind)
+    model = robot.model
     assert not is_one_dof_chain(model)
     q, qd = _states(model, 50, seed=2)
     J6 = frame_jacobians(robot, q)
     bias = _pinocchio_bias(model, fid, q, qd)
-    assert np.abs(chain_bias(J6, qd) - bias).max() > 1e-3  # the identities do not apply here
+    if kind == "ball":
+        assert np.abs(chain_bias(J6, qd) - bias).max() > 1e-3  # the identities do not apply here
     np.testing.assert_allclose(classical_bias(robot, q, qd, TaskSpace.SPATIAL, J6), bias, rtol=0, atol=1e-12)
     np.testing.assert_allclose(jacobian_time_derivatives(robot, q, qd, TaskSpace.SPATIAL, J6),
                                pinocchio_jacobian_time_derivatives(robot, q, qd, TaskSpace.SPATIAL),
                                rtol=0, atol=1e-12)
+
+
+def test_joint_motion_takes_the_column_route_on_urdf_arms(monkeypatch):
+    """Square, held-joint and minimum-norm rates on URDF arms never call the per-state Pinocchio loops."""
+    import mag.kinematics as kinematics
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("per-state Pinocchio loop called")
+
+    monkeypatch.setattr(kinematics, "pinocchio_classical_bias", refuse)
+    monkeypatch.setattr(kinematics, "pinocchio_jacobian_time_derivatives", refuse)
+    rng = np.random.default_rng(8)
+    for name in ("ur5", "panda", "xarm7"):
+        robot = load_robot_by_name_or_path(name)
+        q, _ = _states(robot.model, 20, seed=4)
+        twist, accel = rng.normal(size=(20, 6)), rng.normal(size=(20, 6))
+        if robot.nv == 6:
+            motion = kinematics.joint_motion_stacked(robot, q, twist, accel, TaskSpace.SPATIAL)
+        else:
+            held = np.zeros(robot.nv, dtype=bool)
+            held[-1] = True
+            motion = kinematics.joint_motion_held(robot, q, twist, accel, TaskSpace.SPATIAL, held)
+            wide = kinematics.joint_motion_stacked(robot, q, twist, accel, TaskSpace.SPATIAL, q[::-1].copy())
+            assert np.isfinite(wide.qdd).any()
+        assert np.isfinite(motion.qdd).any()
 
 
 def test_shapes_are_checked():
