@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag._arrays import skew
+from mag._arrays import cross_rows, skew
 from mag.candidates import Candidate
 from mag.chain_rates import chain_bias, chain_jacobian_rate, is_one_dof_chain
 from mag.robot import Robot
@@ -58,15 +58,6 @@ class EETrajectory:
                             r_world=self.r_world[i])
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross product over the last axis (broadcasting), without numpy.cross's axis shuffling."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
 def ee_trajectories(obj_path: ObjectTrajectory, candidates: Sequence[Candidate]) -> EETrajectory:
     """Rigid-grasp EE paths of all candidates at once (batched over C candidates).
 
@@ -77,8 +68,8 @@ def ee_trajectories(obj_path: ObjectTrajectory, candidates: Sequence[Candidate])
     R_g = np.array([c.R_g for c in candidates]).reshape(len(candidates), 3, 3)
     r = np.einsum("kij,cj->cki", obj_path.R, r_p)
     w, al = obj_path.omega[None], obj_path.alpha[None]
-    v = obj_path.v[None] + _cross(w, r)
-    a = obj_path.a[None] + _cross(al, r) + _cross(w, _cross(w, r))
+    v = obj_path.v[None] + cross_rows(w, r)
+    a = obj_path.a[None] + cross_rows(al, r) + cross_rows(w, cross_rows(w, r))
     C, K = r.shape[:2]
     return EETrajectory(
         t=obj_path.t,
