@@ -70,15 +70,15 @@ def payload_torques(rnea: BatchedRNEA, mass: float, inertia: NDArray[np.float64]
     if not len(owner):
         return out
     in_order = bool(np.all(owner[1:] >= owner[:-1]))  # states grouped by grasp already: slices, no copies
-    order = np.arange(len(owner)) if in_order else np.argsort(owner, kind="stable")
-    grouped = owner[order]
+    order = None if in_order else np.argsort(owner, kind="stable")
+    grouped = owner if order is None else owner[order]
     bounds = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1], True])
     with threads_kept():
         for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
             grasp = grasps[int(grouped[begin])]
             RgT = grasp.R_g.T
             set_payload(rnea.carrier, share * mass, -RgT @ grasp.r_p, share * (RgT @ inertia @ grasp.R_g))
-            rows = slice(int(begin), int(end)) if in_order else order[begin:end]
+            rows = slice(int(begin), int(end)) if order is None else order[begin:end]
             out[rows] = rnea(q[rows], v[rows], a[rows]).T
     return out
 

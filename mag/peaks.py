@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 from mag._arrays import cross_rows
 from mag.candidates import Candidate
 from mag.dynamics import BatchedRNEA, payload_torques
-from mag.ik.numerical import NumericalIK, Targets
+from mag.ik.base import Targets
+from mag.ik.numerical import NumericalIK
 from mag.kinematics import joint_motion_held, joint_motion_stacked
 from mag.robot import Robot
 from mag.space import TaskSpace
@@ -132,18 +133,21 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
     r_p = np.array([c.r_p for c in candidates]).reshape(M, 3)
     R_g = np.array([c.R_g for c in candidates]).reshape(M, 3, 3)
     p, R, twist, accel = _path_point(at, r_p, R_g)
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for i, h in enumerate(held):
+        groups.setdefault(h, []).append(i)
     free = np.ones((M, arm.nv), dtype=bool)
-    for h in set(held):
+    for h, members in groups.items():
         if h:
-            free[np.ix_([i for i in range(M) if held[i] == h], list(h))] = False
+            free[np.ix_(members, list(h))] = False
     q, ok = corrector.solve_many(arm, q_guess, Targets(R, p), rows, free, max_iterations=20)
     ok &= np.max(np.abs(q - q_guess), axis=1) < POINT_JUMP
     tau = np.full((M, arm.nv), np.nan)
     qd = np.full((M, arm.nv), np.nan)
     qdd = np.full((M, arm.nv), np.nan)
     ratio = np.full(M, np.nan)
-    for key in sorted(set(held)):
-        idx = np.array([i for i in range(M) if held[i] == key and ok[i]], dtype=int)
+    for key in sorted(groups):
+        idx = np.array([i for i in groups[key] if ok[i]], dtype=int)
         if not idx.size:
             continue
         if key:
