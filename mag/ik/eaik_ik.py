@@ -242,6 +242,12 @@ def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], princi
     return np.pi - out
 
 
+def _solutions_meet(d1: NDArray[np.float64], d2: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """True where a branch's second nearest solution (``d2`` [rad]) is less than twice as far as its nearest
+    (``d1``, beyond 1e-6 rad): two IK solutions meet (the tracking rule of :meth:`EAIKSolver.track`)."""
+    return (d1 > 1e-6) & (d2 < 2.0 * d1)
+
+
 def angles_to_q(chain: EAIKChain, angles: NDArray[np.float64]) -> NDArray[np.float64]:
     """(..., nq) Pinocchio configurations of (..., n) joint angles [rad] (continuous joints as cos, sin)."""
     if not chain.continuous.any():
@@ -592,7 +598,7 @@ class EAIKSolver:
         d1 = dist[r, :, s]  # the assumed solution's distance; where it is the nearest, the others' minimum is d2
         dist[r, :, s] = np.inf
         d2 = np.min(dist, axis=2)
-        ok = ~far & (best == s[:, None]) & (d1 <= self.jump_tolerance) & ~((d1 > 1e-6) & (d2 < 2.0 * d1))
+        ok = ~far & (best == s[:, None]) & (d1 <= self.jump_tolerance) & ~_solutions_meet(d1, d2)
         kept = np.where(ok.all(axis=1), nk, np.argmin(ok, axis=1))
         fill = np.arange(nk)[None, :] < kept[:, None]
         block = path[idx, k0:k0 + nk]
@@ -616,7 +622,7 @@ class EAIKSolver:
         d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
         step = diff[r, best]
         jump = ~far & (d1 > self.jump_tolerance)
-        meet = ~far & ~jump & (d1 > 1e-6) & (d2 < 2.0 * d1)
+        meet = ~far & ~jump & _solutions_meet(d1, d2)
         lost = far | jump | meet
         for i in np.flatnonzero(lost).tolist():
             other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
