@@ -44,15 +44,12 @@ class BatchedRNEA:
 def batched_rnea(arm: Robot, gravity: NDArray[np.float64] | None = None, batched: bool | None = None) -> BatchedRNEA:
     """A :class:`BatchedRNEA` on a copy of ``arm``'s model, under ``gravity`` ((3,) world [m/s^2]; None keeps
     the model's). ``batched``: force or refuse Pinocchio's batch; None takes it where it exists."""
-    model = pin.Model(arm.model)
-    if gravity is not None:
-        model.gravity.linear = np.asarray(gravity, dtype=float)
     if batched is None:
         batched = hasattr(pin, "rneaInParallel") and hasattr(pin, "ModelPool")
-    pool = None
-    if batched:
-        pool = pin.ModelPool(model, 1)
-        model = pool.getModel(0)
+    pool = pin.ModelPool(arm.model, 1) if batched else None  # the pool holds its own copy
+    model = pin.Model(arm.model) if pool is None else pool.getModel(0)
+    if gravity is not None:
+        model.gravity.linear = np.asarray(gravity, dtype=float)
     return BatchedRNEA(dataclasses.replace(arm, model=model, data=model.createData()), pool)
 
 

@@ -226,6 +226,23 @@ def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
         np.testing.assert_array_equal(joint.tau[row], expected)
 
 
+@pytest.mark.parametrize("batched", [True, False])
+def test_batched_rnea_takes_the_gravity_on_its_own_model(batched):
+    """The batch runs under the given gravity, on its own model: the arm's model keeps its gravity."""
+    robot = load_robot_by_name_or_path("ur5")
+    before = robot.model.gravity.linear.copy()
+    g = np.array([1.0, -2.0, -5.0])
+    rnea = batched_rnea(robot, g, batched=batched)
+    rng = np.random.default_rng(3)
+    q, v, a = rng.uniform(-2, 2, (5, 6)), rng.normal(size=(5, 6)), rng.normal(size=(5, 6))
+    model = pin.Model(robot.model)
+    model.gravity.linear = g
+    data = model.createData()
+    expected = np.array([pin.rnea(model, data, *x) for x in zip(q, v, a, strict=True)])
+    np.testing.assert_array_equal(rnea(q, v, a).T, expected)
+    np.testing.assert_array_equal(robot.model.gravity.linear, before)
+
+
 def test_payload_torques_do_not_depend_on_the_state_order(box):
     """States grouped by grasp (slices) and the same states shuffled (grouped by sorting) get the same
     torques bit for bit, each with its own grasp's payload (checked against pin.rnea)."""
