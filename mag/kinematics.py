@@ -116,11 +116,6 @@ def frame_jacobians(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]
     return out
 
 
-def task_jacobians(robot: Robot, q: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
-    """(M, m, nv) world-aligned tool-frame Jacobians at (M, nq) configurations, task rows only."""
-    return _task_rows(frame_jacobians(robot, q), space)
-
-
 def _task_rows(x: NDArray[np.float64], space: TaskSpace) -> NDArray[np.float64]:
     """The task space's rows (axis 1) of a stack of six-row quantities."""
     return x if space is TaskSpace.SPATIAL else x[:, list(space.rows)]
