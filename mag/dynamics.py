@@ -36,7 +36,8 @@ class BatchedRNEA:
     def __call__(self, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
         """(nv, M) torques [N m] at (M, nq) q, (M, nv) v and a."""
         if self.pool is not None:
-            return np.asarray(pin.rneaInParallel(1, self.pool, q.T, v.T, a.T))
+            with threads_kept():  # rneaInParallel leaves this thread's OpenMP default at its thread count
+                return np.asarray(pin.rneaInParallel(1, self.pool, q.T, v.T, a.T))
         model, data = self.carrier.model, self.carrier.data
         return np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))]).reshape(len(q), -1).T
 
@@ -70,13 +71,12 @@ def payload_torques(rnea: BatchedRNEA, mass: float, inertia: NDArray[np.float64]
     order = None if in_order else np.argsort(owner, kind="stable")
     grouped = owner if order is None else owner[order]
     bounds = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1], True])
-    with threads_kept():
-        for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
-            grasp = grasps[int(grouped[begin])]
-            RgT = grasp.R_g.T
-            set_payload(rnea.carrier, share * mass, -RgT @ grasp.r_p, share * (RgT @ inertia @ grasp.R_g))
-            rows = slice(int(begin), int(end)) if order is None else order[begin:end]
-            out[rows] = rnea(q[rows], v[rows], a[rows]).T
+    for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
+        grasp = grasps[int(grouped[begin])]
+        RgT = grasp.R_g.T
+        set_payload(rnea.carrier, share * mass, -RgT @ grasp.r_p, share * (RgT @ inertia @ grasp.R_g))
+        rows = slice(int(begin), int(end)) if order is None else order[begin:end]
+        out[rows] = rnea(q[rows], v[rows], a[rows]).T
     return out
 
 

@@ -228,7 +228,9 @@ def test_batched_rnea_equals_pinocchio_rnea_state_by_state(box, spatial_task):
 
 @pytest.mark.parametrize("batched", [True, False])
 def test_batched_rnea_takes_the_gravity_on_its_own_model(batched):
-    """The batch runs under the given gravity, on its own model: the arm's model keeps its gravity."""
+    """The batch runs under the given gravity, on its own model: the arm's model keeps its gravity, and
+    the calling thread its OpenMP thread count."""
+    threads = pin.omp_get_max_threads()
     robot = load_robot_by_name_or_path("ur5")
     before = robot.model.gravity.linear.copy()
     g = np.array([1.0, -2.0, -5.0])
@@ -241,6 +243,7 @@ def test_batched_rnea_takes_the_gravity_on_its_own_model(batched):
     expected = np.array([pin.rnea(model, data, *x) for x in zip(q, v, a, strict=True)])
     np.testing.assert_array_equal(rnea(q, v, a).T, expected)
     np.testing.assert_array_equal(robot.model.gravity.linear, before)
+    assert pin.omp_get_max_threads() == threads
 
 
 def test_payload_torques_do_not_depend_on_the_state_order(box):
