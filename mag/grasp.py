@@ -31,6 +31,9 @@ class Grasp:
         grasp_in_object: EE (tool) frame in the object COM frame: rotation ``R_g``, translation ``r_p`` [m].
         ee_in_world: EE frame in the world at the first sample, ``object_in_world(t0) * grasp_in_object``
             [m]; equal to the forward kinematics of ``q[0]`` for a feasible pair.
+        ee_path: (K, 4, 4) the EE frame in the world at every sample, ``object_in_world(t_k) *
+            grasp_in_object`` (homogeneous transforms, translation [m]): the commanded tool path, equal
+            to the forward kinematics of ``q[k]`` for a feasible pair; ``ee_path[0]`` is ``ee_in_world``.
         t: (K,) sample times [s].
         q: (K, nq) joint path [rad]. qd, qdd: (K, nv) rates [rad/s], [rad/s^2].
         tau: (K, nv) joint torques [N m] (object fused to the last link, task gravity).
@@ -51,6 +54,7 @@ class Grasp:
     max_qd_ratio: float
     grasp_in_object: pin.SE3
     ee_in_world: pin.SE3
+    ee_path: NDArray[np.float64]
     t: NDArray[np.float64]
     q: NDArray[np.float64]
     qd: NDArray[np.float64]
@@ -59,14 +63,15 @@ class Grasp:
     is_com: bool
 
     def to_dict(self) -> dict[str, object]:
-        """Plain Python values: scalars, poses as ``{"position", "quaternion" (x, y, z, w)}``, arrays as
-        nested lists (NaN stays ``float("nan")``)."""
+        """Plain Python values: scalars, poses as ``{"position", "quaternion" (x, y, z, w)}`` (``ee_path``:
+        a list of K of them), arrays as nested lists (NaN stays ``float("nan")``)."""
         out: dict[str, object] = {}
         for name in ("index", "candidate_id", "branch", "C", "D", "R", "MAG", "feasible", "reason", "saturated",
                      "max_tau_ratio", "max_qd_ratio", "is_com"):
             out[name] = getattr(self, name)
         out["grasp_in_object"] = se3_to_dict(self.grasp_in_object)
         out["ee_in_world"] = se3_to_dict(self.ee_in_world)
+        out["ee_path"] = [se3_to_dict(pin.SE3(M[:3, :3], M[:3, 3])) for M in self.ee_path]
         for name in ("t", "q", "qd", "qdd", "tau"):
             out[name] = np.asarray(getattr(self, name)).tolist()
         return out

@@ -14,6 +14,7 @@ from typing import Any, TextIO
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from mag import tolerances as tol
 from mag._atomic import atomic_path, atomic_text
@@ -183,6 +184,23 @@ class Evaluation(RankedResult):
                              "expected one made by mag.evaluate", field="series")
         return self.series.joint_rows(self.pair_index[idx])
 
+    def ee_path(self, i: int) -> NDArray[np.float64]:
+        """(K, 4, 4) EE frame of pair ``i`` in the world at every sample, ``object_in_world(t_k) *
+        grasp_in_object`` (translation [m]): the commanded tool path (FK of ``q[k]`` for a feasible pair).
+
+        Raises:
+            UsageError: the evaluation carries no object path (built without one).
+        """
+        if self.object_path is None:
+            raise UsageError("this evaluation has no object path; expected one made by mag.evaluate",
+                             field="object_path")
+        P = self.object_path
+        out = np.zeros((len(P.t), 4, 4))
+        out[:, :3, :3] = P.R @ np.asarray(self.R_g[i], dtype=float)
+        out[:, :3, 3] = P.p + P.R @ np.asarray(self.r_p[i], dtype=float)
+        out[:, 3, 3] = 1.0
+        return out
+
     def grasp(self, i: int) -> Grasp:
         """Pair ``i`` as a :class:`~mag.grasp.Grasp`: indices, grasp and EE poses, joint path.
 
@@ -198,6 +216,7 @@ class Evaluation(RankedResult):
                              field="object_path")
         in_object = pin.SE3(np.array(self.R_g[i], dtype=float), np.array(self.r_p[i], dtype=float))
         object0 = pin.SE3(np.array(self.object_path.R[0]), np.array(self.object_path.p[0]))
+        ee_path = self.ee_path(i)
 
         def frozen(a: NDArray) -> NDArray:
             out = np.array(a, dtype=float)
@@ -209,7 +228,8 @@ class Evaluation(RankedResult):
             D=float(self.D[i]), R=float(self.R[i]), MAG=float(self.MAG[i]), feasible=bool(self.feasible[i]),
             reason=str(self.reasons[i]), saturated=bool(self.saturated[i]),
             max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
-            grasp_in_object=in_object, ee_in_world=object0 * in_object, t=frozen(self.t), q=frozen(rows.q[r]),
+            grasp_in_object=in_object, ee_in_world=object0 * in_object, ee_path=frozen(ee_path), t=frozen(self.t),
+            q=frozen(rows.q[r]),
             qd=frozen(rows.qd[r]), qdd=frozen(rows.qdd[r]), tau=frozen(rows.tau[r]), is_com=bool(self.is_com[i]),
         )
 
@@ -334,18 +354,41 @@ class Evaluation(RankedResult):
                 "true" if self.is_com[i] else "false",
             ])
 
-    def to_dataframe(self) -> Any:
+    def to_dataframe(self, per_sample: bool = False) -> Any:
         """A ``pandas.DataFrame``, one row per (candidate, branch) pair, with the CSV columns
-        (:data:`RESULT_COLUMNS`; NaN indices for infeasible pairs).
+        (:data:`RESULT_COLUMNS`; NaN indices for infeasible pairs); ``per_sample=True``: one row per
+        pair and sample with the trace's columns (:meth:`trace_to_csv`: joint values, CN, D, P and the
+        EE pose ``ee_x..ee_qw`` in the world).
 
         Raises:
             MagError: pandas is not installed (``pip install 'mag[pandas]'``).
         """
         pd = _pandas()
+        if per_sample:
+            return self._per_sample_frame(pd)
         rows = [self.row(i) for i in range(len(self))]
         frame = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
         return frame.astype({"id": "int64", "feasible": "bool", "saturated": "bool", "is_com": "bool",
                              "branch": "str", "reason": "str"})
+
+    def _per_sample_frame(self, pd: Any) -> Any:
+        """The trace as a DataFrame: one row per (pair, sample)."""
+        columns = self.trace_columns()
+        K = len(self.t)
+        blocks = [values for _i, values in self._trace_blocks()]
+        values = np.concatenate(blocks) if blocks else np.empty((0, len(columns) - 10))
+        n = len(self)
+        frame = pd.DataFrame(values[:, 2:], columns=columns[12:])
+        quats = np.array([pin.Quaternion(np.asarray(R, dtype=float)).coeffs() for R in self.R_g]).reshape(n, 4)
+        head = {"id": np.repeat(self.ids, K).astype("int64"), "branch": np.repeat(self.branches, K).astype(str),
+                "feasible": np.repeat(self.feasible, K).astype(bool)}
+        for j, name in enumerate(("rx", "ry", "rz")):
+            head[name] = np.repeat(self.r_p[:, j], K)
+        for j, name in enumerate(("grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw")):
+            head[name] = np.repeat(quats[:, j], K)
+        head["k"] = np.tile(np.arange(K, dtype=np.int64), n)
+        head["t"] = np.tile(self.t, n)
+        return pd.concat([pd.DataFrame(head), frame], axis=1)[columns]
 
     def to_json(self, path: str | Path) -> None:
         """Write the results as JSON (atomic): ``robot``, ``object``, ``task``, ``weights`` (W1, W2, W3),
@@ -388,34 +431,48 @@ class Evaluation(RankedResult):
         {"json": self.to_json, "parquet": self.to_parquet, "csv": self.to_csv}[kind](path)
         return kind
 
+    def trace_columns(self) -> list[str]:
+        """Columns of :meth:`trace_to_csv` and ``to_dataframe(per_sample=True)``."""
+        nq, nv = self.q.shape[-1], self.qd.shape[-1]
+        qn = list(self.joint_names) if nq == nv else [str(i) for i in range(nq)]
+        vn = list(self.joint_names)
+        return (["id", "branch", "feasible", "rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
+                 "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
+                + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"] + list(EE_PATH_COLUMNS))
+
+    def _trace_blocks(self) -> Any:
+        """(pair index, (K, n) per-sample values) for every pair, the joint arrays a block of rows at a time
+        (streamed: each work unit recomputed once). Columns as :meth:`trace_columns` from ``k`` on."""
+        for start in range(0, len(self), TRACE_BLOCK):
+            rows = self.joint_rows(np.arange(start, min(len(self), start + TRACE_BLOCK)))
+            for r, i in enumerate(range(start, min(len(self), start + TRACE_BLOCK))):
+                ee = self.ee_path(i)
+                quat = Rotation.from_matrix(ee[:, :3, :3]).as_quat()  # x, y, z, w
+                yield i, np.column_stack([np.arange(len(self.t)), self.t, rows.q[r], rows.qd[r], rows.qdd[r],
+                                          rows.tau[r], self.CN[i], self.Dm[i], self.P[i], ee[:, :3, 3], quat])
+
     def trace_to_csv(self, path: str | Path) -> None:
         """Write the per-sample values, one row per (pair, sample) (atomic).
 
         Columns: ``id, branch, feasible``, the grasp ``rx, ry, rz`` [m] and ``grasp_qx..grasp_qw``,
         ``k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s], ``qdd_<joint>`` [rad/s^2],
         ``tau_<joint>`` [N m] (RNEA with the object fused to the last link, armature and task gravity),
-        ``CN``, ``D``, ``P`` [W].
+        ``CN``, ``D``, ``P`` [W], and the commanded EE pose in the world ``ee_x, ee_y, ee_z`` [m],
+        ``ee_qx..ee_qw`` (:meth:`ee_path`).
         """
-        nq, nv = self.q.shape[-1], self.qd.shape[-1]
-        qn = list(self.joint_names) if nq == nv else [str(i) for i in range(nq)]
-        vn = list(self.joint_names)
-        header = (["id", "branch", "feasible", "rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
-                   "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
-                  + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"])
         with atomic_text(path) as fh:
             w = csv.writer(fh, lineterminator="\n")
-            w.writerow(header)
-            for i in range(len(self)):
-                if i % TRACE_BLOCK == 0:  # joint arrays a block of rows at a time (streamed: each unit once)
-                    rows = self.joint_rows(np.arange(i, min(len(self), i + TRACE_BLOCK)))
-                r = i % TRACE_BLOCK
+            w.writerow(self.trace_columns())
+            for i, values in self._trace_blocks():
                 feas = "true" if self.feasible[i] else "false"
                 grasp = [fmt_pos(v) for v in self.r_p[i]] + grasp_quaternion(self.R_g[i])
-                for k, tk in enumerate(self.t):
-                    vals = np.concatenate([rows.q[r, k], rows.qd[r, k], rows.qdd[r, k], rows.tau[r, k],
-                                           [self.CN[i, k], self.Dm[i, k], self.P[i, k]]])
-                    w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(tk))]
-                               + [fmt(v) for v in vals])
+                for k, vals in enumerate(values):
+                    w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(vals[1]))]
+                               + [fmt(v) for v in vals[2:]])
+
+
+EE_PATH_COLUMNS = ("ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw")
+"""Per-sample columns of the commanded EE pose in the world: position [m], unit quaternion (x, y, z, w)."""
 
 
 def _pandas() -> Any:

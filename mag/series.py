@@ -198,7 +198,7 @@ class SeriesJob:
     gravity: NDArray[np.float64]
     lc: LcOption = 1.0
     load_fraction: float = 1.0
-    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory | None] | None = None
+    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory] | None = None
     keep_jacobians: bool = True
     keep_joint_series: bool = True
 

@@ -21,7 +21,7 @@ from mag import trajectory as tr
 from mag._arrays import readonly
 from mag._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.data import resolve_data
-from mag.exceptions import InputFileError
+from mag.exceptions import InputFileError, UsageError
 from mag.pose import Pose, read_pose
 from mag.schemas import MAX_DURATION, MIN_DURATION, validate
 from mag.space import TaskSpace
@@ -84,9 +84,10 @@ class Task(metaclass=_TaskMeta):
     def sample(self) -> ObjectTrajectory:
         """The object COM pose, velocity and acceleration at the task's K samples (world frame)."""
 
-    def at_times(self, t: NDArray[np.float64]) -> ObjectTrajectory | None:
-        """The path at any times in [0, T], or None when the task is known only at its samples."""
-        return None
+    @abc.abstractmethod
+    def at_times(self, t: NDArray[np.float64]) -> ObjectTrajectory:
+        """The object COM path at any times ``t`` [s] from the first to the last sample (world frame):
+        what the peak check evaluates between samples (docs/method.md#between-samples)."""
 
     @classmethod
     def from_samples(
@@ -140,7 +141,10 @@ class Task(metaclass=_TaskMeta):
             raise tr._error(where, "gravity", f"got {gravity!r}; expected (3,) finite gravity in m/s^2")
         path = ObjectTrajectory(t=readonly(tk), p=readonly(p), R=readonly(R), v=readonly(tw[:, :3]),
                                 omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
-        return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted)
+        between = tr.PoseSpline(tk, p, R) if fitted == ("twists", "accels") else \
+            tr.QuinticHermitePath(tk, p, R, tw, ac)
+        return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted,
+                           between=between)
 
 
 def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64], twists: Any, accels: Any,
@@ -280,6 +284,9 @@ class SampledTask(Task):
         gravity: (3,) gravity in the world frame [m/s^2].
         source: File the samples came from, or None.
         fitted: Which of ``"twists"``, ``"accels"`` were fitted by splines rather than given.
+        between: The path between the samples (docs/method.md#between-samples): the spline mag fitted
+            (poses only, or waypoints), else the quintic Hermite through the samples' poses, twists
+            and accelerations. None: the quintic Hermite.
     """
 
     name: str
@@ -288,6 +295,7 @@ class SampledTask(Task):
     gravity: NDArray[np.float64]
     source: Path | None = None
     fitted: tuple[str, ...] = ()
+    between: tr.PathInterpolant | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         """Check the planar constraints and make gravity read-only."""
@@ -304,6 +312,10 @@ class SampledTask(Task):
                     raise _error(where, field_name, f"out-of-plane value {worst:.3g}; expected 0 for a planar task "
                                  "(x-y plane, rotations about +z)")
         object.__setattr__(self, "gravity", readonly(self.gravity))
+        if self.between is None:
+            P = self.path
+            object.__setattr__(self, "between", tr.QuinticHermitePath(P.t, P.p, P.R, np.hstack([P.v, P.omega]),
+                                                                      np.hstack([P.a, P.alpha])))
 
     @property
     def duration(self) -> float:
@@ -318,6 +330,24 @@ class SampledTask(Task):
     def sample(self) -> ObjectTrajectory:
         """The samples as given (twists and accelerations given or spline-fitted, see ``fitted``)."""
         return self.path
+
+    def at_times(self, t: NDArray[np.float64]) -> ObjectTrajectory:
+        """The path at times ``t`` [s] in [t_0, t_K-1] (``between``; at a sample it is that sample's values).
+
+        Raises:
+            UsageError: a time outside the sampled interval or not finite.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        t0, t1 = float(self.path.t[0]), float(self.path.t[-1])
+        slack = 1e-12 * max(1.0, abs(t0), abs(t1))
+        if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(t < t0 - slack) or np.any(t > t1 + slack):
+            raise UsageError(f"times outside [{t0:g}, {t1:g}] s; expected (M,) times within the samples",
+                             source=self.source or self.name, field="t")
+        assert self.between is not None  # set in __post_init__
+        at = self.between.evaluate(np.clip(t, t0, t1))
+        return ObjectTrajectory(t=readonly(t), p=readonly(at.p), R=readonly(at.R), v=readonly(at.twists[:, :3]),
+                                omega=readonly(at.twists[:, 3:]), a=readonly(at.accels[:, :3]),
+                                alpha=readonly(at.accels[:, 3:]))
 
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
@@ -420,11 +450,11 @@ def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str
 
     tw, pw, Rw = waypoint_poses(data["waypoints"], path)
     K = _samples(data, path, DEFAULT_WAYPOINT_SAMPLES, 4)
-    tk, pk, Rk, twists, accels = resample(tw, pw, Rw, K)
+    tk, at, spline = resample(tw, pw, Rw, K)
     poses = np.zeros((K, 4, 4))
-    poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = Rk, pk, 1.0
-    task = Task.from_samples(tk, poses, twists, accels, gravity=gravity, space=space, name=name, source=path)
-    return dataclasses.replace(task, fitted=("twists", "accels"))
+    poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = at.R, at.p, 1.0
+    task = Task.from_samples(tk, poses, at.twists, at.accels, gravity=gravity, space=space, name=name, source=path)
+    return dataclasses.replace(task, fitted=("twists", "accels"), between=spline)
 
 
 def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:

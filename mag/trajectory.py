@@ -15,8 +15,9 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -150,6 +151,124 @@ def _vec_mul_conj(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
     return wb * va - wa * vb - np.cross(va, vb)
 
 
+def _quaternion_product(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a ⊗ b`` for (K, 4) quaternions ``x, y, z, w``."""
+    va, wa, vb, wb = a[:, :3], a[:, 3:], b[:, :3], b[:, 3:]
+    return np.hstack([wa * vb + wb * va + np.cross(va, vb), wa * wb - np.sum(va * vb, axis=1, keepdims=True)])
+
+
+def quaternion_rates(q: NDArray[np.float64], qd: NDArray[np.float64],
+                     qdd: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """World angular velocity and acceleration (K, 3) of the unit quaternions ``q / |q|`` of a curve ``q(t)``.
+
+    With ``s = |q|``: ``omega = 2 vec(q' ⊗ q*) / s^2`` and ``alpha = (2 vec(q'' ⊗ q*) - 2 (q · q') omega) / s^2``
+    (the normalisation adds only a scalar part to ``q' ⊗ q*``, so it drops out of the vector part).
+    """
+    s2 = np.sum(q * q, axis=1)[:, None]
+    omega = 2 * _vec_mul_conj(qd, q) / s2
+    alpha = (2 * _vec_mul_conj(qdd, q) - 2 * np.sum(q * qd, axis=1)[:, None] * omega) / s2
+    return omega, alpha
+
+
+def _sign_continuous_quaternions(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(K, 4) unit quaternions ``x, y, z, w`` of (K, 3, 3) rotations, each on the side of its predecessor."""
+    q = np.array([pin.Quaternion(np.asarray(Rk)).coeffs() for Rk in R])
+    for k in range(1, len(q)):
+        if q[k] @ q[k - 1] < 0:
+            q[k] = -q[k]
+    return q
+
+
+def _unit_rotations(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(K, 3, 3) rotations of (K, 4) quaternions ``x, y, z, w`` after normalising them."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return np.array([pin.Quaternion(qk[3], qk[0], qk[1], qk[2]).toRotationMatrix() for qk in q])
+
+
+@dataclass(frozen=True)
+class PathPoints:
+    """The object COM path at M times: positions (M, 3) [m], rotations (M, 3, 3), world-aligned twists
+    ``[v, omega]`` (M, 6) [m/s, rad/s] and accelerations ``[a, alpha]`` (M, 6) [m/s^2, rad/s^2]."""
+
+    p: NDArray[np.float64]
+    R: NDArray[np.float64]
+    twists: NDArray[np.float64]
+    accels: NDArray[np.float64]
+
+
+class PathInterpolant(Protocol):
+    """A sampled task's path between its samples (docs/method.md#between-samples)."""
+
+    t: NDArray[np.float64]
+
+    def evaluate(self, t: NDArray[np.float64]) -> PathPoints:
+        """The path at times ``t`` [s] inside the sampled interval."""
+        ...
+
+
+_QUINTIC = np.array([  # rows: the six quintic Hermite basis polynomials in s, coefficients of s^0..s^5
+    [1, 0, 0, -10, 15, -6],      # x0
+    [0, 1, 0, -6, 8, -3],        # h x0'
+    [0, 0, 0.5, -1.5, 1.5, -0.5],  # h^2 x0''
+    [0, 0, 0, 10, -15, 6],       # x1
+    [0, 0, 0, -4, 7, -3],        # h x1'
+    [0, 0, 0, 0.5, -1, 0.5],     # h^2 x1''
+])
+"""Quintic Hermite basis on s in [0, 1]: value, first and second derivative given at both ends."""
+
+
+def _quintic(x: NDArray[np.float64], xd: NDArray[np.float64], xdd: NDArray[np.float64], tk: NDArray[np.float64],
+             t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Value, first and second time derivative at ``t`` of the piecewise quintic Hermite through
+    (K, n) values ``x``, rates ``xd`` and second rates ``xdd`` at the knots ``tk``."""
+    k = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
+    h = (tk[k + 1] - tk[k])[:, None]
+    s = ((t - tk[k])[:, None]) / h
+    ends = np.stack([x[k], h * xd[k], h * h * xdd[k], x[k + 1], h * xd[k + 1], h * h * xdd[k + 1]], axis=1)
+    coeffs = np.einsum("bj,mbn->mjn", _QUINTIC, ends)  # (M, 6 powers, n)
+    powers = np.arange(6)
+    sp = s[:, :, None] ** powers  # (M, 1, 6)
+    value = np.einsum("mxj,mjn->mn", sp, coeffs)
+    d1 = np.einsum("mxj,mjn->mn", sp[:, :, :5] * powers[1:], coeffs[:, 1:]) / h
+    d2 = np.einsum("mxj,mjn->mn", sp[:, :, :4] * (powers[2:] * powers[1:5]), coeffs[:, 2:]) / (h * h)
+    return value, d1, d2
+
+
+class QuinticHermitePath:
+    """The path through given poses, twists and accelerations: a piecewise quintic Hermite per interval.
+
+    Positions interpolate ``p, v, a`` at both ends of each interval; the sign-continuous unit
+    quaternions interpolate ``q``, ``q' = 1/2 omega ⊗ q`` and ``q'' = 1/2 (alpha ⊗ q + omega ⊗ q')``
+    component-wise and are normalised, with the rates in closed form (:func:`quaternion_rates`). At
+    every sample the path takes the given pose, twist and acceleration exactly; between samples it is
+    C2 (docs/method.md#between-samples).
+
+    Args:
+        t: (K,) strictly increasing times [s]. p: (K, 3) positions [m]. R: (K, 3, 3) rotations.
+        twists, accels: (K, 6) world-aligned ``[v, omega]`` and ``[a, alpha]``.
+    """
+
+    def __init__(self, t: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64],
+                 twists: NDArray[np.float64], accels: NDArray[np.float64]) -> None:
+        """Keep the knots (quaternions and their rates from the given rates)."""
+        q = _sign_continuous_quaternions(R)
+        zero = np.zeros((len(q), 1))
+        w, al = np.hstack([twists[:, 3:], zero]), np.hstack([accels[:, 3:], zero])
+        qd = 0.5 * _quaternion_product(w, q)
+        qdd = 0.5 * (_quaternion_product(al, q) + _quaternion_product(w, qd))
+        self.t = np.asarray(t, dtype=float)
+        self._position = (np.asarray(p, dtype=float), twists[:, :3].copy(), accels[:, :3].copy())
+        self._quaternion = (q, qd, qdd)
+
+    def evaluate(self, t: NDArray[np.float64]) -> PathPoints:
+        """Positions, rotations, twists and accelerations at times ``t`` [s]."""
+        t = np.asarray(t, dtype=float)
+        p, v, a = _quintic(*self._position, self.t, t)
+        q, qd, qdd = _quintic(*self._quaternion, self.t, t)
+        omega, alpha = quaternion_rates(q, qd, qdd)
+        return PathPoints(p, _unit_rotations(q), np.hstack([v, omega]), np.hstack([a, alpha]))
+
+
 class PoseSpline:
     """A C2 fit through K poses: not-a-knot cubic splines of the positions and of the unit quaternions.
 
@@ -170,26 +289,24 @@ class PoseSpline:
         """Fit the splines."""
         from scipy.interpolate import CubicSpline
 
-        q = np.array([pin.Quaternion(np.asarray(Rk)).coeffs() for Rk in R])  # x, y, z, w
-        for k in range(1, len(q)):
-            if q[k] @ q[k - 1] < 0:
-                q[k] = -q[k]
+        q = _sign_continuous_quaternions(R)  # x, y, z, w
+        self.t = np.asarray(t, dtype=float)
         self.position = CubicSpline(t, p, axis=0)
         self.quaternion = CubicSpline(t, q, axis=0)
 
     def rotations(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         """(K, 3, 3) rotations at times ``t`` [s] (normalised spline quaternions)."""
-        q = self.quaternion(t)
-        q = q / np.linalg.norm(q, axis=1, keepdims=True)
-        return np.array([pin.Quaternion(qk[3], qk[0], qk[1], qk[2]).toRotationMatrix() for qk in q])
+        return _unit_rotations(self.quaternion(t))
 
     def rates(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World-aligned twists and accelerations (K, 6) at times ``t``: ``[v, omega]``, ``[a, alpha]``."""
-        q, qd, qdd = self.quaternion(t), self.quaternion(t, 1), self.quaternion(t, 2)
-        s2 = np.sum(q * q, axis=1)[:, None]
-        omega = 2 * _vec_mul_conj(qd, q) / s2
-        alpha = (2 * _vec_mul_conj(qdd, q) - 2 * np.sum(q * qd, axis=1)[:, None] * omega) / s2
+        omega, alpha = quaternion_rates(self.quaternion(t), self.quaternion(t, 1), self.quaternion(t, 2))
         return (np.hstack([self.position(t, 1), omega]), np.hstack([self.position(t, 2), alpha]))
+
+    def evaluate(self, t: NDArray[np.float64]) -> PathPoints:
+        """Positions, rotations, twists and accelerations at times ``t`` [s] (the splines, C2)."""
+        twists, accels = self.rates(t)
+        return PathPoints(self.position(t), self.rotations(t), twists, accels)
 
 
 def fit_rates(t: NDArray[np.float64], p: NDArray[np.float64],
@@ -301,12 +418,12 @@ def waypoint_poses(waypoints: Any, path: Path) -> tuple[NDArray[np.float64], NDA
 
 
 def resample(t: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64],
-             samples: int) -> tuple[NDArray[np.float64], ...]:
+             samples: int) -> tuple[NDArray[np.float64], PathPoints, PoseSpline]:
     """Uniform samples (K = ``samples`` on [t0, tW]) of the :class:`PoseSpline` through waypoints.
 
-    Returns ``t (K,), p (K, 3), R (K, 3, 3), twists (K, 6), accels (K, 6)``, world-aligned.
+    Returns the times (K,), the path there (world-aligned rates) and the spline itself (the path
+    between the samples).
     """
     spline = PoseSpline(t, p, R)
     tk = np.linspace(t[0], t[-1], samples)
-    twists, accels = spline.rates(tk)
-    return tk, spline.position(tk), spline.rotations(tk), twists, accels
+    return tk, spline.evaluate(tk), spline

@@ -47,3 +47,28 @@ def test_readme_console_example(command, expected, tmp_path, monkeypatch):
     assert result.exit_code == 0, result.output
     actual = result.output.rstrip("\n").splitlines()
     assert _matches(expected, actual), "\n".join(actual)
+
+
+def _python_block() -> str:
+    """The README's planner example: the first python block of the "Python API" section."""
+    section = README[README.index("## Python API (for planners)"):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_planner_example_runs_on_the_panda(tmp_path, monkeypatch):
+    """The planner example is a real arm (the Panda, the UR5 in one line) and runs as written; its best
+    grasp's joint path reproduces the commanded tool path by forward kinematics to 1e-9."""
+    import numpy as np
+    import pinocchio as pin
+
+    code = _python_block()
+    assert 'mag.load_robot("panda")' in code and 'mag.evaluate("ur5"' in code
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    best, robot = scope["best"], scope["robot"]
+    assert robot.name.startswith("panda") and scope["ur5"].feasible.any()
+    for qk, Mk in zip(best.q, best.ee_path, strict=True):
+        pin.framesForwardKinematics(robot.model, robot.data, qk)
+        assert np.abs(robot.data.oMf[robot.ee_frame_id].homogeneous - Mk).max() < 1e-9
+    assert (tmp_path / "results.parquet").is_file() and len(scope["trace"]) == len(scope["ev"]) * len(best.t)
