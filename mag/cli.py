@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import signal
 import sys
@@ -12,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 import typer
+from numpy.typing import NDArray
 from rich.console import Console
 from rich.progress import Progress
 
@@ -34,6 +36,7 @@ from mag.robot import Robot, RobotOptions, load_robot_by_name_or_path
 from mag.robot_library import NAMED_ROBOTS
 from mag.scene import LoadSharing, load_scene
 from mag.scoring import Weights, parse_weights
+from mag.start_state import check_q_start
 from mag.task import Task, TaskSpace, load_task
 
 if TYPE_CHECKING:
@@ -120,16 +123,19 @@ def _fail(exc: MagError) -> None:
     raise typer.Exit(exc.exit_code)
 
 
-def format_ranking(ev: Evaluation, top: int = 10) -> str:
-    """The ranking as a text table, best first; the COM row is marked."""
-    ranked = ev.ranking_indices()
+def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG") -> str:
+    """The ranking as a text table, best first (``by``: see :meth:`Evaluation.ranking_indices`); the COM
+    row is marked; a ``dq0`` column [rad, m] when a ``q_start`` was given."""
+    ranked = ev.ranking_indices(by=by)
+    dist = ev.start_distances()
+    with_start = bool(np.isfinite(dist).any())
     shown = ranked if top <= 0 else ranked[:top]
     w = ev.weights
     lines = [
         f"{ev.object_name} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
         f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
         f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
-        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}",
+        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}" + (f" {'dq0':>7}" if with_start else ""),
     ]
     rank_of = {int(i): r + 1 for r, i in enumerate(ranked)}
 
@@ -139,7 +145,7 @@ def format_ranking(ev: Evaluation, top: int = 10) -> str:
             mark += "  SATURATED"
         return (f"{rank_of[int(i)]:>4} {ev.ids[i]:>4} {ev.r_p[i, 0]:>9.4f} {ev.r_p[i, 1]:>9.4f} {ev.r_p[i, 2]:>7.3f} "
                 f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f} "
-                f"{ev.max_tau_ratio[i]:>7.3f}{mark}")
+                f"{ev.max_tau_ratio[i]:>7.3f}" + (f" {dist[i]:>7.3f}" if with_start else "") + mark)
 
     lines += [line(i) for i in shown]
     hidden_com = [i for i in ranked if ev.is_com[i] and i not in set(shown.tolist())]
@@ -256,6 +262,14 @@ EV_LC = typer.Option(
     None, "--lc", metavar="M|unit", rich_help_panel=PANEL_SCORING,
     help="Characteristic length Lc [m] dividing the grasp matrix's moment arms, or 'unit' "
     "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G.")
+EV_Q_START = typer.Option(None, "--q-start", metavar="Q1,Q2,...", rich_help_panel=PANEL_ROBOT,
+                          help="The arm's current joint state [rad, m], one value per joint in the order "
+                          "`mag inspect` lists: each pair's start distance is reported (column dq0).")
+EV_NEAREST_BRANCH = typer.Option(False, "--nearest-branch", metavar="", rich_help_panel=PANEL_ROBOT,
+                                 help="With --q-start: keep per candidate only the branch that starts nearest it.")
+EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance", rich_help_panel=PANEL_SCORING,
+                          help="Order of the printed ranking: highest MAG first, or (with --q-start) nearest "
+                          "the current joint state first.")
 EV_REJECT_SATURATED = typer.Option(
     False, "--reject-saturated", metavar="", rich_help_panel=PANEL_SCORING,
     help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
@@ -334,6 +348,9 @@ def evaluate_cmd(
     max_tuples: Optional[int] = EV_MAX_TUPLES,
     prefilter: Optional[bool] = EV_PREFILTER,
     max_memory: Optional[str] = EV_MAX_MEMORY,
+    q_start: Optional[str] = EV_Q_START,
+    nearest_branch: bool = EV_NEAREST_BRANCH,
+    rank_by: str = EV_RANK_BY,
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -344,7 +361,8 @@ def evaluate_cmd(
         _check_evaluate_options(out, trace, plot, max_memory, scene, single_arm={
             "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc,
             "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock, "--armature": armature,
-            "--reject-saturated": reject_saturated or None}, scene_only={
+            "--reject-saturated": reject_saturated or None, "--q-start": q_start,
+            "--nearest-branch": nearest_branch or None}, scene_only={
             "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
             "--prefilter/--no-prefilter": prefilter})
     except MagError as exc:
@@ -357,6 +375,7 @@ def evaluate_cmd(
     try:
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
                                  (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
+        run = _with_start(run, q_start, nearest_branch, rank_by)
         with guard.budget(max_memory), guard.all_or_nothing():
             wrote = [line for obj in run.objects for line in _evaluate_object(run, obj, reject_saturated, quiet, jobs)]
         guard.echo_written(wrote, run.to_err)
@@ -402,6 +421,28 @@ class _SingleArmRun:
     out: Path | None
     trace: Path | None
     plot: Path | None
+    q_start: NDArray[np.float64] | None = None
+    nearest_branch: bool = False
+    rank_by: str = "MAG"
+
+
+def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by: str) -> _SingleArmRun:
+    """The run with ``--q-start`` (checked against the arm), ``--nearest-branch`` and ``--rank-by``."""
+    if rank_by not in ("mag", "start-distance"):
+        raise UsageError(f"got {rank_by!r}; expected mag or start-distance", field="--rank-by")
+    if q_start is None and (nearest or rank_by != "mag"):
+        raise UsageError(f"{'--nearest-branch' if nearest else '--rank-by start-distance'} needs the current "
+                         "joint state; expected --q-start too", field="--q-start")
+    start = None
+    if q_start is not None:
+        try:
+            values = [float(x) for x in q_start.split(",")]
+        except ValueError:
+            raise UsageError(f"got {q_start!r}; expected comma-separated joint values [rad, m] in the order "
+                             f"{', '.join(run.robot.joint_names)}", field="--q-start") from None
+        start = check_q_start(run.robot, values, field="--q-start")
+    return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
+                               rank_by="MAG" if rank_by == "mag" else "start_distance")
 
 
 def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str | None, candidates: Path | None,
@@ -436,10 +477,11 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
     bar = _evaluation_bar(obj.name, quiet)
     try:
         ev = evaluate(run.robot, obj, run.task, candidates=run.candidates, weights=run.weights, lc=run.lc,
-                      reject_saturated=reject_saturated, progress=bar, jobs=jobs)
+                      reject_saturated=reject_saturated, progress=bar, jobs=jobs, q_start=run.q_start,
+                      nearest_branch=run.nearest_branch)
     finally:
         bar.close()
-    typer.echo(format_ranking(ev, run.top), err=run.to_err)
+    typer.echo(format_ranking(ev, run.top, run.rank_by), err=run.to_err)
     wrote: list[str] = []
     if run.plot is not None:
         from mag import plots  # matplotlib only when a figure is asked for

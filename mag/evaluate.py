@@ -20,6 +20,7 @@ from mag.results import Evaluation
 from mag.robot import Robot, load_robot_by_name_or_path
 from mag.scene import Arm, LoadSharing, Scene
 from mag.scoring import Weights, parse_weights
+from mag.start_state import check_q_start
 from mag.task import Task, TaskSpace, load_task
 
 __all__ = ["branch_bound", "check_jobs", "check_lc", "evaluate", "one_arm_scene"]
@@ -57,6 +58,8 @@ def evaluate(
     reject_saturated: bool = False,
     progress: Callable[[int, int], None] | None = None,
     jobs: int | None = 1,
+    q_start: NDArray[np.float64] | None = None,
+    nearest_branch: bool = False,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -79,6 +82,12 @@ def evaluate(
             limit infeasible (they are always flagged ``saturated``).
         progress: Called as ``progress(done, total)`` while candidates are solved.
         jobs: Worker processes over candidates (None: all cores); the result does not depend on it.
+        q_start: The arm's current joint state, (nv,) joint values [rad, m] in ``robot.joint_names``
+            order (or (nq,) Pinocchio coordinates): each pair's ``start_distance`` from it is reported
+            (wrapped angle differences, metres for prismatic joints; docs/method.md#start-state) and
+            ``ranking(by="start_distance")`` orders by it.
+        nearest_branch: With ``q_start``: keep per candidate only the feasible branch that starts
+            nearest it (the others are infeasible, ``not the branch nearest q_start``).
 
     Returns:
         An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
@@ -93,11 +102,15 @@ def evaluate(
     lc = check_lc(lc)
     n_jobs = check_jobs(jobs)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
+    if nearest_branch and q_start is None:
+        raise UsageError("nearest_branch needs the current joint state; expected q_start too", field="nearest_branch")
+    start = check_q_start(robot, q_start) if q_start is not None else None
     spatial = task.space is TaskSpace.SPATIAL
     cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
     scene = one_arm_scene(robot, obj, task, tuple(cands), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
-                                   progress=progress, scene_messages=False))
+                                   progress=progress, scene_messages=False, starts=(start,),
+                                   nearest_branch=bool(nearest_branch)))
     return as_evaluation(scene, result)
 
 
@@ -150,4 +163,5 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         object_path=result.path,
         pair_index=pairs,
         series=series,
+        start_distance=take(result.start_distance[0]) if result.start_distance else None,
     )

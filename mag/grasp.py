@@ -38,6 +38,8 @@ class Grasp:
         q: (K, nq) joint path [rad]. qd, qdd: (K, nv) rates [rad/s], [rad/s^2].
         tau: (K, nv) joint torques [N m] (object fused to the last link, task gravity).
         is_com: True for the candidate at the object COM.
+        start_distance: Distance of ``q[0]`` from the ``q_start`` given to :func:`mag.evaluate` (norm of
+            the wrapped joint differences, rad and m; NaN when none was given).
     """
 
     index: int
@@ -61,13 +63,14 @@ class Grasp:
     qdd: NDArray[np.float64]
     tau: NDArray[np.float64]
     is_com: bool
+    start_distance: float = float("nan")
 
     def to_dict(self) -> dict[str, object]:
         """Plain Python values: scalars, poses as ``{"position", "quaternion" (x, y, z, w)}`` (``ee_path``:
         a list of K of them), arrays as nested lists (NaN stays ``float("nan")``)."""
         out: dict[str, object] = {}
         for name in ("index", "candidate_id", "branch", "C", "D", "R", "MAG", "feasible", "reason", "saturated",
-                     "max_tau_ratio", "max_qd_ratio", "is_com"):
+                     "max_tau_ratio", "max_qd_ratio", "is_com", "start_distance"):
             out[name] = getattr(self, name)
         out["grasp_in_object"] = se3_to_dict(self.grasp_in_object)
         out["ee_in_world"] = se3_to_dict(self.ee_in_world)

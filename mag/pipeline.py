@@ -39,6 +39,7 @@ from mag.scene import Arm, LoadSharing, Scene
 from mag.scoring import Weights
 from mag.series import ActuatorLimits, PairSeries, SeriesJob, actuator_limits, pair_series
 from mag.space import TaskSpace
+from mag.start_state import start_distances
 from mag.task import ObjectTrajectory, Task
 from mag.tuples import Combination, Scored, score_tuples
 
@@ -60,6 +61,9 @@ class RunOptions:
         progress: ``progress(done, total)`` over the candidates of all arms.
         scene_messages: Name the arm (and its base) in errors, as for a scene; False words them for
             a single arm (:func:`mag.evaluate`).
+        starts: per arm, its current (nq,) joint state or None (:mod:`mag.start_state`): each pair's
+            start distance is reported. nearest_branch: keep per candidate only the feasible branch
+            that starts nearest it (the others get a NOT_NEAREST reason before normalisation).
     """
 
     weights: Weights
@@ -72,6 +76,8 @@ class RunOptions:
     solvers: tuple[IKSolver | None, ...] | None = None
     progress: Callable[[int, int], None] | None = None
     scene_messages: bool = True
+    starts: tuple[NDArray[np.float64] | None, ...] | None = None
+    nearest_branch: bool = False
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,7 @@ class Run:
         rejected). limits: per arm, the actuator limits of its pairs. scored: the tuples.
         r_world: (C, K, 3) grasp points from the COM [m] (min-norm sharing; else (C, 0, 3)).
         wrench: (K, 6) object wrench [N; N m]. notes: what was dropped or capped.
+        start_distance: per arm, (N_a,) each pair's distance from the arm's ``starts`` entry (NaN: none).
     """
 
     path: ObjectTrajectory
@@ -92,6 +99,7 @@ class Run:
     r_world: NDArray[np.float64]
     wrench: NDArray[np.float64]
     notes: tuple[str, ...]
+    start_distance: tuple[NDArray[np.float64], ...] = ()
 
 
 def sample_task(task: Task) -> ObjectTrajectory:
@@ -190,6 +198,39 @@ def apply_limits(robot: Robot, series: PairSeries, reject_saturated: bool) -> tu
     return dataclasses.replace(series, why=tuple(why)), limits
 
 
+def start_configurations(series: PairSeries) -> NDArray[np.float64]:
+    """(N, nq) each pair's q at the first sample (recomputed a block of pairs at a time when streamed)."""
+    if series.kept:
+        return np.asarray(series.q[:, 0])
+    N, block = len(series.why), 256
+    return np.concatenate([series.joint_rows(np.arange(i, min(N, i + block))).q[:, 0]
+                           for i in range(0, N, block)]) if N else np.empty((0, series.q.shape[2]))
+
+
+def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] | None, nearest: bool
+                ) -> tuple[PairSeries, NDArray[np.float64]]:
+    """Stage "start state": each pair's distance from ``q_start`` (NaN without one or for infeasible
+    pairs); with ``nearest``, only the feasible branch of each candidate nearest ``q_start`` stays feasible."""
+    N = len(series.why)
+    if q_start is None:
+        return series, np.full(N, np.nan)
+    feasible = series.feasible
+    dist = np.where(feasible, start_distances(robot, q_start, start_configurations(series)), np.nan)
+    if not nearest:
+        return series, dist
+    why = list(series.why)
+    for c in np.unique(series.candidate_index).tolist():
+        rows = np.flatnonzero((series.candidate_index == c) & feasible)
+        if rows.size < 2:
+            continue
+        best = int(rows[np.argmin(dist[rows])])
+        for i in rows.tolist():
+            if i != best:
+                why[i] = Reason(ReasonKind.NOT_NEAREST, value=float(dist[i]),
+                                detail=f"start distance {dist[i]:.4g} > {dist[best]:.4g} of {series.branches[best]}")
+    return dataclasses.replace(series, why=tuple(why)), dist
+
+
 def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True) -> None:
     """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming the most common reason."""
     if series.feasible.any():
@@ -217,10 +258,12 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     K = sample_count(scene.task)
     keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
     path = sample_task(scene.task)
-    series, limits, notes = [], [], []
+    series, limits, notes, starts = [], [], [], []
     for a, arm in enumerate(scene.arms):
         s = arm_series(scene, a, path, solvers[a], keeps[a], opts)
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
+        s, dist = apply_start(arm.robot, s, opts.starts[a] if opts.starts else None, opts.nearest_branch)
+        starts.append(dist)
         check_reachable(scene, a, s, opts.scene_messages)
         if opts.prefilter:
             notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped {int((~s.feasible).sum())} of {len(s.why)} "
@@ -233,4 +276,5 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     comb = Combination(tuple(series), np.array([c.r_p for c in scene.candidates]).reshape(-1, 3), scene.task.space,
                        scene.lc, path.t, pools, opts.min_distance, min_norm, r_world if min_norm else None, wrench)
     scored = score_tuples(comb, opts.weights, opts.cap, where)
-    return Run(path, tuple(series), tuple(limits), scored, r_world, wrench, tuple(notes) + scored.notes)
+    return Run(path, tuple(series), tuple(limits), scored, r_world, wrench, tuple(notes) + scored.notes,
+               tuple(starts))

@@ -25,6 +25,8 @@ class ReasonKind(str, enum.Enum):
     """Peak torque or joint speed above the URDF effort or velocity limit."""
     PARTNER = "partner arm"
     """Another arm of a cooperative tuple is infeasible."""
+    NOT_NEAREST = "not the branch nearest q_start"
+    """Another branch of the same candidate starts nearer the current joint state (``nearest_branch``)."""
 
 
 @dataclass(frozen=True)

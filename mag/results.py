@@ -26,7 +26,7 @@ from mag.task import ObjectTrajectory
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
                   "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
-                  "is_com")
+                  "is_com", "start_distance")
 """Columns of the results CSV, of :meth:`Evaluation.row`, :meth:`Evaluation.to_dataframe` and the JSON rows."""
 
 TRACE_BLOCK = 256
@@ -108,6 +108,8 @@ class Evaluation(RankedResult):
         object_path: The task's object COM path (world), used for the EE poses of :meth:`grasp`.
         pair_index: (N,) each row's pair in ``series``; series: the arm's pair series, to recompute the
             joint arrays of chosen rows when they were streamed (:meth:`joint_series`).
+        start_distance: (N,) distance of each pair's ``q[0]`` from the ``q_start`` given to
+            :func:`mag.evaluate` (wrapped [rad] / [m] norm, docs/method.md#start-state); None or NaN: none given.
 
     Large problems stream (docs/method.md#bounded-memory): ``q``, ``qd``, ``qdd``, ``tau`` are then
     (N, 0, n) and :meth:`joint_series` (used by :meth:`grasp`, :meth:`trace_to_csv` and the plots)
@@ -145,6 +147,32 @@ class Evaluation(RankedResult):
     object_path: ObjectTrajectory | None = None
     pair_index: NDArray[np.int64] | None = None
     series: PairSeries | None = dataclasses.field(default=None, compare=False, repr=False)
+    start_distance: NDArray[np.float64] | None = None
+
+    def start_distances(self) -> NDArray[np.float64]:
+        """(N,) :attr:`start_distance`, NaN everywhere when no ``q_start`` was given."""
+        return np.full(len(self), np.nan) if self.start_distance is None else np.asarray(self.start_distance)
+
+    def ranking_indices(self, feasible_only: bool = True, by: str = "MAG") -> NDArray[np.int64]:
+        """Row indices, best first: ``by="MAG"`` highest MAG first (ties: enumeration order);
+        ``by="start_distance"`` nearest the ``q_start`` first (ties: higher MAG). With
+        ``feasible_only=False`` the infeasible rows follow, in enumeration order.
+
+        Raises:
+            UsageError: an unknown ``by``, or ``"start_distance"`` without a ``q_start``.
+        """
+        if by == "MAG":
+            return super().ranking_indices(feasible_only)
+        if by != "start_distance":
+            raise UsageError(f"got {by!r}; expected 'MAG' or 'start_distance'", field="by")
+        dist = self.start_distances()
+        if not np.isfinite(dist[self.feasible]).any() and self.feasible.any():
+            raise UsageError("no start distances: expected mag.evaluate(..., q_start=...)", field="by")
+        idx = np.flatnonzero(self.feasible)
+        ranked = idx[np.lexsort((idx, -np.nan_to_num(self.MAG[idx], nan=-np.inf), dist[idx]))]
+        if feasible_only:
+            return ranked.astype(np.int64)
+        return np.concatenate([ranked, np.flatnonzero(~np.asarray(self.feasible))]).astype(np.int64)
 
     def __repr__(self) -> str:
         """One line: what was evaluated, how many pairs, the best one (arrays are not printed)."""
@@ -229,21 +257,21 @@ class Evaluation(RankedResult):
             reason=str(self.reasons[i]), saturated=bool(self.saturated[i]),
             max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
             grasp_in_object=in_object, ee_in_world=object0 * in_object, ee_path=frozen(ee_path), t=frozen(self.t),
-            q=frozen(rows.q[r]),
+            q=frozen(rows.q[r]), start_distance=float(self.start_distances()[i]),
             qd=frozen(rows.qd[r]), qdd=frozen(rows.qdd[r]), tau=frozen(rows.tau[r]), is_com=bool(self.is_com[i]),
         )
 
-    def ranking(self, feasible_only: bool = True, top: int | None = None) -> list[Grasp]:
-        """:class:`~mag.grasp.Grasp` records, best MAG first (ties: enumeration order); with
-        ``feasible_only=False`` the infeasible pairs follow; ``top``: only the first ``top``.
-        Indices: :meth:`ranking_indices`.
+    def ranking(self, feasible_only: bool = True, top: int | None = None, by: str = "MAG") -> list[Grasp]:
+        """:class:`~mag.grasp.Grasp` records, best MAG first (ties: enumeration order; ``by="start_distance"``:
+        nearest the ``q_start`` first); with ``feasible_only=False`` the infeasible pairs follow; ``top``:
+        only the first ``top``. Indices: :meth:`ranking_indices`.
 
         Each record holds its joint path: on a streamed result (docs/method.md#bounded-memory) ask for
         ``top`` records, the whole ranking recomputes every work unit once and holds every path.
         """
         if top is not None and (isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 0):
             raise UsageError(f"got {top!r}; expected a number of records >= 0 (or None: all)", field="top")
-        chosen = self.ranking_indices(feasible_only)[:top]
+        chosen = self.ranking_indices(feasible_only, by)[:top]
         rows = self.joint_rows(chosen)
         return [self._grasp(int(i), rows, r) for r, i in enumerate(chosen)]
 
@@ -276,6 +304,7 @@ class Evaluation(RankedResult):
             "saturated": bool(self.saturated[i]),
             "grasp_qx": qx, "grasp_qy": qy, "grasp_qz": qz, "grasp_qw": qw,
             "is_com": bool(self.is_com[i]),
+            "start_distance": float(self.start_distances()[i]),
         }
 
     def select(self, mask: NDArray[np.bool_]) -> Evaluation:
@@ -351,7 +380,7 @@ class Evaluation(RankedResult):
                 fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i]),
                 fmt(self.max_tau_ratio[i]), fmt(self.max_qd_ratio[i]),
                 "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
-                "true" if self.is_com[i] else "false",
+                "true" if self.is_com[i] else "false", fmt(self.start_distances()[i]),
             ])
 
     def to_dataframe(self, per_sample: bool = False) -> Any:
