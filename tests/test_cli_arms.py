@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -28,7 +29,9 @@ def test_evaluate_named_arm_on_box(tmp_path, robot):
     rows = list(csv.DictReader(out.open()))
     feasible = [r for r in rows if r["feasible"] == "true"]
     assert len(feasible) >= 5
-    assert {r["branch"] for r in feasible} >= {"b1", "b2"}
+    # posture labels (docs/method.md#branch-labels): several distinct postures among the feasible pairs
+    assert len({r["branch"].split("@")[0] for r in feasible}) >= 2
+    assert all(re.fullmatch(r"[LR][UD][NF](@[+-]\d+\.\d\d)?(#\d+)?", r["branch"]) for r in feasible)
     assert all(r["saturated"] in ("true", "false") and r["max_tau_ratio"] for r in feasible)
     assert all(r["reason"] for r in rows if r["feasible"] == "false")
     ranking = [ln for ln in result.output.splitlines() if ln[:4].strip().isdigit()]

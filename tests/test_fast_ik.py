@@ -96,8 +96,11 @@ def test_ur5_box_task_matches_the_previous_numerical_release(box, spatial_task):
     with open(ROOT / "tests" / "data" / "ur5_box_numerical.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == len(ev) == 80
+    position: dict[int, int] = {}
     for i, row in enumerate(rows):
-        assert int(row["id"]) == ev.ids[i] and row["branch"] == ev.branches[i]
+        # that release numbered the branches b1..b8 per candidate, in the order they are still listed in
+        position[int(row["id"])] = position.get(int(row["id"]), 0) + 1
+        assert int(row["id"]) == ev.ids[i] and row["branch"] == f"b{position[int(row['id'])]}"
         assert (row["feasible"] == "true") == bool(ev.feasible[i])
         if ev.feasible[i]:
             for key in ("C", "D", "R", "MAG"):
@@ -306,3 +309,53 @@ def test_a_jump_between_samples_makes_the_branch_infeasible(arm, paper_task):
     assert not ev.feasible[crossing].any()
     assert all("jumps by 3.14 rad" in r and "a singularity between samples" in r for r in ev.reasons[crossing])
     assert ev.feasible[~crossing].all()
+
+
+def _centring_cost(model: pin.Model, q: np.ndarray) -> float:
+    """The documented joint-centring cost sum(((q - q_mid) / half_range)^2) (bounded joints)."""
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    return float(np.sum(((q - 0.5 * (lo + hi)) / (0.5 * (hi - lo))) ** 2))
+
+
+def _onto_pose(robot: mag.Robot, q: np.ndarray, held: int, target: pin.SE3) -> np.ndarray:
+    """q with joint ``held`` fixed and the others moved onto ``target`` by Gauss-Newton (Pinocchio only)."""
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    free = [j for j in range(model.nv) if j != held]
+    q = q.copy()
+    for _ in range(60):
+        pin.framesForwardKinematics(model, data, q)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector
+        if np.abs(err).max() < 1e-13:
+            return q
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+        q[free] += np.linalg.lstsq(J[:, free], err, rcond=None)[0]
+    raise AssertionError("no convergence onto the pose")
+
+
+def test_redundant_starts_are_minima_along_their_self_motion(box, spatial_task):
+    """Every feasible Panda start posture on the box task is a local minimum of the joint-centring cost
+    along its own self-motion: moving the held joint by +-1e-3 rad and solving the other six onto the same
+    pose (an independent Pinocchio trace) never lowers the cost inside the limits; and no two branches of
+    a candidate are one posture."""
+    robot = mag.load_robot("panda")
+    held = solver_for(robot).chain.locked
+    model, data = robot.model, robot.model.createData()
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    ev = mag.evaluate(robot, box, spatial_task)
+    assert ev.feasible.sum() >= 15
+    for i in np.flatnonzero(ev.feasible):
+        q0 = ev.q[i, 0]
+        pin.framesForwardKinematics(model, data, q0)
+        target = data.oMf[robot.ee_frame_id].copy()
+        c0 = _centring_cost(model, q0)
+        for dv in (-1e-3, 1e-3):
+            q = q0.copy()
+            q[held] += dv
+            q = _onto_pose(robot, q, held, target)
+            if np.all((q >= lo) & (q <= hi)):
+                assert _centring_cost(model, q) >= c0 - 1e-10, (ev.ids[i], ev.branches[i], dv)
+    for cid in np.unique(ev.ids):
+        starts = ev.q[(ev.ids == cid) & ev.feasible, 0]
+        for a in range(len(starts)):
+            for b in range(a):
+                assert np.abs(starts[a] - starts[b]).max() > 1e-3

@@ -184,6 +184,8 @@ def test_row_and_csv_carry_the_same_fields(paper_results, tmp_path):
         for k, v in row.items():
             if isinstance(v, bool):
                 assert r[k] == ("true" if v else "false")
+            elif isinstance(v, float) and r[k] == "":
+                assert not np.isfinite(v)  # NaN (no q_start, an infeasible pair) is written empty
             elif isinstance(v, float):
                 assert abs(float(r[k]) - v) < 1e-12
             else:

@@ -28,7 +28,8 @@ from numpy.typing import NDArray
 from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import LIMIT_TOLERANCE, BranchPath, Targets
-from mag.kinematics import EETrajectory
+from mag.ik.labels import name_branches
+from mag.kinematics import EETrajectory, frame_jacobians
 from mag.reasons import Reason, ReasonKind
 from mag.robot import Robot
 from mag.task import TaskSpace
@@ -53,6 +54,21 @@ TRACK_BLOCK = 10
 TRACK_BLOCK_6R = 128
 """Samples a 6R arm's branches are checked at a time (their poses are solved at once; the block bounds the
 tracker's temporaries on long tasks)."""
+
+CURVE_STEP = 0.2
+"""Largest joint step [rad] of one step along a 7R self-motion curve."""
+
+STATIONARY_SLOPE = 1e-9
+"""|dc/ds| (cost per rad of arc along a 7R self-motion curve) below which a start posture is a minimum."""
+
+DESCENT_ITERATIONS = 100
+"""Most steps of the walk to a 7R start posture."""
+
+SMALLEST_STEP = 1e-9
+"""Shortest step [rad] along a 7R self-motion curve tried before a walk stops."""
+
+CORRECTIONS = 20
+"""Most Newton corrections onto the pose of a step across a fold of a 7R self-motion curve."""
 
 BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], NDArray[np.bool_]]]
 """``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
@@ -464,9 +480,9 @@ class EAIKSolver:
 
         The self-motion of each pose is sampled on :attr:`scan` values of the redundancy joint
         (all exact solutions at each); each solution is linked to its nearest neighbour at the next
-        and previous values, which traces the self-motion curves. A branch starts at each discrete
-        local minimum of the joint-centring cost along a curve, moved to the vertex of the parabola
-        through it and its two neighbours; minima outside the joint limits are dropped.
+        and previous values, which traces the self-motion curves. Each discrete local minimum of the
+        joint-centring cost along a traced curve seeds a walk along its own curve to a minimum of the
+        cost inside the joint limits (:meth:`_descend`); seeds that reach one minimum are one branch.
         """
         n = self.chain.n
         values = self._scan_values(robot)
@@ -490,14 +506,9 @@ class EAIKSolver:
         cost_prev[:, 1:] = np.where(prv_ok, np.take_along_axis(cost[:, :-1], prv, axis=2), np.inf)
         minima = finite & (cost <= cost_next) & (cost <= cost_prev)
         lo, hi = self._angle_limits(robot)
-        step = values[1] - values[0]
         c, j, s = np.nonzero(minima)
-        c0, c1, c2 = cost_prev[c, j, s], cost[c, j, s], cost_next[c, j, s]
-        curved = np.isfinite(c0) & np.isfinite(c2) & (c0 - 2 * c1 + c2 > 0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            shift = np.where(curved, 0.5 * step * (c0 - c2) / (c0 - 2 * c1 + c2), 0.0)
-        found, a = self._solutions_near(poses[c], values[j] + shift, table[c, j, s])
-        a = self._canonical(robot, a, lo, hi)
+        found, a = self._descend(robot, poses[c], table[c, j, s])
+        a = self._canonical(robot, np.where(found[:, None], a, 0.0), lo, hi)
         found &= np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE), axis=1)
         starts: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
         for i in np.flatnonzero(found).tolist():
@@ -507,6 +518,119 @@ class EAIKSolver:
             if x:
                 padded[row, : len(x)] = x
         return self._distinct_many(robot, padded)
+
+    def _descend(self, robot: Robot, poses: NDArray[np.float64], a0: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """M seeds (scan minima of the cost on traced curves, exact solutions at M base-frame poses) moved
+        along their own self-motion curve to a stationary point of the joint-centring cost
+        (docs/method.md#redundant-arms).
+
+        The walk follows the curve by its unit tangent ``n``, the null vector of the arm's 6 x 7 Jacobian
+        (Pinocchio), kept pointing the way it went: a one-dimensional Newton step ``ds = -(n . g) / k`` on
+        the cost's slope ``n . g`` along the arc, ``k`` the secant of the slope over the last step (``n' H n``
+        of the diagonal Hessian before there is one, or when the secant is not positive), at most
+        :data:`CURVE_STEP` rad. The step lands on the exact EAIK solution at its redundancy value nearest
+        its end; where that is not lower (the curve folds back in the redundancy value there) the step's
+        end is moved onto the pose by Newton corrections on all joints and then made exact by EAIK at its
+        redundancy value. A step that lowers nothing, or leaves the joint limits, is halved. A seed stops
+        where ``|n . g|`` is below :data:`STATIONARY_SLOPE` or no step of :data:`SMALLEST_STEP` lowers the
+        cost (a minimum of the curve's part inside the limits: on a limit, or within that step).
+
+        Returns:
+            (M,) True where the walk converged, and (M, n) the angles there.
+        """
+        L = self.chain.locked
+        assert L is not None
+        lo, hi = self._angle_limits(robot)
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        hess = 2.0 / np.where(bounded, 0.5 * (hi - lo), np.pi) ** 2
+        M, n_j = len(a0), self.chain.n
+        a = np.array(a0, dtype=float)
+        ok = np.all(np.isfinite(a), axis=1)
+        a[~ok] = 0.0
+        a = self._canonical(robot, a, lo, hi)
+        ok &= np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE), axis=1)
+        cost = self._posture_cost(robot, a)
+        scale = np.ones(M)
+        prev_n = np.zeros((M, n_j))
+        prev_slope = np.full(M, np.nan)
+        prev_ds = np.full(M, np.nan)
+        active = ok.copy()
+        done = np.zeros(M, dtype=bool)
+        for _ in range(DESCENT_ITERATIONS):
+            idx = np.flatnonzero(active)
+            if not idx.size:
+                break
+            J = frame_jacobians(robot, angles_to_q(self.chain, a[idx]))
+            n = np.linalg.svd(J)[2][:, -1, :]
+            n *= np.where(np.sum(n * prev_n[idx], axis=1) < 0, -1.0, 1.0)[:, None]
+            slope = np.sum(n * self._cost_gradient(robot, a[idx]), axis=1)
+            flat = np.abs(slope) < STATIONARY_SLOPE
+            with np.errstate(invalid="ignore", divide="ignore"):
+                secant = (slope - prev_slope[idx]) / prev_ds[idx]
+            curvature = np.where(np.isfinite(secant) & (secant > 0), secant, np.sum(n * n * hess, axis=1))
+            ds = np.clip(-slope / curvature, -CURVE_STEP, CURVE_STEP) * scale[idx]
+            target = a[idx] + ds[:, None] * n
+            x, c = self._exact_near(robot, poses[idx], target)
+            fold = ~(c <= cost[idx]) & ~flat
+            if fold.any():
+                x[fold], c[fold] = self._corrected_near(robot, poses[idx[fold]], target[fold], a[idx[fold]])
+            outside = ~np.all((x >= lo - LIMIT_TOLERANCE) & (x <= hi + LIMIT_TOLERANCE), axis=1)
+            c[outside] = np.inf  # the walk stays inside the limits: a minimum may sit on one
+            better = (c <= cost[idx]) & ~flat
+            rows = idx[better]
+            prev_slope[rows], prev_ds[rows], prev_n[rows] = slope[better], ds[better], n[better]
+            a[rows], cost[rows], scale[rows] = x[better], c[better], 1.0
+            worse = idx[~better & ~flat]
+            scale[worse] *= 0.5
+            stuck = worse[scale[worse] * CURVE_STEP < SMALLEST_STEP]
+            done[idx[flat]] = True
+            done[stuck] = True
+            active[idx[flat]] = False
+            active[stuck] = False
+        return ok & done, np.where((ok & done)[:, None], a, np.nan)
+
+    def _exact_near(self, robot: Robot, poses: NDArray[np.float64], target: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(m, n) exact solutions at their redundancy value nearest (m, n) ``target`` angles (NaN where none
+        within :data:`CURVE_STEP`), and their (m,) costs (inf where none)."""
+        L = self.chain.locked
+        assert L is not None
+        near, x = _nearest(self.solve_locked(poses, target[:, L])[0], target, CURVE_STEP)
+        x = np.where(near[:, None], target + _wrap_fast(x - target), np.nan)
+        return x, np.where(near, self._posture_cost(robot, np.nan_to_num(x)), np.inf)
+
+    def _corrected_near(self, robot: Robot, poses: NDArray[np.float64], target: NDArray[np.float64],
+                        start: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_exact_near` after moving each target onto the pose of ``start`` (its curve's pose) by
+        minimum-norm Newton corrections on all joints (Pinocchio), for steps across a fold."""
+        model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+        moved = np.full_like(target, np.nan)
+        for i in range(len(target)):
+            pin.framesForwardKinematics(model, data, angles_to_q(self.chain, start[i:i + 1])[0])
+            goal = data.oMf[fid].copy()
+            x = target[i].copy()
+            for _ in range(CORRECTIONS):
+                q = angles_to_q(self.chain, x[None])[0]
+                pin.framesForwardKinematics(model, data, q)
+                err = pin.log6(data.oMf[fid].actInv(goal)).vector
+                if np.max(np.abs(err)) < 1e-12:
+                    moved[i] = x
+                    break
+                x = x + np.linalg.pinv(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)) @ err
+        x, c = self._exact_near(robot, poses, np.nan_to_num(moved))
+        bad = ~np.all(np.isfinite(moved), axis=1)
+        x[bad], c[bad] = np.nan, np.inf
+        return x, c
+
+    def _cost_gradient(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(n,) gradient of :meth:`_posture_cost` at ``angles``."""
+        lo, hi = self._angle_limits(robot)
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        mid = np.where(bounded, 0.5 * (lo + hi), 0.0)
+        half = np.where(bounded, 0.5 * (hi - lo), np.pi)
+        d = np.where(bounded, angles - mid, wrap_to_pi(angles))
+        return 2 * d / half**2
 
     def _solutions_near(self, poses: NDArray[np.float64], values: NDArray[np.float64], guesses: NDArray[np.float64]
                         ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
@@ -664,12 +788,12 @@ class EAIKSolver:
             paths, reasons = self.track(np.array([a for _, a in owners]), self._block_solver(T, owners), K, ees.t,
                                         robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK)
             q = angles_to_q(self.chain, paths)
-            counter = [0] * C
+            held = () if L is None else (self._velocity_index(robot, L),)
+            start_q = angles_to_q(self.chain, np.array([a for _, a in owners]))
+            names = name_branches(robot.model, [c for c, _ in owners], start_q, [held] * len(owners))
             for i, (c, _) in enumerate(owners):
-                counter[c] += 1
                 feasible = reasons[i] is None
-                out[c].append(BranchPath(f"b{counter[c]}", q[i] if feasible else None, reasons[i],
-                                         held_joints=() if L is None else (self._velocity_index(robot, L),)))
+                out[c].append(BranchPath(names[i], q[i] if feasible else None, reasons[i], held_joints=held))
         for c in range(C):
             if not out[c]:
                 out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
 from mag.ik.base import BranchPath, Targets
+from mag.ik.labels import name_branches
 from mag.ik.reach import out_of_reach
 from mag.ik.se3_log import log6_world
 from mag.kinematics import LWA, EETrajectory
@@ -589,10 +590,12 @@ class NumericalIK:
             q0 = np.array([a for c in range(C) for a in starts[c]])
             held = [self.held_joints(robot, a, space) for a in q0]
             paths, reasons = self.track_many(robot, q0, held, ees, owner, space)
+            # posture labels on spatial tasks (mag.ik.labels); a planar task's branches are numbered
+            names = name_branches(robot.model, owner.tolist(), q0, held) if space is TaskSpace.SPATIAL else None
             for b, c in enumerate(owner):
                 feasible = reasons[b] is None
-                out[c].append(BranchPath(f"b{len(out[c]) + 1}", paths[b] if feasible else None, reasons[b],
-                                         held_joints=held[b]))
+                name = names[b] if names is not None else f"b{len(out[c]) + 1}"
+                out[c].append(BranchPath(name, paths[b] if feasible else None, reasons[b], held_joints=held[b]))
         for c in range(C):
             if not out[c]:
                 out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
