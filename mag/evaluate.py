@@ -46,6 +46,13 @@ def _as_task(task: Task | str | Path) -> Task:
     return task if isinstance(task, Task) else load_task(task)
 
 
+def _start_state(robot: Robot, q_start: object, nearest_branch: bool) -> NDArray[np.float64] | None:
+    """The checked ``q_start`` (None without one); ``nearest_branch`` needs one."""
+    if nearest_branch and q_start is None:
+        raise UsageError("nearest_branch needs the current joint state; expected q_start too", field="nearest_branch")
+    return check_q_start(robot, q_start) if q_start is not None else None
+
+
 def evaluate(
     robot: Robot | str | Path,
     obj: GraspObject | str | Path,
@@ -82,12 +89,9 @@ def evaluate(
             limit infeasible (they are always flagged ``saturated``).
         progress: Called as ``progress(done, total)`` while candidates are solved.
         jobs: Worker processes over candidates (None: all cores); the result does not depend on it.
-        q_start: The arm's current joint state, (nv,) joint values [rad, m] in ``robot.joint_names``
-            order (or (nq,) Pinocchio coordinates): each pair's ``start_distance`` from it is reported
-            (wrapped angle differences, metres for prismatic joints; docs/method.md#start-state) and
-            ``ranking(by="start_distance")`` orders by it.
-        nearest_branch: With ``q_start``: keep per candidate only the feasible branch that starts
-            nearest it (the others are infeasible, ``not the branch nearest q_start``).
+        q_start: The arm's current joint state, (nv,) [rad, m] in ``robot.joint_names`` order (or (nq,)):
+            each pair's ``start_distance`` (docs/method.md#start-state), ``ranking(by="start_distance")``.
+        nearest_branch: With ``q_start``: per candidate only the branch starting nearest it stays feasible.
 
     Returns:
         An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
@@ -98,13 +102,9 @@ def evaluate(
         TaskError: the task needs more joints than the arm has, or no pair is feasible.
         MagError: any input file problem.
     """
-    w = parse_weights(weights)
-    lc = check_lc(lc)
-    n_jobs = check_jobs(jobs)
+    w, lc, n_jobs = parse_weights(weights), check_lc(lc), check_jobs(jobs)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    if nearest_branch and q_start is None:
-        raise UsageError("nearest_branch needs the current joint state; expected q_start too", field="nearest_branch")
-    start = check_q_start(robot, q_start) if q_start is not None else None
+    start = _start_state(robot, q_start, nearest_branch)
     spatial = task.space is TaskSpace.SPATIAL
     cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
     scene = one_arm_scene(robot, obj, task, tuple(cands), w, lc)

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from mag._arrays import max_abs_last
 from mag.angles import into_limits, wrap_to_pi
+from mag.ik.axes import joint_axis
 from mag.ik.base import LIMIT_TOLERANCE, BranchPath, Targets
 from mag.ik.labels import name_branches
 from mag.kinematics import EETrajectory, frame_jacobians
@@ -39,7 +40,6 @@ try:  # EAIK is a declared dependency; a broken install only disables this solve
 except ImportError:  # pragma: no cover - exercised only without the wheel
     _eaik = None
 
-_AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
 
 EXACT_CHECK_TOLERANCE = 1e-9
 """An EAIK solution counts as exact when it reproduces the pose to this SE(3) error [m, rad]."""
@@ -139,18 +139,6 @@ def axis_rotations(h: NDArray[np.float64], point: NDArray[np.float64], angles: N
     out[:, :3, 3] = point - R @ point
     out[:, 3, 3] = 1.0
     return out
-
-
-def joint_axis(joint) -> NDArray[np.float64] | None:  # noqa: ANN001 - Pinocchio JointModel
-    """Unit axis of a revolute joint in its own frame, or None for any other joint kind."""
-    kind = joint.shortname()
-    for prefix in ("JointModelRUB", "JointModelR"):
-        if kind.startswith(prefix) and kind[len(prefix):] in _AXES:
-            return _AXES[kind[len(prefix):]]
-    if kind in ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"):
-        axis = np.asarray(joint.extract().axis, dtype=float)
-        return axis / np.linalg.norm(axis)
-    return None
 
 
 def chain_of(robot: Robot) -> tuple[EAIKChain | None, str]:
@@ -544,32 +532,20 @@ class EAIKSolver:
         lo, hi = self._angle_limits(robot)
         bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
         hess = 2.0 / np.where(bounded, 0.5 * (hi - lo), np.pi) ** 2
-        M, n_j = len(a0), self.chain.n
-        a = np.array(a0, dtype=float)
-        ok = np.all(np.isfinite(a), axis=1)
-        a[~ok] = 0.0
-        a = self._canonical(robot, a, lo, hi)
+        M = len(a0)
+        ok = np.all(np.isfinite(a0), axis=1)
+        a = self._canonical(robot, np.where(ok[:, None], a0, 0.0), lo, hi)
         ok &= np.all((a >= lo - LIMIT_TOLERANCE) & (a <= hi + LIMIT_TOLERANCE), axis=1)
-        cost = self._posture_cost(robot, a)
-        scale = np.ones(M)
-        prev_n = np.zeros((M, n_j))
-        prev_slope = np.full(M, np.nan)
-        prev_ds = np.full(M, np.nan)
-        active = ok.copy()
-        done = np.zeros(M, dtype=bool)
+        cost, scale, prev_n = self._posture_cost(robot, a), np.ones(M), np.zeros_like(a)
+        prev_slope, prev_ds = np.full(M, np.nan), np.full(M, np.nan)
+        active, done = ok.copy(), np.zeros(M, dtype=bool)
         for _ in range(DESCENT_ITERATIONS):
             idx = np.flatnonzero(active)
             if not idx.size:
                 break
-            J = frame_jacobians(robot, angles_to_q(self.chain, a[idx]))
-            n = np.linalg.svd(J)[2][:, -1, :]
-            n *= np.where(np.sum(n * prev_n[idx], axis=1) < 0, -1.0, 1.0)[:, None]
-            slope = np.sum(n * self._cost_gradient(robot, a[idx]), axis=1)
+            n, slope, ds = self._tangent_step(robot, a[idx], prev_n[idx], prev_slope[idx], prev_ds[idx], hess)
             flat = np.abs(slope) < STATIONARY_SLOPE
-            with np.errstate(invalid="ignore", divide="ignore"):
-                secant = (slope - prev_slope[idx]) / prev_ds[idx]
-            curvature = np.where(np.isfinite(secant) & (secant > 0), secant, np.sum(n * n * hess, axis=1))
-            ds = np.clip(-slope / curvature, -CURVE_STEP, CURVE_STEP) * scale[idx]
+            ds *= scale[idx]
             target = a[idx] + ds[:, None] * n
             x, c = self._exact_near(robot, poses[idx], target)
             fold = ~(c <= cost[idx]) & ~flat
@@ -589,6 +565,20 @@ class EAIKSolver:
             active[idx[flat]] = False
             active[stuck] = False
         return ok & done, np.where((ok & done)[:, None], a, np.nan)
+
+    def _tangent_step(self, robot: Robot, a: NDArray[np.float64], prev_n: NDArray[np.float64],
+                      prev_slope: NDArray[np.float64], prev_ds: NDArray[np.float64], hess: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """At (m, n) angles: the unit tangents (signed as ``prev_n``), the cost's slope along them and the
+        Newton arc step [rad] of :meth:`_descend` (secant curvature where it is positive)."""
+        J = frame_jacobians(robot, angles_to_q(self.chain, a))
+        n = np.linalg.svd(J)[2][:, -1, :]
+        n *= np.where(np.sum(n * prev_n, axis=1) < 0, -1.0, 1.0)[:, None]
+        slope = np.sum(n * self._cost_gradient(robot, a), axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            secant = (slope - prev_slope) / prev_ds
+        curvature = np.where(np.isfinite(secant) & (secant > 0), secant, np.sum(n * n * hess, axis=1))
+        return n, slope, np.clip(-slope / curvature, -CURVE_STEP, CURVE_STEP)
 
     def _exact_near(self, robot: Robot, poses: NDArray[np.float64], target: NDArray[np.float64]
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -25,6 +25,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag.ik.axes import joint_axis
+
 LETTERS = (("L", "R"), ("D", "U"), ("F", "N"))
 """Per sign (shoulder, elbow, wrist): the letter for negative and for positive."""
 
@@ -34,8 +36,6 @@ ZERO = 1e-9
 
 def _axis_points(model: pin.Model, data: pin.Data) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(n, 3) world origins and unit axes of the model's joints (after forward kinematics)."""
-    from mag.ik.eaik_ik import joint_axis  # the axis reader of the EAIK chain (no import cycle at load)
-
     origins, axes = [], []
     for j in range(1, model.njoints):
         M = data.oMi[j]

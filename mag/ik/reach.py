@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.ik.eaik_ik import joint_axis
+from mag.ik.axes import joint_axis
 from mag.robot import Robot
 
 REACH_MARGIN = 1e-6
