@@ -247,12 +247,16 @@ EV_OBJECT = typer.Option(
     "repeatable. Default: the paper's three objects (l_shape, rectangle, bar).")
 EV_CANDIDATES = typer.Option(
     None, "--candidates", metavar="PATH", rich_help_panel=PANEL_INPUTS,
-    help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]. "
+    help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame], optionally followed by the "
+    "grasp orientation in the object frame: qx,qy,qz,qw (unit quaternion) or roll,pitch,yaw [rad]. "
     "Default: a grid at <= 0.1 m pitch over the outline, plus the COM (surface cells for solids).")
 EV_TASK = typer.Option(
     None, "--task", metavar="PATH", rich_help_panel=PANEL_TASK,
-    help="Task YAML: COM start/end pose [m, deg], duration T [s], samples K, gravity "
-    "[m/s^2]. Default for planar arms: the paper's line, tasks/paper_line.yaml; spatial arms need one.")
+    help="Task of the object COM: a line YAML (start/end pose [m, deg], duration T [s], samples K), a "
+    "waypoints YAML (t [s], position [m], rpy_deg or quaternion per waypoint), both with gravity [m/s^2], or "
+    "a trajectory CSV (t,x,y,z,qx,qy,qz,qw [s, m], optionally then vx,vy,vz,wx,wy,wz and "
+    "ax,ay,az,alphax,alphay,alphaz) or NPZ. "
+    "Default for planar arms: the paper's line, tasks/paper_line.yaml; spatial arms need one.")
 EV_WEIGHTS = typer.Option(
     None, "--weights", metavar="NAME|W1,W2,W3", rich_help_panel=PANEL_SCORING,
     help="Weights (W1 on C, W2 on D, W3 on R), non-negative, summing to 1: "
@@ -481,6 +485,9 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
                       nearest_branch=run.nearest_branch)
     finally:
         bar.close()
+    if obj is run.objects[0]:  # once a run, when it got this far (an error stays one line)
+        for line in dict.fromkeys(run.robot.warnings):  # the tool frame picked, zero limits, locked joints
+            typer.echo(f"warning: {run.robot.name}: {line}", err=True)
     typer.echo(format_ranking(ev, run.top, run.rank_by), err=run.to_err)
     wrote: list[str] = []
     if run.plot is not None:

@@ -109,10 +109,16 @@ def _best_branch_points(ev: Evaluation, values: NDArray[np.float64], title: str)
     return _Points(np.array(r_p).reshape(-1, 3), np.array(vals), np.array(feas), ids, title)
 
 
+PANELS_PER_BRANCH = 2
+"""Most distinct branch names drawn one map each by default (the 3R's positive and negative); with more
+(a 6R arm's eight posture labels, a 7R arm's labels with their held values) each point shows its best branch."""
+
+
 def named_branches(ev: Evaluation) -> bool:
-    """True when branch names mean the same posture for every candidate (the 3R's positive/negative),
-    False for numerical IK's per-candidate b1, b2, ..."""
-    return not all(re.fullmatch(r"b\d+", b) for b in branch_names(ev))
+    """True when the default maps are one per branch: at most :data:`PANELS_PER_BRANCH` names, each the
+    same posture on every candidate (the 3R's positive/negative), not per-candidate numbers b1, b2, ..."""
+    names = branch_names(ev)
+    return len(names) <= PANELS_PER_BRANCH and not all(re.fullmatch(r"b\d+", b) for b in names)
 
 
 def _norm(maps: Sequence[_Points]) -> Normalize:
@@ -264,9 +270,9 @@ def grasp_map(ev: Evaluation, obj: GraspObject, *, branches: Sequence[str] | Non
     Planar objects: one panel per IK branch, linear interpolation between candidates on a
     triangulation masked outside the outline (an L-shape's notch stays empty). Boxes: one panel per
     face; cylinders: the unrolled side and both caps; one row per branch. Meshes: the grasp points
-    in 3D. For numerical IK's per-candidate branches (b1, b2, ...) the default is one map of each
-    candidate's best branch. Marked: the best point of each map (star), the COM (ring; projected
-    on faces), infeasible candidates (red crosses).
+    in 3D. With more than two branch names (a 6R or 7R arm's posture labels, per-candidate b1, b2, ...)
+    the default is one map of each candidate's best branch. Marked: the best point of each map (star),
+    the COM (ring; projected on faces), infeasible candidates (red crosses).
 
     Args:
         ev: Evaluation of ``obj``.

@@ -180,7 +180,8 @@ def _check_link_inertials(path: Path) -> list[str]:
 
 
 def _check_joints(path: Path) -> None:
-    """Check each moving <joint>: a finite non-zero axis, finite ordered limits, non-negative effort/velocity."""
+    """Check each moving <joint>: a finite non-zero axis, lower and upper limits (revolute, prismatic) finite and
+    ordered, non-negative effort/velocity."""
     root = ET.parse(path).getroot()
     for joint in root.iter("joint"):
         kind = joint.get("type", "")
@@ -198,6 +199,13 @@ def _check_joints(path: Path) -> None:
                 raise ModelError(f"axis {text!r}; expected three finite numbers, not all zero", source=path,
                                  field=where)
         lim = joint.find("limit")
+        if kind != "continuous":  # URDF reads a missing lower/upper as 0: the joint could not move
+            missing = [k for k in ("lower", "upper") if lim is None or lim.get(k) is None]
+            if missing:
+                unit = "rad, or type continuous" if kind == "revolute" else "m"
+                what = "no <limit>" if lim is None else f"<limit> without {' and '.join(missing)}"
+                raise ModelError(f"{what} (URDF reads it as 0); expected lower and upper in {unit}", source=path,
+                                 field=where)
         if lim is None:
             continue
         vals: dict[str, float] = {}
@@ -229,7 +237,7 @@ class RobotOptions:
     """What a URDF cannot carry (sidecar YAML fields or CLI options); None means "from the sidecar/default".
 
     Attributes:
-        ee_frame: Tool frame name.
+        ee_frame: Tool frame name (default: see :func:`load_robot`).
         tcp: Fixed TCP offset in the URDF tool frame (anything :meth:`Pose.of` accepts).
         base: Pose of the arm's base in the world (anything :meth:`Pose.of` accepts).
         armature: Reflected rotor inertia, scalar or one per velocity [kg m^2].
@@ -308,10 +316,80 @@ def _merge(a: RobotOptions, b: RobotOptions) -> RobotOptions:
                            for k in RobotOptions.__dataclass_fields__})
 
 
-def _default_ee_frame(model: pin.Model) -> str:
-    """The last frame attached to the deepest joint of the model."""
-    deepest = max(range(model.nframes), key=lambda f: (len(model.supports[model.frames[f].parentJoint]), f))
-    return str(model.frames[deepest].name)
+REVOLUTE_JOINTS = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRUBX", "JointModelRUBY",
+                             "JointModelRUBZ", "JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"})
+"""Pinocchio joint models of URDF revolute and continuous joints."""
+PRISMATIC_JOINTS = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
+"""Pinocchio joint models of URDF prismatic joints."""
+
+
+def _fixed_depth(model: pin.Model, f: int) -> int:
+    """Frames between frame ``f`` and its joint's frame (two per fixed joint: the joint's and the link's)."""
+    depth = 0
+    for _ in range(model.nframes):
+        if f == 0 or model.frames[f].type == pin.FrameType.JOINT:
+            break
+        f = int(model.frames[f].parentFrame)
+        depth += 1
+    return depth
+
+
+def _default_ee_frame(model: pin.Model) -> tuple[str, str]:
+    """The tool frame of a URDF no sidecar or option names, and why it was picked: the deepest frame fixed
+    (through fixed joints only) to the last joint of the longest revolute chain (documented as
+    :data:`mag.schemas.EE_FRAME_DEFAULT`).
+
+    The longest revolute chain ends at the revolute joint with the most revolute joints from the root
+    (ties: fewer prismatic joints, then the later joint); gripper fingers on prismatic joints beyond it
+    are not followed. Ties between frames at the same depth go to the later frame. A model without a
+    revolute joint takes its deepest joint.
+    """
+    moving = range(1, model.njoints)
+    revolute = [j for j in moving if model.joints[j].shortname() in REVOLUTE_JOINTS]
+
+    def chain(j: int) -> tuple[int, int, int]:
+        kinds = [model.joints[int(s)].shortname() for s in model.supports[j] if s > 0]
+        n_rev = sum(k in REVOLUTE_JOINTS for k in kinds)
+        return n_rev, -(len(kinds) - n_rev), j
+
+    if revolute:
+        joint = max(revolute, key=chain)
+        why = "the end of the longest revolute chain"
+    elif model.njoints > 1:
+        joint = max(moving, key=lambda j: (len(model.supports[j]), j))
+        why = "the deepest joint; the model has no revolute joint"
+    else:
+        joint, why = 0, "the world; the model has no moving joint"
+    on_joint = [f for f in range(model.nframes) if model.frames[f].parentJoint == joint]
+    best = max(on_joint, key=lambda f: (_fixed_depth(model, f), f))
+    return str(model.frames[best].name), f"deepest frame fixed to {model.names[joint]}, {why}"
+
+
+def _prismatic_on_chain(model: pin.Model, fid: int) -> list[str]:
+    """Names of the prismatic joints between the root and frame ``fid``."""
+    return [str(model.names[j]) for j in model.supports[model.frames[fid].parentJoint]
+            if j > 0 and model.joints[j].shortname() in PRISMATIC_JOINTS]
+
+
+def _zero_limit_warnings(model: pin.Model) -> list[str]:
+    """One warning per kind of limit (effort, velocity) that is 0 on some joints: those are not checked."""
+    out = []
+    for what, limits, check in (("effort", model.effortLimit, "peak |tau| / effort"),
+                                ("velocity", model.velocityLimit, "peak |qd| / velocity")):
+        zero = [str(model.names[j]) for j in range(1, model.njoints)
+                if np.any(np.asarray(limits[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]]) == 0.0)]
+        if zero:
+            out.append(f"{what} limit 0 in the URDF for {', '.join(zero)}: saturation ({check}) is not checked "
+                       f"for {'it' if len(zero) == 1 else 'them'}")
+    return out
+
+
+def _checked_urdf(urdf: Path) -> list[str]:
+    """Check a URDF's XML, inertials and joints (raising on errors); the inertial warnings."""
+    check_urdf_xml(urdf)
+    warnings = list(_check_link_inertials(urdf))
+    _check_joints(urdf)
+    return warnings
 
 
 def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *, sidecar: str | Path | None = None,
@@ -319,7 +397,10 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     """Load a serial arm from a URDF (+ sidecar YAML next to it, if any) into one Pinocchio model.
 
     The chain from the root to the EE frame is kept; every other joint is locked with
-    ``pinocchio.buildReducedModel`` at its value in ``locked_joints`` (default: neutral).
+    ``pinocchio.buildReducedModel`` at its value in ``locked_joints`` (default: neutral). Without an
+    ``ee_frame`` (sidecar or option) the tool frame is the deepest frame fixed to the last joint of the
+    longest revolute chain. ``Robot.warnings`` names that frame, a prismatic joint on the chain to the
+    tool frame, and joints whose effort or velocity limit is 0 (not checked for saturation).
 
     Args:
         urdf: URDF path, a robot name of :mod:`mag.robot_library` (``"panda"``, ``"ur5"``,
@@ -331,7 +412,8 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
 
     Raises:
         InputFileError: missing or malformed file.
-        ModelError: bad inertial values, floating base, bad armature size.
+        ModelError: bad inertial values, a revolute or prismatic joint without lower and upper limits,
+            floating base, bad armature size.
         FrameNotFound: unknown EE frame.
         UsageError: unknown robot name, or options given with a loaded Robot.
     """
@@ -343,12 +425,9 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if sidecar is None and name is None and urdf_for(urdf)[1] is not None:
         return load_robot_by_name_or_path(urdf, options)
     urdf = resolve(urdf)
-    check_urdf_xml(urdf)
-    inertial_warnings = _check_link_inertials(urdf)
-    _check_joints(urdf)
+    warnings = _checked_urdf(urdf)
     side, opts = _robot_options(urdf, sidecar, options)
     model = _build_fixed_base_model(urdf)
-    warnings: list[str] = list(inertial_warnings)
     model, fid, ee_name = _arm_to_tool_frame(model, opts, options is not None and options.ee_frame is not None,
                                              urdf, side, warnings)
 
@@ -411,7 +490,10 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, 
     ``from_option``: the EE frame name came from the caller (--ee-frame or the API), not from the
     sidecar (it decides which source an unknown name is blamed on). Returns (model, tool frame id, name).
     """
-    ee_name = opts.ee_frame or _default_ee_frame(model)
+    ee_name = opts.ee_frame
+    if not ee_name:
+        ee_name, why = _default_ee_frame(model)
+        warnings.append(f"tool frame not given: using {ee_name} ({why}); set ee_frame in a sidecar to choose")
     if from_option:
         fid = frame_id(model, ee_name, urdf, field_name="--ee-frame / ee_frame option")
     else:
@@ -420,6 +502,13 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, 
         _set_armature(model, fid, opts.armature, side)
     model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
     fid = frame_id(model, ee_name, side)
+    prismatic = _prismatic_on_chain(model, fid)
+    if prismatic:
+        warnings.append(f"the chain to the tool frame {ee_name} has prismatic joint{'s' if len(prismatic) > 1 else ''} "
+                        f"{', '.join(prismatic)} (a gripper finger?): the tool moves with "
+                        f"{'it' if len(prismatic) == 1 else 'them'}; set ee_frame to a frame of the arm, or lock "
+                        f"{'it' if len(prismatic) == 1 else 'them'} with locked_joints, if that is not meant")
+    warnings.extend(_zero_limit_warnings(model))
 
     if opts.tcp is not None:
         tcp = opts.tcp.to_se3()

@@ -17,7 +17,7 @@ import json
 import math
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
@@ -69,6 +69,33 @@ class Strict(BaseModel):
     """Base of every schema: unknown keys are errors, numbers finite, no coercion from strings."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+    form: ClassVar[str | None] = None
+    """The expected value an error names when something else is given (None: the mapping of its keys,
+    see :func:`model_form`)."""
+
+
+def model_form(model: type[BaseModel]) -> str:
+    """What a value of ``model`` looks like, for errors: its :attr:`Strict.form`, else
+    ``a mapping {required[, optional]}``."""
+    form = getattr(model, "form", None)
+    if isinstance(form, str):
+        return form
+    required = [k for k, f in model.model_fields.items() if f.is_required()]
+    optional = [k for k, f in model.model_fields.items() if not f.is_required()]
+    if not required:
+        return f"a mapping with any of {{{', '.join(optional)}}}"
+    rest = f"[, {', '.join(optional)}]" if optional else ""
+    return f"a mapping {{{', '.join(required)}{rest}}}"
+
+
+DEFAULT_KEY = "x-default"
+"""JSON Schema keyword (and reference-table column) stating what an absent optional field means."""
+
+
+def _default(text: str) -> Any:
+    """Field metadata: what an absent optional field means (``x-default`` in the JSON Schema, the default
+    column of the reference tables), for defaults decided by the loader rather than the schema."""
+    return Field(json_schema_extra={DEFAULT_KEY: text})
 
 
 def _num(lo: float | None = None, hi: float | None = None, *, gt: float | None = None, unit: str = "",
@@ -241,6 +268,9 @@ class PoseSchema(Strict):
     """A pose (mag.pose.read_pose): xyz or position [m], at most one of rpy [rad], rpy_deg [deg] or a unit
     quaternion [x, y, z, w] (default identity); or a 4x4 homogeneous matrix alone."""
 
+    form: ClassVar[str | None] = ("a pose mapping {xyz: [x, y, z], rpy: [r, p, y]} [m, rad] (or position for xyz; "
+                                  "rpy_deg [deg] or quaternion [x, y, z, w] for rpy; or matrix: a 4x4 transform)")
+
     xyz: Vec3Pos | None = None
     position: Vec3Pos | None = None
     rpy: Vec3Rad | None = None
@@ -320,16 +350,30 @@ Armature = Annotated[float, Field(ge=0, le=MAX_ARMATURE, description="reflected 
 LockedJoints = dict[Name, Annotated[float, _num(-MAX_JOINT_VALUE, MAX_JOINT_VALUE, unit="rad or m")]]
 
 
+EE_FRAME_DEFAULT = ("for a robot given by name, its tool frame (`mag robots`); for a URDF path, the deepest frame "
+                    "fixed (through fixed joints only) to the last joint of the longest revolute chain")
+"""The tool frame mag.robot.load_robot picks when no sidecar or option names one."""
+TCP_DEFAULT = "none: the tool frame itself"
+BASE_DEFAULT = "identity: the base at the world origin"
+LOCKED_DEFAULT = "none: the joints off the chain to the tool frame are locked at their neutral value (0)"
+ARMATURE_DEFAULT = "`0.0` (a URDF carries no armature)"
+TASK_SPACE_DEFAULT = "`spatial`"
+IK_DEFAULT = ("`auto`: analytic_3r for a planar 3R chain (three revolute-z joints along +x), else eaik where EAIK "
+              "solves the chain (a 6R chain of a known family, or a 7R arm with one joint as redundancy "
+              "parameter), else numerical (mag.ik.choose_ik)")
+
+
 class SidecarSchema(Strict):
     """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK."""
 
-    ee_frame: Name | None = None
-    tcp: PoseSchema | None = None
-    base: PoseSchema | None = None
-    armature: Armature | Annotated[list[Armature], Field(min_length=1, max_length=64)] | None = None
-    locked_joints: LockedJoints | None = None
-    task_space: Literal["planar", "spatial"] | None = None
-    ik: Literal["auto", "analytic_3r", "eaik", "numerical"] | None = None
+    ee_frame: Annotated[Name | None, _default(EE_FRAME_DEFAULT)] = None
+    tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
+    base: Annotated[PoseSchema | None, _default(BASE_DEFAULT)] = None
+    armature: Annotated[Armature | Annotated[list[Armature], Field(min_length=1, max_length=64)] | None,
+                        _default(ARMATURE_DEFAULT)] = None
+    locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
+    task_space: Annotated[Literal["planar", "spatial"] | None, _default(TASK_SPACE_DEFAULT)] = None
+    ik: Annotated[Literal["auto", "analytic_3r", "eaik", "numerical"] | None, _default(IK_DEFAULT)] = None
 
 
 # ---------------------------------------------------------------------------------------------- scenes
@@ -338,10 +382,10 @@ class ArmSchema(Strict):
 
     name: Name | None = None
     robot: Annotated[str, Field(min_length=1, max_length=4096, description="URDF path or robot name")]
-    base: PoseSchema | None = None
-    tcp: PoseSchema | None = None
-    ee_frame: Name | None = None
-    locked_joints: LockedJoints | None = None
+    base: Annotated[PoseSchema | None, _default(BASE_DEFAULT)] = None
+    tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
+    ee_frame: Annotated[Name | None, _default(f"the robot sidecar's ee_frame; else {EE_FRAME_DEFAULT}")] = None
+    locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
     grasp_rpy: Vec3Rad = [0.0, 0.0, 0.0]
 
 
@@ -462,9 +506,33 @@ def _clean_loc(loc: tuple[Any, ...], model: type[BaseModel] | None) -> tuple[Any
     return tuple(out)
 
 
-def _expected(err: dict[str, Any]) -> str:
+_TYPE_ERRORS = {"model_type": "", "list_type": "a list", "dict_type": "a mapping", "string_type": "a string",
+                "bool_type": "true or false", "float_type": "a number", "int_type": "an integer"}
+"""Pydantic's wrong-type errors and what they expect (``model_type``: the model's :func:`model_form`)."""
+
+
+def _models_named(model: type[BaseModel] | None) -> dict[str, type[BaseModel]]:
+    """Every model reachable from ``model``, by class name."""
+    out: dict[str, type[BaseModel]] = {}
+    stack = [model] if model is not None else []
+    while stack:
+        m = stack.pop()
+        if m.__name__ in out:
+            continue
+        out[m.__name__] = m
+        for f in m.model_fields.values():
+            stack += _inner_models(f.annotation)
+    return out
+
+
+def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
     ctx = err.get("ctx") or {}
     kind = err["type"]
+    if kind == "model_type":
+        inner = _models_named(model).get(str(ctx.get("class_name")))
+        return model_form(inner) if inner is not None else "a mapping"
+    if kind in _TYPE_ERRORS:
+        return _TYPE_ERRORS[kind]
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         sym = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
         bound = next(iter(ctx.values()))
@@ -520,7 +588,11 @@ def translate(exc: ValidationError, model: type[BaseModel], source: str | Path |
                               field=field or None)
     if err["type"] == "missing":
         return InputFileError("missing; expected a value (required)", source=source, field=field)
-    detail = f"got {_short(err.get('input'))}; expected {_expected(err)}"
+    expected = _expected(err, model)
+    if err["type"] in _TYPE_ERRORS:  # a union: every alternative at this place, once each
+        here = [e for e in errors if e["type"] in _TYPE_ERRORS and _clean_loc(tuple(e["loc"]), model) == loc]
+        expected = " or ".join(dict.fromkeys(_expected(e, model) for e in here))
+    detail = f"got {_short(err.get('input'))}; expected {expected}"
     if err["type"] == "value_error":
         detail = _expected(err)
     return InputFileError(detail, source=source, field=field or None)
@@ -642,7 +714,9 @@ def _field_rows(model: type[BaseModel], prefix: str = "") -> list[str]:
         for n in (2, 3, 4):
             rng = rng.replace(f"len >= {n}, len <= {n}", f"len {n}").replace(f"len >= {n}, each len <= {n}",
                                                                               f"each len {n}")
-        default = "required" if f.is_required() else f"`{f.default!r}`" if f.default is not None else "none"
+        extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}
+        default = ("required" if f.is_required() else f"`{f.default!r}`" if f.default is not None
+                   else str(extra.get(DEFAULT_KEY, "none")))
         if inner:
             desc.append((inner[0].__doc__ or "").strip().splitlines()[0])
         kind = _plain_type(f.annotation)

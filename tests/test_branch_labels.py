@@ -80,3 +80,12 @@ def test_a_7r_label_carries_the_held_joint_value():
 def test_branch_index_is_stable():
     assert branch_index("RUN") == 1 and branch_index("LDF") == 8 and branch_index("RDN@+0.52#2") == 3
     assert branch_index("b4") == 4 and branch_index("negative") == 2 and branch_index("other") == 0
+
+
+@pytest.mark.parametrize("name,expected", [("ur5", "shoulder R/L, elbow U/D, wrist N/F (e.g. RUN); spatial"),
+                                           ("panda", "held joint's value"), ("planar_3r", "positive, negative")])
+def test_inspect_says_which_names_an_arm_gets(name, expected):
+    from mag.inspect import inspect_robot
+
+    line = next(ln for ln in inspect_robot(name).splitlines() if ln.startswith("branch names: "))
+    assert expected in line

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -188,10 +189,10 @@ def test_two_panda_box_scene():
     """Two Pandas facing each other rank box grasp pairs (a subset of the candidates, for speed)."""
     scene = load_scene(SCENES / "two_panda_box.yaml")
     assert [a.robot.nv for a in scene.arms] == [7, 7]
-    small = dataclasses.replace(scene, candidates=scene.candidates[28:40], max_tuples=None)
+    small = dataclasses.replace(scene, candidates=scene.candidates[16:28], max_tuples=None)
     ev = evaluate_scene(small)
     assert ev.feasible.sum() > 0
     best = ev.best()
     assert ev.ids[best, 0] != ev.ids[best, 1]
     assert np.linalg.norm(ev.r_p[best, 0] - ev.r_p[best, 1]) >= 0.2
-    assert set(ev.branches[best]) <= {f"b{i}" for i in range(1, 17)}
+    assert all(re.fullmatch(r"[LR][UD][NF]@[+-]\d\.\d\d(#\d+)?", str(b)) for b in ev.branches[best])  # posture labels

@@ -249,3 +249,93 @@ def test_sidecar_pose_forms(pose, needle):
     schemas.validate("sidecar", {"tcp": {"xyz": [0, 0, 0.1], "rpy_deg": [0, 0, 90]}, "ik": "eaik"}, "s")
     with pytest.raises(InputFileError, match=needle):
         schemas.validate("sidecar", {"base": pose}, "s")
+
+
+@pytest.mark.parametrize("kind,data,needle", [
+    ("sidecar", {"tcp": [0, 0, 0.1]}, "tcp: got [0, 0, 0.1]; expected a pose mapping {xyz: [x, y, z], rpy: [r, p, y]}"),
+    ("sidecar", {"base": 3}, "base: got 3; expected a pose mapping {xyz: [x, y, z], rpy: [r, p, y]}"),
+    ("object", {"shape": "box", "size": [1, 1, 1], "mass": 1.0, "inertia": 5},
+     "inertia: got 5; expected a mapping {ixx, iyy, izz[, ixy, ixz, iyz]} or a list"),
+    ("scene", {"object": "o.yaml", "task": "t.yaml", "arms": [3]},
+     "arms[0]: got 3; expected a mapping {robot[, name, base, tcp, ee_frame, locked_joints, grasp_rpy]}"),
+    ("scene", {"object": "o.yaml", "task": "t.yaml", "arms": [{"robot": "ur5"}], "candidates": 5},
+     "candidates: got 5; expected a string or a mapping with any of {pitch}"),
+    ("task", {"gravity": [0, 0, -9.81], "waypoints": [1, 2, 3, 4]},
+     "waypoints[0]: got 1; expected a mapping {t, position[, rpy_deg, quaternion]}"),
+])
+def test_nested_model_type_errors_name_the_expected_form(kind, data, needle):
+    """Something else where a nested mapping belongs is reported with the form of that mapping (and of every
+    alternative of a union), never pydantic's class name."""
+    with pytest.raises(InputFileError) as info:
+        schemas.validate(kind, data, "f.yaml")
+    assert needle in str(info.value)
+    assert "Schema" not in str(info.value) and "instance of" not in str(info.value)
+
+
+def _x_default(model, key):
+    return model.model_fields[key].json_schema_extra[schemas.DEFAULT_KEY]
+
+
+def test_documented_sidecar_defaults_match_the_loader(tmp_path):
+    """The defaults the sidecar schema documents (reference tables, JSON Schema) are what a URDF without a
+    sidecar gets: task space spatial, ik auto resolving by its rule, no armature, base at the origin, no TCP,
+    the tool frame by the ee_frame rule (a named robot: its own tool frame)."""
+    from mag.ik import choose_ik
+    from mag.robot import SIDECAR_FIELDS, IKKind, load_robot_by_name_or_path
+    from mag.robot_library import NAMED_ROBOTS, resolve_named_robot
+
+    S = schemas.SidecarSchema
+    assert tuple(S.model_fields) == SIDECAR_FIELDS
+    shutil.copy(URDF, tmp_path / "arm.urdf")  # the paper's 3R without its sidecar
+    arm = load_robot(tmp_path / "arm.urdf")
+    shutil.copy(resolve_named_robot("panda")[0], tmp_path / "panda.urdf")
+    panda = load_robot(tmp_path / "panda.urdf")
+    two = load_robot(tmp_path / "arm.urdf", RobotOptions(locked_joints={"joint3": 0.0}))
+    for robot in (arm, panda, two):
+        assert _x_default(S, "task_space") == f"`{robot.task_space.value}`" == "`spatial`"
+        assert _x_default(S, "ik").startswith(f"`{robot.ik.value}`: ")
+        assert np.all(robot.model.armature == 0.0) and _x_default(S, "armature").startswith("`0.0`")
+        assert robot.base_in_world.isIdentity() and _x_default(S, "base").startswith("identity")
+        assert robot.ee_frame != "mag_tool" and _x_default(S, "tcp").startswith("none: the tool frame itself")
+    rule = _x_default(S, "ik")
+    assert [choose_ik(r).kind for r in (arm, panda, two)] == [IKKind.ANALYTIC_3R, IKKind.EAIK, IKKind.NUMERICAL]
+    assert "analytic_3r for a planar 3R chain" in rule and "a 7R arm with one joint as redundancy parameter" in rule
+    assert rule.endswith("else numerical (mag.ik.choose_ik)")
+    assert "the deepest frame fixed (through fixed joints only) to the last joint of the longest revolute chain" \
+        in _x_default(S, "ee_frame")
+    assert panda.ee_frame == "panda_hand_tcp" and arm.ee_frame == "ee"
+    assert "fixed to panda_joint7, the end of the longest revolute chain" in panda.warnings[0]
+    assert load_robot_by_name_or_path("ur5").ee_frame == NAMED_ROBOTS["ur5"].ee_frame
+    assert "panda_finger_joint1" in " ".join(panda.warnings)  # off the chain: locked at neutral
+    tables = schemas.reference_tables()
+    for key in SIDECAR_FIELDS:
+        assert f"| {_x_default(S, key)} |" in tables, key
+
+
+def test_robots_readme_lists_every_sidecar_field_with_its_default():
+    """robots/README.md's sidecar table has one row per field, its default as the schema documents it."""
+    rows = {}
+    for line in (ROOT / "robots" / "README.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        if len(cells) == 3 and cells[0].startswith("`") and cells[0].strip("`") in schemas.SidecarSchema.model_fields:
+            rows[cells[0].strip("`")] = cells[2]
+    assert list(rows) == list(schemas.SidecarSchema.model_fields)
+    for key, default in rows.items():
+        assert default == _x_default(schemas.SidecarSchema, key), key
+
+
+def test_evaluate_help_names_candidate_columns_and_task_kinds():
+    """--candidates names every header the CSV reader takes (orientation columns too); --task names the line
+    and waypoints YAML, the trajectory CSV (its pose columns) and NPZ."""
+    import mag.cli
+    from mag.candidates import HEADERS
+    from mag.trajectory import CSV_ACCEL, CSV_POSE, CSV_TWIST
+
+    text = mag.cli.EV_CANDIDATES.help
+    for header in HEADERS:
+        tail = header[3:] if len(header) > 3 else header
+        assert ",".join(tail) in text, header
+    text = mag.cli.EV_TASK.help
+    for needle in ("line YAML", "waypoints YAML", "trajectory CSV", "NPZ", ",".join(CSV_POSE), ",".join(CSV_TWIST),
+                   ",".join(CSV_ACCEL)):
+        assert needle in text, needle
