@@ -8,6 +8,7 @@ that is meant to change an output, and say so in the commit.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from pathlib import Path
@@ -37,7 +38,8 @@ COMMANDS = {
 }
 """Name -> arguments of ``mag`` (``{tmp}``: a fresh folder); run from the repository root."""
 
-TIMING = re.compile(r"\b\d+(\.\d+)?\s?(s|ms)\b|time\[s\].*$|\s+\d+\.\d+\s*$")
+TIMING = re.compile(r"\(\d+\.\d\d s\)")
+"""A sweep job's wall time in its log line, ``(1.23 s)``; the summary's time[s] column is masked by column."""
 
 
 def _normalised(text: str, tmp: Path) -> str:
@@ -59,10 +61,18 @@ def _files(tmp: Path) -> dict[str, str]:
     return out
 
 
+LARGE = 50_000
+"""Files longer than this [characters] are recorded by their SHA-256 and line count (a trace is megabytes)."""
+
+
 def _record(name: str, tmp: Path, output: str, code: int) -> str:
     parts = [f"# exit {code}\n", output]
     for rel, text in _files(tmp).items():
-        parts += [f"# file {rel}\n", text]
+        if len(text) > LARGE:
+            digest = hashlib.sha256(text.encode()).hexdigest()
+            parts.append(f"# file {rel}: {text.count(chr(10))} lines, sha256 {digest}\n")
+        else:
+            parts += [f"# file {rel}\n", text]
     return "".join(parts)
 
 
