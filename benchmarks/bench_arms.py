@@ -24,12 +24,12 @@ import numpy as np
 from floor import bare_pinocchio_seconds
 
 import mag
-from mag.candidates import surface_candidates
-from mag.data import data_root
-from mag.ik import EAIKSolver, choose_ik, solver_for
-from mag.ik.eaik_ik import base_frame_poses
-from mag.kinematics import ee_trajectories
-from mag.robot import IKKind, load_robot_by_name_or_path
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.data import data_root
+from mag.inputs.robot import IKKind, load_robot_by_name_or_path
+from mag.physics.ik import EAIKSolver, choose_ik, solver_for
+from mag.physics.ik.eaik_ik import base_frame_poses
+from mag.physics.kinematics import ee_trajectories
 
 
 def candidates(obj: mag.GraspObject, count: int) -> list[mag.Candidate]:

@@ -15,9 +15,9 @@ import dataclasses
 import time
 
 import mag.coop as coop
-from mag.candidates import surface_candidates
-from mag.data import data_root
-from mag.scene import load_scene
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.data import data_root
+from mag.inputs.scene import load_scene
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ import numpy as np
 from floor import bare_pinocchio_seconds
 
 import mag
-from mag.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
+from mag.inputs.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
 
 
 def time_evaluation(robot, objects, task) -> tuple[float, int, list[mag.Evaluation]]:

@@ -5,7 +5,7 @@ the three paper objects and the box, under three weight presets (2 x 4 x 3 = 24)
 per second both ways, the cost per job, a control (a bare Python loop on 2 processes: what the machine
 gives two workers at that moment), and last ``speed-up on 2 workers: X.XX``.
 
-Run: python benchmarks/bench_sweep.py [--scheduler local]   (needs the mag[sweep] extra)
+Run: python benchmarks/bench_sweep.py [--scheduler local] [--samples K] [--control N]   (needs the mag[sweep] extra)
 """
 
 from __future__ import annotations
@@ -18,24 +18,34 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import yaml
 
-from mag.data import data_root
-from mag.sweep import run_sweep
-from mag.sweep_job import run_job
-from mag.sweep_spec import load_sweep
+from mag.inputs.data import data_root
+from mag.sweep.job import run_job
+from mag.sweep.run import run_sweep
+from mag.sweep.spec import load_sweep
 
 OBJECTS = ("l_shape", "rectangle", "bar", "box")
 WEIGHTS = ("default", "static", "dynamic")
 
 
-def write_sweep(folder: Path) -> Path:
-    """The benchmark's sweep file: each robot with its own task, every object, every preset."""
+def write_sweep(folder: Path, samples: int | None = None) -> Path:
+    """The benchmark's sweep file: each robot with its own task, every object, every preset (``samples``: the
+    tasks with that many samples instead of their own, for a quick run)."""
     root = data_root()
+    tasks = [root / "tasks" / "paper_line.yaml", root / "tasks" / "spatial_line.yaml"]
+    if samples is not None:
+        copies = []
+        for task in tasks:
+            data = yaml.safe_load(task.read_text())
+            data["samples"] = samples
+            copies.append(folder / task.name)
+            copies[-1].write_text(yaml.safe_dump(data))
+        tasks = copies
     combos = [{"robot": robot, "task": task, "object": obj, "weights": w}
               for robot, task in (("planar_3r", "paper_line"), ("ur5", "spatial_line"))
               for obj in OBJECTS for w in WEIGHTS]
     body = {"name": "bench_sweep", "robots": ["planar_3r", "ur5"],
             "objects": [str(root / "objects" / f"{o}.yaml") for o in OBJECTS],
-            "tasks": [str(root / "tasks" / "paper_line.yaml"), str(root / "tasks" / "spatial_line.yaml")],
+            "tasks": [str(t) for t in tasks],
             "weights": list(WEIGHTS), "combinations": combos}
     path = folder / "bench_sweep.yaml"
     path.write_text(yaml.safe_dump(body, sort_keys=False))
@@ -69,9 +79,11 @@ def main() -> None:
     """Run and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scheduler", default=None, help="also time a Dask scheduler (address or 'local')")
+    parser.add_argument("--samples", type=int, default=None, help="samples per task (default: the tasks' own)")
+    parser.add_argument("--control", type=int, default=20_000_000, help="additions of the control loop")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        sweep = write_sweep(Path(tmp))
+        sweep = write_sweep(Path(tmp), args.samples)
         jobs = load_sweep(sweep).jobs
         assert len(jobs) == 24
 
@@ -101,7 +113,8 @@ def main() -> None:
             dask = time.perf_counter() - t0
             print(f"dask ({args.scheduler}), 2 workers: {run.done} done in {dask:.2f} s = "
                   f"{len(jobs) / dask:.3f} jobs/s")
-    print(f"control, a bare Python loop on 2 processes: speed-up {control_speedup():.2f} (2.00 on two free cores)")
+    control = control_speedup(args.control)
+    print(f"control, a bare Python loop on 2 processes: speed-up {control:.2f} (2.00 on two free cores)")
     print(f"speed-up on 2 workers: {serial / pool:.2f}")
 
 

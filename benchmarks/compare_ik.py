@@ -2,7 +2,7 @@
 
 Each tree runs in its own process (``PYTHONPATH=<tree>``) on the first N of the benchmark's box
 candidates (as ``bench_arms.py`` builds them, 101 samples, one process), with its numerical IK
-(``mag.ik.solver_for``, or ``mag.numerical_ik.NumericalIK`` in releases before mag/ik/). It prints
+(``mag.physics.ik.solver_for``, or ``mag.numerical_ik.NumericalIK`` in releases before mag/physics/ik/). It prints
 each tree's time, then the candidates whose branch sets at t = 0 differ (as many branches, and
 the same start within 1e-6 rad in every joint for each branch name both trees report a path for:
 a branch lost along the path keeps no q), the pairs whose feasibility differs, and the largest C, D,
@@ -28,9 +28,9 @@ WORKER = r'''
 import dataclasses, pickle, sys, time
 import numpy as np
 import mag
-from mag.candidates import surface_candidates
-from mag.data import data_root
-from mag.robot import load_robot_by_name_or_path
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.data import data_root
+from mag.inputs.robot import load_robot_by_name_or_path
 n, arm, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 box = mag.load_object(data_root() / "objects" / "box.yaml")
 task = dataclasses.replace(mag.load_task(data_root() / "tasks" / "spatial_line.yaml"), samples=101)
@@ -43,7 +43,7 @@ step = len(cands) / 200
 cands = [dataclasses.replace(cands[int(i * step)], id=i + 1) for i in range(200)][:n]
 robot = load_robot_by_name_or_path(arm)
 try:
-    from mag.ik import solver_for
+    from mag.physics.ik import solver_for
     ik = solver_for(robot)
 except ImportError:
     from mag.numerical_ik import NumericalIK

@@ -1,17 +1,17 @@
 """mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio."""
 
 from mag.allocator import tune_allocator
-from mag.candidates import Candidate, grid_candidates, read_candidates_csv
 from mag.coop import CoopEvaluation, evaluate_scene
 from mag.evaluate import evaluate
 from mag.exceptions import MagError
-from mag.grasp import Grasp
-from mag.objects import GraspObject, load_object
-from mag.results import Evaluation
-from mag.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
-from mag.scene import LoadSharing, Scene, load_scene
-from mag.scoring import PRESETS, Preset, Weights, parse_weights
-from mag.task import LineTask, SampledTask, Task, TaskSpace, load_task
+from mag.inputs.candidates import Candidate, grid_candidates, read_candidates_csv
+from mag.inputs.objects import GraspObject, load_object
+from mag.inputs.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
+from mag.inputs.scene import LoadSharing, Scene, load_scene
+from mag.inputs.task import LineTask, SampledTask, Task, TaskSpace, load_task
+from mag.inputs.weights import PRESETS, Preset, Weights, parse_weights
+from mag.results.evaluation import Evaluation
+from mag.results.grasp import Grasp
 
 __version__ = "0.1.0"
 

@@ -102,7 +102,7 @@ def pair_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv:
 
 
 UNIT_CANDIDATES = 16
-"""Candidates per work unit (:data:`mag.series.CHUNK`)."""
+"""Candidates per work unit (:data:`mag.scoring.series.CHUNK`)."""
 
 
 def streamed_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv: int) -> float:

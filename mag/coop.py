@@ -1,6 +1,6 @@
 """Cooperative grasps: n arms holding one object, tuples of candidates and branches (docs/method.md#cooperating-arms).
 
-Each arm's (candidate, branch) series is computed once (:func:`mag.series.pair_series`); tuples
+Each arm's (candidate, branch) series is computed once (:func:`mag.scoring.series.pair_series`); tuples
 are then combined with array operations, so the physics grows with arms x candidates x branches
 and only the cheap combination grows with the number of tuples.
 """
@@ -18,15 +18,16 @@ from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
 from mag.exceptions import UsageError
-from mag.indices import LcOption
-from mag.load_sharing import min_norm_torques, object_wrench
+from mag.inputs.scene import LoadSharing, Scene
+from mag.inputs.task import TaskSpace
+from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
-from mag.pipeline import Run, RunOptions, run
-from mag.results import RankedResult, fmt, fmt_pos
-from mag.scene import LoadSharing, Scene
-from mag.scoring import Weights, mag_index, parse_weights
-from mag.series import PairSeries
-from mag.task import TaskSpace
+from mag.results.evaluation import RankedResult, fmt, fmt_pos
+from mag.scoring.indices import LcOption
+from mag.scoring.load_sharing import min_norm_torques, object_wrench
+from mag.scoring.pipeline import Run, RunOptions, run
+from mag.scoring.series import PairSeries
+from mag.scoring.terms import mag_index
 
 __all__ = ["CoopEvaluation", "evaluate_scene", "object_wrench", "tuple_reasons"]
 
@@ -205,7 +206,7 @@ def evaluate_scene(
 ) -> CoopEvaluation:
     """Score every ordered tuple of distinct candidates (one per arm) with a branch per arm.
 
-    The stages are those of :mod:`mag.pipeline` (a single arm, :func:`mag.evaluate`, is the case n = 1).
+    The stages are those of :mod:`mag.scoring.pipeline` (a single arm, :func:`mag.evaluate`, is the case n = 1).
 
     Args:
         scene: The scene (arms with base poses, object, task, candidates).

@@ -9,19 +9,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.candidates import Candidate, as_candidates, default_candidates
 from mag.exceptions import UsageError
-from mag.ik import IKSolver
-from mag.indices import LcOption
-from mag.objects import GraspObject, load_object
+from mag.inputs.candidates import Candidate, as_candidates, default_candidates
+from mag.inputs.objects import GraspObject, load_object
+from mag.inputs.robot import Robot, load_robot_by_name_or_path
+from mag.inputs.scene import Arm, LoadSharing, Scene
+from mag.inputs.task import Task, TaskSpace, load_task
+from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_jobs, check_lc
-from mag.pipeline import Run, RunOptions, branch_bound, run
-from mag.results import Evaluation
-from mag.robot import Robot, load_robot_by_name_or_path
-from mag.scene import Arm, LoadSharing, Scene
-from mag.scoring import Weights, parse_weights
-from mag.start_state import check_q_start
-from mag.task import Task, TaskSpace, load_task
+from mag.physics.ik import IKSolver
+from mag.physics.start_state import check_q_start
+from mag.results.evaluation import Evaluation
+from mag.scoring.indices import LcOption
+from mag.scoring.pipeline import Run, RunOptions, branch_bound, run
 
 __all__ = ["branch_bound", "check_jobs", "check_lc", "evaluate", "one_arm_scene"]
 
@@ -71,10 +71,10 @@ def evaluate(
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
     Args:
-        robot: A loaded :class:`~mag.robot.Robot`, a URDF path (sidecar next to it) or a robot name
+        robot: A loaded :class:`~mag.inputs.robot.Robot`, a URDF path (sidecar next to it) or a robot name
             (``"panda"``, ``"planar_3r"``, ...).
-        obj: A :class:`~mag.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
-        task: A :class:`~mag.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name
+        obj: A :class:`~mag.inputs.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
+        task: A :class:`~mag.inputs.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name
             (``"paper_line"``).
         candidates: Grasp candidates in the object frame, ids 1..N in order (a Candidate list keeps its
             ids): Candidates; (N, 3) grasp points [m] (default orientation of the object kind:
@@ -94,8 +94,8 @@ def evaluate(
         nearest_branch: With ``q_start``: per candidate only the branch starting nearest it stays feasible.
 
     Returns:
-        An :class:`~mag.results.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
-        :class:`~mag.results.Grasp` records best first.
+        An :class:`~mag.results.evaluation.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
+        :class:`~mag.results.evaluation.Grasp` records best first.
 
     Raises:
         UsageError: bad weights, Lc, or an empty or malformed candidate list.

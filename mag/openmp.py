@@ -1,7 +1,7 @@
 """Keep the caller's OpenMP thread count across Pinocchio's batched calls.
 
 ``pin.rneaInParallel(n, ...)`` sets the calling thread's OpenMP default to ``n`` threads and leaves
-it so; mag calls it with one thread per work unit (mag/series.py). :func:`threads_kept` restores the
+it so; mag calls it with one thread per work unit (mag/scoring/series.py). :func:`threads_kept` restores the
 previous default through the OpenMP runtime Pinocchio already loaded, so a program that embeds mag
 keeps its own setting. Where no OpenMP runtime is loaded (or it is not GNU's), it does nothing.
 """

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import os
+from typing import Literal, Union
 
 import numpy as np
 
 from mag.exceptions import UsageError
-from mag.indices import LcOption
+
+LcOption = Union[float, Literal["unit"]]
+"""Characteristic length Lc in [m], or ``"unit"`` for eq. 5/6 literally (Lc = |r_p|)."""
 
 
 def check_lc(lc: LcOption | str) -> LcOption:

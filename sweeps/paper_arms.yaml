@@ -1,6 +1,6 @@
 # Which variant of the paper's 3R arm, placed where, for which object? 2 x 3 x 2 x 2 = 24 jobs.
 # Paths are relative to this file, the working directory or mag's bundled data; bare names are
-# bundled objects/*.yaml and tasks/*.yaml. See the README, section "Sweeps".
+# bundled objects/*.yaml and tasks/*.yaml. See docs/cli.md, section "Sweeps".
 name: paper_arms
 robots:
   - planar_3r                         # the paper's arm (Table 2) with its sidecar

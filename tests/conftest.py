@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 import mag
-from mag.cli import app
-from mag.robot import Robot
+from mag.cli.commands import app
+from mag.inputs.robot import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"

@@ -1,4 +1,4 @@
-"""Run `mag` in-process through its real entry point (mag.cli.main: exit codes, one-line errors)."""
+"""Run `mag` in-process through its real entry point (mag.cli.commands.main: exit codes, one-line errors)."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ class Run:
 
 
 def run_main(*args: str) -> Run:
-    """`mag ARGS` via mag.cli.main, streams captured, signal handlers restored afterwards."""
-    from mag.cli import main
+    """`mag ARGS` via mag.cli.commands.main, streams captured, signal handlers restored afterwards."""
+    from mag.cli.commands import main
 
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)}
     out, err = io.StringIO(), io.StringIO()

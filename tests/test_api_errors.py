@@ -12,10 +12,10 @@ from strict_helpers import run_main
 
 import mag
 from mag import budget
-from mag.candidates import Candidate, grid_candidates
 from mag.coop import evaluate_scene
 from mag.exceptions import BudgetError, InputFileError, MagError, UsageError
-from mag.objects import GraspObject
+from mag.inputs.candidates import Candidate, grid_candidates
+from mag.inputs.objects import GraspObject
 
 RECT = ROOT / "objects" / "rectangle.yaml"
 
@@ -175,7 +175,7 @@ def test_cli_max_memory_names_the_knob():
 def test_scene_tuples_are_budgeted_and_streamed(small_scene):
     """Each arm's series fits in 4 MiB, the 43 680 listed tuples do not; the best 10 do, and they are the
     first 10 of the full ranking (the product is scored in blocks, never built whole)."""
-    from mag import tuples
+    from mag.scoring import tuples
 
     sc = dataclasses.replace(small_scene, candidates=mag.load_scene(ROOT / "scenes" / "two_3r_bar.yaml").candidates)
     with budget.memory_limit("4M"), pytest.raises(BudgetError, match=r"43680 tuples listed .*--max-memory"):
@@ -223,9 +223,9 @@ def test_branch_bound_of_each_solver_sets_the_estimate(arm):
     """The pair-series estimate counts each solver's most branches per candidate: 2 for the analytic 3R
     (elbow up and down), 16 for EAIK on a 6R arm (a general 6R chain has at most 16 IK solutions)."""
     from mag.evaluate import branch_bound
-    from mag.ik import solver_for
-    from mag.ik.eaik_ik import EAIKSolver
-    from mag.robot import load_robot_by_name_or_path
+    from mag.inputs.robot import load_robot_by_name_or_path
+    from mag.physics.ik import solver_for
+    from mag.physics.ik.eaik_ik import EAIKSolver
 
     assert branch_bound(arm, solver_for(arm)) == 2
     ur5 = load_robot_by_name_or_path("ur5")

@@ -9,12 +9,12 @@ import pinocchio as pin
 import pytest
 
 import mag
-from mag.candidates import surface_candidates
-from mag.ik import Analytic3R, solver_for
-from mag.ik.numerical import NumericalIK
-from mag.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
-from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
-from mag.task import TaskSpace
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import clear_payload, load_robot_by_name_or_path, set_payload
+from mag.inputs.task import TaskSpace
+from mag.physics.ik import Analytic3R, solver_for
+from mag.physics.ik.numerical import NumericalIK
+from mag.physics.kinematics import LWA, ee_trajectory, jacobian_time_derivatives, joint_motion_held
 
 
 @pytest.fixture(scope="module", params=["panda", "ur5"])

@@ -63,8 +63,8 @@ def test_at_the_samples_the_path_is_the_samples(kind):
 
 @pytest.mark.parametrize("kind", ("twists", "accels"))
 def test_given_rates_select_the_quintic_hermite(kind):
-    assert isinstance(make_task(kind, 9).between, mag.trajectory.QuinticHermitePath)
-    assert isinstance(make_task("poses", 9).between, mag.trajectory.PoseSpline)
+    assert isinstance(make_task(kind, 9).between, mag.inputs.trajectory.QuinticHermitePath)
+    assert isinstance(make_task("poses", 9).between, mag.inputs.trajectory.PoseSpline)
 
 
 def midpoint_errors(K: int) -> tuple[float, float, float]:

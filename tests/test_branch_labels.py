@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import mag
-from mag.ik.labels import branch_index, branch_labels, labels_apply, posture_signs
+from mag.physics.ik.labels import branch_index, branch_labels, labels_apply, posture_signs
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_branch_index_is_stable():
 @pytest.mark.parametrize("name,expected", [("ur5", "shoulder R/L, elbow U/D, wrist N/F (e.g. RUN); spatial"),
                                            ("panda", "held joint's value"), ("planar_3r", "positive, negative")])
 def test_inspect_says_which_names_an_arm_gets(name, expected):
-    from mag.inspect import inspect_robot
+    from mag.cli.inspect import inspect_robot
 
     line = next(ln for ln in inspect_robot(name).splitlines() if ln.startswith("branch names: "))
     assert expected in line

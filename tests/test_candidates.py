@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mag.candidates import grid_candidates, inside_polygon, read_candidates_csv
 from mag.exceptions import InputFileError
+from mag.inputs.candidates import grid_candidates, inside_polygon, read_candidates_csv
 
 
 @pytest.mark.parametrize("name,count", [("l_shape", 89), ("rectangle", 85), ("bar", 105)])

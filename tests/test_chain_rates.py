@@ -1,4 +1,4 @@
-"""The Jacobian's time derivative and the classical bias from the Jacobian's columns (mag/chain_rates.py).
+"""The Jacobian's time derivative and the classical bias from the Jacobian's columns (mag/physics/chain_rates.py).
 
 Checked against Pinocchio (``forwardKinematics(q, qd, 0)`` + ``getFrameClassicalAcceleration``,
 ``computeJointJacobiansTimeVariation``) and against a central difference of Pinocchio's Jacobian.
@@ -10,8 +10,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mag.chain_rates import chain_bias, chain_jacobian_rate, is_one_dof_chain
-from mag.kinematics import (
+from mag.inputs.robot import Robot, load_robot_by_name_or_path
+from mag.inputs.task import TaskSpace
+from mag.physics.chain_rates import chain_bias, chain_jacobian_rate, is_one_dof_chain
+from mag.physics.kinematics import (
     LWA,
     classical_bias,
     frame_jacobians,
@@ -19,8 +21,6 @@ from mag.kinematics import (
     pinocchio_classical_bias,
     pinocchio_jacobian_time_derivatives,
 )
-from mag.robot import Robot, load_robot_by_name_or_path
-from mag.task import TaskSpace
 
 
 def _states(model: pin.Model, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -153,7 +153,7 @@ def test_other_joint_kinds_take_pinocchio(kind):
 
 def test_joint_motion_takes_the_column_route_on_urdf_arms(monkeypatch):
     """Square, held-joint and minimum-norm rates on URDF arms never call the per-state Pinocchio loops."""
-    import mag.kinematics as kinematics
+    import mag.physics.kinematics as kinematics
 
     def refuse(*args, **kwargs):
         raise AssertionError("per-state Pinocchio loop called")

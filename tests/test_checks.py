@@ -18,11 +18,11 @@ import pytest
 from conftest import run_cli
 
 import mag
-from mag.candidates import Candidate
-from mag.ik.base import LIMIT_TOLERANCE, check_limits
+from mag.inputs.candidates import Candidate
+from mag.inputs.space import TaskSpace
+from mag.inputs.task import Task
+from mag.physics.ik.base import LIMIT_TOLERANCE, check_limits
 from mag.reasons import ReasonKind
-from mag.space import TaskSpace
-from mag.task import Task
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 L1, L2, L3 = 1.04, 1.04, 0.92  # Table 2 [m]
@@ -239,7 +239,7 @@ def test_unreachable_with_numerical_ik(box, spatial_task):
     is beyond the UR5's reach (a2 + a3 + d4 + d5 + d6 = 0.425 + 0.392 + 0.109 + 0.095 + 0.082 m, about
     1.1 m), so no seeded start converges: one infeasible row 'unreachable at t = 0 s'. A grasp on the
     box top stays reachable."""
-    from mag.robot import IKKind, RobotOptions, load_robot_by_name_or_path
+    from mag.inputs.robot import IKKind, RobotOptions, load_robot_by_name_or_path
 
     robot = load_robot_by_name_or_path("ur5", RobotOptions(ik=IKKind.NUMERICAL))
     far = np.array([3.0, 0.0, 0.0])

@@ -12,7 +12,7 @@ import pytest
 from conftest import ROOT, error_line, run_cli
 
 from mag import __version__ as mag_version
-from mag.cli import DelayedProgress
+from mag.cli.commands import DelayedProgress
 
 URDF = str(ROOT / "robots" / "planar_3r.urdf")
 RECT = str(ROOT / "objects" / "rectangle.yaml")

@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, error_line, run_cli
 
 import mag
-from mag.robot import clear_payload, load_robot_by_name_or_path, set_payload
+from mag.inputs.robot import clear_payload, load_robot_by_name_or_path, set_payload
 
 BOX = str(ROOT / "objects" / "box.yaml")
 SPATIAL = str(ROOT / "tasks" / "spatial_line.yaml")

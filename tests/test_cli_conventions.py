@@ -9,8 +9,8 @@ import pytest
 from conftest import ROOT, error_line, run_cli
 
 import mag
-import mag.cli
-from mag.cli import DelayedProgress
+import mag.cli.commands
+from mag.cli.commands import DelayedProgress
 
 
 def test_short_help_and_version():
@@ -32,7 +32,7 @@ def test_evaluate_help_panels_and_metavars():
     """evaluate's options are grouped into panels and show PATH, NAME, X,Y,Z metavars, never <str>."""
     from typer.testing import CliRunner
 
-    text = CliRunner().invoke(mag.cli.app, ["evaluate", "-h"], env={"COLUMNS": "160"}).output
+    text = CliRunner().invoke(mag.cli.commands.app, ["evaluate", "-h"], env={"COLUMNS": "160"}).output
     for panel in ("Inputs", "Task", "Scoring", "Outputs", "Robot overrides", "Several arms"):
         assert f"─ {panel}" in text, panel
     for metavar in ("PATH|NAME", "PATH", "NAME|W1,W2,W3", "X,Y,Z[,R,P,Y]", "JOINT=VALUE", "NAME"):
@@ -80,7 +80,7 @@ def no_evaluation(monkeypatch):
     def refuse(*_a, **_k):
         raise AssertionError("evaluate was called before the output paths were checked")
 
-    monkeypatch.setattr(mag.cli, "evaluate", refuse)
+    monkeypatch.setattr(mag.cli.commands, "evaluate", refuse)
 
 
 @pytest.mark.parametrize("args,needle", [

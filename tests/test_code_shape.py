@@ -59,8 +59,8 @@ LAZY_IMPORTS = {
     "trimesh": "meshes of solids", "scipy": "splines of planner trajectories", "yourdfpy": "mag inspect",
     "mpl_toolkits": "3D static views", "rich": "sweep progress bar", "click": "typer's click (two spellings)",
     "typer": "typer's click (two spellings)",
-    "mag.plots": "matplotlib, for the commands that draw", "mag.view": "mag view",
-    "mag.report": "mag paper", "mag.sweep": "mag sweep", "mag.sweep_report": "mag sweep",
+    "mag.views.plots": "matplotlib, for the commands that draw", "mag.views.viewer": "mag view",
+    "mag.views.report": "mag paper", "mag.sweep.run": "mag sweep", "mag.sweep.report": "mag sweep",
 }
 """Modules that may be imported inside a function, and why; every other import is at module level."""
 
@@ -123,3 +123,62 @@ def test_function_level_imports_have_a_reason():
                     if not any(name == k or name.startswith(k + ".") for k in LAZY_IMPORTS):
                         found.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}")
     assert not found, found
+
+
+WINGS = ("ground", "inputs", "physics", "feasibility", "scoring", "results", "entry", "views", "sweep", "cli")
+"""mag's wings from the bottom up (docs/architecture.md): a module may import its own wing and those below."""
+
+ENTRY_POINTS = {"mag.evaluate", "mag.coop"}
+"""The two entry points at the top of the package (one arm, several arms)."""
+
+
+def wing_of(module: str) -> str | None:
+    """The wing of a mag module: its sub-package, ``entry`` for the entry points, ``ground`` for the other
+    top-level modules (errors, tolerances, budgets, ...); None for the package ``mag`` itself."""
+    parts = module.split(".")
+    if len(parts) >= 2 and parts[1] in WINGS:
+        return parts[1]
+    if module in ENTRY_POINTS:
+        return "entry"
+    return None if module == "mag" else "ground"
+
+
+def _all_imports() -> list[tuple[str, str]]:
+    """(importer, imported) between mag modules, module level and inside functions alike."""
+    mods = {".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): p for p in MAG.rglob("*.py")}
+    edges = []
+    for name, p in mods.items():
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("mag"):
+                deps = [m for m in [node.module, *(f"{node.module}.{a.name}" for a in node.names)] if m in mods]
+            elif isinstance(node, ast.Import):
+                deps = [a.name for a in node.names if a.name in mods]
+            else:
+                continue
+            edges += [(name, d) for d in deps if d != "mag"]
+    return edges
+
+
+def test_every_module_lives_in_a_wing():
+    """ls mag shows the wings: besides the package files, the top level holds only the entry points and the
+    ground floor (listed here, so that a new top-level module is a decision)."""
+    top = sorted(p.stem for p in MAG.glob("*.py") if p.stem != "__init__")
+    assert top == ["_arrays", "_atomic", "allocator", "budget", "coop", "evaluate", "exceptions", "openmp", "options",
+                   "quiet", "reasons", "tolerances"]
+    assert sorted(p.name for p in MAG.iterdir() if p.is_dir() and (p / "__init__.py").is_file()) == sorted(
+        w for w in WINGS if w not in ("ground", "entry"))
+
+
+def test_imports_run_down_the_wings():
+    """cli -> sweep -> views -> entry points -> results -> scoring -> feasibility -> physics -> inputs -> ground:
+    no module imports a wing above its own (function-level imports included)."""
+    upward = sorted({f"{a} ({wing_of(a)}) -> {b} ({wing_of(b)})" for a, b in _all_imports()
+                     if wing_of(a) is not None and WINGS.index(wing_of(b)) > WINGS.index(wing_of(a))})
+    assert not upward, upward
+
+
+def test_the_wing_rule_catches_an_upward_import():
+    """The rule itself: a physics module importing the pipeline, or the ground floor importing an input, fails."""
+    assert WINGS.index(wing_of("mag.scoring.pipeline")) > WINGS.index(wing_of("mag.physics.peaks"))
+    assert WINGS.index(wing_of("mag.inputs.robot")) > WINGS.index(wing_of("mag.budget"))
+    assert wing_of("mag.evaluate") == "entry" and wing_of("mag.cli.commands") == "cli" and wing_of("mag") is None

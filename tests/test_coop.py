@@ -12,13 +12,13 @@ from conftest import ROOT
 from typer.testing import CliRunner
 
 import mag
-from mag.cli import app
+from mag.cli.commands import app
 from mag.coop import evaluate_scene, object_wrench
 from mag.exceptions import MagError
-from mag.indices import grasp_matrix
-from mag.load_sharing import min_norm_torques
-from mag.scene import load_scene
-from mag.task import TaskSpace
+from mag.inputs.scene import load_scene
+from mag.inputs.task import TaskSpace
+from mag.scoring.indices import grasp_matrix
+from mag.scoring.load_sharing import min_norm_torques
 
 SCENES = ROOT / "scenes"
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 METHOD = ROOT / "docs" / "method.md"
-SOURCES = [*ROOT.glob("mag/*.py"), *ROOT.glob("tests/*.py"), *ROOT.glob("*.md"), *ROOT.glob("*/README.md"),
+SOURCES = [*ROOT.glob("mag/**/*.py"), *ROOT.glob("tests/*.py"), *ROOT.glob("*.md"), *ROOT.glob("*/README.md"),
+           *ROOT.glob("docs/*.md"),
            *ROOT.glob("notebooks/*.ipynb"), *ROOT.glob("robots/*"), *ROOT.glob("objects/*.yaml"),
            *ROOT.glob("tasks/*.yaml"), *ROOT.glob("scenes/*.yaml")]
 
@@ -45,5 +46,5 @@ def test_ci_runs_the_readme_test_command():
     """.ci/run runs exactly the README's second command (ruff, mypy, then pytest)."""
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     command = readme.split("```bash\n")[2].split("\n```")[0].strip()
-    assert "ruff check mag tests" in command and "mypy mag" in command and command.endswith("python -m pytest")
+    assert "ruff check ." in command and "mypy mag" in command and command.endswith("python -m pytest")
     assert command in (ROOT / ".ci" / "run").read_text(encoding="utf-8")

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mag.robot import clear_payload, set_payload
+from mag.inputs.robot import clear_payload, set_payload
 
 L = (1.04, 1.04, 0.92)
 MASS = (17.4, 17.4, 6.1)

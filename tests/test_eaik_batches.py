@@ -12,15 +12,15 @@ import pytest
 
 import mag
 from mag.allocator import release_free_memory
-from mag.candidates import surface_candidates
-from mag.dynamics import batched_rnea, payload_torques
-from mag.ik import EAIKSolver, NumericalIK, chain_of
-from mag.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
-from mag.kinematics import ee_trajectories
-from mag.peaks import _max_ignoring_nan
-from mag.robot import load_robot_by_name_or_path, set_payload
-from mag.series import SeriesJob, exact_corrector, mark_path_jumps
-from mag.task import TaskSpace
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import load_robot_by_name_or_path, set_payload
+from mag.inputs.task import TaskSpace
+from mag.physics.dynamics import batched_rnea, payload_torques
+from mag.physics.ik import EAIKSolver, NumericalIK, chain_of
+from mag.physics.ik.eaik_ik import EAIKChain, _angle_gap, _principal, _solve_batch, angles_to_q, base_frame_poses
+from mag.physics.kinematics import ee_trajectories
+from mag.physics.peaks import _max_ignoring_nan
+from mag.scoring.series import SeriesJob, exact_corrector, mark_path_jumps
 
 
 def _same_solution_sets(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> None:
@@ -285,7 +285,7 @@ def test_point_corrector_returns_the_exact_solution_nearest_the_guess(name, base
         pin.framesForwardKinematics(model, data, q)
         R.append(data.oMf[robot.ee_frame_id].rotation.copy())
         p.append(data.oMf[robot.ee_frame_id].translation.copy())
-    targets = mag.ik.base.Targets(np.array(R), np.array(p))
+    targets = mag.physics.ik.base.Targets(np.array(R), np.array(p))
     near = q_true + rng.choice([-1e-3, 1e-3], q_true.shape)
     if chain.locked is not None:
         near[:, chain.locked] = q_true[:, chain.locked]

@@ -10,10 +10,10 @@ import pytest
 from conftest import ROOT, run_cli
 
 import mag
-from mag.candidates import surface_candidates
-from mag.ik import EAIKSolver, NumericalIK, chain_of, choose_ik, solver_for
-from mag.ik.eaik_ik import angles_to_q
-from mag.robot import IKKind, RobotOptions, load_robot_by_name_or_path
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import IKKind, RobotOptions, load_robot_by_name_or_path
+from mag.physics.ik import EAIKSolver, NumericalIK, chain_of, choose_ik, solver_for
+from mag.physics.ik.eaik_ik import angles_to_q
 
 
 @pytest.mark.parametrize("name", ["ur3", "ur5", "ur10", "z1", "kinova", "panda"])

@@ -1,6 +1,6 @@
 """Fuzzed contract of the command line: valid inputs of every kind, then corrupted.
 
-Each example runs `mag evaluate` in-process (mag.cli.main) on the paper's 3R arm with three
+Each example runs `mag evaluate` in-process (mag.cli.commands.main) on the paper's 3R arm with three
 candidates and five samples, and checks: exit code in {0, 1, 2}; no traceback and no "internal
 error"; exactly one line on stderr when it fails; no file left behind but the result; C, D, R and
 MAG in [0, 1] on success. Corruptions: drop, rename (misspell), retype, out of range, non-finite,

@@ -8,11 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mag.angles import continuous_path, wrap_to_pi
-from mag.candidates import Candidate
-from mag.ik import Analytic3R
-from mag.kinematics import checked_pseudo_inverse, ee_trajectory, joint_motion, singular_value_ratio
-from mag.task import Task, TaskSpace
+from mag.inputs.candidates import Candidate
+from mag.inputs.task import Task, TaskSpace
+from mag.physics.angles import continuous_path, wrap_to_pi
+from mag.physics.ik import Analytic3R
+from mag.physics.kinematics import checked_pseudo_inverse, ee_trajectory, joint_motion, singular_value_ratio
 
 
 def _ee_path(task, r_p=(0.2, -0.1, 0.0)):

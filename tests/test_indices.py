@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mag.indices import actuator_power, grasp_matrix, inverse_condition_number, manipulability, object_jacobian
-from mag.task import TaskSpace
+from mag.inputs.task import TaskSpace
+from mag.scoring.indices import actuator_power, grasp_matrix, inverse_condition_number, manipulability, object_jacobian
 
 coord = st.floats(min_value=-3.0, max_value=3.0, allow_nan=False)
 

@@ -6,14 +6,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mag.angles import wrap_to_pi
-from mag.candidates import surface_candidates
-from mag.ik.numerical import NumericalIK, Targets, null_basis
-from mag.ik.reach import out_of_reach
-from mag.ik.se3_log import log6_world
-from mag.kinematics import LWA, ee_trajectory
-from mag.robot import load_robot_by_name_or_path
-from mag.task import TaskSpace
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.inputs.task import TaskSpace
+from mag.physics.angles import wrap_to_pi
+from mag.physics.ik.numerical import NumericalIK, Targets, null_basis
+from mag.physics.ik.reach import out_of_reach
+from mag.physics.ik.se3_log import log6_world
+from mag.physics.kinematics import LWA, ee_trajectory
 
 
 def _pinocchio_errors(H, Rt, pt):
@@ -151,8 +151,8 @@ def test_planar_tasks_are_not_refused_by_the_spatial_reach_test(base):
     """A planar 3R raised 0.4 m above the task plane (planar tasks leave the height free) reaches targets
     made by its own forward kinematics: numerical IK finds both elbow branches of every one (the 6D
     reach bound, which sees the 0.4 m, must not refuse them)."""
-    from mag.pose import Pose
-    from mag.robot import RobotOptions
+    from mag.inputs.pose import Pose
+    from mag.inputs.robot import RobotOptions
 
     robot = load_robot_by_name_or_path("planar_3r", RobotOptions(base=Pose.of(base)))
     model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id

@@ -7,12 +7,12 @@ import pytest
 from conftest import ROOT, run_cli
 
 import mag
-from mag import plots
-from mag.candidates import surface_candidates
 from mag.exceptions import MagError
-from mag.overlap import links_through_object
-from mag.robot import load_robot_by_name_or_path
-from mag.surfaces import inside_object, layout, wireframe
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.views import plots
+from mag.views.overlap import links_through_object
+from mag.views.surfaces import inside_object, layout, wireframe
 
 KINDS = ("mag", "indices", "weights", "time", "arm")
 

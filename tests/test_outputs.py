@@ -18,7 +18,7 @@ import pytest
 from conftest import ROOT
 from strict_helpers import run_main
 
-from mag import series
+from mag.scoring import series
 
 RECT = str(ROOT / "objects" / "rectangle.yaml")
 BAR = str(ROOT / "objects" / "bar.yaml")
@@ -189,7 +189,7 @@ def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, task11, few
 
 
 def _wait_for_handlers(pid: int, timeout: float = 30.0) -> None:
-    """Wait until ``mag.guard.run`` has installed its signal handlers in process ``pid`` (SIGTERM caught,
+    """Wait until ``mag.cli.guard.run`` has installed its signal handlers in process ``pid`` (SIGTERM caught,
     from /proc), so that the signal lands in the evaluation and not in the imports."""
     status = Path(f"/proc/{pid}/status")
     if not status.exists():

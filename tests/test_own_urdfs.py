@@ -8,9 +8,9 @@ import pytest
 from conftest import error_line, run_cli
 
 import mag
+from mag.cli.inspect import inspect_robot, urdf_warnings
 from mag.exceptions import InputFileError, ModelError
-from mag.inspect import inspect_robot, urdf_warnings
-from mag.robot_library import NAMED_ROBOTS, resolve_named_robot
+from mag.inputs.robot_library import NAMED_ROBOTS, resolve_named_robot
 
 INERTIAL = ('<inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>'
             '</inertial>')

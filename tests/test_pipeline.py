@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import mag
-from mag import budget, pipeline, tuples
-from mag.candidates import default_candidates
+from mag import budget
 from mag.exceptions import BudgetError
+from mag.inputs.candidates import default_candidates
+from mag.scoring import pipeline, tuples
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -126,7 +127,7 @@ def test_a_budget_below_the_streamed_series_stops_before_computing(arm, objects,
 
 def _spread_candidates(n: int) -> list:
     """``n`` grasp points on a grid inside the paper's 1.25 x 0.5 m rectangle (object frame) [m]."""
-    from mag.candidates import Candidate
+    from mag.inputs.candidates import Candidate
 
     nx = int(np.ceil(np.sqrt(n * 2.5)))
     xs, ys = np.linspace(-0.6, 0.6, nx), np.linspace(-0.24, 0.24, int(np.ceil(n / nx)))
@@ -158,7 +159,7 @@ def test_recomputation_runs_each_unit_once_and_ignores_later_model_edits(arm, ob
                                                                         monkeypatch):
     """ranking(top=...) of a streamed result recomputes each work unit it needs once; editing the robot
     afterwards (armature) does not change the recomputed torques (a model copy is recomputed)."""
-    from mag import series as series_module
+    from mag.scoring import series as series_module
 
     kept = paper_results["rectangle"]
     robot = mag.load_robot(ROOT / "robots" / "planar_3r.urdf")

@@ -12,9 +12,9 @@ import pytest
 from conftest import ROOT, error_line, run_cli
 
 import mag
-from mag.candidates import as_candidates, grid_candidates, surface_candidates
 from mag.exceptions import InputFileError, MagError, UsageError
-from mag.results import RESULT_COLUMNS
+from mag.inputs.candidates import as_candidates, grid_candidates, surface_candidates
+from mag.results.evaluation import RESULT_COLUMNS
 
 POINTS = np.array([[0.0, 0.0, 0.0], [0.3, 0.1, 0.0], [-0.4, -0.2, 0.0], [0.6, 0.25, 0.0]])
 

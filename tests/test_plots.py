@@ -8,10 +8,10 @@ from conftest import PAPER_OBJECTS, ROOT
 from typer.testing import CliRunner
 
 import mag
-from mag import plots
-from mag.candidates import surface_candidates
-from mag.cli import app
-from mag.robot import load_robot_by_name_or_path
+from mag.cli.commands import app
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.views import plots
 
 runner = CliRunner()
 
@@ -188,7 +188,7 @@ def test_mag_paper_writes_everything(tmp_path):
 def test_paper_report_embeds_images_and_warns(tmp_path):
     """report.md embeds every figure it writes, warns where the 3R's links pass through the object,
     and the progress callback advances once per evaluation and per figure."""
-    from mag.report import write_paper
+    from mag.views.report import write_paper
 
     calls = []
     files = write_paper(tmp_path, progress=lambda done, total, stage: calls.append((done, total, stage)))

@@ -5,9 +5,9 @@ import pinocchio as pin
 import pytest
 
 import mag
-from mag.angles import continuous_path, wrap_to_pi
 from mag.exceptions import InputFileError, UsageError
-from mag.pose import Pose, parse_pose_option, read_pose
+from mag.inputs.pose import Pose, parse_pose_option, read_pose
+from mag.physics.angles import continuous_path, wrap_to_pi
 
 
 def _rz(a):

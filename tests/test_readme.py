@@ -1,4 +1,5 @@
-"""The README's console examples of the paper's 3R arm are the current output (`...` stands for rows left out).
+"""The console examples of the paper's 3R arm (README and docs pages) are the current output (`...` stands for
+rows left out).
 
 Examples of general arms (the Panda) are not compared: their numbers follow the numerical IK, which changes.
 """
@@ -12,12 +13,14 @@ import pytest
 from conftest import ROOT, run_cli
 
 README = (ROOT / "README.md").read_text()
+PAGES = README + "".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
+"""The README and the docs pages, whose 3R console examples are compared here."""
 
 
 def _examples() -> list[tuple[str, list[str]]]:
     """(first command of a bash block, lines of the plain block right after it) for the 3R examples."""
     out = []
-    for bash, text in re.findall(r"```bash\n([^`]*)```[ \t]*\n\s*```\n([^`]*)```", README):
+    for bash, text in re.findall(r"```bash\n([^`]*)```[ \t]*\n\s*```\n([^`]*)```", PAGES):
         command = bash.replace("\\\n", " ").strip().splitlines()[0].split("#")[0].strip()
         if "planar_3r" in command or "_3r_" in command:
             out.append((command, text.rstrip("\n").splitlines()))
@@ -50,8 +53,8 @@ def test_readme_console_example(command, expected, tmp_path, monkeypatch):
 
 
 def _python_block() -> str:
-    """The README's planner example: the first python block of the "Python API" section."""
-    section = README[README.index("## Python API (for planners)"):]
+    """The README's planner example: the first python block of its "From a planner" section."""
+    section = README[README.index("## From a planner (Python)"):]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 

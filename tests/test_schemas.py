@@ -12,10 +12,10 @@ from conftest import ROOT
 from strict_helpers import run_main
 
 import mag
-from mag import schemas
-from mag._yaml import load_yaml_mapping
 from mag.exceptions import InputFileError, MagError, ModelError
-from mag.robot import RobotOptions, load_robot
+from mag.inputs import schemas
+from mag.inputs._yaml import load_yaml_mapping
+from mag.inputs.robot import RobotOptions, load_robot
 
 RECT = ROOT / "objects" / "rectangle.yaml"
 TASK = ROOT / "tasks" / "paper_line.yaml"
@@ -228,12 +228,12 @@ def test_task_waypoints_and_trajectory_shapes(tmp_path):
 def test_json_schema_files_are_up_to_date():
     for kind, js in schemas.json_schemas().items():
         f = ROOT / "docs" / "schemas" / f"{kind}.schema.json"
-        assert json.loads(f.read_text()) == js, f"{f} is stale: run python -m mag.schemas"
+        assert json.loads(f.read_text()) == js, f"{f} is stale: run python -m mag.inputs.schemas"
 
 
 def test_readme_reference_tables_are_up_to_date():
-    text = (ROOT / "README.md").read_text()
-    assert schemas.render_readme(text) == text, "README schema tables are stale: run python -m mag.schemas"
+    text = (ROOT / "docs" / "inputs.md").read_text()
+    assert schemas.render_readme(text) == text, "docs/inputs.md tables are stale: run python -m mag.inputs.schemas"
 
 
 @pytest.mark.parametrize("pose,needle", [
@@ -244,7 +244,7 @@ def test_readme_reference_tables_are_up_to_date():
     ({"quaternion": [0, 0, 0, 2]}, "norm 2; expected a unit quaternion"),
 ])
 def test_sidecar_pose_forms(pose, needle):
-    """Sidecar and scene poses take mag.pose.read_pose's forms (xyz/position, rpy/rpy_deg/quaternion, matrix)
+    """Sidecar and scene poses take mag.inputs.pose.read_pose's forms (xyz/position, rpy/rpy_deg/quaternion, matrix)
     with one position and one orientation at most; EAIK is a valid ik."""
     schemas.validate("sidecar", {"tcp": {"xyz": [0, 0, 0.1], "rpy_deg": [0, 0, 90]}, "ik": "eaik"}, "s")
     with pytest.raises(InputFileError, match=needle):
@@ -280,9 +280,9 @@ def test_documented_sidecar_defaults_match_the_loader(tmp_path):
     """The defaults the sidecar schema documents (reference tables, JSON Schema) are what a URDF without a
     sidecar gets: task space spatial, ik auto resolving by its rule, no armature, base at the origin, no TCP,
     the tool frame by the ee_frame rule (a named robot: its own tool frame)."""
-    from mag.ik import choose_ik
-    from mag.robot import SIDECAR_FIELDS, IKKind, load_robot_by_name_or_path
-    from mag.robot_library import NAMED_ROBOTS, resolve_named_robot
+    from mag.inputs.robot import SIDECAR_FIELDS, IKKind, load_robot_by_name_or_path
+    from mag.inputs.robot_library import NAMED_ROBOTS, resolve_named_robot
+    from mag.physics.ik import choose_ik
 
     S = schemas.SidecarSchema
     assert tuple(S.model_fields) == SIDECAR_FIELDS
@@ -300,7 +300,7 @@ def test_documented_sidecar_defaults_match_the_loader(tmp_path):
     rule = _x_default(S, "ik")
     assert [choose_ik(r).kind for r in (arm, panda, two)] == [IKKind.ANALYTIC_3R, IKKind.EAIK, IKKind.NUMERICAL]
     assert "analytic_3r for a planar 3R chain" in rule and "a 7R arm with one joint as redundancy parameter" in rule
-    assert rule.endswith("else numerical (mag.ik.choose_ik)")
+    assert rule.endswith("else numerical (mag.physics.ik.choose_ik)")
     assert "the deepest frame fixed (through fixed joints only) to the last joint of the longest revolute chain" \
         in _x_default(S, "ee_frame")
     assert panda.ee_frame == "panda_hand_tcp" and arm.ee_frame == "ee"
@@ -327,15 +327,15 @@ def test_robots_readme_lists_every_sidecar_field_with_its_default():
 def test_evaluate_help_names_candidate_columns_and_task_kinds():
     """--candidates names every header the CSV reader takes (orientation columns too); --task names the line
     and waypoints YAML, the trajectory CSV (its pose columns) and NPZ."""
-    import mag.cli
-    from mag.candidates import HEADERS
-    from mag.trajectory import CSV_ACCEL, CSV_POSE, CSV_TWIST
+    import mag.cli.commands
+    from mag.inputs.candidates import HEADERS
+    from mag.inputs.trajectory import CSV_ACCEL, CSV_POSE, CSV_TWIST
 
-    text = mag.cli.EV_CANDIDATES.help
+    text = mag.cli.commands.EV_CANDIDATES.help
     for header in HEADERS:
         tail = header[3:] if len(header) > 3 else header
         assert ",".join(tail) in text, header
-    text = mag.cli.EV_TASK.help
+    text = mag.cli.commands.EV_TASK.help
     for needle in ("line YAML", "waypoints YAML", "trajectory CSV", "NPZ", ",".join(CSV_POSE), ",".join(CSV_TWIST),
                    ",".join(CSV_ACCEL)):
         assert needle in text, needle

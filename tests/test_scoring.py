@@ -6,17 +6,8 @@ import numpy as np
 import pytest
 
 from mag.exceptions import UsageError
-from mag.scoring import (
-    PRESETS,
-    ZERO,
-    Preset,
-    Weights,
-    mag_index,
-    normalise_over_pairs,
-    parse_weights,
-    rank_feasible,
-    time_average,
-)
+from mag.inputs.weights import PRESETS, Preset, Weights, parse_weights
+from mag.scoring.terms import ZERO, mag_index, normalise_over_pairs, rank_feasible, time_average
 
 
 def test_presets_are_table_1_and_sum_to_one():

@@ -9,9 +9,9 @@ import trimesh
 from conftest import ROOT
 
 import mag
-from mag.candidates import read_candidates_csv, surface_candidates
 from mag.exceptions import InputFileError
-from mag.objects import box_inertia, cylinder_inertia
+from mag.inputs.candidates import read_candidates_csv, surface_candidates
+from mag.inputs.objects import box_inertia, cylinder_inertia
 
 
 def test_box_inertia_computed_from_size():

@@ -11,7 +11,7 @@ from conftest import error_line, run_cli
 
 import mag
 from mag.exceptions import MagError
-from mag.start_state import check_q_start, start_distances
+from mag.physics.start_state import check_q_start, start_distances
 
 
 @pytest.fixture(scope="module")

@@ -18,9 +18,9 @@ from conftest import ROOT, error_line, run_cli
 
 import mag
 from mag.exceptions import InputFileError, UsageError
-from mag.sweep import Progress, run_sweep
-from mag.sweep_job import run_job
-from mag.sweep_spec import load_sweep
+from mag.sweep.job import run_job
+from mag.sweep.run import Progress, run_sweep
+from mag.sweep.spec import load_sweep
 
 pq = pytest.importorskip("pyarrow.parquet")
 
@@ -357,7 +357,7 @@ def result_files_of(sweep: Path, out: Path) -> dict[str, bytes]:
 
 
 def test_shipped_sweep_file_loads_and_places_the_base():
-    """sweeps/paper_arms.yaml (the README's example) is 2 robots x 3 objects x 2 weights x 2 bases, and a
+    """sweeps/paper_arms.yaml (docs/cli.md's example) is 2 robots x 3 objects x 2 weights x 2 bases, and a
     shifted-base job scores what `mag.evaluate` gives for the arm loaded with that base."""
     sweep = load_sweep(ROOT / "sweeps" / "paper_arms.yaml")
     assert sweep.name == "paper_arms" and len(sweep.jobs) == 24

@@ -18,8 +18,8 @@ import pytest
 from conftest import DATA, run_cli
 
 import mag
-import mag.peaks
-from mag.candidates import default_candidates
+import mag.physics.peaks
+from mag.inputs.candidates import default_candidates
 
 
 @dataclass(frozen=True)
@@ -128,13 +128,13 @@ def own_candidates(case: Case) -> np.ndarray:
 def refined(monkeypatch) -> list[int]:
     """The number of points evaluated between samples, per call (the real function, counted)."""
     counts: list[int] = []
-    real = mag.peaks.evaluate_points
+    real = mag.physics.peaks.evaluate_points
 
     def counting(*args, **kwargs):
         counts.append(len(args[4]))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(mag.peaks, "evaluate_points", counting)
+    monkeypatch.setattr(mag.physics.peaks, "evaluate_points", counting)
     return counts
 
 
@@ -156,7 +156,7 @@ def test_api_every_task_kind_on_every_arm(arm, kind, tmp_path, refined):
     assert ev.feasible.any()
     assert sum(refined) > 0, "no point was refined between samples"
     peak = np.fmax(ev.max_tau_ratio, ev.max_qd_ratio)[ev.feasible]
-    assert np.any((peak > mag.peaks.RATIO_FLOOR) & (peak < 1.0)), peak
+    assert np.any((peak > mag.physics.peaks.RATIO_FLOOR) & (peak < 1.0)), peak
     best = ev.best()
     assert best.ee_path.shape == (len(ev.t), 4, 4)
     assert _fk_error(robot, best) < 1e-9

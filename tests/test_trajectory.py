@@ -12,16 +12,16 @@ from conftest import ROOT, run_cli
 
 import mag
 from mag.exceptions import InputFileError, UsageError
-from mag.trajectory import CSV_ACCEL, CSV_POSE, CSV_TWIST
+from mag.inputs.trajectory import CSV_ACCEL, CSV_POSE, CSV_TWIST
 
 
-def _matrices(path: mag.task.ObjectTrajectory) -> np.ndarray:
+def _matrices(path: mag.inputs.task.ObjectTrajectory) -> np.ndarray:
     M = np.zeros((len(path.t), 4, 4))
     M[:, :3, :3], M[:, :3, 3], M[:, 3, 3] = path.R, path.p, 1.0
     return M
 
 
-def _xyzw(path: mag.task.ObjectTrajectory) -> np.ndarray:
+def _xyzw(path: mag.inputs.task.ObjectTrajectory) -> np.ndarray:
     return np.hstack([path.p, [pin.Quaternion(R).coeffs() for R in path.R]])
 
 
@@ -56,7 +56,7 @@ def test_exact_samples_score_as_the_line(arm, objects, paper_task, paper_results
 
 @pytest.mark.parametrize("K, bounds", [(101, (1e-5, 2e-3, 4e-5, 7e-3)), (401, (2e-7, 1.3e-4, 6e-7, 4e-4))])
 def test_spline_rates_against_the_quintic(K, bounds):
-    """Spline-fitted v, a, omega, alpha match the analytic quintic (max errors stated in the README)."""
+    """Spline-fitted v, a, omega, alpha match the analytic quintic (max errors stated in docs/python-api.md)."""
     line = _rotating_line(K)
     exact = line.sample()
     fitted = mag.Task.from_samples(exact.t, _matrices(exact), gravity=line.gravity).sample()

@@ -11,9 +11,9 @@ import pytest
 from conftest import ROOT, error_line, run_cli
 
 import mag
-from mag.candidates import surface_candidates
-from mag.robot import load_robot_by_name_or_path
-from mag.view import OBJECT_NODE, GraspView, grasp_scene, write_static
+from mag.inputs.candidates import surface_candidates
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.views.viewer import OBJECT_NODE, GraspView, grasp_scene, write_static
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,175 @@
+"""The command line's error handling and output safety, kept out of :mod:`mag.cli.commands`.
+
+Exit codes: 0 success, 1 bad data (a :class:`~mag.exceptions.MagError` of an input file, a model,
+a task, a budget or an output write), 2 bad usage (options, output paths), 130 interrupted
+(Ctrl-C), 128 + N on signal N (SIGTERM, SIGHUP, SIGQUIT). Every failure is one line on stderr. A
+reader that closes the pipe (``mag evaluate | head -2``) ends the run quietly with status 0.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from mag._atomic import Interrupted, install_signal_cleanup, os_error, regular_target, transaction
+from mag.budget import DEFAULT_FRACTION, memory_limit
+from mag.cli.outputs import check_output_dir, check_outputs, derived
+from mag.exceptions import MagError, UsageError
+from mag.inputs.robot import sidecar_path
+
+__all__ = ["MAX_MEMORY_HELP", "all_or_nothing", "budget", "check_output_dir", "check_run_outputs", "check_top",
+           "derived", "echo_written", "os_errors", "robot_inputs", "run", "scene_inputs"]
+
+MAX_MEMORY_HELP = (f"Memory budget, e.g. 2G or 500M; a run whose estimate exceeds it stops before computing. "
+                   f"Default: {DEFAULT_FRACTION:.0%} of the machine's memory.")
+
+
+def budget(max_memory: str | None) -> contextlib.AbstractContextManager[int]:
+    """The memory budget of ``--max-memory`` for the enclosed work."""
+    return memory_limit(max_memory)
+
+
+def check_top(top: int) -> None:
+    """``--top`` must be >= 0 (0: all rows)."""
+    if top < 0:
+        raise UsageError(f"got {top}; expected 0 (all) or a positive number of rows", field="--top")
+
+
+def robot_inputs(robot: Any) -> list[Path | None]:
+    """The URDF of a loaded robot and its sidecar (when present)."""
+
+    src = getattr(robot, "source", None)
+    return [src, sidecar_path(src)] if src is not None else []
+
+
+def scene_inputs(scene: Any) -> list[Path | None]:
+    """Every file a loaded scene read: the scene, its object, task and robots."""
+    files: list[Path | None] = [scene.source, scene.object.source, scene.task.source]
+    for arm in scene.arms:
+        files += robot_inputs(arm.robot)
+    return files
+
+
+def _not_special(path: Path, option: str) -> None:
+    """Name the given path, not the per-object names derived from it, when it is a device, FIFO,
+    socket or directory (``--out /dev/full`` with several objects)."""
+    p = Path(path)
+    special = str(os.path.abspath(p)).startswith(("/dev/", "/proc/")) or (p.exists() and not p.is_file())
+    if special:
+        regular_target(p)  # raises the one-line usage error naming ``path``
+
+
+def check_run_outputs(options: dict[str, Path | None], names: list[str], several: bool,
+                      inputs: Iterable[str | Path | None]) -> bool:
+    """Check the outputs of a run (one file per object name when ``several``); True when one is ``-``."""
+    outputs: dict[str, list[Path | None]] = {}
+    for option, path in options.items():
+        if path is not None and several and str(path) == "-":
+            raise UsageError("- with several objects would mix their files; expected a file path", field=option)
+        if path is not None and several:
+            _not_special(path, option)
+        outputs[option] = [derived(path, n, several) for n in names] if several and names else [path]
+    return check_outputs(outputs, inputs)
+
+
+@contextlib.contextmanager
+def all_or_nothing() -> Iterator[None]:
+    """Every output written in the block is committed when it succeeds, none when it fails."""
+    with transaction():
+        yield
+
+
+@contextlib.contextmanager
+def os_errors(path: Path) -> Iterator[None]:
+    """Turn an ``OSError`` raised in the block into a one-line :class:`~mag.exceptions.OutputError`."""
+    try:
+        yield
+    except OSError as exc:
+        raise os_error(exc, getattr(exc, "filename", None) or path) from None
+
+
+def echo_written(lines: list[str], to_err: bool) -> None:
+    """Print the ``wrote FILE`` lines once the outputs are committed (stderr when stdout carries data)."""
+
+    for line in lines:
+        if line != "wrote -":
+            typer.echo(line, err=to_err)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def _quiet_pipe() -> int:
+    """The reader closed the pipe: drop what is left of stdout (status 0, nothing on stderr)."""
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)  # the process's standard output
+    return 0
+
+
+def run(app: Any, argv: list[str] | None = None) -> None:
+    """Run the typer ``app`` and exit with mag's codes and one-line messages (see the module docstring)."""
+
+    cx: Any
+    try:  # typer >= 0.20 vendors click as typer._click; older releases use click itself
+        from typer._click import exceptions as cx
+    except ImportError:  # pragma: no cover - depends on the typer release
+        from click import exceptions as cx
+    abort = getattr(typer.exceptions, "Abort", None) or getattr(cx, "Abort")  # noqa: B009
+
+    install_signal_cleanup()
+    command = typer.main.get_command(app)
+    code = 0
+    try:
+        rv = command.main(args=argv, prog_name="mag", standalone_mode=False)
+        code = rv if isinstance(rv, int) else 0
+    except (abort, KeyboardInterrupt):
+        print("interrupted", file=sys.stderr)
+        code = 130
+    except Interrupted as exc:
+        print("interrupted" if exc.signum == signal.SIGINT else f"interrupted (signal {exc.signum})",
+              file=sys.stderr)
+        code = 128 + exc.signum
+    except cx.NoArgsIsHelpError as exc:
+        print(exc.ctx.get_help() if exc.ctx else str(exc), file=sys.stderr)
+        code = 2
+    except cx.UsageError as exc:
+        where = f" (see: {exc.ctx.command_path} --help)" if exc.ctx is not None else ""
+        print(f"error: {_one_line(exc.format_message())}{where}", file=sys.stderr)
+        code = 2
+    except cx.ClickException as exc:
+        print(f"error: {_one_line(exc.format_message())}", file=sys.stderr)
+        code = exc.exit_code or 1
+    except MagError as exc:
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+        code = exc.exit_code
+    except MemoryError:
+        print("error: out of memory; expected a smaller problem (or a lower --max-memory to stop earlier)",
+              file=sys.stderr)
+        code = 1
+    except BrokenPipeError:
+        code = _quiet_pipe()
+    except SystemExit as exc:
+        # click answers EPIPE by wrapping stdout in its PacifyFlushWrapper and exiting with 1
+        if exc.code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            code = _quiet_pipe()
+        else:
+            raise
+    except OSError as exc:  # an input that cannot be read, found late
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"error: {where}{exc.strerror or exc}; expected a readable input and a writable output",
+              file=sys.stderr)
+        code = 1
+    except Exception as exc:  # last resort: one line, never a traceback
+        print(f"error: internal error ({type(exc).__name__}: {_one_line(str(exc))[:300]}); please report it",
+              file=sys.stderr)
+        code = 1
+    sys.exit(code)

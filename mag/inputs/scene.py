@@ -1,0 +1,164 @@
+"""Scenes: several arms holding one object along one task (docs/method.md#cooperating-arms), read from YAML."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag.exceptions import InputFileError
+from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
+from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
+from mag.inputs.data import resolve
+from mag.inputs.objects import GraspObject, load_object
+from mag.inputs.pose import read_pose, rotation_from_rpy
+from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
+from mag.inputs.schemas import validate
+from mag.inputs.space import TaskSpace
+from mag.inputs.task import Task, load_task
+from mag.inputs.weights import Weights, parse_weights
+from mag.options import LcOption
+
+
+class LoadSharing(str, enum.Enum):
+    """How the object's load is split between the arms."""
+
+    EQUAL = "equal"
+    """Each arm carries 1/n of the object's mass and inertia, fused to its last link (the paper)."""
+    MIN_NORM = "min-norm"
+    """The object wrench is distributed by the pseudo-inverse of G (no internal force)."""
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One arm of a scene.
+
+    Attributes:
+        name: Unique arm name.
+        robot: The loaded robot (base placed in the world).
+        R_g: (3, 3) EE orientation relative to the object at the grasp (identity, or an approach angle).
+    """
+
+    name: str
+    robot: Robot
+    R_g: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Arms, object, task, candidates, weights and load-sharing model of a cooperative evaluation."""
+
+    name: str
+    arms: tuple[Arm, ...]
+    object: GraspObject
+    task: Task
+    candidates: tuple[Candidate, ...]
+    weights: Weights
+    load_sharing: LoadSharing
+    lc: LcOption = 1.0
+    min_distance: float = 0.0
+    max_tuples: int | None = None
+    prefilter: bool = False
+    source: Path | None = None
+
+
+def _path(value: Any, scene: Path, field: str) -> Path:
+    if not isinstance(value, str):
+        raise InputFileError(f"got {value!r}; expected a file path", source=scene, field=field)
+    p = Path(value)
+    near = scene.parent / p
+    return near if not p.is_absolute() and near.exists() else resolve(p)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a scene YAML (see ``scenes/*.yaml`` and ``scenes/README.md``).
+
+    Raises:
+        InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields.
+        MagError: any problem of the robot, object or task files it names.
+    """
+
+    path = resolve(path)
+    data = load_yaml_mapping(path)
+    validate("scene", data, path)
+    arms_raw = data.get("arms")
+    if not isinstance(arms_raw, list) or not arms_raw:
+        raise InputFileError("no arms; expected a list of at least one arm {name, robot, base}", source=path,
+                             field="arms")
+    obj = load_object(_path(require(data, "object", path, "an object YAML path"), path, "object"))
+    task = load_task(_path(require(data, "task", path, "a task YAML path"), path, "task"))
+    arms = _load_arms(arms_raw, path)
+    candidates = _scene_candidates(data.get("candidates", {}), path, obj, task)
+    sharing = as_choice(data.get("load_sharing", "equal"), LoadSharing, path, "load_sharing")
+    try:
+        weights = parse_weights(data.get("weights", "default"))
+    except Exception as exc:  # UsageError: re-raise naming the file
+        raise InputFileError(str(exc), source=path) from None
+    lc_raw = data.get("lc", 1.0)
+    lc: LcOption = "unit" if lc_raw == "unit" else as_float(lc_raw, path, "lc")
+    max_tuples = data.get("max_tuples")
+    return Scene(
+        name=str(data.get("name", path.stem)),
+        arms=arms,
+        object=obj,
+        task=task,
+        candidates=candidates,
+        weights=weights,
+        load_sharing=sharing,
+        lc=lc,
+        min_distance=as_float(data.get("min_distance", 0.0), path, "min_distance"),
+        max_tuples=None if max_tuples is None else int(as_float(max_tuples, path, "max_tuples")),
+        prefilter=bool(data.get("prefilter", False)),
+        source=path,
+    )
+
+
+def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
+    """The scene's arms, in file order; names default to ``arm1``, ``arm2``, ... and must be unique."""
+    names: list[str] = []
+    arms = []
+    for i, raw in enumerate(arms_raw):
+        field = f"arms[{i}]"
+        if not isinstance(raw, dict):
+            raise InputFileError("expected a mapping {name, robot, base, ...}", source=path, field=field)
+        name = str(raw.get("name", f"arm{i + 1}"))
+        if name in names:
+            raise InputFileError(f"duplicate arm name {name!r}; expected unique names", source=path,
+                                 field=f"{field}.name")
+        names.append(name)
+        arms.append(_load_arm(raw, name, path, field))
+    return tuple(arms)
+
+
+def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
+    """One arm entry: robot (a path next to the scene, or a name) with its tool, base and locks, and grasp_rpy."""
+    spec = require(raw, "robot", path, "a URDF path or a robot name")
+    near = path.parent / str(spec)
+    robot_spec: str | Path = near if near.exists() else str(spec)
+    locked = raw.get("locked_joints")
+    if locked is not None and not isinstance(locked, dict):
+        raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
+    opts = RobotOptions(
+        ee_frame=raw.get("ee_frame"),
+        base=read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None,
+        tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
+        locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
+        if locked else None,
+    )
+    robot = load_robot_by_name_or_path(robot_spec, opts)
+    grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
+    return Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp))
+
+
+def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task) -> tuple[Candidate, ...]:
+    """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid."""
+    if isinstance(cand_raw, str):
+        return read_candidates_csv(_path(cand_raw, path, "candidates"))
+    if isinstance(cand_raw, dict):
+        pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
+        return default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
+    raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")

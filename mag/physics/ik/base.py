@@ -1,0 +1,99 @@
+"""The IK interface: branch records, the solver protocol, angle wrapping and the joint-limit check."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol, cast
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.inputs.robot import Robot
+from mag.inputs.task import TaskSpace
+from mag.physics.kinematics import EETrajectory
+from mag.reasons import Reason, ReasonKind
+from mag.tolerances import JOINT_LIMIT_SLACK
+
+LIMIT_TOLERANCE = JOINT_LIMIT_SLACK
+"""A joint counts as inside its position limits up to this margin [rad or m]."""
+
+
+@dataclass(frozen=True)
+class BranchPath:
+    """One IK branch tracked along the path.
+
+    Attributes:
+        name: Branch name (``positive``/``negative`` for the 3R arm, ``b1``... for general arms).
+        q: (K, nq) continuous joint path, or None when the branch is not feasible.
+        reason: Why the branch is infeasible (None when feasible).
+        posture: (nq,) posture of a redundant arm's null-space pull (numerical IK), or None.
+        held_joints: Velocity indices of the joints a redundant arm holds still along the path (its
+            redundancy parameters; docs/method.md#redundant-arms), empty for a square arm.
+    """
+
+    name: str
+    q: NDArray[np.float64] | None
+    reason: Reason | None = None
+    posture: NDArray[np.float64] | None = None
+    held_joints: tuple[int, ...] = ()
+
+    @property
+    def feasible(self) -> bool:
+        """True when the branch reaches every sample."""
+        return self.q is not None and self.reason is None
+
+
+class IKSolver(Protocol):
+    """Solves IK along EE paths and returns the arm's branches."""
+
+    def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
+        """All branches of the arm for one (unbatched) EE path."""
+        ...
+
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
+        """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
+        ...
+
+
+def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -> Reason | None:
+    """The first joint-limit violation on a (K, nq) path, or None."""
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    bad = (q < lo - LIMIT_TOLERANCE) | (q > hi + LIMIT_TOLERANCE)
+    if not bad.any():
+        return None
+    k, i = np.argwhere(bad)[0]
+    name = robot.joint_names[i] if robot.nq == robot.nv else f"q[{i}]"
+    return Reason(ReasonKind.JOINT_LIMIT, t=float(t[k]), joint=name, value=float(q[k, i]),
+                  limit=(float(lo[i]), float(hi[i])))
+
+
+class Targets(NamedTuple):
+    """M target poses of the tool frame, world frame: (M, 3, 3) rotations and (M, 3) positions [m]
+    (and the same poses as an (M,) object array of ``pin.SE3`` when they were given so, for
+    :meth:`NumericalIK._errors_exact`)."""
+
+    R: NDArray[np.float64]
+    p: NDArray[np.float64]
+    se3: NDArray[np.object_] | None = None
+
+    @classmethod
+    def of(cls, poses: Sequence[pin.SE3] | Targets) -> Targets:
+        """The stack of ``poses`` (returned as is when already stacked)."""
+        if isinstance(poses, Targets):
+            return poses
+        listed = list(cast(Sequence[pin.SE3], poses))
+        se3 = np.empty(len(listed), dtype=object)
+        for i, T in enumerate(listed):
+            se3[i] = T
+        return cls(np.array([T.rotation for T in listed]).reshape(-1, 3, 3),
+                   np.array([T.translation for T in listed]).reshape(-1, 3), se3)
+
+    def take(self, index: NDArray[np.int64] | NDArray[np.bool_]) -> Targets:
+        """The targets at ``index`` (indices or a mask)."""
+        return Targets(self.R[index], self.p[index], None if self.se3 is None else self.se3[index])
+
+    def pose(self, i: int) -> pin.SE3:
+        """Target ``i`` as a ``pin.SE3``."""
+        return self.se3[i] if self.se3 is not None else pin.SE3(self.R[i], self.p[i])

@@ -1,0 +1,280 @@
+"""The one evaluation pipeline: n arms holding an object along a task; a single arm is n = 1.
+
+Stages, in order (docs/method.md#overview), each a function a test can call on its own:
+
+1. sample task          :func:`sample_task` (the object COM path at the K samples)
+2. IK branches          :meth:`mag.physics.ik.base.IKSolver.branches_many` (in :func:`mag.scoring.series.unit_series`)
+3. joint motion         :func:`mag.scoring.series.joint_rates` and :func:`mag.scoring.series.mark_path_jumps`
+4. dynamics             :func:`mag.scoring.series.torques` (RNEA, object fused to the last link)
+5. per-sample indices   CN, D, P in :func:`mag.scoring.series.unit_series`; peaks between samples
+6. limits               :func:`apply_limits` (effort and velocity limits, optionally rejecting)
+7. normalise            :func:`mag.scoring.tuples.normalisers` (D_max(t), P_max(t) over the pairs in use)
+8. average              :func:`mag.scoring.tuples.averaged_term` (time average of the normalised terms)
+9. combine and score    :func:`mag.scoring.tuples.score_tuples` (C of the stacked grasp matrix, MAG)
+10. rank                :meth:`mag.results.evaluation.RankedResult.ranking_indices`
+
+:func:`mag.evaluate` and :func:`mag.evaluate_scene` both call :func:`run`; they differ only in how
+they package the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag import budget
+from mag.exceptions import TaskError
+from mag.inputs.robot import Robot
+from mag.inputs.scene import Arm, LoadSharing, Scene
+from mag.inputs.space import TaskSpace
+from mag.inputs.task import ObjectTrajectory, Task
+from mag.inputs.weights import Weights
+from mag.physics.ik import IKSolver, solver_for
+from mag.physics.kinematics import ee_trajectories
+from mag.physics.start_state import start_distances
+from mag.reasons import Reason, ReasonKind
+from mag.scoring.load_sharing import object_wrench
+from mag.scoring.series import ActuatorLimits, PairSeries, SeriesJob, actuator_limits, pair_series
+from mag.scoring.tuples import Combination, Scored, score_tuples
+
+STAGES = ("sample task", "IK branches", "joint motion", "dynamics", "per-sample indices", "limits", "normalise",
+          "average", "combine and score", "rank")
+"""The stage names, in order."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a scene is evaluated.
+
+    Attributes:
+        weights: MAG weights. sharing: load sharing between the arms.
+        min_distance: least distance between two arms' grasp points [m]. cap: keep the best ``cap``
+            feasible tuples (None: all). prefilter: form tuples from feasible pairs only.
+        reject_saturated: saturated pairs are infeasible. jobs: worker processes per arm.
+        solvers: per arm, the IK solver (None: :func:`mag.physics.ik.solver_for`).
+        progress: ``progress(done, total)`` over the candidates of all arms.
+        scene_messages: Name the arm (and its base) in errors, as for a scene; False words them for
+            a single arm (:func:`mag.evaluate`).
+        starts: per arm, its current (nq,) joint state or None (:mod:`mag.physics.start_state`): each pair's
+            start distance is reported. nearest_branch: keep per candidate only the feasible branch
+            that starts nearest it (the others get a NOT_NEAREST reason before normalisation).
+    """
+
+    weights: Weights
+    sharing: LoadSharing = LoadSharing.EQUAL
+    min_distance: float = 0.0
+    cap: int | None = None
+    prefilter: bool = False
+    reject_saturated: bool = False
+    jobs: int = 1
+    solvers: tuple[IKSolver | None, ...] | None = None
+    progress: Callable[[int, int], None] | None = None
+    scene_messages: bool = True
+    starts: tuple[NDArray[np.float64] | None, ...] | None = None
+    nearest_branch: bool = False
+
+
+@dataclass(frozen=True)
+class Run:
+    """Everything a scene evaluation made.
+
+    Attributes:
+        path: The sampled object path. series: per arm, its pair series (saturation applied when
+        rejected). limits: per arm, the actuator limits of its pairs. scored: the tuples.
+        r_world: (C, K, 3) grasp points from the COM [m] (min-norm sharing; else (C, 0, 3)).
+        wrench: (K, 6) object wrench [N; N m]. notes: what was dropped or capped.
+        start_distance: per arm, (N_a,) each pair's distance from the arm's ``starts`` entry (NaN: none).
+    """
+
+    path: ObjectTrajectory
+    series: tuple[PairSeries, ...]
+    limits: tuple[ActuatorLimits, ...]
+    scored: Scored
+    r_world: NDArray[np.float64]
+    wrench: NDArray[np.float64]
+    notes: tuple[str, ...]
+    start_distance: tuple[NDArray[np.float64], ...] = ()
+
+
+def sample_task(task: Task) -> ObjectTrajectory:
+    """Stage "sample task": the object COM path (world) at the task's K samples."""
+    return task.sample()
+
+
+def check_arm(arm: Arm, task: Task, where: str | Path, single: bool) -> None:
+    """Raise :class:`TaskError` when the arm cannot follow a task of this kind at all."""
+    space, robot = task.space, arm.robot
+    m = len(space.rows)
+    label = robot.name if single else f"arm {arm.name!r} ({robot.name})"
+    if robot.nv < m:
+        raise TaskError(f"a {space.value} task constrains {m} task-space rows but {label} has {robot.nv} "
+                        f"joints; expected an arm with at least {m}", source=where, field=None if single else "arms")
+    if robot.task_space is TaskSpace.PLANAR and space is TaskSpace.SPATIAL:
+        raise TaskError(f"{label} works in the x-y plane (its sidecar says task_space: planar); expected a "
+                        "planar task", source=where, field="space")
+
+
+def branch_bound(robot: Robot, solver: object) -> int:
+    """Most IK branches ``solver`` returns per candidate, for the memory estimate: its ``max_branches``
+    (analytic 3R: 2, EAIK: 16, numerical: its cap), else the number of its branch names, else 8."""
+    bound = getattr(solver, "max_branches", None)
+    if isinstance(bound, int) and bound > 0:
+        return bound
+    names = getattr(solver, "names", None)
+    return len(names) if isinstance(names, (tuple, list)) and names else 8
+
+
+def keeps_joint_series(scene: Scene, solvers: list[IKSolver], K: int, min_norm: bool, name_arm: bool = True
+                       ) -> list[bool]:
+    """Per arm, whether its joint arrays are kept: all arms' whole series fit the memory budget together,
+    else they are streamed (docs/method.md#bounded-memory; min-norm sharing always keeps them). Raise
+    :class:`BudgetError` when even that does not fit, naming the largest arm's problem."""
+    C, where = len(scene.candidates), scene.source or scene.name
+    sizes = []
+    for arm, solver in zip(scene.arms, solvers, strict=True):
+        B, robot = branch_bound(arm.robot, solver), arm.robot
+        what = f"{C} candidates x {B} IK branches x {K} samples"
+        sizes.append((f"arm {arm.name!r}: {what}" if name_arm else what,
+                      budget.pair_series_bytes(C, B, K, robot.nq, robot.nv),
+                      budget.streamed_series_bytes(C, B, K, robot.nq, robot.nv)))
+    full = sum(s[1] for s in sizes)
+    if full <= budget.max_memory() or min_norm:
+        budget.check(full, _largest(sizes, 1), source=where)
+        return [True] * len(sizes)
+    budget.check(sum(s[2] for s in sizes), _largest(sizes, 2), source=where)
+    return [False] * len(sizes)
+
+
+def _largest(sizes: list[tuple[str, float, float]], k: int) -> str:
+    """The description of the largest estimate (column ``k``), and how many arms share the budget."""
+    text = max(sizes, key=lambda s: s[k])[0]
+    return text if len(sizes) == 1 else f"{len(sizes)} arms ({text}, ...)"
+
+
+def sample_count(task: Task) -> int:
+    """K of a task without sampling it (a LineTask and a SampledTask say; any other task is sampled)."""
+    k = getattr(task, "samples", None)
+    return int(k) if isinstance(k, (int, np.integer)) and not isinstance(k, bool) else len(task.sample().t)
+
+
+def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, keep: bool,
+               opts: RunOptions) -> PairSeries:
+    """Stages "IK branches" to "per-sample indices" for arm ``a``: every (candidate, branch) pair's series
+    (``keep``: hold the joint arrays, see :func:`keeps_joint_series`)."""
+    arm, task, n = scene.arms[a], scene.task, len(scene.arms)
+    min_norm = opts.sharing is LoadSharing.MIN_NORM
+    cands = scene.candidates if np.array_equal(arm.R_g, np.eye(3)) else tuple(
+        dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
+    job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
+                    scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
+                    keep_joint_series=keep)
+    return pair_series(job, jobs=opts.jobs, progress=_arm_progress(opts.progress, a, n, len(cands)))
+
+
+def _arm_progress(progress: Callable[[int, int], None] | None, a: int, n: int, C: int
+                  ) -> Callable[[int, int], None] | None:
+    """Arm ``a``'s candidate progress as progress over the candidates of all ``n`` arms."""
+    if progress is None:
+        return None
+    report = progress
+    return lambda done, _total: report(a * C + done, n * C)
+
+
+def apply_limits(robot: Robot, series: PairSeries, reject_saturated: bool) -> tuple[PairSeries, ActuatorLimits]:
+    """Stage "limits": peak |tau| / effort and |qd| / velocity of each pair; saturated pairs become
+    infeasible (a SATURATED reason) when ``reject_saturated``."""
+    limits = actuator_limits(robot, series.tau, series.qd, series.feasible, (series.tau_peak, series.qd_peak))
+    if not reject_saturated or not (limits.saturated & series.feasible).any():
+        return series, limits
+    why = list(series.why)
+    for i in np.flatnonzero(limits.saturated & series.feasible):
+        why[i] = Reason(ReasonKind.SATURATED, detail=str(limits.reasons[i]).removeprefix("saturated: "))
+    return dataclasses.replace(series, why=tuple(why)), limits
+
+
+def start_configurations(series: PairSeries) -> NDArray[np.float64]:
+    """(N, nq) each pair's q at the first sample (recomputed a block of pairs at a time when streamed)."""
+    if series.kept:
+        return np.asarray(series.q[:, 0])
+    N, block = len(series.why), 256
+    return np.concatenate([series.joint_rows(np.arange(i, min(N, i + block))).q[:, 0]
+                           for i in range(0, N, block)]) if N else np.empty((0, series.q.shape[2]))
+
+
+def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] | None, nearest: bool
+                ) -> tuple[PairSeries, NDArray[np.float64]]:
+    """Stage "start state": each pair's distance from ``q_start`` (NaN without one or for infeasible
+    pairs); with ``nearest``, only the feasible branch of each candidate nearest ``q_start`` stays feasible."""
+    N = len(series.why)
+    if q_start is None:
+        return series, np.full(N, np.nan)
+    feasible = series.feasible
+    dist = np.where(feasible, start_distances(robot, q_start, start_configurations(series)), np.nan)
+    if not nearest:
+        return series, dist
+    why = list(series.why)
+    for c in np.unique(series.candidate_index).tolist():
+        rows = np.flatnonzero((series.candidate_index == c) & feasible)
+        if rows.size < 2:
+            continue
+        best = int(rows[np.argmin(dist[rows])])
+        for i in rows.tolist():
+            if i != best:
+                why[i] = Reason(ReasonKind.NOT_NEAREST, value=float(dist[i]),
+                                detail=f"start distance {dist[i]:.4g} > {dist[best]:.4g} of {series.branches[best]}")
+    return dataclasses.replace(series, why=tuple(why)), dist
+
+
+def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True) -> None:
+    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming the most common reason."""
+    if series.feasible.any():
+        return
+    common = Counter(w.kind.value for w in series.why if w is not None).most_common(1)[0][0]
+    where = scene.source or scene.name
+    if not name_arm:
+        raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; most "
+                        f"common reason: {common}); expected a task inside the arm's workspace", source=where)
+    arm = scene.arms[a]
+    base = arm.robot.base_in_world
+    raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
+                    f"{np.round(base.translation, 4).tolist()} m ({common}); expected a base from which "
+                    "the arm reaches the object along the task", source=where, field="arms")
+
+
+def run(scene: Scene, opts: RunOptions) -> Run:
+    """Evaluate ``scene`` through every stage (see the module docstring)."""
+    where = scene.source or scene.name
+    for arm in scene.arms:
+        check_arm(arm, scene.task, where, not opts.scene_messages)
+    min_norm = opts.sharing is LoadSharing.MIN_NORM
+    solvers = [(opts.solvers[a] if opts.solvers is not None else None) or solver_for(arm.robot)
+               for a, arm in enumerate(scene.arms)]
+    K = sample_count(scene.task)
+    keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
+    path = sample_task(scene.task)
+    series, limits, notes, starts = [], [], [], []
+    for a, arm in enumerate(scene.arms):
+        s = arm_series(scene, a, path, solvers[a], keeps[a], opts)
+        s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
+        s, dist = apply_start(arm.robot, s, opts.starts[a] if opts.starts else None, opts.nearest_branch)
+        starts.append(dist)
+        check_reachable(scene, a, s, opts.scene_messages)
+        if opts.prefilter:
+            notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped {int((~s.feasible).sum())} of {len(s.why)} "
+                         "infeasible (candidate, branch) pairs")
+        series.append(s)
+        limits.append(lim)
+    r_world = ee_trajectories(path, scene.candidates).r_world if min_norm else np.empty((len(scene.candidates), 0, 3))
+    wrench = object_wrench(scene.object.mass, scene.object.inertia, path, scene.task.gravity)
+    pools = tuple(np.flatnonzero(s.feasible) if opts.prefilter else np.arange(len(s.why)) for s in series)
+    comb = Combination(tuple(series), np.array([c.r_p for c in scene.candidates]).reshape(-1, 3), scene.task.space,
+                       scene.lc, path.t, pools, opts.min_distance, min_norm, r_world if min_norm else None, wrench)
+    scored = score_tuples(comb, opts.weights, opts.cap, where)
+    return Run(path, tuple(series), tuple(limits), scored, r_world, wrench, tuple(notes) + scored.notes,
+               tuple(starts))

@@ -1,0 +1,545 @@
+"""Per-(candidate, branch) time series of one arm: IK, rates, torques, CN, D, P (docs/method.md#overview).
+
+Stacks every pair's samples so that decompositions run once, batched. Each work unit takes its own
+copy of the arm's Pinocchio Model (payload and gravity are written there, never into the shared
+model), so evaluations can run from several threads or processes at once.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import functools
+import gc
+import multiprocessing
+import signal
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag import budget
+from mag.allocator import release_free_memory, tune_allocator
+from mag.exceptions import UsageError
+from mag.inputs.candidates import Candidate
+from mag.inputs.objects import GraspObject
+from mag.inputs.robot import Robot
+from mag.inputs.task import ObjectTrajectory, TaskSpace
+from mag.physics.dynamics import BatchedRNEA, batched_rnea, payload_torques
+from mag.physics.ik.base import BranchPath, IKSolver, check_limits
+from mag.physics.ik.eaik_ik import EAIKSolver
+from mag.physics.kinematics import (
+    SINGULAR_RATIO,
+    EETrajectory,
+    ee_trajectories,
+    joint_motion_held,
+    joint_motion_stacked,
+)
+from mag.physics.peaks import check_peaks
+from mag.reasons import Reason, ReasonKind
+from mag.scoring.indices import (
+    LcOption,
+    actuator_power,
+    grasp_matrix,
+    inverse_condition_number,
+    manipulability,
+)
+from mag.tolerances import PATH_JUMP
+
+
+@dataclass(frozen=True)
+class PairSeries:
+    """Series of N (candidate, branch) pairs of one arm at K samples; NaN where a pair is infeasible.
+
+    Attributes:
+        candidate_index: (N,) index into the candidate list.
+        branches: (N,) branch names.
+        why: (N,) None for feasible pairs, else the :class:`~mag.reasons.Reason` against them.
+        q: (N, K, nq) [rad]; qd, qdd, tau: (N, K, nv) [rad/s], [rad/s^2], [N m].
+        J: (N, K, m, nv) task Jacobians (world-aligned rows of the task space); (N, 0, m, nv) when
+            not kept.
+        CN: (N, K) inverse condition number of the normalised grasp matrix.
+        D: (N, K) manipulability sqrt(det(J* J*^T)).
+        P: (N, K) actuator power [W].
+        tau_peak: (N, nv) max over time of |tau_k| / effort_k, samples and refined points between them
+            (NaN for joints without a limit or infeasible pairs; docs/method.md#peaks-between-samples).
+        qd_peak: (N, nv) the same for |qd_k| / velocity_k.
+        source: The job that made the series, to recompute the joint arrays of chosen pairs when
+            they were not kept (:meth:`joint_rows`); None for series built by hand.
+
+    When the job keeps no joint series (``keep_joint_series=False``, large problems:
+    docs/method.md#bounded-memory), ``q``, ``qd``, ``qdd`` and ``tau`` are (N, 0, n) and
+    :meth:`joint_rows` recomputes them, unit by unit, bit for bit.
+    """
+
+    candidate_index: NDArray[np.int64]
+    branches: NDArray[np.str_]
+    why: tuple[Reason | None, ...]
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    qdd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    J: NDArray[np.float64]
+    CN: NDArray[np.float64]
+    D: NDArray[np.float64]
+    P: NDArray[np.float64]
+    tau_peak: NDArray[np.float64]
+    qd_peak: NDArray[np.float64]
+    source: SeriesJob | None = field(default=None, compare=False, repr=False)
+    _units: dict[int, PairSeries] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def kept(self) -> bool:
+        """True when the joint arrays q, qd, qdd, tau of every pair are held (not recomputed)."""
+        return self.q.shape[1] == self.D.shape[1]
+
+    def joint_rows(self, pairs: Sequence[int] | NDArray[np.int64]) -> JointRows:
+        """q, qd, qdd, tau of the pairs ``pairs`` (indices into this series), held or recomputed.
+
+        Recomputation runs the work units (:data:`CHUNK` candidates) of the pairs asked for again,
+        each once per call (the last :data:`CACHED_UNITS` are kept for the next call), on the model
+        copy taken when the series was made, so the values are the first pass's bit for bit.
+
+        Raises:
+            UsageError: the joint arrays were not kept and the series has no ``source``.
+        """
+        idx = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        if self.kept:
+            return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
+        if self.source is None:
+            raise UsageError("this series keeps no joint arrays and no job to recompute them; expected a series "
+                             "made by mag.scoring.series.pair_series", field="series")
+        K, nq, nv = self.D.shape[1], self.q.shape[2], self.qd.shape[2]
+        out = JointRows(np.empty((len(idx), K, nq)), np.empty((len(idx), K, nv)), np.empty((len(idx), K, nv)),
+                        np.empty((len(idx), K, nv)))
+        cand = self.candidate_index[idx]
+        for start in np.unique(cand // CHUNK * CHUNK).tolist():
+            unit = self._unit(int(start))
+            for row in np.flatnonzero(cand // CHUNK * CHUNK == start).tolist():
+                p = int(idx[row])
+                j = int(np.flatnonzero((unit.candidate_index == self.candidate_index[p])
+                                       & (unit.branches == self.branches[p]))[0])
+                out.q[row], out.qd[row], out.qdd[row], out.tau[row] = unit.q[j], unit.qd[j], unit.qdd[j], unit.tau[j]
+        return out
+
+    def _unit(self, start: int) -> PairSeries:
+        """The work unit starting at candidate ``start`` with its joint arrays, recomputed or cached."""
+        assert self.source is not None
+        with _RECOMPUTE_LOCK:
+            unit = self._units.pop(start, None)
+            if unit is None:
+                job = dataclasses.replace(self.source, keep_joint_series=True)
+                unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
+            self._units[start] = unit  # most recent last
+            while len(self._units) > CACHED_UNITS:
+                self._units.pop(next(iter(self._units)))
+            return unit
+
+    @functools.cached_property
+    def feasible(self) -> NDArray[np.bool_]:
+        """(N,) pairs with no reason against them (derived from ``why`` once; read-only)."""
+        out = np.array([w is None for w in self.why], dtype=bool)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def reasons(self) -> NDArray[np.str_]:
+        """(N,) reasons as text ("" for feasible pairs)."""
+        return np.array(["" if w is None else w.text for w in self.why], dtype=object).astype(str)
+
+
+@dataclass(frozen=True)
+class JointRows:
+    """Joint arrays of chosen pairs: q (n, K, nq) [rad], qd (n, K, nv) [rad/s], qdd [rad/s^2], tau [N m]."""
+
+    q: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    qdd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+
+
+CHUNK = budget.UNIT_CANDIDATES
+"""Candidates per work unit. Fixed, so that results do not depend on how many processes run them."""
+CACHED_UNITS = 4
+"""Recomputed work units a streamed series keeps for the next :meth:`PairSeries.joint_rows` call."""
+_RECOMPUTE_LOCK = threading.Lock()
+"""One recomputation at a time (threads sharing a streamed result share its unit cache)."""
+_POOL_LOCK = threading.Lock()
+"""One process pool at a time: forked workers read the job from the module global :data:`_JOB`."""
+
+
+@dataclass(frozen=True)
+class SeriesJob:
+    """Everything one arm's series needs, shared read-only by the work units.
+
+    Attributes:
+        robot: The arm (never mutated: each unit works on its own copy of the model).
+        obj: The object (mass [kg], inertia about the COM [kg m^2]).
+        path: Sampled object COM path, world frame.
+        candidates: Grasp candidates.
+        solver: IK solver giving the arm's branches.
+        space: Task space (rows of the Jacobian).
+        gravity: (3,) world gravity [m/s^2].
+        lc: Grasp-matrix normalisation (Lc in [m] or ``"unit"``).
+        load_fraction: Share of the object's mass and inertia this arm carries (1/n for n arms).
+        at_times: The task's path at any times (``Task.at_times``), to check peaks between samples;
+            None checks the samples only.
+        keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
+            load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
+            and the transfer from worker processes.
+        keep_joint_series: Keep the (N, K, n) joint arrays q, qd, qdd, tau; False keeps (N, 0, n)
+            arrays and the D, P, CN series only (bounded memory: docs/method.md#bounded-memory).
+    """
+
+    robot: Robot
+    obj: GraspObject
+    path: ObjectTrajectory
+    candidates: tuple[Candidate, ...]
+    solver: IKSolver
+    space: TaskSpace
+    gravity: NDArray[np.float64]
+    lc: LcOption = 1.0
+    load_fraction: float = 1.0
+    at_times: Callable[[NDArray[np.float64]], ObjectTrajectory] | None = None
+    keep_jacobians: bool = True
+    keep_joint_series: bool = True
+
+
+def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
+    """Every (candidate, branch) pair's series for one arm carrying ``job.load_fraction`` of the object.
+
+    Candidates are processed in units of :data:`CHUNK`, on ``jobs`` processes; the units are the
+    same whatever ``jobs`` is, so the result is bit for bit the same.
+
+    Args:
+        job: The arm, object, path, candidates, solver and options (see :class:`SeriesJob`).
+        jobs: Worker processes (1: in this process).
+        progress: Called as ``progress(done, total)`` with candidates done so far.
+    """
+    n = len(job.candidates)
+    units = [(start, min(n, start + CHUNK)) for start in range(0, n, CHUNK)]
+    series = concatenate(run_units(job, units, jobs, progress))
+    # Recomputation (streamed series) works on a copy of the model as it was: later edits of the
+    # caller's robot cannot change the recomputed arrays.
+    return dataclasses.replace(series, source=dataclasses.replace(job, robot=isolated(job.robot)))
+
+
+def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
+              progress: Callable[[int, int], None] | None) -> list[PairSeries]:
+    """The series of each unit ``(start, stop)`` of candidates, in order (on ``jobs`` processes).
+
+    Workers are forked (they inherit the job without pickling the Pinocchio model); where the
+    platform cannot fork (Windows), the units run in this process, with the same result.
+    """
+    total = len(job.candidates)
+    parts: list[PairSeries] = []
+    if jobs <= 1 or len(units) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        for start, stop in units:
+            parts.append(unit_series(job, start, stop))
+            if progress is not None:
+                progress(stop, total)
+        return parts
+    global _JOB
+    with _POOL_LOCK:
+        _JOB = job
+        try:
+            release_free_memory()  # else parent and workers share the free pages, and each copies those it reuses
+            gc.freeze()  # the workers' collections then leave the inherited objects (and their pages) alone
+            ctx = multiprocessing.get_context("fork")
+            with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
+                                                        initializer=_default_signals) as pool:
+                for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
+                    parts.append(part)
+                    if progress is not None:
+                        progress(stop, total)
+        finally:
+            gc.unfreeze()
+            _JOB = None
+    return parts
+
+
+_JOB: SeriesJob | None = None
+"""The job a forked worker inherits (set only while a pool runs)."""
+
+WORKER_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+"""Signals whose handlers a forked worker resets to the default (mag.cli.guard.run installs its own)."""
+
+
+def _default_signals() -> None:
+    """Worker initializer: default handling of the signals :func:`mag._atomic.install_signal_cleanup`
+    catches, so that a forked worker ends on Ctrl-C or SIGTERM instead of raising the parent's
+    ``Interrupted`` (the parent alone cleans up its temporary files and reports the interruption);
+    and the allocator settings of :func:`mag.allocator.tune_allocator`."""
+    tune_allocator()
+    for name in WORKER_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, signal.SIG_DFL)
+
+
+def _unit_in_worker(unit: tuple[int, int]) -> PairSeries:
+    assert _JOB is not None
+    return unit_series(_JOB, *unit)
+
+
+def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
+    """One series from units computed on consecutive candidate ranges (candidate indices already global)."""
+    if len(parts) == 1:
+        return parts[0]
+    cat: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts])
+           for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "D", "P", "tau_peak",
+                        "qd_peak")}
+    # CN is constant along the path (see unit_series): one column, broadcast to (N, K) without copies.
+    cn = np.concatenate([p.CN[:, :1] for p in parts])
+    cat["CN"] = np.broadcast_to(cn, (len(cn), parts[0].CN.shape[1]))
+    return PairSeries(why=tuple(w for p in parts for w in p.why), **cat)
+
+
+def isolated(robot: Robot) -> Robot:
+    """A copy of ``robot`` with its own Pinocchio Model and Data, free to take a payload and gravity."""
+    model = pin.Model(robot.model)
+    return dataclasses.replace(robot, model=model, data=model.createData())
+
+
+def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
+    """The series of candidates ``start:stop``: the named stages in order.
+
+    solve IK branches -> joint motion -> singularity check -> dynamics -> per-sample indices.
+    """
+    arm = isolated(job.robot)
+    cands = job.candidates[start:stop]
+    ees = ee_trajectories(job.path, cands)
+    branches = job.solver.branches_many(arm, ees, job.space)
+    pairs = flatten_branches(arm, branches, job.path.t)
+    K, N = len(job.path.t), len(pairs.index)
+    m, nv = len(job.space.rows), arm.nv
+    qd, qdd = np.full((N, K, nv), np.nan), np.full((N, K, nv), np.nan)
+    J = np.full((N, K, m, nv), np.nan)
+    tau = np.full((N, K, nv), np.nan)
+    D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
+    why = list(pairs.why)
+    ratio = np.full((N, K), np.inf)
+    joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
+    mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
+    good = np.array([w is None for w in why], dtype=bool)
+    gi = np.flatnonzero(good)
+    rnea = batched_rnea(arm, job.gravity)
+    if gi.size:
+        torques(rnea, job, cands, pairs.index, good, pairs.q, qd, qdd, tau)
+    peaks = check_peaks(arm, job.space, job.path.t, job.at_times, [cands[i] for i in pairs.index], pairs.q, qd,
+                        tau, ratio, list(pairs.held), good, rnea, job.load_fraction * job.obj.mass,
+                        job.load_fraction * job.obj.inertia,
+                        corrector=exact_corrector(job))
+    for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
+        why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
+                        limit=SINGULAR_RATIO, detail="between samples")
+    good = np.array([w is None for w in why], dtype=bool)
+    gi = np.flatnonzero(good)
+    if gi.size:
+        # det G = 1 for the raw grasp matrix, so det(J* J*^T) = det(J J^T): D needs no J* (docs/method.md#dexterity-d)
+        D[gi] = manipulability(J[gi])
+        P[gi] = actuator_power(tau[gi], qd[gi])
+    tau_peak = np.where(good[:, None], peaks.tau_ratio, np.nan)
+    qd_peak = np.where(good[:, None], peaks.qd_ratio, np.nan)
+    # Singular values of G_hat(R r_p) equal those of G_hat(r_p): G(R r) = diag(R, R) G(r) diag(R, R)^T
+    # (planar: R about z), so CN is constant along the path; one decomposition per candidate.
+    r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
+    CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
+    CN = np.broadcast_to(np.where(good, CN_c[pairs.index], np.nan)[:, None], (N, K))
+    q = pairs.q
+    # Fresh empty arrays, not views: a view would keep the unit's whole array alive.
+    if not job.keep_jacobians:
+        J = np.empty((N, 0, m, nv))
+    if not job.keep_joint_series:
+        q = np.empty((N, 0, q.shape[-1]))
+        qd, qdd, tau = (np.empty((N, 0, nv)) for _ in range(3))
+    return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
+                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
+
+
+@dataclass(frozen=True)
+class FlatBranches:
+    """The branches of a unit as pairs: candidate index, name, reason, path, self-motion."""
+
+    index: NDArray[np.int64]
+    names: NDArray[np.str_]
+    why: tuple[Reason | None, ...]
+    q: NDArray[np.float64]
+    postures: tuple[NDArray[np.float64] | None, ...]
+    held: tuple[tuple[int, ...], ...]
+
+
+def flatten_branches(robot: Robot, branches: list[list[BranchPath]], t: NDArray[np.float64]) -> FlatBranches:
+    """Pairs of a unit, with the joint-limit check applied to every tracked path."""
+    index, names, why, paths, postures, held = [], [], [], [], [], []
+    for ci, per_candidate in enumerate(branches):
+        for branch in per_candidate:
+            reason = branch.reason
+            if branch.q is not None and reason is None:
+                reason = check_limits(robot, branch.q, t)
+            index.append(ci)
+            names.append(branch.name)
+            why.append(reason)
+            paths.append(branch.q)
+            postures.append(branch.posture)
+            held.append(branch.held_joints)
+    q = np.full((len(index), len(t), robot.nq), np.nan)
+    for i, qi in enumerate(paths):
+        if qi is not None:
+            q[i] = qi
+    return FlatBranches(np.array(index, dtype=np.int64), np.array(names, dtype=str), tuple(why), q,
+                        tuple(postures), tuple(held))
+
+
+def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: TaskSpace, why: list[Reason | None],
+                qd: NDArray[np.float64], qdd: NDArray[np.float64], J: NDArray[np.float64],
+                ratio_out: NDArray[np.float64]) -> None:
+    """Fill ``qd``, ``qdd``, ``J`` and the (N, K) Jacobian ratios of the feasible pairs by differential
+    kinematics; mark singular pairs.
+
+    Pairs are grouped by self-motion (square arm, held joints, null-space posture) so that each
+    group's Pinocchio passes and decompositions run once, stacked.
+    """
+    K, nq, nv = pairs.q.shape[1], robot.nq, robot.nv
+    m = len(space.rows)
+    groups: dict[tuple[int, ...] | None, list[int]] = {}
+    for i, w in enumerate(why):
+        if w is None:
+            key = pairs.held[i] if pairs.held[i] else (None if pairs.postures[i] is None else (-1,))
+            groups.setdefault(key, []).append(i)
+    t = ees.t
+    for key, members in groups.items():
+        gi = np.array(members)
+        twist = ees.twist[pairs.index[gi]].reshape(-1, 6)
+        accel = ees.accel[pairs.index[gi]].reshape(-1, 6)
+        qs = pairs.q[gi].reshape(-1, nq)
+        if key is None:
+            motion = joint_motion_stacked(robot, qs, twist, accel, space)
+        elif key == (-1,):
+            posture = np.repeat(np.array([pairs.postures[i] for i in gi]), K, axis=0)
+            motion = joint_motion_stacked(robot, qs, twist, accel, space, posture)
+        else:
+            mask = np.zeros(nv, dtype=bool)
+            mask[list(key)] = True
+            motion = joint_motion_held(robot, qs, twist, accel, space, mask)
+        ratio = motion.jacobian_ratio.reshape(gi.size, K)
+        ratio_out[gi] = ratio
+        J[gi] = motion.J.reshape(gi.size, K, m, nv)
+        qd[gi] = motion.qd.reshape(gi.size, K, nv)
+        qdd[gi] = motion.qdd.reshape(gi.size, K, nv)
+        for row, i in enumerate(gi.tolist()):
+            bad = ratio[row] < SINGULAR_RATIO
+            if bad.any():
+                k = int(np.argmax(bad))
+                why[i] = Reason(ReasonKind.SINGULAR, t=float(t[k]), value=float(ratio[row, k]), limit=SINGULAR_RATIO)
+
+
+def exact_corrector(job: SeriesJob) -> EAIKSolver | None:
+    """The IK of the points refined between samples: the arm's EAIK solver on a spatial task (exact
+    solutions of the whole pose, as its branches were found); else None (damped least squares on the
+    task rows, :class:`mag.physics.ik.NumericalIK`)."""
+    if isinstance(job.solver, EAIKSolver) and job.space is TaskSpace.SPATIAL:
+        return job.solver
+    return None
+
+
+def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64], qd: NDArray[np.float64],
+                    qdd: NDArray[np.float64], why: list[Reason | None]) -> None:
+    """Mark the feasible pairs whose joint path jumps between two samples (docs/method.md#peaks-between-samples).
+
+    Over each interval the step of q must be what its rates give: by the Hermite rule
+    ``q[k+1] - q[k] = dt/2 (qd[k] + qd[k+1]) + dt^2/12 (qdd[k] - qdd[k+1]) + O(dt^5)``. A gap above
+    :data:`mag.tolerances.PATH_JUMP` means the branch passes a singularity between the samples (the
+    3R's joint 1 turning by pi as its wrist crosses the base, say), which the samples alone miss.
+    Arms with continuous joints (nq != nv) are not checked.
+    """
+    if robot.nq != robot.nv or len(t) < 2 or not len(q):
+        return
+    dt = np.diff(t)[None, :, None]
+    with np.errstate(invalid="ignore"):
+        gap = np.abs(q[:, 1:] - q[:, :-1] - 0.5 * dt * (qd[:, 1:] + qd[:, :-1])
+                     - dt**2 / 12.0 * (qdd[:, :-1] - qdd[:, 1:]))
+    flat = gap.reshape(len(gap), -1)
+    jumps = np.all(np.isfinite(flat), axis=1) & (np.max(flat, axis=1, initial=0.0) > PATH_JUMP)
+    for i in np.flatnonzero(jumps).tolist():  # pairs with a NaN (infeasible) are skipped
+        k, j = np.unravel_index(int(np.argmax(gap[i])), gap[i].shape)
+        if why[i] is None:
+            why[i] = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=robot.joint_names[j],
+                            value=float(gap[i, k, j]), limit=PATH_JUMP,
+                            detail=f"joint {robot.joint_names[j]} jumps by {gap[i, k, j]:.3g} rad more than its "
+                                   f"rates give before t = {t[k + 1]:.4g} s: a singularity between samples")
+
+
+def torques(rnea: BatchedRNEA, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
+            good: NDArray[np.bool_], q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64],
+            tau: NDArray[np.float64]) -> None:
+    """Fill ``tau`` of the ``good`` pairs by RNEA with the object fused to the last link, under the task's
+    gravity (docs/method.md#actuator-power-p; :func:`mag.physics.dynamics.payload_torques`)."""
+    rows = np.flatnonzero(good)
+    K, nq, nv = q.shape[1], q.shape[-1], qd.shape[-1]
+    out = payload_torques(rnea, job.obj.mass, job.obj.inertia, candidates, np.repeat(ci[rows], K),
+                          q[rows].reshape(-1, nq), qd[rows].reshape(-1, nv), qdd[rows].reshape(-1, nv),
+                          share=job.load_fraction)
+    tau[rows] = out.reshape(len(rows), K, nv)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Peak actuator use of each pair against the URDF limits.
+
+    Attributes:
+        max_tau_ratio: (N,) max over the path and joints of |tau_k| / effort_k (NaN if no joint has an effort limit).
+        max_qd_ratio: (N,) max of |qd_k| / velocity_k (NaN if no joint has a velocity limit).
+        saturated: (N,) True where either ratio exceeds 1.
+        reasons: (N,) why a pair is saturated ("" otherwise).
+    """
+
+    max_tau_ratio: NDArray[np.float64]
+    max_qd_ratio: NDArray[np.float64]
+    saturated: NDArray[np.bool_]
+    reasons: NDArray[np.str_]
+
+
+def actuator_limits(robot: Robot, tau: NDArray[np.float64], qd: NDArray[np.float64],
+                    feasible: NDArray[np.bool_], peaks: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+                    ) -> ActuatorLimits:
+    """Peak |tau| / effort and |qd| / velocity per pair (joints with a zero limit are skipped).
+
+    ``peaks``: per-joint (N, nv) ratios already maximised over the samples and the refined points
+    between them (:attr:`PairSeries.tau_peak`, :attr:`PairSeries.qd_peak`); without them, the
+    samples of ``tau`` and ``qd`` only.
+    """
+    names = robot.joint_names
+    N = len(tau)
+    out = {}
+    which = {}
+    for key, values, limit in (("tau", tau, robot.model.effortLimit), ("qd", qd, robot.model.velocityLimit)):
+        limit = np.asarray(limit, dtype=float)
+        use = np.isfinite(limit) & (limit > 0)
+        ratio = np.full(N, np.nan)
+        joint = np.zeros(N, dtype=int)
+        if use.any():
+            with np.errstate(invalid="ignore"):
+                if peaks is not None:
+                    r = (peaks[0] if key == "tau" else peaks[1])[:, None, use]
+                else:
+                    r = np.abs(values[:, :, use]) / limit[use]
+                per_joint = np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=1)
+            ratio = np.where(feasible, per_joint.max(axis=1), np.nan)
+            joint = np.flatnonzero(use)[per_joint.argmax(axis=1)]
+        out[key] = ratio
+        which[key] = joint
+    saturated = (np.nan_to_num(out["tau"]) > 1.0) | (np.nan_to_num(out["qd"]) > 1.0)
+    reasons = np.array([""] * N, dtype=object)
+    for i in np.flatnonzero(saturated):
+        parts = []
+        if np.nan_to_num(out["tau"][i]) > 1.0:
+            parts.append(f"joint {names[which['tau'][i]]} peak |tau| = {out['tau'][i]:.3g} x effort limit")
+        if np.nan_to_num(out["qd"][i]) > 1.0:
+            parts.append(f"joint {names[which['qd'][i]]} peak |qd| = {out['qd'][i]:.3g} x velocity limit")
+        reasons[i] = "saturated: " + "; ".join(parts)
+    return ActuatorLimits(out["tau"], out["qd"], saturated, reasons.astype(str))
