@@ -10,6 +10,8 @@
   minutes long) and stopped.
 - Python blocks are executed in a fresh folder.
 - Installs (``python3 -m venv``, ``pip install``) and the test command itself are what ``.ci/run`` runs.
+- A command another test runs as written (``RUN_ELSEWHERE``, the 3R console examples that
+  ``tests/test_readme.py`` compares line by line) runs there, once.
 """
 
 from __future__ import annotations
@@ -30,6 +32,19 @@ from conftest import ROOT, run_cli
 
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 INSTALL = ("python3 -m venv", ". .venv/bin/activate", "pip install", "ruff check", "mypy mag", "python -m pytest")
+RUN_ELSEWHERE = {
+    "mag paper --out paper_figures": "tests/test_plots.py::test_mag_paper_writes_everything (the same command)",
+}
+"""Commands another test already runs as written (named here, so that each runs once)."""
+
+
+def _compared_examples() -> set[str]:
+    """The 3R console examples whose whole output tests/test_readme.py compares: run there."""
+    import test_readme
+
+    return {" ".join(command.split()) for command, _ in test_readme._examples()}
+
+
 BENCH_ARGS = {"bench_paper.py": ["--repeat", "1"],
               "bench_arms.py": ["--candidates", "4", "--samples", "11", "--repeat", "1", "--arms", "ur5"],
               "bench_sweep.py": ["--samples", "6", "--control", "100000"]}
@@ -148,7 +163,10 @@ def test_bash_block_runs(page, index, body, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     dask_port, started = _free_port(), []
     try:
+        elsewhere = _compared_examples()
         for command, code in _commands(body):
+            if command in RUN_ELSEWHERE or " ".join(command.split()) in elsewhere:
+                continue
             words = shlex.split(command)
             if words[0] == "mag":
                 if words[1] == "view" and "--out" not in words:

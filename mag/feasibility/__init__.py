@@ -4,3 +4,8 @@ here).
 
 May import: mag.physics, mag.inputs and the ground floor.
 """
+
+from mag.feasibility.collisions import ArmCollisions, arm_collisions
+from mag.feasibility.shapes import object_shape
+
+__all__ = ["ArmCollisions", "arm_collisions", "object_shape"]

@@ -447,13 +447,18 @@ class EAIKSolver:
             out.append(list(rows[order]))
         return out
 
-    def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
+    def _centred(self, robot: Robot, angles: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(..., n) offsets of ``angles`` from their joints' mid-range (wrapped for unbounded joints) and the
+        (n,) half ranges (pi for unbounded joints) of the joint-centring cost."""
         lo, hi = self._angle_limits(robot)
         bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
         mid = np.where(bounded, 0.5 * (lo + hi), 0.0)
         half = np.where(bounded, 0.5 * (hi - lo), np.pi)
-        d = np.where(bounded, angles - mid, wrap_to_pi(angles))
+        return np.where(bounded, angles - mid, wrap_to_pi(angles)), half
+
+    def _posture_cost(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Joint-centring cost ``sum(((q - q_mid) / half_range)^2)`` over bounded joints, (...,) from (..., n)."""
+        d, half = self._centred(robot, angles)
         return np.sum((d / half) ** 2, axis=-1)
 
     def _scan_values(self, robot: Robot) -> NDArray[np.float64]:
@@ -530,8 +535,7 @@ class EAIKSolver:
         L = self.chain.locked
         assert L is not None
         lo, hi = self._angle_limits(robot)
-        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
-        hess = 2.0 / np.where(bounded, 0.5 * (hi - lo), np.pi) ** 2
+        hess = 2.0 / self._centred(robot, np.zeros(self.chain.n))[1] ** 2  # the cost's diagonal Hessian
         M = len(a0)
         ok = np.all(np.isfinite(a0), axis=1)
         a = self._canonical(robot, np.where(ok[:, None], a0, 0.0), lo, hi)
@@ -615,11 +619,7 @@ class EAIKSolver:
 
     def _cost_gradient(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n,) gradient of :meth:`_posture_cost` at ``angles``."""
-        lo, hi = self._angle_limits(robot)
-        bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
-        mid = np.where(bounded, 0.5 * (lo + hi), 0.0)
-        half = np.where(bounded, 0.5 * (hi - lo), np.pi)
-        d = np.where(bounded, angles - mid, wrap_to_pi(angles))
+        d, half = self._centred(robot, angles)
         return 2 * d / half**2
 
     def _solutions_near(self, poses: NDArray[np.float64], values: NDArray[np.float64], guesses: NDArray[np.float64]
