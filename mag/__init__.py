@@ -5,6 +5,7 @@ from mag.coop import CoopEvaluation, evaluate_scene
 from mag.evaluate import evaluate
 from mag.exceptions import MagError
 from mag.inputs.candidates import Candidate, grid_candidates, read_candidates_csv
+from mag.inputs.environment import Obstacle, load_environment
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
 from mag.inputs.scene import LoadSharing, Scene, load_scene
@@ -24,6 +25,7 @@ __all__ = [
     "LineTask",
     "LoadSharing",
     "MagError",
+    "Obstacle",
     "PRESETS",
     "Preset",
     "Robot",
@@ -36,6 +38,7 @@ __all__ = [
     "evaluate",
     "evaluate_scene",
     "grid_candidates",
+    "load_environment",
     "load_object",
     "load_robot",
     "load_robot_by_name_or_path",

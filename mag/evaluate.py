@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import UsageError
 from mag.inputs.candidates import Candidate, as_candidates, default_candidates
+from mag.inputs.environment import Obstacle, load_environment
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.robot import Robot, load_robot_by_name_or_path
 from mag.inputs.scene import Arm, LoadSharing, Scene
@@ -67,31 +68,30 @@ def evaluate(
     jobs: int | None = 1,
     q_start: NDArray[np.float64] | None = None,
     nearest_branch: bool = False,
+    environment: Sequence[Obstacle] | Sequence[dict] | str | Path | None = None,
+    collisions: bool = True,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
     Args:
-        robot: A loaded :class:`~mag.inputs.robot.Robot`, a URDF path (sidecar next to it) or a robot name
-            (``"panda"``, ``"planar_3r"``, ...).
+        robot: A loaded :class:`~mag.inputs.robot.Robot`, a URDF path (sidecar next to it) or a name (``"panda"``).
         obj: A :class:`~mag.inputs.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
-        task: A :class:`~mag.inputs.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name
-            (``"paper_line"``).
-        candidates: Grasp candidates in the object frame, ids 1..N in order (a Candidate list keeps its
-            ids): Candidates; (N, 3) grasp points [m] (default orientation of the object kind:
-            identity for planar tasks and polygons, approach along the inward surface normal for
-            solids); (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz, qw`` grasp poses (EE frame in the
-            object frame); or a list of ``pinocchio.SE3``. Default: the grid of
-            docs/method.md#candidate-grid at 0.1 m pitch (planar) or the surface candidates (spatial solids).
+        task: A :class:`~mag.inputs.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name.
+        candidates: Grasp candidates in the object frame, ids 1..N in order (Candidates keep theirs): (N, 3)
+            points [m] (the object kind's default orientation), (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz,
+            qw`` EE poses, or ``pinocchio.SE3``s. Default: docs/method.md#candidate-grid.
         weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
         lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
         reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
             limit infeasible (they are always flagged ``saturated``).
-        progress: Called as ``progress(done, total)`` while candidates are solved.
-        jobs: Worker processes over candidates (None: all cores); the result does not depend on it.
+        progress: ``progress(done, total)`` while candidates are solved. jobs: Worker processes (None: all
+            cores); the result does not depend on it.
         q_start: The arm's current joint state, (nv,) [rad, m] in ``robot.joint_names`` order (or (nq,)):
             each pair's ``start_distance`` (docs/method.md#start-state), ``ranking(by="start_distance")``.
         nearest_branch: With ``q_start``: per candidate only the branch starting nearest it stays feasible.
+        environment: Obstacles besides the task's (an environment YAML, mappings or ``Obstacle``s; world, m).
+        collisions: Check the paths against the arm, the held object and the obstacles (docs/method.md#collisions).
 
     Returns:
         An :class:`~mag.results.evaluation.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
@@ -106,11 +106,12 @@ def evaluate(
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
     start = _start_state(robot, q_start, nearest_branch)
     spatial = task.space is TaskSpace.SPATIAL
-    cands = as_candidates(candidates, obj, spatial) if candidates is not None else default_candidates(obj, spatial)
-    scene = one_arm_scene(robot, obj, task, tuple(cands), w, lc)
+    scene = one_arm_scene(robot, obj, task, tuple(as_candidates(candidates, obj, spatial) if candidates is not None
+                                                  else default_candidates(obj, spatial)), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,),
-                                   nearest_branch=bool(nearest_branch)))
+                                   nearest_branch=bool(nearest_branch), collisions=bool(collisions),
+                                   obstacles=load_environment(environment)))
     return as_evaluation(scene, result)
 
 
@@ -164,4 +165,5 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         pair_index=pairs,
         series=series,
         start_distance=take(result.start_distance[0]) if result.start_distance else None,
+        notes=result.notes,
     )

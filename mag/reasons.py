@@ -25,6 +25,8 @@ class ReasonKind(str, enum.Enum):
     """Peak torque or joint speed above the URDF effort or velocity limit."""
     PARTNER = "partner arm"
     """Another arm of a cooperative tuple is infeasible."""
+    COLLISION = "collision"
+    """The arm touches itself, the held object or an obstacle along the path (:mod:`mag.feasibility`)."""
     NOT_NEAREST = "not the branch nearest q_start"
     """Another branch of the same candidate starts nearer the current joint state (``nearest_branch``)."""
 

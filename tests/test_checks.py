@@ -245,7 +245,7 @@ def test_unreachable_with_numerical_ik(box, spatial_task):
     far = np.array([3.0, 0.0, 0.0])
     assert np.linalg.norm(spatial_task.sample().p[0] + far) > 3.4
     cands = [Candidate(id=1, r_p=np.array([0.0, 0.0, 0.05])), Candidate(id=2, r_p=far)]
-    ev = mag.evaluate(robot, box, spatial_task, candidates=cands)
+    ev = mag.evaluate(robot, box, spatial_task, candidates=cands, collisions=False)  # reach alone is tested here
     assert (ev.ids == 2).sum() == 1
     (i,) = np.flatnonzero(ev.ids == 2)
     assert not ev.feasible[i] and ev.reasons[i].startswith("unreachable at t = 0 s (no IK solution"), ev.reasons[i]

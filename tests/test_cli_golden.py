@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -43,9 +44,11 @@ TIMING = re.compile(r"\(\d+\.\d\d s\)")
 
 
 def _normalised(text: str, tmp: Path) -> str:
-    """Output with the temporary folder, durations and progress lines taken out."""
+    """Output with the temporary folder, the interpreter's prefix (where example-robot-data lives), the
+    repository's folder, durations and progress lines taken out."""
     lines = []
-    for line in text.replace(str(tmp), "{tmp}").splitlines():
+    text = text.replace(str(tmp), "{tmp}").replace(sys.prefix, "{prefix}").replace(str(ROOT), "{root}")
+    for line in text.splitlines():
         if "it/s" in line or line.lstrip().startswith(("progress", "\r")) or "elapsed" in line:
             continue
         lines.append(TIMING.sub("<t>", line).rstrip())

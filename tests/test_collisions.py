@@ -208,7 +208,7 @@ def test_planar_3r_has_no_collision_geometry():
     robot = load_robot("planar_3r")
     coll = arm_collisions(robot)
     assert not coll.has_geometry
-    assert coll.note == f"no collision geometry in {robot.source}: collisions are not checked"
+    assert coll.note == f"{robot.name}: no collision geometry in {robot.source.name}: collisions are not checked"
     assert not coll.in_collision(np.zeros(3)) and coll.colliding_pairs(np.zeros(3)) == []
     assert coll.first_collisions(np.zeros((4, 3))) == (-1, [])
 

@@ -92,7 +92,7 @@ def test_ur5_box_task_matches_the_previous_numerical_release(box, spatial_task):
     import csv
 
     robot = load_robot_by_name_or_path("ur5")
-    ev = mag.evaluate(robot, box, spatial_task)
+    ev = mag.evaluate(robot, box, spatial_task, collisions=False)  # that release checked no collisions
     with open(ROOT / "tests" / "data" / "ur5_box_numerical.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == len(ev) == 80

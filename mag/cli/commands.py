@@ -29,6 +29,7 @@ from mag.exceptions import MagError, UsageError
 from mag.inputs._yaml import load_yaml_mapping
 from mag.inputs.candidates import Candidate, read_candidates_csv
 from mag.inputs.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
+from mag.inputs.environment import Obstacle, load_environment
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import parse_pose_option
 from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
@@ -124,9 +125,10 @@ def _fail(exc: MagError) -> None:
     raise typer.Exit(exc.exit_code)
 
 
-def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG") -> str:
+def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[str] | None = None) -> str:
     """The ranking as a text table, best first (``by``: see :meth:`Evaluation.ranking_indices`); the COM
-    row is marked; a ``dq0`` column [rad, m] when a ``q_start`` was given."""
+    row is marked; a ``dq0`` column [rad, m] when a ``q_start`` was given; ``notes`` (default: the
+    evaluation's) as ``note:`` lines at the end."""
     ranked = ev.ranking_indices(by=by)
     dist = ev.start_distances()
     with_start = bool(np.isfinite(dist).any())
@@ -159,6 +161,7 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG") -> str:
     rejected = f", {n_rejected} of them saturated" if n_rejected else ""
     lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected} "
                  "(reasons in --out)")
+    lines += [f"note: {n}" for n in (ev.notes if notes is None else notes)]
     return "\n".join(lines)
 
 
@@ -272,6 +275,12 @@ EV_Q_START = typer.Option(None, "--q-start", metavar="Q1,Q2,...", rich_help_pane
                           "`mag inspect` lists: each pair's start distance is reported (column dq0).")
 EV_NEAREST_BRANCH = typer.Option(False, "--nearest-branch", metavar="", rich_help_panel=PANEL_ROBOT,
                                  help="With --q-start: keep per candidate only the branch that starts nearest it.")
+EV_ENVIRONMENT = typer.Option(None, "--environment", metavar="PATH", rich_help_panel=PANEL_INPUTS,
+                              help="Environment YAML: obstacles (box, cylinder, sphere, plane, mesh; name and pose "
+                              "[m, rad], world frame) the arm must not touch, besides the task's environment:.")
+EV_COLLISIONS = typer.Option(True, "--collisions/--no-collisions", metavar="", rich_help_panel=PANEL_SCORING,
+                             help="Check each path against the arm itself, the held object and the obstacles "
+                             "(arms with collision geometry in their URDF).")
 EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance", rich_help_panel=PANEL_SCORING,
                           help="Order of the printed ranking: highest MAG first, or (with --q-start) nearest "
                           "the current joint state first.")
@@ -356,6 +365,8 @@ def evaluate_cmd(
     q_start: Optional[str] = EV_Q_START,
     nearest_branch: bool = EV_NEAREST_BRANCH,
     rank_by: str = EV_RANK_BY,
+    environment: Optional[Path] = EV_ENVIRONMENT,
+    collisions: bool = EV_COLLISIONS,
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
@@ -380,7 +391,7 @@ def evaluate_cmd(
     try:
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
                                  (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
-        run = _with_start(run, q_start, nearest_branch, rank_by)
+        run = _with_start(run, q_start, nearest_branch, rank_by, (environment, collisions))
         with guard.budget(max_memory), guard.all_or_nothing():
             wrote = [line for obj in run.objects for line in _evaluate_object(run, obj, reject_saturated, quiet, jobs)]
         guard.echo_written(wrote, run.to_err)
@@ -429,10 +440,15 @@ class _SingleArmRun:
     q_start: NDArray[np.float64] | None = None
     nearest_branch: bool = False
     rank_by: str = "MAG"
+    obstacles: tuple[Obstacle, ...] = ()
+    collisions: bool = True
+    said: set[str] = dataclasses.field(default_factory=set)
 
 
-def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by: str) -> _SingleArmRun:
-    """The run with ``--q-start`` (checked against the arm), ``--nearest-branch`` and ``--rank-by``."""
+def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by: str,
+                world: tuple[Path | None, bool] = (None, True)) -> _SingleArmRun:
+    """The run with ``--q-start`` (checked against the arm), ``--nearest-branch``, ``--rank-by`` and
+    ``world``: the ``--environment`` file and ``--collisions/--no-collisions``."""
     if rank_by not in ("mag", "start-distance"):
         raise UsageError(f"got {rank_by!r}; expected mag or start-distance", field="--rank-by")
     if q_start is None and (nearest or rank_by != "mag"):
@@ -447,7 +463,8 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
                              f"{', '.join(run.robot.joint_names)}", field="--q-start") from None
         start = check_q_start(run.robot, values, field="--q-start")
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
-                               rank_by="MAG" if rank_by == "mag" else "start_distance")
+                               rank_by="MAG" if rank_by == "mag" else "start_distance",
+                               obstacles=load_environment(world[0]), collisions=world[1])
 
 
 def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str | None, candidates: Path | None,
@@ -483,13 +500,15 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
     try:
         ev = evaluate(run.robot, obj, run.task, candidates=run.candidates, weights=run.weights, lc=run.lc,
                       reject_saturated=reject_saturated, progress=bar, jobs=jobs, q_start=run.q_start,
-                      nearest_branch=run.nearest_branch)
+                      nearest_branch=run.nearest_branch, environment=run.obstacles, collisions=run.collisions)
     finally:
         bar.close()
     if obj is run.objects[0]:  # once a run, when it got this far (an error stays one line)
         for line in dict.fromkeys(run.robot.warnings):  # the tool frame picked, zero limits, locked joints
             typer.echo(f"warning: {run.robot.name}: {line}", err=True)
-    typer.echo(format_ranking(ev, run.top, run.rank_by), err=run.to_err)
+    notes = [line for line in ev.notes if line not in run.said]  # collisions not checked, ...: once a run each
+    run.said.update(notes)
+    typer.echo(format_ranking(ev, run.top, run.rank_by, notes), err=run.to_err)
     wrote: list[str] = []
     if run.plot is not None:
         import mag.views.plots as plots  # matplotlib only when a figure is asked for

@@ -157,7 +157,7 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
         full = pin.buildModelFromUrdf(str(urdf))
     geom = _collision_geometry(full, urdf, package_dirs)
     if geom.ngeoms == 0:
-        return _no_geometry(robot, f"no collision geometry in {urdf}: collisions are not checked")
+        return _no_geometry(robot, f"{robot.name}: no collision geometry in {urdf.name}: collisions are not checked")
     model, geom = _reduce_like(robot, full, geom)
     _place_geometry_base(geom, robot.base_in_world)
     _check_same_chain(robot, model)

@@ -14,6 +14,7 @@ from mag.exceptions import InputFileError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
 from mag.inputs.data import resolve
+from mag.inputs.environment import Obstacle, load_environment, merge_environments
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import read_pose, rotation_from_rpy
 from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
@@ -50,7 +51,12 @@ class Arm:
 
 @dataclass(frozen=True)
 class Scene:
-    """Arms, object, task, candidates, weights and load-sharing model of a cooperative evaluation."""
+    """Arms, object, task, candidates, weights and load-sharing model of a cooperative evaluation.
+
+    ``environment`` holds the scene's own obstacles (world frame, m; the scene YAML's ``environment:``,
+    mesh files relative to it); the task's stay in ``task.environment``, and :attr:`obstacles` gives the
+    two together. Names are unique across both (checked on construction).
+    """
 
     name: str
     arms: tuple[Arm, ...]
@@ -64,6 +70,26 @@ class Scene:
     max_tuples: int | None = None
     prefilter: bool = False
     source: Path | None = None
+    environment: tuple[Obstacle, ...] = ()
+
+    def __post_init__(self) -> None:
+        """Check the scene's obstacles (:func:`~mag.inputs.environment.load_environment`; stored as a tuple) and
+        that their names differ from the task's.
+
+        Raises:
+            InputFileError: from a scene file (``source``); UsageError: from the API.
+        """
+        own = load_environment(self.environment, where=self.source)
+        task_env = tuple(getattr(self.task, "environment", ()))
+        also = f"the task's environment ({self.task.source})" if getattr(self.task, "source", None) else \
+            "the task's environment"
+        merge_environments(task_env, own, self.source, also=also)
+        object.__setattr__(self, "environment", own)
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """Every obstacle of the scene's world: the task's environment, then the scene's own (world frame, m)."""
+        return tuple(getattr(self.task, "environment", ())) + self.environment
 
 
 def _path(value: Any, scene: Path, field: str) -> Path:
@@ -77,8 +103,12 @@ def _path(value: Any, scene: Path, field: str) -> Path:
 def load_scene(path: str | Path) -> Scene:
     """Read a scene YAML (see ``scenes/*.yaml`` and ``scenes/README.md``).
 
+    An optional ``environment:`` lists the scene's own obstacles (:mod:`mag.inputs.environment`; mesh
+    files relative to the scene YAML), in the world besides its task's (names unique across both).
+
     Raises:
-        InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields.
+        InputFileError: missing or malformed file, no arms, duplicate arm names, bad fields, an obstacle
+            name also in the task's environment.
         MagError: any problem of the robot, object or task files it names.
     """
 
@@ -114,6 +144,7 @@ def load_scene(path: str | Path) -> Scene:
         max_tuples=None if max_tuples is None else int(as_float(max_tuples, path, "max_tuples")),
         prefilter=bool(data.get("prefilter", False)),
         source=path,
+        environment=load_environment(data.get("environment"), base_dir=path.parent, where=path),
     )
 
 

@@ -2,10 +2,11 @@
 into mag's one-line errors.
 
 Each loader (:func:`mag.inputs.objects.load_object`, :func:`mag.inputs.task.load_task`,
-:func:`mag.inputs.scene.load_scene`, :func:`mag.inputs.robot.read_sidecar`,
-:func:`mag.inputs.candidates.read_candidates_csv`) validates the raw mapping with :func:`validate`
-first; the existing record constructors then build the values. The ranges stated here are physical
-bounds for a grasped object handled by robot arms (not tuning knobs).
+:func:`mag.inputs.scene.load_scene`, :func:`mag.inputs.environment.load_environment`,
+:func:`mag.inputs.robot.read_sidecar`, :func:`mag.inputs.candidates.read_candidates_csv`) validates the raw
+mapping with :func:`validate` first; the existing record constructors then build the values. The ranges
+stated here are physical bounds for a grasped object handled by robot arms, and for the obstacles around
+them (not tuning knobs).
 
 ``python -m mag.inputs.schemas`` rewrites ``docs/schemas/<kind>.schema.json`` and the docs/inputs.md reference
 tables; tests check both are up to date.
@@ -64,6 +65,12 @@ MAX_JOINT_VALUE = 1000.0
 """Largest locked joint value [rad or m]."""
 MAX_WAYPOINTS = 10_000
 """Most task waypoints."""
+MAX_OBSTACLES = 1000
+"""Most obstacles in an environment (a task's, a scene's own, or the two together)."""
+MAX_OBSTACLE_SIZE = 100.0
+"""Largest obstacle dimension (edge, radius, length) [m]: a room's wall, not an object in a hand."""
+MAX_SCALE = 1000.0
+"""Largest scale factor of a mesh's coordinates (objects and obstacles)."""
 
 
 class Strict(BaseModel):
@@ -73,6 +80,11 @@ class Strict(BaseModel):
     form: ClassVar[str | None] = None
     """The expected value an error names when something else is given (None: the mapping of its keys,
     see :func:`model_form`)."""
+    expects: ClassVar[dict[str, str]] = {}
+    """What a missing required field should hold, by field name, for its error (default: "a value")."""
+    list_file: ClassVar[str | None] = None
+    """The one field of a file kind whose file may also be a bare list of that field's entries (the
+    JSON Schema accepts both; the reference tables of the entries follow this model's)."""
 
 
 def model_form(model: type[BaseModel]) -> str:
@@ -235,7 +247,7 @@ class MeshObject(_ObjectCommon):
 
     shape: Literal["mesh"]
     file: FilePath
-    scale: Annotated[float, Field(gt=0, le=1000.0, description="scale factor of the mesh coordinates")] = 1.0
+    scale: Annotated[float, Field(gt=0, le=MAX_SCALE, description="scale factor of the mesh coordinates")] = 1.0
     mass: Mass | None = None
     inertia: InertiaValue | None = None
     density: Density | None = None
@@ -259,7 +271,7 @@ OBJECT_SHAPES: dict[str, type[Strict]] = {"polygon": PolygonObject, "box": BoxOb
                                           "mesh": MeshObject}
 
 
-# ---------------------------------------------------------------------------------------------- tasks
+# ---------------------------------------------------------------------------------------------- poses
 RpyDeg = Annotated[list[Deg], Field(min_length=3, max_length=3, description="[roll, pitch, yaw] [deg]")]
 Quaternion = Annotated[list[Unit], Field(min_length=4, max_length=4, description="unit [x, y, z, w]")]
 MatrixRow = Annotated[list[Annotated[float, _num(-MAX_POSITION, MAX_POSITION)]], Field(min_length=4, max_length=4)]
@@ -295,6 +307,92 @@ class PoseSchema(Strict):
         return self
 
 
+# ---------------------------------------------------------------------------------------------- environments
+ObstacleName = Annotated[str, Field(min_length=1, max_length=200, description="obstacle name, unique in the "
+                                    "environment (a task's and its scene's together)")]
+ObstacleSize = Annotated[float, Field(gt=0, le=MAX_OBSTACLE_SIZE, description="length [m]")]
+OBSTACLE_POSE_DEFAULT = "identity: the obstacle frame is the world frame"
+ObstaclePose = Annotated[PoseSchema | None, _default(OBSTACLE_POSE_DEFAULT)]
+OBSTACLE_FORM = ("an obstacle mapping {name, shape: box, cylinder, sphere, plane or mesh, its sizes[, pose]} "
+                 "(docs/inputs.md, environment)")
+
+
+class _Obstacle(Strict):
+    """Base of the obstacle entries: their common error form."""
+
+    form: ClassVar[str | None] = OBSTACLE_FORM
+    expects: ClassVar[dict[str, str]] = {"name": "a non-empty obstacle name, unique in the environment"}
+
+
+class BoxObstacle(_Obstacle):
+    """A box centred at its pose: edges [a, b, c] [m] along the pose's x, y, z."""
+
+    expects: ClassVar[dict[str, str]] = {**_Obstacle.expects, "size": "[a, b, c], 3 edge lengths in m"}
+    name: ObstacleName
+    shape: Literal["box"]
+    size: Annotated[list[ObstacleSize], Field(min_length=3, max_length=3, description="[a, b, c] edges [m]")]
+    pose: ObstaclePose = None
+
+
+class CylinderObstacle(_Obstacle):
+    """A solid cylinder centred at its pose, axis along the pose's z: radius, length [m]."""
+
+    expects: ClassVar[dict[str, str]] = {**_Obstacle.expects, "radius": "a radius in m",
+                                         "length": "a length in m (along the pose's z)"}
+    name: ObstacleName
+    shape: Literal["cylinder"]
+    radius: ObstacleSize
+    length: ObstacleSize
+    pose: ObstaclePose = None
+
+
+class SphereObstacle(_Obstacle):
+    """A solid sphere centred at its pose's origin: radius [m]."""
+
+    expects: ClassVar[dict[str, str]] = {**_Obstacle.expects, "radius": "a radius in m"}
+    name: ObstacleName
+    shape: Literal["sphere"]
+    radius: ObstacleSize
+    pose: ObstaclePose = None
+
+
+class PlaneObstacle(_Obstacle):
+    """A half-space: the plane through the pose's origin, normal the pose's +z (outward); the solid is below (-z)."""
+
+    name: ObstacleName
+    shape: Literal["plane"]
+    pose: ObstaclePose = None
+
+
+class MeshObstacle(_Obstacle):
+    """A triangle mesh file (path relative to this file), its coordinates times scale [m] in the pose's frame."""
+
+    expects: ClassVar[dict[str, str]] = {**_Obstacle.expects, "file": "a mesh file path (relative to this file)"}
+    name: ObstacleName
+    shape: Literal["mesh"]
+    file: FilePath
+    scale: Annotated[float, Field(gt=0, le=MAX_SCALE, description="scale factor of the mesh coordinates")] = 1.0
+    pose: ObstaclePose = None
+
+
+OBSTACLE_SHAPES: dict[str, type[Strict]] = {"box": BoxObstacle, "cylinder": CylinderObstacle,
+                                            "sphere": SphereObstacle, "plane": PlaneObstacle, "mesh": MeshObstacle}
+"""The obstacle entry of each ``shape``."""
+ObstacleEntry = Annotated[Union[BoxObstacle, CylinderObstacle, SphereObstacle, PlaneObstacle, MeshObstacle],
+                          Field(discriminator="shape")]
+EnvironmentList = Annotated[list[ObstacleEntry], Field(max_length=MAX_OBSTACLES, description="obstacles, fixed in "
+                                                       "the world (see the environment tables)")]
+
+
+class EnvironmentSchema(Strict):
+    """Obstacles fixed in the world: a file `environment: [...]` (or a bare list), or a task's or scene's key."""
+
+    list_file: ClassVar[str | None] = "environment"
+    expects: ClassVar[dict[str, str]] = {"environment": "a list of obstacles"}
+    environment: EnvironmentList
+
+
+# ---------------------------------------------------------------------------------------------- tasks
 class WaypointSchema(Strict):
     """A timed COM pose of a waypoint task: t [s], position [m], rpy_deg [deg] or a unit quaternion."""
 
@@ -329,6 +427,7 @@ class TaskSchema(Strict):
     waypoints: Annotated[list[WaypointSchema], Field(max_length=MAX_WAYPOINTS,
                                                      description="timed poses, t increasing, >= 4")] | None = None
     trajectory: FilePath | None = None
+    environment: Annotated[EnvironmentList | None, _default("none: no obstacles")] = None
 
     @model_validator(mode="after")
     def _line_fields(self) -> TaskSchema:
@@ -415,6 +514,8 @@ class SceneSchema(Strict):
     min_distance: Annotated[float, Field(ge=0, le=MAX_SIZE, description="between grasp points [m]")] = 0.0
     max_tuples: Annotated[int, Field(ge=1, le=MAX_TUPLES, description="best feasible tuples kept")] | None = None
     prefilter: bool = False
+    environment: Annotated[EnvironmentList | None, _default("none: the task's obstacles only (these are added to "
+                                                             "them)")] = None
 
 
 # ---------------------------------------------------------------------------------------------- candidates
@@ -442,6 +543,7 @@ SCHEMAS: dict[str, type[BaseModel] | dict[str, type[Strict]]] = {
     "object": OBJECT_SHAPES,
     "task": TaskSchema,
     "scene": SceneSchema,
+    "environment": EnvironmentSchema,
     "sidecar": SidecarSchema,
     "candidates": CandidateRow,
 }
@@ -464,18 +566,36 @@ def _inner_models(annotation: Any) -> list[type[BaseModel]]:
     return out
 
 
-def _known_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
-    """Field names of the model that holds the key at ``loc`` (its last element is the unknown key)."""
+def _tags(m: type[BaseModel]) -> set[Any]:
+    """The single values of ``m``'s one-value Literal fields (``shape: Literal["box"]``): what a discriminated union
+    tags its branch with in an error location."""
+    out = set()
+    for f in m.model_fields.values():
+        if typing.get_origin(f.annotation) is Literal and len(typing.get_args(f.annotation)) == 1:
+            out.add(typing.get_args(f.annotation)[0])
+    return out
+
+
+def _models_at(model: type[BaseModel], loc: tuple[Any, ...]) -> list[type[BaseModel]]:
+    """The models that may hold the value at a raw pydantic location ``loc`` (list indices skipped; a union's branch
+    tag, a class name or a discriminator value, narrows the alternatives to that branch)."""
     models = [model]
-    for step in loc[:-1]:
+    for step in loc:
         if isinstance(step, int):
             continue
         nxt: list[type[BaseModel]] = []
         for m in models:
             if step in m.model_fields:
                 nxt += _inner_models(m.model_fields[step].annotation)
+        if not nxt:
+            nxt = [m for m in models if m.__name__ == step or step in _tags(m)]
         models = nxt or models
-    return sorted({k for m in models for k in m.model_fields})
+    return models
+
+
+def _known_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
+    """Field names of the model that holds the key at ``loc`` (its last element is the unknown key)."""
+    return sorted({k for m in _models_at(model, loc[:-1]) for k in m.model_fields})
 
 
 def _field_name(loc: tuple[Any, ...]) -> str:
@@ -542,6 +662,10 @@ def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
         return "a finite number"
     if kind in ("float_type", "int_type", "float_parsing", "int_from_float"):
         return "an integer" if kind.startswith("int") else "a number"
+    if kind in ("string_too_short", "string_too_long"):
+        short = kind == "string_too_short"
+        n = ctx.get("min_length" if short else "max_length")
+        return f"a text of {'at least' if short else 'at most'} {n} character{'' if n == 1 else 's'}"
     if kind == "too_short":
         n = ctx.get("min_length")
         return f"at least {n} item{'' if n == 1 else 's'}"
@@ -565,11 +689,42 @@ def _priority(err: dict[str, Any]) -> tuple[int, int]:
     return 2, -len(err["loc"]) * 10 + (0 if err["type"] == "value_error" else 1 if "type" not in err["type"] else 2)
 
 
+def _union_error(err: dict[str, Any], model: type[BaseModel]) -> tuple[str, str] | None:
+    """(key, detail) of an error on a discriminated union's entry: its tag (``shape``) missing or unknown, or the
+    entry not a mapping; None for other errors."""
+    kind, ctx, raw = err["type"], err.get("ctx") or {}, err.get("input")
+    if kind == "model_attributes_type":
+        forms = dict.fromkeys(model_form(m) for m in _models_at(model, tuple(err["loc"])))
+        return "", f"got {_short(raw)}; expected {' or '.join(forms) or 'a mapping'}"
+    if kind not in ("union_tag_invalid", "union_tag_not_found"):
+        return None
+    key = str(ctx.get("discriminator", "")).strip("'")
+    tags = [t for m in _models_at(model, tuple(err["loc"])) for t in _tags(m) if key in m.model_fields]
+    expected = f"one of {', '.join(map(str, dict.fromkeys(tags)))}"
+    if kind == "union_tag_not_found" or not isinstance(raw, dict) or key not in raw:
+        return key, f"missing; expected {expected}"
+    return key, f"got {_short(raw[key])}; expected {expected}"
+
+
+def _missing(model: type[BaseModel], loc: tuple[Any, ...]) -> str:
+    """What the missing field at the raw location ``loc`` should hold (:attr:`Strict.expects`, else a value)."""
+    for m in _models_at(model, loc[:-1]):
+        said = getattr(m, "expects", {}).get(loc[-1])
+        if said:
+            return f"missing; expected {said}"
+    return "missing; expected a value (required)"
+
+
 def translate(exc: ValidationError, model: type[BaseModel], source: str | Path | None,
               prefix: str = "", joiner: str = ".") -> InputFileError:
     """The one-line :class:`InputFileError` of the most telling error of a pydantic ValidationError."""
     errors: list[dict[str, Any]] = sorted((dict(e) for e in exc.errors(include_url=False)), key=_priority)
     err = errors[0]
+    union = _union_error(err, model)
+    if union is not None:
+        field = _field_name((*_clean_loc(tuple(err["loc"]), model), *([union[0]] if union[0] else [])))
+        field = f"{prefix}{joiner}{field}" if prefix and field else prefix or field
+        return InputFileError(union[1], source=source, field=field or None)
     if err["type"] == "extra_forbidden":  # the unknown key itself may also be a field name elsewhere
         loc = (*_clean_loc(tuple(err["loc"][:-1]), model), err["loc"][-1])
     else:
@@ -579,7 +734,7 @@ def translate(exc: ValidationError, model: type[BaseModel], source: str | Path |
         field = f"{prefix}{joiner}{field}" if field else prefix
     if err["type"] == "extra_forbidden":
         key = str(err["loc"][-1])
-        known = _known_keys(model, loc)
+        known = _known_keys(model, tuple(err["loc"]))
         field = _field_name(loc[:-1])
         if prefix:
             field = f"{prefix}{joiner}{field}" if field else prefix
@@ -588,7 +743,7 @@ def translate(exc: ValidationError, model: type[BaseModel], source: str | Path |
         return InputFileError(f"unknown key {key!r}{hint} (expected one of: {', '.join(known)})", source=source,
                               field=field or None)
     if err["type"] == "missing":
-        return InputFileError("missing; expected a value (required)", source=source, field=field)
+        return InputFileError(_missing(model, tuple(err["loc"])), source=source, field=field)
     expected = _expected(err, model)
     if err["type"] in _TYPE_ERRORS:  # a union: every alternative at this place, once each
         here = [e for e in errors if e["type"] in _TYPE_ERRORS and _clean_loc(tuple(e["loc"]), model) == loc]
@@ -658,9 +813,37 @@ def json_schemas() -> dict[str, dict[str, Any]]:
         else:
             js = schema.model_json_schema()
             js["title"] = f"mag {kind} {'row' if kind == 'candidates' else 'file'}"
-            out[kind] = js
+            out[kind] = _with_bare_list(schema, js)
         out[kind]["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     return out
+
+
+def _with_bare_list(model: type[BaseModel], js: dict[str, Any]) -> dict[str, Any]:
+    """The JSON Schema of a file kind whose file may also be a bare list (:attr:`Strict.list_file`): either form."""
+    key = getattr(model, "list_file", None)
+    if not key:
+        return js
+    defs = js.pop("$defs", {})
+    title = js.pop("title")
+    defs[model.__name__] = js
+    return {"title": title, "anyOf": [{"$ref": f"#/$defs/{model.__name__}"}, js["properties"][key]], "$defs": defs}
+
+
+def _discriminated(annotation: Any) -> tuple[str, list[type[BaseModel]]] | None:
+    """(discriminator key, models) of a discriminated union anywhere in an annotation (through Optional, list,
+    Annotated), else None."""
+    if typing.get_origin(annotation) is Annotated:
+        base, *meta = typing.get_args(annotation)
+        for m in meta:
+            key = getattr(m, "discriminator", None)
+            if isinstance(key, str):
+                return key, _inner_models(base)
+        return _discriminated(base)
+    for arg in typing.get_args(annotation):
+        found = _discriminated(arg)
+        if found is not None:
+            return found
+    return None
 
 
 _KEYS = ("ge", "gt", "le", "lt", "min_length", "max_length")
@@ -710,7 +893,7 @@ def _field_rows(model: type[BaseModel], prefix: str = "") -> list[str]:
         for m in f.metadata:
             _meta(m, found, desc)
         _constraints(f.annotation, found, desc)
-        inner = _inner_models(f.annotation)
+        inner = [] if _discriminated(f.annotation) else _inner_models(f.annotation)  # entries: tables of their own
         rng = ", ".join(dict.fromkeys(found)).replace("each each", "each")
         for n in (2, 3, 4):
             rng = rng.replace(f"len >= {n}, len <= {n}", f"len {n}").replace(f"len >= {n}, each len <= {n}",
@@ -732,6 +915,11 @@ def _plain_type(annotation: Any) -> str:
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if origin is Annotated:
+        union = _discriminated(annotation)
+        if union is not None and typing.get_origin(args[0]) is not list:
+            key, models = union
+            return "mapping by `" + key + "`: " + ", ".join(f"`{t}`" for m in models for t in sorted(_tags(m))
+                                                            if key in m.model_fields)
         return _plain_type(args[0])
     if origin is list:
         return f"list of {_plain_type(args[0])}"
@@ -758,7 +946,25 @@ def reference_tables() -> str:
             doc = (model.__doc__ or "").strip().splitlines()[0]
             out += [f"#### {title}", "", doc, "", "| key | type | range | default | meaning |", "|---|---|---|---|---|",
                     *_field_rows(model), ""]
+            out += _entry_tables(kind, model)
     return "\n".join(out).rstrip() + "\n"
+
+
+def _entry_tables(kind: str, model: type[BaseModel]) -> list[str]:
+    """The tables of the entries of a discriminated list (:attr:`Strict.list_file`), one per tag: ``environment
+    (`shape: box`)``, ...; nothing for other models."""
+    key = getattr(model, "list_file", None)
+    union = _discriminated(model.model_fields[key].annotation) if key else None
+    if union is None:
+        return []
+    tag_key, models = union
+    out: list[str] = []
+    for m in models:
+        tag = ", ".join(str(t) for t in sorted(_tags(m)) if tag_key in m.model_fields)
+        doc = (m.__doc__ or "").strip().splitlines()[0]
+        out += [f"#### {kind} (`{tag_key}: {tag}`)", "", doc, "", "| key | type | range | default | meaning |",
+                "|---|---|---|---|---|", *_field_rows(m), ""]
+    return out
 
 
 README_BEGIN = "<!-- schema tables: generated by `python -m mag.inputs.schemas`; do not edit -->"

@@ -22,6 +22,7 @@ from mag._arrays import readonly
 from mag.exceptions import InputFileError, UsageError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.inputs.data import resolve_data
+from mag.inputs.environment import Obstacle, load_environment
 from mag.inputs.pose import Pose, read_pose
 from mag.inputs.schemas import MAX_DURATION, MIN_DURATION, validate
 from mag.inputs.space import TaskSpace
@@ -70,8 +71,9 @@ class Task(metaclass=_TaskMeta):
     """A manipulation task: what the evaluator needs of one (docs/method.md#the-task).
 
     Every task has ``name``, ``space`` (:class:`TaskSpace`), ``gravity`` ((3,) world [m/s^2]),
-    ``source`` (the file it came from, or None) and :meth:`sample`, the object COM path at its K
-    samples. ``Task(name=..., p0=..., ...)`` builds a :class:`LineTask`; :meth:`from_samples`
+    ``source`` (the file it came from, or None), ``environment`` (the obstacles fixed in the world,
+    :class:`~mag.inputs.environment.Obstacle`, world frame [m]; ``()``: none) and :meth:`sample`, the
+    object COM path at its K samples. ``Task(name=..., p0=..., ...)`` builds a :class:`LineTask`; :meth:`from_samples`
     builds a :class:`SampledTask` from a planner's trajectory.
     """
 
@@ -79,6 +81,7 @@ class Task(metaclass=_TaskMeta):
     space: TaskSpace
     gravity: NDArray[np.float64]
     source: Path | None
+    environment: tuple[Obstacle, ...]
 
     @abc.abstractmethod
     def sample(self) -> ObjectTrajectory:
@@ -184,6 +187,9 @@ class LineTask(Task):
         duration: T in [s].
         samples: K >= 2 uniform samples on [0, T], both ends included.
         gravity: (3,) gravity in the world frame [m/s^2].
+        source: File the task was read from, or None.
+        environment: Obstacles fixed in the world (world frame, m); given as anything
+            :func:`~mag.inputs.environment.load_environment` takes, stored as a checked tuple.
     """
 
     name: str
@@ -196,10 +202,12 @@ class LineTask(Task):
     samples: int
     gravity: NDArray[np.float64]
     source: Path | None = None
+    environment: tuple[Obstacle, ...] = ()
 
     def __post_init__(self) -> None:
         """Check the values and make arrays read-only."""
         where = self.source or self.name
+        object.__setattr__(self, "environment", load_environment(self.environment, where=self.source))
         for name in ("p0", "p1", "gravity"):
             try:
                 v = np.asarray(getattr(self, name), dtype=float)
@@ -287,6 +295,8 @@ class SampledTask(Task):
         between: The path between the samples (docs/method.md#between-samples): the spline mag fitted
             (poses only, or waypoints), else the quintic Hermite through the samples' poses, twists
             and accelerations. None: the quintic Hermite.
+        environment: Obstacles fixed in the world (world frame, m); given as anything
+            :func:`~mag.inputs.environment.load_environment` takes, stored as a checked tuple.
     """
 
     name: str
@@ -296,10 +306,12 @@ class SampledTask(Task):
     source: Path | None = None
     fitted: tuple[str, ...] = ()
     between: tr.PathInterpolant | None = dataclasses.field(default=None, compare=False, repr=False)
+    environment: tuple[Obstacle, ...] = ()
 
     def __post_init__(self) -> None:
-        """Check the planar constraints and make gravity read-only."""
+        """Check the planar constraints and the environment, and make gravity read-only."""
         where = self.source or self.name
+        object.__setattr__(self, "environment", load_environment(self.environment, where=self.source))
         if self.space is TaskSpace.PLANAR:
             P = self.path
             checks = (("poses.z", P.p[:, 2]), ("poses.rotation", P.R[:, 2, 2] - 1.0), ("twists.vz", P.v[:, 2]),
@@ -415,6 +427,9 @@ def load_task(path: Task | str | Path) -> Task:
     - ``trajectory: FILE``: a CSV or NPZ of samples (path relative to the YAML), see
       :func:`load_trajectory_file`.
 
+    and optionally ``environment``: the obstacles fixed in the world (mesh files relative to the YAML),
+    see :mod:`mag.inputs.environment`; the task's ``environment``.
+
     Raises:
         InputFileError: the file is missing or malformed, or a field has a bad value.
     """
@@ -433,15 +448,20 @@ def load_task(path: Task | str | Path) -> Task:
     space = as_choice(data.get("space", "spatial"), TaskSpace, path, "space")
     name = str(data.get("name", path.stem))
     gravity = as_vector(require(data, "gravity", path, "[gx, gy, gz] in m/s^2"), 3, path, "gravity")
+    environment = load_environment(data.get("environment"), base_dir=path.parent, where=path)
     if kinds[0] == "waypoints":
-        return _waypoint_task(data, path, space, name, gravity)
-    if kinds[0] == "trajectory":
+        task: Task = _waypoint_task(data, path, space, name, gravity)
+    elif kinds[0] == "trajectory":
         file = data["trajectory"]
         if not isinstance(file, str) or not file.strip():
             raise InputFileError(f"got {file!r}; expected a .csv or .npz file path", source=path, field="trajectory")
         target = Path(file) if Path(file).is_absolute() else path.parent / file
-        return load_trajectory_file(target, gravity=gravity, space=space, name=name)
-    return _line_task(data, path, space, name, gravity)
+        task = load_trajectory_file(target, gravity=gravity, space=space, name=name)
+    else:
+        task = _line_task(data, path, space, name, gravity)
+    if environment and isinstance(task, (LineTask, SampledTask)):
+        task = dataclasses.replace(task, environment=environment)
+    return task
 
 
 def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str,

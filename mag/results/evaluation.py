@@ -109,6 +109,7 @@ class Evaluation(RankedResult):
         object_path: The task's object COM path (world), used for the EE poses of :meth:`grasp`.
         pair_index: (N,) each row's pair in ``series``; series: the arm's pair series, to recompute the
             joint arrays of chosen rows when they were streamed (:meth:`joint_series`).
+        notes: One-line remarks of the run (collisions not checked for an arm without collision geometry, ...).
         start_distance: (N,) distance of each pair's ``q[0]`` from the ``q_start`` given to
             :func:`mag.evaluate` (wrapped [rad] / [m] norm, docs/method.md#start-state); None or NaN: none given.
 
@@ -149,6 +150,7 @@ class Evaluation(RankedResult):
     pair_index: NDArray[np.int64] | None = None
     series: PairSeries | None = dataclasses.field(default=None, compare=False, repr=False)
     start_distance: NDArray[np.float64] | None = None
+    notes: tuple[str, ...] = ()
 
     def start_distances(self) -> NDArray[np.float64]:
         """(N,) :attr:`start_distance`, NaN everywhere when no ``q_start`` was given."""

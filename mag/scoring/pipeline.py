@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from mag import budget
 from mag.exceptions import TaskError
+from mag.inputs.environment import Obstacle
 from mag.inputs.robot import Robot
 from mag.inputs.scene import Arm, LoadSharing, Scene
 from mag.inputs.space import TaskSpace
@@ -40,7 +41,7 @@ from mag.physics.kinematics import ee_trajectories
 from mag.physics.start_state import start_distances
 from mag.reasons import Reason, ReasonKind
 from mag.scoring.load_sharing import object_wrench
-from mag.scoring.series import ActuatorLimits, PairSeries, SeriesJob, actuator_limits, pair_series
+from mag.scoring.series import ActuatorLimits, PairSeries, SeriesJob, actuator_limits, collision_model, pair_series
 from mag.scoring.tuples import Combination, Scored, score_tuples
 
 STAGES = ("sample task", "IK branches", "joint motion", "dynamics", "per-sample indices", "limits", "normalise",
@@ -58,6 +59,8 @@ class RunOptions:
             feasible tuples (None: all). prefilter: form tuples from feasible pairs only.
         reject_saturated: saturated pairs are infeasible. jobs: worker processes per arm.
         solvers: per arm, the IK solver (None: :func:`mag.physics.ik.solver_for`).
+        collisions: check the arms against themselves, the held object and the obstacles
+            (docs/method.md#collisions). obstacles: the world's obstacles besides the task's environment.
         progress: ``progress(done, total)`` over the candidates of all arms.
         scene_messages: Name the arm (and its base) in errors, as for a scene; False words them for
             a single arm (:func:`mag.evaluate`).
@@ -74,6 +77,8 @@ class RunOptions:
     reject_saturated: bool = False
     jobs: int = 1
     solvers: tuple[IKSolver | None, ...] | None = None
+    collisions: bool = True
+    obstacles: tuple[Obstacle, ...] = ()
     progress: Callable[[int, int], None] | None = None
     scene_messages: bool = True
     starts: tuple[NDArray[np.float64] | None, ...] | None = None
@@ -173,8 +178,23 @@ def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, k
         dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
     job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
                     scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
-                    keep_joint_series=keep)
+                    keep_joint_series=keep, collisions=opts.collisions, obstacles=obstacles_of(scene, opts))
     return pair_series(job, jobs=opts.jobs, progress=_arm_progress(opts.progress, a, n, len(cands)))
+
+
+def obstacles_of(scene: Scene, opts: RunOptions) -> tuple[Obstacle, ...]:
+    """The obstacles of a run: the task's environment, then the caller's."""
+    return tuple(getattr(scene.task, "environment", ())) + tuple(getattr(scene, "environment", ())) + opts.obstacles
+
+
+def collision_notes(scene: Scene, opts: RunOptions) -> list[str]:
+    """One line per arm whose collisions are not checked, and the held object's shape remarks."""
+    if not opts.collisions:
+        return ["collisions are not checked (turned off)"]
+    out = []
+    for arm in scene.arms:
+        out += collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).notes
+    return list(dict.fromkeys(out))
 
 
 def _arm_progress(progress: Callable[[int, int], None] | None, a: int, n: int, C: int
@@ -258,7 +278,8 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     K = sample_count(scene.task)
     keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
     path = sample_task(scene.task)
-    series, limits, notes, starts = [], [], [], []
+    series, limits, starts = [], [], []
+    notes = collision_notes(scene, opts)
     for a, arm in enumerate(scene.arms):
         s = arm_series(scene, a, path, solvers[a], keeps[a], opts)
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)

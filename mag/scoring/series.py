@@ -25,7 +25,9 @@ from numpy.typing import NDArray
 from mag import budget
 from mag.allocator import release_free_memory, tune_allocator
 from mag.exceptions import UsageError
+from mag.feasibility.path_check import PathCollisions, path_collisions
 from mag.inputs.candidates import Candidate
+from mag.inputs.environment import Obstacle
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import ObjectTrajectory, TaskSpace
@@ -191,6 +193,9 @@ class SeriesJob:
         keep_jacobians: Keep the (N, K, m, nv) task Jacobians in the result (cooperative min-norm
             load sharing needs them); False returns an empty (N, 0, m, nv) array, which saves the memory
             and the transfer from worker processes.
+        collisions: Check each pair's path against the arm itself, the held object and ``obstacles``
+            (docs/method.md#collisions); arms without collision geometry are never checked.
+        obstacles: The world's obstacles (the task's environment and the caller's).
         keep_joint_series: Keep the (N, K, n) joint arrays q, qd, qdd, tau; False keeps (N, 0, n)
             arrays and the D, P, CN series only (bounded memory: docs/method.md#bounded-memory).
     """
@@ -207,6 +212,8 @@ class SeriesJob:
     at_times: Callable[[NDArray[np.float64]], ObjectTrajectory] | None = None
     keep_jacobians: bool = True
     keep_joint_series: bool = True
+    collisions: bool = True
+    obstacles: tuple[Obstacle, ...] = ()
 
 
 def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
@@ -325,6 +332,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     ratio = np.full((N, K), np.inf)
     joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
     mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
+    if job.collisions:
+        mark_collisions(collision_model(arm, job.obj, job.obstacles), job.path, pairs.q, why)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     rnea = batched_rnea(arm, job.gravity)
@@ -359,6 +368,30 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
         qd, qdd, tau = (np.empty((N, 0, nv)) for _ in range(3))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
+
+
+_COLLISION_MODELS: dict[tuple[object, ...], PathCollisions] = {}
+"""This process's collision models, by arm, object and obstacles (built once: meshes load in ~30 ms)."""
+
+
+def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...]) -> PathCollisions:
+    """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per process."""
+    key = (arm.name, str(arm.source), tuple(arm.joint_names), arm.ee_frame, arm.base_in_world.homogeneous.tobytes(),
+           repr(obj), tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh)) for o in obstacles))
+    model = _COLLISION_MODELS.get(key)
+    if model is None:
+        model = _COLLISION_MODELS[key] = path_collisions(arm, obj, obstacles)
+    return model
+
+
+def mark_collisions(model: PathCollisions, path: ObjectTrajectory, q: NDArray[np.float64],
+                    why: list[Reason | None]) -> None:
+    """Stage "collisions": a pair still feasible whose path touches the arm itself, the held object or an
+    obstacle gets a COLLISION reason (the first sample, the bodies)."""
+    if not model.checked:
+        return
+    for i in [i for i, w in enumerate(why) if w is None]:
+        why[i] = model.first_collision(q[i], path.p, path.R, path.t)
 
 
 @dataclass(frozen=True)

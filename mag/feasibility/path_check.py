@@ -1,0 +1,192 @@
+"""Executable along the task: a pair's joint path against the arm itself, the held object and the world.
+
+One Pinocchio GeometryModel per (arm, object, obstacles): the arm's collision geometry and its
+self-collision pairs (:mod:`mag.feasibility.collisions`), the held object (:func:`object_shape`, in its
+COM frame, moved to the task's pose at each sample) paired with every arm geometry except those on the
+joint that holds it (the hand and fingers grasp it; their opening is the gripper's check), and each
+obstacle (world frame, fixed) paired with every moving arm geometry (the base's geometry, fixed to the
+world, stands where the user put it). ``pin.computeCollisions`` then decides each sample in one call,
+stopping at the first contact. Lengths in metres, poses in the world frame (docs/method.md#collisions).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.feasibility.collisions import ArmCollisions, arm_collisions
+from mag.feasibility.shapes import object_shape
+from mag.inputs.environment import Obstacle
+from mag.inputs.objects import GraspObject
+from mag.inputs.robot import Robot
+from mag.reasons import Reason, ReasonKind
+
+OBJECT_NAME = "held object"
+"""Name of the held object's geometry in the reasons."""
+
+NEAR = 0.01
+"""[m] Bounding spheres closer than this hand their pair to coal (any positive margin is exact; this one
+covers the placement's rounding)."""
+
+
+@dataclass
+class PathCollisions:
+    """The collision model of one arm holding one object among obstacles, built once per work unit.
+
+    Attributes:
+        arm: The arm's own collision model (self-collision pairs).
+        geom_model: The arm's geometries, the held object (``object_index``; None without a shape) and the
+            obstacles, with every pair to check. geom_data: Its reused GeometryData.
+        names: Per geometry index, the link or obstacle name used in reasons.
+        notes: One-line remarks (no geometry, a polygon extruded, a mesh's hull).
+    """
+
+    arm: ArmCollisions
+    geom_model: pin.GeometryModel
+    geom_data: pin.GeometryData
+    object_index: int | None
+    names: list[str]
+    notes: list[str]
+    _centre: list[NDArray[np.float64]] = field(default_factory=list, repr=False)
+    _radius: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+    _pairs: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64), repr=False)
+    _plane: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _normal: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    _offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    def __post_init__(self) -> None:
+        """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, and the
+        planes (world normal and offset) of half-space obstacles."""
+        G = self.geom_model.ngeoms
+        self._centre, radius = [], np.zeros(G)
+        self._plane, self._normal, self._offset = np.zeros(G, dtype=bool), np.zeros((G, 3)), np.zeros(G)
+        for g in range(G):
+            go = self.geom_model.geometryObjects[g]
+            shape = go.geometry
+            if isinstance(shape, coal.Halfspace):
+                self._plane[g] = True
+                self._normal[g] = go.placement.rotation @ shape.n
+                self._offset[g] = float(self._normal[g] @ go.placement.translation) + float(shape.d)
+                self._centre.append(np.zeros(3))
+                continue
+            shape.computeLocalAABB()
+            self._centre.append(np.asarray(shape.aabb_center, dtype=float).copy())
+            radius[g] = float(shape.aabb_radius)
+        self._radius = radius
+        self._pairs = np.array([[p.first, p.second] for p in self.geom_model.collisionPairs], dtype=np.int64
+                               ).reshape(-1, 2)
+        swap = self._plane[self._pairs[:, 0]]  # a plane always second
+        self._pairs[swap] = self._pairs[swap][:, ::-1]
+
+    @property
+    def checked(self) -> bool:
+        """False when the arm has no collision geometry (nothing is checked)."""
+        return self.arm.has_geometry
+
+    def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
+                        t: NDArray[np.float64]) -> Reason | None:
+        """The first sample of a pair's (K, nq) joint path where something collides, as a Reason naming the
+        bodies and the time; None when the whole path is free. ``object_p`` (K, 3) [m] and ``object_R``
+        (K, 3, 3): the held object's COM pose in the world at each sample; ``t`` (K,) [s].
+
+        A pair of geometries is handed to coal only at the samples where their bounding spheres (or a
+        sphere and an obstacle's plane) come within :data:`NEAR` of each other."""
+        if not self.checked:
+            return None
+        near = self._near(q, object_p, object_R)  # (K, P)
+        geom, gd = self.geom_model, self.geom_data
+        for k in np.flatnonzero(near.any(axis=1)).tolist():
+            self._place(q[k], object_p[k], object_R[k])
+            if any(pin.computeCollision(geom, gd, int(c)) for c in np.flatnonzero(near[k]).tolist()):
+                return self._reason(q[k], float(t[k]))
+        return None
+
+    def _place(self, q: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64]) -> None:
+        """Every geometry at configuration ``q`` with the held object at (p, R) (world)."""
+        if self.object_index is not None:
+            self.geom_model.geometryObjects[self.object_index].placement = pin.SE3(R, p)
+        pin.forwardKinematics(self.arm.model, self.arm.data, q)
+        pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
+
+    def _near(self, q: NDArray[np.float64], object_p: NDArray[np.float64],
+              object_R: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(K, P) True where pair P's bounding spheres (a sphere and a plane) are within :data:`NEAR`."""
+        K, G = len(q), self.geom_model.ngeoms
+        centres = np.empty((K, G, 3))
+        for k in range(K):
+            self._place(q[k], object_p[k], object_R[k])
+            for g in range(G):
+                centres[k, g] = self.geom_data.oMg[g].act(self._centre[g])
+        a, b = self._pairs.T
+        gap = np.linalg.norm(centres[:, a] - centres[:, b], axis=2) - self._radius[a] - self._radius[b]
+        planes = np.flatnonzero(self._plane[b])
+        if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
+            n, off = self._normal[b[planes]], self._offset[b[planes]]
+            gap[:, planes] = np.einsum("kpi,pi->kp", centres[:, a[planes]], n) - off - self._radius[a[planes]]
+        return gap <= NEAR
+
+    def _reason(self, q: NDArray[np.float64], t: float) -> Reason:
+        """The collision at ``q`` (all pairs computed again to name them)."""
+        pin.computeCollisions(self.arm.model, self.arm.data, self.geom_model, self.geom_data, q, False)
+        hits = []
+        for k, pair in enumerate(self.geom_model.collisionPairs):
+            if self.geom_data.collisionResults[k].isCollision():
+                hits.append(f"{self.names[pair.first]} with {self.names[pair.second]}")
+        hits = list(dict.fromkeys(hits))
+        shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
+        return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact")
+
+
+def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
+    """The collision model of ``robot`` holding ``obj`` among ``obstacles`` (module docstring)."""
+    arm = arm_collisions(robot)
+    notes = [] if arm.has_geometry else [arm.note]
+    geom = arm.geom_model.copy()
+    names = [arm.link_of(i) for i in range(geom.ngeoms)]
+    object_index = None
+    if arm.has_geometry:
+        moving = [i for i in range(geom.ngeoms) if geom.geometryObjects[i].parentJoint != 0]
+        holder = int(robot.model.frames[robot.ee_frame_id].parentJoint)
+        shape, warnings = object_shape(obj)
+        notes += warnings
+        object_index = _add_fixed(geom, OBJECT_NAME, shape, pin.SE3.Identity())
+        names.append(OBJECT_NAME)
+        for i in moving:
+            if geom.geometryObjects[i].parentJoint != holder:
+                geom.addCollisionPair(pin.CollisionPair(i, object_index))
+        for ob in obstacles:
+            index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
+            names.append(f"obstacle {ob.name}")
+            for i in moving:
+                geom.addCollisionPair(pin.CollisionPair(i, index))
+    return PathCollisions(arm, geom, pin.GeometryData(geom), object_index, names, notes)
+
+
+def _add_fixed(geom: pin.GeometryModel, name: str, shape: coal.CollisionGeometry, pose: pin.SE3) -> int:
+    """Add a geometry fixed to the world (joint 0) at ``pose``; its index."""
+    return int(geom.addGeometryObject(pin.GeometryObject(name, 0, 0, pose, shape)))
+
+
+def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
+    """The coal shape of an obstacle in its own frame (a plane: the half-space below its +z)."""
+    if ob.shape == "box":
+        return coal.Box(*ob.size)
+    if ob.shape == "cylinder":
+        return coal.Cylinder(ob.size[0], ob.size[1])
+    if ob.shape == "sphere":
+        return coal.Sphere(ob.size[0])
+    if ob.shape == "plane":
+        return coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+    loader = coal.MeshLoader()
+    scale = ob.size[0] if ob.size else 1.0
+    mesh = loader.load(str(ob.mesh), np.full(3, scale))
+    mesh.buildConvexHull(True, "Qt")
+    return mesh.convex
+
+
+__all__ = ["OBJECT_NAME", "PathCollisions", "obstacle_shape", "path_collisions"]

@@ -1,0 +1,298 @@
+"""Environments: the obstacles fixed in the world around the arms, read from YAML or the API and checked.
+
+An obstacle is a ``box``, ``cylinder``, ``sphere``, ``plane`` (a half-space) or ``mesh`` at a pose in the
+world frame (lengths in m, angles in rad). The YAML form (docs/inputs.md, environment tables) is a list
+of mappings, under the key ``environment`` of a task, of a scene, or of a file of its own (which may also
+hold the bare list)::
+
+    environment:
+      - {name: table, shape: plane}                      # the half-space z <= 0
+      - {name: shelf, shape: box, size: [0.4, 0.8, 0.02], pose: {xyz: [0.6, 0, 0.5]}}
+      - {name: post, shape: cylinder, radius: 0.05, length: 1.0, pose: {xyz: [0.3, 0.4, 0.5]}}
+      - {name: lamp, shape: sphere, radius: 0.1, pose: {xyz: [0, 0, 1.5]}}
+      - {name: bin, shape: mesh, file: meshes/bin.stl, scale: 0.001, pose: {xyz: [0.5, -0.5, 0], rpy: [0, 0, 1.57]}}
+
+This module only reads and validates; the check of the arms against the obstacles belongs to
+:mod:`mag.feasibility`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union, cast
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from mag.budget import check_file_size
+from mag.exceptions import InputFileError, UsageError
+from mag.inputs._yaml import _check_expanded_size, _Limit, _LimitComposer, _yaml12_floats
+from mag.inputs.pose import Pose, read_pose
+from mag.inputs.schemas import MAX_OBSTACLE_SIZE, MAX_OBSTACLES, MAX_SCALE, validate
+
+OBSTACLE_SHAPES = ("box", "cylinder", "sphere", "plane", "mesh")
+"""The shapes an obstacle may have."""
+
+SIZE_FORMS = {
+    "box": (3, "(a, b, c): 3 edge lengths in m along the pose's x, y, z"),
+    "cylinder": (2, "(radius, length) in m, the axis along the pose's z"),
+    "sphere": (1, "(radius,) in m"),
+    "plane": (0, "(): a half-space has no size"),
+    "mesh": (1, "(scale,): the factor of the mesh file's coordinates (to m)"),
+}
+"""Per shape: how many numbers ``Obstacle.size`` holds, and what they are."""
+
+FIELD = "environment"
+"""The YAML key of an environment, and the field its errors name (``environment[2].size``)."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One obstacle, fixed in the world.
+
+    Attributes:
+        name: Its name, unique in its environment (non-empty); reasons name the obstacle by it.
+        shape: ``box``, ``cylinder``, ``sphere``, ``plane`` or ``mesh``.
+        size: Per shape: box ``(a, b, c)``, edge lengths [m] along the pose's x, y, z, centred at the pose;
+            cylinder ``(radius, length)`` [m], axis the pose's z, centred at the pose; sphere ``(radius,)``
+            [m] about the pose's origin; plane ``()``: the half-space below (-z) the plane through the pose's
+            origin whose outward normal is the pose's +z (identity: the half-space z <= 0, a table top);
+            mesh ``(scale,)``: the mesh file's coordinates times scale are metres in the pose's frame.
+        pose: The obstacle's frame in the world (``pinocchio.SE3``, translation [m]); default identity. Given
+            as anything :meth:`mag.inputs.pose.Pose.of` takes (SE3, Pose, 4x4, x,y,z[,r,p,y]); stored as a copy.
+        mesh: The mesh file (shape ``mesh`` only; it must exist), else None.
+
+    Raises:
+        UsageError: a bad value, naming the obstacle and the field.
+    """
+
+    name: str
+    shape: str
+    size: tuple[float, ...]
+    pose: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    mesh: Path | None = None
+
+    def __post_init__(self) -> None:
+        """Check every field; store the size as floats, a copy of the pose and the mesh as a Path."""
+        label = f"obstacle {self.name!r}"
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise UsageError(f"got {self.name!r}; expected a non-empty name", source="obstacle", field="name")
+        if not isinstance(self.shape, str) or self.shape not in SIZE_FORMS:
+            raise UsageError(f"got {self.shape!r}; expected one of {', '.join(OBSTACLE_SHAPES)}", source=label,
+                             field="shape")
+        object.__setattr__(self, "size", _sizes(self.size, self.shape, label))
+        try:
+            pose = Pose.of(self.pose).to_se3()
+        except (TypeError, ValueError) as exc:
+            raise UsageError(f"{exc}; expected the obstacle frame in the world (m, rad)", source=label,
+                             field="pose") from None
+        object.__setattr__(self, "pose", pose)
+        object.__setattr__(self, "mesh", _mesh_path(self.mesh, self.shape, label))
+
+    def __hash__(self) -> int:
+        """A hash of the values (``pinocchio.SE3`` hashes by identity, not by value)."""
+        return hash((self.name, self.shape, self.size, self.mesh, self.pose.homogeneous.tobytes()))
+
+
+def _sizes(size: Any, shape: str, label: str) -> tuple[float, ...]:
+    """``size`` as a tuple of floats, checked against the shape's form (positive, finite, at most the limit)."""
+    count, what = SIZE_FORMS[shape]
+    limit = MAX_SCALE if shape == "mesh" else MAX_OBSTACLE_SIZE
+    values: list[float] | None = None
+    if not isinstance(size, (str, bytes)):
+        try:
+            raw = np.asarray(size, dtype=object).reshape(-1).tolist()
+            if not any(isinstance(v, bool) for v in raw):
+                values = [float(v) for v in raw]
+        except (TypeError, ValueError):
+            values = None
+    if values is None or len(values) != count or not all(math.isfinite(v) and 0.0 < v <= limit for v in values):
+        bound = f", each in (0, {limit:g}]" if count else ""
+        raise UsageError(f"got {size!r}; expected {what}{bound}", source=label, field="size")
+    return tuple(values)
+
+
+def _mesh_path(mesh: Any, shape: str, label: str) -> Path | None:
+    """The mesh file of a ``mesh`` obstacle (it must exist); None for the other shapes."""
+    if shape != "mesh":
+        if mesh is not None:
+            raise UsageError(f"got {mesh!r}; expected None (a mesh file only for shape mesh)", source=label,
+                             field="mesh")
+        return None
+    if not isinstance(mesh, (str, os.PathLike)) or isinstance(mesh, bytes) or not str(mesh):
+        raise UsageError(f"got {mesh!r}; expected the path of an existing mesh file", source=label, field="mesh")
+    path = Path(mesh)
+    if not path.is_file():
+        raise UsageError(f"mesh file {str(path)!r} not found; expected an existing mesh file", source=label,
+                         field="mesh")
+    return path
+
+
+EnvironmentSource = Union[str, "os.PathLike[str]", Sequence[Union[Obstacle, dict[str, Any]]], None]
+"""What :func:`load_environment` takes."""
+
+
+def load_environment(source: EnvironmentSource, base_dir: str | Path | None = None,
+                     where: str | Path | None = None) -> tuple[Obstacle, ...]:
+    """The obstacles of an environment, checked (module docstring for the YAML form).
+
+    Args:
+        source: A YAML file (``environment: [...]``, or the bare list); a list of obstacle mappings as in
+            the YAML (an already parsed ``environment:``), of :class:`Obstacle`, or of both; or None (no
+            obstacles: ``()``).
+        base_dir: The directory a mapping's relative mesh ``file`` is read from (default: the YAML file's
+            directory; for a list, the working directory).
+        where: What errors name as the source (default: the YAML file). A :class:`~pathlib.Path`: the
+            file the list was read from (a task's or scene's YAML).
+
+    Returns:
+        The obstacles in the given order; names unique, at most
+        :data:`mag.inputs.schemas.MAX_OBSTACLES`.
+
+    Raises:
+        InputFileError: from a file (``source`` a path, or ``where`` a Path): a bad file, entry or value,
+            a duplicate name, a missing mesh file; one line naming the file and the field
+            (``environment[2].size``).
+        UsageError: the same for API values (a list, ``where`` not a Path), and a ``source`` of another type.
+    """
+
+    if source is None:
+        return ()
+    if isinstance(source, (str, os.PathLike)) and not isinstance(source, bytes):
+        path = Path(source)
+        items = _read_file(path)
+        return _build(items, Path(base_dir) if base_dir is not None else path.parent,
+                      where if where is not None else path)
+    if isinstance(source, (list, tuple)):
+        try:
+            return _build(list(source), Path(base_dir) if base_dir is not None else None, where)
+        except InputFileError as exc:
+            if isinstance(where, Path):
+                raise
+            raise UsageError(exc.detail, source=exc.source, field=exc.field) from None
+    raise UsageError(f"got {type(source).__name__}; expected an environment YAML path, a list of obstacle mappings "
+                     "or Obstacles, or None", source=where, field=FIELD)
+
+
+def merge_environments(first: Sequence[Obstacle], second: Sequence[Obstacle], where: str | Path | None,
+                       also: str = "the task's environment") -> tuple[Obstacle, ...]:
+    """``first`` then ``second`` (a task's obstacles, then its scene's): names unique across both, at most
+    :data:`~mag.inputs.schemas.MAX_OBSTACLES` in all.
+
+    Raises:
+        InputFileError: ``where`` a Path (the file of ``second``), and a name of ``second`` is in ``first`` (the
+            error names ``environment[i].name`` of ``second``; ``also`` says where the other one is), or too
+            many obstacles.
+        UsageError: the same for API values (``where`` not a Path).
+    """
+    error = InputFileError if isinstance(where, Path) else UsageError
+    names = {o.name for o in first}
+    for i, o in enumerate(second):
+        if o.name in names:
+            raise error(f"duplicate obstacle name {o.name!r} (also in {also}); expected names unique across both "
+                        "environments", source=where, field=f"{FIELD}[{i}].name")
+    if len(first) + len(second) > MAX_OBSTACLES:
+        raise error(f"{len(first)} + {len(second)} obstacles; expected at most {MAX_OBSTACLES} in all",
+                    source=where, field=FIELD)
+    return tuple(first) + tuple(second)
+
+
+def _read_file(path: Path) -> list[Any]:
+    """The obstacle entries of an environment file: ``environment: [...]`` or a bare list (schema-checked)."""
+    data = _read_yaml(path)
+    if isinstance(data, list):
+        data = {FIELD: data}
+    if not isinstance(data, dict):
+        raise InputFileError(f"got {type(data).__name__}; expected a mapping {{environment: [...]}} or a list of "
+                             "obstacles at the top level", source=path)
+    validate("environment", data, path)
+    return list(data[FIELD])
+
+
+def _read_yaml(path: Path) -> Any:
+    """The document of a YAML file whose top level may also be a list, with the checks and one-line errors of
+    :func:`mag.inputs._yaml.load_yaml_mapping` (size, aliases, nodes, duplicate keys, UTF-8; ``safe_load``)."""
+    if not path.is_file():
+        raise InputFileError("file not found", source=path)
+    check_file_size(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        root = yaml.compose(text, Loader=_LimitComposer)  # checks only: builds nodes, no objects
+        if root is None:
+            return None
+        _check_expanded_size(root)
+        return _yaml12_floats(root, yaml.safe_load(text))
+    except _Limit as exc:
+        raise InputFileError(str(exc), source=path) from None
+    except RecursionError:
+        raise InputFileError("nested too deeply; expected a flat YAML record", source=path) from None
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 YAML file", source=path) from None
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        at = f" (line {line + 1})" if line is not None else ""
+        raise InputFileError(f"malformed YAML{at}: {getattr(exc, 'problem', exc)}", source=path) from None
+    except OSError as exc:
+        raise InputFileError(f"cannot read: {exc}", source=path) from None
+
+
+def _build(items: list[Any], base: Path | None, where: str | Path | None) -> tuple[Obstacle, ...]:
+    """Obstacles from entries (mappings or Obstacles), names unique; InputFileError naming ``where``."""
+    if len(items) > MAX_OBSTACLES:
+        raise InputFileError(f"{len(items)} obstacles; expected at most {MAX_OBSTACLES}", source=where, field=FIELD)
+    out = [item if isinstance(item, Obstacle) else _from_mapping(item, i, base, where) for i, item in enumerate(items)]
+    seen: dict[str, int] = {}
+    for i, o in enumerate(out):
+        if o.name in seen:
+            raise InputFileError(f"duplicate obstacle name {o.name!r} (also {FIELD}[{seen[o.name]}]); expected "
+                                 "unique names", source=where, field=f"{FIELD}[{i}].name")
+        seen[o.name] = i
+    return tuple(out)
+
+
+def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None) -> Obstacle:
+    """Entry ``i``: checked against its shape's schema, then built (a relative mesh file is read from ``base``)."""
+    at = f"{FIELD}[{i}]"
+    try:
+        validate("environment", {FIELD: [raw]}, where)
+    except InputFileError as exc:  # validated alone: renumber its field
+        name = exc.field or FIELD
+        name = at + name[len(f"{FIELD}[0]"):] if name.startswith(f"{FIELD}[0]") else name
+        raise InputFileError(exc.detail, source=where, field=name) from None
+    shape = raw["shape"]
+    size = _entry_size(raw, shape)
+    pose = pin.SE3.Identity() if raw.get("pose") is None else \
+        read_pose(raw["pose"], cast(Path, where), f"{at}.pose").to_se3()
+    mesh = _mesh_file(raw["file"], base, where, f"{at}.file") if shape == "mesh" else None
+    try:
+        return Obstacle(name=raw["name"], shape=shape, size=size, pose=pose, mesh=mesh)
+    except UsageError as exc:
+        raise InputFileError(exc.detail, source=where, field=f"{at}.{exc.field}") from None
+
+
+def _entry_size(raw: dict[str, Any], shape: str) -> tuple[float, ...]:
+    """``Obstacle.size`` of a validated entry: box ``size``, cylinder ``radius, length``, sphere ``radius``,
+    plane nothing, mesh ``scale`` (default 1)."""
+    if shape == "box":
+        return tuple(raw["size"])
+    if shape == "cylinder":
+        return raw["radius"], raw["length"]
+    if shape == "sphere":
+        return (raw["radius"],)
+    return (raw.get("scale", 1.0),) if shape == "mesh" else ()
+
+
+def _mesh_file(file: str, base: Path | None, where: str | Path | None, at: str) -> Path:
+    """A mesh entry's file: absolute, or relative to ``base`` (the YAML's directory); it must exist."""
+    rel = Path(file)
+    path = rel if rel.is_absolute() or base is None else base / rel
+    if not path.is_file():
+        origin = f"relative to {str(base)!r}" if base is not None and not rel.is_absolute() else "as given"
+        raise InputFileError(f"mesh file {str(path)!r} not found ({origin}); expected an existing mesh file",
+                             source=where, field=at)
+    return path

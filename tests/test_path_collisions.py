@@ -1,0 +1,116 @@
+"""Collisions along the task in the evaluation (docs/method.md#collisions): the arm against the held object
+and a table, checked independently with the links' own mesh vertices (trimesh), and the 3R left alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import trimesh  # reads the links' meshes independently of coal
+from conftest import run_cli
+
+import mag
+from mag.inputs.environment import Obstacle
+from mag.scoring.series import collision_model
+
+TABLE = Obstacle(name="table", shape="plane", size=(), pose=pin.SE3.Identity())
+
+SAMPLING = 2e-3
+"""[m] Spacing of 20 000 points sampled on a UR5 link's surface: a contact shallower than this may fall
+between them."""
+
+
+@pytest.fixture(scope="module")
+def ur5_runs():
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    free = mag.evaluate(robot, box, "spatial_line", collisions=False)
+    checked = mag.evaluate(robot, box, "spatial_line", environment=[TABLE])
+    return robot, box, free, checked
+
+
+def _world_vertices(model, robot: mag.Robot, q: np.ndarray, link: str, surface: int = 0) -> np.ndarray:
+    """(V, 3) world vertices of ``link``'s collision meshes at ``q`` (the URDF's meshes, scaled, placed), and
+    ``surface`` points sampled evenly on their surfaces (fixed seed)."""
+    geom, data = model.geom_model, model.geom_data
+    pin.forwardKinematics(model.arm.model, model.arm.data, q)
+    pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, data)
+    out = []
+    for g in range(geom.ngeoms):
+        if model.names[g] == link and geom.geometryObjects[g].meshPath:
+            go = geom.geometryObjects[g]
+            mesh = trimesh.load(go.meshPath, force="mesh")
+            v = np.asarray(mesh.vertices)
+            if surface:
+                v = np.vstack([v, trimesh.sample.sample_surface(mesh, surface, seed=7)[0]])
+            v = v * np.asarray(go.meshScale)
+            M = data.oMg[g]
+            out.append(v @ M.rotation.T + M.translation)
+    return np.concatenate(out)
+
+
+def test_collisions_drop_pairs_and_say_which_bodies(ur5_runs):
+    _, _, free, checked = ur5_runs
+    dropped = free.feasible & ~checked.feasible
+    assert dropped.sum() >= 20  # about half of the UR5's feasible pairs on this task (issue 21)
+    assert np.array_equal(checked.feasible, free.feasible & ~dropped)
+    assert all(r.startswith("collision at t = ") for r in checked.reasons[dropped])
+    assert any("held object" in r for r in checked.reasons[dropped])
+    assert any("obstacle table" in r for r in checked.reasons[dropped])
+
+
+def test_a_link_below_the_table_has_a_vertex_below_it(ur5_runs):
+    """Every pair dropped for the table has, at the reported time, a vertex of the named link below z = 0."""
+    robot, box, free, checked = ur5_runs
+    model = collision_model(robot, box, (TABLE,))
+    seen = 0
+    for i in np.flatnonzero(free.feasible & ~checked.feasible):
+        reason = str(checked.reasons[i])
+        if "with obstacle table" not in reason:
+            continue
+        t = float(reason.split("t = ")[1].split(" s")[0])
+        k = int(np.argmin(np.abs(free.t - t)))
+        link = reason.split("(")[1].split(" with obstacle table")[0].split("; ")[-1]
+        assert _world_vertices(model, robot, free.q[i, k], link)[:, 2].min() < 0.0, reason
+        seen += 1
+    assert seen >= 5
+
+
+def test_a_link_through_the_box_has_a_vertex_inside_it(ur5_runs):
+    """Every pair dropped for the held object has, at the reported time, a point of the named link's surface
+    (vertices and 20 000 points sampled on it) inside the box (the box's own frame and half-sizes)."""
+    robot, box, free, checked = ur5_runs
+    model = collision_model(robot, box, (TABLE,))
+    half = np.asarray(box.size) / 2
+    seen = total = 0
+    for i in np.flatnonzero(free.feasible & ~checked.feasible):
+        reason = str(checked.reasons[i])
+        if "with held object" not in reason:
+            continue
+        t = float(reason.split("t = ")[1].split(" s")[0])
+        k = int(np.argmin(np.abs(free.t - t)))
+        link = reason.split("(")[1].split(" with held object")[0].split("; ")[-1]
+        v = _world_vertices(model, robot, free.q[i, k], link, surface=20000)
+        local = (v - free.object_path.p[k]) @ free.object_path.R[k]
+        total += 1
+        seen += bool(np.any(np.all(np.abs(local) <= half + SAMPLING, axis=1)))
+    assert total >= 3 and seen == total, (seen, total)
+
+
+def test_the_3r_keeps_its_results_and_says_collisions_are_not_checked(paper_results, arm, objects, paper_task):
+    ev = paper_results["rectangle"]
+    assert any("collisions are not checked" in n for n in ev.notes)
+    again = mag.evaluate(arm, objects["rectangle"], paper_task, collisions=False)
+    np.testing.assert_array_equal(ev.MAG, again.MAG)
+
+
+def test_cli_environment_and_no_collisions(tmp_path):
+    env = tmp_path / "table.yaml"
+    env.write_text("environment:\n  - {name: table, shape: plane}\n")
+    base = ["evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--quiet", "--jobs", "1"]
+    with_table = run_cli(*base, "--environment", str(env), "--out", str(tmp_path / "a.csv"))
+    without = run_cli(*base, "--no-collisions", "--out", str(tmp_path / "b.csv"))
+    assert with_table.exit_code == 0 and without.exit_code == 0, (with_table.output, without.output)
+    a = (tmp_path / "a.csv").read_text().count(",true,")
+    b = (tmp_path / "b.csv").read_text().count(",true,")
+    assert a < b
+    assert "obstacle table" in (tmp_path / "a.csv").read_text()
