@@ -14,7 +14,6 @@ from typing import Any, TextIO
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from mag import tolerances as tol
 from mag._atomic import atomic_path, atomic_text
@@ -475,6 +474,7 @@ class Evaluation(RankedResult):
     def _trace_blocks(self) -> Any:
         """(pair index, (K, n) per-sample values) for every pair, the joint arrays a block of rows at a time
         (streamed: each work unit recomputed once). Columns as :meth:`trace_columns` from ``k`` on."""
+        from scipy.spatial.transform import Rotation  # scipy.spatial costs 0.5 s at start-up: only here
         for start in range(0, len(self), TRACE_BLOCK):
             rows = self.joint_rows(np.arange(start, min(len(self), start + TRACE_BLOCK)))
             for r, i in enumerate(range(start, min(len(self), start + TRACE_BLOCK))):
