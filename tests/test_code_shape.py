@@ -56,7 +56,8 @@ LAZY_IMPORTS = {
     "pandas": "extra mag[pandas]/mag[sweep]", "pyarrow": "extra mag[pandas]/mag[sweep]",
     "dask": "extra mag[sweep]", "distributed": "extra mag[sweep]", "viser": "extra mag[view]",
     # heavy imports that only some commands need (CLI start-up stays under a second)
-    "trimesh": "meshes of solids", "scipy": "splines of planner trajectories, rotations of the trace", "yourdfpy": "mag inspect",
+    "trimesh": "meshes of solids", "scipy": "splines of planner trajectories, rotations of the trace",
+    "yourdfpy": "mag inspect",
     "mpl_toolkits": "3D static views", "rich": "sweep progress bar", "click": "typer's click (two spellings)",
     "typer": "typer's click (two spellings)",
     "mag.views.plots": "matplotlib, for the commands that draw", "mag.views.viewer": "mag view",
