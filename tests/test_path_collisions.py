@@ -114,3 +114,22 @@ def test_cli_environment_and_no_collisions(tmp_path):
     b = (tmp_path / "b.csv").read_text().count(",true,")
     assert a < b
     assert "obstacle table" in (tmp_path / "a.csv").read_text()
+
+
+def test_the_plane_shortcut_agrees_with_coal():
+    """A mesh against a plane obstacle is decided from its vertices (mag.feasibility.path_check._below):
+    the same verdict as coal's mesh-halfspace collision on 300 random UR5 configurations."""
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = collision_model(robot, box, (TABLE,))
+    rng = np.random.default_rng(3)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    assert model._mesh_below
+    hits = 0
+    for _ in range(300):
+        q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+        model._place(q, np.zeros(3), np.eye(3))
+        for c in model._mesh_below:
+            coal_says = pin.computeCollision(model.geom_model, model.geom_data, c)
+            assert model._below(c) == coal_says
+            hits += coal_says
+    assert hits > 20  # both verdicts occur

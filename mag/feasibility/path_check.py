@@ -58,6 +58,10 @@ class PathCollisions:
     _plane: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _normal: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
     _offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+    _joint: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
+    _local: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    _vertices: dict[int, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    _mesh_below: dict[int, tuple[int, NDArray[np.float64], float]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, and the
@@ -78,10 +82,18 @@ class PathCollisions:
             self._centre.append(np.asarray(shape.aabb_center, dtype=float).copy())
             radius[g] = float(shape.aabb_radius)
         self._radius = radius
+        self._joint = np.array([self.geom_model.geometryObjects[g].parentJoint for g in range(G)], dtype=np.int64)
+        self._local = np.array([self.geom_model.geometryObjects[g].placement.act(self._centre[g]) for g in range(G)]
+                               ).reshape(G, 3)  # centres in their joints' frames (the object's: set per sample)
         self._pairs = np.array([[p.first, p.second] for p in self.geom_model.collisionPairs], dtype=np.int64
                                ).reshape(-1, 2)
         swap = self._plane[self._pairs[:, 0]]  # a plane always second
         self._pairs[swap] = self._pairs[swap][:, ::-1]
+        shapes = [self.geom_model.geometryObjects[g].geometry for g in range(G)]
+        self._vertices = {g: np.asarray(shape.vertices(), dtype=float) for g, shape in enumerate(shapes)
+                          if isinstance(shape, coal.BVHModelBase)}  # meshes: their vertices, geometry frame [m]
+        self._mesh_below = {c: (int(a), self._normal[b], float(self._offset[b])) for c, (a, b) in enumerate(self._pairs)
+                            if self._plane[b] and int(a) in self._vertices}
 
     @property
     def checked(self) -> bool:
@@ -102,9 +114,17 @@ class PathCollisions:
         geom, gd = self.geom_model, self.geom_data
         for k in np.flatnonzero(near.any(axis=1)).tolist():
             self._place(q[k], object_p[k], object_R[k])
-            if any(pin.computeCollision(geom, gd, int(c)) for c in np.flatnonzero(near[k]).tolist()):
+            if any(self._below(int(c)) if int(c) in self._mesh_below else pin.computeCollision(geom, gd, int(c))
+                   for c in np.flatnonzero(near[k]).tolist()):
                 return self._reason(q[k], float(t[k]))
         return None
+
+    def _below(self, pair: int) -> bool:
+        """A mesh against a plane obstacle, at the placed configuration: a surface meets the half-space
+        below a plane exactly when one of its vertices does (each triangle is the hull of its vertices)."""
+        g, normal, offset = self._mesh_below[pair]
+        M = self.geom_data.oMg[g]
+        return bool(np.min(self._vertices[g] @ (M.rotation.T @ normal)) + float(normal @ M.translation) <= offset)
 
     def _place(self, q: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64]) -> None:
         """Every geometry at configuration ``q`` with the held object at (p, R) (world)."""
@@ -115,13 +135,19 @@ class PathCollisions:
 
     def _near(self, q: NDArray[np.float64], object_p: NDArray[np.float64],
               object_R: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """(K, P) True where pair P's bounding spheres (a sphere and a plane) are within :data:`NEAR`."""
-        K, G = len(q), self.geom_model.ngeoms
-        centres = np.empty((K, G, 3))
-        for k in range(K):
-            self._place(q[k], object_p[k], object_R[k])
-            for g in range(G):
-                centres[k, g] = self.geom_data.oMg[g].act(self._centre[g])
+        """(K, P) True where pair P's bounding spheres (a sphere and a plane) are within :data:`NEAR`.
+
+        Sphere centres from the joints' placements at each sample (one forward kinematics per sample; the
+        held object's from its pose, the obstacles' fixed)."""
+        model, data = self.arm.model, self.arm.data
+        joints = np.empty((len(q), model.njoints, 4, 4))
+        for k in range(len(q)):
+            pin.forwardKinematics(model, data, q[k])
+            joints[k] = [M.homogeneous for M in data.oMi]
+        on = joints[:, self._joint]  # (K, G, 4, 4)
+        centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], self._local) + on[:, :, :3, 3]
+        if self.object_index is not None:
+            centres[:, self.object_index] = np.einsum("kij,j->ki", object_R, self._centre[self.object_index]) + object_p
         a, b = self._pairs.T
         gap = np.linalg.norm(centres[:, a] - centres[:, b], axis=2) - self._radius[a] - self._radius[b]
         planes = np.flatnonzero(self._plane[b])
