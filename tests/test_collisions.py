@@ -253,6 +253,24 @@ def test_a_user_copy_of_the_panda_needs_its_meshes_and_srdf(tmp_path, monkeypatc
         arm_collisions(robot, srdf=tmp_path / "none.srdf", package_dirs=[erd_share()])
 
 
+def test_the_sidecar_names_the_srdf_and_the_mesh_folders(tmp_path, monkeypatch):
+    """A user copy of the Panda with a sidecar `srdf:` and `package_dirs:` (relative to it): the collision
+    model takes them (free at neutral, as the bundled Panda); a missing SRDF is a one-line sidecar error."""
+    for var in ("ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH"):
+        monkeypatch.delenv(var, raising=False)
+    urdf = tmp_path / "panda.urdf"
+    shutil.copy(resolve_named_robot("panda")[0], urdf)
+    shutil.copy(resolve_named_robot("panda")[0].parents[1] / "srdf" / "panda.srdf", tmp_path / "arm.srdf")
+    (tmp_path / "panda.yaml").write_text(f"ee_frame: panda_hand_tcp\nsrdf: arm.srdf\npackage_dirs: ['{erd_share()}']\n")
+    robot = load_robot(urdf)
+    assert robot.srdf == tmp_path / "arm.srdf"
+    coll = arm_collisions(robot)
+    assert coll.srdf == tmp_path / "arm.srdf" and not coll.in_collision(np.zeros(7))
+    (tmp_path / "panda.yaml").write_text("ee_frame: panda_hand_tcp\nsrdf: missing.srdf\n")
+    with pytest.raises(InputFileError, match="srdf: 'missing.srdf' not found; expected an existing file"):
+        load_robot(urdf)
+
+
 # --- (f) object shapes ----------------------------------------------------------------------------------------------
 
 

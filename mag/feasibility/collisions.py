@@ -153,6 +153,8 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
     if robot.source is None:
         return _no_geometry(robot, f"robot {robot.name} has no URDF: collisions are not checked")
     urdf = Path(robot.source)
+    srdf = srdf if srdf is not None else robot.srdf  # the sidecar's, when the caller names none
+    package_dirs = package_dirs if package_dirs is not None else robot.package_dirs
     with quiet_stderr():
         full = pin.buildModelFromUrdf(str(urdf))
     geom = _collision_geometry(full, urdf, package_dirs)

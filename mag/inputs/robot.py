@@ -57,6 +57,8 @@ class Robot:
         source: URDF path.
         base_in_world: Placement of the arm's base (its root joints' parent) in the world.
         warnings: Non-fatal remarks from loading.
+        srdf, package_dirs: Where the collision model's SRDF and meshes are (sidecar; None: the defaults
+            of :func:`mag.feasibility.collisions.arm_collisions`).
     """
 
     name: str
@@ -71,6 +73,8 @@ class Robot:
     source: Path | None = None
     base_in_world: pin.SE3 = field(default_factory=pin.SE3.Identity)
     warnings: list[str] = field(default_factory=list)
+    srdf: Path | None = None
+    package_dirs: tuple[Path, ...] | None = None
 
     @property
     def nq(self) -> int:
@@ -245,6 +249,8 @@ class RobotOptions:
             to the EE frame are locked at their neutral value unless given here.
         task_space: Task space override.
         ik: IK solver override.
+        srdf: SRDF of the collision model (disabled pairs), for arms example-robot-data does not ship.
+        package_dirs: Folders where the URDF's ``package://`` meshes are looked for.
     """
 
     ee_frame: str | None = None
@@ -254,6 +260,8 @@ class RobotOptions:
     locked_joints: dict[str, float] | None = None
     task_space: TaskSpace | None = None
     ik: IKKind | None = None
+    srdf: Path | None = None
+    package_dirs: tuple[Path, ...] | None = None
 
     def __post_init__(self) -> None:
         """Convert the poses to :class:`Pose` (a Pose, an SE3, a 4x4 transform or x,y,z[,r,p,y])."""
@@ -266,7 +274,7 @@ class RobotOptions:
                     raise UsageError(str(exc), field=name) from None
 
 
-SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik")
+SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik", "srdf", "package_dirs")
 """Fields a robot sidecar YAML (or a sweep's robot entry) may set."""
 
 
@@ -299,6 +307,9 @@ def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
     task_space = as_choice(data["task_space"], TaskSpace, path, "task_space") if "task_space" in data else None
     ik = as_choice(data["ik"], IKKind, path, "ik") if "ik" in data else None
     ee = data.get("ee_frame")
+    srdf = _sidecar_path(data["srdf"], path, "srdf", file=True) if "srdf" in data else None
+    dirs = tuple(_sidecar_path(d, path, f"package_dirs[{i}]", file=False) for i, d in enumerate(data["package_dirs"])
+                 ) if "package_dirs" in data else None
     return RobotOptions(
         ee_frame=None if ee is None else str(ee),
         tcp=tcp,
@@ -307,7 +318,18 @@ def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
         locked_joints=locked,
         task_space=task_space,
         ik=ik,
+        srdf=srdf,
+        package_dirs=dirs,
     )
+
+
+def _sidecar_path(value: str, sidecar: Path, field: str, file: bool) -> Path:
+    """A path of the sidecar (relative to its folder) that must exist: a file or a folder."""
+    target = Path(value) if Path(value).is_absolute() else sidecar.parent / value
+    if not (target.is_file() if file else target.is_dir()):
+        raise InputFileError(f"{value!r} not found; expected an existing {'file' if file else 'folder'} (relative "
+                             "to the sidecar)", source=sidecar, field=field)
+    return target
 
 
 def _merge(a: RobotOptions, b: RobotOptions) -> RobotOptions:
@@ -451,6 +473,8 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         source=urdf,
         base_in_world=base,
         warnings=warnings,
+        srdf=opts.srdf,
+        package_dirs=opts.package_dirs,
     )
 
 

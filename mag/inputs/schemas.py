@@ -458,13 +458,18 @@ BASE_DEFAULT = "identity: the base at the world origin"
 LOCKED_DEFAULT = "none: the joints off the chain to the tool frame are locked at their neutral value (0)"
 ARMATURE_DEFAULT = "`0.0` (a URDF carries no armature)"
 TASK_SPACE_DEFAULT = "`spatial`"
+SRDF_DEFAULT = ("for a robot of example-robot-data, the SRDF it ships; else none: the pairs of adjacent links "
+                "are not checked")
+PACKAGE_DIRS_DEFAULT = ("example-robot-data's folders for its robots; else the URDF's folder and its parents "
+                        "(where package:// meshes are looked for)")
 IK_DEFAULT = ("`auto`: analytic_3r for a planar 3R chain (three revolute-z joints along +x), else eaik where EAIK "
               "solves the chain (a 6R chain of a known family, or a 7R arm with one joint as redundancy "
               "parameter), else numerical (mag.physics.ik.choose_ik)")
 
 
 class SidecarSchema(Strict):
-    """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK."""
+    """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK, and where the
+    collision model's SRDF and meshes are (paths relative to the sidecar)."""
 
     ee_frame: Annotated[Name | None, _default(EE_FRAME_DEFAULT)] = None
     tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
@@ -474,6 +479,9 @@ class SidecarSchema(Strict):
     locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
     task_space: Annotated[Literal["planar", "spatial"] | None, _default(TASK_SPACE_DEFAULT)] = None
     ik: Annotated[Literal["auto", "analytic_3r", "eaik", "numerical"] | None, _default(IK_DEFAULT)] = None
+    srdf: Annotated[Annotated[str, Field(min_length=1, max_length=4096)] | None, _default(SRDF_DEFAULT)] = None
+    package_dirs: Annotated[Annotated[list[Annotated[str, Field(min_length=1, max_length=4096)]],
+                                      Field(min_length=1, max_length=32)] | None, _default(PACKAGE_DIRS_DEFAULT)] = None
 
 
 # ---------------------------------------------------------------------------------------------- scenes
