@@ -462,10 +462,8 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
                          field="ee_frame")
     return Robot(
         name=name or urdf.stem,
-        model=model,
-        data=model.createData(),
-        ee_frame=ee_name,
-        ee_frame_id=fid,
+        model=model, data=model.createData(),
+        ee_frame=ee_name, ee_frame_id=fid,
         payload_joint=payload_joint,
         arm_inertia=model.inertias[payload_joint].copy(),
         task_space=opts.task_space or TaskSpace.SPATIAL,
@@ -473,8 +471,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         source=urdf,
         base_in_world=base,
         warnings=warnings,
-        srdf=opts.srdf,
-        package_dirs=opts.package_dirs,
+        srdf=opts.srdf, package_dirs=opts.package_dirs,
     )
 
 
