@@ -90,9 +90,9 @@ def _check_expanded_size(root: Any) -> None:
             stack += [(c, False) for c in children if id(c) not in sizes]
 
 
-def load_yaml_mapping(path: Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping (``yaml.safe_load``, after the checks of
-    :class:`_LimitComposer`)."""
+def load_yaml_document(path: Path) -> Any:
+    """Read a YAML file, any value at the top level (``yaml.safe_load``, after the checks of
+    :class:`_LimitComposer`: size, aliases, nodes, duplicate keys; UTF-8); None for an empty file."""
 
     if not path.is_file():
         raise InputFileError("file not found", source=path)
@@ -100,11 +100,10 @@ def load_yaml_mapping(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
         root = yaml.compose(text, Loader=_LimitComposer)  # checks only: builds nodes, no objects
-        if root is not None:
-            _check_expanded_size(root)
-        data = yaml.safe_load(text)
-        if root is not None:
-            data = _yaml12_floats(root, data)
+        if root is None:
+            return None
+        _check_expanded_size(root)
+        return _yaml12_floats(root, yaml.safe_load(text))
     except _Limit as exc:
         raise InputFileError(str(exc), source=path) from None
     except RecursionError:
@@ -117,6 +116,11 @@ def load_yaml_mapping(path: Path) -> dict[str, Any]:
         raise InputFileError(f"malformed YAML{where}: {getattr(exc, 'problem', exc)}", source=path) from None
     except OSError as exc:
         raise InputFileError(f"cannot read: {exc}", source=path) from None
+
+
+def load_yaml_mapping(path: Path) -> dict[str, Any]:
+    """Read a YAML file whose top level is a mapping (:func:`load_yaml_document`)."""
+    data = load_yaml_document(path)
     if not isinstance(data, dict):
         raise InputFileError("expected a YAML mapping at the top level", source=path)
     return data

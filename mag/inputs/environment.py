@@ -27,11 +27,9 @@ from typing import Any, Union, cast
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
-from mag.budget import check_file_size
 from mag.exceptions import InputFileError, UsageError
-from mag.inputs._yaml import _check_expanded_size, _Limit, _LimitComposer, _yaml12_floats
+from mag.inputs._yaml import load_yaml_document
 from mag.inputs.pose import Pose, read_pose
 from mag.inputs.schemas import MAX_OBSTACLE_SIZE, MAX_OBSTACLES, MAX_SCALE, validate
 
@@ -204,7 +202,7 @@ def merge_environments(first: Sequence[Obstacle], second: Sequence[Obstacle], wh
 
 def _read_file(path: Path) -> list[Any]:
     """The obstacle entries of an environment file: ``environment: [...]`` or a bare list (schema-checked)."""
-    data = _read_yaml(path)
+    data = load_yaml_document(path)
     if isinstance(data, list):
         data = {FIELD: data}
     if not isinstance(data, dict):
@@ -212,33 +210,6 @@ def _read_file(path: Path) -> list[Any]:
                              "obstacles at the top level", source=path)
     validate("environment", data, path)
     return list(data[FIELD])
-
-
-def _read_yaml(path: Path) -> Any:
-    """The document of a YAML file whose top level may also be a list, with the checks and one-line errors of
-    :func:`mag.inputs._yaml.load_yaml_mapping` (size, aliases, nodes, duplicate keys, UTF-8; ``safe_load``)."""
-    if not path.is_file():
-        raise InputFileError("file not found", source=path)
-    check_file_size(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-        root = yaml.compose(text, Loader=_LimitComposer)  # checks only: builds nodes, no objects
-        if root is None:
-            return None
-        _check_expanded_size(root)
-        return _yaml12_floats(root, yaml.safe_load(text))
-    except _Limit as exc:
-        raise InputFileError(str(exc), source=path) from None
-    except RecursionError:
-        raise InputFileError("nested too deeply; expected a flat YAML record", source=path) from None
-    except UnicodeDecodeError as exc:
-        raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 YAML file", source=path) from None
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        at = f" (line {line + 1})" if line is not None else ""
-        raise InputFileError(f"malformed YAML{at}: {getattr(exc, 'problem', exc)}", source=path) from None
-    except OSError as exc:
-        raise InputFileError(f"cannot read: {exc}", source=path) from None
 
 
 def _build(items: list[Any], base: Path | None, where: str | Path | None) -> tuple[Obstacle, ...]:
