@@ -58,19 +58,23 @@ def test_collisions_drop_pairs_and_say_which_bodies(ur5_runs):
     assert any("obstacle table" in r for r in checked.reasons[dropped])
 
 
+def _dropped_for(free, checked, body: str):
+    """(pair, sample, link) of each pair dropped for a collision of a link with ``body``, at the reported time."""
+    for i in np.flatnonzero(free.feasible & ~checked.feasible):
+        reason = str(checked.reasons[i])
+        if f" with {body}" in reason:
+            t = float(reason.split("t = ")[1].split(" s")[0])
+            link = reason.split("(")[1].split(f" with {body}")[0].split("; ")[-1]
+            yield int(i), int(np.argmin(np.abs(free.t - t))), link
+
+
 def test_a_link_below_the_table_has_a_vertex_below_it(ur5_runs):
     """Every pair dropped for the table has, at the reported time, a vertex of the named link below z = 0."""
     robot, box, free, checked = ur5_runs
     model = collision_model(robot, box, (TABLE,))
     seen = 0
-    for i in np.flatnonzero(free.feasible & ~checked.feasible):
-        reason = str(checked.reasons[i])
-        if "with obstacle table" not in reason:
-            continue
-        t = float(reason.split("t = ")[1].split(" s")[0])
-        k = int(np.argmin(np.abs(free.t - t)))
-        link = reason.split("(")[1].split(" with obstacle table")[0].split("; ")[-1]
-        assert _world_vertices(model, robot, free.q[i, k], link)[:, 2].min() < 0.0, reason
+    for i, k, link in _dropped_for(free, checked, "obstacle table"):
+        assert _world_vertices(model, robot, free.q[i, k], link)[:, 2].min() < 0.0, checked.reasons[i]
         seen += 1
     assert seen >= 5
 
@@ -82,13 +86,7 @@ def test_a_link_through_the_box_has_a_vertex_inside_it(ur5_runs):
     model = collision_model(robot, box, (TABLE,))
     half = np.asarray(box.size) / 2
     seen = total = 0
-    for i in np.flatnonzero(free.feasible & ~checked.feasible):
-        reason = str(checked.reasons[i])
-        if "with held object" not in reason:
-            continue
-        t = float(reason.split("t = ")[1].split(" s")[0])
-        k = int(np.argmin(np.abs(free.t - t)))
-        link = reason.split("(")[1].split(" with held object")[0].split("; ")[-1]
+    for i, k, link in _dropped_for(free, checked, "held object"):
         v = _world_vertices(model, robot, free.q[i, k], link, surface=20000)
         local = (v - free.object_path.p[k]) @ free.object_path.R[k]
         total += 1

@@ -370,17 +370,19 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
 
 
-_COLLISION_MODELS: dict[tuple[object, ...], PathCollisions] = {}
-"""This process's collision models, by arm, object and obstacles (built once: meshes load in ~30 ms)."""
+_COLLISION_MODELS = threading.local()
+"""This thread's collision models (``.models``: by arm, object and obstacles), built once per thread: meshes
+load in ~30 ms, and a model's Pinocchio and coal data are written by every query (not shared between threads)."""
 
 
 def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...]) -> PathCollisions:
-    """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per process."""
+    """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per thread."""
     key = (arm.name, str(arm.source), tuple(arm.joint_names), arm.ee_frame, arm.base_in_world.homogeneous.tobytes(),
            repr(obj), tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh)) for o in obstacles))
-    model = _COLLISION_MODELS.get(key)
+    models: dict[tuple[object, ...], PathCollisions] = _COLLISION_MODELS.__dict__.setdefault("models", {})
+    model = models.get(key)
     if model is None:
-        model = _COLLISION_MODELS[key] = path_collisions(arm, obj, obstacles)
+        model = models[key] = path_collisions(arm, obj, obstacles)
     return model
 
 

@@ -85,20 +85,22 @@ def labels_apply(model: pin.Model) -> bool:
     return len(kinds) >= 6 and all(k.startswith("JointModelR") for k in kinds) and model.nv == len(kinds)
 
 
+def _label(model: pin.Model, data: pin.Data, q: NDArray[np.float64], held: Sequence[int]) -> str:
+    """The posture label of ``q`` with the values of its held joints (velocity indices ``held``) appended."""
+    label = posture_label(model, data, q)
+    for v in held:
+        j = int(np.flatnonzero(np.array(model.idx_vs[1:]) == v)[0]) + 1  # the joint of velocity index v
+        i = model.idx_qs[j]
+        value = math.atan2(q[i + 1], q[i]) if model.nqs[j] == 2 else float(q[i])
+        label += f"@{value:+.2f}"
+    return label
+
+
 def branch_labels(model: pin.Model, starts: NDArray[np.float64], held: Sequence[int] = ()) -> list[str]:
     """Labels of one candidate's B branches from their (B, nq) start configurations, in order;
     ``held``: velocity indices of held joints, whose values are appended (``@+0.52`` rad)."""
     data = model.createData()
-    out: list[str] = []
-    for q in np.asarray(starts, dtype=float):
-        label = posture_label(model, data, q)
-        for v in held:
-            j = int(np.flatnonzero(np.array(model.idx_vs[1:]) == v)[0]) + 1  # the joint of velocity index v
-            i = model.idx_qs[j]
-            value = math.atan2(q[i + 1], q[i]) if model.nqs[j] == 2 else float(q[i])
-            label += f"@{value:+.2f}"
-        out.append(label)
-    return _numbered(out)
+    return _numbered([_label(model, data, q, held) for q in np.asarray(starts, dtype=float)])
 
 
 def name_branches(model: pin.Model, owner: Sequence[int], starts: NDArray[np.float64],
@@ -111,12 +113,11 @@ def name_branches(model: pin.Model, owner: Sequence[int], starts: NDArray[np.flo
     for b, c in enumerate(owner):
         rows_of.setdefault(int(c), []).append(b)
     labelled = labels_apply(model)
+    data = model.createData() if labelled else None  # one Data for every branch of the batch
+    q = np.asarray(starts, dtype=float)
     for rows in rows_of.values():
-        if labelled:
-            given = [branch_labels(model, np.asarray(starts)[b:b + 1], held[b])[0] for b in rows]
-            given = _numbered(given)
-        else:
-            given = [f"b{k + 1}" for k in range(len(rows))]
+        given = (_numbered([_label(model, data, q[b], held[b]) for b in rows]) if data is not None
+                 else [f"b{k + 1}" for k in range(len(rows))])
         for b, name in zip(rows, given, strict=True):
             names[b] = name
     return names
