@@ -134,7 +134,7 @@ class Task(metaclass=_TaskMeta):
         K = len(tk)
         if len(p) != K:
             raise tr._error(where, "poses", f"{len(p)} poses for {K} times; expected one pose per time")
-        tw, ac, fitted = _sample_rates(tk, p, R, twists, accels, where)
+        tw, ac, fitted, spline = _sample_rates(tk, p, R, twists, accels, where)
         try:
             space_v = TaskSpace(space)
         except ValueError:
@@ -144,21 +144,24 @@ class Task(metaclass=_TaskMeta):
             raise tr._error(where, "gravity", f"got {gravity!r}; expected (3,) finite gravity in m/s^2")
         path = ObjectTrajectory(t=readonly(tk), p=readonly(p), R=readonly(R), v=readonly(tw[:, :3]),
                                 omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
-        between = tr.PoseSpline(tk, p, R) if fitted == ("twists", "accels") else \
+        between = spline if spline is not None and fitted == ("twists", "accels") else \
             tr.QuinticHermitePath(tk, p, R, tw, ac)
         return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted,
                            between=between)
 
 
 def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64], twists: Any, accels: Any,
-                  where: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...]]:
+                  where: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[str, ...], tr.PoseSpline | None]:
     """(K, 6) twists and accelerations of :meth:`Task.from_samples`: the given ones (checked), else fitted
-    (splines of the poses, or the derivative of the given twists); and the names of those fitted."""
+    (splines of the poses, or the derivative of the given twists); the names of those fitted; and the pose
+    spline when one was fitted (None otherwise)."""
 
     fitted: list[str] = []
     K = len(tk)
+    spline = None
     if twists is None:
-        tw, ac = tr.fit_rates(tk, p, R)
+        spline = tr.PoseSpline(tk, p, R)
+        tw, ac = spline.rates(tk)
         fitted.append("twists")
         if accels is None:
             fitted.append("accels")
@@ -169,7 +172,7 @@ def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np
             fitted.append("accels")
     if accels is not None:
         ac = tr.check_rates(accels, K, where, "accels")
-    return tw, ac, tuple(fitted)
+    return tw, ac, tuple(fitted), spline
 
 
 @dataclass(frozen=True)

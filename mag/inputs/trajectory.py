@@ -309,12 +309,6 @@ class PoseSpline:
         return PathPoints(self.position(t), self.rotations(t), twists, accels)
 
 
-def fit_rates(t: NDArray[np.float64], p: NDArray[np.float64],
-              R: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Spline-fitted world-aligned twists and accelerations (K, 6) at the sample times (:class:`PoseSpline`)."""
-    return PoseSpline(t, p, R).rates(t)
-
-
 def differentiate(t: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
     """Time derivative (K, n) of samples (K, n) through a cubic spline (not-a-knot)."""
     from scipy.interpolate import CubicSpline
