@@ -27,6 +27,12 @@ class ReasonKind(str, enum.Enum):
     """Another arm of a cooperative tuple is infeasible."""
     COLLISION = "collision"
     """The arm touches itself, the held object or an obstacle along the path (:mod:`mag.feasibility`)."""
+    GRIPPER = "gripper"
+    """The object's chord along the gripper's closing axis does not fit its opening (chord and opening in it)."""
+    APPROACH = "approach"
+    """The pre-grasp pose is out of reach on the branch, or the straight approach with the fingers open collides."""
+    CLEARANCE = "clearance"
+    """The least distance to the environment or to the arm itself is below ``min_clearance``."""
     NOT_NEAREST = "not the branch nearest q_start"
     """Another branch of the same candidate starts nearer the current joint state (``nearest_branch``)."""
 
@@ -42,6 +48,8 @@ class Reason:
         value: The offending value (joint angle [rad], ratio, distance [m], ...), or None.
         limit: The limit it was compared with, or None.
         detail: Free text rendered after the time, in parentheses (may be empty).
+        bodies: The bodies in contact (collision, approach): pairs of link, object or obstacle names.
+        depth: Penetration depth of the first contact [m] (collision), or None.
     """
 
     kind: ReasonKind
@@ -50,6 +58,8 @@ class Reason:
     value: float | None = None
     limit: tuple[float, float] | float | None = None
     detail: str = ""
+    bodies: tuple[tuple[str, str], ...] = ()
+    depth: float | None = None
 
     @property
     def text(self) -> str:
@@ -63,6 +73,8 @@ class Reason:
         if self.kind is ReasonKind.SINGULAR:
             between = f", {self.detail}" if self.detail else ""
             return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g}{between})"
+        if self.kind is ReasonKind.COLLISION and self.depth is not None:
+            return f"collision{where} ({self.detail}; depth {self.depth * 1000:.3g} mm)"
         tail = f" ({self.detail})" if self.detail else ""
         return f"{self.kind.value}{where}{tail}"
 

@@ -157,15 +157,24 @@ class PathCollisions:
         return gap <= NEAR
 
     def _reason(self, q: NDArray[np.float64], t: float) -> Reason:
-        """The collision at ``q`` (all pairs computed again to name them)."""
-        pin.computeCollisions(self.arm.model, self.arm.data, self.geom_model, self.geom_data, q, False)
-        hits = []
+        """The collision at ``q`` (all pairs computed again to name them, with the deepest penetration [m])."""
+        gd = self.geom_data
+        for k in range(len(gd.collisionRequests)):
+            gd.collisionRequests[k].enable_contact = True
+        pin.computeCollisions(self.arm.model, self.arm.data, self.geom_model, gd, q, False)
+        bodies: list[tuple[str, str]] = []
+        depth = 0.0
         for k, pair in enumerate(self.geom_model.collisionPairs):
-            if self.geom_data.collisionResults[k].isCollision():
-                hits.append(f"{self.names[pair.first]} with {self.names[pair.second]}")
-        hits = list(dict.fromkeys(hits))
+            result = gd.collisionResults[k]
+            if result.isCollision():
+                bodies.append((self.names[pair.first], self.names[pair.second]))
+                if result.numContacts():
+                    depth = max(depth, abs(float(result.getContact(0).penetration_depth)))
+        bodies = list(dict.fromkeys(bodies))
+        hits = [f"{a} with {b}" for a, b in bodies]
         shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
-        return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact")
+        return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
+                      value=depth)
 
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
