@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import UsageError
 from mag.inputs.candidates import Candidate, as_candidates, default_candidates
+from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.environment import Obstacle, load_environment
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.robot import Robot, load_robot_by_name_or_path
@@ -70,6 +71,7 @@ def evaluate(
     nearest_branch: bool = False,
     environment: Sequence[Obstacle] | Sequence[dict] | str | Path | None = None,
     collisions: bool = True,
+    rolls: int | None = None,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -91,7 +93,10 @@ def evaluate(
             each pair's ``start_distance`` (docs/method.md#start-state), ``ranking(by="start_distance")``.
         nearest_branch: With ``q_start``: per candidate only the branch starting nearest it stays feasible.
         environment: Obstacles besides the task's (an environment YAML, mappings or ``Obstacle``s; world, m).
-        collisions: Check the paths against the arm, the held object and the obstacles (docs/method.md#collisions).
+        collisions: Check the paths against the arm, the held object, the obstacles and the mount plane, and the
+            object's chord against the gripper's opening (docs/method.md#collisions); False: kinematics only.
+        rolls: Turns about the approach axis per surface point of the default candidates (default: 4 for an arm
+            with an opening gripper, else 1; docs/method.md#the-gripper).
 
     Returns:
         An :class:`~mag.results.evaluation.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
@@ -106,8 +111,10 @@ def evaluate(
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
     start = _start_state(robot, q_start, nearest_branch)
     spatial = task.space is TaskSpace.SPATIAL
-    scene = one_arm_scene(robot, obj, task, tuple(as_candidates(candidates, obj, spatial) if candidates is not None
-                                                  else default_candidates(obj, spatial)), w, lc)
+    chosen = (as_candidates(candidates, obj, spatial) if candidates is not None else
+              default_candidates(obj, spatial, depth=finger_depth(robot.gripper),
+                                 rolls=default_rolls(robot.gripper) if rolls is None else rolls))
+    scene = one_arm_scene(robot, obj, task, tuple(chosen), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,),
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),

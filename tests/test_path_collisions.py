@@ -125,7 +125,7 @@ def test_the_plane_shortcut_agrees_with_coal():
     hits = 0
     for _ in range(300):
         q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
-        model._place(q, np.zeros(3), np.eye(3))
+        model._place(q)
         for c in model._mesh_below:
             coal_says = pin.computeCollision(model.geom_model, model.geom_data, c)
             assert model._below(c) == coal_says

@@ -30,6 +30,16 @@ LinkPair = tuple[str, str]
 """Names of two links (the links carrying two geometries)."""
 
 
+@dataclass(frozen=True)
+class FingerMotion:
+    """How a finger geometry moves with the gripper's opening: along ``axis`` (unit, the holding joint's frame)
+    by ``opening * share - locked`` [m] from its placement in the reduced model (finger joint at ``locked``)."""
+
+    axis: NDArray[np.float64]
+    share: float
+    locked: float
+
+
 @dataclass
 class ArmCollisions:
     """The arm's collision geometry on the Robot's chain, with the self-collision pairs to check.
@@ -49,6 +59,7 @@ class ArmCollisions:
         note: One line on what is checked (the pair rule and the SRDF), or why nothing is.
         srdf: SRDF whose disabled pairs were removed, None when none was used.
         warnings: Remarks from building (no SRDF found, SRDF disabling no pair, ...).
+        fingers: Geometry index -> how it moves with the gripper's opening (the Robot's gripper fingers).
     """
 
     robot_name: str
@@ -60,6 +71,7 @@ class ArmCollisions:
     note: str
     srdf: Path | None = None
     warnings: list[str] = field(default_factory=list)
+    fingers: dict[int, FingerMotion] = field(default_factory=dict)
 
     def link_of(self, geometry: int) -> str:
         """Name of the link (body frame) carrying geometry object ``geometry``."""
@@ -160,7 +172,9 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
     geom = _collision_geometry(full, urdf, package_dirs)
     if geom.ngeoms == 0:
         return _no_geometry(robot, f"{robot.name}: no collision geometry in {urdf.name}: collisions are not checked")
+    carried = _carried_by_fingers(robot, full, geom)
     model, geom = _reduce_like(robot, full, geom)
+    fingers = {i: carried[str(go.name)] for i, go in enumerate(geom.geometryObjects) if str(go.name) in carried}
     _place_geometry_base(geom, robot.base_in_world)
     _check_same_chain(robot, model)
     srdf_path = Path(srdf) if srdf is not None else _shipped_srdf(urdf)
@@ -177,7 +191,38 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
     note = f"{len(geom.collisionPairs)} self-collision pairs of {geom.ngeoms} geometries from {urdf.name} ({rule})"
     return ArmCollisions(robot_name=robot.name, model=model, data=model.createData(), geom_model=geom,
                          geom_data=pin.GeometryData(geom), has_geometry=True, note=note,
-                         srdf=srdf_path if disabled else None, warnings=warnings)
+                         srdf=srdf_path if disabled else None, warnings=warnings, fingers=fingers)
+
+
+def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) -> dict[str, FingerMotion]:
+    """Geometry name -> motion, for the geometries carried by the gripper's finger joints (prismatic, locked at
+    the Robot's values): the joint's axis in its parent joint's frame (the holding joint once reduced)."""
+    gripper = robot.gripper
+    if gripper is None or not gripper.finger_joints:
+        return {}
+    q = _locked_values(robot, full, list(range(1, full.njoints)))
+    out: dict[str, FingerMotion] = {}
+    for name in gripper.finger_joints:
+        j = full.getJointId(name) if full.existJointName(name) else 0
+        if j == 0 or full.nvs[j] != 1:
+            raise ModelError(f"finger joint {name!r} is not a 1-DoF joint of the URDF; expected a prismatic finger "
+                             "joint", source=robot.source, field="gripper.finger_joints")
+        holder = str(robot.model.names[robot.model.frames[robot.ee_frame_id].parentJoint])
+        if str(full.names[full.parents[j]]) != holder:
+            raise ModelError(f"finger joint {name!r} hangs from joint {full.names[full.parents[j]]!r}; expected a "
+                             f"finger on the tool's joint {holder!r}", source=robot.source,
+                             field="gripper.finger_joints")
+        jdata = full.joints[j].createData()
+        full.joints[j].calc(jdata, q)
+        s = np.asarray(jdata.S, dtype=float).reshape(6)
+        if np.linalg.norm(s[3:]) > 1e-12 or np.linalg.norm(s[:3]) < 1e-12:
+            raise ModelError(f"finger joint {name!r} is not prismatic; expected a prismatic finger joint",
+                             source=robot.source, field="gripper.finger_joints")
+        axis = full.jointPlacements[j].rotation @ (s[:3] / np.linalg.norm(s[:3]))
+        motion = FingerMotion(axis=axis, share=1.0 / len(gripper.finger_joints), locked=float(q[full.idx_qs[j]]))
+        below = {k for k in range(1, full.njoints) if j in list(full.supports[k])}
+        out.update({str(go.name): motion for go in geom.geometryObjects if go.parentJoint in below})
+    return out
 
 
 def _no_geometry(robot: Robot, note: str) -> ArmCollisions:

@@ -156,15 +156,29 @@ def _cells(extent: float, pitch: float) -> NDArray[np.float64]:
     return np.asarray((np.arange(n) + 0.5) * (extent / n) - extent / 2, dtype=np.float64)
 
 
-def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int = 0) -> tuple[Candidate, ...]:
+def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int = 0, *, depth: float = 0.0,
+                       rolls: int = 1) -> tuple[Candidate, ...]:
     """Candidates on the surface of a box, cylinder or mesh, approach axis along the inward normal.
 
     Box: the centres of a grid of cells of at most ``pitch`` on each face (+x, -x, +y, -y, +z, -z).
     Cylinder (axis z): rings on the lateral surface, then grids on both caps. Mesh: points sampled
-    evenly on the surface (trimesh, ``seed``), about one per pitch^2 of area. Ids in that order.
+    evenly on the surface (trimesh, ``seed``), about one per pitch^2 of area. Ids in that order, each point's
+    ``rolls`` orientations in a row: the approach frame turned about its z by 2 pi k / rolls (k = 0 ..
+    rolls - 1). The tool point lies ``depth`` [m] inside the surface along the approach axis (a gripper's
+    finger depth: the fingers straddle the object), docs/method.md#the-gripper.
     """
     if not pitch > 0.0:
         raise InputFileError(f"got {pitch!r}; expected a positive pitch in m", field="pitch")
+    points, normals = _surface_points(obj, pitch, seed)
+    turns = [np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+             for a in 2 * np.pi * np.arange(rolls) / rolls]
+    return tuple(Candidate(id=i * rolls + k + 1, r_p=p - depth * n, R_g=approach_frame(-n) @ turn)
+                 for i, (p, n) in enumerate(zip(points, normals, strict=True)) for k, turn in enumerate(turns))
+
+
+def _surface_points(obj: GraspObject, pitch: float, seed: int) -> tuple[list[NDArray[np.float64]],
+                                                                        list[NDArray[np.float64]]]:
+    """Surface points and outward normals of :func:`surface_candidates` (object frame, metres)."""
 
     dims = [float(s) for s in obj.size[:3]] if obj.shape != "mesh" else []
     area = (2 * (dims[0] * dims[1] + dims[1] * dims[2] + dims[0] * dims[2]) if obj.shape == "box"
@@ -213,15 +227,22 @@ def surface_candidates(obj: GraspObject, pitch: float = DEFAULT_PITCH, seed: int
     else:
         raise InputFileError(f"shape {obj.shape!r} has no surface; expected box, cylinder or mesh",
                              source=obj.source, field="shape")
-    return tuple(Candidate(id=i + 1, r_p=p, R_g=approach_frame(-n))
-                 for i, (p, n) in enumerate(zip(points, normals, strict=True)))
+    return points, normals
 
 
-def default_candidates(obj: GraspObject, spatial: bool, pitch: float = DEFAULT_PITCH) -> tuple[Candidate, ...]:
-    """The grid over the outline (+ COM) for planar tasks, surface candidates for spatial ones."""
+def default_candidates(obj: GraspObject, spatial: bool, pitch: float = DEFAULT_PITCH, *, depth: float = 0.0,
+                       rolls: int = 1) -> tuple[Candidate, ...]:
+    """The grid over the outline (+ COM) for planar tasks, surface candidates for spatial ones (``depth`` [m]
+    inside the surface, ``rolls`` turns about the approach axis: :func:`surface_candidates`)."""
+    if isinstance(rolls, bool) or not isinstance(rolls, (int, np.integer)) or not 1 <= rolls <= MAX_ROLLS:
+        raise UsageError(f"rolls {rolls!r}; expected a whole number of rolls from 1 to {MAX_ROLLS}", field="rolls")
     if spatial and obj.shape != "polygon":
-        return surface_candidates(obj, pitch)
+        return surface_candidates(obj, pitch, depth=depth, rolls=int(rolls))
     return grid_candidates(obj, pitch)
+
+
+MAX_ROLLS = 72
+"""Most rolls about the approach axis per surface point (every 5 degrees)."""
 
 
 HEADERS = (

@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 from mag import tolerances as tol
 from mag.exceptions import FrameNotFound, InputFileError, ModelError, UsageError
 from mag.inputs._yaml import as_choice, as_float, load_yaml_mapping
-from mag.inputs.data import resolve
+from mag.inputs.data import data_root, resolve
+from mag.inputs.gripper import Gripper, gripper_from_mapping
 from mag.inputs.pose import Pose, read_pose
 from mag.inputs.robot_library import urdf_for
 from mag.inputs.schemas import validate
@@ -59,6 +60,8 @@ class Robot:
         warnings: Non-fatal remarks from loading.
         srdf, package_dirs: Where the collision model's SRDF and meshes are (sidecar; None: the defaults
             of :func:`mag.feasibility.collisions.arm_collisions`).
+        mount: ``"plane"``: the plane z = 0 of the base frame is an obstacle for the moving links; ``"none"``.
+        gripper: The gripper on the tool frame (sidecar ``gripper:``), None for a bare flange.
     """
 
     name: str
@@ -75,6 +78,8 @@ class Robot:
     warnings: list[str] = field(default_factory=list)
     srdf: Path | None = None
     package_dirs: tuple[Path, ...] | None = None
+    mount: str = "plane"
+    gripper: Gripper | None = None
 
     @property
     def nq(self) -> int:
@@ -251,6 +256,8 @@ class RobotOptions:
         ik: IK solver override.
         srdf: SRDF of the collision model (disabled pairs), for arms example-robot-data does not ship.
         package_dirs: Folders where the URDF's ``package://`` meshes are looked for.
+        mount: ``"plane"`` (default) or ``"none"``: the plane the base stands on as an obstacle.
+        gripper: The gripper on the tool frame.
     """
 
     ee_frame: str | None = None
@@ -262,6 +269,8 @@ class RobotOptions:
     ik: IKKind | None = None
     srdf: Path | None = None
     package_dirs: tuple[Path, ...] | None = None
+    mount: str | None = None
+    gripper: Gripper | None = None
 
     def __post_init__(self) -> None:
         """Convert the poses to :class:`Pose` (a Pose, an SE3, a 4x4 transform or x,y,z[,r,p,y])."""
@@ -274,7 +283,8 @@ class RobotOptions:
                     raise UsageError(str(exc), field=name) from None
 
 
-SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik", "srdf", "package_dirs")
+SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik", "srdf", "package_dirs",
+                  "mount", "gripper")
 """Fields a robot sidecar YAML (or a sweep's robot entry) may set."""
 
 
@@ -320,6 +330,8 @@ def options_from_mapping(data: dict[str, Any], path: Path) -> RobotOptions:
         ik=ik,
         srdf=srdf,
         package_dirs=dirs,
+        mount=None if data.get("mount") is None else str(data["mount"]),
+        gripper=gripper_from_mapping(data["gripper"], path) if data.get("gripper") is not None else None,
     )
 
 
@@ -472,7 +484,26 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         base_in_world=base,
         warnings=warnings,
         srdf=opts.srdf, package_dirs=opts.package_dirs,
+        mount=opts.mount or "plane", gripper=_checked_gripper(opts.gripper, model, fid, side),
     )
+
+
+def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path) -> Gripper | None:
+    """``gripper`` when its finger joints are locked joints off the chain and its touch links are links of the
+    arm's model (after reduction: the fingers are fixed to the tool's joint)."""
+    if gripper is None:
+        return None
+    chain = {str(model.names[j]) for j in range(1, model.njoints)}
+    for i, name in enumerate(gripper.finger_joints):
+        if name in chain or not model.existFrame(name, pin.FrameType.FIXED_JOINT):
+            raise InputFileError(f"{name!r} is not a locked finger joint; expected a joint off the chain to "
+                                 f"{model.frames[fid].name} (locked)", source=side, field=f"gripper.finger_joints[{i}]")
+    links = [str(f.name) for f in model.frames if f.type == pin.FrameType.BODY]
+    for i, name in enumerate(gripper.touch_links):
+        if name not in links:
+            raise InputFileError(f"unknown link {name!r}; expected one of: {', '.join(links)}", source=side,
+                                 field=f"gripper.touch_links[{i}]")
+    return gripper
 
 
 def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions | None) -> tuple[Path, RobotOptions]:
@@ -587,9 +618,11 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
         return load_robot(urdf, options)
     opts = options or RobotOptions()
     sidecar = sidecar_path(urdf)
+    if not sidecar.is_file() and entry.settings is not None:
+        sidecar = data_root() / entry.settings  # mag's settings for a robot of example-robot-data
     if opts.ee_frame is None and not (sidecar.is_file() and read_sidecar(sidecar).ee_frame):
         opts = _merge(opts, RobotOptions(ee_frame=entry.ee_frame))
-    return load_robot(urdf, opts, name=entry.name)
+    return load_robot(urdf, opts, name=entry.name, sidecar=sidecar if sidecar.is_file() else None)
 
 
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,

@@ -23,17 +23,19 @@ class NamedRobot:
         relative: URDF path relative to example-robot-data's ``robots/`` folder (or to mag's data).
         ee_frame: Default tool frame.
         bundled: True for robots shipped in mag's own ``robots/`` folder.
+        settings: mag's sidecar for a robot whose URDF has none beside it (relative to mag's data), or None.
     """
 
     name: str
     relative: str
     ee_frame: str
     bundled: bool = False
+    settings: str | None = None
 
 
 NAMED_ROBOTS: dict[str, NamedRobot] = {r.name: r for r in (
     NamedRobot("planar_3r", "robots/planar_3r.urdf", "ee", bundled=True),
-    NamedRobot("panda", "panda_description/urdf/panda.urdf", "panda_hand_tcp"),
+    NamedRobot("panda", "panda_description/urdf/panda.urdf", "panda_hand_tcp", settings="robots/named/panda.yaml"),
     NamedRobot("ur3", "ur_description/urdf/ur3_robot.urdf", "tool0"),
     NamedRobot("ur5", "ur_description/urdf/ur5_robot.urdf", "tool0"),
     NamedRobot("ur10", "ur_description/urdf/ur10_robot.urdf", "tool0"),

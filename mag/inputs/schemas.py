@@ -467,9 +467,47 @@ IK_DEFAULT = ("`auto`: analytic_3r for a planar 3R chain (three revolute-z joint
               "parameter), else numerical (mag.physics.ik.choose_ik)")
 
 
+MOUNT_DEFAULT = ("`plane`: the plane z = 0 of the base frame is an obstacle for every link but the base link and "
+                 "what is fixed to it")
+GRIPPER_DEFAULT = ("none: a bare flange (collisions only; the links on the tool's joint may touch the object); "
+                   "the Franka hand for `panda`")
+MAX_OPENING = 1.0
+"""Widest gripper opening [m]."""
+UnitLength = Annotated[float, Field(ge=0, le=MAX_OPENING)]
+
+
+class GripperSchema(Strict):
+    """A parallel gripper in the tool frame: its opening, closing axis, finger depth, finger joints and the links
+    that may touch the object."""
+
+    opening: Annotated[list[UnitLength], Field(min_length=2, max_length=2,
+                                               description="[min, max] distance between the fingers [m]")]
+    closing_axis: Annotated[list[Annotated[float, Field(ge=-1, le=1)]],
+                            Field(min_length=3, max_length=3, description="direction the fingers close along, "
+                                  "tool frame (normalised)")]
+    finger_depth: Annotated[float, Field(ge=0, le=MAX_OPENING, description="how far the tool point lies inside "
+                                         "the surface for mag's default candidates [m]")] = 0.0
+    finger_joints: Annotated[list[Name], Field(max_length=8, description="prismatic joints of the fingers; each "
+                                               "moves opening / their number")] = []
+    touch_links: Annotated[list[Name], Field(max_length=16, description="links that may touch the held "
+                                             "object")] = []
+    margin: Annotated[float, Field(ge=0, le=MAX_OPENING, description="opening beyond the chord while holding "
+                                   "[m]")] = 0.01
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "GripperSchema":
+        """min <= max opening and a non-zero closing axis."""
+        if self.opening[0] > self.opening[1]:
+            raise ValueError(f"opening [{self.opening[0]:g}, {self.opening[1]:g}]; expected [min, max] with "
+                             "min <= max")
+        if not sum(c * c for c in self.closing_axis) > 1e-12:
+            raise ValueError("closing_axis is zero; expected a direction in the tool frame")
+        return self
+
+
 class SidecarSchema(Strict):
-    """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK, and where the
-    collision model's SRDF and meshes are (paths relative to the sidecar)."""
+    """What a URDF cannot carry: tool frame, TCP, base, armature, locked joints, task space, IK, where the
+    collision model's SRDF and meshes are (paths relative to the sidecar), the mount plane and the gripper."""
 
     ee_frame: Annotated[Name | None, _default(EE_FRAME_DEFAULT)] = None
     tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
@@ -482,6 +520,8 @@ class SidecarSchema(Strict):
     srdf: Annotated[Annotated[str, Field(min_length=1, max_length=4096)] | None, _default(SRDF_DEFAULT)] = None
     package_dirs: Annotated[Annotated[list[Annotated[str, Field(min_length=1, max_length=4096)]],
                                       Field(min_length=1, max_length=32)] | None, _default(PACKAGE_DIRS_DEFAULT)] = None
+    mount: Annotated[Literal["plane", "none"] | None, _default(MOUNT_DEFAULT)] = None
+    gripper: Annotated[GripperSchema | None, _default(GRIPPER_DEFAULT)] = None
 
 
 # ---------------------------------------------------------------------------------------------- scenes
@@ -494,6 +534,7 @@ class ArmSchema(Strict):
     tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
     ee_frame: Annotated[Name | None, _default(f"the robot sidecar's ee_frame; else {EE_FRAME_DEFAULT}")] = None
     locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
+    mount: Annotated[Literal["plane", "none"] | None, _default("the robot sidecar's mount; else " + MOUNT_DEFAULT)] = None
     grasp_rpy: Vec3Rad = [0.0, 0.0, 0.0]
 
 

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from mag import budget
 from mag.allocator import release_free_memory, tune_allocator
 from mag.exceptions import UsageError
+from mag.feasibility.grasp_fit import grasp_fit
 from mag.feasibility.path_check import PathCollisions, path_collisions
 from mag.inputs.candidates import Candidate
 from mag.inputs.environment import Obstacle
@@ -322,6 +323,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     ees = ee_trajectories(job.path, cands)
     branches = job.solver.branches_many(arm, ees, job.space)
     pairs = flatten_branches(arm, branches, job.path.t)
+    fit = grasp_fit(arm.gripper, job.obj, cands) if job.collisions else None
     K, N = len(job.path.t), len(pairs.index)
     m, nv = len(job.space.rows), arm.nv
     qd, qdd = np.full((N, K, nv), np.nan), np.full((N, K, nv), np.nan)
@@ -329,11 +331,14 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     tau = np.full((N, K, nv), np.nan)
     D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
     why = list(pairs.why)
+    if fit is not None:  # stage "gripper": the object's chord against the opening
+        why = [w if w is not None else fit.why[c] for w, c in zip(why, pairs.index.tolist(), strict=True)]
     ratio = np.full((N, K), np.inf)
     joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
     mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
     if job.collisions:
-        mark_collisions(collision_model(arm, job.obj, job.obstacles), job.path, pairs.q, why)
+        assert fit is not None
+        mark_collisions(collision_model(arm, job.obj, job.obstacles), job.path, pairs.q, why, fit.opening[pairs.index])
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     rnea = batched_rnea(arm, job.gravity)
@@ -387,13 +392,15 @@ def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...
 
 
 def mark_collisions(model: PathCollisions, path: ObjectTrajectory, q: NDArray[np.float64],
-                    why: list[Reason | None]) -> None:
+                    why: list[Reason | None], opening: NDArray[np.float64] | None = None) -> None:
     """Stage "collisions": a pair still feasible whose path touches the arm itself, the held object or an
-    obstacle gets a COLLISION reason (the first sample, the bodies)."""
+    obstacle gets a COLLISION reason (the first sample, the bodies). ``opening`` (N,): the gripper's opening
+    per pair while holding [m] (NaN or None: the fingers as locked)."""
     if not model.checked:
         return
     for i in [i for i, w in enumerate(why) if w is None]:
-        why[i] = model.first_collision(q[i], path.p, path.R, path.t)
+        width = None if opening is None or not np.isfinite(opening[i]) else float(opening[i])
+        why[i] = model.first_collision(q[i], path.p, path.R, path.t, width)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,123 @@
+"""Does the object fit between the fingers: its chord along the gripper's closing axis against the opening.
+
+The chord of a candidate is the length of the line through its tool point, along the closing axis
+(``R_g @ gripper.closing_axis``, object frame), that lies inside the object's collision shape
+(:func:`mag.feasibility.shapes.object_shape`: a box, a cylinder, a mesh's convex hull, a polygon extruded).
+The fingers, opened to the chord plus the margin, straddle it; a chord wider than the full opening, or
+narrower than the least, makes the candidate infeasible with reason ``gripper`` (docs/method.md#the-gripper).
+Lengths in metres, object frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import ConvexHull
+
+from mag.feasibility.shapes import object_shape
+from mag.inputs.candidates import Candidate
+from mag.inputs.gripper import Gripper
+from mag.inputs.objects import GraspObject
+from mag.reasons import Reason, ReasonKind
+
+INSIDE_TOLERANCE = 1e-9
+"""[m] A tool point this close to the surface is on it (its chord is the surface's)."""
+
+
+@dataclass(frozen=True)
+class GraspFit:
+    """Per candidate: the chord [m], the opening while holding [m] and the gripper reason (None: it fits)."""
+
+    chord: NDArray[np.float64]
+    opening: NDArray[np.float64]
+    why: tuple[Reason | None, ...]
+
+
+def chords(obj: GraspObject, points: NDArray[np.float64], directions: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(C,) length [m] of the lines through (C, 3) ``points`` along (C, 3) unit ``directions`` inside the
+    object's collision shape (object frame); 0 where a line misses it."""
+    shape, _ = object_shape(obj)
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    if isinstance(shape, coal.Cylinder):
+        return _cylinder_chords(float(shape.radius), float(shape.halfLength), points, directions)
+    normals, offsets = _facets(shape)
+    return _convex_chords(normals, offsets, points, directions)
+
+
+def _facets(shape: coal.CollisionGeometry) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Outward unit normals (F, 3) and offsets (F,) of a box or convex shape: inside is n . x <= d."""
+    if isinstance(shape, coal.Box):
+        h = np.asarray(shape.halfSide, dtype=float)
+        eye = np.eye(3)
+        return np.vstack([eye, -eye]), np.concatenate([h, h])
+    vertices = np.asarray(shape.points(), dtype=float) if callable(getattr(shape, "points", None)) else \
+        np.asarray(shape.points, dtype=float)
+    hull = ConvexHull(vertices)
+    return hull.equations[:, :3], -hull.equations[:, 3]
+
+
+def _convex_chords(normals: NDArray[np.float64], offsets: NDArray[np.float64], points: NDArray[np.float64],
+                   directions: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Slab clipping of each line p + s u against every facet n . x <= d (+ tolerance)."""
+    nu = directions @ normals.T  # (C, F)
+    slack = offsets[None, :] + INSIDE_TOLERANCE - points @ normals.T  # >= 0 where p is inside the facet
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = slack / nu
+    lo = np.where(nu < 0, s, -np.inf).max(axis=1)
+    hi = np.where(nu > 0, s, np.inf).min(axis=1)
+    parallel_out = ((np.abs(nu) <= 1e-15) & (slack < 0)).any(axis=1)
+    return np.where(parallel_out | (hi < lo), 0.0, np.maximum(hi - lo, 0.0))
+
+
+def _cylinder_chords(r: float, half: float, points: NDArray[np.float64],
+                     directions: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Lines against the cylinder x^2 + y^2 <= r^2, |z| <= half (axis z)."""
+    p, u = points, directions
+    a = u[:, 0] ** 2 + u[:, 1] ** 2
+    b = 2 * (p[:, 0] * u[:, 0] + p[:, 1] * u[:, 1])
+    c = p[:, 0] ** 2 + p[:, 1] ** 2 - (r + INSIDE_TOLERANCE) ** 2
+    disc = b * b - 4 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.sqrt(np.maximum(disc, 0.0))
+        lo = np.where(a > 1e-15, (-b - root) / (2 * a), np.where(c <= 0, -np.inf, np.inf))
+        hi = np.where(a > 1e-15, (-b + root) / (2 * a), np.where(c <= 0, np.inf, -np.inf))
+        zlo = np.where(np.abs(u[:, 2]) > 1e-15, (np.sign(u[:, 2]) * -(half + INSIDE_TOLERANCE) - p[:, 2]) / u[:, 2],
+                       np.where(np.abs(p[:, 2]) <= half + INSIDE_TOLERANCE, -np.inf, np.inf))
+        zhi = np.where(np.abs(u[:, 2]) > 1e-15, (np.sign(u[:, 2]) * (half + INSIDE_TOLERANCE) - p[:, 2]) / u[:, 2],
+                       np.where(np.abs(p[:, 2]) <= half + INSIDE_TOLERANCE, np.inf, -np.inf))
+    start, stop = np.maximum(lo, zlo), np.minimum(hi, zhi)
+    return np.where((disc < 0) | (stop < start), 0.0, np.maximum(stop - start, 0.0))
+
+
+def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Candidate]) -> GraspFit:
+    """The chord, holding opening and gripper reason of every candidate (module docstring).
+
+    Without a gripper, or with one that does not open (a bare flange), every candidate fits with chord and
+    opening NaN (nothing to check)."""
+    C = len(candidates)
+    if gripper is None or not gripper.has_opening or C == 0:
+        return GraspFit(np.full(C, np.nan), np.full(C, np.nan), (None,) * C)
+    points = np.array([c.r_p for c in candidates]).reshape(C, 3)
+    axes = np.array([c.R_g @ gripper.closing_axis for c in candidates]).reshape(C, 3)
+    chord = chords(obj, points, axes)
+    lo, hi = gripper.opening
+    why: list[Reason | None] = []
+    for c in chord.tolist():
+        if c <= 0.0:
+            why.append(Reason(ReasonKind.GRIPPER, value=0.0, limit=(lo, hi),
+                              detail="the tool point is outside the object: the fingers close on nothing"))
+        elif not gripper.fits(c):
+            why.append(Reason(ReasonKind.GRIPPER, value=c, limit=(lo, hi),
+                              detail=f"chord {c:.4g} m along the closing axis; opening {lo:.4g} .. {hi:.4g} m"))
+        else:
+            why.append(None)
+    opening = np.array([gripper.holding_opening(c) for c in chord.tolist()])
+    return GraspFit(chord, opening, tuple(why))
+
+
+__all__ = ["GraspFit", "chords", "grasp_fit"]

@@ -1,0 +1,90 @@
+"""A parallel gripper on the tool frame: opening range, closing axis, finger depth, fingers and touch links.
+
+Read from a robot sidecar's ``gripper:`` block (the named ``panda`` gets the Franka hand from
+``robots/named/panda.yaml``). Lengths in metres, directions in the tool frame (docs/method.md#the-gripper).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mag._arrays import readonly
+
+OPENING_TOLERANCE = 1e-9
+"""[m] A chord up to this much wider than the full opening still fits (the boundary is holdable)."""
+
+
+@dataclass(frozen=True)
+class Gripper:
+    """A parallel gripper.
+
+    Attributes:
+        opening: (min, max) distance between the finger pads [m].
+        closing_axis: (3,) unit direction the fingers close along, in the tool frame.
+        finger_depth: How far mag's default candidates put the tool point inside the object's surface [m],
+            so that the fingers straddle it.
+        finger_joints: The fingers' prismatic joints (locked, off the chain); each moves opening / their number.
+        touch_links: Links that may touch the held object (the fingers); the others are checked against it.
+        margin: Opening beyond the object's chord while holding [m] (capped at the full opening).
+    """
+
+    opening: tuple[float, float]
+    closing_axis: NDArray[np.float64]
+    finger_depth: float = 0.0
+    finger_joints: tuple[str, ...] = ()
+    touch_links: tuple[str, ...] = ()
+    margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        """Normalise the closing axis (read-only)."""
+        axis = np.asarray(self.closing_axis, dtype=float).reshape(3)
+        object.__setattr__(self, "closing_axis", readonly(axis / np.linalg.norm(axis)))
+
+    @property
+    def has_opening(self) -> bool:
+        """False for a gripper that cannot open (a bare flange: collisions only)."""
+        return self.opening[1] > 0.0
+
+    def fits(self, chord: float) -> bool:
+        """True when a chord [m] fits between the fingers: min opening <= chord <= max opening (+ tolerance)."""
+        return self.opening[0] - OPENING_TOLERANCE <= chord <= self.opening[1] + OPENING_TOLERANCE
+
+    def holding_opening(self, chord: float) -> float:
+        """The opening while holding a chord [m]: the chord plus the margin, at most the full opening."""
+        return float(min(max(chord + self.margin, self.opening[0]), self.opening[1]))
+
+
+DEFAULT_ROLLS = 4
+"""Rolls about the approach axis of mag's default candidates for an arm with an opening gripper (every 90
+degrees: a box's thin side lies along the closing axis in one of them); 1 for a bare flange."""
+
+
+def default_rolls(gripper: Gripper | None) -> int:
+    """:data:`DEFAULT_ROLLS` for a gripper that opens, else 1."""
+    return DEFAULT_ROLLS if gripper is not None and gripper.has_opening else 1
+
+
+def finger_depth(gripper: Gripper | None) -> float:
+    """How far mag's default candidates put the tool point inside the surface [m] (0 without a gripper)."""
+    return 0.0 if gripper is None else gripper.finger_depth
+
+
+def gripper_from_mapping(data: dict[str, Any], source: Path | str | None = None) -> Gripper:
+    """A :class:`Gripper` from a sidecar's validated ``gripper:`` mapping."""
+    del source  # validated by the sidecar schema already
+    return Gripper(
+        opening=(float(data["opening"][0]), float(data["opening"][1])),
+        closing_axis=np.asarray(data["closing_axis"], dtype=float),
+        finger_depth=float(data.get("finger_depth", 0.0)),
+        finger_joints=tuple(str(j) for j in data.get("finger_joints", ())),
+        touch_links=tuple(str(n) for n in data.get("touch_links", ())),
+        margin=float(data.get("margin", 0.01)),
+    )
+
+
+__all__ = ["DEFAULT_ROLLS", "OPENING_TOLERANCE", "Gripper", "default_rolls", "finger_depth", "gripper_from_mapping"]
