@@ -33,6 +33,20 @@ def _expect(value: object, types: tuple[type, ...], argument: str, what: str) ->
         raise UsageError(f"got {type(value).__name__} {str(value)[:60]!r}; expected {what}", field=argument)
 
 
+MAX_APPROACH = 2.0
+"""Longest pre-grasp distance or clearance asked for [m]."""
+
+
+def check_length(value: float | None, name: str) -> float | None:
+    """A pre-grasp distance or clearance [m]: None, or a finite number in [0, :data:`MAX_APPROACH`]."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
+            not 0.0 <= float(value) <= MAX_APPROACH:
+        raise UsageError(f"{name} {value!r}; expected a length from 0 to {MAX_APPROACH:g} m", field=name)
+    return float(value)
+
+
 def _as_robot(robot: Robot | str | Path) -> Robot:
     _expect(robot, (Robot, str, Path), "robot", "a Robot, a URDF path or a robot name")
     return robot if isinstance(robot, Robot) else load_robot_by_name_or_path(robot)
@@ -72,6 +86,8 @@ def evaluate(
     environment: Sequence[Obstacle] | Sequence[dict] | str | Path | None = None,
     collisions: bool = True,
     rolls: int | None = None,
+    approach: float | None = None,
+    min_clearance: float | None = None,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -97,6 +113,11 @@ def evaluate(
             object's chord against the gripper's opening (docs/method.md#collisions); False: kinematics only.
         rolls: Turns about the approach axis per surface point of the default candidates (default: 4 for an arm
             with an opening gripper, else 1; docs/method.md#the-gripper).
+        approach: Pre-grasp distance [m] (e.g. 0.10): the arm reaches the pose this far back along the tool's
+            approach axis on the same branch, and the straight approach with the fingers open is free
+            (docs/method.md#the-approach). None: not checked.
+        min_clearance: Least distance [m] a feasible pair keeps to the environment and to itself along its path
+            (docs/method.md#clearance). None: any positive clearance.
 
     Returns:
         An :class:`~mag.results.evaluation.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
@@ -118,6 +139,8 @@ def evaluate(
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,),
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
+                                   approach=check_length(approach, "approach"),
+                                   min_clearance=check_length(min_clearance, "min_clearance"),
                                    obstacles=load_environment(environment)))
     return as_evaluation(scene, result)
 
@@ -172,5 +195,6 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         pair_index=pairs,
         series=series,
         start_distance=take(result.start_distance[0]) if result.start_distance else None,
+        clearance=take(series.clearance) if len(series.clearance) == len(series.why) else None,
         notes=result.notes,
     )

@@ -25,7 +25,8 @@ from mag.inputs.objects import GraspObject
 from mag.reasons import Reason, ReasonKind
 
 INSIDE_TOLERANCE = 1e-9
-"""[m] A tool point this close to the surface is on it (its chord is the surface's)."""
+"""[m] A tool point this close to the surface is on it (its chord is the surface's); the shape is grown by it
+to find the line's ends, and the chord shrunk back by twice it."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,7 @@ def _convex_chords(normals: NDArray[np.float64], offsets: NDArray[np.float64], p
     lo = np.where(nu < 0, s, -np.inf).max(axis=1)
     hi = np.where(nu > 0, s, np.inf).min(axis=1)
     parallel_out = ((np.abs(nu) <= 1e-15) & (slack < 0)).any(axis=1)
-    return np.where(parallel_out | (hi < lo), 0.0, np.maximum(hi - lo, 0.0))
+    return np.where(parallel_out | (hi < lo), 0.0, np.maximum(hi - lo - 2 * INSIDE_TOLERANCE, 0.0))
 
 
 def _cylinder_chords(r: float, half: float, points: NDArray[np.float64],
@@ -91,7 +92,7 @@ def _cylinder_chords(r: float, half: float, points: NDArray[np.float64],
         zhi = np.where(np.abs(u[:, 2]) > 1e-15, (np.sign(u[:, 2]) * (half + INSIDE_TOLERANCE) - p[:, 2]) / u[:, 2],
                        np.where(np.abs(p[:, 2]) <= half + INSIDE_TOLERANCE, np.inf, -np.inf))
     start, stop = np.maximum(lo, zlo), np.minimum(hi, zhi)
-    return np.where((disc < 0) | (stop < start), 0.0, np.maximum(stop - start, 0.0))
+    return np.where((disc < 0) | (stop < start), 0.0, np.maximum(stop - start - 2 * INSIDE_TOLERANCE, 0.0))
 
 
 def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Candidate]) -> GraspFit:

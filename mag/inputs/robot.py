@@ -472,6 +472,9 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
                          field="ee_frame")
+    gripper = _checked_gripper(opts.gripper, model, fid, side)
+    if gripper is not None:  # the gripper's own fingers, locked off the chain, are not news
+        warnings = [w for w in warnings if w != "locked joints: " + ", ".join(gripper.finger_joints)]
     return Robot(
         name=name or urdf.stem,
         model=model, data=model.createData(),
@@ -484,7 +487,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         base_in_world=base,
         warnings=warnings,
         srdf=opts.srdf, package_dirs=opts.package_dirs,
-        mount=opts.mount or "plane", gripper=_checked_gripper(opts.gripper, model, fid, side),
+        mount=opts.mount or "plane", gripper=gripper,
     )
 
 

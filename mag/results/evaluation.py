@@ -26,7 +26,7 @@ from mag.scoring.terms import mag_index, normalise_over_pairs, rank_feasible
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
                   "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
-                  "is_com", "start_distance")
+                  "is_com", "start_distance", "clearance")
 """Columns of the results CSV, of :meth:`Evaluation.row`, :meth:`Evaluation.to_dataframe` and the JSON rows."""
 
 TRACE_BLOCK = 256
@@ -111,6 +111,8 @@ class Evaluation(RankedResult):
         notes: One-line remarks of the run (collisions not checked for an arm without collision geometry, ...).
         start_distance: (N,) distance of each pair's ``q[0]`` from the ``q_start`` given to
             :func:`mag.evaluate` (wrapped [rad] / [m] norm, docs/method.md#start-state); None or NaN: none given.
+        clearance: (N,) least distance [m] of each feasible pair's path to the environment and to the arm itself
+            (docs/method.md#clearance); None or NaN: not checked.
 
     Large problems stream (docs/method.md#bounded-memory): ``q``, ``qd``, ``qdd``, ``tau`` are then
     (N, 0, n) and :meth:`joint_series` (used by :meth:`grasp`, :meth:`trace_to_csv` and the plots)
@@ -150,10 +152,15 @@ class Evaluation(RankedResult):
     series: PairSeries | None = dataclasses.field(default=None, compare=False, repr=False)
     start_distance: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
+    clearance: NDArray[np.float64] | None = None
 
     def start_distances(self) -> NDArray[np.float64]:
         """(N,) :attr:`start_distance`, NaN everywhere when no ``q_start`` was given."""
         return np.full(len(self), np.nan) if self.start_distance is None else np.asarray(self.start_distance)
+
+    def clearances(self) -> NDArray[np.float64]:
+        """(N,) :attr:`clearance` [m], NaN everywhere when collisions were not checked."""
+        return np.full(len(self), np.nan) if self.clearance is None else np.asarray(self.clearance)
 
     def ranking_indices(self, feasible_only: bool = True, by: str = "MAG") -> NDArray[np.int64]:
         """Row indices, best first: ``by="MAG"`` highest MAG first (ties: enumeration order);
@@ -260,6 +267,7 @@ class Evaluation(RankedResult):
             max_tau_ratio=float(self.max_tau_ratio[i]), max_qd_ratio=float(self.max_qd_ratio[i]),
             grasp_in_object=in_object, ee_in_world=object0 * in_object, ee_path=frozen(ee_path), t=frozen(self.t),
             q=frozen(rows.q[r]), start_distance=float(self.start_distances()[i]),
+            clearance=float(self.clearances()[i]),
             qd=frozen(rows.qd[r]), qdd=frozen(rows.qdd[r]), tau=frozen(rows.tau[r]), is_com=bool(self.is_com[i]),
         )
 
@@ -307,6 +315,7 @@ class Evaluation(RankedResult):
             "grasp_qx": qx, "grasp_qy": qy, "grasp_qz": qz, "grasp_qw": qw,
             "is_com": bool(self.is_com[i]),
             "start_distance": float(self.start_distances()[i]),
+            "clearance": float(self.clearances()[i]),
         }
 
     def select(self, mask: NDArray[np.bool_]) -> Evaluation:
@@ -382,7 +391,7 @@ class Evaluation(RankedResult):
                 fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i]),
                 fmt(self.max_tau_ratio[i]), fmt(self.max_qd_ratio[i]),
                 "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
-                "true" if self.is_com[i] else "false", fmt(self.start_distances()[i]),
+                "true" if self.is_com[i] else "false", fmt(self.start_distances()[i]), fmt(self.clearances()[i]),
             ])
 
     def to_dataframe(self, per_sample: bool = False) -> Any:

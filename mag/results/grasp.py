@@ -40,6 +40,7 @@ class Grasp:
         is_com: True for the candidate at the object COM.
         start_distance: Distance of ``q[0]`` from the ``q_start`` given to :func:`mag.evaluate` (norm of
             the wrapped joint differences, rad and m; NaN when none was given).
+        clearance: Least distance [m] of the path to the environment and to the arm itself (NaN: not checked).
     """
 
     index: int
@@ -64,13 +65,15 @@ class Grasp:
     tau: NDArray[np.float64]
     is_com: bool
     start_distance: float = float("nan")
+    clearance: float = float("nan")
 
     def to_dict(self) -> dict[str, object]:
         """Plain Python values: scalars, poses as ``{"position", "quaternion" (x, y, z, w)}`` (``ee_path``:
         a list of K of them), arrays as nested lists (NaN stays ``float("nan")``)."""
         out: dict[str, object] = {}
         for name in ("index", "candidate_id", "branch", "C", "D", "R", "MAG", "feasible", "reason", "saturated",
-                     "max_tau_ratio", "max_qd_ratio", "is_com", "start_distance"):
+                     "max_tau_ratio", "max_qd_ratio", "is_com", "start_distance",
+                     "clearance"):
             out[name] = getattr(self, name)
         out["grasp_in_object"] = se3_to_dict(self.grasp_in_object)
         out["ee_in_world"] = se3_to_dict(self.ee_in_world)

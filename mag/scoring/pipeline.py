@@ -61,6 +61,8 @@ class RunOptions:
         solvers: per arm, the IK solver (None: :func:`mag.physics.ik.solver_for`).
         collisions: check the arms against themselves, the held object and the obstacles
             (docs/method.md#collisions). obstacles: the world's obstacles besides the task's environment.
+        approach: pre-grasp distance [m] whose straight approach must be free (None: not checked).
+        min_clearance: least clearance [m] a feasible pair keeps (None: not required).
         progress: ``progress(done, total)`` over the candidates of all arms.
         scene_messages: Name the arm (and its base) in errors, as for a scene; False words them for
             a single arm (:func:`mag.evaluate`).
@@ -79,6 +81,8 @@ class RunOptions:
     solvers: tuple[IKSolver | None, ...] | None = None
     collisions: bool = True
     obstacles: tuple[Obstacle, ...] = ()
+    approach: float | None = None
+    min_clearance: float | None = None
     progress: Callable[[int, int], None] | None = None
     scene_messages: bool = True
     starts: tuple[NDArray[np.float64] | None, ...] | None = None
@@ -178,7 +182,8 @@ def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, k
         dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
     job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
                     scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
-                    keep_joint_series=keep, collisions=opts.collisions, obstacles=obstacles_of(scene, opts))
+                    keep_joint_series=keep, collisions=opts.collisions, obstacles=obstacles_of(scene, opts),
+                    approach=opts.approach, min_clearance=opts.min_clearance)
     return pair_series(job, jobs=opts.jobs, progress=_arm_progress(opts.progress, a, n, len(cands)))
 
 

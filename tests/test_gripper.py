@@ -1,0 +1,178 @@
+"""The gripper (docs/method.md#the-gripper): chords against the opening, the fingers opened and allowed to touch,
+default candidates at finger depth with rolls, the mount plane; checked with geometry built here (Pinocchio's
+full Panda model with its fingers moved, brute-force chords), not with mag's own output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROOT, run_cli
+
+import mag
+from mag.feasibility.grasp_fit import chords, grasp_fit
+from mag.feasibility.path_check import MOUNT_NAME, TOUCH_DEPTH, path_collisions
+from mag.inputs.candidates import Candidate
+from mag.inputs.objects import GraspObject, box_inertia
+from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
+from mag.reasons import ReasonKind
+
+
+def _brute_chord(inside, p, u, reach=1.0, n=200_001) -> float:
+    """Length of the line p + s u inside a body, by sampling s on [-reach, reach]."""
+    s = np.linspace(-reach, reach, n)
+    return float(inside(p[None] + s[:, None] * u[None]).sum() * (s[1] - s[0]))
+
+
+def test_chords_agree_with_brute_force_sampling():
+    rng = np.random.default_rng(5)
+    box = mag.load_object("box")
+    cyl = mag.load_object("cylinder")
+    half = np.asarray(box.size) / 2
+    r, length = cyl.size
+    bodies = [(box, lambda x: np.all(np.abs(x) <= half, axis=1)),
+              (cyl, lambda x: (np.hypot(x[:, 0], x[:, 1]) <= r) & (np.abs(x[:, 2]) <= length / 2))]
+    for obj, inside in bodies:
+        for _ in range(20):
+            p = rng.uniform(-0.03, 0.03, 3)
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            assert chords(obj, p[None], u[None])[0] == pytest.approx(_brute_chord(inside, p, u), abs=2e-5)
+    assert chords(box, np.array([[0.5, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))[0] == 0.0  # the line misses
+
+
+def test_a_box_wider_than_the_opening_is_refused_with_chord_and_opening():
+    panda = mag.load_robot("panda")
+    assert panda.gripper is not None and panda.gripper.opening == (0.0, 0.08)
+    down = np.diag([1.0, -1.0, -1.0])  # approach along the object's -z, fingers closing along the object's y
+    wide, exact, over = (GraspObject(name="b", mass=1.0, inertia=box_inertia(1.0, (0.2, w, 0.06)), shape="box",
+                                     size=(0.2, w, 0.06)) for w in (0.1, 0.08, 0.08 + 1e-6))
+    cand = [Candidate(id=1, r_p=np.array([0.0, 0.0, 0.01]), R_g=down)]
+    why = grasp_fit(panda.gripper, wide, cand).why[0]
+    assert why is not None and why.kind is ReasonKind.GRIPPER
+    assert "chord 0.1 m" in why.text and "opening 0 .. 0.08 m" in why.text
+    fit = grasp_fit(panda.gripper, exact, cand)  # the boundary: a chord equal to the full opening fits
+    assert fit.why[0] is None and fit.opening[0] == pytest.approx(0.08)
+    assert grasp_fit(panda.gripper, over, cand).why[0] is not None
+    assert grasp_fit(mag.load_robot("ur5").gripper, wide, cand).why[0] is None  # a bare flange: no opening check
+
+
+def _full_panda_geometry():
+    """example-robot-data's whole Panda (fingers included) with its collision geometry."""
+    urdf, _ = resolve_named_robot("panda")
+    model = pin.buildModelFromUrdf(str(urdf))
+    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=[str(example_robot_data_root().parents[1])])
+    return model, geom
+
+
+@pytest.fixture(scope="module")
+def panda_box():
+    panda, box = mag.load_robot("panda"), mag.load_object("box")
+    return panda, box, mag.evaluate(panda, box, "spatial_line")
+
+
+def test_the_panda_ranks_grasps_its_fingers_straddle(panda_box):
+    """Every feasible pair of the bundled task, rebuilt on the full Panda with both fingers at half the holding
+    opening: the object lies between the finger pads, 5 mm (half the margin) from each, and the palm is off it."""
+    panda, box, ev = panda_box
+    assert ev.feasible.sum() >= 5
+    model, geom = _full_panda_geometry()
+    obj_index = geom.addGeometryObject(pin.GeometryObject("box", 0, pin.SE3.Identity(), coal.Box(*box.size)))
+    hand = [g for g, go in enumerate(geom.geometryObjects) if go.name.startswith(("panda_leftfinger",
+                                                                                   "panda_rightfinger", "panda_hand"))]
+    for g in hand:
+        geom.addCollisionPair(pin.CollisionPair(g, obj_index))
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    fit = grasp_fit(panda.gripper, box, [Candidate(id=0, r_p=ev.r_p[i], R_g=ev.R_g[i]) for i in range(len(ev))])
+    for i in np.flatnonzero(ev.feasible)[:6]:
+        q = pin.neutral(model)
+        for name in panda.joint_names:
+            q[model.idx_qs[model.getJointId(name)]] = ev.q[i, 0, panda.joint_names.index(name)]
+        for finger in panda.gripper.finger_joints:
+            q[model.idx_qs[model.getJointId(finger)]] = fit.opening[i] / 2
+        geom.geometryObjects[obj_index].placement = pin.SE3(ev.object_path.R[0], ev.object_path.p[0])
+        pin.computeDistances(model, data, geom, gdata, q)
+        gaps = {geom.geometryObjects[p.first].name: gdata.distanceResults[k].min_distance
+                for k, p in enumerate(geom.collisionPairs)}
+        assert min(gaps.values()) > 0.0, gaps  # nothing of the hand inside the box
+        # half the 10 mm margin each side (the URDF's closed pads overlap by 0.02 mm)
+        assert min(v for n, v in gaps.items() if "finger" in n) == pytest.approx(0.005, abs=5e-5)
+        pads = [gdata.oMg[g].translation for g, go in enumerate(geom.geometryObjects) if go.name.endswith("finger_3")]
+        closing = pin.SE3(ev.object_path.R[0], ev.object_path.p[0]).rotation @ ev.R_g[i] @ panda.gripper.closing_axis
+        centre = ev.object_path.p[0] + ev.object_path.R[0] @ ev.r_p[i]
+        sides = [float((p - centre) @ closing) for p in pads]
+        assert min(sides) < 0 < max(sides)  # one pad each side of the tool point along the closing axis
+
+
+def test_fingers_may_touch_the_object_but_not_sink_into_it(panda_box):
+    panda, box, ev = panda_box
+    i = int(np.flatnonzero(ev.feasible)[0])
+    model = path_collisions(panda, box)
+    fit = grasp_fit(panda.gripper, box, [Candidate(id=0, r_p=ev.r_p[i], R_g=ev.R_g[i])])
+    q, p, R, t = ev.q[i, :1], ev.object_path.p[:1], ev.object_path.R[:1], ev.t[:1]
+    chord = float(fit.chord[0])
+    assert model.first_collision(q, p, R, t, chord + 0.01) is None  # the holding opening
+    assert model.first_collision(q, p, R, t, chord - 0.4 * TOUCH_DEPTH) is None  # resting on it: allowed
+    inside = model.first_collision(q, p, R, t, chord - 0.01)  # each finger 5 mm inside the box
+    assert inside is not None and inside.kind is ReasonKind.COLLISION
+    assert any("finger" in a + b and "held object" in a + b for a, b in inside.bodies)
+
+
+def test_default_candidates_sit_at_finger_depth_with_rolls(panda_box):
+    panda, box, ev = panda_box
+    half = np.asarray(box.size) / 2
+    depth = np.min(half[None] - np.abs(ev.r_p), axis=1)
+    assert np.allclose(depth, panda.gripper.finger_depth)
+    ids = np.unique(ev.ids)
+    assert len(ids) == 4 * 10  # 10 surface points of the box, 4 rolls each
+    ur5 = mag.evaluate("ur5", box, "spatial_line", collisions=False)
+    assert len(np.unique(ur5.ids)) == 10 and np.allclose(np.min(half[None] - np.abs(ur5.r_p), axis=1), 0.0)
+    two = mag.evaluate("ur5", box, "spatial_line", rolls=2, collisions=False)
+    assert len(np.unique(two.ids)) == 20
+    with pytest.raises(mag.MagError, match="rolls"):
+        mag.evaluate("ur5", box, "spatial_line", rolls=0)
+
+
+def test_rolls_option_on_the_cli():
+    bad = run_cli("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--rolls", "0")
+    assert bad.exit_code != 0 and "rolls" in bad.output and "Traceback" not in bad.output
+
+
+def test_the_mount_plane_is_an_obstacle_unless_turned_off(tmp_path: Path):
+    ur5 = mag.load_robot("ur5")
+    model = path_collisions(ur5, mag.load_object("box"))
+    q = np.zeros((1, ur5.nq))
+    q[0, 1] = 1.2  # shoulder lift down past the horizontal: the upper arm goes below the base plane
+    pin.forwardKinematics(model.arm.model, model.arm.data, q[0])
+    assert model.arm.data.oMi[3].translation[2] < -0.1  # the elbow is below z = 0 (computed here)
+    p = np.array([[2.0, 2.0, 2.0]])  # the object far away
+    hit = model.first_collision(q, p, np.eye(3)[None], np.zeros(1))
+    assert hit is not None and any(MOUNT_NAME in b for pair in hit.bodies for b in pair)
+    urdf, _ = resolve_named_robot("ur5")
+    (tmp_path / "ur5.urdf").write_text(urdf.read_text())
+    (tmp_path / "ur5.yaml").write_text(f"mount: none\nee_frame: tool0\npackage_dirs: [{example_robot_data_root().parents[1]}]\n")
+    free = mag.load_robot(tmp_path / "ur5.urdf")
+    assert free.mount == "none"
+    hit = path_collisions(free, mag.load_object("box")).first_collision(q, p, np.eye(3)[None], np.zeros(1))
+    assert hit is None or all(MOUNT_NAME not in b for pair in hit.bodies for b in pair)
+
+
+def test_a_bad_gripper_block_names_the_field(tmp_path: Path):
+    urdf, _ = resolve_named_robot("panda")
+    (tmp_path / "panda.urdf").write_text(urdf.read_text())
+    side = tmp_path / "panda.yaml"
+    side.write_text("ee_frame: panda_hand_tcp\ngripper:\n  opening: [0.08, 0.0]\n  closing_axis: [0, 1, 0]\n")
+    with pytest.raises(mag.MagError, match="opening"):
+        mag.load_robot(tmp_path / "panda.urdf")
+    side.write_text("ee_frame: panda_hand_tcp\ngripper:\n  opening: [0.0, 0.08]\n  closing_axis: [0, 1, 0]\n"
+                    "  finger_joints: [panda_joint7]\n")
+    with pytest.raises(mag.MagError, match=r"gripper.finger_joints\[0\]"):
+        mag.load_robot(tmp_path / "panda.urdf")
+    side.write_text("ee_frame: panda_hand_tcp\ngripper:\n  opening: [0.0, 0.08]\n  closing_axis: [0, 1, 0]\n"
+                    "  touch_links: [no_such_link]\n")
+    with pytest.raises(mag.MagError, match="no_such_link"):
+        mag.load_robot(tmp_path / "panda.urdf")
+    assert ROOT.is_dir()
