@@ -1,9 +1,9 @@
 """Benchmark: the paper case (three objects, default candidates, both branches, 101 samples).
 
-Prints the pair-samples per second of the whole evaluation and, timed in the same run, a floor:
-the same number of bare Pinocchio calls (frame Jacobian, forward kinematics + frame classical
-acceleration, RNEA) in a Python loop plus one batched numpy SVD over the same Jacobians. The last
-line is the ratio evaluation time / floor time.
+Prints the pair-samples per second of the whole evaluation and, timed in the same run, the floor of
+benchmarks/floor.py at the evaluated states: one batched RNEA (``pin.rneaInParallel``, one thread)
+and one batched numpy SVD of the task-row Jacobians (the paper's 3R has no EAIK call). The last line
+is the ratio evaluation time / floor time.
 
 Run: python benchmarks/bench_paper.py [--repeat N]
 """
@@ -14,7 +14,7 @@ import argparse
 import time
 
 import numpy as np
-from floor import bare_pinocchio_seconds
+from floor import Floor, rnea_seconds, svd_seconds, task_jacobians
 
 import mag
 from mag.inputs.data import PAPER_OBJECTS, paper_object, paper_robot, paper_task
@@ -29,13 +29,16 @@ def time_evaluation(robot, objects, task) -> tuple[float, int, list[mag.Evaluati
     return elapsed, samples, results
 
 
-def time_floor(robot, results: list[mag.Evaluation]) -> float:
-    """Seconds for the bare Pinocchio calls at the same states, plus one batched SVD."""
-    states = [(ev.q[i], ev.qd[i], ev.qdd[i]) for ev in results for i in np.flatnonzero(ev.feasible)]
-    q = np.concatenate([s[0] for s in states])
-    qd = np.concatenate([s[1] for s in states])
-    qdd = np.concatenate([s[2] for s in states])
-    return bare_pinocchio_seconds(robot.model, robot.data, robot.ee_frame_id, q, qd, qdd, [0, 1, 5])
+def time_floor(robot: mag.Robot, results: list[mag.Evaluation]) -> Floor:
+    """The floor at the evaluated states of every object: one batched RNEA and one batched SVD of the
+    task-row (x, y, theta) Jacobians over all of them."""
+    def stacked(field: str) -> np.ndarray:
+        return np.concatenate([getattr(ev, field)[ev.feasible].reshape(-1, robot.nv) for ev in results])
+
+    q, qd, qdd = stacked("q"), stacked("qd"), stacked("qdd")
+    rnea, tau = rnea_seconds(robot.model, q, qd, qdd)
+    svd = svd_seconds(task_jacobians(robot.model, robot.data, robot.ee_frame_id, q, [0, 1, 5]))
+    return Floor(rnea, svd, 0.0, len(q), 0, tau)
 
 
 def main() -> None:
@@ -50,10 +53,10 @@ def main() -> None:
     for _ in range(args.repeat):
         elapsed, samples, results = time_evaluation(robot, objects, task)
         best_eval = min(best_eval, elapsed)
-        best_floor = min(best_floor, time_floor(robot, results))
+        best_floor = min(best_floor, time_floor(robot, results).total)
     print(f"pair-samples: {samples} (3 objects, both branches, {len(task.sample().t)} samples)")
     print(f"evaluation: {best_eval:.3f} s, {samples / best_eval:,.0f} pair-samples/s")
-    print(f"floor (bare Pinocchio + batched SVD): {best_floor:.3f} s, {samples / best_floor:,.0f} pair-samples/s")
+    print(f"floor (batched RNEA + batched SVD): {best_floor:.3f} s, {samples / best_floor:,.0f} pair-samples/s")
     print(f"ratio: {best_eval / best_floor:.2f}")
 
 

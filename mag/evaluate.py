@@ -11,8 +11,8 @@ from numpy.typing import NDArray
 
 from mag.exceptions import UsageError
 from mag.inputs.candidates import Candidate, as_candidates, default_candidates
-from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.environment import Obstacle, load_environment
+from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.robot import Robot, load_robot_by_name_or_path
 from mag.inputs.scene import Arm, LoadSharing, Scene
@@ -93,49 +93,35 @@ def evaluate(
 
     Args:
         robot: A loaded :class:`~mag.inputs.robot.Robot`, a URDF path (sidecar next to it) or a name (``"panda"``).
-        obj: A :class:`~mag.inputs.objects.GraspObject`, an object YAML path or a bundled name (``"rectangle"``).
-        task: A :class:`~mag.inputs.task.Task`, a task YAML or trajectory CSV/NPZ path, or a bundled name.
+        obj, task: A :class:`~mag.inputs.objects.GraspObject`, :class:`~mag.inputs.task.Task`, their YAML (a task:
+            or trajectory CSV/NPZ) path, or a bundled name (``"rectangle"``, ``"spatial_line"``).
         candidates: Grasp candidates in the object frame, ids 1..N in order (Candidates keep theirs): (N, 3)
             points [m] (the object kind's default orientation), (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz,
             qw`` EE poses, or ``pinocchio.SE3``s. Default: docs/method.md#candidate-grid.
-        weights: Preset name (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple.
-        lc: Characteristic length Lc in [m] for the grasp-matrix normalisation, or ``"unit"``.
+        weights: Preset (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple. lc: Lc [m] or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
-        reject_saturated: Make pairs whose peak torque or speed exceeds the URDF effort or velocity
-            limit infeasible (they are always flagged ``saturated``).
-        progress: ``progress(done, total)`` while candidates are solved. jobs: Worker processes (None: all
-            cores); the result does not depend on it.
+        reject_saturated: Pairs over the URDF effort or velocity limit are infeasible (else flagged ``saturated``).
+        progress: ``progress(done, total)`` while candidates are solved. jobs: Worker processes (None: all).
         q_start: The arm's current joint state, (nv,) [rad, m] in ``robot.joint_names`` order (or (nq,)):
             each pair's ``start_distance`` (docs/method.md#start-state), ``ranking(by="start_distance")``.
         nearest_branch: With ``q_start``: per candidate only the branch starting nearest it stays feasible.
         environment: Obstacles besides the task's (an environment YAML, mappings or ``Obstacle``s; world, m).
-        collisions: Check the paths against the arm, the held object, the obstacles and the mount plane, and the
-            object's chord against the gripper's opening (docs/method.md#collisions); False: kinematics only.
-        rolls: Turns about the approach axis per surface point of the default candidates (default: 4 for an arm
-            with an opening gripper, else 1; docs/method.md#the-gripper).
-        approach: Pre-grasp distance [m] (e.g. 0.10): the arm reaches the pose this far back along the tool's
-            approach axis on the same branch, and the straight approach with the fingers open is free
-            (docs/method.md#the-approach). None: not checked.
-        min_clearance: Least distance [m] a feasible pair keeps to the environment and to itself along its path
-            (docs/method.md#clearance). None: any positive clearance.
+        collisions: Check the paths (arm, held object, obstacles, mount plane) and the gripper's opening
+            (docs/method.md#collisions); False: kinematics only. rolls: Turns about the approach axis of the
+            default candidates (default 4 with an opening gripper, else 1; docs/method.md#the-gripper).
+        approach: Pre-grasp distance [m] whose straight approach, fingers open, must be free on the same branch
+            (docs/method.md#the-approach). min_clearance: Least clearance [m] of a feasible path
+            (docs/method.md#clearance).
 
-    Returns:
-        An :class:`~mag.results.evaluation.Evaluation` with C, D, R and MAG per pair; ``ranking()`` gives
-        :class:`~mag.results.evaluation.Grasp` records best first.
-
+    Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first).
     Raises:
-        UsageError: bad weights, Lc, or an empty or malformed candidate list.
-        TaskError: the task needs more joints than the arm has, or no pair is feasible.
-        MagError: any input file problem.
+        UsageError: bad weights, Lc, candidates or options. TaskError: the task needs more joints than the arm
+            has, or no pair is feasible. MagError: any input file problem.
     """
     w, lc, n_jobs = parse_weights(weights), check_lc(lc), check_jobs(jobs)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
     start = _start_state(robot, q_start, nearest_branch)
-    spatial = task.space is TaskSpace.SPATIAL
-    chosen = (as_candidates(candidates, obj, spatial) if candidates is not None else
-              default_candidates(obj, spatial, depth=finger_depth(robot.gripper),
-                                 rolls=default_rolls(robot.gripper) if rolls is None else rolls))
-    scene = one_arm_scene(robot, obj, task, tuple(chosen), w, lc)
+    scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,),
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
@@ -143,6 +129,16 @@ def evaluate(
                                    min_clearance=check_length(min_clearance, "min_clearance"),
                                    obstacles=load_environment(environment)))
     return as_evaluation(scene, result)
+
+
+def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: object | None,
+                      rolls: int | None) -> tuple[Candidate, ...]:
+    """The given candidates, else the defaults (at the gripper's finger depth, with its rolls)."""
+    spatial = task.space is TaskSpace.SPATIAL
+    if candidates is not None:
+        return as_candidates(candidates, obj, spatial)
+    return default_candidates(obj, spatial, depth=finger_depth(robot.gripper),
+                              rolls=default_rolls(robot.gripper) if rolls is None else rolls)
 
 
 def one_arm_scene(robot: Robot, obj: GraspObject, task: Task, candidates: tuple[Candidate, ...], weights: Weights,

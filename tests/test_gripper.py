@@ -64,7 +64,8 @@ def _full_panda_geometry():
     """example-robot-data's whole Panda (fingers included) with its collision geometry."""
     urdf, _ = resolve_named_robot("panda")
     model = pin.buildModelFromUrdf(str(urdf))
-    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=[str(example_robot_data_root().parents[1])])
+    share = str(example_robot_data_root().parents[1])
+    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION, package_dirs=[share])
     return model, geom
 
 
@@ -153,7 +154,8 @@ def test_the_mount_plane_is_an_obstacle_unless_turned_off(tmp_path: Path):
     assert hit is not None and any(MOUNT_NAME in b for pair in hit.bodies for b in pair)
     urdf, _ = resolve_named_robot("ur5")
     (tmp_path / "ur5.urdf").write_text(urdf.read_text())
-    (tmp_path / "ur5.yaml").write_text(f"mount: none\nee_frame: tool0\npackage_dirs: [{example_robot_data_root().parents[1]}]\n")
+    share = example_robot_data_root().parents[1]
+    (tmp_path / "ur5.yaml").write_text(f"mount: none\nee_frame: tool0\npackage_dirs: [{share}]\n")
     free = mag.load_robot(tmp_path / "ur5.urdf")
     assert free.mount == "none"
     hit = path_collisions(free, mag.load_object("box")).first_collision(q, p, np.eye(3)[None], np.zeros(1))

@@ -6,8 +6,11 @@ by the holding joint at the grasp's offset, paired with every moving arm geometr
 without a gripper, those on the holding joint (a bare flange touches it); with a gripper, the fingers open
 to the pair's opening and may touch the object (up to :data:`TOUCH_DEPTH`), the rest of the hand may not;
 each obstacle and the mount plane (world frame, fixed) paired with every moving arm geometry and with the
-held object, except at the first and last sample, where the object rests on its supports. Lengths in
-metres, poses in the world frame (docs/method.md#collisions).
+held object, except at the first and last sample (and inside the first and last interval), where the object
+rests on its supports. :meth:`PathCollisions.check_path` checks the samples and the intervals between them
+(certified against the bound of :mod:`mag.feasibility.motion_bound`, bisected where it is not enough) and
+measures the clearance; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres,
+poses in the world frame (docs/method.md#collisions, docs/method.md#between-samples-collisions).
 """
 
 from __future__ import annotations
@@ -20,7 +23,18 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
+from mag.feasibility.motion_bound import (
+    ChainMotion,
+    chain_motion,
+    geometry_weights,
+    hermite_at,
+    hermite_coefficients,
+    hermite_range,
+    joint_placements,
+    pair_weights,
+)
 from mag.feasibility.shapes import object_shape
 from mag.inputs.environment import Obstacle
 from mag.inputs.objects import GraspObject
@@ -41,6 +55,65 @@ NEAR = 0.01
 covers the placement's rounding)."""
 
 
+RESOLUTION = 1e-4
+"""[m] A part of an interval whose pair bound is below this is accepted when its ends are free: a contact
+between samples shallower than this may be missed (the bound halves with each bisection)."""
+
+MAX_BISECTIONS = 14
+"""Bisections of one interval at most (down to dt / 2**14), whatever the bound still is."""
+
+HULL_SLACK = 1e-5
+"""[m] Taken off a distance between convex hulls (GJK converges to 1e-6 m) so that it stays a lower bound of
+the distance between the meshes inside them."""
+
+
+@dataclass(frozen=True)
+class PathVerdict:
+    """What :meth:`PathCollisions.check_path` found on one pair's path.
+
+    Attributes:
+        reason: The first collision, at a sample or between two, as a COLLISION Reason; None when free.
+        clearance: Least distance [m] along the path (:meth:`PathCollisions.check_path`); minus the
+            penetration depth of the collision when there is one (0 when coal gives no depth); NaN for an arm
+            without collision geometry; inf when no pair counts.
+        t: Time of the least distance (or of the collision) [s]; None when nothing was measured.
+        bodies: The two bodies at the least distance (or the first pair in contact).
+        subdivisions: Configurations evaluated between samples (bisection points).
+    """
+
+    reason: Reason | None
+    clearance: float
+    t: float | None = None
+    bodies: tuple[str, str] | None = None
+    subdivisions: int = 0
+
+    def __post_init__(self) -> None:
+        """Refuse a collision reported with a positive clearance."""
+        if self.reason is not None and self.clearance > 0:
+            raise ValueError(f"clearance {self.clearance} m with a collision; expected <= 0")
+
+
+@dataclass
+class _Walk:
+    """One path being checked: samples, the lower bounds of every pair's distance found so far, the bounds of
+    the intervals and the least distance measured."""
+
+    q: NDArray[np.float64]
+    t: NDArray[np.float64]
+    lb: NDArray[np.float64]  # (K, P) lower bound of each pair's distance at each sample [m]
+    exact: NDArray[np.bool_]  # (K, P) lb is the distance itself
+    refined: NDArray[np.bool_]  # (K, P) lb is the convex hulls' (or the exact) distance
+    coef: NDArray[np.float64] = field(default_factory=lambda: np.zeros((4, 0, 0)))  # (4, K-1, nv) Hermite
+    weights: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (P, nv) pair_weights
+    bound: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K-1, P) [m]
+    reach: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) cumulated bound [m]
+    placed: tuple[int, float] | None = None
+    best: float = np.inf
+    best_t: float | None = None
+    best_pair: int = -1
+    subdivisions: int = 0
+
+
 @dataclass
 class PathCollisions:
     """The collision model of one arm holding one object among obstacles, built once per work unit.
@@ -52,7 +125,8 @@ class PathCollisions:
         names: Per geometry index, the link or obstacle name used in reasons.
         notes: One-line remarks (no geometry, a polygon extruded, a mesh's hull).
         holder: The joint holding the object (the tool frame's).
-        world_pairs: Per pair, True for the held object against an obstacle (not checked at the end samples).
+        world_pairs: Per pair, True for the held object against an obstacle (not checked at the end samples nor
+            inside the first and last interval).
     """
 
     arm: ArmCollisions
@@ -71,13 +145,21 @@ class PathCollisions:
     _offset: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
     _joint: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
     _local: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
-    _vertices: dict[int, NDArray[np.float64]] = field(default_factory=dict, repr=False)
-    _mesh_below: dict[int, tuple[int, NDArray[np.float64], float]] = field(default_factory=dict, repr=False)
+    _points: dict[int, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    _on_plane: dict[int, tuple[int, NDArray[np.float64], float]] = field(default_factory=dict, repr=False)
     _finger_base: dict[int, pin.SE3] = field(default_factory=dict, repr=False)
+    _hulls: pin.GeometryModel = field(default_factory=pin.GeometryModel, repr=False)
+    _hull_data: pin.GeometryData = field(default_factory=lambda: pin.GeometryData(pin.GeometryModel()), repr=False)
+    _hull_exact: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _same: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _margin: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
+    _clear: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _chain: ChainMotion | None = field(default=None, repr=False)
+    _chain_error: str = field(default="", repr=False)
 
     def __post_init__(self) -> None:
-        """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, and the
-        planes (world normal and offset) of half-space obstacles."""
+        """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
+        (world normal and offset) of half-space obstacles, and what the between-samples check needs."""
         G = self.geom_model.ngeoms
         self._centre, radius = [], np.zeros(G)
         self._plane, self._normal, self._offset = np.zeros(G, dtype=bool), np.zeros((G, 3)), np.zeros(G)
@@ -101,12 +183,35 @@ class PathCollisions:
                                ).reshape(-1, 2)
         swap = self._plane[self._pairs[:, 0]]  # a plane always second
         self._pairs[swap] = self._pairs[swap][:, ::-1]
-        shapes = [self.geom_model.geometryObjects[g].geometry for g in range(G)]
-        self._vertices = {g: np.asarray(shape.vertices(), dtype=float) for g, shape in enumerate(shapes)
-                          if isinstance(shape, coal.BVHModelBase)}  # meshes: their vertices, geometry frame [m]
-        self._mesh_below = {c: (int(a), self._normal[b], float(self._offset[b])) for c, (a, b) in enumerate(self._pairs)
-                            if self._plane[b] and int(a) in self._vertices}
+        self._points = {g: pts for g in range(G) if (pts := _points(self.geom_model.geometryObjects[g].geometry))
+                        is not None}  # vertices of meshes, hulls and boxes, geometry frame [m]
+        self._on_plane = {c: (int(a), self._normal[b], float(self._offset[b])) for c, (a, b) in enumerate(self._pairs)
+                          if self._plane[b] and int(a) in self._points}
         self._finger_base = {g: self.geom_model.geometryObjects[g].placement.copy() for g in self.arm.fingers}
+        self._between_setup()
+
+    def _between_setup(self) -> None:
+        """Convex hulls of the meshes (a second GeometryModel, same indices and pairs), the pair kinds (same
+        joint, margin, counted in the clearance) and the chain of the motion bound."""
+        hulls = self.geom_model.copy()
+        for go in hulls.geometryObjects:
+            if isinstance(go.geometry, coal.BVHModelBase):
+                go.geometry.buildConvexHull(True, "Qt")
+                go.geometry = go.geometry.convex
+        self._hulls, self._hull_data = hulls, pin.GeometryData(hulls)
+        meshes = np.array([isinstance(go.geometry, coal.BVHModelBase) for go in self.geom_model.geometryObjects],
+                          dtype=bool)
+        a, b = self._pairs.T
+        self._hull_exact = ~(meshes[a] | meshes[b])
+        self._same = self._joint[a] == self._joint[b]
+        self._margin = np.array([float(r.security_margin) for r in self.geom_data.collisionRequests])
+        on_holder = self._joint == self.holder
+        held = -1 if self.object_index is None else self.object_index
+        self._clear = ~(((a == held) & on_holder[b]) | ((b == held) & on_holder[a]))
+        try:
+            self._chain = chain_motion(self.arm.model)
+        except ModelError as exc:
+            self._chain, self._chain_error = None, str(exc)
 
     @property
     def checked(self) -> bool:
@@ -121,6 +226,7 @@ class PathCollisions:
             pin.forwardKinematics(self.arm.model, self.arm.data, q0)
             offset = self.arm.data.oMi[self.holder].actInv(pin.SE3(object_R, object_p))
             self.geom_model.geometryObjects[self.object_index].placement = offset
+            self._hulls.geometryObjects[self.object_index].placement = offset
             self._local[self.object_index] = offset.act(self._centre[self.object_index])
         self.set_opening(opening)
 
@@ -131,75 +237,404 @@ class PathCollisions:
             shift = 0.0 if opening is None else opening * motion.share - motion.locked
             placement = pin.SE3(base.rotation, base.translation + shift * motion.axis)
             self.geom_model.geometryObjects[g].placement = placement
+            self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
 
     def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
                         t: NDArray[np.float64], opening: float | None = None) -> Reason | None:
         """The first sample of a pair's (K, nq) joint path where something collides, as a Reason naming the
-        bodies and the time; None when the whole path is free. ``object_p`` (K, 3) [m] and ``object_R``
-        (K, 3, 3): the held object's COM pose in the world at each sample (it is carried by the holding joint
-        from the first); ``t`` (K,) [s]; ``opening``: the gripper's opening while holding [m].
+        bodies and the time; None when every sample is free (the samples only: :meth:`check_path` also checks
+        between them). ``object_p`` (K, 3) [m] and ``object_R`` (K, 3, 3): the held object's COM pose in the
+        world at each sample (it is carried by the holding joint from the first); ``t`` (K,) [s];
+        ``opening``: the gripper's opening while holding [m].
 
-        A pair of geometries is handed to coal only at the samples where their bounding spheres (or a
-        sphere and an obstacle's plane) come within :data:`NEAR` of each other."""
+        A pair of geometries is decided only at the samples where their bounding spheres (or a sphere and an
+        obstacle's plane) come within :data:`NEAR` of each other, then by their convex hulls, then by coal
+        on the meshes (a mesh, box or hull against a plane: by its vertices)."""
         if not self.checked:
             return None
-        self.hold(q[0], object_p[0], object_R[0], opening)
-        near = self._near(q)  # (K, P)
-        near[[0, -1]] &= ~self.world_pairs  # the object rests on its supports at the ends
-        geom, gd = self.geom_model, self.geom_data
-        for k in np.flatnonzero(near.any(axis=1)).tolist():
-            self._place(q[k])
-            if any(self._below(int(c)) if int(c) in self._mesh_below else pin.computeCollision(geom, gd, int(c))
-                   for c in np.flatnonzero(near[k]).tolist()):
-                return self._reason(q[k], float(t[k]), ends=k in (0, len(q) - 1))
-        return None
+        walk = self._start(q, None, t, object_p, object_R, opening)
+        hit = self._sample_hit(walk)
+        if hit is None:
+            return None
+        return self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, len(walk.q) - 1))
 
-    def _below(self, pair: int) -> bool:
-        """A mesh against a plane obstacle, at the placed configuration: a surface meets the half-space
-        below a plane exactly when one of its vertices does (each triangle is the hull of its vertices)."""
-        g, normal, offset = self._mesh_below[pair]
-        M = self.geom_data.oMg[g]
-        return bool(np.min(self._vertices[g] @ (M.rotation.T @ normal)) + float(normal @ M.translation) <= offset)
+    def check_path(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
+                   object_p: NDArray[np.float64], object_R: NDArray[np.float64],
+                   opening: float | None = None) -> PathVerdict:
+        """A pair's joint path checked at its samples and between them, with its clearance
+        (docs/method.md#between-samples-collisions).
 
-    def _place(self, q: NDArray[np.float64]) -> None:
-        """Every geometry at configuration ``q`` (the held object with the holding joint)."""
-        pin.forwardKinematics(self.arm.model, self.arm.data, q)
-        pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
+        Between samples ``k`` and ``k+1`` the path is the cubic Hermite through ``(q_k, qd_k)`` and
+        ``(q_k+1, qd_k+1)`` (:mod:`mag.feasibility.motion_bound`). An interval is free for a pair when the
+        pair's distance at one end exceeds the bound on how far the two geometries move relative to each
+        other over it; otherwise it is bisected (q at the midpoint by the Hermite; a collision there is the
+        reason, at that time) until the bound is below :data:`RESOLUTION` or :data:`MAX_BISECTIONS`. The
+        distances are lower bounds found cheapest first: bounding spheres, then convex hulls (less
+        :data:`HULL_SLACK`), exact for a mesh, box or hull against a plane (its vertices); coal on the meshes
+        only when the hulls touch. The held object against the obstacles is not checked at the first and last
+        sample nor inside the first and last interval (it rests on its supports there); pairs on one joint
+        (the object and the hand) keep their distance and are checked at the first sample.
 
-    def _near(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """(K, P) True where pair P's bounding spheres (a sphere and a plane) are within :data:`NEAR`.
+        The clearance is the least distance [m] between the arm and itself, the arm and the obstacles and
+        mount plane, the held object and the obstacles (not on the first and last interval, ends included),
+        and the arm and the held object without the geometries on the holding joint (hand, fingers): exact
+        at the samples (branch and bound over the lower bounds: coal's mesh distance only for the pairs
+        whose bound is below the least distance found), and over the bisection points evaluated, where the
+        same rule gives the exact distance of the pairs evaluated there. Between those points it is only
+        known to be at least the clearance at an end less the bound.
 
-        Sphere centres from the joints' placements at each sample (one forward kinematics per sample; the
-        obstacles' fixed)."""
+        Args:
+            q: (K, nq) joint path [rad or m].
+            qd: (K, nv) joint rates at the samples [rad/s or m/s].
+            t: (K,) sample times [s], increasing.
+            object_p: (K, 3) held object's COM position in the world [m] (the first one is used).
+            object_R: (K, 3, 3) its orientation.
+            opening: The gripper's opening while holding [m] (None: fingers as locked).
+
+        Returns:
+            The first collision (or None) and the clearance.
+
+        Raises:
+            UsageError: shapes that do not match the arm or times that do not increase.
+            ModelError: a joint the motion bound does not cover (not revolute or prismatic).
+        """
+        if not self.checked:
+            return PathVerdict(None, float("nan"))
+        if self._chain is None:
+            raise ModelError(self._chain_error, field="joint")
+        walk = self._start(q, qd, t, object_p, object_R, opening)
+        K = len(walk.t)
+        hit = self._sample_hit(walk)
+        if hit is None:
+            self._sample_clearance(walk)
+        return self._verdict(walk, hit, self._between(walk, K - 1 if hit is None else hit))
+
+    def _verdict(self, walk: _Walk, hit: int | None, between: tuple[int, float] | None) -> PathVerdict:
+        """The verdict from the first sample in collision and the first collision between samples."""
+        K = len(walk.t)
+        if between is not None:
+            k, s = between
+            reason = self._reason(self._config(walk, k, s), float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k])),
+                                  ends=k in (0, K - 2))
+        elif hit is not None:
+            reason = self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, K - 1))
+        else:
+            bodies = None if walk.best_pair < 0 else self._pair_names(walk.best_pair)
+            return PathVerdict(None, float(walk.best), walk.best_t, bodies, walk.subdivisions)
+        depth = float(reason.depth or 0.0)
+        return PathVerdict(reason, -depth if depth else 0.0, reason.t, reason.bodies[0] if reason.bodies else None,
+                           walk.subdivisions)
+
+    def _pair_names(self, pair: int) -> tuple[str, str]:
+        """The names of pair ``pair``'s two bodies, in the model's order."""
+        p = self.geom_model.collisionPairs[pair]
+        return self.names[p.first], self.names[p.second]
+
+    def _start(self, q: NDArray[np.float64], qd: NDArray[np.float64] | None, t: NDArray[np.float64],
+               object_p: NDArray[np.float64], object_R: NDArray[np.float64], opening: float | None) -> _Walk:
+        """Hold the object, place every geometry at every sample (batched), and take the first lower bounds:
+        the bounding spheres' gaps, exact distances of meshes, hulls and boxes to planes, the interval bounds."""
+        model = self.arm.model
+        q, t = np.asarray(q, dtype=float), np.asarray(t, dtype=float)
+        if q.ndim != 2 or q.shape[1] != model.nq or t.shape != (len(q),) or len(q) == 0:
+            raise UsageError(f"joint path of shape {q.shape} at times of shape {t.shape}; expected (K, {model.nq}) "
+                             "and (K,)", field="q")
+        if len(t) > 1 and not np.all(np.diff(t) > 0):
+            raise UsageError("sample times do not increase; expected increasing times [s]", field="t")
+        self.hold(q[0], np.asarray(object_p)[0], np.asarray(object_R)[0], opening)
+        lb, exact = self._sample_gaps(self._joint_placements(q))
+        walk = _Walk(q=q, t=t, lb=lb, exact=exact, refined=exact.copy())
+        if qd is not None:
+            qd = np.asarray(qd, dtype=float)
+            if qd.shape != (len(q), model.nv):
+                raise UsageError(f"joint rates of shape {qd.shape}; expected ({len(q)}, {model.nv})", field="qd")
+            self._interval_bounds(walk, qd)
+        return walk
+
+    def _joint_placements(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(K, nj, 4, 4) the joints' world placements at the samples (batched; one forwardKinematics per sample
+        for joints the batch does not cover)."""
+        if self._chain is not None:
+            return joint_placements(self._chain, q)
         model, data = self.arm.model, self.arm.data
         joints = np.empty((len(q), model.njoints, 4, 4))
         for k in range(len(q)):
             pin.forwardKinematics(model, data, q[k])
             joints[k] = [M.homogeneous for M in data.oMi]
+        return joints
+
+    def _sample_gaps(self, joints: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(K, P) lower bounds of the pairs' distances at the samples and where they are exact.
+
+        Bounding spheres: the distance of their centres less both radii (a sphere and a plane: the centre's
+        height over the plane less the radius); a mesh, hull or box against a plane: its lowest vertex's height
+        over the plane, exact (each face is the hull of its vertices)."""
         on = joints[:, self._joint]  # (K, G, 4, 4)
         centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], self._local) + on[:, :, :3, 3]
         a, b = self._pairs.T
         gap = np.linalg.norm(centres[:, a] - centres[:, b], axis=2) - self._radius[a] - self._radius[b]
+        exact = np.zeros(gap.shape, dtype=bool)
         planes = np.flatnonzero(self._plane[b])
         if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
             n, off = self._normal[b[planes]], self._offset[b[planes]]
             gap[:, planes] = np.einsum("kpi,pi->kp", centres[:, a[planes]], n) - off - self._radius[a[planes]]
-        return gap <= NEAR
+        for c, (g, normal, offset) in self._on_plane.items():
+            M = on[:, g] @ self.geom_model.geometryObjects[g].placement.homogeneous  # (K, 4, 4)
+            heights = self._points[g] @ np.einsum("kji,j->ik", M[:, :3, :3], normal)  # (V, K)
+            gap[:, c] = heights.min(axis=0) + M[:, :3, 3] @ normal - offset
+            exact[:, c] = True
+        return gap, exact
+
+    def _interval_bounds(self, walk: _Walk, qd: NDArray[np.float64]) -> None:
+        """The Hermite of every interval in tangent coordinates and each pair's bound over it [m]."""
+        chain, q, t = self._chain, walk.q, walk.t
+        if chain is None or len(q) < 2:
+            return
+        dt = np.diff(t)[:, None]
+        if chain.continuous.any():
+            dx = np.array([pin.difference(self.arm.model, q[k], q[k + 1]) for k in range(len(q) - 1)])
+        else:
+            dx = np.diff(q, axis=0)
+        walk.coef = hermite_coefficients(dx, dt * qd[:-1], dt * qd[1:])
+        lo, hi = hermite_range(walk.coef, 0.0, 1.0)
+        extent = np.zeros(chain.njoints)
+        for j in np.flatnonzero(~chain.revolute[1:]) + 1:  # prismatic joints: their largest |q| over the path
+            v, i = chain.idx_v[j], chain.idx_q[j]
+            extent[j] = float(np.max(np.abs(np.concatenate([q[:-1, i] + lo[:, v], q[:-1, i] + hi[:, v]]))))
+        weights = geometry_weights(chain, self._joint, self._local, self._radius, extent)
+        walk.weights = pair_weights(chain, weights, self._joint, self._pairs)
+        walk.bound = (hi - lo) @ walk.weights.T
+        walk.reach = np.vstack([np.zeros((1, walk.bound.shape[1])), np.cumsum(walk.bound, axis=0)])
+
+    def _config(self, walk: _Walk, k: int, s: float) -> NDArray[np.float64]:
+        """The Hermite's configuration at ``s`` in [0, 1] of interval ``k``."""
+        x = hermite_at(walk.coef[:, k], s)
+        if self._chain is not None and self._chain.continuous.any():
+            return np.asarray(pin.integrate(self.arm.model, walk.q[k], x), dtype=float)
+        return walk.q[k] + x
+
+    def _put(self, walk: _Walk, k: int, s: float = 0.0) -> None:
+        """Place every geometry (meshes and hulls) at sample ``k`` (``s = 0``) or inside interval ``k``."""
+        if walk.placed != (k, s):
+            self._place(walk.q[k] if s == 0.0 else self._config(walk, k, s))
+            walk.placed = (k, s)
+
+    def _place(self, q: NDArray[np.float64]) -> None:
+        """Every geometry at configuration ``q`` (the held object with the holding joint), hulls too."""
+        pin.forwardKinematics(self.arm.model, self.arm.data, q)
+        pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
+        pin.updateGeometryPlacements(self.arm.model, self.arm.data, self._hulls, self._hull_data)
+
+    def _lower(self, pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Lower bounds of the distances of ``pairs`` at the placed configuration and where they are exact
+        (:meth:`_lower_one`)."""
+        found = [self._lower_one(c) for c in pairs.tolist()]
+        return np.array([d for d, _ in found], dtype=float), np.array([e for _, e in found], dtype=bool)
+
+    def _lower_one(self, pair: int) -> tuple[float, bool]:
+        """A lower bound of ``pair``'s distance at the placed configuration and whether it is exact: a plane pair
+        exactly (vertices, or coal's primitive), else the convex hulls' distance (exact when neither is a mesh,
+        else less :data:`HULL_SLACK`)."""
+        if pair in self._on_plane:
+            return self._plane_distance(pair), True
+        if self._plane[self._pairs[pair, 1]]:
+            pin.computeDistance(self.geom_model, self.geom_data, pair)
+            return float(self.geom_data.distanceResults[pair].min_distance), True
+        pin.computeDistance(self._hulls, self._hull_data, pair)
+        d = float(self._hull_data.distanceResults[pair].min_distance)
+        if self._hull_exact[pair]:
+            return d, True
+        return d - HULL_SLACK, False
+
+    def _plane_distance(self, pair: int) -> float:
+        """A mesh, hull or box against a plane obstacle, at the placed configuration: the height of its lowest
+        vertex over the plane [m] (negative below; each face is the hull of its vertices)."""
+        g, normal, offset = self._on_plane[pair]
+        M = self.geom_data.oMg[g]
+        return float(np.min(self._points[g] @ (M.rotation.T @ normal)) + float(normal @ M.translation) - offset)
+
+    @property
+    def _mesh_below(self) -> dict[int, tuple[int, NDArray[np.float64], float]]:
+        """The pairs of a mesh and a plane obstacle: pair -> (mesh geometry, plane normal, offset)."""
+        meshes = {c: v for c, v in self._on_plane.items()
+                  if isinstance(self.geom_model.geometryObjects[v[0]].geometry, coal.BVHModelBase)}
+        return meshes
+
+    def _below(self, pair: int) -> bool:
+        """A vertex shape against a plane obstacle, at the placed configuration: a surface meets the half-space
+        below a plane exactly when one of its vertices does."""
+        return self._plane_distance(pair) <= 0.0
+
+    def _exact(self, pair: int) -> float:
+        """The distance [m] of ``pair``'s meshes at the placed configuration (coal; they must not intersect)."""
+        pin.computeDistance(self.geom_model, self.geom_data, pair)
+        return float(self.geom_data.distanceResults[pair].min_distance)
+
+    def _collides(self, pair: int, lower: float, exact: bool) -> bool:
+        """Whether ``pair`` intersects at the placed configuration (coal on the meshes, with the pair's security
+        margin; a vertex shape against a plane from its exact distance)."""
+        if exact and pair in self._on_plane:
+            return lower - float(self._margin[pair]) <= 0.0
+        return bool(pin.computeCollision(self.geom_model, self.geom_data, pair))
+
+    def _refine(self, walk: _Walk, k: int, pairs: NDArray[np.int64]) -> None:
+        """Raise the lower bounds of ``pairs`` at sample ``k`` to the hulls' (or exact) distances."""
+        for c in pairs[~walk.refined[k, pairs]].tolist():
+            self._refine_one(walk, k, c)
+
+    def _refine_one(self, walk: _Walk, k: int, pair: int, exact: bool = False) -> None:
+        """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (``exact``: to coal's mesh
+        distance), and those at the other samples to it less the bounds of the intervals between."""
+        self._put(walk, k)
+        if exact:
+            d, walk.exact[k, pair] = self._exact(pair), True
+        else:
+            d, walk.exact[k, pair] = self._lower_one(pair)
+        walk.lb[k, pair] = d if walk.exact[k, pair] else max(float(walk.lb[k, pair]), d)
+        walk.refined[k, pair] = True
+        if walk.reach.size:
+            spread = walk.lb[k, pair] - np.abs(walk.reach[:, pair] - walk.reach[k, pair])
+            lower = ~walk.exact[:, pair]
+            walk.lb[lower, pair] = np.maximum(walk.lb[lower, pair], spread[lower])
+
+    def _sample_hit(self, walk: _Walk) -> int | None:
+        """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
+        at the first sample, the held object against the obstacles not at the first and last."""
+        K = len(walk.t)
+        check = np.ones(walk.lb.shape, dtype=bool)
+        check[1:, self._same] = False
+        check[[0, K - 1]] &= ~self.world_pairs  # the object rests on its supports at the ends
+        near = check & (walk.lb - self._margin <= NEAR)
+        near &= ~walk.exact | (walk.lb - self._margin <= 0.0)  # a vertex shape above a plane is free
+        for k in np.flatnonzero(near.any(axis=1)).tolist():
+            pairs = np.flatnonzero(near[k]).tolist()
+            self._put(walk, k)
+            if any(self._collides(c, float(walk.lb[k, c]), bool(walk.exact[k, c])) for c in pairs):
+                return k
+        return None
+
+    def _record(self, walk: _Walk, pair: int, distance: float, t: float) -> None:
+        """Keep ``distance`` [m] of ``pair`` at time ``t`` if it is the least measured."""
+        if distance < walk.best:
+            walk.best, walk.best_t, walk.best_pair = distance, t, pair
+
+    def _sample_clearance(self, walk: _Walk) -> None:
+        """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by branch and
+        bound: in increasing order of their lower bounds, the hulls' distance while the spheres' gap is below
+        the least distance found, coal's mesh distance while the hulls' is."""
+        K = len(walk.t)
+        count = np.broadcast_to(self._clear, walk.lb.shape).copy()
+        count[1:, self._same] = False
+        count[sorted({0, min(1, K - 1), max(K - 2, 0), K - 1})] &= ~self.world_pairs
+        known = count & walk.exact
+        if known.any():
+            k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, walk.lb, np.inf))), known.shape))
+            self._record(walk, c0, float(walk.lb[k0, c0]), float(walk.t[k0]))
+        ks, cs = np.nonzero(count & ~walk.exact & (walk.lb < walk.best))
+        stale = walk.lb[ks, cs]
+        for n in np.argsort(stale, kind="stable").tolist():
+            k, c = int(ks[n]), int(cs[n])
+            if stale[n] >= walk.best:
+                break
+            if walk.lb[k, c] >= walk.best:
+                continue  # raised since by a neighbouring sample
+            if not walk.refined[k, c]:
+                self._refine_one(walk, k, c)
+            if not walk.exact[k, c] and walk.lb[k, c] < walk.best:
+                self._refine_one(walk, k, c, exact=True)
+            if walk.exact[k, c]:
+                self._record(walk, c, float(walk.lb[k, c]), float(walk.t[k]))
+
+    def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
+        """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
+        None when they are all free.
+
+        Per pair, ``anchor`` is a lower bound of its distance less its margin over the interval's start: the
+        best one found at an earlier sample less the bounds of the intervals since; interval ``k`` is free for
+        the pair when the anchor, or the bound at its end, exceeds its bound; else the ends get their hulls'
+        distances, then the interval is bisected."""
+        K, margin = len(walk.t), self._margin
+        if K < 2 or walk.bound.size == 0:
+            return None
+        active = np.broadcast_to(~self._same, walk.bound.shape).copy()
+        active[[0, K - 2]] &= ~self.world_pairs  # the object leaves and reaches its supports
+        anchor = np.full(len(margin), -np.inf)
+        for k in range(upto):
+            bound = walk.bound[k]
+            anchor = np.maximum(anchor, walk.lb[k] - margin)
+            todo = active[k] & (anchor <= bound) & (walk.lb[k + 1] - margin <= bound)
+            if todo.any():
+                pairs = np.flatnonzero(todo)
+                self._refine(walk, k, pairs)
+                anchor[pairs] = np.maximum(anchor[pairs], walk.lb[k, pairs] - margin[pairs])
+                pairs = pairs[anchor[pairs] <= bound[pairs]]
+                self._refine(walk, k + 1, pairs)
+                pairs = pairs[walk.lb[k + 1, pairs] - margin[pairs] <= bound[pairs]]
+                if pairs.size:
+                    s = self._bisect(walk, k, (0.0, 1.0), pairs, (walk.lb[k, pairs], walk.lb[k + 1, pairs]), 0)
+                    if s is not None:
+                        return k, s
+            anchor -= bound
+        return None
+
+    def _bisect(self, walk: _Walk, k: int, span: tuple[float, float], pairs: NDArray[np.int64],
+                ends: tuple[NDArray[np.float64], NDArray[np.float64]], depth: int) -> float | None:
+        """The earliest bisection point of ``span`` of interval ``k`` where one of ``pairs`` collides (None: the
+        span is certified free), given lower bounds of their distances at the span's ends."""
+        s0, s1 = span
+        lo, hi = hermite_range(walk.coef[:, k], s0, s1)
+        bound = walk.weights[pairs] @ (hi - lo)
+        keep = (np.maximum(*ends) - self._margin[pairs] <= bound) & (bound > RESOLUTION)
+        if not keep.any() or depth >= MAX_BISECTIONS:
+            return None
+        pairs, ends = pairs[keep], (ends[0][keep], ends[1][keep])
+        s = 0.5 * (s0 + s1)
+        mid, hit = self._at_point(walk, k, s, pairs)
+        left = self._bisect(walk, k, (s0, s), pairs, (ends[0], mid), depth + 1)
+        if left is not None or hit:
+            return s if left is None else left
+        return self._bisect(walk, k, (s, s1), pairs, (mid, ends[1]), depth + 1)
+
+    def _at_point(self, walk: _Walk, k: int, s: float, pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], bool]:
+        """Lower bounds of the distances of ``pairs`` at ``s`` in interval ``k`` and whether one collides there;
+        a pair whose hulls touch there gets coal's verdict on the meshes (then its exact distance), a pair
+        that counts in the clearance its exact distance when its bound is below the least measured."""
+        self._put(walk, k, s)
+        walk.subdivisions += 1
+        lower, exact = self._lower(pairs)
+        t = float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k]))
+        for n, c in enumerate(pairs.tolist()):
+            if lower[n] - self._margin[c] <= 0.0:
+                if self._collides(c, float(lower[n]), bool(exact[n])):
+                    return lower, True
+                if not exact[n]:
+                    lower[n], exact[n] = self._exact(c), True
+            if self._clear[c] and lower[n] < walk.best:
+                if not exact[n]:
+                    lower[n], exact[n] = self._exact(c), True
+                self._record(walk, c, float(lower[n]), t)
+        return lower, False
 
     def _reason(self, q: NDArray[np.float64], t: float, ends: bool = False) -> Reason:
-        """The collision at ``q`` (all pairs computed again to name them, with the deepest penetration [m]);
-        ``ends``: at the first or last sample, where the object may rest on an obstacle."""
+        """The collision at ``q``: every pair whose bounding spheres are within :data:`NEAR` computed again with
+        its contact to name them, with the deepest penetration [m]; ``ends``: at the first or last sample (or
+        inside the first or last interval), where the object may rest on an obstacle."""
+        gap, _ = self._sample_gaps(self._joint_placements(q[None]))
+        self._place(q)
         gd = self.geom_data
-        for k in range(len(gd.collisionRequests)):
-            gd.collisionRequests[k].enable_contact = True
-        pin.computeCollisions(self.arm.model, self.arm.data, self.geom_model, gd, q, False)
         bodies: list[tuple[str, str]] = []
         depth = 0.0
-        for k, pair in enumerate(self.geom_model.collisionPairs):
-            result = gd.collisionResults[k]
-            if result.isCollision() and not (ends and self.world_pairs[k]):
-                bodies.append((self.names[pair.first], self.names[pair.second]))
+        for c in np.flatnonzero(gap[0] - self._margin <= NEAR).tolist():
+            if ends and self.world_pairs[c]:
+                continue
+            request = gd.collisionRequests[c]
+            request.enable_contact = True
+            hit = pin.computeCollision(self.geom_model, gd, c)
+            request.enable_contact = False
+            if hit:
+                bodies.append(self._pair_names(c))
+                result = gd.collisionResults[c]
                 if result.numContacts():
                     depth = max(depth, abs(float(result.getContact(0).penetration_depth)))
         bodies = list(dict.fromkeys(bodies))
@@ -207,6 +642,19 @@ class PathCollisions:
         shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
         return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
                       value=depth)
+
+
+def _points(shape: coal.CollisionGeometry) -> NDArray[np.float64] | None:
+    """(V, 3) points whose hull is ``shape`` (a mesh's vertices, a hull's points, a box's corners) in its own
+    frame [m]; None for other shapes."""
+    if isinstance(shape, coal.BVHModelBase):
+        return np.asarray(shape.vertices(), dtype=float)
+    if isinstance(shape, coal.ConvexBase):
+        return np.asarray(shape.points(), dtype=float)
+    if isinstance(shape, coal.Box):
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+        return corners * np.asarray(shape.halfSide, dtype=float)
+    return None
 
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
@@ -283,4 +731,5 @@ def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
     return mesh.convex
 
 
-__all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "mount_plane", "obstacle_shape", "path_collisions"]
+__all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",
+           "path_collisions"]

@@ -445,11 +445,9 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         name: Robot name (default: the URDF stem, or the given robot name).
 
     Raises:
-        InputFileError: missing or malformed file.
-        ModelError: bad inertial values, a revolute or prismatic joint without lower and upper limits,
-            floating base, bad armature size.
-        FrameNotFound: unknown EE frame.
-        UsageError: unknown robot name, or options given with a loaded Robot.
+        InputFileError: missing or malformed file, a bad gripper block. ModelError: bad inertial values, a
+            revolute or prismatic joint without lower and upper limits, floating base, bad armature size.
+        FrameNotFound: unknown EE frame. UsageError: unknown robot name, or options given with a loaded Robot.
     """
     if isinstance(urdf, Robot):
         if options is not None or sidecar is not None or name is not None:
@@ -464,7 +462,6 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     model = _build_fixed_base_model(urdf)
     model, fid, ee_name = _arm_to_tool_frame(model, opts, options is not None and options.ee_frame is not None,
                                              urdf, side, warnings)
-
     base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
     if opts.base is not None:
         place_base(model, base)
@@ -472,9 +469,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
                          field="ee_frame")
-    gripper = _checked_gripper(opts.gripper, model, fid, side)
-    if gripper is not None:  # the gripper's own fingers, locked off the chain, are not news
-        warnings = [w for w in warnings if w != "locked joints: " + ", ".join(gripper.finger_joints)]
+    gripper = _checked_gripper(opts.gripper, model, fid, side, warnings)
     return Robot(
         name=name or urdf.stem,
         model=model, data=model.createData(),
@@ -491,11 +486,15 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     )
 
 
-def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path) -> Gripper | None:
+def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path,
+                     warnings: list[str]) -> Gripper | None:
     """``gripper`` when its finger joints are locked joints off the chain and its touch links are links of the
-    arm's model (after reduction: the fingers are fixed to the tool's joint)."""
+    arm's model (after reduction: the fingers are fixed to the tool's joint). Drops the warning that only the
+    gripper's own fingers were locked (they are opened for the checks)."""
     if gripper is None:
         return None
+    if "locked joints: " + ", ".join(gripper.finger_joints) in warnings:
+        warnings.remove("locked joints: " + ", ".join(gripper.finger_joints))
     chain = {str(model.names[j]) for j in range(1, model.njoints)}
     for i, name in enumerate(gripper.finger_joints):
         if name in chain or not model.existFrame(name, pin.FrameType.FIXED_JOINT):

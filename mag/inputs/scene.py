@@ -179,6 +179,7 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
         tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
         locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
         if locked else None,
+        mount=None if raw.get("mount") is None else str(raw["mount"]),
     )
     robot = load_robot_by_name_or_path(robot_spec, opts)
     grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")

@@ -495,7 +495,7 @@ class GripperSchema(Strict):
                                    "[m]")] = 0.01
 
     @model_validator(mode="after")
-    def _ordered(self) -> "GripperSchema":
+    def _ordered(self) -> GripperSchema:
         """min <= max opening and a non-zero closing axis."""
         if self.opening[0] > self.opening[1]:
             raise ValueError(f"opening [{self.opening[0]:g}, {self.opening[1]:g}]; expected [min, max] with "
@@ -534,7 +534,8 @@ class ArmSchema(Strict):
     tcp: Annotated[PoseSchema | None, _default(TCP_DEFAULT)] = None
     ee_frame: Annotated[Name | None, _default(f"the robot sidecar's ee_frame; else {EE_FRAME_DEFAULT}")] = None
     locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
-    mount: Annotated[Literal["plane", "none"] | None, _default("the robot sidecar's mount; else " + MOUNT_DEFAULT)] = None
+    mount: Annotated[Literal["plane", "none"] | None,
+                     _default("the robot sidecar's mount; else " + MOUNT_DEFAULT)] = None
     grasp_rpy: Vec3Rad = [0.0, 0.0, 0.0]
 
 

@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from mag import budget
 from mag.allocator import release_free_memory, tune_allocator
 from mag.exceptions import UsageError
-from mag.feasibility.grasp_fit import grasp_fit
+from mag.feasibility.approach import approach_check
+from mag.feasibility.grasp_fit import GraspFit, grasp_fit
 from mag.feasibility.path_check import PathCollisions, path_collisions
 from mag.inputs.candidates import Candidate
 from mag.inputs.environment import Obstacle
@@ -71,6 +72,8 @@ class PairSeries:
         tau_peak: (N, nv) max over time of |tau_k| / effort_k, samples and refined points between them
             (NaN for joints without a limit or infeasible pairs; docs/method.md#peaks-between-samples).
         qd_peak: (N, nv) the same for |qd_k| / velocity_k.
+        clearance: (N,) least distance [m] along the path to the environment and to the arm itself
+            (docs/method.md#clearance); NaN where not checked (no geometry, collisions off, infeasible earlier).
         source: The job that made the series, to recompute the joint arrays of chosen pairs when
             they were not kept (:meth:`joint_rows`); None for series built by hand.
 
@@ -92,6 +95,7 @@ class PairSeries:
     P: NDArray[np.float64]
     tau_peak: NDArray[np.float64]
     qd_peak: NDArray[np.float64]
+    clearance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     source: SeriesJob | None = field(default=None, compare=False, repr=False)
     _units: dict[int, PairSeries] = field(default_factory=dict, compare=False, repr=False)
 
@@ -197,6 +201,10 @@ class SeriesJob:
         collisions: Check each pair's path against the arm itself, the held object and ``obstacles``
             (docs/method.md#collisions); arms without collision geometry are never checked.
         obstacles: The world's obstacles (the task's environment and the caller's).
+        approach: Pre-grasp distance [m]: the straight approach from it with the fingers open must be free
+            (docs/method.md#the-approach); None: not checked.
+        min_clearance: Least clearance [m] a feasible pair keeps along its path (a CLEARANCE reason below it);
+            None: not required.
         keep_joint_series: Keep the (N, K, n) joint arrays q, qd, qdd, tau; False keeps (N, 0, n)
             arrays and the D, P, CN series only (bounded memory: docs/method.md#bounded-memory).
     """
@@ -215,6 +223,8 @@ class SeriesJob:
     keep_joint_series: bool = True
     collisions: bool = True
     obstacles: tuple[Obstacle, ...] = ()
+    approach: float | None = None
+    min_clearance: float | None = None
 
 
 def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
@@ -300,7 +310,7 @@ def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
         return parts[0]
     cat: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts])
            for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "D", "P", "tau_peak",
-                        "qd_peak")}
+                        "qd_peak", "clearance")}
     # CN is constant along the path (see unit_series): one column, broadcast to (N, K) without copies.
     cn = np.concatenate([p.CN[:, :1] for p in parts])
     cat["CN"] = np.broadcast_to(cn, (len(cn), parts[0].CN.shape[1]))
@@ -323,7 +333,6 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     ees = ee_trajectories(job.path, cands)
     branches = job.solver.branches_many(arm, ees, job.space)
     pairs = flatten_branches(arm, branches, job.path.t)
-    fit = grasp_fit(arm.gripper, job.obj, cands) if job.collisions else None
     K, N = len(job.path.t), len(pairs.index)
     m, nv = len(job.space.rows), arm.nv
     qd, qdd = np.full((N, K, nv), np.nan), np.full((N, K, nv), np.nan)
@@ -331,14 +340,11 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     tau = np.full((N, K, nv), np.nan)
     D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
     why = list(pairs.why)
-    if fit is not None:  # stage "gripper": the object's chord against the opening
-        why = [w if w is not None else fit.why[c] for w, c in zip(why, pairs.index.tolist(), strict=True)]
+    fit = mark_gripper(job, arm, cands, pairs.index, why)
     ratio = np.full((N, K), np.inf)
     joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
     mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
-    if job.collisions:
-        assert fit is not None
-        mark_collisions(collision_model(arm, job.obj, job.obstacles), job.path, pairs.q, why, fit.opening[pairs.index])
+    clearance = mark_executable(job, arm, pairs, qd, why, fit)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     rnea = batched_rnea(arm, job.gravity)
@@ -372,7 +378,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
         q = np.empty((N, 0, q.shape[-1]))
         qd, qdd, tau = (np.empty((N, 0, nv)) for _ in range(3))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
-                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak)
+                      qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak,
+                      clearance=np.where(good, clearance, np.nan))
 
 
 _COLLISION_MODELS = threading.local()
@@ -391,16 +398,44 @@ def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...
     return model
 
 
-def mark_collisions(model: PathCollisions, path: ObjectTrajectory, q: NDArray[np.float64],
-                    why: list[Reason | None], opening: NDArray[np.float64] | None = None) -> None:
-    """Stage "collisions": a pair still feasible whose path touches the arm itself, the held object or an
-    obstacle gets a COLLISION reason (the first sample, the bodies). ``opening`` (N,): the gripper's opening
-    per pair while holding [m] (NaN or None: the fingers as locked)."""
+def mark_gripper(job: SeriesJob, arm: Robot, cands: Sequence[Candidate], index: NDArray[np.int64],
+                 why: list[Reason | None]) -> GraspFit | None:
+    """Stage "gripper": a pair whose candidate's chord along the closing axis does not fit the gripper's
+    opening gets a GRIPPER reason (docs/method.md#the-gripper); the fit (chords, openings) per candidate."""
+    if not job.collisions:
+        return None
+    fit = grasp_fit(arm.gripper, job.obj, cands)
+    for i, c in enumerate(index.tolist()):
+        if why[i] is None:
+            why[i] = fit.why[c]
+    return fit
+
+
+def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray[np.float64],
+                    why: list[Reason | None], fit: GraspFit | None) -> NDArray[np.float64]:
+    """Stages "collisions", "clearance" and "approach" on the pairs still feasible: a path touching the arm
+    itself, the held object, an obstacle or the mount plane (samples and between them) gets a COLLISION reason,
+    one closer than ``job.min_clearance`` a CLEARANCE reason, one whose approach from ``job.approach`` back
+    collides or is out of reach an APPROACH reason. Returns (N,) each pair's clearance [m] (NaN: unchecked)."""
+    N = len(pairs.index)
+    clearance = np.full(N, np.nan)
+    if not job.collisions or fit is None:
+        return clearance
+    model, path = collision_model(arm, job.obj, job.obstacles), job.path
     if not model.checked:
-        return
+        return clearance
     for i in [i for i, w in enumerate(why) if w is None]:
-        width = None if opening is None or not np.isfinite(opening[i]) else float(opening[i])
-        why[i] = model.first_collision(q[i], path.p, path.R, path.t, width)
+        width = fit.opening[pairs.index[i]]
+        opening = None if not np.isfinite(width) else float(width)
+        verdict = model.check_path(pairs.q[i], qd[i], path.t, path.p, path.R, opening)
+        clearance[i] = verdict.clearance
+        why[i] = verdict.reason
+        if why[i] is None and job.min_clearance is not None and verdict.clearance < job.min_clearance:
+            why[i] = Reason(ReasonKind.CLEARANCE, value=float(verdict.clearance), limit=float(job.min_clearance),
+                            detail=f"clearance {verdict.clearance * 1000:.3g} mm < {job.min_clearance * 1000:.3g} mm")
+        if why[i] is None and job.approach is not None:
+            why[i] = approach_check(arm, model, pairs.q[i, 0], path.p[0], path.R[0], job.approach, float(path.t[0]))
+    return clearance
 
 
 @dataclass(frozen=True)

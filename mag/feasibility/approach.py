@@ -1,0 +1,281 @@
+"""The approach: from the grasp back to the pre-grasp pose on the same IK branch, fingers open, object not held.
+
+The pre-grasp pose is the grasp's tool pose moved back by ``distance`` [m] along the tool's approach axis
+(the tool frame's z, which points into the object): ``p_pre = p_grasp - distance * z_tool``, same
+orientation. :func:`approach_path` follows that straight line from the grasp configuration in Cartesian
+steps of at most :data:`STEP` with damped-least-squares Newton corrections on the Robot's frame Jacobian
+(``LOCAL_WORLD_ALIGNED``), so the branch is kept by continuity; :func:`approach_check` checks each step's
+configuration for collisions with the gripper fully open and the object resting at its world pose.
+Lengths in metres, poses in the world frame (docs/method.md#the-approach).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag import tolerances as tol
+from mag.exceptions import UsageError
+from mag.feasibility.path_check import PathCollisions
+from mag.inputs.robot import Robot
+from mag.reasons import Reason, ReasonKind
+
+STEP = 0.005
+"""[m] Largest Cartesian step along the approach line (the line is cut into equal steps no longer than this)."""
+
+NEWTON_TOLERANCE = 1e-9
+"""[m, rad] Each step's configuration puts the tool within this of its target (position and rotation)."""
+
+NEWTON_ITERATIONS = 30
+"""Newton corrections allowed per step before the target counts as out of reach."""
+
+DAMPING = 1e-6
+"""Damping ``lambda`` of the least-squares step ``dq = J^T (J J^T + lambda^2 I)^-1 e`` [m or rad]."""
+
+
+class ApproachPath(NamedTuple):
+    """The walked-back approach.
+
+    Attributes:
+        q: (S + 1, nq) configurations, the grasp's first, each within :data:`NEWTON_TOLERANCE` of its target
+            pose; only those reached when the walk stopped.
+        s: (S + 1,) distance back from the grasp of each configuration [m].
+        failure: Why the walk stopped before the pre-grasp pose ("" when it reached it).
+    """
+
+    q: NDArray[np.float64]
+    s: NDArray[np.float64]
+    failure: str
+
+
+def pre_grasp_pose(grasp: pin.SE3, distance: float) -> pin.SE3:
+    """The tool pose ``distance`` [m] back from ``grasp`` (world) along the tool's -z, same orientation."""
+    return pin.SE3(grasp.rotation, grasp.translation - distance * grasp.rotation[:, 2])
+
+
+def approach_path(robot: Robot, q_grasp: NDArray[np.float64], distance: float, step: float = STEP) -> ApproachPath:
+    """Walk the tool from the grasp at ``q_grasp`` back to the pre-grasp pose ``distance`` [m] behind it.
+
+    The line is cut into ``ceil(distance / step)`` equal steps; each step starts from the previous
+    configuration and is corrected by damped-least-squares Newton iterations on the tool frame's
+    ``LOCAL_WORLD_ALIGNED`` Jacobian (:func:`_newton`) until the position and rotation errors are below
+    :data:`NEWTON_TOLERANCE`. The walk stops when a step does not converge within
+    :data:`NEWTON_ITERATIONS` (out of reach, or out of reach with the joints a step would take past their
+    position limits held on them) or the Jacobian it inverts is singular
+    (``sigma_min / sigma_max < tolerances.SINGULAR_RATIO``).
+
+    Args:
+        robot: The arm (its model, data and tool frame; ``robot.data`` is overwritten).
+        q_grasp: (nq,) the pair's configuration at the grasp.
+        distance: Pre-grasp offset [m] (non-negative).
+        step: Largest Cartesian step [m].
+
+    Returns:
+        The configurations reached, their distances back and the failure ("" when the pose is reached).
+
+    Raises:
+        UsageError: ``distance`` negative or not finite, or ``step`` not positive.
+    """
+    if not (math.isfinite(distance) and distance >= 0.0) or not step > 0.0:
+        raise UsageError(f"pre-grasp distance {distance!r} m and step {step!r} m; expected a finite distance >= 0 "
+                         "and a step > 0", field="approach")
+    model, data, frame = robot.model, robot.data, robot.ee_frame_id
+    q = np.asarray(q_grasp, dtype=float).copy()
+    pin.framesForwardKinematics(model, data, q)
+    grasp = data.oMf[frame].copy()
+    n = math.ceil(distance / step - 1e-9) if distance > 0.0 else 0
+    limits = _limits(model)
+    qs, ss = [q.copy()], [0.0]
+    for k in range(1, n + 1):
+        s = distance * k / n
+        q, failure = _newton(robot, q, pre_grasp_pose(grasp, s), limits)
+        if failure:
+            return ApproachPath(np.array(qs), np.array(ss), f"{failure} at {s:.3g} m back")
+        qs.append(q.copy())
+        ss.append(s)
+    return ApproachPath(np.array(qs), np.array(ss), "")
+
+
+def _damped_inverse(robot: Robot, q: NDArray[np.float64], held: NDArray[np.bool_]) -> tuple[NDArray[np.float64], str]:
+    """The damped least-squares inverse ``J^T (J J^T + lambda^2 I)^-1`` of the tool's LOCAL_WORLD_ALIGNED
+    Jacobian at ``q`` with the ``held`` (nv,) joints' columns removed (from one SVD), and "" or why it is
+    singular."""
+    J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    J[:, held] = 0.0
+    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
+    inverse = (Vt.T * (sigma / (sigma**2 + DAMPING**2))) @ U.T
+    if sigma[-1] < tol.SINGULAR_RATIO * sigma[0]:
+        return inverse, f"singular (sigma_min/sigma_max = {sigma[-1] / sigma[0]:.3g})"
+    return inverse, ""
+
+
+def _newton(robot: Robot, q: NDArray[np.float64], target: pin.SE3, limits: _Limits) -> tuple[NDArray[np.float64], str]:
+    """``q`` corrected until the tool frame is at ``target`` (world), and "" or why it cannot be.
+
+    Newton steps ``dq = J# e`` on the error ``e = (p* - p, log3(R* R^T))`` (world axes, as the Jacobian's).
+    ``J#`` (:func:`_damped_inverse`) is kept while the error falls at least tenfold per step, else recomputed
+    at the current ``q``. A joint a step would take past a position limit is put on the limit and held there
+    for the rest of the step (its column removed): a redundant arm goes on with the others; an arm that
+    then cannot reach the target reports that joint."""
+    model, data, frame = robot.model, robot.data, robot.ee_frame_id
+    held = np.zeros(model.nv, dtype=bool)
+    last, refresh, inverse, e = math.inf, True, np.zeros((model.nv, 6)), np.zeros(6)
+    for _ in range(NEWTON_ITERATIONS + 1):
+        pin.forwardKinematics(model, data, q)
+        M = pin.updateFramePlacement(model, data, frame)
+        e = np.concatenate([target.translation - M.translation, pin.log3(target.rotation @ M.rotation.T)])
+        size = float(abs(e).max())
+        if size <= NEWTON_TOLERANCE:
+            return q, ""
+        if refresh or size > 0.1 * last:
+            inverse, failure = _damped_inverse(robot, q, held)
+            if failure:
+                return q, _at_limits(model, held, q) or failure
+        last, refresh = size, False
+        q = pin.integrate(model, q, inverse @ e)
+        out = (q[limits.iq] < limits.lo) | (q[limits.iq] > limits.hi)
+        if out.any():
+            q[limits.iq] = np.clip(q[limits.iq], limits.lo, limits.hi)
+            held[limits.iv[out]] = True
+            refresh = True  # a new inverse without the held joints
+    return q, _at_limits(model, held, q) or f"no convergence: tool {np.linalg.norm(e[:3]):.3g} m from its target"
+
+
+class _Limits(NamedTuple):
+    """Position limits of the 1-coordinate joints: their q and v indices, and their bounds with the slack."""
+
+    iq: NDArray[np.int64]
+    iv: NDArray[np.int64]
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+
+
+def _limits(model: pin.Model) -> _Limits:
+    """The position limits of ``model``'s joints with one coordinate (continuous joints have none)."""
+    joints = [j for j in range(1, model.njoints) if model.nqs[j] == 1 and model.nvs[j] == 1]
+    iq = np.array([model.idx_qs[j] for j in joints], dtype=np.int64)
+    iv = np.array([model.idx_vs[j] for j in joints], dtype=np.int64)
+    lo = np.asarray(model.lowerPositionLimit, dtype=float)[iq] - tol.JOINT_LIMIT_SLACK
+    hi = np.asarray(model.upperPositionLimit, dtype=float)[iq] + tol.JOINT_LIMIT_SLACK
+    return _Limits(iq, iv, lo, hi)
+
+
+def _at_limits(model: pin.Model, held: NDArray[np.bool_], q: NDArray[np.float64]) -> str:
+    """Which joints are held at a position limit ("" when none)."""
+    joints = [j for j in range(1, model.njoints) if model.nvs[j] == 1 and held[model.idx_vs[j]]]
+    return "; ".join(f"joint {model.names[j]} at its limit {q[model.idx_qs[j]]:.4g}" for j in joints)
+
+
+def approach_check(robot: Robot, model: PathCollisions, q_grasp: NDArray[np.float64],
+                   object_p: NDArray[np.float64], object_R: NDArray[np.float64], distance: float,
+                   t0: float = 0.0) -> Reason | None:
+    """Why the approach of a pair is infeasible, or None when it is free (docs/method.md#the-approach).
+
+    The pre-grasp pose ``distance`` [m] back along the tool's -z must be reached from ``q_grasp`` on the same
+    branch (:func:`approach_path`), and at every step of the straight approach, with the gripper fully open
+    (``robot.gripper.opening[1]``; no gripper: the fingers as locked) and the object not held (it stays at
+    its world pose ``object_p`` (3,) [m], ``object_R`` (3, 3)), no checked pair of ``model`` may touch
+    except the held object against obstacles (it rests on its support). Arms without collision geometry:
+    the reach only.
+
+    Args:
+        robot: The arm.
+        model: Its collision model with the object and obstacles (:func:`~mag.feasibility.path_check.path_collisions`).
+        q_grasp: (nq,) the pair's configuration at the first sample.
+        object_p, object_R: The object's COM pose in the world at the first sample.
+        distance: Pre-grasp offset [m].
+        t0: Time of the first sample [s], the reason's time.
+
+    Returns:
+        A Reason of kind ``approach`` (out of reach, or the first contact with its two bodies and the
+        distance from the grasp), or None.
+
+    Raises:
+        UsageError: ``distance`` negative or not finite.
+    """
+    path = approach_path(robot, q_grasp, distance)
+    if path.failure:
+        return Reason(ReasonKind.APPROACH, t=t0, value=distance,
+                      detail=f"pre-grasp pose {distance:g} m back is out of reach on this branch ({path.failure})")
+    if not model.checked:
+        return None
+    hit = first_contact(model, path.q, object_p, object_R, _open(robot))
+    if hit is None:
+        return None
+    k, (a, b) = hit
+    return Reason(ReasonKind.APPROACH, t=t0, value=float(path.s[k]), bodies=((a, b),),
+                  detail=f"{a} with {b} at {path.s[k]:.3g} m from the grasp")
+
+
+def _open(robot: Robot) -> float | None:
+    """The gripper's full opening [m], None without a gripper (fingers as locked)."""
+    return None if robot.gripper is None else float(robot.gripper.opening[1])
+
+
+def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDArray[np.float64],
+                  object_R: NDArray[np.float64], opening: float | None) -> tuple[int, tuple[str, str]] | None:
+    """The first configuration of ``qs`` (S, nq) where a pair other than held object vs obstacle touches, with
+    the object fixed at its world pose (p, R) and the fingers at ``opening`` [m]; its index and the two body
+    names, or None.
+
+    Every such pair is checked at every configuration, stopping at the first contact: a mesh against a
+    plane obstacle by its vertices (a triangle meets the half-space below a plane exactly when one of its
+    vertices does; coal walks every triangle, 40-60 us a Panda link), every other pair by coal
+    (``pin.computeCollisions``), with the held object's pairs with obstacles and the mesh-plane pairs
+    deactivated meanwhile (reactivated on return)."""
+    geom, gd = model.geom_model, model.geom_data
+    below = _mesh_plane_pairs(geom)
+    skip = np.flatnonzero(model.world_pairs).tolist() + [c for c, _, _, _, _ in below]
+    p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+    for c in skip:
+        gd.deactivateCollisionPair(c)
+    try:
+        for k, q in enumerate(qs):
+            pin.forwardKinematics(model.arm.model, model.arm.data, q)
+            model.hold(q, p, R, opening)  # the object re-attached where it rests, the fingers at the opening
+            pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, gd)
+            hit = next((c for c, g, vertices, normal, offset in below if _below(gd.oMg[g], vertices, normal, offset)),
+                       None)
+            if hit is None and pin.computeCollisions(geom, gd, True):
+                hit = next(c for c in range(len(geom.collisionPairs))
+                           if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
+            if hit is not None:
+                pair = geom.collisionPairs[hit]
+                return k, (model.names[pair.first], model.names[pair.second])
+        return None
+    finally:
+        for c in skip:
+            gd.activateCollisionPair(c)
+
+
+_MeshPlane = tuple[int, int, NDArray[np.float64], NDArray[np.float64], float]
+"""A mesh-plane pair: its index, the mesh's geometry, its vertices, the plane's normal and offset."""
+
+
+def _mesh_plane_pairs(geom: pin.GeometryModel) -> list[_MeshPlane]:
+    """Per pair of a mesh and a fixed half-space: the pair, the mesh's geometry, its vertices (geometry frame
+    [m]), the plane's world normal and offset (the half-space is ``n . x <= offset``)."""
+    out = []
+    for c, pair in enumerate(geom.collisionPairs):
+        for g, h in ((pair.first, pair.second), (pair.second, pair.first)):
+            mesh, plane = geom.geometryObjects[g], geom.geometryObjects[h]
+            if isinstance(mesh.geometry, coal.BVHModelBase) and isinstance(plane.geometry, coal.Halfspace) \
+                    and plane.parentJoint == 0:
+                normal = plane.placement.rotation @ plane.geometry.n
+                offset = float(normal @ plane.placement.translation) + float(plane.geometry.d)
+                out.append((c, g, np.asarray(mesh.geometry.vertices(), dtype=float), normal, offset))
+    return out
+
+
+def _below(M: pin.SE3, vertices: NDArray[np.float64], normal: NDArray[np.float64], offset: float) -> bool:
+    """True when a vertex of a mesh placed at ``M`` (world) is in the half-space ``normal . x <= offset``."""
+    return bool(np.min(vertices @ (M.rotation.T @ normal)) + float(normal @ M.translation) <= offset)
+
+
+__all__ = ["DAMPING", "NEWTON_ITERATIONS", "NEWTON_TOLERANCE", "STEP", "ApproachPath", "approach_check",
+           "approach_path", "first_contact", "pre_grasp_pose"]

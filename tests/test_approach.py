@@ -1,0 +1,202 @@
+"""The approach (docs/method.md#the-approach): the Panda with the Franka hand walks back from a feasible grasp
+of the bundled box to the pre-grasp pose; reach and collisions checked against independent geometry
+(forward kinematics, and the hand's own mesh ray-cast with trimesh)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import trimesh  # reads the hand's mesh independently of coal
+
+import mag
+from mag.feasibility import approach
+from mag.feasibility.approach import STEP, approach_check, approach_path, first_contact, pre_grasp_pose
+from mag.inputs.environment import Obstacle
+from mag.reasons import ReasonKind
+from mag.scoring.series import collision_model
+
+ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+
+DISTANCE = 0.10
+"""[m] The pre-grasp offset of the MoveIt Task Constructor demo."""
+
+GAP = 0.05
+"""[m] How far behind the hand's back face the blocking box stands."""
+
+BLOCK = 0.016
+"""[m] Edge of the blocking box."""
+
+
+@pytest.fixture(scope="module")
+def panda():
+    """The Panda, the box, its collision model without obstacles, and the spatial_line evaluation."""
+    robot, box = mag.load_robot("panda"), mag.load_object("box")
+    ev = mag.evaluate(robot, box, "spatial_line")
+    return robot, box, collision_model(robot, box, ()), ev
+
+
+def _free_pair(panda):
+    """The first feasible pair whose approach is free, its first-sample configuration and object pose."""
+    robot, _, model, ev = panda
+    path = ev.object_path
+    for i in np.flatnonzero(ev.feasible):
+        q = ev.q[i, 0]
+        if approach_check(robot, model, q, path.p[0], path.R[0], DISTANCE) is None:
+            return int(i), q, path.p[0], path.R[0]
+    pytest.fail("no feasible Panda pair has a free approach")
+
+
+def _tool(robot: mag.Robot, q: np.ndarray) -> pin.SE3:
+    """The tool pose at ``q`` by forward kinematics."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.ee_frame_id].copy()
+
+
+def _in_tool(robot: mag.Robot, model, q: np.ndarray, link: str) -> trimesh.Trimesh:
+    """``link``'s collision meshes (joined) in the tool frame at ``q``."""
+    geom, data = model.geom_model, model.geom_data
+    pin.forwardKinematics(model.arm.model, model.arm.data, q)
+    pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, data)
+    tool = _tool(robot, q)
+    parts = []
+    for g in [g for g, name in enumerate(model.names) if name == link and geom.geometryObjects[g].meshPath]:
+        go = geom.geometryObjects[g]
+        mesh = trimesh.load(go.meshPath, force="mesh")
+        in_tool = tool.inverse() * data.oMg[g]
+        vertices = np.asarray(mesh.vertices) * np.asarray(go.meshScale)
+        parts.append(trimesh.Trimesh(vertices @ in_tool.rotation.T + in_tool.translation, mesh.faces, process=False))
+    return trimesh.util.concatenate(parts)
+
+
+RIGID = ("panda_hand", "panda_link7")
+"""Links fixed to the tool (they translate with it along the approach)."""
+
+
+def _blocker(robot: mag.Robot, model, q: np.ndarray) -> tuple[Obstacle, str, float]:
+    """A small box GAP behind the back face of one of the hand's wings (tool -z, off the arm's axis along the
+    closing axis y: the side farther from link 6), the link fixed to the tool that touches it first and the
+    distance [m] it travels back before that, by ray-casting those links' meshes from a grid on the box's
+    front face along +z (they translate along -z with the tool's orientation kept)."""
+    meshes = {link: _in_tool(robot, model, q, link) for link in RIGID}
+    hand = meshes["panda_hand"].vertices
+    link6 = _in_tool(robot, model, q, "panda_link6").vertices
+    best = None
+    for side in (-1.0, 1.0):
+        wing = hand[side * hand[:, 1] > 0.08]
+        y = side * (float(np.max(side * wing[:, 1])) - BLOCK / 2 - 0.004)  # under the wing's tip
+        front = float(wing[:, 2].min()) - GAP
+        centre = np.array([0.0, y, front - BLOCK / 2])
+        clear = float(np.min(np.linalg.norm(link6 - centre, axis=1)))
+        if best is None or clear > best[0]:
+            best = (clear, centre, front)
+    _, centre, front = best
+    u = np.linspace(-BLOCK / 2, BLOCK / 2, 17)
+    origins = np.array([[centre[0] + x, centre[1] + v, front] for x in u for v in u])
+    travel = {}
+    for link, mesh in meshes.items():
+        hits, rays, _ = mesh.ray.intersects_location(origins, np.tile([0.0, 0.0, 1.0], (len(origins), 1)))
+        travel[link] = float(np.min(hits[:, 2] - origins[rays, 2])) if len(hits) else np.inf
+    first = min(travel, key=travel.__getitem__)
+    assert np.isfinite(travel[first]), "no link fixed to the tool is above the box"
+    tool = _tool(robot, q)
+    pose = pin.SE3(tool.rotation, tool.act(centre))
+    return Obstacle(name="blocker", shape="box", size=(BLOCK, BLOCK, BLOCK), pose=pose), first, travel[first]
+
+
+def test_free_approach_ends_at_the_pre_grasp_pose(panda):
+    """The walked-back approach's last configuration puts the tool at the pre-grasp pose (FK, 1e-6)."""
+    robot, *_ = panda
+    _, q, _, _ = _free_pair(panda)
+    walk = approach_path(robot, q, DISTANCE)
+    assert walk.failure == "" and walk.s[-1] == pytest.approx(DISTANCE)
+    grasp, end = _tool(robot, q), _tool(robot, walk.q[-1])
+    expected = pin.SE3(grasp.rotation, grasp.translation - DISTANCE * grasp.rotation[:, 2])
+    assert np.allclose(end.translation, expected.translation, atol=1e-6)
+    assert np.allclose(end.rotation, expected.rotation, atol=1e-6)
+    assert np.allclose(pre_grasp_pose(grasp, DISTANCE).homogeneous, expected.homogeneous, atol=1e-12)
+    assert len(walk.q) == round(DISTANCE / STEP) + 1
+    assert np.max(np.abs(np.diff(walk.q, axis=0))) < 0.2  # small joint steps: one branch, followed
+
+
+def test_every_step_is_on_the_line_and_within_limits(panda):
+    """Each configuration of the walk is on the straight line at its distance and inside the joint limits."""
+    robot, *_ = panda
+    _, q, _, _ = _free_pair(panda)
+    walk = approach_path(robot, q, DISTANCE)
+    grasp = _tool(robot, q)
+    for qk, s in zip(walk.q, walk.s, strict=True):
+        T = _tool(robot, qk)
+        assert np.allclose(T.translation, grasp.translation - s * grasp.rotation[:, 2], atol=1e-8)
+        assert np.all(qk >= robot.model.lowerPositionLimit - 1e-12)
+        assert np.all(qk <= robot.model.upperPositionLimit + 1e-12)
+
+
+def test_an_obstacle_behind_the_hand_blocks_the_approach(panda):
+    """A box 5 cm behind the hand, clear of the grasp, stops the approach at the distance the hand's meshes
+    travel to it (within one step), naming the link that reaches it and the box."""
+    robot, box, _, _ = panda
+    _, q, p, R = _free_pair(panda)
+    blocker, link, travel = _blocker(robot, collision_model(robot, box, ()), q)
+    model = collision_model(robot, box, (blocker,))
+    assert first_contact(model, q[None], p, R, robot.gripper.opening[1]) is None  # the grasp is clear of it
+    why = approach_check(robot, model, q, p, R, DISTANCE, t0=0.25)
+    assert why is not None and why.kind is ReasonKind.APPROACH and why.t == 0.25
+    assert why.bodies == ((link, "obstacle blocker"),)
+    assert travel - 1e-9 <= why.value < travel + STEP + 1e-9
+    assert why.text == f"approach at t = 0.25 s ({link} with obstacle blocker at {why.value:.3g} m from the grasp)"
+    assert 0.0 < travel <= GAP + 1e-9
+
+
+def test_without_the_collision_check_the_blocked_approach_would_pass(panda, monkeypatch):
+    """The blocked approach fails because of the collision check: with it removed the answer is None."""
+    robot, box, _, _ = panda
+    _, q, p, R = _free_pair(panda)
+    blocker, _, _ = _blocker(robot, collision_model(robot, box, ()), q)
+    model = collision_model(robot, box, (blocker,))
+    monkeypatch.setattr(approach, "first_contact", lambda *args: None)
+    assert approach_check(robot, model, q, p, R, DISTANCE) is None
+
+
+def test_a_pre_grasp_pose_out_of_the_workspace_is_out_of_reach(panda):
+    """Two metres back leaves the Panda's workspace (its reach is 0.855 m): out of reach on this branch."""
+    robot, _, model, _ = panda
+    _, q, p, R = _free_pair(panda)
+    why = approach_check(robot, model, q, p, R, 2.0, t0=0.0)
+    assert why is not None and why.kind is ReasonKind.APPROACH and why.bodies == ()
+    assert why.text.startswith("approach at t = 0 s (pre-grasp pose 2 m back is out of reach on this branch (")
+    walk = approach_path(robot, q, 2.0)
+    assert walk.failure and walk.s[-1] < 2.0
+    base = robot.model.jointPlacements[1].translation
+    assert np.linalg.norm(_tool(robot, walk.q[-1]).translation - base) < 1.2  # stopped inside the reach
+
+
+def test_without_the_limits_the_walk_would_leave_them(panda, monkeypatch):
+    """The reach check respects the limits: with them removed, two metres back ends outside the limits or
+    unconverged, and the reason still says out of reach only because the walk cannot follow the line."""
+    robot, _, _, _ = panda
+    _, q, _, _ = _free_pair(panda)
+    wide = approach._Limits(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+    monkeypatch.setattr(approach, "_limits", lambda model: wide)
+    loose = approach_path(robot, q, DISTANCE * 3)
+    monkeypatch.undo()
+    strict = approach_path(robot, q, DISTANCE * 3)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    outside = np.any((loose.q < lo - 1e-9) | (loose.q > hi + 1e-9), axis=1)
+    assert outside.any()  # the unconstrained walk leaves the limits
+    assert strict.failure and "limit" in strict.failure
+    assert np.all((strict.q >= lo - 1e-12) & (strict.q <= hi + 1e-12))
+
+
+def test_an_arm_without_geometry_checks_the_reach_only(panda):
+    """The paper's 3R has no collision geometry: a free approach is None, a far one out of reach."""
+    robot = mag.load_robot(ROBOTS / "planar_3r.urdf")
+    _, box, _, _ = panda
+    model = collision_model(robot, box, ())
+    assert not model.checked
+    q = np.array([0.3, 0.6, 0.4])[: robot.nq]
+    far = approach_check(robot, model, q, np.zeros(3), np.eye(3), 5.0)
+    assert far is not None and "out of reach" in far.detail

@@ -1,0 +1,85 @@
+"""The held object against the world (docs/method.md#collisions): it may rest on a support at the first and last
+sample, not run into an obstacle on the way; and ``min_clearance``. Expected contacts come from the box's own
+geometry placed along the task here (a sphere against a box in closed form), not from mag's output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mag
+from mag.feasibility.path_check import path_collisions
+from mag.inputs.environment import Obstacle
+from mag.reasons import ReasonKind
+
+
+def _sphere_box_gap(centre: np.ndarray, radius: float, p: np.ndarray, R: np.ndarray, half: np.ndarray) -> float:
+    """Distance [m] from a sphere to a box at pose (p, R) with half sizes ``half`` (negative: they overlap)."""
+    local = R.T @ (centre - p)
+    outside = np.maximum(np.abs(local) - half, 0.0)
+    return float(np.linalg.norm(outside) - radius) if outside.any() else -radius
+
+
+@pytest.fixture(scope="module")
+def ur5_box():
+    robot, box, task = mag.load_robot("ur5"), mag.load_object("box"), mag.load_task("spatial_line")
+    return robot, box, task, mag.evaluate(robot, box, task)
+
+
+def test_an_obstacle_on_the_objects_way_is_hit_by_the_held_object(ur5_box):
+    robot, box, task, free = ur5_box
+    path, half = task.sample(), np.asarray(box.size) / 2
+    k = len(path.t) // 2
+    far_end = path.p[k] + path.R[k] @ np.array([half[0] + 0.01, 0.0, 0.0])  # 1 cm beyond the box's +x face
+    ball = Obstacle(name="ball", shape="sphere", size=(0.02,), pose=pin.SE3(np.eye(3), far_end))
+    gaps = [_sphere_box_gap(far_end, 0.02, path.p[j], path.R[j], half) for j in range(len(path.t))]
+    assert gaps[0] > 0.05 and gaps[-1] > 0.05 and min(gaps) < -0.005  # only on the way
+    with pytest.raises(mag.MagError, match="most common reason: collision"):  # the object's path is every pair's
+        mag.evaluate(robot, box, task, environment=[ball])
+    model = path_collisions(robot, box, [ball])
+    inside = [j for j, g in enumerate(gaps) if g < 0]
+    far_side = free.feasible & (free.r_p[:, 0] < 0)  # grasped away from the ball: the box meets it first
+    assert far_side.any()
+    for i in np.flatnonzero(far_side)[:5]:
+        verdict = model.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
+        assert verdict.reason is not None and ("held object", "obstacle ball") in verdict.reason.bodies
+        assert path.t[inside[0] - 1] < verdict.reason.t <= path.t[inside[0]] + 1e-9  # where the box first meets it
+
+
+def test_the_object_may_rest_on_its_support_at_the_ends(ur5_box):
+    """A table whose top is the box's bottom face at t = 0 (touching): no pair gets a reason naming the held
+    object and the table; a table 2 cm higher, through the box at the start, is still allowed at the first
+    sample but then hit on the way up."""
+    robot, box, task, free = ur5_box
+    path, half = task.sample(), np.asarray(box.size) / 2
+    top = path.p[0][2] - half[2]
+    table = Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
+                     pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05])))
+    rest = mag.evaluate(robot, box, task, environment=[table])
+    assert not any("held object with obstacle table" in r for r in rest.reasons)
+    assert rest.feasible.any()
+    sunk = Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
+                    pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05 + 0.02])))
+    model = path_collisions(robot, box, [sunk])
+    clear_start = [i for i in np.flatnonzero(rest.feasible)
+                   if model.first_collision(rest.q[i, :1], path.p[:1], path.R[:1], path.t[:1]) is None]
+    assert clear_start  # the box 2 cm into the table at the first sample: allowed there (the arm stays clear)
+    for i in clear_start[:5]:
+        verdict = model.check_path(rest.q[i], rest.qd[i], path.t, path.p, path.R)
+        assert verdict.reason is not None and ("held object", "obstacle table") in verdict.reason.bodies
+        assert verdict.reason.t > 0
+
+
+def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
+    robot, box, task, free = ur5_box
+    clear = free.clearances()
+    assert np.all(np.isfinite(clear[free.feasible])) and np.all(np.isnan(clear[~free.feasible]))
+    limit = float(np.median(clear[free.feasible]))
+    kept = mag.evaluate(robot, box, task, min_clearance=limit)
+    assert np.array_equal(kept.feasible, free.feasible & (clear >= limit))
+    dropped = free.feasible & ~kept.feasible
+    assert dropped.any()
+    assert all(r.startswith(ReasonKind.CLEARANCE.value) for r in kept.reasons[dropped])
+    with pytest.raises(mag.MagError, match="min_clearance"):
+        mag.evaluate(robot, box, task, min_clearance=-1.0)
