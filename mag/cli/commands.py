@@ -24,7 +24,7 @@ from mag.allocator import tune_allocator
 from mag.budget import parse_size
 from mag.cli.inspect import inspect_robot
 from mag.coop import evaluate_scene
-from mag.evaluate import check_lc, evaluate
+from mag.evaluate import check_lc, check_length, evaluate
 from mag.exceptions import MagError, UsageError
 from mag.inputs._yaml import load_yaml_mapping
 from mag.inputs.candidates import Candidate, read_candidates_csv
@@ -281,6 +281,16 @@ EV_ENVIRONMENT = typer.Option(None, "--environment", metavar="PATH", rich_help_p
 EV_COLLISIONS = typer.Option(True, "--collisions/--no-collisions", metavar="", rich_help_panel=PANEL_SCORING,
                              help="Check each path against the arm itself, the held object and the obstacles "
                              "(arms with collision geometry in their URDF).")
+EV_ROLLS = typer.Option(None, "--rolls", metavar="N", rich_help_panel=PANEL_SCORING,
+                        help="Default candidates on solids: N turns about the approach axis per surface point "
+                        "(every 360/N deg; default 4 for an arm with an opening gripper, else 1).")
+EV_APPROACH = typer.Option(None, "--approach", metavar="M", rich_help_panel=PANEL_SCORING,
+                           help="Pre-grasp distance [m] (e.g. 0.10): the arm reaches the pose this far back along "
+                           "the tool's approach axis on the same branch and the straight approach with the fingers "
+                           "open is collision-free (reason: approach).")
+EV_MIN_CLEARANCE = typer.Option(None, "--min-clearance", metavar="M", rich_help_panel=PANEL_SCORING,
+                                help="Least distance [m] a feasible path keeps to the obstacles, the mount plane and "
+                                "the arm itself (reason: clearance); the CSV's clearance column has each pair's.")
 EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance", rich_help_panel=PANEL_SCORING,
                           help="Order of the printed ranking: highest MAG first, or (with --q-start) nearest "
                           "the current joint state first.")
@@ -367,31 +377,29 @@ def evaluate_cmd(
     rank_by: str = EV_RANK_BY,
     environment: Optional[Path] = EV_ENVIRONMENT,
     collisions: bool = EV_COLLISIONS,
+    rolls: Optional[int] = EV_ROLLS,
+    approach: Optional[float] = EV_APPROACH,
+    min_clearance: Optional[float] = EV_MIN_CLEARANCE,
 ) -> None:
     """Rank grasp candidates and IK branches by the MAG index along a task.
 
-    With no options, evaluates the paper's case study: the planar 3R arm (Table 2) carrying each
-    of the three objects (Table 3) along the paper's path.
-    """
+    With no options: the paper's case study (the 3R arm of Table 2, each object of Table 3, the paper's path)."""
     try:
         _check_evaluate_options(out, trace, plot, max_memory, scene, single_arm={
-            "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc,
-            "--ee-frame": ee_frame, "--tcp": tcp, "--base": base, "--lock": lock, "--armature": armature,
-            "--reject-saturated": reject_saturated or None, "--q-start": q_start,
-            "--nearest-branch": nearest_branch or None}, scene_only={
+            "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc, "--tcp": tcp,
+            "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--q-start": q_start,
+            "--reject-saturated": reject_saturated or None, "--nearest-branch": nearest_branch or None,
+            "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance}, scene_only={
             "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
             "--prefilter/--no-prefilter": prefilter})
-    except MagError as exc:
-        _fail(exc)
-    if scene is not None:
-        with guard.budget(max_memory):
-            _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples,
-                            prefilter, out, trace, plot, top, quiet, jobs)
-        return
-    try:
+        if scene is not None:
+            with guard.budget(max_memory):
+                return _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples, prefilter, out, trace,
+                                       plot, top, quiet, jobs)
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
                                  (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
-        run = _with_start(run, q_start, nearest_branch, rank_by, (environment, collisions))
+        run = _with_start(run, q_start, nearest_branch, rank_by, (environment, collisions),
+                          (rolls, approach, min_clearance))
         with guard.budget(max_memory), guard.all_or_nothing():
             wrote = [line for obj in run.objects for line in _evaluate_object(run, obj, reject_saturated, quiet, jobs)]
         guard.echo_written(wrote, run.to_err)
@@ -442,13 +450,16 @@ class _SingleArmRun:
     rank_by: str = "MAG"
     obstacles: tuple[Obstacle, ...] = ()
     collisions: bool = True
+    executable: tuple[int | None, float | None, float | None] = (None, None, None)  # rolls, approach, min clearance
     said: set[str] = dataclasses.field(default_factory=set)
 
 
 def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by: str,
-                world: tuple[Path | None, bool] = (None, True)) -> _SingleArmRun:
-    """The run with ``--q-start`` (checked against the arm), ``--nearest-branch``, ``--rank-by`` and
-    ``world``: the ``--environment`` file and ``--collisions/--no-collisions``."""
+                world: tuple[Path | None, bool] = (None, True),
+                executable: tuple[int | None, float | None, float | None] = (None, None, None)) -> _SingleArmRun:
+    """The run with ``--q-start`` (checked against the arm), ``--nearest-branch``, ``--rank-by``, ``world``:
+    the ``--environment`` file and ``--collisions/--no-collisions``, and ``executable``: ``--rolls``,
+    ``--approach`` and ``--min-clearance``."""
     if rank_by not in ("mag", "start-distance"):
         raise UsageError(f"got {rank_by!r}; expected mag or start-distance", field="--rank-by")
     if q_start is None and (nearest or rank_by != "mag"):
@@ -464,7 +475,9 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
         start = check_q_start(run.robot, values, field="--q-start")
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
                                rank_by="MAG" if rank_by == "mag" else "start_distance",
-                               obstacles=load_environment(world[0]), collisions=world[1])
+                               obstacles=load_environment(world[0]), collisions=world[1],
+                               executable=(executable[0], check_length(executable[1], "--approach"),
+                                           check_length(executable[2], "--min-clearance")))
 
 
 def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str | None, candidates: Path | None,
@@ -500,7 +513,8 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
     try:
         ev = evaluate(run.robot, obj, run.task, candidates=run.candidates, weights=run.weights, lc=run.lc,
                       reject_saturated=reject_saturated, progress=bar, jobs=jobs, q_start=run.q_start,
-                      nearest_branch=run.nearest_branch, environment=run.obstacles, collisions=run.collisions)
+                      nearest_branch=run.nearest_branch, environment=run.obstacles, collisions=run.collisions,
+                      rolls=run.executable[0], approach=run.executable[1], min_clearance=run.executable[2])
     finally:
         bar.close()
     if obj is run.objects[0]:  # once a run, when it got this far (an error stays one line)
@@ -701,7 +715,8 @@ def view_cmd(
     candidate: Optional[int] = typer.Option(None, "--id", metavar="ID",
                                             help="Candidate id to show (default: the best pair's)."),
     branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
-                                         help="IK branch to show (default: the candidate's best)."),
+                                         help="IK branch to show (default: the candidate's best). With --id, an "
+                                         "infeasible pair is shown too: its reason, colliding bodies in red."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="PATH",
                                        help="Write a static view instead of serving: .png (three instants, "
                                        "collision meshes) or .glb (the start pose, for any glTF viewer)."),
@@ -730,7 +745,8 @@ def view_cmd(
             ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights), progress=bar)
         finally:
             bar.close()
-        index = pick_pair(ev, candidate, branch)
+        index = view.view_pair(ev, candidate, branch)
+        index = pick_pair(ev, candidate, branch) if index is None else index
         light = out is not None and out.suffix.lower() == ".png"  # matplotlib draws the coarser collision meshes
         scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision or light else "visual",
                                  every=1 if out is None else 5)
