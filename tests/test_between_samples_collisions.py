@@ -227,14 +227,19 @@ def test_batched_joint_placements_equal_pinocchio():
         assert rng is not None
 
 
-def _brute_clearance(q: np.ndarray, object_pose: pin.SE3) -> float:
-    """The least pin.computeDistances over the pairs that count, at the samples, on geometry built here: the
-    SRDF's self pairs, every moving link against the mount plane (z = 0) and against the box (held 5 cm beyond
-    the flange), except the links on the holding joint (wrist_3); the box against the plane only off the first
-    and last interval."""
+def _brute_clearance(q: np.ndarray, object_pose: pin.SE3, extra: np.ndarray | None = None) -> float:
+    """The least pin.computeDistances over the pairs that count, at the samples (and at the configurations
+    ``extra``, inside intervals), on geometry built here: the SRDF's self pairs, every moving link against the
+    mount plane (z = 0) and against the box (held 5 cm beyond the flange), except the links on the holding joint
+    (wrist_3) and the pairs on adjacent joints (the shoulder and the plane); the box against the plane only off
+    the first and last interval."""
     model, geom = own_model("ur5")
     geom.addAllCollisionPairs()
     pin.removeCollisionPairs(model, geom, str(ROOT / "ur_description/srdf/ur5.srdf"))
+    for pair in list(geom.collisionPairs):
+        ja, jb = geom.geometryObjects[pair.first].parentJoint, geom.geometryObjects[pair.second].parentJoint
+        if model.parents[ja] == jb or model.parents[jb] == ja:
+            geom.removeCollisionPair(pair)
     self_pairs = len(geom.collisionPairs)
     data = model.createData()
     holder = model.getJointId("wrist_3_joint")
@@ -246,7 +251,8 @@ def _brute_clearance(q: np.ndarray, object_pose: pin.SE3) -> float:
                                                       coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)))
     for g, go in enumerate(geom.geometryObjects[:obj]):
         if go.parentJoint != 0:
-            geom.addCollisionPair(pin.CollisionPair(g, plane))
+            if model.parents[go.parentJoint] != 0:
+                geom.addCollisionPair(pin.CollisionPair(g, plane))
             if go.parentJoint != holder:
                 geom.addCollisionPair(pin.CollisionPair(g, obj))
     geom.addCollisionPair(pin.CollisionPair(obj, plane))
@@ -254,8 +260,9 @@ def _brute_clearance(q: np.ndarray, object_pose: pin.SE3) -> float:
     assert self_pairs > 0
     gdata = pin.GeometryData(geom)
     best = np.inf
-    for k in range(len(q)):
-        pin.computeDistances(model, data, geom, gdata, q[k])
+    configurations = list(q) + ([] if extra is None else list(extra))
+    for k, qk in enumerate(configurations):
+        pin.computeDistances(model, data, geom, gdata, qk)
         d = np.array([r.min_distance for r in gdata.distanceResults])
         if k in (0, 1, len(q) - 2, len(q) - 1):
             d[box_plane] = np.inf
@@ -263,9 +270,18 @@ def _brute_clearance(q: np.ndarray, object_pose: pin.SE3) -> float:
     return best
 
 
+def _hermite(q: np.ndarray, qd: np.ndarray, t: np.ndarray, at: float) -> np.ndarray:
+    """The cubic Hermite through the samples' (q, qd) at time ``at`` (the textbook basis, written here)."""
+    k = min(int(np.searchsorted(t, at, side="right")) - 1, len(t) - 2)
+    h = t[k + 1] - t[k]
+    s = (at - t[k]) / h
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * q[k] + h10 * h * qd[k] + h01 * q[k + 1] + h11 * h * qd[k + 1]
+
+
 def test_the_clearance_is_the_least_distance_at_the_samples(ur5):
     """On a free UR5 path (the sweep, 12 samples) the clearance equals the brute-force least distance over
-    the pairs that count at the samples, to 1e-9, and is reached at a sample."""
+    the pairs that count at the samples and where it was found (a sample or a point between), to 1e-9."""
     robot, box = ur5
     model, _ = own_model("ur5")
     t = np.linspace(0.0, T, 12)
@@ -278,9 +294,9 @@ def test_the_clearance_is_the_least_distance_at_the_samples(ur5):
     p0, R0 = held_pose(model, q[0])
     collisions = path_collisions(robot, box, [])
     verdict = collisions.check_path(q, qd, t, np.tile(p0, (len(t), 1)), np.tile(R0, (len(t), 1, 1)))
-    assert verdict.reason is None
-    assert verdict.t in set(t.tolist())
-    assert abs(verdict.clearance - _brute_clearance(q, pin.SE3(R0, p0))) < 1e-9, verdict
+    assert verdict.reason is None and verdict.t is not None
+    extra = None if verdict.t in set(t.tolist()) else _hermite(q, qd, t, verdict.t)[None]
+    assert abs(verdict.clearance - _brute_clearance(q, pin.SE3(R0, p0), extra)) < 1e-9, verdict
 
 
 def test_the_clearance_is_nan_without_geometry(arm, objects):

@@ -98,9 +98,11 @@ def test_the_panda_ranks_grasps_its_fingers_straddle(panda_box):
         pin.computeDistances(model, data, geom, gdata, q)
         gaps = {geom.geometryObjects[p.first].name: gdata.distanceResults[k].min_distance
                 for k, p in enumerate(geom.collisionPairs)}
-        assert min(gaps.values()) > 0.0, gaps  # nothing of the hand inside the box
-        # half the 10 mm margin each side (the URDF's closed pads overlap by 0.02 mm)
-        assert min(v for n, v in gaps.items() if "finger" in n) == pytest.approx(0.005, abs=5e-5)
+        assert min(gaps.values()) > -TOUCH_DEPTH, gaps  # nothing of the hand inside the box
+        # half the opening beyond the chord each side: 5 mm with the 10 mm margin, 0 at the full opening (the
+        # URDF's closed pads overlap by 0.02 mm)
+        expected = (fit.opening[i] - fit.chord[i]) / 2
+        assert min(v for n, v in gaps.items() if "finger" in n) == pytest.approx(expected - 2e-5, abs=2e-6)
         pads = [gdata.oMg[g].translation for g, go in enumerate(geom.geometryObjects) if go.name.endswith("finger_3")]
         closing = pin.SE3(ev.object_path.R[0], ev.object_path.p[0]).rotation @ ev.R_g[i] @ panda.gripper.closing_axis
         centre = ev.object_path.p[0] + ev.object_path.R[0] @ ev.r_p[i]

@@ -208,6 +208,14 @@ class PathCollisions:
         on_holder = self._joint == self.holder
         held = -1 if self.object_index is None else self.object_index
         self._clear = ~(((a == held) & on_holder[b]) | ((b == held) & on_holder[a]))
+        # Geometries on adjacent joints (one the parent of the other; the world and the first joint: the mount
+        # plane and the shoulder) are close by construction, at their joint: their distance says nothing about
+        # the grasp and stays out of the clearance (they are still checked for collisions).
+        parents = np.asarray(self.arm.model.parents, dtype=np.int64)
+        ja, jb = self._joint[a], self._joint[b]
+        own = np.arange(self.geom_model.ngeoms) < self.arm.geom_model.ngeoms  # the arm's own (its base too)
+        own |= np.array([name == MOUNT_NAME for name in self.names], dtype=bool)
+        self._clear &= ~(((parents[ja] == jb) & (ja != 0) & own[b]) | ((parents[jb] == ja) & (jb != 0) & own[a]))
         try:
             self._chain = chain_motion(self.arm.model)
         except ModelError as exc:
