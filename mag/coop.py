@@ -7,6 +7,7 @@ and only the cheap combination grows with the number of tuples.
 
 from __future__ import annotations
 
+import bisect
 import csv
 import dataclasses
 from collections.abc import Callable
@@ -17,19 +18,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
-from mag.exceptions import UsageError
+from mag.exceptions import TaskError, UsageError
+from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
 from mag.inputs.scene import LoadSharing, Scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
+from mag.reasons import Reason
 from mag.results.evaluation import RankedResult, fmt, fmt_pos
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
-from mag.scoring.pipeline import Run, RunOptions, run
-from mag.scoring.series import PairSeries
+from mag.scoring.pipeline import Run, RunOptions, obstacles_of, run
+from mag.scoring.series import PairSeries, collision_model
 from mag.scoring.terms import mag_index
 
-__all__ = ["CoopEvaluation", "evaluate_scene", "object_wrench", "tuple_reasons"]
+__all__ = ["BETWEEN_ARMS", "CoopEvaluation", "check_arms_apart", "evaluate_scene", "object_wrench", "tuple_reasons"]
+
+BETWEEN_ARMS = "between arms: "
+"""Prefix of the reason of a tuple whose arms touch each other (the reason names the links and arms)."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,8 @@ class CoopEvaluation(RankedResult):
         wrench: (K, 6) object wrench at the COM [N; N m] (used by min-norm load sharing).
         object_name, outline: the object's name and planar outline (object frame) [m], for pictures.
         notes: what was dropped or capped (pre-filter, cap on tuples).
+        arm_contacts: ``(tuple index, reason)`` of each tuple whose arms touch each other (otherwise
+            feasible; docs/method.md#arms-against-each-other), in tuple order.
     """
 
     scene: str
@@ -73,6 +81,7 @@ class CoopEvaluation(RankedResult):
     object_name: str = ""
     outline: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
+    arm_contacts: tuple[tuple[int, Reason], ...] = ()
 
     def __repr__(self) -> str:
         """One line: scene, arms, tuples, the best one (arrays are not printed)."""
@@ -94,6 +103,18 @@ class CoopEvaluation(RankedResult):
     def n_arms(self) -> int:
         """Number of arms."""
         return len(self.arm_names)
+
+    def reason(self, i: int) -> Reason | None:
+        """The reason against tuple ``i``: its arms touching each other, else its first infeasible arm's
+        pair reason; None for a feasible tuple."""
+        at = bisect.bisect_left(self.arm_contacts, i, key=lambda c: c[0])
+        if at < len(self.arm_contacts) and self.arm_contacts[at][0] == i:
+            return self.arm_contacts[at][1]
+        for a, s in enumerate(self.series):
+            w = s.why[int(self.pair_index[i, a])]
+            if w is not None:
+                return w
+        return None
 
     def label(self, i: int) -> tuple[str, str]:
         """``("12|40", "positive|negative")`` of tuple ``i``."""
@@ -203,6 +224,7 @@ def evaluate_scene(
     prefilter: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
     jobs: int | None = 1,
+    collisions: bool = True,
 ) -> CoopEvaluation:
     """Score every ordered tuple of distinct candidates (one per arm) with a branch per arm.
 
@@ -218,20 +240,23 @@ def evaluate_scene(
         prefilter: Drop each arm's infeasible pairs before forming tuples (reported in ``notes``).
         progress: Called as ``progress(done, total)`` over the candidates of all arms.
         jobs: Worker processes over each arm's candidates (None: all cores); results do not depend on it.
+        collisions: Check each arm's path against itself, the held object and the obstacles, and the
+            arms of each otherwise feasible tuple against each other (docs/method.md#collisions).
 
     Raises:
         UsageError: more arms than candidates, bad weights.
         TaskError: an arm reaches no candidate, or no tuple is feasible.
     """
-    opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs)
-    result = run(scene, opts)
-    return as_coop_evaluation(scene, opts, result)
+    opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
+                         collisions=collisions)
+    result, contacts = check_arms_apart(scene, opts, run(scene, opts))
+    return as_coop_evaluation(scene, opts, result, contacts)
 
 
 def scene_options(scene: Scene, weights: str | Weights | tuple[float, float, float] | None,
                   load_sharing: LoadSharing | str | None, min_distance: float | None, max_tuples: int | None,
-                  prefilter: bool | None, progress: Callable[[int, int], None] | None, jobs: int | None
-                  ) -> RunOptions:
+                  prefilter: bool | None, progress: Callable[[int, int], None] | None, jobs: int | None,
+                  *, collisions: bool = True) -> RunOptions:
     """The checked options of a scene evaluation (the scene's own values where an argument is None)."""
     if not isinstance(scene, Scene):
         raise UsageError(f"got {type(scene).__name__}; expected a Scene (mag.load_scene)", field="scene")
@@ -251,11 +276,62 @@ def scene_options(scene: Scene, weights: str | Weights | tuple[float, float, flo
                          "per arm", source=scene.source or scene.name, field="arms")
     return RunOptions(weights=w, sharing=sharing, min_distance=min_d, cap=cap,
                       prefilter=scene.prefilter if prefilter is None else prefilter, jobs=check_jobs(jobs),
-                      progress=progress)
+                      progress=progress, collisions=bool(collisions))
 
 
-def as_coop_evaluation(scene: Scene, opts: RunOptions, result: Run) -> CoopEvaluation:
-    """The cooperative result of a scene run: one row per tuple kept."""
+def scene_between_arms(scene: Scene, opts: RunOptions) -> BetweenArms:
+    """The check of the scene's arms against each other, on each arm's collision model (built once per
+    thread, shared with the arm's own path check)."""
+    obstacles = obstacles_of(scene, opts)
+    return between_arms([(arm.name, collision_model(arm.robot, scene.object, obstacles).arm) for arm in scene.arms])
+
+
+def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, dict[int, Reason]]:
+    """Stage "arms against each other": each tuple feasible so far whose arms touch each other at a sample
+    becomes infeasible (C, D, R, MAG NaN) with a COLLISION reason (docs/method.md#arms-against-each-other).
+
+    Nothing is checked with ``opts.collisions`` off or fewer than two arms with collision geometry.
+
+    Returns:
+        The run with its tuples updated (and a note counting them), and the reasons by tuple index.
+
+    Raises:
+        TaskError: every feasible tuple has arms touching each other.
+    """
+    scored = result.scored
+    if not opts.collisions or len(scene.arms) < 2 or not scored.feasible.any():
+        return result, {}
+    check = scene_between_arms(scene, opts)
+    if not check.checked:
+        return result, {}
+    rows = np.flatnonzero(scored.feasible)
+    paths: list[JointPaths] = [_joint_paths(s) for s in result.series]
+    found = check.contacts(scored.tuples[rows], paths, result.path.t)
+    contacts = {int(rows[i]): why for i, why in found.items()}
+    if len(contacts) == len(rows):
+        raise TaskError(f"no feasible tuple: in each of the {len(rows)} tuples feasible for every arm alone, two "
+                        "arms touch each other; expected bases farther apart", source=scene.source or scene.name)
+    bad = np.fromiter(contacts, dtype=np.int64, count=len(contacts))
+    feasible = scored.feasible.copy()
+    feasible[bad] = False
+    values = {name: getattr(scored, name).copy() for name in ("C", "D", "R", "MAG")}
+    for v in values.values():
+        v[bad] = np.nan
+    note = f"arms against each other: {len(contacts)} of {len(rows)} otherwise feasible tuples collide"
+    scored = dataclasses.replace(scored, feasible=feasible, **values)
+    return dataclasses.replace(result, scored=scored, notes=(*result.notes, note)), contacts
+
+
+def _joint_paths(series: PairSeries) -> JointPaths:
+    """The (P, K, nq) joint paths of pairs of ``series`` (held, or recomputed when streamed)."""
+    return lambda pairs: series.joint_rows(pairs).q
+
+
+def as_coop_evaluation(scene: Scene, opts: RunOptions, result: Run,
+                       contacts: dict[int, Reason] | None = None) -> CoopEvaluation:
+    """The cooperative result of a scene run: one row per tuple kept (``contacts``: tuples whose arms
+    touch each other, by index, from :func:`check_arms_apart`)."""
+    contacts = contacts or {}
     scored, series, n = result.scored, result.series, len(scene.arms)
     tuples, cand = scored.tuples, scored.cand
     r_p = np.array([c.r_p for c in scene.candidates]).reshape(-1, 3)
@@ -270,7 +346,7 @@ def as_coop_evaluation(scene: Scene, opts: RunOptions, result: Run) -> CoopEvalu
         branches=np.stack([series[a].branches[tuples[:, a]] for a in range(n)], axis=1),
         r_p=r_p[cand],
         feasible=scored.feasible,
-        reasons=tuple_reasons(scene, series, tuples, scored.first_bad),
+        reasons=_with_contacts(tuple_reasons(scene, series, tuples, scored.first_bad), contacts),
         C=scored.C, D=scored.D, R=scored.R, MAG=scored.MAG,
         pair_index=tuples,
         series=series,
@@ -280,4 +356,15 @@ def as_coop_evaluation(scene: Scene, opts: RunOptions, result: Run) -> CoopEvalu
         object_name=scene.object.name,
         outline=scene.object.outline,
         notes=result.notes,
+        arm_contacts=tuple(sorted(contacts.items())),
     )
+
+
+def _with_contacts(reasons: NDArray[np.str_], contacts: dict[int, Reason]) -> NDArray[np.str_]:
+    """``reasons`` with ``between arms: <reason>`` at the tuples whose arms touch each other."""
+    if not contacts:
+        return reasons
+    out = reasons.astype(object)
+    for i, why in contacts.items():
+        out[i] = BETWEEN_ARMS + why.text
+    return out.astype(str)

@@ -216,6 +216,8 @@ class PathCollisions:
         own = np.arange(self.geom_model.ngeoms) < self.arm.geom_model.ngeoms  # the arm's own (its base too)
         own |= np.array([name == MOUNT_NAME for name in self.names], dtype=bool)
         self._clear &= ~(((parents[ja] == jb) & (ja != 0) & own[b]) | ((parents[jb] == ja) & (jb != 0) & own[a]))
+        if len(self.world_pairs) == len(self._clear):  # the held object leaves and reaches its supports: near 0
+            self._clear &= ~self.world_pairs
         try:
             self._chain = chain_motion(self.arm.model)
         except ModelError as exc:

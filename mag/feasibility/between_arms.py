@@ -1,0 +1,302 @@
+"""The arms of a scene against each other along the task (docs/method.md#arms-against-each-other).
+
+One :class:`BetweenArms` per scene, built from each arm's :class:`~mag.feasibility.collisions.ArmCollisions`
+(the URDF's collision geometry on the Robot's chain, placed at the arm's base). Every geometry of one
+arm is paired with every geometry of every other arm, except two geometries that are both fixed to the
+world (two bases stand where the user put them). Each (arm, pair) joint path is placed once, one forward
+kinematics per sample, and cached; a tuple of pairs then costs only the bounding-sphere test of its
+geometry pairs at every sample and a ``coal.collide`` on the pairs whose spheres come within
+:data:`~mag.feasibility.path_check.NEAR`. Arms with no collision geometry take no part. Lengths in
+metres, poses in the world frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.feasibility.collisions import ArmCollisions
+from mag.feasibility.path_check import NEAR
+from mag.reasons import Reason, ReasonKind
+
+JointPaths = Callable[[NDArray[np.int64]], NDArray[np.float64]]
+"""An arm's joint paths: pair indices (P,) -> (P, K, nq) q of those pairs [rad or m]."""
+
+CACHE_BYTES = 256 * 2**20
+"""[bytes] Placed pair paths kept per scene; the oldest are dropped (and placed again if asked for)."""
+MEMO_ENTRIES = 1 << 20
+"""Results of (arm pair, pair, pair) checks kept (three or more arms share them between tuples)."""
+BLOCK_ENTRIES = 1 << 21
+"""Sphere gaps (tuples x samples x geometry pairs) computed per block."""
+
+Contact = tuple[int, list[tuple[int, int, float]]]
+"""The first sample of two arms' paths in contact and its (geometry of the first, of the second, depth [m])."""
+
+
+@dataclass
+class ArmShapes:
+    """One arm's collision geometry as arrays.
+
+    Attributes:
+        index: The arm's position in the scene. name: its name (in reasons).
+        collisions: Its ArmCollisions (``model`` gives the forward kinematics; own ``data`` here).
+        joint: (G,) parent joint of each geometry (0: fixed to the world).
+        local: (G, 4, 4) each geometry's placement in its joint's frame (world for joint 0).
+        centre: (G, 3) each bounding sphere's centre in its joint's frame [m]. radius: (G,) [m].
+        box_centre: (G, 3) centre of each geometry's local AABB, geometry frame [m]; half: (G, 3) its
+            half extents [m] (a box containing the geometry, turning with it).
+        shapes: The coal shapes. links: per geometry, its link's name. data: Pinocchio data of its model.
+
+    Placed pair paths are cached (:meth:`ensure`, then :meth:`slots` into :attr:`poses` and :attr:`centres`).
+    """
+
+    index: int
+    name: str
+    collisions: ArmCollisions
+    joint: NDArray[np.int64]
+    local: NDArray[np.float64]
+    centre: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    box_centre: NDArray[np.float64]
+    half: NDArray[np.float64]
+    shapes: list[coal.CollisionGeometry]
+    links: list[str]
+    data: pin.Data = field(repr=False)
+    poses: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 0, 4, 4)), repr=False)
+    """(S, K, G, 4, 4) world placements of the geometries of the cached pairs, by slot."""
+    centres: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 0, 3)), repr=False)
+    """(S, K, G, 3) their bounding-sphere centres [m]."""
+    _slot: dict[int, int] = field(default_factory=dict, repr=False)
+
+    def slots(self, pairs: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The cache slots of ``pairs`` (placed by :meth:`ensure`)."""
+        return np.array([self._slot[int(p)] for p in pairs], dtype=np.int64)
+
+    def ensure(self, pairs: NDArray[np.int64], paths: JointPaths, limit: int) -> None:
+        """Place the pair paths among ``pairs`` not cached yet, one forward kinematics per sample, their q
+        fetched in one call; the cache starts again when it would pass ``limit`` bytes."""
+        wanted = sorted({int(p) for p in pairs})
+        missing = [p for p in wanted if p not in self._slot]
+        if not missing:
+            return
+        q = paths(np.array(missing, dtype=np.int64))
+        K, G = q.shape[1], len(self.joint)
+        per_pair = K * G * 19 * 8
+        if (len(self._slot) + len(missing)) * per_pair > limit or self.poses.shape[1:3] != (K, G):
+            keep = [p for p in wanted if p in self._slot]
+            old = self.slots(np.array(keep, dtype=np.int64))
+            self.poses, self.centres = self.poses[old], self.centres[old]
+            self._slot = {p: i for i, p in enumerate(keep)}
+            if self.poses.shape[1:3] != (K, G):
+                self.poses, self.centres, self._slot = np.zeros((0, K, G, 4, 4)), np.zeros((0, K, G, 3)), {}
+                return self.ensure(pairs, paths, limit)
+        placed = [self.place(qp) for qp in q]
+        first = len(self._slot)
+        self.poses = np.concatenate([self.poses, np.array([x[0] for x in placed])])
+        self.centres = np.concatenate([self.centres, np.array([x[1] for x in placed])])
+        self._slot.update({p: first + i for i, p in enumerate(missing)})
+        return None
+
+    def place(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """World placements (K, G, 4, 4) and sphere centres (K, G, 3) [m] of a (K, nq) joint path."""
+        model, data = self.collisions.model, self.data
+        joints = np.empty((len(q), model.njoints, 4, 4))
+        for k in range(len(q)):
+            pin.forwardKinematics(model, data, q[k])
+            joints[k] = [M.homogeneous for M in data.oMi]
+        on = joints[:, self.joint]  # (K, G, 4, 4)
+        centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], self.centre) + on[:, :, :3, 3]
+        return on @ self.local, centres
+
+
+def arm_shapes(index: int, name: str, arm: ArmCollisions) -> ArmShapes:
+    """The arrays of ``arm``'s geometries (bounding spheres and boxes from coal's local AABBs)."""
+    geom = arm.geom_model
+    gos = [geom.geometryObjects[g] for g in range(geom.ngeoms)]
+    centre, radius = np.zeros((len(gos), 3)), np.zeros(len(gos))
+    lo, hi = np.zeros((len(gos), 3)), np.zeros((len(gos), 3))
+    for g, go in enumerate(gos):
+        go.geometry.computeLocalAABB()
+        centre[g] = go.placement.act(np.asarray(go.geometry.aabb_center, dtype=float))
+        radius[g] = float(go.geometry.aabb_radius)
+        lo[g], hi[g] = go.geometry.aabb_local.min_, go.geometry.aabb_local.max_
+    return ArmShapes(index=index, name=name, collisions=arm,
+                     joint=np.array([go.parentJoint for go in gos], dtype=np.int64),
+                     local=np.array([go.placement.homogeneous for go in gos]).reshape(-1, 4, 4),
+                     centre=centre, radius=radius, box_centre=(lo + hi) / 2, half=(hi - lo) / 2,
+                     shapes=[go.geometry for go in gos], links=[arm.link_of(g) for g in range(len(gos))],
+                     data=arm.model.createData())
+
+
+def boxes_apart(Ma: NDArray[np.float64], ca: NDArray[np.float64], ea: NDArray[np.float64],
+                Mb: NDArray[np.float64], cb: NDArray[np.float64], eb: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(Q,) True where two oriented boxes are separated (the 15 axes of the separating-axis theorem).
+
+    Box ``a``: centre ``ca`` (Q, 3) and half extents ``ea`` (Q, 3) [m] in the frame ``Ma`` (Q, 4, 4); ``b``
+    likewise. Extents grow by :data:`BOX_SLACK` so that rounding never separates touching boxes. Written
+    element by element over the Q pairs (numpy's batched 3 x 3 products are slower).
+    """
+    Ra, Rb = Ma[:, :3, :3].transpose(1, 2, 0), Mb[:, :3, :3].transpose(1, 2, 0)  # (3, 3, Q)
+    pa = [Ma[:, i, 3] + sum(Ra[i, j] * ca[:, j] for j in range(3)) for i in range(3)]
+    d = [Mb[:, i, 3] + sum(Rb[i, j] * cb[:, j] for j in range(3)) - pa[i] for i in range(3)]
+    R = [[sum(Ra[k, i] * Rb[k, j] for k in range(3)) for j in range(3)] for i in range(3)]  # b's axes in a's frame
+    t = [sum(Ra[k, i] * d[k] for k in range(3)) for i in range(3)]  # centre offset in a's frame
+    A = [[np.abs(R[i][j]) + 1e-9 for j in range(3)] for i in range(3)]
+    xa = [ea[:, i] + BOX_SLACK for i in range(3)]
+    xb = [eb[:, j] + BOX_SLACK for j in range(3)]
+    apart = np.zeros(len(Ma), dtype=bool)
+    for i in range(3):
+        apart |= np.abs(t[i]) > xa[i] + sum(A[i][j] * xb[j] for j in range(3))
+    for j in range(3):
+        apart |= np.abs(sum(R[i][j] * t[i] for i in range(3))) > sum(A[i][j] * xa[i] for i in range(3)) + xb[j]
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            apart |= np.abs(t[i2] * R[i1][j] - t[i1] * R[i2][j]) > (xa[i1] * A[i2][j] + xa[i2] * A[i1][j]
+                                                                    + xb[j1] * A[i][j2] + xb[j2] * A[i][j1])
+    return apart
+
+
+BOX_SLACK = 1e-6
+"""[m] Added to the half extents of the boxes of :func:`boxes_apart` (rounding of the placements)."""
+
+
+@dataclass
+class BetweenArms:
+    """The arms of one scene with collision geometry, checked against each other (module docstring).
+
+    Not thread-safe (its caches and Pinocchio data are written by every query).
+
+    Attributes:
+        arms: The arms with collision geometry, in scene order.
+    """
+
+    arms: tuple[ArmShapes, ...]
+    _memo: dict[tuple[int, int, int, int], Contact | None] = field(default_factory=dict, repr=False)
+    _request: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
+    _deep: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
+
+    def __post_init__(self) -> None:
+        """The request that also asks for the contact point (its penetration depth names how deep)."""
+        self._deep.enable_contact = True
+
+    @property
+    def checked(self) -> bool:
+        """True when at least two arms have collision geometry (else nothing is checked)."""
+        return len(self.arms) >= 2
+
+    def contacts(self, tuples: NDArray[np.int64], paths: Sequence[JointPaths], t: NDArray[np.float64]
+                 ) -> dict[int, Reason]:
+        """Per row of ``tuples`` (T, n) (pair indices, one column per scene arm) whose arms touch each other
+        at a sample, the COLLISION reason of the first such sample; ``paths[a]`` gives arm ``a``'s joint
+        paths; ``t`` (K,) sample times [s]. Rows whose arms stay apart are absent."""
+        out: dict[int, Reason] = {}
+        if not self.checked or not len(tuples):
+            return out
+        G = max(len(arm.joint) for arm in self.arms)
+        step = max(1, BLOCK_ENTRIES // (len(t) * G * G))
+        duos = [(A, B) for i, A in enumerate(self.arms) for B in self.arms[i + 1:]]
+        for start in range(0, len(tuples), step):
+            rows = tuples[start:start + step]
+            for arm in self.arms:
+                arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms))
+            for A, B in duos:
+                self._check_duo(A, B, rows)
+            for r, row in enumerate(rows):
+                found = {(A.index, B.index): c for A, B in duos
+                         if (c := self._memo[(A.index, int(row[A.index]), B.index, int(row[B.index]))]) is not None}
+                if found:
+                    k = min(c[0] for c in found.values())
+                    out[start + r] = self._reason({ab: c[1] for ab, c in found.items() if c[0] == k}, float(t[k]))
+        return out
+
+    def _check_duo(self, A: ArmShapes, B: ArmShapes, rows: NDArray[np.int64]) -> None:
+        """The first contact of each (pair of A, pair of B) in ``rows`` not checked yet, into the memo:
+        bounding spheres within NEAR, then boxes not apart, then coal, sample by sample."""
+        combos = np.unique(rows[:, [A.index, B.index]], axis=0)
+        combos = np.array([c for c in combos.tolist() if (A.index, c[0], B.index, c[1]) not in self._memo],
+                          dtype=np.int64).reshape(-1, 2)
+        if len(self._memo) + len(combos) > MEMO_ENTRIES:
+            self._memo.clear()
+        for pa, pb in combos.tolist():
+            self._memo[(A.index, pa, B.index, pb)] = None
+        if not len(combos):
+            return
+        quads = self._candidates(A, B, combos)  # (Q, 4): combo, k, ga, gb in that order
+        breaks = np.flatnonzero(np.diff(quads[:, 0])) + 1
+        for group in np.split(quads, breaks) if len(quads) else []:
+            pa, pb = (int(x) for x in combos[group[0, 0]])
+            self._memo[(A.index, pa, B.index, pb)] = self._first_contact(A, B, pa, pb, group[:, 1:])
+
+    def _candidates(self, A: ArmShapes, B: ArmShapes, combos: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(Q, 4) ``(combo, k, ga, gb)``, lexicographic, where geometry ga of A's pair and gb of B's pair have
+        bounding spheres within NEAR and boxes not apart at sample k (never two geometries fixed to the world)."""
+        sa, sb = A.slots(combos[:, 0]), B.slots(combos[:, 1])
+        ca, cb = A.centres[sa], B.centres[sb]  # (M, K, Ga, 3), (M, K, Gb, 3)
+        # squared distances of the centres by |a|^2 + |b|^2 - 2 a.b (one batched product; NEAR covers rounding)
+        d2 = (np.einsum("mkgi,mkgi->mkg", ca, ca)[..., None] + np.einsum("mkhi,mkhi->mkh", cb, cb)[:, :, None]
+              - 2.0 * ca @ np.swapaxes(cb, -1, -2))
+        reach = (A.radius[:, None] + B.radius[None] + NEAR) ** 2
+        near = d2 <= reach
+        near[:, :, (A.joint == 0)[:, None] & (B.joint == 0)[None]] = False
+        quads = np.argwhere(near)
+        if not len(quads):
+            return quads
+        m, k, ga, gb = quads.T
+        Ma, Mb = A.poses[sa[m], k, ga], B.poses[sb[m], k, gb]
+        apart = boxes_apart(Ma, A.box_centre[ga], A.half[ga], Mb, B.box_centre[gb], B.half[gb])
+        return quads[~apart]
+
+    def _first_contact(self, A: ArmShapes, B: ArmShapes, pa: int, pb: int, near: NDArray[np.int64]
+                       ) -> Contact | None:
+        """The first sample where pair ``pa`` of A touches pair ``pb`` of B, with every contact there; None
+        when they stay apart. ``near``: (Q, 3) ``(k, ga, gb)`` to hand to coal, by sample."""
+        Ma, Mb = A.poses[A.slots(np.array([pa]))[0]], B.poses[B.slots(np.array([pb]))[0]]
+        for k, ga, gb in near.tolist():
+            if self._collide(A.shapes[ga], Ma[k, ga], B.shapes[gb], Mb[k, gb], self._request) is None:
+                continue
+            at_k = near[near[:, 0] == k].tolist()
+            hits = [(g, h, self._collide(A.shapes[g], Ma[k, g], B.shapes[h], Mb[k, h], self._deep)) for _, g, h in at_k]
+            return k, [(g, h, d) for g, h, d in hits if d is not None]
+        return None
+
+    @staticmethod
+    def _collide(a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
+                 Mb: NDArray[np.float64], request: coal.CollisionRequest) -> float | None:
+        """None when shapes ``a`` and ``b`` at world placements ``Ma`` and ``Mb`` (4, 4) are apart, else the
+        penetration depth [m] (0 when the request asks for no contact point)."""
+        result = coal.CollisionResult()
+        coal.collide(a, coal.Transform3s(Ma[:3, :3], Ma[:3, 3]), b, coal.Transform3s(Mb[:3, :3], Mb[:3, 3]),
+                     request, result)
+        if not result.isCollision():
+            return None
+        return abs(float(result.getContact(0).penetration_depth)) if result.numContacts() else 0.0
+
+    def _reason(self, hits: dict[tuple[int, int], list[tuple[int, int, float]]], t: float) -> Reason:
+        """The COLLISION reason of the contacts at one sample, per arm pair (first arm's body first)."""
+        bodies: list[tuple[str, str]] = []
+        depth = 0.0
+        for (a, b), contacts in sorted(hits.items()):
+            A, B = self.arms[a], self.arms[b]
+            for ga, gb, d in contacts:
+                bodies.append((f"{A.links[ga]} of {A.name}", f"{B.links[gb]} of {B.name}"))
+                depth = max(depth, d)
+        bodies = list(dict.fromkeys(bodies))
+        shown = [f"{x} with {y}" for x, y in bodies]
+        detail = "; ".join(shown[:3]) + (f"; and {len(shown) - 3} more" if len(shown) > 3 else "")
+        return Reason(ReasonKind.COLLISION, t=t, detail=detail, bodies=tuple(bodies), depth=depth, value=depth)
+
+
+def between_arms(arms: Sequence[tuple[str, ArmCollisions]]) -> BetweenArms:
+    """The check of a scene's arms against each other: ``arms`` are (name, collision model) in scene order;
+    those without collision geometry are left out."""
+    return BetweenArms(tuple(arm_shapes(i, name, ac) for i, (name, ac) in enumerate(arms) if ac.has_geometry))
+
+
+__all__ = ["BetweenArms", "JointPaths", "arm_shapes", "between_arms", "boxes_apart"]

@@ -1,0 +1,192 @@
+"""Arms of a scene against each other (docs/method.md#arms-against-each-other): two UR5s facing each other,
+checked against an independent collision model of both arms built here from the URDF (Pinocchio + coal)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROOT
+
+import mag
+from mag.coop import BETWEEN_ARMS, evaluate_scene
+from mag.feasibility.between_arms import between_arms, boxes_apart
+from mag.feasibility.collisions import arm_collisions
+from mag.inputs.candidates import default_candidates
+from mag.inputs.pose import rotation_from_rpy
+from mag.inputs.robot_library import example_robot_data_root
+from mag.inputs.scene import Arm, LoadSharing, Scene, load_scene
+from mag.reasons import ReasonKind
+
+CLOSE = (((0.5, -0.15, 0.0), np.pi / 2), ((0.5, 0.15, 0.0), -np.pi / 2))
+"""Bases 0.3 m apart across the box's path, facing each other: the arms' links cross in many tuples."""
+FAR = (((0.5, -0.55, 0.0), np.pi / 2), ((0.5, 0.55, 0.0), -np.pi / 2))
+"""Bases 1.1 m apart, each arm holding its own end of the box (grasp points at least 0.4 m apart)."""
+CLOSE_POINTS = [(0.3, -0.05, 0.0), (-0.3, -0.05, 0.0), (-0.25, 0.1, 0.0), (-0.15, 0.1, 0.0), (0.05, 0.1, 0.0),
+                (0.15, 0.1, 0.0), (0.25, 0.1, 0.0), (-0.25, -0.1, 0.0), (0.15, -0.1, 0.0), (0.25, -0.1, 0.0),
+                (0.25, 0.05, 0.05), (0.15, 0.05, -0.05)]
+FAR_POINTS = [(0.3, 0.05, 0.0), (-0.3, -0.05, 0.0), (-0.3, 0.05, 0.0), (-0.25, -0.1, 0.0), (0.15, 0.1, 0.0),
+              (0.25, 0.1, 0.0), (0.25, -0.05, 0.05), (0.25, 0.05, -0.05)]
+"""Grasp points [m] (object frame) of the default grid kept, for speed (their nearest grid candidates)."""
+
+
+def _scene(bases, points, min_distance: float) -> Scene:
+    box = mag.load_object("long_box")
+    task = dataclasses.replace(mag.load_task("spatial_line"), samples=21)
+    grid = default_candidates(box, True, 0.1)
+    nearest = {int(np.argmin([np.linalg.norm(c.r_p - p) for c in grid])) for p in points}
+    cands = tuple(grid[i] for i in sorted(nearest))
+    arms = tuple(Arm(name, mag.load_robot("ur5", mag.RobotOptions(base=pin.SE3(rotation_from_rpy([0, 0, yaw]),
+                                                                                 np.array(xyz)))), np.eye(3))
+                 for name, (xyz, yaw) in zip(("left", "right"), bases, strict=True))
+    return Scene(name="two_ur5", arms=arms, object=box, task=task, candidates=cands,
+                 weights=mag.parse_weights("default"), load_sharing=LoadSharing.EQUAL, min_distance=min_distance)
+
+
+class TwoArms:
+    """Both UR5s' collision geometry from the URDF (pin.buildModelsFromUrdf), placed at the bases by hand, in
+    one GeometryModel with every pair of geometries of different arms but base against base."""
+
+    def __init__(self, scene: Scene):
+        root = example_robot_data_root()
+        assert root is not None
+        self.arms = []
+        for arm in scene.arms:
+            model, geom, _ = pin.buildModelsFromUrdf(str(arm.robot.source), package_dirs=[str(root.parents[1])])
+            self.arms.append((arm.name, model, model.createData(), geom, pin.GeometryData(geom),
+                              arm.robot.base_in_world))
+        self.world = pin.GeometryModel()
+        self.names = []
+        for name, model, _, geom, _, _ in self.arms:
+            for go in geom.geometryObjects:
+                self.world.addGeometryObject(pin.GeometryObject(go.name, 0, 0, pin.SE3.Identity(), go.geometry))
+                self.names.append((name, str(model.frames[go.parentFrame].name), go.parentJoint == 0))
+        n0 = self.arms[0][3].ngeoms
+        for i in range(n0):
+            for j in range(n0, self.world.ngeoms):
+                if not (self.names[i][2] and self.names[j][2]):
+                    self.world.addCollisionPair(pin.CollisionPair(i, j))
+        self.data = pin.GeometryData(self.world)
+
+    def touching(self, qs: list[np.ndarray]) -> set[tuple[str, str]]:
+        """``("link of arm", "link of arm")`` pairs intersecting at the configurations ``qs`` (one per arm)."""
+        g = 0
+        for (_, model, data, geom, gdata, base), q in zip(self.arms, qs, strict=True):
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, geom, gdata)
+            for M in gdata.oMg:
+                self.data.oMg[g] = base * M
+                g += 1
+        pin.computeCollisions(self.world, self.data, False)
+        out = set()
+        for k, pair in enumerate(self.world.collisionPairs):
+            if self.data.collisionResults[k].isCollision():
+                (a, la, _), (b, lb, _) = self.names[pair.first], self.names[pair.second]
+                out.add((f"{la} of {a}", f"{lb} of {b}"))
+        return out
+
+    def first_contact(self, ev, i: int) -> tuple[int, set[tuple[str, str]]] | None:
+        """The first sample of tuple ``i`` of ``ev`` where the two arms touch, and the link pairs touching."""
+        q = [s.q[ev.pair_index[i, a]] for a, s in enumerate(ev.series)]
+        for k in range(len(ev.t)):
+            hits = self.touching([qa[k] for qa in q])
+            if hits:
+                return k, hits
+        return None
+
+
+def _alone_feasible(ev) -> np.ndarray:
+    """(T,) tuples whose every arm's pair is feasible on its own."""
+    return np.all([s.feasible[ev.pair_index[:, a]] for a, s in enumerate(ev.series)], axis=0)
+
+
+@pytest.fixture(scope="module")
+def close():
+    scene = _scene(CLOSE, CLOSE_POINTS, 0.2)
+    return scene, evaluate_scene(scene)
+
+
+@pytest.fixture(scope="module")
+def close_world(close):
+    return TwoArms(close[0])
+
+
+def test_crossing_arms_make_the_tuple_infeasible_at_the_first_contact(close, close_world):
+    """Every tuple feasible for each arm alone is feasible exactly when the independent model finds the two arms
+    apart at all samples; else its reason is a collision at the first touching sample naming those links."""
+    _, ev = close
+    world = close_world
+    rows = np.flatnonzero(_alone_feasible(ev))
+    touching = 0
+    for i in rows.tolist():
+        first = world.first_contact(ev, i)
+        assert bool(ev.feasible[i]) == (first is None), (i, ev.reasons[i], first)
+        if first is None:
+            assert ev.reason(i) is None
+            continue
+        touching += 1
+        why = ev.reason(i)
+        assert why is not None and why.kind is ReasonKind.COLLISION
+        assert why.t == pytest.approx(float(ev.t[first[0]]), abs=1e-12)
+        assert set(why.bodies) == first[1]
+        assert all(a.endswith(" of left") and b.endswith(" of right") for a, b in why.bodies)
+        assert why.depth is not None and why.depth >= 0.0
+        assert str(ev.reasons[i]).startswith(BETWEEN_ARMS + "collision at t = ")
+        assert np.isnan(ev.MAG[i]) and np.isnan(ev.C[i])
+    assert touching >= 5 and len(rows) - touching >= 5  # both outcomes are exercised
+    assert any(n.startswith(f"arms against each other: {touching} of {len(rows)}") for n in ev.notes)
+
+
+def test_the_best_tuples_keep_their_arms_apart(close, close_world):
+    """The five best tuples' arms stay apart at every sample (a check removed would rank touching ones)."""
+    _, ev = close
+    for i in ev.ranking()[:5].tolist():
+        assert close_world.first_contact(ev, i) is None
+
+
+def test_arms_far_apart_never_touch():
+    """Bases 1.1 m apart, each arm at its own end of the box: no tuple is dropped for the arms touching, and the
+    independent model agrees on every tuple feasible for both arms alone."""
+    scene = _scene(FAR, FAR_POINTS, 0.4)
+    ev = evaluate_scene(scene)
+    rows = np.flatnonzero(_alone_feasible(ev))
+    assert len(rows) >= 5
+    assert ev.arm_contacts == ()
+    assert not any(str(r).startswith(BETWEEN_ARMS) for r in ev.reasons)
+    np.testing.assert_array_equal(ev.feasible[rows], True)
+    world = TwoArms(scene)
+    assert all(world.first_contact(ev, i) is None for i in rows[::3].tolist())
+
+
+def test_no_collisions_turns_the_check_off(close):
+    """``collisions=False``: no arm-against-arm reason, and the tuples the check dropped are feasible again."""
+    scene, ev = close
+    off = evaluate_scene(scene, collisions=False)
+    assert off.arm_contacts == () and "collisions are not checked (turned off)" in off.notes
+    dropped = {(tuple(ev.ids[i]), tuple(ev.branches[i])) for i, _ in ev.arm_contacts}
+    listed = {(tuple(off.ids[i]), tuple(off.branches[i])): bool(off.feasible[i]) for i in range(len(off))}
+    assert dropped and all(listed[key] for key in dropped)
+
+
+def test_an_arm_without_geometry_is_skipped():
+    """The paper's 3R has no collision geometry: a check with it and one UR5 checks nothing."""
+    three_r = arm_collisions(load_scene(ROOT / "scenes" / "two_3r_bar.yaml").arms[0].robot)
+    ur5 = arm_collisions(mag.load_robot("ur5"))
+    check = between_arms([("a", three_r), ("b", ur5)])
+    assert not check.checked
+    assert check.contacts(np.zeros((3, 2), dtype=np.int64), [], np.zeros(4)) == {}
+
+
+def test_boxes_apart_is_the_separating_axis_test():
+    """Two unit cubes: apart when their centres are 1.01 apart along x, touching at 0.99, and a cube turned by
+    45 deg about z reaches sqrt(2)/2 from its centre (apart at 1.22, touching at 1.19)."""
+    I = np.eye(4)[None]
+    turned = np.eye(4)
+    turned[:3, :3] = rotation_from_rpy([0.0, 0.0, np.pi / 4])
+    half, zero = np.full((1, 3), 0.5), np.zeros((1, 3))
+    for dx, M, apart in ((1.01, I, True), (0.99, I, False), (1.22, turned[None], True), (1.19, turned[None], False)):
+        Mb = M.copy()
+        Mb[0, 0, 3] = dx
+        assert bool(boxes_apart(I, zero, half, Mb, zero, half)[0]) is apart, (dx, apart)
