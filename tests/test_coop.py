@@ -189,7 +189,8 @@ def test_two_panda_box_scene():
     """Two Pandas facing each other rank box grasp pairs (a subset of the candidates, for speed)."""
     scene = load_scene(SCENES / "two_panda_box.yaml")
     assert [a.robot.nv for a in scene.arms] == [7, 7]
-    small = dataclasses.replace(scene, candidates=scene.candidates[16:28], max_tuples=None)
+    small = dataclasses.replace(scene, candidates=tuple(c for c in scene.candidates if c.id in (6, 8, 12, 14, 16)),
+                                max_tuples=None)  # side grasps the Franka hands close on (0.06 m) from both bases
     ev = evaluate_scene(small)
     assert ev.feasible.sum() > 0
     best = ev.best()

@@ -10,11 +10,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mag.exceptions import InputFileError
+from mag.exceptions import InputFileError, TaskError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
 from mag.inputs.data import resolve
 from mag.inputs.environment import Obstacle, load_environment, merge_environments
+from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import read_pose, rotation_from_rpy
 from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
@@ -122,7 +123,8 @@ def load_scene(path: str | Path) -> Scene:
     obj = load_object(_path(require(data, "object", path, "an object YAML path"), path, "object"))
     task = load_task(_path(require(data, "task", path, "a task YAML path"), path, "task"))
     arms = _load_arms(arms_raw, path)
-    candidates = _scene_candidates(data.get("candidates", {}), path, obj, task)
+    _check_arms_fit_the_task(arms, task, path)
+    candidates = _scene_candidates(data.get("candidates", {}), path, obj, task, arms)
     sharing = as_choice(data.get("load_sharing", "equal"), LoadSharing, path, "load_sharing")
     try:
         weights = parse_weights(data.get("weights", "default"))
@@ -146,6 +148,33 @@ def load_scene(path: str | Path) -> Scene:
         source=path,
         environment=load_environment(data.get("environment"), base_dir=path.parent, where=path),
     )
+
+
+def _check_arms_fit_the_task(arms: tuple[Arm, ...], task: Task, path: Path) -> None:
+    """Refuse, naming the scene file, the arm and the task file, an arm that cannot follow the task at all:
+    fewer joints than the task's rows, or a planar arm (sidecar ``task_space: planar``) with a spatial task
+    or with a base that turns its plane out of the world x-y plane.
+
+    Raises:
+        TaskError: one of those, ``source`` the scene file and ``field`` the arm entry.
+    """
+    rows = len(task.space.rows)
+    file = str(task.source) if task.source is not None else task.name
+    kind = "" if task.source is None or task.source.suffix.lower() not in (".csv", ".npz") else \
+        " (a trajectory file without a space is spatial; use a task YAML with trajectory: and space: planar)"
+    for i, arm in enumerate(arms):
+        label, robot = f"arm {arm.name!r} ({arm.robot.name})", arm.robot
+        if robot.nv < rows:
+            raise TaskError(f"{label} has {robot.nv} joints but the task {file} is {task.space.value}{kind}, with "
+                            f"{rows} task-space rows; expected an arm with at least {rows} joints", source=path,
+                            field=f"arms[{i}]")
+        planar = robot.task_space is TaskSpace.PLANAR
+        if planar and task.space is TaskSpace.SPATIAL:
+            raise TaskError(f"{label} works in the x-y plane but the task {file} is spatial{kind}; expected a planar "
+                            "task", source=path, field=f"arms[{i}]")
+        if planar and abs(abs(float(robot.base_in_world.rotation[2, 2])) - 1.0) > 1e-9:
+            raise TaskError(f"{label}: the base turns the arm's plane out of the world x-y plane; expected a base "
+                            "rotated about z (or flipped, z down)", source=path, field=f"arms[{i}].base")
 
 
 def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
@@ -186,11 +215,16 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
     return Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp))
 
 
-def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task) -> tuple[Candidate, ...]:
-    """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid."""
+def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task,
+                      arms: tuple[Arm, ...]) -> tuple[Candidate, ...]:
+    """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid (when every arm has
+    a gripper: at the least finger depth and with the most rolls, docs/method.md#the-gripper)."""
     if isinstance(cand_raw, str):
         return read_candidates_csv(_path(cand_raw, path, "candidates"))
     if isinstance(cand_raw, dict):
         pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
-        return default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch)
+        grippers = [a.robot.gripper for a in arms]
+        depth = min(finger_depth(g) for g in grippers)
+        rolls = max(default_rolls(g) for g in grippers) if all(g is not None for g in grippers) else 1
+        return default_candidates(obj, task.space is TaskSpace.SPATIAL, pitch, depth=depth, rolls=rolls)
     raise InputFileError("expected a CSV path or {pitch: m}", source=path, field="candidates")
