@@ -6,7 +6,8 @@ off, on, off, ...), and, after each evaluation with collisions on, the floor of 
 its evaluated states: one batched RNEA (``pin.rneaInParallel``, ``--jobs`` threads), one batched SVD
 of the Jacobians, and one batched EAIK call where EAIK applies (UR5, Panda). It prints, per arm,
 ``<arm>: total X.XX s, total/floor Y.YY`` (collisions on), ``<arm>: collisions on/off Z.ZZ`` and
-``<arm>: per pair-sample: X us (floor Y us)``, and, last, ``worst total/floor (panda, ur5): Y.YY``.
+``<arm>: per pair-sample: X us (floor Y us)``, ``<arm>: measures on/off M.MM`` (with and without the
+manipulability measures beside MAG, collisions on), and, last, ``worst total/floor (panda, ur5): Y.YY``.
 
 Each arm is evaluated ``--repeat`` times (3) each way, as a planner ranks again and again in one
 process; the fastest evaluation of each kind and the fastest floor give the figures, and every run's
@@ -52,10 +53,11 @@ def candidates(obj: mag.GraspObject, count: int, robot: mag.Robot | None = None)
 
 
 def timed(robot: mag.Robot, box: mag.GraspObject, task: mag.Task, cands: list[mag.Candidate] | None, solver: object,
-          jobs: int, collisions: bool) -> tuple[float, mag.Evaluation]:
-    """Seconds of one evaluation and its result."""
+          jobs: int, collisions: bool, measures: bool = True) -> tuple[float, mag.Evaluation]:
+    """Seconds of one evaluation and its result (``measures``: the manipulability measures beside MAG)."""
     t0 = time.perf_counter()
-    ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=jobs, collisions=collisions)
+    ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=jobs, collisions=collisions,
+                      measures=measures)
     return time.perf_counter() - t0, ev
 
 
@@ -66,7 +68,7 @@ def bench_arm(name: str, args: argparse.Namespace, box: mag.GraspObject, task: m
     cands = candidates(box, args.candidates, robot) if args.candidates > 0 else None
     choice = choose_ik(robot)
     solver = solver_for(robot)
-    on, off, floors = [], [], []
+    on, off, floors, bare = [], [], [], []
     for _ in range(args.repeat):
         try:
             seconds, ev = timed(robot, box, task, cands, solver, args.jobs, True)
@@ -76,6 +78,7 @@ def bench_arm(name: str, args: argparse.Namespace, box: mag.GraspObject, task: m
         on.append(seconds)
         floors.append(evaluation_floor(robot, ev, range(6), solver, threads=args.jobs))
         off.append(timed(robot, box, task, cands, solver, args.jobs, False)[0])
+        bare.append(timed(robot, box, task, cands, solver, args.jobs, True, measures=False)[0])
     total, fl = min(on), min(floors, key=lambda x: x.total)
     pair_samples = int(ev.feasible.sum()) * len(ev.t)
     print(f"  {name}: IK {choice.kind.value} ({choice.why})")
@@ -87,6 +90,7 @@ def bench_arm(name: str, args: argparse.Namespace, box: mag.GraspObject, task: m
           " (the first in a fresh process for the first arm)")
     print(f"{name}: total {total:.2f} s, total/floor {total / fl.total:.2f}")
     print(f"{name}: collisions on/off {total / min(off):.2f}")
+    print(f"{name}: measures on/off {total / min(bare):.2f}")
     us, floor_us = 1e6 * total / pair_samples, 1e6 * fl.total / pair_samples
     print(f"{name}: per pair-sample: {us:.2f} us (floor {floor_us:.2f} us)")
     return total / fl.total

@@ -26,6 +26,14 @@ MAX_YAML_NODES = 1_000_000
 """Most YAML nodes of a file once its aliases are expanded."""
 FLOAT = 8
 """Bytes per float64."""
+MEASURES = 10
+"""Manipulability measures kept per pair and sample (len(mag.scoring.measures.MEASURES), checked by a test)."""
+MAX_DECOMPRESSED_BYTES = MAX_INPUT_BYTES
+"""Largest total of the arrays of a compressed input (``.npz``) once decompressed [bytes]: the same limit as a
+file's own size (a trajectory of 100 000 samples with poses, twists and accelerations needs about 25 MB)."""
+READ_COPIES = 4
+"""Upper bound of the copies of an input array held while it is read and checked (the array as stored, as
+float64, the checked copy, the read-only record)."""
 
 _limit: contextvars.ContextVar[int | None] = contextvars.ContextVar("mag_max_memory", default=None)
 
@@ -94,10 +102,10 @@ def check(estimate: float, what: str, source: str | Path | None = None) -> None:
 def pair_series_bytes(candidates: int, branches: int, samples: int, nq: int, nv: int) -> float:
     """Upper bound of the per-(candidate, branch) series arrays [bytes].
 
-    Per pair and sample: q, qd, qdd, tau, a 6 x nv Jacobian, CN, D, P (+ the same again for
-    temporaries); per candidate and sample: the EE path (pose, twist, acceleration: 40 floats).
+    Per pair and sample: q, qd, qdd, tau, a 6 x nv Jacobian, CN, D, P, the MEASURES manipulability measures
+    (+ the same again for temporaries); per candidate and sample: the EE path (pose, twist, acceleration: 40 floats).
     """
-    per_pair = nq + 3 * nv + 6 * nv + 3
+    per_pair = nq + 3 * nv + 6 * nv + 3 + MEASURES
     return FLOAT * samples * (2.0 * candidates * branches * per_pair + 40.0 * candidates)
 
 
@@ -134,3 +142,24 @@ def check_file_size(path: Path) -> None:
     if size > MAX_INPUT_BYTES:
         raise InputFileError(f"{human(size)}; expected an input file of at most {human(MAX_INPUT_BYTES)}",
                              source=path)
+
+
+def check_decompressed(sizes: dict[str, int], path: Path) -> None:
+    """Check the arrays of a compressed input before reading them: ``sizes`` maps each member to its
+    size once decompressed [bytes] (from the archive's directory and the arrays' headers).
+
+    Raises:
+        InputFileError: together more than :data:`MAX_DECOMPRESSED_BYTES` (naming the largest member).
+        BudgetError: reading them (:data:`READ_COPIES` copies) would exceed the memory budget.
+    """
+    if not sizes:
+        return
+    total = sum(sizes.values())
+    largest = max(sizes, key=lambda k: sizes[k])
+    if total > MAX_DECOMPRESSED_BYTES:
+        also = f" ({human(total)} with the other arrays)" if human(total) != human(sizes[largest]) else ""
+        raise InputFileError(f"{human(sizes[largest])} once decompressed{also}; expected the arrays of an input "
+                             f"file to be at most {human(MAX_DECOMPRESSED_BYTES)} decompressed", source=path,
+                             field=largest)
+    check(float(READ_COPIES * total), f"reading array {largest!r} ({human(sizes[largest])} decompressed)",
+          source=path)

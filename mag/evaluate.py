@@ -33,6 +33,14 @@ def _expect(value: object, types: tuple[type, ...], argument: str, what: str) ->
         raise UsageError(f"got {type(value).__name__} {str(value)[:60]!r}; expected {what}", field=argument)
 
 
+def check_progress(progress: object) -> Callable[[int, int], None] | None:
+    """``progress`` as given when it is None or callable (``progress(done, total)``); else a UsageError."""
+    if progress is not None and not callable(progress):
+        raise UsageError(f"got {type(progress).__name__} {str(progress)[:60]!r}; expected a function "
+                         "progress(done, total) or None", field="progress")
+    return progress
+
+
 MAX_APPROACH = 2.0
 """Longest pre-grasp distance or clearance asked for [m]."""
 
@@ -87,7 +95,7 @@ def evaluate(
     collisions: bool = True,
     rolls: int | None = None,
     approach: float | None = None,
-    min_clearance: float | None = None,
+    min_clearance: float | None = None, measures: bool = True,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -111,14 +119,14 @@ def evaluate(
             default candidates (default 4 with an opening gripper, else 1; docs/method.md#the-gripper).
         approach: Pre-grasp distance [m] whose straight approach, fingers open, must be free on the same branch
             (docs/method.md#the-approach). min_clearance: Least clearance [m] of a feasible path
-            (docs/method.md#clearance).
+            (docs/method.md#clearance). measures: Compute the measures beside MAG (False: NaN, to time MAG alone).
 
     Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first).
     Raises:
         UsageError: bad weights, Lc, candidates or options. TaskError: the task needs more joints than the arm
             has, or no pair is feasible. MagError: any input file problem.
     """
-    w, lc, n_jobs = parse_weights(weights), check_lc(lc), check_jobs(jobs)
+    w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
     start = _start_state(robot, q_start, nearest_branch)
     scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
@@ -127,7 +135,7 @@ def evaluate(
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
                                    approach=check_length(approach, "approach"),
                                    min_clearance=check_length(min_clearance, "min_clearance"),
-                                   obstacles=load_environment(environment)))
+                                   obstacles=load_environment(environment), measures=bool(measures)))
     return as_evaluation(scene, result)
 
 
@@ -192,5 +200,7 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         series=series,
         start_distance=take(result.start_distance[0]) if result.start_distance else None,
         clearance=take(series.clearance) if len(series.clearance) == len(series.why) else None,
+        measures=take(series.measures) if series.measures.shape[:1] == (len(series.why),) else None,
+        measure_stats=take(series.measure_stats) if series.measure_stats.shape[:1] == (len(series.why),) else None,
         notes=result.notes,
     )

@@ -57,3 +57,13 @@ class BudgetError(MagError):
 
 class OutputError(MagError):
     """An output file cannot be written (permissions, read-only or full file system, not a directory, ...)."""
+
+
+class IndexUsageError(UsageError, IndexError):
+    """An index (a row of a result, say) is out of range or not an integer; also an :class:`IndexError`, so
+    ``except IndexError`` keeps working."""
+
+
+class NoFeasibleError(TaskError, ValueError):
+    """Nothing feasible to choose from (``best()`` of a result without a feasible row); also a
+    :class:`ValueError`, as documented, so ``except ValueError`` keeps working."""

@@ -63,7 +63,7 @@ def test_inspect_panda():
     result = run("inspect", "panda")
     assert result.exit_code == 0, result.output
     for text in ("DoF: nq = 7, nv = 7", "panda_joint4", "chain to the tool frame: universe -> panda_joint1",
-                 "total moving mass:", "locked joints: panda_finger_joint1", "mimics"):
+                 "total moving mass:", "locked joints: panda_finger_joint1", "mimics", "gripper: opening 0 .. 0.08 m"):
         assert text in result.output
     # The tool frame at q = 0 lies in the x-z plane: y prints as 0.0, not -0.0.
     assert "tool frame at the neutral configuration: [0.088, 0.0, 0.8226] m" in result.output

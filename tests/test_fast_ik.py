@@ -11,6 +11,7 @@ from conftest import ROOT, run_cli
 
 import mag
 from mag.inputs.candidates import surface_candidates
+from mag.inputs.objects import box_inertia
 from mag.inputs.robot import IKKind, RobotOptions, load_robot_by_name_or_path
 from mag.physics.ik import EAIKSolver, NumericalIK, chain_of, choose_ik, solver_for
 from mag.physics.ik.eaik_ik import angles_to_q
@@ -92,7 +93,9 @@ def test_ur5_box_task_matches_the_previous_numerical_release(box, spatial_task):
     import csv
 
     robot = load_robot_by_name_or_path("ur5")
-    ev = mag.evaluate(robot, box, spatial_task, collisions=False)  # that release checked no collisions
+    size = (0.20, 0.10, 0.08)  # that release's bundled box (now 0.06 m thin, for the Franka hand)
+    then = dataclasses.replace(box, size=size, inertia=box_inertia(box.mass, size))
+    ev = mag.evaluate(robot, then, spatial_task, collisions=False)  # that release checked no collisions
     with open(ROOT / "tests" / "data" / "ur5_box_numerical.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == len(ev) == 80

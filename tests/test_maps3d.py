@@ -144,7 +144,7 @@ def test_index_comparison_draws_points_not_lines(solids):
 
 def test_arm_drawing_places_the_box_by_the_grasp(solids, ur5, spatial_task):
     """At t = 0 the drawn box is centred on the task's start COM (0.5, -0.15, 0.35) and lies flat:
-    its extents along world x, y, z are its edges 0.20, 0.10, 0.08 m (start orientation: identity)."""
+    its extents along world x, y, z are its edges 0.20, 0.06, 0.08 m (start orientation: identity)."""
     obj, ev = solids["box"]
     for i in (ev.best_index(), int(np.flatnonzero(ev.feasible & (np.abs(ev.r_p[:, 0]) > 0.09))[0])):
         fig = plots.arm_drawing(ur5, ev, i, obj, instants=2)
@@ -153,7 +153,7 @@ def test_arm_drawing_places_the_box_by_the_grasp(solids, ur5, spatial_task):
         edges = [ln for ln in ax.get_lines() if ln.get_label() == "_object"][:len(wireframe(obj))]
         pts = np.vstack([np.column_stack(ln.get_data_3d()) for ln in edges])
         np.testing.assert_allclose((pts.max(axis=0) + pts.min(axis=0)) / 2, [0.5, -0.15, 0.35], atol=2e-4)
-        np.testing.assert_allclose(pts.max(axis=0) - pts.min(axis=0), [0.20, 0.10, 0.08], atol=2e-4)
+        np.testing.assert_allclose(pts.max(axis=0) - pts.min(axis=0), [0.20, 0.06, 0.08], atol=2e-4)
 
 
 def test_links_through_object():

@@ -17,7 +17,7 @@ from mag.inputs.objects import box_inertia, cylinder_inertia
 def test_box_inertia_computed_from_size():
     """A box without an inertia gets the uniform-box formula m/12 (b^2 + c^2, ...)."""
     box = mag.load_object(ROOT / "objects" / "box.yaml")
-    a, b, c = 0.20, 0.10, 0.08
+    a, b, c = 0.20, 0.06, 0.08
     np.testing.assert_allclose(np.diag(box.inertia), 2.0 / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]))
 
 
@@ -59,7 +59,7 @@ def test_box_surface_candidates_approach_along_inward_normal():
     box = mag.load_object(ROOT / "objects" / "box.yaml")
     cands = surface_candidates(box)
     assert len(cands) == 10
-    half = np.array([0.10, 0.05, 0.04])
+    half = np.array([0.10, 0.03, 0.04])
     for c in cands:
         axis = int(np.argmax(np.abs(c.r_p) / half))
         assert abs(c.r_p[axis]) == pytest.approx(half[axis])

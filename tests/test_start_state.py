@@ -101,8 +101,11 @@ def test_cli_q_start(tmp_path):
                  str(out))
     assert ok.exit_code == 0, ok.output
     assert "dq0" in ok.output
-    header = out.read_text().splitlines()[0].split(",")
-    assert header[-1] == "start_distance"
+    lines = out.read_text().splitlines()
+    header = lines[0].split(",")
+    assert "start_distance" in header
+    column = header.index("start_distance")
+    assert any(row.split(",")[column] for row in lines[1:])  # the feasible pairs have one
     bad = run_cli("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--q-start", "0,1")
     assert bad.exit_code == 2 and "--q-start" in error_line(bad)
     lonely = run_cli("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--nearest-branch")

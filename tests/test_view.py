@@ -103,3 +103,39 @@ def test_view_cli_static_3r_and_errors(tmp_path):
     assert result.exit_code == 2 and "--id: got 999" in error_line(result)
     result = run_cli("view", "--out", str(tmp_path / "v.html"))
     assert result.exit_code == 2 and "expected a .png or .glb file" in error_line(result)
+
+
+@pytest.mark.parametrize("port", ["70000", "-1", "0"])
+def test_view_refuses_a_port_out_of_range(port):
+    """`mag view --port 70000` (or -1, 0) is a one-line usage error (exit 2) before any work, not a thread
+    traceback and a server that neither serves nor exits (issue 22)."""
+    result = run_cli("view", "--object", "bar", "--port", port, "--quiet")
+    assert result.exit_code == 2 and f"--port: got {port}; expected a port from 1 to 65535" in error_line(result)
+
+
+def test_view_says_when_a_busy_port_moves():
+    """With the asked port taken, `mag view` serves on another one and says which (issue 22)."""
+    import subprocess
+    import sys
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        proc = subprocess.Popen([sys.executable, "-m", "mag.cli", "view", "--object", "bar", "--port", str(port),
+                                 "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+        try:
+            lines = []
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                lines.append(line)
+                if line.startswith("viewer at"):
+                    break
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
+    said = "".join(lines)
+    note = next((ln for ln in lines if ln.startswith(f"note: port {port} is busy")), None)
+    assert note is not None, said
+    moved = int(note.rsplit(" ", 1)[1])
+    assert moved != port and f"viewer at http://127.0.0.1:{moved}" in said

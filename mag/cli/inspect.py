@@ -132,6 +132,7 @@ def describe(robot: Robot) -> list[str]:
     pin.framesForwardKinematics(m, data, pin.neutral(m))
     p = data.oMf[robot.ee_frame_id].translation
     lines.append(f"tool frame at the neutral configuration: {(np.round(p, 4) + 0.0).tolist()} m")
+    lines.append(gripper_line(robot))
     try:
         choice = choose_ik(robot)
         lines.append(f"IK: {choice.kind.value} (sidecar ik: {robot.ik.value}): {choice.why}")
@@ -151,6 +152,19 @@ def branch_naming(robot: Robot, kind: IKKind) -> str:
     held = " and the held joint's value in rad (e.g. RUN@+0.52)" if robot.nv > 6 else ""
     return (f"posture labels, the same on every candidate: shoulder R/L, elbow U/D, wrist N/F (e.g. RUN){held}; "
             "spatial tasks")
+
+
+def gripper_line(robot: Robot) -> str:
+    """One line on the gripper (docs/method.md#the-gripper) and the mount plane."""
+    mount = "the plane z = 0 of the base is an obstacle" if robot.mount != "none" else "no mount plane"
+    g = robot.gripper
+    if g is None:
+        return f"gripper: none (a bare flange: collisions only); {mount}"
+    axis = (np.round(g.closing_axis, 4) + 0.0).tolist()
+    fingers = ", ".join(g.finger_joints) or "none"
+    return (f"gripper: opening {g.opening[0]:g} .. {g.opening[1]:g} m along {axis} (tool frame), finger depth "
+            f"{g.finger_depth:g} m, margin {g.margin:g} m, locked joints: {fingers} (opened for the checks), "
+            f"touch links: {', '.join(g.touch_links) or 'none'}; {mount}")
 
 
 def inspect_robot(spec: str, options: RobotOptions | None = None) -> str:

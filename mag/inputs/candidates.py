@@ -280,6 +280,10 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     for line_no, row in numbered[1:]:
         if len(row) != len(header):
             raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
+        blank = next((j for j, c in enumerate(row) if not c.strip()), None)
+        if blank is not None:
+            raise InputFileError("empty; expected a number", source=path,
+                                 field=f"line {line_no}, column {header[blank]}")
         try:
             vals = [float(c) for c in row]
         except ValueError:
@@ -296,16 +300,17 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
 
 
 def _non_empty_rows(path: Path) -> list[tuple[int, list[str]]]:
-    """(line number, cells) of the CSV's rows that have a non-blank cell."""
+    """(line number, cells) of the CSV's rows, blank lines left out (a row of empty fields such as ``,`` is
+    kept, to be refused); UTF-8, with or without the byte-order mark spreadsheets write."""
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             numbered = [(reader.line_num, r) for r in reader]
     except UnicodeDecodeError as exc:
         raise InputFileError(f"not UTF-8 text (byte {exc.start}); expected a UTF-8 CSV file", source=path) from None
     except (OSError, csv.Error) as exc:
         raise InputFileError(f"cannot read: {exc}", source=path) from None
-    return [(n, r) for n, r in numbered if r and any(c.strip() for c in r)]
+    return [(n, r) for n, r in numbered if len(r) > 1 or (r and r[0].strip())]
 
 
 def _candidate(cid: int, vals: list[float], path: Path, line_no: int) -> Candidate:

@@ -62,8 +62,40 @@ class GraspObject:
         check_inertia(inertia, where, "inertia")
         object.__setattr__(self, "inertia", readonly(inertia))
         if self.outline is not None:
-            object.__setattr__(self, "outline", readonly(self.outline))
-        object.__setattr__(self, "com_in_drawing", readonly(self.com_in_drawing))
+            object.__setattr__(self, "outline", readonly(check_outline(self.outline, where)))
+        com = _finite_array(self.com_in_drawing, (2,))
+        if com is None:
+            raise InputFileError(f"got {self.com_in_drawing!r}; expected 2 finite numbers in m", source=where,
+                                 field="com_in_drawing")
+        object.__setattr__(self, "com_in_drawing", readonly(com))
+
+
+def _finite_array(value: Any, shape: tuple[int | None, ...]) -> NDArray[np.float64] | None:
+    """``value`` as a finite float array of ``shape`` (None: any length on that axis), else None."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape, strict=True)):
+        return None
+    return arr if np.all(np.isfinite(arr)) else None
+
+
+def check_outline(outline: Any, source: str | Path | None) -> NDArray[np.float64]:
+    """The (N, 2) outline [m] as a float array: at least 3 finite vertices enclosing a positive area.
+
+    Raises:
+        InputFileError: another shape, a non-finite vertex, fewer than 3 vertices or a zero area.
+    """
+    arr = _finite_array(outline, (None, 2))
+    if arr is None or len(arr) < 3:
+        raise InputFileError(f"got {np.array2string(np.asarray(outline, dtype=object).ravel()[:6])}; expected at "
+                             "least 3 finite [x, y] vertices in m", source=source, field="outline")
+    x, y = arr[:, 0], arr[:, 1]
+    if abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))) < tol.DEGENERATE_AREA:
+        raise InputFileError("degenerate polygon (zero area); expected a simple polygon", source=source,
+                             field="outline")
+    return arr
 
 
 def check_inertia(inertia: NDArray[np.float64], source: str | Path | None, field_name: str) -> None:

@@ -273,7 +273,13 @@ class RobotOptions:
     gripper: Gripper | None = None
 
     def __post_init__(self) -> None:
-        """Convert the poses to :class:`Pose` (a Pose, an SE3, a 4x4 transform or x,y,z[,r,p,y])."""
+        """Convert the poses to :class:`Pose` (a Pose, an SE3, a 4x4 transform or x,y,z[,r,p,y]) and check the
+        other fields' types and values (a :class:`~mag.exceptions.UsageError` naming the field).
+
+        Raises:
+            UsageError: an ``ee_frame`` that is not a name, an armature that is not finite non-negative numbers,
+                a ``locked_joints`` value that is not a finite number, an unknown task space, IK kind or mount.
+        """
         for name in ("tcp", "base"):
             value = getattr(self, name)
             if value is not None:
@@ -281,6 +287,37 @@ class RobotOptions:
                     object.__setattr__(self, name, Pose.of(value))
                 except ValueError as exc:
                     raise UsageError(str(exc), field=name) from None
+        if self.ee_frame is not None and (not isinstance(self.ee_frame, str) or not self.ee_frame.strip()):
+            raise UsageError(f"got {self.ee_frame!r}; expected a frame name (str)", field="ee_frame")
+        if self.armature is not None:
+            scalar = isinstance(self.armature, (int, float, np.integer, np.floating))
+            values: Any = [self.armature] if scalar else self.armature
+            if isinstance(values, (str, bytes)) or not isinstance(values, (list, tuple, np.ndarray)) or any(
+                    isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating))
+                    or not np.isfinite(v) or v < 0 for v in values) or len(values) == 0:
+                raise UsageError(f"got {self.armature!r}; expected a finite armature >= 0 in kg m^2, or one per "
+                                 "joint velocity", field="armature")
+            object.__setattr__(self, "armature", float(values[0]) if scalar else tuple(float(v) for v in values))
+        if self.locked_joints is not None:
+            if not isinstance(self.locked_joints, dict):
+                raise UsageError(f"got {type(self.locked_joints).__name__}; expected a mapping joint name -> value "
+                                 "[rad or m]", field="locked_joints")
+            for joint, value in self.locked_joints.items():
+                if not isinstance(joint, str) or isinstance(value, (bool, np.bool_)) or not isinstance(
+                        value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
+                    raise UsageError(f"got {joint!r}: {value!r}; expected a joint name and a finite value [rad or m]",
+                                     field=f"locked_joints.{joint}")
+            object.__setattr__(self, "locked_joints", {k: float(v) for k, v in self.locked_joints.items()})
+        for name, kind in (("task_space", TaskSpace), ("ik", IKKind)):
+            value = getattr(self, name)
+            if value is not None:
+                try:
+                    object.__setattr__(self, name, kind(value))
+                except ValueError:
+                    accepted = ", ".join(repr(c.value) for c in kind)
+                    raise UsageError(f"got {value!r}; expected one of {accepted}", field=name) from None
+        if self.mount is not None and self.mount not in ("plane", "none"):
+            raise UsageError(f"got {self.mount!r}; expected 'plane' or 'none'", field="mount")
 
 
 SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik", "srdf", "package_dirs",

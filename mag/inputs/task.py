@@ -139,7 +139,10 @@ class Task(metaclass=_TaskMeta):
             space_v = TaskSpace(space)
         except ValueError:
             raise tr._error(where, "space", f"got {space!r}; expected 'spatial' or 'planar'") from None
-        g = np.asarray(gravity, dtype=float)
+        try:
+            g = np.array(gravity, dtype=float)
+        except (TypeError, ValueError):
+            g = np.full(1, np.nan)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise tr._error(where, "gravity", f"got {gravity!r}; expected (3,) finite gravity in m/s^2")
         path = ObjectTrajectory(t=readonly(tk), p=readonly(p), R=readonly(R), v=readonly(tw[:, :3]),
@@ -249,6 +252,7 @@ class LineTask(Task):
                 if abs(R[2, 2] - 1.0) > tol.PLANAR:
                     raise InputFileError("expected a rotation about +z only for a planar task", source=where,
                                          field=name)
+        _check_line_samples(self, where)
         for name in ("p0", "p1", "R0", "R1", "gravity"):
             object.__setattr__(self, name, readonly(getattr(self, name)))
 
@@ -278,6 +282,20 @@ class LineTask(Task):
             alpha=readonly(sdd[:, None] * w_world),
         )
 
+
+def _check_line_samples(task: LineTask, where: str | Path) -> None:
+    """Refuse 2 samples of a line that moves: the quintic timing is at rest at both ends (zero velocity and
+    acceleration), so the two samples say nothing of the motion (its D and P would be those of an arm at rest)
+    and no joint path could be checked between them (docs/method.md#peaks-between-samples).
+
+    Raises:
+        InputFileError: ``samples`` is 2 and the start and end poses differ.
+    """
+    moves = np.max(np.abs(task.p1 - task.p0)) > tol.PLANAR or np.max(np.abs(task.R1 - task.R0)) > tol.PLANAR
+    if int(task.samples) == 2 and moves:
+        raise InputFileError("got 2, the start and the end, where a line task is at rest (quintic timing); expected "
+                             "at least 3 samples for a task that moves (K uniform samples on [0, T], both ends "
+                             "included)", source=where, field="samples")
 
 
 PLANAR_TOLERANCE = 1e-9

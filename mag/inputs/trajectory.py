@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import csv
 import math
+import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import numpy.lib.format as npformat
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag.budget import check_decompressed, check_file_size
 from mag.exceptions import InputFileError, MagError, UsageError
 from mag.inputs._yaml import as_float, as_vector, require
 
@@ -329,9 +333,12 @@ def read_trajectory_csv(path: Path) -> dict[str, NDArray[np.float64]]:
     if not path.is_file():
         raise InputFileError("file not found", source=path)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
-    except (OSError, UnicodeDecodeError) as exc:
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # -sig: a spreadsheet's byte-order mark
+            reader = csv.reader(fh)
+            numbered = [(reader.line_num, r) for r in reader]
+        rows = [r for _, r in numbered if len(r) > 1 or (r and r[0].strip())]  # blank lines only are skipped
+        lines = [n for n, r in numbered if len(r) > 1 or (r and r[0].strip())]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputFileError(f"cannot read: {exc}", source=path) from None
     if not rows:
         raise InputFileError(f"empty file; expected a header {','.join(CSV_POSE)}[,{','.join(CSV_TWIST)}"
@@ -342,9 +349,12 @@ def read_trajectory_csv(path: Path) -> dict[str, NDArray[np.float64]]:
                              f"{','.join(CSV_TWIST)} and then {','.join(CSV_ACCEL)}", source=path, field="header")
     values = np.empty((len(rows) - 1, len(header)))
     for k, row in enumerate(rows[1:]):
-        line = f"line {k + 2}"
+        line = f"line {lines[k + 1]}"
         if len(row) != len(header):
             raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=line)
+        blank = next((j for j, c in enumerate(row) if not c.strip()), None)
+        if blank is not None:
+            raise InputFileError("empty; expected a number", source=path, field=f"{line}, column {header[blank]}")
         try:
             values[k] = [float(c) for c in row]
         except ValueError:
@@ -359,28 +369,97 @@ def read_trajectory_csv(path: Path) -> dict[str, NDArray[np.float64]]:
     return out
 
 
+NPZ_ARRAYS = ("t", "poses", "twists", "accels", "gravity", "space")
+"""Arrays a trajectory ``.npz`` may hold; ``t`` and ``poses`` are required."""
+
+_NUMERIC_KINDS = "biuf"
+"""numpy dtype kinds read as numbers (bool, int, unsigned, float); complex, text and objects are refused."""
+
+
+def _npy_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, name: str) -> tuple[tuple[int, ...],
+                                                                                               np.dtype]:
+    """Shape and dtype of one ``.npy`` member from its header alone, checked against the member's size."""
+    with zf.open(info) as fh:
+        version = npformat.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = npformat.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, _, dtype = npformat.read_array_header_2_0(fh)
+        else:
+            raise InputFileError(f".npy format {version[0]}.{version[1]}; expected 1.0 or 2.0 (numpy.savez)",
+                                 source=path, field=name)
+        header = fh.tell()
+    if dtype.hasobject:
+        raise InputFileError(f"dtype {dtype}; expected numbers (objects need pickle, which is not loaded)",
+                             source=path, field=name)
+    nbytes = math.prod(shape) * dtype.itemsize
+    if nbytes > info.file_size - header:
+        raise InputFileError(f"its header says shape {shape} of {dtype} ({nbytes} bytes) but it holds "
+                             f"{max(info.file_size - header, 0)}; expected a complete array", source=path, field=name)
+    return tuple(shape), dtype
+
+
+def npz_members(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Shape and dtype of each array of a trajectory ``.npz``, read from the zip directory and the ``.npy``
+    headers only (nothing is decompressed beyond the headers).
+
+    Raises:
+        InputFileError: not a zip archive, a member that is not one of :data:`NPZ_ARRAYS` (or twice), a
+            required array missing, an unreadable header, or a header larger than its member.
+    """
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            names = [i.filename.removesuffix(".npy") for i in infos]
+            extra = sorted(set(names) - set(NPZ_ARRAYS))
+            if extra:
+                raise InputFileError(f"unknown arrays {', '.join(extra)[:200]}; expected "
+                                     f"{', '.join(sorted(NPZ_ARRAYS))}", source=path)
+            twice = sorted({n for n in names if names.count(n) > 1})
+            if twice:
+                raise InputFileError(f"array {twice[0]!r} stored twice; expected each array once", source=path)
+            for key in ("t", "poses"):
+                if key not in names:
+                    raise InputFileError(f"missing; expected an array {key!r} (have: {', '.join(names) or 'none'})",
+                                         source=path, field=key)
+            return {n: _npy_header(zf, i, path, n) for n, i in zip(names, infos, strict=True)}
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError, NotImplementedError,
+            RuntimeError, zlib.error) as exc:
+        raise InputFileError(f"cannot read as .npz: {exc}", source=path) from None
+
+
 def read_trajectory_npz(path: Path) -> dict[str, Any]:
     """Arrays ``t`` (K,), ``poses`` ((K, 4, 4) or (K, 7)) and optional ``twists``, ``accels`` (K, 6),
     ``gravity`` (3,) and ``space`` of a ``.npz`` file (loaded without pickle).
 
+    The file is at most :data:`mag.budget.MAX_INPUT_BYTES`; before any array is read, the members' shapes
+    and types (the zip directory and the ``.npy`` headers) are checked, and their decompressed size
+    against :func:`mag.budget.check_decompressed` (an archive that inflates far beyond its size is refused).
+
     Raises:
-        InputFileError: missing or unreadable file, or a required array missing.
+        InputFileError: missing, unreadable or too large file (or arrays once decompressed), a required
+            array missing, an unknown array, or an array of text where numbers are expected.
+        BudgetError: reading the arrays would exceed the memory budget.
     """
     if not path.is_file():
         raise InputFileError("file not found", source=path)
+    check_file_size(path)
+    members = npz_members(path)
+    for name, (shape, dtype) in members.items():
+        text = name == "space"
+        if (dtype.kind in "US") != text or (not text and dtype.kind not in _NUMERIC_KINDS):
+            raise InputFileError(f"dtype {dtype}; expected {'text' if text else 'numbers'}", source=path, field=name)
+        if text and math.prod(shape) != 1:
+            raise InputFileError(f"shape {shape}; expected one text 'spatial' or 'planar'", source=path, field=name)
+    check_decompressed({n: math.prod(s) * d.itemsize for n, (s, d) in members.items()}, path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise InputFileError(f"cannot read as .npz: {exc}", source=path) from None
-    for key in ("t", "poses"):
-        if key not in arrays:
-            raise InputFileError(f"missing; expected an array {key!r} (have: {', '.join(arrays) or 'none'})",
-                                 source=path, field=key)
-    known = {"t", "poses", "twists", "accels", "gravity", "space"}
-    extra = sorted(set(arrays) - known)
-    if extra:
-        raise InputFileError(f"unknown arrays {', '.join(extra)}; expected {', '.join(sorted(known))}", source=path)
+    if "space" in arrays:
+        value = arrays["space"].reshape(-1)[0]
+        arrays["space"] = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
     return arrays
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -17,16 +18,17 @@ from numpy.typing import NDArray
 
 from mag import tolerances as tol
 from mag._atomic import atomic_path, atomic_text
-from mag.exceptions import MagError, UsageError
+from mag.exceptions import IndexUsageError, MagError, NoFeasibleError, UsageError
 from mag.inputs.task import ObjectTrajectory
 from mag.inputs.weights import Weights, parse_weights
 from mag.results.grasp import Grasp
+from mag.scoring.measures import MEASURE_COLUMNS, MEASURES, pair_statistics
 from mag.scoring.series import JointRows, PairSeries
 from mag.scoring.terms import mag_index, normalise_over_pairs, rank_feasible
 
 RESULT_COLUMNS = ("id", "rx", "ry", "rz", "branch", "feasible", "reason", "C", "D", "R", "MAG",
                   "max_tau_ratio", "max_qd_ratio", "saturated", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
-                  "is_com", "start_distance", "clearance")
+                  "is_com", "start_distance", "clearance", *MEASURE_COLUMNS)
 """Columns of the results CSV, of :meth:`Evaluation.row`, :meth:`Evaluation.to_dataframe` and the JSON rows."""
 
 TRACE_BLOCK = 256
@@ -76,12 +78,46 @@ class RankedResult:
         """Index of the best row (highest MAG).
 
         Raises:
-            ValueError: no row is feasible.
+            NoFeasibleError: no row is feasible (also a ValueError).
         """
         ranked = self.ranking_indices()
         if ranked.size == 0:
-            raise ValueError("no feasible row")
+            raise NoFeasibleError(f"no feasible row of {len(self)}; expected a result with at least one feasible row "
+                                  "(see the reasons, or filter less)", field="best")
         return int(ranked[0])
+
+
+def _check_filter(branch: object, feasible: object, min_mag: object, ids: object) -> list[int] | None:
+    """The ``ids`` of :meth:`Evaluation.filter` as a list (None: not given); raise :class:`UsageError` for a
+    condition of the wrong type."""
+    if branch is not None and not isinstance(branch, str):
+        raise UsageError(f"got {branch!r}; expected a branch name (str)", field="branch")
+    if feasible is not None and not isinstance(feasible, (bool, np.bool_)):
+        raise UsageError(f"got {feasible!r}; expected True or False", field="feasible")
+    if min_mag is not None and (isinstance(min_mag, bool) or not isinstance(min_mag, (int, float, np.integer,
+                                                                                      np.floating))
+                                or np.isnan(min_mag)):
+        raise UsageError(f"got {min_mag!r}; expected a number (MAG from 0 to 1)", field="min_mag")
+    if ids is None:
+        return None
+    listed = list(ids) if hasattr(ids, "__iter__") and not isinstance(ids, (str, bytes, dict)) else None
+    if listed is None or not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in listed):
+        raise UsageError(f"got {ids!r}; expected a list of candidate ids (integers)", field="ids")
+    return [int(k) for k in listed]
+
+
+def row_index(i: object, n: int) -> int:
+    """The row ``i`` of ``n`` rows as a non-negative int (negative ``i`` counts from the end, as numpy does).
+
+    Raises:
+        IndexUsageError: ``i`` is not an integer or is out of range (also an IndexError).
+    """
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+        raise IndexUsageError(f"got {type(i).__name__} {i!r}; expected an integer row index", field="i")
+    if not -n <= int(i) < n:
+        raise IndexUsageError(f"row {int(i)} out of range; expected -{n} <= i < {n} ({n} rows)" if n else
+                              f"row {int(i)} out of range; the result has no rows", field="i")
+    return int(i) % n
 
 
 @dataclass(frozen=True)
@@ -113,6 +149,9 @@ class Evaluation(RankedResult):
             :func:`mag.evaluate` (wrapped [rad] / [m] norm, docs/method.md#start-state); None or NaN: none given.
         clearance: (N,) least distance [m] of each feasible pair's path to the environment and to the arm itself
             (docs/method.md#clearance); None or NaN: not checked.
+        measures: (N, K, len(MEASURES)) the manipulability measures per sample, in
+            :data:`mag.scoring.measures.MEASURES` order (docs/method.md#manipulability-measures); None: not
+            computed. Their time averages and minima per pair: :attr:`measure_table`, :meth:`measure`.
 
     Large problems stream (docs/method.md#bounded-memory): ``q``, ``qd``, ``qdd``, ``tau`` are then
     (N, 0, n) and :meth:`joint_series` (used by :meth:`grasp`, :meth:`trace_to_csv` and the plots)
@@ -153,6 +192,32 @@ class Evaluation(RankedResult):
     start_distance: NDArray[np.float64] | None = None
     notes: tuple[str, ...] = ()
     clearance: NDArray[np.float64] | None = None
+    measures: NDArray[np.float64] | None = None
+    measure_stats: NDArray[np.float64] | None = None
+
+    @functools.cached_property
+    def measure_table(self) -> NDArray[np.float64]:
+        """(N, len(MEASURE_COLUMNS)) per pair the time average and the minimum of each measure, in
+        :data:`mag.scoring.measures.MEASURE_COLUMNS` order (``yoshikawa_mean, yoshikawa_min, ...``); NaN for
+        infeasible pairs and when the measures were not computed."""
+        if self.measure_stats is not None and self.measure_stats.shape == (len(self), len(MEASURE_COLUMNS)):
+            return np.asarray(self.measure_stats)
+        if self.measures is None or self.measures.shape[1:] != (len(self.t), len(MEASURES)):
+            return np.full((len(self), len(MEASURE_COLUMNS)), np.nan)
+        return pair_statistics(np.asarray(self.measures), self.t)
+
+    def measure(self, name: str) -> NDArray[np.float64]:
+        """(N,) one column of :attr:`measure_table`: ``"<measure>_mean"``, ``"<measure>_min"`` or a bare
+        measure name (its time average), e.g. ``"yoshikawa"``, ``"asada_fused_min"``.
+
+        Raises:
+            UsageError: an unknown name.
+        """
+        column = name if name in MEASURE_COLUMNS else f"{name}_mean"
+        if column not in MEASURE_COLUMNS:
+            raise UsageError(f"got {name!r}; expected a measure ({', '.join(MEASURES)}), optionally with _mean or "
+                             "_min", field="by")
+        return self.measure_table[:, MEASURE_COLUMNS.index(column)]
 
     def start_distances(self) -> NDArray[np.float64]:
         """(N,) :attr:`start_distance`, NaN everywhere when no ``q_start`` was given."""
@@ -164,16 +229,22 @@ class Evaluation(RankedResult):
 
     def ranking_indices(self, feasible_only: bool = True, by: str = "MAG") -> NDArray[np.int64]:
         """Row indices, best first: ``by="MAG"`` highest MAG first (ties: enumeration order);
-        ``by="start_distance"`` nearest the ``q_start`` first (ties: higher MAG). With
-        ``feasible_only=False`` the infeasible rows follow, in enumeration order.
+        ``by="start_distance"`` nearest the ``q_start`` first (ties: higher MAG); ``by`` a measure
+        (:meth:`measure`: ``"yoshikawa"``, ``"dynamic_fused_min"``, ...) highest first (ties: enumeration
+        order). With ``feasible_only=False`` the infeasible rows follow, in enumeration order.
 
         Raises:
             UsageError: an unknown ``by``, or ``"start_distance"`` without a ``q_start``.
         """
         if by == "MAG":
             return super().ranking_indices(feasible_only)
+        if by != "start_distance" and by.removesuffix("_mean").removesuffix("_min") not in MEASURES:
+            raise UsageError(f"got {by!r}; expected 'MAG', 'start_distance' or a measure ({', '.join(MEASURES)}, "
+                             "optionally with _mean or _min)", field="by")
         if by != "start_distance":
-            raise UsageError(f"got {by!r}; expected 'MAG' or 'start_distance'", field="by")
+            ranked = rank_feasible(self.feasible, np.nan_to_num(self.measure(by), nan=-np.inf))
+            return ranked if feasible_only else np.concatenate(
+                [ranked, np.flatnonzero(~np.asarray(self.feasible))]).astype(np.int64)
         dist = self.start_distances()
         if not np.isfinite(dist[self.feasible]).any() and self.feasible.any():
             raise UsageError("no start distances: expected mag.evaluate(..., q_start=...)", field="by")
@@ -204,15 +275,18 @@ class Evaluation(RankedResult):
         Raises:
             UsageError: the arrays were streamed and this result carries no series to recompute them.
         """
-        return self.joint_rows([int(i)])
+        return self.joint_rows([row_index(i, len(self))])
 
     def joint_rows(self, rows: list[int] | NDArray[np.int64]) -> JointRows:
         """q (n, K, nq), qd, qdd, tau (n, K, nv) of rows ``rows``; when streamed, each work unit involved
         is recomputed once (docs/method.md#bounded-memory)."""
-        idx = np.asarray(rows, dtype=np.int64).reshape(-1)
+        try:
+            idx = np.asarray(rows, dtype=np.int64).reshape(-1)
+        except (TypeError, ValueError):
+            raise IndexUsageError(f"got {rows!r}; expected integer row indices", field="rows") from None
         n = len(self)
         if idx.size and (idx.min() < -n or idx.max() >= n):
-            raise IndexError(f"rows {idx.tolist()} out of range for {n} rows")
+            raise IndexUsageError(f"rows {idx.tolist()} out of range for {n} rows", field="rows")
         idx = np.where(idx < 0, idx + n, idx)  # negative indices as numpy reads them
         if not self.streamed:
             return JointRows(self.q[idx], self.qd[idx], self.qdd[idx], self.tau[idx])
@@ -243,8 +317,10 @@ class Evaluation(RankedResult):
 
         Raises:
             UsageError: the evaluation carries no object path (built without one), so no world pose.
+            IndexUsageError: ``i`` out of range (also an IndexError).
         """
-        return self._grasp(int(i), self.joint_series(int(i)), 0)
+        i = row_index(i, len(self))
+        return self._grasp(i, self.joint_series(i), 0)
 
     def _grasp(self, i: int, rows: JointRows, r: int) -> Grasp:
         """Row ``i`` as a Grasp, its joint arrays being row ``r`` of ``rows``."""
@@ -268,6 +344,7 @@ class Evaluation(RankedResult):
             grasp_in_object=in_object, ee_in_world=object0 * in_object, ee_path=frozen(ee_path), t=frozen(self.t),
             q=frozen(rows.q[r]), start_distance=float(self.start_distances()[i]),
             clearance=float(self.clearances()[i]),
+            measures=dict(zip(MEASURE_COLUMNS, (float(v) for v in self.measure_table[i]), strict=True)),
             qd=frozen(rows.qd[r]), qdd=frozen(rows.qdd[r]), tau=frozen(rows.tau[r]), is_com=bool(self.is_com[i]),
         )
 
@@ -289,13 +366,18 @@ class Evaluation(RankedResult):
         """The best pair (highest MAG) as a :class:`~mag.results.grasp.Grasp`; its index: :meth:`best_index`.
 
         Raises:
-            ValueError: no pair is feasible.
+            NoFeasibleError: no pair is feasible (also a ValueError).
         """
         return self.grasp(self.best_index())
 
     def row(self, i: int) -> dict[str, object]:
         """Pair ``i`` as a plain dict with the CSV columns (:data:`RESULT_COLUMNS`): grasp point [m] in
-        the object frame, indices (NaN when infeasible), limit ratios, grasp quaternion, ``is_com``."""
+        the object frame, indices (NaN when infeasible), limit ratios, grasp quaternion, ``is_com``.
+
+        Raises:
+            IndexUsageError: ``i`` out of range or not an integer (also an IndexError).
+        """
+        i = row_index(i, len(self))
         qx, qy, qz, qw = (float(v) for v in pin.Quaternion(np.asarray(self.R_g[i], dtype=float)).coeffs())
         return {
             "id": int(self.ids[i]),
@@ -316,6 +398,7 @@ class Evaluation(RankedResult):
             "is_com": bool(self.is_com[i]),
             "start_distance": float(self.start_distances()[i]),
             "clearance": float(self.clearances()[i]),
+            **dict(zip(MEASURE_COLUMNS, (float(v) for v in self.measure_table[i]), strict=True)),
         }
 
     def select(self, mask: NDArray[np.bool_]) -> Evaluation:
@@ -330,7 +413,13 @@ class Evaluation(RankedResult):
 
     def filter(self, *, branch: str | None = None, feasible: bool | None = None,
                min_mag: float | None = None, ids: list[int] | None = None) -> Evaluation:
-        """Pairs matching every given condition."""
+        """Pairs matching every given condition (the result may have no rows: then :meth:`best` raises).
+
+        Raises:
+            UsageError: a condition of the wrong type (``branch`` a str, ``feasible`` a bool, ``min_mag`` a
+                number, ``ids`` integers).
+        """
+        ids = _check_filter(branch, feasible, min_mag, ids)
         mask = np.ones(len(self), dtype=bool)
         if branch is not None:
             mask &= self.branches == branch
@@ -364,6 +453,9 @@ class Evaluation(RankedResult):
             "saturated": self.saturated.copy(),
             "t": self.t.copy(), "q": self.q.copy(), "qd": self.qd.copy(), "qdd": self.qdd.copy(),
             "tau": self.tau.copy(), "CN": self.CN.copy(), "Dm": self.Dm.copy(), "P": self.P.copy(),
+            "measures": np.array([self.sample_measures(i) for i in range(len(self))]).reshape(
+                len(self), len(self.t), len(MEASURES)),
+            **{name: self.measure_table[:, j].copy() for j, name in enumerate(MEASURE_COLUMNS)},
         }
 
     def to_csv(self, path: str | Path | TextIO) -> None:
@@ -392,6 +484,7 @@ class Evaluation(RankedResult):
                 fmt(self.max_tau_ratio[i]), fmt(self.max_qd_ratio[i]),
                 "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
                 "true" if self.is_com[i] else "false", fmt(self.start_distances()[i]), fmt(self.clearances()[i]),
+                *(fmt(v) for v in self.measure_table[i]),
             ])
 
     def to_dataframe(self, per_sample: bool = False) -> Any:
@@ -471,6 +564,14 @@ class Evaluation(RankedResult):
         {"json": self.to_json, "parquet": self.to_parquet, "csv": self.to_csv}[kind](path)
         return kind
 
+    def sample_measures(self, i: int) -> NDArray[np.float64]:
+        """(K, len(MEASURES)) the measures of pair ``i`` at every sample (NaN when not computed)."""
+        if self.measures is not None and self.measures.shape[1:] == (len(self.t), len(MEASURES)):
+            return np.asarray(self.measures[i])
+        if self.series is not None and self.pair_index is not None:
+            return self.series.measure_rows([int(self.pair_index[i])])[0]
+        return np.full((len(self.t), len(MEASURES)), np.nan)
+
     def trace_columns(self) -> list[str]:
         """Columns of :meth:`trace_to_csv` and ``to_dataframe(per_sample=True)``."""
         nq, nv = self.q.shape[-1], self.qd.shape[-1]
@@ -478,7 +579,8 @@ class Evaluation(RankedResult):
         vn = list(self.joint_names)
         return (["id", "branch", "feasible", "rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
                  "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
-                + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"] + list(EE_PATH_COLUMNS))
+                + [f"qdd_{n}" for n in vn] + [f"tau_{n}" for n in vn] + ["CN", "D", "P"] + list(MEASURES)
+                + list(EE_PATH_COLUMNS))
 
     def _trace_blocks(self) -> Any:
         """(pair index, (K, n) per-sample values) for every pair, the joint arrays a block of rows at a time
@@ -490,7 +592,8 @@ class Evaluation(RankedResult):
                 ee = self.ee_path(i)
                 quat = Rotation.from_matrix(ee[:, :3, :3]).as_quat()  # x, y, z, w
                 yield i, np.column_stack([np.arange(len(self.t)), self.t, rows.q[r], rows.qd[r], rows.qdd[r],
-                                          rows.tau[r], self.CN[i], self.Dm[i], self.P[i], ee[:, :3, 3], quat])
+                                          rows.tau[r], self.CN[i], self.Dm[i], self.P[i], self.sample_measures(i),
+                                          ee[:, :3, 3], quat])
 
     def trace_to_csv(self, path: str | Path) -> None:
         """Write the per-sample values, one row per (pair, sample) (atomic).
@@ -498,7 +601,8 @@ class Evaluation(RankedResult):
         Columns: ``id, branch, feasible``, the grasp ``rx, ry, rz`` [m] and ``grasp_qx..grasp_qw``,
         ``k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s], ``qdd_<joint>`` [rad/s^2],
         ``tau_<joint>`` [N m] (RNEA with the object fused to the last link, armature and task gravity),
-        ``CN``, ``D``, ``P`` [W], and the commanded EE pose in the world ``ee_x, ee_y, ee_z`` [m],
+        ``CN``, ``D``, ``P`` [W], the measures of :data:`mag.scoring.measures.MEASURES`
+        (docs/method.md#manipulability-measures), and the commanded EE pose in the world ``ee_x, ee_y, ee_z`` [m],
         ``ee_qx..ee_qw`` (:meth:`ee_path`).
         """
         with atomic_text(path) as fh:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -41,6 +41,9 @@ class Grasp:
         start_distance: Distance of ``q[0]`` from the ``q_start`` given to :func:`mag.evaluate` (norm of
             the wrapped joint differences, rad and m; NaN when none was given).
         clearance: Least distance [m] of the path to the environment and to the arm itself (NaN: not checked).
+        measures: The manipulability measures' time averages and minima over the path, by column name
+            (``"yoshikawa_mean"``, ``"asada_fused_min"``, ...: :data:`mag.scoring.measures.MEASURE_COLUMNS`,
+            docs/method.md#manipulability-measures); NaN when infeasible or not computed.
     """
 
     index: int
@@ -66,6 +69,7 @@ class Grasp:
     is_com: bool
     start_distance: float = float("nan")
     clearance: float = float("nan")
+    measures: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         """Plain Python values: scalars, poses as ``{"position", "quaternion" (x, y, z, w)}`` (``ee_path``:
@@ -75,6 +79,7 @@ class Grasp:
                      "max_tau_ratio", "max_qd_ratio", "is_com", "start_distance",
                      "clearance"):
             out[name] = getattr(self, name)
+        out["measures"] = dict(self.measures)
         out["grasp_in_object"] = se3_to_dict(self.grasp_in_object)
         out["ee_in_world"] = se3_to_dict(self.ee_in_world)
         out["ee_path"] = [se3_to_dict(pin.SE3(M[:3, :3], M[:3, 3])) for M in self.ee_path]

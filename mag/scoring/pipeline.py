@@ -69,6 +69,7 @@ class RunOptions:
         starts: per arm, its current (nq,) joint state or None (:mod:`mag.physics.start_state`): each pair's
             start distance is reported. nearest_branch: keep per candidate only the feasible branch
             that starts nearest it (the others get a NOT_NEAREST reason before normalisation).
+        measures: compute the manipulability measures per sample (docs/method.md#manipulability-measures).
     """
 
     weights: Weights
@@ -87,6 +88,7 @@ class RunOptions:
     scene_messages: bool = True
     starts: tuple[NDArray[np.float64] | None, ...] | None = None
     nearest_branch: bool = False
+    measures: bool = True
 
 
 @dataclass(frozen=True)
@@ -183,7 +185,7 @@ def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, k
     job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
                     scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
                     keep_joint_series=keep, collisions=opts.collisions, obstacles=obstacles_of(scene, opts),
-                    approach=opts.approach, min_clearance=opts.min_clearance)
+                    approach=opts.approach, min_clearance=opts.min_clearance, measures=opts.measures)
     return pair_series(job, jobs=opts.jobs, progress=_arm_progress(opts.progress, a, n, len(cands)))
 
 

@@ -11,13 +11,14 @@ collision the bodies in contact are drawn in :data:`RED` and the view starts at 
 
 from __future__ import annotations
 
-import re
+import socket
 import textwrap
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -27,54 +28,43 @@ from numpy.typing import NDArray
 import mag.views.plots as plots
 from mag._atomic import atomic_path
 from mag.exceptions import MagError, UsageError
-from mag.inputs.candidates import inside_outline
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
+from mag.inputs.task import Task
 from mag.reasons import Reason, ReasonKind
 from mag.results.evaluation import Evaluation
+from mag.views.framing import Framing, frame_points, up_axis, view_direction
+from mag.views.meshes import (
+    OBJECT_COLOUR,
+    OBSTACLE_NODE,
+    RED,
+    ROBOT_NODE,
+    STICK_COLOUR,
+    Part,
+    object_mesh,
+    obstacle_part,
+    robot_geometry,
+)
 from mag.views.overlap import chain_points, object_pose
 
+__all__ = ["OBJECT_NODE", "OBSTACLE_NODE", "RED", "ROBOT_NODE", "GraspScene", "GraspView", "Part", "grasp_scene",
+           "object_mesh", "pair_reason", "view_pair", "write_static"]
+
 OBJECT_NODE = "/object"
-ROBOT_NODE = "/robot"
-LAMINA_THICKNESS = 0.02
-"""Thickness [m] given to a planar object (a lamina) in the 3D view."""
 STATIC_FORMATS = (".png", ".glb")
 LIGHT = np.array([0.4, -0.5, 0.77]) / np.linalg.norm([0.4, -0.5, 0.77])
 """Direction of the light of static PNG views (world frame)."""
-RED = (230, 30, 30)
-"""Colour (RGB 0-255) of the bodies in contact at the collision an infeasible pair fails with."""
 HELD_OBJECT = "held object"
 """The held object's name in collision reasons (:data:`mag.feasibility.path_check.OBJECT_NAME`)."""
 
 
 @dataclass(frozen=True)
-class Part:
-    """One rigid mesh of the scene, in its own frame [m]; ``colour`` RGB 0-255.
-
-    Attributes:
-        link: The URDF link (body frame) carrying it, as collision reasons name it ("" if none).
-        hit: In contact at the collision the shown pair fails with: drawn in :data:`RED` (:attr:`shown_colour`)
-            instead of ``colour``.
-    """
-
-    name: str
-    mesh: trimesh.Trimesh
-    colour: tuple[int, int, int]
-    link: str = ""
-    hit: bool = False
-
-    @property
-    def shown_colour(self) -> tuple[int, int, int]:
-        """:data:`RED` for a part in contact, else its own colour."""
-        return RED if self.hit else self.colour
-
-
-@dataclass(frozen=True)
 class GraspScene:
-    """Parts of the arm and the object and their world placements at each sample.
+    """Parts of the arm, the obstacles and the object and their world placements at each sample.
 
     Attributes:
-        parts: Robot parts (names under ``/robot``), then the object (``/object``).
+        parts: Robot parts (names under ``/robot``), obstacles (under ``/obstacles``), then the object
+            (``/object``, always last).
         poses: (K, P, 4, 4) world placement of each part at each sample [m].
         t: (K,) sample times [s].
         title: What is shown (robot, object, candidate, branch).
@@ -82,6 +72,9 @@ class GraspScene:
         start: Sample of ``t`` the view starts at: where an infeasible pair fails (its collision), else 0.
         reason: Why the pair is infeasible ("" for a feasible pair).
         kind: The failed check (:class:`~mag.reasons.ReasonKind` value, e.g. "collision"), "" if feasible.
+        grasp: (4, 4) the grasp frame (the end effector's) in the object frame: rotation R_g, origin r_p [m].
+        up: (3,) the task's up axis (against its gravity), world, unit.
+        plane_normal: (3,) normal of a planar task's plane (world), or None for a spatial task.
     """
 
     parts: tuple[Part, ...]
@@ -92,74 +85,31 @@ class GraspScene:
     start: int = 0
     reason: str = ""
     kind: str = ""
+    grasp: NDArray[np.float64] = field(default_factory=lambda: np.eye(4))
+    up: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    plane_normal: NDArray[np.float64] | None = None
 
+    @property
+    def robot_parts(self) -> list[int]:
+        """Indices in ``parts`` of the arm's parts."""
+        return [i for i, p in enumerate(self.parts) if p.name.startswith(ROBOT_NODE + "/")]
 
-def _package_dirs(urdf: Path) -> list[str]:
-    """Directories that resolve the URDF's ``package://NAME/...`` paths (the parents of ancestors named NAME)."""
-    names = set(re.findall(r"package://([^/\"']+)/", urdf.read_text(errors="ignore")))
-    dirs = [str(p.parent) for p in urdf.resolve().parents if p.name in names]
-    return dirs + [str(urdf.resolve().parent)]
+    def path(self) -> NDArray[np.float64]:
+        """(K, 3) the held object's COM at each shown sample, world [m]."""
+        return np.asarray(self.poses[:, -1, :3, 3])
 
-
-def _primitive(geometry: Any, scale: NDArray[np.float64], path: str) -> trimesh.Trimesh | None:
-    """A trimesh for an hpp-fcl geometry: mesh file, box, cylinder, sphere or capsule."""
-    kind = type(geometry).__name__
-    if path and Path(path).is_file():
-        mesh = trimesh.load(path, force="mesh")
-        mesh.apply_scale(scale)
-        return mesh  # type: ignore[return-value]  # force="mesh" gives a Trimesh
-    if kind == "Box":
-        return trimesh.creation.box(extents=2 * np.asarray(geometry.halfSide))
-    if kind == "Cylinder":
-        return trimesh.creation.cylinder(radius=geometry.radius, height=2 * geometry.halfLength)
-    if kind == "Sphere":
-        return trimesh.creation.icosphere(radius=geometry.radius, subdivisions=2)
-    if kind == "Capsule":
-        return trimesh.creation.capsule(radius=geometry.radius, height=2 * geometry.halfLength)
-    return None
-
-
-def _robot_geometry(robot: Robot, kind: str) -> tuple[list[Part], pin.GeometryModel | None]:
-    if robot.source is None:
-        return [], None
-    gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
-    try:
-        geom = pin.buildGeomFromUrdf(robot.model, str(robot.source), gtype, package_dirs=_package_dirs(robot.source))
-    except (ValueError, RuntimeError):
-        return [], None
-    parts, keep = [], pin.GeometryModel()
-    for go in geom.geometryObjects:
-        mesh = _primitive(go.geometry, np.asarray(go.meshScale), go.meshPath)
-        if mesh is None:
-            continue
-        colour = tuple(int(255 * c) for c in np.asarray(go.meshColor)[:3])
-        link = str(robot.model.frames[go.parentFrame].name) if go.parentFrame < robot.model.nframes else ""
-        parts.append(Part(f"{ROBOT_NODE}/{go.name}", mesh, colour, link))  # type: ignore[arg-type]
-        keep.addGeometryObject(go)
-    return parts, keep
-
-
-def object_mesh(obj: GraspObject) -> trimesh.Trimesh:
-    """The object as a closed mesh in the object frame (COM at the origin) [m]; a planar lamina is
-    extruded to ``LAMINA_THICKNESS`` about z = 0."""
-    if obj.shape == "box":
-        return trimesh.creation.box(extents=obj.size)
-    if obj.shape == "cylinder":
-        return trimesh.creation.cylinder(radius=obj.size[0], height=obj.size[1])
-    if obj.shape == "mesh":
-        mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
-        mesh.apply_scale(obj.size[0] if obj.size else 1.0)
-        mesh.apply_translation(-obj.mesh_offset)
-        return mesh
-    from scipy.spatial import Delaunay
-
-
-    assert obj.outline is not None
-    tri = Delaunay(obj.outline)
-    faces = tri.simplices[inside_outline(obj.outline[tri.simplices].mean(axis=1), obj.outline, tol=0.0)]
-    mesh = trimesh.creation.extrude_triangulation(obj.outline, faces, LAMINA_THICKNESS)
-    mesh.apply_translation([0.0, 0.0, -LAMINA_THICKNESS / 2])
-    return mesh
+    def camera(self) -> Framing:
+        """Where the browser camera starts: every part at every sample in the frame (a half-space obstacle
+        aside), the task's up axis up, seen from in front of the arm's reach."""
+        pts = []
+        for i, part in enumerate(self.parts):
+            if part.name.startswith(OBSTACLE_NODE) and part.mesh.extents.max() > 1.5:
+                continue  # a floor or a wall: framing it would leave the arm small
+            T = self.poses[:, i]
+            corners = np.asarray(trimesh.bounds.corners(part.mesh.bounds))
+            pts.append((corners @ np.transpose(T[:, :3, :3], (0, 2, 1)) + T[:, None, :3, 3]).reshape(-1, 3))
+        reach = self.path().mean(axis=0) - self.poses[0, 0, :3, 3]
+        return frame_points(np.concatenate(pts), self.up, view_direction(self.up, reach, self.plane_normal))
 
 
 def _segment_transform(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -175,41 +125,40 @@ def _segment_transform(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArra
 
 
 def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, geometry: str = "visual",
-                every: int = 1) -> GraspScene:
+                every: int = 1, task: Task | None = None) -> GraspScene:
     """World placements of the arm's meshes and of the held object at every ``every``-th sample of pair ``index``.
 
     The object is placed by the grasp: R_obj = R_ee R_g^T, p_obj = p_ee - R_obj r_p, with the pair's
     grasp point ``ev.r_p[index]`` and orientation ``ev.R_g[index]``. A URDF without geometry (the
     paper's 3R) is drawn as cylinders between its joints. An infeasible pair is shown where its joint
     path exists, with its reason in ``notes``; its failing sample is always shown and the view starts
-    there (``start``); the bodies of a collision reason are drawn in :data:`RED`.
+    there (``start``); the bodies of a collision reason are drawn in :data:`RED`. With the ``task``, its
+    obstacles are drawn too, and its gravity and space set the up axis and the plane of the view.
 
     Raises:
         UsageError: an infeasible pair without any joint path (unreachable), naming its reason.
     """
     reason = pair_reason(ev, index)
     t_shown, qs, start = _shown_path(robot, ev, index, every, reason)
-    parts, geom = _robot_geometry(robot, geometry)
+    parts, geom = robot_geometry(robot, geometry)
+    if not parts and geometry != "visual":  # a URDF of visuals only: draw those rather than sticks
+        parts, geom = robot_geometry(robot, "visual")
     data = robot.model.createData()
     notes = []
-    sticks = 0
     if geom is None or not parts:
-        sticks = _add_sticks(robot, data, qs[0], parts)
+        geom = None
+        _add_sticks(robot, data, qs[0], parts)
         notes.append(f"{robot.name} has no meshes in its URDF: links drawn as cylinders between its joints")
-    parts.append(Part(OBJECT_NODE, object_mesh(obj), (70, 140, 230), HELD_OBJECT))
+    arm = len(parts)
+    obstacles = [obstacle_part(o) for o in task.environment] if task is not None else []
+    parts += obstacles + [Part(OBJECT_NODE, object_mesh(obj), OBJECT_COLOUR, HELD_OBJECT)]
     parts, unseen = _mark_hits(parts, reason)
     poses = np.zeros((len(qs), len(parts), 4, 4))
-    gdata = pin.GeometryData(geom) if geom is not None and not sticks else None
-    for n, q in enumerate(qs):
-        pts = chain_points(robot, data, q)  # also runs the forward kinematics for the geometry below
-        if gdata is not None:
-            pin.updateGeometryPlacements(robot.model, data, geom, gdata)
-            for g in range(len(parts) - 1):
-                poses[n, g] = gdata.oMg[g].homogeneous
-        else:
-            pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]]
-            for j in range(sticks):
-                poses[n, j] = _segment_transform(pts[j], pts[j + 1])
+    poses[:, :arm] = _arm_poses(robot, data, geom, qs, arm)
+    for j, o in enumerate(task.environment if task is not None else ()):
+        poses[:, arm + j] = o.pose.homogeneous
+    for n in range(len(qs)):  # _arm_poses left data at each q in turn: recompute the end effector here
+        pin.framesForwardKinematics(robot.model, data, qs[n])
         poses[n, -1] = object_pose(data.oMf[robot.ee_frame_id], ev.r_p[index], ev.R_g[index]).homogeneous
     text, kind = str(ev.reasons[index]), _kind_of(ev, index, reason)
     what = f"MAG {ev.MAG[index]:.4f}" if ev.feasible[index] else f"infeasible ({kind})"
@@ -217,8 +166,30 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
     if not ev.feasible[index]:
         notes += _infeasible_notes(text, parts, unseen, float(t_shown[start]),
                                    None if t_shown[-1] == ev.t[-1] else float(t_shown[-1]))
-    return GraspScene(tuple(parts), poses, t_shown, title, tuple(notes), start,
-                      "" if ev.feasible[index] else text, kind)
+    grasp = pin.SE3(np.asarray(ev.R_g[index]), np.asarray(ev.r_p[index])).homogeneous
+    planar = task is not None and str(getattr(task.space, "value", task.space)) == "planar"
+    return GraspScene(tuple(parts), poses, t_shown, title, tuple(notes), start, "" if ev.feasible[index] else text,
+                      kind, grasp, up_axis(task.gravity if task is not None else None),
+                      np.array([0.0, 0.0, 1.0]) if planar else None)
+
+
+def _arm_poses(robot: Robot, data: pin.Data, geom: pin.GeometryModel | None, qs: NDArray[np.float64], count: int
+               ) -> NDArray[np.float64]:
+    """(K, count, 4, 4) world placements of the arm's ``count`` parts at each configuration of ``qs``: its
+    geometry placed by Pinocchio, or (``geom`` None) the cylinders of :func:`_add_sticks` between its joints."""
+    out = np.zeros((len(qs), count, 4, 4))
+    gdata = pin.GeometryData(geom) if geom is not None else None
+    for n, q in enumerate(qs):
+        pts = chain_points(robot, data, q)  # also runs the forward kinematics for the geometry below
+        if gdata is not None:
+            pin.updateGeometryPlacements(robot.model, data, geom, gdata)
+            for g in range(count):
+                out[n, g] = gdata.oMg[g].homogeneous
+        else:
+            pts = pts[np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]]
+            for j in range(count):
+                out[n, j] = _segment_transform(pts[j], pts[j + 1])
+    return out
 
 
 def pair_reason(ev: Evaluation, index: int) -> Reason | None:
@@ -298,7 +269,7 @@ def _add_sticks(robot: Robot, data: pin.Data, q: NDArray[np.float64], parts: lis
     for j in range(len(pts) - 1):
         length = float(np.linalg.norm(pts[j + 1] - pts[j]))
         parts.append(Part(f"{ROBOT_NODE}/link{j + 1}", trimesh.creation.cylinder(radius=0.02, height=length),
-                          (230, 120, 30)))
+                          STICK_COLOUR))
     return len(pts) - 1
 
 
@@ -361,45 +332,169 @@ def _import_viser():
     return viser
 
 
+def check_serving(port: int, host: str = "127.0.0.1") -> None:
+    """Check, before any work, that viser is installed and that ``port`` is one the viewer may listen on (a busy
+    one is not an error: the viewer takes the next free port, as viser does, and ``mag view`` says so).
+
+    Raises:
+        UsageError: ``port`` outside 1 to 65535, or not allowed (a port below 1024 without the right).
+        MagError: viser is not installed.
+    """
+    _import_viser()
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise UsageError(f"got {port!r}; expected a port from 1 to 65535", field="--port")
+    with socket.socket() as s:
+        try:
+            s.bind((host, port))
+        except PermissionError:
+            raise UsageError(f"got {port}; not allowed to listen there, expected a port from 1024 to 65535",
+                             field="--port") from None
+        except OSError:
+            pass  # busy (or the address is taken): viser moves to the next port
+
+
+BACKGROUND = ((72, 82, 100), (28, 32, 40))
+"""Top and bottom colours (RGB) of the browser view's background: a dark blue-grey, against which the white
+and the uncoloured (Pinocchio's 229 grey) meshes, the dark ones lit, the amber object and the red of a
+collision all read."""
+PATH_COLOUR = (90, 220, 255)
+"""The held object's path in the browser view (cyan)."""
+READY = "scene loaded"
+"""Text the panel shows once every part of the scene has been sent (after them): a browser test waits for it."""
+
+
+def _background(height: int = 64) -> NDArray[np.uint8]:
+    """A vertical gradient image (height x 2 x 3) from ``BACKGROUND[0]`` (top) to ``BACKGROUND[1]``."""
+    s = np.linspace(0.0, 1.0, height)[:, None]
+    rows = (1 - s) * np.asarray(BACKGROUND[0]) + s * np.asarray(BACKGROUND[1])
+    return np.repeat(rows[:, None, :], 2, axis=1).round().astype(np.uint8)
+
+
 class GraspView:
-    """A running viser server showing a :class:`GraspScene` (stop it with :meth:`stop`)."""
+    """A running viser server showing a :class:`GraspScene` (stop it with :meth:`stop`).
+
+    mag draws the scene itself rather than with ``pinocchio.visualize.ViserVisualizer`` (Pinocchio 4.1):
+    that class places the geometry by its own forward kinematics at one q, while a scene here is replayed
+    from precomputed placements (shared with the PNG and the GLB, with an infeasible pair's interpolated
+    failing instant); it draws a mesh file without a URDF colour in Pinocchio's near-white default or
+    as a GLB the browser loads later (no sign that the scene is there), and colours a whole model in one
+    colour, not the bodies of a collision; it has no held object, and its camera methods are not implemented.
+    """
 
     def __init__(self, scene: GraspScene, host: str = "127.0.0.1", port: int = 8080) -> None:
-        """Start the server on ``host:port`` and add every part at its placement at ``scene.start``.
+        """Start the server on ``host:port`` (the next free port if busy: :attr:`port`), the camera framing
+        the scene; the panel first (title, time slider, play), then every part at its placement at
+        ``scene.start``, the object's path and the grasp frame, then the :data:`READY` line.
 
         An infeasible pair starts paused at its failing sample, with a button that goes back to it.
         """
         viser = _import_viser()
         self.scene = scene
         self.server = viser.ViserServer(host=host, port=port, label="mag view", verbose=False)
+        self._stage()
+        self._panel()
         self.handles: dict[str, Any] = {}
         for part, T in zip(scene.parts, scene.poses[scene.start], strict=True):
-            if part.name == OBJECT_NODE or part.hit or not hasattr(part.mesh.visual, "material"):
-                h = self.server.scene.add_mesh_simple(part.name, np.asarray(part.mesh.vertices, dtype=np.float32),
-                                                      np.asarray(part.mesh.faces, dtype=np.uint32),
-                                                      color=part.shown_colour, position=T[:3, 3], wxyz=_wxyz(T))
-            else:
-                h = self.server.scene.add_mesh_trimesh(part.name, part.mesh, position=T[:3, 3], wxyz=_wxyz(T))
-            self.handles[part.name] = h
-        self.server.scene.add_grid("/ground", width=2.0, height=2.0, position=(0.0, 0.0, 0.0))
-        gui = self.server.gui
+            self.handles[part.name] = self._add_part(part, T)
+        self._marks()
+        self.server.gui.add_markdown(f"{READY}: {len(scene.parts)} parts, {len(scene.t)} samples")
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def _stage(self) -> None:
+        """Theme, background, lights, up axis and the camera framing the scene (set before a client connects)."""
+        scene, server = self.scene, self.server
+        server.gui.configure_theme(dark_mode=True, control_width="medium", show_share_button=False)
+        server.scene.set_up_direction(tuple(float(u) for u in scene.up))
+        frame = scene.camera()
+        self._lights(frame)
+        cam = server.initial_camera
+        cam.fov, cam.up = frame.fov, tuple(float(u) for u in frame.up)
+        cam.position, cam.look_at = tuple(float(v) for v in frame.position), tuple(float(v) for v in frame.look_at)
+        lowest = min(float(scene.up @ T[:3, 3]) for T in scene.poses[:, :, :, :].reshape(-1, 4, 4))
+        side = float(2 * np.ceil(np.linalg.norm(frame.position - frame.look_at)))
+        z_to_up = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), scene.up)
+        server.scene.add_grid("/ground", width=side, height=side, cell_size=0.1, section_size=0.5,
+                              cell_color=(90, 98, 112), section_color=(130, 140, 158), shadow_opacity=0.0,
+                              position=tuple(min(lowest, 0.0) * scene.up), wxyz=(z_to_up.w, z_to_up.x, z_to_up.y,
+                                                                                 z_to_up.z))
+
+    def _lights(self, frame: Framing) -> None:
+        """Lights that need no download (viser's default environment map is fetched from the web, which a
+        closed machine never answers): a hemisphere light, a key light from over the camera's shoulder and a
+        fill light from the other side, no shadows (software WebGL draws them slowly)."""
+        scene = self.server.scene
+        scene.configure_environment_map(hdri=None)
+        scene.configure_default_lights(enabled=False, cast_shadow=False)
+        up = self.scene.up
+        view = frame.position - frame.look_at
+        side = np.cross(up, view)
+        scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255), ground_color=(90, 90, 100),
+                                   intensity=1.2)
+        for name, towards, power in (("key", view + side * 0.6 + up * np.linalg.norm(view), 2.2),
+                                     ("fill", -view - side + up * 0.3 * np.linalg.norm(view), 0.8)):
+            q = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), towards / np.linalg.norm(towards))
+            scene.add_light_directional(f"/lights/{name}", intensity=power, position=tuple(frame.look_at + towards),
+                                        wxyz=(q.w, q.x, q.y, q.z))
+
+    def _panel(self) -> None:
+        """The side panel, sent before the meshes so it shows from the first frame: the pair and its MAG (or
+        reason), the notes, the time slider, play, a switch for the arm, and an infeasible pair's button."""
+        scene, gui = self.scene, self.server.gui
         self.text = gui.add_markdown(f"**{scene.title}**" + "".join(f"\n\n{n}" for n in scene.notes))
         t_start = float(scene.t[scene.start])
         self.slider = gui.add_slider("t [s]", min=float(scene.t[0]), max=float(scene.t[-1]),
                                      step=float(np.min(np.diff(scene.t))) if len(scene.t) > 1 else 1.0,
                                      initial_value=t_start)
         self.playing = gui.add_checkbox("play", initial_value=not scene.reason)
+        self.arm = gui.add_checkbox("show arm", initial_value=True)
+        self.arm.on_update(lambda _event: self._show_arm(bool(self.arm.value)))
         if scene.reason:
             button = gui.add_button(f"go to t = {t_start:.4g} s ({scene.kind})")
             button.on_click(lambda _event: self._go_to_start())
         self.slider.on_update(lambda _event: self.show(int(np.argmin(np.abs(scene.t - self.slider.value)))))
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+
+    def _add_part(self, part: Part, T: NDArray[np.float64]) -> Any:
+        """One part at placement ``T``: a mesh per colour of its faces, the first one the part's node, the others
+        its children (so that placing the node moves them all)."""
+        add = self.server.scene.add_mesh_simple
+        handle = None
+        for n, (colour, faces) in enumerate(part.colour_groups()):
+            sub = cast(trimesh.Trimesh, part.mesh.submesh([faces], append=True)  # append=True: one mesh
+                       if len(faces) < len(part.mesh.faces) else part.mesh)
+            name, at = (part.name, {"position": T[:3, 3], "wxyz": _wxyz(T)}) if n == 0 else (f"{part.name}/c{n}", {})
+            h = add(name, np.asarray(sub.vertices, dtype=np.float32), np.asarray(sub.faces, dtype=np.uint32),
+                    color=colour, side="double", cast_shadow=False, receive_shadow=False, **at)
+            handle = h if n == 0 else handle
+        return handle
+
+    def _marks(self) -> None:
+        """What matters beside the bodies: the held object's path (a cyan line through its COM at each sample)
+        and the grasp frame (axes, a child of the object, so it moves with it)."""
+        path = self.scene.path()
+        if len(path) > 1:
+            seg = np.stack([path[:-1], path[1:]], axis=1).astype(np.float32)
+            self.server.scene.add_line_segments("/path", seg, colors=PATH_COLOUR, thickness=3.0,
+                                            thickness_units="screen")
+        size = float(np.clip(self.scene.parts[-1].mesh.extents.max(), 0.05, 0.3))
+        G = self.scene.grasp
+        self.server.scene.add_frame(f"{OBJECT_NODE}/grasp", axes_length=0.6 * size, axes_radius=0.04 * size,
+                                    position=G[:3, 3], wxyz=_wxyz(G))
+
+    def _show_arm(self, visible: bool) -> None:
+        """Show or hide the arm's parts (to see what it hides)."""
+        for i in self.scene.robot_parts:
+            self.handles[self.scene.parts[i].name].visible = visible
 
     def _go_to_start(self) -> None:
         """Pause and show the sample the view started at (an infeasible pair's failing one)."""
         self.playing.value = False
         self.slider.value = float(self.scene.t[self.scene.start])
+
+    @property
+    def port(self) -> int:
+        """The port the viewer listens on."""
+        return int(self.server.get_port())
 
     @property
     def url(self) -> str:
@@ -436,10 +531,11 @@ class GraspView:
         self.server.stop()
 
 
-def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
+def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequence[int] = ()) -> None:
     """Write a static view: ``.png`` (matplotlib, ``instants`` poses from start to end, equal axes; an
     infeasible pair adds its failing instant, with the parts in contact in :data:`RED`, and its reason) or
-    ``.glb`` (the pose at ``scene.start``, for any glTF viewer; parts in contact in :data:`RED`)."""
+    ``.glb`` (the pose at ``scene.start``, for any glTF viewer; parts in contact in :data:`RED`). The PNG
+    frames every part but draws none of those at the indices ``hide`` (the same view without them)."""
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -458,7 +554,7 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
     corners = []
     for n, k in enumerate(ks):
         alpha = 0.25 + 0.75 * (n + 1) / len(ks)
-        for part, T in zip(scene.parts, scene.poses[k], strict=True):
+        for i, (part, T) in enumerate(zip(scene.parts, scene.poses[k], strict=True)):
             mesh = part.mesh
             if len(mesh.faces) > 4000:
                 mesh = mesh.convex_hull  # keep the PNG light; the browser view has the full meshes
@@ -467,9 +563,11 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3) -> None:
             light = 0.35 + 0.65 * np.abs(normals @ LIGHT)  # two-sided Lambert shading
             colour = part.shown_colour if k == scene.start else part.colour  # red at the collision only
             rgb = np.clip(np.outer(light, np.asarray(colour) / 255.0), 0.0, 1.0)
+            corners.append(v)
+            if i in hide:
+                continue
             ax.add_collection3d(Poly3DCollection(v[mesh.faces], facecolors=np.column_stack([rgb, np.full(len(rgb),
                                                  alpha)]), edgecolor="none", label="_part"))
-            corners.append(v)
     allv = np.vstack(corners)
     centre, half = (allv.max(axis=0) + allv.min(axis=0)) / 2, (allv.max(axis=0) - allv.min(axis=0)).max() / 2
     ax.set_xlim(centre[0] - half, centre[0] + half)

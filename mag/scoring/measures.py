@@ -1,0 +1,244 @@
+"""Standard manipulability measures beside MAG, per sample, batched (docs/method.md#manipulability-measures).
+
+Every function here takes plain arrays with leading batch axes: task Jacobians ``J`` (..., m, nv) (rows
+of the task space, world-aligned, at the tool frame: [v; omega] spatial, [vx, vy, omega_z] planar),
+joint-space inertia matrices ``M`` (..., nv, nv) [kg m^2, kg m, kg], gravity torques ``g`` (..., nv)
+[N m] and the effort limits ``tau_max`` (nv,) [N m]. :func:`state_dynamics` is the one Pinocchio
+stage: M and g at every state, for the arm alone and with the object fused to its last link.
+
+The measures (Yoshikawa 1985, Klein and Blaho 1987, Asada 1983, Chiacchio 1992):
+
+=======================  ====================================================================
+``yoshikawa``            ``sqrt(det(J J^T))``: the velocity ellipsoid's volume over the unit ball's
+``inv_condition``        ``sigma_min(J) / sigma_max(J)`` (1: isotropic)
+``min_singular``         ``sigma_min(J)``: the shortest semi-axis of the velocity ellipsoid
+``force_volume``         volume of the force ellipsoid ``{f : |W^-1 J^T f| <= 1}``, ``W = diag(tau_max)``:
+                         ``V_m / sqrt(det(J W^-2 J^T))`` with ``V_m`` the unit m-ball's volume
+``asada``                ``lambda_min / lambda_max`` of the Cartesian inertia ``J^+T M J^+``
+``dynamic``              ``sqrt(det(A A^T))``, ``A = J M^-1 W``: product of the semi-axes of the
+                         acceleration ellipsoid ``{J M^-1 tau : |W^-1 tau| <= 1}`` (at rest)
+``dynamic_gravity``      radius of the largest ball about zero acceleration inside that ellipsoid
+                         once gravity shifts its centre to ``-J M^-1 g`` (0 when the shifted ellipsoid
+                         does not contain zero: the limits cannot hold the load in some direction);
+                         without gravity it is the shortest semi-axis ``sigma_min(A)``
+=======================  ====================================================================
+
+The inertial ones come twice: for the arm alone and, suffixed ``_fused``, with the object fused to the
+last link (as mag's torques are). The kinematic ones do not see the payload. The paper's D
+(eq. 8, before the normalisation over pairs) is ``yoshikawa``: ``det(J* J*^T) = det(J J^T)`` as
+``det G = 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from mag.inputs.candidates import Candidate
+from mag.inputs.robot import Robot, clear_payload, set_payload
+from mag.scoring.terms import time_average
+
+KINEMATIC = ("yoshikawa", "inv_condition", "min_singular", "force_volume")
+"""Measures of J and the effort limits only (the payload does not enter)."""
+INERTIAL = ("asada", "dynamic", "dynamic_gravity")
+"""Measures of J, M and g, for the arm alone and (suffix ``_fused``) with the object fused."""
+MEASURES = KINEMATIC + INERTIAL + tuple(f"{name}_fused" for name in INERTIAL)
+"""Every measure, in the order of the last axis of :attr:`mag.scoring.series.PairSeries.measures`."""
+MEASURE_COLUMNS = tuple(f"{name}_{stat}" for name in MEASURES for stat in ("mean", "min"))
+"""Per-pair columns: the time average (trapezoid over the samples) and the minimum of each measure."""
+ROOT_ITERATIONS = 60
+"""Safeguarded Newton steps of :func:`inscribed_radius` (it converges in about ten)."""
+
+
+def ball_volume(m: int) -> float:
+    """Volume of the unit ball of dimension ``m``: ``pi^(m/2) / Gamma(m/2 + 1)``."""
+    return math.pi ** (m / 2) / math.gamma(m / 2 + 1)
+
+
+def _gram(A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``A A^T`` of (..., m, n) matrices."""
+    return A @ np.swapaxes(A, -1, -2)
+
+
+def kinematic_measures(J: NDArray[np.float64], tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 4) ``yoshikawa, inv_condition, min_singular, force_volume`` of task Jacobians J (..., m, nv).
+
+    Units: J's (mixed: m/s and rad/s per rad/s); ``force_volume`` in N^a (N m)^b for a force and b
+    moment rows, NaN when a joint has no finite positive effort limit.
+    """
+    J = np.asarray(J, dtype=float)
+    m = J.shape[-2]
+    sv = np.linalg.svd(J, compute_uv=False)  # descending; of J itself, not J J^T: sigma_min keeps its digits
+    out = np.empty(J.shape[:-2] + (4,))
+    out[..., 0] = np.prod(sv, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[..., 1] = sv[..., -1] / sv[..., 0]
+        out[..., 2] = sv[..., -1]
+        limits = np.asarray(tau_max, dtype=float)
+        if np.all(np.isfinite(limits) & (limits > 0)):
+            det = np.linalg.det(_gram(J / limits))
+            out[..., 3] = ball_volume(m) / np.sqrt(np.clip(det, 0.0, None))
+        else:
+            out[..., 3] = np.nan
+    return out
+
+
+def inertial_measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float64],
+                      tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 3) ``asada, dynamic, dynamic_gravity`` of J (..., m, nv), M (..., nv, nv), g (..., nv).
+
+    ``asada`` is unitless; ``dynamic`` in the acceleration units of J's rows (m/s^2, rad/s^2) to the
+    power m, ``dynamic_gravity`` in those units (NaN for both without finite positive effort limits).
+    """
+    J, M, g = (np.asarray(x, dtype=float) for x in (J, M, g))
+    nv = J.shape[-1]
+    limits = np.asarray(tau_max, dtype=float)
+    out = np.full(J.shape[:-2] + (3,), np.nan)
+    out[..., 0] = asada(J, M)
+    if not np.all(np.isfinite(limits) & (limits > 0)):
+        return out
+    rhs = np.concatenate([np.broadcast_to(np.diag(limits), M.shape), g[..., :, None]], axis=-1)
+    X = J @ np.linalg.solve(M, rhs)  # [J M^-1 W | J M^-1 g]
+    A, shift = X[..., :nv], X[..., nv]
+    U, s, _ = np.linalg.svd(A, full_matrices=False)  # axes and semi-axes (descending) of the acceleration ellipsoid
+    out[..., 1] = np.prod(s, axis=-1)
+    # The centre sits at -J M^-1 g; zero acceleration seen from the centre, in the ellipsoid's axes (ascending):
+    z = np.einsum("...ji,...j->...i", U, shift)
+    out[..., 2] = inscribed_radius(s[..., ::-1], z[..., ::-1])
+    return out
+
+
+def asada(J: NDArray[np.float64], M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``lambda_min / lambda_max`` of ``Mx = J^+T M J^+`` (J^+ = J^T (J J^T)^-1, robotics-toolbox's
+    ``cinertia``), batched; unitless, 1 when the end effector's inertia is the same in every direction."""
+    Jp_T = np.linalg.solve(_gram(J), J)  # (J^+)^T = (J J^T)^-1 J
+    Mx = Jp_T @ M @ np.swapaxes(Jp_T, -1, -2)
+    lam = np.linalg.eigvalsh(0.5 * (Mx + np.swapaxes(Mx, -1, -2)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return lam[..., 0] / lam[..., -1]
+
+
+def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Radius of the largest ball about the point ``z`` inside the ellipsoid ``sum x_i^2 / s_i^2 <= 1``.
+
+    The distance from ``z`` to the boundary (Eberly's construction): the nearest point is
+    ``x_i = z_i s_i^2 / (s_i^2 - mu)`` with ``mu`` in ``[0, s_min^2)`` the root of
+    ``F(mu) = sum z_i^2 s_i^2 / (s_i^2 - mu)^2 = 1``, found by Newton steps kept inside a bisection
+    bracket; when ``z`` has no component along the shortest axis the root sits at ``s_min^2`` and the
+    remainder of the constraint goes to that axis. 0 when ``z`` lies outside.
+
+    Args:
+        s: (..., m) semi-axes, ascending. z: (..., m) the point, in the ellipsoid's axes.
+    """
+    s2 = s**2
+    zz = z**2
+    inside = np.sum(zz / np.where(s2 > 0, s2, np.inf), axis=-1) < 1.0
+    inside &= s2[..., 0] > 0
+    lo = np.zeros(s.shape[:-1])
+    hi = np.where(inside, s2[..., 0], 0.0)
+    mu = 0.5 * hi
+    for _ in range(ROOT_ITERATIONS):
+        d = s2 - mu[..., None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            terms = zz * s2 / d**2
+            F = np.sum(terms, axis=-1) - 1.0
+            dF = np.sum(2.0 * terms / d, axis=-1)
+            newton = mu - F / dF
+        lo = np.where(F < 0, mu, lo)
+        hi = np.where(F > 0, mu, hi)
+        step = np.where((newton > lo) & (newton < hi) & np.isfinite(newton), newton, 0.5 * (lo + hi))
+        if np.all(np.abs(step - mu) <= 1e-15 * np.maximum(hi, 1e-300)):
+            mu = step
+            break
+        mu = step
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(s2 - mu[..., None] > 0, z * s2 / (s2 - mu[..., None]), 0.0)
+    rest = np.clip(1.0 - np.sum(x**2 / np.where(s2 > 0, s2, np.inf), axis=-1), 0.0, None)
+    dist2 = np.sum((x - z) ** 2, axis=-1) + s2[..., 0] * rest
+    return np.where(inside, np.sqrt(dist2), 0.0)
+
+
+def measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float64], M_fused: NDArray[np.float64],
+             g_fused: NDArray[np.float64], tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., len(MEASURES)) every measure, in :data:`MEASURES` order, at each state.
+
+    Args:
+        J: (..., m, nv) task Jacobians at the tool frame, world-aligned rows of the task space.
+        M, M_fused: (..., nv, nv) joint-space inertia of the arm alone and with the object fused (armature in).
+        g, g_fused: (..., nv) gravity torques [N m] of the arm alone and with the object, the task's gravity.
+        tau_max: (nv,) effort limits [N m].
+    """
+    return np.concatenate([kinematic_measures(J, tau_max), inertial_measures(J, M, g, tau_max),
+                           inertial_measures(J, M_fused, g_fused, tau_max)], axis=-1)
+
+
+@dataclass(frozen=True)
+class StateDynamics:
+    """M (S, nv, nv) and gravity torques g (S, nv) [N m] at S states, for the arm alone and with the object."""
+
+    M: NDArray[np.float64]
+    g: NDArray[np.float64]
+    M_fused: NDArray[np.float64]
+    g_fused: NDArray[np.float64]
+
+
+def _crba(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(S, nv, nv) symmetric joint-space inertia (armature included) at (S, nq) q."""
+    out = np.empty((len(q), model.nv, model.nv))
+    for k in range(len(q)):
+        out[k] = pin.crba(model, data, q[k])
+    upper = np.triu(out)
+    return upper + np.swapaxes(np.triu(out, 1), -1, -2)
+
+
+def state_dynamics(carrier: Robot, gravity: NDArray[np.float64], share_mass: float,
+                   share_inertia: NDArray[np.float64], grasps: Sequence[Candidate], owner: NDArray[np.int64],
+                   q: NDArray[np.float64]) -> StateDynamics:
+    """M and g at (S, nq) states ``q``, state k held by ``grasps[owner[k]]``: the arm alone, then with its
+    share of the object (``share_mass`` [kg], ``share_inertia`` about the COM [kg m^2]) fused as
+    :func:`mag.physics.dynamics.payload_torques` fuses it, under ``gravity`` ((3,) world [m/s^2]).
+
+    ``carrier`` is the work unit's own model copy: its payload is written here and cleared at the end.
+    """
+    model, data = carrier.model, carrier.data
+    kept = model.gravity.linear.copy()
+    model.gravity.linear = np.asarray(gravity, dtype=float)
+    try:
+        clear_payload(carrier)
+        M = _crba(model, data, q)
+        g = np.array([pin.computeGeneralizedGravity(model, data, qk) for qk in q]).reshape(len(q), model.nv)
+        M_f, g_f = M.copy(), g.copy()
+        for c in np.unique(owner).tolist():
+            rows = np.flatnonzero(owner == c)
+            grasp = grasps[c]
+            RgT = grasp.R_g.T
+            set_payload(carrier, share_mass, -RgT @ grasp.r_p, RgT @ share_inertia @ grasp.R_g)
+            M_f[rows] = _crba(model, data, q[rows])
+            g_f[rows] = [pin.computeGeneralizedGravity(model, data, q[k]) for k in rows.tolist()]
+    finally:
+        clear_payload(carrier)
+        model.gravity.linear = kept
+    return StateDynamics(M, g, M_f, g_f)
+
+
+def pair_statistics(values: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N, 2 * n) per pair the time average (trapezoid over ``t`` [s]) and the minimum over the samples of
+    each measure of ``values`` (N, K, n), in :data:`MEASURE_COLUMNS` order; NaN rows stay NaN."""
+    N, K, n = values.shape
+    out = np.full((N, 2 * n), np.nan)
+    if K == 0 or N == 0:
+        return out
+    series = np.moveaxis(values, -1, 1)  # (N, n, K)
+    out[:, 0::2] = time_average(series, t) if K > 1 else series[..., 0]
+    out[:, 1::2] = np.min(series, axis=-1)
+    return out
+
+
+__all__ = ["INERTIAL", "KINEMATIC", "MEASURES", "MEASURE_COLUMNS", "StateDynamics", "asada", "ball_volume",
+           "inertial_measures", "inscribed_radius", "kinematic_measures", "measures", "pair_statistics",
+           "state_dynamics"]

@@ -1,0 +1,235 @@
+"""Manipulability measures beside MAG (issue 24): checked against robotics-toolbox-python's ``manipulability``,
+pycapacity's ellipsoids, a direct minimisation and hand values on the 3R (docs/method.md#manipulability-measures).
+
+Counts: 1000 random Panda configurations against pycapacity (all measures but Asada's), 300 of them against
+robotics-toolbox (Yoshikawa, inverse condition, minimum singular value: its own URDF parse and Jacobian) and 12
+for Asada's (robotics-toolbox's inertia takes ~70 ms per configuration); 200 random UR5 configurations against both.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import run_cli
+from scipy.optimize import minimize
+
+import mag
+from mag.exceptions import UsageError
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.scoring import measures as ms
+
+pycapacity = pytest.importorskip("pycapacity.robot")
+rtb = pytest.importorskip("roboticstoolbox")
+REL = 1e-8
+
+
+def states(model: pin.Model, frame: str, n: int, seed: int):
+    """(n, 6, nv) J at ``frame`` (world-aligned), M and g of ``n`` seeded random configurations (and q)."""
+    np.random.seed(seed)  # pinocchio's randomConfiguration draws from numpy's global generator
+    data, fid = model.createData(), model.getFrameId(frame)
+    q = np.array([pin.randomConfiguration(model) for _ in range(n)])
+    J, M, g = np.empty((n, 6, model.nv)), np.empty((n, model.nv, model.nv)), np.empty((n, model.nv))
+    for k in range(n):
+        pin.computeJointJacobians(model, data, q[k])
+        pin.framesForwardKinematics(model, data, q[k])
+        J[k] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        Mk = pin.crba(model, data, q[k])
+        M[k] = np.triu(Mk) + np.triu(Mk, 1).T
+        g[k] = pin.computeGeneralizedGravity(model, data, q[k])
+    return q, J, M, g
+
+
+def rel(a, b) -> float:
+    """Largest relative difference."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b) / np.abs(b)))
+
+
+def rtb_robot(robot: mag.Robot, tmp_path):
+    """robotics-toolbox's model of ``robot``'s URDF (the gripper's finger links and joints removed, as mag
+    locks them: robotics-toolbox's inertia needs a chain of the arm's joints only) and Pinocchio's of the same file."""
+    import xacrodoc.packages
+    from roboticstoolbox.models.URDF.URDFRobot import URDF_file
+
+    xacrodoc.packages.update_package_cache({"example-robot-data": str(robot.source).split("/robots/")[0]})
+    text = re.sub(r'<link name="panda_(left|right)finger">.*?</link>', "", robot.source.read_text(), flags=re.S)
+    text = re.sub(r'<joint name="panda_finger_joint\d".*?</joint>', "", text, flags=re.S)
+    path = tmp_path / robot.source.name
+    path.write_text(text)
+    links, name, *_ = URDF_file(str(path))
+    return rtb.Robot(links, name=name), pin.buildModelFromUrdf(str(path))
+
+
+def rtb_measure(robot, J, q, method: str) -> float:
+    """robotics-toolbox's ``manipulability`` of one configuration (its 'ambiguous end-effector' print muted)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return float(robot.manipulability(J=J, q=q, method=method))
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot_by_name_or_path("panda")
+
+
+@pytest.fixture(scope="module")
+def panda_states(panda):
+    return states(panda.model, panda.ee_frame, 1000, 24)
+
+
+def test_kinematic_and_dynamic_measures_match_pycapacity_on_1000_panda_configurations(panda, panda_states):
+    """Yoshikawa, inverse condition, minimum singular value, force volume and dynamic manipulability equal the
+    products and ratios of pycapacity's velocity, force and acceleration ellipsoid radii, to 1e-8 relative."""
+    _q, J, M, g = panda_states
+    tau = panda.model.effortLimit
+    got = ms.measures(J, M, g, M, g, tau)
+    ref = np.empty((len(J), 5))
+    for k in range(len(J)):
+        v = pycapacity.velocity_ellipsoid(J[k], np.ones(7)).radii
+        f = pycapacity.force_ellipsoid(J[k], tau).radii
+        a = pycapacity.acceleration_ellipsoid(J[k], M[k], tau).radii
+        ref[k] = [np.prod(v), v.min() / v.max(), v.min(), ms.ball_volume(6) * np.prod(f), np.prod(a)]
+    idx = [ms.MEASURES.index(n) for n in ("yoshikawa", "inv_condition", "min_singular", "force_volume", "dynamic")]
+    assert rel(got[:, idx], ref) < REL
+
+
+def test_dynamic_gravity_is_the_inscribed_radius_of_the_shifted_pycapacity_ellipsoid(panda, panda_states):
+    """dynamic_gravity is min over unit directions d of the shifted ellipsoid's support c.d + |S U^T d|
+    (pycapacity's radii S and axes U, centre c = -J M^-1 g), found by a direct minimisation from many starts."""
+    _q, J, M, g = panda_states
+    tau = panda.model.effortLimit
+    got = ms.inertial_measures(J[:6], M[:6], g[:6], tau)[:, 2]
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        e = pycapacity.acceleration_ellipsoid(J[k], M[k], tau)
+        c = -J[k] @ np.linalg.solve(M[k], g[k])
+
+        def support(x, e=e, c=c):
+            n = np.linalg.norm(x)
+            d = x / n
+            w = e.radii * (e.rotation.T @ d)
+            grad_d = c + e.rotation @ (e.radii * w) / np.linalg.norm(w)
+            return c @ d + np.linalg.norm(w), (grad_d - d * (d @ grad_d)) / n
+
+        starts = list(rng.standard_normal((6, 6))) + list(e.rotation.T) + list(-e.rotation.T)
+        best = min(minimize(support, x0, jac=True, method="BFGS", options={"gtol": 1e-13}).fun for x0 in starts)
+        assert got[k] == pytest.approx(max(best, 0.0), rel=1e-6, abs=1e-9)
+
+
+def test_measures_match_robotics_toolbox_on_the_same_panda_urdf(panda, tmp_path):
+    """robotics-toolbox's yoshikawa, invcondition, minsingular (its Jacobian, 300 configurations) and asada
+    (its Jacobian and inertia, 12) of the same URDF equal ours from Pinocchio's J and M, to 1e-8 relative."""
+    robot, model = rtb_robot(panda, tmp_path)
+    q, J, M, g = states(model, "panda_hand_tcp", 300, 5)
+    got = ms.measures(J, M, g, M, g, model.effortLimit)
+    ets = robot.ets(end="panda_hand_tcp")
+    for name, method in (("yoshikawa", "yoshikawa"), ("inv_condition", "invcondition"),
+                         ("min_singular", "minsingular")):
+        ref = [rtb_measure(robot, ets.jacob0(q[k]), q[k], method) for k in range(len(q))]
+        assert rel(got[:, ms.MEASURES.index(name)], ref) < REL, name
+    ref = [rtb_measure(robot, ets.jacob0(q[k]), q[k], "asada") for k in range(12)]
+    assert rel(got[:12, ms.MEASURES.index("asada")], ref) < REL
+
+
+def test_robotics_toolbox_own_panda_at_its_ready_pose():
+    """robotics-toolbox's own Panda at qr: our measures of its Jacobian give invcondition 0.112221 and
+    minsingular 0.209013 (the values the issue quotes), as its manipulability does."""
+    robot = rtb.models.Panda()
+    got = ms.kinematic_measures(robot.jacob0(robot.qr), np.ones(7))
+    assert got[1] == pytest.approx(0.112221, abs=5e-7)
+    assert got[2] == pytest.approx(0.209013, abs=5e-7)
+    assert got[1] == pytest.approx(robot.manipulability(robot.qr, method="invcondition"), rel=REL)
+
+
+def test_ur5_against_both_libraries():
+    """UR5 (square J): 200 random configurations against pycapacity's ellipsoids and robotics-toolbox's
+    manipulability (its own parse of example-robot-data's URDF and its Jacobian at tool0)."""
+    ur5 = load_robot_by_name_or_path("ur5")
+    q, J, M, g = states(ur5.model, ur5.ee_frame, 200, 7)
+    tau = ur5.model.effortLimit
+    got = ms.measures(J, M, g, M, g, tau)
+    ref = np.array([[np.prod(e.radii), e.radii.min() / e.radii.max(), e.radii.min()]
+                    for e in (pycapacity.velocity_ellipsoid(Jk, np.ones(6)) for Jk in J)])
+    assert rel(got[:, :3], ref) < REL
+    acc = [np.prod(pycapacity.acceleration_ellipsoid(J[k], M[k], tau).radii) for k in range(len(J))]
+    assert rel(got[:, ms.MEASURES.index("dynamic")], acc) < REL
+    import xacrodoc.packages
+    from roboticstoolbox.models.URDF.URDFRobot import URDF_file
+
+    xacrodoc.packages.update_package_cache({"example-robot-data": str(ur5.source).split("/robots/")[0]})
+    links, name, *_ = URDF_file(str(ur5.source))
+    robot = rtb.Robot(links, name=name)
+    ets = robot.ets(end="tool0")
+    yosh = [rtb_measure(robot, ets.jacob0(q[k]), q[k], "yoshikawa") for k in range(len(q))]
+    assert rel(got[:, 0], yosh) < REL
+
+
+def test_inscribed_radius_without_shift_is_the_shortest_semi_axis_and_zero_outside():
+    """A ball about the centre reaches the shortest semi-axis; a point outside the ellipsoid gets 0; a point
+    on an axis at distance h from the centre along the shortest axis gets s_min - h."""
+    s = np.array([[0.5, 1.0, 2.0], [0.5, 1.0, 2.0], [0.5, 1.0, 2.0]])
+    z = np.array([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.2, 0.0, 0.0]])
+    assert ms.inscribed_radius(s, z) == pytest.approx([0.5, 0.0, 0.3], abs=1e-12)
+
+
+def test_planar_3r_hand_values(arm, paper_results):
+    """On the paper's 3R (l1 = l2 = 1.04 m) along the rectangle's path: yoshikawa = |det J| = l1 l2 |sin q2|
+    by hand, and it is the paper's D per sample (det G = 1); the time averages are the trapezoid rule's."""
+    ev = paper_results["rectangle"]
+    i = int(ev.ranking_indices()[0])
+    q = ev.joint_series(i).q[0]
+    yosh = ev.sample_measures(i)[:, ms.MEASURES.index("yoshikawa")]
+    assert yosh == pytest.approx(1.04 * 1.04 * np.abs(np.sin(q[:, 1])), rel=1e-10)
+    assert yosh == pytest.approx(ev.Dm[i], rel=1e-12)
+    t = ev.t
+    mean = np.sum(0.5 * (yosh[1:] + yosh[:-1]) * np.diff(t)) / (t[-1] - t[0])
+    assert ev.measure("yoshikawa")[i] == pytest.approx(mean, rel=1e-12)
+    assert ev.measure("yoshikawa_min")[i] == pytest.approx(yosh.min(), rel=1e-15)
+
+
+def test_fused_object_changes_only_the_inertial_measures(paper_results):
+    """With the object fused the inertial measures differ from the arm alone's; the kinematic ones are one value."""
+    ev = paper_results["rectangle"]
+    i = int(ev.ranking_indices()[0])
+    m = ev.sample_measures(i)
+    assert not np.allclose(m[:, ms.MEASURES.index("asada")], m[:, ms.MEASURES.index("asada_fused")])
+    assert np.all(np.isfinite(m))
+
+
+def test_outputs_and_ranking_by_a_measure(paper_results, tmp_path):
+    """The CSV, the DataFrame row, the Grasp record and the trace carry the measures; ranking(by=...) orders
+    by a measure's column, highest first; an unknown measure is a UsageError."""
+    ev = paper_results["rectangle"]
+    path = tmp_path / "out.csv"
+    ev.to_csv(path)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[-len(ms.MEASURE_COLUMNS):] == list(ms.MEASURE_COLUMNS)
+    ranked = ev.ranking(by="asada_fused_min")
+    values = [g.measures["asada_fused_min"] for g in ranked]
+    assert values == sorted(values, reverse=True) and len(ranked) == int(ev.feasible.sum())
+    assert ev.row(ranked[0].index)["asada_fused_min"] == values[0]
+    assert set(ms.MEASURES) <= set(ev.trace_columns())
+    with pytest.raises(UsageError):
+        ev.ranking_indices(by="volume")
+
+
+def test_cli_rank_by_a_measure(task11):
+    """mag evaluate --rank-by dynamic-fused prints the ranking with the measure's column; a bad name exits 2."""
+    result = run_cli("evaluate", "--robot", "robots/planar_3r.urdf", "--object", "rectangle", "--task", task11,
+                     "--rank-by", "dynamic-fused", "--top", "3")
+    assert result.exit_code == 0, result.output
+    assert "dynamic_fused" in result.output
+    bad = run_cli("evaluate", "--robot", "robots/planar_3r.urdf", "--object", "rectangle", "--task", task11,
+                  "--rank-by", "volume")
+    assert bad.exit_code != 0 and "expected mag, start-distance or a measure" in bad.output
+
+
+def test_the_memory_budget_counts_every_measure():
+    """mag.budget's per pair-sample count of the measures is the number of measures."""
+    from mag import budget
+
+    assert budget.MEASURES == len(ms.MEASURES)
