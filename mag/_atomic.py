@@ -4,7 +4,11 @@ Targets are regular files only (a symlink is followed to the file it names); ``-
 output. Files get the permissions of the umask (``0666 & ~umask``), like any file a shell creates.
 Inside :func:`transaction` the renames are held back until the whole block succeeds, so that all
 outputs of a run are committed together or not at all. Temporary files are removed on any error,
-on ``KeyboardInterrupt``, on the signals :func:`install_signal_cleanup` catches, and at exit.
+on ``KeyboardInterrupt``, on the signals :func:`install_signal_cleanup` catches, and at exit; a run
+killed outright (SIGKILL) leaves its temporary files behind, and their names say whose they were
+(``.NAME.XXXXXXXX.mag<pid>-<host>SUFFIX``), so the next write into that directory removes the ones
+of processes of this host that are no longer alive (:func:`clean_stale_temps`).
+Worker processes call :func:`die_with_parent` so that none outlives a killed run.
 """
 
 from __future__ import annotations
@@ -12,14 +16,20 @@ from __future__ import annotations
 import atexit
 import contextlib
 import contextvars
+import ctypes
 import errno
+import hashlib
 import io
 import os
+import re
 import secrets
 import signal
+import socket
 import stat
 import sys
 import tempfile
+import threading
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +42,13 @@ STDOUT = "-"
 
 _LIVE: set[str] = set()
 """Temporary files not yet renamed or removed (cleaned on signals and at exit)."""
+
+_HOST = hashlib.sha256(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:8]
+"""This host, as the temporary file names carry it (8 hex digits of a hash of the host name)."""
+_TEMP_NAME = re.compile(r"^\..+\.[a-z0-9_]{8}\.mag(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{8})(\.[A-Za-z0-9_-]+)?$")
+"""A temporary file of :func:`atomic_path`: ``.NAME.XXXXXXXX.mag<pid>-<host>SUFFIX``."""
+_CLEANED: set[str] = set()
+"""Directories whose stale temporary files this process has already removed."""
 
 _ERRNO_TEXT = {
     errno.EACCES: "permission denied; expected a writable directory",
@@ -263,13 +280,94 @@ def _read_only_fs(directory: Path) -> bool:
         return False
 
 
+def pid_alive(pid: int) -> bool:
+    """True when process ``pid`` of this host exists and is not a zombie (another user's counts as alive)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            state = fh.read().rsplit(b")", 1)[-1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in (b"Z", b"X")
+
+
+def clean_stale_temps(directory: str | Path, *, force: bool = False) -> list[str]:
+    """Remove the temporary files that runs of this host left in ``directory`` when they were killed.
+
+    A file is removed when its name (``.NAME.XXXXXXXX.mag<pid>-<host>SUFFIX``) names this host and a
+    process that is no longer alive; files of live processes, of other hosts (a shared folder) and
+    every other name are left alone. Done once per directory and process unless ``force``.
+
+    Returns:
+        The paths removed.
+    """
+    key = os.path.abspath(directory)
+    if key in _CLEANED and not force:
+        return []
+    _CLEANED.add(key)
+    removed: list[str] = []
+    try:
+        entries = list(os.scandir(key))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TEMP_NAME.match(entry.name)
+        if m is None or m["host"] != _HOST or int(m["pid"]) == os.getpid() or pid_alive(int(m["pid"])):
+            continue
+        with contextlib.suppress(OSError):
+            if entry.is_file(follow_symlinks=False):
+                os.unlink(entry.path)
+                removed.append(entry.path)
+    return removed
+
+
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal the kernel sends this process when its parent dies (Linux)."""
+
+
+def die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
+    """Make this worker process end when ``parent_pid`` (the process that started it) dies.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``); elsewhere
+    (or with ``pdeathsig=False``) a daemon thread checks the parent every 0.5 s. A parent already gone
+    ends the worker at once.
+    """
+    armed = False
+    if pdeathsig and sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent_pid,), name="mag-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Exit the process (no cleanup: a worker writes no files) once its parent is gone."""
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os._exit(1)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[str]:
     """A temporary file name next to ``path`` to write to; renamed to ``path`` on success (or staged in
     the current :func:`transaction`), removed on failure."""
     target = regular_target(path)
+    clean_stale_temps(target.parent)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".mag{os.getpid()}-{_HOST}{suffix}",
+                                   dir=target.parent)
     except OSError as exc:
         raise os_error(exc, path) from None
     _LIVE.add(tmp)

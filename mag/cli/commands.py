@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import signal
 import sys
@@ -19,7 +20,7 @@ from rich.progress import Progress
 
 import mag.cli.guard as guard
 from mag import __version__
-from mag._atomic import Interrupted
+from mag._atomic import Interrupted, atomic_path, atomic_text
 from mag.allocator import tune_allocator
 from mag.budget import parse_size
 from mag.cli.inspect import inspect_robot
@@ -38,8 +39,9 @@ from mag.inputs.scene import LoadSharing, load_scene
 from mag.inputs.task import Task, TaskSpace, load_task
 from mag.inputs.weights import Weights, parse_weights
 from mag.physics.start_state import check_q_start
-from mag.results.evaluation import Evaluation
+from mag.results.evaluation import OUTPUT_FORMATS, Evaluation
 from mag.scoring.indices import LcOption
+from mag.scoring.measures import MEASURES
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -132,13 +134,16 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
     ranked = ev.ranking_indices(by=by)
     dist = ev.start_distances()
     with_start = bool(np.isfinite(dist).any())
+    by_measure = by not in ("MAG", "start_distance")
+    value = ev.measure(by) if by_measure else None
     shown = ranked if top <= 0 else ranked[:top]
     w = ev.weights
     lines = [
         f"{ev.object_name} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
         f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
         f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
-        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}" + (f" {'dq0':>7}" if with_start else ""),
+        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}" + (f" {'dq0':>7}" if with_start else "")
+        + (f" {by:>10}" if by_measure else ""),
     ]
     rank_of = {int(i): r + 1 for r, i in enumerate(ranked)}
 
@@ -148,7 +153,8 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
             mark += "  SATURATED"
         return (f"{rank_of[int(i)]:>4} {ev.ids[i]:>4} {ev.r_p[i, 0]:>9.4f} {ev.r_p[i, 1]:>9.4f} {ev.r_p[i, 2]:>7.3f} "
                 f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f} "
-                f"{ev.max_tau_ratio[i]:>7.3f}" + (f" {dist[i]:>7.3f}" if with_start else "") + mark)
+                f"{ev.max_tau_ratio[i]:>7.3f}" + (f" {dist[i]:>7.3f}" if with_start else "")
+                + (f" {value[i]:>10.4g}" if value is not None else "") + mark)
 
     lines += [line(i) for i in shown]
     hidden_com = [i for i in ranked if ev.is_com[i] and i not in set(shown.tolist())]
@@ -291,9 +297,11 @@ EV_APPROACH = typer.Option(None, "--approach", metavar="M", rich_help_panel=PANE
 EV_MIN_CLEARANCE = typer.Option(None, "--min-clearance", metavar="M", rich_help_panel=PANEL_SCORING,
                                 help="Least distance [m] a feasible path keeps to the obstacles, the mount plane and "
                                 "the arm itself (reason: clearance); the CSV's clearance column has each pair's.")
-EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance", rich_help_panel=PANEL_SCORING,
-                          help="Order of the printed ranking: highest MAG first, or (with --q-start) nearest "
-                          "the current joint state first.")
+EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance|MEASURE", rich_help_panel=PANEL_SCORING,
+                          help="Order of the printed ranking: highest MAG first, (with --q-start) nearest "
+                          "the current joint state first, or highest time average of a manipulability measure "
+                          "first (yoshikawa, inv-condition, min-singular, force-volume, asada, dynamic, "
+                          "dynamic-gravity, the last three also -fused; a -min suffix: its minimum over the path).")
 EV_REJECT_SATURATED = typer.Option(
     False, "--reject-saturated", metavar="", rich_help_panel=PANEL_SCORING,
     help="Make pairs whose peak |tau| or |qd| exceeds the URDF effort [N m] or velocity [rad/s] limit "
@@ -460,9 +468,12 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
     """The run with ``--q-start`` (checked against the arm), ``--nearest-branch``, ``--rank-by``, ``world``:
     the ``--environment`` file and ``--collisions/--no-collisions``, and ``executable``: ``--rolls``,
     ``--approach`` and ``--min-clearance``."""
-    if rank_by not in ("mag", "start-distance"):
-        raise UsageError(f"got {rank_by!r}; expected mag or start-distance", field="--rank-by")
-    if q_start is None and (nearest or rank_by != "mag"):
+    measure = rank_by.replace("-", "_")
+    if rank_by not in ("mag", "start-distance") and measure.removesuffix("_mean").removesuffix("_min") not in MEASURES:
+        raise UsageError(f"got {rank_by!r}; expected mag, start-distance or a measure "
+                         f"({', '.join(m.replace('_', '-') for m in MEASURES)}, optionally with -min)",
+                         field="--rank-by")
+    if q_start is None and (nearest or rank_by == "start-distance"):
         raise UsageError(f"{'--nearest-branch' if nearest else '--rank-by start-distance'} needs the current "
                          "joint state; expected --q-start too", field="--q-start")
     start = None
@@ -474,7 +485,7 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
                              f"{', '.join(run.robot.joint_names)}", field="--q-start") from None
         start = check_q_start(run.robot, values, field="--q-start")
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
-                               rank_by="MAG" if rank_by == "mag" else "start_distance",
+                               rank_by="MAG" if rank_by == "mag" else measure,
                                obstacles=load_environment(world[0]), collisions=world[1],
                                executable=(executable[0], check_length(executable[1], "--approach"),
                                            check_length(executable[2], "--min-clearance")))
@@ -561,6 +572,35 @@ def format_coop_ranking(ev, top: int = 10) -> str:
     return "\n".join(lines)
 
 
+def write_scene_table(ev: Any, out: Path) -> str:
+    """Write a scene's tuples in the format of ``out``'s suffix, as ``mag evaluate --out`` does for one arm
+    (:data:`mag.results.evaluation.OUTPUT_FORMATS`): ``.json`` (scene, arms, load sharing, weights,
+    ``columns`` and ``rows``, NaN as null), ``.parquet``/``.pq``, else CSV (``-``: CSV on standard output).
+    Returns the format name."""
+    kind = "csv" if str(out) == "-" else OUTPUT_FORMATS.get(out.suffix.lower(), "csv")
+    if kind == "csv":
+        ev.to_csv(out)
+        return kind
+    rows = [ev.row(i) for i in range(len(ev))]
+    if kind == "json":
+        w = ev.weights
+        doc = {"scene": ev.scene, "arms": list(ev.arm_names), "load_sharing": ev.load_sharing.value,
+               "weights": [w.w1, w.w2, w.w3], "columns": ev.columns(),
+               "rows": [{k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in r.items()}
+                        for r in rows]}
+        with atomic_text(out) as fh:
+            json.dump(doc, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+        return kind
+    import pandas as pd
+
+    frame = pd.DataFrame(rows, columns=ev.columns()).astype({"ids": "str", "branches": "str", "feasible": "bool",
+                                                             "reason": "str"})
+    with atomic_path(out) as tmp:
+        frame.to_parquet(tmp, index=False)
+    return kind
+
+
 def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, min_distance: float | None,
                     max_tuples: int | None, prefilter: bool | None, out: Path | None, trace: Path | None,
                     plot: Path | None, top: int, quiet: bool, jobs: int | None = None) -> None:
@@ -581,7 +621,7 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
                 bar.close()
             typer.echo(format_coop_ranking(ev, top), err=to_err)
             if out is not None:
-                ev.to_csv(out)
+                write_scene_table(ev, out)
                 wrote.append(f"wrote {out}")
             if trace is not None:
                 ev.trace_to_csv(trace)
@@ -735,7 +775,7 @@ def view_cmd(
         if out is not None:
             check_output(out, "--out", view.STATIC_FORMATS)
         else:
-            view._import_viser()
+            view.check_serving(port)
         robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates)
         if out is not None:
             guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
@@ -749,7 +789,7 @@ def view_cmd(
         index = pick_pair(ev, candidate, branch) if index is None else index
         light = out is not None and out.suffix.lower() == ".png"  # matplotlib draws the coarser collision meshes
         scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision or light else "visual",
-                                 every=1 if out is None else 5)
+                                 every=1 if out is None else 5, task=task_model)
         for note in scene.notes:
             typer.echo(f"note: {note}")
         if out is not None:
@@ -759,12 +799,15 @@ def view_cmd(
         viewer = view.GraspView(scene, port=port)
     except MagError as exc:
         _fail(exc)
-    typer.echo(f"{scene.title}\nviewer at {viewer.url} (Ctrl-C to stop)")
-    _serve_until_interrupted(viewer)
+    _serve_until_interrupted(viewer, scene.title, port)
 
 
-def _serve_until_interrupted(viewer: GraspView) -> None:
-    """Play the viewer's animation until Ctrl-C (another signal propagates), then stop the server."""
+def _serve_until_interrupted(viewer: GraspView, title: str, port: int) -> None:
+    """Say what is shown and where (and that the port moved, if ``port`` was busy), play the viewer's animation
+    until Ctrl-C (another signal propagates), then stop the server."""
+    if viewer.port != port:
+        typer.echo(f"note: port {port} is busy: the viewer uses port {viewer.port}")
+    typer.echo(f"{title}\nviewer at {viewer.url} (Ctrl-C to stop)")
     viewer.play()
     try:
         while True:
@@ -832,6 +875,8 @@ def sweep_cmd(
     summary: Optional[Path] = typer.Option(None, "--summary", help="Print the best combination per object and a "
                                            "table of the jobs of a finished (or interrupted) sweep DIR."),
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Run again the jobs recorded as failed."),
+    fresh: bool = typer.Option(False, "--fresh", help="Delete DIR's previous results and index, then run every "
+                               "job (needed once an input file, the sweep file or the mag version changed)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar or job log."),
 ) -> None:
     """Evaluate many robots x objects x tasks x weights x bases, resumably, on all cores or a Dask cluster."""
@@ -848,7 +893,7 @@ def sweep_cmd(
             return
         if sweep_file is None or out is None:
             raise UsageError("expected SWEEP.yaml --out DIR (or --summary DIR)", field="sweep")
-        run = run_sweep(sweep_file, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
+        run = run_sweep(sweep_file, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed, fresh=fresh,
                         progress=make_progress(quiet))
     except MagError as exc:
         _fail(exc)

@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import gc
 import multiprocessing
+import os
 import signal
 import threading
 from collections.abc import Callable, Sequence
@@ -23,6 +24,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import budget
+from mag._atomic import die_with_parent
 from mag.allocator import release_free_memory, tune_allocator
 from mag.exceptions import UsageError
 from mag.feasibility.approach import approach_check
@@ -52,6 +54,7 @@ from mag.scoring.indices import (
     inverse_condition_number,
     manipulability,
 )
+from mag.scoring.measures import MEASURE_COLUMNS, MEASURES, measures, pair_statistics, state_dynamics
 from mag.tolerances import PATH_JUMP
 
 
@@ -74,6 +77,9 @@ class PairSeries:
         qd_peak: (N, nv) the same for |qd_k| / velocity_k.
         clearance: (N,) least distance [m] along the path to the environment and to the arm itself
             (docs/method.md#clearance); NaN where not checked (no geometry, collisions off, infeasible earlier).
+        measures: (N, K, len(MEASURES)) the manipulability measures of :mod:`mag.scoring.measures` per sample
+            (NaN for infeasible pairs; (N, K, 0) when the job skips them or streams: :meth:`measure_rows`).
+        measure_stats: (N, len(MEASURE_COLUMNS)) their time averages and minima per pair (NaN: not computed).
         source: The job that made the series, to recompute the joint arrays of chosen pairs when
             they were not kept (:meth:`joint_rows`); None for series built by hand.
 
@@ -96,6 +102,8 @@ class PairSeries:
     tau_peak: NDArray[np.float64]
     qd_peak: NDArray[np.float64]
     clearance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    measures: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    measure_stats: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
     source: SeriesJob | None = field(default=None, compare=False, repr=False)
     _units: dict[int, PairSeries] = field(default_factory=dict, compare=False, repr=False)
 
@@ -131,6 +139,23 @@ class PairSeries:
                 j = int(np.flatnonzero((unit.candidate_index == self.candidate_index[p])
                                        & (unit.branches == self.branches[p]))[0])
                 out.q[row], out.qd[row], out.qdd[row], out.tau[row] = unit.q[j], unit.qd[j], unit.qdd[j], unit.tau[j]
+        return out
+
+    def measure_rows(self, pairs: Sequence[int] | NDArray[np.int64]) -> NDArray[np.float64]:
+        """(n, K, len(MEASURES)) the measures of the pairs ``pairs``, held or recomputed as :meth:`joint_rows`
+        recomputes the joint arrays (NaN when the series has none)."""
+        idx = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        K = self.D.shape[1]
+        if self.measures.shape[1:] == (K, len(MEASURES)):
+            return self.measures[idx]
+        out = np.full((len(idx), K, len(MEASURES)), np.nan)
+        if self.source is None or not self.source.measures:
+            return out
+        for row, p in enumerate(idx.tolist()):
+            unit = self._unit(int(self.candidate_index[p] // CHUNK * CHUNK))
+            j = int(np.flatnonzero((unit.candidate_index == self.candidate_index[p])
+                                   & (unit.branches == self.branches[p]))[0])
+            out[row] = unit.measures[j]
         return out
 
     def _unit(self, start: int) -> PairSeries:
@@ -207,6 +232,8 @@ class SeriesJob:
             None: not required.
         keep_joint_series: Keep the (N, K, n) joint arrays q, qd, qdd, tau; False keeps (N, 0, n)
             arrays and the D, P, CN series only (bounded memory: docs/method.md#bounded-memory).
+        measures: Compute the manipulability measures per sample (:func:`measure_stage`); False leaves
+            (N, K, 0) arrays (to time MAG alone).
     """
 
     robot: Robot
@@ -225,6 +252,7 @@ class SeriesJob:
     obstacles: tuple[Obstacle, ...] = ()
     approach: float | None = None
     min_clearance: float | None = None
+    measures: bool = True
 
 
 def pair_series(job: SeriesJob, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> PairSeries:
@@ -269,7 +297,8 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
             gc.freeze()  # the workers' collections then leave the inherited objects (and their pages) alone
             ctx = multiprocessing.get_context("fork")
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
-                                                        initializer=_default_signals) as pool:
+                                                        initializer=_default_signals,
+                                                        initargs=(os.getpid(),)) as pool:
                 for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
                     parts.append(part)
                     if progress is not None:
@@ -287,11 +316,14 @@ WORKER_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
 """Signals whose handlers a forked worker resets to the default (mag.cli.guard.run installs its own)."""
 
 
-def _default_signals() -> None:
+def _default_signals(parent_pid: int | None = None) -> None:
     """Worker initializer: default handling of the signals :func:`mag._atomic.install_signal_cleanup`
     catches, so that a forked worker ends on Ctrl-C or SIGTERM instead of raising the parent's
     ``Interrupted`` (the parent alone cleans up its temporary files and reports the interruption);
-    and the allocator settings of :func:`mag.allocator.tune_allocator`."""
+    the allocator settings of :func:`mag.allocator.tune_allocator`; and death with ``parent_pid``
+    (:func:`mag._atomic.die_with_parent`), so that no worker outlives a killed run."""
+    if parent_pid is not None:
+        die_with_parent(parent_pid)
     tune_allocator()
     for name in WORKER_SIGNALS:
         sig = getattr(signal, name, None)
@@ -310,7 +342,7 @@ def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
         return parts[0]
     cat: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts])
            for name in ("candidate_index", "branches", "q", "qd", "qdd", "tau", "J", "D", "P", "tau_peak",
-                        "qd_peak", "clearance")}
+                        "qd_peak", "clearance", "measures", "measure_stats")}
     # CN is constant along the path (see unit_series): one column, broadcast to (N, K) without copies.
     cn = np.concatenate([p.CN[:, :1] for p in parts])
     cat["CN"] = np.broadcast_to(cn, (len(cn), parts[0].CN.shape[1]))
@@ -370,6 +402,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
     CN = np.broadcast_to(np.where(good, CN_c[pairs.index], np.nan)[:, None], (N, K))
+    values = measure_stage(job, arm, cands, pairs, good, J)
+    stats = pair_statistics(values, job.path.t) if values.shape[-1] else np.full((N, len(MEASURE_COLUMNS)), np.nan)
     q = pairs.q
     # Fresh empty arrays, not views: a view would keep the unit's whole array alive.
     if not job.keep_jacobians:
@@ -377,9 +411,33 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     if not job.keep_joint_series:
         q = np.empty((N, 0, q.shape[-1]))
         qd, qdd, tau = (np.empty((N, 0, nv)) for _ in range(3))
+        values = np.empty((N, 0, len(MEASURES)))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak,
-                      clearance=np.where(good, clearance, np.nan))
+                      clearance=np.where(good, clearance, np.nan), measures=values, measure_stats=stats)
+
+
+def measure_stage(job: SeriesJob, arm: Robot, cands: Sequence[Candidate], pairs: FlatBranches,
+                  good: NDArray[np.bool_], J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Stage "measures" (docs/method.md#manipulability-measures): (N, K, len(MEASURES)) the measures of
+    :mod:`mag.scoring.measures` at every sample of the ``good`` pairs (NaN elsewhere), M and g from the
+    unit's model ``arm`` alone and with the arm's share of the object fused; (N, K, 0) when turned off."""
+    N, K, m, nv = J.shape
+    if not job.measures:
+        return np.empty((N, K, 0))
+    out = np.full((N, K, len(MEASURES)), np.nan)
+    gi = np.flatnonzero(good)
+    share, block = job.load_fraction, max(1, MEASURE_STATES // max(K, 1))
+    for rows in (gi[s:s + block] for s in range(0, gi.size, block)):  # pairs a block at a time: bounded memory
+        dyn = state_dynamics(arm, job.gravity, share * job.obj.mass, share * job.obj.inertia, cands,
+                             np.repeat(pairs.index[rows], K), pairs.q[rows].reshape(-1, pairs.q.shape[-1]))
+        values = measures(J[rows].reshape(-1, m, nv), dyn.M, dyn.g, dyn.M_fused, dyn.g_fused, arm.model.effortLimit)
+        out[rows] = values.reshape(len(rows), K, len(MEASURES))
+    return out
+
+
+MEASURE_STATES = 2048
+"""States whose inertia matrices :func:`measure_stage` holds at once."""
 
 
 _COLLISION_MODELS = threading.local()

@@ -19,6 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 import mag
+from mag._atomic import die_with_parent
 from mag.exceptions import UsageError
 from mag.sweep.job import JobResult, run_job
 from mag.sweep.spec import Job
@@ -65,8 +66,10 @@ def _ready() -> int:
     return os.getpid()
 
 
-def _ignore_sigint() -> None:
-    """Pool-worker initializer: Ctrl-C is handled by the parent, which stops the workers."""
+def _worker_init(parent_pid: int) -> None:
+    """Pool-worker initializer: Ctrl-C is handled by the parent, which stops the workers; a worker ends
+    when the parent dies (SIGKILL included: :func:`mag._atomic.die_with_parent`)."""
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -118,7 +121,7 @@ class PoolEngine:
     def _pool(self, workers: int, method: str = "spawn") -> ProcessPoolExecutor:
         with _single_thread_env():
             return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method),
-                                       initializer=_ignore_sigint)
+                                       initializer=_worker_init, initargs=(os.getpid(),))
 
     def run(self, jobs: Sequence[Job], on_result: OnResult) -> None:
         """Run the jobs; after a worker dies, the jobs that were in flight are retried one at a time."""

@@ -8,8 +8,9 @@ from typing import Any, TextIO
 
 from mag.exceptions import InputFileError
 from mag.sweep.job import JobResult
-from mag.sweep.run import INDEX_NAME, Progress, require_sweep_extra
+from mag.sweep.run import Progress, require_sweep_extra
 from mag.sweep.spec import Job
+from mag.sweep.store import INDEX_COLUMNS, INDEX_NAME, known_rows, verified
 
 
 def _describe(job: Job) -> str:
@@ -95,6 +96,23 @@ def _text(v: Any) -> str:
     return "-" if v is None or (isinstance(v, float) and v != v) else str(v)
 
 
+DAMAGED = "result file missing or not as written (checksum); the next run of the sweep does the job again"
+
+
+def checked_rows(out: Path) -> list[dict[str, Any]]:
+    """The index rows with the journal's later entries (the jobs a killed run finished), each result file
+    checked against its checksum: a job whose file fails the check is shown ``pending`` with :data:`DAMAGED`."""
+    rows, latest = known_rows(out, strict=True)
+    checked = []
+    for row in rows or []:
+        row = latest.get(row["job_id"], row)
+        if row.get("status") in ("done", "failed") and row.get("result") and \
+                not verified(out, row, readable_without_checksum=True):
+            row = {**row, "status": "pending", "error": DAMAGED}
+        checked.append(row)
+    return checked
+
+
 def summary(out: str | Path, width: int = 60) -> str:
     """The best combination per object and a table of every job, from ``DIR/sweep.parquet``.
 
@@ -107,7 +125,7 @@ def summary(out: str | Path, width: int = 60) -> str:
     index = Path(out) / INDEX_NAME
     if not index.is_file():
         raise InputFileError("no sweep index here; expected the --out directory of a `mag sweep` run", source=index)
-    df = pd.read_parquet(index)
+    df = pd.DataFrame(checked_rows(Path(out)), columns=list(INDEX_COLUMNS))
     counts = df["status"].value_counts()
     lines = [f"{index}: {len(df)} jobs: {counts.get('done', 0)} done, {counts.get('failed', 0)} failed, "
              f"{counts.get('pending', 0)} pending", "", "best combination per object (highest MAG):"]
