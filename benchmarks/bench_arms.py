@@ -7,7 +7,7 @@ its evaluated states: one batched RNEA (``pin.rneaInParallel``, ``--jobs`` threa
 of the Jacobians, and one batched EAIK call where EAIK applies (UR5, Panda). It prints, per arm,
 ``<arm>: total X.XX s, total/floor Y.YY`` (collisions on), ``<arm>: collisions on/off Z.ZZ`` and
 ``<arm>: per pair-sample: X us (floor Y us)``, ``<arm>: measures on/off M.MM`` (with and without the
-manipulability measures beside MAG, collisions on), and, last, ``worst total/floor (panda, ur5): Y.YY``.
+manipulability measures beside MAG, off by default; collisions on), and, last, ``worst total/floor (panda, ur5): Y.YY``.
 
 Each arm is evaluated ``--repeat`` times (3) each way, as a planner ranks again and again in one
 process; the fastest evaluation of each kind and the fastest floor give the figures, and every run's
@@ -53,7 +53,7 @@ def candidates(obj: mag.GraspObject, count: int, robot: mag.Robot | None = None)
 
 
 def timed(robot: mag.Robot, box: mag.GraspObject, task: mag.Task, cands: list[mag.Candidate] | None, solver: object,
-          jobs: int, collisions: bool, measures: bool = True) -> tuple[float, mag.Evaluation]:
+          jobs: int, collisions: bool, measures: bool = False) -> tuple[float, mag.Evaluation]:
     """Seconds of one evaluation and its result (``measures``: the manipulability measures beside MAG)."""
     t0 = time.perf_counter()
     ev = mag.evaluate(robot, box, task, candidates=cands, ik=solver, jobs=jobs, collisions=collisions,
@@ -78,7 +78,7 @@ def bench_arm(name: str, args: argparse.Namespace, box: mag.GraspObject, task: m
         on.append(seconds)
         floors.append(evaluation_floor(robot, ev, range(6), solver, threads=args.jobs))
         off.append(timed(robot, box, task, cands, solver, args.jobs, False)[0])
-        bare.append(timed(robot, box, task, cands, solver, args.jobs, True, measures=False)[0])
+        bare.append(timed(robot, box, task, cands, solver, args.jobs, True, measures=True)[0])  # measures asked for
     total, fl = min(on), min(floors, key=lambda x: x.total)
     pair_samples = int(ev.feasible.sum()) * len(ev.t)
     print(f"  {name}: IK {choice.kind.value} ({choice.why})")
@@ -90,7 +90,7 @@ def bench_arm(name: str, args: argparse.Namespace, box: mag.GraspObject, task: m
           " (the first in a fresh process for the first arm)")
     print(f"{name}: total {total:.2f} s, total/floor {total / fl.total:.2f}")
     print(f"{name}: collisions on/off {total / min(off):.2f}")
-    print(f"{name}: measures on/off {total / min(bare):.2f}")
+    print(f"{name}: measures on/off {min(bare) / total:.2f}")
     us, floor_us = 1e6 * total / pair_samples, 1e6 * fl.total / pair_samples
     print(f"{name}: per pair-sample: {us:.2f} us (floor {floor_us:.2f} us)")
     return total / fl.total

@@ -95,7 +95,7 @@ def evaluate(
     collisions: bool = True,
     rolls: int | None = None,
     approach: float | None = None,
-    min_clearance: float | None = None, measures: bool = True,
+    min_clearance: float | None = None, measures: bool = False,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -119,7 +119,7 @@ def evaluate(
             default candidates (default 4 with an opening gripper, else 1; docs/method.md#the-gripper).
         approach: Pre-grasp distance [m] whose straight approach, fingers open, must be free on the same branch
             (docs/method.md#the-approach). min_clearance: Least clearance [m] of a feasible path
-            (docs/method.md#clearance). measures: Compute the measures beside MAG (False: NaN, to time MAG alone).
+            (docs/method.md#clearance). measures: Compute the measures beside MAG (default off: NaN columns).
 
     Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first).
     Raises:

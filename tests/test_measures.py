@@ -72,6 +72,12 @@ def rtb_measure(robot, J, q, method: str) -> float:
 
 
 @pytest.fixture(scope="module")
+def paper_measured(arm, paper_task, objects) -> dict[str, mag.Evaluation]:
+    """The paper's three objects with the measures computed (they are off by default)."""
+    return {name: mag.evaluate(arm, obj, paper_task, measures=True) for name, obj in objects.items()}
+
+
+@pytest.fixture(scope="module")
 def panda():
     return load_robot_by_name_or_path("panda")
 
@@ -176,10 +182,10 @@ def test_inscribed_radius_without_shift_is_the_shortest_semi_axis_and_zero_outsi
     assert ms.inscribed_radius(s, z) == pytest.approx([0.5, 0.0, 0.3], abs=1e-12)
 
 
-def test_planar_3r_hand_values(arm, paper_results):
+def test_planar_3r_hand_values(arm, paper_measured):
     """On the paper's 3R (l1 = l2 = 1.04 m) along the rectangle's path: yoshikawa = |det J| = l1 l2 |sin q2|
     by hand, and it is the paper's D per sample (det G = 1); the time averages are the trapezoid rule's."""
-    ev = paper_results["rectangle"]
+    ev = paper_measured["rectangle"]
     i = int(ev.ranking_indices()[0])
     q = ev.joint_series(i).q[0]
     yosh = ev.sample_measures(i)[:, ms.MEASURES.index("yoshikawa")]
@@ -191,19 +197,19 @@ def test_planar_3r_hand_values(arm, paper_results):
     assert ev.measure("yoshikawa_min")[i] == pytest.approx(yosh.min(), rel=1e-15)
 
 
-def test_fused_object_changes_only_the_inertial_measures(paper_results):
+def test_fused_object_changes_only_the_inertial_measures(paper_measured):
     """With the object fused the inertial measures differ from the arm alone's; the kinematic ones are one value."""
-    ev = paper_results["rectangle"]
+    ev = paper_measured["rectangle"]
     i = int(ev.ranking_indices()[0])
     m = ev.sample_measures(i)
     assert not np.allclose(m[:, ms.MEASURES.index("asada")], m[:, ms.MEASURES.index("asada_fused")])
     assert np.all(np.isfinite(m))
 
 
-def test_outputs_and_ranking_by_a_measure(paper_results, tmp_path):
+def test_outputs_and_ranking_by_a_measure(paper_measured, tmp_path):
     """The CSV, the DataFrame row, the Grasp record and the trace carry the measures; ranking(by=...) orders
     by a measure's column, highest first; an unknown measure is a UsageError."""
-    ev = paper_results["rectangle"]
+    ev = paper_measured["rectangle"]
     path = tmp_path / "out.csv"
     ev.to_csv(path)
     header = path.read_text().splitlines()[0].split(",")

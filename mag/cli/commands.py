@@ -525,7 +525,8 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
         ev = evaluate(run.robot, obj, run.task, candidates=run.candidates, weights=run.weights, lc=run.lc,
                       reject_saturated=reject_saturated, progress=bar, jobs=jobs, q_start=run.q_start,
                       nearest_branch=run.nearest_branch, environment=run.obstacles, collisions=run.collisions,
-                      rolls=run.executable[0], approach=run.executable[1], min_clearance=run.executable[2])
+                      rolls=run.executable[0], approach=run.executable[1], min_clearance=run.executable[2],
+                      measures=run.rank_by not in ("MAG", "start_distance"))  # measured when ranked by one
     finally:
         bar.close()
     if obj is run.objects[0]:  # once a run, when it got this far (an error stays one line)

@@ -88,7 +88,7 @@ class RunOptions:
     scene_messages: bool = True
     starts: tuple[NDArray[np.float64] | None, ...] | None = None
     nearest_branch: bool = False
-    measures: bool = True
+    measures: bool = False
 
 
 @dataclass(frozen=True)
