@@ -397,7 +397,9 @@ def evaluate_cmd(
             "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc, "--tcp": tcp,
             "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--q-start": q_start,
             "--reject-saturated": reject_saturated or None, "--nearest-branch": nearest_branch or None,
-            "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance}, scene_only={
+            "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance, "--environment": environment,
+            "--no-collisions": None if collisions else True, "--rank-by": None if rank_by == "mag" else rank_by,
+            }, scene_only={
             "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
             "--prefilter/--no-prefilter": prefilter})
         if scene is not None:
