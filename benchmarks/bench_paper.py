@@ -11,6 +11,7 @@ Run: python benchmarks/bench_paper.py [--repeat N]
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -44,7 +45,8 @@ def time_floor(robot: mag.Robot, results: list[mag.Evaluation]) -> Floor:
 def main() -> None:
     """Run and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="runs; the fastest is reported")
+    parser.add_argument("--repeat", type=int, default=int(os.environ.get("MAG_BENCH_REPEAT", "3")),
+                        help="runs; the fastest is reported (default 3, or $MAG_BENCH_REPEAT)")
     args = parser.parse_args()
     robot = mag.load_robot(paper_robot())
     task = mag.load_task(paper_task())

@@ -112,8 +112,9 @@ def _stop(proc: subprocess.Popen) -> str:
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-            "MPLBACKEND": "Agg"}
+    # MAG_BENCH_REPEAT=1: the benchmarks' commands are run to check they work, not to time them (one run each)
+    return {**os.environ, "MAG_BENCH_REPEAT": "1", "MPLBACKEND": "Agg",
+            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
 
 
 def _serve_view(args: list[str], cwd: Path) -> None:
