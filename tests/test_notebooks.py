@@ -23,9 +23,9 @@ def kernel_path(monkeypatch):
 
 
 def test_notebooks_found():
-    """The four notebooks are in the repository."""
+    """The five notebooks are in the repository."""
     assert [p.name for p in NOTEBOOKS] == ["01_paper_case_study.ipynb", "02_planner_api.ipynb",
-                                           "03_redundant_arm.ipynb", "04_cooperative.ipynb"]
+                                           "03_redundant_arm.ipynb", "04_cooperative.ipynb", "05_measures.ipynb"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
