@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import coal
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
@@ -229,8 +228,8 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
     (``pin.computeCollisions``), with the held object's pairs with obstacles and the mesh-plane pairs
     deactivated meanwhile (reactivated on return)."""
     geom, gd = model.geom_model, model.geom_data
-    below = _mesh_plane_pairs(geom)
-    skip = np.flatnonzero(model.world_pairs).tolist() + [c for c, _, _, _, _ in below]
+    below = list(model._mesh_below)  # the model's own mesh-plane pairs, decided by its vertex test
+    skip = np.flatnonzero(model.world_pairs).tolist() + below
     p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
     for c in skip:
         gd.deactivateCollisionPair(c)
@@ -239,8 +238,7 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
             pin.forwardKinematics(model.arm.model, model.arm.data, q)
             model.hold(q, p, R, opening)  # the object re-attached where it rests, the fingers at the opening
             pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, gd)
-            hit = next((c for c, g, vertices, normal, offset in below if _below(gd.oMg[g], vertices, normal, offset)),
-                       None)
+            hit = next((c for c in below if model._below(c)), None)
             if hit is None and pin.computeCollisions(geom, gd, True):
                 hit = next(c for c in range(len(geom.collisionPairs))
                            if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
@@ -251,30 +249,6 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
     finally:
         for c in skip:
             gd.activateCollisionPair(c)
-
-
-_MeshPlane = tuple[int, int, NDArray[np.float64], NDArray[np.float64], float]
-"""A mesh-plane pair: its index, the mesh's geometry, its vertices, the plane's normal and offset."""
-
-
-def _mesh_plane_pairs(geom: pin.GeometryModel) -> list[_MeshPlane]:
-    """Per pair of a mesh and a fixed half-space: the pair, the mesh's geometry, its vertices (geometry frame
-    [m]), the plane's world normal and offset (the half-space is ``n . x <= offset``)."""
-    out = []
-    for c, pair in enumerate(geom.collisionPairs):
-        for g, h in ((pair.first, pair.second), (pair.second, pair.first)):
-            mesh, plane = geom.geometryObjects[g], geom.geometryObjects[h]
-            if isinstance(mesh.geometry, coal.BVHModelBase) and isinstance(plane.geometry, coal.Halfspace) \
-                    and plane.parentJoint == 0:
-                normal = plane.placement.rotation @ plane.geometry.n
-                offset = float(normal @ plane.placement.translation) + float(plane.geometry.d)
-                out.append((c, g, np.asarray(mesh.geometry.vertices(), dtype=float), normal, offset))
-    return out
-
-
-def _below(M: pin.SE3, vertices: NDArray[np.float64], normal: NDArray[np.float64], offset: float) -> bool:
-    """True when a vertex of a mesh placed at ``M`` (world) is in the half-space ``normal . x <= offset``."""
-    return bool(np.min(vertices @ (M.rotation.T @ normal)) + float(normal @ M.translation) <= offset)
 
 
 __all__ = ["DAMPING", "NEWTON_ITERATIONS", "NEWTON_TOLERANCE", "STEP", "ApproachPath", "approach_check",

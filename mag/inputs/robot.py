@@ -506,7 +506,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
                          field="ee_frame")
-    gripper = _checked_gripper(opts.gripper, model, fid, side, warnings)
+    gripper = _checked_gripper(opts.gripper, model, fid, side)
     return Robot(
         name=name or urdf.stem,
         model=model, data=model.createData(),
@@ -523,15 +523,11 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     )
 
 
-def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path,
-                     warnings: list[str]) -> Gripper | None:
+def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path) -> Gripper | None:
     """``gripper`` when its finger joints are locked joints off the chain and its touch links are links of the
-    arm's model (after reduction: the fingers are fixed to the tool's joint). Drops the warning that only the
-    gripper's own fingers were locked (they are opened for the checks)."""
+    arm's model (after reduction: the fingers are fixed to the tool's joint)."""
     if gripper is None:
         return None
-    if "locked joints: " + ", ".join(gripper.finger_joints) in warnings:
-        warnings.remove("locked joints: " + ", ".join(gripper.finger_joints))
     chain = {str(model.names[j]) for j in range(1, model.njoints)}
     for i, name in enumerate(gripper.finger_joints):
         if name in chain or not model.existFrame(name, pin.FrameType.FIXED_JOINT):
@@ -591,7 +587,8 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, 
         fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
     if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
         _set_armature(model, fid, opts.armature, side)
-    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings)
+    fingers = set(opts.gripper.finger_joints) if opts.gripper is not None else set()
+    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings, fingers)
     fid = frame_id(model, ee_name, side)
     prismatic = _prismatic_on_chain(model, fid)
     if prismatic:
@@ -665,8 +662,9 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
 
 
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,
-                     warnings: list[str]) -> pin.Model:
-    """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``)."""
+                     warnings: list[str], fingers: set[str] | None = None) -> pin.Model:
+    """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``); the warning
+    names the locked joints but a gripper's ``fingers`` (opened for the collision checks, not news)."""
     chain = set(int(j) for j in model.supports[model.frames[fid].parentJoint])
     for jname in locked:
         if not model.existJointName(jname):
@@ -692,5 +690,7 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
         kept = armature[str(reduced.names[j])]
         if not np.allclose(reduced.armature[sl], kept):
             reduced.armature[sl] = kept
-    warnings.append("locked joints: " + ", ".join(str(model.names[j]) for j in to_lock))
+    news = [str(model.names[j]) for j in to_lock if str(model.names[j]) not in (fingers or set())]
+    if news:
+        warnings.append("locked joints: " + ", ".join(news))
     return reduced

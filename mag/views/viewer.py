@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 import mag.views.plots as plots
 from mag._atomic import atomic_path
 from mag.exceptions import MagError, UsageError
+from mag.feasibility.motion_bound import hermite_at, hermite_coefficients
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import Task
@@ -257,9 +258,8 @@ def _hermite_q(robot: Robot, q0: NDArray[np.float64], q1: NDArray[np.float64], q
     """q at ``s`` in [0, 1] between two samples ``dt`` [s] apart: the cubic Hermite through (q0, qd0) and
     (q1, qd1) in the tangent coordinates of q0, ``q(s) = integrate(q0, x(s))``, the path the collision check
     reads between samples (:mod:`mag.feasibility.motion_bound`)."""
-    dx = pin.difference(robot.model, q0, q1)
-    x = (s**3 - 2 * s**2 + s) * dt * qd0 + (-2 * s**3 + 3 * s**2) * dx + (s**3 - s**2) * dt * qd1
-    return np.asarray(pin.integrate(robot.model, q0, x))
+    coef = hermite_coefficients(pin.difference(robot.model, q0, q1), dt * qd0, dt * qd1)
+    return np.asarray(pin.integrate(robot.model, q0, hermite_at(coef, s)))
 
 
 def _add_sticks(robot: Robot, data: pin.Data, q: NDArray[np.float64], parts: list[Part]) -> int:
