@@ -11,6 +11,21 @@ import mag
 from mag.cli.commands import app
 from mag.inputs.robot import Robot
 
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile the measure kernels (numba) once, in the controlling process before the workers start: the
+    workers load them from the cache instead of compiling them twice, side by side (~25 s on a fresh clone)."""
+    if hasattr(config, "workerinput"):
+        return
+    import numpy as np
+
+    from mag.scoring.measures import inscribed_radius, measures
+
+    J = np.eye(3, 4)[None]
+    measures(J, np.eye(4)[None], np.zeros((1, 4)), np.eye(4)[None], np.zeros((1, 4)), np.ones(4))
+    inscribed_radius(np.ones((1, 3)), np.zeros((1, 3)))
+
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 PAPER_OBJECTS = ("l_shape", "rectangle", "bar")

@@ -61,6 +61,7 @@ LAZY_IMPORTS = {
     "mpl_toolkits": "3D static views", "rich": "sweep progress bar", "click": "typer's click (two spellings)",
     "typer": "typer's click (two spellings)",
     "mag.views.plots": "matplotlib, for the commands that draw", "mag.views.viewer": "mag view",
+    "mag.scoring.measure_kernels": "numba's compiled measures: only when they are asked for",
     "mag.views.report": "mag paper", "mag.sweep.run": "mag sweep", "mag.sweep.report": "mag sweep",
 }
 """Modules that may be imported inside a function, and why; every other import is at module level."""

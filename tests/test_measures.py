@@ -163,6 +163,8 @@ def test_ur5_against_both_libraries():
     assert rel(got[:, :3], ref) < REL
     acc = [np.prod(pycapacity.acceleration_ellipsoid(J[k], M[k], tau).radii) for k in range(len(J))]
     assert rel(got[:, ms.MEASURES.index("dynamic")], acc) < REL
+    force = [ms.ball_volume(6) * np.prod(pycapacity.force_ellipsoid(Jk, tau).radii) for Jk in J]
+    assert rel(got[:, ms.MEASURES.index("force_volume")], force) < REL
     import xacrodoc.packages
     from roboticstoolbox.models.URDF.URDFRobot import URDF_file
 
@@ -180,6 +182,32 @@ def test_inscribed_radius_without_shift_is_the_shortest_semi_axis_and_zero_outsi
     s = np.array([[0.5, 1.0, 2.0], [0.5, 1.0, 2.0], [0.5, 1.0, 2.0]])
     z = np.array([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.2, 0.0, 0.0]])
     assert ms.inscribed_radius(s, z) == pytest.approx([0.5, 0.0, 0.3], abs=1e-12)
+
+
+def test_singular_jacobian_missing_limits_and_a_bad_inertia():
+    """A zero row (a direction the tool cannot move in): Yoshikawa, the inverse condition number, the minimum
+    singular value and Asada's are 0 and the force ellipsoid is unbounded; an infinite effort limit leaves the
+    measures that use the limits NaN and the others as they were; an inertia that is not positive definite
+    leaves its inertial measures NaN."""
+    rng = np.random.default_rng(4)
+    J = rng.standard_normal((2, 6, 7))
+    J[0, 2] = 0.0
+    A = rng.standard_normal((2, 7, 7))
+    M = A @ np.swapaxes(A, 1, 2) + np.eye(7)
+    g, tau = rng.standard_normal((2, 7)), np.full(7, 80.0)
+    got = ms.measures(J, M, g, M, g, tau)
+    at = {name: got[0, i] for i, name in enumerate(ms.MEASURES)}
+    assert at["yoshikawa"] == at["inv_condition"] == at["min_singular"] == at["asada"] == 0.0
+    assert at["force_volume"] == np.inf and at["dynamic"] == 0.0
+    assert np.all(np.isfinite(got[1]) & (got[1] > 0))
+    unlimited = ms.measures(J, M, g, M, g, np.where(np.arange(7) == 3, np.inf, tau))[1]
+    uses_limits = [ms.MEASURES.index(n) for n in ("force_volume", "dynamic", "dynamic_gravity",
+                                                  "dynamic_fused", "dynamic_gravity_fused")]
+    assert np.all(np.isnan(unlimited[uses_limits]))
+    others = np.setdiff1d(np.arange(len(ms.MEASURES)), uses_limits)
+    assert unlimited[others] == pytest.approx(got[1, others], rel=1e-14)
+    bad = ms.measures(J[1], M[1], g[1], -np.eye(7), g[1], tau)
+    assert np.all(np.isnan(bad[7:])) and np.all(np.isfinite(bad[:7]))
 
 
 def test_planar_3r_hand_values(arm, paper_measured):

@@ -51,8 +51,6 @@ MEASURES = KINEMATIC + INERTIAL + tuple(f"{name}_fused" for name in INERTIAL)
 """Every measure, in the order of the last axis of :attr:`mag.scoring.series.PairSeries.measures`."""
 MEASURE_COLUMNS = tuple(f"{name}_{stat}" for name in MEASURES for stat in ("mean", "min"))
 """Per-pair columns: the time average (trapezoid over the samples) and the minimum of each measure."""
-ROOT_ITERATIONS = 60
-"""Safeguarded Newton steps of :func:`inscribed_radius` (it converges in about ten)."""
 
 
 def ball_volume(m: int) -> float:
@@ -60,107 +58,14 @@ def ball_volume(m: int) -> float:
     return math.pi ** (m / 2) / math.gamma(m / 2 + 1)
 
 
-def _gram(A: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``A A^T`` of (..., m, n) matrices."""
-    return A @ np.swapaxes(A, -1, -2)
+BLOCK = 64
+"""States the kernel takes at once (:func:`mag.scoring.measure_kernels.measure_block`): a block's matrices
+stay in the processor's cache."""
 
 
-def kinematic_measures(J: NDArray[np.float64], tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(..., 4) ``yoshikawa, inv_condition, min_singular, force_volume`` of task Jacobians J (..., m, nv).
-
-    Units: J's (mixed: m/s and rad/s per rad/s); ``force_volume`` in N^a (N m)^b for a force and b
-    moment rows, NaN when a joint has no finite positive effort limit.
-    """
-    J = np.asarray(J, dtype=float)
-    m = J.shape[-2]
-    sv = np.linalg.svd(J, compute_uv=False)  # descending; of J itself, not J J^T: sigma_min keeps its digits
-    out = np.empty(J.shape[:-2] + (4,))
-    out[..., 0] = np.prod(sv, axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out[..., 1] = sv[..., -1] / sv[..., 0]
-        out[..., 2] = sv[..., -1]
-        limits = np.asarray(tau_max, dtype=float)
-        if np.all(np.isfinite(limits) & (limits > 0)):
-            det = np.linalg.det(_gram(J / limits))
-            out[..., 3] = ball_volume(m) / np.sqrt(np.clip(det, 0.0, None))
-        else:
-            out[..., 3] = np.nan
-    return out
-
-
-def inertial_measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float64],
-                      tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(..., 3) ``asada, dynamic, dynamic_gravity`` of J (..., m, nv), M (..., nv, nv), g (..., nv).
-
-    ``asada`` is unitless; ``dynamic`` in the acceleration units of J's rows (m/s^2, rad/s^2) to the
-    power m, ``dynamic_gravity`` in those units (NaN for both without finite positive effort limits).
-    """
-    J, M, g = (np.asarray(x, dtype=float) for x in (J, M, g))
-    nv = J.shape[-1]
-    limits = np.asarray(tau_max, dtype=float)
-    out = np.full(J.shape[:-2] + (3,), np.nan)
-    out[..., 0] = asada(J, M)
-    if not np.all(np.isfinite(limits) & (limits > 0)):
-        return out
-    rhs = np.concatenate([np.broadcast_to(np.diag(limits), M.shape), g[..., :, None]], axis=-1)
-    X = J @ np.linalg.solve(M, rhs)  # [J M^-1 W | J M^-1 g]
-    A, shift = X[..., :nv], X[..., nv]
-    U, s, _ = np.linalg.svd(A, full_matrices=False)  # axes and semi-axes (descending) of the acceleration ellipsoid
-    out[..., 1] = np.prod(s, axis=-1)
-    # The centre sits at -J M^-1 g; zero acceleration seen from the centre, in the ellipsoid's axes (ascending):
-    z = np.einsum("...ji,...j->...i", U, shift)
-    out[..., 2] = inscribed_radius(s[..., ::-1], z[..., ::-1])
-    return out
-
-
-def asada(J: NDArray[np.float64], M: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``lambda_min / lambda_max`` of ``Mx = J^+T M J^+`` (J^+ = J^T (J J^T)^-1, robotics-toolbox's
-    ``cinertia``), batched; unitless, 1 when the end effector's inertia is the same in every direction."""
-    Jp_T = np.linalg.solve(_gram(J), J)  # (J^+)^T = (J J^T)^-1 J
-    Mx = Jp_T @ M @ np.swapaxes(Jp_T, -1, -2)
-    lam = np.linalg.eigvalsh(0.5 * (Mx + np.swapaxes(Mx, -1, -2)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return lam[..., 0] / lam[..., -1]
-
-
-def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Radius of the largest ball about the point ``z`` inside the ellipsoid ``sum x_i^2 / s_i^2 <= 1``.
-
-    The distance from ``z`` to the boundary (Eberly's construction): the nearest point is
-    ``x_i = z_i s_i^2 / (s_i^2 - mu)`` with ``mu`` in ``[0, s_min^2)`` the root of
-    ``F(mu) = sum z_i^2 s_i^2 / (s_i^2 - mu)^2 = 1``, found by Newton steps kept inside a bisection
-    bracket; when ``z`` has no component along the shortest axis the root sits at ``s_min^2`` and the
-    remainder of the constraint goes to that axis. 0 when ``z`` lies outside.
-
-    Args:
-        s: (..., m) semi-axes, ascending. z: (..., m) the point, in the ellipsoid's axes.
-    """
-    s2 = s**2
-    zz = z**2
-    inside = np.sum(zz / np.where(s2 > 0, s2, np.inf), axis=-1) < 1.0
-    inside &= s2[..., 0] > 0
-    lo = np.zeros(s.shape[:-1])
-    hi = np.where(inside, s2[..., 0], 0.0)
-    mu = 0.5 * hi
-    for _ in range(ROOT_ITERATIONS):
-        d = s2 - mu[..., None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            terms = zz * s2 / d**2
-            F = np.sum(terms, axis=-1) - 1.0
-            dF = np.sum(2.0 * terms / d, axis=-1)
-            newton = mu - F / dF
-        lo = np.where(F < 0, mu, lo)
-        hi = np.where(F > 0, mu, hi)
-        step = np.where((newton > lo) & (newton < hi) & np.isfinite(newton), newton, 0.5 * (lo + hi))
-        if np.all(np.abs(step - mu) <= 1e-15 * np.maximum(hi, 1e-300)):
-            mu = step
-            break
-        mu = step
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(s2 - mu[..., None] > 0, z * s2 / (s2 - mu[..., None]), 0.0)
-    rest = np.clip(1.0 - np.sum(x**2 / np.where(s2 > 0, s2, np.inf), axis=-1), 0.0, None)
-    dist2 = np.sum((x - z) ** 2, axis=-1) + s2[..., 0] * rest
-    return np.where(inside, np.sqrt(dist2), 0.0)
+def _batch(*arrays: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """C-contiguous float copies (views where already so) of the kernel's inputs."""
+    return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
 
 def measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float64], M_fused: NDArray[np.float64],
@@ -168,13 +73,65 @@ def measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float
     """(..., len(MEASURES)) every measure, in :data:`MEASURES` order, at each state.
 
     Args:
-        J: (..., m, nv) task Jacobians at the tool frame, world-aligned rows of the task space.
+        J: (..., m, nv) task Jacobians at the tool frame, world-aligned rows of the task space (m <= nv).
         M, M_fused: (..., nv, nv) joint-space inertia of the arm alone and with the object fused (armature in).
         g, g_fused: (..., nv) gravity torques [N m] of the arm alone and with the object, the task's gravity.
         tau_max: (nv,) effort limits [N m].
+
+    Units: ``force_volume`` in N^a (N m)^b for a force and b moment rows; ``dynamic`` in the acceleration
+    units of J's rows (m/s^2, rad/s^2) to the power m, ``dynamic_gravity`` in those units; the others
+    unitless or J's. The ones using the limits are NaN when a joint has no finite positive effort limit.
     """
-    return np.concatenate([kinematic_measures(J, tau_max), inertial_measures(J, M, g, tau_max),
-                           inertial_measures(J, M_fused, g_fused, tau_max)], axis=-1)
+    from mag.scoring.measure_kernels import measure_block
+
+    J = np.asarray(J, dtype=float)
+    lead, (m, nv) = J.shape[:-2], J.shape[-2:]
+    flat = (np.broadcast_to(x, lead + np.shape(x)[-k:]).reshape((-1,) + np.shape(x)[-k:])
+            for x, k in ((J, 2), (M, 2), (g, 1), (M_fused, 2), (g_fused, 1)))
+    arrays = [np.asarray(x, dtype=float) for x in flat]
+    limits = np.array(np.broadcast_to(np.asarray(tau_max, dtype=float), (nv,)))  # writable: one compiled signature
+    out = np.empty((arrays[0].shape[0], len(MEASURES)))
+    for start in range(0, len(out), BLOCK):
+        block = [np.ascontiguousarray(np.moveaxis(x[start:start + BLOCK], 0, -1)) for x in arrays]
+        values = np.empty((len(MEASURES), block[0].shape[-1]))
+        measure_block(*block, limits, ball_volume(m), values)
+        out[start:start + BLOCK] = values.T
+    return out.reshape(lead + (len(MEASURES),))
+
+
+def kinematic_measures(J: NDArray[np.float64], tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 4) ``yoshikawa, inv_condition, min_singular, force_volume`` of task Jacobians J (..., m, nv)."""
+    J = np.asarray(J, dtype=float)
+    eye = np.eye(J.shape[-1])
+    return measures(J, eye, np.zeros(J.shape[-1]), eye, np.zeros(J.shape[-1]), tau_max)[..., :4]
+
+
+def inertial_measures(J: NDArray[np.float64], M: NDArray[np.float64], g: NDArray[np.float64],
+                      tau_max: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 3) ``asada, dynamic, dynamic_gravity`` of J (..., m, nv), M (..., nv, nv), g (..., nv)."""
+    return measures(J, M, g, M, g, tau_max)[..., 4:7]
+
+
+def asada(J: NDArray[np.float64], M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``lambda_min / lambda_max`` of ``Mx = J^+T M J^+`` (J^+ = J^T (J J^T)^-1, robotics-toolbox's
+    ``cinertia``), batched; unitless, 1 when the end effector's inertia is the same in every direction."""
+    J = np.asarray(J, dtype=float)
+    return inertial_measures(J, M, np.zeros(J.shape[-1]), np.ones(J.shape[-1]))[..., 0]
+
+
+def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Radius of the largest ball about the point ``z`` inside the ellipsoid ``sum x_i^2 / s_i^2 <= 1``,
+    0 when ``z`` lies outside (:func:`mag.scoring.measure_kernels.inscribed_radius`).
+
+    Args:
+        s: (..., m) semi-axes, ascending. z: (..., m) the point, in the ellipsoid's axes.
+    """
+    from mag.scoring.measure_kernels import inscribed_radii
+
+    s, z = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(z, dtype=float))
+    out = np.empty(s.shape[:-1])
+    inscribed_radii(*_batch(s.reshape(-1, s.shape[-1]), z.reshape(-1, z.shape[-1])), out.reshape(-1))
+    return out
 
 
 @dataclass(frozen=True)
