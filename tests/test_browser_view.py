@@ -40,6 +40,10 @@ OBJECT = np.array([245, 180, 20])
 """mag.views.meshes.OBJECT_COLOUR, restated: the held object's amber."""
 
 
+PREVIEW = 4
+"""Downscale of the screenshots compared while waiting for the page to settle."""
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -91,18 +95,22 @@ class Page:
             time.sleep(0.2)
         return time.monotonic() - t0
 
-    def shot(self) -> np.ndarray:
-        data = self.call("Page.captureScreenshot", format="png")["data"]
+    def shot(self, scale: int = 1) -> np.ndarray:
+        """The viewport as (HEIGHT / scale, WIDTH / scale, 3) RGB."""
+        clip = {"x": 0, "y": 0, "width": WIDTH, "height": HEIGHT, "scale": 1 / scale}
+        data = self.call("Page.captureScreenshot", format="png", clip=clip)["data"]
         return np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB")).astype(np.int16)
 
     def steady_shot(self, mask: np.ndarray, timeout: float = 15.0) -> np.ndarray:
-        """A screenshot once two in a row agree (mean difference under 0.3 of 255 where unmasked)."""
-        last, t0 = self.shot(), time.monotonic()
+        """A full-size screenshot once two quarter-size ones in a row agree (mean difference under 0.3 of 255
+        where unmasked; the small ones are cheap to encode in software rendering)."""
+        small = mask[::PREVIEW, ::PREVIEW]
+        last, t0 = self.shot(PREVIEW), time.monotonic()
         while time.monotonic() - t0 < timeout:
             time.sleep(0.3)
-            now = self.shot()
-            if np.abs(now - last)[mask].mean() < 0.3:
-                return now
+            now = self.shot(PREVIEW)
+            if now.shape[:2] == small.shape and np.abs(now - last)[small].mean() < 0.3:
+                return self.shot()
             last = now
         raise AssertionError(f"the page kept changing for {timeout} s")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import PAPER_OBJECTS, ROOT
@@ -167,10 +169,32 @@ def test_evaluate_plot_option(tmp_path):
     _valid_image(out)
 
 
-def test_mag_paper_writes_everything(tmp_path):
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    """One `mag paper --out DIR --quiet` run (the whole section 4: ~20 s), shared by the tests below; the
+    progress calls that `write_paper` makes on the way are recorded (the real function runs, the recorder
+    passes each call on to the command's own progress bar)."""
+    from mag.views import report
+
+    out, calls = tmp_path_factory.mktemp("paper") / "paper", []
+    real = report.write_paper
+
+    def recording(folder, progress=None):
+        def both(done, total, stage):
+            calls.append((done, total, stage))
+            if progress is not None:
+                progress(done, total, stage)
+        return real(folder, progress=both)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report, "write_paper", recording)
+        result = runner.invoke(app, ["paper", "--out", str(out), "--quiet"])
+    return out, result, calls
+
+
+def test_mag_paper_writes_everything(paper_run):
     """`mag paper` writes 5 figures and a CSV per object and a report with the section 5 check."""
-    out = tmp_path / "paper"
-    result = runner.invoke(app, ["paper", "--out", str(out), "--quiet"])
+    out, result, _ = paper_run
     assert result.exit_code == 0, result.output
     for name in PAPER_OBJECTS:
         for stem in (f"fig6_{name}_map", f"fig7_{name}_indices", f"fig8_{name}_weights", f"time_{name}_best",
@@ -185,15 +209,13 @@ def test_mag_paper_writes_everything(tmp_path):
     assert report.count("| 1 | ") >= 6
 
 
-def test_paper_report_embeds_images_and_warns(tmp_path):
+def test_paper_report_embeds_images_and_warns(paper_run):
     """report.md embeds every figure it writes, warns where the 3R's links pass through the object,
     and the progress callback advances once per evaluation and per figure."""
-    from mag.views.report import write_paper
-
-    calls = []
-    files = write_paper(tmp_path, progress=lambda done, total, stage: calls.append((done, total, stage)))
-    report = (tmp_path / "report.md").read_text()
-    images = [f.name for f in files if f.suffix == ".png"]
+    out, result, calls = paper_run
+    written = [Path(line.removeprefix("wrote ")) for line in result.output.splitlines() if line.startswith("wrote ")]
+    report = (out / "report.md").read_text()
+    images = [f.name for f in written if f.suffix == ".png"]
     assert len(images) == 17
     for name in images:
         assert f"]({name})" in report, name
