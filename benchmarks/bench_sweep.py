@@ -5,7 +5,8 @@ the three paper objects and the box, under three weight presets (2 x 4 x 3 = 24)
 per second both ways, the cost per job, a control (a bare Python loop on 2 processes: what the machine
 gives two workers at that moment), and last ``speed-up on 2 workers: X.XX``.
 
-Run: python benchmarks/bench_sweep.py [--scheduler local] [--samples K] [--control N]   (needs the mag[sweep] extra)
+Run: python benchmarks/bench_sweep.py [--scheduler local] [--samples K] [--weights default] [--control N]
+(needs the mag[sweep] extra)
 """
 
 from __future__ import annotations
@@ -27,9 +28,9 @@ OBJECTS = ("l_shape", "rectangle", "bar", "box")
 WEIGHTS = ("default", "static", "dynamic")
 
 
-def write_sweep(folder: Path, samples: int | None = None) -> Path:
-    """The benchmark's sweep file: each robot with its own task, every object, every preset (``samples``: the
-    tasks with that many samples instead of their own, for a quick run)."""
+def write_sweep(folder: Path, samples: int | None = None, weights: tuple[str, ...] = WEIGHTS) -> Path:
+    """The benchmark's sweep file: each robot with its own task, every object, every preset of ``weights``
+    (``samples``: the tasks with that many samples instead of their own; both for a quick run)."""
     root = data_root()
     tasks = [root / "tasks" / "paper_line.yaml", root / "tasks" / "spatial_line.yaml"]
     if samples is not None:
@@ -42,11 +43,11 @@ def write_sweep(folder: Path, samples: int | None = None) -> Path:
         tasks = copies
     combos = [{"robot": robot, "task": task, "object": obj, "weights": w}
               for robot, task in (("planar_3r", "paper_line"), ("ur5", "spatial_line"))
-              for obj in OBJECTS for w in WEIGHTS]
+              for obj in OBJECTS for w in weights]
     body = {"name": "bench_sweep", "robots": ["planar_3r", "ur5"],
             "objects": [str(root / "objects" / f"{o}.yaml") for o in OBJECTS],
             "tasks": [str(t) for t in tasks],
-            "weights": list(WEIGHTS), "combinations": combos}
+            "weights": list(weights), "combinations": combos}
     path = folder / "bench_sweep.yaml"
     path.write_text(yaml.safe_dump(body, sort_keys=False))
     return path
@@ -81,11 +82,12 @@ def main() -> None:
     parser.add_argument("--scheduler", default=None, help="also time a Dask scheduler (address or 'local')")
     parser.add_argument("--samples", type=int, default=None, help="samples per task (default: the tasks' own)")
     parser.add_argument("--control", type=int, default=20_000_000, help="additions of the control loop")
+    parser.add_argument("--weights", default=",".join(WEIGHTS), help="weight presets, comma-separated (quick runs)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        sweep = write_sweep(Path(tmp), args.samples)
+        sweep = write_sweep(Path(tmp), args.samples, tuple(args.weights.split(",")))
         jobs = load_sweep(sweep).jobs
-        assert len(jobs) == 24
+        assert len(jobs) == 2 * len(OBJECTS) * len(args.weights.split(","))
 
         t0 = time.perf_counter()
         results = [run_job(j) for j in jobs]

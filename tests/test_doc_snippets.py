@@ -47,7 +47,7 @@ def _compared_examples() -> set[str]:
 
 BENCH_ARGS = {"bench_paper.py": ["--repeat", "1"],
               "bench_arms.py": ["--candidates", "4", "--samples", "11", "--repeat", "1", "--arms", "ur5"],
-              "bench_sweep.py": ["--samples", "6", "--control", "100000"]}
+              "bench_sweep.py": ["--samples", "6", "--weights", "default", "--control", "100000"]}
 BENCH_LINES = {"bench_paper.py": "ratio:", "bench_arms.py": "total/floor", "bench_sweep.py": "speed-up on 2 workers:"}
 
 
