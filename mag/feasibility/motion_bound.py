@@ -181,21 +181,34 @@ def hermite_range(coef: NDArray[np.float64], s0: float | NDArray[np.float64], s1
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Least and largest ``x(s)`` over ``[s0, s1]``, in closed form: the values at the ends and at the roots
     of ``x'(s) = b + 2 c s + 3 d s^2`` inside."""
+    return hermite_span(coef, *hermite_roots(coef), s0, s1)
+
+
+def hermite_roots(coef: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(2, ...) the real roots of ``x'(s) = b + 2 c s + 3 d s^2`` (NaN where there is none) and ``x`` at them:
+    the same whatever the span (:func:`hermite_span`)."""
     _, b, c, d = coef
-    s0a, s1a = np.broadcast_to(s0, b.shape), np.broadcast_to(s1, b.shape)
-    values = [hermite_at(coef, s0a), hermite_at(coef, s1a)]
     A, B, C = 3 * d, 2 * c, b
     disc = B * B - 4 * A * C
     root_disc = np.sqrt(np.maximum(disc, 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         big = np.abs(A) > 1e-12 * (np.abs(B) + np.abs(C) + 1e-300)
         q = -0.5 * (B + np.copysign(root_disc, B))  # stable roots q / A and C / q
-        roots = [np.where(big, q / A, -C / B), np.where(big, C / q, np.nan)]
-    for r in roots:
-        inside = np.isfinite(r) & (r > s0a) & (r < s1a) & (disc >= 0)
-        values.append(np.where(inside, hermite_at(coef, np.where(inside, r, s0a)), values[0]))
-    stacked = np.stack(values)
-    return stacked.min(axis=0), stacked.max(axis=0)
+        roots = np.stack([np.where(big, q / A, -C / B), np.where(big, C / q, np.nan)])
+        roots = np.where(np.isfinite(roots) & (disc >= 0), roots, np.nan)
+        return roots, hermite_at(coef, roots)
+
+
+def hermite_span(coef: NDArray[np.float64], roots: NDArray[np.float64], at_roots: NDArray[np.float64],
+                 s0: float | NDArray[np.float64], s1: float | NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`hermite_range` from the roots of ``x'`` and the values there (:func:`hermite_roots`)."""
+    x0, x1 = hermite_at(coef, s0), hermite_at(coef, s1)
+    with np.errstate(invalid="ignore"):
+        inside = (roots > s0) & (roots < s1)  # NaN: no root
+    mid = np.where(inside, at_roots, x0)
+    return (np.minimum(np.minimum(x0, x1), np.minimum(mid[0], mid[1])),
+            np.maximum(np.maximum(x0, x1), np.maximum(mid[0], mid[1])))
 
 
 def joint_placements(chain: ChainMotion, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -227,4 +240,5 @@ def _rotations(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray
 
 
 __all__ = ["PRISMATIC", "REVOLUTE", "ChainMotion", "chain_motion", "geometry_weights", "hermite_at",
-           "hermite_coefficients", "hermite_range", "joint_placements", "pair_weights"]
+           "hermite_coefficients", "hermite_range", "hermite_roots", "hermite_span", "joint_placements",
+           "pair_weights"]

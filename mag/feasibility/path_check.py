@@ -9,13 +9,14 @@ each obstacle and the mount plane (world frame, fixed) paired with every moving 
 held object, except at the first and last sample (and inside the first and last interval), where the object
 rests on its supports. :meth:`PathCollisions.check_path` checks the samples and the intervals between them
 (certified against the bound of :mod:`mag.feasibility.motion_bound`, bisected where it is not enough) and
-measures the clearance; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres,
+measures the clearance; :meth:`PathCollisions.check_paths` does so for the pairs of a work unit, their samples
+placed and bounded together; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres,
 poses in the world frame (docs/method.md#collisions, docs/method.md#between-samples-collisions).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import coal
@@ -31,7 +32,8 @@ from mag.feasibility.motion_bound import (
     geometry_weights,
     hermite_at,
     hermite_coefficients,
-    hermite_range,
+    hermite_roots,
+    hermite_span,
     joint_placements,
     pair_weights,
 )
@@ -65,6 +67,18 @@ MAX_BISECTIONS = 14
 HULL_SLACK = 1e-5
 """[m] Taken off a distance between convex hulls (GJK converges to 1e-6 m) so that it stays a lower bound of
 the distance between the meshes inside them."""
+
+BOX_CLEAR = 1e-4
+"""[m] A pair with a box whose other geometry's bounding sphere is farther than this from the box (beyond a
+positive margin) cannot touch it: :meth:`PathCollisions._sample_hit` does not ask coal (it would say free)."""
+
+BLOCK = 64
+"""Pairs whose samples :meth:`PathCollisions.check_paths` places and bounds at once (bounded memory)."""
+
+
+_VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
+"""How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
+shape against a plane by coal, two hulls exactly (no mesh), two hulls less :data:`HULL_SLACK`."""
 
 
 @dataclass(frozen=True)
@@ -103,11 +117,20 @@ class _Walk:
     lb: NDArray[np.float64]  # (K, P) lower bound of each pair's distance at each sample [m]
     exact: NDArray[np.bool_]  # (K, P) lb is the distance itself
     refined: NDArray[np.bool_]  # (K, P) lb is the convex hulls' (or the exact) distance
+    inexact: NDArray[np.bool_]  # (K, P) ~exact
     coef: NDArray[np.float64] = field(default_factory=lambda: np.zeros((4, 0, 0)))  # (4, K-1, nv) Hermite
+    roots: NDArray[np.float64] = field(default_factory=lambda: np.zeros((2, 0, 0)))  # (2, K-1, nv) of x', or NaN
+    at_roots: NDArray[np.float64] = field(default_factory=lambda: np.zeros((2, 0, 0)))  # (2, K-1, nv) x there
     weights: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (P, nv) pair_weights
     bound: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K-1, P) [m]
     reach: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) cumulated bound [m]
     placed: tuple[int, float] | None = None
+    apart: dict[int, NDArray[np.float64]] = field(default_factory=dict)  # pair -> (K, K) |reach[j] - reach[k]|
+    gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) the first lower bounds
+    box_gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) sphere to box, or -inf
+    opening: float | None = None
+    object_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))  # held object at the first sample
+    object_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
     best: float = np.inf
     best_t: float | None = None
     best_pair: int = -1
@@ -156,6 +179,11 @@ class PathCollisions:
     _clear: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _chain: ChainMotion | None = field(default=None, repr=False)
     _chain_error: str = field(default="", repr=False)
+    _varying: list[int] = field(default_factory=list, repr=False)
+    _kinds: list[int] = field(default_factory=list, repr=False)
+    _uncommon: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool), repr=False)
+    _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
+    _masks: dict[tuple[str, int], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -188,21 +216,33 @@ class PathCollisions:
         self._on_plane = {c: (int(a), self._normal[b], float(self._offset[b])) for c, (a, b) in enumerate(self._pairs)
                           if self._plane[b] and int(a) in self._points}
         self._finger_base = {g: self.geom_model.geometryObjects[g].placement.copy() for g in self.arm.fingers}
+        self._varying = ([] if self.object_index is None else [self.object_index]) + sorted(self.arm.fingers)
         self._between_setup()
 
     def _between_setup(self) -> None:
         """Convex hulls of the meshes (a second GeometryModel, same indices and pairs), the pair kinds (same
         joint, margin, counted in the clearance) and the chain of the motion bound."""
         hulls = self.geom_model.copy()
-        for go in hulls.geometryObjects:
+        for g, go in enumerate(hulls.geometryObjects):
             if isinstance(go.geometry, coal.BVHModelBase):
                 go.geometry.buildConvexHull(True, "Qt")
                 go.geometry = go.geometry.convex
+                if g in self._points:  # a mesh's lowest vertex over a plane is one of its hull's (a subset)
+                    self._points[g] = np.asarray(go.geometry.points(), dtype=float)
         self._hulls, self._hull_data = hulls, pin.GeometryData(hulls)
         meshes = np.array([isinstance(go.geometry, coal.BVHModelBase) for go in self.geom_model.geometryObjects],
                           dtype=bool)
         a, b = self._pairs.T
         self._hull_exact = ~(meshes[a] | meshes[b])
+        self._kinds = [_VERTICES if c in self._on_plane else _PLANE if self._plane[b[c]] else
+                       _HULLS_EXACT if self._hull_exact[c] else _HULLS for c in range(len(self._pairs))]
+        boxes = np.array([isinstance(go.geometry, coal.Box) for go in self.geom_model.geometryObjects], dtype=bool)
+        side = np.where(boxes[b] & (~boxes[a] | (self._radius[b] >= self._radius[a])), 1, 0)  # the box (the larger)
+        box = np.where(side == 1, b, a)
+        for g in np.flatnonzero(boxes).tolist():
+            pairs = np.flatnonzero((boxes[a] | boxes[b]) & ~self._plane[b] & (box == g))
+            if pairs.size:
+                self._box_pairs[g] = (pairs, self._pairs[pairs, 1 - side[pairs]])
         self._same = self._joint[a] == self._joint[b]
         self._margin = np.array([float(r.security_margin) for r in self.geom_data.collisionRequests])
         on_holder = self._joint == self.holder
@@ -222,6 +262,8 @@ class PathCollisions:
             self._chain = chain_motion(self.arm.model)
         except ModelError as exc:
             self._chain, self._chain_error = None, str(exc)
+        if self._chain is not None:  # joints below the pair's deepest common support (pair_weights)
+            self._uncommon = ~(self._chain.below[:, self._joint[a]] & self._chain.below[:, self._joint[b]])
 
     @property
     def checked(self) -> bool:
@@ -267,7 +309,7 @@ class PathCollisions:
         hit = self._sample_hit(walk)
         if hit is None:
             return None
-        return self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, len(walk.q) - 1))
+        return self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, len(walk.q) - 1), gap=walk.gap[hit])
 
     def check_path(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                    object_p: NDArray[np.float64], object_R: NDArray[np.float64],
@@ -311,14 +353,37 @@ class PathCollisions:
         """
         if not self.checked:
             return PathVerdict(None, float("nan"))
+        q, t = self._checked_path(q, t, qd)
+        return next(self.check_paths(q[None], np.asarray(qd, dtype=float)[None], t, object_p, object_R, [opening]))
+
+    def check_paths(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
+                    object_p: NDArray[np.float64], object_R: NDArray[np.float64],
+                    openings: Sequence[float | None]) -> Iterator[PathVerdict]:
+        """:meth:`check_path` of N pairs' paths ``q`` (N, K, nq) with rates ``qd`` (N, K, nv), at the same times
+        ``t`` and object poses, ``openings`` (N,) each pair's gripper opening: their verdicts, in order. The
+        samples' placements, first lower bounds and interval bounds are computed for :data:`BLOCK` pairs at
+        once; the model is left holding the object as for the pair last yielded.
+
+        Raises:
+            UsageError, ModelError: as :meth:`check_path`.
+        """
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        if not self.checked:
+            yield from (PathVerdict(None, float("nan")) for _ in range(len(q)))
+            return
+        if len(q):
+            self._checked_path(q[0], t, qd[0])
         if self._chain is None:
             raise ModelError(self._chain_error, field="joint")
-        walk = self._start(q, qd, t, object_p, object_R, opening)
-        K = len(walk.t)
-        hit = self._sample_hit(walk)
-        if hit is None:
-            self._sample_clearance(walk)
-        return self._verdict(walk, hit, self._between(walk, K - 1 if hit is None else hit))
+        t = np.asarray(t, dtype=float)
+        for n0 in range(0, len(q), BLOCK):
+            block = slice(n0, n0 + BLOCK)
+            for walk in self._starts(q[block], qd[block], t, object_p, object_R, list(openings[block])):
+                self.hold(walk.q[0], walk.object_p, walk.object_R, walk.opening)
+                hit = self._sample_hit(walk)
+                if hit is None:
+                    self._sample_clearance(walk)
+                yield self._verdict(walk, hit, self._between(walk, len(t) - 1 if hit is None else hit))
 
     def _verdict(self, walk: _Walk, hit: int | None, between: tuple[int, float] | None) -> PathVerdict:
         """The verdict from the first sample in collision and the first collision between samples."""
@@ -328,7 +393,7 @@ class PathCollisions:
             reason = self._reason(self._config(walk, k, s), float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k])),
                                   ends=k in (0, K - 2))
         elif hit is not None:
-            reason = self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, K - 1))
+            reason = self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, K - 1), gap=walk.gap[hit])
         else:
             bodies = None if walk.best_pair < 0 else self._pair_names(walk.best_pair)
             return PathVerdict(None, float(walk.best), walk.best_t, bodies, walk.subdivisions)
@@ -341,10 +406,13 @@ class PathCollisions:
         p = self.geom_model.collisionPairs[pair]
         return self.names[p.first], self.names[p.second]
 
-    def _start(self, q: NDArray[np.float64], qd: NDArray[np.float64] | None, t: NDArray[np.float64],
-               object_p: NDArray[np.float64], object_R: NDArray[np.float64], opening: float | None) -> _Walk:
-        """Hold the object, place every geometry at every sample (batched), and take the first lower bounds:
-        the bounding spheres' gaps, exact distances of meshes, hulls and boxes to planes, the interval bounds."""
+    def _checked_path(self, q: NDArray[np.float64], t: NDArray[np.float64], qd: NDArray[np.float64] | None = None
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``q`` (K, nq) and ``t`` (K,) as float arrays, checked with ``qd`` (K, nv) against the arm.
+
+        Raises:
+            UsageError: shapes that do not match the arm or times that do not increase.
+        """
         model = self.arm.model
         q, t = np.asarray(q, dtype=float), np.asarray(t, dtype=float)
         if q.ndim != 2 or q.shape[1] != model.nq or t.shape != (len(q),) or len(q) == 0:
@@ -352,15 +420,47 @@ class PathCollisions:
                              "and (K,)", field="q")
         if len(t) > 1 and not np.all(np.diff(t) > 0):
             raise UsageError("sample times do not increase; expected increasing times [s]", field="t")
-        self.hold(q[0], np.asarray(object_p)[0], np.asarray(object_R)[0], opening)
-        lb, exact = self._sample_gaps(self._joint_placements(q))
-        walk = _Walk(q=q, t=t, lb=lb, exact=exact, refined=exact.copy())
-        if qd is not None:
-            qd = np.asarray(qd, dtype=float)
-            if qd.shape != (len(q), model.nv):
-                raise UsageError(f"joint rates of shape {qd.shape}; expected ({len(q)}, {model.nv})", field="qd")
-            self._interval_bounds(walk, qd)
+        if qd is not None and np.shape(qd) != (len(q), model.nv):
+            raise UsageError(f"joint rates of shape {np.shape(qd)}; expected ({len(q)}, {model.nv})", field="qd")
+        return q, t
+
+    def _start(self, q: NDArray[np.float64], qd: NDArray[np.float64] | None, t: NDArray[np.float64],
+               object_p: NDArray[np.float64], object_R: NDArray[np.float64], opening: float | None) -> _Walk:
+        """One path's walk (:meth:`_starts`), the model holding the object as for it."""
+        q, t = self._checked_path(q, t, qd)
+        walk = self._starts(q[None], None if qd is None else np.asarray(qd, dtype=float)[None], t, object_p,
+                            object_R, [opening])[0]
         return walk
+
+    def _starts(self, q: NDArray[np.float64], qd: NDArray[np.float64] | None, t: NDArray[np.float64],
+                object_p: NDArray[np.float64], object_R: NDArray[np.float64], openings: list[float | None]
+                ) -> list[_Walk]:
+        """Per path of ``q`` (B, K, nq): hold the object, place every geometry at every sample (batched over the
+        paths and samples), and take the first lower bounds: the bounding spheres' gaps, exact distances of
+        meshes, hulls and boxes to planes, the interval bounds (``qd`` (B, K, nv) given). The model is left
+        holding the object as for the last path."""
+        B, K = q.shape[:2]
+        p0, R0 = np.asarray(object_p, dtype=float)[0], np.asarray(object_R, dtype=float)[0]
+        local = np.empty((B,) + self._local.shape)
+        placed = {g: np.empty((B, 4, 4)) for g in self._varying}
+        for n in range(B):
+            self.hold(q[n, 0], p0, R0, openings[n])
+            local[n] = self._local
+            for g, out in placed.items():
+                out[n] = self.geom_model.geometryObjects[g].placement.homogeneous
+        joints = self._joint_placements(q.reshape(B * K, -1))
+        bounds = None if qd is None else self._interval_bounds(q, qd, t, local)
+        lb, exact, box_gap = self._gaps(joints.reshape((B, K) + joints.shape[1:]), local, placed)
+        walks = [_Walk(q=q[n], t=t, lb=np.array(lb[n], order="F"), exact=np.array(exact[n], order="F"),
+                       refined=np.array(exact[n], order="F"), inexact=np.array(~exact[n], order="F"), gap=lb[n],
+                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0)
+                 for n in range(B)]  # copies, column-major: a pair along the path contiguous
+        if bounds is not None:
+            coef, roots, at_roots, weights, bound, reach = bounds
+            for n, walk in enumerate(walks):
+                walk.coef, walk.weights, walk.bound = coef[:, n], weights[n], bound[n]
+                walk.reach, walk.roots, walk.at_roots = np.array(reach[n], order="F"), roots[:, n], at_roots[:, n]
+        return walks
 
     def _joint_placements(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """(K, nj, 4, 4) the joints' world placements at the samples (batched; one forwardKinematics per sample
@@ -375,47 +475,103 @@ class PathCollisions:
         return joints
 
     def _sample_gaps(self, joints: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """(K, P) lower bounds of the pairs' distances at the samples and where they are exact.
+        """(K, P) :meth:`_gaps` at the (K, nj, 4, 4) joint placements, with the object and fingers as held."""
+        placed = {g: self.geom_model.geometryObjects[g].placement.homogeneous[None] for g in self._varying}
+        lb, exact, _ = self._gaps(joints[None], self._local[None], placed)
+        return lb[0], exact[0]
+
+    def _gaps(self, joints: NDArray[np.float64], local: NDArray[np.float64], placed: dict[int, NDArray[np.float64]]
+              ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+        """(B, K, P) lower bounds of the pairs' distances at the samples of B paths, where they are exact, and the
+        distance of a box to the other geometry's bounding sphere (-inf for pairs without a box), from the (B, K,
+        nj, 4, 4) joint placements, the (B, G, 3) bounding-sphere centres in the joints' frames and the (B, 4, 4)
+        placements of the geometries held per path (object, fingers).
 
         Bounding spheres: the distance of their centres less both radii (a sphere and a plane: the centre's
         height over the plane less the radius); a mesh, hull or box against a plane: its lowest vertex's height
-        over the plane, exact (each face is the hull of its vertices)."""
-        on = joints[:, self._joint]  # (K, G, 4, 4)
-        centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], self._local) + on[:, :, :3, 3]
+        over the plane, exact (each face is the hull of its vertices; the lowest vertex is one of its convex
+        hull's)."""
+        on = joints[:, :, self._joint]  # (B, K, G, 4, 4)
+        R, x = on[..., :3, :], local[:, None, :, None, :]  # R x + t, summed as einsum does ((0 + 2) + 1)
+        centres = (R[..., 0] * x[..., 0] + R[..., 2] * x[..., 2]) + R[..., 1] * x[..., 1] + R[..., 3]
         a, b = self._pairs.T
-        gap = np.linalg.norm(centres[:, a] - centres[:, b], axis=2) - self._radius[a] - self._radius[b]
+        ca, cb = centres[:, :, a], centres[:, :, b]
+        dx, dy, dz = (ca[..., i] - cb[..., i] for i in range(3))
+        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - self._radius[a] - self._radius[b]
         exact = np.zeros(gap.shape, dtype=bool)
         planes = np.flatnonzero(self._plane[b])
         if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
             n, off = self._normal[b[planes]], self._offset[b[planes]]
-            gap[:, planes] = np.einsum("kpi,pi->kp", centres[:, a[planes]], n) - off - self._radius[a[planes]]
+            gap[..., planes] = np.einsum("bkpi,pi->bkp", centres[:, :, a[planes]], n) - off - self._radius[a[planes]]
+        box_gap = np.full(gap.shape, -np.inf)
+        for g, (pairs, others) in self._box_pairs.items():  # the other's sphere against the box (exact)
+            fixed = placed.get(g)
+            M = on[:, :, g] @ (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
+                               else fixed[:, None])
+            rel = centres[:, :, others] - M[:, :, None, :3, 3]  # (B, K, n, 3) in the world, then the box's axes
+            half, R = self.geom_model.geometryObjects[g].geometry.halfSide, M[:, :, None, :3, :3]
+            out = [np.maximum(np.abs(R[..., 0, i] * rel[..., 0] + R[..., 1, i] * rel[..., 1]
+                                     + R[..., 2, i] * rel[..., 2]) - float(half[i]), 0.0) for i in range(3)]
+            box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[others]
         for c, (g, normal, offset) in self._on_plane.items():
-            M = on[:, g] @ self.geom_model.geometryObjects[g].placement.homogeneous  # (K, 4, 4)
-            heights = self._points[g] @ np.einsum("kji,j->ik", M[:, :3, :3], normal)  # (V, K)
-            gap[:, c] = heights.min(axis=0) + M[:, :3, 3] @ normal - offset
-            exact[:, c] = True
-        return gap, exact
+            fixed = placed.get(g)
+            M = on[:, :, g] @ (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
+                               else fixed[:, None])  # (B, K, 4, 4)
+            heights = np.einsum("bkji,j->bki", M[..., :3, :3], normal) @ self._points[g].T  # (B, K, V)
+            gap[..., c] = heights.min(axis=-1) + M[..., :3, 3] @ normal - offset
+            exact[..., c] = True
+        return gap, exact, box_gap
 
-    def _interval_bounds(self, walk: _Walk, qd: NDArray[np.float64]) -> None:
-        """The Hermite of every interval in tangent coordinates and each pair's bound over it [m]."""
-        chain, q, t = self._chain, walk.q, walk.t
-        if chain is None or len(q) < 2:
-            return
+    def _interval_bounds(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
+                         local: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...] | None:
+        """The Hermite of every interval of the (B, K, nq) paths in tangent coordinates, its derivative's roots
+        and the values there, and each pair's weights and bound over it [m] with their sums along the path
+        (``local``: (B, G, 3) the bounding-sphere centres as held); None without intervals."""
+        chain = self._chain
+        if chain is None or len(t) < 2:
+            return None
         dt = np.diff(t)[:, None]
         if chain.continuous.any():
-            dx = np.array([pin.difference(self.arm.model, q[k], q[k + 1]) for k in range(len(q) - 1)])
+            dx = np.array([[pin.difference(self.arm.model, qn[k], qn[k + 1]) for k in range(len(t) - 1)]
+                           for qn in q]).reshape(len(q), len(t) - 1, -1)
         else:
-            dx = np.diff(q, axis=0)
-        walk.coef = hermite_coefficients(dx, dt * qd[:-1], dt * qd[1:])
-        lo, hi = hermite_range(walk.coef, 0.0, 1.0)
-        extent = np.zeros(chain.njoints)
-        for j in np.flatnonzero(~chain.revolute[1:]) + 1:  # prismatic joints: their largest |q| over the path
-            v, i = chain.idx_v[j], chain.idx_q[j]
-            extent[j] = float(np.max(np.abs(np.concatenate([q[:-1, i] + lo[:, v], q[:-1, i] + hi[:, v]]))))
-        weights = geometry_weights(chain, self._joint, self._local, self._radius, extent)
-        walk.weights = pair_weights(chain, weights, self._joint, self._pairs)
-        walk.bound = (hi - lo) @ walk.weights.T
-        walk.reach = np.vstack([np.zeros((1, walk.bound.shape[1])), np.cumsum(walk.bound, axis=0)])
+            dx = np.diff(q, axis=1)
+        coef = hermite_coefficients(dx, dt * qd[:, :-1], dt * qd[:, 1:])  # (4, B, K-1, nv)
+        roots, at_roots = hermite_roots(coef)
+        lo, hi = hermite_span(coef, roots, at_roots, 0.0, 1.0)
+        weights = self._path_weights(q, lo, hi, local)  # (B, P, nv)
+        bound = np.matmul(hi - lo, weights.transpose(0, 2, 1))  # (B, K-1, P)
+        reach = np.concatenate([np.zeros((len(q), 1, bound.shape[2])), np.cumsum(bound, axis=1)], axis=1)
+        return coef, roots, at_roots, weights, bound, reach
+
+    def _path_weights(self, q: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
+                      local: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(B, P, nv) :func:`pair_weights` of each path: its geometries' weights with the centres ``local``
+        (B, G, 3) and its prismatic joints' largest ``|q|`` over the Hermite's range ``lo``, ``hi`` (without
+        prismatic joints, every path's at once)."""
+        chain = self._chain
+        assert chain is not None
+        B, G = local.shape[:2]
+        prismatic = np.flatnonzero(~chain.revolute[1:]) + 1
+        if not prismatic.size:
+            weights = geometry_weights(chain, np.tile(self._joint, B), local.reshape(B * G, 3),
+                                       np.tile(self._radius, B), np.zeros(chain.njoints))
+            w = weights.reshape(chain.njoints, B, G).transpose(1, 0, 2)  # (B, nj, G)
+            w = (w[:, :, self._pairs[:, 0]] + w[:, :, self._pairs[:, 1]]) * self._uncommon  # (B, nj, P)
+            out = np.zeros((B, len(self._pairs), lo.shape[-1]))
+            for j in range(1, chain.njoints):  # as pair_weights
+                out[:, :, chain.idx_v[j]] += w[:, j]
+            return out
+        out = np.empty((B, len(self._pairs), lo.shape[-1]))
+        for n in range(B):
+            extent = np.zeros(chain.njoints)
+            for j in prismatic.tolist():  # prismatic joints: their largest |q| over the path
+                v, i = chain.idx_v[j], chain.idx_q[j]
+                extent[j] = float(np.max(np.abs(np.concatenate([q[n, :-1, i] + lo[n, :, v],
+                                                                q[n, :-1, i] + hi[n, :, v]]))))
+            weights = geometry_weights(chain, self._joint, local[n], self._radius, extent)
+            out[n] = pair_weights(chain, weights, self._joint, self._pairs)
+        return out
 
     def _config(self, walk: _Walk, k: int, s: float) -> NDArray[np.float64]:
         """The Hermite's configuration at ``s`` in [0, 1] of interval ``k``."""
@@ -446,14 +602,15 @@ class PathCollisions:
         """A lower bound of ``pair``'s distance at the placed configuration and whether it is exact: a plane pair
         exactly (vertices, or coal's primitive), else the convex hulls' distance (exact when neither is a mesh,
         else less :data:`HULL_SLACK`)."""
-        if pair in self._on_plane:
+        kind = self._kinds[pair]
+        if kind == _VERTICES:
             return self._plane_distance(pair), True
-        if self._plane[self._pairs[pair, 1]]:
+        if kind == _PLANE:
             pin.computeDistance(self.geom_model, self.geom_data, pair)
             return float(self.geom_data.distanceResults[pair].min_distance), True
         pin.computeDistance(self._hulls, self._hull_data, pair)
         d = float(self._hull_data.distanceResults[pair].min_distance)
-        if self._hull_exact[pair]:
+        if kind == _HULLS_EXACT:
             return d, True
         return d - HULL_SLACK, False
 
@@ -497,32 +654,57 @@ class PathCollisions:
         """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (``exact``: to coal's mesh
         distance), and those at the other samples to it less the bounds of the intervals between."""
         self._put(walk, k)
-        if exact:
-            d, walk.exact[k, pair] = self._exact(pair), True
-        else:
-            d, walk.exact[k, pair] = self._lower_one(pair)
-        walk.lb[k, pair] = d if walk.exact[k, pair] else max(float(walk.lb[k, pair]), d)
-        walk.refined[k, pair] = True
+        d, is_exact = (self._exact(pair), True) if exact else self._lower_one(pair)
+        lb = walk.lb[:, pair]  # a view: the walk's arrays are column-major
+        value = d if is_exact else max(float(lb[k]), d)
+        lb[k], walk.exact[k, pair], walk.inexact[k, pair], walk.refined[k, pair] = value, is_exact, not is_exact, True
         if walk.reach.size:
-            spread = walk.lb[k, pair] - np.abs(walk.reach[:, pair] - walk.reach[k, pair])
-            lower = ~walk.exact[:, pair]
-            walk.lb[lower, pair] = np.maximum(walk.lb[lower, pair], spread[lower])
+            apart = walk.apart.get(pair)
+            if apart is None:  # |reach[j] - reach[k]| for every two samples, once per pair
+                reach = walk.reach[:, pair]
+                apart = walk.apart[pair] = np.abs(reach[None, :] - reach[:, None])
+            np.maximum(lb, value - apart[k], out=lb, where=walk.inexact[:, pair])
 
     def _sample_hit(self, walk: _Walk) -> int | None:
         """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
-        at the first sample, the held object against the obstacles not at the first and last."""
-        K = len(walk.t)
-        check = np.ones(walk.lb.shape, dtype=bool)
-        check[1:, self._same] = False
-        check[[0, K - 1]] &= ~self.world_pairs  # the object rests on its supports at the ends
-        near = check & (walk.lb - self._margin <= NEAR)
-        near &= ~walk.exact | (walk.lb - self._margin <= 0.0)  # a vertex shape above a plane is free
-        for k in np.flatnonzero(near.any(axis=1)).tolist():
-            pairs = np.flatnonzero(near[k]).tolist()
-            self._put(walk, k)
-            if any(self._collides(c, float(walk.lb[k, c]), bool(walk.exact[k, c])) for c in pairs):
+        at the first sample, the held object against the obstacles not at the first and last. A pair is looked
+        at where its lower bound is within :data:`NEAR`; a vertex shape against a plane (exact) collides where
+        it is at most 0, the others as coal finds them (the geometries placed, not their hulls), but for a box
+        and a geometry whose bounding sphere is farther from it than :data:`BOX_CLEAR` (free)."""
+        margin = walk.lb - self._margin
+        near = self._mask("check", len(walk.t)) & (margin <= NEAR)
+        below = np.flatnonzero((near & walk.exact & (margin <= 0.0)).any(axis=1))
+        first = int(below[0]) if below.size else None
+        clear = walk.box_gap[:first] - np.maximum(self._margin, 0.0) > BOX_CLEAR
+        ks, cs = np.nonzero(near[:first] & ~walk.exact[:first] & ~clear)
+        model, data, geom, gd = self.arm.model, self.arm.data, self.geom_model, self.geom_data
+        placed = -1
+        for k, c in zip(ks.tolist(), cs.tolist(), strict=True):
+            if k != placed:
+                pin.forwardKinematics(model, data, walk.q[k])
+                pin.updateGeometryPlacements(model, data, geom, gd)
+                placed, walk.placed = k, None
+            if pin.computeCollision(geom, gd, c):
                 return k
-        return None
+        return first
+
+    def _mask(self, kind: str, K: int) -> NDArray[np.bool_]:
+        """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
+        one joint at the first sample, the held object against the obstacles not at the first and last);
+        ``count`` in the clearance (nor inside the first and last interval, ends included)."""
+        key = (kind, K)
+        mask = self._masks.get(key)
+        if mask is None:
+            if kind == "check":
+                mask = np.ones((K, len(self._pairs)), dtype=bool)
+                mask[[0, K - 1]] &= ~self.world_pairs  # the object rests on its supports at the ends
+            else:
+                mask = np.broadcast_to(self._clear, (K, len(self._pairs))).copy()
+                mask[sorted({0, min(1, K - 1), max(K - 2, 0), K - 1})] &= ~self.world_pairs
+            mask[1:, self._same] = False
+            mask.flags.writeable = False
+            self._masks[key] = mask
+        return mask
 
     def _record(self, walk: _Walk, pair: int, distance: float, t: float) -> None:
         """Keep ``distance`` [m] of ``pair`` at time ``t`` if it is the least measured."""
@@ -533,28 +715,25 @@ class PathCollisions:
         """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by branch and
         bound: in increasing order of their lower bounds, the hulls' distance while the spheres' gap is below
         the least distance found, coal's mesh distance while the hulls' is."""
-        K = len(walk.t)
-        count = np.broadcast_to(self._clear, walk.lb.shape).copy()
-        count[1:, self._same] = False
-        count[sorted({0, min(1, K - 1), max(K - 2, 0), K - 1})] &= ~self.world_pairs
-        known = count & walk.exact
+        count, lb, exact, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.t.tolist()
+        known = count & exact
         if known.any():
-            k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, walk.lb, np.inf))), known.shape))
-            self._record(walk, c0, float(walk.lb[k0, c0]), float(walk.t[k0]))
-        ks, cs = np.nonzero(count & ~walk.exact & (walk.lb < walk.best))
-        stale = walk.lb[ks, cs]
-        for n in np.argsort(stale, kind="stable").tolist():
-            k, c = int(ks[n]), int(cs[n])
-            if stale[n] >= walk.best:
+            k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, lb, np.inf))), known.shape))
+            self._record(walk, c0, float(lb[k0, c0]), t[k0])
+        ks, cs = np.nonzero(count & ~exact & (lb < walk.best))
+        stale = lb[ks, cs]
+        order = np.argsort(stale, kind="stable")
+        for k, c, old in zip(ks[order].tolist(), cs[order].tolist(), stale[order].tolist(), strict=True):
+            if old >= walk.best:
                 break
-            if walk.lb[k, c] >= walk.best:
+            if lb[k, c] >= walk.best:
                 continue  # raised since by a neighbouring sample
             if not walk.refined[k, c]:
                 self._refine_one(walk, k, c)
-            if not walk.exact[k, c] and walk.lb[k, c] < walk.best:
+            if not exact[k, c] and lb[k, c] < walk.best:
                 self._refine_one(walk, k, c, exact=True)
-            if walk.exact[k, c]:
-                self._record(walk, c, float(walk.lb[k, c]), float(walk.t[k]))
+            if exact[k, c]:
+                self._record(walk, c, float(lb[k, c]), t[k])
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
@@ -563,37 +742,75 @@ class PathCollisions:
         Per pair, ``anchor`` is a lower bound of its distance less its margin over the interval's start: the
         best one found at an earlier sample less the bounds of the intervals since; interval ``k`` is free for
         the pair when the anchor, or the bound at its end, exceeds its bound; else the ends get their hulls'
-        distances, then the interval is bisected."""
+        distances, then the interval is bisected. The intervals go in order; each pair's anchor runs on its
+        own (:meth:`_next_todo`) up to its next interval to look into, and only the pairs whose bound at some
+        interval's end is below the bound (the others never are: a pair's bounds change only when looked into)."""
         K, margin = len(walk.t), self._margin
         if K < 2 or walk.bound.size == 0:
             return None
-        active = np.broadcast_to(~self._same, walk.bound.shape).copy()
-        active[[0, K - 2]] &= ~self.world_pairs  # the object leaves and reaches its supports
-        anchor = np.full(len(margin), -np.inf)
-        for k in range(upto):
+        active = self._active(K)
+        cols = np.flatnonzero((active[:upto] & (walk.lb[1:upto + 1] - margin <= walk.bound[:upto])).any(axis=0))
+        state = {c: self._next_todo(walk, c, 0, -np.inf, upto) for c in cols.tolist()}
+        state = {c: v for c, v in state.items() if v[0] < upto}
+        while state:
+            k = min(v[0] for v in state.values())
+            pairs = np.array(sorted(c for c, v in state.items() if v[0] == k), dtype=np.int64)
+            found, anchor = self._interval(walk, k, pairs, np.array([state[c][1] for c in pairs.tolist()]))
+            if found is not None:
+                return k, found
             bound = walk.bound[k]
-            anchor = np.maximum(anchor, walk.lb[k] - margin)
-            todo = active[k] & (anchor <= bound) & (walk.lb[k + 1] - margin <= bound)
-            if todo.any():
-                pairs = np.flatnonzero(todo)
-                self._refine(walk, k, pairs)
-                anchor[pairs] = np.maximum(anchor[pairs], walk.lb[k, pairs] - margin[pairs])
-                pairs = pairs[anchor[pairs] <= bound[pairs]]
-                self._refine(walk, k + 1, pairs)
-                pairs = pairs[walk.lb[k + 1, pairs] - margin[pairs] <= bound[pairs]]
-                if pairs.size:
-                    s = self._bisect(walk, k, (0.0, 1.0), pairs, (walk.lb[k, pairs], walk.lb[k + 1, pairs]), 0)
-                    if s is not None:
-                        return k, s
-            anchor -= bound
+            for c, a in zip(pairs.tolist(), anchor.tolist(), strict=True):
+                state[c] = self._next_todo(walk, c, k + 1, a - float(bound[c]), upto)
+                if state[c][0] >= upto:
+                    del state[c]
         return None
+
+    def _active(self, K: int) -> NDArray[np.bool_]:
+        """(K-1, P) the pairs checked inside each interval: not those on one joint, nor the held object against
+        the obstacles inside the first and last (it leaves and reaches its supports); read only."""
+        active = self._masks.get(("active", K))
+        if active is None:
+            active = np.broadcast_to(~self._same, (K - 1, len(self._same))).copy()
+            active[[0, K - 2]] &= ~self.world_pairs
+            active.flags.writeable = False
+            self._masks[("active", K)] = active
+        return active
+
+    def _next_todo(self, walk: _Walk, c: int, k0: int, anchor: float, upto: int) -> tuple[int, float]:
+        """The next interval from ``k0`` (before ``upto``; ``upto`` when none) that pair ``c`` must look into and
+        its anchor there, from its ``anchor`` before ``k0`` (:meth:`_between`: the same steps, one pair)."""
+        if k0 >= upto:
+            return upto, anchor
+        lower = (walk.lb[k0:upto + 1, c] - self._margin[c]).tolist()
+        bound = walk.bound[k0:upto, c].tolist()
+        active = self._active(len(walk.t))[k0:upto, c].tolist()
+        for i, b in enumerate(bound):
+            anchor = max(anchor, lower[i])
+            if active[i] and anchor <= b and lower[i + 1] <= b:
+                return k0 + i, anchor
+            anchor -= b
+        return upto, anchor
+
+    def _interval(self, walk: _Walk, k: int, pairs: NDArray[np.int64], anchor: NDArray[np.float64]
+                  ) -> tuple[float | None, NDArray[np.float64]]:
+        """Look into interval ``k`` for ``pairs`` with their ``anchor``: their ends' hulls' distances, then the
+        bisection; where a collision is (None: free) and their anchors raised by their distances at ``k``."""
+        bound, margin = walk.bound[k], self._margin
+        self._refine(walk, k, pairs)
+        anchor = np.maximum(anchor, walk.lb[k, pairs] - margin[pairs])
+        near = pairs[anchor <= bound[pairs]]
+        self._refine(walk, k + 1, near)
+        near = near[walk.lb[k + 1, near] - margin[near] <= bound[near]]
+        if near.size:
+            return self._bisect(walk, k, (0.0, 1.0), near, (walk.lb[k, near], walk.lb[k + 1, near]), 0), anchor
+        return None, anchor
 
     def _bisect(self, walk: _Walk, k: int, span: tuple[float, float], pairs: NDArray[np.int64],
                 ends: tuple[NDArray[np.float64], NDArray[np.float64]], depth: int) -> float | None:
         """The earliest bisection point of ``span`` of interval ``k`` where one of ``pairs`` collides (None: the
         span is certified free), given lower bounds of their distances at the span's ends."""
         s0, s1 = span
-        lo, hi = hermite_range(walk.coef[:, k], s0, s1)
+        lo, hi = hermite_span(walk.coef[:, k], walk.roots[:, k], walk.at_roots[:, k], s0, s1)
         bound = walk.weights[pairs] @ (hi - lo)
         keep = (np.maximum(*ends) - self._margin[pairs] <= bound) & (bound > RESOLUTION)
         if not keep.any() or depth >= MAX_BISECTIONS:
@@ -626,16 +843,19 @@ class PathCollisions:
                 self._record(walk, c, float(lower[n]), t)
         return lower, False
 
-    def _reason(self, q: NDArray[np.float64], t: float, ends: bool = False) -> Reason:
+    def _reason(self, q: NDArray[np.float64], t: float, ends: bool = False,
+                gap: NDArray[np.float64] | None = None) -> Reason:
         """The collision at ``q``: every pair whose bounding spheres are within :data:`NEAR` computed again with
         its contact to name them, with the deepest penetration [m]; ``ends``: at the first or last sample (or
-        inside the first or last interval), where the object may rest on an obstacle."""
-        gap, _ = self._sample_gaps(self._joint_placements(q[None]))
+        inside the first or last interval), where the object may rest on an obstacle; ``gap``: (P,) the first
+        lower bounds at ``q`` when known."""
+        if gap is None:
+            gap = self._sample_gaps(self._joint_placements(q[None]))[0][0]
         self._place(q)
         gd = self.geom_data
         bodies: list[tuple[str, str]] = []
         depth = 0.0
-        for c in np.flatnonzero(gap[0] - self._margin <= NEAR).tolist():
+        for c in np.flatnonzero(gap - self._margin <= NEAR).tolist():
             if ends and self.world_pairs[c]:
                 continue
             request = gd.collisionRequests[c]

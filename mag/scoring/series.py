@@ -482,10 +482,11 @@ def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray
     model, path = collision_model(arm, job.obj, job.obstacles), job.path
     if not model.checked:
         return clearance
-    for i in [i for i, w in enumerate(why) if w is None]:
-        width = fit.opening[pairs.index[i]]
-        opening = None if not np.isfinite(width) else float(width)
-        verdict = model.check_path(pairs.q[i], qd[i], path.t, path.p, path.R, opening)
+    todo = [i for i, w in enumerate(why) if w is None]
+    widths = fit.opening[pairs.index[todo]] if todo else np.zeros(0)
+    openings = [None if not np.isfinite(width) else float(width) for width in widths.tolist()]
+    verdicts = model.check_paths(pairs.q[todo], qd[todo], path.t, path.p, path.R, openings)
+    for i, verdict in zip(todo, verdicts, strict=True):
         clearance[i] = verdict.clearance
         why[i] = verdict.reason
         if why[i] is None and job.min_clearance is not None and verdict.clearance < job.min_clearance:
