@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,19 +13,23 @@ import mag
 from mag.cli.commands import app
 from mag.inputs.robot import Robot
 
+_COMPILER: list[subprocess.Popen[bytes]] = []
+
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Compile the measure kernels (numba) once, in the controlling process before the workers start: the
-    workers load them from the cache instead of compiling them twice, side by side (~25 s on a fresh clone)."""
+    """Compile the measure kernels (numba, ~25 s on a fresh clone) in a separate process while the tests start,
+    from the controlling process only: by the time a worker reaches a test of the measures it loads them from
+    the cache instead of compiling them itself (a worker that gets there first compiles them: the same result)."""
     if hasattr(config, "workerinput"):
         return
-    import numpy as np
+    code = "from mag.scoring.measures import compile_kernels; compile_kernels()"
+    _COMPILER.append(subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL))
 
-    from mag.scoring.measures import inscribed_radius, measures
 
-    J = np.eye(3, 4)[None]
-    measures(J, np.eye(4)[None], np.zeros((1, 4)), np.eye(4)[None], np.zeros((1, 4)), np.ones(4))
-    inscribed_radius(np.ones((1, 3)), np.zeros((1, 3)))
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Wait for the compiling process (its exit code is not the suite's verdict: the tests are)."""
+    for proc in _COMPILER:
+        proc.wait()
 
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -134,6 +134,14 @@ def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> NDArray[
     return out
 
 
+def compile_kernels() -> None:
+    """Compile the measure kernels now (numba; about 25 s the first time after installation, then loaded
+    from the cache beside :mod:`mag.scoring.measure_kernels` in about a second)."""
+    J = np.eye(3, 4)[None]
+    measures(J, np.eye(4)[None], np.zeros((1, 4)), np.eye(4)[None], np.zeros((1, 4)), np.ones(4))
+    inscribed_radius(np.ones((1, 3)), np.zeros((1, 3)))
+
+
 @dataclass(frozen=True)
 class StateDynamics:
     """M (S, nv, nv) and gravity torques g (S, nv) [N m] at S states, for the arm alone and with the object."""
@@ -197,5 +205,6 @@ def pair_statistics(values: NDArray[np.float64], t: NDArray[np.float64]) -> NDAr
 
 
 __all__ = ["INERTIAL", "KINEMATIC", "MEASURES", "MEASURE_COLUMNS", "StateDynamics", "asada", "ball_volume",
+           "compile_kernels",
            "inertial_measures", "inscribed_radius", "kinematic_measures", "measures", "pair_statistics",
            "state_dynamics"]
