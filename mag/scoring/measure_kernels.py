@@ -56,7 +56,10 @@ def _jacobi(B: NDArray[np.float64], used: int) -> None:
                 for k in range(used):
                     _dots(B[i, k], B[j, k], a, b, c)
                 _rotation(a, b, c, cs, sn, off)
-                worst = max(worst, off.max())
+                largest = off.max()
+                if largest == 0.0:  # this pair is orthogonal in every state of the block
+                    continue
+                worst = max(worst, largest)
                 for k in range(n):
                     _rotate(B[i, k], B[j, k], cs, sn)
         if worst <= TOLERANCE:

@@ -58,7 +58,7 @@ def ball_volume(m: int) -> float:
     return math.pi ** (m / 2) / math.gamma(m / 2 + 1)
 
 
-BLOCK = 64
+BLOCK = 256
 """States the kernel takes at once (:func:`mag.scoring.measure_kernels.measure_block`): a block's matrices
 stay in the processor's cache."""
 
