@@ -9,6 +9,7 @@ for Asada's (robotics-toolbox's inertia takes ~70 ms per configuration); 200 ran
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import re
 
@@ -208,6 +209,38 @@ def test_singular_jacobian_missing_limits_and_a_bad_inertia():
     assert unlimited[others] == pytest.approx(got[1, others], rel=1e-14)
     bad = ms.measures(J[1], M[1], g[1], -np.eye(7), g[1], tau)
     assert np.all(np.isnan(bad[7:])) and np.all(np.isfinite(bad[:7]))
+
+
+@pytest.mark.parametrize("name", ["panda", "planar_3r"])
+def test_state_dynamics_equal_crba_and_gravity_of_the_fused_model(name):
+    """M and g with the object fused (CRBA's M plus J_p^T Phi J_p, batched RNEA at rest) equal Pinocchio's crba
+    and computeGeneralizedGravity of a model with the payload written into its last body, to 1e-12 relative;
+    the arm-alone ones equal those of the bare model."""
+    from mag.inputs.candidates import default_candidates
+    from mag.inputs.robot import set_payload
+    from mag.physics.dynamics import batched_rnea
+
+    robot = load_robot_by_name_or_path(name)
+    obj = mag.load_object("box" if name == "panda" else "rectangle")
+    grasps = default_candidates(obj, name == "panda")[:3]
+    np.random.seed(11)
+    q = np.array([pin.randomConfiguration(robot.model) for _ in range(12)])
+    owner = np.repeat(np.arange(3), 4)
+    gravity = np.array([0.0, 0.0, -9.81]) if name == "panda" else np.zeros(3)
+    dyn = ms.state_dynamics(robot, batched_rnea(robot, gravity), 0.7 * obj.mass, 0.7 * obj.inertia, grasps, owner, q)
+    model = pin.Model(robot.model)
+    model.gravity.linear = gravity
+    fused = dataclasses.replace(robot, model=model, data=model.createData())
+    for k in range(len(q)):
+        for M, g, mass in ((dyn.M, dyn.g, 0.0), (dyn.M_fused, dyn.g_fused, 0.7 * obj.mass)):
+            c = grasps[owner[k]]
+            set_payload(fused, mass, -c.R_g.T @ c.r_p, c.R_g.T @ (0.7 * obj.inertia) @ c.R_g)
+            ref = pin.crba(model, fused.data, q[k])
+            ref = np.triu(ref) + np.triu(ref, 1).T
+            assert np.abs(M[k] - ref).max() <= 1e-12 * np.abs(ref).max()
+            ref_g = pin.computeGeneralizedGravity(model, fused.data, q[k])
+            assert np.abs(g[k] - ref_g).max() <= 1e-12 * max(np.abs(ref_g).max(), 1.0)
+    assert not np.allclose(dyn.M, dyn.M_fused)
 
 
 def test_planar_3r_hand_values(arm, paper_measured):

@@ -40,7 +40,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.inputs.candidates import Candidate
-from mag.inputs.robot import Robot, clear_payload, set_payload
+from mag.inputs.robot import Robot, clear_payload
+from mag.physics.dynamics import BatchedRNEA, payload_torques
 from mag.scoring.terms import time_average
 
 KINEMATIC = ("yoshikawa", "inv_condition", "min_singular", "force_volume")
@@ -152,42 +153,43 @@ class StateDynamics:
     g_fused: NDArray[np.float64]
 
 
-def _crba(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(S, nv, nv) symmetric joint-space inertia (armature included) at (S, nq) q."""
-    out = np.empty((len(q), model.nv, model.nv))
+def _crba(carrier: Robot, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(S, nv, nv) symmetric joint-space inertia (armature included) at (S, nq) q, and (S, 6, nv) the Jacobian
+    of the payload joint in its own frame (``crba`` in the WORLD convention leaves it in ``data.J``)."""
+    model, data, joint = carrier.model, carrier.data, carrier.payload_joint
+    M, Jp = np.empty((len(q), model.nv, model.nv)), np.empty((len(q), 6, model.nv))
     for k in range(len(q)):
-        out[k] = pin.crba(model, data, q[k])
-    upper = np.triu(out)
-    return upper + np.swapaxes(np.triu(out, 1), -1, -2)
+        M[k] = pin.crba(model, data, q[k], pin.Convention.WORLD)
+        Jp[k] = pin.getJointJacobian(model, data, joint, pin.LOCAL)
+    upper = np.triu(M)
+    return upper + np.swapaxes(np.triu(M, 1), -1, -2), Jp
 
 
-def state_dynamics(carrier: Robot, gravity: NDArray[np.float64], share_mass: float,
-                   share_inertia: NDArray[np.float64], grasps: Sequence[Candidate], owner: NDArray[np.int64],
-                   q: NDArray[np.float64]) -> StateDynamics:
+def state_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_inertia: NDArray[np.float64],
+                   grasps: Sequence[Candidate], owner: NDArray[np.int64], q: NDArray[np.float64]) -> StateDynamics:
     """M and g at (S, nq) states ``q``, state k held by ``grasps[owner[k]]``: the arm alone, then with its
     share of the object (``share_mass`` [kg], ``share_inertia`` about the COM [kg m^2]) fused as
-    :func:`mag.physics.dynamics.payload_torques` fuses it, under ``gravity`` ((3,) world [m/s^2]).
+    :func:`mag.physics.dynamics.payload_torques` fuses it, under the gravity of ``rnea``'s model.
 
-    ``carrier`` is the work unit's own model copy: its payload is written here and cleared at the end.
+    M from ``crba`` on ``carrier`` (the arm alone); the object adds ``J_p^T Phi J_p`` to it, J_p the payload
+    joint's Jacobian in its frame and Phi the object's spatial inertia there (what fusing adds to that body's
+    inertia, so what CRBA of the fused model adds). g and the fused g are RNEA at rest, batched, on the work
+    unit's ``rnea`` model (its payload is written there and cleared at the end).
     """
-    model, data = carrier.model, carrier.data
-    kept = model.gravity.linear.copy()
-    model.gravity.linear = np.asarray(gravity, dtype=float)
-    try:
-        clear_payload(carrier)
-        M = _crba(model, data, q)
-        g = np.array([pin.computeGeneralizedGravity(model, data, qk) for qk in q]).reshape(len(q), model.nv)
-        M_f, g_f = M.copy(), g.copy()
-        for c in np.unique(owner).tolist():
-            rows = np.flatnonzero(owner == c)
-            grasp = grasps[c]
-            RgT = grasp.R_g.T
-            set_payload(carrier, share_mass, -RgT @ grasp.r_p, RgT @ share_inertia @ grasp.R_g)
-            M_f[rows] = _crba(model, data, q[rows])
-            g_f[rows] = [pin.computeGeneralizedGravity(model, data, q[k]) for k in rows.tolist()]
-    finally:
-        clear_payload(carrier)
-        model.gravity.linear = kept
+    M, Jp = _crba(carrier, q)
+    rest = np.zeros((len(q), carrier.nv))
+    clear_payload(rnea.carrier)
+    g = rnea(q, rest, rest).T
+    g_f = payload_torques(rnea, share_mass, share_inertia, grasps, owner, q, rest, rest)
+    clear_payload(rnea.carrier)
+    M_f = M.copy()
+    placement = carrier.model.frames[carrier.ee_frame_id].placement
+    for c in np.unique(owner).tolist():
+        rows = np.flatnonzero(owner == c)
+        RgT = grasps[c].R_g.T
+        payload = pin.Inertia(float(share_mass), -RgT @ grasps[c].r_p, RgT @ share_inertia @ grasps[c].R_g)
+        Phi = placement.act(payload).matrix()
+        M_f[rows] += np.swapaxes(Jp[rows], 1, 2) @ Phi @ Jp[rows]
     return StateDynamics(M, g, M_f, g_f)
 
 

@@ -402,7 +402,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     r_object = np.array([c.r_p for c in cands]).reshape(len(cands), 3)
     CN_c = inverse_condition_number(grasp_matrix(r_object, job.space, job.lc))
     CN = np.broadcast_to(np.where(good, CN_c[pairs.index], np.nan)[:, None], (N, K))
-    values = measure_stage(job, arm, cands, pairs, good, J)
+    values = measure_stage(job, arm, rnea, cands, pairs, good, J)
     stats = pair_statistics(values, job.path.t) if values.shape[-1] else np.full((N, len(MEASURE_COLUMNS)), np.nan)
     q = pairs.q
     # Fresh empty arrays, not views: a view would keep the unit's whole array alive.
@@ -417,7 +417,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
                       clearance=np.where(good, clearance, np.nan), measures=values, measure_stats=stats)
 
 
-def measure_stage(job: SeriesJob, arm: Robot, cands: Sequence[Candidate], pairs: FlatBranches,
+def measure_stage(job: SeriesJob, arm: Robot, rnea: BatchedRNEA, cands: Sequence[Candidate], pairs: FlatBranches,
                   good: NDArray[np.bool_], J: NDArray[np.float64]) -> NDArray[np.float64]:
     """Stage "measures" (docs/method.md#manipulability-measures): (N, K, len(MEASURES)) the measures of
     :mod:`mag.scoring.measures` at every sample of the ``good`` pairs (NaN elsewhere), M and g from the
@@ -429,7 +429,7 @@ def measure_stage(job: SeriesJob, arm: Robot, cands: Sequence[Candidate], pairs:
     gi = np.flatnonzero(good)
     share, block = job.load_fraction, max(1, MEASURE_STATES // max(K, 1))
     for rows in (gi[s:s + block] for s in range(0, gi.size, block)):  # pairs a block at a time: bounded memory
-        dyn = state_dynamics(arm, job.gravity, share * job.obj.mass, share * job.obj.inertia, cands,
+        dyn = state_dynamics(arm, rnea, share * job.obj.mass, share * job.obj.inertia, cands,
                              np.repeat(pairs.index[rows], K), pairs.q[rows].reshape(-1, pairs.q.shape[-1]))
         values = measures(J[rows].reshape(-1, m, nv), dyn.M, dyn.g, dyn.M_fused, dyn.g_fused, arm.model.effortLimit)
         out[rows] = values.reshape(len(rows), K, len(MEASURES))
