@@ -112,7 +112,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--arms", default="panda,ur5,xarm7")
     parser.add_argument("--ik", default="auto", help="auto, eaik or numerical")
-    parser.add_argument("--repeat", type=int, default=int(os.environ.get("MAG_BENCH_REPEAT", "3")),
+    parser.add_argument("--repeat", type=int, default=int(os.environ.get("MAG_BENCH_REPEAT", "5")),
                         help="evaluations per arm and kind; the fastest evaluations and the fastest floor are reported")
     args = parser.parse_args()
     # As the mag command and its workers do; a planner embedding mag calls it once (mag/allocator.py).

@@ -295,6 +295,25 @@ def test_cli_rank_by_a_measure(task11):
     assert bad.exit_code != 0 and "expected mag, start-distance or a measure" in bad.output
 
 
+def test_cli_measures_option_fills_the_columns_and_keeps_the_mag_ranking(task11, tmp_path):
+    """--measures puts the measures' columns in --out (finite on feasible rows) with the ranking still by MAG;
+    without it they are NaN; with --scene it is refused (the scene's arms are scored without them)."""
+    import csv
+
+    rows = {}
+    for flag in ("--measures", None):
+        out = tmp_path / f"{flag}.csv"
+        result = run_cli("evaluate", "--robot", "robots/planar_3r.urdf", "--object", "rectangle", "--task", task11,
+                         "--out", str(out), *([flag] if flag else []))
+        assert result.exit_code == 0, result.output
+        rows[flag] = [r for r in csv.DictReader(out.open()) if r["feasible"] == "true"]
+    assert rows["--measures"] and all(np.isfinite(float(r["asada_fused_mean"])) for r in rows["--measures"])
+    assert all(r["asada_fused_mean"] in ("", "nan") for r in rows[None])  # not computed
+    assert [r["MAG"] for r in rows["--measures"]] == [r["MAG"] for r in rows[None]]
+    refused = run_cli("evaluate", "--scene", "scenes/two_3r_bar.yaml", "--measures")
+    assert refused.exit_code == 2 and "--measures" in refused.output
+
+
 def test_the_memory_budget_counts_every_measure():
     """mag.budget's per pair-sample count of the measures is the number of measures."""
     from mag import budget

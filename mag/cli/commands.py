@@ -297,6 +297,10 @@ EV_APPROACH = typer.Option(None, "--approach", metavar="M", rich_help_panel=PANE
 EV_MIN_CLEARANCE = typer.Option(None, "--min-clearance", metavar="M", rich_help_panel=PANEL_SCORING,
                                 help="Least distance [m] a feasible path keeps to the obstacles, the mount plane and "
                                 "the arm itself (reason: clearance); the CSV's clearance column has each pair's.")
+EV_MEASURES = typer.Option(False, "--measures", metavar="", rich_help_panel=PANEL_SCORING,
+                           help="Also compute the manipulability measures beside MAG (their time averages and "
+                           "minima in --out, per sample in --trace; --rank-by a measure turns them on). Their "
+                           "kernels compile on first use: about 25 s once after installation.")
 EV_RANK_BY = typer.Option("mag", "--rank-by", metavar="mag|start-distance|MEASURE", rich_help_panel=PANEL_SCORING,
                           help="Order of the printed ranking: highest MAG first, (with --q-start) nearest "
                           "the current joint state first, or highest time average of a manipulability measure "
@@ -354,7 +358,12 @@ EV_MAX_MEMORY = typer.Option(None, "--max-memory", metavar="SIZE", rich_help_pan
                              help=guard.MAX_MEMORY_HELP)
 
 
-@app.command("evaluate")
+EVALUATE_HELP = """Rank grasp candidates and IK branches by the MAG index along a task.
+
+With no options: the paper's case study (the 3R arm of Table 2, each object of Table 3, the paper's path)."""
+
+
+@app.command("evaluate", help=EVALUATE_HELP)
 def evaluate_cmd(
     robot: Optional[str] = EV_ROBOT,
     object_: Optional[list[str]] = EV_OBJECT,
@@ -388,18 +397,17 @@ def evaluate_cmd(
     rolls: Optional[int] = EV_ROLLS,
     approach: Optional[float] = EV_APPROACH,
     min_clearance: Optional[float] = EV_MIN_CLEARANCE,
+    measures: bool = EV_MEASURES,
 ) -> None:
-    """Rank grasp candidates and IK branches by the MAG index along a task.
-
-    With no options: the paper's case study (the 3R arm of Table 2, each object of Table 3, the paper's path)."""
+    """`mag evaluate` (:data:`EVALUATE_HELP`): one arm, or several with ``--scene``."""
     try:
         _check_evaluate_options(out, trace, plot, max_memory, scene, single_arm={
             "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc, "--tcp": tcp,
             "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--q-start": q_start,
             "--reject-saturated": reject_saturated or None, "--nearest-branch": nearest_branch or None,
-            "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance, "--environment": environment,
-            "--no-collisions": None if collisions else True, "--rank-by": None if rank_by == "mag" else rank_by,
-            }, scene_only={
+            "--measures": measures or None, "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance,
+            "--environment": environment, "--no-collisions": None if collisions else True,
+            "--rank-by": None if rank_by == "mag" else rank_by}, scene_only={
             "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
             "--prefilter/--no-prefilter": prefilter})
         if scene is not None:
@@ -408,8 +416,8 @@ def evaluate_cmd(
                                        plot, top, quiet, jobs)
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
                                  (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
-        run = _with_start(run, q_start, nearest_branch, rank_by, (environment, collisions),
-                          (rolls, approach, min_clearance))
+        run = dataclasses.replace(_with_start(run, q_start, nearest_branch, rank_by, (environment, collisions),
+                                              (rolls, approach, min_clearance)), measures=measures)
         with guard.budget(max_memory), guard.all_or_nothing():
             wrote = [line for obj in run.objects for line in _evaluate_object(run, obj, reject_saturated, quiet, jobs)]
         guard.echo_written(wrote, run.to_err)
@@ -461,6 +469,7 @@ class _SingleArmRun:
     obstacles: tuple[Obstacle, ...] = ()
     collisions: bool = True
     executable: tuple[int | None, float | None, float | None] = (None, None, None)  # rolls, approach, min clearance
+    measures: bool = False
     said: set[str] = dataclasses.field(default_factory=set)
 
 
@@ -528,7 +537,7 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
                       reject_saturated=reject_saturated, progress=bar, jobs=jobs, q_start=run.q_start,
                       nearest_branch=run.nearest_branch, environment=run.obstacles, collisions=run.collisions,
                       rolls=run.executable[0], approach=run.executable[1], min_clearance=run.executable[2],
-                      measures=run.rank_by not in ("MAG", "start_distance"))  # measured when ranked by one
+                      measures=run.measures or run.rank_by not in ("MAG", "start_distance"))  # or ranked by one
     finally:
         bar.close()
     if obj is run.objects[0]:  # once a run, when it got this far (an error stays one line)
