@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull
 
 from mag.feasibility.shapes import object_shape
 from mag.inputs.candidates import Candidate
@@ -58,6 +57,8 @@ def _facets(shape: coal.CollisionGeometry) -> tuple[NDArray[np.float64], NDArray
         return np.vstack([eye, -eye]), np.concatenate([h, h])
     vertices = np.asarray(shape.points(), dtype=float) if callable(getattr(shape, "points", None)) else \
         np.asarray(shape.points, dtype=float)
+    from scipy.spatial import ConvexHull  # scipy.spatial: ~0.4 s to import, only for hull chords
+
     hull = ConvexHull(vertices)
     return hull.equations[:, :3], -hull.equations[:, 3]
 

@@ -29,7 +29,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 from numpy.typing import NDArray
 
 from mag._arrays import max_abs_last
@@ -488,6 +487,8 @@ class NumericalIK:
         if robot.nv <= len(rows):
             return ()
         J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, LWA)[rows]
+        import scipy.linalg  # ~0.3 s to import: only when a redundant arm's pivots are needed
+
         _, _, pivots = scipy.linalg.qr(J, pivoting=True)
         return tuple(sorted(int(i) for i in pivots[len(rows):]))
 
