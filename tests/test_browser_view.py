@@ -14,6 +14,7 @@ import base64
 import io
 import json
 import os
+import shlex
 import shutil
 import socket
 import subprocess
@@ -183,10 +184,20 @@ def few_grasps(tmp_path_factory) -> Path:
     return path
 
 
+DOC_VIEWS = {
+    "ur5": "mag view --robot ur5 --object objects/box.yaml --task tasks/spatial_line.yaml --id 7 --branch RUN",
+    "panda": "mag view --robot panda --object objects/box.yaml --task tasks/spatial_line.yaml",
+}
+"""docs/cli.md's served views, run here as written (tests/test_doc_snippets.py leaves them to this test)."""
+
+
 def _start_view(robot: str, port: int, grasps: Path) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "mag.cli", "view", "--robot", robot, "--object", "box", "--task",
-                             str(ROOT / "tasks" / "spatial_line.yaml"), "--candidates", str(grasps),
-                             "--port", str(port), "--quiet"],
+    if robot in DOC_VIEWS:
+        args = shlex.split(DOC_VIEWS[robot])[1:]
+    else:
+        args = ["view", "--robot", robot, "--object", "box", "--task", str(ROOT / "tasks" / "spatial_line.yaml"),
+                "--candidates", str(grasps)]
+    proc = subprocess.Popen([sys.executable, "-m", "mag.cli", *args, "--port", str(port), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
     lines = []
     assert proc.stdout is not None

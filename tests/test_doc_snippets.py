@@ -34,6 +34,10 @@ PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 INSTALL = ("python3 -m venv", ". .venv/bin/activate", "pip install", "ruff check", "mypy mag", "python -m pytest")
 RUN_ELSEWHERE = {
     "mag paper --out paper_figures": "tests/test_plots.py::test_mag_paper_writes_everything (the same command)",
+    **{command: "tests/test_browser_view.py::test_browser_shows_the_arm_holding_the_object (served as written, "
+       "looked at in Chromium)" for command in (
+           "mag view --robot panda --object objects/box.yaml --task tasks/spatial_line.yaml",
+           "mag view --robot ur5 --object objects/box.yaml --task tasks/spatial_line.yaml --id 7 --branch RUN")},
 }
 """Commands another test already runs as written (named here, so that each runs once)."""
 
