@@ -197,8 +197,14 @@ def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> float:
     bracket; when z has no component along the shortest axis the root sits at ``s_min^2`` and the rest of
     the constraint goes to that axis.
     """
-    m = s.shape[0]
-    s2, zz = s * s, z * z
+    return _inscribed(s * s, z * z, z)
+
+
+@kernel
+def _inscribed(s2: NDArray[np.float64], zz: NDArray[np.float64], z: NDArray[np.float64]) -> float:
+    """:func:`inscribed_radius` from the squared semi-axes ``s2``, the squared point ``zz`` and the point ``z``
+    (the caller's scratch arrays: no allocation per state)."""
+    m = s2.shape[0]
     level = 0.0
     for i in range(m):
         if s2[i] > 0.0 or math.isnan(s2[i]):
@@ -286,7 +292,7 @@ def _dynamic(J: NDArray[np.float64], L: NDArray[np.float64], g: NDArray[np.float
                 a[t] = x[t] * w
     _jacobi(A, nv)
     axes = _row_norms(A, nv)
-    a, z, out = np.empty(m), np.empty(m), np.empty((2, S))
+    a, z, a2, z2, out = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty((2, S))
     for t in range(S):
         product = 1.0
         for i in range(m):  # insertion sort of the semi-axes, ascending, with their shifts
@@ -298,7 +304,9 @@ def _dynamic(J: NDArray[np.float64], L: NDArray[np.float64], g: NDArray[np.float
                 j -= 1
             a[j], z[j] = value, shift
         out[0, t] = product
-        out[1, t] = inscribed_radius(a, z)
+        for i in range(m):
+            a2[i], z2[i] = a[i] * a[i], z[i] * z[i]
+        out[1, t] = _inscribed(a2, z2, z)
     return out
 
 
