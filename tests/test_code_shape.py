@@ -62,6 +62,7 @@ LAZY_IMPORTS = {
     "typer": "typer's click (two spellings)",
     "mag.views.plots": "matplotlib, for the commands that draw", "mag.views.viewer": "mag view",
     "mag.scoring.measure_kernels": "numba's compiled measures: only when they are asked for",
+    "mag.physics.chain_inertia": "numba's compiled M and g of the measures: only when they are asked for",
     "mag.views.report": "mag paper", "mag.sweep.run": "mag sweep", "mag.sweep.report": "mag sweep",
 }
 """Modules that may be imported inside a function, and why; every other import is at module level."""

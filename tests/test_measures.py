@@ -211,14 +211,20 @@ def test_singular_jacobian_missing_limits_and_a_bad_inertia():
     assert np.all(np.isnan(bad[7:])) and np.all(np.isfinite(bad[:7]))
 
 
-@pytest.mark.parametrize("name", ["panda", "planar_3r"])
-def test_state_dynamics_equal_crba_and_gravity_of_the_fused_model(name):
-    """M and g with the object fused (CRBA's M plus J_p^T Phi J_p, batched RNEA at rest) equal Pinocchio's crba
-    and computeGeneralizedGravity of a model with the payload written into its last body, to 1e-12 relative;
-    the arm-alone ones equal those of the bare model."""
+@pytest.mark.parametrize("route", ["compiled", "looped"])
+@pytest.mark.parametrize("name", ["panda", "planar_3r", "ur5"])
+def test_state_dynamics_equal_crba_and_gravity_of_the_fused_model(name, route, monkeypatch):
+    """M and g with the object fused equal Pinocchio's crba and computeGeneralizedGravity of a model with the
+    payload written into its last body, to 1e-12 relative, and the arm-alone ones those of the bare model: by
+    both routes, the compiled chain pass (mag.physics.chain_inertia) and the loop of crba with J_p^T Phi J_p
+    added and batched RNEA at rest (what a model with other joints takes)."""
     from mag.inputs.candidates import default_candidates
     from mag.inputs.robot import set_payload
+    from mag.physics import chain_inertia
     from mag.physics.dynamics import batched_rnea
+
+    if route == "looped":
+        monkeypatch.setattr(chain_inertia.ChainModel, "of", classmethod(lambda cls, model: None))
 
     robot = load_robot_by_name_or_path(name)
     obj = mag.load_object("box" if name == "panda" else "rectangle")

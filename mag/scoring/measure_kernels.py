@@ -33,7 +33,7 @@ TOLERANCE = 1e-13
 SWEEPS = 40
 """Most one-sided Jacobi sweeps (five to seven are enough for these sizes)."""
 ROOT_ITERATIONS = 60
-"""Most safeguarded Newton steps of the inscribed radius (it converges in about ten)."""
+"""Most safeguarded Newton steps of the inscribed radius (it converges in five to thirteen)."""
 kernel: Any = njit(cache=True, error_model="numpy")
 """numba's compilation: the compiled code cached beside this file; IEEE results (inf, NaN), not exceptions."""
 
@@ -194,7 +194,8 @@ def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> float:
 
     The nearest boundary point is ``x_i = z_i s_i^2 / (s_i^2 - mu)``, ``mu`` in ``[0, s_min^2)`` the root
     of ``F(mu) = sum z_i^2 s_i^2 / (s_i^2 - mu)^2 = 1`` (Eberly), by Newton steps kept inside a bisection
-    bracket; when z has no component along the shortest axis the root sits at ``s_min^2`` and the rest of
+    bracket: on ``F^-1/2 - 1`` (nearly linear near the pole at s_min^2: five to eight steps), on ``F - 1`` where
+    that one leaves the bracket, halving where both do; when z has no component along the shortest axis the root sits at ``s_min^2`` and the rest of
     the constraint goes to that axis.
     """
     return _inscribed(s * s, z * z, z)
@@ -213,6 +214,8 @@ def _inscribed(s2: NDArray[np.float64], zz: NDArray[np.float64], z: NDArray[np.f
         return math.nan
     if not (level < 1.0 and s2[0] > 0.0):
         return 0.0
+    if level == 0.0:  # the centre itself: the shortest semi-axis
+        return math.sqrt(s2[0])
     lo, hi = 0.0, s2[0]
     mu = 0.5 * hi
     for _ in range(ROOT_ITERATIONS):
@@ -222,12 +225,18 @@ def _inscribed(s2: NDArray[np.float64], zz: NDArray[np.float64], z: NDArray[np.f
             term = zz[i] * s2[i] / (d * d)
             F += term
             dF += 2.0 * term / d
-        newton = mu - F / dF
         if F < 0.0:
             lo = mu
         if F > 0.0:
             hi = mu
-        step = newton if (newton > lo and newton < hi and math.isfinite(newton)) else 0.5 * (lo + hi)
+        sharp = mu + 2.0 * (F + 1.0) * (1.0 - math.sqrt(F + 1.0)) / dF  # Newton on F^-1/2: near-linear at the pole
+        plain = mu - F / dF  # Newton on F: monotone from above the root
+        if lo <= sharp <= hi:
+            step = sharp
+        elif lo <= plain <= hi:
+            step = plain
+        else:
+            step = 0.5 * (lo + hi)
         done = abs(step - mu) <= 1e-15 * max(hi, 1e-300)
         mu = step
         if done:

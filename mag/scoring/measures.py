@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -141,6 +142,14 @@ def compile_kernels() -> None:
     J = np.eye(3, 4)[None]
     measures(J, np.eye(4)[None], np.zeros((1, 4)), np.eye(4)[None], np.zeros((1, 4)), np.ones(4))
     inscribed_radius(np.ones((1, 3)), np.zeros((1, 3)))
+    from mag.physics.chain_inertia import ChainModel, chain_dynamics
+
+    model = pin.Model()
+    model.appendBodyToJoint(model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "j"), pin.Inertia.Random(),
+                            pin.SE3.Identity())
+    chain = ChainModel.of(model)
+    if chain is not None:
+        chain_dynamics(chain, np.zeros((1, 1)), 1, np.ones(1), np.zeros((1, 3)), np.eye(3)[None])
 
 
 @dataclass(frozen=True)
@@ -171,11 +180,32 @@ def state_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_i
     share of the object (``share_mass`` [kg], ``share_inertia`` about the COM [kg m^2]) fused as
     :func:`mag.physics.dynamics.payload_torques` fuses it, under the gravity of ``rnea``'s model.
 
-    M from ``crba`` on ``carrier`` (the arm alone); the object adds ``J_p^T Phi J_p`` to it, J_p the payload
-    joint's Jacobian in its frame and Phi the object's spatial inertia there (what fusing adds to that body's
-    inertia, so what CRBA of the fused model adds). g and the fused g are RNEA at rest, batched, on the work
-    unit's ``rnea`` model (its payload is written there and cleared at the end).
+    For a chain of 1-DoF joints (every fixed-base URDF arm), all four come from one compiled pass over the
+    states (:mod:`mag.physics.chain_inertia`: CRBA and gravity in the world frame, the object's share one more
+    body on the payload joint); other models take one ``crba`` per state (:func:`_looped_dynamics`).
     """
+    from mag.physics.chain_inertia import ChainModel, chain_dynamics  # numba: only when measures are asked for
+
+    chain = ChainModel.of(carrier.model)
+    if chain is None:
+        return _looped_dynamics(carrier, rnea, share_mass, share_inertia, grasps, owner, q)
+    chain = dataclasses.replace(chain, a0=-np.asarray(rnea.carrier.model.gravity.linear, float))
+    placement = carrier.model.frames[carrier.ee_frame_id].placement
+    com, inertia = np.empty((len(grasps), 3)), np.empty((len(grasps), 3, 3))
+    for c in np.unique(owner).tolist():  # the object's share in the payload joint's frame, per candidate
+        RgT = grasps[c].R_g.T
+        com[c] = placement.act(-RgT @ grasps[c].r_p)
+        inertia[c] = placement.rotation @ RgT @ share_inertia @ grasps[c].R_g @ placement.rotation.T
+    M, g, M_f, g_f = chain_dynamics(chain, q, carrier.payload_joint, np.full(len(q), float(share_mass)),
+                                    com[owner], inertia[owner])
+    return StateDynamics(M, g, M_f, g_f)
+
+
+def _looped_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_inertia: NDArray[np.float64],
+                     grasps: Sequence[Candidate], owner: NDArray[np.int64], q: NDArray[np.float64]
+                     ) -> StateDynamics:
+    """:func:`state_dynamics` for a model with other joints than 1-DoF ones: one ``crba`` per state, the
+    object added as ``J_p^T Phi J_p``, g and the fused g from ``rnea`` at rest."""
     M, Jp = _crba(carrier, q)
     rest = np.zeros((len(q), carrier.nv))
     clear_payload(rnea.carrier)
