@@ -192,6 +192,7 @@ def paper_run(tmp_path_factory):
     return out, result, calls
 
 
+@pytest.mark.xdist_group("paper_run")  # one worker: one `mag paper` run for both tests
 def test_mag_paper_writes_everything(paper_run):
     """`mag paper` writes 5 figures and a CSV per object and a report with the section 5 check."""
     out, result, _ = paper_run
@@ -209,6 +210,7 @@ def test_mag_paper_writes_everything(paper_run):
     assert report.count("| 1 | ") >= 6
 
 
+@pytest.mark.xdist_group("paper_run")
 def test_paper_report_embeds_images_and_warns(paper_run):
     """report.md embeds every figure it writes, warns where the 3R's links pass through the object,
     and the progress callback advances once per evaluation and per figure."""

@@ -199,9 +199,15 @@ def _placements(kind: NDArray[np.int64], axis: NDArray[np.float64], parent: NDAr
                 w[i, r] = 0.0
 
 
+F64 = NDArray[np.float64]
+"""Float arrays of the kernel's signature."""
+
+
 @kernel
-def _chain_dynamics(kind, axis, parent, rotation, translation, mass, com, inertia, armature, a0, idx_q,  # noqa: ANN001
-                    unbounded, q, payload, pm, pc, pI, M, g, M_f, g_f) -> None:  # noqa: ANN001
+def _chain_dynamics(kind: NDArray[np.int64], axis: F64, parent: NDArray[np.int64], rotation: F64, translation: F64,
+                    mass: F64, com: F64, inertia: F64, armature: F64, a0: F64, idx_q: NDArray[np.int64],
+                    unbounded: NDArray[np.bool_], q: F64, payload: int, pm: F64, pc: F64, pI: F64,
+                    M: F64, g: F64, M_f: F64, g_f: F64) -> None:
     """The kernel of :func:`chain_dynamics` (``payload``: the payload's joint index in the chain, 0-based)."""
     S, n = q.shape[0], len(kind)
     values = np.empty((n, 2))

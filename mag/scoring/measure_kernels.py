@@ -194,9 +194,9 @@ def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> float:
 
     The nearest boundary point is ``x_i = z_i s_i^2 / (s_i^2 - mu)``, ``mu`` in ``[0, s_min^2)`` the root
     of ``F(mu) = sum z_i^2 s_i^2 / (s_i^2 - mu)^2 = 1`` (Eberly), by Newton steps kept inside a bisection
-    bracket: on ``F^-1/2 - 1`` (nearly linear near the pole at s_min^2: five to eight steps), on ``F - 1`` where
-    that one leaves the bracket, halving where both do; when z has no component along the shortest axis the root sits at ``s_min^2`` and the rest of
-    the constraint goes to that axis.
+    bracket: on ``F^-1/2 - 1`` (nearly linear near the pole at s_min^2: five to thirteen steps), on ``F - 1``
+    where that one leaves the bracket, halving where both do; when z has no component along the shortest axis
+    the root sits at ``s_min^2`` and the rest of the constraint goes to that axis.
     """
     return _inscribed(s * s, z * z, z)
 

@@ -31,9 +31,9 @@ last link (as mag's torques are). The kinematic ones do not see the payload. The
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
