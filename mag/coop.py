@@ -323,8 +323,13 @@ def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, 
 
 
 def _joint_paths(series: PairSeries) -> JointPaths:
-    """The (P, K, nq) joint paths of pairs of ``series`` (held, or recomputed when streamed)."""
-    return lambda pairs: series.joint_rows(pairs).q
+    """The (P, K, nq) joint paths and (P, K, nv) rates of pairs of ``series`` (held, or recomputed when
+    streamed)."""
+    def paths(pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        rows = series.joint_rows(pairs)
+        return rows.q, rows.qd
+
+    return paths
 
 
 def as_coop_evaluation(scene: Scene, opts: RunOptions, result: Run,

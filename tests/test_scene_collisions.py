@@ -113,29 +113,52 @@ def close_world(close):
     return TwoArms(close[0])
 
 
+def _hermite_at(ev, i: int, time: float) -> list[np.ndarray]:
+    """Each arm's configuration of tuple ``i`` at ``time`` [s]: the cubic Hermite through the samples' q and qd
+    around it, in its basis-function form (h00 q0 + h10 dt qd0 + h01 q1 + h11 dt qd1), written here."""
+    k = min(int(np.searchsorted(ev.t, time, side="right")) - 1, len(ev.t) - 2)
+    dt = float(ev.t[k + 1] - ev.t[k])
+    s = (time - float(ev.t[k])) / dt
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    out = []
+    for a, series in enumerate(ev.series):
+        q, qd = series.q[ev.pair_index[i, a]], series.qd[ev.pair_index[i, a]]
+        out.append(h00 * q[k] + h10 * dt * qd[k] + h01 * q[k + 1] + h11 * dt * qd[k + 1])
+    return out
+
+
 def test_crossing_arms_make_the_tuple_infeasible_at_the_first_contact(close, close_world):
-    """Every tuple feasible for each arm alone is feasible exactly when the independent model finds the two arms
-    apart at all samples; else its reason is a collision at the first touching sample naming those links."""
+    """Every tuple feasible for each arm alone and kept feasible has its arms apart at every sample by the
+    independent model; every tuple dropped has its arms touching, by the independent model, at the time and
+    between the links its reason gives: at the first touching sample or before it, inside an interval (a
+    contact only between two samples is found: some tuples have one)."""
     _, ev = close
     world = close_world
     rows = np.flatnonzero(_alone_feasible(ev))
-    touching = 0
+    touching = inside = 0
     for i in rows.tolist():
         first = world.first_contact(ev, i)
-        assert bool(ev.feasible[i]) == (first is None), (i, ev.reasons[i], first)
-        if first is None:
+        if ev.feasible[i]:
+            assert first is None, (i, first)
             assert ev.reason(i) is None
             continue
         touching += 1
         why = ev.reason(i)
         assert why is not None and why.kind is ReasonKind.COLLISION
-        assert why.t == pytest.approx(float(ev.t[first[0]]), abs=1e-12)
-        assert set(why.bodies) == first[1]
-        assert all(a.endswith(" of left") and b.endswith(" of right") for a, b in why.bodies)
-        assert why.depth is not None and why.depth >= 0.0
         assert str(ev.reasons[i]).startswith(BETWEEN_ARMS + "collision at t = ")
         assert np.isnan(ev.MAG[i]) and np.isnan(ev.C[i])
+        assert all(a.endswith(" of left") and b.endswith(" of right") for a, b in why.bodies)
+        assert why.depth is not None and why.depth >= 0.0
+        if first is not None and why.t == pytest.approx(float(ev.t[first[0]]), abs=1e-12):
+            assert set(why.bodies) == first[1]
+            continue
+        inside += 1
+        assert first is None or why.t < float(ev.t[first[0]]), (i, why.t, first)
+        assert not np.any(np.isclose(ev.t, why.t, atol=1e-9, rtol=0))  # strictly inside an interval
+        touched = world.touching(_hermite_at(ev, i, why.t))
+        assert set(why.bodies) and set(why.bodies) <= touched, (i, why.bodies, touched)
     assert touching >= 5 and len(rows) - touching >= 5  # both outcomes are exercised
+    assert inside >= 1  # the between-samples check finds what the samples miss
     assert any(n.startswith(f"arms against each other: {touching} of {len(rows)}") for n in ev.notes)
 
 
@@ -190,3 +213,29 @@ def test_boxes_apart_is_the_separating_axis_test():
         Mb = M.copy()
         Mb[0, 0, 3] = dx
         assert bool(boxes_apart(I, zero, half, Mb, zero, half)[0]) is apart, (dx, apart)
+
+
+def test_a_contact_only_between_two_samples_is_found():
+    """Two UR5s 1.2 m apart, facing each other, stretched out; the second turns its base joint from -100 deg to
+    +50 deg between two samples at rest (the Hermite is then the smoothstep 3 s^2 - 2 s^3). The independent model
+    finds them apart at both samples and touching in between: the check finds that contact, inside the interval,
+    where the independent model also finds those links touching."""
+    scene = _scene((((0.0, 0.0, 0.0), 0.0), ((1.2, 0.0, 0.0), np.pi)), FAR_POINTS, 0.4)  # its arms only
+    world = TwoArms(scene)
+    check = between_arms([(arm.name, arm_collisions(arm.robot)) for arm in scene.arms])
+    t = np.array([0.0, 1.0])
+    qa, qb, rest = np.zeros((1, 2, 6)), np.zeros((1, 2, 6)), np.zeros((1, 2, 6))
+    qb[0, :, 0] = np.radians([-100.0, 50.0])
+    assert not world.touching([qa[0, 0], qb[0, 0]]) and not world.touching([qa[0, 1], qb[0, 1]])
+    def turned(s: float) -> np.ndarray:
+        return qb[0, 0] + (3 * s**2 - 2 * s**3) * (qb[0, 1] - qb[0, 0])
+
+    touching = [s for s in np.linspace(0.0, 1.0, 401) if world.touching([qa[0, 0], turned(s)])]
+    assert touching
+    found = check.contacts(np.zeros((1, 2), dtype=np.int64),
+                           [lambda p: (qa[p], rest[p]), lambda p: (qb[p], rest[p])], t)
+    why = found[0]
+    assert why.kind is ReasonKind.COLLISION and 0.0 < why.t < 1.0
+    assert why.t >= touching[0] - 1.0 / 400  # not before the first contact (to the dense step)
+    at = world.touching([qa[0, 0], turned(why.t)])
+    assert set(why.bodies) and set(why.bodies) <= at, (why.bodies, at)

@@ -20,12 +20,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from mag.exceptions import ModelError
+from mag.feasibility.arm_motion import PathMotion, path_motion
 from mag.feasibility.collisions import ArmCollisions
-from mag.feasibility.path_check import NEAR
+from mag.feasibility.motion_bound import ChainMotion, chain_motion
+from mag.feasibility.path_check import HULL_SLACK, MAX_BISECTIONS, NEAR, RESOLUTION
 from mag.reasons import Reason, ReasonKind
 
-JointPaths = Callable[[NDArray[np.int64]], NDArray[np.float64]]
-"""An arm's joint paths: pair indices (P,) -> (P, K, nq) q of those pairs [rad or m]."""
+JointPaths = Callable[[NDArray[np.int64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
+"""An arm's joint paths: pair indices (P,) -> (P, K, nq) q [rad or m] and (P, K, nv) qd of those pairs."""
 
 CACHE_BYTES = 256 * 2**20
 """[bytes] Placed pair paths kept per scene; the oldest are dropped (and placed again if asked for)."""
@@ -34,8 +37,9 @@ MEMO_ENTRIES = 1 << 20
 BLOCK_ENTRIES = 1 << 21
 """Sphere gaps (tuples x samples x geometry pairs) computed per block."""
 
-Contact = tuple[int, list[tuple[int, int, float]]]
-"""The first sample of two arms' paths in contact and its (geometry of the first, of the second, depth [m])."""
+Contact = tuple[float, list[tuple[int, int, float]]]
+"""The first time [s] two arms' paths are found in contact (a sample, or a point inside an interval) and the
+contacts there: (geometry of the first, of the second, depth [m])."""
 
 
 @dataclass
@@ -67,24 +71,34 @@ class ArmShapes:
     shapes: list[coal.CollisionGeometry]
     links: list[str]
     data: pin.Data = field(repr=False)
+    hulls: list[coal.CollisionGeometry] = field(default_factory=list, repr=False)
+    """Per geometry its convex hull (a mesh's, built once; another shape itself): cheap lower bounds."""
+    chain: ChainMotion | None = field(default=None, repr=False)
+    """The joints for the bound between samples (None: a joint it does not cover; checked at the samples)."""
     poses: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 0, 4, 4)), repr=False)
     """(S, K, G, 4, 4) world placements of the geometries of the cached pairs, by slot."""
     centres: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 0, 3)), repr=False)
     """(S, K, G, 3) their bounding-sphere centres [m]."""
     _slot: dict[int, int] = field(default_factory=dict, repr=False)
+    _motion: dict[int, PathMotion] = field(default_factory=dict, repr=False)
 
     def slots(self, pairs: NDArray[np.int64]) -> NDArray[np.int64]:
         """The cache slots of ``pairs`` (placed by :meth:`ensure`)."""
         return np.array([self._slot[int(p)] for p in pairs], dtype=np.int64)
 
-    def ensure(self, pairs: NDArray[np.int64], paths: JointPaths, limit: int) -> None:
-        """Place the pair paths among ``pairs`` not cached yet, one forward kinematics per sample, their q
-        fetched in one call; the cache starts again when it would pass ``limit`` bytes."""
+    def motion(self, pair: int) -> PathMotion | None:
+        """The between-samples motion of a cached pair path (None without a chain or intervals)."""
+        return self._motion.get(pair)
+
+    def ensure(self, pairs: NDArray[np.int64], paths: JointPaths, limit: int, t: NDArray[np.float64]) -> None:
+        """Place the pair paths among ``pairs`` not cached yet, one forward kinematics per sample, their q and qd
+        fetched in one call, with their motion between the samples ``t`` [s]; the cache starts again when it
+        would pass ``limit`` bytes."""
         wanted = sorted({int(p) for p in pairs})
         missing = [p for p in wanted if p not in self._slot]
         if not missing:
             return
-        q = paths(np.array(missing, dtype=np.int64))
+        q, qd = paths(np.array(missing, dtype=np.int64))
         K, G = q.shape[1], len(self.joint)
         per_pair = K * G * 19 * 8
         if (len(self._slot) + len(missing)) * per_pair > limit or self.poses.shape[1:3] != (K, G):
@@ -92,14 +106,20 @@ class ArmShapes:
             old = self.slots(np.array(keep, dtype=np.int64))
             self.poses, self.centres = self.poses[old], self.centres[old]
             self._slot = {p: i for i, p in enumerate(keep)}
+            self._motion = {p: m for p, m in self._motion.items() if p in self._slot}
             if self.poses.shape[1:3] != (K, G):
                 self.poses, self.centres, self._slot = np.zeros((0, K, G, 4, 4)), np.zeros((0, K, G, 3)), {}
-                return self.ensure(pairs, paths, limit)
+                self._motion = {}
+                return self.ensure(pairs, paths, limit, t)
         placed = [self.place(qp) for qp in q]
         first = len(self._slot)
         self.poses = np.concatenate([self.poses, np.array([x[0] for x in placed])])
         self.centres = np.concatenate([self.centres, np.array([x[1] for x in placed])])
         self._slot.update({p: first + i for i, p in enumerate(missing)})
+        if self.chain is not None and K >= 2:
+            for i, p in enumerate(missing):
+                self._motion[p] = path_motion(self.chain, self.collisions.model, self.joint, self.centre,
+                                              self.radius, q[i], qd[i], t)
         return None
 
     def place(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -125,7 +145,19 @@ def arm_shapes(index: int, name: str, arm: ArmCollisions) -> ArmShapes:
         centre[g] = go.placement.act(np.asarray(go.geometry.aabb_center, dtype=float))
         radius[g] = float(go.geometry.aabb_radius)
         lo[g], hi[g] = go.geometry.aabb_local.min_, go.geometry.aabb_local.max_
-    return ArmShapes(index=index, name=name, collisions=arm,
+    try:
+        chain: ChainMotion | None = chain_motion(arm.model)
+    except ModelError:
+        chain = None
+    hulls = []
+    for go in gos:
+        shape = go.geometry
+        if isinstance(shape, coal.BVHModelBase):
+            if shape.convex is None:
+                shape.buildConvexHull(True, "Qt")
+            shape = shape.convex
+        hulls.append(shape)
+    return ArmShapes(index=index, name=name, collisions=arm, chain=chain, hulls=hulls,
                      joint=np.array([go.parentJoint for go in gos], dtype=np.int64),
                      local=np.array([go.placement.homogeneous for go in gos]).reshape(-1, 4, 4),
                      centre=centre, radius=radius, box_centre=(lo + hi) / 2, half=(hi - lo) / 2,
@@ -162,6 +194,10 @@ def boxes_apart(Ma: NDArray[np.float64], ca: NDArray[np.float64], ea: NDArray[np
                                                                     + xb[j1] * A[i][j2] + xb[j2] * A[i][j1])
     return apart
 
+
+ONSET_STEPS = 8
+"""A tuple touching at a sample is also looked at in the interval before it, at this many equal steps: its
+reason's time is the earliest of those points where the arms touch, or the sample's when none."""
 
 BOX_SLACK = 1e-6
 """[m] Added to the half extents of the boxes of :func:`boxes_apart` (rounding of the placements)."""
@@ -205,20 +241,21 @@ class BetweenArms:
         for start in range(0, len(tuples), step):
             rows = tuples[start:start + step]
             for arm in self.arms:
-                arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms))
+                arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms), t)
             for A, B in duos:
-                self._check_duo(A, B, rows)
+                self._check_duo(A, B, rows, t)
             for r, row in enumerate(rows):
                 found = {(A.index, B.index): c for A, B in duos
                          if (c := self._memo[(A.index, int(row[A.index]), B.index, int(row[B.index]))]) is not None}
                 if found:
-                    k = min(c[0] for c in found.values())
-                    out[start + r] = self._reason({ab: c[1] for ab, c in found.items() if c[0] == k}, float(t[k]))
+                    first = min(c[0] for c in found.values())
+                    out[start + r] = self._reason({ab: c[1] for ab, c in found.items() if c[0] == first}, first)
         return out
 
-    def _check_duo(self, A: ArmShapes, B: ArmShapes, rows: NDArray[np.int64]) -> None:
-        """The first contact of each (pair of A, pair of B) in ``rows`` not checked yet, into the memo:
-        bounding spheres within NEAR, then boxes not apart, then coal, sample by sample."""
+    def _check_duo(self, A: ArmShapes, B: ArmShapes, rows: NDArray[np.int64], t: NDArray[np.float64]) -> None:
+        """The first contact of each (pair of A, pair of B) in ``rows`` not checked yet, into the memo: at the
+        samples, bounding spheres within NEAR, then boxes not apart, then coal, sample by sample; then inside
+        the intervals before that sample (:meth:`_first_between`)."""
         combos = np.unique(rows[:, [A.index, B.index]], axis=0)
         combos = np.array([c for c in combos.tolist() if (A.index, c[0], B.index, c[1]) not in self._memo],
                           dtype=np.int64).reshape(-1, 2)
@@ -232,7 +269,14 @@ class BetweenArms:
         breaks = np.flatnonzero(np.diff(quads[:, 0])) + 1
         for group in np.split(quads, breaks) if len(quads) else []:
             pa, pb = (int(x) for x in combos[group[0, 0]])
-            self._memo[(A.index, pa, B.index, pb)] = self._first_contact(A, B, pa, pb, group[:, 1:])
+            self._memo[(A.index, pa, B.index, pb)] = self._first_contact(A, B, pa, pb, group[:, 1:], t)
+        for pa, pb in combos.tolist():
+            key = (A.index, pa, B.index, pb)
+            at_sample = self._memo[key]
+            if at_sample is None:
+                self._memo[key] = self._first_between(A, B, pa, pb, len(t) - 1, t)
+            else:
+                self._memo[key] = self._onset(A, B, pa, pb, int(np.searchsorted(t, at_sample[0])), t) or at_sample
 
     def _candidates(self, A: ArmShapes, B: ArmShapes, combos: NDArray[np.int64]) -> NDArray[np.int64]:
         """(Q, 4) ``(combo, k, ga, gb)``, lexicographic, where geometry ga of A's pair and gb of B's pair have
@@ -253,18 +297,116 @@ class BetweenArms:
         apart = boxes_apart(Ma, A.box_centre[ga], A.half[ga], Mb, B.box_centre[gb], B.half[gb])
         return quads[~apart]
 
-    def _first_contact(self, A: ArmShapes, B: ArmShapes, pa: int, pb: int, near: NDArray[np.int64]
-                       ) -> Contact | None:
-        """The first sample where pair ``pa`` of A touches pair ``pb`` of B, with every contact there; None
-        when they stay apart. ``near``: (Q, 3) ``(k, ga, gb)`` to hand to coal, by sample."""
+    def _first_contact(self, A: ArmShapes, B: ArmShapes, pa: int, pb: int, near: NDArray[np.int64],
+                       t: NDArray[np.float64]) -> Contact | None:
+        """The first sample where pair ``pa`` of A touches pair ``pb`` of B, its time and every contact there;
+        None when they stay apart. ``near``: (Q, 3) ``(k, ga, gb)`` to hand to coal, by sample."""
         Ma, Mb = A.poses[A.slots(np.array([pa]))[0]], B.poses[B.slots(np.array([pb]))[0]]
         for k, ga, gb in near.tolist():
             if self._collide(A.shapes[ga], Ma[k, ga], B.shapes[gb], Mb[k, gb], self._request) is None:
                 continue
             at_k = near[near[:, 0] == k].tolist()
             hits = [(g, h, self._collide(A.shapes[g], Ma[k, g], B.shapes[h], Mb[k, h], self._deep)) for _, g, h in at_k]
-            return k, [(g, h, d) for g, h, d in hits if d is not None]
+            return float(t[k]), [(g, h, d) for g, h, d in hits if d is not None]
         return None
+
+    def _first_between(self, A: ArmShapes, B: ArmShapes, pa: int, pb: int, upto: int, t: NDArray[np.float64]
+                       ) -> Contact | None:
+        """The first contact of pair ``pa`` of A with pair ``pb`` of B inside one of the first ``upto``
+        intervals (None: none, or an arm without the bound). A geometry pair is free over interval k when its
+        distance at an end exceeds how far the two geometries can come closer (:mod:`mag.feasibility.arm_motion`):
+        first with the bounding spheres' gaps, then coal's distances at both ends, then by bisection."""
+        ma, mb = A.motion(pa), B.motion(pb)
+        if ma is None or mb is None or upto < 1:
+            return None
+        sa, sb = int(A.slots(np.array([pa]))[0]), int(B.slots(np.array([pb]))[0])
+        ca, cb = A.centres[sa, :upto + 1], B.centres[sb, :upto + 1]
+        gap = (np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1) - A.radius[:, None] - B.radius[None])
+        bound = ma.move[:upto, :, None] + mb.move[:upto, None, :]  # (upto, Ga, Gb)
+        todo = np.maximum(gap[:-1], gap[1:]) <= bound
+        todo[:, (A.joint == 0)[:, None] & (B.joint == 0)[None]] = False
+        for k in np.flatnonzero(todo.any(axis=(1, 2))).tolist():
+            duo = np.argwhere(todo[k])  # (n, 2): ga, gb
+            ends = tuple(np.array([self._lower(A, g, A.poses[sa, j, g], B, h, B.poses[sb, j, h])
+                                   for g, h in duo.tolist()]) for j in (k, k + 1))
+            near = np.maximum(*ends) <= bound[k, duo[:, 0], duo[:, 1]]
+            if near.any():
+                found = self._bisect(A, B, (ma, mb), k, (0.0, 1.0), duo[near], (ends[0][near], ends[1][near]), 0)
+                if found is not None:
+                    return float(t[k] + found[0] * (t[k + 1] - t[k])), found[1]
+        return None
+
+    def _onset(self, A: ArmShapes, B: ArmShapes, pa: int, pb: int, k: int, t: NDArray[np.float64]
+               ) -> Contact | None:
+        """The earliest of the points ``k - 1 + j / ONSET_STEPS`` (j = 1 .. ONSET_STEPS - 1) of the interval
+        before sample ``k``, where the two pairs touch, with the contacts there (None: none of them, or no
+        interval): a tuple already known to collide at sample k gets a closer time of its first contact."""
+        ma, mb = A.motion(pa), B.motion(pb)
+        if ma is None or mb is None or k < 1:
+            return None
+        k -= 1
+        pairs = [(g, h) for g in range(len(A.joint)) for h in range(len(B.joint))
+                 if not (A.joint[g] == 0 and B.joint[h] == 0)]
+        for j in range(1, ONSET_STEPS):
+            s = j / ONSET_STEPS
+            (Ma,), (ca,) = A.place(ma.config(A.collisions.model, k, s)[None])
+            (Mb,), (cb,) = B.place(mb.config(B.collisions.model, k, s)[None])
+            near = [(g, h) for g, h in pairs if np.linalg.norm(ca[g] - cb[h]) <= A.radius[g] + B.radius[h] + NEAR]
+            hits = [(g, h, d) for g, h in near
+                    if (d := self._collide(A.shapes[g], Ma[g], B.shapes[h], Mb[h], self._deep)) is not None]
+            if hits:
+                return float(t[k] + s * (t[k + 1] - t[k])), hits
+        return None
+
+    def _bisect(self, A: ArmShapes, B: ArmShapes, motions: tuple[PathMotion, PathMotion], k: int,
+                span: tuple[float, float], duo: NDArray[np.int64], ends: tuple[NDArray[np.float64], ...], depth: int
+                ) -> tuple[float, list[tuple[int, int, float]]] | None:
+        """The earliest bisection point ``s`` of ``span`` of interval k where one of the geometry pairs ``duo``
+        (n, 2) touches, with the contacts there (None: the span is certified free), given lower bounds of their
+        distances at the span's ends; spans whose bound is at most RESOLUTION are taken as free."""
+        s0, s1 = span
+        bound = motions[0].moves(k, s0, s1)[duo[:, 0]] + motions[1].moves(k, s0, s1)[duo[:, 1]]
+        keep = (np.maximum(*ends) <= bound) & (bound > RESOLUTION)
+        if not keep.any() or depth >= MAX_BISECTIONS:
+            return None
+        duo, ends = duo[keep], (ends[0][keep], ends[1][keep])
+        s = 0.5 * (s0 + s1)
+        Ma, _ = A.place(motions[0].config(A.collisions.model, k, s)[None])
+        Mb, _ = B.place(motions[1].config(B.collisions.model, k, s)[None])
+        mid, hits = np.empty(len(duo)), []
+        for n, (g, h) in enumerate(duo.tolist()):
+            mid[n] = self._lower(A, g, Ma[0, g], B, h, Mb[0, h])
+            if mid[n] > 0.0:
+                continue
+            depth_found = self._collide(A.shapes[g], Ma[0, g], B.shapes[h], Mb[0, h], self._deep)
+            if depth_found is not None:
+                hits.append((g, h, depth_found))
+                mid[n] = 0.0
+            elif A.hulls[g] is not A.shapes[g] or B.hulls[h] is not B.shapes[h]:  # hulls touch, meshes do not
+                mid[n] = self._distance(A.shapes[g], Ma[0, g], B.shapes[h], Mb[0, h])
+        left = self._bisect(A, B, motions, k, (s0, s), duo, (ends[0], mid), depth + 1)
+        if left is not None:
+            return left
+        if hits:
+            return s, hits
+        return self._bisect(A, B, motions, k, (s, s1), duo, (mid, ends[1]), depth + 1)
+
+    def _lower(self, A: ArmShapes, g: int, Ma: NDArray[np.float64], B: ArmShapes, h: int,
+               Mb: NDArray[np.float64]) -> float:
+        """A lower bound [m] of the distance of geometry g of A and h of B at world placements Ma and Mb: their
+        convex hulls' distance (GJK), less HULL_SLACK where one is a mesh's hull (exact between primitives)."""
+        d = self._distance(A.hulls[g], Ma, B.hulls[h], Mb)
+        return d if A.hulls[g] is A.shapes[g] and B.hulls[h] is B.shapes[h] else d - HULL_SLACK
+
+    @staticmethod
+    def _distance(a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
+                  Mb: NDArray[np.float64]) -> float:
+        """coal's distance [m] between shapes ``a`` and ``b`` at world placements ``Ma`` and ``Mb`` (4, 4); 0 or
+        less when they touch."""
+        result = coal.DistanceResult()
+        coal.distance(a, coal.Transform3s(Ma[:3, :3], Ma[:3, 3]), b, coal.Transform3s(Mb[:3, :3], Mb[:3, 3]),
+                      coal.DistanceRequest(), result)
+        return float(result.min_distance)
 
     @staticmethod
     def _collide(a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
