@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.exceptions import TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
+from mag.feasibility.grasp_fit import grasp_fit
 from mag.inputs.scene import LoadSharing, Scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
@@ -306,7 +307,9 @@ def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, 
         return result, {}
     rows = np.flatnonzero(scored.feasible)
     paths: list[JointPaths] = [_joint_paths(s) for s in result.series]
-    found = check.contacts(scored.tuples[rows], paths, result.path.t)
+    openings = [grasp_fit(arm.robot.gripper, scene.object, scene.candidates).opening[s.candidate_index]
+                for arm, s in zip(scene.arms, result.series, strict=True)]
+    found = check.contacts(scored.tuples[rows], paths, result.path.t, openings)
     contacts = {int(rows[i]): why for i, why in found.items()}
     if len(contacts) == len(rows):
         raise TaskError(f"no feasible tuple: in each of the {len(rows)} tuples feasible for every arm alone, two "

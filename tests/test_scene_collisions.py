@@ -239,3 +239,66 @@ def test_a_contact_only_between_two_samples_is_found():
     assert why.t >= touching[0] - 1.0 / 400  # not before the first contact (to the dense step)
     at = world.touching([qa[0, 0], turned(why.t)])
     assert set(why.bodies) and set(why.bodies) <= at, (why.bodies, at)
+
+
+def test_fingers_between_arms_open_to_the_pairs_opening():
+    """Two Pandas (scenes/two_panda_box.yaml): the finger geometries the check places for a pair holding with
+    the fingers open 0.06 m are where Pinocchio puts them in the full URDF model (hand and finger joints, each
+    finger joint at half the opening), and closed (no opening) where both finger joints are at zero; the
+    placements of the other geometries do not depend on the opening."""
+    scene = load_scene(ROOT / "scenes" / "two_panda_box.yaml")
+    arm = scene.arms[0]
+    collisions = arm_collisions(arm.robot)
+    check = between_arms([(a.name, arm_collisions(a.robot)) for a in scene.arms])
+    shapes = check.arms[0]
+    assert shapes.fingers  # the Franka hand's finger geometries
+    root = example_robot_data_root()
+    assert root is not None
+    full, geom, _ = pin.buildModelsFromUrdf(str(arm.robot.source), package_dirs=[str(root.parents[1])])
+    data, gdata = full.createData(), pin.GeometryData(geom)
+    np.random.seed(5)
+    q = pin.randomConfiguration(arm.robot.model)
+    names = [str(go.name) for go in collisions.geom_model.geometryObjects]
+    for opening in (None, 0.06):
+        placed, _ = shapes.place(q[None], opening)
+        q_full = pin.neutral(full)
+        q_full[:7] = q
+        for joint in arm.robot.gripper.finger_joints:
+            q_full[full.joints[full.getJointId(joint)].idx_q] = 0.0 if opening is None else opening / 2
+        pin.forwardKinematics(full, data, q_full)
+        pin.updateGeometryPlacements(full, data, geom, gdata)
+        for g in shapes.fingers:
+            ref = arm.robot.base_in_world * gdata.oMg[geom.getGeometryId(names[g])]
+            np.testing.assert_allclose(placed[0, g], ref.homogeneous, atol=1e-12)
+    closed, _ = shapes.place(q[None])
+    opened, _ = shapes.place(q[None], 0.06)
+    others = [g for g in range(len(names)) if g not in shapes.fingers]
+    np.testing.assert_array_equal(closed[0, others], opened[0, others])
+    assert not np.allclose(closed[0, list(shapes.fingers)], opened[0, list(shapes.fingers)])
+
+
+def test_the_scene_passes_each_pairs_opening_to_the_check(monkeypatch):
+    """evaluate_scene hands the arms-against-each-other check every pair's opening while holding: for the
+    Pandas of scenes/two_panda_box.yaml (five of its candidates, 21 samples) the grasp fit's opening of the
+    pair's candidate, within the Franka hand's 0 .. 0.08 m (recorded on the way; the real check runs)."""
+    from mag.feasibility.between_arms import BetweenArms
+    from mag.feasibility.grasp_fit import grasp_fit
+
+    scene = load_scene(ROOT / "scenes" / "two_panda_box.yaml")
+    scene = dataclasses.replace(scene, candidates=tuple(c for c in scene.candidates if c.id in (6, 8, 12, 14, 16)),
+                                task=dataclasses.replace(scene.task, samples=21))
+    seen = []
+    real = BetweenArms.contacts
+
+    def recording(self, tuples, paths, t, openings=None):
+        seen.append(openings)
+        return real(self, tuples, paths, t, openings)
+
+    monkeypatch.setattr(BetweenArms, "contacts", recording)
+    ev = evaluate_scene(scene)
+    assert ev.feasible.any() and len(seen) == 1 and seen[0] is not None
+    for arm, series, widths in zip(scene.arms, ev.series, seen[0], strict=True):
+        fit = grasp_fit(arm.robot.gripper, scene.object, scene.candidates)
+        np.testing.assert_array_equal(widths, fit.opening[series.candidate_index])
+        ok = np.isfinite(widths)
+        assert ok.any() and np.all((widths[ok] > 0.0) & (widths[ok] <= 0.08))

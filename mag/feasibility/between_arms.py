@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError
 from mag.feasibility.arm_motion import PathMotion, path_motion
-from mag.feasibility.collisions import ArmCollisions
+from mag.feasibility.collisions import ArmCollisions, FingerMotion
 from mag.feasibility.motion_bound import ChainMotion, chain_motion
 from mag.feasibility.path_check import HULL_SLACK, MAX_BISECTIONS, NEAR, RESOLUTION
 from mag.reasons import Reason, ReasonKind
@@ -71,6 +71,8 @@ class ArmShapes:
     shapes: list[coal.CollisionGeometry]
     links: list[str]
     data: pin.Data = field(repr=False)
+    fingers: dict[int, FingerMotion] = field(default_factory=dict, repr=False)
+    """Finger geometries and how they move with the gripper's opening (opened per pair: :meth:`place`)."""
     hulls: list[coal.CollisionGeometry] = field(default_factory=list, repr=False)
     """Per geometry its convex hull (a mesh's, built once; another shape itself): cheap lower bounds."""
     chain: ChainMotion | None = field(default=None, repr=False)
@@ -81,6 +83,7 @@ class ArmShapes:
     """(S, K, G, 3) their bounding-sphere centres [m]."""
     _slot: dict[int, int] = field(default_factory=dict, repr=False)
     _motion: dict[int, PathMotion] = field(default_factory=dict, repr=False)
+    _opening: dict[int, float | None] = field(default_factory=dict, repr=False)
 
     def slots(self, pairs: NDArray[np.int64]) -> NDArray[np.int64]:
         """The cache slots of ``pairs`` (placed by :meth:`ensure`)."""
@@ -90,10 +93,15 @@ class ArmShapes:
         """The between-samples motion of a cached pair path (None without a chain or intervals)."""
         return self._motion.get(pair)
 
-    def ensure(self, pairs: NDArray[np.int64], paths: JointPaths, limit: int, t: NDArray[np.float64]) -> None:
+    def opening(self, pair: int) -> float | None:
+        """The gripper's opening [m] while a cached pair holds (None: the fingers as locked)."""
+        return self._opening.get(pair)
+
+    def ensure(self, pairs: NDArray[np.int64], paths: JointPaths, limit: int, t: NDArray[np.float64],
+               openings: NDArray[np.float64] | None = None) -> None:
         """Place the pair paths among ``pairs`` not cached yet, one forward kinematics per sample, their q and qd
-        fetched in one call, with their motion between the samples ``t`` [s]; the cache starts again when it
-        would pass ``limit`` bytes."""
+        fetched in one call, the fingers at ``openings[pair]`` [m] (NaN or None: as locked), with their motion
+        between the samples ``t`` [s]; the cache starts again when it would pass ``limit`` bytes."""
         wanted = sorted({int(p) for p in pairs})
         missing = [p for p in wanted if p not in self._slot]
         if not missing:
@@ -110,28 +118,46 @@ class ArmShapes:
             if self.poses.shape[1:3] != (K, G):
                 self.poses, self.centres, self._slot = np.zeros((0, K, G, 4, 4)), np.zeros((0, K, G, 3)), {}
                 self._motion = {}
-                return self.ensure(pairs, paths, limit, t)
-        placed = [self.place(qp) for qp in q]
+                return self.ensure(pairs, paths, limit, t, openings)
+        for p in missing:
+            width = None if openings is None or not self.fingers else float(openings[p])
+            self._opening[p] = width if width is not None and np.isfinite(width) else None
+        placed = [self.place(qp, self._opening[p]) for p, qp in zip(missing, q, strict=True)]
         first = len(self._slot)
         self.poses = np.concatenate([self.poses, np.array([x[0] for x in placed])])
         self.centres = np.concatenate([self.centres, np.array([x[1] for x in placed])])
         self._slot.update({p: first + i for i, p in enumerate(missing)})
         if self.chain is not None and K >= 2:
             for i, p in enumerate(missing):
-                self._motion[p] = path_motion(self.chain, self.collisions.model, self.joint, self.centre,
-                                              self.radius, q[i], qd[i], t)
+                self._motion[p] = path_motion(self.chain, self.collisions.model, self.joint,
+                                              self._held(self._opening[p])[1], self.radius, q[i], qd[i], t)
         return None
 
-    def place(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """World placements (K, G, 4, 4) and sphere centres (K, G, 3) [m] of a (K, nq) joint path."""
+    def _held(self, opening: float | None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(G, 4, 4) the geometries' placements and (G, 3) sphere centres in their joints' frames, the fingers
+        moved to ``opening`` [m] along their axes (None: as locked)."""
+        if opening is None or not self.fingers:
+            return self.local, self.centre
+        local, centre = self.local.copy(), self.centre.copy()
+        for g, finger in self.fingers.items():
+            shift = (opening * finger.share - finger.locked) * finger.axis
+            local[g, :3, 3] += shift
+            centre[g] += shift
+        return local, centre
+
+    def place(self, q: NDArray[np.float64], opening: float | None = None
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """World placements (K, G, 4, 4) and sphere centres (K, G, 3) [m] of a (K, nq) joint path, the fingers at
+        ``opening`` [m] (None: as locked)."""
         model, data = self.collisions.model, self.data
+        local, centre = self._held(opening)
         joints = np.empty((len(q), model.njoints, 4, 4))
         for k in range(len(q)):
             pin.forwardKinematics(model, data, q[k])
             joints[k] = [M.homogeneous for M in data.oMi]
         on = joints[:, self.joint]  # (K, G, 4, 4)
-        centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], self.centre) + on[:, :, :3, 3]
-        return on @ self.local, centres
+        centres = np.einsum("kgij,gj->kgi", on[:, :, :3, :3], centre) + on[:, :, :3, 3]
+        return on @ local, centres
 
 
 def arm_shapes(index: int, name: str, arm: ArmCollisions) -> ArmShapes:
@@ -157,7 +183,7 @@ def arm_shapes(index: int, name: str, arm: ArmCollisions) -> ArmShapes:
                 shape.buildConvexHull(True, "Qt")
             shape = shape.convex
         hulls.append(shape)
-    return ArmShapes(index=index, name=name, collisions=arm, chain=chain, hulls=hulls,
+    return ArmShapes(index=index, name=name, collisions=arm, chain=chain, hulls=hulls, fingers=dict(arm.fingers),
                      joint=np.array([go.parentJoint for go in gos], dtype=np.int64),
                      local=np.array([go.placement.homogeneous for go in gos]).reshape(-1, 4, 4),
                      centre=centre, radius=radius, box_centre=(lo + hi) / 2, half=(hi - lo) / 2,
@@ -227,11 +253,13 @@ class BetweenArms:
         """True when at least two arms have collision geometry (else nothing is checked)."""
         return len(self.arms) >= 2
 
-    def contacts(self, tuples: NDArray[np.int64], paths: Sequence[JointPaths], t: NDArray[np.float64]
-                 ) -> dict[int, Reason]:
-        """Per row of ``tuples`` (T, n) (pair indices, one column per scene arm) whose arms touch each other
-        at a sample, the COLLISION reason of the first such sample; ``paths[a]`` gives arm ``a``'s joint
-        paths; ``t`` (K,) sample times [s]. Rows whose arms stay apart are absent."""
+    def contacts(self, tuples: NDArray[np.int64], paths: Sequence[JointPaths], t: NDArray[np.float64],
+                 openings: Sequence[NDArray[np.float64] | None] | None = None) -> dict[int, Reason]:
+        """Per row of ``tuples`` (T, n) (pair indices, one column per scene arm) whose arms touch each other,
+        at a sample or between two, the COLLISION reason of the first contact found; ``paths[a]`` gives arm
+        ``a``'s joint paths; ``t`` (K,) sample times [s]; ``openings[a]`` (by pair index) arm ``a``'s gripper
+        opening while holding [m] (NaN, or None for the arm or all: the fingers as locked). Rows whose arms
+        stay apart are absent."""
         out: dict[int, Reason] = {}
         if not self.checked or not len(tuples):
             return out
@@ -241,7 +269,8 @@ class BetweenArms:
         for start in range(0, len(tuples), step):
             rows = tuples[start:start + step]
             for arm in self.arms:
-                arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms), t)
+                arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms), t,
+                           None if openings is None else openings[arm.index])
             for A, B in duos:
                 self._check_duo(A, B, rows, t)
             for r, row in enumerate(rows):
@@ -331,7 +360,8 @@ class BetweenArms:
                                    for g, h in duo.tolist()]) for j in (k, k + 1))
             near = np.maximum(*ends) <= bound[k, duo[:, 0], duo[:, 1]]
             if near.any():
-                found = self._bisect(A, B, (ma, mb), k, (0.0, 1.0), duo[near], (ends[0][near], ends[1][near]), 0)
+                found = self._bisect(A, B, (ma, mb, A.opening(pa), B.opening(pb)), k, (0.0, 1.0), duo[near],
+                                     (ends[0][near], ends[1][near]), 0)
                 if found is not None:
                     return float(t[k] + found[0] * (t[k + 1] - t[k])), found[1]
         return None
@@ -349,8 +379,8 @@ class BetweenArms:
                  if not (A.joint[g] == 0 and B.joint[h] == 0)]
         for j in range(1, ONSET_STEPS):
             s = j / ONSET_STEPS
-            (Ma,), (ca,) = A.place(ma.config(A.collisions.model, k, s)[None])
-            (Mb,), (cb,) = B.place(mb.config(B.collisions.model, k, s)[None])
+            (Ma,), (ca,) = A.place(ma.config(A.collisions.model, k, s)[None], A.opening(pa))
+            (Mb,), (cb,) = B.place(mb.config(B.collisions.model, k, s)[None], B.opening(pb))
             near = [(g, h) for g, h in pairs if np.linalg.norm(ca[g] - cb[h]) <= A.radius[g] + B.radius[h] + NEAR]
             hits = [(g, h, d) for g, h in near
                     if (d := self._collide(A.shapes[g], Ma[g], B.shapes[h], Mb[h], self._deep)) is not None]
@@ -358,12 +388,13 @@ class BetweenArms:
                 return float(t[k] + s * (t[k + 1] - t[k])), hits
         return None
 
-    def _bisect(self, A: ArmShapes, B: ArmShapes, motions: tuple[PathMotion, PathMotion], k: int,
-                span: tuple[float, float], duo: NDArray[np.int64], ends: tuple[NDArray[np.float64], ...], depth: int
-                ) -> tuple[float, list[tuple[int, int, float]]] | None:
+    def _bisect(self, A: ArmShapes, B: ArmShapes, motions: tuple[PathMotion, PathMotion, float | None, float | None],
+                k: int, span: tuple[float, float], duo: NDArray[np.int64], ends: tuple[NDArray[np.float64], ...],
+                depth: int) -> tuple[float, list[tuple[int, int, float]]] | None:
         """The earliest bisection point ``s`` of ``span`` of interval k where one of the geometry pairs ``duo``
         (n, 2) touches, with the contacts there (None: the span is certified free), given lower bounds of their
-        distances at the span's ends; spans whose bound is at most RESOLUTION are taken as free."""
+        distances at the span's ends; spans whose bound is at most RESOLUTION are taken as free. ``motions``:
+        both pair paths' motions and the two grippers' openings [m] (None: as locked)."""
         s0, s1 = span
         bound = motions[0].moves(k, s0, s1)[duo[:, 0]] + motions[1].moves(k, s0, s1)[duo[:, 1]]
         keep = (np.maximum(*ends) <= bound) & (bound > RESOLUTION)
@@ -371,8 +402,8 @@ class BetweenArms:
             return None
         duo, ends = duo[keep], (ends[0][keep], ends[1][keep])
         s = 0.5 * (s0 + s1)
-        Ma, _ = A.place(motions[0].config(A.collisions.model, k, s)[None])
-        Mb, _ = B.place(motions[1].config(B.collisions.model, k, s)[None])
+        Ma, _ = A.place(motions[0].config(A.collisions.model, k, s)[None], motions[2])
+        Mb, _ = B.place(motions[1].config(B.collisions.model, k, s)[None], motions[3])
         mid, hits = np.empty(len(duo)), []
         for n, (g, h) in enumerate(duo.tolist()):
             mid[n] = self._lower(A, g, Ma[0, g], B, h, Mb[0, h])
