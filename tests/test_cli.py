@@ -6,6 +6,7 @@ import csv
 import io
 import shutil
 import subprocess
+import sys
 import sysconfig
 
 import pytest
@@ -220,6 +221,16 @@ def test_console_script_installed():
     assert exe is not None
     done = subprocess.run([exe, "version"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == mag_version
+
+
+@pytest.mark.parametrize("module", ["mag", "mag.cli"])
+def test_python_dash_m_runs_the_command_line(module):
+    """``python -m mag`` and ``python -m mag.cli`` are the same command line: the version, and a usage error
+    (an unknown command) with exit code 2 and no traceback."""
+    done = subprocess.run([sys.executable, "-m", module, "version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == mag_version
+    bad = subprocess.run([sys.executable, "-m", module, "evaluat"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
 
 def test_progress_bar_only_on_a_terminal_after_the_delay(monkeypatch):

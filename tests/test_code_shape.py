@@ -137,13 +137,14 @@ ENTRY_POINTS = {"mag.evaluate", "mag.coop"}
 
 def wing_of(module: str) -> str | None:
     """The wing of a mag module: its sub-package, ``entry`` for the entry points, ``ground`` for the other
-    top-level modules (errors, tolerances, budgets, ...); None for the package ``mag`` itself."""
+    top-level modules (errors, tolerances, budgets, ...); None for the package ``mag`` itself and its ``__main__``
+    (``python -m mag``: the command line, above every wing)."""
     parts = module.split(".")
     if len(parts) >= 2 and parts[1] in WINGS:
         return parts[1]
     if module in ENTRY_POINTS:
         return "entry"
-    return None if module == "mag" else "ground"
+    return None if module in ("mag", "mag.__main__") else "ground"
 
 
 def _all_imports() -> list[tuple[str, str]]:
@@ -165,7 +166,7 @@ def _all_imports() -> list[tuple[str, str]]:
 def test_every_module_lives_in_a_wing():
     """ls mag shows the wings: besides the package files, the top level holds only the entry points and the
     ground floor (listed here, so that a new top-level module is a decision)."""
-    top = sorted(p.stem for p in MAG.glob("*.py") if p.stem != "__init__")
+    top = sorted(p.stem for p in MAG.glob("*.py") if p.stem not in ("__init__", "__main__"))
     assert top == ["_arrays", "_atomic", "allocator", "budget", "coop", "evaluate", "exceptions", "openmp", "options",
                    "quiet", "reasons", "tolerances"]
     assert sorted(p.name for p in MAG.iterdir() if p.is_dir() and (p / "__init__.py").is_file()) == sorted(
