@@ -139,3 +139,50 @@ def test_view_says_when_a_busy_port_moves():
     assert note is not None, said
     moved = int(note.rsplit(" ", 1)[1])
     assert moved != port and f"viewer at http://127.0.0.1:{moved}" in said
+
+
+def test_view_takes_the_options_of_evaluate(tmp_path, monkeypatch):
+    """`mag view` with evaluate's robot, input and scoring options (--base, --tcp, --environment, --approach,
+    --min-clearance, --rolls, --lc) shows a pair of the very evaluation `mag.evaluate` gives with them: the
+    pair chosen is its best; the verdicts, reasons and MAG are equal; each option leaves its mark (the robot's
+    base and tool, approach, clearance and table reasons, two rolls per candidate, Lc); the table is drawn
+    (recorded on the way; the real scene is built and written)."""
+    import mag.views.viewer as viewer
+
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    line = tmp_path / "line.yaml"  # the bundled spatial line at 11 samples (fewer states to check)
+    line.write_text((ROOT / "tasks" / "spatial_line.yaml").read_text().replace("samples: 51", "samples: 11"))
+    task = mag.load_task(line)
+    start = task.sample().p[0]
+    table = tmp_path / "table.yaml"  # the box rests on it at the start (notebook 03's table)
+    table.write_text("environment:\n  - {name: table, shape: box, size: [0.4, 0.8, 0.1], "
+                     f"pose: {{xyz: [{start[0]}, 0.0, {start[2] - box.size[2] / 2 - 0.05}], rpy: [0, 0, 0]}}}}\n")
+    shown = []
+    real = viewer.grasp_scene
+
+    def recording(robot, ev, index, obj, **kw):
+        shown.append((robot, ev, index, kw))
+        return real(robot, ev, index, obj, **kw)
+
+    monkeypatch.setattr(viewer, "grasp_scene", recording)
+    result = run_cli("view", "--robot", "ur5", "--object", str(ROOT / "objects" / "box.yaml"), "--task",
+                     str(line), "--base", "0,0,0.02", "--tcp", "0,0,0.01", "--environment", str(table),
+                     "--approach", "0.3", "--min-clearance", "0.005", "--rolls", "2", "--lc", "unit",
+                     "--out", str(tmp_path / "v.glb"), "--quiet")
+    assert result.exit_code == 0, result.output
+    robot, ev, index, kw = shown[0]
+    np.testing.assert_allclose(robot.base_in_world.translation, [0.0, 0.0, 0.02], atol=1e-15)
+    plain = load_robot_by_name_or_path("ur5")
+    tool, plain_tool = (r.model.frames[r.ee_frame_id].placement for r in (robot, plain))
+    np.testing.assert_allclose(plain_tool.actInv(tool).translation, [0.0, 0.0, 0.01], atol=1e-12)
+    ref = mag.evaluate(robot, box, task, environment=table, approach=0.3, min_clearance=0.005, rolls=2, lc="unit")
+    assert index == ref.best_index()
+    np.testing.assert_array_equal(ev.feasible, ref.feasible)
+    np.testing.assert_allclose(ev.MAG, ref.MAG, rtol=1e-12, equal_nan=True)
+    reasons = [str(r) for r in ev.reasons]
+    assert reasons == [str(r) for r in ref.reasons]
+    assert any(r.startswith("approach") for r in reasons) and any(r.startswith("clearance") for r in reasons)
+    assert any("obstacle table" in r for r in reasons)
+    assert len(set(ev.ids.tolist())) == 2 * len(set(mag.evaluate(plain, box, task, collisions=False).ids.tolist()))
+    assert ev.lc == "unit"
+    assert [o.name for o in kw["environment"]] == ["table"]

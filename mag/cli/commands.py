@@ -699,10 +699,33 @@ def map_cmd(
         _fail(exc)
 
 
-def _one_object_inputs(robot: str | None, object_: str, task: str | None, candidates: Path | None
+def _view_evaluation(inputs: tuple[str | None, str, str | None, Path | None, Path | None],
+                     overrides: tuple[Any, ...], out: Path | None, quiet: bool, options: dict[str, Any]
+                     ) -> tuple[Robot, GraspObject, Task, tuple[Obstacle, ...], Evaluation]:
+    """The evaluation `mag view` shows a pair of: ``inputs`` (robot, object, task, candidates, environment
+    file), the robot ``overrides`` and the scoring ``options`` of :func:`mag.evaluate`; also the environment
+    file's obstacles (besides the task's)."""
+    robot, object_, task, candidates, environment = inputs
+    robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates,
+                                                             robot_options(*overrides))
+    obstacles = load_environment(environment)
+    if out is not None:
+        guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
+                                + [obj.source, task_model.source, candidates, environment])
+    bar = _evaluation_bar(obj.name, quiet)
+    try:
+        ev = evaluate(robot_model, obj, task_model, candidates=cands, progress=bar, environment=obstacles, **options)
+    finally:
+        bar.close()
+    return robot_model, obj, task_model, obstacles, ev
+
+
+def _one_object_inputs(robot: str | None, object_: str, task: str | None, candidates: Path | None,
+                       options: RobotOptions | None = None
                        ) -> tuple[Robot, GraspObject, Task, tuple[Candidate, ...] | None]:
-    """Robot, object (a path or a paper object's name), task and candidates of `mag map` and `mag view`."""
-    robot_model = load_robot_by_name_or_path(robot if robot else paper_robot())
+    """Robot (with the ``options`` overrides), object (a path or a paper object's name), task and candidates of
+    `mag map` and `mag view`."""
+    robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), options)
     _require_task_for_spatial(robot_model, task)
     obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
     task_model = load_task(task if task else paper_task())
@@ -776,10 +799,22 @@ def view_cmd(
     collision: bool = typer.Option(False, "--collision", metavar="",
                                    help="Show the collision meshes instead of the visual ones."),
     quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
+    lc: Optional[str] = EV_LC,
+    ee_frame: Optional[str] = EV_EE_FRAME,
+    tcp: Optional[str] = EV_TCP,
+    base: Optional[str] = EV_BASE,
+    lock: Optional[list[str]] = EV_LOCK,
+    armature: Optional[str] = EV_ARMATURE,
+    environment: Optional[Path] = EV_ENVIRONMENT,
+    collisions: bool = EV_COLLISIONS,
+    rolls: Optional[int] = EV_ROLLS,
+    approach: Optional[float] = EV_APPROACH,
+    min_clearance: Optional[float] = EV_MIN_CLEARANCE,
 ) -> None:
     """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
 
-    Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install 'mag[view]'.
+    Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install 'mag[view]'. The
+    robot, scoring and input options are those of `mag evaluate`: the same options show the same ranking.
     """
     import mag.views.viewer as view
 
@@ -788,20 +823,16 @@ def view_cmd(
             check_output(out, "--out", view.STATIC_FORMATS)
         else:
             view.check_serving(port)
-        robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates)
-        if out is not None:
-            guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
-                                    + [obj.source, task_model.source, candidates])
-        bar = _evaluation_bar(obj.name, quiet)
-        try:
-            ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights), progress=bar)
-        finally:
-            bar.close()
+        robot_model, obj, task_model, obstacles, ev = _view_evaluation(
+            (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature), out, quiet,
+            dict(weights=parse_weights(weights), lc=check_lc(lc if lc is not None else "1.0"), collisions=collisions,
+                 rolls=rolls, approach=check_length(approach, "--approach"),
+                 min_clearance=check_length(min_clearance, "--min-clearance")))
         index = view.view_pair(ev, candidate, branch)
         index = pick_pair(ev, candidate, branch) if index is None else index
         light = out is not None and out.suffix.lower() == ".png"  # matplotlib draws the coarser collision meshes
         scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision or light else "visual",
-                                 every=1 if out is None else 5, task=task_model)
+                                 every=1 if out is None else 5, task=task_model, environment=obstacles)
         for note in scene.notes:
             typer.echo(f"note: {note}")
         if out is not None:

@@ -29,6 +29,7 @@ import mag.views.plots as plots
 from mag._atomic import atomic_path
 from mag.exceptions import MagError, UsageError
 from mag.feasibility.motion_bound import hermite_at, hermite_coefficients
+from mag.inputs.environment import Obstacle
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import Task
@@ -126,7 +127,7 @@ def _segment_transform(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArra
 
 
 def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, geometry: str = "visual",
-                every: int = 1, task: Task | None = None) -> GraspScene:
+                every: int = 1, task: Task | None = None, environment: Sequence[Obstacle] = ()) -> GraspScene:
     """World placements of the arm's meshes and of the held object at every ``every``-th sample of pair ``index``.
 
     The object is placed by the grasp: R_obj = R_ee R_g^T, p_obj = p_ee - R_obj r_p, with the pair's
@@ -134,7 +135,8 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
     paper's 3R) is drawn as cylinders between its joints. An infeasible pair is shown where its joint
     path exists, with its reason in ``notes``; its failing sample is always shown and the view starts
     there (``start``); the bodies of a collision reason are drawn in :data:`RED`. With the ``task``, its
-    obstacles are drawn too, and its gravity and space set the up axis and the plane of the view.
+    obstacles are drawn too, and its gravity and space set the up axis and the plane of the view; so are the
+    obstacles of ``environment`` (those given besides the task's, as to :func:`mag.evaluate`).
 
     Raises:
         UsageError: an infeasible pair without any joint path (unreachable), naming its reason.
@@ -151,12 +153,12 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
         _add_sticks(robot, data, qs[0], parts)
         notes.append(f"{robot.name} has no meshes in its URDF: links drawn as cylinders between its joints")
     arm = len(parts)
-    obstacles = [obstacle_part(o) for o in task.environment] if task is not None else []
-    parts += obstacles + [Part(OBJECT_NODE, object_mesh(obj), OBJECT_COLOUR, HELD_OBJECT)]
+    world = [*(task.environment if task is not None else ()), *environment]
+    parts += [obstacle_part(o) for o in world] + [Part(OBJECT_NODE, object_mesh(obj), OBJECT_COLOUR, HELD_OBJECT)]
     parts, unseen = _mark_hits(parts, reason)
     poses = np.zeros((len(qs), len(parts), 4, 4))
     poses[:, :arm] = _arm_poses(robot, data, geom, qs, arm)
-    for j, o in enumerate(task.environment if task is not None else ()):
+    for j, o in enumerate(world):
         poses[:, arm + j] = o.pose.homogeneous
     for n in range(len(qs)):  # _arm_poses left data at each q in turn: recompute the end effector here
         pin.framesForwardKinematics(robot.model, data, qs[n])
