@@ -775,41 +775,34 @@ def paper_cmd(
         typer.echo(f"wrote {f}")
 
 
+VW_ROBOT = typer.Option(None, "--robot", metavar="PATH|NAME", help="Robot URDF path or name (default: the paper's 3R).")
+VW_OBJECT = typer.Option("rectangle", "--object", metavar="PATH|NAME",
+                         help="Object YAML or a paper object name (l_shape, rectangle, bar).")
+VW_TASK = typer.Option(None, "--task", metavar="PATH", help="Task YAML (default for planar arms: the paper's line).")
+VW_CANDIDATES = typer.Option(None, "--candidates", metavar="PATH", help="CSV of grasp points (as for `mag evaluate`).")
+VW_WEIGHTS = typer.Option("default", "--weights", metavar="NAME|W1,W2,W3", help="Weights that pick the best grasp.")
+VW_ID = typer.Option(None, "--id", metavar="ID", help="Candidate id to show (default: the best pair's).")
+VW_BRANCH = typer.Option(None, "--branch", metavar="NAME",
+                         help="IK branch to show (default: the candidate's best). With --id, an infeasible pair is "
+                         "shown too: its reason, colliding bodies in red.")
+VW_OUT = typer.Option(None, "--out", metavar="PATH", help="Write a static view instead of serving: .png (three "
+                      "instants, collision meshes) or .glb (the start pose, for any glTF viewer).")
+VW_PORT = typer.Option(8080, "--port", metavar="N", help="Port of the viewer on 127.0.0.1.")
+VW_COLLISION = typer.Option(False, "--collision", metavar="",
+                            help="Show the collision meshes instead of the visual ones.")
+VW_QUIET = typer.Option(False, "--quiet", metavar="", help="No progress bar.")
+
+
 @app.command("view")
 def view_cmd(
-    robot: Optional[str] = typer.Option(None, "--robot", metavar="PATH|NAME",
-                                        help="Robot URDF path or name (default: the paper's 3R)."),
-    object_: str = typer.Option("rectangle", "--object", metavar="PATH|NAME",
-                                help="Object YAML or a paper object name (l_shape, rectangle, bar)."),
-    task: Optional[str] = typer.Option(None, "--task", metavar="PATH",
-                                       help="Task YAML (default for planar arms: the paper's line)."),
-    candidates: Optional[Path] = typer.Option(None, "--candidates", metavar="PATH",
-                                              help="CSV of grasp points (as for `mag evaluate`)."),
-    weights: str = typer.Option("default", "--weights", metavar="NAME|W1,W2,W3",
-                                help="Weights that pick the best grasp."),
-    candidate: Optional[int] = typer.Option(None, "--id", metavar="ID",
-                                            help="Candidate id to show (default: the best pair's)."),
-    branch: Optional[str] = typer.Option(None, "--branch", metavar="NAME",
-                                         help="IK branch to show (default: the candidate's best). With --id, an "
-                                         "infeasible pair is shown too: its reason, colliding bodies in red."),
-    out: Optional[Path] = typer.Option(None, "--out", metavar="PATH",
-                                       help="Write a static view instead of serving: .png (three instants, "
-                                       "collision meshes) or .glb (the start pose, for any glTF viewer)."),
-    port: int = typer.Option(8080, "--port", metavar="N", help="Port of the viewer on 127.0.0.1."),
-    collision: bool = typer.Option(False, "--collision", metavar="",
-                                   help="Show the collision meshes instead of the visual ones."),
-    quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
-    lc: Optional[str] = EV_LC,
-    ee_frame: Optional[str] = EV_EE_FRAME,
-    tcp: Optional[str] = EV_TCP,
-    base: Optional[str] = EV_BASE,
-    lock: Optional[list[str]] = EV_LOCK,
-    armature: Optional[str] = EV_ARMATURE,
-    environment: Optional[Path] = EV_ENVIRONMENT,
-    collisions: bool = EV_COLLISIONS,
-    rolls: Optional[int] = EV_ROLLS,
-    approach: Optional[float] = EV_APPROACH,
-    min_clearance: Optional[float] = EV_MIN_CLEARANCE,
+    robot: Optional[str] = VW_ROBOT, object_: str = VW_OBJECT, task: Optional[str] = VW_TASK,
+    candidates: Optional[Path] = VW_CANDIDATES, weights: str = VW_WEIGHTS, candidate: Optional[int] = VW_ID,
+    branch: Optional[str] = VW_BRANCH, out: Optional[Path] = VW_OUT, port: int = VW_PORT,
+    collision: bool = VW_COLLISION, quiet: bool = VW_QUIET,
+    lc: Optional[str] = EV_LC, ee_frame: Optional[str] = EV_EE_FRAME, tcp: Optional[str] = EV_TCP,
+    base: Optional[str] = EV_BASE, lock: Optional[list[str]] = EV_LOCK, armature: Optional[str] = EV_ARMATURE,
+    environment: Optional[Path] = EV_ENVIRONMENT, collisions: bool = EV_COLLISIONS, rolls: Optional[int] = EV_ROLLS,
+    approach: Optional[float] = EV_APPROACH, min_clearance: Optional[float] = EV_MIN_CLEARANCE,
 ) -> None:
     """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
 
