@@ -1,5 +1,9 @@
 """A fixed list of CLI commands gives byte-identical outputs, timing columns and progress lines aside.
 
+Each command runs as ``python -m mag`` in a process of its own, as a user runs it: coal's distance
+queries keep state that moves the last digits of later distances in the same process (the clearance
+column, at 1e-11 m), so an in-process run would depend on the tests before it.
+
 The expected outputs in ``tests/data/golden/`` were written by the commit just before mag's modules
 moved into wings (issue 20): the move changed where code lives, not what it computes or prints.
 Run ``MAG_WRITE_GOLDEN=1 python -m pytest tests/test_cli_golden.py`` to write them anew after a change
@@ -11,11 +15,12 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from conftest import DATA, ROOT, run_cli
+from conftest import DATA, ROOT
 
 GOLDEN = DATA / "golden"
 
@@ -85,8 +90,9 @@ def test_cli_output_is_unchanged(name, tmp_path, monkeypatch):
     args = [a.replace("{tmp}", str(tmp_path)) for a in COMMANDS[name]]
     if name == "sweep":
         pytest.importorskip("dask")
-    result = run_cli(*args)
-    got = _record(name, tmp_path, _normalised(result.output, tmp_path), result.exit_code)
+    done = subprocess.run([sys.executable, "-m", "mag", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, timeout=600, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    got = _record(name, tmp_path, _normalised(done.stdout, tmp_path), done.returncode)
     golden = GOLDEN / f"{name}.txt"
     if os.environ.get("MAG_WRITE_GOLDEN"):
         golden.parent.mkdir(parents=True, exist_ok=True)
