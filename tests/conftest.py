@@ -26,6 +26,21 @@ def pytest_configure(config: pytest.Config) -> None:
     _COMPILER.append(subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL))
 
 
+SLOW_FIRST = ("test_browser_view.py", "test_fuzz.py", "test_notebooks.py", "test_plots.py", "test_doc_snippets.py",
+              "test_sweep.py")
+"""Files of the longest tests (20-40 s each), handed out to the workers first: the two workers then finish
+together instead of one waiting on the other's last long test (pytest-xdist hands tests out in order)."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Run the files of :data:`SLOW_FIRST` first, in that order, the rest as collected."""
+    def rank(item: pytest.Item) -> int:
+        name = item.path.name
+        return SLOW_FIRST.index(name) if name in SLOW_FIRST else len(SLOW_FIRST)
+
+    items.sort(key=rank)
+
+
 def pytest_unconfigure(config: pytest.Config) -> None:
     """Wait for the compiling process (its exit code is not the suite's verdict: the tests are)."""
     for proc in _COMPILER:

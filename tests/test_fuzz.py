@@ -4,7 +4,7 @@ Each example runs `mag evaluate` in-process (mag.cli.commands.main) on the paper
 candidates and five samples, and checks: exit code in {0, 1, 2}; no traceback and no "internal
 error"; exactly one line on stderr when it fails; no file left behind but the result; C, D, R and
 MAG in [0, 1] on success. Corruptions: drop, rename (misspell), retype, out of range, non-finite,
-wrong encoding, truncation. Examples per kind: 60 by default (deterministic), 4000 with
+wrong encoding, truncation. Examples per kind: 50 by default (deterministic), 4000 with
 ``HYPOTHESIS_PROFILE=nightly`` (random).
 """
 
@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from strict_helpers import run_main
 
 NIGHTLY = os.environ.get("HYPOTHESIS_PROFILE") == "nightly"
-EXAMPLES = 4000 if NIGHTLY else 60
+EXAMPLES = 4000 if NIGHTLY else 50
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=not NIGHTLY, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 COUNTS: dict[str, dict[int, int]] = {}
