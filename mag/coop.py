@@ -29,7 +29,7 @@ from mag.reasons import Reason
 from mag.results.evaluation import RankedResult, fmt, fmt_pos
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
-from mag.scoring.pipeline import Run, RunOptions, obstacles_of, run
+from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
 from mag.scoring.series import PairSeries, collision_model
 from mag.scoring.terms import mag_index
 
@@ -307,8 +307,8 @@ def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, 
         return result, {}
     rows = np.flatnonzero(scored.feasible)
     paths: list[JointPaths] = [_joint_paths(s) for s in result.series]
-    openings = [grasp_fit(arm.robot.gripper, scene.object, scene.candidates).opening[s.candidate_index]
-                for arm, s in zip(scene.arms, result.series, strict=True)]
+    openings = [grasp_fit(arm.robot.gripper, scene.object, arm_candidates(scene, a)).opening[s.candidate_index]
+                for a, (arm, s) in enumerate(zip(scene.arms, result.series, strict=True))]
     found = check.contacts(scored.tuples[rows], paths, result.path.t, openings)
     contacts = {int(rows[i]): why for i, why in found.items()}
     if len(contacts) == len(rows):

@@ -185,6 +185,25 @@ def test_inscribed_radius_without_shift_is_the_shortest_semi_axis_and_zero_outsi
     assert ms.inscribed_radius(s, z) == pytest.approx([0.5, 0.0, 0.3], abs=1e-12)
 
 
+@pytest.mark.parametrize("z0", [0.0, 1e-15, 1e-13, 1e-12, 1e-9, 1e-6, 0.1, 0.5])
+def test_inscribed_radius_near_the_shortest_axis_plane(z0):
+    """An ellipse of semi-axes 1 and 2 and a point (z0, 1), z0 from zero through round-off to 0.5: the radius
+    equals the distance to the ellipse found by scanning its boundary (200001 angles, then a bounded scalar
+    minimisation), to 1e-12; a root a few ulps below the pole (z0 tiny) must not make it larger."""
+    from scipy.optimize import minimize_scalar
+
+    s, z = np.array([1.0, 2.0]), np.array([z0, 1.0])
+
+    def gap(angle: float) -> float:
+        return float(np.hypot(s[0] * np.cos(angle) - z[0], s[1] * np.sin(angle) - z[1]))
+
+    angles = np.linspace(0.0, 2 * np.pi, 200001)
+    i = int(np.argmin(np.hypot(s[0] * np.cos(angles) - z[0], s[1] * np.sin(angles) - z[1])))
+    best = minimize_scalar(gap, bounds=(angles[max(i - 2, 0)], angles[min(i + 2, len(angles) - 1)]),
+                           method="bounded", options={"xatol": 1e-14}).fun
+    assert ms.inscribed_radius(s[None], z[None])[0] == pytest.approx(best, abs=1e-12)
+
+
 def test_singular_jacobian_missing_limits_and_a_bad_inertia():
     """A zero row (a direction the tool cannot move in): Yoshikawa, the inverse condition number, the minimum
     singular value and Asada's are 0 and the force ellipsoid is unbounded; an infinite effort limit leaves the

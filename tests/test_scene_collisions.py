@@ -279,14 +279,17 @@ def test_fingers_between_arms_open_to_the_pairs_opening():
 
 def test_the_scene_passes_each_pairs_opening_to_the_check(monkeypatch):
     """evaluate_scene hands the arms-against-each-other check every pair's opening while holding: for the
-    Pandas of scenes/two_panda_box.yaml (five of its candidates, 21 samples) the grasp fit's opening of the
-    pair's candidate, within the Franka hand's 0 .. 0.08 m (recorded on the way; the real check runs)."""
+    Pandas of scenes/two_panda_box.yaml (five of its candidates, 21 samples; the second arm grasping turned
+    by 90 deg about its approach axis, grasp_rpy) the grasp fit's opening of the pair's candidate as that arm
+    grasps it (R_g c.R_g @ arm.R_g, which changes the chord along the closing axis), within the Franka hand's
+    0 .. 0.08 m (recorded on the way; the real check runs)."""
     from mag.feasibility.between_arms import BetweenArms
     from mag.feasibility.grasp_fit import grasp_fit
 
     scene = load_scene(ROOT / "scenes" / "two_panda_box.yaml")
-    scene = dataclasses.replace(scene, candidates=tuple(c for c in scene.candidates if c.id in (6, 8, 12, 14, 16)),
-                                task=dataclasses.replace(scene.task, samples=21))
+    turned = dataclasses.replace(scene.arms[1], R_g=rotation_from_rpy([0.0, 0.0, np.pi / 2]))
+    scene = dataclasses.replace(scene, candidates=tuple(c for c in scene.candidates if c.id in (5, 7, 12, 14, 16)),
+                                task=dataclasses.replace(scene.task, samples=21), arms=(scene.arms[0], turned))
     seen = []
     real = BetweenArms.contacts
 
@@ -298,7 +301,39 @@ def test_the_scene_passes_each_pairs_opening_to_the_check(monkeypatch):
     ev = evaluate_scene(scene)
     assert ev.feasible.any() and len(seen) == 1 and seen[0] is not None
     for arm, series, widths in zip(scene.arms, ev.series, seen[0], strict=True):
-        fit = grasp_fit(arm.robot.gripper, scene.object, scene.candidates)
+        held = tuple(dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
+        fit = grasp_fit(arm.robot.gripper, scene.object, held)
         np.testing.assert_array_equal(widths, fit.opening[series.candidate_index])
         ok = np.isfinite(widths)
         assert ok.any() and np.all((widths[ok] > 0.0) & (widths[ok] <= 0.08))
+    unturned = grasp_fit(turned.robot.gripper, scene.object, scene.candidates).opening
+    assert not np.array_equal(seen[0][1], unturned[ev.series[1].candidate_index], equal_nan=True)
+
+
+def test_a_full_memo_is_cleared_between_blocks(monkeypatch):
+    """Three UR5s (two facing each other 0.3 m apart, a third 0.5 m further), 9 samples: with a memo of four
+    entries and blocks of three tuples the check gives, on 40 tuples, the contacts the scene's evaluation
+    found with the default sizes. The memo
+    is cleared before a block, not inside it: rows whose arm pairs an earlier block answered are answered
+    again, never looked up after a clear (which raised a KeyError once two arms' pairs recur across tuples)."""
+    from mag.feasibility import between_arms as module
+
+    box = mag.load_object("long_box")
+    grid = default_candidates(box, True, 0.1)
+    kept = sorted({int(np.argmin([np.linalg.norm(c.r_p - p) for c in grid])) for p in CLOSE_POINTS[:8]})
+    bases = (*CLOSE, ((0.5, 0.65, 0.0), -np.pi / 2))
+    arms = tuple(Arm(name, mag.load_robot("ur5", mag.RobotOptions(base=pin.SE3(rotation_from_rpy([0, 0, yaw]),
+                                                                                 np.array(xyz)))), np.eye(3))
+                 for name, (xyz, yaw) in zip(("a", "b", "c"), bases, strict=True))
+    scene = Scene(name="three_ur5", arms=arms, object=box, task=dataclasses.replace(mag.load_task("spatial_line"),
+                  samples=9), candidates=tuple(grid[i] for i in kept), weights=mag.parse_weights("default"),
+                  load_sharing=LoadSharing.EQUAL, min_distance=0.2)
+    ev = evaluate_scene(scene)
+    rows = np.flatnonzero(_alone_feasible(ev))[:40]  # arms a and b's pairs recur across these tuples
+    expected = sorted((i, str(why)) for i, why in ev.arm_contacts if i in set(rows.tolist()))
+    assert len(expected) >= 5 and len(rows) > len(expected)
+    monkeypatch.setattr(module, "MEMO_ENTRIES", 4)
+    monkeypatch.setattr(module, "BLOCK_ENTRIES", 3 * len(ev.t) * 12 * 12)
+    check = between_arms([(arm.name, arm_collisions(arm.robot)) for arm in scene.arms])
+    found = check.contacts(ev.pair_index[rows], [lambda p, s=s: (s.q[p], s.qd[p]) for s in ev.series], ev.t)
+    assert sorted((int(rows[i]), str(why)) for i, why in found.items()) == expected

@@ -807,7 +807,8 @@ def view_cmd(
     """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
 
     Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install 'mag[view]'. The
-    robot, scoring and input options are those of `mag evaluate`: the same options show the same ranking.
+    robot, input and scoring options are `mag evaluate`'s: with the same ones the same pairs and verdicts (the best
+    by MAG; --reject-saturated, --q-start and --rank-by are evaluate's only).
     """
     import mag.views.viewer as view
 

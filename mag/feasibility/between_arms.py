@@ -271,6 +271,9 @@ class BetweenArms:
             for arm in self.arms:
                 arm.ensure(rows[:, arm.index], paths[arm.index], CACHE_BYTES // len(self.arms), t,
                            None if openings is None else openings[arm.index])
+            new = sum(len(np.unique(rows[:, [A.index, B.index]], axis=0)) for A, B in duos)
+            if len(self._memo) + new > MEMO_ENTRIES:  # before any duo of the block: its rows all find theirs
+                self._memo.clear()
             for A, B in duos:
                 self._check_duo(A, B, rows, t)
             for r, row in enumerate(rows):
@@ -283,13 +286,14 @@ class BetweenArms:
 
     def _check_duo(self, A: ArmShapes, B: ArmShapes, rows: NDArray[np.int64], t: NDArray[np.float64]) -> None:
         """The first contact of each (pair of A, pair of B) in ``rows`` not checked yet, into the memo: at the
-        samples, bounding spheres within NEAR, then boxes not apart, then coal, sample by sample; then inside
-        the intervals before that sample (:meth:`_first_between`)."""
+        samples, bounding spheres within NEAR, then boxes not apart, then coal, sample by sample. Pairs apart
+        at every sample are then certified inside every interval (:meth:`_first_between`); pairs touching at a
+        sample get the earliest touching point of the interval before it (:meth:`_onset`), the intervals before
+        that one are not searched (a contact that starts there, ends, and touches again at the sample is
+        reported at the later time; the verdict is the same)."""
         combos = np.unique(rows[:, [A.index, B.index]], axis=0)
         combos = np.array([c for c in combos.tolist() if (A.index, c[0], B.index, c[1]) not in self._memo],
                           dtype=np.int64).reshape(-1, 2)
-        if len(self._memo) + len(combos) > MEMO_ENTRIES:
-            self._memo.clear()
         for pa, pb in combos.tolist():
             self._memo[(A.index, pa, B.index, pb)] = None
         if not len(combos):

@@ -33,7 +33,7 @@ TOLERANCE = 1e-13
 SWEEPS = 40
 """Most one-sided Jacobi sweeps (five to seven are enough for these sizes)."""
 ROOT_ITERATIONS = 60
-"""Most safeguarded Newton steps of the inscribed radius (it converges in five to thirteen)."""
+"""Most safeguarded Newton steps of the inscribed radius (five to thirteen; about forty near degenerate)."""
 kernel: Any = njit(cache=True, error_model="numpy")
 """numba's compilation: the compiled code cached beside this file; IEEE results (inf, NaN), not exceptions."""
 
@@ -194,9 +194,12 @@ def inscribed_radius(s: NDArray[np.float64], z: NDArray[np.float64]) -> float:
 
     The nearest boundary point is ``x_i = z_i s_i^2 / (s_i^2 - mu)``, ``mu`` in ``[0, s_min^2)`` the root
     of ``F(mu) = sum z_i^2 s_i^2 / (s_i^2 - mu)^2 = 1`` (Eberly), by Newton steps kept inside a bisection
-    bracket: on ``F^-1/2 - 1`` (nearly linear near the pole at s_min^2: five to thirteen steps), on ``F - 1``
-    where that one leaves the bracket, halving where both do; when z has no component along the shortest axis
-    the root sits at ``s_min^2`` and the rest of the constraint goes to that axis.
+    bracket: on ``F^-1/2 - 1`` (nearly linear near the pole at s_min^2: five to thirteen steps for a point
+    off the shortest axis' plane, up to about forty, mostly halving, for one within round-off of it), on
+    ``F - 1`` where that one leaves the bracket, halving where both do. The other coordinates come from mu
+    and the shortest axis' one from the constraint, ``x_0 = sign(z_0) s_min sqrt(1 - sum_{i>0} x_i^2/s_i^2)``:
+    it needs no precision in ``s_min^2 - mu``, which a root a few ulps below the pole does not have (when z
+    has no component along that axis the root is the pole itself).
     """
     return _inscribed(s * s, z * z, z)
 
@@ -231,22 +234,22 @@ def _inscribed(s2: NDArray[np.float64], zz: NDArray[np.float64], z: NDArray[np.f
             hi = mu
         sharp = mu + 2.0 * (F + 1.0) * (1.0 - math.sqrt(F + 1.0)) / dF  # Newton on F^-1/2: near-linear at the pole
         plain = mu - F / dF  # Newton on F: monotone from above the root
-        if lo <= sharp <= hi:
-            step = sharp
-        elif lo <= plain <= hi:
-            step = plain
-        else:
-            step = 0.5 * (lo + hi)
-        done = abs(step - mu) <= 1e-15 * max(hi, 1e-300)
-        mu = step
-        if done:
+        tol = 1e-15 * max(hi, 1e-300)
+        if abs(sharp - mu) <= tol or abs(plain - mu) <= tol:  # converged (also onto a bracket's end)
             break
+        if lo < sharp < hi:
+            mu = sharp
+        elif lo < plain < hi:
+            mu = plain
+        else:
+            mu = 0.5 * (lo + hi)
     dist2, rest = 0.0, 1.0
-    for i in range(m):
+    for i in range(1, m):  # the other axes from mu; the shortest one from the constraint (next line)
         x = z[i] * s2[i] / (s2[i] - mu) if s2[i] - mu > 0.0 else 0.0
         rest -= x * x / s2[i] if s2[i] > 0.0 else 0.0
         dist2 += (x - z[i]) ** 2
-    return math.sqrt(dist2 + s2[0] * max(rest, 0.0))
+    x0 = math.copysign(math.sqrt(s2[0] * max(rest, 0.0)), z[0])  # needs no precision in s2[0] - mu
+    return math.sqrt(dist2 + (x0 - z[0]) ** 2)
 
 
 @kernel

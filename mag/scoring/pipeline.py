@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from mag import budget
 from mag.exceptions import TaskError
+from mag.inputs.candidates import Candidate
 from mag.inputs.environment import Obstacle
 from mag.inputs.robot import Robot
 from mag.inputs.scene import Arm, LoadSharing, Scene
@@ -174,14 +175,22 @@ def sample_count(task: Task) -> int:
     return int(k) if isinstance(k, (int, np.integer)) and not isinstance(k, bool) else len(task.sample().t)
 
 
+def arm_candidates(scene: Scene, a: int) -> tuple[Candidate, ...]:
+    """The scene's candidates as arm ``a`` grasps them: each grasp frame turned by the arm's ``grasp_rpy``
+    (``R_g = c.R_g @ arm.R_g``; the scene's own when that is the identity)."""
+    arm = scene.arms[a]
+    if np.array_equal(arm.R_g, np.eye(3)):
+        return tuple(scene.candidates)
+    return tuple(dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
+
+
 def arm_series(scene: Scene, a: int, path: ObjectTrajectory, solver: IKSolver, keep: bool,
                opts: RunOptions) -> PairSeries:
     """Stages "IK branches" to "per-sample indices" for arm ``a``: every (candidate, branch) pair's series
     (``keep``: hold the joint arrays, see :func:`keeps_joint_series`)."""
     arm, task, n = scene.arms[a], scene.task, len(scene.arms)
     min_norm = opts.sharing is LoadSharing.MIN_NORM
-    cands = scene.candidates if np.array_equal(arm.R_g, np.eye(3)) else tuple(
-        dataclasses.replace(c, R_g=c.R_g @ arm.R_g) for c in scene.candidates)
+    cands = arm_candidates(scene, a)
     job = SeriesJob(arm.robot, scene.object, path, cands, solver, task.space, np.asarray(task.gravity, dtype=float),
                     scene.lc, 0.0 if min_norm else 1.0 / n, at_times=task.at_times, keep_jacobians=min_norm,
                     keep_joint_series=keep, collisions=opts.collisions, obstacles=obstacles_of(scene, opts),
