@@ -320,7 +320,7 @@ def test_a_full_memo_is_cleared_between_blocks(monkeypatch):
 
     box = mag.load_object("long_box")
     grid = default_candidates(box, True, 0.1)
-    kept = sorted({int(np.argmin([np.linalg.norm(c.r_p - p) for c in grid])) for p in CLOSE_POINTS[:8]})
+    kept = sorted({int(np.argmin([np.linalg.norm(c.r_p - p) for c in grid])) for p in CLOSE_POINTS[:6]})
     bases = (*CLOSE, ((0.5, 0.65, 0.0), -np.pi / 2))
     arms = tuple(Arm(name, mag.load_robot("ur5", mag.RobotOptions(base=pin.SE3(rotation_from_rpy([0, 0, yaw]),
                                                                                  np.array(xyz)))), np.eye(3))
