@@ -39,13 +39,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.exceptions import ModelError
-
-REVOLUTE = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-                      "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned"})
-"""Pinocchio joint types the bound covers as revolute (``RUB*``: continuous, ``nq = 2``, ``nv = 1``)."""
-
-PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
-"""Pinocchio joint types the bound covers as prismatic."""
+from mag.physics.joints import PRISMATIC, REVOLUTE, joint_axis
 
 
 @dataclass(frozen=True)
@@ -95,11 +89,8 @@ def chain_motion(model: pin.Model) -> ChainMotion:
         if kind not in REVOLUTE | PRISMATIC:
             raise ModelError(f"joint {model.names[j]} is a {kind}; expected revolute or prismatic joints "
                              "(the between-samples bound covers only those)", field="joint")
-        data = model.joints[j].createData()
-        model.joints[j].calc(data, pin.neutral(model))
-        s = np.asarray(data.S, dtype=float).reshape(6)
         revolute[j] = kind in REVOLUTE
-        axis[j] = (s[3:] if revolute[j] else s[:3]) / np.linalg.norm(s[3:] if revolute[j] else s[:3])
+        axis[j] = joint_axis(model, j)
     placement = np.array([M.homogeneous for M in model.jointPlacements])
     parents = np.array(model.parents, dtype=np.int64)
     below = np.zeros((nj, nj), dtype=bool)

@@ -33,12 +33,10 @@ import pinocchio as pin
 from numba import njit
 from numpy.typing import NDArray
 
+from mag.physics import joints
+
 REVOLUTE, PRISMATIC = 0, 1
 """Joint kinds of :class:`ChainModel`."""
-_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
-_REVOLUTE = {"JointModelR" + a: a for a in _AXES} | {"JointModelRUB" + a: a for a in _AXES}
-_PRISMATIC = {"JointModelP" + a: a for a in _AXES}
-_UNALIGNED = {"JointModelRevoluteUnaligned": REVOLUTE, "JointModelPrismaticUnaligned": PRISMATIC}
 kernel: Any = njit(cache=True, error_model="numpy")
 """numba's compilation: the compiled code cached beside this file; IEEE results (inf, NaN), not exceptions."""
 
@@ -77,29 +75,21 @@ class ChainModel:
         n = model.njoints - 1
         if n < 1 or model.nv != n:
             return None
-        kind, axis = np.empty(n, np.int64), np.empty((n, 3))
-        for i in range(n):
-            joint = model.joints[i + 1]
-            name = joint.shortname()
-            if joint.idx_v != i or joint.nv != 1:
-                return None
-            if name in _REVOLUTE or name in _PRISMATIC:
-                kind[i] = REVOLUTE if name in _REVOLUTE else PRISMATIC
-                axis[i] = _AXES[(_REVOLUTE | _PRISMATIC)[name]]
-            elif name in _UNALIGNED:
-                kind[i], axis[i] = _UNALIGNED[name], np.asarray(joint.extract().axis, float)
-            else:
-                return None
-        joints = range(1, n + 1)
-        return cls(kind, axis, np.array([model.parents[j] - 1 for j in joints], np.int64),
-                   np.array([model.jointPlacements[j].rotation for j in joints]),
-                   np.array([model.jointPlacements[j].translation for j in joints]),
-                   np.array([model.inertias[j].mass for j in joints]),
-                   np.array([model.inertias[j].lever for j in joints]),
-                   np.array([model.inertias[j].inertia for j in joints]),
+        chain = range(1, n + 1)
+        if any(model.joints[j].shortname() not in joints.ONE_DOF or model.joints[j].idx_v != j - 1 for j in chain):
+            return None
+        kind = np.array([REVOLUTE if model.joints[j].shortname() in joints.REVOLUTE else PRISMATIC for j in chain],
+                        np.int64)
+        axis = np.array([joints.joint_axis(model, j) for j in chain]).reshape(n, 3)
+        return cls(kind, axis, np.array([model.parents[j] - 1 for j in chain], np.int64),
+                   np.array([model.jointPlacements[j].rotation for j in chain]),
+                   np.array([model.jointPlacements[j].translation for j in chain]),
+                   np.array([model.inertias[j].mass for j in chain]),
+                   np.array([model.inertias[j].lever for j in chain]),
+                   np.array([model.inertias[j].inertia for j in chain]),
                    np.asarray(model.armature, float).copy(),
-                   np.array([model.joints[j].idx_q for j in joints], np.int64),
-                   np.array([model.joints[j].nq == 2 for j in joints]),
+                   np.array([model.joints[j].idx_q for j in chain], np.int64),
+                   np.array([model.joints[j].nq == 2 for j in chain]),
                    -np.asarray(model.gravity.linear, float))
 
 

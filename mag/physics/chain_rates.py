@@ -34,13 +34,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-ONE_DOF_JOINTS = frozenset({
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
-    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
-})
-"""Pinocchio joint kinds whose Jacobian column is ``[z x (p_e - p); z]`` or ``[t; 0]`` (every kind a
-fixed-base URDF gives; spherical, composite, mimic and helical joints are left to Pinocchio's loops)."""
+from mag.physics.joints import ONE_DOF
+
+ONE_DOF_JOINTS = ONE_DOF
+"""Pinocchio joint kinds whose Jacobian column is ``[z x (p_e - p); z]`` or ``[t; 0]`` (:mod:`mag.physics.joints`:
+every kind a fixed-base URDF gives; spherical, composite, mimic and helical joints are left to Pinocchio's loops)."""
 
 
 def is_one_dof_chain(model: pin.Model) -> bool:
