@@ -19,11 +19,12 @@ from numpy.typing import NDArray
 
 from mag.feasibility.motion_bound import (
     ChainMotion,
+    by_velocity,
     geometry_weights,
     hermite_at,
-    hermite_coefficients,
-    hermite_roots,
     hermite_span,
+    interval_hermites,
+    prismatic_extent,
 )
 
 
@@ -64,23 +65,11 @@ def path_motion(chain: ChainMotion, model: pin.Model, joint: NDArray[np.int64], 
                 t: NDArray[np.float64]) -> PathMotion:
     """The :class:`PathMotion` of one (K, nq) path with its (K, nv) rates at the (K,) times ``t``, for the
     geometries on joints ``joint`` (G,) with bounding spheres ``centre`` (G, 3) (joint frame) and ``radius``."""
-    K = len(t)
-    dt = np.diff(t)[:, None]
-    if model.nq != model.nv:
-        dx = np.array([pin.difference(model, q[k], q[k + 1]) for k in range(K - 1)]).reshape(K - 1, model.nv)
-    else:
-        dx = np.diff(q, axis=0)
-    coef = hermite_coefficients(dx, dt * qd[:-1], dt * qd[1:])
-    roots, at_roots = hermite_roots(coef)
+    coef, roots, at_roots = interval_hermites(model, q, qd, t)
     lo, hi = hermite_span(coef, roots, at_roots, 0.0, 1.0)
-    extent = np.zeros(chain.njoints)
-    for j in np.flatnonzero(~chain.revolute[1:]).tolist():  # prismatic joints: their largest |q| on the path
-        v, i = chain.idx_v[j + 1], chain.idx_q[j + 1]
-        extent[j + 1] = float(np.max(np.abs(np.concatenate([q[:-1, i] + lo[:, v], q[:-1, i] + hi[:, v]]))))
+    extent = prismatic_extent(chain, q, lo, hi)
     per_joint = geometry_weights(chain, joint, centre, radius, extent)  # (nj, G)
-    weights = np.zeros((model.nv, len(joint)))
-    for j in range(1, chain.njoints):
-        weights[chain.idx_v[j]] += per_joint[j]
+    weights = by_velocity(chain, per_joint)  # (nv, G)
     return PathMotion(q=q, coef=coef, roots=roots, at_roots=at_roots, weights=weights, move=(hi - lo) @ weights)
 
 

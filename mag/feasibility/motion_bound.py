@@ -149,9 +149,14 @@ def pair_weights(chain: ChainMotion, weights: NDArray[np.float64], joint: NDArra
     a, b = joint[pairs[:, 0]], joint[pairs[:, 1]]
     common = chain.below[:, a] & chain.below[:, b]  # (nj, P)
     w = (weights[:, pairs[:, 0]] + weights[:, pairs[:, 1]]) * ~common
-    out = np.zeros((len(pairs), int(chain.idx_v.max(initial=0)) + 1 if chain.njoints > 1 else 0))
-    for j in range(1, chain.njoints):
-        out[:, chain.idx_v[j]] += w[j]
+    return np.ascontiguousarray(by_velocity(chain, w).T)
+
+
+def by_velocity(chain: ChainMotion, per_joint: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(nv, ...) weights by joint (nj, ...; row 0 the world's, left out) in velocity order (1 DoF per joint)."""
+    nv = int(chain.idx_v[1:].max()) + 1 if chain.njoints > 1 else 0
+    out = np.zeros((nv,) + per_joint.shape[1:])
+    out[chain.idx_v[1:]] = per_joint[1:]
     return out
 
 
@@ -202,6 +207,35 @@ def hermite_span(coef: NDArray[np.float64], roots: NDArray[np.float64], at_roots
             np.maximum(np.maximum(x0, x1), np.maximum(mid[0], mid[1])))
 
 
+def interval_hermites(model: pin.Model, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The Hermite of every interval of (..., K, nq) paths with (..., K, nv) rates at the (K,) times ``t`` [s],
+    in the tangent coordinates of each interval's first sample (``pin.difference`` where q and v differ in size):
+    its coefficients (4, ..., K-1, nv), the roots of its derivative and the values there (2, ..., K-1, nv)."""
+    K = len(t)
+    dt = np.diff(t)[:, None]
+    if model.nq != model.nv:
+        paths = q.reshape(-1, K, model.nq)
+        dx = np.array([[pin.difference(model, qn[k], qn[k + 1]) for k in range(K - 1)] for qn in paths])
+        dx = dx.reshape(q.shape[:-2] + (K - 1, model.nv))
+    else:
+        dx = np.diff(q, axis=-2)
+    coef = hermite_coefficients(dx, dt * qd[..., :-1, :], dt * qd[..., 1:, :])
+    roots, at_roots = hermite_roots(coef)
+    return coef, roots, at_roots
+
+
+def prismatic_extent(chain: ChainMotion, q: NDArray[np.float64], lo: NDArray[np.float64],
+                     hi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(nj,) the largest ``|q|`` [m] of each prismatic joint over a (K, nq) path whose intervals' Hermite spans
+    ``lo``, ``hi`` (K-1, nv) in tangent coordinates (0 for the other joints): :func:`geometry_weights`' extent."""
+    extent = np.zeros(chain.njoints)
+    for j in (np.flatnonzero(~chain.revolute[1:]) + 1).tolist():
+        v, i = chain.idx_v[j], chain.idx_q[j]
+        extent[j] = float(np.max(np.abs(np.concatenate([q[:-1, i] + lo[:, v], q[:-1, i] + hi[:, v]]))))
+    return extent
+
+
 def joint_placements(chain: ChainMotion, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """(K, nj, 4, 4) placement of every joint in the world at each of the (K, nq) configurations (the same as
     ``pin.forwardKinematics``' ``oMi``, batched)."""
@@ -231,5 +265,5 @@ def _rotations(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray
 
 
 __all__ = ["PRISMATIC", "REVOLUTE", "ChainMotion", "chain_motion", "geometry_weights", "hermite_at",
-           "hermite_coefficients", "hermite_range", "hermite_roots", "hermite_span", "joint_placements",
-           "pair_weights"]
+           "interval_hermites", "prismatic_extent", "hermite_coefficients", "hermite_range", "hermite_roots",
+           "hermite_span", "joint_placements", "pair_weights", "by_velocity"]

@@ -28,14 +28,15 @@ from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
 from mag.feasibility.motion_bound import (
     ChainMotion,
+    by_velocity,
     chain_motion,
     geometry_weights,
     hermite_at,
-    hermite_coefficients,
-    hermite_roots,
     hermite_span,
+    interval_hermites,
     joint_placements,
     pair_weights,
+    prismatic_extent,
 )
 from mag.feasibility.shapes import object_shape
 from mag.inputs.environment import Obstacle
@@ -530,14 +531,7 @@ class PathCollisions:
         chain = self._chain
         if chain is None or len(t) < 2:
             return None
-        dt = np.diff(t)[:, None]
-        if chain.continuous.any():
-            dx = np.array([[pin.difference(self.arm.model, qn[k], qn[k + 1]) for k in range(len(t) - 1)]
-                           for qn in q]).reshape(len(q), len(t) - 1, -1)
-        else:
-            dx = np.diff(q, axis=1)
-        coef = hermite_coefficients(dx, dt * qd[:, :-1], dt * qd[:, 1:])  # (4, B, K-1, nv)
-        roots, at_roots = hermite_roots(coef)
+        coef, roots, at_roots = interval_hermites(self.arm.model, q, qd, t)  # (4, B, K-1, nv), (2, B, K-1, nv)
         lo, hi = hermite_span(coef, roots, at_roots, 0.0, 1.0)
         weights = self._path_weights(q, lo, hi, local)  # (B, P, nv)
         bound = np.matmul(hi - lo, weights.transpose(0, 2, 1))  # (B, K-1, P)
@@ -558,17 +552,10 @@ class PathCollisions:
                                        np.tile(self._radius, B), np.zeros(chain.njoints))
             w = weights.reshape(chain.njoints, B, G).transpose(1, 0, 2)  # (B, nj, G)
             w = (w[:, :, self._pairs[:, 0]] + w[:, :, self._pairs[:, 1]]) * self._uncommon  # (B, nj, P)
-            out = np.zeros((B, len(self._pairs), lo.shape[-1]))
-            for j in range(1, chain.njoints):  # as pair_weights
-                out[:, :, chain.idx_v[j]] += w[:, j]
-            return out
+            return np.ascontiguousarray(np.moveaxis(by_velocity(chain, w.transpose(1, 0, 2)), 0, -1))  # (B, P, nv)
         out = np.empty((B, len(self._pairs), lo.shape[-1]))
         for n in range(B):
-            extent = np.zeros(chain.njoints)
-            for j in prismatic.tolist():  # prismatic joints: their largest |q| over the path
-                v, i = chain.idx_v[j], chain.idx_q[j]
-                extent[j] = float(np.max(np.abs(np.concatenate([q[n, :-1, i] + lo[n, :, v],
-                                                                q[n, :-1, i] + hi[n, :, v]]))))
+            extent = prismatic_extent(chain, q[n], lo[n], hi[n])
             weights = geometry_weights(chain, self._joint, local[n], self._radius, extent)
             out[n] = pair_weights(chain, weights, self._joint, self._pairs)
         return out
