@@ -89,6 +89,10 @@ class ArmShapes:
         """The cache slots of ``pairs`` (placed by :meth:`ensure`)."""
         return np.array([self._slot[int(p)] for p in pairs], dtype=np.int64)
 
+    def slot(self, pair: int) -> int:
+        """The cache slot of one pair (placed by :meth:`ensure`)."""
+        return self._slot[pair]
+
     def motion(self, pair: int) -> PathMotion | None:
         """The between-samples motion of a cached pair path (None without a chain or intervals)."""
         return self._motion.get(pair)
@@ -243,6 +247,7 @@ class BetweenArms:
     _memo: dict[tuple[int, int, int, int], Contact | None] = field(default_factory=dict, repr=False)
     _request: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
     _deep: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
+    _distance_request: coal.DistanceRequest = field(default_factory=coal.DistanceRequest, repr=False)
 
     def __post_init__(self) -> None:
         """The request that also asks for the contact point (its penetration depth names how deep)."""
@@ -334,7 +339,7 @@ class BetweenArms:
                        t: NDArray[np.float64]) -> Contact | None:
         """The first sample where pair ``pa`` of A touches pair ``pb`` of B, its time and every contact there;
         None when they stay apart. ``near``: (Q, 3) ``(k, ga, gb)`` to hand to coal, by sample."""
-        Ma, Mb = A.poses[A.slots(np.array([pa]))[0]], B.poses[B.slots(np.array([pb]))[0]]
+        Ma, Mb = A.poses[A.slot(pa)], B.poses[B.slot(pb)]
         for k, ga, gb in near.tolist():
             if self._collide(A.shapes[ga], Ma[k, ga], B.shapes[gb], Mb[k, gb], self._request) is None:
                 continue
@@ -352,12 +357,10 @@ class BetweenArms:
         ma, mb = A.motion(pa), B.motion(pb)
         if ma is None or mb is None or upto < 1:
             return None
-        sa, sb = int(A.slots(np.array([pa]))[0]), int(B.slots(np.array([pb]))[0])
-        ca, cb = A.centres[sa, :upto + 1], B.centres[sb, :upto + 1]
-        gap = (np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1) - A.radius[:, None] - B.radius[None])
+        sa, sb = A.slot(pa), B.slot(pb)
+        gap = _sphere_gaps(A, B, A.centres[sa, :upto + 1], B.centres[sb, :upto + 1])  # (upto + 1, Ga, Gb)
         bound = ma.move[:upto, :, None] + mb.move[:upto, None, :]  # (upto, Ga, Gb)
         todo = np.maximum(gap[:-1], gap[1:]) <= bound
-        todo[:, (A.joint == 0)[:, None] & (B.joint == 0)[None]] = False
         for k in np.flatnonzero(todo.any(axis=(1, 2))).tolist():
             duo = np.argwhere(todo[k])  # (n, 2): ga, gb
             ends = tuple(np.array([self._lower(A, g, A.poses[sa, j, g], B, h, B.poses[sb, j, h])
@@ -379,13 +382,11 @@ class BetweenArms:
         if ma is None or mb is None or k < 1:
             return None
         k -= 1
-        pairs = [(g, h) for g in range(len(A.joint)) for h in range(len(B.joint))
-                 if not (A.joint[g] == 0 and B.joint[h] == 0)]
         for j in range(1, ONSET_STEPS):
             s = j / ONSET_STEPS
             (Ma,), (ca,) = A.place(ma.config(A.collisions.model, k, s)[None], A.opening(pa))
             (Mb,), (cb,) = B.place(mb.config(B.collisions.model, k, s)[None], B.opening(pb))
-            near = [(g, h) for g, h in pairs if np.linalg.norm(ca[g] - cb[h]) <= A.radius[g] + B.radius[h] + NEAR]
+            near = np.argwhere(_sphere_gaps(A, B, ca, cb) <= NEAR).tolist()
             hits = [(g, h, d) for g, h in near
                     if (d := self._collide(A.shapes[g], Ma[g], B.shapes[h], Mb[h], self._deep)) is not None]
             if hits:
@@ -433,14 +434,13 @@ class BetweenArms:
         d = self._distance(A.hulls[g], Ma, B.hulls[h], Mb)
         return d if A.hulls[g] is A.shapes[g] and B.hulls[h] is B.shapes[h] else d - HULL_SLACK
 
-    @staticmethod
-    def _distance(a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
+    def _distance(self, a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
                   Mb: NDArray[np.float64]) -> float:
         """coal's distance [m] between shapes ``a`` and ``b`` at world placements ``Ma`` and ``Mb`` (4, 4); 0 or
         less when they touch."""
         result = coal.DistanceResult()
         coal.distance(a, coal.Transform3s(Ma[:3, :3], Ma[:3, 3]), b, coal.Transform3s(Mb[:3, :3], Mb[:3, 3]),
-                      coal.DistanceRequest(), result)
+                      self._distance_request, result)
         return float(result.min_distance)
 
     @staticmethod
@@ -468,6 +468,13 @@ class BetweenArms:
         shown = [f"{x} with {y}" for x, y in bodies]
         detail = "; ".join(shown[:3]) + (f"; and {len(shown) - 3} more" if len(shown) > 3 else "")
         return Reason(ReasonKind.COLLISION, t=t, detail=detail, bodies=tuple(bodies), depth=depth, value=depth)
+
+
+def _sphere_gaps(A: ArmShapes, B: ArmShapes, ca: NDArray[np.float64], cb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., Ga, Gb) the gaps [m] between the bounding spheres of A's geometries centred at ``ca`` (..., Ga, 3)
+    and B's at ``cb`` (..., Gb, 3); +inf for two geometries both fixed to the world (never paired)."""
+    gap = (np.linalg.norm(ca[..., :, None, :] - cb[..., None, :, :], axis=-1) - A.radius[:, None] - B.radius[None])
+    return np.where((A.joint == 0)[:, None] & (B.joint == 0)[None], np.inf, gap)
 
 
 def between_arms(arms: Sequence[tuple[str, ArmCollisions]]) -> BetweenArms:
