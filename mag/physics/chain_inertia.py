@@ -154,10 +154,9 @@ def _power(v: NDArray[np.float64], w: NDArray[np.float64], i: int, F: NDArray[np
 def _placements(kind: NDArray[np.int64], axis: NDArray[np.float64], parent: NDArray[np.int64],
                 rotation: NDArray[np.float64], translation: NDArray[np.float64], values: NDArray[np.float64],
                 R: NDArray[np.float64], p: NDArray[np.float64], v: NDArray[np.float64],
-                w: NDArray[np.float64]) -> None:
+                w: NDArray[np.float64], base: NDArray[np.float64], X: NDArray[np.float64]) -> None:
     """World placements (R, p) of the joints at one state's joint ``values`` (n, 2), and their motions
-    (v, w) at the world origin, in place."""
-    base, X = np.empty((3, 3)), np.empty((3, 3))
+    (v, w) at the world origin, in place (``base`` and ``X``: the caller's 3 x 3 scratch arrays)."""
     for i in range(len(kind)):
         a, j = axis[i], parent[i]
         for r in range(3):  # base = R_parent rotation_i, p_i = p_parent + R_parent translation_i
@@ -209,7 +208,7 @@ def _chain_dynamics(kind: NDArray[np.int64], axis: F64, parent: NDArray[np.int64
     while j >= 0:
         carries[j] = True
         j = parent[j]
-    F, Fp = np.empty(6), np.empty(6)
+    F, Fp, base, X = np.empty(6), np.empty(6), np.empty((3, 3)), np.empty((3, 3))
     for k in range(S):
         for i in range(n):  # (cos, sin) of a revolute joint's angle, (displacement, 0) of a prismatic one
             x = q[k, idx_q[i]]
@@ -219,7 +218,7 @@ def _chain_dynamics(kind: NDArray[np.int64], axis: F64, parent: NDArray[np.int64
                 values[i, 0], values[i, 1] = math.cos(x), math.sin(x)
             else:
                 values[i, 0], values[i, 1] = x, 0.0
-        _placements(kind, axis, parent, rotation, translation, values, R, p, v, w)
+        _placements(kind, axis, parent, rotation, translation, values, R, p, v, w, base, X)
         for i in range(n):
             m_c[i] = mass[i]
             _body(R[i], p[i], mass[i], com[i], inertia[i], h_c[i], I_c[i])
