@@ -335,6 +335,41 @@ def _onto_pose(robot: mag.Robot, q: np.ndarray, held: int, target: pin.SE3) -> n
     raise AssertionError("no convergence onto the pose")
 
 
+def test_a_walk_reaches_a_minimum_on_a_joint_limit(box, spatial_task):
+    """A walk along a Panda self-motion towards a minimum that sits on a joint limit stops there: from seeds
+    moved off a start posture on a limit along its own self-motion (an independent Pinocchio trace, the held
+    joint moved by 0.02-0.1 rad), every walk converges, back onto that limit, to the same posture (the walk
+    once halved its steps towards the limit until it ran out of iterations, and the branch was lost)."""
+    robot = mag.load_robot("panda")
+    solver = solver_for(robot)
+    held = solver.chain.locked
+    model, data = robot.model, robot.model.createData()
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    ev = mag.evaluate(robot, box, spatial_task)
+    margin = np.array([np.min(np.minimum(q[0] - lo, hi - q[0])) for q in ev.q[ev.feasible]])
+    on_limit = ev.q[ev.feasible][margin < 1e-6][:, 0]
+    assert len(on_limit) >= 3
+    seeds, poses, expected = [], [], []
+    for q0 in on_limit:
+        pin.framesForwardKinematics(model, data, q0)
+        target = data.oMf[robot.ee_frame_id].copy()
+        for dv in (-0.1, -0.05, -0.02, 0.02, 0.05, 0.1):
+            q = q0.copy()
+            for _ in range(int(round(abs(dv) / 0.01))):  # continuation along the curve, 0.01 rad at a time
+                q[held] += np.copysign(0.01, dv)
+                q = _onto_pose(robot, q, held, target)
+                if not np.all((q > lo) & (q < hi)):
+                    break
+            if np.all((q > lo) & (q < hi)) and _centring_cost(model, q) > _centring_cost(model, q0):
+                seeds.append(q)
+                poses.append(target.homogeneous)
+                expected.append(q0)
+    assert len(seeds) >= 3
+    found, a = solver._descend(robot, np.array(poses), np.array(seeds))
+    assert found.all()
+    np.testing.assert_allclose(a, np.array(expected), atol=1e-4)
+
+
 def test_redundant_starts_are_minima_along_their_self_motion(box, spatial_task):
     """Every feasible Panda start posture on the box task is a local minimum of the joint-centring cost
     along its own self-motion: moving the held joint by +-1e-3 rad and solving the other six onto the same

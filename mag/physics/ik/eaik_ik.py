@@ -32,6 +32,7 @@ from mag.physics.angles import into_limits, wrap_to_pi
 from mag.physics.ik.axes import joint_axis
 from mag.physics.ik.base import LIMIT_TOLERANCE, BranchPath, Targets
 from mag.physics.ik.labels import name_branches
+from mag.physics.ik.se3_log import log6_world
 from mag.physics.kinematics import EETrajectory, frame_jacobians
 from mag.reasons import Reason, ReasonKind
 
@@ -44,6 +45,8 @@ except ImportError:  # pragma: no cover - exercised only without the wheel
 EXACT_CHECK_TOLERANCE = 1e-9
 """An EAIK solution counts as exact when it reproduces the pose to this SE(3) error [m, rad]."""
 
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 BATCH_MIN = 256
 """Poses from which one batched EAIK call is cheaper than a loop of single calls."""
@@ -66,6 +69,17 @@ DESCENT_ITERATIONS = 100
 
 SMALLEST_STEP = 1e-9
 """Shortest step [rad] along a 7R self-motion curve tried before a walk stops."""
+
+LIMIT_REACH = 1e-6
+"""Arc [rad] to the joint limit a step heads for below which a walk along a 7R self-motion curve stops there
+(a minimum of the curve's part inside the limits, on a limit)."""
+
+LIMIT_APPROACH = 0.99
+"""Part of the arc to the joint limit a step heads for that one step along a 7R self-motion curve may cover."""
+
+COST_RESOLUTION = 1e-14
+"""Relative change of the joint-centring cost below which a Newton step's predicted decrease is rounding: the
+walk takes the step and stops."""
 
 CORRECTIONS = 20
 """Most Newton corrections onto the pose of a step across a fold of a 7R self-motion curve."""
@@ -309,6 +323,15 @@ def base_frame_poses(robot: Robot, ees: EETrajectory) -> NDArray[np.float64]:
     return base_frame(robot, ees.R, ees.p)
 
 
+def _limit_reach(a: NDArray[np.float64], heading: NDArray[np.float64], lo: NDArray[np.float64],
+                 hi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(m,) arc [rad] from (m, n) angles ``a`` along (m, n) unit ``heading`` to the first joint limit it meets
+    to first order (inf where it heads for none)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(heading > 0, (hi - a) / heading, np.where(heading < 0, (lo - a) / heading, np.inf))
+    return np.min(np.where(np.isnan(room), np.inf, np.maximum(room, 0.0)), axis=1)
+
+
 def _nearest(solutions: NDArray[np.float64], guesses: NDArray[np.float64], tolerance: float
              ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Per row of (M, S, n) NaN-padded solutions, the one nearest (max joint distance modulo 2 pi) to the
@@ -525,9 +548,12 @@ class EAIKSolver:
         :data:`CURVE_STEP` rad. The step lands on the exact EAIK solution at its redundancy value nearest
         its end; where that is not lower (the curve folds back in the redundancy value there) the step's
         end is moved onto the pose by Newton corrections on all joints and then made exact by EAIK at its
-        redundancy value. A step that lowers nothing, or leaves the joint limits, is halved. A seed stops
-        where ``|n . g|`` is below :data:`STATIONARY_SLOPE` or no step of :data:`SMALLEST_STEP` lowers the
-        cost (a minimum of the curve's part inside the limits: on a limit, or within that step).
+        redundancy value. A step heading for a joint limit is cut to :data:`LIMIT_APPROACH` of the arc to it
+        (first order); a step that lowers nothing, or leaves the joint limits, is halved. A seed stops where
+        ``|n . g|`` is below :data:`STATIONARY_SLOPE`, where the limit it heads for is within
+        :data:`LIMIT_REACH` (a minimum of the curve's part inside the limits, on a limit), where the step's
+        predicted decrease is rounding (:data:`COST_RESOLUTION`; the step is taken), or where no step of
+        :data:`SMALLEST_STEP` lowers the cost.
 
         Returns:
             (M,) True where the walk converged, and (M, n) the angles there.
@@ -548,16 +574,8 @@ class EAIKSolver:
             if not idx.size:
                 break
             n, slope, ds = self._tangent_step(robot, a[idx], prev_n[idx], prev_slope[idx], prev_ds[idx], hess)
-            flat = np.abs(slope) < STATIONARY_SLOPE
-            ds *= scale[idx]
-            target = a[idx] + ds[:, None] * n
-            x, c = self._exact_near(robot, poses[idx], target)
-            fold = ~(c <= cost[idx]) & ~flat
-            if fold.any():
-                x[fold], c[fold] = self._corrected_near(robot, poses[idx[fold]], target[fold], a[idx[fold]])
-            outside = ~np.all((x >= lo - LIMIT_TOLERANCE) & (x <= hi + LIMIT_TOLERANCE), axis=1)
-            c[outside] = np.inf  # the walk stays inside the limits: a minimum may sit on one
-            better = (c <= cost[idx]) & ~flat
+            flat, ds, x, c, last = self._landing(robot, poses[idx], a[idx], n, slope, ds * scale[idx], cost[idx])
+            better = ((c <= cost[idx]) & ~flat) | last
             rows = idx[better]
             prev_slope[rows], prev_ds[rows], prev_n[rows] = slope[better], ds[better], n[better]
             a[rows], cost[rows], scale[rows] = x[better], c[better], 1.0
@@ -569,6 +587,29 @@ class EAIKSolver:
             active[idx[flat]] = False
             active[stuck] = False
         return ok & done, np.where((ok & done)[:, None], a, np.nan)
+
+    def _landing(self, robot: Robot, poses: NDArray[np.float64], a: NDArray[np.float64], n: NDArray[np.float64],
+                 slope: NDArray[np.float64], ds: NDArray[np.float64], cost: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                            NDArray[np.bool_]]:
+        """One step of :meth:`_descend` from (m, n) angles ``a`` along tangents ``n`` by (m,) arcs ``ds`` (cut
+        before the limit it heads for), landed on the curve: (m,) where the walk stops (a minimum, one on a
+        limit, or rounding), the arcs taken, the (m, n) landings (NaN where none), their (m,) costs (inf where
+        none or outside the limits) and where the landing is taken whatever its cost (rounding)."""
+        lo, hi = self._angle_limits(robot)
+        reach = _limit_reach(a, n * np.sign(ds)[:, None], lo, hi)
+        flat = (np.abs(slope) < STATIONARY_SLOPE) | (reach < LIMIT_REACH)  # a minimum, or one on a limit
+        ds = np.sign(ds) * np.minimum(np.abs(ds), LIMIT_APPROACH * reach)
+        rounding = ~flat & (np.abs(slope * ds) <= COST_RESOLUTION * np.maximum(cost, 1.0))
+        target = a + ds[:, None] * n
+        x, c = self._exact_near(robot, poses, target)
+        fold = ~(c <= cost) & ~flat & ~rounding
+        if fold.any():
+            x[fold], c[fold] = self._corrected_near(robot, poses[fold], target[fold], a[fold])
+        outside = ~np.all((x >= lo - LIMIT_TOLERANCE) & (x <= hi + LIMIT_TOLERANCE), axis=1)
+        c[outside] = np.inf  # the walk stays inside the limits: a minimum may sit on one
+        last = rounding & np.isfinite(c)  # the step's end is the minimum to rounding: take it and stop
+        return flat | rounding, ds, x, c, last
 
     def _tangent_step(self, robot: Robot, a: NDArray[np.float64], prev_n: NDArray[np.float64],
                       prev_slope: NDArray[np.float64], prev_ds: NDArray[np.float64], hess: NDArray[np.float64]
@@ -597,25 +638,36 @@ class EAIKSolver:
     def _corrected_near(self, robot: Robot, poses: NDArray[np.float64], target: NDArray[np.float64],
                         start: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`_exact_near` after moving each target onto the pose of ``start`` (its curve's pose) by
-        minimum-norm Newton corrections on all joints (Pinocchio), for steps across a fold."""
-        model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
-        moved = np.full_like(target, np.nan)
-        for i in range(len(target)):
-            pin.framesForwardKinematics(model, data, angles_to_q(self.chain, start[i:i + 1])[0])
-            goal = data.oMf[fid].copy()
-            x = target[i].copy()
-            for _ in range(CORRECTIONS):
-                q = angles_to_q(self.chain, x[None])[0]
-                pin.framesForwardKinematics(model, data, q)
-                err = pin.log6(data.oMf[fid].actInv(goal)).vector
-                if np.max(np.abs(err)) < 1e-12:
-                    moved[i] = x
-                    break
-                x = x + np.linalg.pinv(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)) @ err
+        minimum-norm Newton corrections on all joints (Pinocchio's world-aligned Jacobian and the stacked
+        SE(3) error of :func:`log6_world`, all targets at once), for steps across a fold."""
+        goal = self._tool_poses(robot, start)[0]
+        x, moved = target.copy(), np.full_like(target, np.nan)
+        live = np.arange(len(target))
+        for _ in range(CORRECTIONS):
+            H, J = self._tool_poses(robot, x[live])
+            err = log6_world(H, goal[live, :3, :3], goal[live, :3, 3])
+            met = np.max(np.abs(err), axis=1) < 1e-12
+            moved[live[met]] = x[live[met]]
+            keep = ~met
+            live = live[keep]
+            if not live.size:
+                break
+            x[live] += np.einsum("mij,mj->mi", np.linalg.pinv(J[keep]), err[keep])
         x, c = self._exact_near(robot, poses, np.nan_to_num(moved))
         bad = ~np.all(np.isfinite(moved), axis=1)
         x[bad], c[bad] = np.nan, np.inf
         return x, c
+
+    def _tool_poses(self, robot: Robot, angles: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(m, 4, 4) world poses of the tool frame and (m, 6, nv) its world-aligned Jacobians at (m, n) angles
+        (one Pinocchio call each: ``computeFrameJacobian`` also places the frame)."""
+        model, data, fid = robot.model, robot.data, robot.ee_frame_id
+        q = angles_to_q(self.chain, angles)
+        H, J = np.empty((len(q), 4, 4)), np.empty((len(q), 6, robot.nv))
+        for k, qk in enumerate(q):
+            J[k] = pin.computeFrameJacobian(model, data, qk, fid, LWA)
+            H[k] = data.oMf[fid].homogeneous
+        return H, J
 
     def _cost_gradient(self, robot: Robot, angles: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n,) gradient of :meth:`_posture_cost` at ``angles``."""
