@@ -16,6 +16,7 @@ poses in the world frame (docs/method.md#collisions, docs/method.md#between-samp
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -699,28 +700,32 @@ class PathCollisions:
             walk.best, walk.best_t, walk.best_pair = distance, t, pair
 
     def _sample_clearance(self, walk: _Walk) -> None:
-        """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by branch and
-        bound: in increasing order of their lower bounds, the hulls' distance while the spheres' gap is below
-        the least distance found, coal's mesh distance while the hulls' is."""
-        count, lb, exact, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.t.tolist()
+        """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by best-first
+        branch and bound: the (sample, pair) of least lower bound comes first; a bounding spheres' gap is raised
+        to the hulls' distance, a hulls' distance to coal's mesh distance, which is recorded; it stops when the
+        least lower bound left is not below the least distance recorded. Mesh distances are taken only where
+        the hulls' distance is below the least distance (a hull-ordered search: the meshes cost most)."""
+        count, lb, exact, refined, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.refined, walk.t
         known = count & exact
         if known.any():
             k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, lb, np.inf))), known.shape))
-            self._record(walk, c0, float(lb[k0, c0]), t[k0])
+            self._record(walk, c0, float(lb[k0, c0]), float(t[k0]))
         ks, cs = np.nonzero(count & ~exact & (lb < walk.best))
-        stale = lb[ks, cs]
-        order = np.argsort(stale, kind="stable")
-        for k, c, old in zip(ks[order].tolist(), cs[order].tolist(), stale[order].tolist(), strict=True):
-            if old >= walk.best:
+        heap = list(zip(lb[ks, cs].tolist(), ks.tolist(), cs.tolist(), strict=True))
+        heapq.heapify(heap)
+        while heap:
+            key, k, c = heapq.heappop(heap)
+            if key >= walk.best:
                 break
-            if lb[k, c] >= walk.best:
-                continue  # raised since by a neighbouring sample
-            if not walk.refined[k, c]:
-                self._refine_one(walk, k, c)
-            if not exact[k, c] and lb[k, c] < walk.best:
-                self._refine_one(walk, k, c, exact=True)
+            now = float(lb[k, c])
+            if now > key:  # raised since by a neighbouring sample: back in its place
+                heapq.heappush(heap, (now, k, c))
+                continue
+            self._refine_one(walk, k, c, exact=bool(refined[k, c]))
             if exact[k, c]:
-                self._record(walk, c, float(lb[k, c]), t[k])
+                self._record(walk, c, float(lb[k, c]), float(t[k]))
+            elif lb[k, c] < walk.best:
+                heapq.heappush(heap, (float(lb[k, c]), k, c))
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
