@@ -131,3 +131,40 @@ def test_the_plane_shortcut_agrees_with_coal():
             assert model._below(c) == coal_says
             hits += coal_says
     assert hits > 20  # both verdicts occur
+
+
+def test_the_first_bounds_are_bounds_of_coal_distances():
+    """The compiled first bounds at the samples (mag/feasibility/gap_kernels.py) against coal on the UR5's own
+    meshes, holding the box over a table, at 200 random configurations: every bound is at most coal's distance
+    of the pair (to 1e-9 m), a mesh or box against a plane is exactly coal's distance, and a box's gap to the
+    other geometry's sphere is at most their distance; near pairs occur (the bounds are not vacuous)."""
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = collision_model(robot, box, (TABLE,))
+    rng = np.random.default_rng(5)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    q0 = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+    pin.framesForwardKinematics(robot.model, robot.data, q0)
+    tool = robot.data.oMf[robot.ee_frame_id]
+    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation)
+    q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq))
+    boxes = {int(c) for pairs, _ in model._box_pairs.values() for c in pairs.tolist()}
+    assert model._on_plane and boxes
+    close = 0
+    for k in range(len(q)):
+        lb, exact = model._sample_gaps(model._joint_placements(q[k:k + 1]))
+        box_gap = model._gaps(model._joint_placements(q[k:k + 1])[None], model._local[None],
+                              {g: model.geom_model.geometryObjects[g].placement.homogeneous[None]
+                               for g in model._varying})[2][0, 0]
+        model._place(q[k])
+        for c in range(len(model._pairs)):
+            pin.computeDistance(model.geom_model, model.geom_data, c)
+            d = float(model.geom_data.distanceResults[c].min_distance)
+            if d <= 0:
+                continue  # coal's distance of intersecting meshes is not a depth
+            assert lb[0, c] <= d + 1e-9, (k, model._pair_names(c))
+            if c in model._on_plane:
+                assert exact[0, c] and lb[0, c] == pytest.approx(d, abs=1e-9), (k, model._pair_names(c))
+            if c in boxes:
+                assert box_gap[c] <= d + 1e-9, (k, model._pair_names(c))
+            close += d < 0.05
+    assert close > 50
