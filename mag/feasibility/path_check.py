@@ -710,28 +710,27 @@ class PathCollisions:
         if known.any():
             k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, lb, np.inf))), known.shape))
             self._record(walk, c0, float(lb[k0, c0]), float(t[k0]))
-        live = count & ~exact & (lb < walk.best)  # (K, P) left to look at; per pair, its least bound goes first
-        low = np.where(live, lb, np.inf)
-        heap = [(float(low[int(i), c]), c) for c, i in enumerate(np.argmin(low, axis=0).tolist()) if live[:, c].any()]
+        skip = np.where(count & ~exact, 0.0, np.inf).T.copy()  # (P, K): + inf where not to look (pair-major)
+        low = lb.T + skip
+        heap = [(float(low[c, k]), c) for c, k in enumerate(np.argmin(low, axis=1).tolist()) if low[c, k] < walk.best]
         heapq.heapify(heap)
         while heap:
             key, c = heapq.heappop(heap)
             if key >= walk.best:
                 break
-            column = np.where(live[:, c], lb[:, c], np.inf)
-            k = int(np.argmin(column))
-            now = float(column[k])
-            if now > key:  # raised since by a neighbouring sample: back in its place
-                if now < walk.best:
+            while True:  # the pair while its least bound is the least of all (its placement is then reused)
+                column = lb[:, c] + skip[c]
+                k = int(np.argmin(column))
+                now = float(column[k])
+                if now >= walk.best:
+                    break
+                if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                     heapq.heappush(heap, (now, c))
-                continue
-            self._refine_one(walk, k, c, exact=bool(refined[k, c]))
-            if exact[k, c]:
-                self._record(walk, c, float(lb[k, c]), float(t[k]))
-                live[k, c] = False
-            rest = float(np.min(np.where(live[:, c], lb[:, c], np.inf)))
-            if rest < walk.best:
-                heapq.heappush(heap, (rest, c))
+                    break
+                self._refine_one(walk, k, c, exact=bool(refined[k, c]))
+                if exact[k, c]:
+                    self._record(walk, c, float(lb[k, c]), float(t[k]))
+                    skip[c, k] = np.inf
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
