@@ -17,16 +17,12 @@ _COMPILER: list[subprocess.Popen[bytes]] = []
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Compile the path check's first bounds (numba, ~4 s on a fresh clone) and the measure kernels (~25 s) in a
-    separate process while the tests start, from the controlling process only: by the time a worker reaches a
-    test that needs them it loads them from the cache instead of compiling them itself (a worker that gets there
-    first compiles them: the same result)."""
+    """Compile the measure kernels (numba, ~25 s on a fresh clone) in a separate process while the tests start,
+    from the controlling process only: by the time a worker reaches a test of the measures it loads them from
+    the cache instead of compiling them itself (a worker that gets there first compiles them: the same result)."""
     if hasattr(config, "workerinput"):
         return
-    code = ("import numpy, mag; from mag.scoring.series import collision_model\n"  # the path check's first bounds
-            "m = collision_model(mag.load_robot('ur5'), mag.load_object('box'), ())\n"
-            "m._sample_gaps(m._joint_placements(numpy.zeros((1, 6))))\n"
-            "from mag.scoring.measures import compile_kernels; compile_kernels()")
+    code = "from mag.scoring.measures import compile_kernels; compile_kernels()"
     _COMPILER.append(subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL))
 
 

@@ -63,7 +63,6 @@ LAZY_IMPORTS = {
     "mag.views.plots": "matplotlib, for the commands that draw", "mag.views.viewer": "mag view",
     "mag.scoring.measure_kernels": "numba's compiled measures: only when they are asked for",
     "mag.physics.chain_inertia": "numba's compiled M and g of the measures: only when they are asked for",
-    "mag.feasibility.gap_kernels": "numba's compiled first bounds of the path check: only arms with collision geometry",
     "mag.views.report": "mag paper", "mag.sweep.run": "mag sweep", "mag.sweep.report": "mag sweep",
 }
 """Modules that may be imported inside a function, and why; every other import is at module level."""

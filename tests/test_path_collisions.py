@@ -10,6 +10,7 @@ import trimesh  # reads the links' meshes independently of coal
 from conftest import run_cli
 
 import mag
+from mag.feasibility.path_check import EXACT_WITHIN
 from mag.inputs.environment import Obstacle
 from mag.scoring.series import collision_model
 
@@ -134,10 +135,11 @@ def test_the_plane_shortcut_agrees_with_coal():
 
 
 def test_the_first_bounds_are_bounds_of_coal_distances():
-    """The compiled first bounds at the samples (mag/feasibility/gap_kernels.py) against coal on the UR5's own
-    meshes, holding the box over a table, at 200 random configurations: every bound is at most coal's distance
-    of the pair (to 1e-9 m), a mesh or box against a plane is exactly coal's distance, and a box's gap to the
-    other geometry's sphere is at most their distance; near pairs occur (the bounds are not vacuous)."""
+    """The first bounds at the samples (PathCollisions._gaps, batched) against coal on the UR5's own meshes,
+    holding the box over a table, at 200 random configurations: every bound is at most coal's distance of the
+    pair (to 1e-9 m); a mesh or box against a plane is exactly coal's distance where it is marked exact, which
+    it is wherever its bounding sphere comes within EXACT_WITHIN of the plane; a box's gap to the other
+    geometry's sphere is at most their distance; near pairs occur (the bounds are not vacuous)."""
     robot, box = mag.load_robot("ur5"), mag.load_object("box")
     model = collision_model(robot, box, (TABLE,))
     rng = np.random.default_rng(5)
@@ -149,7 +151,7 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
     q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq))
     boxes = {int(c) for pairs, _ in model._box_pairs.values() for c in pairs.tolist()}
     assert model._on_plane and boxes
-    close = 0
+    close = planes = 0
     for k in range(len(q)):
         lb, exact = model._sample_gaps(model._joint_placements(q[k:k + 1]))
         box_gap = model._gaps(model._joint_placements(q[k:k + 1])[None], model._local[None],
@@ -163,8 +165,13 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
                 continue  # coal's distance of intersecting meshes is not a depth
             assert lb[0, c] <= d + 1e-9, (k, model._pair_names(c))
             if c in model._on_plane:
-                assert exact[0, c] and lb[0, c] == pytest.approx(d, abs=1e-9), (k, model._pair_names(c))
+                g, normal, offset = model._on_plane[c]
+                sphere = float(normal @ model.geom_data.oMg[g].act(model._centre[g])) - offset - model._radius[g]
+                assert exact[0, c] == (sphere <= EXACT_WITHIN + 1e-12), (k, model._pair_names(c))
+                if exact[0, c]:
+                    assert lb[0, c] == pytest.approx(d, abs=1e-9), (k, model._pair_names(c))
+                    planes += 1
             if c in boxes:
                 assert box_gap[c] <= d + 1e-9, (k, model._pair_names(c))
             close += d < 0.05
-    assert close > 50
+    assert close > 50 and planes > 50

@@ -19,7 +19,6 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import coal
 import numpy as np
@@ -59,6 +58,12 @@ NEAR = 0.01
 """[m] Bounding spheres closer than this hand their pair to coal (any positive margin is exact; this one
 covers the placement's rounding)."""
 
+
+EXACT_WITHIN = 0.05
+"""[m] A mesh, hull or box whose bounding sphere comes within this of a plane obstacle gets its exact distance to
+the plane (its lowest vertex) among the first bounds; farther, the sphere's gap is its first bound (the
+clearance's search takes the exact distance where it needs it). At least :data:`NEAR`: every plane pair that
+:meth:`PathCollisions._sample_hit` looks at is then decided from its vertices."""
 
 RESOLUTION = 1e-4
 """[m] A part of an interval whose pair bound is below this is accepted when its ends are free: a contact
@@ -187,7 +192,6 @@ class PathCollisions:
     _uncommon: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool), repr=False)
     _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
     _masks: dict[tuple[str, int], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
-    _tables: tuple[tuple[NDArray[Any], ...], tuple[NDArray[Any], ...]] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -494,35 +498,41 @@ class PathCollisions:
         Bounding spheres: the distance of their centres less both radii (a sphere and a plane: the centre's
         height over the plane less the radius); a mesh, hull or box against a plane: its lowest vertex's height
         over the plane, exact (each face is the hull of its vertices; the lowest vertex is one of its convex
-        hull's). One compiled pass (:mod:`mag.feasibility.gap_kernels`)."""
-        from mag.feasibility.gap_kernels import sample_gaps
-
-        B, G = len(local), self.geom_model.ngeoms
-        placement = np.empty((B, G, 4, 4))
-        placement[:] = np.array([go.placement.homogeneous for go in self.geom_model.geometryObjects])
-        for g, per_path in placed.items():
-            placement[:, g] = per_path
-        box, plane = self._gap_tables
-        return sample_gaps(np.ascontiguousarray(joints), self._joint, np.ascontiguousarray(local), self._radius,
-                           self._pairs, self._plane, self._normal, self._offset, placement, *box, *plane)
-
-    @property
-    def _gap_tables(self) -> tuple[tuple[NDArray[Any], ...], tuple[NDArray[Any], ...]]:
-        """The box pairs (pair, box, other geometry, (Q, 3) half sides) and the vertex-shape pairs with a plane
-        (pair, shape, stacked points, first point of each) as :func:`gap_kernels.sample_gaps` takes them."""
-        if self._tables is None:
-            rows = [(int(c), g, int(o)) for g, (pairs, others) in self._box_pairs.items()
-                    for c, o in zip(pairs.tolist(), others.tolist(), strict=True)]
-            box_pair, box_geom, box_other = (np.array([r[i] for r in rows], dtype=np.int64) for i in range(3))
-            half = np.array([self.geom_model.geometryObjects[g].geometry.halfSide for _, g, _ in rows],
-                            dtype=float).reshape(-1, 3)
-            plane_pair = np.array(list(self._on_plane), dtype=np.int64)
-            plane_geom = np.array([g for g, _, _ in self._on_plane.values()], dtype=np.int64)
-            pts = [self._points[int(g)] for g in plane_geom.tolist()]
-            first = np.concatenate([[0], np.cumsum([len(x) for x in pts])]).astype(np.int64)
-            points = np.concatenate(pts).astype(float) if pts else np.zeros((0, 3))
-            self._tables = ((box_pair, box_geom, box_other, half), (plane_pair, plane_geom, points, first))
-        return self._tables
+        hull's), where its sphere comes within :data:`EXACT_WITHIN` of it."""
+        on = joints[:, :, self._joint]  # (B, K, G, 4, 4)
+        R, x = on[..., :3, :], local[:, None, :, None, :]  # R x + t, summed as einsum does ((0 + 2) + 1)
+        centres = (R[..., 0] * x[..., 0] + R[..., 2] * x[..., 2]) + R[..., 1] * x[..., 1] + R[..., 3]
+        a, b = self._pairs.T
+        ca, cb = centres[:, :, a], centres[:, :, b]
+        dx, dy, dz = (ca[..., i] - cb[..., i] for i in range(3))
+        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - self._radius[a] - self._radius[b]
+        exact = np.zeros(gap.shape, dtype=bool)
+        planes = np.flatnonzero(self._plane[b])
+        if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
+            n, off = self._normal[b[planes]], self._offset[b[planes]]
+            gap[..., planes] = np.einsum("bkpi,pi->bkp", centres[:, :, a[planes]], n) - off - self._radius[a[planes]]
+        box_gap = np.full(gap.shape, -np.inf)
+        for g, (pairs, others) in self._box_pairs.items():  # the other's sphere against the box (exact)
+            fixed = placed.get(g)
+            M = on[:, :, g] @ (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
+                               else fixed[:, None])
+            rel = centres[:, :, others] - M[:, :, None, :3, 3]  # (B, K, n, 3) in the world, then the box's axes
+            half, R = self.geom_model.geometryObjects[g].geometry.halfSide, M[:, :, None, :3, :3]
+            out = [np.maximum(np.abs(R[..., 0, i] * rel[..., 0] + R[..., 1, i] * rel[..., 1]
+                                     + R[..., 2, i] * rel[..., 2]) - float(half[i]), 0.0) for i in range(3)]
+            box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[others]
+        for c, (g, normal, offset) in self._on_plane.items():
+            rows = gap[..., c] <= EXACT_WITHIN  # (B, K) where the sphere comes near the plane
+            if not rows.any():
+                continue
+            fixed = placed.get(g)
+            local_g = (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
+                       else np.broadcast_to(fixed[:, None], rows.shape + (4, 4))[rows])
+            M = on[:, :, g][rows] @ local_g  # (m, 4, 4)
+            heights = np.einsum("mji,j->mi", M[:, :3, :3], normal) @ self._points[g].T  # (m, V)
+            gap[..., c][rows] = heights.min(axis=-1) + M[:, :3, 3] @ normal - offset
+            exact[..., c][rows] = True
+        return gap, exact, box_gap
 
     def _interval_bounds(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                          local: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...] | None:
