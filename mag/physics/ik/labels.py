@@ -34,49 +34,63 @@ ZERO = 1e-9
 """A sign value within this of zero [m or 1] is written ``0`` (a singular posture)."""
 
 
-def _axis_points(model: pin.Model, data: pin.Data) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(n, 3) world origins and unit axes of the model's joints (after forward kinematics)."""
-    origins, axes = [], []
-    for j in range(1, model.njoints):
-        M = data.oMi[j]
-        local = joint_axis(model.joints[j])
-        origins.append(np.asarray(M.translation))
-        axes.append(np.asarray(M.rotation) @ (local if local is not None else np.array([0.0, 0.0, 1.0])))
-    return np.array(origins), np.array(axes)
+def _axis_points(model: pin.Model, data: pin.Data, q: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(B, n, 3) world origins and unit axes of the model's joints at (B, nq) configurations (one forward
+    kinematics each)."""
+    local = np.array([a if (a := joint_axis(model.joints[j])) is not None else (0.0, 0.0, 1.0)
+                      for j in range(1, model.njoints)], dtype=float)
+    n = model.njoints - 1
+    origins, rotations = np.empty((len(q), n, 3)), np.empty((len(q), n, 3, 3))
+    for b, qb in enumerate(q):
+        pin.forwardKinematics(model, data, qb)
+        for j in range(n):
+            M = data.oMi[j + 1]
+            origins[b, j], rotations[b, j] = M.translation, M.rotation
+    return origins, np.einsum("bnij,nj->bni", rotations, local)
 
 
 def _nearest_on_axis(p1: NDArray[np.float64], d1: NDArray[np.float64], p2: NDArray[np.float64],
                      d2: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The point of line (p1, d1) nearest line (p2, d2); p1 where they are parallel."""
+    """(B, 3) the points of lines (p1, d1) nearest lines (p2, d2), rows of (B, 3); p1 where they are parallel."""
     w = p1 - p2
-    b = float(d1 @ d2)
+    b = np.einsum("bi,bi->b", d1, d2)
     denom = 1.0 - b * b
-    if denom < 1e-12:
-        return p1
-    s = (b * float(d2 @ w) - float(d1 @ w)) / denom
-    return p1 + s * d1
+    parallel = denom < 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = (b * np.einsum("bi,bi->b", d2, w) - np.einsum("bi,bi->b", d1, w)) / denom
+    return p1 + np.where(parallel, 0.0, s)[:, None] * d1
+
+
+def posture_signs_many(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(B, 3) shoulder, elbow and wrist sign values (module docstring) of (B, nq) configurations."""
+    o, z = _axis_points(model, data, np.asarray(q, dtype=float).reshape(-1, model.nq))
+    n = o.shape[1]
+    w = _nearest_on_axis(o[:, n - 3], z[:, n - 3], o[:, n - 2], z[:, n - 2])
+    shoulder = np.einsum("bi,bi->b", w - o[:, 0], np.cross(z[:, 1], z[:, 0]))
+    s, e = o[:, 1], o[:, math.ceil(n / 2) - 1]
+    line = w - s
+    u = line / np.maximum(np.linalg.norm(line, axis=1), 1e-300)[:, None]
+    off = (e - s) - np.einsum("bi,bi->b", e - s, u)[:, None] * u
+    elbow = np.einsum("bi,bi->b", off, z[:, 0])
+    wrist = np.einsum("bi,bi->b", np.cross(z[:, n - 3], z[:, n - 1]), z[:, n - 2])
+    return np.stack([shoulder, elbow, wrist], axis=1)
 
 
 def posture_signs(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> tuple[float, float, float]:
     """Shoulder, elbow and wrist sign values (module docstring) of configuration ``q``."""
-    pin.forwardKinematics(model, data, q)
-    o, z = _axis_points(model, data)
-    n = len(o)
-    w = _nearest_on_axis(o[n - 3], z[n - 3], o[n - 2], z[n - 2])
-    shoulder = float((w - o[0]) @ np.cross(z[1], z[0]))
-    s, e = o[1], o[math.ceil(n / 2) - 1]
-    line = w - s
-    u = line / max(float(np.linalg.norm(line)), 1e-300)
-    off = (e - s) - float((e - s) @ u) * u
-    elbow = float(off @ z[0])
-    wrist = float(np.cross(z[n - 3], z[n - 1]) @ z[n - 2])
+    shoulder, elbow, wrist = posture_signs_many(model, data, np.asarray(q, dtype=float)[None])[0].tolist()
     return shoulder, elbow, wrist
+
+
+def _letters(signs: NDArray[np.float64]) -> str:
+    """The three letters of one configuration's (3,) sign values, e.g. ``RUN``."""
+    return "".join("0" if abs(v) < ZERO else pair[v > 0] for v, pair in zip(signs.tolist(), LETTERS, strict=True))
 
 
 def posture_label(model: pin.Model, data: pin.Data, q: NDArray[np.float64]) -> str:
     """The three letters of ``q``'s posture, e.g. ``RUN``."""
-    return "".join("0" if abs(v) < ZERO else pair[v > 0]
-                   for v, pair in zip(posture_signs(model, data, q), LETTERS, strict=True))
+    return _letters(posture_signs_many(model, data, np.asarray(q, dtype=float)[None])[0])
 
 
 def labels_apply(model: pin.Model) -> bool:
@@ -85,9 +99,9 @@ def labels_apply(model: pin.Model) -> bool:
     return len(kinds) >= 6 and all(k.startswith("JointModelR") for k in kinds) and model.nv == len(kinds)
 
 
-def _label(model: pin.Model, data: pin.Data, q: NDArray[np.float64], held: Sequence[int]) -> str:
-    """The posture label of ``q`` with the values of its held joints (velocity indices ``held``) appended."""
-    label = posture_label(model, data, q)
+def _held_values(model: pin.Model, q: NDArray[np.float64], held: Sequence[int]) -> str:
+    """The values of ``q``'s held joints (velocity indices ``held``) as the label's suffix, ``@+0.52`` [rad]."""
+    label = ""
     for v in held:
         j = int(np.flatnonzero(np.array(model.idx_vs[1:]) == v)[0]) + 1  # the joint of velocity index v
         i = model.idx_qs[j]
@@ -96,11 +110,17 @@ def _label(model: pin.Model, data: pin.Data, q: NDArray[np.float64], held: Seque
     return label
 
 
+def _labels(model: pin.Model, data: pin.Data, q: NDArray[np.float64], held: Sequence[Sequence[int]]) -> list[str]:
+    """The posture labels of (B, nq) configurations with the values of each one's held joints appended."""
+    signs = posture_signs_many(model, data, q)
+    return [_letters(signs[b]) + _held_values(model, q[b], held[b]) for b in range(len(q))]
+
+
 def branch_labels(model: pin.Model, starts: NDArray[np.float64], held: Sequence[int] = ()) -> list[str]:
     """Labels of one candidate's B branches from their (B, nq) start configurations, in order;
     ``held``: velocity indices of held joints, whose values are appended (``@+0.52`` rad)."""
-    data = model.createData()
-    return _numbered([_label(model, data, q, held) for q in np.asarray(starts, dtype=float)])
+    q = np.asarray(starts, dtype=float).reshape(-1, model.nq)
+    return _numbered(_labels(model, model.createData(), q, [held] * len(q)))
 
 
 def name_branches(model: pin.Model, owner: Sequence[int], starts: NDArray[np.float64],
@@ -112,11 +132,10 @@ def name_branches(model: pin.Model, owner: Sequence[int], starts: NDArray[np.flo
     rows_of: dict[int, list[int]] = {}
     for b, c in enumerate(owner):
         rows_of.setdefault(int(c), []).append(b)
-    labelled = labels_apply(model)
-    data = model.createData() if labelled else None  # one Data for every branch of the batch
-    q = np.asarray(starts, dtype=float)
+    q = np.asarray(starts, dtype=float).reshape(-1, model.nq)
+    labels = _labels(model, model.createData(), q, held) if labels_apply(model) and len(q) else None
     for rows in rows_of.values():
-        given = (_numbered([_label(model, data, q[b], held[b]) for b in rows]) if data is not None
+        given = (_numbered([labels[b] for b in rows]) if labels is not None
                  else [f"b{k + 1}" for k in range(len(rows))])
         for b, name in zip(rows, given, strict=True):
             names[b] = name
