@@ -133,7 +133,6 @@ class _Walk:
     bound: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K-1, P) [m]
     reach: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) cumulated bound [m]
     placed: tuple[int, float] | None = None
-    apart: dict[int, NDArray[np.float64]] = field(default_factory=dict)  # pair -> (K, K) |reach[j] - reach[k]|
     gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) the first lower bounds
     box_gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) sphere to box, or -inf
     opening: float | None = None
@@ -657,11 +656,8 @@ class PathCollisions:
         value = d if is_exact else max(float(lb[k]), d)
         lb[k], walk.exact[k, pair], walk.inexact[k, pair], walk.refined[k, pair] = value, is_exact, not is_exact, True
         if walk.reach.size:
-            apart = walk.apart.get(pair)
-            if apart is None:  # |reach[j] - reach[k]| for every two samples, once per pair
-                reach = walk.reach[:, pair]
-                apart = walk.apart[pair] = np.abs(reach[None, :] - reach[:, None])
-            np.maximum(lb, value - apart[k], out=lb, where=walk.inexact[:, pair])
+            reach = walk.reach[:, pair]  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
+            np.maximum(lb, value - np.abs(reach - reach[k]), out=lb, where=walk.inexact[:, pair])
 
     def _sample_hit(self, walk: _Walk) -> int | None:
         """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
