@@ -12,7 +12,7 @@ from conftest import ROOT
 
 import mag
 from mag.coop import BETWEEN_ARMS, evaluate_scene
-from mag.feasibility.between_arms import between_arms, boxes_apart
+from mag.feasibility.between_arms import arm_shapes, between_arms, boxes_apart
 from mag.feasibility.collisions import arm_collisions
 from mag.inputs.candidates import default_candidates
 from mag.inputs.pose import rotation_from_rpy
@@ -337,3 +337,26 @@ def test_a_full_memo_is_cleared_between_blocks(monkeypatch):
     check = between_arms([(arm.name, arm_collisions(arm.robot)) for arm in scene.arms])
     found = check.contacts(ev.pair_index[rows], [lambda p, s=s: (s.q[p], s.qd[p]) for s in ev.series], ev.t)
     assert sorted((int(rows[i]), str(why)) for i, why in found.items()) == expected
+
+
+def test_placed_paths_are_fetched_once():
+    """An arm's pair paths are fetched once each when first placed (the cache had started again after its first
+    fetch and fetched them a second time), and again only when another task's samples come."""
+    from mag.feasibility.between_arms import arm_shapes
+
+    robot = mag.load_robot("ur5")
+    shapes = arm_shapes(0, "ur5", arm_collisions(robot))
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-1.0, 1.0, size=(4, 5, robot.model.nq))
+    asked: list[list[int]] = []
+
+    def paths(pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        asked.append(pairs.tolist())
+        return q[pairs], np.zeros_like(q[pairs])
+
+    t = np.linspace(0.0, 1.0, 5)
+    shapes.ensure(np.array([0, 2]), paths, 1 << 30, t)
+    shapes.ensure(np.array([2, 3]), paths, 1 << 30, t)
+    assert asked == [[0, 2], [3]]
+    shapes.ensure(np.array([0]), lambda p: (q[p][:, :4], np.zeros_like(q[p][:, :4])), 1 << 30, t[:4])
+    assert len(shapes._slot) == 1  # another task: started again

@@ -107,22 +107,20 @@ class ArmShapes:
         fetched in one call, the fingers at ``openings[pair]`` [m] (NaN or None: as locked), with their motion
         between the samples ``t`` [s]; the cache starts again when it would pass ``limit`` bytes."""
         wanted = sorted({int(p) for p in pairs})
+        K, G = len(t), len(self.joint)
+        if self.poses.shape[1:3] != (K, G):  # another task's samples (or none yet): start again
+            self.poses, self.centres, self._slot = np.zeros((0, K, G, 4, 4)), np.zeros((0, K, G, 3)), {}
+            self._motion = {}
         missing = [p for p in wanted if p not in self._slot]
         if not missing:
             return
         q, qd = paths(np.array(missing, dtype=np.int64))
-        K, G = q.shape[1], len(self.joint)
-        per_pair = K * G * 19 * 8
-        if (len(self._slot) + len(missing)) * per_pair > limit or self.poses.shape[1:3] != (K, G):
+        if (len(self._slot) + len(missing)) * K * G * 19 * 8 > limit:
             keep = [p for p in wanted if p in self._slot]
             old = self.slots(np.array(keep, dtype=np.int64))
             self.poses, self.centres = self.poses[old], self.centres[old]
             self._slot = {p: i for i, p in enumerate(keep)}
             self._motion = {p: m for p, m in self._motion.items() if p in self._slot}
-            if self.poses.shape[1:3] != (K, G):
-                self.poses, self.centres, self._slot = np.zeros((0, K, G, 4, 4)), np.zeros((0, K, G, 3)), {}
-                self._motion = {}
-                return self.ensure(pairs, paths, limit, t, openings)
         for p in missing:
             width = None if openings is None or not self.fingers else float(openings[p])
             self._opening[p] = width if width is not None and np.isfinite(width) else None
