@@ -342,8 +342,6 @@ def test_a_full_memo_is_cleared_between_blocks(monkeypatch):
 def test_placed_paths_are_fetched_once():
     """An arm's pair paths are fetched once each when first placed (the cache had started again after its first
     fetch and fetched them a second time), and again only when another task's samples come."""
-    from mag.feasibility.between_arms import arm_shapes
-
     robot = mag.load_robot("ur5")
     shapes = arm_shapes(0, "ur5", arm_collisions(robot))
     rng = np.random.default_rng(2)
