@@ -63,7 +63,8 @@ EXACT_WITHIN = 0.05
 """[m] A mesh, hull or box whose bounding sphere comes within this of a plane obstacle gets its exact distance to
 the plane (its lowest vertex) among the first bounds; farther, the sphere's gap is its first bound (the
 clearance's search takes the exact distance where it needs it). At least :data:`NEAR`: every plane pair that
-:meth:`PathCollisions._sample_hit` looks at is then decided from its vertices."""
+:meth:`PathCollisions._sample_hit` looks at is then decided from its vertices while its security margin is at
+most ``EXACT_WITHIN - NEAR`` (0 today; -5e-4 m for a finger); another would be decided by coal."""
 
 RESOLUTION = 1e-4
 """[m] A part of an interval whose pair bound is below this is accepted when its ends are free: a contact

@@ -552,8 +552,8 @@ class EAIKSolver:
         (first order); a step that lowers nothing, or leaves the joint limits, is halved. A seed stops where
         ``|n . g|`` is below :data:`STATIONARY_SLOPE`, where the limit it heads for is within
         :data:`LIMIT_REACH` (a minimum of the curve's part inside the limits, on a limit), where the step's
-        predicted decrease is rounding (:data:`COST_RESOLUTION`; the step is taken), or where no step of
-        :data:`SMALLEST_STEP` lowers the cost.
+        predicted decrease is rounding (:data:`COST_RESOLUTION`; the step is taken unless its cost rose), or
+        where no step of :data:`SMALLEST_STEP` lowers the cost.
 
         Returns:
             (M,) True where the walk converged, and (M, n) the angles there.
@@ -608,7 +608,8 @@ class EAIKSolver:
             x[fold], c[fold] = self._corrected_near(robot, poses[fold], target[fold], a[fold])
         outside = ~np.all((x >= lo - LIMIT_TOLERANCE) & (x <= hi + LIMIT_TOLERANCE), axis=1)
         c[outside] = np.inf  # the walk stays inside the limits: a minimum may sit on one
-        last = rounding & np.isfinite(c)  # the step's end is the minimum to rounding: take it and stop
+        # the step's end is the minimum to rounding: take it and stop (not if its cost rose: another branch)
+        last = rounding & (c <= cost + 100 * COST_RESOLUTION * np.maximum(cost, 1.0))
         return flat | rounding, ds, x, c, last
 
     def _tangent_step(self, robot: Robot, a: NDArray[np.float64], prev_n: NDArray[np.float64],
