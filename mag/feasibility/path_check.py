@@ -496,7 +496,8 @@ class PathCollisions:
         placements of the geometries held per path (object, fingers).
 
         Bounding spheres: the distance of their centres less both radii (a sphere and a plane: the centre's
-        height over the plane less the radius); a mesh, hull or box against a plane: its lowest vertex's height
+        height over the plane less the radius), or for a box the box's distance to the other's sphere where
+        that is larger; a mesh, hull or box against a plane: its lowest vertex's height
         over the plane, exact (each face is the hull of its vertices; the lowest vertex is one of its convex
         hull's), where its sphere comes within :data:`EXACT_WITHIN` of it."""
         on = joints[:, :, self._joint]  # (B, K, G, 4, 4)
@@ -521,6 +522,7 @@ class PathCollisions:
             out = [np.maximum(np.abs(R[..., 0, i] * rel[..., 0] + R[..., 1, i] * rel[..., 1]
                                      + R[..., 2, i] * rel[..., 2]) - float(half[i]), 0.0) for i in range(3)]
             box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[others]
+            gap[..., pairs] = np.maximum(gap[..., pairs], box_gap[..., pairs])  # the box itself, not its sphere
         for c, (g, normal, offset) in self._on_plane.items():
             rows = gap[..., c] <= EXACT_WITHIN  # (B, K) where the sphere comes near the plane
             if not rows.any():
