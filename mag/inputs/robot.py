@@ -109,9 +109,16 @@ def set_payload(robot: Robot, mass: float, com_in_ee: NDArray[np.float64], inert
     if mass == 0.0:
         robot.model.inertias[robot.payload_joint] = robot.arm_inertia.copy()
         return
+    robot.model.inertias[robot.payload_joint] = robot.arm_inertia + payload_inertia(robot, mass, com_in_ee,
+                                                                                    inertia_in_ee)
+
+
+def payload_inertia(robot: Robot, mass: float, com_in_ee: NDArray[np.float64], inertia_in_ee: NDArray[np.float64]
+                    ) -> pin.Inertia:
+    """The payload of :func:`set_payload` (mass [kg], COM [m] and inertia about it [kg m^2] in the tool frame) as a
+    spatial inertia in the frame of ``robot.payload_joint``: what fusing adds to that body."""
     payload = pin.Inertia(float(mass), np.asarray(com_in_ee, dtype=float), np.asarray(inertia_in_ee, dtype=float))
-    in_joint = robot.model.frames[robot.ee_frame_id].placement.act(payload)
-    robot.model.inertias[robot.payload_joint] = robot.arm_inertia + in_joint
+    return robot.model.frames[robot.ee_frame_id].placement.act(payload)
 
 
 def clear_payload(robot: Robot) -> None:

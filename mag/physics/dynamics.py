@@ -54,6 +54,13 @@ def batched_rnea(arm: Robot, gravity: NDArray[np.float64] | None = None, batched
     return BatchedRNEA(dataclasses.replace(arm, model=model, data=model.createData()), pool)
 
 
+def held_in_tool(grasp: Candidate, inertia: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The held object's COM [m] and its ``inertia`` about the COM [kg m^2] (object axes) in the tool frame of
+    ``grasp``: ``-R_g^T r_p`` and ``R_g^T I R_g``."""
+    RgT = grasp.R_g.T
+    return -RgT @ grasp.r_p, RgT @ inertia @ grasp.R_g
+
+
 def payload_torques(rnea: BatchedRNEA, mass: float, inertia: NDArray[np.float64], grasps: Sequence[Candidate],
                     owner: NDArray[np.int64], q: NDArray[np.float64], v: NDArray[np.float64],
                     a: NDArray[np.float64], share: float = 1.0) -> NDArray[np.float64]:
@@ -72,12 +79,11 @@ def payload_torques(rnea: BatchedRNEA, mass: float, inertia: NDArray[np.float64]
     grouped = owner if order is None else owner[order]
     bounds = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1], True])
     for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
-        grasp = grasps[int(grouped[begin])]
-        RgT = grasp.R_g.T
-        set_payload(rnea.carrier, share * mass, -RgT @ grasp.r_p, share * (RgT @ inertia @ grasp.R_g))
+        com, inertia_in_ee = held_in_tool(grasps[int(grouped[begin])], inertia)
+        set_payload(rnea.carrier, share * mass, com, share * inertia_in_ee)
         rows = slice(int(begin), int(end)) if order is None else order[begin:end]
         out[rows] = rnea(q[rows], v[rows], a[rows]).T
     return out
 
 
-__all__ = ["BatchedRNEA", "batched_rnea", "payload_torques"]
+__all__ = ["BatchedRNEA", "batched_rnea", "held_in_tool", "payload_torques"]

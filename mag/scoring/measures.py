@@ -41,8 +41,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.inputs.candidates import Candidate
-from mag.inputs.robot import Robot, clear_payload
-from mag.physics.dynamics import BatchedRNEA, payload_torques
+from mag.inputs.robot import Robot, clear_payload, payload_inertia
+from mag.physics.dynamics import BatchedRNEA, held_in_tool, payload_torques
 from mag.scoring.terms import time_average
 
 KINEMATIC = ("yoshikawa", "inv_condition", "min_singular", "force_volume")
@@ -190,12 +190,10 @@ def state_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_i
     if chain is None:
         return _looped_dynamics(carrier, rnea, share_mass, share_inertia, grasps, owner, q)
     chain = dataclasses.replace(chain, a0=-np.asarray(rnea.carrier.model.gravity.linear, float))
-    placement = carrier.model.frames[carrier.ee_frame_id].placement
     com, inertia = np.empty((len(grasps), 3)), np.empty((len(grasps), 3, 3))
     for c in np.unique(owner).tolist():  # the object's share in the payload joint's frame, per candidate
-        RgT = grasps[c].R_g.T
-        com[c] = placement.act(-RgT @ grasps[c].r_p)
-        inertia[c] = placement.rotation @ RgT @ share_inertia @ grasps[c].R_g @ placement.rotation.T
+        in_joint = payload_inertia(carrier, share_mass, *held_in_tool(grasps[c], share_inertia))
+        com[c], inertia[c] = in_joint.lever, in_joint.inertia
     M, g, M_f, g_f = chain_dynamics(chain, q, carrier.payload_joint, np.full(len(q), float(share_mass)),
                                     com[owner], inertia[owner])
     return StateDynamics(M, g, M_f, g_f)
@@ -213,12 +211,9 @@ def _looped_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share
     g_f = payload_torques(rnea, share_mass, share_inertia, grasps, owner, q, rest, rest)
     clear_payload(rnea.carrier)
     M_f = M.copy()
-    placement = carrier.model.frames[carrier.ee_frame_id].placement
     for c in np.unique(owner).tolist():
         rows = np.flatnonzero(owner == c)
-        RgT = grasps[c].R_g.T
-        payload = pin.Inertia(float(share_mass), -RgT @ grasps[c].r_p, RgT @ share_inertia @ grasps[c].R_g)
-        Phi = placement.act(payload).matrix()
+        Phi = payload_inertia(carrier, share_mass, *held_in_tool(grasps[c], share_inertia)).matrix()
         M_f[rows] += np.swapaxes(Jp[rows], 1, 2) @ Phi @ Jp[rows]
     return StateDynamics(M, g, M_f, g_f)
 
