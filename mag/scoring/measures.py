@@ -35,6 +35,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -44,6 +45,9 @@ from mag.inputs.candidates import Candidate
 from mag.inputs.robot import Robot, clear_payload, payload_inertia
 from mag.physics.dynamics import BatchedRNEA, held_in_tool, payload_torques
 from mag.scoring.terms import time_average
+
+if TYPE_CHECKING:
+    from mag.physics.chain_inertia import ChainModel
 
 KINEMATIC = ("yoshikawa", "inv_condition", "min_singular", "force_volume")
 """Measures of J and the effort limits only (the payload does not enter)."""
@@ -174,8 +178,20 @@ def _crba(carrier: Robot, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], 
     return upper + np.swapaxes(np.triu(M, 1), -1, -2), Jp
 
 
+def dynamics_chain(carrier: Robot, rnea: BatchedRNEA) -> ChainModel | None:
+    """The arrays of the compiled M and g pass (:mod:`mag.physics.chain_inertia`) of ``carrier``'s model under
+    the gravity of ``rnea``'s, made once per work unit; None where a joint is not a 1-DoF one (the looped
+    route of :func:`state_dynamics`)."""
+    from mag.physics.chain_inertia import ChainModel  # numba: only when measures are asked for
+
+    chain = ChainModel.of(carrier.model)
+    return None if chain is None else dataclasses.replace(chain, a0=-np.asarray(rnea.carrier.model.gravity.linear,
+                                                                                float))
+
+
 def state_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_inertia: NDArray[np.float64],
-                   grasps: Sequence[Candidate], owner: NDArray[np.int64], q: NDArray[np.float64]) -> StateDynamics:
+                   grasps: Sequence[Candidate], owner: NDArray[np.int64], q: NDArray[np.float64],
+                   chain: ChainModel | None | Literal["build"] = "build") -> StateDynamics:
     """M and g at (S, nq) states ``q``, state k held by ``grasps[owner[k]]``: the arm alone, then with its
     share of the object (``share_mass`` [kg], ``share_inertia`` about the COM [kg m^2]) fused as
     :func:`mag.physics.dynamics.payload_torques` fuses it, under the gravity of ``rnea``'s model.
@@ -183,13 +199,14 @@ def state_dynamics(carrier: Robot, rnea: BatchedRNEA, share_mass: float, share_i
     For a chain of 1-DoF joints (every fixed-base URDF arm), all four come from one compiled pass over the
     states (:mod:`mag.physics.chain_inertia`: CRBA and gravity in the world frame, the object's share one more
     body on the payload joint); other models take one ``crba`` per state (:func:`_looped_dynamics`).
+    ``chain``: :func:`dynamics_chain` of ``carrier`` and ``rnea`` when the caller made it (``"build"``: made here).
     """
-    from mag.physics.chain_inertia import ChainModel, chain_dynamics  # numba: only when measures are asked for
+    from mag.physics.chain_inertia import chain_dynamics  # numba: only when measures are asked for
 
-    chain = ChainModel.of(carrier.model)
+    if chain == "build":
+        chain = dynamics_chain(carrier, rnea)
     if chain is None:
         return _looped_dynamics(carrier, rnea, share_mass, share_inertia, grasps, owner, q)
-    chain = dataclasses.replace(chain, a0=-np.asarray(rnea.carrier.model.gravity.linear, float))
     com, inertia = np.empty((len(grasps), 3)), np.empty((len(grasps), 3, 3))
     for c in np.unique(owner).tolist():  # the object's share in the payload joint's frame, per candidate
         in_joint = payload_inertia(carrier, share_mass, *held_in_tool(grasps[c], share_inertia))
@@ -232,6 +249,6 @@ def pair_statistics(values: NDArray[np.float64], t: NDArray[np.float64]) -> NDAr
 
 
 __all__ = ["INERTIAL", "KINEMATIC", "MEASURES", "MEASURE_COLUMNS", "StateDynamics", "asada", "ball_volume",
-           "compile_kernels",
+           "compile_kernels", "dynamics_chain",
            "inertial_measures", "inscribed_radius", "kinematic_measures", "measures", "pair_statistics",
            "state_dynamics"]

@@ -54,7 +54,14 @@ from mag.scoring.indices import (
     inverse_condition_number,
     manipulability,
 )
-from mag.scoring.measures import MEASURE_COLUMNS, MEASURES, measures, pair_statistics, state_dynamics
+from mag.scoring.measures import (
+    MEASURE_COLUMNS,
+    MEASURES,
+    dynamics_chain,
+    measures,
+    pair_statistics,
+    state_dynamics,
+)
 from mag.tolerances import PATH_JUMP
 
 
@@ -428,9 +435,10 @@ def measure_stage(job: SeriesJob, arm: Robot, rnea: BatchedRNEA, cands: Sequence
     out = np.full((N, K, len(MEASURES)), np.nan)
     gi = np.flatnonzero(good)
     share, block = job.load_fraction, max(1, MEASURE_STATES // max(K, 1))
+    chain = dynamics_chain(arm, rnea)
     for rows in (gi[s:s + block] for s in range(0, gi.size, block)):  # pairs a block at a time: bounded memory
         dyn = state_dynamics(arm, rnea, share * job.obj.mass, share * job.obj.inertia, cands,
-                             np.repeat(pairs.index[rows], K), pairs.q[rows].reshape(-1, pairs.q.shape[-1]))
+                             np.repeat(pairs.index[rows], K), pairs.q[rows].reshape(-1, pairs.q.shape[-1]), chain)
         values = measures(J[rows].reshape(-1, m, nv), dyn.M, dyn.g, dyn.M_fused, dyn.g_fused, arm.model.effortLimit)
         out[rows] = values.reshape(len(rows), K, len(MEASURES))
     return out

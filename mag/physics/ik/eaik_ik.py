@@ -574,7 +574,8 @@ class EAIKSolver:
             if not idx.size:
                 break
             n, slope, ds = self._tangent_step(robot, a[idx], prev_n[idx], prev_slope[idx], prev_ds[idx], hess)
-            flat, ds, x, c, last = self._landing(robot, poses[idx], a[idx], n, slope, ds * scale[idx], cost[idx])
+            flat, ds, x, c, last = self._landing(robot, poses[idx], a[idx], n, slope, ds * scale[idx], cost[idx],
+                                                 (lo, hi))
             better = ((c <= cost[idx]) & ~flat) | last
             rows = idx[better]
             prev_slope[rows], prev_ds[rows], prev_n[rows] = slope[better], ds[better], n[better]
@@ -589,14 +590,16 @@ class EAIKSolver:
         return ok & done, np.where((ok & done)[:, None], a, np.nan)
 
     def _landing(self, robot: Robot, poses: NDArray[np.float64], a: NDArray[np.float64], n: NDArray[np.float64],
-                 slope: NDArray[np.float64], ds: NDArray[np.float64], cost: NDArray[np.float64]
+                 slope: NDArray[np.float64], ds: NDArray[np.float64], cost: NDArray[np.float64],
+                 limits: tuple[NDArray[np.float64], NDArray[np.float64]]
                  ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
                             NDArray[np.bool_]]:
         """One step of :meth:`_descend` from (m, n) angles ``a`` along tangents ``n`` by (m,) arcs ``ds`` (cut
         before the limit it heads for), landed on the curve: (m,) where the walk stops (a minimum, one on a
         limit, or rounding), the arcs taken, the (m, n) landings (NaN where none), their (m,) costs (inf where
-        none or outside the limits) and where the landing is taken whatever its cost (rounding)."""
-        lo, hi = self._angle_limits(robot)
+        none or outside the limits) and where the landing is taken as the minimum (rounding); ``limits``: the
+        joints' (lo, hi) [rad]."""
+        lo, hi = limits
         reach = _limit_reach(a, n * np.sign(ds)[:, None], lo, hi)
         flat = (np.abs(slope) < STATIONARY_SLOPE) | (reach < LIMIT_REACH)  # a minimum, or one on a limit
         ds = np.sign(ds) * np.minimum(np.abs(ds), LIMIT_APPROACH * reach)
