@@ -21,7 +21,7 @@ from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
     geometry_weights,
-    hermite_at,
+    hermite_config,
     hermite_span,
     interval_hermites,
     prismatic_extent,
@@ -54,10 +54,7 @@ class PathMotion:
 
     def config(self, model: pin.Model, k: int, s: float) -> NDArray[np.float64]:
         """The configuration at ``s`` in [0, 1] of interval ``k`` (``pin.integrate`` from sample k)."""
-        x = hermite_at(self.coef[:, k], s)
-        if model.nq != model.nv:
-            return np.asarray(pin.integrate(model, self.q[k], x), dtype=float)
-        return np.asarray(self.q[k] + x, dtype=float)
+        return hermite_config(model, self.q[k], self.coef[:, k], s)
 
 
 def path_motion(chain: ChainMotion, model: pin.Model, joint: NDArray[np.int64], centre: NDArray[np.float64],

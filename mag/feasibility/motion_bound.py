@@ -225,6 +225,16 @@ def interval_hermites(model: pin.Model, q: NDArray[np.float64], qd: NDArray[np.f
     return coef, roots, at_roots
 
 
+def hermite_config(model: pin.Model, q0: NDArray[np.float64], coef: NDArray[np.float64], s: float
+                   ) -> NDArray[np.float64]:
+    """The configuration at ``s`` in [0, 1] of an interval of :func:`interval_hermites` (``coef`` (4, nv), its
+    coefficients) from its first sample ``q0`` (nq,): ``pin.integrate`` where q and v differ in size."""
+    x = hermite_at(coef, s)
+    if model.nq != model.nv:
+        return np.asarray(pin.integrate(model, q0, x), dtype=float)
+    return np.asarray(q0 + x, dtype=float)
+
+
 def prismatic_extent(chain: ChainMotion, q: NDArray[np.float64], lo: NDArray[np.float64],
                      hi: NDArray[np.float64]) -> NDArray[np.float64]:
     """(nj,) the largest ``|q|`` [m] of each prismatic joint over a (K, nq) path whose intervals' Hermite spans

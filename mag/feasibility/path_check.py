@@ -32,7 +32,7 @@ from mag.feasibility.motion_bound import (
     by_velocity,
     chain_motion,
     geometry_weights,
-    hermite_at,
+    hermite_config,
     hermite_span,
     interval_hermites,
     joint_placements,
@@ -575,10 +575,7 @@ class PathCollisions:
 
     def _config(self, walk: _Walk, k: int, s: float) -> NDArray[np.float64]:
         """The Hermite's configuration at ``s`` in [0, 1] of interval ``k``."""
-        x = hermite_at(walk.coef[:, k], s)
-        if self._chain is not None and self._chain.continuous.any():
-            return np.asarray(pin.integrate(self.arm.model, walk.q[k], x), dtype=float)
-        return walk.q[k] + x
+        return hermite_config(self.arm.model, walk.q[k], walk.coef[:, k], s)
 
     def _put(self, walk: _Walk, k: int, s: float = 0.0) -> None:
         """Place every geometry (meshes and hulls) at sample ``k`` (``s = 0``) or inside interval ``k``."""
