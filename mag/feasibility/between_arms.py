@@ -142,7 +142,7 @@ class ArmShapes:
             return self.local, self.centre
         local, centre = self.local.copy(), self.centre.copy()
         for g, finger in self.fingers.items():
-            shift = (opening * finger.share - finger.locked) * finger.axis
+            shift = finger.shift(opening)
             local[g, :3, 3] += shift
             centre[g] += shift
         return local, centre

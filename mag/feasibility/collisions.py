@@ -39,6 +39,10 @@ class FingerMotion:
     share: float
     locked: float
 
+    def shift(self, opening: float | None) -> NDArray[np.float64]:
+        """(3,) the finger's displacement [m] at ``opening`` [m] from its locked placement (None: zero)."""
+        return np.zeros(3) if opening is None else (opening * self.share - self.locked) * self.axis
+
 
 @dataclass
 class ArmCollisions:

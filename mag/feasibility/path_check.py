@@ -294,8 +294,7 @@ class PathCollisions:
         """Move the finger geometries to a gripper opening [m] (None: back to their locked placement)."""
         for g, motion in self.arm.fingers.items():
             base = self._finger_base[g]
-            shift = 0.0 if opening is None else opening * motion.share - motion.locked
-            placement = pin.SE3(base.rotation, base.translation + shift * motion.axis)
+            placement = pin.SE3(base.rotation, base.translation + motion.shift(opening))
             self.geom_model.geometryObjects[g].placement = placement
             self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
