@@ -10,7 +10,7 @@ import trimesh  # reads the links' meshes independently of coal
 from conftest import run_cli
 
 import mag
-from mag.feasibility.path_check import EXACT_WITHIN
+from mag.feasibility.path_check import _HULLS, EXACT_WITHIN
 from mag.inputs.environment import Obstacle
 from mag.scoring.series import collision_model
 
@@ -175,3 +175,34 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
                 assert box_gap[c] <= d + 1e-9, (k, model._pair_names(c))
             close += d < 0.05
     assert close > 50 and planes > 50
+
+
+def test_the_hulls_bounds_are_bounds_of_coal_mesh_distances():
+    """The hull level of the bounds (PathCollisions._lower_one on two meshes: their convex hulls' GJK distance at
+    HULL_TOLERANCE, less hull_lower's margin) against coal's distance of the Panda's own meshes at 150 random
+    configurations holding the box: never above it; and the raw GJK distance of the hulls is above the meshes'
+    in many pairs (where the hulls' nearest points lie on the meshes, GJK stops within its tolerance above the
+    true distance), so the margin is needed."""
+    robot, box = mag.load_robot("panda"), mag.load_object("box")
+    model = collision_model(robot, box, (TABLE,))
+    rng = np.random.default_rng(11)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    q0 = rng.uniform(lo, hi)
+    pin.framesForwardKinematics(robot.model, robot.data, q0)
+    tool = robot.data.oMf[robot.ee_frame_id]
+    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation, opening=0.06)
+    meshes = [c for c in range(len(model._pairs)) if model._kinds[c] == _HULLS]
+    assert len(meshes) > 20
+    checked = above = 0
+    for q in rng.uniform(lo, hi, size=(150, robot.model.nq)):
+        model._place(q)
+        for c in meshes:
+            pin.computeDistance(model.geom_model, model.geom_data, c)
+            d = float(model.geom_data.distanceResults[c].min_distance)
+            if d <= 0:
+                continue  # coal's distance of intersecting meshes is not a depth
+            lower, exact = model._lower_one(c)
+            assert not exact and lower <= d, (model._pair_names(c), lower - d)
+            above += float(model._hull_data.distanceResults[c].min_distance) > d
+            checked += 1
+    assert checked > 3000 and above > 100

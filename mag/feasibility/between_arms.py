@@ -24,7 +24,7 @@ from mag.exceptions import ModelError
 from mag.feasibility.arm_motion import PathMotion, path_motion
 from mag.feasibility.collisions import ArmCollisions, FingerMotion
 from mag.feasibility.motion_bound import ChainMotion, chain_motion
-from mag.feasibility.path_check import HULL_SLACK, MAX_BISECTIONS, NEAR, RESOLUTION
+from mag.feasibility.path_check import MAX_BISECTIONS, NEAR, RESOLUTION, hull_lower, hull_request
 from mag.reasons import Reason, ReasonKind
 
 JointPaths = Callable[[NDArray[np.int64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
@@ -245,7 +245,8 @@ class BetweenArms:
     _memo: dict[tuple[int, int, int, int], Contact | None] = field(default_factory=dict, repr=False)
     _request: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
     _deep: coal.CollisionRequest = field(default_factory=coal.CollisionRequest, repr=False)
-    _distance_request: coal.DistanceRequest = field(default_factory=coal.DistanceRequest, repr=False)
+    _distance_request: coal.DistanceRequest = field(default_factory=lambda: hull_request(coal.DistanceRequest()),
+                                                     repr=False)
 
     def __post_init__(self) -> None:
         """The request that also asks for the contact point (its penetration depth names how deep)."""
@@ -428,9 +429,9 @@ class BetweenArms:
     def _lower(self, A: ArmShapes, g: int, Ma: NDArray[np.float64], B: ArmShapes, h: int,
                Mb: NDArray[np.float64]) -> float:
         """A lower bound [m] of the distance of geometry g of A and h of B at world placements Ma and Mb: their
-        convex hulls' distance (GJK), less HULL_SLACK where one is a mesh's hull (exact between primitives)."""
+        convex hulls' distance (GJK), by :func:`hull_lower` where one is a mesh's hull (exact between primitives)."""
         d = self._distance(A.hulls[g], Ma, B.hulls[h], Mb)
-        return d if A.hulls[g] is A.shapes[g] and B.hulls[h] is B.shapes[h] else d - HULL_SLACK
+        return d if A.hulls[g] is A.shapes[g] and B.hulls[h] is B.shapes[h] else hull_lower(d)
 
     def _distance(self, a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
                   Mb: NDArray[np.float64]) -> float:

@@ -73,9 +73,24 @@ between samples shallower than this may be missed (the bound halves with each bi
 MAX_BISECTIONS = 14
 """Bisections of one interval at most (down to dt / 2**14), whatever the bound still is."""
 
-HULL_SLACK = 1e-5
-"""[m] Taken off a distance between convex hulls (GJK converges to 1e-6 m) so that it stays a lower bound of
-the distance between the meshes inside them."""
+HULL_TOLERANCE = 1e-9
+"""GJK's tolerance for the distances between convex hulls. coal's default criterion stops once the distance it
+returns, d, is within ``tol * (1 + d)`` of a lower bound of the true one (the best separating plane found):
+:func:`hull_lower` takes that off."""
+
+
+def hull_lower(d: float) -> float:
+    """A lower bound [m] of the distance between two convex shapes whose GJK distance at :data:`HULL_TOLERANCE`
+    is ``d`` [m] (and so of the distance between the meshes inside them), rounding included."""
+    return d - HULL_TOLERANCE * (1.0 + abs(d)) - 1e-12
+
+
+def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
+    """``request`` set to :data:`HULL_TOLERANCE` (coal's default criterion, whose guarantee :func:`hull_lower`
+    uses)."""
+    request.gjk_tolerance = HULL_TOLERANCE
+    request.gjk_convergence_criterion = coal.GJKConvergenceCriterion.Default
+    return request
 
 BOX_CLEAR = 1e-4
 """[m] A pair with a box whose other geometry's bounding sphere is farther than this from the box (beyond a
@@ -87,7 +102,7 @@ BLOCK = 64
 
 _VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
 """How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
-shape against a plane by coal, two hulls exactly (no mesh), two hulls less :data:`HULL_SLACK`."""
+shape against a plane by coal, two hulls exactly (no mesh), two hulls by :func:`hull_lower`."""
 
 
 @dataclass(frozen=True)
@@ -238,6 +253,8 @@ class PathCollisions:
                 if g in self._points:  # a mesh's lowest vertex over a plane is one of its hull's (a subset)
                     self._points[g] = np.asarray(go.geometry.points(), dtype=float)
         self._hulls, self._hull_data = hulls, pin.GeometryData(hulls)
+        for request in self._hull_data.distanceRequests:
+            hull_request(request)
         meshes = np.array([isinstance(go.geometry, coal.BVHModelBase) for go in self.geom_model.geometryObjects],
                           dtype=bool)
         a, b = self._pairs.T
@@ -330,7 +347,7 @@ class PathCollisions:
         other over it; otherwise it is bisected (q at the midpoint by the Hermite; a collision there is the
         reason, at that time) until the bound is below :data:`RESOLUTION` or :data:`MAX_BISECTIONS`. The
         distances are lower bounds found cheapest first: bounding spheres, then convex hulls (less
-        :data:`HULL_SLACK`), exact for a mesh, box or hull against a plane (its vertices); coal on the meshes
+        :func:`hull_lower`), exact for a mesh, box or hull against a plane (its vertices); coal on the meshes
         only when the hulls touch. The held object against the obstacles is not checked at the first and last
         sample nor inside the first and last interval (it rests on its supports there); pairs on one joint
         (the object and the hand) keep their distance and are checked at the first sample.
@@ -597,7 +614,7 @@ class PathCollisions:
     def _lower_one(self, pair: int) -> tuple[float, bool]:
         """A lower bound of ``pair``'s distance at the placed configuration and whether it is exact: a plane pair
         exactly (vertices, or coal's primitive), else the convex hulls' distance (exact when neither is a mesh,
-        else less :data:`HULL_SLACK`)."""
+        else by :func:`hull_lower`)."""
         kind = self._kinds[pair]
         if kind == _VERTICES:
             return self._plane_distance(pair), True
@@ -608,7 +625,7 @@ class PathCollisions:
         d = float(self._hull_data.distanceResults[pair].min_distance)
         if kind == _HULLS_EXACT:
             return d, True
-        return d - HULL_SLACK, False
+        return hull_lower(d), False
 
     def _plane_distance(self, pair: int) -> float:
         """A mesh, hull or box against a plane obstacle, at the placed configuration: the height of its lowest
@@ -963,5 +980,5 @@ def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
     return mesh.convex
 
 
-__all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",
-           "path_collisions"]
+__all__ = ["HULL_TOLERANCE", "MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "hull_lower",
+           "hull_request", "mount_plane", "obstacle_shape", "path_collisions"]
