@@ -3,6 +3,7 @@ and a table, checked independently with the links' own mesh vertices (trimesh), 
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -206,3 +207,50 @@ def test_the_hulls_bounds_are_bounds_of_coal_mesh_distances():
             above += float(model._hull_data.distanceResults[c].min_distance) > d
             checked += 1
     assert checked > 3000 and above > 100
+
+
+def test_the_convex_pieces_contain_the_mesh_and_bound_its_distance():
+    """The convex pieces of the UR5's link meshes (convex_bounds.mesh_pieces): every triangle of a mesh lies in
+    one piece (its three vertices satisfy that piece's facet inequalities, from scipy's own hull of the piece's
+    points); and PairPieces.lower, at 200 random configurations holding the box, is never above coal's distance
+    of the meshes, is far tighter than the whole hull's bound where the box comes near the forearm's hollow,
+    and is the meshes' distance to 1e-6 m in most of those."""
+    from scipy.spatial import ConvexHull
+
+    from mag.feasibility.convex_bounds import mesh_pieces
+
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = collision_model(robot, box, (TABLE,))
+    for g in range(model.arm.geom_model.ngeoms):
+        mesh = model.geom_model.geometryObjects[g].geometry
+        if not isinstance(mesh, coal.BVHModelBase):
+            continue
+        pieces = mesh_pieces(mesh, model._hulls.geometryObjects[g].geometry)
+        assert len(pieces) > 1
+        facets = [ConvexHull(np.asarray(p.points())).equations for p in pieces]
+        vertices = np.asarray(mesh.vertices())
+        for i in range(mesh.num_tris):
+            tri = vertices[[mesh.tri_indices(i)[j] for j in range(3)]]
+            assert any(np.all(tri @ f[:, :3].T + f[:, 3] <= 1e-9) for f in facets), (model.names[g], i)
+    rng = np.random.default_rng(3)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    q0 = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+    pin.framesForwardKinematics(robot.model, robot.data, q0)
+    tool = robot.data.oMf[robot.ee_frame_id]
+    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation)
+    assert model._pieces
+    tighter = equal = 0
+    for q in rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq)):
+        model._place(q)
+        for c, pieces in model._pieces.items():
+            pin.computeDistance(model.geom_model, model.geom_data, c)
+            d = float(model.geom_data.distanceResults[c].min_distance)
+            if d <= 0:
+                continue
+            bound = pieces.lower(model.arm.model, model.arm.data)
+            assert bound <= d, (model._pair_names(c), bound - d)
+            hull = model._lower_one(c)[0]
+            if d < 0.1 and bound > hull + 1e-3:
+                tighter += 1
+                equal += abs(bound - d) < 1e-6
+    assert tighter > 20 and equal > tighter / 2

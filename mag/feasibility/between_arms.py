@@ -23,8 +23,9 @@ from numpy.typing import NDArray
 from mag.exceptions import ModelError
 from mag.feasibility.arm_motion import PathMotion, path_motion
 from mag.feasibility.collisions import ArmCollisions, FingerMotion
+from mag.feasibility.convex_bounds import hull_lower, hull_request
 from mag.feasibility.motion_bound import ChainMotion, chain_motion
-from mag.feasibility.path_check import MAX_BISECTIONS, NEAR, RESOLUTION, hull_lower, hull_request
+from mag.feasibility.path_check import MAX_BISECTIONS, NEAR, RESOLUTION
 from mag.reasons import Reason, ReasonKind
 
 JointPaths = Callable[[NDArray[np.int64]], tuple[NDArray[np.float64], NDArray[np.float64]]]

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
+from mag.feasibility.convex_bounds import PairPieces, hull_lower, hull_request
 from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
@@ -73,25 +74,6 @@ between samples shallower than this may be missed (the bound halves with each bi
 MAX_BISECTIONS = 14
 """Bisections of one interval at most (down to dt / 2**14), whatever the bound still is."""
 
-HULL_TOLERANCE = 1e-9
-"""GJK's tolerance for the distances between convex hulls. coal's default criterion stops once the distance it
-returns, d, is within ``tol * (1 + d)`` of a lower bound of the true one (the best separating plane found):
-:func:`hull_lower` takes that off."""
-
-
-def hull_lower(d: float) -> float:
-    """A lower bound [m] of the distance between two convex shapes whose GJK distance at :data:`HULL_TOLERANCE`
-    is ``d`` [m] (and so of the distance between the meshes inside them), rounding included."""
-    return d - HULL_TOLERANCE * (1.0 + abs(d)) - 1e-12
-
-
-def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
-    """``request`` set to :data:`HULL_TOLERANCE` (coal's default criterion, whose guarantee :func:`hull_lower`
-    uses)."""
-    request.gjk_tolerance = HULL_TOLERANCE
-    request.gjk_convergence_criterion = coal.GJKConvergenceCriterion.Default
-    return request
-
 BOX_CLEAR = 1e-4
 """[m] A pair with a box whose other geometry's bounding sphere is farther than this from the box (beyond a
 positive margin) cannot touch it: :meth:`PathCollisions._sample_hit` does not ask coal (it would say free)."""
@@ -103,6 +85,10 @@ BLOCK = 64
 _VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
 """How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
 shape against a plane by coal, two hulls exactly (no mesh), two hulls by :func:`hull_lower`."""
+
+_HULL_LEVEL, _PIECES_LEVEL, _EXACT_LEVEL = range(3)
+"""What :meth:`PathCollisions._refine_one` raises a bound to: the hulls' distance, the convex pieces' (a mesh
+and a convex shape counted in the clearance), coal's mesh distance."""
 
 
 @dataclass(frozen=True)
@@ -141,6 +127,7 @@ class _Walk:
     lb: NDArray[np.float64]  # (K, P) lower bound of each pair's distance at each sample [m]
     exact: NDArray[np.bool_]  # (K, P) lb is the distance itself
     refined: NDArray[np.bool_]  # (K, P) lb is the convex hulls' (or the exact) distance
+    pieced: NDArray[np.bool_]  # (K, P) lb is the convex pieces' distance (or needs none: PathCollisions._pieces)
     inexact: NDArray[np.bool_]  # (K, P) ~exact
     coef: NDArray[np.float64] = field(default_factory=lambda: np.zeros((4, 0, 0)))  # (4, K-1, nv) Hermite
     roots: NDArray[np.float64] = field(default_factory=lambda: np.zeros((2, 0, 0)))  # (2, K-1, nv) of x', or NaN
@@ -207,6 +194,8 @@ class PathCollisions:
     _uncommon: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool), repr=False)
     _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
     _masks: dict[tuple[str, int], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
+    _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
+    _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -289,6 +278,11 @@ class PathCollisions:
             self._chain, self._chain_error = None, str(exc)
         if self._chain is not None:  # joints below the pair's deepest common support (pair_weights)
             self._uncommon = ~(self._chain.below[:, self._joint[a]] & self._chain.below[:, self._joint[b]])
+        kinds = np.array(self._kinds)
+        for c in np.flatnonzero(self._clear & (meshes[a] != meshes[b]) & (kinds == _HULLS)).tolist():
+            mesh, other = (int(a[c]), int(b[c])) if meshes[a[c]] else (int(b[c]), int(a[c]))  # and a convex one
+            self._pieces[c] = PairPieces.of(self.geom_model, mesh, hulls.geometryObjects[mesh].geometry, other)
+        self._no_pieces = ~np.isin(np.arange(len(self._pairs)), list(self._pieces))
 
     @property
     def checked(self) -> bool:
@@ -315,6 +309,10 @@ class PathCollisions:
             self.geom_model.geometryObjects[g].placement = placement
             self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
+        for pieces in self._pieces.values():  # the held object and the fingers as set
+            if pieces.mesh in self._varying or pieces.other in self._varying:
+                pieces.place(self.geom_model.geometryObjects[pieces.mesh].placement,
+                             self.geom_model.geometryObjects[pieces.other].placement)
 
     def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
                         t: NDArray[np.float64], opening: float | None = None) -> Reason | None:
@@ -476,7 +474,8 @@ class PathCollisions:
         bounds = None if qd is None else self._interval_bounds(q, qd, t, local)
         lb, exact, box_gap = self._gaps(joints.reshape((B, K) + joints.shape[1:]), local, placed)
         walks = [_Walk(q=q[n], t=t, lb=np.array(lb[n], order="F"), exact=np.array(exact[n], order="F"),
-                       refined=np.array(exact[n], order="F"), inexact=np.array(~exact[n], order="F"), gap=lb[n],
+                       refined=np.array(exact[n], order="F"), pieced=np.array(exact[n] | self._no_pieces, order="F"),
+                       inexact=np.array(~exact[n], order="F"), gap=lb[n],
                        box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0)
                  for n in range(B)]  # copies, column-major: a pair along the path contiguous
         if bounds is not None:
@@ -663,11 +662,18 @@ class PathCollisions:
         for c in pairs[~walk.refined[k, pairs]].tolist():
             self._refine_one(walk, k, c)
 
-    def _refine_one(self, walk: _Walk, k: int, pair: int, exact: bool = False) -> None:
-        """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (``exact``: to coal's mesh
-        distance), and those at the other samples to it less the bounds of the intervals between."""
+    def _refine_one(self, walk: _Walk, k: int, pair: int, level: int = _HULL_LEVEL) -> None:
+        """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (or its convex pieces', or coal's
+        mesh distance, by ``level``), and those at the other samples to it less the bounds of the intervals
+        between."""
         self._put(walk, k)
-        d, is_exact = (self._exact(pair), True) if exact else self._lower_one(pair)
+        if level == _EXACT_LEVEL:
+            d, is_exact = self._exact(pair), True
+        elif level == _PIECES_LEVEL:
+            d, is_exact = self._pieces[pair].lower(self.arm.model, self.arm.data), False
+            walk.pieced[k, pair] = True
+        else:
+            d, is_exact = self._lower_one(pair)
         lb = walk.lb[:, pair]  # a view: the walk's arrays are column-major
         value = d if is_exact else max(float(lb[k]), d)
         lb[k], walk.exact[k, pair], walk.inexact[k, pair], walk.refined[k, pair] = value, is_exact, not is_exact, True
@@ -749,7 +755,8 @@ class PathCollisions:
                 if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                     heapq.heappush(heap, (now, c))
                     break
-                self._refine_one(walk, k, c, exact=bool(refined[k, c]))
+                self._refine_one(walk, k, c, _HULL_LEVEL if not refined[k, c] else
+                                 _PIECES_LEVEL if not walk.pieced[k, c] else _EXACT_LEVEL)
                 if exact[k, c]:
                     self._record(walk, c, float(lb[k, c]), float(t[k]))
                     skip[c, k] = np.inf
@@ -812,17 +819,31 @@ class PathCollisions:
 
     def _interval(self, walk: _Walk, k: int, pairs: NDArray[np.int64], anchor: NDArray[np.float64]
                   ) -> tuple[float | None, NDArray[np.float64]]:
-        """Look into interval ``k`` for ``pairs`` with their ``anchor``: their ends' hulls' distances, then the
-        bisection; where a collision is (None: free) and their anchors raised by their distances at ``k``."""
+        """Look into interval ``k`` for ``pairs`` with their ``anchor``: their ends' hulls' distances (then their
+        convex pieces', where they have them), then the bisection; where a collision is (None: free) and their
+        anchors raised by their distances at ``k``."""
         bound, margin = walk.bound[k], self._margin
         self._refine(walk, k, pairs)
         anchor = np.maximum(anchor, walk.lb[k, pairs] - margin[pairs])
         near = pairs[anchor <= bound[pairs]]
         self._refine(walk, k + 1, near)
         near = near[walk.lb[k + 1, near] - margin[near] <= bound[near]]
+        if near.size and self._pieces:
+            self._tighten(walk, k, near)
+            self._tighten(walk, k + 1, near)
+            anchor = np.maximum(anchor, walk.lb[k, pairs] - margin[pairs])
+            still = np.isin(pairs, near) & (anchor <= bound[pairs])
+            near = pairs[still][walk.lb[k + 1, pairs[still]] - margin[pairs[still]] <= bound[pairs[still]]]
         if near.size:
             return self._bisect(walk, k, (0.0, 1.0), near, (walk.lb[k, near], walk.lb[k + 1, near]), 0), anchor
         return None, anchor
+
+    def _tighten(self, walk: _Walk, k: int, pairs: NDArray[np.int64]) -> None:
+        """Raise the lower bounds of ``pairs`` at sample ``k`` to their convex pieces' distances, where they have
+        them (and are not yet exact)."""
+        for c in pairs.tolist():
+            if c in self._pieces and not walk.pieced[k, c]:
+                self._refine_one(walk, k, c, _PIECES_LEVEL)
 
     def _bisect(self, walk: _Walk, k: int, span: tuple[float, float], pairs: NDArray[np.int64],
                 ends: tuple[NDArray[np.float64], NDArray[np.float64]], depth: int) -> float | None:
@@ -844,13 +865,17 @@ class PathCollisions:
 
     def _at_point(self, walk: _Walk, k: int, s: float, pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], bool]:
         """Lower bounds of the distances of ``pairs`` at ``s`` in interval ``k`` and whether one collides there;
-        a pair whose hulls touch there gets coal's verdict on the meshes (then its exact distance), a pair
-        that counts in the clearance its exact distance when its bound is below the least measured."""
+        a pair whose hulls touch there (and its convex pieces, where it has them) gets coal's verdict on the
+        meshes (then its exact distance), a pair that counts in the clearance its exact distance when its bound
+        (the pieces' where it has them) is below the least measured."""
         self._put(walk, k, s)
         walk.subdivisions += 1
         lower, exact = self._lower(pairs)
         t = float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k]))
         for n, c in enumerate(pairs.tolist()):
+            if (not exact[n] and c in self._pieces
+                    and (lower[n] - self._margin[c] <= 0.0 or (self._clear[c] and lower[n] < walk.best))):
+                lower[n] = max(float(lower[n]), self._pieces[c].lower(self.arm.model, self.arm.data))
             if lower[n] - self._margin[c] <= 0.0:
                 if self._collides(c, float(lower[n]), bool(exact[n])):
                     return lower, True
@@ -980,5 +1005,5 @@ def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
     return mesh.convex
 
 
-__all__ = ["HULL_TOLERANCE", "MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "hull_lower",
-           "hull_request", "mount_plane", "obstacle_shape", "path_collisions"]
+__all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",
+           "path_collisions"]

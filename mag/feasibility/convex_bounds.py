@@ -1,0 +1,138 @@
+"""Lower bounds of distances from convex shapes: convex hulls at a tight GJK tolerance, and convex pieces.
+
+coal's GJK (default criterion) stops once the distance ``d`` it returns is within ``tol * (1 + d)`` of a lower
+bound of the true one (the best separating plane it found): :func:`hull_lower` takes that off, so the distance
+of two convex hulls gives a lower bound of the distance of the meshes inside them.
+
+A link mesh's triangles are split into at most :data:`PIECES` patches (k-means of the triangles' centroids
+from farthest points, deterministic), each replaced by the convex hull of its triangles' vertices. Every
+triangle lies in its patch's hull, so the pieces' union contains the mesh and their least distance to a convex
+shape is a lower bound of the mesh's. On a concave link (the UR5's forearm, whose hull spans the hollow between
+the elbow and the wrist, where the held box comes) it is much tighter than the whole hull's: the pieces follow
+the surface. :class:`PairPieces` holds one pair's pieces as a small GeometryModel, so that Pinocchio places
+them and coal measures them in one call each. Lengths in metres (docs/method.md#between-samples-collisions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+HULL_TOLERANCE = 1e-9
+"""GJK's tolerance for the distances between convex shapes (:func:`hull_request`)."""
+
+PIECES = 8
+"""Patches a link mesh is split into (fewer when it has fewer than 4 triangles per patch)."""
+
+
+def hull_lower(d: float) -> float:
+    """A lower bound [m] of the distance between two convex shapes whose GJK distance at :data:`HULL_TOLERANCE`
+    is ``d`` [m] (and so of the distance between the meshes inside them), rounding included."""
+    return d - HULL_TOLERANCE * (1.0 + abs(d)) - 1e-12
+
+
+def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
+    """``request`` set to :data:`HULL_TOLERANCE` and coal's default criterion, whose guarantee :func:`hull_lower`
+    uses."""
+    request.gjk_tolerance = HULL_TOLERANCE
+    request.gjk_convergence_criterion = coal.GJKConvergenceCriterion.Default
+    return request
+
+
+def mesh_pieces(mesh: coal.BVHModelBase, hull: coal.ConvexBase, count: int = PIECES) -> list[coal.ConvexBase]:
+    """The convex pieces of ``mesh`` (its geometry frame; module docstring). A patch whose vertices span no
+    volume is covered by the mesh's whole ``hull`` instead, so that the union still contains the mesh."""
+    vertices = np.asarray(mesh.vertices(), dtype=float)
+    triangles = np.array([[t[0], t[1], t[2]] for t in map(mesh.tri_indices, range(mesh.num_tris))],
+                         dtype=np.int64).reshape(-1, 3)
+    count = min(count, len(triangles) // 4)
+    if count < 2:
+        return [hull]
+    label = _clusters(vertices[triangles].mean(axis=1), count)
+    pieces = [_hull_of(vertices[np.unique(triangles[label == j])]) for j in np.unique(label).tolist()]
+    if any(p is None for p in pieces):
+        return [p for p in pieces if p is not None] + [hull]
+    return [p for p in pieces if p is not None]
+
+
+def _clusters(points: NDArray[np.float64], count: int, rounds: int = 10) -> NDArray[np.int64]:
+    """(V,) a cluster label per point: ``count`` centres started at farthest points (from the first point),
+    then ``rounds`` of Lloyd's iterations (deterministic)."""
+    centres = [points[0]]
+    near = np.linalg.norm(points - points[0], axis=1)
+    for _ in range(count - 1):
+        centres.append(points[int(np.argmax(near))])
+        near = np.minimum(near, np.linalg.norm(points - centres[-1], axis=1))
+    at = np.array(centres)
+    for _ in range(rounds):
+        label = np.argmin(np.linalg.norm(points[:, None] - at[None], axis=-1), axis=1)
+        at = np.array([points[label == j].mean(axis=0) if np.any(label == j) else at[j] for j in range(count)])
+    return np.argmin(np.linalg.norm(points[:, None] - at[None], axis=-1), axis=1)
+
+
+def _hull_of(points: NDArray[np.float64]) -> coal.ConvexBase | None:
+    """The convex hull of (V, 3) ``points`` as a coal shape; None when they span no volume."""
+    if len(points) < 4 or np.linalg.matrix_rank(points[1:] - points[0], tol=1e-9) < 3:
+        return None
+    cloud = coal.BVHModelOBBRSS()
+    cloud.beginModel(0, len(points))
+    cloud.addVertices(points)
+    cloud.endModel()
+    cloud.buildConvexHull(True, "Qt")
+    return cloud.convex
+
+
+@dataclass
+class PairPieces:
+    """A mesh's convex pieces against one other geometry, as a GeometryModel of its own (the pieces first, on
+    the mesh's joint at its placement; the other geometry last, every piece paired with it).
+
+    Attributes:
+        model: The pieces and the other geometry. data: Its GeometryData (requests at :data:`HULL_TOLERANCE`).
+        mesh, other: The two geometries' indices in the model they come from.
+    """
+
+    model: pin.GeometryModel
+    data: pin.GeometryData
+    mesh: int = -1
+    other: int = -1
+
+    @classmethod
+    def of(cls, geom_model: pin.GeometryModel, mesh: int, hull: coal.ConvexBase, other: int) -> PairPieces:
+        """The pieces of geometry ``mesh`` of ``geom_model`` (a BVH mesh, ``hull`` its convex hull) against its
+        geometry ``other`` (a convex or primitive shape)."""
+        indices = (mesh, other)
+        mesh_go, other_go = geom_model.geometryObjects[mesh], geom_model.geometryObjects[other]
+        model = pin.GeometryModel()
+        for n, piece in enumerate(mesh_pieces(mesh_go.geometry, hull)):
+            model.addGeometryObject(pin.GeometryObject(f"{mesh_go.name}/{n}", mesh_go.parentJoint,
+                                                       mesh_go.placement, piece))
+        last = model.addGeometryObject(pin.GeometryObject(other_go.name, other_go.parentJoint, other_go.placement,
+                                                          other_go.geometry))
+        for n in range(last):
+            model.addCollisionPair(pin.CollisionPair(n, last))
+        data = pin.GeometryData(model)
+        for request in data.distanceRequests:
+            hull_request(request)
+        return cls(model, data, *indices)
+
+    def place(self, mesh: pin.SE3, other: pin.SE3) -> None:
+        """Set the placements on their joints of the mesh (its pieces) and of the other geometry (the held
+        object, a finger at its opening)."""
+        for g in range(self.model.ngeoms - 1):
+            self.model.geometryObjects[g].placement = mesh
+        self.model.geometryObjects[self.model.ngeoms - 1].placement = other
+
+    def lower(self, model: pin.Model, data: pin.Data) -> float:
+        """A lower bound [m] of the pair's distance with the joints placed in ``data`` (forward kinematics
+        done): the least :func:`hull_lower` of the pieces' distances."""
+        pin.updateGeometryPlacements(model, data, self.model, self.data)
+        n = pin.computeDistances(self.model, self.data)
+        return hull_lower(float(self.data.distanceResults[n].min_distance))
+
+
+__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "hull_lower", "hull_request", "mesh_pieces"]
