@@ -242,12 +242,12 @@ def test_the_convex_pieces_contain_the_mesh_and_bound_its_distance():
     tighter = equal = 0
     for q in rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq)):
         model._place(q)
-        for c, pieces in model._pieces.items():
+        for c in model._pieces:
             pin.computeDistance(model.geom_model, model.geom_data, c)
             d = float(model.geom_data.distanceResults[c].min_distance)
             if d <= 0:
                 continue
-            bound = pieces.lower(model.arm.model, model.arm.data)
+            bound = model._pieces_lower(c)
             assert bound <= d, (model._pair_names(c), bound - d)
             hull = model._lower_one(c)[0]
             if d < 0.1 and bound > hull + 1e-3:

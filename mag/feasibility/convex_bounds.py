@@ -120,12 +120,14 @@ class PairPieces:
             hull_request(request)
         return cls(model, data, *indices)
 
-    def place(self, mesh: pin.SE3, other: pin.SE3) -> None:
+    def place(self, mesh: pin.SE3 | None, other: pin.SE3 | None) -> None:
         """Set the placements on their joints of the mesh (its pieces) and of the other geometry (the held
-        object, a finger at its opening)."""
-        for g in range(self.model.ngeoms - 1):
-            self.model.geometryObjects[g].placement = mesh
-        self.model.geometryObjects[self.model.ngeoms - 1].placement = other
+        object, a finger at its opening); None: as it is."""
+        if mesh is not None:
+            for g in range(self.model.ngeoms - 1):
+                self.model.geometryObjects[g].placement = mesh
+        if other is not None:
+            self.model.geometryObjects[self.model.ngeoms - 1].placement = other
 
     def lower(self, model: pin.Model, data: pin.Data) -> float:
         """A lower bound [m] of the pair's distance with the joints placed in ``data`` (forward kinematics

@@ -196,6 +196,7 @@ class PathCollisions:
     _masks: dict[tuple[str, int], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _stale: set[int] = field(default_factory=set, repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -309,10 +310,8 @@ class PathCollisions:
             self.geom_model.geometryObjects[g].placement = placement
             self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
-        for pieces in self._pieces.values():  # the held object and the fingers as set
-            if pieces.mesh in self._varying or pieces.other in self._varying:
-                pieces.place(self.geom_model.geometryObjects[pieces.mesh].placement,
-                             self.geom_model.geometryObjects[pieces.other].placement)
+        self._stale = {c for c, pieces in self._pieces.items()  # the held object and the fingers as set
+                       if pieces.mesh in self._varying or pieces.other in self._varying}
 
     def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
                         t: NDArray[np.float64], opening: float | None = None) -> Reason | None:
@@ -670,7 +669,7 @@ class PathCollisions:
         if level == _EXACT_LEVEL:
             d, is_exact = self._exact(pair), True
         elif level == _PIECES_LEVEL:
-            d, is_exact = self._pieces[pair].lower(self.arm.model, self.arm.data), False
+            d, is_exact = self._pieces_lower(pair), False
             walk.pieced[k, pair] = True
         else:
             d, is_exact = self._lower_one(pair)
@@ -680,6 +679,17 @@ class PathCollisions:
         if walk.reach.size:
             reach = walk.reach[:, pair]  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
             np.maximum(lb, value - np.abs(reach - reach[k]), out=lb, where=walk.inexact[:, pair])
+
+    def _pieces_lower(self, pair: int) -> float:
+        """``pair``'s convex pieces' lower bound [m] at the placed configuration (the pieces moved to the held
+        object and the fingers as set, when they changed)."""
+        pieces = self._pieces[pair]
+        if pair in self._stale:
+            moving = self.geom_model.geometryObjects
+            pieces.place(moving[pieces.mesh].placement if pieces.mesh in self._varying else None,
+                         moving[pieces.other].placement if pieces.other in self._varying else None)
+            self._stale.discard(pair)
+        return pieces.lower(self.arm.model, self.arm.data)
 
     def _sample_hit(self, walk: _Walk) -> int | None:
         """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
@@ -755,8 +765,10 @@ class PathCollisions:
                 if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                     heapq.heappush(heap, (now, c))
                     break
-                self._refine_one(walk, k, c, _HULL_LEVEL if not refined[k, c] else
-                                 _PIECES_LEVEL if not walk.pieced[k, c] else _EXACT_LEVEL)
+                level = _HULL_LEVEL if not refined[k, c] else _PIECES_LEVEL if not walk.pieced[k, c] else _EXACT_LEVEL
+                self._refine_one(walk, k, c, level)
+                if level == _HULL_LEVEL and not walk.pieced[k, c] and lb[k, c] < walk.best:
+                    self._refine_one(walk, k, c, _PIECES_LEVEL)  # at once: the pieces' bound carries to the others
                 if exact[k, c]:
                     self._record(walk, c, float(lb[k, c]), float(t[k]))
                     skip[c, k] = np.inf
@@ -875,7 +887,7 @@ class PathCollisions:
         for n, c in enumerate(pairs.tolist()):
             if (not exact[n] and c in self._pieces
                     and (lower[n] - self._margin[c] <= 0.0 or (self._clear[c] and lower[n] < walk.best))):
-                lower[n] = max(float(lower[n]), self._pieces[c].lower(self.arm.model, self.arm.data))
+                lower[n] = max(float(lower[n]), self._pieces_lower(c))
             if lower[n] - self._margin[c] <= 0.0:
                 if self._collides(c, float(lower[n]), bool(exact[n])):
                     return lower, True
