@@ -765,7 +765,8 @@ class PathCollisions:
                 if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                     heapq.heappush(heap, (now, c))
                     break
-                level = _HULL_LEVEL if not refined[k, c] else _PIECES_LEVEL if not walk.pieced[k, c] else _EXACT_LEVEL
+                level = (_PIECES_LEVEL if not walk.pieced[k, c] else _HULL_LEVEL if not refined[k, c] else
+                         _EXACT_LEVEL)
                 self._refine_one(walk, k, c, level)
                 if level == _HULL_LEVEL and not walk.pieced[k, c] and lb[k, c] < walk.best:
                     self._refine_one(walk, k, c, _PIECES_LEVEL)  # at once: the pieces' bound carries to the others
