@@ -63,15 +63,19 @@ def _clusters(points: NDArray[np.float64], count: int, rounds: int = 10) -> NDAr
     """(V,) a cluster label per point: ``count`` centres started at farthest points (from the first point),
     then ``rounds`` of Lloyd's iterations (deterministic)."""
     centres = [points[0]]
-    near = np.linalg.norm(points - points[0], axis=1)
+    near = np.einsum("ij,ij->i", points - points[0], points - points[0])
     for _ in range(count - 1):
         centres.append(points[int(np.argmax(near))])
-        near = np.minimum(near, np.linalg.norm(points - centres[-1], axis=1))
+        step = points - centres[-1]
+        near = np.minimum(near, np.einsum("ij,ij->i", step, step))
     at = np.array(centres)
-    for _ in range(rounds):
-        label = np.argmin(np.linalg.norm(points[:, None] - at[None], axis=-1), axis=1)
-        at = np.array([points[label == j].mean(axis=0) if np.any(label == j) else at[j] for j in range(count)])
-    return np.argmin(np.linalg.norm(points[:, None] - at[None], axis=-1), axis=1)
+    square = np.einsum("ij,ij->i", points, points)[:, None]
+    for _ in range(rounds + 1):
+        label = np.argmin(square - 2.0 * points @ at.T + np.einsum("ij,ij->i", at, at)[None], axis=1)
+        size = np.bincount(label, minlength=count)
+        sums = np.stack([np.bincount(label, weights=points[:, i], minlength=count) for i in range(3)], axis=1)
+        at = np.where(size[:, None] > 0, sums / np.maximum(size, 1)[:, None], at)
+    return label
 
 
 def _hull_of(points: NDArray[np.float64]) -> coal.ConvexBase | None:
@@ -102,13 +106,13 @@ class PairPieces:
     other: int = -1
 
     @classmethod
-    def of(cls, geom_model: pin.GeometryModel, mesh: int, hull: coal.ConvexBase, other: int) -> PairPieces:
-        """The pieces of geometry ``mesh`` of ``geom_model`` (a BVH mesh, ``hull`` its convex hull) against its
-        geometry ``other`` (a convex or primitive shape)."""
+    def of(cls, geom_model: pin.GeometryModel, mesh: int, pieces: list[coal.ConvexBase], other: int) -> PairPieces:
+        """The convex ``pieces`` (:func:`mesh_pieces`) of geometry ``mesh`` of ``geom_model`` (a BVH mesh) against
+        its geometry ``other`` (a convex or primitive shape)."""
         indices = (mesh, other)
         mesh_go, other_go = geom_model.geometryObjects[mesh], geom_model.geometryObjects[other]
         model = pin.GeometryModel()
-        for n, piece in enumerate(mesh_pieces(mesh_go.geometry, hull)):
+        for n, piece in enumerate(pieces):
             model.addGeometryObject(pin.GeometryObject(f"{mesh_go.name}/{n}", mesh_go.parentJoint,
                                                        mesh_go.placement, piece))
         last = model.addGeometryObject(pin.GeometryObject(other_go.name, other_go.parentJoint, other_go.placement,

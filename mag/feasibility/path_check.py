@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
-from mag.feasibility.convex_bounds import PairPieces, hull_lower, hull_request
+from mag.feasibility.convex_bounds import PairPieces, hull_lower, hull_request, mesh_pieces
 from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
@@ -279,10 +279,13 @@ class PathCollisions:
             self._chain, self._chain_error = None, str(exc)
         if self._chain is not None:  # joints below the pair's deepest common support (pair_weights)
             self._uncommon = ~(self._chain.below[:, self._joint[a]] & self._chain.below[:, self._joint[b]])
-        kinds = np.array(self._kinds)
+        kinds, split = np.array(self._kinds), {}
         for c in np.flatnonzero(self._clear & (meshes[a] != meshes[b]) & (kinds == _HULLS)).tolist():
             mesh, other = (int(a[c]), int(b[c])) if meshes[a[c]] else (int(b[c]), int(a[c]))  # and a convex one
-            self._pieces[c] = PairPieces.of(self.geom_model, mesh, hulls.geometryObjects[mesh].geometry, other)
+            if mesh not in split:
+                split[mesh] = mesh_pieces(self.geom_model.geometryObjects[mesh].geometry,
+                                          hulls.geometryObjects[mesh].geometry)
+            self._pieces[c] = PairPieces.of(self.geom_model, mesh, split[mesh], other)
         self._no_pieces = ~np.isin(np.arange(len(self._pairs)), list(self._pieces))
 
     @property
