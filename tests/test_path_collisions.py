@@ -254,3 +254,23 @@ def test_the_convex_pieces_contain_the_mesh_and_bound_its_distance():
                 tighter += 1
                 equal += abs(bound - d) < 1e-6
     assert tighter > 20 and equal > tighter / 2
+
+
+def test_a_capsule_contains_its_points():
+    """convex_bounds.capsule_of on random clouds (long, flat and round) and on the UR5 forearm's hull points:
+    every point lies within the radius of the segment (the distance computed here, point to segment); a long
+    link gets a radius well under its bounding sphere's (what makes it worth using)."""
+    from mag.feasibility.convex_bounds import capsule_of
+
+    rng = np.random.default_rng(2)
+    clouds = [rng.normal(size=(300, 3)) * scale for scale in ([0.2, 0.03, 0.04], [0.1, 0.1, 0.001], [0.05] * 3)]
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = collision_model(robot, box, ())
+    forearm = next(g for g in range(len(model.names)) if model.names[g] == "forearm_link")
+    clouds.append(model._points[forearm])
+    for points in clouds:
+        start, end, radius = capsule_of(points)
+        span = end - start
+        s = np.clip((points - start) @ span / max(span @ span, 1e-300), 0.0, 1.0)
+        assert np.all(np.linalg.norm(points - start - s[:, None] * span, axis=1) <= radius)
+    assert radius < 0.5 * model._radius[forearm] and forearm in model._capsules

@@ -90,6 +90,23 @@ def _hull_of(points: NDArray[np.float64]) -> coal.ConvexBase | None:
     return cloud.convex
 
 
+def capsule_of(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """A capsule containing (V, 3) ``points`` [m]: its segment's two ends and its radius, about their principal
+    axis (the radius the points' largest distance from the axis, the segment as short as that allows; rounding
+    covered)."""
+    centre = points.mean(axis=0)
+    axis = np.linalg.svd(points - centre, full_matrices=False)[2][0]
+    along = (points - centre) @ axis
+    across = np.linalg.norm(points - centre - along[:, None] * axis, axis=1)
+    radius = float(across.max())
+    reach = np.sqrt(np.maximum(radius * radius - across * across, 0.0))
+    t0, t1 = float(np.min(along + reach)), float(np.max(along - reach))
+    if t0 > t1:  # round: one centre
+        t0 = t1 = 0.5 * (t0 + t1)
+        radius = float(np.max(np.linalg.norm(points - (centre + t0 * axis), axis=1)))
+    return centre + t0 * axis, centre + t1 * axis, radius * (1 + 1e-9) + 1e-12
+
+
 @dataclass
 class PairPieces:
     """A mesh's convex pieces against one other geometry, as a GeometryModel of its own (the pieces first, on
@@ -141,4 +158,4 @@ class PairPieces:
         return hull_lower(float(self.data.distanceResults[n].min_distance))
 
 
-__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "hull_lower", "hull_request", "mesh_pieces"]
+__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "hull_lower", "hull_request", "mesh_pieces"]

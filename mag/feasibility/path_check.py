@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
-from mag.feasibility.convex_bounds import PairPieces, hull_lower, hull_request, mesh_pieces
+from mag.feasibility.convex_bounds import PairPieces, capsule_of, hull_lower, hull_request, mesh_pieces
 from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
@@ -77,6 +77,10 @@ MAX_BISECTIONS = 14
 BOX_CLEAR = 1e-4
 """[m] A pair with a box whose other geometry's bounding sphere is farther than this from the box (beyond a
 positive margin) cannot touch it: :meth:`PathCollisions._sample_hit` does not ask coal (it would say free)."""
+
+CAPSULE_SLENDER = 0.5
+"""A geometry gets a capsule bound (:meth:`PathCollisions._capsule_gaps`) when the capsule's radius is at most this
+fraction of its bounding sphere's (a long link: the UR5's upper arm and forearm)."""
 
 BLOCK = 64
 """Pairs whose samples :meth:`PathCollisions.check_paths` places and bounds at once (bounded memory)."""
@@ -197,6 +201,8 @@ class PathCollisions:
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
+    _capsules: dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], float]] = field(
+        default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -231,6 +237,25 @@ class PathCollisions:
         self._finger_base = {g: self.geom_model.geometryObjects[g].placement.copy() for g in self.arm.fingers}
         self._varying = ([] if self.object_index is None else [self.object_index]) + sorted(self.arm.fingers)
         self._between_setup()
+        self._capsules_setup()
+
+    def _capsules_setup(self) -> None:
+        """A capsule around each geometry with vertices that is fixed on its joint (not the held object nor a
+        finger): its ends in the joint's frame and its radius, with the pairs it bounds against the other
+        geometry's sphere (not against a plane)."""
+        a, b = self._pairs.T
+        for g, points in self._points.items():
+            if g in self._varying:
+                continue
+            pairs = np.flatnonzero(((a == g) | (b == g)) & ~self._plane[b])
+            if not pairs.size:
+                continue
+            start, end, radius = capsule_of(points)
+            if radius > CAPSULE_SLENDER * self._radius[g]:
+                continue  # hardly tighter than the sphere: not worth its cost
+            placement = self.geom_model.geometryObjects[g].placement
+            ends = np.array([placement.act(start), placement.act(end)])
+            self._capsules[g] = (pairs, np.where(a[pairs] == g, b[pairs], a[pairs]), ends, radius)
 
     def _between_setup(self) -> None:
         """Convex hulls of the meshes (a second GeometryModel, same indices and pairs), the pair kinds (same
@@ -540,6 +565,7 @@ class PathCollisions:
                                      + R[..., 2, i] * rel[..., 2]) - float(half[i]), 0.0) for i in range(3)]
             box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[others]
             gap[..., pairs] = np.maximum(gap[..., pairs], box_gap[..., pairs])  # the box itself, not its sphere
+        self._capsule_gaps(on, centres, gap)
         for c, (g, normal, offset) in self._on_plane.items():
             rows = gap[..., c] <= EXACT_WITHIN  # (B, K) where the sphere comes near the plane
             if not rows.any():
@@ -552,6 +578,23 @@ class PathCollisions:
             gap[..., c][rows] = heights.min(axis=-1) + M[:, :3, 3] @ normal - offset
             exact[..., c][rows] = True
         return gap, exact, box_gap
+
+    def _capsule_gaps(self, on: NDArray[np.float64], centres: NDArray[np.float64], gap: NDArray[np.float64]) -> None:
+        """Raise the (B, K, P) ``gap`` of each pair with a capsule to the capsule's distance to the other
+        geometry's bounding sphere, from the (B, K, G, 4, 4) joints of the geometries and the (B, K, G, 3)
+        spheres' centres in the world (component by component: numpy's fastest here)."""
+        for g, (pairs, others, ends, radius) in self._capsules.items():
+            M = on[:, :, g]
+            R, span = M[..., :3, :3], ends[1] - ends[0]
+            start = [R[..., i, 0] * ends[0][0] + R[..., i, 1] * ends[0][1] + R[..., i, 2] * ends[0][2] + M[..., i, 3]
+                     for i in range(3)]
+            axis = [R[..., i, 0] * span[0] + R[..., i, 1] * span[1] + R[..., i, 2] * span[2] for i in range(3)]
+            rel = [centres[:, :, others, i] - start[i][..., None] for i in range(3)]  # (B, K, n) each
+            s = (rel[0] * axis[0][..., None] + rel[1] * axis[1][..., None] + rel[2] * axis[2][..., None])
+            np.clip(s / max(float(span @ span), 1e-300), 0.0, 1.0, out=s)
+            off = [rel[i] - s * axis[i][..., None] for i in range(3)]
+            d = np.sqrt(off[0] * off[0] + off[1] * off[1] + off[2] * off[2]) - radius - self._radius[others]
+            gap[..., pairs] = np.maximum(gap[..., pairs], d)
 
     def _interval_bounds(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                          local: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...] | None:
