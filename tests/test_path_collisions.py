@@ -274,3 +274,39 @@ def test_a_capsule_contains_its_points():
         s = np.clip((points - start) @ span / max(span @ span, 1e-300), 0.0, 1.0)
         assert np.all(np.linalg.norm(points - start - s[:, None] * span, axis=1) <= radius)
     assert radius < 0.5 * model._radius[forearm] and forearm in model._capsules
+
+
+def test_a_flat_patch_gets_no_hull_of_its_own():
+    """A patch whose points are flat to 1e-8 of its width (qhull crashes the process on such a patch) gets no
+    hull (convex_bounds._hull_of returns None; one 1e-3 thick gets one), and the pieces of a mesh made of two
+    such flat sheets, 3 m apart (each patch on one), still contain every one of its triangles (the whole hull
+    covers the flat ones)."""
+    from scipy.spatial import ConvexHull
+
+    from mag.feasibility.convex_bounds import _hull_of, mesh_pieces
+
+    rng = np.random.default_rng(4)
+    sheet = np.c_[rng.uniform(size=(30, 2)), np.zeros(30)]
+    for eps in (1e-8, 3e-9):
+        assert _hull_of(sheet + np.array([0.0, 0.0, eps]) * rng.uniform(size=(30, 1))) is None
+    assert _hull_of(sheet + np.array([0.0, 0.0, 1e-3]) * rng.uniform(size=(30, 1))) is not None
+    n = 12  # two parallel grids of n x n vertices, each cell two triangles
+    grid = np.array([[i / (n - 1), j / (n - 1)] for i in range(n) for j in range(n)])
+    vertices = np.vstack([np.c_[grid, np.zeros(len(grid))], np.c_[grid, np.full(len(grid), 3.0)]])
+    vertices[:, 2] += 1e-9 * rng.uniform(size=len(vertices))  # flat to 1e-9 m, not exactly
+    cells = [(i * n + j, i * n + j + 1, (i + 1) * n + j, (i + 1) * n + j + 1)
+             for i in range(n - 1) for j in range(n - 1)]
+    triangles = np.array([t for off in (0, n * n) for a, b, c, d in cells for t in ((a + off, b + off, c + off),
+                                                                                     (b + off, d + off, c + off))])
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(triangles), len(vertices))
+    mesh.addVertices(vertices)
+    mesh.addTriangles(triangles)
+    mesh.endModel()
+    mesh.buildConvexHull(True, "Qt")
+    hull = mesh.convex
+    pieces = mesh_pieces(mesh, hull)
+    facets = [ConvexHull(np.asarray(p.points())).equations for p in pieces]
+    for tri in vertices[triangles]:
+        assert any(np.all(tri @ f[:, :3].T + f[:, 3] <= 1e-9) for f in facets)
+    assert any(p is hull for p in pieces)  # the flat sheets' patches fell back on the whole hull

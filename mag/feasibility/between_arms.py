@@ -430,9 +430,9 @@ class BetweenArms:
     def _lower(self, A: ArmShapes, g: int, Ma: NDArray[np.float64], B: ArmShapes, h: int,
                Mb: NDArray[np.float64]) -> float:
         """A lower bound [m] of the distance of geometry g of A and h of B at world placements Ma and Mb: their
-        convex hulls' distance (GJK), by :func:`hull_lower` where one is a mesh's hull (exact between primitives)."""
-        d = self._distance(A.hulls[g], Ma, B.hulls[h], Mb)
-        return d if A.hulls[g] is A.shapes[g] and B.hulls[h] is B.shapes[h] else hull_lower(d)
+        convex hulls' distance (GJK, less :func:`hull_lower`'s margin: between primitives too, GJK's distance is
+        within its tolerance above the true one)."""
+        return hull_lower(self._distance(A.hulls[g], Ma, B.hulls[h], Mb))
 
     def _distance(self, a: coal.CollisionGeometry, Ma: NDArray[np.float64], b: coal.CollisionGeometry,
                   Mb: NDArray[np.float64]) -> float:

@@ -25,14 +25,26 @@ from numpy.typing import NDArray
 HULL_TOLERANCE = 1e-9
 """GJK's tolerance for the distances between convex shapes (:func:`hull_request`)."""
 
+SWEPT_RADIUS = 10.0
+"""[m] Largest swept-sphere radius (coal's spheres and capsules) that :func:`hull_lower`'s margin covers."""
+
+EPA_SLACK = 1e-5
+"""[m] Taken off a penetration depth (EPA converges to 1e-6 m) by :func:`hull_lower`."""
+
+FLAT = 1e-6
+"""A patch whose points' least spread (singular value) is at most this fraction of their largest is flat: it gets
+no hull of its own (the mesh's whole hull covers it)."""
+
 PIECES = 8
 """Patches a link mesh is split into (fewer when it has fewer than 4 triangles per patch)."""
 
 
 def hull_lower(d: float) -> float:
     """A lower bound [m] of the distance between two convex shapes whose GJK distance at :data:`HULL_TOLERANCE`
-    is ``d`` [m] (and so of the distance between the meshes inside them), rounding included."""
-    return d - HULL_TOLERANCE * (1.0 + abs(d)) - 1e-12
+    is ``d`` [m] (and so of the distance between the meshes inside them), rounding included: GJK's margin
+    ``tol * (1 + d + r)``, with coal's swept-sphere radius r of a sphere or capsule up to :data:`SWEPT_RADIUS`;
+    where the shapes touch (``d <= 0``, EPA's depth, within its tolerance of 1e-6 m) 1e-5 m more."""
+    return d - HULL_TOLERANCE * (1.0 + abs(d) + SWEPT_RADIUS) - 1e-12 - (EPA_SLACK if d <= 0.0 else 0.0)
 
 
 def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
@@ -79,8 +91,12 @@ def _clusters(points: NDArray[np.float64], count: int, rounds: int = 10) -> NDAr
 
 
 def _hull_of(points: NDArray[np.float64]) -> coal.ConvexBase | None:
-    """The convex hull of (V, 3) ``points`` as a coal shape; None when they span no volume."""
-    if len(points) < 4 or np.linalg.matrix_rank(points[1:] - points[0], tol=1e-9) < 3:
+    """The convex hull of (V, 3) ``points`` as a coal shape; None when they span (nearly) no volume: their
+    least spread along an axis at most :data:`FLAT` of their largest."""
+    if len(points) < 4:
+        return None
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    if spread[-1] <= FLAT * spread[0]:  # qhull fails (or crashes) on a nearly flat patch
         return None
     cloud = coal.BVHModelOBBRSS()
     cloud.beginModel(0, len(points))

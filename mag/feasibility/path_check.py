@@ -92,7 +92,7 @@ shape against a plane by coal, two hulls exactly (no mesh), two hulls by :func:`
 
 _HULL_LEVEL, _PIECES_LEVEL, _EXACT_LEVEL = range(3)
 """What :meth:`PathCollisions._refine_one` raises a bound to: the hulls' distance, the convex pieces' (a mesh
-and a convex shape counted in the clearance), coal's mesh distance."""
+and a convex shape counted in the clearance: instead of the hulls'), coal's mesh distance."""
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class _Walk:
     lb: NDArray[np.float64]  # (K, P) lower bound of each pair's distance at each sample [m]
     exact: NDArray[np.bool_]  # (K, P) lb is the distance itself
     refined: NDArray[np.bool_]  # (K, P) lb is the convex hulls' (or the exact) distance
-    pieced: NDArray[np.bool_]  # (K, P) lb is the convex pieces' distance (or needs none: PathCollisions._pieces)
+    pieced: NDArray[np.bool_]  # (K, P) lb is the convex pieces' distance (or the pair has none: PathCollisions._pieces)
     inexact: NDArray[np.bool_]  # (K, P) ~exact
     coef: NDArray[np.float64] = field(default_factory=lambda: np.zeros((4, 0, 0)))  # (4, K-1, nv) Hermite
     roots: NDArray[np.float64] = field(default_factory=lambda: np.zeros((2, 0, 0)))  # (2, K-1, nv) of x', or NaN
@@ -703,9 +703,17 @@ class PathCollisions:
         return bool(pin.computeCollision(self.geom_model, self.geom_data, pair))
 
     def _refine(self, walk: _Walk, k: int, pairs: NDArray[np.int64]) -> None:
-        """Raise the lower bounds of ``pairs`` at sample ``k`` to the hulls' (or exact) distances."""
+        """Raise the lower bounds of ``pairs`` at sample ``k`` to the hulls' distances (the convex pieces' for a
+        pair that has them)."""
         for c in pairs[~walk.refined[k, pairs]].tolist():
-            self._refine_one(walk, k, c)
+            self._refine_one(walk, k, c, self._level(walk, k, c))
+
+    def _level(self, walk: _Walk, k: int, pair: int) -> int:
+        """The next bound of ``pair`` at sample ``k``: after its first bound, its convex pieces' where it has
+        them (tighter than its hulls', whose union they are within), else its hulls'; then coal's mesh distance."""
+        if walk.refined[k, pair]:
+            return _EXACT_LEVEL
+        return _HULL_LEVEL if walk.pieced[k, pair] else _PIECES_LEVEL
 
     def _refine_one(self, walk: _Walk, k: int, pair: int, level: int = _HULL_LEVEL) -> None:
         """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (or its convex pieces', or coal's
@@ -785,11 +793,12 @@ class PathCollisions:
 
     def _sample_clearance(self, walk: _Walk) -> None:
         """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by best-first
-        branch and bound: the (sample, pair) of least lower bound comes first; a bounding spheres' gap is raised
-        to the hulls' distance, a hulls' distance to coal's mesh distance, which is recorded; it stops when the
-        least lower bound left is not below the least distance recorded. Mesh distances are taken only where
-        the hulls' distance is below the least distance (a hull-ordered search: the meshes cost most)."""
-        count, lb, exact, refined, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.refined, walk.t
+        branch and bound: the (sample, pair) of least lower bound comes first; a first bound is raised to the
+        hulls' distance (the convex pieces' where the pair has them, :meth:`_level`), that to coal's mesh
+        distance, which is recorded; it stops when the least lower bound left is not below the least distance
+        recorded. Mesh distances are taken only where the hulls' (pieces') bound is below the least distance
+        (the meshes cost most)."""
+        count, lb, exact, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.t
         known = count & exact
         if known.any():
             k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, lb, np.inf))), known.shape))
@@ -811,11 +820,7 @@ class PathCollisions:
                 if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                     heapq.heappush(heap, (now, c))
                     break
-                level = (_PIECES_LEVEL if not walk.pieced[k, c] else _HULL_LEVEL if not refined[k, c] else
-                         _EXACT_LEVEL)
-                self._refine_one(walk, k, c, level)
-                if level == _HULL_LEVEL and not walk.pieced[k, c] and lb[k, c] < walk.best:
-                    self._refine_one(walk, k, c, _PIECES_LEVEL)  # at once: the pieces' bound carries to the others
+                self._refine_one(walk, k, c, self._level(walk, k, c))
                 if exact[k, c]:
                     self._record(walk, c, float(lb[k, c]), float(t[k]))
                     skip[c, k] = np.inf
