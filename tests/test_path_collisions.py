@@ -276,20 +276,25 @@ def test_a_capsule_contains_its_points():
     assert radius < 0.5 * model._radius[forearm] and forearm in model._capsules
 
 
-def test_a_flat_patch_gets_no_hull_of_its_own():
-    """A patch whose points are flat to 1e-8 of its width (qhull crashes the process on such a patch) gets no
-    hull (convex_bounds._hull_of returns None; one 1e-3 thick gets one), and the pieces of a mesh made of two
-    such flat sheets, 3 m apart (each patch on one), still contain every one of its triangles (the whole hull
-    covers the flat ones)."""
+def test_a_flat_point_set_gets_a_thin_solid_hull():
+    """convex_bounds.solid_hull on point sets that are flat (exactly, and to 1e-8 or 3e-9 of their width: qhull
+    crashes the process on those), straight, a single point, and 1e-3 thick: a hull every point lies in (its
+    facet inequalities, from scipy's own hull of the hull's points), at most 2e-5 of the width (or 2 um)
+    thicker than the set; and the pieces of a mesh made of two such flat sheets 3 m apart contain every one of its
+    triangles."""
     from scipy.spatial import ConvexHull
 
-    from mag.feasibility.convex_bounds import _hull_of, mesh_pieces
+    from mag.feasibility.convex_bounds import mesh_pieces, solid_hull
 
     rng = np.random.default_rng(4)
     sheet = np.c_[rng.uniform(size=(30, 2)), np.zeros(30)]
-    for eps in (1e-8, 3e-9):
-        assert _hull_of(sheet + np.array([0.0, 0.0, eps]) * rng.uniform(size=(30, 1))) is None
-    assert _hull_of(sheet + np.array([0.0, 0.0, 1e-3]) * rng.uniform(size=(30, 1))) is not None
+    sets = [sheet + np.array([0.0, 0.0, eps]) * rng.uniform(size=(30, 1)) for eps in (0.0, 1e-8, 3e-9, 1e-3)]
+    sets += [np.outer(rng.uniform(size=10), [1.0, 2.0, 3.0]), np.array([[0.1, 0.2, 0.3]])]
+    for points in sets:
+        facets = ConvexHull(np.asarray(solid_hull(points).points())).equations
+        assert np.all(points @ facets[:, :3].T + facets[:, 3] <= 1e-12)
+        width = float(np.linalg.norm(np.ptp(points, axis=0)))
+        assert np.ptp(np.asarray(solid_hull(points).points())[:, 2]) <= np.ptp(points[:, 2]) + 2e-5 * width + 2.1e-6
     n = 12  # two parallel grids of n x n vertices, each cell two triangles
     grid = np.array([[i / (n - 1), j / (n - 1)] for i in range(n) for j in range(n)])
     vertices = np.vstack([np.c_[grid, np.zeros(len(grid))], np.c_[grid, np.full(len(grid), 3.0)]])
@@ -303,10 +308,38 @@ def test_a_flat_patch_gets_no_hull_of_its_own():
     mesh.addVertices(vertices)
     mesh.addTriangles(triangles)
     mesh.endModel()
-    mesh.buildConvexHull(True, "Qt")
-    hull = mesh.convex
-    pieces = mesh_pieces(mesh, hull)
+    pieces = mesh_pieces(mesh, solid_hull(vertices))
     facets = [ConvexHull(np.asarray(p.points())).equations for p in pieces]
+    assert len(pieces) > 2
     for tri in vertices[triangles]:
         assert any(np.all(tri @ f[:, :3].T + f[:, 3] <= 1e-9) for f in facets)
-    assert any(p is hull for p in pieces)  # the flat sheets' patches fell back on the whole hull
+
+
+def test_an_arm_with_a_flat_link_mesh_is_checked(tmp_path):
+    """A user arm whose second link's collision mesh is a flat square (two triangles; qhull crashed the process
+    on its hull before solid_hull): the collision model builds, a configuration that swings the square through
+    a box obstacle collides with it, one that keeps it clear does not."""
+    square = trimesh.Trimesh(vertices=[[0, -0.1, -0.1], [0, 0.1, -0.1], [0, 0.1, 0.1], [0, -0.1, 0.1]],
+                             faces=[[0, 1, 2], [0, 2, 3]], process=False)
+    square.export(tmp_path / "square.stl")
+    inertial = ('<inertial><mass value="1"/><origin xyz="0 0 0"/>'
+                '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>')
+    (tmp_path / "flat.urdf").write_text(
+        f'<robot name="flat"><link name="base"/><link name="l1">{inertial}</link>'
+        f'<link name="l2">{inertial}<collision><origin xyz="0.3 0 0"/><geometry><mesh filename="square.stl"/>'
+        '</geometry></collision></link><link name="tip"/>'
+        '<joint name="j1" type="revolute"><limit lower="-3" upper="3" effort="10" velocity="1"/><parent link="base"/>'
+        '<child link="l1"/><origin xyz="0 0 0.5"/><axis xyz="0 0 1"/></joint>'
+        '<joint name="j2" type="revolute"><limit lower="-3" upper="3" effort="10" velocity="1"/><parent link="l1"/>'
+        '<child link="l2"/><origin xyz="0.2 0 0"/><axis xyz="0 0 1"/></joint>'
+        '<joint name="jt" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="0.5 0 0"/></joint></robot>')
+    robot = mag.load_robot(tmp_path / "flat.urdf")
+    crate = Obstacle(name="crate", shape="box", size=(0.1, 0.1, 0.4),
+                     pose=pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.5])))
+    model = collision_model(robot, mag.load_object("box"), (crate,))
+    assert model.checked
+    t = np.array([0.0, 1.0])
+    through = model.first_collision(np.zeros((2, 2)), np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), t)
+    assert through is not None and any("l2" in pair and "obstacle crate" in pair for pair in through.bodies)
+    q = np.array([[1.5, 0.0], [1.5, 0.1]])
+    assert model.first_collision(q, np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), t) is None

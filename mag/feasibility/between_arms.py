@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from mag.exceptions import ModelError
 from mag.feasibility.arm_motion import PathMotion, path_motion
 from mag.feasibility.collisions import ArmCollisions, FingerMotion
-from mag.feasibility.convex_bounds import hull_lower, hull_request
+from mag.feasibility.convex_bounds import hull_lower, hull_request, solid_hull
 from mag.feasibility.motion_bound import ChainMotion, chain_motion
 from mag.feasibility.path_check import MAX_BISECTIONS, NEAR, RESOLUTION
 from mag.reasons import Reason, ReasonKind
@@ -182,9 +182,7 @@ def arm_shapes(index: int, name: str, arm: ArmCollisions) -> ArmShapes:
     for go in gos:
         shape = go.geometry
         if isinstance(shape, coal.BVHModelBase):
-            if shape.convex is None:
-                shape.buildConvexHull(True, "Qt")
-            shape = shape.convex
+            shape = solid_hull(shape.vertices())
         hulls.append(shape)
     return ArmShapes(index=index, name=name, collisions=arm, chain=chain, hulls=hulls, fingers=dict(arm.fingers),
                      joint=np.array([go.parentJoint for go in gos], dtype=np.int64),

@@ -4,13 +4,14 @@ coal's GJK (default criterion) stops once the distance ``d`` it returns is withi
 bound of the true one (the best separating plane it found): :func:`hull_lower` takes that off, so the distance
 of two convex hulls gives a lower bound of the distance of the meshes inside them.
 
-A link mesh's triangles are split into at most :data:`PIECES` patches (k-means of the triangles' centroids
-from farthest points, deterministic), each replaced by the convex hull of its triangles' vertices. Every
-triangle lies in its patch's hull, so the pieces' union contains the mesh and their least distance to a convex
-shape is a lower bound of the mesh's. On a concave link (the UR5's forearm, whose hull spans the hollow between
-the elbow and the wrist, where the held box comes) it is much tighter than the whole hull's: the pieces follow
-the surface. :class:`PairPieces` holds one pair's pieces as a small GeometryModel, so that Pinocchio places
-them and coal measures them in one call each. Lengths in metres (docs/method.md#between-samples-collisions).
+A link mesh's triangles are split into at most :data:`PIECES` patches (k-means of the triangles' centroids from
+farthest points, deterministic), each replaced by the convex hull of its triangles' vertices. Every triangle lies
+in its patch's hull, so the pieces' union contains the mesh and their least distance to a convex shape is a lower
+bound of the mesh's. On a concave link (the UR5's forearm, whose hull spans the hollow between the elbow and the
+wrist, where the held box comes) it is much tighter than the whole hull's: the pieces follow the surface (a flat
+patch is made a thin slab first, :func:`solid_hull`). :class:`PairPieces` holds one pair's pieces as a small
+GeometryModel, so that Pinocchio places them and coal measures them in one call each. Lengths in metres
+(docs/method.md#between-samples-collisions).
 """
 
 from __future__ import annotations
@@ -32,8 +33,11 @@ EPA_SLACK = 1e-5
 """[m] Taken off a penetration depth (EPA converges to 1e-6 m) by :func:`hull_lower`."""
 
 FLAT = 1e-6
-"""A patch whose points' least spread (singular value) is at most this fraction of their largest is flat: it gets
-no hull of its own (the mesh's whole hull covers it)."""
+"""A point set whose least spread (singular value) is at most this fraction of its largest is flat
+(:func:`solid_hull`)."""
+
+THICKEN = 1e-5
+"""Thickness, as a fraction of its extent, that :func:`solid_hull` gives a flat point set."""
 
 PIECES = 8
 """Patches a link mesh is split into (fewer when it has fewer than 4 triangles per patch)."""
@@ -56,8 +60,8 @@ def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
 
 
 def mesh_pieces(mesh: coal.BVHModelBase, hull: coal.ConvexBase, count: int = PIECES) -> list[coal.ConvexBase]:
-    """The convex pieces of ``mesh`` (its geometry frame; module docstring). A patch whose vertices span no
-    volume is covered by the mesh's whole ``hull`` instead, so that the union still contains the mesh."""
+    """The convex pieces of ``mesh`` (its geometry frame; module docstring); ``hull`` (its whole convex hull) alone
+    for a mesh of fewer than 8 triangles."""
     vertices = np.asarray(mesh.vertices(), dtype=float)
     triangles = np.array([[t[0], t[1], t[2]] for t in map(mesh.tri_indices, range(mesh.num_tris))],
                          dtype=np.int64).reshape(-1, 3)
@@ -65,10 +69,7 @@ def mesh_pieces(mesh: coal.BVHModelBase, hull: coal.ConvexBase, count: int = PIE
     if count < 2:
         return [hull]
     label = _clusters(vertices[triangles].mean(axis=1), count)
-    pieces = [_hull_of(vertices[np.unique(triangles[label == j])]) for j in np.unique(label).tolist()]
-    if any(p is None for p in pieces):
-        return [p for p in pieces if p is not None] + [hull]
-    return [p for p in pieces if p is not None]
+    return [solid_hull(vertices[np.unique(triangles[label == j])]) for j in np.unique(label).tolist()]
 
 
 def _clusters(points: NDArray[np.float64], count: int, rounds: int = 10) -> NDArray[np.int64]:
@@ -90,20 +91,24 @@ def _clusters(points: NDArray[np.float64], count: int, rounds: int = 10) -> NDAr
     return label
 
 
-def _hull_of(points: NDArray[np.float64]) -> coal.ConvexBase | None:
-    """The convex hull of (V, 3) ``points`` as a coal shape; None when they span (nearly) no volume: their
-    least spread along an axis at most :data:`FLAT` of their largest."""
-    if len(points) < 4:
-        return None
-    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    if spread[-1] <= FLAT * spread[0]:  # qhull fails (or crashes) on a nearly flat patch
-        return None
-    cloud = coal.BVHModelOBBRSS()
-    cloud.beginModel(0, len(points))
-    cloud.addVertices(points)
-    cloud.endModel()
-    cloud.buildConvexHull(True, "Qt")
-    return cloud.convex
+def solid_hull(points: NDArray[np.float64]) -> coal.Convex:
+    """coal's convex hull (with its faces, so that volumes are defined) of (N, 3) ``points`` [m]. A flat set (its
+    least spread at most :data:`FLAT` of its largest), a straight one or a single point is first made a slab
+    :data:`THICKEN` of its extent thick (at least 1 um) across its thin directions: qhull needs a volume (on a
+    flat set it crashes the process), and the hull still contains the points."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    centre = pts.mean(axis=0)
+    _, spread, axes = np.linalg.svd(pts - centre, full_matrices=True)
+    spread = np.concatenate([spread, np.zeros(3 - len(spread))])
+    extent = float(np.ptp((pts - centre) @ axes[0]))
+    thick = max(THICKEN * extent, 1e-6)
+    for i in range(3):
+        if spread[i] <= FLAT * spread[0] or len(pts) < 4:
+            pts = np.vstack([pts + thick * axes[i], pts - thick * axes[i]])
+    vec = coal.StdVec_Vec3s()
+    for p in pts:
+        vec.append(p)
+    return coal.Convex.convexHull(vec, True, None)
 
 
 def capsule_of(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
@@ -174,4 +179,5 @@ class PairPieces:
         return hull_lower(float(self.data.distanceResults[n].min_distance))
 
 
-__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "hull_lower", "hull_request", "mesh_pieces"]
+__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "hull_lower", "hull_request", "mesh_pieces",
+           "solid_hull"]

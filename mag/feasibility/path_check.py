@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
-from mag.feasibility.convex_bounds import PairPieces, capsule_of, hull_lower, hull_request, mesh_pieces
+from mag.feasibility.convex_bounds import PairPieces, capsule_of, hull_lower, hull_request, mesh_pieces, solid_hull
 from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
@@ -263,8 +263,7 @@ class PathCollisions:
         hulls = self.geom_model.copy()
         for g, go in enumerate(hulls.geometryObjects):
             if isinstance(go.geometry, coal.BVHModelBase):
-                go.geometry.buildConvexHull(True, "Qt")
-                go.geometry = go.geometry.convex
+                go.geometry = solid_hull(go.geometry.vertices())
                 if g in self._points:  # a mesh's lowest vertex over a plane is one of its hull's (a subset)
                     self._points[g] = np.asarray(go.geometry.points(), dtype=float)
         self._hulls, self._hull_data = hulls, pin.GeometryData(hulls)
@@ -1065,8 +1064,7 @@ def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
     loader = coal.MeshLoader()
     scale = ob.size[0] if ob.size else 1.0
     mesh = loader.load(str(ob.mesh), np.full(3, scale))
-    mesh.buildConvexHull(True, "Qt")
-    return mesh.convex
+    return solid_hull(mesh.vertices())
 
 
 __all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",

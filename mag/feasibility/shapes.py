@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag.exceptions import InputFileError, UsageError
+from mag.feasibility.convex_bounds import solid_hull
 from mag.inputs.objects import GraspObject
 
 LAMINA_THICKNESS = 0.02
@@ -87,11 +88,9 @@ def polygon_area(outline: NDArray[np.float64]) -> float:
 
 
 def _convex(points: NDArray[np.float64]) -> coal.Convex:
-    """coal's convex hull (with its faces, so that volumes are defined) of (N, 3) points [m]."""
-    vec = coal.StdVec_Vec3s()
-    for p in np.asarray(points, dtype=float):
-        vec.append(p)
-    return coal.Convex.convexHull(vec, True, None)
+    """coal's convex hull (with its faces, so that volumes are defined) of (N, 3) points [m] (a flat set made a
+    thin slab first: :func:`~mag.feasibility.convex_bounds.solid_hull`)."""
+    return solid_hull(points)
 
 
 def _lamina(obj: GraspObject, thickness: float) -> tuple[coal.Convex, list[str]]:
