@@ -193,7 +193,7 @@ def test_the_hulls_bounds_are_bounds_of_coal_mesh_distances():
     tool = robot.data.oMf[robot.ee_frame_id]
     model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation, opening=0.06)
     meshes = [c for c in range(len(model._pairs)) if model._kinds[c] == _HULLS]
-    assert len(meshes) > 20
+    assert len(meshes) > 20 and not model._pieces  # the Panda's meshes are convex: no pieces (nearly_convex)
     checked = above = 0
     for q in rng.uniform(lo, hi, size=(150, robot.model.nq)):
         model._place(q)
@@ -238,7 +238,8 @@ def test_the_convex_pieces_contain_the_mesh_and_bound_its_distance():
     pin.framesForwardKinematics(robot.model, robot.data, q0)
     tool = robot.data.oMf[robot.ee_frame_id]
     model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation)
-    assert model._pieces
+    pieced = {model._pair_names(c) for c in model._pieces}
+    assert ("forearm_link", "held object") in pieced and ("wrist_1_link", "held object") not in pieced  # 0.64, 0.93
     tighter = equal = 0
     for q in rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq)):
         model._place(q)

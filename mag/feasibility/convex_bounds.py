@@ -39,6 +39,10 @@ FLAT = 1e-6
 THICKEN = 1e-5
 """Thickness, as a fraction of its extent, that :func:`solid_hull` gives a flat point set."""
 
+CONVEX_ENOUGH = 0.9
+"""A link mesh filling at least this fraction of its convex hull's volume gets no convex pieces
+(:func:`nearly_convex`: the Panda's meshes, hulls already; the UR5's upper arm and forearm fill 0.64-0.68)."""
+
 PIECES = 8
 """Patches a link mesh is split into (fewer when it has fewer than 4 triangles per patch)."""
 
@@ -57,6 +61,13 @@ def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
     request.gjk_tolerance = HULL_TOLERANCE
     request.gjk_convergence_criterion = coal.GJKConvergenceCriterion.Default
     return request
+
+
+def nearly_convex(mesh: coal.BVHModelBase, hull: coal.ConvexBase) -> bool:
+    """Whether ``mesh`` fills at least :data:`CONVEX_ENOUGH` of its convex ``hull``'s volume (then its hull's
+    distance is close to its own and the pieces would only cost; an open mesh's volume means nothing: not)."""
+    volume, hull_volume = float(mesh.computeVolume()), float(hull.computeVolume())
+    return hull_volume > 0.0 and CONVEX_ENOUGH * hull_volume <= abs(volume) <= hull_volume * (1.0 + 1e-6)
 
 
 def mesh_pieces(mesh: coal.BVHModelBase, hull: coal.ConvexBase, count: int = PIECES) -> list[coal.ConvexBase]:
@@ -180,4 +191,4 @@ class PairPieces:
 
 
 __all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "hull_lower", "hull_request", "mesh_pieces",
-           "solid_hull"]
+           "nearly_convex", "solid_hull"]

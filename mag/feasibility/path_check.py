@@ -27,7 +27,15 @@ from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
-from mag.feasibility.convex_bounds import PairPieces, capsule_of, hull_lower, hull_request, mesh_pieces, solid_hull
+from mag.feasibility.convex_bounds import (
+    PairPieces,
+    capsule_of,
+    hull_lower,
+    hull_request,
+    mesh_pieces,
+    nearly_convex,
+    solid_hull,
+)
 from mag.feasibility.motion_bound import (
     ChainMotion,
     by_velocity,
@@ -303,13 +311,15 @@ class PathCollisions:
             self._chain, self._chain_error = None, str(exc)
         if self._chain is not None:  # joints below the pair's deepest common support (pair_weights)
             self._uncommon = ~(self._chain.below[:, self._joint[a]] & self._chain.below[:, self._joint[b]])
-        kinds, split = np.array(self._kinds), {}
+        kinds, split = np.array(self._kinds), dict[int, list[coal.ConvexBase] | None]()
         for c in np.flatnonzero(self._clear & (meshes[a] != meshes[b]) & (kinds == _HULLS)).tolist():
             mesh, other = (int(a[c]), int(b[c])) if meshes[a[c]] else (int(b[c]), int(a[c]))  # and a convex one
             if mesh not in split:
-                split[mesh] = mesh_pieces(self.geom_model.geometryObjects[mesh].geometry,
-                                          hulls.geometryObjects[mesh].geometry)
-            self._pieces[c] = PairPieces.of(self.geom_model, mesh, split[mesh], other)
+                shape, hull = self.geom_model.geometryObjects[mesh].geometry, hulls.geometryObjects[mesh].geometry
+                split[mesh] = None if nearly_convex(shape, hull) else mesh_pieces(shape, hull)
+            pieces = split[mesh]
+            if pieces is not None:
+                self._pieces[c] = PairPieces.of(self.geom_model, mesh, pieces, other)
         self._no_pieces = ~np.isin(np.arange(len(self._pairs)), list(self._pieces))
 
     @property
