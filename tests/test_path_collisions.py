@@ -344,3 +344,29 @@ def test_an_arm_with_a_flat_link_mesh_is_checked(tmp_path):
     assert through is not None and any("l2" in pair and "obstacle crate" in pair for pair in through.bodies)
     q = np.array([[1.5, 0.0], [1.5, 0.1]])
     assert model.first_collision(q, np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), t) is None
+
+
+def test_paths_colliding_at_their_first_sample_get_the_full_checks_verdict():
+    """check_paths decides the paths that collide at their first sample from that sample alone: on 40 random
+    smooth UR5 paths holding the box over a table (many start through the table or the mount plane), its
+    verdicts are the full check's (PathCollisions._full_checks: reason, time, bodies, clearance), and both
+    kinds occur."""
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = collision_model(robot, box, (TABLE,))
+    rng = np.random.default_rng(8)
+    lo, hi = np.maximum(robot.model.lowerPositionLimit, -np.pi), np.minimum(robot.model.upperPositionLimit, np.pi)
+    t = np.linspace(0.0, 1.0, 21)
+    q0, amp = rng.uniform(lo, hi, size=(40, 6)), rng.uniform(-0.3, 0.3, size=(40, 6))
+    q = q0[:, None] + amp[:, None] * np.sin(np.pi * t)[None, :, None]
+    qd = amp[:, None] * np.pi * np.cos(np.pi * t)[None, :, None]
+    pin.framesForwardKinematics(robot.model, robot.data, q0[0])
+    tool = robot.data.oMf[robot.ee_frame_id]
+    p = np.tile(tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), (len(t), 1))
+    R = np.tile(tool.rotation, (len(t), 1, 1))
+    fast = list(model.check_paths(q, qd, t, p, R, [None] * 40))
+    full = list(model._full_checks(q, qd, t, p, R, [None] * 40))
+    assert [(str(a.reason), a.t, a.bodies, a.clearance) for a in fast] == [
+        (str(b.reason), b.t, b.bodies, b.clearance) for b in full]
+    at_start = sum(v.reason is not None and v.reason.t == 0.0 for v in fast)
+    assert at_start > 5 and sum(v.reason is None for v in fast) + sum(
+        v.reason is not None and v.reason.t > 0.0 for v in fast) > 5

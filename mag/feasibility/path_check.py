@@ -420,7 +420,8 @@ class PathCollisions:
         """:meth:`check_path` of N pairs' paths ``q`` (N, K, nq) with rates ``qd`` (N, K, nv), at the same times
         ``t`` and object poses, ``openings`` (N,) each pair's gripper opening: their verdicts, in order. The
         samples' placements, first lower bounds and interval bounds are computed for :data:`BLOCK` pairs at
-        once; the model is left holding the object as for the pair last yielded.
+        once, after the first samples of all (:meth:`_first_sample_hits`): a path colliding there, at the
+        earliest time it can, is decided without the rest.
 
         Raises:
             UsageError, ModelError: as :meth:`check_path`.
@@ -434,9 +435,41 @@ class PathCollisions:
         if self._chain is None:
             raise ModelError(self._chain_error, field="joint")
         t = np.asarray(t, dtype=float)
+        early = self._first_sample_hits(q, t, object_p, object_R, openings)
+        rest = np.array([n for n in range(len(q)) if n not in early], dtype=np.int64)
+        later = self._full_checks(q[rest], qd[rest], t, object_p, object_R, [openings[n] for n in rest.tolist()])
+        for n in range(len(q)):
+            yield early[n] if n in early else next(later)
+
+    def _first_sample_hits(self, q: NDArray[np.float64], t: NDArray[np.float64], object_p: NDArray[np.float64],
+                           object_R: NDArray[np.float64], openings: Sequence[float | None]) -> dict[int, PathVerdict]:
+        """The verdicts of the paths of ``q`` (N, K, nq) that collide at their first sample (the same as
+        :meth:`check_path` gives them: nothing before it is checked), by index; their first samples placed
+        and bounded together."""
+        early: dict[int, PathVerdict] = {}
+        for n0 in range(0, len(q), BLOCK):
+            walks = self._starts(q[n0:n0 + BLOCK, :1], None, t[:1], object_p, object_R, list(openings[n0:n0 + BLOCK]))
+            for n, walk in enumerate(walks, start=n0):
+                if self._maybe_hit(walk):
+                    self.hold(walk.q[0], walk.object_p, walk.object_R, walk.opening)
+                    if self._sample_hit(walk) == 0:
+                        early[n] = self._verdict(walk, 0, None)
+        return early
+
+    def _maybe_hit(self, walk: _Walk) -> bool:
+        """Whether :meth:`_sample_hit` could find a collision on ``walk`` (a pair within its margin, or not
+        exact and within :data:`NEAR` of it)."""
+        margin = walk.lb - self._margin
+        near = self._mask("check", len(walk.t)) & (margin <= NEAR)
+        return bool(np.any(near & (~walk.exact | (margin <= 0.0))))
+
+    def _full_checks(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
+                     object_p: NDArray[np.float64], object_R: NDArray[np.float64],
+                     openings: list[float | None]) -> Iterator[PathVerdict]:
+        """:meth:`check_paths`' verdicts, in order, by the samples and intervals of :data:`BLOCK` paths at once."""
         for n0 in range(0, len(q), BLOCK):
             block = slice(n0, n0 + BLOCK)
-            for walk in self._starts(q[block], qd[block], t, object_p, object_R, list(openings[block])):
+            for walk in self._starts(q[block], qd[block], t, object_p, object_R, openings[block]):
                 self.hold(walk.q[0], walk.object_p, walk.object_R, walk.opening)
                 hit = self._sample_hit(walk)
                 if hit is None:
