@@ -209,6 +209,7 @@ class PathCollisions:
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
+    _opening: tuple[float | None, ...] = field(default=(), repr=False)  # the fingers' opening as set, or ()
     _capsules: dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], float]] = field(
         default_factory=dict, repr=False)
 
@@ -337,18 +338,29 @@ class PathCollisions:
             self.geom_model.geometryObjects[self.object_index].placement = offset
             self._hulls.geometryObjects[self.object_index].placement = offset
             self._local[self.object_index] = offset.act(self._centre[self.object_index])
+            self._stale = set(self._moving_pieces)
         self.set_opening(opening)
 
     def set_opening(self, opening: float | None) -> None:
-        """Move the finger geometries to a gripper opening [m] (None: back to their locked placement)."""
+        """Move the finger geometries to a gripper opening [m] (None: back to their locked placement); nothing
+        to do when they are there already."""
+        if self.arm.fingers and self._opening == (opening,):
+            return
+        self._opening = (opening,)
         for g, motion in self.arm.fingers.items():
             base = self._finger_base[g]
             placement = pin.SE3(base.rotation, base.translation + motion.shift(opening))
             self.geom_model.geometryObjects[g].placement = placement
             self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
-        self._stale = {c for c, pieces in self._pieces.items()  # the held object and the fingers as set
-                       if pieces.mesh in self._varying or pieces.other in self._varying}
+        self._stale = set(self._moving_pieces)
+
+    @property
+    def _moving_pieces(self) -> list[int]:
+        """The pairs with convex pieces whose placement follows the held object or a finger (made stale when
+        those move: :meth:`_pieces_lower` moves them before use)."""
+        varying = self._varying
+        return [c for c, pieces in self._pieces.items() if pieces.mesh in varying or pieces.other in varying]
 
     def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
                         t: NDArray[np.float64], opening: float | None = None) -> Reason | None:
