@@ -90,6 +90,13 @@ CAPSULE_SLENDER = 0.5
 """A geometry gets a capsule bound (:meth:`PathCollisions._capsule_gaps`) when the capsule's radius is at most this
 fraction of its bounding sphere's (a long link: the UR5's upper arm and forearm)."""
 
+FIRST_CHUNK = 8
+"""Paths whose first samples :meth:`PathCollisions._first_sample_hits` looks at together."""
+
+FIRST_RATE = 0.125
+"""Share of the paths looked at so far colliding at their first sample below which the first samples' look
+stops (the UR5 box task: 32 of 76; the Panda's: 1 of 39)."""
+
 BLOCK = 64
 """Pairs whose samples :meth:`PathCollisions.check_paths` places and bounds at once (bounded memory)."""
 
@@ -457,15 +464,19 @@ class PathCollisions:
                            object_R: NDArray[np.float64], openings: Sequence[float | None]) -> dict[int, PathVerdict]:
         """The verdicts of the paths of ``q`` (N, K, nq) that collide at their first sample (the same as
         :meth:`check_path` gives them: nothing before it is checked), by index; their first samples placed
-        and bounded together."""
+        and bounded together, :data:`FIRST_CHUNK` paths at a time, and no more once fewer than
+        :data:`FIRST_RATE` of those looked at collide there (the look costs a little per path)."""
         early: dict[int, PathVerdict] = {}
-        for n0 in range(0, len(q), BLOCK):
-            walks = self._starts(q[n0:n0 + BLOCK, :1], None, t[:1], object_p, object_R, list(openings[n0:n0 + BLOCK]))
+        for n0 in range(0, len(q), FIRST_CHUNK):
+            chunk = slice(n0, n0 + FIRST_CHUNK)
+            walks = self._starts(q[chunk, :1], None, t[:1], object_p, object_R, list(openings[chunk]))
             for n, walk in enumerate(walks, start=n0):
                 if self._maybe_hit(walk):
                     self.hold(walk.q[0], walk.object_p, walk.object_R, walk.opening)
                     if self._sample_hit(walk) == 0:
                         early[n] = self._verdict(walk, 0, None)
+            if len(early) < FIRST_RATE * (n0 + len(walks)):
+                break
         return early
 
     def _maybe_hit(self, walk: _Walk) -> bool:
