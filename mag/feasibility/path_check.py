@@ -217,6 +217,7 @@ class PathCollisions:
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
     _opening: tuple[float | None, ...] = field(default=(), repr=False)  # the fingers' opening as set, or ()
+    _meshes_at_joints: bool = field(default=False, repr=False)  # geom_data placed at arm.data's joints
     _capsules: dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], float]] = field(
         default_factory=dict, repr=False)
 
@@ -703,16 +704,26 @@ class PathCollisions:
         return hermite_config(self.arm.model, walk.q[k], walk.coef[:, k], s)
 
     def _put(self, walk: _Walk, k: int, s: float = 0.0) -> None:
-        """Place every geometry (meshes and hulls) at sample ``k`` (``s = 0``) or inside interval ``k``."""
+        """Place the joints and hulls at sample ``k`` (``s = 0``) or inside interval ``k`` (the meshes when they
+        are needed: :meth:`_meshes_placed`)."""
         if walk.placed != (k, s):
-            self._place(walk.q[k] if s == 0.0 else self._config(walk, k, s))
+            self._place(walk.q[k] if s == 0.0 else self._config(walk, k, s), meshes=False)
             walk.placed = (k, s)
 
-    def _place(self, q: NDArray[np.float64]) -> None:
-        """Every geometry at configuration ``q`` (the held object with the holding joint), hulls too."""
+    def _place(self, q: NDArray[np.float64], meshes: bool = True) -> None:
+        """Every geometry at configuration ``q`` (the held object with the holding joint): the hulls, and the
+        meshes (``meshes``; else when :meth:`_meshes_placed` is asked)."""
         pin.forwardKinematics(self.arm.model, self.arm.data, q)
-        pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
         pin.updateGeometryPlacements(self.arm.model, self.arm.data, self._hulls, self._hull_data)
+        self._meshes_at_joints = False
+        if meshes:
+            self._meshes_placed()
+
+    def _meshes_placed(self) -> None:
+        """The meshes (geom_model) placed where the joints are (after :meth:`_place`)."""
+        if not self._meshes_at_joints:
+            pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
+            self._meshes_at_joints = True
 
     def _lower(self, pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Lower bounds of the distances of ``pairs`` at the placed configuration and where they are exact
@@ -726,8 +737,9 @@ class PathCollisions:
         else by :func:`hull_lower`)."""
         kind = self._kinds[pair]
         if kind == _VERTICES:
-            return self._plane_distance(pair), True
+            return self._plane_distance(pair, self._hull_data), True
         if kind == _PLANE:
+            self._meshes_placed()
             pin.computeDistance(self.geom_model, self.geom_data, pair)
             return float(self.geom_data.distanceResults[pair].min_distance), True
         pin.computeDistance(self._hulls, self._hull_data, pair)
@@ -736,11 +748,12 @@ class PathCollisions:
             return d, True
         return hull_lower(d), False
 
-    def _plane_distance(self, pair: int) -> float:
+    def _plane_distance(self, pair: int, data: pin.GeometryData | None = None) -> float:
         """A mesh, hull or box against a plane obstacle, at the placed configuration: the height of its lowest
-        vertex over the plane [m] (negative below; each face is the hull of its vertices)."""
+        vertex over the plane [m] (negative below; each face is the hull of its vertices), with the placements
+        of ``data`` (the meshes', by default; the hulls' are the same)."""
         g, normal, offset = self._on_plane[pair]
-        M = self.geom_data.oMg[g]
+        M = (self.geom_data if data is None else data).oMg[g]
         return float(np.min(self._points[g] @ (M.rotation.T @ normal)) + float(normal @ M.translation) - offset)
 
     @property
@@ -757,6 +770,7 @@ class PathCollisions:
 
     def _exact(self, pair: int) -> float:
         """The distance [m] of ``pair``'s meshes at the placed configuration (coal; they must not intersect)."""
+        self._meshes_placed()
         pin.computeDistance(self.geom_model, self.geom_data, pair)
         return float(self.geom_data.distanceResults[pair].min_distance)
 
@@ -765,6 +779,7 @@ class PathCollisions:
         margin; a vertex shape against a plane from its exact distance)."""
         if exact and pair in self._on_plane:
             return lower - float(self._margin[pair]) <= 0.0
+        self._meshes_placed()
         return bool(pin.computeCollision(self.geom_model, self.geom_data, pair))
 
     def _refine(self, walk: _Walk, k: int, pairs: NDArray[np.int64]) -> None:
