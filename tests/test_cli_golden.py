@@ -1,13 +1,14 @@
 """A fixed list of CLI commands gives byte-identical outputs, timing columns and progress lines aside.
 
-Each command runs as ``python -m mag`` in a process of its own, as a user runs it: coal's distance
-queries keep state that moves the last digits of later distances in the same process (the clearance
-column, at 1e-11 m), so an in-process run would depend on the tests before it.
+Each command runs as ``python -m mag`` in a process of its own, as a user runs it (coal's queries used to
+keep a GJK guess per pair that moved the last digits of later distances in the same process; mag's
+GeometryData now start every query cold, ``convex_bounds.geometry_data``).
 
 The expected outputs in ``tests/data/golden/`` were written by the commit just before mag's modules
 moved into wings (issue 20): the move changed where code lives, not what it computes or prints.
 Run ``MAG_WRITE_GOLDEN=1 python -m pytest tests/test_cli_golden.py`` to write them anew after a change
-that is meant to change an output, and say so in the commit.
+that is meant to change an output, and say so in the commit. They were written anew when the queries
+started cold: four clearances of the Panda and the UR5 moved in their last digit (1e-17 m).
 """
 
 from __future__ import annotations

@@ -370,3 +370,29 @@ def test_paths_colliding_at_their_first_sample_get_the_full_checks_verdict():
     at_start = sum(v.reason is not None and v.reason.t == 0.0 for v in fast)
     assert at_start > 5 and sum(v.reason is None for v in fast) + sum(
         v.reason is not None and v.reason.t > 0.0 for v in fast) > 5
+
+
+def test_a_collision_depth_does_not_depend_on_the_queries_before_it():
+    """The Panda's link 5 through a cylinder obstacle: the reason's penetration depth at one configuration is the
+    same whatever was checked before it (Pinocchio's requests would start coal's GJK from the pair's last guess,
+    which moved that depth by about 1e-6 m: convex_bounds.geometry_data starts every query cold)."""
+    robot, box = mag.load_robot("panda"), mag.load_object("box")
+    pole = Obstacle(name="pole", shape="cylinder", size=(0.05, 1.0),
+                    pose=pin.SE3(np.eye(3), np.array([-0.3, 0.3, 0.5])))
+    model = collision_model(robot, box, (TABLE, pole))
+    rng = np.random.default_rng(100)
+    lo, hi = np.maximum(robot.model.lowerPositionLimit, -np.pi), np.minimum(robot.model.upperPositionLimit, np.pi)
+    qs = rng.uniform(lo, hi, size=(100, robot.model.nq))
+    pin.framesForwardKinematics(robot.model, robot.data, qs[0])
+    tool = robot.data.oMf[robot.ee_frame_id]
+    p, R = tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation
+    depths = []
+    for q in qs:
+        model.hold(q, p, R)
+        reason = model._reason(q, 0.0, ends=True)
+        if any("obstacle pole" in pair for pair in reason.bodies) and reason.depth:
+            depths.append((q, reason.depth))
+    assert len(depths) >= 2
+    for q, depth in depths:  # again, after all the others
+        model.hold(q, p, R)
+        assert model._reason(q, 0.0, ends=True).depth == depth

@@ -19,6 +19,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from mag.exceptions import InputFileError, ModelError, UsageError
+from mag.feasibility.convex_bounds import geometry_data
 from mag.inputs.robot import Robot, place_base
 from mag.inputs.robot_library import example_robot_data_root
 from mag.quiet import quiet_stderr
@@ -194,7 +195,7 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
         rule = f"minus the pairs SRDF {srdf_path.name} disables"
     note = f"{len(geom.collisionPairs)} self-collision pairs of {geom.ngeoms} geometries from {urdf.name} ({rule})"
     return ArmCollisions(robot_name=robot.name, model=model, data=model.createData(), geom_model=geom,
-                         geom_data=pin.GeometryData(geom), has_geometry=True, note=note,
+                         geom_data=geometry_data(geom), has_geometry=True, note=note,
                          srdf=srdf_path if disabled else None, warnings=warnings, fingers=fingers)
 
 
@@ -233,7 +234,7 @@ def _no_geometry(robot: Robot, note: str) -> ArmCollisions:
     """An ArmCollisions that checks nothing (every query answers "free")."""
     geom = pin.GeometryModel()
     return ArmCollisions(robot_name=robot.name, model=robot.model, data=robot.model.createData(), geom_model=geom,
-                         geom_data=pin.GeometryData(geom), has_geometry=False, note=note, warnings=[note])
+                         geom_data=geometry_data(geom), has_geometry=False, note=note, warnings=[note])
 
 
 def _package_dirs(urdf: Path, given: Sequence[str | Path] | None) -> list[str]:

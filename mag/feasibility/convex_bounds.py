@@ -16,6 +16,7 @@ GeometryModel, so that Pinocchio places them and coal measures them in one call 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import coal
@@ -53,6 +54,19 @@ def hull_lower(d: float) -> float:
     ``tol * (1 + d + r)``, with coal's swept-sphere radius r of a sphere or capsule up to :data:`SWEPT_RADIUS`;
     where the shapes touch (``d <= 0``, EPA's depth, within its tolerance of 1e-6 m) 1e-5 m more."""
     return d - HULL_TOLERANCE * (1.0 + abs(d) + SWEPT_RADIUS) - 1e-12 - (EPA_SLACK if d <= 0.0 else 0.0)
+
+
+def geometry_data(model: pin.GeometryModel) -> pin.GeometryData:
+    """A GeometryData of ``model`` whose queries start cold: Pinocchio's requests keep coal's last GJK guess per
+    pair and start from it, so that a penetration depth or a distance found at one configuration moved (by up to
+    1e-6 m, EPA's tolerance) with the queries made before it; mag's results depend on the configuration only."""
+    data = pin.GeometryData(model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # coal 3 marks the flag deprecated; it is still read
+        for request in list(data.collisionRequests) + list(data.distanceRequests):
+            request.enable_cached_gjk_guess = False
+            request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    return data
 
 
 def hull_request(request: coal.DistanceRequest) -> coal.DistanceRequest:
@@ -168,7 +182,7 @@ class PairPieces:
                                                           other_go.geometry))
         for n in range(last):
             model.addCollisionPair(pin.CollisionPair(n, last))
-        data = pin.GeometryData(model)
+        data = geometry_data(model)
         for request in data.distanceRequests:
             hull_request(request)
         return cls(model, data, *indices)
@@ -190,5 +204,5 @@ class PairPieces:
         return hull_lower(float(self.data.distanceResults[n].min_distance))
 
 
-__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "hull_lower", "hull_request", "mesh_pieces",
-           "nearly_convex", "solid_hull"]
+__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "geometry_data", "hull_lower", "hull_request",
+           "mesh_pieces", "nearly_convex", "solid_hull"]

@@ -30,6 +30,7 @@ from mag.feasibility.collisions import ArmCollisions, arm_collisions
 from mag.feasibility.convex_bounds import (
     PairPieces,
     capsule_of,
+    geometry_data,
     hull_lower,
     hull_request,
     mesh_pieces,
@@ -283,7 +284,7 @@ class PathCollisions:
                 go.geometry = solid_hull(go.geometry.vertices())
                 if g in self._points:  # a mesh's lowest vertex over a plane is one of its hull's (a subset)
                     self._points[g] = np.asarray(go.geometry.points(), dtype=float)
-        self._hulls, self._hull_data = hulls, pin.GeometryData(hulls)
+        self._hulls, self._hull_data = hulls, geometry_data(hulls)
         for request in self._hull_data.distanceRequests:
             hull_request(request)
         meshes = np.array([isinstance(go.geometry, coal.BVHModelBase) for go in self.geom_model.geometryObjects],
@@ -1084,7 +1085,7 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     names = [arm.link_of(i) for i in range(geom.ngeoms)]
     holder = int(robot.model.frames[robot.ee_frame_id].parentJoint)
     if not arm.has_geometry:
-        return PathCollisions(arm, geom, pin.GeometryData(geom), None, names, notes, holder=holder)
+        return PathCollisions(arm, geom, geometry_data(geom), None, names, notes, holder=holder)
     moving = [i for i in range(geom.ngeoms) if geom.geometryObjects[i].parentJoint != 0]
     shape, warnings = object_shape(obj)
     notes += warnings
@@ -1105,7 +1106,7 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
             geom.addCollisionPair(pin.CollisionPair(i, index))
         geom.addCollisionPair(pin.CollisionPair(object_index, index))
         world_pairs.append(len(geom.collisionPairs) - 1)
-    gd = pin.GeometryData(geom)
+    gd = geometry_data(geom)
     mask = np.zeros(len(geom.collisionPairs), dtype=bool)
     mask[world_pairs] = True
     for k, pair in enumerate(geom.collisionPairs):
