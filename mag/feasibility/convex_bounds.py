@@ -56,16 +56,20 @@ def hull_lower(d: float) -> float:
     return d - HULL_TOLERANCE * (1.0 + abs(d) + SWEPT_RADIUS) - 1e-12 - (EPA_SLACK if d <= 0.0 else 0.0)
 
 
-def geometry_data(model: pin.GeometryModel) -> pin.GeometryData:
+def geometry_data(model: pin.GeometryModel, hulls: bool = False) -> pin.GeometryData:
     """A GeometryData of ``model`` whose queries start cold: Pinocchio's requests keep coal's last GJK guess per
     pair and start from it, so that a penetration depth or a distance found at one configuration moved (by up to
-    1e-6 m, EPA's tolerance) with the queries made before it; mag's results depend on the configuration only."""
+    1e-6 m, EPA's tolerance) with the queries made before it; mag's results depend on the configuration only.
+    ``hulls``: its distances between convex shapes, at :func:`hull_request`'s tolerance."""
     data = pin.GeometryData(model)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # coal 3 marks the flag deprecated; it is still read
         for request in list(data.collisionRequests) + list(data.distanceRequests):
             request.enable_cached_gjk_guess = False
             request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    if hulls:
+        for request in data.distanceRequests:
+            hull_request(request)
     return data
 
 
@@ -165,14 +169,13 @@ class PairPieces:
 
     model: pin.GeometryModel
     data: pin.GeometryData
-    mesh: int = -1
-    other: int = -1
+    mesh: int
+    other: int
 
     @classmethod
     def of(cls, geom_model: pin.GeometryModel, mesh: int, pieces: list[coal.ConvexBase], other: int) -> PairPieces:
         """The convex ``pieces`` (:func:`mesh_pieces`) of geometry ``mesh`` of ``geom_model`` (a BVH mesh) against
         its geometry ``other`` (a convex or primitive shape)."""
-        indices = (mesh, other)
         mesh_go, other_go = geom_model.geometryObjects[mesh], geom_model.geometryObjects[other]
         model = pin.GeometryModel()
         for n, piece in enumerate(pieces):
@@ -182,10 +185,7 @@ class PairPieces:
                                                           other_go.geometry))
         for n in range(last):
             model.addCollisionPair(pin.CollisionPair(n, last))
-        data = geometry_data(model)
-        for request in data.distanceRequests:
-            hull_request(request)
-        return cls(model, data, *indices)
+        return cls(model, geometry_data(model, hulls=True), mesh, other)
 
     def place(self, mesh: pin.SE3 | None, other: pin.SE3 | None) -> None:
         """Set the placements on their joints of the mesh (its pieces) and of the other geometry (the held

@@ -32,7 +32,6 @@ from mag.feasibility.convex_bounds import (
     capsule_of,
     geometry_data,
     hull_lower,
-    hull_request,
     mesh_pieces,
     nearly_convex,
     solid_hull,
@@ -217,6 +216,7 @@ class PathCollisions:
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
+    _moving_pieces: frozenset[int] = field(default=frozenset(), repr=False)  # pieces following the object, fingers
     _opening: tuple[float | None, ...] = field(default=(), repr=False)  # the fingers' opening as set, or ()
     _meshes_at_joints: bool = field(default=False, repr=False)  # geom_data placed at arm.data's joints
     _capsules: dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], float]] = field(
@@ -284,9 +284,7 @@ class PathCollisions:
                 go.geometry = solid_hull(go.geometry.vertices())
                 if g in self._points:  # a mesh's lowest vertex over a plane is one of its hull's (a subset)
                     self._points[g] = np.asarray(go.geometry.points(), dtype=float)
-        self._hulls, self._hull_data = hulls, geometry_data(hulls)
-        for request in self._hull_data.distanceRequests:
-            hull_request(request)
+        self._hulls, self._hull_data = hulls, geometry_data(hulls, hulls=True)
         meshes = np.array([isinstance(go.geometry, coal.BVHModelBase) for go in self.geom_model.geometryObjects],
                           dtype=bool)
         a, b = self._pairs.T
@@ -331,6 +329,8 @@ class PathCollisions:
             if pieces is not None:
                 self._pieces[c] = PairPieces.of(self.geom_model, mesh, pieces, other)
         self._no_pieces = ~np.isin(np.arange(len(self._pairs)), list(self._pieces))
+        self._moving_pieces = frozenset(c for c, p in self._pieces.items()  # made stale when those move
+                                        if p.mesh in self._varying or p.other in self._varying)
 
     @property
     def checked(self) -> bool:
@@ -363,13 +363,6 @@ class PathCollisions:
             self._hulls.geometryObjects[g].placement = placement
             self._local[g] = placement.act(self._centre[g])
         self._stale = set(self._moving_pieces)
-
-    @property
-    def _moving_pieces(self) -> list[int]:
-        """The pairs with convex pieces whose placement follows the held object or a finger (made stale when
-        those move: :meth:`_pieces_lower` moves them before use)."""
-        varying = self._varying
-        return [c for c, pieces in self._pieces.items() if pieces.mesh in varying or pieces.other in varying]
 
     def first_collision(self, q: NDArray[np.float64], object_p: NDArray[np.float64], object_R: NDArray[np.float64],
                         t: NDArray[np.float64], opening: float | None = None) -> Reason | None:
@@ -484,9 +477,14 @@ class PathCollisions:
     def _maybe_hit(self, walk: _Walk) -> bool:
         """Whether :meth:`_sample_hit` could find a collision on ``walk`` (a pair within its margin, or not
         exact and within :data:`NEAR` of it)."""
-        margin = walk.lb - self._margin
-        near = self._mask("check", len(walk.t)) & (margin <= NEAR)
+        margin, near = self._near(walk)
         return bool(np.any(near & (~walk.exact | (margin <= 0.0))))
+
+    def _near(self, walk: _Walk) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(K, P) each pair's lower bound less its margin at each sample, and where :meth:`_sample_hit` looks
+        (checked there and within :data:`NEAR`)."""
+        margin = walk.lb - self._margin
+        return margin, self._mask("check", len(walk.t)) & (margin <= NEAR)
 
     def _full_checks(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                      object_p: NDArray[np.float64], object_R: NDArray[np.float64],
@@ -796,7 +794,7 @@ class PathCollisions:
             return _EXACT_LEVEL
         return _HULL_LEVEL if walk.pieced[k, pair] else _PIECES_LEVEL
 
-    def _refine_one(self, walk: _Walk, k: int, pair: int, level: int = _HULL_LEVEL) -> None:
+    def _refine_one(self, walk: _Walk, k: int, pair: int, level: int) -> None:
         """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (or its convex pieces', or coal's
         mesh distance, by ``level``), and those at the other samples to it less the bounds of the intervals
         between."""
@@ -832,8 +830,7 @@ class PathCollisions:
         at where its lower bound is within :data:`NEAR`; a vertex shape against a plane (exact) collides where
         it is at most 0, the others as coal finds them (the geometries placed, not their hulls), but for a box
         and a geometry whose bounding sphere is farther from it than :data:`BOX_CLEAR` (free)."""
-        margin = walk.lb - self._margin
-        near = self._mask("check", len(walk.t)) & (margin <= NEAR)
+        margin, near = self._near(walk)
         below = np.flatnonzero((near & walk.exact & (margin <= 0.0)).any(axis=1))
         first = int(below[0]) if below.size else None
         clear = walk.box_gap[:first] - np.maximum(self._margin, 0.0) > BOX_CLEAR
@@ -964,8 +961,8 @@ class PathCollisions:
 
     def _interval(self, walk: _Walk, k: int, pairs: NDArray[np.int64], anchor: NDArray[np.float64]
                   ) -> tuple[float | None, NDArray[np.float64]]:
-        """Look into interval ``k`` for ``pairs`` with their ``anchor``: their ends' hulls' distances (then their
-        convex pieces', where they have them), then the bisection; where a collision is (None: free) and their
+        """Look into interval ``k`` for ``pairs`` with their ``anchor``: their ends' hulls' distances (their convex
+        pieces' where they have them, :meth:`_refine`), then the bisection; where a collision is (None: free) and their
         anchors raised by their distances at ``k``."""
         bound, margin = walk.bound[k], self._margin
         self._refine(walk, k, pairs)
@@ -973,22 +970,9 @@ class PathCollisions:
         near = pairs[anchor <= bound[pairs]]
         self._refine(walk, k + 1, near)
         near = near[walk.lb[k + 1, near] - margin[near] <= bound[near]]
-        if near.size and self._pieces:
-            self._tighten(walk, k, near)
-            self._tighten(walk, k + 1, near)
-            anchor = np.maximum(anchor, walk.lb[k, pairs] - margin[pairs])
-            still = np.isin(pairs, near) & (anchor <= bound[pairs])
-            near = pairs[still][walk.lb[k + 1, pairs[still]] - margin[pairs[still]] <= bound[pairs[still]]]
         if near.size:
             return self._bisect(walk, k, (0.0, 1.0), near, (walk.lb[k, near], walk.lb[k + 1, near]), 0), anchor
         return None, anchor
-
-    def _tighten(self, walk: _Walk, k: int, pairs: NDArray[np.int64]) -> None:
-        """Raise the lower bounds of ``pairs`` at sample ``k`` to their convex pieces' distances, where they have
-        them (and are not yet exact)."""
-        for c in pairs.tolist():
-            if c in self._pieces and not walk.pieced[k, c]:
-                self._refine_one(walk, k, c, _PIECES_LEVEL)
 
     def _bisect(self, walk: _Walk, k: int, span: tuple[float, float], pairs: NDArray[np.int64],
                 ends: tuple[NDArray[np.float64], NDArray[np.float64]], depth: int) -> float | None:

@@ -87,12 +87,6 @@ def polygon_area(outline: NDArray[np.float64]) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
 
 
-def _convex(points: NDArray[np.float64]) -> coal.Convex:
-    """coal's convex hull (with its faces, so that volumes are defined) of (N, 3) points [m] (a flat set made a
-    thin slab first: :func:`~mag.feasibility.convex_bounds.solid_hull`)."""
-    return solid_hull(points)
-
-
 def _lamina(obj: GraspObject, thickness: float) -> tuple[coal.Convex, list[str]]:
     """The outline's convex hull extruded to ``thickness`` about z = 0."""
     assert obj.outline is not None
@@ -105,7 +99,7 @@ def _lamina(obj: GraspObject, thickness: float) -> tuple[coal.Convex, list[str]]
                         f"{area:.6g} m^2, {100.0 * (hull_area / area - 1.0):.1f} % more) is the collision shape")
     h = 0.5 * thickness
     points = np.vstack([np.column_stack([hull, np.full(len(hull), z)]) for z in (-h, h)])
-    return _convex(points), warnings
+    return solid_hull(points), warnings
 
 
 def _mesh_hull(obj: GraspObject) -> tuple[coal.Convex, list[str]]:
@@ -119,7 +113,7 @@ def _mesh_hull(obj: GraspObject) -> tuple[coal.Convex, list[str]]:
         raise InputFileError(f"coal cannot read mesh {str(obj.mesh_file)!r}: {exc}", source=obj.source,
                              field="file") from None
     vertices = np.asarray(mesh.vertices(), dtype=float) - np.asarray(obj.mesh_offset, dtype=float)
-    hull = _convex(vertices)
+    hull = solid_hull(vertices)
     volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
     warnings = []
     if volume <= 0.0 or abs(hull_volume - volume) > HULL_VOLUME_TOLERANCE * volume:
