@@ -30,6 +30,13 @@ def ur5_runs():
     return robot, box, free, checked
 
 
+def _box_at_tool(robot: mag.Robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The held box's pose (p, R) in the world with the arm at ``q``: 5 cm along the tool frame's z."""
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    tool = robot.data.oMf[robot.ee_frame_id]
+    return tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation
+
+
 def _world_vertices(model, robot: mag.Robot, q: np.ndarray, link: str, surface: int = 0) -> np.ndarray:
     """(V, 3) world vertices of ``link``'s collision meshes at ``q`` (the URDF's meshes, scaled, placed), and
     ``surface`` points sampled evenly on their surfaces (fixed seed)."""
@@ -146,9 +153,7 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
     rng = np.random.default_rng(5)
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     q0 = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
-    pin.framesForwardKinematics(robot.model, robot.data, q0)
-    tool = robot.data.oMf[robot.ee_frame_id]
-    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation)
+    model.hold(q0, *_box_at_tool(robot, q0))
     q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), size=(200, robot.model.nq))
     boxes = {int(c) for pairs, _ in model._box_pairs.values() for c in pairs.tolist()}
     assert model._on_plane and boxes
@@ -189,9 +194,7 @@ def test_the_hulls_bounds_are_bounds_of_coal_mesh_distances():
     rng = np.random.default_rng(11)
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     q0 = rng.uniform(lo, hi)
-    pin.framesForwardKinematics(robot.model, robot.data, q0)
-    tool = robot.data.oMf[robot.ee_frame_id]
-    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation, opening=0.06)
+    model.hold(q0, *_box_at_tool(robot, q0), opening=0.06)
     meshes = [c for c in range(len(model._pairs)) if model._kinds[c] == _HULLS]
     assert len(meshes) > 20 and not model._pieces  # the Panda's meshes are convex: no pieces (nearly_convex)
     checked = above = 0
@@ -235,9 +238,7 @@ def test_the_convex_pieces_contain_the_mesh_and_bound_its_distance():
     rng = np.random.default_rng(3)
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     q0 = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
-    pin.framesForwardKinematics(robot.model, robot.data, q0)
-    tool = robot.data.oMf[robot.ee_frame_id]
-    model.hold(q0, tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation)
+    model.hold(q0, *_box_at_tool(robot, q0))
     pieced = {model._pair_names(c) for c in model._pieces}
     assert ("forearm_link", "held object") in pieced and ("wrist_1_link", "held object") not in pieced  # 0.64, 0.93
     tighter = equal = 0
@@ -359,10 +360,8 @@ def test_paths_colliding_at_their_first_sample_get_the_full_checks_verdict():
     q0, amp = rng.uniform(lo, hi, size=(40, 6)), rng.uniform(-0.3, 0.3, size=(40, 6))
     q = q0[:, None] + amp[:, None] * np.sin(np.pi * t)[None, :, None]
     qd = amp[:, None] * np.pi * np.cos(np.pi * t)[None, :, None]
-    pin.framesForwardKinematics(robot.model, robot.data, q0[0])
-    tool = robot.data.oMf[robot.ee_frame_id]
-    p = np.tile(tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), (len(t), 1))
-    R = np.tile(tool.rotation, (len(t), 1, 1))
+    p, R = _box_at_tool(robot, q0[0])
+    p, R = np.tile(p, (len(t), 1)), np.tile(R, (len(t), 1, 1))
     fast = list(model.check_paths(q, qd, t, p, R, [None] * 40))
     full = list(model._full_checks(q, qd, t, p, R, [None] * 40))
     assert [(str(a.reason), a.t, a.bodies, a.clearance) for a in fast] == [
@@ -383,9 +382,7 @@ def test_a_collision_depth_does_not_depend_on_the_queries_before_it():
     rng = np.random.default_rng(100)
     lo, hi = np.maximum(robot.model.lowerPositionLimit, -np.pi), np.minimum(robot.model.upperPositionLimit, np.pi)
     qs = rng.uniform(lo, hi, size=(100, robot.model.nq))
-    pin.framesForwardKinematics(robot.model, robot.data, qs[0])
-    tool = robot.data.oMf[robot.ee_frame_id]
-    p, R = tool.translation + tool.rotation @ np.array([0.0, 0.0, 0.05]), tool.rotation
+    p, R = _box_at_tool(robot, qs[0])
     depths = []
     for q in qs:
         model.hold(q, p, R)
