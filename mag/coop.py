@@ -26,7 +26,7 @@ from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
 from mag.reasons import Reason
-from mag.results.evaluation import RankedResult, fmt, fmt_pos
+from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
 from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
@@ -154,11 +154,13 @@ class CoopEvaluation(RankedResult):
         with atomic_text(path) as fh:
             w = csv.writer(fh, lineterminator="\n")
             w.writerow(self.columns())
-            for i in range(len(self)):
-                ids, branches = self.label(i)
-                pos = [fmt_pos(v) for a in range(self.n_arms) for v in self.r_p[i, a]]
-                w.writerow([ids, branches, *pos, "true" if self.feasible[i] else "false", self.reasons[i],
-                            fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i])])
+            ids = ["|".join(row) for row in zip(*([str(v) for v in col] for col in self.ids.T.tolist()), strict=True)]
+            branches = ["|".join(row) for row in zip(*([str(b) for b in col] for col in self.branches.T), strict=True)]
+            columns = [ids, branches,
+                       *(fmt_pos_column(self.r_p[:, a, j]) for a in range(self.n_arms) for j in range(3)),
+                       flags(self.feasible), list(self.reasons), *(fmt_column(v) for v in (self.C, self.D, self.R,
+                                                                                          self.MAG))]
+            w.writerows(zip(*columns, strict=True))
 
     def trace_to_csv(self, path: str | Path, top: int = 5) -> None:
         """Per-sample values of the ``top`` best tuples, one row per (tuple, arm, sample) (atomic).

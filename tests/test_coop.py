@@ -95,6 +95,33 @@ def test_min_norm_wrenches_balance_the_object_without_internal_force():
         np.testing.assert_allclose(taus[a][0], expected, atol=1e-8)
 
 
+@pytest.mark.parametrize("space", [TaskSpace.PLANAR, TaskSpace.SPATIAL])
+@pytest.mark.parametrize("n", [2, 3])
+def test_min_norm_torques_are_rnea_plus_jt_of_the_pseudo_inverse_wrenches(space, n):
+    """The closed form of ``f = G^+ w`` equals numpy's pseudo-inverse of the stacked raw grasp matrices (random
+    grasp points up to 0.5 m, wrenches, Jacobians and torques; spatial grasp points off the plane too)."""
+    rng = np.random.default_rng(7 + n)
+    C, K, nv, T = 6, 5, 7, 4
+    rows = list(space.rows)
+    r_world = rng.uniform(-0.5, 0.5, (C, K, 3))
+    if space is TaskSpace.PLANAR:
+        r_world[..., 2] = 0.0
+    wrench = rng.normal(size=(K, 6)) * [20.0, 20.0, 20.0, 3.0, 3.0, 3.0]
+    arms = [dataclasses.make_dataclass("Arm", ["candidate_index", "tau", "J"])(
+        rng.permutation(C), rng.normal(size=(C, K, nv)), rng.normal(size=(C, K, len(rows), nv))) for _ in range(n)]
+    tuples = np.stack([rng.choice(C, T, replace=False) for _ in range(n)], axis=1)
+    taus = min_norm_torques(arms, tuples, r_world, wrench, space)
+    for t in range(T):
+        cands = [arm.candidate_index[tuples[t, a]] for a, arm in enumerate(arms)]
+        G = np.concatenate([grasp_matrix(r_world[c], space) for c in cands], axis=-1)  # (K, m, n m)
+        f = (np.linalg.pinv(G) @ wrench[:, rows, None])[..., 0]
+        for a, arm in enumerate(arms):
+            f_a = f[:, a * len(rows):(a + 1) * len(rows)]
+            p = tuples[t, a]
+            expected = arm.tau[p] + np.einsum("kmv,km->kv", arm.J[p], f_a)
+            np.testing.assert_allclose(taus[a][t], expected, rtol=0, atol=1e-10)
+
+
 def test_tuples_are_ordered_distinct_and_normalised_per_arm(two_bar):
     """Tuples are ordered (12|4 differs from 4|12), never repeat a candidate, and indices lie in [0, 1]."""
     ev = two_bar

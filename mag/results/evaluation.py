@@ -14,7 +14,7 @@ from typing import Any, TextIO
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from mag import tolerances as tol
 from mag._atomic import atomic_path, atomic_text
@@ -53,6 +53,22 @@ def fmt_pos(x: float) -> str:
 def fmt(x: float) -> str:
     """A value as written in CSVs: full precision (``repr``), empty when NaN or infinite."""
     return "" if not np.isfinite(x) else repr(float(x))
+
+
+def fmt_column(x: ArrayLike) -> list[str]:
+    """:func:`fmt` of every value of ``x`` (flattened), for a CSV column."""
+    return ["" if not math.isfinite(v) else repr(v) for v in np.asarray(x, dtype=float).ravel().tolist()]
+
+
+def fmt_pos_column(x: ArrayLike) -> list[str]:
+    """:func:`fmt_pos` of every value of ``x`` (flattened), for a CSV column."""
+    decimals = tol.CSV_POSITION_DECIMALS
+    return [repr(round(v, decimals) + 0.0) for v in np.asarray(x, dtype=float).ravel().tolist()]
+
+
+def flags(x: ArrayLike) -> list[str]:
+    """``true``/``false`` of every value of a boolean ``x``, for a CSV column."""
+    return ["true" if v else "false" for v in np.asarray(x, dtype=bool).ravel().tolist()]
 
 
 class RankedResult:
@@ -476,16 +492,15 @@ class Evaluation(RankedResult):
     def _write_csv(self, fh: TextIO) -> None:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(RESULT_COLUMNS)
-        for i in range(len(self)):
-            w.writerow([
-                int(self.ids[i]), fmt_pos(self.r_p[i, 0]), fmt_pos(self.r_p[i, 1]), fmt_pos(self.r_p[i, 2]),
-                self.branches[i], "true" if self.feasible[i] else "false", self.reasons[i],
-                fmt(self.C[i]), fmt(self.D[i]), fmt(self.R[i]), fmt(self.MAG[i]),
-                fmt(self.max_tau_ratio[i]), fmt(self.max_qd_ratio[i]),
-                "true" if self.saturated[i] else "false", *grasp_quaternion(self.R_g[i]),
-                "true" if self.is_com[i] else "false", fmt(self.start_distances()[i]), fmt(self.clearances()[i]),
-                *(fmt(v) for v in self.measure_table[i]),
-            ])
+        quaternions = [grasp_quaternion(R) for R in self.R_g]
+        columns = [[str(int(v)) for v in self.ids.tolist()], *(fmt_pos_column(self.r_p[:, j]) for j in range(3)),
+                   [str(b) for b in self.branches], flags(self.feasible), list(self.reasons),
+                   *(fmt_column(v) for v in (self.C, self.D, self.R, self.MAG, self.max_tau_ratio,
+                                              self.max_qd_ratio)),
+                   flags(self.saturated), *([q[j] for q in quaternions] for j in range(4)), flags(self.is_com),
+                   fmt_column(self.start_distances()), fmt_column(self.clearances()),
+                   *(fmt_column(self.measure_table[:, j]) for j in range(self.measure_table.shape[1]))]
+        w.writerows(zip(*columns, strict=True))
 
     def to_dataframe(self, per_sample: bool = False) -> Any:
         """A ``pandas.DataFrame``, one row per (candidate, branch) pair, with the CSV columns

@@ -14,7 +14,6 @@ from numpy.typing import NDArray
 
 from mag.inputs.space import TaskSpace
 from mag.inputs.task import ObjectTrajectory
-from mag.scoring.indices import grasp_matrix
 from mag.scoring.series import PairSeries
 
 CHUNK = 4096
@@ -34,24 +33,44 @@ def min_norm_torques(series: Sequence[PairSeries], tuples: NDArray[np.int64], r_
                      wrench: NDArray[np.float64], space: TaskSpace) -> list[NDArray[np.float64]]:
     """Per arm (Tc, K, nv) torques ``RNEA_i (no payload) + J_i^T f_i`` with ``f = G^+ w`` (no internal force).
 
+    ``G = [G_1 ... G_n]`` with ``G_i = [[I, 0], [[r_i]x, I]]`` (raw, eq. 2), so ``G^+ w = G^T (G G^T)^-1 w``
+    in closed form: with ``d_i = r_i - r_mean`` and ``y`` the moment part of ``(G G^T)^-1 w``,
+    ``(n I + sum_i (|d_i|^2 I - d_i d_i^T)) y = w_m - r_mean x w_f`` (planar: a scalar equation), and
+    ``f_i = [w_f / n - d_i x y; y]`` (docs/method.md#cooperating-arms). The matrix is ``n I`` plus a
+    positive semi-definite sum: it is never singular.
+
     Args:
         series: Each arm's series (kept Jacobians and torques). tuples: (Tc, n) pair indices.
         r_world: (C, K, 3) grasp points from the COM, world axes [m]. wrench: (K, 6) [N; N m].
     """
+    n = len(series)
+    r = np.stack([r_world[s.candidate_index[tuples[:, a]]] for a, s in enumerate(series)])  # (n, Tc, K, 3)
+    mean = r.mean(axis=0)
+    d = r - mean
+    w_f, w_m = wrench[:, :3], wrench[:, 3:]
+    rhs = w_m - np.cross(mean, w_f)  # (Tc, K, 3)
+    if space is TaskSpace.PLANAR:  # y along z only: the spread of the points in the plane
+        y = np.zeros(rhs.shape)
+        y[..., 2] = rhs[..., 2] / (n + np.sum(d[..., 0] ** 2 + d[..., 1] ** 2, axis=0))
+    else:
+        spread = np.einsum("a...i,a...i->...", d, d)[..., None, None] * np.eye(3)
+        y = _solve_sym3(n * np.eye(3) + spread - np.einsum("a...i,a...j->...ij", d, d), rhs)
     rows = list(space.rows)
-    w = wrench[:, rows]
-    Gs = []
-    for a, s in enumerate(series):
-        cand = s.candidate_index[tuples[:, a]]
-        Gs.append(grasp_matrix(r_world[cand], space))  # (Tc, K, m, m)
-    GGt = np.sum([G @ np.swapaxes(G, -1, -2) for G in Gs], axis=0)
-    y = np.linalg.solve(GGt, np.broadcast_to(w, GGt.shape[:-1])[..., None])  # (Tc, K, m, 1)
     out = []
     for a, s in enumerate(series):
+        f = np.concatenate([w_f / n - np.cross(d[a], y), y], axis=-1)[..., rows]  # (Tc, K, m)
         p = tuples[:, a]
-        f = np.swapaxes(Gs[a], -1, -2) @ y  # (Tc, K, m, 1)
-        out.append(s.tau[p] + (np.swapaxes(s.J[p], -1, -2) @ f)[..., 0])
+        out.append(s.tau[p] + np.einsum("tkmv,tkm->tkv", s.J[p], f))
     return out
+
+
+def _solve_sym3(M: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``M^-1 b`` of (..., 3, 3) symmetric positive definite ``M`` and (..., 3) ``b`` by the adjugate (rows of
+    the inverse: cross products of M's columns over the determinant)."""
+    c0, c1, c2 = M[..., 0], M[..., 1], M[..., 2]
+    a0, a1, a2 = np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)
+    det = np.einsum("...i,...i->...", c0, a0)
+    return np.stack([np.einsum("...i,...i->...", a, b) for a in (a0, a1, a2)], axis=-1) / det[..., None]
 
 
 def min_norm_powers(series: Sequence[PairSeries], ft: NDArray[np.int64], r_world: NDArray[np.float64],

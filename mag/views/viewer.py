@@ -25,7 +25,6 @@ import pinocchio as pin
 import trimesh
 from numpy.typing import NDArray
 
-import mag.views.plots as plots
 from mag._atomic import atomic_path
 from mag.exceptions import MagError, UsageError
 from mag.feasibility.motion_bound import hermite_at, hermite_coefficients
@@ -547,6 +546,8 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
         _write_glb(scene, path)
         return
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    import mag.views.plots as plots  # matplotlib only for a PNG: a served view starts without it
 
 
     fig = plots.MagFigure(figsize=(7.5, 6.5), layout="constrained")
