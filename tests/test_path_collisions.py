@@ -278,6 +278,25 @@ def test_a_capsule_contains_its_points():
     assert radius < 0.5 * model._radius[forearm] and forearm in model._capsules
 
 
+def test_a_large_mesh_hull_needs_no_memory_of_the_vertex_count_squared():
+    """solid_hull on 6000 vertices (the Kinova's meshes have up to 22 000) stays within 20 MB of Python-tracked
+    memory: its principal axes come from a thin SVD (the full one made a 6000 x 6000 U, 288 MB; for 22 000
+    vertices 3.9 GB and 34 s)."""
+    import tracemalloc
+
+    from mag.feasibility.convex_bounds import solid_hull
+
+    points = np.random.default_rng(5).normal(size=(6000, 3))
+    tracemalloc.start()
+    try:
+        hull = solid_hull(points)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6, peak
+    assert hull.num_points >= 4
+
+
 def test_a_flat_point_set_gets_a_thin_solid_hull():
     """convex_bounds.solid_hull on point sets that are flat (exactly, and to 1e-8 or 3e-9 of their width: qhull
     crashes the process on those), straight, a single point, and 1e-3 thick: a hull every point lies in (its

@@ -127,7 +127,8 @@ def solid_hull(points: NDArray[np.float64]) -> coal.Convex:
     flat set it crashes the process), and the hull still contains the points."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     centre = pts.mean(axis=0)
-    _, spread, axes = np.linalg.svd(pts - centre, full_matrices=True)
+    # (3, 3) axes whatever N: the full U of an (N, 3) SVD would be N x N (a 22 000-vertex mesh: 3.9 GB)
+    _, spread, axes = np.linalg.svd(pts - centre, full_matrices=len(pts) < 3)
     spread = np.concatenate([spread, np.zeros(3 - len(spread))])
     extent = float(np.ptp((pts - centre) @ axes[0]))
     thick = max(THICKEN * extent, 1e-6)
