@@ -51,7 +51,7 @@ def check_length(value: float | None, name: str) -> float | None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
             not 0.0 <= float(value) <= MAX_APPROACH:
-        raise UsageError(f"{name} {value!r}; expected a length from 0 to {MAX_APPROACH:g} m", field=name)
+        raise UsageError(f"got {value!r}; expected a length from 0 to {MAX_APPROACH:g} m", field=name)
     return float(value)
 
 

@@ -34,7 +34,8 @@ def check_jobs(jobs: int | None) -> int:
     if jobs is None:
         return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
     if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
-        raise UsageError(f"got {jobs!r}; expected a positive number of processes (or None: all cores)", field="jobs")
+        raise UsageError(f"got {jobs!r}; expected a positive number of processes (none given: one per core)",
+                         field="jobs")
     return int(jobs)
 
 

@@ -35,7 +35,7 @@ def test_an_obstacle_on_the_objects_way_is_hit_by_the_held_object(ur5_box):
     ball = Obstacle(name="ball", shape="sphere", size=(0.02,), pose=pin.SE3(np.eye(3), far_end))
     gaps = [_sphere_box_gap(far_end, 0.02, path.p[j], path.R[j], half) for j in range(len(path.t))]
     assert gaps[0] > 0.05 and gaps[-1] > 0.05 and min(gaps) < -0.005  # only on the way
-    with pytest.raises(mag.MagError, match="most common reason: collision"):  # the object's path is every pair's
+    with pytest.raises(mag.MagError, match=r"pairs; reasons: collision [0-9]+[,)]"):  # every pair's object path
         mag.evaluate(robot, box, task, environment=[ball])
     model = path_collisions(robot, box, [ball])
     inside = [j for j, g in enumerate(gaps) if g < 0]

@@ -74,4 +74,5 @@ def test_readme_planner_example_runs_on_the_panda(tmp_path, monkeypatch):
     for qk, Mk in zip(best.q, best.ee_path, strict=True):
         pin.framesForwardKinematics(robot.model, robot.data, qk)
         assert np.abs(robot.data.oMf[robot.ee_frame_id].homogeneous - Mk).max() < 1e-9
-    assert (tmp_path / "results.parquet").is_file() and len(scope["trace"]) == len(scope["ev"]) * len(best.t)
+    assert (tmp_path / "results.csv").is_file() and (tmp_path / "results.json").is_file()
+    assert len(scope["ev"].to_dataframe(per_sample=True)) == len(scope["ev"]) * len(best.t)  # the comment's call

@@ -194,5 +194,5 @@ def test_the_verdict_refuses_an_internal_error_and_a_usage_error(tmp_path):
         verdict(Run(1, "", "error: internal error (TypeError: x); please report it\n"), missing, "case")
     with pytest.raises(AssertionError, match="exit 2"):
         verdict(Run(2, "", "error: --base: got 'x'\n"), missing, "case")
-    verdict(Run(1, "", f"error: t.yaml: {DOMAIN_REASONS[0]} (3 pairs; most common reason: unreachable)\n"), missing,
+    verdict(Run(1, "", f"error: t.yaml: {DOMAIN_REASONS[0]} (3 pairs; reasons: unreachable 3)\n"), missing,
             "case")

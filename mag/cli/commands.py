@@ -165,8 +165,8 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
     n_sat = int((ev.saturated & ev.feasible).sum())
     n_rejected = int((ev.saturated & ~ev.feasible & np.char.startswith(ev.reasons.astype(str), "saturated")).sum())
     rejected = f", {n_rejected} of them saturated" if n_rejected else ""
-    lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected} "
-                 "(reasons in --out)")
+    lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected}"
+                 + (" (reasons in --out)" if n_bad else ""))
     lines += [f"note: {n}" for n in (ev.notes if notes is None else notes)]
     return "\n".join(lines)
 
@@ -313,12 +313,14 @@ EV_REJECT_SATURATED = typer.Option(
 EV_OUT = typer.Option(
     None, "--out", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
-    "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion and is_com; .json writes JSON, .parquet "
+    "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion, is_com, start_distance [rad], clearance [m] "
+    "and each measure's _mean and _min (empty without --measures); .json writes JSON, .parquet "
     "Parquet, '-' CSV to stdout. With several objects, one file per object: STEM_OBJECT.csv.")
 EV_TRACE = typer.Option(
     None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write per-sample CSV, one row per (candidate, branch, sample): id, branch, feasible, the grasp, "
-    "k, t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, D, P [W].")
+    "k, t [s], q [rad], qd [rad/s], qdd [rad/s^2], tau [N m], CN, D, P [W], the measures, the EE pose "
+    "ee_x..ee_z [m], ee_qx..ee_qw in the world.")
 EV_PLOT = typer.Option(
     None, "--plot", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write the object grasping map (PNG, SVG or PDF; outline, box faces, unrolled cylinder or 3D "

@@ -268,14 +268,17 @@ def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] |
 
 
 def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True) -> None:
-    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming the most common reason."""
+    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its most common reasons."""
     if series.feasible.any():
         return
-    common = Counter(w.kind.value for w in series.why if w is not None).most_common(1)[0][0]
+    counts = Counter(w.kind.value for w in series.why if w is not None).most_common(3)
+    common = counts[0][0]
     where = scene.source or scene.name
     if not name_arm:
-        raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; most "
-                        f"common reason: {common}); expected a task inside the arm's workspace", source=where)
+        kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
+        raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
+                        f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace",
+                        source=where)
     arm = scene.arms[a]
     base = arm.robot.base_in_world
     raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
