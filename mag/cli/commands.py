@@ -278,7 +278,8 @@ EV_LC = typer.Option(
     "(Lc = |r_p| per candidate, eq. 5/6; jumps at the COM). Default 1.0 m, the paper's raw G.")
 EV_Q_START = typer.Option(None, "--q-start", metavar="Q1,Q2,...", rich_help_panel=PANEL_ROBOT,
                           help="The arm's current joint state [rad, m], one value per joint in the order "
-                          "`mag inspect` lists: each pair's start distance is reported (column dq0).")
+                          "`mag inspect` lists: each pair's start distance is reported (console column dq0, "
+                          "CSV column start_distance).")
 EV_NEAREST_BRANCH = typer.Option(False, "--nearest-branch", metavar="", rich_help_panel=PANEL_ROBOT,
                                  help="With --q-start: keep per candidate only the branch that starts nearest it.")
 EV_ENVIRONMENT = typer.Option(None, "--environment", metavar="PATH", rich_help_panel=PANEL_INPUTS,
