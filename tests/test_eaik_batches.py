@@ -391,3 +391,33 @@ def test_no_poses_to_solve():
     assert sol.shape == (0, 1, 7) and far.shape == (0,)
     found, a = solver._solutions_near(np.empty((0, 4, 4)), np.empty(0), np.empty((0, 7)))
     assert found.shape == (0,) and a.shape == (0, 7)
+
+
+def test_tracking_follows_uneven_sample_times():
+    """A joint passing pi per sample at uneven times (steps 0.7-1.3 of the mean, a planner's time stamps): its
+    prediction carries the last step scaled to the next time step (eaik_ik.step_ratios), so the branch follows
+    it continuously, and the block-checked tracker (blocks of 30 and 7) agrees with the sample-by-sample rule.
+    Predicted as if the times were uniform, the error would be up to 1.8 rad against the 0.2 rad tolerance."""
+    chain = EAIKChain(np.tile([0.0, 0.0, 1.0], (6, 1)), np.zeros((7, 3)), np.eye(3), np.zeros(6, dtype=bool),
+                      locked=None, family="")
+    solver = EAIKSolver(chain)
+    K = 30
+    steps = np.concatenate([[0.0], np.cumsum(np.random.default_rng(2).uniform(0.7, 1.3, K - 1))])
+    true = np.zeros((K, 6))
+    true[:, 0] = 0.05 * steps**2
+    true[:, 1] = 0.05 * steps
+    sols = np.angle(np.exp(1j * true))[None, :, None, :]
+    far = np.zeros((1, K), dtype=bool)
+    t = steps / steps[-1]
+
+    def solve(idx, k0, k1):
+        return sols[idx, k0:k1], far[idx, k0:k1]
+
+    names = [f"j{i}" for i in range(6)]
+    ref_path, ref_why = _tracked_sample_by_sample(solver, true[:1], solve, K, t, names)
+    assert ref_why == [None]
+    np.testing.assert_allclose(ref_path[0], true, rtol=0, atol=1e-9)
+    for block in (K, 7):
+        path, why = solver.track(true[:1], solve, K, t, names, block=block)
+        assert why == [None]
+        np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)

@@ -266,3 +266,37 @@ def test_more_malformed_inputs(tmp_path, paper_task):
     (tmp_path / "path.txt").write_text("t\n")
     with pytest.raises(InputFileError, match="suffix '.txt'; expected a trajectory .csv or .npz"):
         mag.load_task(tmp_path / "t.yaml")
+
+
+def test_uneven_sample_times_do_not_lose_the_pandas_branches():
+    """The README's Panda lift from a planner's samples (`Task.from_samples`, three grasps from above, a table):
+    times jittered by up to 40 % of the step (81 samples), or an extra sample 1e-6 s after t = 1 s (41 samples),
+    keep every branch's verdict of evenly spaced samples. A branch predicts its next sample by its last step
+    scaled to the next time step (EAIKSolver, eaik_ik.step_ratios); predicted as if the times were uniform, the
+    extra sample cost a feasible branch and the jitter one."""
+    T = 2.0
+
+    def lift(t):
+        s = 10 * (t / T) ** 3 - 15 * (t / T) ** 4 + 6 * (t / T) ** 5
+        yaw = np.deg2rad(30.0) * s
+        zero = np.zeros(len(t))
+        poses = np.column_stack([np.full(len(t), 0.5), zero, 0.04 + 0.25 * s, zero, zero, np.sin(yaw / 2),
+                                 np.cos(yaw / 2)])
+        return mag.Task.from_samples(t, poses, gravity=[0.0, 0.0, -9.81], name="lift")
+
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    down = [1.0, 0.0, 0.0, 0.0]
+    grasps = np.array([[0.0, 0.0, 0.02, *down], [0.06, 0.0, 0.02, *down], [-0.06, 0.0, 0.02, *down]])
+    table = [{"name": "table", "shape": "plane"}]
+    even, coarse = np.linspace(0.0, T, 81), np.linspace(0.0, T, 41)
+    jitter = np.random.default_rng(3).uniform(-0.4, 0.4, 79) * (T / 80)
+    times = {"even": even, "jittered": np.concatenate([[0.0], even[1:-1] + jitter, [T]]),
+             "coarse": coarse, "coarse, extra": np.insert(coarse, 21, coarse[20] + 1e-6)}
+    verdicts = {}
+    for name, t in times.items():
+        ev = mag.evaluate("panda", box, lift(t), candidates=grasps, environment=table)
+        verdicts[name] = dict(zip(zip(ev.ids.tolist(), ev.branches.tolist(), strict=True), ev.feasible.tolist(),
+                                  strict=True))
+    assert sum(verdicts["even"].values()) >= 5
+    assert verdicts["jittered"] == verdicts["even"]
+    assert verdicts["coarse, extra"] == verdicts["coarse"]

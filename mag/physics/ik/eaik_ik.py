@@ -242,6 +242,17 @@ def _principal(angles: NDArray[np.float64]) -> bool:
     return not (top > np.pi or np.fmin.reduce(angles, axis=None, initial=np.inf) < -np.pi)
 
 
+def step_ratios(t: NDArray[np.float64], k0: int, k1: int) -> NDArray[np.float64]:
+    """(k1 - k0,) ``(t_k - t_k-1) / (t_k-1 - t_k-2)`` for the samples ``k0 <= k < k1`` of times ``t`` [s]: how far
+    a branch's linear prediction carries its last step; 1 where the times are uniform to 1e-9 (and at k = 1,
+    which has no step before it), so that uniform samples predict ``2 q_k-1 - q_k-2`` exactly."""
+    k = np.arange(k0, k1)
+    before = np.maximum(k - 2, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (t[k] - t[k - 1]) / (t[k - 1] - t[before])
+    return np.where((k < 2) | ~np.isfinite(ratio) | (np.abs(ratio - 1.0) <= 1e-9), 1.0, ratio)
+
+
 def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], principal: bool) -> NDArray[np.float64]:
     """``max_j |wrap(solutions_j - pred_j)|`` over the last axis [rad] (NaN where a solution is missing).
 
@@ -354,7 +365,8 @@ class EAIKSolver:
         branch_tolerance: Two start solutions closer than this (max joint distance modulo 2 pi)
             [rad] are one branch.
         jump_tolerance: Largest joint step [rad] between a branch's prediction (linear
-            extrapolation of its last two samples) and the nearest solution before the branch is lost.
+            extrapolation of its last two samples in time: :func:`step_ratios`) and the nearest solution before
+            the branch is lost.
     """
 
     max_branches: ClassVar[int] = 16
@@ -698,8 +710,8 @@ class EAIKSolver:
         """Follow B branches along K samples by continuity.
 
         At each sample a branch takes the exact solution nearest to its prediction (linear
-        extrapolation of its last two samples), shifted by whole turns to continue its path; it is
-        lost when there is none (out of reach), when the nearest is beyond :attr:`jump_tolerance`, or
+        extrapolation of its last two samples in time, :func:`step_ratios`), shifted by whole turns to continue
+        its path; it is lost when there is none (out of reach), when the nearest is beyond :attr:`jump_tolerance`, or
         when the second nearest is less than twice as far (two solutions meet). Block by block, each
         branch is first assumed to keep the solution index it takes at the block's first sample, and
         that assumption is checked at every sample of the block at once; from the first sample where it
@@ -732,7 +744,7 @@ class EAIKSolver:
                 break
             k1 = min(K, k0 + block)
             sols, far = solve(idx, k0, k1)
-            checked = self._checked_prefix(path, idx, k0, sols, far)  # (A,) samples taken as assumed
+            checked = self._checked_prefix(path, idx, k0, sols, far, t)  # (A,) samples taken as assumed
             for k in range(k0 + int(checked.min()), k1):
                 rows = np.flatnonzero(alive[idx] & (checked <= k - k0))
                 if rows.size:
@@ -741,14 +753,16 @@ class EAIKSolver:
         return path, reasons
 
     def _checked_prefix(self, path: NDArray[np.float64], idx: NDArray[np.int64], k0: int,
-                        sols: NDArray[np.float64], far: NDArray[np.bool_]) -> NDArray[np.int64]:
+                        sols: NDArray[np.float64], far: NDArray[np.bool_], t: NDArray[np.float64]) -> NDArray[np.int64]:
         """Fill ``path`` of branches ``idx`` from sample ``k0`` on, as long as each keeps the solution index it
-        takes at ``k0`` and passes every test of :meth:`_step`; (A,) how many samples each kept."""
+        takes at ``k0`` and passes every test of :meth:`_step` (times ``t`` [s]); (A,) how many samples each
+        kept."""
         A, nk = far.shape
         r = np.arange(A)
         principal = _principal(sols)
+        ratio = step_ratios(t, k0, k0 + nk)
         prev1 = path[idx, k0 - 1]
-        pred0 = prev1 if k0 == 1 else 2.0 * prev1 - path[idx, k0 - 2]
+        pred0 = prev1 if k0 == 1 else prev1 + ratio[0] * (prev1 - path[idx, k0 - 2])
         d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
         d0[~np.isfinite(d0)] = np.inf
         s = np.argmin(d0, axis=1)
@@ -761,7 +775,9 @@ class EAIKSolver:
         turns = np.round((prev1[:, None] + np.cumsum(rates, axis=1) - seq) / (2.0 * np.pi))
         assumed = seq + (2.0 * np.pi) * turns
         before = np.concatenate([prev2[:, None], prev1[:, None], assumed], axis=1)
-        pred = 2.0 * before[:, 1:-1] - before[:, :-2]
+        uniform = bool(np.all(ratio == 1.0))
+        pred = (2.0 * before[:, 1:-1] - before[:, :-2] if uniform
+                else before[:, 1:-1] + ratio[None, :, None] * (before[:, 1:-1] - before[:, :-2]))
         dist = _angle_gap(sols, pred[:, :, None, :], principal)  # (A, nk, S)
         dist[~np.isfinite(dist)] = np.inf
         best = np.argmin(dist, axis=2)
@@ -769,6 +785,9 @@ class EAIKSolver:
         dist[r, :, s] = np.inf
         d2 = np.min(dist, axis=2)
         ok = ~far & (best == s[:, None]) & (d1 <= self.jump_tolerance) & ~_solutions_meet(d1, d2)
+        if not uniform:  # the turns above follow uniform rates: keep only samples where _step's path is the same
+            with np.errstate(invalid="ignore"):
+                ok &= np.all(np.abs(pred + _wrap_fast(seq - pred) - assumed) <= 1e-6, axis=2)
         kept = np.where(ok.all(axis=1), nk, np.argmin(ok, axis=1))
         fill = np.arange(nk)[None, :] < kept[:, None]
         block = path[idx, k0:k0 + nk]
@@ -781,7 +800,9 @@ class EAIKSolver:
               t: NDArray[np.float64], names: list[str], held: str) -> None:
         """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost."""
         prev = path[idx, k - 1]
-        pred = prev if k == 1 else 2.0 * prev - path[idx, k - 2]
+        ratio = float(step_ratios(t, k, k + 1)[0])
+        pred = prev if k == 1 else (2.0 * prev - path[idx, k - 2] if ratio == 1.0
+                                     else prev + ratio * (prev - path[idx, k - 2]))
         diff = _wrap_fast(sols - pred[:, None, :])  # (A, S, n)
         dist = max_abs_last(diff)
         dist[~np.isfinite(dist)] = np.inf
