@@ -71,6 +71,48 @@ def test_the_object_may_rest_on_its_support_at_the_ends(ur5_box):
         assert verdict.reason.t > 0
 
 
+def test_an_obstacle_crossed_inside_the_first_interval_is_hit_unless_the_object_rests_on_it():
+    """A planner's path that does not start at rest (the box slides 0.6 m along y at constant speed, 9 samples): a
+    2 mm plate 1.3 cm past the box's front face at t = 0 is clear of it at every sample (coal on the box and the
+    plate placed along the path) but crossed inside the first interval; every pair that reaches the plate is
+    infeasible with the held object and the plate named, inside that interval. Only an obstacle the object
+    rests on at the first sample (within path_check.SUPPORT_GAP) may touch it there."""
+    import coal
+
+    from mag.feasibility.path_check import SUPPORT_GAP
+
+    box = mag.load_object("box")
+    K, T = 9, 2.0
+    t, y = np.linspace(0.0, T, K), np.linspace(-0.3, 0.3, K)
+    zero = np.zeros(K)
+    poses = np.column_stack([np.full(K, 0.5), y, np.full(K, 0.4), zero, zero, zero, np.ones(K)])
+    task = mag.Task.from_samples(t, poses, gravity=[0.0, 0.0, -9.81], name="slide")
+    down = [1.0, 0.0, 0.0, 0.0]
+    grasps = np.array([[0.0, 0.0, 0.04, *down], [0.05, 0.0, 0.04, *down], [-0.05, 0.0, 0.04, *down]])
+    at = np.array([0.5, -0.262, 0.4])
+    shape, plate = coal.Box(*box.size), coal.Box(0.1, 0.002, 0.04)
+
+    def gap(yy: float) -> float:
+        return coal.distance(shape, coal.Transform3s(np.eye(3), np.array([0.5, yy, 0.4])), plate,
+                             coal.Transform3s(np.eye(3), at), coal.DistanceRequest(), coal.DistanceResult())
+
+    assert min(gap(v) for v in y) > SUPPORT_GAP  # clear at every sample, not a support
+    inside = [tt for tt in np.linspace(0.0, t[1], 201) if gap(float(np.interp(tt, t, y))) < 0.0]
+    assert inside and max(inside) < t[1]  # crossed inside the first interval only
+    free = mag.evaluate("ur5", box, task, candidates=grasps)
+    assert free.feasible.any()
+    env = [{"name": "plate", "shape": "box", "size": [0.1, 0.002, 0.04], "pose": {"xyz": at.tolist()}}]
+    with pytest.raises(mag.MagError, match=r"reasons: collision"):
+        mag.evaluate("ur5", box, task, candidates=grasps, environment=env)
+    model = path_collisions(mag.load_robot("ur5"), box, [Obstacle(name="plate", shape="box", size=(0.1, 0.002, 0.04),
+                                                                    pose=pin.SE3(np.eye(3), at))])
+    path = task.sample()
+    for i in np.flatnonzero(free.feasible)[:4]:
+        verdict = model.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
+        assert verdict.reason is not None and ("held object", "obstacle plate") in verdict.reason.bodies
+        assert 0.0 < verdict.reason.t < t[1]
+
+
 def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
     robot, box, task, free = ur5_box
     clear = free.clearances()

@@ -405,10 +405,10 @@ def test_a_collision_depth_does_not_depend_on_the_queries_before_it():
     depths = []
     for q in qs:
         model.hold(q, p, R)
-        reason = model._reason(q, 0.0, ends=True)
+        reason = model._reason(q, 0.0, model.world_pairs)
         if any("obstacle pole" in pair for pair in reason.bodies) and reason.depth:
             depths.append((q, reason.depth))
     assert len(depths) >= 2
     for q, depth in depths:  # again, after all the others
         model.hold(q, p, R)
-        assert model._reason(q, 0.0, ends=True).depth == depth
+        assert model._reason(q, 0.0, model.world_pairs).depth == depth

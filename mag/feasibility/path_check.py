@@ -6,10 +6,10 @@ by the holding joint at the grasp's offset, paired with every moving arm geometr
 without a gripper, those on the holding joint (a bare flange touches it); with a gripper, the fingers open
 to the pair's opening and may touch the object (up to :data:`TOUCH_DEPTH`), the rest of the hand may not;
 each obstacle and the mount plane (world frame, fixed) paired with every moving arm geometry and with the
-held object, except at the first and last sample (and inside the first and last interval), where the object
-rests on its supports. :meth:`PathCollisions.check_path` checks the samples and the intervals between them
-(certified against the bound of :mod:`mag.feasibility.motion_bound`, bisected where it is not enough) and
-measures the clearance; :meth:`PathCollisions.check_paths` does so for the pairs of a work unit, their samples
+held object, except the object against the obstacles it rests on (within :data:`SUPPORT_GAP`) at the first
+(last) sample, there and inside the first (last) interval. :meth:`PathCollisions.check_path` checks the
+samples and the intervals between them (certified against the bound of :mod:`mag.feasibility.motion_bound`,
+bisected where it is not enough) and measures the clearance; :meth:`PathCollisions.check_paths` does so for the pairs of a work unit, their samples
 placed and bounded together; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres,
 poses in the world frame (docs/method.md#collisions, docs/method.md#between-samples-collisions).
 """
@@ -66,6 +66,10 @@ TOUCH_DEPTH = 5e-4
 NEAR = 0.01
 """[m] Bounding spheres closer than this hand their pair to coal (any positive margin is exact; this one
 covers the placement's rounding)."""
+SUPPORT_GAP = 1e-3
+"""An obstacle within this distance [m] of the held object at the first (last) sample is one it rests on there:
+the object may touch it at that sample and inside the first (last) interval, where it leaves (reaches) it."""
+
 
 
 EXACT_WITHIN = 0.05
@@ -160,6 +164,7 @@ class _Walk:
     opening: float | None = None
     object_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))  # held object at the first sample
     object_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
+    resting: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((2, 0), dtype=bool))  # (2, P) supports
     best: float = np.inf
     best_t: float | None = None
     best_pair: int = -1
@@ -177,8 +182,8 @@ class PathCollisions:
         names: Per geometry index, the link or obstacle name used in reasons.
         notes: One-line remarks (no geometry, a polygon extruded, a mesh's hull).
         holder: The joint holding the object (the tool frame's).
-        world_pairs: Per pair, True for the held object against an obstacle (not checked at the end samples nor
-            inside the first and last interval).
+        world_pairs: Per pair, True for the held object against an obstacle (not checked at an end sample nor
+            inside the interval next to it where the object rests on it there: :meth:`_resting`).
     """
 
     arm: ArmCollisions
@@ -212,7 +217,7 @@ class PathCollisions:
     _kinds: list[int] = field(default_factory=list, repr=False)
     _uncommon: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool), repr=False)
     _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
-    _masks: dict[tuple[str, int], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
+    _masks: dict[tuple[object, ...], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
@@ -381,7 +386,8 @@ class PathCollisions:
         hit = self._sample_hit(walk)
         if hit is None:
             return None
-        return self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, len(walk.q) - 1), gap=walk.gap[hit])
+        return self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit == 0, hit == len(walk.q) - 1),
+                            gap=walk.gap[hit])
 
     def check_path(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                    object_p: NDArray[np.float64], object_R: NDArray[np.float64],
@@ -396,14 +402,13 @@ class PathCollisions:
         reason, at that time) until the bound is below :data:`RESOLUTION` or :data:`MAX_BISECTIONS`. The
         distances are lower bounds found cheapest first: bounding spheres, then convex hulls (less
         :func:`hull_lower`), exact for a mesh, box or hull against a plane (its vertices); coal on the meshes
-        only when the hulls touch. The held object against the obstacles is not checked at the first and last
-        sample nor inside the first and last interval (it rests on its supports there); pairs on one joint
+        only when the hulls touch. The held object against an obstacle it rests on at the first (last) sample is
+        not checked there nor inside the first (last) interval (:meth:`_resting`); pairs on one joint
         (the object and the hand) keep their distance and are checked at the first sample.
 
         The clearance is the least distance [m] between the arm and itself, the arm and the obstacles and
-        mount plane, the held object and the obstacles (not on the first and last interval, ends included),
-        and the arm and the held object without the geometries on the holding joint (hand, fingers): exact
-        at the samples (branch and bound over the lower bounds: coal's mesh distance only for the pairs
+        mount plane, and the arm and the held object without the geometries on the holding joint (hand,
+        fingers): exact at the samples (branch and bound over the lower bounds: coal's mesh distance only for the pairs
         whose bound is below the least distance found), and over the bisection points evaluated, where the
         same rule gives the exact distance of the pairs evaluated there. Between those points it is only
         known to be at least the clearance at an end less the bound.
@@ -484,7 +489,7 @@ class PathCollisions:
         """(K, P) each pair's lower bound less its margin at each sample, and where :meth:`_sample_hit` looks
         (checked there and within :data:`NEAR`)."""
         margin = walk.lb - self._margin
-        return margin, self._mask("check", len(walk.t)) & (margin <= NEAR)
+        return margin, self._mask("check", len(walk.t), walk.resting) & (margin <= NEAR)
 
     def _full_checks(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                      object_p: NDArray[np.float64], object_R: NDArray[np.float64],
@@ -505,9 +510,10 @@ class PathCollisions:
         if between is not None:
             k, s = between
             reason = self._reason(self._config(walk, k, s), float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k])),
-                                  ends=k in (0, K - 2))
+                                  _exempt(walk, k == 0, k == K - 2))
         elif hit is not None:
-            reason = self._reason(walk.q[hit], float(walk.t[hit]), ends=hit in (0, K - 1), gap=walk.gap[hit])
+            reason = self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit == 0, hit == K - 1),
+                                  gap=walk.gap[hit])
         else:
             bodies = None if walk.best_pair < 0 else self._pair_names(walk.best_pair)
             return PathVerdict(None, float(walk.best), walk.best_t, bodies, walk.subdivisions)
@@ -555,6 +561,9 @@ class PathCollisions:
         holding the object as for the last path."""
         B, K = q.shape[:2]
         p0, R0 = np.asarray(object_p, dtype=float)[0], np.asarray(object_R, dtype=float)[0]
+        resting = self._resting(object_p, object_R)
+        if K < len(object_p):  # the first samples only: the last is not among them
+            resting = np.stack([resting[0], np.zeros_like(resting[1])])
         local = np.empty((B,) + self._local.shape)
         placed = {g: np.empty((B, 4, 4)) for g in self._varying}
         for n in range(B):
@@ -568,7 +577,7 @@ class PathCollisions:
         walks = [_Walk(q=q[n], t=t, lb=np.array(lb[n], order="F"), exact=np.array(exact[n], order="F"),
                        refined=np.array(exact[n], order="F"), pieced=np.array(exact[n] | self._no_pieces, order="F"),
                        inexact=np.array(~exact[n], order="F"), gap=lb[n],
-                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0)
+                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0, resting=resting)
                  for n in range(B)]  # copies, column-major: a pair along the path contiguous
         if bounds is not None:
             coef, roots, at_roots, weights, bound, reach = bounds
@@ -846,16 +855,19 @@ class PathCollisions:
                 return k
         return first
 
-    def _mask(self, kind: str, K: int) -> NDArray[np.bool_]:
+    def _mask(self, kind: str, K: int, resting: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
-        one joint at the first sample, the held object against the obstacles not at the first and last);
-        ``count`` in the clearance (nor inside the first and last interval, ends included)."""
-        key = (kind, K)
+        one joint at the first sample, the held object against the obstacles it rests on (``resting`` (2, P),
+        :meth:`_resting`) not at the first and last); ``count`` in the clearance (nor inside the first and last
+        interval, ends included)."""
+        key = (kind, K, None if resting is None else resting.tobytes())
         mask = self._masks.get(key)
         if mask is None:
             if kind == "check":
                 mask = np.ones((K, len(self._pairs)), dtype=bool)
-                mask[[0, K - 1]] &= ~self.world_pairs  # the object rests on its supports at the ends
+                if resting is not None and resting.size:  # the object rests on its supports at the ends
+                    mask[0] &= ~resting[0]
+                    mask[K - 1] &= ~resting[1]
             else:
                 mask = np.broadcast_to(self._clear, (K, len(self._pairs))).copy()
                 mask[sorted({0, min(1, K - 1), max(K - 2, 0), K - 1})] &= ~self.world_pairs
@@ -916,7 +928,7 @@ class PathCollisions:
         K, margin = len(walk.t), self._margin
         if K < 2 or walk.bound.size == 0:
             return None
-        active = self._active(K)
+        active = self._active(K, walk.resting)
         cols = np.flatnonzero((active[:upto] & (walk.lb[1:upto + 1] - margin <= walk.bound[:upto])).any(axis=0))
         state = {c: self._next_todo(walk, c, 0, -np.inf, upto) for c in cols.tolist()}
         state = {c: v for c, v in state.items() if v[0] < upto}
@@ -933,16 +945,45 @@ class PathCollisions:
                     del state[c]
         return None
 
-    def _active(self, K: int) -> NDArray[np.bool_]:
+    def _active(self, K: int, resting: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """(K-1, P) the pairs checked inside each interval: not those on one joint, nor the held object against
-        the obstacles inside the first and last (it leaves and reaches its supports); read only."""
-        active = self._masks.get(("active", K))
+        the obstacles it rests on (``resting`` (2, P), :meth:`_resting`) inside the first and last interval (it
+        leaves and reaches its supports); read only."""
+        key = ("active", K, resting.tobytes())
+        active = self._masks.get(key)
         if active is None:
             active = np.broadcast_to(~self._same, (K - 1, len(self._same))).copy()
-            active[[0, K - 2]] &= ~self.world_pairs
+            if resting.size:
+                active[0] &= ~resting[0]
+                active[K - 2] &= ~resting[1]
             active.flags.writeable = False
-            self._masks[("active", K)] = active
+            self._masks[key] = active
         return active
+
+    def _resting(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(2, P) the held object's pairs with the obstacles it rests on at the first and at the last of its (K, 3)
+        positions and (K, 3, 3) orientations in the world: within :data:`SUPPORT_GAP` of it there (coal's
+        distance of the object's shape at its pose to the obstacle's; the same for every arm path of a task)."""
+        p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+        key = ("resting", p[0].tobytes(), R[0].tobytes(), p[-1].tobytes(), R[-1].tobytes())
+        resting = self._masks.get(key)
+        if resting is None:
+            resting = np.zeros((2, len(self._pairs)), dtype=bool)
+            if self.object_index is not None:
+                shapes = self.geom_model.geometryObjects
+                held = shapes[self.object_index].geometry
+                for c in np.flatnonzero(self.world_pairs[:len(self._pairs)]).tolist():
+                    pair = self.geom_model.collisionPairs[c]
+                    other = shapes[pair.second if pair.first == self.object_index else pair.first]
+                    M = other.placement  # an obstacle is fixed to the world
+                    for row, k in enumerate((0, len(p) - 1)):
+                        d = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry,
+                                          coal.Transform3s(M.rotation, M.translation), coal.DistanceRequest(),
+                                          coal.DistanceResult())
+                        resting[row, c] = d <= SUPPORT_GAP
+            resting.flags.writeable = False
+            self._masks[key] = resting
+        return resting
 
     def _next_todo(self, walk: _Walk, c: int, k0: int, anchor: float, upto: int) -> tuple[int, float]:
         """The next interval from ``k0`` (before ``upto``; ``upto`` when none) that pair ``c`` must look into and
@@ -951,7 +992,7 @@ class PathCollisions:
             return upto, anchor
         lower = (walk.lb[k0:upto + 1, c] - self._margin[c]).tolist()
         bound = walk.bound[k0:upto, c].tolist()
-        active = self._active(len(walk.t))[k0:upto, c].tolist()
+        active = self._active(len(walk.t), walk.resting)[k0:upto, c].tolist()
         for i, b in enumerate(bound):
             anchor = max(anchor, lower[i])
             if active[i] and anchor <= b and lower[i + 1] <= b:
@@ -1016,12 +1057,12 @@ class PathCollisions:
                 self._record(walk, c, float(lower[n]), t)
         return lower, False
 
-    def _reason(self, q: NDArray[np.float64], t: float, ends: bool = False,
+    def _reason(self, q: NDArray[np.float64], t: float, exempt: NDArray[np.bool_] | None = None,
                 gap: NDArray[np.float64] | None = None) -> Reason:
         """The collision at ``q``: every pair whose bounding spheres are within :data:`NEAR` computed again with
-        its contact to name them, with the deepest penetration [m]; ``ends``: at the first or last sample (or
-        inside the first or last interval), where the object may rest on an obstacle; ``gap``: (P,) the first
-        lower bounds at ``q`` when known."""
+        its contact to name them, with the deepest penetration [m]; ``exempt``: (P,) the pairs of the object and
+        the obstacles it rests on there (at the first or last sample, or inside the first or last interval:
+        :func:`_exempt`); ``gap``: (P,) the first lower bounds at ``q`` when known."""
         if gap is None:
             gap = self._sample_gaps(self._joint_placements(q[None]))[0][0]
         self._place(q)
@@ -1029,7 +1070,7 @@ class PathCollisions:
         bodies: list[tuple[str, str]] = []
         depth = 0.0
         for c in np.flatnonzero(gap - self._margin <= NEAR).tolist():
-            if ends and self.world_pairs[c]:
+            if exempt is not None and exempt[c]:
                 continue
             request = gd.collisionRequests[c]
             request.enable_contact = True
@@ -1045,6 +1086,14 @@ class PathCollisions:
         shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
         return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
                       value=depth)
+
+
+def _exempt(walk: _Walk, first: bool, last: bool) -> NDArray[np.bool_] | None:
+    """(P,) the pairs of the held object and the obstacles it rests on at the path's first sample (``first``: at
+    it or inside the first interval) or its last (``last``); None when neither."""
+    if not (first or last) or not walk.resting.size:
+        return None
+    return (walk.resting[0] & first) | (walk.resting[1] & last)
 
 
 def _points(shape: coal.CollisionGeometry) -> NDArray[np.float64] | None:
