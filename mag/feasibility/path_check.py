@@ -9,9 +9,10 @@ each obstacle and the mount plane (world frame, fixed) paired with every moving 
 held object, except the object against the obstacles it rests on (within :data:`SUPPORT_GAP`) at the first
 (last) sample, there and inside the first (last) interval. :meth:`PathCollisions.check_path` checks the
 samples and the intervals between them (certified against the bound of :mod:`mag.feasibility.motion_bound`,
-bisected where it is not enough) and measures the clearance; :meth:`PathCollisions.check_paths` does so for the pairs of a work unit, their samples
-placed and bounded together; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres,
-poses in the world frame (docs/method.md#collisions, docs/method.md#between-samples-collisions).
+bisected where it is not enough) and measures the clearance; :meth:`PathCollisions.check_paths` does so for
+the pairs of a work unit, their samples placed and bounded together; :meth:`PathCollisions.first_collision`
+checks the samples only. Lengths in metres, poses in the world frame (docs/method.md#collisions,
+docs/method.md#between-samples-collisions).
 """
 
 from __future__ import annotations
