@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import UsageError
 from mag.inputs.candidates import Candidate, as_candidates, default_candidates
-from mag.inputs.environment import Obstacle, load_environment
+from mag.inputs.environment import Obstacle, besides_the_task
 from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.robot import Robot, load_robot_by_name_or_path
@@ -135,8 +135,9 @@ def evaluate(
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
                                    approach=check_length(approach, "approach"),
                                    min_clearance=check_length(min_clearance, "min_clearance"),
-                                   obstacles=load_environment(environment), measures=bool(measures)))
+                                   obstacles=besides_the_task(task, environment), measures=bool(measures)))
     return as_evaluation(scene, result)
+
 
 
 def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: object | None,

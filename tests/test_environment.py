@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ROOT
+from conftest import ROOT, error_line, run_cli
 
 import mag
 from mag.exceptions import InputFileError, UsageError
@@ -197,6 +197,31 @@ def _task_yaml(tmp_path, environment: str, name: str = "task.yaml"):
     return _write(tmp_path, text, name)
 
 
+@pytest.mark.parametrize("name,content,needle", [
+    ("garbage.stl", b"not a mesh at all\n" * 3, "coal cannot read mesh"),
+    ("empty.obj", b"", "coal cannot read mesh"),
+    ("points.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n", "coal cannot read mesh"),
+    ("blob.ply.txt", b"ply\nformat ascii 1.0\nend_header\n", "coal cannot read mesh"),
+])
+def test_an_unreadable_obstacle_mesh_is_an_input_error(tmp_path, name, content, needle):
+    """A mesh file coal cannot read (not a mesh, empty, vertices without faces, an unknown format) is refused when
+    the environment is read, naming the YAML file and ``environment[0].file`` (the CLI: one line, exit 1), and
+    the API's Obstacle naming its ``mesh``; before, coal's loader failed later, inside the evaluation, as an
+    internal error."""
+    (tmp_path / name).write_bytes(content)
+    env = tmp_path / "env.yaml"
+    env.write_text(f"environment:\n  - {{name: m, shape: mesh, file: {name}}}\n")
+    with pytest.raises(InputFileError, match=needle) as info:
+        load_environment(env)
+    assert info.value.field == "environment[0].file" and str(env) in str(info.value)
+    with pytest.raises(UsageError, match=needle) as info:
+        Obstacle(name="m", shape="mesh", size=(1.0,), mesh=tmp_path / name)
+    assert info.value.field == "mesh"
+    result = run_cli("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--environment",
+                     str(env), "--quiet")
+    assert result.exit_code == 1 and "environment[0].file: coal cannot read mesh" in error_line(result)
+
+
 def test_a_task_yaml_carries_its_environment(tmp_path):
     mesh = _mesh(tmp_path / "meshes")
     f = _task_yaml(tmp_path, "  - {name: table, shape: plane, pose: {xyz: [0, -0.1, 0], rpy_deg: [-90, 0, 0]}}\n"
@@ -242,6 +267,26 @@ def _scene(tmp_path, scene_env: str, task_env: str = "  - {name: table, shape: p
     text = (f"name: s\nobject: {ROOT / 'objects' / 'bar.yaml'}\ntask: task.yaml\ncandidates: {{pitch: 0.5}}\n"
             f"arms:\n  - {{name: left, robot: {ROOT / 'robots' / 'planar_3r.urdf'}}}\n")
     return task, _write(tmp_path, text + ("environment:\n" + scene_env if scene_env else ""), "scene.yaml")
+
+
+def test_an_environment_file_repeating_a_task_obstacles_name_is_refused(tmp_path):
+    """`--environment FILE` (and ``environment=`` in the API) beside a task with its own ``environment:``: a name
+    in both is an error naming the file, the entry and the task (reasons name obstacles by name: two ``table``s
+    would be told apart by nothing); other names are added."""
+    task = _task_yaml(tmp_path, "  - {name: table, shape: plane}\n")
+    env = _write(tmp_path, "environment:\n  - {name: post, shape: sphere, radius: 0.05, pose: {xyz: [2, 2, 0]}}\n"
+                 "  - {name: table, shape: sphere, radius: 0.05, pose: {xyz: [3, 3, 0]}}\n", "env.yaml")
+    result = run_cli("evaluate", "--robot", str(ROOT / "robots" / "planar_3r.urdf"), "--object", "bar", "--task",
+                     str(task), "--environment", str(env), "--quiet")
+    line = error_line(result)
+    assert result.exit_code == 1 and line.startswith(f"error: {env}: environment[1].name: duplicate obstacle "
+                                                     "name 'table'") and str(task) in line
+    with pytest.raises(UsageError, match="duplicate obstacle name 'table'"):
+        mag.evaluate("planar_3r", "bar", load_task(task), environment=[{"name": "table", "shape": "plane"}])
+    fine = _write(tmp_path, "environment:\n  - {name: post, shape: sphere, radius: 0.05, pose: {xyz: [2, 2, 0]}}\n",
+                  "fine.yaml")
+    assert run_cli("evaluate", "--robot", str(ROOT / "robots" / "planar_3r.urdf"), "--object", "bar", "--task",
+                   str(task), "--environment", str(fine), "--quiet").exit_code == 0
 
 
 def test_a_scene_yaml_carries_its_environment_beside_the_tasks(tmp_path):

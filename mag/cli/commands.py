@@ -30,7 +30,7 @@ from mag.exceptions import MagError, UsageError
 from mag.inputs._yaml import load_yaml_mapping
 from mag.inputs.candidates import Candidate, read_candidates_csv
 from mag.inputs.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
-from mag.inputs.environment import Obstacle, load_environment
+from mag.inputs.environment import Obstacle, besides_the_task
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import parse_pose_option
 from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
@@ -500,7 +500,7 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
         start = check_q_start(run.robot, values, field="--q-start")
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
                                rank_by="MAG" if rank_by == "mag" else measure,
-                               obstacles=load_environment(world[0]), collisions=world[1],
+                               obstacles=besides_the_task(run.task, world[0]), collisions=world[1],
                                executable=(executable[0], check_length(executable[1], "--approach"),
                                            check_length(executable[2], "--min-clearance")))
 
@@ -711,7 +711,7 @@ def _view_evaluation(inputs: tuple[str | None, str, str | None, Path | None, Pat
     robot, object_, task, candidates, environment = inputs
     robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates,
                                                              robot_options(*overrides))
-    obstacles = load_environment(environment)
+    obstacles = besides_the_task(task_model, environment)
     if out is not None:
         guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
                                 + [obj.source, task_model.source, candidates, environment])

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union, cast
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -128,7 +129,26 @@ def _mesh_path(mesh: Any, shape: str, label: str) -> Path | None:
     if not path.is_file():
         raise UsageError(f"mesh file {str(path)!r} not found; expected an existing mesh file", source=label,
                          field="mesh")
+    try:
+        loaded = coal.MeshLoader().load(str(path), np.ones(3))
+        triangles = int(loaded.num_tris)
+    except (ValueError, RuntimeError) as exc:
+        raise UsageError(f"coal cannot read mesh {str(path)!r} ({coal_message(exc)}); expected a mesh file "
+                         "(STL, OBJ, PLY, DAE, ...) with triangles", source=label, field="mesh") from None
+    if triangles == 0:
+        raise UsageError(f"mesh {str(path)!r} has no triangles; expected a mesh file with triangles", source=label,
+                         field="mesh")
     return path
+
+
+def coal_message(exc: Exception) -> str:
+    """The reason line of a coal (assimp) loader error, without its C++ file and line (the first line of
+    anything else)."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    for i, line in enumerate(lines):
+        if line.startswith("message:") and i + 1 < len(lines) and not lines[i + 1].startswith("Hint"):
+            return lines[i + 1].rstrip(".")
+    return lines[0] if lines else type(exc).__name__
 
 
 EnvironmentSource = Union[str, "os.PathLike[str]", Sequence[Union[Obstacle, dict[str, Any]]], None]
@@ -200,6 +220,17 @@ def merge_environments(first: Sequence[Obstacle], second: Sequence[Obstacle], wh
     return tuple(first) + tuple(second)
 
 
+def besides_the_task(task: object, source: EnvironmentSource) -> tuple[Obstacle, ...]:
+    """The obstacles of ``source`` (:func:`load_environment`) that a run adds to ``task``'s own environment, their
+    names unique across both: a duplicate is an error naming ``source``'s file and entry when it is a path."""
+    obstacles = load_environment(source)
+    where = Path(source) if isinstance(source, (str, os.PathLike)) and not isinstance(source, bytes) else None
+    task_source = getattr(task, "source", None)
+    also = f"the task's environment, {task_source}" if task_source else "the task's environment"
+    return merge_environments(tuple(getattr(task, "environment", ())), obstacles, where, also=also)[
+        len(tuple(getattr(task, "environment", ()))):]
+
+
 def _read_file(path: Path) -> list[Any]:
     """The obstacle entries of an environment file: ``environment: [...]`` or a bare list (schema-checked)."""
     data = load_yaml_document(path)
@@ -243,7 +274,8 @@ def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None)
     try:
         return Obstacle(name=raw["name"], shape=shape, size=size, pose=pose, mesh=mesh)
     except UsageError as exc:
-        raise InputFileError(exc.detail, source=where, field=f"{at}.{exc.field}") from None
+        key = "file" if exc.field == "mesh" else exc.field  # the YAML's key for Obstacle.mesh
+        raise InputFileError(exc.detail, source=where, field=f"{at}.{key}") from None
 
 
 def _entry_size(raw: dict[str, Any], shape: str) -> tuple[float, ...]:
