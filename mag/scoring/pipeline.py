@@ -272,18 +272,18 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
     if series.feasible.any():
         return
     counts = Counter(w.kind.value for w in series.why if w is not None).most_common(3)
-    common = counts[0][0]
+    kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
     where = scene.source or scene.name
     if not name_arm:
-        kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
                         f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace",
                         source=where)
     arm = scene.arms[a]
     base = arm.robot.base_in_world
     raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
-                    f"{np.round(base.translation, 4).tolist()} m ({common}); expected a base from which "
-                    "the arm reaches the object along the task", source=where, field="arms")
+                    f"{np.round(base.translation, 4).tolist()} m ({len(series.why)} pairs; reasons: {kinds}); "
+                    "expected a base from which the arm reaches and holds the scene's candidates along the task",
+                    source=where, field="arms")
 
 
 def run(scene: Scene, opts: RunOptions) -> Run:
