@@ -421,3 +421,41 @@ def test_tracking_follows_uneven_sample_times():
         path, why = solver.track(true[:1], solve, K, t, names, block=block)
         assert why == [None]
         np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-12)
+
+
+def test_block_tracker_equals_the_sample_by_sample_rule_at_random_uneven_times():
+    """120 seeded random cases of 1-4 branches over 2-39 samples: uneven times (steps 0.05-2, or uniform, or one
+    step of 1e-6), joints up to 9 rad per sample, 1-3 solutions, shuffled at every sample in a third, 2 % of the
+    poses out of reach: in blocks of 1, 3, 7 and 50 the tracker gives the sample-by-sample rule's paths and
+    reasons (without the block's whole-turn check at uneven times, seed 570 loses a branch 1.5 s early)."""
+    chain = EAIKChain(np.tile([0.0, 0.0, 1.0], (6, 1)), np.zeros((7, 3)), np.eye(3), np.zeros(6, dtype=bool),
+                      locked=None, family="")
+    solver = EAIKSolver(chain)
+    names = [f"j{i}" for i in range(6)]
+    for seed in range(500, 620):
+        rng = np.random.default_rng(seed)
+        K, B, S = int(rng.integers(2, 40)), int(rng.integers(1, 5)), int(rng.integers(1, 4))
+        steps = rng.uniform(0.05, 2.0, K - 1) if seed % 4 else np.ones(K - 1)
+        if seed % 4 == 2:
+            steps[rng.integers(0, K - 1)] = 1e-6
+        t = np.concatenate([[0.0], np.cumsum(steps)])
+        s = t / t[-1] * (K - 1)
+        true = (rng.uniform(-3, 3, (B, 1, 6)) + rng.uniform(-9, 9, (B, 6))[:, None] * s[None, :, None]
+                + rng.uniform(-0.3, 0.3, (B, 6))[:, None] * s[None, :, None] ** 2)
+        sols = np.full((B, K, S, 6), np.nan)
+        sols[:, :, 0] = np.angle(np.exp(1j * true))
+        for j in range(1, S):
+            sols[:, :, j] = np.angle(np.exp(1j * (true + rng.uniform(0.3, 3.0, (B, 1, 6)))))
+        if seed % 3 == 0:
+            order = rng.permuted(np.tile(np.arange(S), (B, K, 1)), axis=2)
+            sols = np.take_along_axis(sols, order[..., None], axis=2)
+        far = rng.random((B, K)) < 0.02
+
+        def solve(idx, k0, k1, sols=sols, far=far):
+            return sols[idx, k0:k1], far[idx, k0:k1]
+
+        ref_path, ref_why = _tracked_sample_by_sample(solver, true[:, 0], solve, K, t, names)
+        for block in (1, 3, 7, 50):
+            path, why = solver.track(true[:, 0], solve, K, t, names, block=block)
+            assert [None if w is None else w.text for w in why] == [None if w is None else w.text for w in ref_why]
+            np.testing.assert_allclose(path, ref_path, rtol=0, atol=1e-9, err_msg=f"seed {seed}, block {block}")

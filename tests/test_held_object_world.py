@@ -111,6 +111,28 @@ def test_an_obstacle_crossed_inside_the_first_interval_is_hit_unless_the_object_
         verdict = model.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
         assert verdict.reason is not None and ("held object", "obstacle plate") in verdict.reason.bodies
         assert 0.0 < verdict.reason.t < t[1]
+    mirrored = path_collisions(mag.load_robot("ur5"), box, [Obstacle(name="plate", shape="box", size=(0.1, 0.002, 0.04),
+                                                                       pose=pin.SE3(np.eye(3), at * [1, -1, 1]))])
+    for i in np.flatnonzero(free.feasible)[:4]:  # the same plate crossed inside the last interval
+        verdict = mirrored.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
+        assert verdict.reason is not None and ("held object", "obstacle plate") in verdict.reason.bodies
+        assert t[-2] < verdict.reason.t < t[-1]
+    ledge = Obstacle(name="ledge", shape="box", size=(0.3, 0.08, 0.1),  # the box's end rests on it, 0.5 mm deep
+                     pose=pin.SE3(np.eye(3), np.array([0.5, 0.3, 0.4 - box.size[2] / 2 + 5e-4 - 0.05])))
+    slab = coal.Box(*ledge.size)
+
+    def on_ledge(yy: float) -> float:
+        return coal.distance(shape, coal.Transform3s(np.eye(3), np.array([0.5, yy, 0.4])), slab,
+                             coal.Transform3s(np.eye(3), ledge.pose.translation), coal.DistanceRequest(),
+                             coal.DistanceResult())
+
+    assert on_ledge(y[-1]) < 0.0 < min(on_ledge(v) for v in y[:-1])  # into it at the end only, from the side
+    landing = path_collisions(mag.load_robot("ur5"), box, [ledge])
+    for i in np.flatnonzero(free.feasible)[:4]:  # slid onto it in the last interval: allowed (it rests on it)
+        verdict = landing.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
+        assert verdict.reason is None, verdict.reason
+    with pytest.raises(mag.MagError, match=r"object poses of shapes \(1, 3\) and \(1, 3, 3\); expected \(9, 3\)"):
+        model.check_path(free.q[i], free.qd[i], path.t, path.p[:1], path.R[:1])  # the last pose says what it rests on
 
 
 def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):

@@ -383,6 +383,7 @@ class PathCollisions:
         on the meshes (a mesh, box or hull against a plane: by its vertices)."""
         if not self.checked:
             return None
+        _checked_object_path(object_p, object_R, len(np.asarray(t)))
         walk = self._start(q, None, t, object_p, object_R, opening)
         hit = self._sample_hit(walk)
         if hit is None:
@@ -418,7 +419,8 @@ class PathCollisions:
             q: (K, nq) joint path [rad or m].
             qd: (K, nv) joint rates at the samples [rad/s or m/s].
             t: (K,) sample times [s], increasing.
-            object_p: (K, 3) held object's COM position in the world [m] (the first one is used).
+            object_p: (K, 3) held object's COM position in the world [m] at each sample (the first places it in
+                the hand; the first and last say what it rests on there, :meth:`_resting`).
             object_R: (K, 3, 3) its orientation.
             opening: The gripper's opening while holding [m] (None: fingers as locked).
 
@@ -455,6 +457,7 @@ class PathCollisions:
         if self._chain is None:
             raise ModelError(self._chain_error, field="joint")
         t = np.asarray(t, dtype=float)
+        _checked_object_path(object_p, object_R, len(t))
         early = self._first_sample_hits(q, t, object_p, object_R, openings)
         rest = np.array([n for n in range(len(q)) if n not in early], dtype=np.int64)
         later = self._full_checks(q[rest], qd[rest], t, object_p, object_R, [openings[n] for n in rest.tolist()])
@@ -836,10 +839,10 @@ class PathCollisions:
 
     def _sample_hit(self, walk: _Walk) -> int | None:
         """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
-        at the first sample, the held object against the obstacles not at the first and last. A pair is looked
-        at where its lower bound is within :data:`NEAR`; a vertex shape against a plane (exact) collides where
-        it is at most 0, the others as coal finds them (the geometries placed, not their hulls), but for a box
-        and a geometry whose bounding sphere is farther from it than :data:`BOX_CLEAR` (free)."""
+        at the first sample, the held object against the obstacles it rests on not at the first and last. A
+        pair is looked at where its lower bound is within :data:`NEAR`; a vertex shape against a plane (exact)
+        collides where it is at most 0, the others as coal finds them (the geometries placed, not their hulls),
+        but for a box and a geometry whose bounding sphere is farther from it than :data:`BOX_CLEAR` (free)."""
         margin, near = self._near(walk)
         below = np.flatnonzero((near & walk.exact & (margin <= 0.0)).any(axis=1))
         first = int(below[0]) if below.size else None
@@ -1087,6 +1090,13 @@ class PathCollisions:
         shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
         return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
                       value=depth)
+
+
+def _checked_object_path(object_p: NDArray[np.float64], object_R: NDArray[np.float64], K: int) -> None:
+    """The held object's poses must be one per sample: (K, 3) positions and (K, 3, 3) orientations."""
+    if np.shape(object_p) != (K, 3) or np.shape(object_R) != (K, 3, 3):
+        raise UsageError(f"object poses of shapes {np.shape(object_p)} and {np.shape(object_R)}; expected ({K}, 3) "
+                         f"and ({K}, 3, 3), one per sample", field="object_p")
 
 
 def _exempt(walk: _Walk, first: bool, last: bool) -> NDArray[np.bool_] | None:
