@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,12 +12,6 @@ from typer.testing import CliRunner
 import mag
 from mag.cli.commands import app
 from mag.inputs.robot import Robot
-
-# A machine with PYTHONDONTWRITEBYTECODE=1 (this one) makes each process the tests start (the CLI, notebook
-# kernels, sweep and xdist workers: well over a hundred) compile mag and the test modules from source again,
-# about 0.4 s each: let them write and reuse the bytecode (__pycache__ is git-ignored).
-os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
-sys.dont_write_bytecode = False
 
 _COMPILER: list[subprocess.Popen[bytes]] = []
 
