@@ -136,6 +136,20 @@ def test_good_robot_options_are_normalised():
     assert np.allclose(robot.model.armature, 0.5)
 
 
+def test_an_armature_of_the_wrong_size_names_where_it_came_from(tmp_path):
+    """A wrong-sized armature from the caller (--armature, RobotOptions) is blamed on the option, not on a sidecar
+    the arm may not even have (the UR5's was named, a file that does not exist); one from a sidecar names it."""
+    with pytest.raises(MagError) as info:
+        mag.load_robot("ur5", RobotOptions(armature=(1.0, 2.0)))
+    assert str(info.value).startswith("--armature / armature option: 2 values; expected 1 or 6")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(URDF.read_text())
+    (tmp_path / "arm.yaml").write_text("armature: [0.1, 0.2]\n")
+    with pytest.raises(MagError) as info:
+        mag.load_robot(urdf)
+    assert str(info.value).startswith(f"{tmp_path / 'arm.yaml'}: armature: 2 values; expected 1 or 3")
+
+
 # ------------------------------------------------------------------------------------ tasks
 @pytest.mark.parametrize("gravity", ["abc", ["a", "b", "c"], 1j, None])
 def test_text_gravity_in_from_samples_is_a_usage_error(gravity):

@@ -504,8 +504,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     warnings = _checked_urdf(urdf)
     side, opts = _robot_options(urdf, sidecar, options)
     model = _build_fixed_base_model(urdf)
-    model, fid, ee_name = _arm_to_tool_frame(model, opts, options is not None and options.ee_frame is not None,
-                                             urdf, side, warnings)
+    model, fid, ee_name = _arm_to_tool_frame(model, opts, options, urdf, side, warnings)
     base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
     if opts.base is not None:
         place_base(model, base)
@@ -577,13 +576,14 @@ def _build_fixed_base_model(urdf: Path) -> pin.Model:
     return model
 
 
-def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, urdf: Path, side: Path,
+def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, caller: RobotOptions | None, urdf: Path, side: Path,
                        warnings: list[str]) -> tuple[pin.Model, int, str]:
     """Armature, the chain from the root to the EE frame (other joints locked) and the TCP frame.
 
-    ``from_option``: the EE frame name came from the caller (--ee-frame or the API), not from the
-    sidecar (it decides which source an unknown name is blamed on). Returns (model, tool frame id, name).
+    ``caller``: the options the caller gave (the CLI's or the API's, before the sidecar's): an EE frame name or
+    an armature from there is blamed on the option, not on the sidecar. Returns (model, tool frame id, name).
     """
+    from_option = caller is not None and caller.ee_frame is not None
     ee_name = opts.ee_frame
     if not ee_name:
         ee_name, why = _default_ee_frame(model)
@@ -593,7 +593,9 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, 
     else:
         fid = frame_id(model, ee_name, side if opts.ee_frame else urdf)
     if opts.armature is not None:  # before locking: the armature is given per joint of the chain (or the model)
-        _set_armature(model, fid, opts.armature, side)
+        given = caller is not None and caller.armature is not None
+        _set_armature(model, fid, opts.armature, None if given else side,
+                      "--armature / armature option" if given else "armature")
     fingers = set(opts.gripper.finger_joints) if opts.gripper is not None else set()
     model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings, fingers)
     fid = frame_id(model, ee_name, side)
@@ -614,16 +616,18 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, from_option: bool, 
     return model, fid, ee_name
 
 
-def _set_armature(model: pin.Model, fid: int, armature: float | tuple[float, ...], source: Path) -> None:
+def _set_armature(model: pin.Model, fid: int, armature: float | tuple[float, ...], source: Path | None,
+                  field: str = "armature") -> None:
     """Assign the armature [kg m^2] to the full model: one value, one per velocity of the chain root -> EE
-    frame (in chain order, before any joint is locked), or one per velocity of the whole model."""
+    frame (in chain order, before any joint is locked), or one per velocity of the whole model (errors name
+    ``source``, the sidecar, and ``field``; None: the caller's option)."""
     chain = [int(j) for j in model.supports[model.frames[fid].parentJoint] if j > 0]
     chain_v = [v for j in chain for v in range(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])]
     arm = np.asarray(armature, dtype=float)
     if arm.ndim > 1 or not np.all(np.isfinite(arm)):
-        raise ModelError(f"got {armature!r}; expected finite numbers in kg m^2", source=source, field="armature")
+        raise ModelError(f"got {armature!r}; expected finite numbers in kg m^2", source=source, field=field)
     if np.any(arm < 0):
-        raise ModelError("expected non-negative armature in kg m^2", source=source, field="armature")
+        raise ModelError("expected non-negative armature in kg m^2", source=source, field=field)
     full = np.array(model.armature, dtype=float)
     if arm.ndim == 0:
         full[:] = float(arm)
@@ -633,7 +637,7 @@ def _set_armature(model: pin.Model, fid: int, armature: float | tuple[float, ...
         full[:] = arm
     else:
         raise ModelError(f"{arm.size} values; expected 1 or {len(chain_v)} (one per joint velocity of the chain to "
-                         "the tool frame)", source=source, field="armature")
+                         "the tool frame)", source=source, field=field)
     model.armature = full
 
 
