@@ -162,11 +162,19 @@ task: ROOT/tasks/paper_line.yaml
     ("arms: []\n", "arms: got \\[\\]; expected at least 1 item"),
     ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n  - {name: a, robot: ROOT/robots/planar_3r.urdf}\n",
      "duplicate arm name 'a'"),
+    ("arms:\n  - {name: a, robot: ur55}\n", "arms\\[0\\].robot: unknown robot 'ur55'"),
+    ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf, ee_frame: nosuch}\n",
+     "arms\\[0\\].ee_frame: unknown frame 'nosuch'"),
+    ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf, locked_joints: {foo: 1.0}}\n",
+     "arms\\[0\\].locked_joints: unknown joint 'foo'"),
 ])
 def test_bad_scene_files(tmp_path, body, needle):
-    """A scene with no arms or with two arms of the same name is refused, naming the file and field."""
-    with pytest.raises(MagError, match=needle):
-        load_scene(_scene_file(tmp_path, BASE + body))
+    """A scene with no arms, two arms of the same name, an unknown robot, or an arm's tool frame or locked joint
+    that its robot does not have is refused, naming the scene file and the arm's field (not the URDF)."""
+    f = _scene_file(tmp_path, BASE + body)
+    with pytest.raises(MagError, match=needle) as info:
+        load_scene(f)
+    assert str(info.value).startswith(f"{f}: ")
 
 
 def test_base_out_of_reach(tmp_path):

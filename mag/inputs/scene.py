@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mag.exceptions import InputFileError, TaskError
+from mag.exceptions import InputFileError, MagError, TaskError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
 from mag.inputs.data import resolve
@@ -194,6 +194,10 @@ def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
     return tuple(arms)
 
 
+ARM_ROBOT_KEYS = ("ee_frame", "base", "tcp", "locked_joints", "mount")
+"""An arm entry's keys that are robot options: errors in them are the scene file's."""
+
+
 def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
     """One arm entry: robot (a path next to the scene, or a name) with its tool, base and locks, and grasp_rpy."""
     spec = require(raw, "robot", path, "a URDF path or a robot name")
@@ -210,7 +214,14 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
         if locked else None,
         mount=None if raw.get("mount") is None else str(raw["mount"]),
     )
-    robot = load_robot_by_name_or_path(robot_spec, opts)
+    try:
+        robot = load_robot_by_name_or_path(robot_spec, opts)
+    except MagError as exc:  # the arm entry's own values are this file's fields; the URDF's faults stay its own
+        key = next((k for k in ARM_ROBOT_KEYS if exc.field and (exc.field == k or exc.field.endswith(f"{k} option")
+                                                                 or exc.field.startswith(f"{k}."))), None)
+        if key is None and exc.field != "robot":
+            raise
+        raise InputFileError(exc.detail, source=path, field=f"{field}.{key or 'robot'}") from None
     grasp = as_vector(raw.get("grasp_rpy", [0, 0, 0]), 3, path, f"{field}.grasp_rpy")
     return Arm(name=name, robot=robot, R_g=rotation_from_rpy(grasp))
 
