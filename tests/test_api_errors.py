@@ -105,8 +105,10 @@ def test_scene_lc_zero_is_an_error_not_a_traceback(small_scene):
 
 @pytest.mark.parametrize("args,needle", [
     (("--top", "-5"), "--top: got -5"),
-    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--min-distance", "-1"), "min_distance: got -1.0"),
-    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--max-tuples", "0"), "max_tuples: got 0"),
+    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--min-distance", "-1"), "--min-distance: got -1.0"),
+    (("--scene", str(ROOT / "scenes" / "two_3r_bar.yaml"), "--max-tuples", "0"), "--max-tuples: got 0"),
+    (("--jobs", "0"), "--jobs: got 0; expected a positive number of processes"),
+    (("--weights", "1,2"), "--weights: got '1,2'"),
     (("--max-memory", "lots"), "--max-memory: got 'lots'"),
 ])
 def test_cli_bad_values_exit_2(args, needle):

@@ -123,7 +123,7 @@ class DelayedProgress:
 
 
 def _fail(exc: MagError) -> None:
-    typer.echo("error: " + " ".join(part.strip() for part in str(exc).splitlines() if part.strip()), err=True)
+    typer.echo("error: " + guard.error_text(exc), err=True)
     raise typer.Exit(exc.exit_code)
 
 

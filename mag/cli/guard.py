@@ -115,6 +115,18 @@ def _quiet_pipe() -> int:
     return 0
 
 
+API_OPTIONS = {"jobs": "--jobs", "max_tuples": "--max-tuples", "weights": "--weights", "lc": "--lc",
+               "approach": "--approach", "min_clearance": "--min-clearance", "min_distance": "--min-distance",
+               "rolls": "--rolls", "robot": "--robot", "load_sharing": "--load-sharing", "top": "--top"}
+"""The options whose checks, shared with the API, name the API's argument: the CLI says the option instead."""
+
+
+def error_text(exc: MagError) -> str:
+    """The one line the CLI prints for ``exc`` (after ``error: ``), naming the option where the check is the API's."""
+    option = API_OPTIONS.get(exc.field or "") if exc.source is None else None
+    return _one_line(f"{option}: {exc.detail}" if option else str(exc))
+
+
 def run(app: Any, argv: list[str] | None = None) -> None:
     """Run the typer ``app`` and exit with mag's codes and one-line messages (see the module docstring)."""
 
@@ -149,7 +161,7 @@ def run(app: Any, argv: list[str] | None = None) -> None:
         print(f"error: {_one_line(exc.format_message())}", file=sys.stderr)
         code = exc.exit_code or 1
     except MagError as exc:
-        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+        print(f"error: {error_text(exc)}", file=sys.stderr)
         code = exc.exit_code
     except MemoryError:
         print("error: out of memory; expected a smaller problem (or a lower --max-memory to stop earlier)",
