@@ -117,9 +117,9 @@ def describe(robot: Robot) -> list[str]:
     lines.append(f"{'joint':<28} {'type':<28} {'lower':>9} {'upper':>9} {'effort':>9} {'velocity':>9} {'armature':>9}")
     for j in range(1, m.njoints):
         iq, iv = m.idx_qs[j], m.idx_vs[j]
-        lo = m.lowerPositionLimit[iq] if m.nqs[j] == 1 else float("nan")
-        hi = m.upperPositionLimit[iq] if m.nqs[j] == 1 else float("nan")
-        lines.append(f"{m.names[j]:<28} {m.joints[j].shortname():<28} {lo:>9.4g} {hi:>9.4g} "
+        lo = f"{m.lowerPositionLimit[iq]:>9.4g}" if m.nqs[j] == 1 else f"{'none':>9}"  # continuous: (cos, sin)
+        hi = f"{m.upperPositionLimit[iq]:>9.4g}" if m.nqs[j] == 1 else f"{'none':>9}"
+        lines.append(f"{m.names[j]:<28} {m.joints[j].shortname():<28} {lo} {hi} "
                      f"{m.effortLimit[iv]:>9.4g} {m.velocityLimit[iv]:>9.4g} {m.armature[iv]:>9.4g}")
     lines.append("  (limits in rad or m, effort in N m or N, velocity in rad/s or m/s, armature in kg m^2)")
     tool = m.frames[robot.ee_frame_id]

@@ -306,8 +306,8 @@ def run(scene: Scene, opts: RunOptions) -> Run:
         starts.append(dist)
         check_reachable(scene, a, s, opts.scene_messages)
         if opts.prefilter:
-            notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped {int((~s.feasible).sum())} of {len(s.why)} "
-                         "infeasible (candidate, branch) pairs")
+            notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped the {int((~s.feasible).sum())} infeasible "
+                         f"of its {len(s.why)} (candidate, branch) pairs")
         series.append(s)
         limits.append(lim)
     r_world = ee_trajectories(path, scene.candidates).r_world if min_norm else np.empty((len(scene.candidates), 0, 3))
