@@ -70,10 +70,12 @@ def test_inspect_panda():
 
 
 def test_inspect_kinova_warns_about_continuous_joints():
-    """Continuous joints (nq = 2) are reported."""
+    """Continuous joints (nq = 2) are reported, their limits as none (not nan)."""
     result = run("inspect", "kinova")
     assert result.exit_code == 0
     assert "is continuous (nq = 2: cos, sin)" in result.output
+    row = next(line for line in result.output.splitlines() if line.startswith("j2s6s200_joint_1 "))
+    assert row.split()[2:4] == ["none", "none"] and "nan" not in result.output
 
 
 def test_robots_lists_names():
