@@ -202,3 +202,16 @@ def test_panda_box_map_from_the_issue(tmp_path):
                          "--candidates", str(tmp_path / "c.csv"), "--kind", kind, "--ids", "--out", str(out), "--quiet")
         assert result.exit_code == 0, result.output
         assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_grasp_point_is_crossed_only_when_none_of_its_rolls_is_feasible():
+    """Candidates that differ only by their roll share a grasp point: the map draws it once, coloured by its best
+    feasible value (and that candidate's id), and crossed as infeasible only when no roll is feasible there
+    (a Panda cylinder map drew crosses over coloured points)."""
+    r_p = np.array([[0.1, 0.0, 0.05], [0.1, 0.0, 0.05], [0.1, 0.0, 0.05], [0.0, 0.1, 0.05], [0.0, 0.1, 0.05]])
+    values = np.array([0.61, 0.72, np.nan, np.nan, 0.9])
+    feasible = np.array([True, True, False, False, False])
+    pts = plots._per_point(r_p, values, feasible, np.array([1, 2, 3, 4, 5]), "t")
+    assert len(pts.r_p) == 2
+    assert pts.ok.tolist() == [True, False]
+    assert pts.values[0] == 0.72 and pts.ids.tolist() == [2, 4] and np.isnan(pts.values[1])

@@ -92,22 +92,31 @@ class _Points:
         return int(ok[np.argmax(self.values[ok])]) if ok.size else None
 
 
+def _per_point(r_p: NDArray[np.float64], values: NDArray[np.float64], feasible: NDArray[np.bool_],
+               ids: NDArray[np.int64], title: str) -> _Points:
+    """One point per grasp point (candidates that differ only by their roll about the approach axis share one):
+    the best feasible value there and the id of the candidate that has it (else the first), infeasible only
+    when none of them is feasible."""
+    ok = feasible & np.isfinite(values)
+    keys = [tuple(v) for v in np.round(np.asarray(r_p, dtype=float).reshape(-1, 3), 9).tolist()]
+    groups: dict[tuple[float, ...], list[int]] = {}
+    for i, key in enumerate(keys):
+        groups.setdefault(key, []).append(i)
+    rows = [g[int(np.argmax(np.where(ok[g], values[g], -np.inf)))] if ok[g].any() else g[0] for g in groups.values()]
+    pick = np.array(rows, dtype=np.int64)
+    return _Points(np.asarray(r_p, dtype=float).reshape(-1, 3)[pick], np.where(ok[pick], values[pick], np.nan),
+                   ok[pick], np.asarray(ids)[pick], title)
+
+
 def _branch_points(ev: Evaluation, values: NDArray[np.float64], branch: str, title: str) -> _Points:
     sel = ev.branches == branch
-    return _Points(ev.r_p[sel], values[sel], ev.feasible[sel], ev.ids[sel], title)
+    return _per_point(ev.r_p[sel], values[sel], ev.feasible[sel], ev.ids[sel], title)
 
 
 def _best_branch_points(ev: Evaluation, values: NDArray[np.float64], title: str) -> _Points:
-    """One point per candidate: the value of its best feasible branch (general arms name branches per candidate)."""
-    ids = np.array(list(dict.fromkeys(ev.ids.tolist())), dtype=np.int64)
-    r_p, vals, feas = [], [], []
-    for cid in ids:
-        rows = np.flatnonzero(ev.ids == cid)
-        ok = rows[ev.feasible[rows] & np.isfinite(values[rows])]
-        r_p.append(ev.r_p[rows[0]])
-        vals.append(values[ok].max() if ok.size else np.nan)
-        feas.append(bool(ok.size))
-    return _Points(np.array(r_p).reshape(-1, 3), np.array(vals), np.array(feas), ids, title)
+    """One point per grasp point: the value of its best feasible (candidate, branch) pair (general arms name
+    branches per candidate; rolls share a point)."""
+    return _per_point(ev.r_p, values, ev.feasible, ev.ids, title)
 
 
 PANELS_PER_BRANCH = 2
