@@ -139,7 +139,6 @@ def evaluate(
     return as_evaluation(scene, result)
 
 
-
 def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: object | None,
                       rolls: int | None) -> tuple[Candidate, ...]:
     """The given candidates, else the defaults (at the gripper's finger depth, with its rolls)."""

@@ -71,8 +71,6 @@ SUPPORT_GAP = 1e-3
 """An obstacle within this distance [m] of the held object at the first (last) sample is one it rests on there:
 the object may touch it at that sample and inside the first (last) interval, where it leaves (reaches) it."""
 
-
-
 EXACT_WITHIN = 0.05
 """[m] A mesh, hull or box whose bounding sphere comes within this of a plane obstacle gets its exact distance to
 the plane (its lowest vertex) among the first bounds; farther, the sphere's gap is its first bound (the
@@ -862,8 +860,8 @@ class PathCollisions:
     def _mask(self, kind: str, K: int, resting: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
         one joint at the first sample, the held object against the obstacles it rests on (``resting`` (2, P),
-        :meth:`_resting`) not at the first and last); ``count`` in the clearance (nor inside the first and last
-        interval, ends included)."""
+        :meth:`_resting`) not at the first and last); ``count`` in the clearance (:attr:`_clear`, which leaves
+        the held object against the obstacles out)."""
         key = (kind, K, None if resting is None else resting.tobytes())
         mask = self._masks.get(key)
         if mask is None:
@@ -874,7 +872,6 @@ class PathCollisions:
                     mask[K - 1] &= ~resting[1]
             else:
                 mask = np.broadcast_to(self._clear, (K, len(self._pairs))).copy()
-                mask[sorted({0, min(1, K - 1), max(K - 2, 0), K - 1})] &= ~self.world_pairs
             mask[1:, self._same] = False
             mask.flags.writeable = False
             self._masks[key] = mask

@@ -227,8 +227,8 @@ def besides_the_task(task: object, source: EnvironmentSource) -> tuple[Obstacle,
     where = Path(source) if isinstance(source, (str, os.PathLike)) and not isinstance(source, bytes) else None
     task_source = getattr(task, "source", None)
     also = f"the task's environment, {task_source}" if task_source else "the task's environment"
-    return merge_environments(tuple(getattr(task, "environment", ())), obstacles, where, also=also)[
-        len(tuple(getattr(task, "environment", ()))):]
+    merge_environments(tuple(getattr(task, "environment", ())), obstacles, where, also=also)  # raises on a clash
+    return obstacles
 
 
 def _read_file(path: Path) -> list[Any]:

@@ -253,6 +253,15 @@ def step_ratios(t: NDArray[np.float64], k0: int, k1: int) -> NDArray[np.float64]
     return np.where((k < 2) | ~np.isfinite(ratio) | (np.abs(ratio - 1.0) <= 1e-9), 1.0, ratio)
 
 
+def _linear_prediction(last: NDArray[np.float64], before: NDArray[np.float64],
+                       ratio: float | NDArray[np.float64]) -> NDArray[np.float64]:
+    """A branch's next angles from its ``last`` two samples' (``before`` the earlier), the step carried by
+    :func:`step_ratios`' ``ratio`` (broadcast; ``2 last - before`` exactly where it is 1 everywhere)."""
+    if np.all(np.asarray(ratio) == 1.0):
+        return 2.0 * last - before
+    return last + ratio * (last - before)
+
+
 def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], principal: bool) -> NDArray[np.float64]:
     """``max_j |wrap(solutions_j - pred_j)|`` over the last axis [rad] (NaN where a solution is missing).
 
@@ -762,7 +771,7 @@ class EAIKSolver:
         principal = _principal(sols)
         ratio = step_ratios(t, k0, k0 + nk)
         prev1 = path[idx, k0 - 1]
-        pred0 = prev1 if k0 == 1 else prev1 + ratio[0] * (prev1 - path[idx, k0 - 2])
+        pred0 = prev1 if k0 == 1 else _linear_prediction(prev1, path[idx, k0 - 2], float(ratio[0]))
         d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
         d0[~np.isfinite(d0)] = np.inf
         s = np.argmin(d0, axis=1)
@@ -776,8 +785,7 @@ class EAIKSolver:
         assumed = seq + (2.0 * np.pi) * turns
         before = np.concatenate([prev2[:, None], prev1[:, None], assumed], axis=1)
         uniform = bool(np.all(ratio == 1.0))
-        pred = (2.0 * before[:, 1:-1] - before[:, :-2] if uniform
-                else before[:, 1:-1] + ratio[None, :, None] * (before[:, 1:-1] - before[:, :-2]))
+        pred = _linear_prediction(before[:, 1:-1], before[:, :-2], ratio[None, :, None])
         dist = _angle_gap(sols, pred[:, :, None, :], principal)  # (A, nk, S)
         dist[~np.isfinite(dist)] = np.inf
         best = np.argmin(dist, axis=2)
@@ -800,9 +808,7 @@ class EAIKSolver:
               t: NDArray[np.float64], names: list[str], held: str) -> None:
         """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost."""
         prev = path[idx, k - 1]
-        ratio = float(step_ratios(t, k, k + 1)[0])
-        pred = prev if k == 1 else (2.0 * prev - path[idx, k - 2] if ratio == 1.0
-                                     else prev + ratio * (prev - path[idx, k - 2]))
+        pred = prev if k == 1 else _linear_prediction(prev, path[idx, k - 2], float(step_ratios(t, k, k + 1)[0]))
         diff = _wrap_fast(sols - pred[:, None, :])  # (A, S, n)
         dist = max_abs_last(diff)
         dist[~np.isfinite(dist)] = np.inf
