@@ -201,6 +201,7 @@ def _task_yaml(tmp_path, environment: str, name: str = "task.yaml"):
     ("garbage.stl", b"not a mesh at all\n" * 3, "coal cannot read mesh"),
     ("empty.obj", b"", "coal cannot read mesh"),
     ("points.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n", "coal cannot read mesh"),
+    ("lines.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\nl 2 3\n", "coal cannot read mesh"),
     ("blob.ply.txt", b"ply\nformat ascii 1.0\nend_header\n", "coal cannot read mesh"),
 ])
 def test_an_unreadable_obstacle_mesh_is_an_input_error(tmp_path, name, content, needle):

@@ -129,15 +129,11 @@ def _mesh_path(mesh: Any, shape: str, label: str) -> Path | None:
     if not path.is_file():
         raise UsageError(f"mesh file {str(path)!r} not found; expected an existing mesh file", source=label,
                          field="mesh")
-    try:
-        loaded = coal.MeshLoader().load(str(path), np.ones(3))
-        triangles = int(loaded.num_tris)
+    try:  # coal's loader keeps triangles only: a file with none (points, lines) is an error here too
+        coal.MeshLoader().load(str(path), np.ones(3))
     except (ValueError, RuntimeError) as exc:
         raise UsageError(f"coal cannot read mesh {str(path)!r} ({coal_message(exc)}); expected a mesh file "
                          "(STL, OBJ, PLY, DAE, ...) with triangles", source=label, field="mesh") from None
-    if triangles == 0:
-        raise UsageError(f"mesh {str(path)!r} has no triangles; expected a mesh file with triangles", source=label,
-                         field="mesh")
     return path
 
 
