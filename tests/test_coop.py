@@ -167,6 +167,7 @@ task: ROOT/tasks/paper_line.yaml
      "arms\\[0\\].ee_frame: unknown frame 'nosuch'"),
     ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf, locked_joints: {foo: 1.0}}\n",
      "arms\\[0\\].locked_joints: unknown joint 'foo'"),
+    ("arms:\n  - {name: a, robot: ROOT/robots/planar_3r.urdf, mount: wall}\n", "arms\\[0\\].mount: got 'wall'"),
 ])
 def test_bad_scene_files(tmp_path, body, needle):
     """A scene with no arms, two arms of the same name, an unknown robot, or an arm's tool frame or locked joint

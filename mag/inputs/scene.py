@@ -194,7 +194,7 @@ def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
     return tuple(arms)
 
 
-ARM_ROBOT_KEYS = ("ee_frame", "base", "tcp", "locked_joints", "mount")
+ARM_ROBOT_KEYS = ("ee_frame", "locked_joints", "mount")
 """An arm entry's keys that are robot options: errors in them are the scene file's."""
 
 
@@ -206,15 +206,12 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
     locked = raw.get("locked_joints")
     if locked is not None and not isinstance(locked, dict):
         raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
-    opts = RobotOptions(
-        ee_frame=raw.get("ee_frame"),
-        base=read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None,
-        tcp=read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None,
-        locked_joints={str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()}
-        if locked else None,
-        mount=None if raw.get("mount") is None else str(raw["mount"]),
-    )
-    try:
+    base = read_pose(raw["base"], path, f"{field}.base") if "base" in raw else None
+    tcp = read_pose(raw["tcp"], path, f"{field}.tcp") if "tcp" in raw else None
+    joints = {str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()} if locked else None
+    try:  # RobotOptions checks its values, the loader the frame and joint names against the robot
+        opts = RobotOptions(ee_frame=raw.get("ee_frame"), base=base, tcp=tcp, locked_joints=joints,
+                            mount=None if raw.get("mount") is None else str(raw["mount"]))
         robot = load_robot_by_name_or_path(robot_spec, opts)
     except MagError as exc:  # the arm entry's own values are this file's fields; the URDF's faults stay its own
         key = next((k for k in ARM_ROBOT_KEYS if exc.field and (exc.field == k or exc.field.endswith(f"{k} option")
