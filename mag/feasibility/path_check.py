@@ -436,12 +436,13 @@ class PathCollisions:
 
     def check_paths(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                     object_p: NDArray[np.float64], object_R: NDArray[np.float64],
-                    openings: Sequence[float | None]) -> Iterator[PathVerdict]:
+                    openings: Sequence[float | None], starts_checked: bool = False) -> Iterator[PathVerdict]:
         """:meth:`check_path` of N pairs' paths ``q`` (N, K, nq) with rates ``qd`` (N, K, nv), at the same times
         ``t`` and object poses, ``openings`` (N,) each pair's gripper opening: their verdicts, in order. The
         samples' placements, first lower bounds and interval bounds are computed for :data:`BLOCK` pairs at
         once, after the first samples of all (:meth:`_first_sample_hits`): a path colliding there, at the
-        earliest time it can, is decided without the rest.
+        earliest time it can, is decided without the rest; ``starts_checked``: the caller found every path's
+        first sample free already (:meth:`start_collisions`), which is not looked at again on its own.
 
         Raises:
             UsageError, ModelError: as :meth:`check_path`.
@@ -456,28 +457,46 @@ class PathCollisions:
             raise ModelError(self._chain_error, field="joint")
         t = np.asarray(t, dtype=float)
         _checked_object_path(object_p, object_R, len(t))
-        early = self._first_sample_hits(q, t, object_p, object_R, openings)
+        early = {} if starts_checked else self._first_sample_hits(q, t, object_p, object_R, openings)
         rest = np.array([n for n in range(len(q)) if n not in early], dtype=np.int64)
         later = self._full_checks(q[rest], qd[rest], t, object_p, object_R, [openings[n] for n in rest.tolist()])
         for n in range(len(q)):
             yield early[n] if n in early else next(later)
 
+    def start_collisions(self, q0: NDArray[np.float64], t: NDArray[np.float64], object_p: NDArray[np.float64],
+                         object_R: NDArray[np.float64], openings: Sequence[float | None]) -> list[Reason | None]:
+        """Per (B, nq) configuration of ``q0``, the collision at the first sample of the task (times ``t`` (K,)
+        [s], the held object's (K, 3) and (K, 3, 3) poses in the world) as :meth:`check_path` would name it,
+        else None; ``openings`` (B,): each one's gripper opening [m] while holding. Paths whose starts are all
+        free may then be checked with ``starts_checked`` (:meth:`check_paths`)."""
+        q0 = np.asarray(q0, dtype=float)
+        if not self.checked or not len(q0):
+            return [None] * len(q0)
+        t = np.asarray(t, dtype=float)
+        self._checked_path(q0[:1], t[:1])
+        _checked_object_path(object_p, object_R, len(t))
+        early = self._first_sample_hits(q0[:, None], t, object_p, object_R, openings, every=True)
+        return [early[n].reason if n in early else None for n in range(len(q0))]
+
     def _first_sample_hits(self, q: NDArray[np.float64], t: NDArray[np.float64], object_p: NDArray[np.float64],
-                           object_R: NDArray[np.float64], openings: Sequence[float | None]) -> dict[int, PathVerdict]:
+                           object_R: NDArray[np.float64], openings: Sequence[float | None], every: bool = False
+                           ) -> dict[int, PathVerdict]:
         """The verdicts of the paths of ``q`` (N, K, nq) that collide at their first sample (the same as
         :meth:`check_path` gives them: nothing before it is checked), by index; their first samples placed
         and bounded together, :data:`FIRST_CHUNK` paths at a time, and no more once fewer than
-        :data:`FIRST_RATE` of those looked at collide there (the look costs a little per path)."""
+        :data:`FIRST_RATE` of those looked at collide there (the look costs a little per path); ``every``: all of
+        them, :data:`BLOCK` at a time."""
         early: dict[int, PathVerdict] = {}
-        for n0 in range(0, len(q), FIRST_CHUNK):
-            chunk = slice(n0, n0 + FIRST_CHUNK)
+        size = BLOCK if every else FIRST_CHUNK
+        for n0 in range(0, len(q), size):
+            chunk = slice(n0, n0 + size)
             walks = self._starts(q[chunk, :1], None, t[:1], object_p, object_R, list(openings[chunk]))
             for n, walk in enumerate(walks, start=n0):
                 if self._maybe_hit(walk):
                     self.hold(walk.q[0], walk.object_p, walk.object_R, walk.opening)
                     if self._sample_hit(walk) == 0:
                         early[n] = self._verdict(walk, 0, None)
-            if len(early) < FIRST_RATE * (n0 + len(walks)):
+            if not every and len(early) < FIRST_RATE * (n0 + len(walks)):
                 break
         return early
 

@@ -11,6 +11,7 @@ import concurrent.futures
 import dataclasses
 import functools
 import gc
+import inspect
 import multiprocessing
 import os
 import signal
@@ -36,7 +37,7 @@ from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import ObjectTrajectory, TaskSpace
 from mag.physics.dynamics import BatchedRNEA, batched_rnea, payload_torques
-from mag.physics.ik.base import BranchPath, IKSolver, check_limits
+from mag.physics.ik.base import BranchPath, IKSolver, StartScreen, check_limits, screened_after
 from mag.physics.ik.eaik_ik import EAIKSolver
 from mag.physics.kinematics import (
     SINGULAR_RATIO,
@@ -370,7 +371,8 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     arm = isolated(job.robot)
     cands = job.candidates[start:stop]
     ees = ee_trajectories(job.path, cands)
-    branches = job.solver.branches_many(arm, ees, job.space)
+    fit = grasp_fit(arm.gripper, job.obj, cands) if job.collisions else None
+    branches = solve_branches(job.solver, arm, ees, job.space, start_screen(job, arm, fit))
     pairs = flatten_branches(arm, branches, job.path.t)
     K, N = len(job.path.t), len(pairs.index)
     m, nv = len(job.space.rows), arm.nv
@@ -379,7 +381,6 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
     tau = np.full((N, K, nv), np.nan)
     D, P = np.full((N, K), np.nan), np.full((N, K), np.nan)
     why = list(pairs.why)
-    fit = mark_gripper(job, arm, cands, pairs.index, why)
     ratio = np.full((N, K), np.inf)
     joint_rates(arm, ees, pairs, job.space, why, qd, qdd, J, ratio)
     mark_path_jumps(arm, job.path.t, pairs.q, qd, qdd, why)
@@ -464,22 +465,42 @@ def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...
     return model
 
 
-def mark_gripper(job: SeriesJob, arm: Robot, cands: Sequence[Candidate], index: NDArray[np.int64],
-                 why: list[Reason | None]) -> GraspFit | None:
-    """Stage "gripper": a pair whose candidate's chord along the closing axis does not fit the gripper's
-    opening gets a GRIPPER reason (docs/method.md#the-gripper); the fit (chords, openings) per candidate."""
-    if not job.collisions:
+def solve_branches(solver: IKSolver, arm: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None
+                   ) -> list[list[BranchPath]]:
+    """Stage "IK branches": ``solver``'s branches of every candidate, with ``screen`` on their starts (a solver
+    whose ``branches_many`` takes no screen, one written for an older mag: applied to its starts afterwards)."""
+    if screen is None:
+        return solver.branches_many(arm, ees, space)
+    if "screen" in inspect.signature(solver.branches_many).parameters:
+        return solver.branches_many(arm, ees, space, screen)
+    return screened_after(solver.branches_many(arm, ees, space), screen)
+
+
+def start_screen(job: SeriesJob, arm: Robot, fit: GraspFit | None) -> StartScreen | None:
+    """Stage "start screen" (docs/method.md#the-start-screen), with collisions on (``fit``: the candidates' grasp
+    fit): a branch whose candidate's chord along the closing axis does not fit the gripper's opening gets a
+    GRIPPER reason, one whose start collides at the first sample a COLLISION reason, before it is tracked."""
+    if fit is None:
         return None
-    fit = grasp_fit(arm.gripper, job.obj, cands)
-    for i, c in enumerate(index.tolist()):
-        if why[i] is None:
-            why[i] = fit.why[c]
-    return fit
+    model, path = collision_model(arm, job.obj, job.obstacles), job.path
+
+    def screen(owner: NDArray[np.int64], q0: NDArray[np.float64]) -> list[Reason | None]:
+        why = [fit.why[c] for c in owner.tolist()]
+        todo = [i for i, w in enumerate(why) if w is None]
+        if todo and model.checked:
+            widths = fit.opening[owner[todo]].tolist()
+            openings = [None if not np.isfinite(width) else float(width) for width in widths]
+            for i, reason in zip(todo, model.start_collisions(q0[todo], path.t, path.p, path.R, openings), strict=True):
+                why[i] = reason
+        return why
+
+    return screen
 
 
 def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray[np.float64],
                     why: list[Reason | None], fit: GraspFit | None) -> NDArray[np.float64]:
-    """Stages "collisions", "clearance" and "approach" on the pairs still feasible: a path touching the arm
+    """Stages "collisions", "clearance" and "approach" on the pairs still feasible (their starts passed
+    :func:`start_screen`): a path touching the arm
     itself, the held object, an obstacle or the mount plane (samples and between them) gets a COLLISION reason,
     one closer than ``job.min_clearance`` a CLEARANCE reason, one whose approach from ``job.approach`` back
     collides or is out of reach an APPROACH reason. Returns (N,) each pair's clearance [m] (NaN: unchecked)."""
@@ -493,7 +514,7 @@ def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray
     todo = [i for i, w in enumerate(why) if w is None]
     widths = fit.opening[pairs.index[todo]] if todo else np.zeros(0)
     openings = [None if not np.isfinite(width) else float(width) for width in widths.tolist()]
-    verdicts = model.check_paths(pairs.q[todo], qd[todo], path.t, path.p, path.R, openings)
+    verdicts = model.check_paths(pairs.q[todo], qd[todo], path.t, path.p, path.R, openings, starts_checked=True)
     for i, verdict in zip(todo, verdicts, strict=True):
         clearance[i] = verdict.clearance
         why[i] = verdict.reason

@@ -11,7 +11,7 @@ from mag.exceptions import ModelError, TaskError
 from mag.inputs.robot import Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.angles import continuous_path
-from mag.physics.ik.base import BranchPath
+from mag.physics.ik.base import BranchPath, StartScreen, screened_after
 from mag.physics.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
 
@@ -101,8 +101,10 @@ class Analytic3R:
         """Both branches along one path; a branch with an unreachable sample is infeasible."""
         return self.branches_many(robot, ee.batched(), space)[0]
 
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Both branches for every candidate of a batch, vectorised over candidates and samples."""
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None = None
+                      ) -> list[list[BranchPath]]:
+        """Both branches for every candidate of a batch, vectorised over candidates and samples; a branch the
+        ``screen`` gives a reason at its start keeps only its start and that reason."""
         if space is not TaskSpace.PLANAR:
             raise ModelError("analytic_3r IK needs a planar task", source=robot.source, field="ik")
         check_planar_base(robot)
@@ -138,4 +140,5 @@ class Analytic3R:
                 out.append([BranchPath(name, None, reason) for name in self.names])
             else:
                 out.append([BranchPath(name, q[c]) for name, q in zip(self.names, per_branch, strict=True)])
-        return out
+        return out if screen is None else screened_after(out, screen)
+

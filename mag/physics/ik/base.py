@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol, cast
 
@@ -26,7 +26,8 @@ class BranchPath:
 
     Attributes:
         name: Branch name (``positive``/``negative`` for the 3R arm, ``b1``... for general arms).
-        q: (K, nq) continuous joint path, or None when the branch is not feasible.
+        q: (K, nq) continuous joint path, or None when the branch is not feasible; a branch a
+            :data:`StartScreen` stopped at its start keeps its first row (the start), NaN after it.
         reason: Why the branch is infeasible (None when feasible).
         posture: (nq,) posture of a redundant arm's null-space pull (numerical IK), or None.
         held_joints: Velocity indices of the joints a redundant arm holds still along the path (its
@@ -45,6 +46,37 @@ class BranchPath:
         return self.q is not None and self.reason is None
 
 
+StartScreen = Callable[[NDArray[np.int64], NDArray[np.float64]], list[Reason | None]]
+"""Checks of branches at their start, before they are tracked (docs/method.md#the-start-screen): called with
+the (B,) candidate index (in the batch) and the (B, nq) start configuration of each branch, it returns each
+branch's reason (None: track it). A screened branch is not tracked: it keeps its start and that reason."""
+
+
+def screened_start(q0: NDArray[np.float64], K: int) -> NDArray[np.float64]:
+    """(K, nq) the joint path of a branch stopped at its start ``q0`` (nq,) by a screen: NaN after its first row."""
+    q = np.full((K, len(q0)), np.nan)
+    q[0] = q0
+    return q
+
+
+def screened_after(out: list[list[BranchPath]], screen: StartScreen) -> list[list[BranchPath]]:
+    """``out`` (branches per candidate) with ``screen`` applied to the starts of the branches that have a path and
+    no reason yet, for a solver whose paths come all at once (the 3R's) or that takes no screen: a screened
+    branch is cut back to its start."""
+    rows = [(c, b) for c, per in enumerate(out) for b, branch in enumerate(per)
+            if branch.q is not None and branch.reason is None]
+    if not rows:
+        return out
+    starts = np.array([cast(NDArray[np.float64], out[c][b].q)[0] for c, b in rows])
+    why = screen(np.array([c for c, _ in rows], dtype=np.int64), starts)
+    for (c, b), reason, q0 in zip(rows, why, starts, strict=True):
+        if reason is not None:
+            branch = out[c][b]
+            out[c][b] = BranchPath(branch.name, screened_start(q0, len(cast(NDArray[np.float64], branch.q))), reason,
+                                   branch.posture, branch.held_joints)
+    return out
+
+
 class IKSolver(Protocol):
     """Solves IK along EE paths and returns the arm's branches."""
 
@@ -52,8 +84,10 @@ class IKSolver(Protocol):
         """All branches of the arm for one (unbatched) EE path."""
         ...
 
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None = None
+                      ) -> list[list[BranchPath]]:
+        """Branches for each candidate of a batched EE path (the evaluator's entry point); ``screen``: checks of
+        the branches at their start, those it gives a reason are not tracked."""
         ...
 
 

@@ -30,7 +30,7 @@ from mag.inputs.robot import Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.angles import into_limits, wrap_to_pi
 from mag.physics.ik.axes import joint_axis
-from mag.physics.ik.base import LIMIT_TOLERANCE, BranchPath, Targets
+from mag.physics.ik.base import LIMIT_TOLERANCE, BranchPath, StartScreen, Targets, screened_start
 from mag.physics.ik.labels import name_branches
 from mag.physics.ik.se3_log import log6_world
 from mag.physics.kinematics import EETrajectory, frame_jacobians
@@ -849,8 +849,10 @@ class EAIKSolver:
         """All branches along one EE path."""
         return self.branches_many(robot, ee.batched(), space)[0]
 
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Branches of every candidate of a batch: analytic starts, then all solutions along each path."""
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None = None
+                      ) -> list[list[BranchPath]]:
+        """Branches of every candidate of a batch: analytic starts, the ``screen`` on them, then all solutions
+        along the paths of the branches it passes."""
         L = self.chain.locked
         T = base_frame_poses(robot, ees)
         C, K = T.shape[:2]
@@ -858,15 +860,23 @@ class EAIKSolver:
         owners = [(c, a) for c in range(C) for a in starts[c]]
         out: list[list[BranchPath]] = [[] for _ in range(C)]
         if owners:
-            paths, reasons = self.track(np.array([a for _, a in owners]), self._block_solver(T, owners), K, ees.t,
-                                        robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK)
-            q = angles_to_q(self.chain, paths)
-            held = () if L is None else (self._velocity_index(robot, L),)
             start_q = angles_to_q(self.chain, np.array([a for _, a in owners]))
+            held = () if L is None else (self._velocity_index(robot, L),)
             names = name_branches(robot.model, [c for c, _ in owners], start_q, [held] * len(owners))
+            stopped = [None] * len(owners) if screen is None else screen(np.array([c for c, _ in owners]), start_q)
+            go = [i for i, why in enumerate(stopped) if why is None]
+            reasons: list[Reason | None] = list(stopped)
+            q = np.full((len(owners), K, robot.nq), np.nan)
+            if go:
+                tracked = [owners[i] for i in go]
+                paths, found = self.track(np.array([a for _, a in tracked]), self._block_solver(T, tracked), K,
+                                          ees.t, robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK)
+                q[go] = angles_to_q(self.chain, paths)
+                for i, why in zip(go, found, strict=True):
+                    reasons[i] = why
             for i, (c, _) in enumerate(owners):
-                feasible = reasons[i] is None
-                out[c].append(BranchPath(names[i], q[i] if feasible else None, reasons[i], held_joints=held))
+                path = q[i] if reasons[i] is None else screened_start(start_q[i], K) if stopped[i] else None
+                out[c].append(BranchPath(names[i], path, reasons[i], held_joints=held))
         for c in range(C):
             if not out[c]:
                 out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
@@ -886,9 +896,10 @@ class EAIKSolver:
         if L is None:
             if K < 2:  # nothing to track
                 return lambda idx, k0, k1: (np.full((len(idx), 0, 1, n), np.nan), np.ones((len(idx), 0), dtype=bool))
-            sol, far = _solve_batch(self._robot(), T[:, 1:].reshape(-1, 4, 4), n)
-            sol, far = sol.reshape(C, K - 1, -1, n), far.reshape(C, K - 1)
-            return lambda idx, k0, k1: (sol[cand[idx], k0 - 1:k1 - 1], far[cand[idx], k0 - 1:k1 - 1])
+            used, row = np.unique(cand, return_inverse=True)  # only the candidates with a branch to track
+            sol, far = _solve_batch(self._robot(), T[used, 1:].reshape(-1, 4, 4), n)
+            sol, far = sol.reshape(len(used), K - 1, -1, n), far.reshape(len(used), K - 1)
+            return lambda idx, k0, k1: (sol[row[idx], k0 - 1:k1 - 1], far[row[idx], k0 - 1:k1 - 1])
         locked = np.array([a[L] for _, a in owners])
 
         def solve(idx: NDArray[np.int64], k0: int, k1: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

@@ -35,7 +35,7 @@ from mag._arrays import max_abs_last
 from mag.inputs.robot import Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.angles import into_limits, wrap_to_pi
-from mag.physics.ik.base import BranchPath, Targets
+from mag.physics.ik.base import BranchPath, StartScreen, Targets, screened_start
 from mag.physics.ik.labels import name_branches
 from mag.physics.ik.reach import out_of_reach
 from mag.physics.ik.se3_log import log6_world
@@ -581,22 +581,30 @@ class NumericalIK:
         return qn, conv
 
     # ------------------------------------------------------------------ the solver interface
-    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
-        """Branches at t = 0 of every candidate of a batch, tracked along the paths in lockstep."""
-        C = len(ees)
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None = None
+                      ) -> list[list[BranchPath]]:
+        """Branches at t = 0 of every candidate of a batch, the ``screen`` on them, and those it passes tracked
+        along the paths in lockstep."""
+        C, K = len(ees), len(ees.t)
         starts = self.start_branches_many(robot, [pin.SE3(ees.R[c, 0], ees.p[c, 0]) for c in range(C)], space)
         owner = np.array([c for c in range(C) for _ in starts[c]], dtype=np.int64)
         out: list[list[BranchPath]] = [[] for _ in range(C)]
         if owner.size:
             q0 = np.array([a for c in range(C) for a in starts[c]])
             held = [self.held_joints(robot, a, space) for a in q0]
-            paths, reasons = self.track_many(robot, q0, held, ees, owner, space)
+            stopped = [None] * len(q0) if screen is None else screen(owner, q0)
+            go = np.array([b for b, why in enumerate(stopped) if why is None], dtype=np.int64)
+            paths, reasons = np.full((len(q0), K, robot.nq), np.nan), list(stopped)
+            if go.size:
+                paths[go], found = self.track_many(robot, q0[go], [held[b] for b in go.tolist()], ees, owner[go], space)
+                for b, why in zip(go.tolist(), found, strict=True):
+                    reasons[b] = why
             # posture labels on spatial tasks (mag.physics.ik.labels); a planar task's branches are numbered
             names = name_branches(robot.model, owner.tolist(), q0, held) if space is TaskSpace.SPATIAL else None
             for b, c in enumerate(owner):
-                feasible = reasons[b] is None
                 name = names[b] if names is not None else f"b{len(out[c]) + 1}"
-                out[c].append(BranchPath(name, paths[b] if feasible else None, reasons[b], held_joints=held[b]))
+                path = paths[b] if reasons[b] is None else screened_start(q0[b], K) if stopped[b] else None
+                out[c].append(BranchPath(name, path, reasons[b], held_joints=held[b]))
         for c in range(C):
             if not out[c]:
                 out[c] = [BranchPath("b1", None, Reason(ReasonKind.UNREACHABLE, t=float(ees.t[0]),
