@@ -144,3 +144,34 @@ def test_a_solver_without_a_screen_is_screened_after_it_tracks(ur5):
     assert len(cut) >= 20
     for i in cut:
         assert np.isnan(old.joint_series(i).q[0, 1:]).all()
+
+
+class _KeywordSolver(_OldSolver):
+    """A solver of one's own that takes the screen as a keyword only, after a parameter of its own."""
+
+    def __init__(self, inner: object) -> None:
+        super().__init__(inner)
+        self.blocks: list[object] = []
+
+    def branches_many(self, robot, ees, space, block=None, *, screen=None):
+        self.blocks.append(block)
+        return self.inner.branches_many(robot, ees, space, screen=screen)
+
+
+def test_the_screen_is_passed_by_keyword(ur5):
+    """The screen reaches a solver's ``screen`` keyword, not its third positional parameter; results as mag's own."""
+    robot, _, ev = ur5
+    solver = _KeywordSolver(solver_for(robot))
+    _, _, kw = _evaluate("ur5", ik=solver)
+    assert solver.blocks and all(b is None for b in solver.blocks)
+    assert list(kw.reasons) == list(ev.reasons)
+    np.testing.assert_array_equal(kw.MAG, ev.MAG)
+
+
+def test_the_view_of_a_stopped_branch_says_it_was_not_followed(panda):
+    """A Panda pair stopped for the gripper: its view is its start, with a note that says why nothing follows."""
+    robot, box, ev = panda
+    i = next(i for i, r in enumerate(ev.reasons) if r.startswith("gripper"))
+    scene = grasp_scene(robot, ev, i, box, geometry="collision", every=10)
+    assert len(scene.t) == 1 and scene.kind == "gripper"
+    assert any("not followed past its start" in note for note in scene.notes), scene.notes

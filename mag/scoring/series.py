@@ -18,7 +18,7 @@ import signal
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -37,7 +37,7 @@ from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import ObjectTrajectory, TaskSpace
 from mag.physics.dynamics import BatchedRNEA, batched_rnea, payload_torques
-from mag.physics.ik.base import BranchPath, IKSolver, StartScreen, check_limits, screened_after
+from mag.physics.ik.base import BranchPath, IKSolver, ScreeningSolver, StartScreen, check_limits, screened_after
 from mag.physics.ik.eaik_ik import EAIKSolver
 from mag.physics.kinematics import (
     SINGULAR_RATIO,
@@ -471,9 +471,21 @@ def solve_branches(solver: IKSolver, arm: Robot, ees: EETrajectory, space: TaskS
     whose ``branches_many`` takes no screen, one written for an older mag: applied to its starts afterwards)."""
     if screen is None:
         return solver.branches_many(arm, ees, space)
-    if "screen" in inspect.signature(solver.branches_many).parameters:
-        return solver.branches_many(arm, ees, space, screen)
+    if takes_screen(solver):
+        return cast(ScreeningSolver, solver).branches_many(arm, ees, space, screen=screen)
     return screened_after(solver.branches_many(arm, ees, space), screen)
+
+
+def takes_screen(solver: IKSolver) -> bool:
+    """Whether ``solver.branches_many`` takes a ``screen`` keyword (mag's solvers do; one written for an older mag,
+    or one whose signature Python cannot read, is screened after it has tracked)."""
+    try:
+        parameters = inspect.signature(solver.branches_many).parameters
+    except (TypeError, ValueError):
+        return False
+    screen = parameters.get("screen")
+    return screen is not None and screen.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                                  inspect.Parameter.KEYWORD_ONLY)
 
 
 def start_screen(job: SeriesJob, arm: Robot, fit: GraspFit | None) -> StartScreen | None:

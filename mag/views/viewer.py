@@ -167,7 +167,7 @@ def grasp_scene(robot: Robot, ev: Evaluation, index: int, obj: GraspObject, *, g
     title = f"{ev.robot} holding {ev.object_name}: candidate {ev.ids[index]}, branch {ev.branches[index]}, {what}"
     if not ev.feasible[index]:
         notes += _infeasible_notes(text, parts, unseen, float(t_shown[start]),
-                                   None if t_shown[-1] == ev.t[-1] else float(t_shown[-1]))
+                                   None if t_shown[-1] == ev.t[-1] else float(t_shown[-1]), float(ev.t[0]))
     grasp = pin.SE3(np.asarray(ev.R_g[index]), np.asarray(ev.r_p[index])).homogeneous
     planar = task is not None and str(getattr(task.space, "value", task.space)) == "planar"
     return GraspScene(tuple(parts), poses, t_shown, title, tuple(notes), start, "" if ev.feasible[index] else text,
@@ -286,8 +286,9 @@ def _mark_hits(parts: list[Part], reason: Reason | None) -> tuple[list[Part], li
 
 
 def _infeasible_notes(text: str, parts: list[Part], unseen: list[str], t_start: float,
-                      t_end: float | None) -> list[str]:
-    """What the view of an infeasible pair says: the reason, what is red, where it starts and ends [s]."""
+                      t_end: float | None, t_first: float) -> list[str]:
+    """What the view of an infeasible pair says: the reason, what is red, where it starts and ends [s] (``t_end``
+    None: at the task's end; at its first sample ``t_first``: a branch the start screen stopped)."""
     notes = [f"infeasible: {text}"]
     red = list(dict.fromkeys(p.link for p in parts if p.hit))
     if red:
@@ -296,7 +297,10 @@ def _infeasible_notes(text: str, parts: list[Part], unseen: list[str], t_start: 
         notes.append(f"the view starts at t = {t_start:.4g} s, where the pair fails")
     if unseen:
         notes.append(f"also in contact, not drawn: {', '.join(unseen)}")
-    if t_end is not None:
+    if t_end is not None and t_end == t_first:
+        notes.append("the branch is not followed past its start, where it fails (docs/method.md#the-start-screen): "
+                     "nothing is shown after it")
+    elif t_end is not None:
         notes.append(f"the joint path ends at t = {t_end:.4g} s: nothing is shown after it")
     return notes
 

@@ -141,4 +141,3 @@ class Analytic3R:
             else:
                 out.append([BranchPath(name, q[c]) for name, q in zip(self.names, per_branch, strict=True)])
         return out if screen is None else screened_after(out, screen)
-

@@ -84,10 +84,18 @@ class IKSolver(Protocol):
         """All branches of the arm for one (unbatched) EE path."""
         ...
 
+    def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace) -> list[list[BranchPath]]:
+        """Branches for each candidate of a batched EE path (the evaluator's entry point)."""
+        ...
+
+
+class ScreeningSolver(IKSolver, Protocol):
+    """An :class:`IKSolver` whose ``branches_many`` also takes a ``screen`` (mag's own solvers): the branches it
+    gives a reason at their start are not tracked (:data:`StartScreen`)."""
+
     def branches_many(self, robot: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None = None
                       ) -> list[list[BranchPath]]:
-        """Branches for each candidate of a batched EE path (the evaluator's entry point); ``screen``: checks of
-        the branches at their start, those it gives a reason are not tracked."""
+        """Branches for each candidate of a batched EE path, ``screen`` applied to their starts."""
         ...
 
 
