@@ -149,8 +149,41 @@ class Task(metaclass=_TaskMeta):
                                 omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
         between = spline if spline is not None and fitted == ("twists", "accels") else \
             tr.QuinticHermitePath(tk, p, R, tw, ac)
+        note = None if "twists" in fitted else twist_note(tk, p, R, tw)
         return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted,
-                           between=between)
+                           between=between, notes=() if note is None else (f"{where}: twists: {note}",))
+
+
+TWIST_MISMATCH = 0.25
+"""Given twists that differ from the poses' own motion (:class:`mag.inputs.trajectory.PoseSpline` of the poses) at a
+sample inside the path by more than this fraction of the path's largest speed get a note (:func:`twist_note`)."""
+
+
+def twist_note(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64], tw: NDArray[np.float64]
+               ) -> str | None:
+    """A note when the given (K, 6) world-aligned twists ``tw`` do not match the motion of the (K, 3) positions
+    ``p`` [m] and (K, 3, 3) orientations ``R`` at the times ``tk`` [s] (a twist in the body frame, in deg/s, or of
+    another path): at a sample inside the path (the ends are the splines' least accurate), the COM velocity
+    [m/s] or the angular velocity [rad/s] differs from the poses' splines by more than :data:`TWIST_MISMATCH` of
+    the larger of the two paths' top speeds. None when they match, or for fewer than 6 samples (too coarse to
+    tell). The twists are used as given either way."""
+    K = len(tk)
+    if K < 6:
+        return None
+    fit = tr.PoseSpline(tk, p, R).rates(tk)[0]
+    parts = []
+    for lo, what, unit in ((0, "velocity", "m/s"), (3, "angular velocity", "rad/s")):
+        given, moved = tw[:, lo:lo + 3], fit[:, lo:lo + 3]
+        err = np.linalg.norm(given[1:-1] - moved[1:-1], axis=1)
+        top = max(float(np.linalg.norm(moved, axis=1).max()), float(np.linalg.norm(given, axis=1).max()))
+        if err.max() > TWIST_MISMATCH * top + 1e-9:
+            k = int(np.argmax(err)) + 1
+            parts.append(f"{what} by {err.max():.3g} {unit} at t = {tk[k]:.4g} s (the poses move at "
+                         f"{np.linalg.norm(moved[k]):.3g} {unit} there, the twist says {np.linalg.norm(given[k]):.3g})")
+    if not parts:
+        return None
+    return ("the given twists do not match the poses' motion: " + "; ".join(parts) + "; expected world-aligned "
+            "vx, vy, vz [m/s] and wx, wy, wz [rad/s] of the COM (they are used as given)")
 
 
 def _sample_rates(tk: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64], twists: Any, accels: Any,
@@ -318,6 +351,8 @@ class SampledTask(Task):
             and accelerations. None: the quintic Hermite.
         environment: Obstacles fixed in the world (world frame, m); given as anything
             :func:`~mag.inputs.environment.load_environment` takes, stored as a checked tuple.
+        notes: One-line remarks on the samples (given twists that do not match the poses: :func:`twist_note`),
+            passed on to the evaluation's notes.
     """
 
     name: str
@@ -328,6 +363,7 @@ class SampledTask(Task):
     fitted: tuple[str, ...] = ()
     between: tr.PathInterpolant | None = dataclasses.field(default=None, compare=False, repr=False)
     environment: tuple[Obstacle, ...] = ()
+    notes: tuple[str, ...] = dataclasses.field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         """Check the planar constraints and the environment, and make gravity read-only."""
@@ -495,7 +531,7 @@ def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str
     poses = np.zeros((K, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = at.R, at.p, 1.0
     task = Task.from_samples(tk, poses, at.twists, at.accels, gravity=gravity, space=space, name=name, source=path)
-    return dataclasses.replace(task, fitted=("twists", "accels"), between=spline)
+    return dataclasses.replace(task, fitted=("twists", "accels"), between=spline, notes=())
 
 
 def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:

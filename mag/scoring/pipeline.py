@@ -274,15 +274,16 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
     counts = Counter(w.kind.value for w in series.why if w is not None).most_common(3)
     kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
     where = scene.source or scene.name
+    hint = "".join(f"; {note}" for note in getattr(scene.task, "notes", ()))  # given twists that do not match
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
-                        f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace",
+                        f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace{hint}",
                         source=where)
     arm = scene.arms[a]
     base = arm.robot.base_in_world
     raise TaskError(f"arm {arm.name!r}: no candidate is reachable from its base at "
                     f"{np.round(base.translation, 4).tolist()} m ({len(series.why)} pairs; reasons: {kinds}); "
-                    "expected a base from which the arm reaches and holds the scene's candidates along the task",
+                    f"expected a base from which the arm reaches and holds the scene's candidates along the task{hint}",
                     source=where, field="arms")
 
 
@@ -298,7 +299,7 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
     path = sample_task(scene.task)
     series, limits, starts = [], [], []
-    notes = collision_notes(scene, opts)
+    notes = [*getattr(scene.task, "notes", ()), *collision_notes(scene, opts)]
     for a, arm in enumerate(scene.arms):
         s = arm_series(scene, a, path, solvers[a], keeps[a], opts)
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
