@@ -11,6 +11,7 @@ import pytest
 import mag
 from mag.feasibility.path_check import path_collisions
 from mag.inputs.environment import Obstacle
+from mag.inputs.task import TaskSpace
 from mag.reasons import ReasonKind
 
 
@@ -147,3 +148,58 @@ def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
     assert all(r.startswith(ReasonKind.CLEARANCE.value) for r in kept.reasons[dropped])
     with pytest.raises(mag.MagError, match="min_clearance"):
         mag.evaluate(robot, box, task, min_clearance=-1.0)
+
+
+def _rod_task(x0: float, x1: float, z: float) -> mag.Task:
+    """A 0.6 m rod carried along x from x0 to x1 [m] at height z [m], towards the Panda's base (21 samples, 2 s)."""
+    return mag.Task(name=f"rod from {x0} to {x1}", space=TaskSpace.SPATIAL, p0=[x0, 0.0, z], p1=[x1, 0.0, z],
+                    R0=np.eye(3), R1=np.eye(3), duration=2.0, samples=21, gravity=[0.0, 0.0, -9.81])
+
+
+def test_the_held_object_is_checked_against_the_arms_base_link():
+    """The Panda holds a 0.6 m rod 0.1 m from its middle and pulls it, low, towards its base: the rod's far end
+    goes into panda_link0. coal on the URDF's own link0 collision mesh (placed by Pinocchio on the full model, not mag's
+    collision model) finds the rod clear of it at the start and inside it from some sample on; mag names
+    panda_link0 with the held object, no later than that sample. Carried high, coal finds the rod clear of link0
+    everywhere and mag's link0 pair does not fire."""
+    import coal
+
+    from mag.feasibility.grasp_fit import grasp_fit
+    from mag.inputs.candidates import Candidate
+    from mag.inputs.objects import GraspObject, box_inertia
+    from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
+
+    panda = mag.load_robot("panda")
+    rod = GraspObject(name="rod", shape="box", size=(0.6, 0.05, 0.05), mass=1.0,
+                      inertia=box_inertia(1.0, (0.6, 0.05, 0.05)))
+    grasp = [Candidate(id=1, r_p=np.array([0.1, 0.0, 0.005]), R_g=np.diag([1.0, -1.0, -1.0]))]
+    urdf, _ = resolve_named_robot("panda")
+    full = pin.buildModelFromUrdf(str(urdf))
+    share = str(example_robot_data_root().parents[1])
+    geom = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=[share])
+    data, gdata = full.createData(), pin.GeometryData(geom)
+    pin.forwardKinematics(full, data, pin.neutral(full))
+    pin.updateGeometryPlacements(full, data, geom, gdata)
+    link0 = next(g for g, go in enumerate(geom.geometryObjects) if full.frames[go.parentFrame].name == "panda_link0")
+    M0 = gdata.oMg[link0]
+    model = path_collisions(panda, rod)
+    opening = float(grasp_fit(panda.gripper, rod, grasp).opening[0])
+    checked = 0
+    for (x0, x1, z), into in (((0.45, 0.25, 0.07), True), ((0.45, 0.25, 0.6), False)):
+        ev = mag.evaluate(panda, rod, _rod_task(x0, x1, z), candidates=grasp, collisions=False)
+        path = ev.object_path
+        base = coal.Transform3s(M0.rotation, M0.translation)
+        gap = np.array([coal.distance(geom.geometryObjects[link0].geometry, base, coal.Box(0.6, 0.05, 0.05),
+                                      coal.Transform3s(path.R[k], path.p[k]), coal.DistanceRequest(),
+                                      coal.DistanceResult()) for k in range(len(ev.t))])
+        inside = np.flatnonzero(gap < 0.0)
+        assert (inside.size > 0 and inside[0] < len(ev.t) - 2 and gap[0] > 0.01) if into else gap.min() > 0.01
+        for i in np.flatnonzero(ev.feasible).tolist():
+            rows = ev.joint_series(i)
+            verdict = model.check_path(rows.q[0], rows.qd[0], ev.t, path.p, path.R, opening)
+            hit = verdict.reason is not None and ("panda_link0", "held object") in verdict.reason.bodies
+            assert hit == into, verdict.reason
+            if into:
+                assert verdict.reason.kind is ReasonKind.COLLISION and verdict.reason.t <= ev.t[inside[0]]
+            checked += 1
+    assert checked >= 2

@@ -2,8 +2,9 @@
 
 One Pinocchio GeometryModel per (arm, object, obstacles): the arm's collision geometry and its
 self-collision pairs (:mod:`mag.feasibility.collisions`); the held object (:func:`object_shape`), carried
-by the holding joint at the grasp's offset, paired with every moving arm geometry except, for an arm
-without a gripper, those on the holding joint (a bare flange touches it); with a gripper, the fingers open
+by the holding joint at the grasp's offset, paired with every arm geometry (the base link's too: it is
+fixed in the world as an obstacle is) except, for an arm without a gripper, those on the holding joint (a
+bare flange touches it); with a gripper, the fingers open
 to the pair's opening and may touch the object (up to :data:`TOUCH_DEPTH`), the rest of the hand may not;
 each obstacle and the mount plane (world frame, fixed) paired with every moving arm geometry and with the
 held object, except the object against the obstacles it rests on (within :data:`SUPPORT_GAP`) at the first
@@ -181,8 +182,9 @@ class PathCollisions:
         names: Per geometry index, the link or obstacle name used in reasons.
         notes: One-line remarks (no geometry, a polygon extruded, a mesh's hull).
         holder: The joint holding the object (the tool frame's).
-        world_pairs: Per pair, True for the held object against an obstacle (not checked at an end sample nor
-            inside the interval next to it where the object rests on it there: :meth:`_resting`).
+        world_pairs: Per pair, True for the held object against an obstacle or the arm's base link (and what is
+            fixed to it: in the world too); not checked at an end sample nor inside the interval next to it where
+            the object rests on it there (:meth:`_resting`).
     """
 
     arm: ArmCollisions
@@ -1147,6 +1149,7 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     if not arm.has_geometry:
         return PathCollisions(arm, geom, geometry_data(geom), None, names, notes, holder=holder)
     moving = [i for i in range(geom.ngeoms) if geom.geometryObjects[i].parentJoint != 0]
+    fixed = [i for i in range(geom.ngeoms) if geom.geometryObjects[i].parentJoint == 0]  # the base link and its own
     shape, warnings = object_shape(obj)
     notes += warnings
     object_index = int(geom.addGeometryObject(pin.GeometryObject(OBJECT_NAME, holder, pin.SE3.Identity(), shape)))
@@ -1155,10 +1158,13 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     for i in moving:
         if i in touch or geom.geometryObjects[i].parentJoint != holder or robot.gripper is not None:
             geom.addCollisionPair(pin.CollisionPair(i, object_index))
+    world_pairs = []
+    for i in fixed:  # the held object against the arm's base, fixed in the world as an obstacle is
+        geom.addCollisionPair(pin.CollisionPair(i, object_index))
+        world_pairs.append(len(geom.collisionPairs) - 1)
     world = list(obstacles)
     if robot.mount != "none":
         world.append(mount_plane(robot))
-    world_pairs = []
     for ob in world:
         index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
         names.append(ob.name if ob.name == MOUNT_NAME else f"obstacle {ob.name}")
