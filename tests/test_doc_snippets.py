@@ -203,9 +203,14 @@ def test_bash_block_runs(page, index, body, tmp_path, monkeypatch):
                 proc.communicate(timeout=30)
             else:
                 raise AssertionError(f"{page}: no rule to run {command!r}")
-    finally:
+    finally:  # every process stopped before any verdict on one: a failed stop must not leave the others running
+        errors = []
         for proc in reversed(started):
-            err = _stop(proc)
+            try:
+                errors.append(_stop(proc))
+            except AssertionError as exc:
+                errors.append(f"Traceback (not stopped): {exc}")
+        for err in errors:
             assert "Traceback" not in err, err
 
 
