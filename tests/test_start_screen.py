@@ -5,11 +5,10 @@ opening, coal on the view's own meshes), and against mag run with the screen tak
 
 from __future__ import annotations
 
-import coal
 import numpy as np
 import pytest
-import trimesh
 from conftest import ROOT
+from scene_geometry import gap_to_object
 
 import mag
 from mag.physics.ik import solver_for
@@ -48,15 +47,6 @@ def _at_start(ev: mag.Evaluation) -> list[int]:
     return out
 
 
-def _bvh(mesh: trimesh.Trimesh) -> coal.BVHModelOBBRSS:
-    bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(mesh.faces), len(mesh.vertices))
-    bvh.addVertices(np.asarray(mesh.vertices, dtype=float))
-    bvh.addTriangles(np.asarray(mesh.faces, dtype=np.int32))
-    bvh.endModel()
-    return bvh
-
-
 def test_a_start_in_collision_is_not_tracked_and_is_shown_with_its_bodies_red(ur5):
     """The UR5 pairs colliding at t = 0 keep only their start; their view shows it, the bodies named red, and coal on
     the view's own meshes (not mag's collision model) finds a red link touching the box there."""
@@ -74,11 +64,7 @@ def test_a_start_in_collision_is_not_tracked_and_is_shown_with_its_bodies_red(ur
         red = [g for g, p in enumerate(scene.parts[:-1]) if p.hit]
         assert red and all(scene.parts[g].shown_colour == RED for g in red)
         if "held object" in {b for pair in pair_reason(ev, i).bodies for b in pair}:
-            obj = coal.Transform3s(scene.poses[0, -1][:3, :3], scene.poses[0, -1][:3, 3])
-            gap = min(coal.distance(_bvh(scene.parts[g].mesh), coal.Transform3s(scene.poses[0, g][:3, :3],
-                                    scene.poses[0, g][:3, 3]), coal.Box(*box.size), obj, coal.DistanceRequest(),
-                                    coal.DistanceResult()) for g in red)
-            assert gap < 1e-4
+            assert gap_to_object(scene, red, box.size, 0) < 1e-4
             touching += 1
     assert touching
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import socket
 
-import coal
 import numpy as np
 import pytest
 import trimesh
 from conftest import ROOT, error_line, run_cli
+from scene_geometry import gap_to_object
 
 import mag
 from mag.exceptions import UsageError
@@ -43,15 +43,6 @@ def _colliding(ev) -> int:
     raise AssertionError(f"no colliding pair after t = 0 among {list(ev.reasons)}")
 
 
-def _bvh(mesh: trimesh.Trimesh) -> coal.BVHModelOBBRSS:
-    bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(mesh.faces), len(mesh.vertices))
-    bvh.addVertices(np.asarray(mesh.vertices, dtype=float))
-    bvh.addTriangles(np.asarray(mesh.faces, dtype=np.int32))
-    bvh.endModel()
-    return bvh
-
-
 def test_colliding_pair_is_shown_red_from_the_collision_time(ur5_two):
     """The parts of the links in contact and the held object are hit (RED), no other; the view starts at the
     collision time, where (checked with coal on the scene's own meshes, not mag's collision model) a red link
@@ -69,16 +60,8 @@ def test_colliding_pair_is_shown_red_from_the_collision_time(ur5_two):
     assert scene.reason == ev.reasons[i] and scene.kind == "collision" and "infeasible (collision)" in scene.title
     assert f"in contact at t = {why.t:.4g} s" in " ".join(scene.notes)
     links = [g for g, p in enumerate(scene.parts[:-1]) if p.hit]
-    solid = coal.Box(*box.size)
-
-    def gap(n: int) -> float:
-        obj = coal.Transform3s(scene.poses[n, -1][:3, :3], scene.poses[n, -1][:3, 3])
-        return min(coal.distance(_bvh(scene.parts[g].mesh), coal.Transform3s(scene.poses[n, g][:3, :3],
-                                 scene.poses[n, g][:3, 3]), solid, obj, coal.DistanceRequest(), coal.DistanceResult())
-                   for g in links)
-
-    assert gap(scene.start) < 1e-4
-    assert all(gap(n) > 1e-3 for n in range(scene.start))
+    assert gap_to_object(scene, links, box.size, scene.start) < 1e-4
+    assert all(gap_to_object(scene, links, box.size, n) > 1e-3 for n in range(scene.start))
 
 
 def test_served_and_written_views_carry_the_red_bodies_and_the_time(ur5_two, tmp_path):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -149,9 +150,8 @@ class Task(metaclass=_TaskMeta):
                                 omega=readonly(tw[:, 3:]), a=readonly(ac[:, :3]), alpha=readonly(ac[:, 3:]))
         between = spline if spline is not None and fitted == ("twists", "accels") else \
             tr.QuinticHermitePath(tk, p, R, tw, ac)
-        note = None if "twists" in fitted else twist_note(tk, p, R, tw)
         return SampledTask(name=name, space=space_v, path=path, gravity=g, source=source, fitted=fitted,
-                           between=between, notes=() if note is None else (f"{where}: twists: {note}",))
+                           between=between)
 
 
 TWIST_MISMATCH = 0.25
@@ -351,8 +351,6 @@ class SampledTask(Task):
             and accelerations. None: the quintic Hermite.
         environment: Obstacles fixed in the world (world frame, m); given as anything
             :func:`~mag.inputs.environment.load_environment` takes, stored as a checked tuple.
-        notes: One-line remarks on the samples (given twists that do not match the poses: :func:`twist_note`),
-            passed on to the evaluation's notes.
     """
 
     name: str
@@ -363,7 +361,6 @@ class SampledTask(Task):
     fitted: tuple[str, ...] = ()
     between: tr.PathInterpolant | None = dataclasses.field(default=None, compare=False, repr=False)
     environment: tuple[Obstacle, ...] = ()
-    notes: tuple[str, ...] = dataclasses.field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         """Check the planar constraints and the environment, and make gravity read-only."""
@@ -395,6 +392,16 @@ class SampledTask(Task):
     def samples(self) -> int:
         """Number of samples K."""
         return len(self.path.t)
+
+    @functools.cached_property
+    def notes(self) -> tuple[str, ...]:
+        """One-line remarks on the samples, passed on to the evaluation's notes: given twists that do not match
+        the poses (:func:`twist_note`; none when the twists were fitted)."""
+        if "twists" in self.fitted:
+            return ()
+        P = self.path
+        note = twist_note(P.t, P.p, P.R, np.column_stack([P.v, P.omega]))
+        return () if note is None else (f"{self.source or self.name}: twists: {note}",)
 
     def sample(self) -> ObjectTrajectory:
         """The samples as given (twists and accelerations given or spline-fitted, see ``fitted``)."""
@@ -531,7 +538,7 @@ def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str
     poses = np.zeros((K, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = at.R, at.p, 1.0
     task = Task.from_samples(tk, poses, at.twists, at.accels, gravity=gravity, space=space, name=name, source=path)
-    return dataclasses.replace(task, fitted=("twists", "accels"), between=spline, notes=())
+    return dataclasses.replace(task, fitted=("twists", "accels"), between=spline)
 
 
 def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:
