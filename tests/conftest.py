@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -14,14 +17,29 @@ from mag.cli.commands import app
 from mag.inputs.robot import Robot
 
 _COMPILER: list[subprocess.Popen[bytes]] = []
+_BYTECODE: list[str] = []
+
+
+def _share_bytecode() -> None:
+    """Give the run's Python processes (the workers and the ~300 `mag` processes the tests start) one bytecode
+    cache in a temporary directory, removed at the end. Where PYTHONDONTWRITEBYTECODE is set (this machine
+    sets it), every process would otherwise compile mag's sources again (0.2 s each in a fresh clone);
+    the source tree gets no __pycache__ either way. A PYTHONPYCACHEPREFIX of the caller's own is kept."""
+    if os.environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    _BYTECODE.append(tempfile.mkdtemp(prefix="mag-test-bytecode-"))
+    os.environ["PYTHONPYCACHEPREFIX"] = _BYTECODE[0]
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Compile the measure kernels (numba, ~25 s on a fresh clone) in a separate process while the tests start,
-    from the controlling process only: by the time a worker reaches a test of the measures it loads them from
+    """Share one bytecode cache among the run's processes (:func:`_share_bytecode`). Compile the measure
+    kernels (numba, ~25 s on a fresh clone) in a separate process while the tests start, from the controlling
+    process only: by the time a worker reaches a test of the measures it loads them from
     the cache instead of compiling them itself (a worker that gets there first compiles them: the same result)."""
     if hasattr(config, "workerinput"):
         return
+    _share_bytecode()
     code = "from mag.scoring.measures import compile_kernels; compile_kernels()"
     _COMPILER.append(subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL))
 
@@ -45,6 +63,8 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     """Wait for the compiling process (its exit code is not the suite's verdict: the tests are)."""
     for proc in _COMPILER:
         proc.wait()
+    for cache in _BYTECODE:
+        shutil.rmtree(cache, ignore_errors=True)
 
 
 ROOT = Path(__file__).resolve().parents[1]
