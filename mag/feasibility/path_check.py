@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import coal
 import numpy as np
@@ -185,6 +185,9 @@ class PathCollisions:
         world_pairs: Per pair, True for the held object against an obstacle or the arm's base link (and what is
             fixed to it: in the world too); not checked at an end sample nor inside the interval next to it where
             the object rests on it there (:meth:`_resting`).
+        base_overlap: The collision of obstacles overlapping the arm's base link (:func:`base_overlaps`): every
+            path has it at its first sample; None when no obstacle does. overlap_notes: A line per such
+            obstacle (also among ``notes``).
     """
 
     arm: ArmCollisions
@@ -195,6 +198,8 @@ class PathCollisions:
     notes: list[str]
     holder: int = 0
     world_pairs: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    base_overlap: Reason | None = None
+    overlap_notes: list[str] = field(default_factory=list)
     _centre: list[NDArray[np.float64]] = field(default_factory=list, repr=False)
     _radius: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
     _pairs: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64), repr=False)
@@ -384,6 +389,8 @@ class PathCollisions:
         if not self.checked:
             return None
         _checked_object_path(object_p, object_R, len(np.asarray(t)))
+        if self.base_overlap is not None:
+            return self._overlap_at(t)
         walk = self._start(q, None, t, object_p, object_R, opening)
         hit = self._sample_hit(walk)
         if hit is None:
@@ -459,6 +466,11 @@ class PathCollisions:
             raise ModelError(self._chain_error, field="joint")
         t = np.asarray(t, dtype=float)
         _checked_object_path(object_p, object_R, len(t))
+        if self.base_overlap is not None:
+            reason = self._overlap_at(t)
+            yield from (PathVerdict(reason, -float(reason.depth or 0.0), reason.t, reason.bodies[0])
+                        for _ in range(len(q)))
+            return
         early = {} if starts_checked else self._first_sample_hits(q, t, object_p, object_R, openings)
         rest = np.array([n for n in range(len(q)) if n not in early], dtype=np.int64)
         later = self._full_checks(q[rest], qd[rest], t, object_p, object_R, [openings[n] for n in rest.tolist()])
@@ -477,6 +489,8 @@ class PathCollisions:
         t = np.asarray(t, dtype=float)
         self._checked_path(q0[:1], t[:1])
         _checked_object_path(object_p, object_R, len(t))
+        if self.base_overlap is not None:
+            return [self._overlap_at(t)] * len(q0)
         early = self._first_sample_hits(q0[:, None], t, object_p, object_R, openings, every=True)
         return [early[n].reason if n in early else None for n in range(len(q0))]
 
@@ -501,6 +515,11 @@ class PathCollisions:
             if not every and len(early) < FIRST_RATE * (n0 + len(walks)):
                 break
         return early
+
+    def _overlap_at(self, t: NDArray[np.float64]) -> Reason:
+        """:attr:`base_overlap` at the first of the sample times ``t`` [s]."""
+        assert self.base_overlap is not None
+        return replace(self.base_overlap, t=float(np.asarray(t, dtype=float)[0]))
 
     def _maybe_hit(self, walk: _Walk) -> bool:
         """Whether :meth:`_sample_hit` could find a collision on ``walk`` (a pair within its margin, or not
@@ -1165,9 +1184,11 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     world = list(obstacles)
     if robot.mount != "none":
         world.append(mount_plane(robot))
+    placed = []
     for ob in world:
         index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
         names.append(ob.name if ob.name == MOUNT_NAME else f"obstacle {ob.name}")
+        placed.append(index)
         for i in moving:
             geom.addCollisionPair(pin.CollisionPair(i, index))
         geom.addCollisionPair(pin.CollisionPair(object_index, index))
@@ -1178,7 +1199,61 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     for k, pair in enumerate(geom.collisionPairs):
         if {pair.first, pair.second} & {object_index} and {pair.first, pair.second} & touch:
             gd.collisionRequests[k].security_margin = -TOUCH_DEPTH
-    return PathCollisions(arm, geom, gd, object_index, names, notes, holder=holder, world_pairs=mask)
+    overlaps = base_overlaps(robot, geom, names, fixed, placed[:len(obstacles)])
+    said = [f"{b} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every configuration collides with "
+            "it; move the obstacle or the base (docs/method.md#collisions)" for (a, b), depth in overlaps]
+    return PathCollisions(arm, geom, gd, object_index, names, notes + said, holder=holder, world_pairs=mask,
+                          base_overlap=_overlap_reason(overlaps), overlap_notes=said)
+
+
+def base_overlaps(robot: Robot, geom: pin.GeometryModel, names: list[str], fixed: list[int], obstacles: list[int]
+                  ) -> list[tuple[tuple[str, str], float]]:
+    """The obstacles (geometry indices ``obstacles``) that overlap the arm's base link or what is fixed to it
+    (``fixed``), found once: they do at every configuration. A base geometry is first lifted along the base's z
+    by how far it reaches below the mount plane (the UR5's base link: 3 mm) and :data:`SUPPORT_GAP` more, so that
+    a table the base stands on does not count; an overlap still there counts. Per overlap, the two names
+    and the depth [m] coal gives at the unlifted placement (0 when it gives none)."""
+    up = robot.base_in_world.rotation[:, 2]
+    floor = float(up @ robot.base_in_world.translation)
+    found = []
+    for i in fixed:
+        go = geom.geometryObjects[i]
+        lift = max(0.0, floor - _lowest(go.geometry, go.placement, up)) + SUPPORT_GAP
+        lifted = coal.Transform3s(go.placement.rotation, go.placement.translation + lift * up)
+        for j in obstacles:
+            ob = geom.geometryObjects[j]
+            at = coal.Transform3s(ob.placement.rotation, ob.placement.translation)
+            if not coal.collide(go.geometry, lifted, ob.geometry, at, coal.CollisionRequest(), coal.CollisionResult()):
+                continue
+            request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
+            result = coal.CollisionResult()
+            coal.collide(go.geometry, coal.Transform3s(go.placement.rotation, go.placement.translation), ob.geometry,
+                         at, request, result)
+            depth = abs(float(result.getContact(0).penetration_depth)) if result.numContacts() else 0.0
+            found.append(((names[i], names[j]), depth))
+    return found
+
+
+def _lowest(shape: coal.CollisionGeometry, placement: pin.SE3, up: NDArray[np.float64]) -> float:
+    """[m] The least height along ``up`` (world) of a shape at ``placement``: its lowest vertex, or for a shape
+    without vertices the bottom of its bounding sphere."""
+    points = _points(shape)
+    if points is not None:
+        return float(np.min((points @ placement.rotation.T + placement.translation) @ up))
+    shape.computeLocalAABB()
+    return float(placement.act(np.asarray(shape.aabb_center, dtype=float)) @ up - float(shape.aabb_radius))
+
+
+def _overlap_reason(overlaps: list[tuple[tuple[str, str], float]]) -> Reason | None:
+    """The COLLISION reason every pair gets when obstacles overlap the arm's base (:func:`base_overlaps`), its
+    time 0 until a path's first sample sets it; None when none does."""
+    if not overlaps:
+        return None
+    hits = [f"{a} with {b}" for (a, b), _ in overlaps]
+    shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
+    depth = max(d for _, d in overlaps)
+    return Reason(ReasonKind.COLLISION, t=0.0, detail=shown, bodies=tuple(b for b, _ in overlaps), depth=depth,
+                  value=depth)
 
 
 def _touching(robot: Robot, arm: ArmCollisions, geom: pin.GeometryModel, moving: list[int], holder: int) -> set[int]:

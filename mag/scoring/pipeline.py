@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -267,14 +267,16 @@ def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] |
     return dataclasses.replace(series, why=tuple(why)), dist
 
 
-def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True) -> None:
-    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its most common reasons."""
+def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True, notes: Sequence[str] = ()
+                    ) -> None:
+    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its most common reasons and, after
+    them, ``notes`` (obstacles overlapping its base) and the task's notes (given twists that do not match)."""
     if series.feasible.any():
         return
     counts = Counter(w.kind.value for w in series.why if w is not None).most_common(3)
     kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
     where = scene.source or scene.name
-    hint = "".join(f"; {note}" for note in getattr(scene.task, "notes", ()))  # given twists that do not match
+    hint = "".join(f"; {note}" for note in (*notes, *getattr(scene.task, "notes", ())))
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
                         f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace{hint}",
@@ -305,7 +307,9 @@ def run(scene: Scene, opts: RunOptions) -> Run:
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
         s, dist = apply_start(arm.robot, s, opts.starts[a] if opts.starts else None, opts.nearest_branch)
         starts.append(dist)
-        check_reachable(scene, a, s, opts.scene_messages)
+        overlaps = collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).overlap_notes \
+            if opts.collisions else []
+        check_reachable(scene, a, s, opts.scene_messages, overlaps)
         if opts.prefilter:
             notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped the {int((~s.feasible).sum())} infeasible "
                          f"of its {len(s.why)} (candidate, branch) pairs")
