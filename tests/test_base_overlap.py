@@ -12,6 +12,7 @@ import pytest
 from conftest import error_line, run_cli
 
 import mag
+from mag.feasibility.base_overlap import lowest
 from mag.feasibility.path_check import path_collisions
 from mag.inputs.environment import Obstacle
 from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
@@ -94,3 +95,88 @@ def test_a_table_the_base_stands_on_is_not_an_overlap_unless_the_base_sinks_into
     if robot == "ur5":
         assert _collide(mesh, at, table)  # the mesh is in the table by 3 mm
         assert mag.evaluate(arm, box, mag.load_task("spatial_line"), environment=[table]).feasible.any()
+
+
+def _winding(mesh: coal.BVHModelBase, at: coal.Transform3s, point: np.ndarray) -> float:
+    """The generalised winding number of a closed mesh about a world ``point`` (Van Oosterom and Strackee's solid
+    angles over 4 pi): 1 inside, 0 outside (an independent test of containment, not ray crossings)."""
+    v = np.asarray(mesh.vertices(), dtype=float) @ at.getRotation().T + at.getTranslation() - point
+    tri = np.array([[mesh.tri_indices(i)[k] for k in range(3)] for i in range(mesh.num_tris)])
+    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    num = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la + \
+        np.einsum("ij,ij->i", c, a) * lb
+    return float(np.sum(2 * np.arctan2(num, den)) / (4 * np.pi))
+
+
+def _gap(mesh: coal.CollisionGeometry, at: coal.Transform3s, ob: Obstacle) -> float:
+    shape = coal.Sphere(ob.size[0]) if ob.shape == "sphere" else coal.Box(*ob.size)
+    return float(coal.distance(mesh, at, shape, coal.Transform3s(ob.pose.rotation, ob.pose.translation),
+                               coal.DistanceRequest(), coal.DistanceResult()))
+
+
+def test_an_obstacle_wholly_inside_the_base_mesh_overlaps_it():
+    """A 2 cm ball inside panda_link0 touches none of its surface (coal) and sits inside it (winding number 1): it
+    overlaps the base, though coal sees a mesh as a surface. The same ball beside the base (winding number 0) does
+    not."""
+    panda, box = mag.load_robot("panda"), mag.load_object("box")
+    mesh, at = _base_mesh("panda", "panda_link0")
+    inside = Obstacle(name="ball", shape="sphere", size=(0.02,), pose=pin.SE3(np.eye(3), np.array([-0.04, 0, 0.07])))
+    beside = Obstacle(name="ball", shape="sphere", size=(0.02,), pose=pin.SE3(np.eye(3), np.array([0, -0.2, 0.07])))
+    assert _gap(mesh, at, inside) > 0 and _gap(mesh, at, beside) > 0
+    assert abs(_winding(mesh, at, inside.pose.translation) - 1) < 1e-6
+    assert abs(_winding(mesh, at, beside.pose.translation)) < 1e-6
+    reason = path_collisions(panda, box, [inside]).base_overlap
+    assert reason is not None and reason.bodies == (("panda_link0", "obstacle ball"),) and reason.depth > 0.02
+    assert path_collisions(panda, box, [beside]).base_overlap is None
+
+
+@pytest.mark.parametrize(("robot", "link", "obstacle"), [
+    ("panda", "panda_link0", Obstacle(name="shelf", shape="box", size=(0.3, 0.3, 0.02),
+                                      pose=pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1505])))),
+    ("ur5", "base_link", Obstacle(name="cable tie", shape="sphere", size=(0.002,),
+                                  pose=pin.SE3(np.eye(3), np.array([-0.0007, -0.11, 0.0147]))))])
+def test_an_obstacle_just_above_the_base_is_no_overlap(robot, link, obstacle):
+    """A shelf 0.5 mm above panda_link0 and a 2 mm ball 2 mm above the UR5's cable connector are clear of the base
+    (coal on the URDF's meshes) though a base lifted by its reach below the mount plane would touch them: no
+    overlap (the base is looked at as placed too)."""
+    mesh, at = _base_mesh(robot, link)
+    assert 0 < _gap(mesh, at, obstacle) < 0.004
+    assert path_collisions(mag.load_robot(robot), mag.load_object("box"), [obstacle]).base_overlap is None
+
+
+@pytest.mark.parametrize(("top", "overlap"), [(0.0, False), (0.025, True)])
+def test_a_primitive_base_is_lifted_by_its_own_reach(top, overlap):
+    """The Unitree Z1's base link is a cylinder standing on its mount plane: a table whose top is that plane is no
+    overlap, one 2.5 cm higher is (a bounding sphere's bottom would lift the base by 28 mm and miss it)."""
+    table = _box("table", (1.0, 1.0, 0.1), [0.0, 0.0, top - 0.05])
+    reason = path_collisions(mag.load_robot("z1"), mag.load_object("box"), [table]).base_overlap
+    assert (reason is not None) == overlap
+    if overlap:
+        assert reason.bodies == (("link00", "obstacle table"),) and reason.depth == pytest.approx(top, abs=1e-6)
+
+
+def test_a_base_of_several_geometries_names_each_overlap_once():
+    """The SO-101's base link has four collision geometries: a crate around them is one overlap, one note."""
+    crate = _box("crate", (0.2, 0.2, 0.2), [0, 0, 0])
+    model = path_collisions(mag.load_robot("so101"), mag.load_object("box"), [crate])
+    assert model.base_overlap is not None and model.base_overlap.bodies == (("base_link", "obstacle crate"),)
+    assert len(model.overlap_notes) == 1
+
+
+@pytest.mark.parametrize("shape", [coal.Sphere(0.1), coal.Box(0.1, 0.2, 0.3), coal.Cylinder(0.1, 0.4),
+                                   coal.Capsule(0.05, 0.3), coal.Cone(0.1, 0.3), coal.Ellipsoid(0.1, 0.2, 0.05)],
+                         ids=["sphere", "box", "cylinder", "capsule", "cone", "ellipsoid"])
+def test_the_lowest_point_of_a_shape_is_its_distance_to_a_plane_below(shape):
+    """lowest() of a shape at random placements and heights against coal's distance to a plane far below it."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+        up = rng.normal(size=3)
+        up /= np.linalg.norm(up)
+        floor = -10.0
+        at = coal.Transform3s(placement.rotation, placement.translation)
+        gap = coal.distance(shape, at, coal.Halfspace(up, floor), coal.Transform3s(), coal.DistanceRequest(),
+                            coal.DistanceResult())
+        assert lowest(shape, placement, up) == pytest.approx(floor + gap, abs=1e-6)

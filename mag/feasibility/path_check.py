@@ -28,6 +28,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.exceptions import ModelError, UsageError
+from mag.feasibility.base_overlap import base_overlaps
 from mag.feasibility.collisions import ArmCollisions, arm_collisions
 from mag.feasibility.convex_bounds import (
     PairPieces,
@@ -185,9 +186,9 @@ class PathCollisions:
         world_pairs: Per pair, True for the held object against an obstacle or the arm's base link (and what is
             fixed to it: in the world too); not checked at an end sample nor inside the interval next to it where
             the object rests on it there (:meth:`_resting`).
-        base_overlap: The collision of obstacles overlapping the arm's base link (:func:`base_overlaps`): every
-            path has it at its first sample; None when no obstacle does. overlap_notes: A line per such
-            obstacle (also among ``notes``).
+        base_overlap: The collision of obstacles overlapping the arm's base link or what is fixed to it
+            (:func:`mag.feasibility.base_overlap.base_overlaps`): every path checked has it at its first sample;
+            None when no obstacle does. overlap_notes: A line per (base link, obstacle) (also among ``notes``).
     """
 
     arm: ArmCollisions
@@ -1184,11 +1185,12 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     world = list(obstacles)
     if robot.mount != "none":
         world.append(mount_plane(robot))
-    placed = []
-    for ob in world:
+    given = []  # the obstacles' indices (not the mount plane's)
+    for n, ob in enumerate(world):
         index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
         names.append(ob.name if ob.name == MOUNT_NAME else f"obstacle {ob.name}")
-        placed.append(index)
+        if n < len(obstacles):
+            given.append(index)
         for i in moving:
             geom.addCollisionPair(pin.CollisionPair(i, index))
         geom.addCollisionPair(pin.CollisionPair(object_index, index))
@@ -1199,54 +1201,16 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     for k, pair in enumerate(geom.collisionPairs):
         if {pair.first, pair.second} & {object_index} and {pair.first, pair.second} & touch:
             gd.collisionRequests[k].security_margin = -TOUCH_DEPTH
-    overlaps = base_overlaps(robot, geom, names, fixed, placed[:len(obstacles)])
+    overlaps = base_overlaps(geom, names, fixed, given, robot.base_in_world)
     said = [f"{b} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every configuration collides with "
             "it; move the obstacle or the base (docs/method.md#collisions)" for (a, b), depth in overlaps]
     return PathCollisions(arm, geom, gd, object_index, names, notes + said, holder=holder, world_pairs=mask,
                           base_overlap=_overlap_reason(overlaps), overlap_notes=said)
 
 
-def base_overlaps(robot: Robot, geom: pin.GeometryModel, names: list[str], fixed: list[int], obstacles: list[int]
-                  ) -> list[tuple[tuple[str, str], float]]:
-    """The obstacles (geometry indices ``obstacles``) that overlap the arm's base link or what is fixed to it
-    (``fixed``), found once: they do at every configuration. A base geometry is first lifted along the base's z
-    by how far it reaches below the mount plane (the UR5's base link: 3 mm) and :data:`SUPPORT_GAP` more, so that
-    a table the base stands on does not count; an overlap still there counts. Per overlap, the two names
-    and the depth [m] coal gives at the unlifted placement (0 when it gives none)."""
-    up = robot.base_in_world.rotation[:, 2]
-    floor = float(up @ robot.base_in_world.translation)
-    found = []
-    for i in fixed:
-        go = geom.geometryObjects[i]
-        lift = max(0.0, floor - _lowest(go.geometry, go.placement, up)) + SUPPORT_GAP
-        lifted = coal.Transform3s(go.placement.rotation, go.placement.translation + lift * up)
-        for j in obstacles:
-            ob = geom.geometryObjects[j]
-            at = coal.Transform3s(ob.placement.rotation, ob.placement.translation)
-            if not coal.collide(go.geometry, lifted, ob.geometry, at, coal.CollisionRequest(), coal.CollisionResult()):
-                continue
-            request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
-            result = coal.CollisionResult()
-            coal.collide(go.geometry, coal.Transform3s(go.placement.rotation, go.placement.translation), ob.geometry,
-                         at, request, result)
-            depth = abs(float(result.getContact(0).penetration_depth)) if result.numContacts() else 0.0
-            found.append(((names[i], names[j]), depth))
-    return found
-
-
-def _lowest(shape: coal.CollisionGeometry, placement: pin.SE3, up: NDArray[np.float64]) -> float:
-    """[m] The least height along ``up`` (world) of a shape at ``placement``: its lowest vertex, or for a shape
-    without vertices the bottom of its bounding sphere."""
-    points = _points(shape)
-    if points is not None:
-        return float(np.min((points @ placement.rotation.T + placement.translation) @ up))
-    shape.computeLocalAABB()
-    return float(placement.act(np.asarray(shape.aabb_center, dtype=float)) @ up - float(shape.aabb_radius))
-
-
 def _overlap_reason(overlaps: list[tuple[tuple[str, str], float]]) -> Reason | None:
-    """The COLLISION reason every pair gets when obstacles overlap the arm's base (:func:`base_overlaps`), its
-    time 0 until a path's first sample sets it; None when none does."""
+    """The COLLISION reason of every path checked when obstacles overlap the arm's base (:func:`base_overlaps`),
+    its time 0 until a path's first sample sets it; None when none does."""
     if not overlaps:
         return None
     hits = [f"{a} with {b}" for (a, b), _ in overlaps]
