@@ -233,3 +233,21 @@ def test_two_panda_box_scene():
     assert ev.ids[best, 0] != ev.ids[best, 1]
     assert np.linalg.norm(ev.r_p[best, 0] - ev.r_p[best, 1]) >= 0.2
     assert all(re.fullmatch(r"[LR][UD][NF]@[+-]\d\.\d\d(#\d+)?", str(b)) for b in ev.branches[best])  # posture labels
+
+
+def test_a_copy_of_a_bundled_scene_finds_its_files_and_a_missing_one_names_the_scene(tmp_path):
+    """scenes/README.md: relative paths from the scene's folder first, then from mag's data. A copy of
+    scenes/two_3r_bar.yaml elsewhere keeps its ``../objects/bar.yaml`` and ``../robots/planar_3r.urdf`` (mag's
+    scenes/ folder sees them); a file found nowhere is a one-line error naming the scene, the field and the value."""
+    text = (ROOT / "scenes" / "two_3r_bar.yaml").read_text()
+    copy = tmp_path / "mine.yaml"
+    copy.write_text(text)
+    scene = load_scene(copy)
+    assert scene.object.name == load_scene(ROOT / "scenes" / "two_3r_bar.yaml").object.name
+    for old, new, field in (("../objects/bar.yaml", "../objects/nope.yaml", "object"),
+                            ("../robots/planar_3r.urdf", "../robots/nope.urdf", "arms[0].robot")):
+        assert old in text
+        copy.write_text(text.replace(old, new, 1))
+        with pytest.raises(MagError) as err:
+            load_scene(copy)
+        assert str(err.value).startswith(f"{copy}: {field}: {new}: file not found next to the scene or in mag's data")

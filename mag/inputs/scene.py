@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from mag.exceptions import InputFileError, MagError, TaskError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
 from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
-from mag.inputs.data import resolve
+from mag.inputs.data import data_root, resolve
 from mag.inputs.environment import Obstacle, load_environment, merge_environments
 from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
@@ -93,12 +93,18 @@ class Scene:
         return tuple(getattr(self.task, "environment", ())) + self.environment
 
 
-def _path(value: Any, scene: Path, field: str) -> Path:
+def _path(value: Any, scene: Path, field: str, what: str) -> Path:
+    """The file a scene's ``field`` names: next to the scene first, then from the working directory, then in mag's
+    data (also as seen from its scenes/ folder: a copy of a bundled scene keeps its ``../objects/...``)."""
     if not isinstance(value, str):
-        raise InputFileError(f"got {value!r}; expected a file path", source=scene, field=field)
+        raise InputFileError(f"got {value!r}; expected {what}", source=scene, field=field)
     p = Path(value)
-    near = scene.parent / p
-    return near if not p.is_absolute() and near.exists() else resolve(p)
+    tries = [p] if p.is_absolute() else [scene.parent / p, p, data_root() / p, data_root() / "scenes" / p]
+    for path in tries:
+        if path.exists():
+            return path
+    raise InputFileError(f"{value}: file not found next to the scene or in mag's data; expected {what}", source=scene,
+                         field=field)
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -120,8 +126,9 @@ def load_scene(path: str | Path) -> Scene:
     if not isinstance(arms_raw, list) or not arms_raw:
         raise InputFileError("no arms; expected a list of at least one arm {name, robot, base}", source=path,
                              field="arms")
-    obj = load_object(_path(require(data, "object", path, "an object YAML path"), path, "object"))
-    task = load_task(_path(require(data, "task", path, "a task YAML path"), path, "task"))
+    what = {"object": "an object YAML path", "task": "a task YAML path"}
+    obj_path, task_path = (_path(require(data, key, path, kind), path, key, kind) for key, kind in what.items())
+    obj, task = load_object(obj_path), load_task(task_path)
     arms = _load_arms(arms_raw, path)
     _check_arms_fit_the_task(arms, task, path)
     candidates = _scene_candidates(data.get("candidates", {}), path, obj, task, arms)
@@ -201,8 +208,10 @@ ARM_ROBOT_KEYS = ("ee_frame", "locked_joints", "mount")
 def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
     """One arm entry: robot (a path next to the scene, or a name) with its tool, base and locks, and grasp_rpy."""
     spec = require(raw, "robot", path, "a URDF path or a robot name")
-    near = path.parent / str(spec)
-    robot_spec: str | Path = near if near.exists() else str(spec)
+    text = str(spec)
+    robot_spec: str | Path = text  # a name, or a path the loader resolves (its error names the file)
+    if Path(text).suffix or "/" in text or "\\" in text:  # a path: next to the scene, or from mag's scenes/
+        robot_spec = _path(text, path, f"{field}.robot", "a URDF path or a robot name")
     locked = raw.get("locked_joints")
     if locked is not None and not isinstance(locked, dict):
         raise InputFileError("expected a mapping joint -> value", source=path, field=f"{field}.locked_joints")
@@ -228,7 +237,7 @@ def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task,
     """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid (when every arm has
     a gripper: at the least finger depth and with the most rolls, docs/method.md#the-gripper)."""
     if isinstance(cand_raw, str):
-        return read_candidates_csv(_path(cand_raw, path, "candidates"))
+        return read_candidates_csv(_path(cand_raw, path, "candidates", "a candidates CSV path or {pitch: m}"))
     if isinstance(cand_raw, dict):
         pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
         grippers = [a.robot.gripper for a in arms]
