@@ -30,6 +30,20 @@ def test_cylinder_mass_and_inertia_from_density():
     assert cyl.inertia[0, 0] == pytest.approx(mass * (3 * 0.04**2 + 0.2**2) / 12)
 
 
+@pytest.mark.parametrize(("extra", "message"), [
+    ("mass: 2\ndensity: 1000\n", "both mass and density given; expected one of them"),
+    ("density: 1000\ninertia: {ixx: 1, iyy: 1, izz: 1}\n", "inertia without mass; expected mass with it"),
+    ("", "missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")],
+    ids=["mass-and-density", "inertia-with-density", "neither"])
+def test_a_solid_takes_its_mass_or_its_density(tmp_path, extra, message):
+    """docs/inputs.md: mass [kg] (+ inertia) or density, one of them; both was silently read as the mass."""
+    path = tmp_path / "o.yaml"
+    path.write_text("name: o\nshape: box\nsize: [0.1, 0.08, 0.2]\n" + extra)
+    with pytest.raises(InputFileError) as err:
+        mag.load_object(path)
+    assert str(err.value).startswith(f"{path}: ") and message in str(err.value)
+
+
 def test_mesh_inertia_matches_the_box_formula(tmp_path):
     """A box exported as an STL mesh gets the same mass and inertia through trimesh as the formula."""
     trimesh.creation.box(extents=(0.3, 0.2, 0.1)).export(tmp_path / "box.stl")

@@ -221,7 +221,26 @@ class PolygonObject(_ObjectCommon):
         return v
 
 
-class BoxObject(_ObjectCommon):
+def _mass_or_density(m: Any) -> Any:
+    """A solid's mass [kg] (with its inertia or not) or its density [kg/m^3], one of them."""
+    if m.mass is None and m.density is None:
+        raise ValueError("missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")
+    if m.mass is not None and m.density is not None:
+        raise ValueError("both mass and density given; expected one of them")
+    if m.inertia is not None and m.mass is None:
+        raise ValueError("inertia without mass; expected mass with it")
+    return m
+
+
+class _Solid(_ObjectCommon):
+    """A solid object: its mass (+ inertia) or its density, one of them (checked after its fields)."""
+
+    @model_validator(mode="after")
+    def _one_of_mass_and_density(self) -> Any:
+        return _mass_or_density(self)
+
+
+class BoxObject(_Solid):
     """A uniform box: edges (a, b, c) along x, y, z [m]; mass [kg] (+ inertia) or density."""
 
     shape: Literal["box"]
@@ -231,7 +250,7 @@ class BoxObject(_ObjectCommon):
     density: Density | None = None
 
 
-class CylinderObject(_ObjectCommon):
+class CylinderObject(_Solid):
     """A uniform solid cylinder, axis along z: radius, length [m]; mass [kg] (+ inertia) or density."""
 
     shape: Literal["cylinder"]
@@ -242,7 +261,7 @@ class CylinderObject(_ObjectCommon):
     density: Density | None = None
 
 
-class MeshObject(_ObjectCommon):
+class MeshObject(_Solid):
     """A closed triangle mesh (STL/OBJ/PLY, through trimesh); mass [kg] (+ inertia) or density."""
 
     shape: Literal["mesh"]
@@ -252,20 +271,6 @@ class MeshObject(_ObjectCommon):
     inertia: InertiaValue | None = None
     density: Density | None = None
 
-
-def _mass_or_density(m: Any) -> Any:
-    if m.mass is None and m.density is None:
-        raise ValueError("missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")
-    if m.mass is not None and m.density is not None:
-        raise ValueError("both mass and density given; expected one of them")
-    if m.inertia is not None and m.mass is None:
-        raise ValueError("inertia without mass; expected mass with it")
-    return m
-
-
-for _cls in (BoxObject, CylinderObject, MeshObject):
-    setattr(_cls, "_solid", model_validator(mode="after")(_mass_or_density))  # noqa: B010 - pydantic reads it
-    _cls.model_rebuild(force=True)
 
 OBJECT_SHAPES: dict[str, type[Strict]] = {"polygon": PolygonObject, "box": BoxObject, "cylinder": CylinderObject,
                                           "mesh": MeshObject}
