@@ -81,7 +81,9 @@ def test_help_states_units():
     (["--weights", "-0.2,0.6,0.6"], 2, "non-negative"),
     (["--lc", "-1"], 2, "positive length"),
     (["--robot", "nope.urdf"], 1, "nope.urdf: file not found"),
-    (["--object", "missing.yaml"], 1, "missing.yaml: file not found"),
+    (["--object", "missing.yaml"], 1, "missing.yaml: file not found; expected an existing YAML file"),
+    (["--armature", "-1"], 2, "error: --armature: got -1.0; expected a finite armature >= 0"),
+    (["--lock", "nojoint=0.1"], 1, "--lock / locked_joints option: unknown joint 'nojoint'; expected one of: joint1"),
 ])
 def test_bad_options(args, code, needle):
     """Bad option values give one line and the documented exit code."""

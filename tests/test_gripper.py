@@ -135,7 +135,7 @@ def test_default_candidates_sit_at_finger_depth_with_rolls(panda_box):
     assert len(np.unique(ur5.ids)) == 10 and np.allclose(np.min(half[None] - np.abs(ur5.r_p), axis=1), 0.0)
     two = mag.evaluate("ur5", box, "spatial_line", rolls=2, collisions=False)
     assert len(np.unique(two.ids)) == 20
-    with pytest.raises(mag.MagError, match="rolls"):
+    with pytest.raises(mag.MagError, match=r"^rolls: got 0; expected a whole number of rolls from 1 to 72$"):
         mag.evaluate("ur5", box, "spatial_line", rolls=0)
 
 

@@ -199,13 +199,19 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock") from None
             if not sep or not math.isfinite(locked[name.strip()]):
                 raise UsageError(f"got {item!r}; expected JOINT=VALUE (rad or m)", field="--lock")
-    return RobotOptions(
-        ee_frame=ee_frame,
-        tcp=parse_pose_option(tcp, "--tcp"),
-        base=parse_pose_option(base, "--base"),
-        armature=(arm_v[0] if len(arm_v) == 1 else arm_v) if arm_v else None,
-        locked_joints=locked,
-    )
+    try:
+        return RobotOptions(
+            ee_frame=ee_frame,
+            tcp=parse_pose_option(tcp, "--tcp"),
+            base=parse_pose_option(base, "--base"),
+            armature=(arm_v[0] if len(arm_v) == 1 else arm_v) if arm_v else None,
+            locked_joints=locked,
+        )
+    except UsageError as exc:  # RobotOptions names its own fields: here they are the options
+        if exc.field in ("armature", "ee_frame", "locked_joints"):
+            option = {"armature": "--armature", "ee_frame": "--ee-frame", "locked_joints": "--lock"}[exc.field]
+            raise UsageError(exc.detail, field=option) from None
+        raise
 
 
 def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None) -> None:

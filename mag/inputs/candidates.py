@@ -235,7 +235,7 @@ def default_candidates(obj: GraspObject, spatial: bool, pitch: float = DEFAULT_P
     """The grid over the outline (+ COM) for planar tasks, surface candidates for spatial ones (``depth`` [m]
     inside the surface, ``rolls`` turns about the approach axis: :func:`surface_candidates`)."""
     if isinstance(rolls, bool) or not isinstance(rolls, (int, np.integer)) or not 1 <= rolls <= MAX_ROLLS:
-        raise UsageError(f"rolls {rolls!r}; expected a whole number of rolls from 1 to {MAX_ROLLS}", field="rolls")
+        raise UsageError(f"got {rolls!r}; expected a whole number of rolls from 1 to {MAX_ROLLS}", field="rolls")
     if spatial and obj.shape != "polygon":
         return surface_candidates(obj, pitch, depth=depth, rolls=int(rolls))
     return grid_candidates(obj, pitch)

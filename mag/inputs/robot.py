@@ -597,7 +597,8 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, caller: RobotOption
         _set_armature(model, fid, opts.armature, None if given else side,
                       "--armature / armature option" if given else "armature")
     fingers = set(opts.gripper.finger_joints) if opts.gripper is not None else set()
-    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings, fingers)
+    lock_field = "--lock / locked_joints option" if caller is not None and caller.locked_joints else "locked_joints"
+    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings, fingers, lock_field)
     fid = frame_id(model, ee_name, side)
     prismatic = _prismatic_on_chain(model, fid)
     if prismatic:
@@ -673,15 +674,16 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
 
 
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,
-                     warnings: list[str], fingers: set[str] | None = None) -> pin.Model:
-    """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``); the warning
-    names the locked joints but a gripper's ``fingers`` (opened for the collision checks, not news)."""
+                     warnings: list[str], fingers: set[str] | None = None, field: str = "locked_joints") -> pin.Model:
+    """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``, from ``field``:
+    the sidecar's, or the caller's option); the warning names the locked joints but a gripper's ``fingers``
+    (opened for the collision checks, not news)."""
     chain = set(int(j) for j in model.supports[model.frames[fid].parentJoint])
     for jname in locked:
         if not model.existJointName(jname):
             valid = [str(n) for n in list(model.names)[1:]]
             raise ModelError(f"unknown joint {jname!r}; expected one of: {', '.join(valid)}", source=source,
-                             field="locked_joints")
+                             field=field)
     to_lock = [j for j in range(1, model.njoints) if j not in chain or str(model.names[j]) in locked]
     if not to_lock:
         return model
@@ -690,7 +692,7 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
         j = model.getJointId(jname)
         if model.nqs[j] != 1:
             raise ModelError(f"joint {jname!r} has nq = {model.nqs[j]}; only 1-DoF joints can be locked at a value",
-                             source=source, field="locked_joints")
+                             source=source, field=field)
         q_ref[model.idx_qs[j]] = value
     armature = {str(model.names[j]): model.armature[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]].copy()
                 for j in range(1, model.njoints)}
