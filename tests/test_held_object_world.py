@@ -138,14 +138,18 @@ def test_an_obstacle_crossed_inside_the_first_interval_is_hit_unless_the_object_
 
 def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
     robot, box, task, free = ur5_box
+    """Pairs closer than min_clearance become infeasible with a CLEARANCE reason and keep their clearance (the
+    column of a path checked free of collisions); a colliding path's clearance is NaN (checked to its contact)."""
     clear = free.clearances()
-    assert np.all(np.isfinite(clear[free.feasible])) and np.all(np.isnan(clear[~free.feasible]))
+    colliding = np.array([r.startswith(ReasonKind.COLLISION.value) for r in free.reasons])
+    assert colliding.any() and np.all(np.isnan(clear[colliding])) and np.all(np.isfinite(clear[free.feasible]))
     limit = float(np.median(clear[free.feasible]))
     kept = mag.evaluate(robot, box, task, min_clearance=limit)
     assert np.array_equal(kept.feasible, free.feasible & (clear >= limit))
     dropped = free.feasible & ~kept.feasible
     assert dropped.any()
     assert all(r.startswith(ReasonKind.CLEARANCE.value) for r in kept.reasons[dropped])
+    np.testing.assert_array_equal(kept.clearances()[dropped], clear[dropped])
     with pytest.raises(mag.MagError, match="min_clearance"):
         mag.evaluate(robot, box, task, min_clearance=-1.0)
 

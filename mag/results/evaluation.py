@@ -163,8 +163,9 @@ class Evaluation(RankedResult):
         notes: One-line remarks of the run (collisions not checked for an arm without collision geometry, ...).
         start_distance: (N,) distance of each pair's ``q[0]`` from the ``q_start`` given to
             :func:`mag.evaluate` (wrapped [rad] / [m] norm, docs/method.md#start-state); None or NaN: none given.
-        clearance: (N,) least distance [m] of each feasible pair's path to the environment and to the arm itself
-            (docs/method.md#clearance); None or NaN: not checked.
+        clearance: (N,) least distance [m] of each pair's path to the environment and to the arm itself, for the
+            paths checked free of collisions (feasible pairs, and those refused for their clearance, approach or a
+            later limit; docs/method.md#clearance); None or NaN: not checked, or the path collides.
         measures: (N, K, len(MEASURES)) the manipulability measures per sample, in
             :data:`mag.scoring.measures.MEASURES` order (docs/method.md#manipulability-measures); None: not
             computed. Their time averages and minima per pair: :attr:`measure_table`, :meth:`measure`.

@@ -84,7 +84,8 @@ class PairSeries:
             (NaN for joints without a limit or infeasible pairs; docs/method.md#peaks-between-samples).
         qd_peak: (N, nv) the same for |qd_k| / velocity_k.
         clearance: (N,) least distance [m] along the path to the environment and to the arm itself
-            (docs/method.md#clearance); NaN where not checked (no geometry, collisions off, infeasible earlier).
+            (docs/method.md#clearance); NaN where not checked (no geometry, collisions off, infeasible earlier) or
+            where the path collides.
         measures: (N, K, len(MEASURES)) the manipulability measures of :mod:`mag.scoring.measures` per sample
             (NaN for infeasible pairs; (N, K, 0) when the job skips them or streams: :meth:`measure_rows`).
         measure_stats: (N, len(MEASURE_COLUMNS)) their time averages and minima per pair (NaN: not computed).
@@ -422,7 +423,15 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
         values = np.empty((N, 0, len(MEASURES)))
     return PairSeries(candidate_index=pairs.index + start, branches=pairs.names, why=tuple(why), q=q,
                       qd=qd, qdd=qdd, tau=tau, J=J, CN=CN, D=D, P=P, tau_peak=tau_peak, qd_peak=qd_peak,
-                      clearance=np.where(good, clearance, np.nan), measures=values, measure_stats=stats)
+                      clearance=_free_clearance(clearance, why), measures=values, measure_stats=stats)
+
+
+def _free_clearance(clearance: NDArray[np.float64], why: Sequence[Reason | None]) -> NDArray[np.float64]:
+    """(N,) the clearance [m] of the pairs whose paths were checked free of collisions (feasible ones, and those
+    refused for their clearance, their approach or a later limit); NaN for the others (a colliding path is checked
+    up to its first contact only)."""
+    colliding = np.array([w is not None and w.kind is ReasonKind.COLLISION for w in why], dtype=bool)
+    return np.where(colliding, np.nan, clearance)
 
 
 def measure_stage(job: SeriesJob, arm: Robot, rnea: BatchedRNEA, cands: Sequence[Candidate], pairs: FlatBranches,
