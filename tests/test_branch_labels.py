@@ -89,3 +89,13 @@ def test_inspect_says_which_names_an_arm_gets(name, expected):
 
     line = next(ln for ln in inspect_robot(name).splitlines() if ln.startswith("branch names: "))
     assert expected in line
+
+
+def test_a_held_value_that_rounds_to_zero_reads_plus_zero():
+    """A held joint at -0.001 rad is '@+0.00' (not '@-0.00', seen in the README's example); -0.006 is '@-0.01'."""
+    panda = mag.load_robot("panda")
+    q = pin.neutral(panda.model)
+    held = [panda.nv - 1]
+    for value, suffix in ((-0.001, "@+0.00"), (0.001, "@+0.00"), (-0.006, "@-0.01"), (0.52, "@+0.52")):
+        q[-1] = value
+        assert branch_labels(panda.model, q[None], held)[0].endswith(suffix)

@@ -187,7 +187,7 @@ def test_no_collisions_turns_the_check_off(close):
     """``collisions=False``: no arm-against-arm reason, and the tuples the check dropped are feasible again."""
     scene, ev = close
     off = evaluate_scene(scene, collisions=False)
-    assert off.arm_contacts == () and "collisions are not checked (turned off)" in off.notes
+    assert off.arm_contacts == () and "collisions and the gripper's opening are not checked (turned off)" in off.notes
     dropped = {(tuple(ev.ids[i]), tuple(ev.branches[i])) for i, _ in ev.arm_contacts}
     listed = {(tuple(off.ids[i]), tuple(off.branches[i])): bool(off.feasible[i]) for i in range(len(off))}
     assert dropped and all(listed[key] for key in dropped)

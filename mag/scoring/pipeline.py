@@ -206,7 +206,7 @@ def obstacles_of(scene: Scene, opts: RunOptions) -> tuple[Obstacle, ...]:
 def collision_notes(scene: Scene, opts: RunOptions) -> list[str]:
     """One line per arm whose collisions are not checked, and the held object's shape remarks."""
     if not opts.collisions:
-        return ["collisions are not checked (turned off)"]
+        return ["collisions and the gripper's opening are not checked (turned off)"]
     out = []
     for arm in scene.arms:
         out += collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).notes

@@ -106,7 +106,7 @@ def _held_values(model: pin.Model, q: NDArray[np.float64], held: Sequence[int]) 
         j = int(np.flatnonzero(np.array(model.idx_vs[1:]) == v)[0]) + 1  # the joint of velocity index v
         i = model.idx_qs[j]
         value = math.atan2(q[i + 1], q[i]) if model.nqs[j] == 2 else float(q[i])
-        label += f"@{value:+.2f}"
+        label += f"@{round(value, 2) + 0.0:+.2f}"  # + 0.0: a value that rounds to -0.00 reads +0.00
     return label
 
 
