@@ -70,7 +70,7 @@ def test_an_obstacle_inside_the_base_link_makes_every_pair_collide_at_the_start(
     assert result.exit_code != 0
     line = error_line(result)
     assert "reasons: collision" in line and line.endswith(
-        "obstacle crate overlaps the arm's base link panda_link0 (depth "
+        f"obstacle crate ({env}: environment[0]) overlaps the arm's base link panda_link0 (depth "
         f"{reason.depth * 1000:.3g} mm): every configuration collides with it; move the obstacle or the base "
         "(docs/method.md#collisions)")
     assert not (tmp_path / "out.csv").exists()

@@ -1202,8 +1202,9 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
         if {pair.first, pair.second} & {object_index} and {pair.first, pair.second} & touch:
             gd.collisionRequests[k].security_margin = -TOUCH_DEPTH
     overlaps = base_overlaps(geom, names, fixed, given, robot.base_in_world)
-    said = [f"{b} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every configuration collides with "
-            "it; move the obstacle or the base (docs/method.md#collisions)" for (a, b), depth in overlaps]
+    origin = {names[index]: f" ({ob.origin})" if ob.origin else "" for index, ob in zip(given, obstacles, strict=True)}
+    said = [f"{b}{origin[b]} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every configuration "
+            "collides with it; move the obstacle or the base (docs/method.md#collisions)" for (a, b), depth in overlaps]
     return PathCollisions(arm, geom, gd, object_index, names, notes + said, holder=holder, world_pairs=mask,
                           base_overlap=_overlap_reason(overlaps), overlap_notes=said)
 

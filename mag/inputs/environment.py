@@ -65,6 +65,8 @@ class Obstacle:
         pose: The obstacle's frame in the world (``pinocchio.SE3``, translation [m]); default identity. Given
             as anything :meth:`mag.inputs.pose.Pose.of` takes (SE3, Pose, 4x4, x,y,z[,r,p,y]); stored as a copy.
         mesh: The mesh file (shape ``mesh`` only; it must exist), else None.
+        origin: Where it was given, for messages (``table.yaml: environment[0]``; set when read from a file),
+            else None. Not part of its value (equality, hash).
 
     Raises:
         UsageError: a bad value, naming the obstacle and the field.
@@ -75,6 +77,7 @@ class Obstacle:
     size: tuple[float, ...]
     pose: pin.SE3 = field(default_factory=pin.SE3.Identity)
     mesh: Path | None = None
+    origin: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         """Check every field; store the size as floats, a copy of the pose and the mesh as a Path."""
@@ -268,7 +271,8 @@ def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None)
         read_pose(raw["pose"], cast(Path, where), f"{at}.pose").to_se3()
     mesh = _mesh_file(raw["file"], base, where, f"{at}.file") if shape == "mesh" else None
     try:
-        return Obstacle(name=raw["name"], shape=shape, size=size, pose=pose, mesh=mesh)
+        return Obstacle(name=raw["name"], shape=shape, size=size, pose=pose, mesh=mesh,
+                        origin=f"{where}: {at}" if where is not None else None)
     except UsageError as exc:
         key = "file" if exc.field == "mesh" else exc.field  # the YAML's key for Obstacle.mesh
         raise InputFileError(exc.detail, source=where, field=f"{at}.{key}") from None
