@@ -87,14 +87,14 @@ class Page:
     def js(self, expression: str):
         return self.call("Runtime.evaluate", expression=expression, returnByValue=True)["result"].get("value")
 
-    def wait_for_text(self, text: str, timeout: float) -> float:
-        """Poll the page until its text holds ``text``; the seconds it took."""
+    def wait_for_text(self, text: str, timeout: float) -> tuple[float, str]:
+        """Poll the page until its text holds ``text``: the seconds it took and the page's text then."""
         t0 = time.monotonic()
-        while text not in (self.js("document.body ? document.body.innerText : ''") or ""):
+        while text not in (page := self.js("document.body ? document.body.innerText : ''") or ""):
             if time.monotonic() - t0 > timeout:
                 raise AssertionError(f"{text!r} not on the page after {timeout} s")
             time.sleep(0.2)
-        return time.monotonic() - t0
+        return time.monotonic() - t0, page
 
     def shot(self, scale: int = 1) -> np.ndarray:
         """The viewport as (HEIGHT / scale, WIDTH / scale, 3) RGB."""
@@ -122,15 +122,16 @@ class Page:
                      f"return true; }})()")
         assert ok, f"no control {label!r} on the page"
 
-    def box_of(self, text: str) -> list[float] | None:
-        """Page box (x, y, w, h) of the widest element under 440 px around the element that shows ``text``."""
-        return self.js(f"""(() => {{
+    def boxes_of(self, texts: list[str]) -> list[list[float] | None]:
+        """Per text, the page box (x, y, w, h) of the widest element under 440 px around the element that shows
+        it (None: no such element); in one evaluation (each waits for a software-rendered frame, ~0.5 s)."""
+        return self.js(f"""{json.dumps(texts)}.map(text => {{
             const leaf = [...document.querySelectorAll('body *')].find(e => !['SCRIPT', 'STYLE'].includes(e.tagName)
-                && e.children.length === 0 && e.textContent.includes({json.dumps(text)}));
+                && e.children.length === 0 && e.textContent.includes(text));
             if (!leaf) return null;
             let e = leaf;
             while (e.parentElement && e.parentElement.getBoundingClientRect().width < 440) e = e.parentElement;
-            const r = e.getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; }})()""")
+            const r = e.getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; }})""")
 
     def close(self) -> None:
         try:
@@ -145,8 +146,8 @@ def _mask(page: Page) -> np.ndarray:
     """True where the scene shows: everything but the software-rendering notice and the side panel (with a
     12 px margin; the panel from its title bar down)."""
     keep = np.ones((HEIGHT, WIDTH), dtype=bool)
-    for text in ("Software WebGL", "scene loaded"):
-        box = page.box_of(text)
+    texts = ["Software WebGL", "scene loaded"]
+    for text, box in zip(texts, page.boxes_of(texts), strict=True):
         if box is None:
             continue
         x, y, w, h = box
@@ -219,8 +220,7 @@ def test_browser_shows_the_arm_holding_the_object(robot, few_grasps):
     page = Page()
     try:
         page.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
-        loaded = page.wait_for_text("scene loaded", timeout=20)
-        text = page.js("document.body.innerText")
+        loaded, text = page.wait_for_text("scene loaded", timeout=20)
         assert "MAG 0." in text and "t [s]" in text and "play" in text, text
         assert said.splitlines()[-2] in text  # the title mag view printed
         page.click_label("play")  # pause: the same instant with and without the arm
