@@ -95,7 +95,7 @@ def evaluate(
     collisions: bool = True,
     rolls: int | None = None,
     approach: float | None = None,
-    min_clearance: float | None = None, measures: bool = False,
+    min_clearance: float | None = None, measures: bool = False, require_feasible: bool = True,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
 
@@ -120,11 +120,13 @@ def evaluate(
         approach: Pre-grasp distance [m] whose straight approach, fingers open, must be free on the same branch
             (docs/method.md#the-approach). min_clearance: Least clearance [m] of a feasible path
             (docs/method.md#clearance). measures: Compute the measures beside MAG (default off: NaN columns).
+        require_feasible: No feasible pair is a TaskError naming the most common reasons (default); False: the
+            evaluation even then, every pair infeasible with its reason (``Evaluation.reasons``), to see why.
 
     Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first).
     Raises:
         UsageError: bad weights, Lc, candidates or options. TaskError: the task needs more joints than the arm
-            has, or no pair is feasible. MagError: any input file problem.
+            has, or no pair is feasible (``require_feasible``). MagError: any input file problem.
     """
     w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
@@ -135,7 +137,8 @@ def evaluate(
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
                                    approach=check_length(approach, "approach"),
                                    min_clearance=check_length(min_clearance, "min_clearance"),
-                                   obstacles=besides_the_task(task, environment), measures=bool(measures)))
+                                   obstacles=besides_the_task(task, environment), measures=bool(measures),
+                                   require_feasible=bool(require_feasible)))
     return as_evaluation(scene, result)
 
 

@@ -180,3 +180,26 @@ def test_the_lowest_point_of_a_shape_is_its_distance_to_a_plane_below(shape):
         gap = coal.distance(shape, at, coal.Halfspace(up, floor), coal.Transform3s(), coal.DistanceRequest(),
                             coal.DistanceResult())
         assert lowest(shape, placement, up) == pytest.approx(floor + gap, abs=1e-6)
+
+
+def test_a_pair_asked_for_is_shown_and_returned_when_none_is_feasible(tmp_path):
+    """With the crate inside panda_link0 nothing is feasible: mag.evaluate raises by default and, with
+    require_feasible=False, returns every pair with its reason; `mag view --id 5` draws candidate 5 at its start
+    with the collision in its notes (a view of why nothing works), and without --id it is the one-line error."""
+    env = tmp_path / "crate.yaml"
+    env.write_text("environment:\n  - {name: crate, shape: box, size: [0.1, 0.1, 0.1], pose: {xyz: [0, 0, 0.08]}}\n")
+    with pytest.raises(mag.MagError, match="no \\(candidate, branch\\) pair is feasible"):
+        mag.evaluate("panda", "box", "spatial_line", environment=env)
+    ev = mag.evaluate("panda", "box", "spatial_line", environment=env, require_feasible=False)
+    assert len(ev) > 0 and not ev.feasible.any() and np.all(np.isnan(ev.MAG))
+    crate = [r for r in ev.reasons if "panda_link0 with obstacle crate" in r]
+    assert crate and all(r.startswith("collision at t = 0 s") for r in crate)
+    png = tmp_path / "v.png"
+    result = run_cli("view", "--robot", "panda", "--object", "box", "--task", "spatial_line", "--environment",
+                     str(env), "--id", "5", "--out", str(png))
+    assert result.exit_code == 0, result.output
+    assert "note: infeasible: collision at t = 0 s (panda_link0 with obstacle crate" in result.output
+    assert png.stat().st_size > 10_000
+    result = run_cli("view", "--robot", "panda", "--object", "box", "--task", "spatial_line", "--environment",
+                     str(env), "--out", str(png))
+    assert result.exit_code == 1 and "no (candidate, branch) pair is feasible" in error_line(result)

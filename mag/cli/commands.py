@@ -830,7 +830,8 @@ def view_cmd(
             (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature), out, quiet,
             dict(weights=parse_weights(weights), lc=check_lc(lc if lc is not None else "1.0"), collisions=collisions,
                  rolls=rolls, approach=check_length(approach, "--approach"),
-                 min_clearance=check_length(min_clearance, "--min-clearance")))
+                 min_clearance=check_length(min_clearance, "--min-clearance"),
+                 require_feasible=candidate is None))  # a pair asked for is shown even when none is feasible
         index = view.view_pair(ev, candidate, branch)
         index = pick_pair(ev, candidate, branch) if index is None else index
         light = out is not None and out.suffix.lower() == ".png"  # matplotlib draws the coarser collision meshes

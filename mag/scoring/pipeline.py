@@ -71,6 +71,8 @@ class RunOptions:
             start distance is reported. nearest_branch: keep per candidate only the feasible branch
             that starts nearest it (the others get a NOT_NEAREST reason before normalisation).
         measures: compute the manipulability measures per sample (docs/method.md#manipulability-measures).
+        require_feasible: no feasible pair (tuple) is an error naming the most common reasons; False: the
+            result, every pair infeasible with its reason (to look at why, as `mag view --id` does).
     """
 
     weights: Weights
@@ -90,6 +92,7 @@ class RunOptions:
     starts: tuple[NDArray[np.float64] | None, ...] | None = None
     nearest_branch: bool = False
     measures: bool = False
+    require_feasible: bool = True
 
 
 @dataclass(frozen=True)
@@ -307,9 +310,10 @@ def run(scene: Scene, opts: RunOptions) -> Run:
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
         s, dist = apply_start(arm.robot, s, opts.starts[a] if opts.starts else None, opts.nearest_branch)
         starts.append(dist)
-        overlaps = collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).overlap_notes \
-            if opts.collisions else []
-        check_reachable(scene, a, s, opts.scene_messages, overlaps)
+        if opts.require_feasible:
+            overlaps = collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).overlap_notes \
+                if opts.collisions else []
+            check_reachable(scene, a, s, opts.scene_messages, overlaps)
         if opts.prefilter:
             notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped the {int((~s.feasible).sum())} infeasible "
                          f"of its {len(s.why)} (candidate, branch) pairs")
@@ -320,6 +324,6 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     pools = tuple(np.flatnonzero(s.feasible) if opts.prefilter else np.arange(len(s.why)) for s in series)
     comb = Combination(tuple(series), np.array([c.r_p for c in scene.candidates]).reshape(-1, 3), scene.task.space,
                        scene.lc, path.t, pools, opts.min_distance, min_norm, r_world if min_norm else None, wrench)
-    scored = score_tuples(comb, opts.weights, opts.cap, where)
+    scored = score_tuples(comb, opts.weights, opts.cap, where, opts.require_feasible)
     return Run(path, tuple(series), tuple(limits), scored, r_world, wrench, tuple(notes) + scored.notes,
                tuple(starts))

@@ -224,17 +224,18 @@ def score_block(comb: Combination, cen: Census, G: NDArray[np.float64], dbar: li
     return tuples, cand, feasible, first_bad, C, D, R, mag_index(C, D, R, w)
 
 
-def score_tuples(comb: Combination, w: Weights, cap: int | None, where: str | Path) -> Scored:
+def score_tuples(comb: Combination, w: Weights, cap: int | None, where: str | Path, require_feasible: bool = True
+                 ) -> Scored:
     """Score every tuple (two passes) and keep all of them, or the best ``cap`` feasible ones.
 
     Raises:
-        TaskError: no tuple satisfies the minimum distance, or none is feasible.
+        TaskError: no tuple satisfies the minimum distance, or none is feasible (``require_feasible``).
     """
     cen = census(comb)
     if cen.n_valid == 0:
         raise TaskError("no tuple of distinct candidates satisfies the minimum distance; expected a smaller "
                         "min_distance", source=where, field="min_distance")
-    if cen.n_feasible == 0:
+    if cen.n_feasible == 0 and require_feasible:
         raise TaskError("no feasible tuple; every combination has an arm that cannot follow the task", source=where)
     capped = cap is not None and cap < cen.n_feasible
     listed = cap if cap is not None and capped else cen.n_valid
