@@ -464,14 +464,27 @@ load in ~30 ms, and a model's Pinocchio and coal data are written by every query
 
 
 def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...]) -> PathCollisions:
-    """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per thread."""
-    key = (arm.name, str(arm.source), tuple(arm.joint_names), arm.ee_frame, arm.base_in_world.homogeneous.tobytes(),
-           repr(obj), tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh)) for o in obstacles))
+    """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per thread (by value: two
+    robots of one URDF with other locks, mount, gripper, SRDF or mesh folders get models of their own)."""
+    key = (*_robot_key(arm), repr(obj),
+           tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh)) for o in obstacles))
     models: dict[tuple[object, ...], PathCollisions] = _COLLISION_MODELS.__dict__.setdefault("models", {})
     model = models.get(key)
     if model is None:
         model = models[key] = path_collisions(arm, obj, obstacles)
     return model
+
+
+def _robot_key(arm: Robot) -> tuple[object, ...]:
+    """What the collision model of ``arm`` depends on, as a key: its URDF, chain and tool frame, its base, the
+    placements of its model's joints and frames (a locked joint's value is folded into them), its mount, gripper,
+    SRDF and mesh folders."""
+    model = arm.model
+    joints = np.array([model.jointPlacements[j].homogeneous for j in range(model.njoints)]).tobytes()
+    frames = np.array([f.placement.homogeneous for f in model.frames]).tobytes()
+    return (arm.name, str(arm.source), tuple(arm.joint_names), arm.ee_frame, arm.base_in_world.homogeneous.tobytes(),
+            joints, frames, arm.mount, repr(arm.gripper), str(arm.srdf),
+            tuple(str(d) for d in arm.package_dirs) if arm.package_dirs is not None else None)
 
 
 def solve_branches(solver: IKSolver, arm: Robot, ees: EETrajectory, space: TaskSpace, screen: StartScreen | None
