@@ -206,16 +206,23 @@ def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) 
     if gripper is None or not gripper.finger_joints:
         return {}
     q = _locked_values(robot, full, list(range(1, full.njoints)))
+    data = full.createData()
+    pin.forwardKinematics(full, data, q)
+    holder = str(robot.model.names[robot.model.frames[robot.ee_frame_id].parentJoint])
+    kept = set(robot.joint_names)
     out: dict[str, FingerMotion] = {}
     for name in gripper.finger_joints:
         j = full.getJointId(name) if full.existJointName(name) else 0
         if j == 0 or full.nvs[j] != 1:
             raise ModelError(f"finger joint {name!r} is not a 1-DoF joint of the URDF; expected a prismatic finger "
                              "joint", source=robot.source, field="gripper.finger_joints")
-        holder = str(robot.model.names[robot.model.frames[robot.ee_frame_id].parentJoint])
-        if str(full.names[full.parents[j]]) != holder:
-            raise ModelError(f"finger joint {name!r} hangs from joint {full.names[full.parents[j]]!r}; expected a "
-                             f"finger on the tool's joint {holder!r}", source=robot.source,
+        parent = int(full.parents[j])
+        up = parent  # the holding joint, above joints that are locked (they ride on it once reduced)
+        while up != 0 and str(full.names[up]) != holder and str(full.names[up]) not in kept:
+            up = int(full.parents[up])
+        if str(full.names[up]) != holder:
+            raise ModelError(f"finger joint {name!r} hangs from joint {full.names[parent]!r}; expected a finger on "
+                             f"the tool's joint {holder!r} (or on joints locked below it)", source=robot.source,
                              field="gripper.finger_joints")
         jdata = full.joints[j].createData()
         full.joints[j].calc(jdata, q)
@@ -223,7 +230,8 @@ def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) 
         if np.linalg.norm(s[3:]) > 1e-12 or np.linalg.norm(s[:3]) < 1e-12:
             raise ModelError(f"finger joint {name!r} is not prismatic; expected a prismatic finger joint",
                              source=robot.source, field="gripper.finger_joints")
-        axis = full.jointPlacements[j].rotation @ (s[:3] / np.linalg.norm(s[:3]))
+        in_holder = data.oMi[up].rotation.T @ data.oMi[parent].rotation  # the parent's axes in the holder's
+        axis = in_holder @ full.jointPlacements[j].rotation @ (s[:3] / np.linalg.norm(s[:3]))
         motion = FingerMotion(axis=axis, share=1.0 / len(gripper.finger_joints), locked=float(q[full.idx_qs[j]]))
         below = {k for k in range(1, full.njoints) if j in list(full.supports[k])}
         out.update({str(go.name): motion for go in geom.geometryObjects if go.parentJoint in below})
