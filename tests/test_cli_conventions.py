@@ -47,7 +47,11 @@ def test_evaluate_help_panels_and_metavars():
     (["--max-tuples", "3"], "--max-tuples: applies only to several arms"),
     (["--scene", "scenes/one_3r_bar.yaml", "--lc", "0.5"], "--lc would be ignored"),
     (["--scene", "scenes/one_3r_bar.yaml", "--tcp", "0,0,0.1"], "--tcp would be ignored"),
-    (["--scene", "scenes/one_3r_bar.yaml", "--reject-saturated"], "--reject-saturated would be ignored"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--reject-saturated"],
+     "--reject-saturated: a single arm's option, not available for a scene"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--approach", "0.1", "--min-clearance", "0.01"],
+     "--approach, --min-clearance: single-arm options, not available for a scene"),
+    (["--scene", "scenes/one_3r_bar.yaml", "--environment", "x.yaml"], "--environment would be ignored"),
 ])
 def test_ignored_options_are_errors(args, needle):
     result = run_cli("evaluate", *args)
@@ -122,3 +126,13 @@ def test_console_entry_point_usage_errors():
     proc = subprocess.run([sys.executable, "-m", "mag.cli", "--version"], capture_output=True, text=True, cwd=ROOT,
                           timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == f"mag {mag.__version__}"
+
+
+def test_no_collisions_applies_to_a_scene(tmp_path):
+    """--no-collisions with --scene turns the collision and gripper checks off for every arm (it was refused as
+    'would be ignored'): the two Pandas' scene says so, and keeps every tuple it has without collisions."""
+    out = tmp_path / "o.csv"
+    result = run_cli("evaluate", "--scene", "scenes/two_panda_box.yaml", "--no-collisions", "--quiet", "--top", "1",
+                     "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "note: collisions and the gripper's opening are not checked (turned off)" in result.output

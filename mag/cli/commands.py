@@ -415,14 +415,13 @@ def evaluate_cmd(
             "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--q-start": q_start,
             "--reject-saturated": reject_saturated or None, "--nearest-branch": nearest_branch or None,
             "--measures": measures or None, "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance,
-            "--environment": environment, "--no-collisions": None if collisions else True,
-            "--rank-by": None if rank_by == "mag" else rank_by}, scene_only={
+            "--environment": environment, "--rank-by": None if rank_by == "mag" else rank_by}, scene_only={
             "--load-sharing": load_sharing, "--min-distance": min_distance, "--max-tuples": max_tuples,
             "--prefilter/--no-prefilter": prefilter})
         if scene is not None:
             with guard.budget(max_memory):
                 return _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples, prefilter, out, trace,
-                                       plot, top, quiet, jobs)
+                                       plot, top, quiet, jobs, collisions)
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
                                  (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
         run = dataclasses.replace(_with_start(run, q_start, nearest_branch, rank_by, (environment, collisions),
@@ -432,6 +431,11 @@ def evaluate_cmd(
         guard.echo_written(wrote, run.to_err)
     except MagError as exc:
         _fail(exc)
+
+
+SCENE_NAMES = ("--robot", "--object", "--task", "--candidates", "--lc", "--tcp", "--ee-frame", "--base", "--lock",
+               "--armature", "--environment")
+"""`mag evaluate`'s single-arm options whose values a scene file gives (for its error with --scene)."""
 
 
 def _check_evaluate_options(out: Path | None, trace: Path | None, plot: Path | None, max_memory: str | None,
@@ -444,10 +448,15 @@ def _check_evaluate_options(out: Path | None, trace: Path | None, plot: Path | N
         parse_size(max_memory)
     if scene is not None:
         clash = [k for k, v in single_arm.items() if v]
+        named = [k for k in clash if k in SCENE_NAMES]
+        if named:
+            raise UsageError(f"{', '.join(named)} would be ignored: the scene file names the robots (with their "
+                             "tool, base and locks), object, task, candidates, Lc and environment; expected none of "
+                             "them with --scene", field="--scene")
         if clash:
-            raise UsageError(f"{', '.join(clash)} would be ignored: the scene file names the robots (with their "
-                             "tool, base and locks), object, task, candidates and Lc; expected none of them "
-                             "with --scene", field="--scene")
+            what = "a single arm's option" if len(clash) == 1 else "single-arm options"
+            raise UsageError(f"{', '.join(clash)}: {what}, not available for a scene; expected none of them with "
+                             "--scene", field="--scene")
     else:
         clash = [k for k, v in scene_only.items() if v is not None]
         if clash:
@@ -624,7 +633,7 @@ def write_scene_table(ev: Any, out: Path) -> str:
 
 def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, min_distance: float | None,
                     max_tuples: int | None, prefilter: bool | None, out: Path | None, trace: Path | None,
-                    plot: Path | None, top: int, quiet: bool, jobs: int | None = None) -> None:
+                    plot: Path | None, top: int, quiet: bool, jobs: int | None = None, collisions: bool = True) -> None:
     try:
         if load_sharing is not None and load_sharing not in {m.value for m in LoadSharing}:
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
@@ -637,7 +646,8 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
         with guard.all_or_nothing():
             try:
                 ev = evaluate_scene(sc, weights=weights, load_sharing=load_sharing, min_distance=min_distance,
-                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar, jobs=jobs)
+                                    max_tuples=max_tuples, prefilter=prefilter, progress=bar, jobs=jobs,
+                                    collisions=collisions)
             finally:
                 bar.close()
             typer.echo(format_coop_ranking(ev, top), err=to_err)
