@@ -120,25 +120,22 @@ def evaluate(
         approach: Pre-grasp distance [m] whose straight approach, fingers open, must be free on the same branch
             (docs/method.md#the-approach). min_clearance: Least clearance [m] of a feasible path
             (docs/method.md#clearance). measures: Compute the measures beside MAG (default off: NaN columns).
-        require_feasible: No feasible pair is a TaskError naming the most common reasons (default); False: the
-            evaluation even then, every pair infeasible with its reason (``Evaluation.reasons``), to see why.
 
-    Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first).
-    Raises:
+    Returns an :class:`~mag.results.evaluation.Evaluation` (C, D, R, MAG per pair; ``ranking()``: best first). Raises:
         UsageError: bad weights, Lc, candidates or options. TaskError: the task needs more joints than the arm
-            has, or no pair is feasible (``require_feasible``). MagError: any input file problem.
+            has, or no pair is feasible (``require_feasible=False``: the evaluation, each pair with its reason).
+            MagError: any input file problem.
     """
     w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    start = _start_state(robot, q_start, nearest_branch)
+    start, obstacles = _start_state(robot, q_start, nearest_branch), besides_the_task(task, environment)
     scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,),
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
-                                   approach=check_length(approach, "approach"),
+                                   approach=check_length(approach, "approach"), measures=bool(measures),
                                    min_clearance=check_length(min_clearance, "min_clearance"),
-                                   obstacles=besides_the_task(task, environment), measures=bool(measures),
-                                   require_feasible=bool(require_feasible)))
+                                   require_feasible=bool(require_feasible), obstacles=obstacles))
     return as_evaluation(scene, result)
 
 

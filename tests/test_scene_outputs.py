@@ -55,9 +55,10 @@ def test_scene_parquet_out_is_parquet(tmp_path, csv_rows):
         assert all(same(got[c], want[c]) for c in want), (got, want)
 
 
-@pytest.mark.parametrize("option", [["--no-collisions"], ["--environment", "tasks/spatial_line.yaml"],
-                                    ["--approach", "0.1"], ["--rank-by", "yoshikawa"]])
+@pytest.mark.parametrize("option", [["--environment", "tasks/spatial_line.yaml"], ["--approach", "0.1"],
+                                    ["--rank-by", "yoshikawa"]])
 def test_single_arm_options_are_refused_with_a_scene(option):
-    """Options a scene run would ignore (collisions, environment, approach, ranking by a measure) are refused."""
+    """Options a scene run would ignore (environment, approach, ranking by a measure) are refused
+    (--no-collisions applies to a scene: tests/test_cli_conventions.py)."""
     result = run_cli("evaluate", "--scene", "scenes/two_3r_bar.yaml", *option)
     assert result.exit_code == 2 and option[0] in result.output and "Traceback" not in result.output
