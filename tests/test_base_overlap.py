@@ -199,6 +199,8 @@ def test_a_pair_asked_for_is_shown_and_returned_when_none_is_feasible(tmp_path):
                      str(env), "--id", "5", "--out", str(png))
     assert result.exit_code == 0, result.output
     assert "note: infeasible: collision at t = 0 s (panda_link0 with obstacle crate" in result.output
+    assert "note: in red: panda_link0, obstacle crate, in contact at t = 0 s" in result.output  # both bodies red
+    assert "not drawn" not in result.output
     assert png.stat().st_size > 10_000
     result = run_cli("view", "--robot", "panda", "--object", "box", "--task", "spatial_line", "--environment",
                      str(env), "--out", str(png))

@@ -1188,7 +1188,7 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     given = []  # the obstacles' indices (not the mount plane's)
     for n, ob in enumerate(world):
         index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
-        names.append(ob.name if ob.name == MOUNT_NAME else f"obstacle {ob.name}")
+        names.append(ob.name if ob.name == MOUNT_NAME else ob.body)
         if n < len(obstacles):
             given.append(index)
         for i in moving:

@@ -96,6 +96,11 @@ class Obstacle:
         object.__setattr__(self, "pose", pose)
         object.__setattr__(self, "mesh", _mesh_path(self.mesh, self.shape, label))
 
+    @property
+    def body(self) -> str:
+        """The obstacle as collision reasons name it: ``obstacle NAME``."""
+        return f"obstacle {self.name}"
+
     def __hash__(self) -> int:
         """A hash of the values (``pinocchio.SE3`` hashes by identity, not by value)."""
         return hash((self.name, self.shape, self.size, self.mesh, self.pose.homogeneous.tobytes()))

@@ -220,4 +220,4 @@ def obstacle_part(obstacle: Obstacle) -> Part:
         mesh.apply_translation([0.0, 0.0, -0.002])
     else:
         mesh, _ = load_mesh_file(str(obstacle.mesh), np.full(3, size[0]))
-    return Part(f"{OBSTACLE_NODE}/{obstacle.name}", mesh, OBSTACLE_COLOUR, obstacle.name)
+    return Part(f"{OBSTACLE_NODE}/{obstacle.name}", mesh, OBSTACLE_COLOUR, obstacle.body)  # named as reasons do
