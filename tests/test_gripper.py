@@ -215,3 +215,15 @@ def test_fingers_on_a_locked_wrist_open_where_the_urdf_puts_them(wrist):
         name = geom.geometryObjects[g].name
         f = full_geom.getGeometryId(name)
         np.testing.assert_allclose(data.oMg[g].homogeneous, full_gdata.oMg[f].homogeneous, atol=1e-9)
+
+
+def test_no_feasible_pair_for_the_gripper_says_so():
+    """A 15 cm cube is wider than the Franka hand's 8 cm opening every way: every pair is refused for the gripper,
+    and the no-feasible error says the candidates, not the base or the task, are what to change."""
+    cube = GraspObject(name="cube", shape="box", size=(0.15, 0.15, 0.15), mass=1.0,
+                       inertia=box_inertia(1.0, (0.15, 0.15, 0.15)))
+    with pytest.raises(mag.MagError) as err:
+        mag.evaluate("panda", cube, "spatial_line")
+    text = str(err.value)
+    assert "reasons: gripper" in text and "most candidates do not fit the gripper's opening" in text
+    assert "grippers differ" not in text

@@ -280,6 +280,12 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
     kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
     where = scene.source or scene.name
     hint = "".join(f"; {note}" for note in (*notes, *getattr(scene.task, "notes", ())))
+    if counts and counts[0][0] == ReasonKind.GRIPPER.value:  # the candidates, not the base or the task
+        differ = len({repr(arm.robot.gripper) for arm in scene.arms}) > 1
+        hint = ("; most candidates do not fit the gripper's opening along its closing axis: other rolls about "
+                "the approach axis or candidates of your own may, or the object is too large for the gripper"
+                + (" (the arms' grippers differ: the scene's default candidates take one roll, on the surface)"
+                   if differ else "") + hint)
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
                         f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace{hint}",
