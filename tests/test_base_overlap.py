@@ -205,3 +205,42 @@ def test_a_pair_asked_for_is_shown_and_returned_when_none_is_feasible(tmp_path):
     result = run_cli("view", "--robot", "panda", "--object", "box", "--task", "spatial_line", "--environment",
                      str(env), "--out", str(png))
     assert result.exit_code == 1 and "no (candidate, branch) pair is feasible" in error_line(result)
+
+
+def test_a_mesh_obstacle_clear_of_the_base_is_no_overlap_though_its_box_centre_is_inside(tmp_path):
+    """A tetrahedral wedge whose bounding box is centred inside panda_link0 but which stays 8.8 cm clear of it
+    (coal on the URDF's mesh): no overlap (a review helper's case: the box centre was taken as a point inside
+    it). A small cube wholly inside link0 still is one."""
+    import trimesh
+    from scene_geometry import bvh_of
+
+    tet = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]],
+                          faces=[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    tet.export(tmp_path / "tet.stl")
+    trimesh.creation.box(extents=(0.03, 0.03, 0.03)).export(tmp_path / "cube.stl")
+    R, side = pin.rpy.rpyToMatrix(np.pi, 0, 0), 0.6
+    wedge = Obstacle(name="wedge", shape="mesh", size=(side,), mesh=tmp_path / "tet.stl",
+                     pose=pin.SE3(R, np.array([0, 0, 0.07]) - R @ (side / 2 * np.ones(3))))
+    cube = Obstacle(name="cube", shape="mesh", size=(1.0,), mesh=tmp_path / "cube.stl",
+                    pose=pin.SE3(np.eye(3), np.array([-0.04, 0, 0.07])))
+    mesh, at = _base_mesh("panda", "panda_link0")
+    hull = trimesh.load(tmp_path / "tet.stl").apply_scale(side)
+    gap = coal.distance(mesh, at, bvh_of(hull), coal.Transform3s(wedge.pose.rotation, wedge.pose.translation),
+                        coal.DistanceRequest(), coal.DistanceResult())
+    assert gap > 0.05
+    panda, box = mag.load_robot("panda"), mag.load_object("box")
+    assert path_collisions(panda, box, [wedge]).base_overlap is None
+    reason = path_collisions(panda, box, [cube]).base_overlap
+    assert reason is not None and reason.bodies == (("panda_link0", "obstacle cube"),)
+
+
+def test_the_overlap_note_names_the_file_it_came_from(tmp_path):
+    """The same crate in two environment files, evaluated one after the other in one process: each error names its
+    own file (the cached collision model is keyed by where an obstacle was given, its note says it)."""
+    text = "environment:\n  - {name: crate, shape: box, size: [0.1, 0.1, 0.1], pose: {xyz: [0, 0, 0.08]}}\n"
+    for name in ("first.yaml", "second.yaml"):
+        env = tmp_path / name
+        env.write_text(text)
+        with pytest.raises(mag.MagError) as err:
+            mag.evaluate("panda", "box", "spatial_line", environment=env, rolls=1)
+        assert f"obstacle crate ({env}: environment[0]) overlaps" in str(err.value)

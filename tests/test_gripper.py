@@ -227,3 +227,26 @@ def test_no_feasible_pair_for_the_gripper_says_so():
     text = str(err.value)
     assert "reasons: gripper" in text and "most candidates do not fit the gripper's opening" in text
     assert "grippers differ" not in text
+
+
+def test_a_scene_with_a_bare_flange_says_its_default_candidates_take_one_roll(tmp_path):
+    """A UR5 (no gripper) and a Panda holding the long box: the scene's default candidates are on the surface with
+    one roll, so the Panda's closing axis never lies along the box's thin side; the Panda's no-feasible error says
+    why (docs/method.md#the-gripper), not only to move its base."""
+    task = (ROOT / "tasks" / "spatial_line.yaml").read_text().replace("samples: 51", "samples: 21")
+    assert "samples: 21" in task
+    (tmp_path / "line.yaml").write_text(task)
+    (tmp_path / "mixed.yaml").write_text(f"""name: mixed
+object: {ROOT / "objects" / "long_box.yaml"}
+task: line.yaml
+candidates: {{pitch: 0.2}}
+arms:
+  - {{name: ur, robot: ur5, base: {{xyz: [0.0, -0.3, 0.0], rpy: [0.0, 0.0, 0.3]}}}}
+  - {{name: pa, robot: panda, base: {{xyz: [0.5, 0.5, 0.1], rpy: [0.0, 0.0, -1.5707963267948966]}},
+     grasp_rpy: [0.0, 0.0, 1.5707963267948966]}}
+""")
+    result = run_cli("evaluate", "--scene", str(tmp_path / "mixed.yaml"), "--out", str(tmp_path / "o.csv"))
+    assert result.exit_code == 1
+    line = result.output.strip().splitlines()[-1]
+    assert "arm 'pa'" in line and "reasons: gripper" in line
+    assert "an arm has no gripper: a scene's default candidates then take one roll, on the surface" in line

@@ -137,9 +137,9 @@ def test_an_obstacle_crossed_inside_the_first_interval_is_hit_unless_the_object_
 
 
 def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
-    robot, box, task, free = ur5_box
     """Pairs closer than min_clearance become infeasible with a CLEARANCE reason and keep their clearance (the
     column of a path checked free of collisions); a colliding path's clearance is NaN (checked to its contact)."""
+    robot, box, task, free = ur5_box
     clear = free.clearances()
     colliding = np.array([r.startswith(ReasonKind.COLLISION.value) for r in free.reasons])
     assert colliding.any() and np.all(np.isnan(clear[colliding])) and np.all(np.isfinite(clear[free.feasible]))

@@ -42,6 +42,8 @@ def base_overlaps(geom: pin.GeometryModel, names: Sequence[str], fixed: Sequence
         (the largest over that link's geometries; coal's signed distance): how far one must move to clear the
         other, at least the overlap's.
     """
+    if not obstacles:
+        return []
     up = base.rotation[:, 2]
     floor = float(up @ base.translation)
     found: dict[tuple[str, str], float] = {}
@@ -50,19 +52,31 @@ def base_overlaps(geom: pin.GeometryModel, names: Sequence[str], fixed: Sequence
         shape, placed = go.geometry, _transform(go.placement)
         lift = max(0.0, floor - lowest(shape, go.placement, up)) + BASE_CLEAR
         lifted = coal.Transform3s(go.placement.rotation, go.placement.translation + lift * up)
-        inside = _closed_mesh(shape)
+        closed: list[tuple[NDArray[np.float64], NDArray[np.int64]] | None] = []  # the mesh's, when first needed
+        hull = solid_hull(np.asarray(shape.vertices(), dtype=float)) if isinstance(shape, coal.BVHModelBase) else shape
         for j in obstacles:
             ob = geom.geometryObjects[j]
             at = _transform(ob.placement)
+            depth = _depth(hull, placed, ob.geometry, at)
             hit = _touch(shape, placed, ob.geometry, at) and _touch(shape, lifted, ob.geometry, at)
-            if not hit and inside is not None and not isinstance(ob.geometry, coal.Halfspace):
-                ob.geometry.computeLocalAABB()
-                centre = go.placement.actInv(ob.placement.act(np.asarray(ob.geometry.aabb_center, dtype=float)))
-                hit = mesh_contains(*inside, centre)
+            if not hit and depth > 0 and not isinstance(ob.geometry, coal.Halfspace):  # inside the mesh, not crossing
+                if not closed:
+                    closed.append(_closed_mesh(shape))
+                inner = closed[0]
+                hit = inner is not None and mesh_contains(*inner, go.placement.actInv(ob.placement.act(
+                    inner_point(ob.geometry))))
             if hit:
                 key = (names[i], names[j])
-                found[key] = max(found.get(key, 0.0), _hull_depth(shape, placed, ob.geometry, at))
+                found[key] = max(found.get(key, 0.0), depth)
     return list(found.items())
+
+
+def inner_point(shape: coal.CollisionGeometry) -> NDArray[np.float64]:
+    """A point inside a convex shape, in its frame: a hull's vertex mean, else the origin (coal's primitives are
+    centred there); a bounding box's centre can lie outside a hull (a tetrahedron's)."""
+    if isinstance(shape, coal.ConvexBase):
+        return np.asarray(shape.points(), dtype=float).mean(axis=0)
+    return np.zeros(3)
 
 
 def lowest(shape: coal.CollisionGeometry, placement: pin.SE3, up: NDArray[np.float64]) -> float:
@@ -133,11 +147,10 @@ def _touch(a: coal.CollisionGeometry, at_a: coal.Transform3s, b: coal.CollisionG
     return bool(coal.collide(a, at_a, b, at_b, coal.CollisionRequest(), coal.CollisionResult()))
 
 
-def _hull_depth(shape: coal.CollisionGeometry, at: coal.Transform3s, other: coal.CollisionGeometry,
-                at_other: coal.Transform3s) -> float:
-    """[m] The penetration of ``other`` into ``shape``'s convex hull (a mesh's; a convex shape itself): minus coal's
-    signed distance, 0 when they only touch."""
-    hull = solid_hull(np.asarray(shape.vertices(), dtype=float)) if isinstance(shape, coal.BVHModelBase) else shape
+def _depth(hull: coal.CollisionGeometry, at: coal.Transform3s, other: coal.CollisionGeometry,
+           at_other: coal.Transform3s) -> float:
+    """[m] The penetration of ``other`` into the convex ``hull`` (a base mesh's hull, or a convex base shape): minus
+    coal's signed distance, 0 when they are apart or only touch."""
     distance = coal.distance(hull, at, other, at_other, coal.DistanceRequest(), coal.DistanceResult())
     return max(0.0, -float(distance))
 
@@ -146,4 +159,4 @@ def _transform(placement: pin.SE3) -> coal.Transform3s:
     return coal.Transform3s(placement.rotation, placement.translation)
 
 
-__all__ = ["BASE_CLEAR", "base_overlaps", "lowest", "mesh_contains"]
+__all__ = ["BASE_CLEAR", "base_overlaps", "inner_point", "lowest", "mesh_contains"]

@@ -281,11 +281,11 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
     where = scene.source or scene.name
     hint = "".join(f"; {note}" for note in (*notes, *getattr(scene.task, "notes", ())))
     if counts and counts[0][0] == ReasonKind.GRIPPER.value:  # the candidates, not the base or the task
-        differ = len({repr(arm.robot.gripper) for arm in scene.arms}) > 1
+        bare = {arm.robot.gripper is None for arm in scene.arms} == {True, False}  # scene.py's default candidates
         hint = ("; most candidates do not fit the gripper's opening along its closing axis: other rolls about "
                 "the approach axis or candidates of your own may, or the object is too large for the gripper"
-                + (" (the arms' grippers differ: the scene's default candidates take one roll, on the surface)"
-                   if differ else "") + hint)
+                + (" (an arm has no gripper: a scene's default candidates then take one roll, on the surface)"
+                   if bare else "") + hint)
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
                         f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace{hint}",

@@ -467,7 +467,7 @@ def collision_model(arm: Robot, obj: GraspObject, obstacles: tuple[Obstacle, ...
     """The collision model of ``arm`` holding ``obj`` among ``obstacles``, built once per thread (by value: two
     robots of one URDF with other locks, mount, gripper, SRDF or mesh folders get models of their own)."""
     key = (*_robot_key(arm), repr(obj),
-           tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh)) for o in obstacles))
+           tuple((o.name, o.shape, o.size, o.pose.homogeneous.tobytes(), str(o.mesh), o.origin) for o in obstacles))
     models: dict[tuple[object, ...], PathCollisions] = _COLLISION_MODELS.__dict__.setdefault("models", {})
     model = models.get(key)
     if model is None:

@@ -43,8 +43,8 @@ class Part:
     """One rigid mesh of the scene, in its own frame [m]; ``colour`` RGB 0-255.
 
     Attributes:
-        link: The URDF link (body frame) carrying it, or the obstacle's name, as collision reasons name it
-            ("" if none).
+        link: The URDF link (body frame) carrying it, or the obstacle (``obstacle NAME``: :attr:`Obstacle.body`),
+            as collision reasons name it ("" if none).
         hit: In contact at the collision the shown pair fails with: drawn in :data:`RED` (:attr:`shown_colour`)
             instead of ``colour``.
         face_colours: (F, 3) RGB 0-255 of each face, from the mesh file's own materials, or None: every face
