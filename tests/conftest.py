@@ -24,7 +24,9 @@ def _share_bytecode() -> None:
     """Give the run's Python processes (the workers and the ~300 `mag` processes the tests start) one bytecode
     cache in a temporary directory, removed at the end. Where PYTHONDONTWRITEBYTECODE is set (this machine
     sets it), every process would otherwise compile mag's sources again (0.2 s each in a fresh clone);
-    the source tree gets no __pycache__ either way. A PYTHONPYCACHEPREFIX of the caller's own is kept."""
+    the source tree gets no __pycache__ either way. A PYTHONPYCACHEPREFIX of the caller's own is kept. A test that
+    starts a process under a file-size limit must not let it write bytecode (a cut .pyc would stay in the cache:
+    tests/test_outputs.py::test_write_failure_is_one_line_and_leaves_no_temp_file)."""
     if os.environ.get("PYTHONPYCACHEPREFIX"):
         return
     _BYTECODE.append(tempfile.mkdtemp(prefix="mag-test-bytecode-"))

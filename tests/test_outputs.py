@@ -127,7 +127,7 @@ def test_paper_out_existing_file_is_a_usage_error(tmp_path):
 
 
 def _cli(*args, **kw):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **kw.pop("env", {})}
     return subprocess.run([sys.executable, "-m", "mag.cli", *args], capture_output=True, text=True, env=env,
                           cwd=kw.pop("cwd", None), **kw)
 
@@ -181,8 +181,10 @@ def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, task11, few
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))
 
+    # No bytecode written under the limit: a .pyc cut at 2 kB would be left in the run's shared cache
+    # (tests/conftest.py), and the processes after it would fail to read it ("marshal data too short").
     r = _cli("evaluate", "--object", RECT, "--task", task11, "--candidates", few, "--out", str(out / "r.csv"),
-             "--trace", str(out / "t.csv"), preexec_fn=limit)
+             "--trace", str(out / "t.csv"), preexec_fn=limit, env={"PYTHONDONTWRITEBYTECODE": "1"})
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 1 and len(lines) == 1 and "file too large" in lines[0], r.stderr
     assert _listing(out) == []
