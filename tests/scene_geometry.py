@@ -1,10 +1,13 @@
-"""Independent geometry on a view's own meshes (coal, not mag's collision model), for the tests of `mag view`."""
+"""Independent geometry (coal and Pinocchio on the URDFs and a view's own meshes, not mag's collision model)."""
 
 from __future__ import annotations
 
 import coal
 import numpy as np
+import pinocchio as pin
 import trimesh
+
+from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
 
 
 def bvh_of(mesh: trimesh.Trimesh) -> coal.BVHModelOBBRSS:
@@ -24,3 +27,25 @@ def gap_to_object(scene, parts: list[int], size, n: int) -> float:  # noqa: ANN0
     return min(coal.distance(bvh_of(scene.parts[g].mesh), coal.Transform3s(scene.poses[n, g][:3, :3],
                              scene.poses[n, g][:3, 3]), coal.Box(*size), obj, coal.DistanceRequest(),
                              coal.DistanceResult()) for g in parts)
+
+
+def placed_urdf_geometry(robot: str, q: dict[str, float] | None = None
+                         ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryData]:
+    """A named robot's whole URDF model (every joint, fingers too), its collision geometry and that geometry placed
+    at the neutral configuration with the joints of ``q`` (name -> value [rad or m]) set."""
+    urdf, _ = resolve_named_robot(robot)
+    full = pin.buildModelFromUrdf(str(urdf))
+    share = str(example_robot_data_root().parents[1])
+    geom = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=[share])
+    config = pin.neutral(full)
+    for name, value in (q or {}).items():
+        config[full.idx_qs[full.getJointId(name)]] = value
+    data, gdata = full.createData(), pin.GeometryData(geom)
+    pin.forwardKinematics(full, data, config)
+    pin.updateGeometryPlacements(full, data, geom, gdata)
+    return full, geom, gdata
+
+
+def link_geometry(full: pin.Model, geom: pin.GeometryModel, link: str) -> int:
+    """The index of the collision geometry of ``link`` (the first one on it)."""
+    return next(g for g, go in enumerate(geom.geometryObjects) if full.frames[go.parentFrame].name == link)

@@ -10,25 +10,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import error_line, run_cli
+from scene_geometry import link_geometry, placed_urdf_geometry
 
 import mag
 from mag.feasibility.base_overlap import lowest
 from mag.feasibility.path_check import path_collisions
 from mag.inputs.environment import Obstacle
-from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
 from mag.reasons import ReasonKind
 
 
 def _base_mesh(robot: str, link: str) -> tuple[coal.CollisionGeometry, coal.Transform3s]:
     """The collision mesh of ``link`` in the named robot's URDF and its world placement at the neutral pose."""
-    urdf, _ = resolve_named_robot(robot)
-    full = pin.buildModelFromUrdf(str(urdf))
-    share = str(example_robot_data_root().parents[1])
-    geom = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=[share])
-    data, gdata = full.createData(), pin.GeometryData(geom)
-    pin.forwardKinematics(full, data, pin.neutral(full))
-    pin.updateGeometryPlacements(full, data, geom, gdata)
-    g = next(g for g, go in enumerate(geom.geometryObjects) if full.frames[go.parentFrame].name == link)
+    full, geom, gdata = placed_urdf_geometry(robot)
+    g = link_geometry(full, geom, link)
     return geom.geometryObjects[g].geometry, coal.Transform3s(gdata.oMg[g].rotation, gdata.oMg[g].translation)
 
 

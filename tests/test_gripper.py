@@ -187,6 +187,8 @@ def test_fingers_on_a_locked_wrist_open_where_the_urdf_puts_them(wrist):
     """The Panda with its joint 7 locked (the fingers then ride on joint 6; a lock of the last joint was refused
     with 'finger joint hangs from joint panda_joint7'): at an opening of 6 cm, mag's finger geometries sit where
     Pinocchio places them on the full URDF with joint 7 at its lock and each finger joint at 3 cm."""
+    from scene_geometry import placed_urdf_geometry
+
     from mag.inputs.robot import RobotOptions
 
     robot = mag.load_robot("panda", RobotOptions(locked_joints={"panda_joint7": wrist}))
@@ -198,17 +200,9 @@ def test_fingers_on_a_locked_wrist_open_where_the_urdf_puts_them(wrist):
     data = pin.GeometryData(geom)
     pin.forwardKinematics(arm.model, arm.data, q)
     pin.updateGeometryPlacements(arm.model, arm.data, geom, data)
-    urdf, _ = resolve_named_robot("panda")
-    full = pin.buildModelFromUrdf(str(urdf))
-    full_geom = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION,
-                                      package_dirs=[str(example_robot_data_root().parents[1])])
-    qf = pin.neutral(full)
-    for name, value in [*zip(robot.joint_names, q, strict=True), ("panda_joint7", wrist),
-                        ("panda_finger_joint1", 0.03), ("panda_finger_joint2", 0.03)]:
-        qf[full.idx_qs[full.getJointId(name)]] = value
-    full_data, full_gdata = full.createData(), pin.GeometryData(full_geom)
-    pin.forwardKinematics(full, full_data, qf)
-    pin.updateGeometryPlacements(full, full_data, full_geom, full_gdata)
+    _, full_geom, full_gdata = placed_urdf_geometry("panda", {
+        **dict(zip(robot.joint_names, q.tolist(), strict=True)), "panda_joint7": wrist, "panda_finger_joint1": 0.03,
+        "panda_finger_joint2": 0.03})
     fingers = [g for g in model.arm.fingers]
     assert len(fingers) >= 2
     for g in fingers:

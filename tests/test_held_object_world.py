@@ -167,24 +167,18 @@ def test_the_held_object_is_checked_against_the_arms_base_link():
     panda_link0 with the held object, no later than that sample. Carried high, coal finds the rod clear of link0
     everywhere and mag's link0 pair does not fire."""
     import coal
+    from scene_geometry import link_geometry, placed_urdf_geometry
 
     from mag.feasibility.grasp_fit import grasp_fit
     from mag.inputs.candidates import Candidate
     from mag.inputs.objects import GraspObject, box_inertia
-    from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
 
     panda = mag.load_robot("panda")
     rod = GraspObject(name="rod", shape="box", size=(0.6, 0.05, 0.05), mass=1.0,
                       inertia=box_inertia(1.0, (0.6, 0.05, 0.05)))
     grasp = [Candidate(id=1, r_p=np.array([0.1, 0.0, 0.005]), R_g=np.diag([1.0, -1.0, -1.0]))]
-    urdf, _ = resolve_named_robot("panda")
-    full = pin.buildModelFromUrdf(str(urdf))
-    share = str(example_robot_data_root().parents[1])
-    geom = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=[share])
-    data, gdata = full.createData(), pin.GeometryData(geom)
-    pin.forwardKinematics(full, data, pin.neutral(full))
-    pin.updateGeometryPlacements(full, data, geom, gdata)
-    link0 = next(g for g, go in enumerate(geom.geometryObjects) if full.frames[go.parentFrame].name == "panda_link0")
+    full, geom, gdata = placed_urdf_geometry("panda")
+    link0 = link_geometry(full, geom, "panda_link0")
     M0 = gdata.oMg[link0]
     model = path_collisions(panda, rod)
     opening = float(grasp_fit(panda.gripper, rod, grasp).opening[0])

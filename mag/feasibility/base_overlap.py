@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.feasibility.convex_bounds import solid_hull
+from mag.feasibility.convex_bounds import shape_points
 
 BASE_CLEAR = 1e-3
 """[m] How much higher than its own reach below the mount plane a base geometry is lifted for the second look of
@@ -26,10 +26,11 @@ _RAYS = np.array([[0.5773, 0.5774, 0.5773], [-0.2673, 0.8018, -0.5345], [0.8729,
 a ray through an edge or a vertex can miscount)."""
 
 
-def base_overlaps(geom: pin.GeometryModel, names: Sequence[str], fixed: Sequence[int], obstacles: Sequence[int],
-                  base: pin.SE3) -> list[tuple[tuple[str, str], float]]:
+def base_overlaps(geom: pin.GeometryModel, hulls: pin.GeometryModel, names: Sequence[str], fixed: Sequence[int],
+                  obstacles: Sequence[int], base: pin.SE3) -> list[tuple[tuple[str, str], float]]:
     """The obstacles (geometry indices ``obstacles`` of ``geom``, fixed in the world) that overlap the arm's base
-    geometries (``fixed``: the base link's and those fixed to it), the base frame at ``base`` (world).
+    geometries (``fixed``: the base link's and those fixed to it), the base frame at ``base`` (world); ``hulls``:
+    ``geom`` with its meshes as their convex hulls (same indices).
 
     An obstacle overlaps a base geometry when coal finds them in contact both as placed and with the base geometry
     lifted along the base's z by how far it reaches below the mount plane (the UR5's base link: 3 mm) and
@@ -52,18 +53,15 @@ def base_overlaps(geom: pin.GeometryModel, names: Sequence[str], fixed: Sequence
         shape, placed = go.geometry, _transform(go.placement)
         lift = max(0.0, floor - lowest(shape, go.placement, up)) + BASE_CLEAR
         lifted = coal.Transform3s(go.placement.rotation, go.placement.translation + lift * up)
-        closed: list[tuple[NDArray[np.float64], NDArray[np.int64]] | None] = []  # the mesh's, when first needed
-        hull = solid_hull(np.asarray(shape.vertices(), dtype=float)) if isinstance(shape, coal.BVHModelBase) else shape
+        hull, closed, looked = hulls.geometryObjects[i].geometry, None, False  # the closed mesh: when first needed
         for j in obstacles:
             ob = geom.geometryObjects[j]
             at = _transform(ob.placement)
             depth = _depth(hull, placed, ob.geometry, at)
             hit = _touch(shape, placed, ob.geometry, at) and _touch(shape, lifted, ob.geometry, at)
             if not hit and depth > 0 and not isinstance(ob.geometry, coal.Halfspace):  # inside the mesh, not crossing
-                if not closed:
-                    closed.append(_closed_mesh(shape))
-                inner = closed[0]
-                hit = inner is not None and mesh_contains(*inner, go.placement.actInv(ob.placement.act(
+                closed, looked = (closed, True) if looked else (_closed_mesh(shape), True)
+                hit = closed is not None and mesh_contains(*closed, go.placement.actInv(ob.placement.act(
                     inner_point(ob.geometry))))
             if hit:
                 key = (names[i], names[j])
@@ -85,12 +83,9 @@ def lowest(shape: coal.CollisionGeometry, placement: pin.SE3, up: NDArray[np.flo
     z, centred); the bottom of its bounding sphere for another shape."""
     d = placement.rotation.T @ np.asarray(up, dtype=float)  # up in the shape's frame
     centre = float(placement.translation @ up)
-    if isinstance(shape, coal.BVHModelBase):
-        return centre + float(np.min(np.asarray(shape.vertices(), dtype=float) @ d))
-    if isinstance(shape, coal.ConvexBase):
-        return centre + float(np.min(np.asarray(shape.points(), dtype=float) @ d))
-    if isinstance(shape, coal.Box):
-        return centre - float(np.abs(d) @ np.asarray(shape.halfSide, dtype=float))
+    points = shape_points(shape)  # a mesh's vertices, a hull's points, a box's corners
+    if points is not None:
+        return centre + float(np.min(points @ d))
     if isinstance(shape, coal.Sphere):
         return centre - float(shape.radius)
     if isinstance(shape, coal.Ellipsoid):

@@ -141,6 +141,19 @@ def solid_hull(points: NDArray[np.float64]) -> coal.Convex:
     return coal.Convex.convexHull(vec, True, None)
 
 
+def shape_points(shape: coal.CollisionGeometry) -> NDArray[np.float64] | None:
+    """(V, 3) points whose hull is ``shape`` (a mesh's vertices, a hull's points, a box's corners) in its own
+    frame [m]; None for other shapes."""
+    if isinstance(shape, coal.BVHModelBase):
+        return np.asarray(shape.vertices(), dtype=float)
+    if isinstance(shape, coal.ConvexBase):
+        return np.asarray(shape.points(), dtype=float)
+    if isinstance(shape, coal.Box):
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+        return corners * np.asarray(shape.halfSide, dtype=float)
+    return None
+
+
 def capsule_of(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """A capsule containing (V, 3) ``points`` [m]: its segment's two ends and its radius, about their principal
     axis (the radius the points' largest distance from the axis, the segment as short as that allows; rounding
@@ -206,4 +219,4 @@ class PairPieces:
 
 
 __all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "geometry_data", "hull_lower", "hull_request",
-           "mesh_pieces", "nearly_convex", "solid_hull"]
+           "mesh_pieces", "nearly_convex", "shape_points", "solid_hull"]

@@ -37,6 +37,7 @@ from mag.feasibility.convex_bounds import (
     hull_lower,
     mesh_pieces,
     nearly_convex,
+    shape_points,
     solid_hull,
 )
 from mag.feasibility.motion_bound import (
@@ -260,7 +261,7 @@ class PathCollisions:
                                ).reshape(-1, 2)
         swap = self._plane[self._pairs[:, 0]]  # a plane always second
         self._pairs[swap] = self._pairs[swap][:, ::-1]
-        self._points = {g: pts for g in range(G) if (pts := _points(self.geom_model.geometryObjects[g].geometry))
+        self._points = {g: pts for g in range(G) if (pts := shape_points(self.geom_model.geometryObjects[g].geometry))
                         is not None}  # vertices of meshes, hulls and boxes, geometry frame [m]
         self._on_plane = {c: (int(a), self._normal[b], float(self._offset[b])) for c, (a, b) in enumerate(self._pairs)
                           if self._plane[b] and int(a) in self._points}
@@ -1123,11 +1124,7 @@ class PathCollisions:
                 result = gd.collisionResults[c]
                 if result.numContacts():
                     depth = max(depth, abs(float(result.getContact(0).penetration_depth)))
-        bodies = list(dict.fromkeys(bodies))
-        hits = [f"{a} with {b}" for a, b in bodies]
-        shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
-        return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
-                      value=depth)
+        return contact_reason(list(dict.fromkeys(bodies)), depth, t)
 
 
 def _checked_object_path(object_p: NDArray[np.float64], object_R: NDArray[np.float64], K: int) -> None:
@@ -1143,19 +1140,6 @@ def _exempt(walk: _Walk, first: bool, last: bool) -> NDArray[np.bool_] | None:
     if not (first or last) or not walk.resting.size:
         return None
     return (walk.resting[0] & first) | (walk.resting[1] & last)
-
-
-def _points(shape: coal.CollisionGeometry) -> NDArray[np.float64] | None:
-    """(V, 3) points whose hull is ``shape`` (a mesh's vertices, a hull's points, a box's corners) in its own
-    frame [m]; None for other shapes."""
-    if isinstance(shape, coal.BVHModelBase):
-        return np.asarray(shape.vertices(), dtype=float)
-    if isinstance(shape, coal.ConvexBase):
-        return np.asarray(shape.points(), dtype=float)
-    if isinstance(shape, coal.Box):
-        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
-        return corners * np.asarray(shape.halfSide, dtype=float)
-    return None
 
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
@@ -1201,23 +1185,24 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     for k, pair in enumerate(geom.collisionPairs):
         if {pair.first, pair.second} & {object_index} and {pair.first, pair.second} & touch:
             gd.collisionRequests[k].security_margin = -TOUCH_DEPTH
-    overlaps = base_overlaps(geom, names, fixed, given, robot.base_in_world)
-    origin = {names[index]: f" ({ob.origin})" if ob.origin else "" for index, ob in zip(given, obstacles, strict=True)}
-    said = [f"{b}{origin[b]} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every configuration "
-            "collides with it; move the obstacle or the base (docs/method.md#collisions)" for (a, b), depth in overlaps]
-    return PathCollisions(arm, geom, gd, object_index, names, notes + said, holder=holder, world_pairs=mask,
-                          base_overlap=_overlap_reason(overlaps), overlap_notes=said)
+    model = PathCollisions(arm, geom, gd, object_index, names, notes, holder=holder, world_pairs=mask)
+    overlaps = base_overlaps(geom, model._hulls, names, fixed, given, robot.base_in_world)  # its hulls, built once
+    if overlaps:  # the time is a path's first sample's (:meth:`PathCollisions._overlap_at`)
+        origin = {names[i]: f" ({ob.origin})" if ob.origin else "" for i, ob in zip(given, obstacles, strict=True)}
+        model.overlap_notes = [f"{b}{origin[b]} overlaps the arm's base link {a} (depth {depth * 1000:.3g} mm): every "
+                               "configuration collides with it; move the obstacle or the base "
+                               "(docs/method.md#collisions)" for (a, b), depth in overlaps]
+        model.notes += model.overlap_notes
+        model.base_overlap = contact_reason([b for b, _ in overlaps], max(d for _, d in overlaps), 0.0)
+    return model
 
 
-def _overlap_reason(overlaps: list[tuple[tuple[str, str], float]]) -> Reason | None:
-    """The COLLISION reason of every path checked when obstacles overlap the arm's base (:func:`base_overlaps`),
-    its time 0 until a path's first sample sets it; None when none does."""
-    if not overlaps:
-        return None
-    hits = [f"{a} with {b}" for (a, b), _ in overlaps]
+def contact_reason(bodies: list[tuple[str, str]], depth: float, t: float) -> Reason:
+    """A COLLISION reason at ``t`` [s] naming the pairs of ``bodies`` in contact (three, then how many more) with
+    the deepest penetration ``depth`` [m]."""
+    hits = [f"{a} with {b}" for a, b in bodies]
     shown = "; ".join(hits[:3]) + (f"; and {len(hits) - 3} more" if len(hits) > 3 else "")
-    depth = max(d for _, d in overlaps)
-    return Reason(ReasonKind.COLLISION, t=0.0, detail=shown, bodies=tuple(b for b, _ in overlaps), depth=depth,
+    return Reason(ReasonKind.COLLISION, t=t, detail=shown or "contact", bodies=tuple(bodies), depth=depth,
                   value=depth)
 
 
