@@ -1,20 +1,66 @@
-"""mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio."""
+"""mag: the Multi-Aspect Grasp index (Cheraghpour, Moosavian and Nahvi, 2011) on Pinocchio.
 
-from mag.allocator import tune_allocator
-from mag.coop import CoopEvaluation, evaluate_scene
-from mag.evaluate import evaluate
-from mag.exceptions import MagError
-from mag.inputs.candidates import Candidate, grid_candidates, read_candidates_csv
-from mag.inputs.environment import Obstacle, load_environment
-from mag.inputs.objects import GraspObject, load_object
-from mag.inputs.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
-from mag.inputs.scene import LoadSharing, Scene, load_scene
-from mag.inputs.task import LineTask, SampledTask, Task, TaskSpace, load_task
-from mag.inputs.weights import PRESETS, Preset, Weights, parse_weights
-from mag.results.evaluation import Evaluation
-from mag.results.grasp import Grasp
+The names below are imported on first use (PEP 562), so that ``import mag.cli`` can take over the
+signals before Pinocchio and the rest load (a Ctrl-C then is one line, never a traceback).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from mag.allocator import tune_allocator
+    from mag.coop import CoopEvaluation, evaluate_scene
+    from mag.evaluate import evaluate
+    from mag.exceptions import MagError
+    from mag.inputs.candidates import Candidate, grid_candidates, read_candidates_csv
+    from mag.inputs.environment import Obstacle, load_environment
+    from mag.inputs.objects import GraspObject, load_object
+    from mag.inputs.robot import Robot, RobotOptions, load_robot, load_robot_by_name_or_path
+    from mag.inputs.scene import LoadSharing, Scene, load_scene
+    from mag.inputs.task import LineTask, SampledTask, Task, TaskSpace, load_task
+    from mag.inputs.weights import PRESETS, Preset, Weights, parse_weights
+    from mag.results.evaluation import Evaluation
+    from mag.results.grasp import Grasp
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "tune_allocator": "mag.allocator",
+    "CoopEvaluation": "mag.coop",
+    "evaluate_scene": "mag.coop",
+    "evaluate": "mag.evaluate",
+    "MagError": "mag.exceptions",
+    "Candidate": "mag.inputs.candidates",
+    "grid_candidates": "mag.inputs.candidates",
+    "read_candidates_csv": "mag.inputs.candidates",
+    "Obstacle": "mag.inputs.environment",
+    "load_environment": "mag.inputs.environment",
+    "GraspObject": "mag.inputs.objects",
+    "load_object": "mag.inputs.objects",
+    "Robot": "mag.inputs.robot",
+    "RobotOptions": "mag.inputs.robot",
+    "load_robot": "mag.inputs.robot",
+    "load_robot_by_name_or_path": "mag.inputs.robot",
+    "LoadSharing": "mag.inputs.scene",
+    "Scene": "mag.inputs.scene",
+    "load_scene": "mag.inputs.scene",
+    "LineTask": "mag.inputs.task",
+    "SampledTask": "mag.inputs.task",
+    "Task": "mag.inputs.task",
+    "TaskSpace": "mag.inputs.task",
+    "load_task": "mag.inputs.task",
+    "PRESETS": "mag.inputs.weights",
+    "Preset": "mag.inputs.weights",
+    "Weights": "mag.inputs.weights",
+    "parse_weights": "mag.inputs.weights",
+    "Evaluation": "mag.results.evaluation",
+    "Grasp": "mag.results.grasp",
+}
+"""Where each public name lives (imported by :func:`__getattr__` when first asked for)."""
 
 __all__ = [
     "Candidate",
@@ -48,3 +94,30 @@ __all__ = [
     "read_candidates_csv",
     "tune_allocator",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The public name ``name``, imported from its module on first use."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mag' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package's module type: a submodule that shares its name with the function it exports
+    (``mag.evaluate``) leaves the function, not itself, as the package's attribute when it is imported."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == value.__name__:
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

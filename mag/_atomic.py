@@ -31,6 +31,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -87,6 +88,10 @@ def _cleanup_all() -> None:
 atexit.register(_cleanup_all)
 
 
+SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+"""The signals a run answers by cleaning up and reporting the interruption (:func:`install_signal_cleanup`)."""
+
+
 class Interrupted(BaseException):  # noqa: N818 - mirrors KeyboardInterrupt
     """Raised by the handlers of :func:`install_signal_cleanup` so that every ``finally`` runs."""
 
@@ -103,7 +108,7 @@ def install_signal_cleanup() -> None:
     def handler(signum: int, frame: object) -> None:
         raise Interrupted(signum)
 
-    for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT"):
+    for name in SIGNALS:
         sig = getattr(signal, name, None)
         if sig is None:
             continue
@@ -350,6 +355,25 @@ def die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
         os._exit(1)
     if not armed:
         threading.Thread(target=_watch_parent, args=(parent_pid,), name="mag-parent-watch", daemon=True).start()
+
+
+def stop_pool(pool: Executor) -> None:
+    """Shut a process pool down now: kill its workers (the running jobs' results are dropped, the queued jobs
+    fail with the pool) instead of waiting for them: an interrupted run ends at once, workers included. The
+    caller must not have cancelled the futures (Python 3.11's pool thread then raises setting their error)."""
+    procs = list(getattr(pool, "_processes", None) or {})  # ProcessPoolExecutor has no public kill on 3.11
+    results = getattr(pool, "_result_queue", None)
+    pool.shutdown(wait=False)  # the queued jobs fail with the pool: cancelled, the pool's thread would trip on them
+    for pid in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    # A worker killed while it sent a result leaves the pool's thread waiting for the rest of the message, and
+    # this process's exit waits for that thread: with this process's copy of the pipe's write end closed (the
+    # workers' died with them), the wait ends at the end of the file.
+    writer = getattr(results, "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()
 
 
 def _watch_parent(parent_pid: int) -> None:

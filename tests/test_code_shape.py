@@ -64,6 +64,7 @@ LAZY_IMPORTS = {
     "mag.scoring.measure_kernels": "numba's compiled measures: only when they are asked for",
     "mag.physics.chain_inertia": "numba's compiled M and g of the measures: only when they are asked for",
     "mag.views.report": "mag paper", "mag.sweep.run": "mag sweep", "mag.sweep.report": "mag sweep",
+    "mag.cli.commands": "after the early signal handlers of mag.cli.main (the commands load Pinocchio and all)",
 }
 """Modules that may be imported inside a function, and why; every other import is at module level."""
 

@@ -11,7 +11,6 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -190,45 +189,83 @@ def test_write_failure_is_one_line_and_leaves_no_temp_file(tmp_path, task11, few
     assert _listing(out) == []
 
 
-def _wait_for_handlers(pid: int, timeout: float = 30.0) -> None:
-    """Wait until ``mag.cli.guard.run`` has installed its signal handlers in process ``pid`` (SIGTERM caught,
-    from /proc), so that the signal lands in the evaluation and not in the imports."""
-    status = Path(f"/proc/{pid}/status")
-    if not status.exists():
-        time.sleep(2.5)
-        return
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            caught = next(int(ln.split()[1], 16) for ln in status.read_text().splitlines() if ln.startswith("SigCgt"))
-        except (OSError, StopIteration):
-            return
-        if caught & (1 << (signal.SIGTERM - 1)):
-            time.sleep(0.2)
-            return
-        time.sleep(0.02)
+SIGNALLED_RUN = """
+import os, signal, sys
+import mag.cli
+from mag.scoring import series
+sig, to, log = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+unit = series.unit_series
+def signalled(job, start, stop):
+    with open(log, "a") as f:
+        f.write(f"{start}\\n")
+    out = unit(job, start, stop)
+    if start == 0:  # the first unit done: the signal lands in the evaluation, the other units still to do
+        os.kill(os.getppid() if to == "parent" else os.getpid(), sig)
+    return out
+series.unit_series = signalled
+mag.cli.main(sys.argv[4:])
+"""
+"""``mag evaluate ARGS`` that signals itself (``self``, ``--jobs 1``) or its parent from a worker (``parent``)
+once the first work unit is done, each unit's start logged."""
 
 
 @pytest.mark.parametrize("sig,code,message", [(signal.SIGINT, 130, "interrupted"),
                                               (signal.SIGTERM, 143, "interrupted (signal 15)")])
-def test_signals_leave_nothing_behind(tmp_path, sig, code, message):
-    out = tmp_path / "o"
+@pytest.mark.parametrize("to,jobs", [("self", 1), ("parent", 2)])
+def test_signals_leave_nothing_behind(tmp_path, sig, code, message, to, jobs):
+    """A signal while the evaluation runs ends it at once with one line: no output, no worker left, no unit
+    started after it but those already taken. ``parent``: the signal comes to the parent alone while its forked
+    workers run (``kill PID``; Ctrl-C signals the whole group); the workers are stopped, not waited for (a worker
+    killed while it sent its result once left the parent hanging at exit)."""
+    out, log = tmp_path / "o", tmp_path / "units.log"
     out.mkdir()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    # The UR5 on the box with 3 rolls and its trace runs for about 3 s (the paper case for 0.2 s, which the signal
-    # sometimes came after): the signal lands while it evaluates. In this process (--jobs 1): with forked workers,
-    # a signal to the parent alone once left it hanging after "interrupted" under load (an open problem).
-    p = subprocess.Popen([sys.executable, "-m", "mag.cli", "evaluate", "--quiet", "--robot", "ur5", "--object", "box",
-                          "--task", "spatial_line", "--rolls", "3", "--jobs", "1", "--out", str(out / "r.csv"),
-                          "--trace", str(out / "t.csv")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                         text=True, env=env)
-    _wait_for_handlers(p.pid)  # imports done (about 1 s since the merge of issues 9, 11, 12), now evaluating
-    p.send_signal(sig)
-    _, err = p.communicate(timeout=60)
-    if p.returncode == 0:
-        pytest.skip("the run finished before the signal")
-    assert p.returncode == code and err.strip().splitlines()[-1] == message and "Traceback" not in err
+    args = ["evaluate", "--quiet", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--rolls", "12",
+            "--jobs", str(jobs), "--out", str(out / "r.csv")]  # 120 candidates: 8 units of 16
+    p = subprocess.run([sys.executable, "-c", SIGNALLED_RUN, str(int(sig)), to, str(log), *args],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, timeout=120)
+    assert p.returncode == code and p.stderr.strip().splitlines() == [message], p.stderr
     assert _listing(out) == []
+    started = log.read_text().split()
+    assert "0" in started and len(started) <= 2 * jobs, started  # the first units of each worker, not all 8
+    assert subprocess.run(["pgrep", "-f", str(log)], capture_output=True).returncode == 1  # no worker left
+
+
+@pytest.mark.parametrize("sig,code,message", [(signal.SIGINT, 130, "interrupted"),
+                                              (signal.SIGTERM, 143, "interrupted (signal 15)")])
+def test_a_signal_while_mag_loads_is_one_line(sig, code, message):
+    """The handlers come before the imports (Pinocchio, coal and the rest take about a second): a signal then
+    ends the run with the same line and code, no traceback."""
+    loading = ("import builtins, os, sys\n"
+               "import mag.cli\n"
+               "real = builtins.__import__\n"
+               "def signalled(name, *args, **kwargs):\n"
+               "    if name == 'mag.cli.commands':\n"
+               f"        os.kill(os.getpid(), {int(sig)})\n"
+               "    return real(name, *args, **kwargs)\n"
+               "builtins.__import__ = signalled\n"
+               "mag.cli.main(['evaluate', '--quiet'])\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-c", loading], capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == code and p.stderr.strip().splitlines() == [message] and not p.stdout, p.stderr
+
+
+def test_the_early_handlers_cover_the_runs_signals():
+    """mag.cli names the signals before any import; they are the ones the run's handlers take over."""
+    import mag.cli
+    from mag._atomic import SIGNALS
+
+    assert mag.cli.EARLY_SIGNALS == SIGNALS == series.WORKER_SIGNALS
+
+
+def test_the_package_loads_nothing_heavy_before_the_handlers():
+    """``import mag.cli`` (the console script's first step) loads neither Pinocchio nor the commands: the early
+    handlers of :func:`mag.cli.main` come first."""
+    code = ("import sys, mag.cli; "
+            "print(sorted(m for m in ('pinocchio', 'mag.cli.commands', 'numpy') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 0 and p.stdout.strip() == "[]", p.stderr
 
 
 def _worker_signal_handlers(unit: tuple[int, int]) -> tuple[bool, ...]:

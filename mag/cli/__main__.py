@@ -1,5 +1,5 @@
 """``python -m mag.cli``: the command line."""
 
-from mag.cli.commands import main
+from mag.cli import main
 
 main()

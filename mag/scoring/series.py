@@ -25,7 +25,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag import budget
-from mag._atomic import die_with_parent
+from mag._atomic import SIGNALS, die_with_parent, stop_pool
 from mag.allocator import release_free_memory, tune_allocator
 from mag.exceptions import UsageError
 from mag.feasibility.approach import approach_check
@@ -305,13 +305,17 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
             release_free_memory()  # else parent and workers share the free pages, and each copies those it reuses
             gc.freeze()  # the workers' collections then leave the inherited objects (and their pages) alone
             ctx = multiprocessing.get_context("fork")
-            with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
-                                                        initializer=_default_signals,
-                                                        initargs=(os.getpid(),)) as pool:
-                for (_, stop), part in zip(units, pool.map(_unit_in_worker, units), strict=True):
-                    parts.append(part)
+            pool = concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=ctx,
+                                                          initializer=_default_signals, initargs=(os.getpid(),))
+            try:  # submitted one by one (pool.map cancels the rest when interrupted, which the pool's thread trips on)
+                for (_, stop), future in zip(units, [pool.submit(_unit_in_worker, u) for u in units], strict=True):
+                    parts.append(future.result())
                     if progress is not None:
                         progress(stop, total)
+            except BaseException:  # interrupted (a signal to this process alone) or failed: the rest is not wanted
+                stop_pool(pool)
+                raise
+            pool.shutdown()
         finally:
             gc.unfreeze()
             _JOB = None
@@ -321,7 +325,7 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
 _JOB: SeriesJob | None = None
 """The job a forked worker inherits (set only while a pool runs)."""
 
-WORKER_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+WORKER_SIGNALS = SIGNALS
 """Signals whose handlers a forked worker resets to the default (mag.cli.guard.run installs its own)."""
 
 

@@ -19,7 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 import mag
-from mag._atomic import die_with_parent
+from mag._atomic import die_with_parent, stop_pool
 from mag.exceptions import UsageError
 from mag.sweep.job import JobResult, run_job
 from mag.sweep.spec import Job
@@ -73,15 +73,6 @@ def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _stop(pool: ProcessPoolExecutor) -> None:
-    """Shut a pool down now: cancel queued jobs and kill the running ones (their results are dropped)."""
-    procs = list(getattr(pool, "_processes", None) or {})  # ProcessPoolExecutor has no public kill on 3.11
-    pool.shutdown(wait=False, cancel_futures=True)
-    for pid in procs:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGKILL)
-
-
 class PoolEngine:
     """``--jobs N``: a ``concurrent.futures`` pool of N processes, at most N jobs in flight.
 
@@ -108,14 +99,14 @@ class PoolEngine:
             for fut in [pool.submit(_ready) for _ in range(self.workers)]:
                 fut.result()
         except BaseException:
-            _stop(pool)
+            stop_pool(pool)
             raise
         self._first = pool
         try:
             yield pool
         finally:
             if self._first is not None:
-                _stop(self._first)
+                stop_pool(self._first)
                 self._first = None
 
     def _pool(self, workers: int, method: str = "spawn") -> ProcessPoolExecutor:
@@ -156,7 +147,7 @@ class PoolEngine:
                     if broken:
                         break
         except BaseException:
-            _stop(pool)
+            stop_pool(pool)
             raise
         pool.shutdown(wait=True, cancel_futures=True)
         return list(inflight.values())
@@ -168,7 +159,7 @@ class PoolEngine:
         except BrokenProcessPool:
             result = killed_result(job, "process pool worker")
         except BaseException:
-            _stop(pool)
+            stop_pool(pool)
             raise
         pool.shutdown(wait=True)
         on_result(result)
