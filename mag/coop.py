@@ -10,7 +10,7 @@ from __future__ import annotations
 import bisect
 import csv
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +32,7 @@ from mag.scoring.load_sharing import min_norm_torques, object_wrench
 from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
 from mag.scoring.series import PairSeries, collision_model
 from mag.scoring.terms import mag_index
+from mag.scoring.tuples import TupleCheck
 
 __all__ = ["BETWEEN_ARMS", "CoopEvaluation", "check_arms_apart", "evaluate_scene", "object_wrench", "tuple_reasons"]
 
@@ -252,7 +253,7 @@ def evaluate_scene(
     """
     opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
                          collisions=collisions)
-    result, contacts = check_arms_apart(scene, opts, run(scene, opts))
+    result, contacts = check_arms_apart(scene, opts, run(scene, opts, tuple_check(scene, opts)))
     return as_coop_evaluation(scene, opts, result, contacts)
 
 
@@ -289,6 +290,38 @@ def scene_between_arms(scene: Scene, opts: RunOptions) -> BetweenArms:
     return between_arms([(arm.name, collision_model(arm.robot, scene.object, obstacles).arm) for arm in scene.arms])
 
 
+def tuple_check(scene: Scene, opts: RunOptions
+                ) -> Callable[[Sequence[PairSeries], NDArray[np.float64]], TupleCheck] | None:
+    """The check of tuples for arms touching each other (docs/method.md#arms-against-each-other), given the
+    arms' series and the sample times [s], for :func:`mag.scoring.pipeline.run` to apply while capping; None
+    when nothing is checked (collisions off, fewer than two arms, or fewer than two with collision geometry)."""
+    if not opts.collisions or len(scene.arms) < 2:
+        return None
+    check = scene_between_arms(scene, opts)
+    if not check.checked:
+        return None
+
+    def for_series(series: Sequence[PairSeries], t: NDArray[np.float64]) -> TupleCheck:
+        paths = [_joint_paths(s) for s in series]
+        openings = _openings(scene, series)
+
+        def touching(tuples: NDArray[np.int64]) -> NDArray[np.bool_]:
+            found = check.contacts(tuples, paths, t, openings)
+            out = np.zeros(len(tuples), dtype=bool)
+            out[list(found)] = True
+            return out
+
+        return touching
+
+    return for_series
+
+
+def _openings(scene: Scene, series: Sequence[PairSeries]) -> list[NDArray[np.float64] | None]:
+    """Per arm, its gripper's opening while holding [m] by pair index (None: no gripper)."""
+    return [grasp_fit(arm.robot.gripper, scene.object, arm_candidates(scene, a)).opening[s.candidate_index]
+            for a, (arm, s) in enumerate(zip(scene.arms, series, strict=True))]
+
+
 def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, dict[int, Reason]]:
     """Stage "arms against each other": each tuple feasible so far whose arms touch each other at a sample
     becomes infeasible (C, D, R, MAG NaN) with a COLLISION reason (docs/method.md#arms-against-each-other).
@@ -302,16 +335,14 @@ def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, 
         TaskError: every feasible tuple has arms touching each other.
     """
     scored = result.scored
-    if not opts.collisions or len(scene.arms) < 2 or not scored.feasible.any():
+    if not opts.collisions or len(scene.arms) < 2 or not scored.feasible.any() or scored.apart_checked:
         return result, {}
     check = scene_between_arms(scene, opts)
     if not check.checked:
         return result, {}
     rows = np.flatnonzero(scored.feasible)
     paths: list[JointPaths] = [_joint_paths(s) for s in result.series]
-    openings = [grasp_fit(arm.robot.gripper, scene.object, arm_candidates(scene, a)).opening[s.candidate_index]
-                for a, (arm, s) in enumerate(zip(scene.arms, result.series, strict=True))]
-    found = check.contacts(scored.tuples[rows], paths, result.path.t, openings)
+    found = check.contacts(scored.tuples[rows], paths, result.path.t, _openings(scene, result.series))
     contacts = {int(rows[i]): why for i, why in found.items()}
     if len(contacts) == len(rows):
         raise TaskError(f"no feasible tuple: in each of the {len(rows)} tuples feasible for every arm alone, two "

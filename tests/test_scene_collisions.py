@@ -169,6 +169,28 @@ def test_the_best_tuples_keep_their_arms_apart(close, close_world):
         assert close_world.first_contact(ev, i) is None
 
 
+def _best_apart(ev, n: int) -> list[tuple[int, ...]]:
+    """The pair indices of the best ``n`` tuples of ``ev`` whose arms stay apart (best MAG first)."""
+    return [tuple(ev.pair_index[i].tolist()) for i in ev.ranking()[:n].tolist()]
+
+
+def test_a_cap_is_filled_with_tuples_whose_arms_stay_apart(close):
+    """With max_tuples, the tuples kept are the best N whose arms stay apart: those of the run without a cap (which
+    checks every tuple feasible for each arm alone). Tuples whose arms touch were once checked after the cap and
+    dropped from it, so fewer than N were listed though more were apart."""
+    scene, ev = close
+    apart, alone = int(ev.feasible.sum()), int(_alone_feasible(ev).sum())
+    assert 10 < apart < alone
+    for cap in (apart // 2, apart + (alone - apart) // 2):
+        capped = evaluate_scene(scene, max_tuples=cap)
+        want = min(cap, apart)
+        assert capped.feasible.all() and len(capped.feasible) == want
+        assert _best_apart(capped, want) == _best_apart(ev, want)
+        np.testing.assert_array_equal(np.sort(capped.MAG)[::-1], np.sort(ev.MAG[ev.feasible])[::-1][:want])
+        note = next(n for n in capped.notes if n.startswith("cap: "))
+        assert f"cap: kept the best {want} of {alone} feasible tuples" in note and "touch, left out" in note
+
+
 def test_arms_far_apart_never_touch():
     """Bases 1.1 m apart, each arm at its own end of the box: no tuple is dropped for the arms touching, and the
     independent model agrees on every tuple feasible for both arms alone."""

@@ -43,7 +43,7 @@ from mag.physics.start_state import start_distances
 from mag.reasons import Reason, ReasonKind
 from mag.scoring.load_sharing import object_wrench
 from mag.scoring.series import ActuatorLimits, PairSeries, SeriesJob, actuator_limits, collision_model, pair_series
-from mag.scoring.tuples import Combination, Scored, score_tuples
+from mag.scoring.tuples import Combination, Scored, TupleCheck, score_tuples
 
 STAGES = ("sample task", "IK branches", "joint motion", "dynamics", "per-sample indices", "limits", "normalise",
           "average", "combine and score", "rank")
@@ -298,8 +298,11 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
                     source=where, field="arms")
 
 
-def run(scene: Scene, opts: RunOptions) -> Run:
-    """Evaluate ``scene`` through every stage (see the module docstring)."""
+def run(scene: Scene, opts: RunOptions,
+        apart: Callable[[Sequence[PairSeries], NDArray[np.float64]], TupleCheck] | None = None) -> Run:
+    """Evaluate ``scene`` through every stage (see the module docstring); ``apart``: given the arms' series and
+    the sample times, the check of tuples for arms touching each other, applied while capping (the best
+    ``opts.cap`` kept are then those whose arms stay apart)."""
     where = scene.source or scene.name
     for arm in scene.arms:
         check_arm(arm, scene.task, where, not opts.scene_messages)
@@ -330,6 +333,7 @@ def run(scene: Scene, opts: RunOptions) -> Run:
     pools = tuple(np.flatnonzero(s.feasible) if opts.prefilter else np.arange(len(s.why)) for s in series)
     comb = Combination(tuple(series), np.array([c.r_p for c in scene.candidates]).reshape(-1, 3), scene.task.space,
                        scene.lc, path.t, pools, opts.min_distance, min_norm, r_world if min_norm else None, wrench)
-    scored = score_tuples(comb, opts.weights, opts.cap, where, opts.require_feasible)
+    scored = score_tuples(comb, opts.weights, opts.cap, where, opts.require_feasible,
+                          None if apart is None or opts.cap is None else apart(series, path.t))
     return Run(path, tuple(series), tuple(limits), scored, r_world, wrench, tuple(notes) + scored.notes,
                tuple(starts))

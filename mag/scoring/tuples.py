@@ -8,7 +8,7 @@ best ``cap``.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,6 +75,8 @@ class Scored:
         feasible: (T,). first_bad: (T,) the first infeasible arm of each tuple (-1 when feasible).
         C, D, R, MAG: (T,) indices (NaN when infeasible).
         notes: What was capped.
+        apart_checked: The tuples kept were checked for arms touching each other while capping
+            (:func:`score_tuples` with ``apart``): those that do are left out, the others need no check.
     """
 
     tuples: NDArray[np.int64]
@@ -86,6 +88,11 @@ class Scored:
     R: NDArray[np.float64]
     MAG: NDArray[np.float64]
     notes: tuple[str, ...] = ()
+    apart_checked: bool = False
+
+
+TupleCheck = Callable[[NDArray[np.int64]], NDArray[np.bool_]]
+"""Which rows of (M, n) tuples of pair indices have arms touching each other (:func:`mag.coop.tuple_check`)."""
 
 
 def tuple_blocks(comb: Combination) -> Iterator[NDArray[np.int64]]:
@@ -224,9 +231,11 @@ def score_block(comb: Combination, cen: Census, G: NDArray[np.float64], dbar: li
     return tuples, cand, feasible, first_bad, C, D, R, mag_index(C, D, R, w)
 
 
-def score_tuples(comb: Combination, w: Weights, cap: int | None, where: str | Path, require_feasible: bool = True
-                 ) -> Scored:
-    """Score every tuple (two passes) and keep all of them, or the best ``cap`` feasible ones.
+def score_tuples(comb: Combination, w: Weights, cap: int | None, where: str | Path, require_feasible: bool = True,
+                 apart: TupleCheck | None = None) -> Scored:
+    """Score every tuple (two passes) and keep all of them, or the best ``cap`` feasible ones; with ``apart``,
+    the best ``cap`` whose arms stay apart (each tuple that would enter them checked, best first, and left out
+    when its arms touch: the cap is filled while such tuples are left).
 
     Raises:
         TaskError: no tuple satisfies the minimum distance, or none is feasible (``require_feasible``).
@@ -244,29 +253,76 @@ def score_tuples(comb: Combination, w: Weights, cap: int | None, where: str | Pa
     G = grasp_matrix(comb.r_p, comb.space, comb.lc)  # (C, m, m)
     kept: list[tuple[NDArray, ...]] = []
     offset = 0
+    touching = _Touching(apart if capped else None)
     for tuples in tuple_blocks(comb):
         block = (offset + np.arange(len(tuples)), *score_block(comb, cen, G, dbar, rbar, tuples, w))
         offset += len(tuples)
-        kept = keep_best(kept, block, cap if capped else None)
+        kept = keep_best(kept, block, cap if capped else None, touching)
     merged = tuple(np.concatenate([p[k] for p in kept]) for k in range(9))
     if capped:
         order = np.argsort(merged[0], kind="stable")  # back to enumeration order
         merged = tuple(x[order] for x in merged)
-    notes = (f"cap: kept the best {cap} of {cen.n_feasible} feasible tuples "
-             f"({cen.n_valid - cen.n_feasible} infeasible not listed)",) if capped else ()
     _, tuples, cand, feasible, first_bad, C, D, R, MAG = merged
-    return Scored(tuples, cand, feasible, first_bad, C, D, R, MAG, notes)
+    return Scored(tuples, cand, feasible, first_bad, C, D, R, MAG,
+                  touching.notes(cap, len(tuples), cen.n_feasible, cen.n_valid, where, require_feasible) if capped
+                  else (), apart_checked=touching.check is not None)
 
 
-def keep_best(kept: list[tuple[NDArray, ...]], block: tuple[NDArray, ...], cap: int | None
-              ) -> list[tuple[NDArray, ...]]:
-    """Append ``block`` (position first, MAG last), or merge its feasible rows into the best ``cap``
-    (best MAG first, ties by position)."""
+@dataclass
+class _Touching:
+    """The check of arms against each other while capping (None: not checked), and what it found."""
+
+    check: TupleCheck | None
+    checked: int = 0
+    touch: int = 0
+
+    def first_apart(self, tuples: NDArray[np.int64], order: NDArray[np.int64], known: int, cap: int
+                    ) -> NDArray[np.int64]:
+        """The first ``cap`` rows of ``order`` whose arms stay apart; rows below ``known`` are so (kept before),
+        the others are checked as many at a time as are still wanted."""
+        if self.check is None:
+            return order[:cap]
+        chosen: list[NDArray[np.int64]] = []
+        i, wanted = 0, cap
+        while wanted > 0 and i < len(order):
+            chunk = order[i:i + wanted]
+            i += len(chunk)
+            new = chunk[chunk >= known]
+            bad = new[self.check(tuples[new])] if len(new) else new
+            self.checked, self.touch = self.checked + len(new), self.touch + len(bad)
+            chosen.append(chunk[~np.isin(chunk, bad)])
+            wanted -= len(chosen[-1])
+        return np.concatenate(chosen) if chosen else order[:0]
+
+    def notes(self, cap: int | None, kept: int, n_feasible: int, n_valid: int, where: str | Path,
+              require_feasible: bool) -> tuple[str, ...]:
+        """The cap's note (with what the check left out).
+
+        Raises:
+            TaskError: every tuple checked has arms touching each other (``require_feasible``).
+        """
+        if self.check is not None and kept == 0 and require_feasible:
+            raise TaskError(f"no feasible tuple: in each of the {self.touch} tuples feasible for every arm alone, two "
+                            "arms touch each other; expected bases farther apart", source=where)
+        note = (f"cap: kept the best {kept} of {n_feasible} feasible tuples ({n_valid - n_feasible} infeasible not "
+                "listed)")
+        if self.check is not None:
+            note += (f"; arms against each other: {self.touch} of the {self.checked} best checked touch, left out "
+                     "(the others not checked)")
+        return (note,)
+
+
+def keep_best(kept: list[tuple[NDArray, ...]], block: tuple[NDArray, ...], cap: int | None,
+              touching: _Touching | None = None) -> list[tuple[NDArray, ...]]:
+    """Append ``block`` (position first, tuples second, MAG last), or merge its feasible rows into the best
+    ``cap`` (best MAG first, ties by position; ``touching``: of those whose arms stay apart)."""
     if cap is None:
         return [*kept, block]
     feasible = block[3]
     block = tuple(x[feasible] for x in block)
+    known = len(kept[0][0]) if kept else 0
     if kept:
         block = tuple(np.concatenate([x, y]) for x, y in zip(kept[0], block, strict=True))
-    order = np.lexsort((block[0], -block[-1]))[:cap]
+    order = np.lexsort((block[0], -block[-1]))
+    order = order[:cap] if touching is None else touching.first_apart(block[1], order, known, cap)
     return [tuple(x[order] for x in block)]
