@@ -49,27 +49,42 @@ def test_an_obstacle_on_the_objects_way_is_hit_by_the_held_object(ur5_box):
 
 
 def test_the_object_may_rest_on_its_support_at_the_ends(ur5_box):
-    """A table whose top is the box's bottom face at t = 0 (touching): no pair gets a reason naming the held
-    object and the table; a table 2 cm higher, through the box at the start, is still allowed at the first
-    sample but then hit on the way up."""
+    """A table whose top is the box's bottom face at t = 0 (touching): no pair gets a reason naming the held object
+    and the table. A table 2 cm higher, through the box at the start, is no support: every pair collides with it
+    at t = 0, at its depth (it was once exempt there as a support, being "within 1 mm", and hit only at the next
+    sample). An object less than 1 mm inside its support may leave it: the ledge of the next test."""
+    import coal
+
     robot, box, task, free = ur5_box
     path, half = task.sample(), np.asarray(box.size) / 2
     top = path.p[0][2] - half[2]
-    table = Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
-                     pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05])))
-    rest = mag.evaluate(robot, box, task, environment=[table])
+
+    def table(rise: float) -> Obstacle:
+        return Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
+                        pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05 + rise])))
+
+    def depth(obstacle: Obstacle) -> float:  # how deep the box is in it at t = 0 (coal, the box as placed)
+        return -coal.distance(coal.Box(*box.size), coal.Transform3s(path.R[0], path.p[0]), coal.Box(*obstacle.size),
+                              coal.Transform3s(np.eye(3), obstacle.pose.translation), coal.DistanceRequest(),
+                              coal.DistanceResult())
+
+    rest = mag.evaluate(robot, box, task, environment=[table(0.0)])
     assert not any("held object with obstacle table" in r for r in rest.reasons)
     assert rest.feasible.any()
-    sunk = Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
-                    pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05 + 0.02])))
+    sunk = table(0.02)
+    assert depth(sunk) == pytest.approx(0.02, abs=1e-9)
+    with pytest.raises(mag.MagError, match=r"reasons: collision .*; the held object is 20 mm inside obstacle table "
+                       r"at the task's first pose \(t = 0 s\), expected on it \(within 1 mm\) or clear of it"):
+        mag.evaluate(robot, box, task, environment=[sunk])
     model = path_collisions(robot, box, [sunk])
-    clear_start = [i for i in np.flatnonzero(rest.feasible)
-                   if model.first_collision(rest.q[i, :1], path.p[:1], path.R[:1], path.t[:1]) is None]
-    assert clear_start  # the box 2 cm into the table at the first sample: allowed there (the arm stays clear)
-    for i in clear_start[:5]:
-        verdict = model.check_path(rest.q[i], rest.qd[i], path.t, path.p, path.R)
+    assert model.inside_at_ends(path.t, path.p, path.R) == [
+        "the held object is 20 mm inside obstacle table at the task's first pose (t = 0 s), expected on it (within "
+        "1 mm) or clear of it"]
+    assert path_collisions(robot, box, [table(0.0)]).inside_at_ends(path.t, path.p, path.R) == []
+    for i in np.flatnonzero(free.feasible)[:5]:
+        verdict = model.check_path(free.q[i], free.qd[i], path.t, path.p, path.R)
         assert verdict.reason is not None and ("held object", "obstacle table") in verdict.reason.bodies
-        assert verdict.reason.t > 0
+        assert verdict.reason.t == path.t[0] and verdict.reason.depth == pytest.approx(0.02, abs=2e-3)
 
 
 def test_an_obstacle_crossed_inside_the_first_interval_is_hit_unless_the_object_rests_on_it():

@@ -360,10 +360,11 @@ def test_an_arm_with_a_flat_link_mesh_is_checked(tmp_path):
     model = collision_model(robot, mag.load_object("box"), (crate,))
     assert model.checked
     t = np.array([0.0, 1.0])
-    through = model.first_collision(np.zeros((2, 2)), np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), t)
+    held = np.tile([0.0, 0.0, 1.5], (2, 1))  # the box well above the arm and the mount plane
+    through = model.first_collision(np.zeros((2, 2)), held, np.tile(np.eye(3), (2, 1, 1)), t)
     assert through is not None and any("l2" in pair and "obstacle crate" in pair for pair in through.bodies)
     q = np.array([[1.5, 0.0], [1.5, 0.1]])
-    assert model.first_collision(q, np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), t) is None
+    assert model.first_collision(q, held, np.tile(np.eye(3), (2, 1, 1)), t) is None
 
 
 def test_paths_colliding_at_their_first_sample_get_the_full_checks_verdict():
@@ -379,7 +380,7 @@ def test_paths_colliding_at_their_first_sample_get_the_full_checks_verdict():
     q0, amp = rng.uniform(lo, hi, size=(40, 6)), rng.uniform(-0.3, 0.3, size=(40, 6))
     q = q0[:, None] + amp[:, None] * np.sin(np.pi * t)[None, :, None]
     qd = amp[:, None] * np.pi * np.cos(np.pi * t)[None, :, None]
-    p, R = _box_at_tool(robot, q0[0])
+    p, R = next(at for at in (_box_at_tool(robot, q) for q in q0) if at[0][2] > 0.3)  # the box above the table
     p, R = np.tile(p, (len(t), 1)), np.tile(R, (len(t), 1, 1))
     fast = list(model.check_paths(q, qd, t, p, R, [None] * 40))
     full = list(model._full_checks(q, qd, t, p, R, [None] * 40))

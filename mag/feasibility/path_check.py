@@ -71,8 +71,12 @@ NEAR = 0.01
 """[m] Bounding spheres closer than this hand their pair to coal (any positive margin is exact; this one
 covers the placement's rounding)."""
 SUPPORT_GAP = 1e-3
-"""An obstacle within this distance [m] of the held object at the first (last) sample is one it rests on there:
-the object may touch it at that sample and inside the first (last) interval, where it leaves (reaches) it."""
+"""An obstacle whose surface the held object is within this distance [m] of at the first (last) sample, outside
+it or inside it, is one it rests on there: the object may touch it at that sample and inside the first (last)
+interval, where it leaves (reaches) it. An object deeper inside an obstacle there collides with it."""
+
+ENDS_KEPT = 256
+"""Tasks whose held object's distances to the obstacles at the first and last pose a model keeps."""
 
 EXACT_WITHIN = 0.05
 """[m] A mesh, hull or box whose bounding sphere comes within this of a plane obstacle gets its exact distance to
@@ -226,6 +230,7 @@ class PathCollisions:
     _uncommon: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool), repr=False)
     _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
     _masks: dict[tuple[object, ...], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
+    _ends: dict[tuple[object, ...], NDArray[np.float64]] = field(default_factory=dict, repr=False)
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
@@ -1005,13 +1010,25 @@ class PathCollisions:
 
     def _resting(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.bool_]:
         """(2, P) the held object's pairs with the obstacles it rests on at the first and at the last of its (K, 3)
-        positions and (K, 3, 3) orientations in the world: within :data:`SUPPORT_GAP` of it there (coal's
-        distance of the object's shape at its pose to the obstacle's; the same for every arm path of a task)."""
-        p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
-        key = ("resting", p[0].tobytes(), R[0].tobytes(), p[-1].tobytes(), R[-1].tobytes())
+        positions and (K, 3, 3) orientations in the world: within :data:`SUPPORT_GAP` of its surface there, outside
+        or inside (:meth:`_end_distances`)."""
+        distances = self._end_distances(object_p, object_R)
+        key = ("resting", distances.tobytes())
         resting = self._masks.get(key)
         if resting is None:
-            resting = np.zeros((2, len(self._pairs)), dtype=bool)
+            resting = np.abs(distances) <= SUPPORT_GAP
+            resting.flags.writeable = False
+            self._masks[key] = resting
+        return resting
+
+    def _end_distances(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(2, P) coal's signed distance [m] of the held object's shape at its first and at its last pose to each
+        obstacle it is paired with (+inf for the other pairs; the same for every arm path of a task)."""
+        p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+        key = ("ends", p[0].tobytes(), R[0].tobytes(), p[-1].tobytes(), R[-1].tobytes())
+        distances = self._ends.get(key)
+        if distances is None:
+            distances = np.full((2, len(self._pairs)), np.inf)
             if self.object_index is not None:
                 shapes = self.geom_model.geometryObjects
                 held = shapes[self.object_index].geometry
@@ -1020,13 +1037,33 @@ class PathCollisions:
                     other = shapes[pair.second if pair.first == self.object_index else pair.first]
                     M = other.placement  # an obstacle is fixed to the world
                     for row, k in enumerate((0, len(p) - 1)):
-                        d = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry,
-                                          coal.Transform3s(M.rotation, M.translation), coal.DistanceRequest(),
-                                          coal.DistanceResult())
-                        resting[row, c] = d <= SUPPORT_GAP
-            resting.flags.writeable = False
-            self._masks[key] = resting
-        return resting
+                        distances[row, c] = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry,
+                                                          coal.Transform3s(M.rotation, M.translation),
+                                                          coal.DistanceRequest(), coal.DistanceResult())
+            distances.flags.writeable = False
+            if len(self._ends) >= ENDS_KEPT:  # a planner's many tasks in one process: the memory stays bounded
+                self._ends.clear()
+            self._ends[key] = distances
+        return distances
+
+    def inside_at_ends(self, t: NDArray[np.float64], object_p: NDArray[np.float64],
+                       object_R: NDArray[np.float64]) -> list[str]:
+        """A line per obstacle the held object is inside of (deeper than :data:`SUPPORT_GAP`) at the task's first or
+        last pose (times ``t`` (K,) [s], poses (K, 3) and (K, 3, 3) in the world): every path collides with it
+        there, whatever the arm does."""
+        if not self.checked or self.object_index is None:
+            return []
+        distances = self._end_distances(object_p, object_R)
+        lines = []
+        ends = ((0, "first"),) if len(t) == 1 else ((0, "first"), (len(t) - 1, "last"))
+        for row, (k, which) in enumerate(ends):
+            for c in np.flatnonzero(distances[row] < -SUPPORT_GAP).tolist():
+                a, b = self._pair_names(c)
+                other = b if a == OBJECT_NAME else a
+                lines.append(f"the held object is {-distances[row, c] * 1000:.3g} mm inside {other} at the task's "
+                             f"{which} pose (t = {float(t[k]):g} s), expected on it (within "
+                             f"{SUPPORT_GAP * 1000:g} mm) or clear of it")
+        return lines
 
     def _next_todo(self, walk: _Walk, c: int, k0: int, anchor: float, upto: int) -> tuple[int, float]:
         """The next interval from ``k0`` (before ``upto``; ``upto`` when none) that pair ``c`` must look into and

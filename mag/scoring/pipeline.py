@@ -320,8 +320,8 @@ def run(scene: Scene, opts: RunOptions,
         s, dist = apply_start(arm.robot, s, opts.starts[a] if opts.starts else None, opts.nearest_branch)
         starts.append(dist)
         if opts.require_feasible:
-            overlaps = collision_model(arm.robot, scene.object, obstacles_of(scene, opts)).overlap_notes \
-                if opts.collisions else []
+            model = collision_model(arm.robot, scene.object, obstacles_of(scene, opts)) if opts.collisions else None
+            overlaps = [] if model is None else [*model.overlap_notes, *model.inside_at_ends(path.t, path.p, path.R)]
             check_reachable(scene, a, s, opts.scene_messages, overlaps)
         if opts.prefilter:
             notes.append(f"arm {a + 1} ({arm.name}): pre-filter dropped the {int((~s.feasible).sum())} infeasible "
