@@ -113,7 +113,7 @@ BAD = [
     ("  - {name: s, shape: sphere, radius: .inf}\n", "environment[0].radius", "got inf; expected a finite number"),
     ("  - {name: b, shape: box, size: [1, 1, 200]}\n", "environment[0].size[2]", "got 200; expected a number <= 100"),
     ("  - {name: b, shape: box}\n", "environment[0].size", "missing; expected [a, b, c], 3 edge lengths in m"),
-    ("  - {name: b, shape: box, size: [1, 1]}\n", "environment[0].size", "got [1, 1]; expected at least 3 items"),
+    ("  - {name: b, shape: box, size: [1, 1]}\n", "environment[0].size", "got [1, 1]; expected exactly 3 items"),
     ("  - {name: c, shape: cylinder, radius: 0.1}\n", "environment[0].length",
      "missing; expected a length in m (along the pose's z)"),
     ("  - {name: t, shape: plane}\n  - {name: t, shape: sphere, radius: 1}\n", "environment[1].name",
@@ -312,7 +312,7 @@ def test_scene_obstacle_names_are_unique_across_the_task(tmp_path):
     _, g = _scene(tmp_path / "bad", "  - {name: b, shape: box, size: [1, 1]}\n")
     with pytest.raises(InputFileError) as info:
         load_scene(g)
-    assert _error(info) == f"{g}: environment[0].size: got [1, 1]; expected at least 3 items"
+    assert _error(info) == f"{g}: environment[0].size: got [1, 1]; expected exactly 3 items"
 
 
 def test_scene_api_checks_its_environment(tmp_path):

@@ -18,11 +18,14 @@ import difflib
 import json
 import math
 import typing
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, Union
+from types import UnionType
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
+from pydantic.fields import FieldInfo
 
 from mag.exceptions import InputFileError
 
@@ -721,12 +724,11 @@ def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
         short = kind == "string_too_short"
         n = ctx.get("min_length" if short else "max_length")
         return f"a text of {'at least' if short else 'at most'} {n} character{'' if n == 1 else 's'}"
-    if kind == "too_short":
-        n = ctx.get("min_length")
-        return f"at least {n} item{'' if n == 1 else 's'}"
-    if kind == "too_long":
-        n = ctx.get("max_length")
-        return f"at most {n} item{'' if n == 1 else 's'}"
+    if kind in ("too_short", "too_long"):
+        n = ctx.get("min_length" if kind == "too_short" else "max_length")
+        exact = model is not None and _list_lengths(model, tuple(err["loc"])) == (n, n)
+        bound = "exactly" if exact else "at least" if kind == "too_short" else "at most"
+        return f"{bound} {n} item{'' if n == 1 else 's'}"
     if kind == "literal_error":
         return f"one of {ctx.get('expected')}"
     if kind == "missing":
@@ -735,6 +737,37 @@ def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
         return str(ctx.get("error", err["msg"]))
     msg = err["msg"]
     return msg[0].lower() + msg[1:] if msg else kind
+
+
+def _list_lengths(model: type[BaseModel], loc: tuple[Any, ...]) -> tuple[int | None, int | None]:
+    """The (min, max) items of the list field at a raw pydantic location ``loc`` (its last element names the
+    field), from its constraints; (None, None) where no model field is found there."""
+    if not loc or not isinstance(loc[-1], str):
+        return None, None
+    for m in _models_at(model, loc[:-1]):
+        field = m.model_fields.get(loc[-1])
+        if field is not None:
+            found = list(_length_limits(field))
+            lo = next((c.min_length for c in found if getattr(c, "min_length", None) is not None), None)
+            hi = next((c.max_length for c in found if getattr(c, "max_length", None) is not None), None)
+            return lo, hi
+    return None, None
+
+
+def _length_limits(node: Any) -> Iterator[Any]:
+    """The constraint objects of a field (its metadata, an ``Annotated`` or ``Optional`` annotation's), outermost
+    first: the list's own before its items'."""
+    if isinstance(node, FieldInfo):
+        yield from node.metadata
+        yield from _length_limits(node.annotation)
+        return
+    for item in getattr(node, "__metadata__", ()):
+        yield from _length_limits(item) if isinstance(item, FieldInfo) else (item,)
+    if get_origin(node) in (Union, UnionType):
+        for arg in get_args(node):
+            yield from _length_limits(arg)
+    elif get_origin(node) is Annotated:
+        yield from _length_limits(get_args(node)[0])
 
 
 def _priority(err: dict[str, Any]) -> tuple[int, int]:
