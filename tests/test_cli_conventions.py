@@ -85,6 +85,7 @@ def no_evaluation(monkeypatch):
         raise AssertionError("evaluate was called before the output paths were checked")
 
     monkeypatch.setattr(mag.cli.commands, "evaluate", refuse)
+    monkeypatch.setattr(mag.cli.commands, "evaluate_scene", refuse)
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -93,6 +94,8 @@ def no_evaluation(monkeypatch):
     (["evaluate", "--trace", "/nonexistent-dir/t.csv"], "--trace: directory"),
     (["evaluate", "--plot", "map.jpg"], "expected a .png, .svg or .pdf file"),
     (["map", "--out", "map.gif"], "expected a .png, .svg or .pdf file"),
+    (["evaluate", "--scene", str(ROOT / "scenes" / "three_3r_bar.yaml"), "--plot", "pairs.png"],
+     "--plot: a pair map needs two arms; the scene has 3"),
 ])
 def test_output_paths_checked_before_computation(no_evaluation, args, needle):
     result = run_cli(*args)
@@ -107,6 +110,21 @@ def test_closed_pipe_exits_zero_quietly():
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     assert len(proc.stdout.splitlines()) == 2
+
+
+def test_a_closed_pipe_still_writes_the_files(tmp_path):
+    """A reader that closes standard output at once (`mag evaluate --out r.csv --trace t.csv | true`) ends the
+    printing, not the run: the files of every object are written, status 0, nothing on stderr (they were lost)."""
+    proc = subprocess.Popen([sys.executable, "-m", "mag.cli", "evaluate", "--quiet", "--object", "rectangle",
+                             "--object", "bar", "--out", str(tmp_path / "r.csv"), "--trace", str(tmp_path / "t.csv")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert proc.stdout is not None
+    proc.stdout.close()  # before mag prints anything: its first ranking meets a closed pipe
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and err == b""
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["r_bar.csv", "r_rectangle.csv", "t_bar.csv",
+                                                          "t_rectangle.csv"]
+    assert (tmp_path / "r_bar.csv").read_text().startswith("id,")
 
 
 def test_progress_names_its_stage():

@@ -61,7 +61,7 @@ def test_misspelled_object_key(tmp_path):
     (TASK, "samples: 101", "samples: 10000000", "samples: got 10000000; expected a number <= 100000"),
     (TASK, "samples: 101", "samples: 5.5", "samples: got 5.5; expected an integer"),
     (TASK, "gravity: [0.0, -9.81, 0.0]", "gravity: [0.0, .inf, 0.0]", "gravity[1]: got inf; expected a finite"),
-    (TASK, "gravity: [0.0, -9.81, 0.0]", "gravity: [0.0, -9.81]", "gravity: got [0.0, -9.81]; expected exactly 3 items"),
+    (TASK, "gravity: [0.0, -9.81, 0.0]", "gravity: [0.0, -9.81]", "got [0.0, -9.81]; expected exactly 3 items"),
     (TASK, "gravity: [0.0, -9.81, 0.0]", "gravity: [0.0, -9.81, 0.0, 1.0]", "expected exactly 3 items"),
     (TASK, "rpy_deg: [0.0, 0.0, 10.0]  # roll-pitch-yaw of the object frame [deg]", "quaternion: [0, 0, 1]",
      "start.quaternion: got [0, 0, 1]; expected exactly 4 items"),

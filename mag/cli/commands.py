@@ -563,7 +563,7 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
             typer.echo(f"warning: {run.robot.name}: {line}", err=True)
     notes = [line for line in ev.notes if line not in run.said]  # collisions not checked, ...: once a run each
     run.said.update(notes)
-    typer.echo(format_ranking(ev, run.top, run.rank_by, notes), err=run.to_err)
+    guard.echo(format_ranking(ev, run.top, run.rank_by, notes), err=run.to_err)
     wrote: list[str] = []
     if run.plot is not None:
         import mag.views.plots as plots  # matplotlib only when a figure is asked for
@@ -579,7 +579,7 @@ def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: boo
         target = guard.derived(run.trace, obj.name, run.several)
         ev.trace_to_csv(target)
         wrote.append(f"wrote {target}")
-    typer.echo("", err=run.to_err)
+    guard.echo("", err=run.to_err)
     return wrote
 
 
@@ -639,6 +639,8 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
             raise UsageError(f"got {load_sharing!r}; expected equal or min-norm", field="--load-sharing")
         guard.check_top(top)
         sc = load_scene(path)
+        if plot is not None and len(sc.arms) != 2:  # before the work, as the other outputs' checks
+            raise UsageError(f"a pair map needs two arms; the scene has {len(sc.arms)}", field="--plot")
         to_err = guard.check_run_outputs({"--out": out, "--trace": trace, "--plot": plot}, [], False,
                                          guard.scene_inputs(sc))
         bar = DelayedProgress(f"{sc.name}: candidates of all arms", quiet)
@@ -650,7 +652,7 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
                                     collisions=collisions)
             finally:
                 bar.close()
-            typer.echo(format_coop_ranking(ev, top), err=to_err)
+            guard.echo(format_coop_ranking(ev, top), err=to_err)
             if out is not None:
                 write_scene_table(ev, out)
                 wrote.append(f"wrote {out}")

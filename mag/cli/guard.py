@@ -25,7 +25,7 @@ from mag.exceptions import MagError, UsageError
 from mag.inputs.robot import sidecar_path
 
 __all__ = ["MAX_MEMORY_HELP", "all_or_nothing", "budget", "check_output_dir", "check_run_outputs", "check_top",
-           "derived", "echo_written", "os_errors", "robot_inputs", "run", "scene_inputs"]
+           "derived", "echo", "echo_written", "os_errors", "robot_inputs", "run", "scene_inputs"]
 
 MAX_MEMORY_HELP = (f"Memory budget, e.g. 2G or 500M; a run whose estimate exceeds it stops before computing. "
                    f"Default: {DEFAULT_FRACTION:.0%} of the machine's memory.")
@@ -100,7 +100,19 @@ def echo_written(lines: list[str], to_err: bool) -> None:
 
     for line in lines:
         if line != "wrote -":
-            typer.echo(line, err=to_err)
+            echo(line, err=to_err)
+
+
+def echo(text: str, err: bool = False) -> None:
+    """Print ``text`` (a ranking, a note) as ``typer.echo`` does; a reader that closed standard output
+    (``mag evaluate --out r.csv | head -2``) ends what is printed there, not the run: its files are still
+    written, and it ends with status 0."""
+    try:
+        typer.echo(text, err=err)
+    except BrokenPipeError:
+        if err:
+            raise
+        _quiet_pipe()
 
 
 def _one_line(text: str) -> str:
