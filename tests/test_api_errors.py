@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import time
 
 import numpy as np
@@ -236,3 +237,16 @@ def test_branch_bound_of_each_solver_sets_the_estimate(arm):
     task = mag.load_task(ROOT / "tasks" / "spatial_line.yaml")
     with budget.memory_limit("1M"), pytest.raises(BudgetError, match=r"candidates x 16 IK branches x \d+ samples"):
         mag.evaluate(ur5, ROOT / "objects" / "box.yaml", task)
+
+
+@pytest.mark.parametrize("joint,value,limits", [("panda_joint7", 10.0, "[-2.8973, 2.8973] [rad]"),
+                                                ("panda_joint4", 0.0, "[-3.0718, -0.0698] [rad]"),
+                                                ("panda_finger_joint1", 0.05, "[0, 0.04] [m]")])
+def test_a_joint_locked_outside_its_limits_is_refused(joint, value, limits):
+    """A locked value outside the URDF's limits is a model error naming the joint, the value and the limits (the
+    Panda's joint 4, whose range excludes 0, gave an arm that reached nothing; joint 7 at 10 rad was ranked)."""
+    text = f"joint '{joint}' locked at {value:g}, outside its limits {limits}; expected a value within them"
+    with pytest.raises(mag.MagError, match=re.escape(text)):
+        mag.load_robot("panda", mag.RobotOptions(locked_joints={joint: value}))
+    full = mag.load_robot("panda").model  # at the limits themselves: accepted
+    assert mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": 2.8973})).model.nq < full.nq

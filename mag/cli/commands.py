@@ -179,8 +179,9 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
     except ValueError:
         values = ()
     if len(values) not in sizes or not all(math.isfinite(v) for v in values):
-        raise UsageError(f"got {text!r}; expected {' or '.join(str(n) for n in sizes)} comma-separated numbers "
-                         f"({unit})", field=option)
+        counts = (f"{sizes[0]} to {sizes[-1]}" if len(sizes) > 2 and sizes == tuple(range(sizes[0], sizes[-1] + 1))
+                  else " or ".join(str(n) for n in sizes))
+        raise UsageError(f"got {text!r}; expected {counts} comma-separated finite numbers ({unit})", field=option)
     return values
 
 

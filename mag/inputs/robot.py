@@ -673,6 +673,10 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
     return load_robot(urdf, opts, name=entry.name, sidecar=sidecar if sidecar.is_file() else None)
 
 
+LOCK_SLACK = 1e-9
+"""[rad or m] How far past a joint's limit a locked value may be (rounding of a value written at the limit)."""
+
+
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,
                      warnings: list[str], fingers: set[str] | None = None, field: str = "locked_joints") -> pin.Model:
     """Lock every joint that is not on the chain root -> EE frame (and those named in ``locked``, from ``field``:
@@ -693,6 +697,11 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
         if model.nqs[j] != 1:
             raise ModelError(f"joint {jname!r} has nq = {model.nqs[j]}; only 1-DoF joints can be locked at a value",
                              source=source, field=field)
+        lo, hi = float(model.lowerPositionLimit[model.idx_qs[j]]), float(model.upperPositionLimit[model.idx_qs[j]])
+        if lo < hi and not lo - LOCK_SLACK <= value <= hi + LOCK_SLACK:  # lo == hi: limits not given
+            unit = "rad" if model.joints[j].shortname().startswith("JointModelR") else "m"
+            raise ModelError(f"joint {jname!r} locked at {value:g}, outside its limits [{lo:.6g}, {hi:.6g}] [{unit}]; "
+                             "expected a value within them", source=source, field=field)
         q_ref[model.idx_qs[j]] = value
     armature = {str(model.names[j]): model.armature[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]].copy()
                 for j in range(1, model.njoints)}
