@@ -4,6 +4,7 @@ full Panda model with its fingers moved, brute-force chords), not with mag's own
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import coal
@@ -179,7 +180,28 @@ def test_a_bad_gripper_block_names_the_field(tmp_path: Path):
                     "  touch_links: [no_such_link]\n")
     with pytest.raises(mag.MagError, match="no_such_link"):
         mag.load_robot(tmp_path / "panda.urdf")
+    side.write_text("ee_frame: panda_hand_tcp\ngripper:\n  opening: [0.0, 0.08]\n  closing_axis: [0, 1, 0]\n"
+                    "  finger_joints: [panda_finger_joint1, panda_finger_joint1]\n")  # the other finger left shut
+    with pytest.raises(mag.MagError, match=r"panda.yaml: gripper: finger_joints names 'panda_finger_joint1' twice; "
+                                           r"expected each finger joint once"):
+        mag.load_robot(tmp_path / "panda.urdf")
     assert ROOT.is_dir()
+
+
+def test_an_opening_beyond_the_finger_joints_travel_is_refused():
+    """Each finger moves half the opening: an opening of 0.5 m puts the Panda's finger joints at 0.25 m, past their
+    0.04 m limit (the fingers' geometry would be placed where the URDF cannot move them)."""
+    from mag.scoring.series import collision_model
+
+    hand = mag.load_robot("panda").gripper
+    assert hand is not None and hand.opening == (0.0, 0.08)  # its full travel: accepted
+    wide = dataclasses.replace(hand, opening=(0.0, 0.5))
+    robot = mag.load_robot("panda", mag.RobotOptions(gripper=wide))
+    with pytest.raises(mag.MagError, match=r"gripper.opening: the fingers open to 0.5 m: finger joint "
+                                           r"'panda_finger_joint1' at 0.25 m, outside its limits \[0, 0.04\] \[m\]; "
+                                           r"expected an opening of at most 0.08 m"):
+        collision_model(robot, mag.load_object("box"), ())
+
 
 
 @pytest.mark.parametrize("wrist", [0.0, 0.7])

@@ -233,6 +233,12 @@ def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) 
         in_holder = data.oMi[up].rotation.T @ data.oMi[parent].rotation  # the parent's axes in the holder's
         axis = in_holder @ full.jointPlacements[j].rotation @ (s[:3] / np.linalg.norm(s[:3]))
         motion = FingerMotion(axis=axis, share=1.0 / len(gripper.finger_joints), locked=float(q[full.idx_qs[j]]))
+        lo, hi = float(full.lowerPositionLimit[full.idx_qs[j]]), float(full.upperPositionLimit[full.idx_qs[j]])
+        need = gripper.opening[1] * motion.share  # the joint's value when the fingers are fully open
+        if lo < hi and not lo - 1e-9 <= need <= hi + 1e-9:
+            raise ModelError(f"the fingers open to {gripper.opening[1]:g} m: finger joint {name!r} at {need:g} m, "
+                             f"outside its limits [{lo:g}, {hi:g}] [m]; expected an opening of at most "
+                             f"{hi / motion.share:g} m", source=robot.source, field="gripper.opening")
         below = {k for k in range(1, full.njoints) if j in list(full.supports[k])}
         out.update({str(go.name): motion for go in geom.geometryObjects if go.parentJoint in below})
     return out

@@ -510,6 +510,10 @@ class GripperSchema(Strict):
                              "min <= max")
         if not sum(c * c for c in self.closing_axis) > 1e-12:
             raise ValueError("closing_axis is zero; expected a direction in the tool frame")
+        twice = sorted({j for j in self.finger_joints if self.finger_joints.count(j) > 1})
+        if twice:
+            raise ValueError(f"finger_joints names {', '.join(map(repr, twice))} twice; expected each finger joint "
+                             "once")
         return self
 
 
