@@ -203,7 +203,6 @@ def test_an_opening_beyond_the_finger_joints_travel_is_refused():
         collision_model(robot, mag.load_object("box"), ())
 
 
-
 @pytest.mark.parametrize("wrist", [0.0, 0.7])
 def test_fingers_on_a_locked_wrist_open_where_the_urdf_puts_them(wrist):
     """The Panda with its joint 7 locked (the fingers then ride on joint 6; a lock of the last joint was refused
