@@ -53,6 +53,13 @@ def test_continuous_joints_take_angles():
     a, b = check_q_start(robot, angles), check_q_start(robot, angles + 0.1)
     assert a.shape == (robot.nq,)
     assert start_distances(robot, a, b[None])[0] == pytest.approx(0.1 * np.sqrt(robot.nv), abs=1e-9)
+    np.testing.assert_array_equal(check_q_start(robot, a), a)  # (nq,) coordinates as they are
+    j = next(j for j in range(1, model.njoints) if model.nqs[j] == 2)
+    off = a.copy()
+    off[model.idx_qs[j]:model.idx_qs[j] + 2] = 0.0  # cos = sin = 0: no angle (it was taken, as pi / 2 away)
+    with pytest.raises(mag.MagError, match=rf"q_start: joint {model.names[j]} \(continuous\) given as \(cos, sin\) "
+                                           rf"= \(0, 0\); expected a unit pair, or {robot.nv} joint values"):
+        check_q_start(robot, off)
 
 
 def test_start_distance_is_reported_and_ranks(ur5_eval):

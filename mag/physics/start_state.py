@@ -32,6 +32,10 @@ def _revolute(model: pin.Model) -> NDArray[np.bool_]:
     return out
 
 
+UNIT_SLACK = 1e-6
+"""How far from 1 the norm of a continuous joint's (cos, sin) in a (nq,) ``q_start`` may be (rounding)."""
+
+
 def check_q_start(robot: Robot, q_start: Any, field: str = "q_start") -> NDArray[np.float64]:
     """``q_start`` as the arm's (nq,) configuration: given as (nq,) Pinocchio coordinates or as (nv,) joint
     values [rad, m] (the same unless the arm has continuous joints, whose angle becomes (cos, sin)).
@@ -54,6 +58,12 @@ def check_q_start(robot: Robot, q_start: Any, field: str = "q_start") -> NDArray
         raise UsageError(f"{q.size} values; expected {model.nv} joint values [rad, m] in the order "
                          f"{', '.join(robot.joint_names)}", field=field)
     for j in range(1, model.njoints):
+        if model.nqs[j] == 2 and model.nvs[j] == 1:  # a continuous joint's (cos, sin): a point of the unit circle
+            c, s = q[model.idx_qs[j]], q[model.idx_qs[j] + 1]
+            if abs(math.hypot(c, s) - 1.0) > UNIT_SLACK:
+                raise UsageError(f"joint {model.names[j]} (continuous) given as (cos, sin) = ({c:.6g}, {s:.6g}); "
+                                 f"expected a unit pair, or {model.nv} joint values [rad, m] in the order "
+                                 f"{', '.join(robot.joint_names)}", field=field)
         if model.nqs[j] != 1:
             continue
         i = model.idx_qs[j]
@@ -92,4 +102,4 @@ def start_distances(robot: Robot, q_start: NDArray[np.float64], q0: NDArray[np.f
     return out
 
 
-__all__ = ["START_LIMIT_SLACK", "check_q_start", "start_distances"]
+__all__ = ["START_LIMIT_SLACK", "UNIT_SLACK", "check_q_start", "start_distances"]
