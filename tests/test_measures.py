@@ -309,6 +309,14 @@ def test_outputs_and_ranking_by_a_measure(paper_measured, tmp_path):
         ev.ranking_indices(by="volume")
 
 
+def test_ranking_by_a_measure_not_computed_is_refused(arm, paper_task, objects):
+    """Without measures=True the measures are NaN: ranking by one is a UsageError saying so (it returned the rows in
+    enumeration order), as ranking by start_distance without a q_start is."""
+    ev = mag.evaluate(arm, objects["rectangle"], paper_task)
+    with pytest.raises(UsageError, match=r"by: no yoshikawa values: expected mag.evaluate\(..., measures=True\)"):
+        ev.ranking(by="yoshikawa")
+
+
 def test_cli_rank_by_a_measure(task11):
     """mag evaluate --rank-by dynamic-fused prints the ranking with the measure's column; a bad name exits 2."""
     result = run_cli("evaluate", "--robot", "robots/planar_3r.urdf", "--object", "rectangle", "--task", task11,

@@ -251,7 +251,8 @@ class Evaluation(RankedResult):
         order). With ``feasible_only=False`` the infeasible rows follow, in enumeration order.
 
         Raises:
-            UsageError: an unknown ``by``, or ``"start_distance"`` without a ``q_start``.
+            UsageError: an unknown ``by``, ``"start_distance"`` without a ``q_start``, or a measure not computed
+                (``measures=True``).
         """
         if by == "MAG":
             return super().ranking_indices(feasible_only)
@@ -259,7 +260,10 @@ class Evaluation(RankedResult):
             raise UsageError(f"got {by!r}; expected 'MAG', 'start_distance' or a measure ({', '.join(MEASURES)}, "
                              "optionally with _mean or _min)", field="by")
         if by != "start_distance":
-            ranked = rank_feasible(self.feasible, np.nan_to_num(self.measure(by), nan=-np.inf))
+            values = self.measure(by)
+            if self.feasible.any() and np.isnan(values[self.feasible]).all():
+                raise UsageError(f"no {by} values: expected mag.evaluate(..., measures=True)", field="by")
+            ranked = rank_feasible(self.feasible, np.nan_to_num(values, nan=-np.inf))
             return ranked if feasible_only else np.concatenate(
                 [ranked, np.flatnonzero(~np.asarray(self.feasible))]).astype(np.int64)
         dist = self.start_distances()
