@@ -96,18 +96,25 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """The public name ``name``, imported from its module on first use."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'mag' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+if not TYPE_CHECKING:  # type checkers read the imports above: a misspelt name stays an error for them
 
+    def __getattr__(name: str) -> Any:
+        """The public name ``name``, imported from its module on first use; else the submodule ``mag.<name>``
+        (``mag.budget`` after ``import mag``, as when this package imported everything)."""
+        module = _EXPORTS.get(name)
+        if module is None:
+            try:
+                return importlib.import_module(f"{__name__}.{name}")
+            except ModuleNotFoundError as exc:
+                if exc.name != f"{__name__}.{name}":  # the submodule exists but fails to import
+                    raise
+                raise AttributeError(f"module 'mag' has no attribute {name!r}") from None
+        value = getattr(importlib.import_module(module), name)
+        globals()[name] = value
+        return value
 
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    def __dir__() -> list[str]:
+        return sorted(set(globals()) | set(__all__))
 
 
 class _Package(types.ModuleType):

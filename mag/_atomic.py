@@ -366,7 +366,7 @@ def stop_pool(pool: Executor) -> None:
     pool.shutdown(wait=False)  # the queued jobs fail with the pool: cancelled, the pool's thread would trip on them
     for pid in procs:
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGKILL)
+            os.kill(pid, getattr(signal, "SIGKILL", signal.SIGTERM))  # Windows has no SIGKILL
     # A worker killed while it sent a result leaves the pool's thread waiting for the rest of the message, and
     # this process's exit waits for that thread: with this process's copy of the pipe's write end closed (the
     # workers' died with them), the wait ends at the end of the file.

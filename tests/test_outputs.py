@@ -266,6 +266,11 @@ def test_the_package_loads_nothing_heavy_before_the_handlers():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert p.returncode == 0 and p.stdout.strip() == "[]", p.stderr
+    code = ("import mag; assert callable(mag.evaluate) and mag.budget.memory_limit and mag.exceptions.TaskError "
+            "and mag.coop.evaluate_scene and mag.inputs.pose; import mag.evaluate; assert callable(mag.evaluate)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})  # the submodules after a plain import, as before
+    assert p.returncode == 0, p.stderr
 
 
 def _worker_signal_handlers(unit: tuple[int, int]) -> tuple[bool, ...]:

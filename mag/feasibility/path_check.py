@@ -1050,7 +1050,8 @@ class PathCollisions:
                        object_R: NDArray[np.float64]) -> list[str]:
         """A line per obstacle the held object is inside of (deeper than :data:`SUPPORT_GAP`) at the task's first or
         last pose (times ``t`` (K,) [s], poses (K, 3) and (K, 3, 3) in the world): every path collides with it
-        there, whatever the arm does."""
+        there, whatever the arm does. Obstacles are convex (a mesh obstacle is its hull); the arm's base link,
+        a triangle mesh whose signed distance is not a depth, is left to the reasons."""
         if not self.checked or self.object_index is None:
             return []
         distances = self._end_distances(object_p, object_R)
@@ -1058,6 +1059,10 @@ class PathCollisions:
         ends = ((0, "first"),) if len(t) == 1 else ((0, "first"), (len(t) - 1, "last"))
         for row, (k, which) in enumerate(ends):
             for c in np.flatnonzero(distances[row] < -SUPPORT_GAP).tolist():
+                pair = self.geom_model.collisionPairs[c]
+                other = self.geom_model.geometryObjects[pair.second if pair.first == self.object_index else pair.first]
+                if isinstance(other.geometry, coal.BVHModelBase):  # a base link's mesh: no depth (its triangles')
+                    continue
                 a, b = self._pair_names(c)
                 other = b if a == OBJECT_NAME else a
                 lines.append(f"the held object is {-distances[row, c] * 1000:.3g} mm inside {other} at the task's "
