@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pinocchio as pin
 import pytest
 import trimesh
-from conftest import ROOT
+from conftest import ROOT, run_cli
 
 import mag
 from mag.exceptions import InputFileError
@@ -96,6 +98,30 @@ def test_candidates_with_orientations(tmp_path):
     bad.write_text("rx,ry,rz,qx,qy,qz,qw\n0,0,0,0,0,0,2\n")
     with pytest.raises(InputFileError, match="expected a unit quaternion"):
         read_candidates_csv(bad)
+
+
+def test_csv_points_alone_take_the_default_orientation_as_api_points_do(tmp_path):
+    """A candidates CSV with rx,ry,rz only is oriented as (N, 3) points passed to mag.evaluate: on the box's top
+    face, the approach axis along the inward normal (-z), on the CLI as in the API and in a scene. It got the
+    identity (the hand inside the box, every pair colliding)."""
+    from mag.inputs.candidates import read_candidate_points_or_poses
+
+    points = tmp_path / "top.csv"
+    points.write_text("rx,ry,rz\n0,0,0.04\n0.02,0,0.04\n")
+    found = read_candidate_points_or_poses(points)
+    np.testing.assert_array_equal(found, [[0, 0, 0.04], [0.02, 0, 0.04]])
+    box, task = mag.load_object("box"), mag.load_task("spatial_line")
+    api = mag.evaluate("ur5", box, task, candidates=found, rolls=1)
+    assert api.feasible.any()
+    down = np.array([api.grasp(i).grasp_in_object.rotation[:, 2] for i in range(len(api))])
+    np.testing.assert_allclose(down, np.tile([0.0, 0.0, -1.0], (len(api), 1)), atol=1e-12)  # z into the top face
+    out = tmp_path / "r.csv"
+    result = run_cli("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--candidates",
+                     str(points), "--out", str(out), "--quiet")
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(out.open()))
+    assert [r["feasible"] for r in rows] == ["true" if f else "false" for f in api.feasible]
+    assert read_candidates_csv(points)[0].R_g.tolist() == np.eye(3).tolist()  # the rows as written, for callers
 
 
 def test_grasp_orientation_rotates_the_fused_inertia(arm, paper_task, objects):

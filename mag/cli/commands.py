@@ -28,7 +28,7 @@ from mag.coop import evaluate_scene
 from mag.evaluate import check_lc, check_length, evaluate
 from mag.exceptions import MagError, UsageError
 from mag.inputs._yaml import load_yaml_mapping
-from mag.inputs.candidates import Candidate, read_candidates_csv
+from mag.inputs.candidates import Candidate, read_candidate_points_or_poses
 from mag.inputs.data import PAPER_OBJECTS, data_root, paper_object, paper_robot, paper_task
 from mag.inputs.environment import Obstacle, besides_the_task
 from mag.inputs.objects import GraspObject, load_object
@@ -473,7 +473,7 @@ class _SingleArmRun:
     robot: Robot
     task: Task
     objects: list[GraspObject]
-    candidates: tuple[Candidate, ...] | None
+    candidates: tuple[Candidate, ...] | NDArray[np.float64] | None  # (N, 3) points: oriented per object
     weights: Weights
     lc: LcOption
     several: bool
@@ -535,7 +535,7 @@ def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str |
     task_model = load_task(task if task else paper_task())
     paths = list(object_) if object_ else [paper_object(n) for n in PAPER_OBJECTS]
     objects = [load_object(p) for p in paths]
-    cands = read_candidates_csv(candidates) if candidates is not None else None
+    cands = read_candidate_points_or_poses(candidates) if candidates is not None else None
     several = len(objects) > 1
     to_stdout = out is not None and str(out) == "-"
     if to_stdout and several:
@@ -744,14 +744,14 @@ def _view_evaluation(inputs: tuple[str | None, str, str | None, Path | None, Pat
 
 def _one_object_inputs(robot: str | None, object_: str, task: str | None, candidates: Path | None,
                        options: RobotOptions | None = None
-                       ) -> tuple[Robot, GraspObject, Task, tuple[Candidate, ...] | None]:
+                       ) -> tuple[Robot, GraspObject, Task, tuple[Candidate, ...] | NDArray[np.float64] | None]:
     """Robot (with the ``options`` overrides), object (a path or a paper object's name), task and candidates of
     `mag map` and `mag view`."""
     robot_model = load_robot_by_name_or_path(robot if robot else paper_robot(), options)
     _require_task_for_spatial(robot_model, task)
     obj = load_object(paper_object(object_) if object_ in PAPER_OBJECTS else object_)
     task_model = load_task(task if task else paper_task())
-    cands = read_candidates_csv(candidates) if candidates is not None else None
+    cands = read_candidate_points_or_poses(candidates) if candidates is not None else None
     return robot_model, obj, task_model, cands
 
 

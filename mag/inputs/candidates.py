@@ -263,7 +263,26 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     Raises:
         InputFileError: missing file, wrong header, non-numeric value or an empty list.
     """
+    return _read_csv(path)[1]
 
+
+def read_candidate_points_or_poses(path: str | Path) -> tuple[Candidate, ...] | NDArray[np.float64]:
+    """:func:`read_candidates_csv`, except that a file of grasp points alone (``rx,ry[,rz]``) gives their (N, 3)
+    array [m]: an evaluation then orients them as its default candidates at those points (the approach along the
+    inward normal on a solid in a spatial task, identity otherwise), as (N, 3) points passed to
+    :func:`mag.evaluate` are; ids follow the file order either way.
+
+    Raises:
+        InputFileError: as :func:`read_candidates_csv`.
+    """
+    header, cands = _read_csv(path)
+    if len(header) <= 3:
+        return np.array([c.r_p for c in cands])
+    return cands
+
+
+def _read_csv(path: str | Path) -> tuple[list[str], tuple[Candidate, ...]]:
+    """The header (lower case) and the candidates of a candidates CSV (:func:`read_candidates_csv`)."""
     path = Path(path)
     if not path.is_file():
         raise InputFileError("file not found", source=path)
@@ -296,7 +315,7 @@ def read_candidates_csv(path: str | Path) -> tuple[Candidate, ...]:
     out = [_candidate(i, vals, path, line_no) for i, (line_no, vals) in enumerate(parsed, start=1)]
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
-    return tuple(out)
+    return header, tuple(out)
 
 
 def _non_empty_rows(path: Path) -> list[tuple[int, list[str]]]:

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from mag.exceptions import InputFileError, MagError, TaskError
 from mag.inputs._yaml import as_choice, as_float, as_vector, load_yaml_mapping, require
-from mag.inputs.candidates import Candidate, default_candidates, read_candidates_csv
+from mag.inputs.candidates import Candidate, as_candidates, default_candidates, read_candidate_points_or_poses
 from mag.inputs.data import data_root, resolve
 from mag.inputs.environment import Obstacle, load_environment, merge_environments
 from mag.inputs.gripper import default_rolls, finger_depth
@@ -237,7 +237,9 @@ def _scene_candidates(cand_raw: Any, path: Path, obj: GraspObject, task: Task,
     """``candidates``: a CSV path (next to the scene) or ``{pitch: m}`` for the default grid (when every arm has
     a gripper: at the least finger depth and with the most rolls, docs/method.md#the-gripper)."""
     if isinstance(cand_raw, str):
-        return read_candidates_csv(_path(cand_raw, path, "candidates", "a candidates CSV path or {pitch: m}"))
+        found = read_candidate_points_or_poses(_path(cand_raw, path, "candidates",
+                                                     "a candidates CSV path or {pitch: m}"))
+        return found if isinstance(found, tuple) else as_candidates(found, obj, task.space is TaskSpace.SPATIAL)
     if isinstance(cand_raw, dict):
         pitch = as_float(cand_raw.get("pitch", 0.1), path, "candidates.pitch")
         grippers = [a.robot.gripper for a in arms]
