@@ -192,6 +192,7 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         Dm=take(series.D),
         P=take(series.P),
         joint_names=tuple(scene.arms[0].robot.joint_names),
+        joint_nq=tuple(int(n) for n in scene.arms[0].robot.model.nqs[1:]),
         max_tau_ratio=take(limits.max_tau_ratio),
         max_qd_ratio=take(limits.max_qd_ratio),
         saturated=take(limits.saturated),

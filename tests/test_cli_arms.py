@@ -162,3 +162,26 @@ def test_trace_describes_its_own_dynamics(tmp_path):
             np.testing.assert_allclose(pin.rnea(robot.model, data, q, qd, qdd), tau, atol=1e-9)
     finally:
         clear_payload(robot)
+
+
+def test_a_continuous_joints_trace_gives_its_angles(tmp_path):
+    """The Kinova's continuous joints are (cos, sin) in Pinocchio's q: the trace writes one q_<joint> column per
+    joint, the angle [rad] (it wrote the nq coordinates as q_0..q_8, values in [-1, 1]). Rebuilt into a
+    configuration, the traced angles put the tool frame at the traced EE position."""
+    trace = tmp_path / "t.csv"
+    result = run("evaluate", "--robot", "kinova", "--object", BOX, "--task", SPATIAL, "--rolls", "1", "--trace",
+                 str(trace), "--quiet")
+    assert result.exit_code == 0, result.output
+    robot = load_robot_by_name_or_path("kinova")
+    model, names = robot.model, robot.joint_names
+    assert model.nq > model.nv
+    rows = [r for r in csv.DictReader(trace.open()) if r["feasible"] == "true"]
+    assert rows and [c for c in rows[0] if c.startswith("q_")] == [f"q_{n}" for n in names]
+    data = model.createData()
+    for r in rows[::37]:
+        angles = [float(r[f"q_{n}"]) for n in names]
+        q = np.concatenate([[np.cos(a), np.sin(a)] if model.nqs[j] == 2 else [a]
+                            for j, a in zip(range(1, model.njoints), angles, strict=True)])
+        pin.framesForwardKinematics(model, data, q)
+        np.testing.assert_allclose(data.oMf[robot.ee_frame_id].translation,
+                                   [float(r[k]) for k in ("ee_x", "ee_y", "ee_z")], atol=1e-6)

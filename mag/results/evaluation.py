@@ -8,6 +8,7 @@ import dataclasses
 import functools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -154,7 +155,8 @@ class Evaluation(RankedResult):
         C, D, R, MAG: (N,) indices in [0, 1] (NaN when infeasible).
         q, qd, qdd, tau: (N, K, nq|nv) joint path [rad], rates [rad/s, rad/s^2], torques [N m].
         CN, Dm, P: (N, K) inverse condition number, manipulability D, actuator power P [W].
-        joint_names: names of the joints, velocity order.
+        joint_names: names of the joints, velocity order. joint_nq: each joint's number of coordinates in q
+            (2 for a continuous joint's (cos, sin)); None: not known (the trace then writes q as it is).
         max_tau_ratio, max_qd_ratio: (N,) peak |tau| / effort limit and |qd| / velocity limit.
         saturated: (N,) True where a ratio exceeds 1.
         object_path: The task's object COM path (world), used for the EE poses of :meth:`grasp`.
@@ -211,6 +213,7 @@ class Evaluation(RankedResult):
     clearance: NDArray[np.float64] | None = None
     measures: NDArray[np.float64] | None = None
     measure_stats: NDArray[np.float64] | None = None
+    joint_nq: tuple[int, ...] | None = None
 
     @functools.cached_property
     def measure_table(self) -> NDArray[np.float64]:
@@ -592,10 +595,25 @@ class Evaluation(RankedResult):
             return self.series.measure_rows([int(self.pair_index[i])])[0]
         return np.full((len(self.t), len(MEASURES)), np.nan)
 
+    @property
+    def _angles(self) -> Callable[[NDArray[np.float64]], NDArray[np.float64]] | None:
+        """(K, nq) configurations -> (K, nv) joint values [rad, m] for an arm with continuous joints (each (cos,
+        sin) pair its angle, atan2); None when q is already one value per joint."""
+        layout = self.joint_nq
+        if layout is None or self.q.shape[-1] == self.qd.shape[-1] or sum(layout) != self.q.shape[-1]:
+            return None
+        starts = np.cumsum((0, *layout[:-1]))
+
+        def angles(q: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.column_stack([np.arctan2(q[:, i + 1], q[:, i]) if n == 2 else q[:, i]
+                                    for i, n in zip(starts.tolist(), layout, strict=True)])
+
+        return angles
+
     def trace_columns(self) -> list[str]:
         """Columns of :meth:`trace_to_csv` and ``to_dataframe(per_sample=True)``."""
         nq, nv = self.q.shape[-1], self.qd.shape[-1]
-        qn = list(self.joint_names) if nq == nv else [str(i) for i in range(nq)]
+        qn = list(self.joint_names) if nq == nv or self._angles is not None else [str(i) for i in range(nq)]
         vn = list(self.joint_names)
         return (["id", "branch", "feasible", "rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw",
                  "k", "t"] + [f"q_{n}" for n in qn] + [f"qd_{n}" for n in vn]
@@ -611,7 +629,8 @@ class Evaluation(RankedResult):
             for r, i in enumerate(range(start, min(len(self), start + TRACE_BLOCK))):
                 ee = self.ee_path(i)
                 quat = Rotation.from_matrix(ee[:, :3, :3]).as_quat()  # x, y, z, w
-                yield i, np.column_stack([np.arange(len(self.t)), self.t, rows.q[r], rows.qd[r], rows.qdd[r],
+                q = rows.q[r] if self._angles is None else self._angles(rows.q[r])
+                yield i, np.column_stack([np.arange(len(self.t)), self.t, q, rows.qd[r], rows.qdd[r],
                                           rows.tau[r], self.CN[i], self.Dm[i], self.P[i], self.sample_measures(i),
                                           ee[:, :3, 3], quat])
 
@@ -619,7 +638,8 @@ class Evaluation(RankedResult):
         """Write the per-sample values, one row per (pair, sample) (atomic).
 
         Columns: ``id, branch, feasible``, the grasp ``rx, ry, rz`` [m] and ``grasp_qx..grasp_qw``,
-        ``k, t`` [s], ``q_<joint>`` [rad], ``qd_<joint>`` [rad/s], ``qdd_<joint>`` [rad/s^2],
+        ``k, t`` [s], ``q_<joint>`` [rad] (a continuous joint's angle in (-pi, pi]), ``qd_<joint>`` [rad/s],
+        ``qdd_<joint>`` [rad/s^2],
         ``tau_<joint>`` [N m] (RNEA with the object fused to the last link, armature and task gravity),
         ``CN``, ``D``, ``P`` [W], the measures of :data:`mag.scoring.measures.MEASURES`
         (docs/method.md#manipulability-measures), and the commanded EE pose in the world ``ee_x, ee_y, ee_z`` [m],
