@@ -838,7 +838,8 @@ class EAIKSolver:
         if other is None:
             return Reason(ReasonKind.BRANCH_LOST, t=t, value=d1, limit=self.jump_tolerance,
                           detail=f"the nearest analytic solution is {d1:.3g} rad from the branch's "
-                                 "prediction: it ends at a workspace boundary or singularity between samples")
+                                 "prediction: it ends at a workspace boundary or singularity between samples, or "
+                                 "the samples are too far apart to follow it")
         j = int(np.argmax(np.round(np.abs(other), 12)))  # ties within rounding go to the first joint
         return Reason(ReasonKind.BRANCH_LOST, t=t, joint=names[j], value=d1,
                       detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
