@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import logging
 
 import numpy as np
 import pinocchio as pin
@@ -60,6 +61,18 @@ def test_mesh_inertia_matches_the_box_formula(tmp_path):
         on_face = np.isclose(np.abs(c.r_p), [0.15, 0.1, 0.05], atol=1e-6)
         assert on_face.any()
         np.testing.assert_allclose(c.R_g.T @ c.R_g, np.eye(3), atol=1e-12)
+
+
+def test_mesh_surface_candidates_come_without_trimeshs_sampling_warning(tmp_path, caplog):
+    """The even sampling of a mesh's surface keeps fewer points than asked when they would be closer than the
+    pitch, by design: trimesh's warning ('only got 3/4 samples!') is not passed on (mag map printed it)."""
+    trimesh.creation.cylinder(radius=0.03, height=0.15).export(tmp_path / "c.stl")
+    (tmp_path / "c.yaml").write_text("name: c\nshape: mesh\nfile: c.stl\ndensity: 1000\n")
+    obj = mag.load_object(tmp_path / "c.yaml")
+    with caplog.at_level(logging.WARNING, logger="trimesh"):
+        cands = surface_candidates(obj, pitch=0.1)
+        assert logging.getLogger("trimesh").level == logging.WARNING  # the logger's level given back
+    assert cands and not [r for r in caplog.records if "samples" in r.getMessage()]
 
 
 def test_missing_mesh_file(tmp_path):

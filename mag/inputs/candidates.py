@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -220,7 +221,13 @@ def _surface_points(obj: GraspObject, pitch: float, seed: int) -> tuple[list[NDA
         mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
         mesh.apply_scale(obj.size[0] if obj.size else 1.0)
         count = max(1, math.ceil(mesh.area / pitch**2))
-        pts, faces = trimesh.sample.sample_surface_even(mesh, count, radius=0.5 * pitch, seed=seed)
+        log = logging.getLogger("trimesh")
+        level = log.level
+        log.setLevel(logging.ERROR)  # even sampling rejects points closer than the radius, by design: no warning
+        try:
+            pts, faces = trimesh.sample.sample_surface_even(mesh, count, radius=0.5 * pitch, seed=seed)
+        finally:
+            log.setLevel(level)
         for p, f in zip(pts, faces, strict=True):
             points.append(np.asarray(p) - obj.mesh_offset)
             normals.append(np.asarray(mesh.face_normals[f]))
