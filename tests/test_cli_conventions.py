@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import ROOT, error_line, run_cli
@@ -125,6 +126,18 @@ def test_a_closed_pipe_still_writes_the_files(tmp_path):
     assert sorted(f.name for f in tmp_path.iterdir()) == ["r_bar.csv", "r_rectangle.csv", "t_bar.csv",
                                                           "t_rectangle.csv"]
     assert (tmp_path / "r_bar.csv").read_text().startswith("id,")
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full on this system")
+def test_a_full_standard_output_is_named():
+    """`mag evaluate > /dev/full`: one line naming standard output (it said only 'No space left on device'),
+    exit 1."""
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "mag.cli", "evaluate", "--quiet", "--object", "rectangle"],
+                              stdout=full, stderr=subprocess.PIPE, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 1
+    assert proc.stderr.splitlines() == ["error: standard output: no space left on device; expected free space for "
+                                        "the output"], proc.stderr
 
 
 def test_progress_names_its_stage():

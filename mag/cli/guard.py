@@ -113,6 +113,10 @@ def echo(text: str, err: bool = False) -> None:
         if err:
             raise
         _quiet_pipe()
+    except OSError as exc:  # standard output on a full disk, /dev/full, ...: named as such
+        if err:
+            raise
+        raise os_error(exc, "standard output") from None
 
 
 def _one_line(text: str) -> str:
