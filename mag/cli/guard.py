@@ -3,7 +3,8 @@
 Exit codes: 0 success, 1 bad data (a :class:`~mag.exceptions.MagError` of an input file, a model,
 a task, a budget or an output write), 2 bad usage (options, output paths), 130 interrupted
 (Ctrl-C), 128 + N on signal N (SIGTERM, SIGHUP, SIGQUIT). Every failure is one line on stderr. A
-reader that closes the pipe (``mag evaluate | head -2``) ends the run quietly with status 0.
+reader that closes the pipe (``mag evaluate | head -2``) ends what is printed quietly, with status 0; the
+run's files are still written.
 """
 
 from __future__ import annotations
