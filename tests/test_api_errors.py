@@ -248,5 +248,8 @@ def test_a_joint_locked_outside_its_limits_is_refused(joint, value, limits):
     text = f"joint '{joint}' locked at {value:g}, outside its limits {limits}; expected a value within them"
     with pytest.raises(mag.MagError, match=re.escape(text)):
         mag.load_robot("panda", mag.RobotOptions(locked_joints={joint: value}))
-    full = mag.load_robot("panda").model  # at the limits themselves: accepted
-    assert mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": 2.8973})).model.nq < full.nq
+    full = mag.load_robot("panda").model  # at the limits, or past them by a rounding of the URDF's: accepted
+    for near in (2.8973, 2.8973001, 2.8973 + 9e-4):
+        assert mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": near})).model.nq < full.nq
+    with pytest.raises(mag.MagError, match="locked at 2.8985, outside its limits"):
+        mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": 2.8985}))

@@ -84,8 +84,8 @@ def test_help_states_units():
     (["--object", "missing.yaml"], 1, "missing.yaml: file not found; expected an existing YAML file"),
     (["--armature", "-1"], 2, "error: --armature: got -1.0; expected a finite armature >= 0"),
     (["--lock", "nojoint=0.1"], 1, "--lock / locked_joints option: unknown joint 'nojoint'; expected one of: joint1"),
-    (["--armature", "nan"], 2, "--armature: got 'nan'; expected 1 to 63 comma-separated finite numbers (kg m^2"),
-    (["--armature", "0.1,abc"], 2, "--armature: got '0.1,abc'; expected 1 to 63 comma-separated finite numbers"),
+    (["--armature", "nan"], 2, "--armature: got 'nan'; expected 1 to 64 comma-separated finite numbers (kg m^2"),
+    (["--armature", "0.1,abc"], 2, "--armature: got '0.1,abc'; expected 1 to 64 comma-separated finite numbers"),
 ])
 def test_bad_options(args, code, needle):
     """Bad option values give one line and the documented exit code."""

@@ -198,9 +198,11 @@ def test_an_opening_beyond_the_finger_joints_travel_is_refused():
     wide = dataclasses.replace(hand, opening=(0.0, 0.5))
     robot = mag.load_robot("panda", mag.RobotOptions(gripper=wide))
     with pytest.raises(mag.MagError, match=r"gripper.opening: the fingers open to 0.5 m: finger joint "
-                                           r"'panda_finger_joint1' at 0.25 m, outside its limits \[0, 0.04\] \[m\]; "
-                                           r"expected an opening of at most 0.08 m"):
+                                           r"'panda_finger_joint1' would move from 0 to 0.25 m, outside its limits "
+                                           r"\[0, 0.04\] \[m\]; expected an opening of at most 0.08 m"):
         collision_model(robot, mag.load_object("box"), ())
+    with pytest.raises(mag.MagError, match=r"'panda_finger_joint1' named twice; expected each finger joint once"):
+        dataclasses.replace(hand, finger_joints=("panda_finger_joint1",) * 2)  # the API's gripper too
 
 
 @pytest.mark.parametrize("wrist", [0.0, 0.7])

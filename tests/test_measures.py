@@ -16,7 +16,7 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import run_cli
+from conftest import ROOT, run_cli
 from scipy.optimize import minimize
 
 import mag
@@ -315,6 +315,19 @@ def test_ranking_by_a_measure_not_computed_is_refused(arm, paper_task, objects):
     ev = mag.evaluate(arm, objects["rectangle"], paper_task)
     with pytest.raises(UsageError, match=r"by: no yoshikawa values: expected mag.evaluate\(..., measures=True\)"):
         ev.ranking(by="yoshikawa")
+
+
+def test_ranking_by_a_measure_undefined_for_the_arm_keeps_its_rows(tmp_path, paper_task, objects):
+    """A joint without an effort limit leaves the effort measures NaN (computed, not defined): ranking by one keeps
+    the feasible rows (it said 'expected measures=True', which they were)."""
+    urdf = (ROOT / "robots" / "planar_3r.urdf").read_text()
+    first = urdf.index('effort="')
+    end = urdf.index('"', first + len('effort="'))
+    (tmp_path / "arm.urdf").write_text(urdf[:first] + 'effort="0' + urdf[end:])
+    (tmp_path / "arm.yaml").write_text((ROOT / "robots" / "planar_3r.yaml").read_text())
+    ev = mag.evaluate(tmp_path / "arm.urdf", objects["rectangle"], paper_task, measures=True)
+    assert ev.measures_computed and np.isnan(ev.measure("dynamic")[ev.feasible]).all()
+    assert len(ev.ranking(by="dynamic")) == int(ev.feasible.sum())
 
 
 def test_cli_rank_by_a_measure(task11):

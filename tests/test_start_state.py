@@ -60,6 +60,11 @@ def test_continuous_joints_take_angles():
     with pytest.raises(mag.MagError, match=rf"q_start: joint {model.names[j]} \(continuous\) given as \(cos, sin\) "
                                            rf"= \(0, 0\); expected a unit pair, or {robot.nv} joint values"):
         check_q_start(robot, off)
+    rounded = a.copy()
+    rounded[model.idx_qs[j]:model.idx_qs[j] + 2] = (0.7071, 0.7071)  # written rounded: taken, normalised
+    q = check_q_start(robot, rounded)
+    np.testing.assert_allclose(q[model.idx_qs[j]:model.idx_qs[j] + 2], [np.sqrt(0.5)] * 2, atol=1e-12)
+    assert rounded[model.idx_qs[j]] == 0.7071  # the caller's array left alone
 
 
 def test_start_distance_is_reported_and_ranks(ur5_eval):

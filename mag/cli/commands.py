@@ -188,7 +188,7 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
 def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock: list[str] | None,
                   armature: str | None) -> RobotOptions:
     """RobotOptions from the CLI strings (None where not given)."""
-    arm_v = _floats(armature, tuple(range(1, 64)), "--armature", "kg m^2, one or one per joint")
+    arm_v = _floats(armature, tuple(range(1, 65)), "--armature", "kg m^2, one or one per joint")
     locked = None
     if lock:
         locked = {}
@@ -716,7 +716,7 @@ def map_cmd(
         finally:
             bar.close()
         plots.save(_map_figure(kind, ev, robot_model, obj, branch, ids), out)
-        typer.echo(f"wrote {out}")
+        guard.echo(f"wrote {out}")
     except MagError as exc:
         _fail(exc)
 
@@ -794,7 +794,7 @@ def paper_cmd(
     finally:
         bar.close()
     for f in files:
-        typer.echo(f"wrote {f}")
+        guard.echo(f"wrote {f}")
 
 
 VW_ROBOT = typer.Option(None, "--robot", metavar="PATH|NAME", help="Robot URDF path or name (default: the paper's 3R).")
@@ -851,10 +851,10 @@ def view_cmd(
         scene = view.grasp_scene(robot_model, ev, index, obj, geometry="collision" if collision or light else "visual",
                                  every=1 if out is None else 5, task=task_model, environment=obstacles)
         for note in scene.notes:
-            typer.echo(f"note: {note}")
+            guard.echo(f"note: {note}")
         if out is not None:
             view.write_static(scene, out)
-            typer.echo(f"wrote {out}")
+            guard.echo(f"wrote {out}")
             return
         viewer = view.GraspView(scene, port=port)
     except MagError as exc:
@@ -866,8 +866,8 @@ def _serve_until_interrupted(viewer: GraspView, title: str, port: int) -> None:
     """Say what is shown and where (and that the port moved, if ``port`` was busy), play the viewer's animation
     until Ctrl-C (another signal propagates), then stop the server."""
     if viewer.port != port:
-        typer.echo(f"note: port {port} is busy: the viewer uses port {viewer.port}")
-    typer.echo(f"{title}\nviewer at {viewer.url} (Ctrl-C to stop)")
+        guard.echo(f"note: port {port} is busy: the viewer uses port {viewer.port}")
+    guard.echo(f"{title}\nviewer at {viewer.url} (Ctrl-C to stop)")
     viewer.play()
     try:
         while True:
@@ -909,7 +909,7 @@ def inspect_cmd(
 ) -> None:
     """Joints, frames, the chain to the EE frame, mass, DoF and warnings of a robot."""
     try:
-        typer.echo(inspect_robot(robot, RobotOptions(ee_frame=ee_frame)))
+        guard.echo(inspect_robot(robot, RobotOptions(ee_frame=ee_frame)))
     except MagError as exc:
         _fail(exc)
 
@@ -919,7 +919,7 @@ def robots_cmd() -> None:
     """List the robots known by name (mag's own and example-robot-data's fixed-base arms)."""
     for entry in NAMED_ROBOTS.values():
         where = "mag" if entry.bundled else "example-robot-data"
-        typer.echo(f"{entry.name:<16} tool frame {entry.ee_frame:<24} ({where}: {entry.relative})")
+        guard.echo(f"{entry.name:<16} tool frame {entry.ee_frame:<24} ({where}: {entry.relative})")
 
 
 @app.command("sweep")
@@ -949,7 +949,7 @@ def sweep_cmd(
             if sweep_file is not None or out is not None:
                 raise UsageError("--summary DIR reads a finished sweep; expected no SWEEP.yaml or --out with it",
                                  field="--summary")
-            typer.echo(sweep_summary(summary))
+            guard.echo(sweep_summary(summary))
             return
         if sweep_file is None or out is None:
             raise UsageError("expected SWEEP.yaml --out DIR (or --summary DIR)", field="sweep")
@@ -960,7 +960,7 @@ def sweep_cmd(
     except KeyboardInterrupt:
         typer.echo("interrupted before the jobs started", err=True)
         raise typer.Exit(130) from None
-    typer.echo(f"{run.total} jobs: {run.done} done, {run.failed} failed, {run.skipped} skipped, {run.pending} "
+    guard.echo(f"{run.total} jobs: {run.done} done, {run.failed} failed, {run.skipped} skipped, {run.pending} "
                f"pending; index {run.index}")
     if run.interrupted:
         typer.echo("interrupted: the finished jobs are on disk; run the same command again to finish", err=True)

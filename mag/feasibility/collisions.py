@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mag.exceptions import InputFileError, ModelError, UsageError
 from mag.feasibility.convex_bounds import geometry_data
-from mag.inputs.robot import Robot, place_base
+from mag.inputs.robot import Robot, place_base, sidecar_path
 from mag.inputs.robot_library import example_robot_data_root
 from mag.quiet import quiet_stderr
 
@@ -199,6 +199,25 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
                          srdf=srdf_path if disabled else None, warnings=warnings, fingers=fingers)
 
 
+def _check_travel(robot: Robot, name: str, need: float, fingers: int, limits: tuple[float, float]) -> None:
+    """A finger joint must reach ``need`` [m] (the full opening's share: mag opens each finger from 0 along +axis).
+
+    Raises:
+        ModelError: limits that do not cover [0, need], naming the sidecar's gripper block (or the URDF).
+    """
+    lo, hi = limits
+    if not lo < hi or lo - 1e-9 <= 0.0 and need <= hi + 1e-9:  # lo == hi: limits not given
+        return
+    side = sidecar_path(robot.source) if robot.source is not None else None
+    where = side if side is not None and side.is_file() else robot.source
+    advice = (f"an opening of at most {fingers * hi:g} m" if lo <= 1e-9 and hi > 0.0 else
+              "finger joints that open from 0 towards positive values (mag opens each finger by the opening / "
+              f"{fingers} along its axis)")
+    raise ModelError(f"the fingers open to {need * fingers:g} m: finger joint {name!r} would move from 0 to "
+                     f"{need:g} m, outside its limits [{lo:g}, {hi:g}] [m]; expected {advice}", source=where,
+                     field="gripper.opening")
+
+
 def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) -> dict[str, FingerMotion]:
     """Geometry name -> motion, for the geometries carried by the gripper's finger joints (prismatic, locked at
     the Robot's values): the joint's axis in its parent joint's frame (the holding joint once reduced)."""
@@ -233,12 +252,8 @@ def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) 
         in_holder = data.oMi[up].rotation.T @ data.oMi[parent].rotation  # the parent's axes in the holder's
         axis = in_holder @ full.jointPlacements[j].rotation @ (s[:3] / np.linalg.norm(s[:3]))
         motion = FingerMotion(axis=axis, share=1.0 / len(gripper.finger_joints), locked=float(q[full.idx_qs[j]]))
-        lo, hi = float(full.lowerPositionLimit[full.idx_qs[j]]), float(full.upperPositionLimit[full.idx_qs[j]])
-        need = gripper.opening[1] * motion.share  # the joint's value when the fingers are fully open
-        if lo < hi and not lo - 1e-9 <= need <= hi + 1e-9:
-            raise ModelError(f"the fingers open to {gripper.opening[1]:g} m: finger joint {name!r} at {need:g} m, "
-                             f"outside its limits [{lo:g}, {hi:g}] [m]; expected an opening of at most "
-                             f"{hi / motion.share:g} m", source=robot.source, field="gripper.opening")
+        _check_travel(robot, name, gripper.opening[1] * motion.share, len(gripper.finger_joints),
+                      (float(full.lowerPositionLimit[full.idx_qs[j]]), float(full.upperPositionLimit[full.idx_qs[j]])))
         below = {k for k in range(1, full.njoints) if j in list(full.supports[k])}
         out.update({str(go.name): motion for go in geom.geometryObjects if go.parentJoint in below})
     return out

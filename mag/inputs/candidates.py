@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import csv
+import functools
 import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -378,10 +380,21 @@ def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.f
         return np.array([0.0, 0.0, 1.0 if r[2] >= 0 else -1.0])
     import trimesh
 
-    mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
-    mesh.apply_scale(obj.size[0] if obj.size else 1.0)
+    path = Path(str(obj.mesh_file))
+    mesh = _scaled_mesh(str(path), float(obj.size[0]) if obj.size else 1.0, path.stat().st_mtime_ns)
     _, _, face = trimesh.proximity.closest_point(mesh, (r + obj.mesh_offset)[None])
     return np.asarray(mesh.face_normals[int(face[0])], dtype=float)
+
+
+@functools.lru_cache(maxsize=8)
+def _scaled_mesh(path: str, scale: float, mtime_ns: int) -> Any:
+    """A mesh object's file loaded (trimesh) and scaled, once per file, scale and modification time: every point
+    of a candidates list looks up its nearest face in it (it was loaded again for each)."""
+    import trimesh
+
+    mesh = trimesh.load_mesh(path, force="mesh")
+    mesh.apply_scale(scale)
+    return mesh
 
 
 def default_orientation(obj: GraspObject, point: NDArray[np.float64], spatial: bool) -> NDArray[np.float64]:

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._arrays import readonly
+from mag.exceptions import UsageError
 
 OPENING_TOLERANCE = 1e-9
 """[m] A chord up to this much wider than the full opening still fits (the boundary is holdable)."""
@@ -41,9 +42,17 @@ class Gripper:
     margin: float = 0.01
 
     def __post_init__(self) -> None:
-        """Normalise the closing axis (read-only)."""
+        """Normalise the closing axis (read-only); each finger joint once.
+
+        Raises:
+            UsageError: a finger joint named twice (the other finger would stay shut).
+        """
         axis = np.asarray(self.closing_axis, dtype=float).reshape(3)
         object.__setattr__(self, "closing_axis", readonly(axis / np.linalg.norm(axis)))
+        twice = sorted({j for j in self.finger_joints if self.finger_joints.count(j) > 1})
+        if twice:
+            raise UsageError(f"{', '.join(map(repr, twice))} named twice; expected each finger joint once",
+                             field="gripper.finger_joints")
 
     @property
     def has_opening(self) -> bool:

@@ -673,8 +673,9 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
     return load_robot(urdf, opts, name=entry.name, sidecar=sidecar if sidecar.is_file() else None)
 
 
-LOCK_SLACK = 1e-9
-"""[rad or m] How far past a joint's limit a locked value may be (rounding of a value written at the limit)."""
+LOCK_SLACK = 1e-3
+"""[rad or m] How far past a joint's limit a locked value may be (a limit written rounded in the URDF, such as
+1.91986 for 110 deg; the same slack as a current joint state's)."""
 
 
 def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], source: Path,
@@ -700,8 +701,8 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
         lo, hi = float(model.lowerPositionLimit[model.idx_qs[j]]), float(model.upperPositionLimit[model.idx_qs[j]])
         if lo < hi and not lo - LOCK_SLACK <= value <= hi + LOCK_SLACK:  # lo == hi: limits not given
             unit = "rad" if model.joints[j].shortname().startswith("JointModelR") else "m"
-            raise ModelError(f"joint {jname!r} locked at {value:g}, outside its limits [{lo:.6g}, {hi:.6g}] [{unit}]; "
-                             "expected a value within them", source=source, field=field)
+            raise ModelError(f"joint {jname!r} locked at {value:.10g}, outside its limits [{lo:.10g}, {hi:.10g}] "
+                             f"[{unit}]; expected a value within them", source=source, field=field)
         q_ref[model.idx_qs[j]] = value
     armature = {str(model.names[j]): model.armature[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]].copy()
                 for j in range(1, model.njoints)}

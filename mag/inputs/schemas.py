@@ -744,18 +744,45 @@ def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
 
 
 def _list_lengths(model: type[BaseModel], loc: tuple[Any, ...]) -> tuple[int | None, int | None]:
-    """The (min, max) items of the list field at a raw pydantic location ``loc`` (its last element names the
-    field), from its constraints; (None, None) where no model field is found there."""
-    if not loc or not isinstance(loc[-1], str):
+    """The (min, max) items of the list at a raw pydantic location ``loc`` (a field, or an item of a list field
+    for the indices after its name), from its constraints; (None, None) where no model field is found there."""
+    loc = _clean_loc(loc, model)
+    last = max((n for n, step in enumerate(loc) if isinstance(step, str)), default=None)
+    if last is None:
         return None, None
-    for m in _models_at(model, loc[:-1]):
-        field = m.model_fields.get(loc[-1])
-        if field is not None:
-            found = list(_length_limits(field))
-            lo = next((c.min_length for c in found if getattr(c, "min_length", None) is not None), None)
-            hi = next((c.max_length for c in found if getattr(c, "max_length", None) is not None), None)
-            return lo, hi
+    for m in _models_at(model, loc[:last]):
+        field = m.model_fields.get(loc[last])
+        if field is None:
+            continue
+        node: Any = field
+        for _ in loc[last + 1:]:  # an item of the list (of lists ...)
+            node = _list_item(node)
+        found = list(_length_limits(node))
+        lo = next((c.min_length for c in found if getattr(c, "min_length", None) is not None), None)
+        hi = next((c.max_length for c in found if getattr(c, "max_length", None) is not None), None)
+        return lo, hi
     return None, None
+
+
+def _list_item(node: Any) -> Any:
+    """The item annotation of the list annotation (or field) ``node``: through ``Annotated`` and the list branch
+    of a union; None when it is no list."""
+    node = node.annotation if isinstance(node, FieldInfo) else node
+    while True:
+        if get_origin(node) is Annotated:
+            node = get_args(node)[0]
+        elif get_origin(node) in (Union, UnionType):
+            node = next((a for a in get_args(node) if get_origin(_bare(a)) is list), None)
+        else:
+            break
+    return get_args(node)[0] if get_origin(node) is list else None
+
+
+def _bare(node: Any) -> Any:
+    """``node`` without its ``Annotated`` wrappers."""
+    while get_origin(node) is Annotated:
+        node = get_args(node)[0]
+    return node
 
 
 def _length_limits(node: Any) -> Iterator[Any]:

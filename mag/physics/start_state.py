@@ -32,8 +32,9 @@ def _revolute(model: pin.Model) -> NDArray[np.bool_]:
     return out
 
 
-UNIT_SLACK = 1e-6
-"""How far from 1 the norm of a continuous joint's (cos, sin) in a (nq,) ``q_start`` may be (rounding)."""
+UNIT_SLACK = 1e-3
+"""How far from 1 the norm of a continuous joint's (cos, sin) in a (nq,) ``q_start`` may be (values written
+rounded, such as (0.7071, 0.7071)); such a pair is normalised."""
 
 
 def check_q_start(robot: Robot, q_start: Any, field: str = "q_start") -> NDArray[np.float64]:
@@ -46,7 +47,7 @@ def check_q_start(robot: Robot, q_start: Any, field: str = "q_start") -> NDArray
     """
     model = robot.model
     try:
-        q = np.asarray(q_start, dtype=float).reshape(-1)
+        q = np.array(q_start, dtype=float).reshape(-1)  # a copy: normalised below, the caller's left alone
     except (TypeError, ValueError):
         raise UsageError(f"got {str(q_start)[:60]!r}; expected {model.nv} joint values [rad, m] in the order "
                          f"{', '.join(robot.joint_names)}", field=field) from None
@@ -64,6 +65,7 @@ def check_q_start(robot: Robot, q_start: Any, field: str = "q_start") -> NDArray
                 raise UsageError(f"joint {model.names[j]} (continuous) given as (cos, sin) = ({c:.6g}, {s:.6g}); "
                                  f"expected a unit pair, or {model.nv} joint values [rad, m] in the order "
                                  f"{', '.join(robot.joint_names)}", field=field)
+            q[model.idx_qs[j]:model.idx_qs[j] + 2] /= math.hypot(c, s)
         if model.nqs[j] != 1:
             continue
         i = model.idx_qs[j]

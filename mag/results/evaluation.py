@@ -239,6 +239,14 @@ class Evaluation(RankedResult):
                              "_min", field="by")
         return self.measure_table[:, MEASURE_COLUMNS.index(column)]
 
+    @property
+    def measures_computed(self) -> bool:
+        """True when the manipulability measures were computed (``measures=True``) for the feasible pairs; a
+        measure may still be NaN where it is not defined (an effort measure of an arm with a joint without an
+        effort limit). False without feasible pairs."""
+        rows = self.measure_table[np.asarray(self.feasible, dtype=bool)]  # all NaN when not computed
+        return bool(np.isfinite(rows).any())  # the kinematic measures are defined at every feasible pair
+
     def start_distances(self) -> NDArray[np.float64]:
         """(N,) :attr:`start_distance`, NaN everywhere when no ``q_start`` was given."""
         return np.full(len(self), np.nan) if self.start_distance is None else np.asarray(self.start_distance)
@@ -264,7 +272,7 @@ class Evaluation(RankedResult):
                              "optionally with _mean or _min)", field="by")
         if by != "start_distance":
             values = self.measure(by)
-            if self.feasible.any() and np.isnan(values[self.feasible]).all():
+            if self.feasible.any() and not self.measures_computed:
                 raise UsageError(f"no {by} values: expected mag.evaluate(..., measures=True)", field="by")
             ranked = rank_feasible(self.feasible, np.nan_to_num(values, nan=-np.inf))
             return ranked if feasible_only else np.concatenate(
