@@ -26,7 +26,7 @@ from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
 from mag.reasons import Reason
-from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column
+from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column, joint_angles
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
 from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
@@ -166,16 +166,18 @@ class CoopEvaluation(RankedResult):
     def trace_to_csv(self, path: str | Path, top: int = 5) -> None:
         """Per-sample values of the ``top`` best tuples, one row per (tuple, arm, sample) (atomic).
 
-        Columns: ``ids, branches, arm, k, t`` [s], ``q_j`` [rad], ``qd_j`` [rad/s], ``qdd_j`` [rad/s^2],
-        ``tau_j`` [N m] (this arm's share), ``D`` and ``P`` [W] of the arm. With min-norm load sharing the
-        torques are the arm's RNEA without payload plus ``J^T f_i``.
+        Columns: ``ids, branches, arm, k, t`` [s], ``q_j`` [rad] (a continuous joint's angle), ``qd_j`` [rad/s],
+        ``qdd_j`` [rad/s^2], ``tau_j`` [N m] (this arm's share), ``D`` and ``P`` [W] of the arm. With min-norm load
+        sharing the torques are the arm's RNEA without payload plus ``J^T f_i``.
         """
         chosen = self.ranking()[:top]
         taus = _tuple_torques(self, chosen)
         with atomic_text(path) as fh:
             w = csv.writer(fh, lineterminator="\n")
             nv_max = max(s.qd.shape[-1] for s in self.series)
-            nq_max = max(s.q.shape[-1] for s in self.series)
+            layouts = [_joint_layout(s) for s in self.series]  # continuous joints: (cos, sin) -> their angle
+            nq_max = max(s.q.shape[-1] if layout is None else len(layout) for s, layout in zip(self.series, layouts,
+                                                                                              strict=True))
             w.writerow(["ids", "branches", "arm", "k", "t"] + [f"q_{j}" for j in range(nq_max)]
                        + [f"qd_{j}" for j in range(nv_max)] + [f"qdd_{j}" for j in range(nv_max)]
                        + [f"tau_{j}" for j in range(nv_max)] + ["D", "P"])
@@ -185,8 +187,10 @@ class CoopEvaluation(RankedResult):
                     p = self.pair_index[i, a]
                     rows = s.joint_rows([p])
                     q, qd, qdd, tau = rows.q[0], rows.qd[0], rows.qdd[0], taus[a][n]
+                    layout = layouts[a]
+                    q = q if layout is None else joint_angles(q, layout)
                     power = np.abs(tau * qd).sum(axis=-1)
-                    pad_q = [""] * (nq_max - s.q.shape[-1])
+                    pad_q = [""] * (nq_max - q.shape[-1])
                     pad_v = [""] * (nv_max - s.qd.shape[-1])
                     for k, tk in enumerate(self.t):
                         w.writerow([ids, branches, self.arm_names[a], k, repr(float(tk))]
@@ -196,6 +200,15 @@ class CoopEvaluation(RankedResult):
 
 
 # ---------------------------------------------------------------------------------------------- helpers
+def _joint_layout(series: PairSeries) -> tuple[int, ...] | None:
+    """Each joint's number of coordinates in q of the arm of ``series`` when it has continuous joints (nq > nv);
+    None otherwise (or when the arm is not known)."""
+    robot = getattr(series.source, "robot", None)
+    if robot is None or robot.model.nq == robot.model.nv:
+        return None
+    return tuple(int(n) for n in robot.model.nqs[1:])
+
+
 def _tuple_torques(ev: CoopEvaluation, chosen: NDArray[np.int64]) -> list[NDArray[np.float64]]:
     """Per arm (len(chosen), K, nv) torques of chosen tuples."""
     if ev.load_sharing is LoadSharing.EQUAL:

@@ -251,3 +251,24 @@ def test_a_copy_of_a_bundled_scene_finds_its_files_and_a_missing_one_names_the_s
         with pytest.raises(MagError) as err:
             load_scene(copy)
         assert str(err.value).startswith(f"{copy}: {field}: {new}: file not found next to the scene or in mag's data")
+
+
+def test_a_scene_trace_gives_a_continuous_joints_angles(tmp_path):
+    """A Kinova in a scene: its q_j columns of the scene trace are its joint angles [rad], one per joint (they were
+    Pinocchio's (cos, sin) coordinates); their cos and sin are the arm's configurations."""
+    (tmp_path / "c.csv").write_text("rx,ry,rz\n0.1,0,0\n-0.1,0,0\n0,0,0.04\n0.05,0,0.04\n")
+    (tmp_path / "s.yaml").write_text(
+        f"name: kinova_ur5\nobject: {ROOT / 'objects' / 'box.yaml'}\ntask: {ROOT / 'tasks' / 'spatial_line.yaml'}\n"
+        "candidates: c.csv\narms:\n  - {name: k, robot: kinova, base: {xyz: [0.0, -0.4, 0.0]}}\n"
+        "  - {name: u, robot: ur5, base: {xyz: [0.0, 0.4, 0.0]}}\n")
+    ev = evaluate_scene(load_scene(tmp_path / "s.yaml"))
+    ev.trace_to_csv(tmp_path / "t.csv", top=1)
+    rows = [r for r in csv.DictReader((tmp_path / "t.csv").open()) if r["arm"] == "k"]
+    model = ev.series[0].source.robot.model
+    assert model.nq > model.nv and rows and "q_6" not in rows[0]
+    q = ev.series[0].joint_rows([int(ev.pair_index[ev.ranking()[0], 0])]).q[0]
+    for k, r in enumerate(rows):
+        angles = [float(r[f"q_{j}"]) for j in range(model.nv)]
+        rebuilt = np.concatenate([[np.cos(a), np.sin(a)] if model.nqs[j] == 2 else [a]
+                                  for j, a in zip(range(1, model.njoints), angles, strict=True)])
+        np.testing.assert_allclose(rebuilt, q[k], atol=1e-12)

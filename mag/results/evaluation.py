@@ -610,13 +610,7 @@ class Evaluation(RankedResult):
         layout = self.joint_nq
         if layout is None or self.q.shape[-1] == self.qd.shape[-1] or sum(layout) != self.q.shape[-1]:
             return None
-        starts = np.cumsum((0, *layout[:-1]))
-
-        def angles(q: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.column_stack([np.arctan2(q[:, i + 1], q[:, i]) if n == 2 else q[:, i]
-                                    for i, n in zip(starts.tolist(), layout, strict=True)])
-
-        return angles
+        return functools.partial(joint_angles, layout=layout)
 
     def trace_columns(self) -> list[str]:
         """Columns of :meth:`trace_to_csv` and ``to_dataframe(per_sample=True)``."""
@@ -662,6 +656,14 @@ class Evaluation(RankedResult):
                 for k, vals in enumerate(values):
                     w.writerow([int(self.ids[i]), self.branches[i], feas, *grasp, k, repr(float(vals[1]))]
                                + [fmt(v) for v in vals[2:]])
+
+
+def joint_angles(q: NDArray[np.float64], layout: tuple[int, ...]) -> NDArray[np.float64]:
+    """(K, nq) configurations -> (K, nv) joint values [rad, m]: each joint's ``layout`` coordinates (2 for a
+    continuous joint's (cos, sin): its angle, atan2, in (-pi, pi]; 1: the value as it is)."""
+    starts = np.cumsum((0, *layout[:-1]))
+    return np.column_stack([np.arctan2(q[:, i + 1], q[:, i]) if n == 2 else q[:, i]
+                            for i, n in zip(starts.tolist(), layout, strict=True)])
 
 
 EE_PATH_COLUMNS = ("ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw")
