@@ -11,6 +11,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+import trimesh
 from conftest import ROOT, run_cli
 
 import mag
@@ -131,7 +132,9 @@ def test_default_candidates_sit_at_finger_depth_with_rolls(panda_box):
     depth = np.min(half[None] - np.abs(ev.r_p), axis=1)
     assert np.allclose(depth, panda.gripper.finger_depth)
     ids = np.unique(ev.ids)
-    assert len(ids) == 4 * 10  # 10 surface points of the box, 4 rolls each
+    # 10 surface points of the box, 4 rolls each; on the 4 long faces the two points rolled to close along the
+    # box's length are one pose once centred on their chord (2 rolls each): 8 fewer
+    assert len(ids) == 4 * 10 - 4 * 2
     ur5 = mag.evaluate("ur5", box, "spatial_line", collisions=False)
     assert len(np.unique(ur5.ids)) == 10 and np.allclose(np.min(half[None] - np.abs(ur5.r_p), axis=1), 0.0)
     two = mag.evaluate("ur5", box, "spatial_line", rolls=2, collisions=False)
@@ -267,3 +270,29 @@ arms:
     line = result.output.strip().splitlines()[-1]
     assert "arm 'pa'" in line and "reasons: gripper" in line
     assert "an arm has no gripper: a scene's default candidates then take one roll, on the surface" in line
+
+
+def test_default_candidates_sit_on_the_middle_of_their_chord(tmp_path):
+    """The Panda's default candidates on an STL copy of the box (evenly sampled surface points): each tool point is
+    the middle of its chord along the closing axis, checked by slab clipping against the box's faces here, so
+    the fingers straddle it; no two are one pose; pairs are feasible (none were: one finger sank into the box)."""
+    from mag.evaluate import chosen_candidates
+
+    box = mag.load_object("box")
+    trimesh.creation.box(extents=box.size).export(tmp_path / "box.stl")
+    (tmp_path / "m.yaml").write_text("name: meshbox\nshape: mesh\nfile: box.stl\nmass: 2.0\n")
+    mesh_box = mag.load_object(tmp_path / "m.yaml")
+    robot, task = mag.load_robot("panda"), mag.load_task("spatial_line")
+    cands = chosen_candidates(robot, mesh_box, task, None, None)
+    assert robot.gripper is not None and len(cands) > 20
+    half = np.asarray(box.size) / 2
+    for c in cands:
+        u = c.R_g @ robot.gripper.closing_axis
+        with np.errstate(divide="ignore"):
+            ends = np.sort(np.stack([(-half - c.r_p) / u, (half - c.r_p) / u]), axis=0)  # per axis, where it crosses
+        lo, hi = ends[0][np.abs(u) > 1e-12].max(), ends[1][np.abs(u) > 1e-12].min()
+        if lo <= hi:  # the line meets the box: the tool point halfway
+            assert abs(lo + hi) < 1e-8, (c.id, lo, hi)
+    poses = {(np.round(np.concatenate([c.r_p, c.R_g.ravel()]), 9) + 0.0).tobytes() for c in cands}
+    assert len(poses) == len(cands) and [c.id for c in cands] == list(range(1, len(cands) + 1))
+    assert mag.evaluate(robot, mesh_box, task).feasible.any()

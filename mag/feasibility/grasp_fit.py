@@ -40,13 +40,44 @@ class GraspFit:
 def chords(obj: GraspObject, points: NDArray[np.float64], directions: NDArray[np.float64]) -> NDArray[np.float64]:
     """(C,) length [m] of the lines through (C, 3) ``points`` along (C, 3) unit ``directions`` inside the
     object's collision shape (object frame); 0 where a line misses it."""
+    lo, hi = chord_spans(obj, points, directions)
+    return np.where(hi < lo, 0.0, np.maximum(hi - lo - 2 * INSIDE_TOLERANCE, 0.0))
+
+
+def chord_spans(obj: GraspObject, points: NDArray[np.float64], directions: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(C,) and (C,) where the lines p + s u through (C, 3) ``points`` along (C, 3) unit ``directions`` enter and
+    leave the object's collision shape (grown by :data:`INSIDE_TOLERANCE`), ``s`` [m]; lo > hi where a line
+    misses it."""
     shape, _ = object_shape(obj)
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     directions = np.asarray(directions, dtype=float).reshape(-1, 3)
     if isinstance(shape, coal.Cylinder):
-        return _cylinder_chords(float(shape.radius), float(shape.halfLength), points, directions)
+        return _cylinder_spans(float(shape.radius), float(shape.halfLength), points, directions)
     normals, offsets = _facets(shape)
-    return _convex_chords(normals, offsets, points, directions)
+    return _convex_spans(normals, offsets, points, directions)
+
+
+def centred_on_chords(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Candidate]
+                      ) -> tuple[Candidate, ...]:
+    """mag's default candidates for a gripper that opens, each tool point moved along its closing axis to the
+    middle of its chord, so that the fingers, opening symmetrically about it, straddle the object (off the
+    middle, one sank into it: the evenly sampled points of a mesh rarely are); a point whose line misses the
+    object stays. Candidates that become the same pose are kept once, ids renumbered 1..N in order."""
+    if gripper is None or not gripper.has_opening or not candidates:
+        return tuple(candidates)
+    points = np.array([c.r_p for c in candidates]).reshape(-1, 3)
+    axes = np.array([c.R_g @ gripper.closing_axis for c in candidates]).reshape(-1, 3)
+    lo, hi = chord_spans(obj, points, axes)
+    shift = np.where((hi >= lo)[:, None], 0.5 * (lo + hi)[:, None] * axes, 0.0)
+    out: list[Candidate] = []
+    seen: set[bytes] = set()
+    for c, r in zip(candidates, points + shift, strict=True):
+        key = (np.round(np.concatenate([r, c.R_g.ravel()]), 9) + 0.0).tobytes()  # + 0.0: -0.0 is 0.0
+        if key not in seen:
+            seen.add(key)
+            out.append(Candidate(id=len(out) + 1, r_p=r, R_g=c.R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+    return tuple(out)
 
 
 def _facets(shape: coal.CollisionGeometry) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -63,8 +94,8 @@ def _facets(shape: coal.CollisionGeometry) -> tuple[NDArray[np.float64], NDArray
     return hull.equations[:, :3], -hull.equations[:, 3]
 
 
-def _convex_chords(normals: NDArray[np.float64], offsets: NDArray[np.float64], points: NDArray[np.float64],
-                   directions: NDArray[np.float64]) -> NDArray[np.float64]:
+def _convex_spans(normals: NDArray[np.float64], offsets: NDArray[np.float64], points: NDArray[np.float64],
+                  directions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Slab clipping of each line p + s u against every facet n . x <= d (+ tolerance)."""
     nu = directions @ normals.T  # (C, F)
     slack = offsets[None, :] + INSIDE_TOLERANCE - points @ normals.T  # >= 0 where p is inside the facet
@@ -73,11 +104,11 @@ def _convex_chords(normals: NDArray[np.float64], offsets: NDArray[np.float64], p
     lo = np.where(nu < 0, s, -np.inf).max(axis=1)
     hi = np.where(nu > 0, s, np.inf).min(axis=1)
     parallel_out = ((np.abs(nu) <= 1e-15) & (slack < 0)).any(axis=1)
-    return np.where(parallel_out | (hi < lo), 0.0, np.maximum(hi - lo - 2 * INSIDE_TOLERANCE, 0.0))
+    return np.where(parallel_out, np.inf, lo), np.where(parallel_out, -np.inf, hi)
 
 
-def _cylinder_chords(r: float, half: float, points: NDArray[np.float64],
-                     directions: NDArray[np.float64]) -> NDArray[np.float64]:
+def _cylinder_spans(r: float, half: float, points: NDArray[np.float64], directions: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Lines against the cylinder x^2 + y^2 <= r^2, |z| <= half (axis z)."""
     p, u = points, directions
     a = u[:, 0] ** 2 + u[:, 1] ** 2
@@ -93,7 +124,8 @@ def _cylinder_chords(r: float, half: float, points: NDArray[np.float64],
         zhi = np.where(np.abs(u[:, 2]) > 1e-15, (np.sign(u[:, 2]) * (half + INSIDE_TOLERANCE) - p[:, 2]) / u[:, 2],
                        np.where(np.abs(p[:, 2]) <= half + INSIDE_TOLERANCE, np.inf, -np.inf))
     start, stop = np.maximum(lo, zlo), np.minimum(hi, zhi)
-    return np.where((disc < 0) | (stop < start), 0.0, np.maximum(stop - start - 2 * INSIDE_TOLERANCE, 0.0))
+    missed = disc < 0
+    return np.where(missed, np.inf, start), np.where(missed, -np.inf, stop)
 
 
 def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Candidate]) -> GraspFit:
@@ -122,4 +154,4 @@ def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Ca
     return GraspFit(chord, opening, tuple(why))
 
 
-__all__ = ["GraspFit", "chords", "grasp_fit"]
+__all__ = ["GraspFit", "centred_on_chords", "chord_spans", "chords", "grasp_fit"]
