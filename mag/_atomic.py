@@ -163,14 +163,17 @@ class Transaction:
 
 
 def _to_stdout(texts: list[str]) -> None:
-    """Write ``texts`` to standard output; a full or failing stream is an :class:`OutputError` (a closed
-    pipe stays ``BrokenPipeError``, which the CLI ends quietly)."""
+    """Write ``texts`` to standard output; a full or failing stream is an :class:`OutputError`. A reader that
+    closed the pipe (``mag evaluate --out - --trace t.csv | head -1``) ends what is written there: standard
+    output goes to the null device from then on, and the run goes on (its files are committed already)."""
     try:
         for text in texts:
             sys.stdout.write(text)
         sys.stdout.flush()
     except BrokenPipeError:
-        raise
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
     except OSError as exc:
         raise os_error(exc, "standard output") from None
 

@@ -126,6 +126,13 @@ def test_a_closed_pipe_still_writes_the_files(tmp_path):
     assert sorted(f.name for f in tmp_path.iterdir()) == ["r_bar.csv", "r_rectangle.csv", "t_bar.csv",
                                                           "t_rectangle.csv"]
     assert (tmp_path / "r_bar.csv").read_text().startswith("id,")
+    proc = subprocess.Popen([sys.executable, "-m", "mag.cli", "evaluate", "--quiet", "--object", "rectangle", "--out",
+                             "-", "--trace", str(tmp_path / "t2.csv")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=ROOT)
+    assert proc.stdout is not None
+    proc.stdout.close()  # --out -: the CSV meets the closed pipe when the outputs are committed
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and err.decode().splitlines()[-1] == f"wrote {tmp_path / 't2.csv'}"
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full on this system")
