@@ -26,7 +26,7 @@ from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
 from mag.reasons import Reason
-from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column, joint_angles
+from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column, joint_angles, row_index
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
 from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
@@ -108,7 +108,12 @@ class CoopEvaluation(RankedResult):
 
     def reason(self, i: int) -> Reason | None:
         """The reason against tuple ``i``: its arms touching each other, else its first infeasible arm's
-        pair reason; None for a feasible tuple."""
+        pair reason; None for a feasible tuple.
+
+        Raises:
+            IndexUsageError: ``i`` not an integer row of the result.
+        """
+        i = row_index(i, len(self))
         at = bisect.bisect_left(self.arm_contacts, i, key=lambda c: c[0])
         if at < len(self.arm_contacts) and self.arm_contacts[at][0] == i:
             return self.arm_contacts[at][1]
@@ -119,7 +124,12 @@ class CoopEvaluation(RankedResult):
         return None
 
     def label(self, i: int) -> tuple[str, str]:
-        """``("12|40", "positive|negative")`` of tuple ``i``."""
+        """``("12|40", "positive|negative")`` of tuple ``i``.
+
+        Raises:
+            IndexUsageError: ``i`` not an integer row of the result.
+        """
+        i = row_index(i, len(self))
         return ("|".join(str(int(x)) for x in self.ids[i]), "|".join(str(b) for b in self.branches[i]))
 
     def row(self, i: int) -> dict[str, object]:
@@ -170,6 +180,8 @@ class CoopEvaluation(RankedResult):
         ``qdd_j`` [rad/s^2], ``tau_j`` [N m] (this arm's share), ``D`` and ``P`` [W] of the arm. With min-norm load
         sharing the torques are the arm's RNEA without payload plus ``J^T f_i``.
         """
+        if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 0:
+            raise UsageError(f"got {top!r}; expected a number of tuples >= 0", field="top")
         chosen = self.ranking()[:top]
         taus = _tuple_torques(self, chosen)
         with atomic_text(path) as fh:

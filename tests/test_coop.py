@@ -272,3 +272,21 @@ def test_a_scene_trace_gives_a_continuous_joints_angles(tmp_path):
         rebuilt = np.concatenate([[np.cos(a), np.sin(a)] if model.nqs[j] == 2 else [a]
                                   for j, a in zip(range(1, model.njoints), angles, strict=True)])
         np.testing.assert_allclose(rebuilt, q[k], atol=1e-12)
+
+
+def test_tuple_lookups_and_the_trace_refuse_bad_rows(tmp_path):
+    """CoopEvaluation.label, reason and trace_to_csv's top take what Evaluation's rows take: an index out of range
+    or not an integer is an IndexUsageError (a numpy IndexError escaped), a negative top a UsageError (top=-1
+    silently left the last tuple out)."""
+    from mag.exceptions import IndexUsageError, UsageError
+
+    ev = evaluate_scene(load_scene(SCENES / "two_3r_bar.yaml"), max_tuples=5)
+    assert ev.label(-1) == ev.label(len(ev) - 1)
+    for bad in (len(ev), 1.5):
+        with pytest.raises(IndexUsageError, match="^i: "):
+            ev.label(bad)
+        with pytest.raises(IndexUsageError, match="^i: "):
+            ev.reason(bad)
+    with pytest.raises(UsageError, match=r"^top: got -1; expected a number of tuples >= 0$"):
+        ev.trace_to_csv(tmp_path / "t.csv", top=-1)
+    assert not (tmp_path / "t.csv").exists()

@@ -674,8 +674,9 @@ def mark_path_jumps(robot: Robot, t: NDArray[np.float64], q: NDArray[np.float64]
             why[i] = Reason(ReasonKind.BRANCH_LOST, t=float(t[k]), joint=robot.joint_names[j],
                             value=float(gap[i, k, j]), limit=PATH_JUMP,
                             detail=f"joint {robot.joint_names[j]} jumps by {gap[i, k, j]:.3g} rad more than its "
-                                   f"rates give before t = {t[k + 1]:.4g} s: a singularity between samples, or "
-                                   "given task twists that do not match its poses")
+                                   f"rates give before t = {t[k + 1]:.4g} s: a singularity between samples, "
+                                   "samples too far apart to follow it, or given task twists that do not match "
+                                   "its poses")
 
 
 def torques(rnea: BatchedRNEA, job: SeriesJob, candidates: Sequence[Candidate], ci: NDArray[np.int64],
