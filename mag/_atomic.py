@@ -171,11 +171,17 @@ def _to_stdout(texts: list[str]) -> None:
             sys.stdout.write(text)
         sys.stdout.flush()
     except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+        silence_stdout()
     except OSError as exc:
         raise os_error(exc, "standard output") from None
+
+
+def silence_stdout() -> None:
+    """The reader of standard output closed the pipe: the process's standard output (file descriptor 1) goes to
+    the null device from now on, so that what is left to print, and the interpreter's last flush, are dropped."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
 
 
 def _keep(target: Path) -> str | None:

@@ -26,7 +26,16 @@ from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
 from mag.reasons import Reason
-from mag.results.evaluation import RankedResult, flags, fmt, fmt_column, fmt_pos_column, joint_angles, row_index
+from mag.results.evaluation import (
+    RankedResult,
+    flags,
+    fmt,
+    fmt_column,
+    fmt_pos_column,
+    joint_angles,
+    joint_layout,
+    row_index,
+)
 from mag.scoring.indices import LcOption
 from mag.scoring.load_sharing import min_norm_torques, object_wrench
 from mag.scoring.pipeline import Run, RunOptions, arm_candidates, obstacles_of, run
@@ -213,12 +222,12 @@ class CoopEvaluation(RankedResult):
 
 # ---------------------------------------------------------------------------------------------- helpers
 def _joint_layout(series: PairSeries) -> tuple[int, ...] | None:
-    """Each joint's number of coordinates in q of the arm of ``series`` when it has continuous joints (nq > nv);
-    None otherwise (or when the arm is not known)."""
+    """:func:`~mag.results.evaluation.joint_layout` of the arm of ``series`` when it has continuous joints
+    (nq > nv); None otherwise (or when the arm is not known)."""
     robot = getattr(series.source, "robot", None)
     if robot is None or robot.model.nq == robot.model.nv:
         return None
-    return tuple(int(n) for n in robot.model.nqs[1:])
+    return joint_layout(robot.model)
 
 
 def _tuple_torques(ev: CoopEvaluation, chosen: NDArray[np.int64]) -> list[NDArray[np.float64]]:
@@ -320,10 +329,8 @@ def tuple_check(scene: Scene, opts: RunOptions
     """The check of tuples for arms touching each other (docs/method.md#arms-against-each-other), given the
     arms' series and the sample times [s], for :func:`mag.scoring.pipeline.run` to apply while capping; None
     when nothing is checked (collisions off, fewer than two arms, or fewer than two with collision geometry)."""
-    if not opts.collisions or len(scene.arms) < 2:
-        return None
-    check = scene_between_arms(scene, opts)
-    if not check.checked:
+    check = _arms_check(scene, opts) if opts.cap is not None else None  # without a cap: check_arms_apart alone
+    if check is None:
         return None
 
     def for_series(series: Sequence[PairSeries], t: NDArray[np.float64]) -> TupleCheck:
@@ -339,6 +346,15 @@ def tuple_check(scene: Scene, opts: RunOptions
         return touching
 
     return for_series
+
+
+def _arms_check(scene: Scene, opts: RunOptions) -> BetweenArms | None:
+    """The check of the scene's arms against each other (:func:`scene_between_arms`); None when nothing is
+    checked: collisions off, fewer than two arms, or fewer than two with collision geometry."""
+    if not opts.collisions or len(scene.arms) < 2:
+        return None
+    check = scene_between_arms(scene, opts)
+    return check if check.checked else None
 
 
 def _openings(scene: Scene, series: Sequence[PairSeries]) -> list[NDArray[np.float64] | None]:
@@ -360,10 +376,8 @@ def check_arms_apart(scene: Scene, opts: RunOptions, result: Run) -> tuple[Run, 
         TaskError: every feasible tuple has arms touching each other.
     """
     scored = result.scored
-    if not opts.collisions or len(scene.arms) < 2 or not scored.feasible.any() or scored.apart_checked:
-        return result, {}
-    check = scene_between_arms(scene, opts)
-    if not check.checked:
+    check = None if not scored.feasible.any() or scored.apart_checked else _arms_check(scene, opts)
+    if check is None:
         return result, {}
     rows = np.flatnonzero(scored.feasible)
     paths: list[JointPaths] = [_joint_paths(s) for s in result.series]

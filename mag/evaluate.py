@@ -22,7 +22,7 @@ from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_jobs, check_lc
 from mag.physics.ik import IKSolver
 from mag.physics.start_state import check_q_start
-from mag.results.evaluation import Evaluation
+from mag.results.evaluation import Evaluation, joint_layout
 from mag.scoring.indices import LcOption
 from mag.scoring.pipeline import Run, RunOptions, branch_bound, run
 
@@ -195,7 +195,7 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         Dm=take(series.D),
         P=take(series.P),
         joint_names=tuple(scene.arms[0].robot.joint_names),
-        joint_nq=tuple(int(n) for n in scene.arms[0].robot.model.nqs[1:]),
+        joint_nq=joint_layout(scene.arms[0].robot.model),
         max_tau_ratio=take(limits.max_tau_ratio),
         max_qd_ratio=take(limits.max_qd_ratio),
         saturated=take(limits.saturated),

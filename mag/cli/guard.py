@@ -19,7 +19,7 @@ from typing import Any
 
 import typer
 
-from mag._atomic import Interrupted, install_signal_cleanup, os_error, regular_target, transaction
+from mag._atomic import Interrupted, install_signal_cleanup, os_error, regular_target, silence_stdout, transaction
 from mag.budget import DEFAULT_FRACTION, memory_limit
 from mag.cli.outputs import check_output_dir, check_outputs, derived
 from mag.exceptions import MagError, UsageError
@@ -126,9 +126,7 @@ def _one_line(text: str) -> str:
 
 def _quiet_pipe() -> int:
     """The reader closed the pipe: drop what is left of stdout (status 0, nothing on stderr)."""
-
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)  # the process's standard output
+    silence_stdout()
     return 0
 
 

@@ -206,7 +206,7 @@ def _check_travel(robot: Robot, name: str, need: float, fingers: int, limits: tu
         ModelError: limits that do not cover [0, need], naming the sidecar's gripper block (or the URDF).
     """
     lo, hi = limits
-    if not lo < hi or lo - 1e-9 <= 0.0 and need <= hi + 1e-9:  # lo == hi: limits not given
+    if not lo < hi or (lo <= 1e-9 and need <= hi + 1e-9):  # lo == hi: limits not given
         return
     side = sidecar_path(robot.source) if robot.source is not None else None
     where = side if side is not None and side.is_file() else robot.source

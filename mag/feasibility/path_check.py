@@ -1012,14 +1012,7 @@ class PathCollisions:
         """(2, P) the held object's pairs with the obstacles it rests on at the first and at the last of its (K, 3)
         positions and (K, 3, 3) orientations in the world: within :data:`SUPPORT_GAP` of its surface there, outside
         or inside (:meth:`_end_distances`)."""
-        distances = self._end_distances(object_p, object_R)
-        key = ("resting", distances.tobytes())
-        resting = self._masks.get(key)
-        if resting is None:
-            resting = np.abs(distances) <= SUPPORT_GAP
-            resting.flags.writeable = False
-            self._masks[key] = resting
-        return resting
+        return np.abs(self._end_distances(object_p, object_R)) <= SUPPORT_GAP
 
     def _end_distances(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.float64]:
         """(2, P) coal's signed distance [m] of the held object's shape at its first and at its last pose to each
@@ -1036,10 +1029,12 @@ class PathCollisions:
                     pair = self.geom_model.collisionPairs[c]
                     other = shapes[pair.second if pair.first == self.object_index else pair.first]
                     M = other.placement  # an obstacle is fixed to the world
-                    for row, k in enumerate((0, len(p) - 1)):
+                    for row, k in enumerate((0, len(p) - 1)[:min(len(p), 2)]):  # one pose: first and last
                         distances[row, c] = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry,
                                                           coal.Transform3s(M.rotation, M.translation),
                                                           coal.DistanceRequest(), coal.DistanceResult())
+                if len(p) == 1:
+                    distances[1] = distances[0]
             distances.flags.writeable = False
             if len(self._ends) >= ENDS_KEPT:  # a planner's many tasks in one process: the memory stays bounded
                 self._ends.clear()

@@ -220,8 +220,7 @@ def _surface_points(obj: GraspObject, pitch: float, seed: int) -> tuple[list[NDA
     elif obj.shape == "mesh":
         import trimesh  # here, not at the top: 0.7 s of import time, needed only for mesh objects
 
-        mesh = trimesh.load_mesh(obj.mesh_file, force="mesh")
-        mesh.apply_scale(obj.size[0] if obj.size else 1.0)
+        mesh = _mesh_of(obj)
         count = max(1, math.ceil(mesh.area / pitch**2))
         log = logging.getLogger("trimesh")
         level = log.level
@@ -380,10 +379,15 @@ def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.f
         return np.array([0.0, 0.0, 1.0 if r[2] >= 0 else -1.0])
     import trimesh
 
-    path = Path(str(obj.mesh_file))
-    mesh = _scaled_mesh(str(path), float(obj.size[0]) if obj.size else 1.0, path.stat().st_mtime_ns)
+    mesh = _mesh_of(obj)
     _, _, face = trimesh.proximity.closest_point(mesh, (r + obj.mesh_offset)[None])
     return np.asarray(mesh.face_normals[int(face[0])], dtype=float)
+
+
+def _mesh_of(obj: GraspObject) -> Any:
+    """A mesh object's surface (trimesh), scaled: loaded once per file, scale and modification time."""
+    path = Path(str(obj.mesh_file))
+    return _scaled_mesh(str(path), float(obj.size[0]) if obj.size else 1.0, path.stat().st_mtime_ns)
 
 
 @functools.lru_cache(maxsize=8)

@@ -767,14 +767,9 @@ def _list_lengths(model: type[BaseModel], loc: tuple[Any, ...]) -> tuple[int | N
 def _list_item(node: Any) -> Any:
     """The item annotation of the list annotation (or field) ``node``: through ``Annotated`` and the list branch
     of a union; None when it is no list."""
-    node = node.annotation if isinstance(node, FieldInfo) else node
-    while True:
-        if get_origin(node) is Annotated:
-            node = get_args(node)[0]
-        elif get_origin(node) in (Union, UnionType):
-            node = next((a for a in get_args(node) if get_origin(_bare(a)) is list), None)
-        else:
-            break
+    node = _bare(node.annotation if isinstance(node, FieldInfo) else node)
+    if get_origin(node) in (Union, UnionType):
+        node = next((_bare(a) for a in get_args(node) if get_origin(_bare(a)) is list), None)
     return get_args(node)[0] if get_origin(node) is list else None
 
 

@@ -658,6 +658,12 @@ class Evaluation(RankedResult):
                                + [fmt(v) for v in vals[2:]])
 
 
+def joint_layout(model: pin.Model) -> tuple[int, ...]:
+    """Each joint's number of coordinates in the configuration q of ``model`` (2 for a continuous joint's (cos,
+    sin)), in joint order (:func:`joint_angles`)."""
+    return tuple(int(n) for n in model.nqs[1:])
+
+
 def joint_angles(q: NDArray[np.float64], layout: tuple[int, ...]) -> NDArray[np.float64]:
     """(K, nq) configurations -> (K, nv) joint values [rad, m]: each joint's ``layout`` coordinates (2 for a
     continuous joint's (cos, sin): its angle, atan2, in (-pi, pi]; 1: the value as it is)."""
