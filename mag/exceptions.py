@@ -32,6 +32,13 @@ class UsageError(MagError):
 class InputFileError(MagError):
     """An input file is missing, unreadable or malformed."""
 
+    @classmethod
+    def missing(cls, path: str | Path, expected: str = "") -> InputFileError:
+        """The error for ``path`` not being a readable file: a directory says so, else 'file not found';
+        ``expected`` (say 'a URDF file') ends the message."""
+        what = "a directory, not a file" if Path(path).is_dir() else "file not found"
+        return cls(f"{what}; expected {expected}" if expected else what, source=path)
+
 
 class ModelError(MagError):
     """A robot model is invalid for the evaluation (bad inertia, unknown frame, ...)."""

@@ -94,6 +94,16 @@ def test_bad_options(args, code, needle):
     assert needle in error_line(result)
 
 
+@pytest.mark.parametrize("command,option", [("evaluate", "--robot"), ("evaluate", "--task"), ("inspect", None)])
+def test_directory_given_as_file(tmp_path, command, option):
+    """A directory where a file is expected is named as one (not 'file not found', which sends the user looking
+    for a typo)."""
+    args = [command] + ([option] if option else []) + [str(tmp_path)]
+    result = run(*args)
+    assert result.exit_code == 1, result.output
+    assert error_line(result).startswith(f"error: {tmp_path}: a directory, not a file; expected a"), error_line(result)
+
+
 def _copy_arm(tmp_path, urdf_edit=None, sidecar_edit=None):
     urdf = tmp_path / "arm.urdf"
     text = (ROOT / "robots" / "planar_3r.urdf").read_text()

@@ -85,6 +85,12 @@ def index(out: Path) -> list[dict]:
     ({"robots": [ARM], "objects": ["no_such_object.yaml"], "tasks": [str(TASK)]}, "objects[0]"),
     ({"robots": ["no_such_robot"], "objects": [OBJECTS["bar"]], "tasks": [str(TASK)]}, "robots[0].robot"),
     ({"robots": [ARM], "objects": [OBJECTS["bar"], OBJECTS["bar"]], "tasks": [str(TASK)]}, "objects[1]"),
+    ({"robots": [{"robot": ARM, "locked_joints": {"nojoint": 0.1}}], "objects": [OBJECTS["bar"]], "tasks": [str(TASK)]},
+     "robots[0].locked_joints"),  # values the robot refuses: found when the file is read, not in each job
+    ({"robots": [ARM, {"robot": "ur5", "locked_joints": {"shoulder_pan_joint": 10}}], "objects": [OBJECTS["bar"]],
+      "tasks": [str(TASK)]}, "robots[1].locked_joints"),
+    ({"robots": [{"robot": ARM, "ee_frame": "no_frame"}], "objects": [OBJECTS["bar"]], "tasks": [str(TASK)]},
+     "robots[0].ee_frame"),
     ({"robots": [ARM], "objects": [OBJECTS["bar"]], "tasks": [str(TASK)], "reject_saturated": "yes"},
      "reject_saturated"),
     ({"robots": [ARM], "objects": [OBJECTS["bar"]], "tasks": [str(TASK)],

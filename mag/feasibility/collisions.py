@@ -383,7 +383,7 @@ def _check_same_chain(robot: Robot, model: pin.Model) -> None:
 def _apply_srdf(model: pin.Model, geom: pin.GeometryModel, srdf: Path) -> int:
     """Remove the pairs the SRDF disables; returns how many of ``geom``'s pairs it removed."""
     if not srdf.is_file():
-        raise InputFileError("file not found; expected an SRDF file", source=srdf)
+        raise InputFileError.missing(srdf, "an SRDF file")
     try:
         ET.parse(srdf)
     except ET.ParseError as exc:

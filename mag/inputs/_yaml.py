@@ -95,8 +95,7 @@ def load_yaml_document(path: Path) -> Any:
     :class:`_LimitComposer`: size, aliases, nodes, duplicate keys; UTF-8); None for an empty file."""
 
     if not path.is_file():
-        raise InputFileError("file not found; expected an existing YAML file",
-                             source=path)
+        raise InputFileError.missing(path, "an existing YAML file")
     check_file_size(path)
     try:
         text = path.read_text(encoding="utf-8")

@@ -293,7 +293,7 @@ def _read_csv(path: str | Path) -> tuple[list[str], tuple[Candidate, ...]]:
     """The header (lower case) and the candidates of a candidates CSV (:func:`read_candidates_csv`)."""
     path = Path(path)
     if not path.is_file():
-        raise InputFileError("file not found", source=path)
+        raise InputFileError.missing(path)
     check_file_size(path)
     numbered = _non_empty_rows(path)
     rows = [r for _, r in numbered]

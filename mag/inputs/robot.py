@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -145,7 +146,7 @@ def frame_id(model: pin.Model, name: str, source: Path | str | None = None, fiel
 def check_urdf_xml(path: Path) -> None:
     """Raise unless ``path`` is an existing, well-formed URDF XML file with at least one link."""
     if not path.is_file():
-        raise InputFileError("file not found; expected a URDF file", source=path)
+        raise InputFileError.missing(path, "a URDF file")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
@@ -330,6 +331,16 @@ class RobotOptions:
 SIDECAR_FIELDS = ("ee_frame", "tcp", "base", "armature", "locked_joints", "task_space", "ik", "srdf", "package_dirs",
                   "mount", "gripper")
 """Fields a robot sidecar YAML (or a sweep's robot entry) may set."""
+
+
+def option_key(field_name: str | None, keys: Iterable[str]) -> str | None:
+    """The robot option among ``keys`` that an error of the robot loader is about, by the error's field
+    (``locked_joints``, ``--lock / locked_joints option``, ``locked_joints.joint1``); None when it is about none
+    of them (the URDF's own fault). Lets a scene or sweep file name its own field for the values it set."""
+    if not field_name:
+        return None
+    return next((k for k in keys if field_name == k or field_name.endswith(f"{k} option")
+                 or field_name.startswith(f"{k}.") or field_name.startswith(f"{k}[")), None)
 
 
 def read_sidecar(path: Path) -> RobotOptions:
@@ -551,7 +562,7 @@ def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions
     """The sidecar path (given, or ``<urdf stem>.yaml``) and its options overridden by ``options``."""
     side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
     if sidecar is not None and not side.is_file():
-        raise InputFileError("file not found; expected a robot sidecar YAML", source=side)
+        raise InputFileError.missing(side, "a robot sidecar YAML")
     opts = read_sidecar(side) if side.is_file() else RobotOptions()
     if options is not None:
         opts = _merge(opts, options)

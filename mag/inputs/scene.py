@@ -18,7 +18,7 @@ from mag.inputs.environment import Obstacle, load_environment, merge_environment
 from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import read_pose, rotation_from_rpy
-from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
+from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path, option_key
 from mag.inputs.schemas import validate
 from mag.inputs.space import TaskSpace
 from mag.inputs.task import Task, load_task
@@ -223,8 +223,7 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
                             mount=None if raw.get("mount") is None else str(raw["mount"]))
         robot = load_robot_by_name_or_path(robot_spec, opts)
     except MagError as exc:  # the arm entry's own values are this file's fields; the URDF's faults stay its own
-        key = next((k for k in ARM_ROBOT_KEYS if exc.field and (exc.field == k or exc.field.endswith(f"{k} option")
-                                                                 or exc.field.startswith(f"{k}."))), None)
+        key = option_key(exc.field, ARM_ROBOT_KEYS)
         if key is None and exc.field != "robot":
             raise
         raise InputFileError(exc.detail, source=path, field=f"{field}.{key or 'robot'}") from None

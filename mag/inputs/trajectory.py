@@ -331,7 +331,7 @@ def read_trajectory_csv(path: Path) -> dict[str, NDArray[np.float64]]:
         InputFileError: missing file, wrong header, a short row or a non-numeric value.
     """
     if not path.is_file():
-        raise InputFileError("file not found", source=path)
+        raise InputFileError.missing(path)
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:  # -sig: a spreadsheet's byte-order mark
             reader = csv.reader(fh)
@@ -442,7 +442,7 @@ def read_trajectory_npz(path: Path) -> dict[str, Any]:
         BudgetError: reading the arrays would exceed the memory budget.
     """
     if not path.is_file():
-        raise InputFileError("file not found", source=path)
+        raise InputFileError.missing(path)
     check_file_size(path)
     members = npz_members(path)
     for name, (shape, dtype) in members.items():

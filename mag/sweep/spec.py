@@ -20,7 +20,14 @@ from mag.exceptions import InputFileError, MagError
 from mag.inputs._yaml import as_float, as_vector, load_yaml_mapping
 from mag.inputs.data import data_root, resolve
 from mag.inputs.pose import ORIENTATION_KEYS, POSITION_KEYS, Pose, read_pose
-from mag.inputs.robot import SIDECAR_FIELDS, RobotOptions, options_from_mapping, sidecar_path
+from mag.inputs.robot import (
+    SIDECAR_FIELDS,
+    RobotOptions,
+    load_robot_by_name_or_path,
+    option_key,
+    options_from_mapping,
+    sidecar_path,
+)
 from mag.inputs.robot_library import urdf_for
 from mag.inputs.weights import parse_weights
 from mag.scoring.indices import LcOption
@@ -173,12 +180,26 @@ def _robot(raw: Any, i: int, path: Path) -> _RobotEntry:
         options = options_from_mapping(overrides, path)
     except InputFileError as exc:
         raise _fail(path, f"{field}.{exc.field}" if exc.field else field, exc.detail) from None
+    _check_loads(spec, options, overrides, path, field)
     files = [urdf.resolve()]
     if sidecar_path(urdf).is_file():
         files.append(sidecar_path(urdf).resolve())
     label = _label(entry["name"], path, f"{field}.name") if "name" in entry else \
         (named.name if named is not None else urdf.stem)
     return _RobotEntry(label, spec, options, tuple(files), overrides)
+
+
+def _check_loads(spec: str, options: RobotOptions, overrides: dict[str, Any], path: Path, field: str) -> None:
+    """Load the robot once with the entry's overrides, so that a value the robot refuses (a joint it has not, a
+    lock outside its limits, an unknown frame) is this file's ``robots[i].<field>`` before any job runs; the
+    URDF's and the sidecar's own faults keep naming their file."""
+    try:
+        load_robot_by_name_or_path(spec, options)
+    except MagError as exc:
+        key = option_key(exc.field, overrides)
+        if key is None:
+            raise
+        raise _fail(path, f"{field}.{key}", exc.detail) from None
 
 
 def _file_entry(raw: Any, i: int, path: Path, key: str, folder: str) -> tuple[str, Path]:
