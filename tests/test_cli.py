@@ -174,7 +174,8 @@ def test_bad_object_file(tmp_path, edit, needle):
 
 
 @pytest.mark.parametrize("edit,needle", [
-    (lambda t: t.replace("samples: 101", "samples: 1"), "samples: got 1; expected a number >= 2"),
+    (lambda t: t.replace("samples: 101", "samples: 1"), "samples: got 1; expected a number >= 2 (K uniform samples "
+     "on [0, T], both ends included; at least 3 for a line that moves)"),
     (lambda t: t.replace("duration: 2.0", "duration: -2.0"), "duration: got -2.0; expected a number >= 0.001"),
     (lambda t: t.replace("gravity: [0.0, -9.81, 0.0]", "gravity: [0, -9.81]"), "gravity: got"),
 ])

@@ -694,6 +694,10 @@ _TYPE_ERRORS = {"model_type": "", "list_type": "a list", "dict_type": "a mapping
 """Pydantic's wrong-type errors and what they expect (``model_type``: the model's :func:`model_form`)."""
 
 
+_BOUND_NOTES = {"samples": "K uniform samples on [0, T], both ends included; at least 3 for a line that moves"}
+"""What a field's lower bound means, said with it (a task of 1 sample, told '>= 2', would next be told 3)."""
+
+
 def _models_named(model: type[BaseModel] | None) -> dict[str, type[BaseModel]]:
     """Every model reachable from ``model``, by class name."""
     out: dict[str, type[BaseModel]] = {}
@@ -719,7 +723,9 @@ def _expected(err: dict[str, Any], model: type[BaseModel] | None = None) -> str:
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         sym = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
         bound = next(iter(ctx.values()))
-        return f"a number {sym} {bound:g}" if isinstance(bound, (int, float)) else f"a value {sym} {bound}"
+        said = f"a number {sym} {bound:g}" if isinstance(bound, (int, float)) else f"a value {sym} {bound}"
+        note = _BOUND_NOTES.get(str(err["loc"][-1])) if err.get("loc") else None
+        return f"{said} ({note})" if note and kind == "greater_than_equal" else said
     if kind == "finite_number":
         return "a finite number"
     if kind in ("float_type", "int_type", "float_parsing", "int_from_float"):
