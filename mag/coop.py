@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.exceptions import TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
-from mag.feasibility.grasp_fit import grasp_fit
+from mag.feasibility.grasp_fit import centred_along, grasp_fit
 from mag.inputs.scene import LoadSharing, Scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
@@ -285,10 +285,30 @@ def evaluate_scene(
         UsageError: more arms than candidates, bad weights.
         TaskError: an arm reaches no candidate, or no tuple is feasible.
     """
+    scene = centred_scene(scene)
     opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
                          collisions=collisions)
     result, contacts = check_arms_apart(scene, opts, run(scene, opts, tuple_check(scene, opts)))
     return as_coop_evaluation(scene, opts, result, contacts)
+
+
+def centred_scene(scene: Scene) -> Scene:
+    """``scene`` with its default candidates (:attr:`Scene.default_candidates`, while they are its candidates)
+    moved to the middle of their chords along the closing axis of its arms' grippers
+    (:func:`mag.feasibility.grasp_fit.centred_along`), as a single arm's are: the fingers open symmetrically
+    about the tool point; candidates that become one pose are kept once, ids renumbered. Left as they are on a
+    planar task, when no arm's gripper opens, or when the arms' closing axes (``R_g`` of the arm times its
+    gripper's) differ: no one middle fits every arm."""
+    if not isinstance(scene, Scene) or scene.default_candidates is None or \
+            scene.candidates is not scene.default_candidates:
+        return scene
+    axes = [a.R_g @ a.robot.gripper.closing_axis for a in scene.arms
+            if a.robot.gripper is not None and a.robot.gripper.has_opening]
+    if scene.task.space is not TaskSpace.SPATIAL or not axes or \
+            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]):
+        return scene
+    return dataclasses.replace(scene, candidates=centred_along(scene.object, scene.candidates, axes[0]),
+                               default_candidates=None)
 
 
 def scene_options(scene: Scene, weights: str | Weights | tuple[float, float, float] | None,

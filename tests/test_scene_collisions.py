@@ -380,3 +380,39 @@ def test_placed_paths_are_fetched_once():
     assert asked == [[0, 2], [3]]
     shapes.ensure(np.array([0]), lambda p: (q[p][:, :4], np.zeros_like(q[p][:, :4])), 1 << 30, t[:4])
     assert len(shapes._slot) == 1  # another task: started again
+
+
+def test_a_scenes_default_candidates_straddle_the_object_as_a_single_arms_do():
+    """scenes/two_panda_box.yaml asks for the default grid: evaluate_scene moves each tool point along the Franka
+    hands' closing axis (both arms: R_g = I, closing axis y of the tool) to the middle of its chord through the
+    long box (0.60 x 0.20 x 0.06 m, slab clipping here), keeping coinciding poses once; candidates put in their
+    place (a copy), or arms whose closing axes differ (one turned 90 deg about its approach), keep them as given.
+    The ranked tuples hold the box at centred points."""
+    from mag.coop import centred_scene
+
+    scene = load_scene(ROOT / "scenes" / "two_panda_box.yaml")
+    half = np.array([0.30, 0.10, 0.03])
+    centred = centred_scene(scene)
+    assert 0 < len(centred.candidates) < len(scene.candidates)
+    assert [c.id for c in centred.candidates] == list(range(1, len(centred.candidates) + 1))
+    for c in centred.candidates:
+        u = c.R_g @ np.array([0.0, 1.0, 0.0])
+        with np.errstate(divide="ignore"):
+            ends = np.sort(np.stack([(-half - c.r_p) / u, (half - c.r_p) / u]), axis=0)
+        lo, hi = np.max(np.where(np.abs(u) > 1e-12, ends[0], -np.inf)), np.min(np.where(np.abs(u) > 1e-12, ends[1],
+                                                                                           np.inf))
+        assert lo < hi and abs(lo + hi) < 1e-9, (c.id, c.r_p, lo, hi)  # the point is the chord's middle
+    poses = {tuple(np.round(np.concatenate([c.r_p, c.R_g.ravel()]), 9)) for c in centred.candidates}
+    assert len(poses) == len(centred.candidates)
+    given = dataclasses.replace(scene, candidates=tuple(list(scene.candidates)))
+    assert centred_scene(given).candidates is given.candidates
+    turned = dataclasses.replace(scene, arms=(scene.arms[0], dataclasses.replace(
+        scene.arms[1], R_g=rotation_from_rpy([0.0, 0.0, np.pi / 2]))))
+    assert centred_scene(turned).candidates is scene.candidates
+    short = dataclasses.replace(scene, task=dataclasses.replace(scene.task, samples=21), max_tuples=None)
+    ev = evaluate_scene(short)
+    points = np.array([c.r_p for c in centred.candidates])
+    assert ev.feasible.any()
+    for row in np.flatnonzero(ev.feasible):
+        for r in ev.r_p[row]:
+            assert np.min(np.linalg.norm(points - r, axis=1)) < 1e-12

@@ -66,8 +66,17 @@ def centred_on_chords(gripper: Gripper | None, obj: GraspObject, candidates: Seq
     object stays. Candidates that become the same pose are kept once, ids renumbered 1..N in order."""
     if gripper is None or not gripper.has_opening or not candidates:
         return tuple(candidates)
+    return centred_along(obj, candidates, gripper.closing_axis)
+
+
+def centred_along(obj: GraspObject, candidates: Sequence[Candidate], axis: NDArray[np.float64]
+                  ) -> tuple[Candidate, ...]:
+    """:func:`centred_on_chords` along the unit ``axis`` of each candidate's grasp frame (the closing axis of a
+    hand held at that frame: for an arm of a scene, its ``R_g`` times its gripper's closing axis)."""
+    if not candidates:
+        return ()
     points = np.array([c.r_p for c in candidates]).reshape(-1, 3)
-    axes = np.array([c.R_g @ gripper.closing_axis for c in candidates]).reshape(-1, 3)
+    axes = np.array([c.R_g @ np.asarray(axis, dtype=float) for c in candidates]).reshape(-1, 3)
     lo, hi = chord_spans(obj, points, axes)
     shift = np.where((hi >= lo)[:, None], 0.5 * (lo + hi)[:, None] * axes, 0.0)
     out: list[Candidate] = []
@@ -154,4 +163,4 @@ def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Ca
     return GraspFit(chord, opening, tuple(why))
 
 
-__all__ = ["GraspFit", "centred_on_chords", "chord_spans", "chords", "grasp_fit"]
+__all__ = ["GraspFit", "centred_along", "centred_on_chords", "chord_spans", "chords", "grasp_fit"]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,11 @@ class Scene:
     prefilter: bool = False
     source: Path | None = None
     environment: tuple[Obstacle, ...] = ()
+    default_candidates: tuple[Candidate, ...] | None = field(default=None, repr=False, compare=False)
+    """The default grid the scene file asked for (``candidates: {pitch: m}``). While :attr:`candidates` is that
+    very tuple, :func:`mag.evaluate_scene` moves each tool point to the middle of its chord along the arms'
+    closing axis, when their grippers open and agree on it (docs/method.md#the-gripper); candidates put in its
+    place are taken as given."""
 
     def __post_init__(self) -> None:
         """Check the scene's obstacles (:func:`~mag.inputs.environment.load_environment`; stored as a tuple) and
@@ -131,7 +136,8 @@ def load_scene(path: str | Path) -> Scene:
     obj, task = load_object(obj_path), load_task(task_path)
     arms = _load_arms(arms_raw, path)
     _check_arms_fit_the_task(arms, task, path)
-    candidates = _scene_candidates(data.get("candidates", {}), path, obj, task, arms)
+    cand_raw = data.get("candidates", {})
+    candidates = _scene_candidates(cand_raw, path, obj, task, arms)
     sharing = as_choice(data.get("load_sharing", "equal"), LoadSharing, path, "load_sharing")
     try:
         weights = parse_weights(data.get("weights", "default"))
@@ -146,6 +152,7 @@ def load_scene(path: str | Path) -> Scene:
         object=obj,
         task=task,
         candidates=candidates,
+        default_candidates=candidates if isinstance(cand_raw, dict) else None,
         weights=weights,
         load_sharing=sharing,
         lc=lc,
