@@ -83,6 +83,8 @@ def test_help_states_units():
     (["--robot", "nope.urdf"], 1, "nope.urdf: file not found"),
     (["--object", "missing.yaml"], 1, "missing.yaml: file not found; expected an existing YAML file"),
     (["--armature", "-1"], 2, "error: --armature: got -1.0; expected a finite armature >= 0"),
+    (["--out", "r.xlsx"], 2, "error: --out: got 'r.xlsx'; expected a .csv, .txt, .json, .parquet or .pq file"),
+    (["--trace", "t.json"], 2, "error: --trace: got 't.json'; expected a .csv or .txt file"),
     (["--lock", "nojoint=0.1"], 1, "--lock / locked_joints option: unknown joint 'nojoint'; expected one of: joint1"),
     (["--armature", "nan"], 2, "--armature: got 'nan'; expected 1 to 64 comma-separated finite numbers (kg m^2"),
     (["--armature", "0.1,abc"], 2, "--armature: got '0.1,abc'; expected 1 to 64 comma-separated finite numbers"),

@@ -69,11 +69,14 @@ def test_out_bad_places(tmp_path, task11, few, make, needle):
 
 
 def test_out_equal_to_an_input_or_another_output(tmp_path, task11, few):
-    obj = tmp_path / "o.yaml"
+    obj = tmp_path / "o.txt"  # a YAML object under a suffix --out writes (o.yaml is refused by its suffix)
     shutil.copy(RECT, obj)
     before = obj.read_bytes()
     r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out", str(obj))
     assert r.code == 2 and "is the input file" in r.error_line() and obj.read_bytes() == before
+    r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out",
+                 str(tmp_path / "o.yaml"))
+    assert r.code == 2 and "expected a .csv, .txt, .json, .parquet or .pq file" in r.error_line()
     r = run_main("evaluate", "--object", str(obj), "--task", task11, "--candidates", few, "--out",
                  str(tmp_path / "a.csv"), "--trace", str(tmp_path / "." / "a.csv"))
     assert r.code == 2 and "also written by --out" in r.error_line()

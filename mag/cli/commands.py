@@ -215,10 +215,21 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
         raise
 
 
+TABLE_SUFFIXES = (".csv", ".txt", ".json", ".parquet", ".pq")
+"""Suffixes ``--out`` writes (CSV for .csv, .txt and none; :data:`mag.results.evaluation.OUTPUT_FORMATS`): another
+(``r.xlsx``) would be CSV under a name that promises a format it is not."""
+
+TRACE_SUFFIXES = (".csv", ".txt")
+"""Suffixes ``--trace`` writes (CSV; none is CSV too)."""
+
+
 def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None) -> None:
-    """Refuse an output path before any computation: its directory must exist, its suffix be known."""
-    if path is None:
+    """Refuse an output path before any computation: its directory must exist, its suffix be known (a table's
+    or trace's may also be none: CSV; ``-`` is standard output)."""
+    if path is None or str(path) == "-":
         return
+    if option in ("--out", "--trace") and suffixes is not None and path.suffix == "":
+        suffixes = None
     if suffixes is not None and path.suffix.lower() not in suffixes:
         raise UsageError(f"got {path.name!r}; expected a {', '.join(suffixes[:-1])} or {suffixes[-1]} file"
                          if len(suffixes) > 1 else f"got {path.name!r}; expected a {suffixes[0]} file", field=option)
@@ -442,8 +453,8 @@ SCENE_NAMES = ("--robot", "--object", "--task", "--candidates", "--lc", "--tcp",
 def _check_evaluate_options(out: Path | None, trace: Path | None, plot: Path | None, max_memory: str | None,
                             scene: str | None, single_arm: dict[str, Any], scene_only: dict[str, Any]) -> None:
     """Output suffixes, the memory size, and no option of the other mode (single arm vs ``--scene``)."""
-    check_output(out, "--out")
-    check_output(trace, "--trace")
+    check_output(out, "--out", TABLE_SUFFIXES)
+    check_output(trace, "--trace", TRACE_SUFFIXES)
     check_output(plot, "--plot", FIGURE_SUFFIXES)
     if max_memory is not None:
         parse_size(max_memory)
