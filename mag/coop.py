@@ -302,10 +302,11 @@ def centred_scene(scene: Scene) -> Scene:
     if not isinstance(scene, Scene) or scene.default_candidates is None or \
             scene.candidates is not scene.default_candidates:
         return scene
-    axes = [a.R_g @ a.robot.gripper.closing_axis for a in scene.arms
-            if a.robot.gripper is not None and a.robot.gripper.has_opening]
+    hands = [a for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
+    axes = [a.R_g @ a.robot.gripper.tool_axis for a in hands if a.robot.gripper is not None]
     if scene.task.space is not TaskSpace.SPATIAL or not axes or \
-            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]):
+            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]) or \
+            any(a.robot.gripper is not None and a.robot.gripper.moved for a in hands):
         return scene
     return dataclasses.replace(scene, candidates=centred_along(scene.object, scene.candidates, axes[0]),
                                default_candidates=None)

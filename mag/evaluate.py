@@ -10,7 +10,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from mag.exceptions import UsageError
-from mag.feasibility.grasp_fit import centred_on_chords
+from mag.feasibility.grasp_fit import centred_on_chords, hand_poses_in_tool
 from mag.inputs.candidates import Candidate, as_candidates, default_candidates
 from mag.inputs.environment import Obstacle, besides_the_task
 from mag.inputs.gripper import default_rolls, finger_depth
@@ -142,14 +142,17 @@ def evaluate(
 
 def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: object | None,
                       rolls: int | None) -> tuple[Candidate, ...]:
-    """The given candidates (as given), else the defaults: at the gripper's finger depth, with its rolls, each
-    on the middle of its chord along the closing axis (:func:`mag.feasibility.grasp_fit.centred_on_chords`)."""
+    """The given candidates (as given), else the defaults: at the gripper's finger depth, with its rolls, for the
+    hand's frame (:func:`mag.feasibility.grasp_fit.hand_poses_in_tool`), each on the middle of its chord along
+    the closing axis (:func:`mag.feasibility.grasp_fit.centred_on_chords`)."""
     spatial = task.space is TaskSpace.SPATIAL
     if candidates is not None:
         return as_candidates(candidates, obj, spatial)
     defaults = default_candidates(obj, spatial, depth=finger_depth(robot.gripper),
                                   rolls=default_rolls(robot.gripper) if rolls is None else rolls)
-    return centred_on_chords(robot.gripper, obj, defaults) if spatial else defaults
+    if not spatial:
+        return defaults
+    return centred_on_chords(robot.gripper, obj, hand_poses_in_tool(robot.gripper, defaults))
 
 
 def one_arm_scene(robot: Robot, obj: GraspObject, task: Task, candidates: tuple[Candidate, ...], weights: Weights,

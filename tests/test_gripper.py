@@ -82,6 +82,11 @@ def test_the_panda_ranks_grasps_its_fingers_straddle(panda_box):
     opening: the object lies between the finger pads, 5 mm (half the margin) from each, and the palm is off it."""
     panda, box, ev = panda_box
     assert ev.feasible.sum() >= 5
+    _hands_straddle(panda, box, ev)
+
+
+def _hands_straddle(panda, box, ev, pairs=6):
+    """The first ``pairs`` feasible pairs of ``ev`` rebuilt on the full Panda (test above)."""
     model, geom = _full_panda_geometry()
     obj_index = geom.addGeometryObject(pin.GeometryObject("box", 0, pin.SE3.Identity(), coal.Box(*box.size)))
     hand = [g for g, go in enumerate(geom.geometryObjects) if go.name.startswith(("panda_leftfinger",
@@ -90,7 +95,7 @@ def test_the_panda_ranks_grasps_its_fingers_straddle(panda_box):
         geom.addCollisionPair(pin.CollisionPair(g, obj_index))
     data, gdata = model.createData(), pin.GeometryData(geom)
     fit = grasp_fit(panda.gripper, box, [Candidate(id=0, r_p=ev.r_p[i], R_g=ev.R_g[i]) for i in range(len(ev))])
-    for i in np.flatnonzero(ev.feasible)[:6]:
+    for i in np.flatnonzero(ev.feasible)[:pairs]:
         q = pin.neutral(model)
         for name in panda.joint_names:
             q[model.idx_qs[model.getJointId(name)]] = ev.q[i, 0, panda.joint_names.index(name)]
@@ -106,10 +111,44 @@ def test_the_panda_ranks_grasps_its_fingers_straddle(panda_box):
         expected = (fit.opening[i] - fit.chord[i]) / 2
         assert min(v for n, v in gaps.items() if "finger" in n) == pytest.approx(expected - 2e-5, abs=2e-6)
         pads = [gdata.oMg[g].translation for g, go in enumerate(geom.geometryObjects) if go.name.endswith("finger_3")]
-        closing = pin.SE3(ev.object_path.R[0], ev.object_path.p[0]).rotation @ ev.R_g[i] @ panda.gripper.closing_axis
-        centre = ev.object_path.p[0] + ev.object_path.R[0] @ ev.r_p[i]
+        closing = ev.object_path.R[0] @ ev.R_g[i] @ panda.gripper.tool_axis
+        centre = ev.object_path.p[0] + ev.object_path.R[0] @ (ev.r_p[i] + ev.R_g[i] @ panda.gripper.frame_p)
         sides = [float((p - centre) @ closing) for p in pads]
         assert min(sides) < 0 < max(sides)  # one pad each side of the tool point along the closing axis
+
+
+def test_a_moved_tool_frame_keeps_the_gripper_on_the_hand():
+    """The Franka hand's values are given in panda_hand_tcp; a --tcp or --ee-frame of the caller's moves the tool
+    frame from it, not the fingers. A tool frame turned 90 deg about the approach ranks the same hand poses (the
+    default rolls turn with it): the same 38 feasible pairs with the same MAG values. A tool point 0.05 m beyond
+    the pads, or on panda_hand (0.1034 m behind them), puts the default candidates' hands where they were, and
+    every feasible pair rebuilt on the full Panda holds the box between its pads. A grasp given at a tool point
+    whose hand is off the box is refused as gripper (the fingers close on nothing), the same hand pose given in
+    the turned tool frame is feasible as in the hand's."""
+    turned = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, np.pi / 2), np.zeros(3))
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    own = mag.evaluate("panda", box, "spatial_line")
+    mags = np.sort(own.MAG[own.feasible])
+    rot = mag.evaluate(mag.load_robot("panda", mag.RobotOptions(tcp=turned)), box, "spatial_line")
+    np.testing.assert_allclose(np.sort(rot.MAG[rot.feasible]), mags, rtol=0, atol=1e-9)
+    for opts, offset in ((mag.RobotOptions(tcp=pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05]))), [0, 0, -0.05]),
+                         (mag.RobotOptions(ee_frame="panda_hand"), [0, 0, 0.1034])):
+        panda = mag.load_robot("panda", opts)
+        np.testing.assert_allclose(panda.gripper.frame_p, offset, atol=1e-12)
+        ev = mag.evaluate(panda, box, "spatial_line")
+        hands = np.array([r + R @ panda.gripper.frame_p for r, R in zip(ev.r_p, ev.R_g, strict=True)])
+        np.testing.assert_allclose(np.unique(hands.round(9), axis=0), np.unique(own.r_p.round(9), axis=0), atol=1e-9)
+        assert ev.feasible.sum() == own.feasible.sum()
+        _hands_straddle(panda, box, ev, pairs=3)
+    down = pin.Quaternion(0.0, 1.0, 0.0, 0.0).toRotationMatrix()  # the approach down onto the top face (z = 0.04)
+    far = mag.evaluate(mag.load_robot("panda", mag.RobotOptions(tcp=pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05])))),
+                       box, "spatial_line", candidates=[Candidate(id=1, r_p=np.array([0.0, 0.0, 0.02]), R_g=down)],
+                       require_feasible=False)
+    assert len(far) and all("gripper" in str(w) and "they close on nothing" in str(w) for w in far.reasons)
+    same = [mag.evaluate(mag.load_robot("panda", o), box, "spatial_line", require_feasible=False,
+                         candidates=[Candidate(id=1, r_p=np.array([0.0, 0.0, 0.02]), R_g=R)])
+            for o, R in ((None, down), (mag.RobotOptions(tcp=turned), down @ turned.rotation))]
+    assert same[0].feasible.sum() == same[1].feasible.sum() > 0
 
 
 def test_fingers_may_touch_the_object_but_not_sink_into_it(panda_box):

@@ -160,9 +160,11 @@ def gripper_line(robot: Robot) -> str:
     g = robot.gripper
     if g is None:
         return f"gripper: none (a bare flange: collisions only); {mount}"
-    axis = (np.round(g.closing_axis, 4) + 0.0).tolist()
+    axis = (np.round(g.tool_axis, 4) + 0.0).tolist()
+    moved = "" if not g.moved else \
+        f" (the hand's frame at {(np.round(g.frame_p, 4) + 0.0).tolist()} m in the tool frame)"
     fingers = ", ".join(g.finger_joints) or "none"
-    return (f"gripper: opening {g.opening[0]:g} .. {g.opening[1]:g} m along {axis} (tool frame), finger depth "
+    return (f"gripper: opening {g.opening[0]:g} .. {g.opening[1]:g} m along {axis} (tool frame){moved}, finger depth "
             f"{g.finger_depth:g} m, margin {g.margin:g} m, locked joints: {fingers} (opened for the checks), "
             f"touch links: {', '.join(g.touch_links) or 'none'}; {mount}")
 

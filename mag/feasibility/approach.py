@@ -1,11 +1,12 @@
 """The approach: from the grasp back to the pre-grasp pose on the same IK branch, fingers open, object not held.
 
 The pre-grasp pose is the grasp's tool pose moved back by ``distance`` [m] along the tool's approach axis
-(the tool frame's z, which points into the object): ``p_pre = p_grasp - distance * z_tool``, same
-orientation. :func:`approach_path` follows that straight line from the grasp configuration in Cartesian
-steps of at most :data:`STEP` with damped-least-squares Newton corrections on the Robot's frame Jacobian
-(``LOCAL_WORLD_ALIGNED``), so the branch is kept by continuity; :func:`approach_check` checks each step's
-configuration for collisions with the gripper fully open and the object resting at its world pose.
+(the tool frame's z, which points into the object; the hand's z where the tool frame was moved from the frame
+the gripper is given in): ``p_pre = p_grasp - distance * z_tool``, same orientation. :func:`approach_path`
+follows that straight line from the grasp configuration in Cartesian steps of at most :data:`STEP` with
+damped-least-squares Newton corrections on the Robot's frame Jacobian (``LOCAL_WORLD_ALIGNED``), so the
+branch is kept by continuity; :func:`approach_check` checks each step's configuration for collisions with the
+gripper fully open and the object resting at its world pose.
 Lengths in metres, poses in the world frame (docs/method.md#the-approach).
 """
 
@@ -52,9 +53,12 @@ class ApproachPath(NamedTuple):
     failure: str
 
 
-def pre_grasp_pose(grasp: pin.SE3, distance: float) -> pin.SE3:
-    """The tool pose ``distance`` [m] back from ``grasp`` (world) along the tool's -z, same orientation."""
-    return pin.SE3(grasp.rotation, grasp.translation - distance * grasp.rotation[:, 2])
+def pre_grasp_pose(grasp: pin.SE3, distance: float, approach: NDArray[np.float64] | None = None) -> pin.SE3:
+    """The tool pose ``distance`` [m] back from ``grasp`` (world) along the approach axis (``approach`` (3,) in the
+    tool frame: the hand's, :attr:`mag.inputs.gripper.Gripper.tool_approach`; default the tool's z), same
+    orientation."""
+    axis = grasp.rotation[:, 2] if approach is None else grasp.rotation @ np.asarray(approach, dtype=float)
+    return pin.SE3(grasp.rotation, grasp.translation - distance * axis)
 
 
 def approach_path(robot: Robot, q_grasp: NDArray[np.float64], distance: float, step: float = STEP) -> ApproachPath:
@@ -89,10 +93,11 @@ def approach_path(robot: Robot, q_grasp: NDArray[np.float64], distance: float, s
     grasp = data.oMf[frame].copy()
     n = math.ceil(distance / step - 1e-9) if distance > 0.0 else 0
     limits = _limits(model)
+    approach = None if robot.gripper is None else robot.gripper.tool_approach
     qs, ss = [q.copy()], [0.0]
     for k in range(1, n + 1):
         s = distance * k / n
-        q, failure = _newton(robot, q, pre_grasp_pose(grasp, s), limits)
+        q, failure = _newton(robot, q, pre_grasp_pose(grasp, s, approach), limits)
         if failure:
             return ApproachPath(np.array(qs), np.array(ss), f"{failure} at {s:.3g} m back")
         qs.append(q.copy())

@@ -1,7 +1,8 @@
 """Does the object fit between the fingers: its chord along the gripper's closing axis against the opening.
 
-The chord of a candidate is the length of the line through its tool point, along the closing axis
-(``R_g @ gripper.closing_axis``, object frame), that lies inside the object's collision shape
+The chord of a candidate is the length of the line through the point the fingers close about (its tool point, or
+the hand's frame where the tool frame was moved from it: ``r_p + R_g @ gripper.frame_p``), along the closing axis
+(``R_g @ gripper.tool_axis``, object frame), that lies inside the object's collision shape
 (:func:`mag.feasibility.shapes.object_shape`: a box, a cylinder, a mesh's convex hull, a polygon extruded).
 The fingers, opened to the chord plus the margin, straddle it; a chord wider than the full opening, or
 narrower than the least, makes the candidate infeasible with reason ``gripper`` (docs/method.md#the-gripper).
@@ -66,18 +67,21 @@ def centred_on_chords(gripper: Gripper | None, obj: GraspObject, candidates: Seq
     object stays. Candidates that become the same pose are kept once, ids renumbered 1..N in order."""
     if gripper is None or not gripper.has_opening or not candidates:
         return tuple(candidates)
-    return centred_along(obj, candidates, gripper.closing_axis)
+    return centred_along(obj, candidates, gripper.tool_axis, gripper.frame_p)
 
 
-def centred_along(obj: GraspObject, candidates: Sequence[Candidate], axis: NDArray[np.float64]
-                  ) -> tuple[Candidate, ...]:
+def centred_along(obj: GraspObject, candidates: Sequence[Candidate], axis: NDArray[np.float64],
+                  centre: NDArray[np.float64] | None = None) -> tuple[Candidate, ...]:
     """:func:`centred_on_chords` along the unit ``axis`` of each candidate's grasp frame (the closing axis of a
-    hand held at that frame: for an arm of a scene, its ``R_g`` times its gripper's closing axis)."""
+    hand held at that frame: for an arm of a scene, its ``R_g`` times its gripper's closing axis), the chord
+    through ``centre`` (3,) [m] in that frame (the point the fingers close about; default its origin)."""
     if not candidates:
         return ()
     points = np.array([c.r_p for c in candidates]).reshape(-1, 3)
     axes = np.array([c.R_g @ np.asarray(axis, dtype=float) for c in candidates]).reshape(-1, 3)
-    lo, hi = chord_spans(obj, points, axes)
+    offset = np.zeros_like(points) if centre is None else \
+        np.array([c.R_g @ np.asarray(centre, dtype=float) for c in candidates]).reshape(-1, 3)
+    lo, hi = chord_spans(obj, points + offset, axes)
     shift = np.where((hi >= lo)[:, None], 0.5 * (lo + hi)[:, None] * axes, 0.0)
     out: list[Candidate] = []
     seen: set[bytes] = set()
@@ -86,6 +90,21 @@ def centred_along(obj: GraspObject, candidates: Sequence[Candidate], axis: NDArr
         if key not in seen:
             seen.add(key)
             out.append(Candidate(id=len(out) + 1, r_p=r, R_g=c.R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+    return tuple(out)
+
+
+def hand_poses_in_tool(gripper: Gripper | None, candidates: Sequence[Candidate]) -> tuple[Candidate, ...]:
+    """mag's default candidates, built for the hand's frame (the frame the gripper is given in: approach along
+    the inward normal, the point at the finger depth), as tool poses: ``R_t = R_h frame_R^T`` and
+    ``r_t = r_h - R_t frame_p``, so that the hand is where the defaults put it when the tool frame was moved from
+    it (``--tcp``, ``--ee-frame``); unchanged otherwise."""
+    if gripper is None or not gripper.moved:
+        return tuple(candidates)
+    out = []
+    for c in candidates:
+        R = c.R_g @ gripper.frame_R.T
+        r = c.r_p - R @ gripper.frame_p
+        out.append(Candidate(id=c.id, r_p=r, R_g=R, is_com=bool(np.linalg.norm(r) <= 1e-12)))
     return tuple(out)
 
 
@@ -145,15 +164,15 @@ def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Ca
     C = len(candidates)
     if gripper is None or not gripper.has_opening or C == 0:
         return GraspFit(np.full(C, np.nan), np.full(C, np.nan), (None,) * C)
-    points = np.array([c.r_p for c in candidates]).reshape(C, 3)
-    axes = np.array([c.R_g @ gripper.closing_axis for c in candidates]).reshape(C, 3)
+    points = np.array([c.r_p + c.R_g @ gripper.frame_p for c in candidates]).reshape(C, 3)
+    axes = np.array([c.R_g @ gripper.tool_axis for c in candidates]).reshape(C, 3)
     chord = chords(obj, points, axes)
     lo, hi = gripper.opening
     why: list[Reason | None] = []
     for c in chord.tolist():
         if c <= 0.0:
             why.append(Reason(ReasonKind.GRIPPER, value=0.0, limit=(lo, hi),
-                              detail="the tool point is outside the object: the fingers close on nothing"))
+                              detail="the point the fingers close about is outside the object: they close on nothing"))
         elif not gripper.fits(c):
             why.append(Reason(ReasonKind.GRIPPER, value=c, limit=(lo, hi),
                               detail=f"chord {c:.4g} m along the closing axis; opening {lo:.4g} .. {hi:.4g} m"))
@@ -163,4 +182,4 @@ def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Ca
     return GraspFit(chord, opening, tuple(why))
 
 
-__all__ = ["GraspFit", "centred_along", "centred_on_chords", "chord_spans", "chords", "grasp_fit"]
+__all__ = ["GraspFit", "centred_along", "centred_on_chords", "chord_spans", "chords", "grasp_fit", "hand_poses_in_tool"]

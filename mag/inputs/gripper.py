@@ -6,7 +6,7 @@ Read from a robot sidecar's ``gripper:`` block (the named ``panda`` gets the Fra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,10 @@ class Gripper:
         finger_joints: The fingers' prismatic joints (locked, off the chain); each moves opening / their number.
         touch_links: Links that may touch the held object (the fingers); the others are checked against it.
         margin: Opening beyond the object's chord while holding [m] (capped at the full opening).
+        frame_R, frame_p: The frame these values are given in (the hand's: the sidecar's tool frame), in the tool
+            frame: (3, 3) rotation and (3,) origin [m]; identity unless the tool frame was moved from it (a
+            ``--tcp`` or ``--ee-frame`` of the caller's, :meth:`in_tool`). The closing axis and the point the
+            fingers close about are then :attr:`tool_axis` and ``frame_p`` in the tool frame.
     """
 
     opening: tuple[float, float]
@@ -40,6 +44,8 @@ class Gripper:
     finger_joints: tuple[str, ...] = ()
     touch_links: tuple[str, ...] = ()
     margin: float = 0.01
+    frame_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
+    frame_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         """Normalise the closing axis (read-only); each finger joint once.
@@ -49,10 +55,32 @@ class Gripper:
         """
         axis = np.asarray(self.closing_axis, dtype=float).reshape(3)
         object.__setattr__(self, "closing_axis", readonly(axis / np.linalg.norm(axis)))
+        object.__setattr__(self, "frame_R", readonly(np.asarray(self.frame_R, dtype=float).reshape(3, 3)))
+        object.__setattr__(self, "frame_p", readonly(np.asarray(self.frame_p, dtype=float).reshape(3)))
         twice = sorted({j for j in self.finger_joints if self.finger_joints.count(j) > 1})
         if twice:
             raise UsageError(f"{', '.join(map(repr, twice))} named twice; expected each finger joint once",
                              field="gripper.finger_joints")
+
+    @property
+    def tool_axis(self) -> NDArray[np.float64]:
+        """(3,) the closing axis in the tool frame."""
+        return np.asarray(self.frame_R @ self.closing_axis)
+
+    @property
+    def tool_approach(self) -> NDArray[np.float64]:
+        """(3,) the hand's approach axis (z of the frame the gripper is given in) in the tool frame."""
+        return np.asarray(self.frame_R[:, 2])
+
+    @property
+    def moved(self) -> bool:
+        """True when the tool frame is not the frame the gripper is given in (:attr:`frame_R`, :attr:`frame_p`)."""
+        return not (np.allclose(self.frame_R, np.eye(3), rtol=0.0, atol=1e-12)
+                    and np.allclose(self.frame_p, 0.0, rtol=0.0, atol=1e-12))
+
+    def in_tool(self, R: NDArray[np.float64], p: NDArray[np.float64]) -> Gripper:
+        """This gripper with its frame at rotation ``R`` (3, 3) and origin ``p`` (3,) [m] in the tool frame."""
+        return replace(self, frame_R=np.asarray(R, dtype=float), frame_p=np.asarray(p, dtype=float))
 
     @property
     def has_opening(self) -> bool:

@@ -523,7 +523,8 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
                          field="ee_frame")
-    gripper = _checked_gripper(opts.gripper, model, fid, side)
+    gripper = _gripper_in_tool(_checked_gripper(opts.gripper, model, fid, side), model, fid, side, options,
+                               ee_name if opts.tcp is None else str(model.frames[model.frames[fid].parentFrame].name))
     return Robot(
         name=name or urdf.stem,
         model=model, data=model.createData(),
@@ -538,6 +539,30 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         srdf=opts.srdf, package_dirs=opts.package_dirs,
         mount=opts.mount or "plane", gripper=gripper,
     )
+
+
+def _gripper_in_tool(gripper: Gripper | None, model: pin.Model, fid: int, side: Path, caller: RobotOptions | None,
+                     ee_name: str) -> Gripper | None:
+    """The sidecar's ``gripper`` placed in the tool frame ``fid`` when the caller moved the tool frame from the one
+    the sidecar gives it in (its ``ee_frame`` and ``tcp``: an ``--ee-frame`` or ``--tcp`` of the caller's), so that
+    its closing axis and the point the fingers close about stay on the hand (:meth:`Gripper.in_tool`); a gripper the
+    caller gives is in the caller's tool frame. ``ee_name``: the URDF frame the tool frame is on.
+
+    Raises:
+        ModelError: the tool frame is not fixed to the link of the frame the gripper is given in.
+    """
+    if gripper is None or caller is None or caller.gripper is not None or (caller.ee_frame is None
+                                                                            and caller.tcp is None):
+        return gripper
+    own = read_sidecar(side) if side.is_file() else RobotOptions()
+    hand = own.ee_frame or ee_name
+    g = frame_id(model, hand, side, field_name="ee_frame")
+    M_g = model.frames[g].placement * (own.tcp.to_se3() if own.tcp is not None else pin.SE3.Identity())
+    if int(model.frames[g].parentJoint) != int(model.frames[fid].parentJoint):
+        raise ModelError(f"the tool frame {model.frames[fid].name!r} moves apart from {hand!r}, the frame the gripper "
+                         "is given in; expected a tool frame on the hand's link", source=side, field="ee_frame")
+    P = model.frames[fid].placement.inverse() * M_g
+    return gripper.in_tool(P.rotation, P.translation)
 
 
 def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path) -> Gripper | None:
