@@ -1,4 +1,6 @@
-"""A fixed list of CLI commands gives byte-identical outputs, timing columns and progress lines aside.
+"""A fixed list of CLI commands gives the same outputs, timing columns and progress lines aside: the same text, and
+numbers equal to :data:`RTOL` (a new Pinocchio or NumPy moves last digits: pin 4.1 and NumPy 2.4 moved the
+paper's D and R by 2e-16).
 
 Each command runs as ``python -m mag`` in a process of its own, as a user runs it (coal's queries used to
 keep a GJK guess per pair that moved the last digits of later distances in the same process; mag's
@@ -13,7 +15,11 @@ started cold: four clearances of the Panda and the UR5 moved in their last digit
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
+import json
+import math
 import os
 import re
 import subprocess
@@ -71,18 +77,69 @@ def _files(tmp: Path) -> dict[str, str]:
 
 
 LARGE = 50_000
-"""Files longer than this [characters] are recorded by their SHA-256 and line count (a trace is megabytes)."""
+"""Files longer than this [characters] are recorded by a fingerprint of each column (a trace is megabytes)."""
+
+RTOL, ATOL = 1e-10, 1e-15
+"""Relative and absolute tolerance of the numbers of an output against the golden one."""
+
+NUMBER = re.compile(r"([-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?)")
+"""A number in an output (split out of the text around it)."""
+
+
+def _table(rel: str, text: str) -> tuple[list[str], list[list[str]], list[str]]:
+    """A large output file as a header, rows of values as text ("" for none) and its other lines: a CSV as it is, a
+    JSON result by its ``columns`` and ``rows`` (its other keys a line each)."""
+    if not rel.endswith(".json"):
+        rows = list(csv.reader(io.StringIO(text)))
+        return (rows[0] if rows else []), rows[1:], []
+    data = json.loads(text)
+    header = list(data.get("columns", []))
+    rows = [["" if r.get(c) is None else str(r.get(c)) for c in header] for r in data.get("rows", [])]
+    return header, rows, [f"#   {k}: {json.dumps(v, sort_keys=True)}\n" for k, v in data.items() if k != "rows"]
+
+
+def _fingerprint(rel: str, text: str) -> list[str]:
+    """One line per column of a large file (:func:`_table`): the sum of its numbers' magnitudes (and how many), or
+    for a column of text the SHA-256 of its values."""
+    header, rows, lines = _table(rel, text)
+    for j, name in enumerate(header):
+        values = [r[j] for r in rows if j < len(r)]
+        try:
+            numbers = [abs(float(v)) for v in values if v != ""]
+        except ValueError:
+            lines.append(f"#   {name}: text sha256 {hashlib.sha256(chr(10).join(values).encode()).hexdigest()}\n")
+            continue
+        lines.append(f"#   {name}: {math.fsum(numbers)!r} ({len(numbers)} numbers)\n")
+    return lines
 
 
 def _record(name: str, tmp: Path, output: str, code: int) -> str:
     parts = [f"# exit {code}\n", output]
     for rel, text in _files(tmp).items():
         if len(text) > LARGE:
-            digest = hashlib.sha256(text.encode()).hexdigest()
-            parts.append(f"# file {rel}: {text.count(chr(10))} lines, sha256 {digest}\n")
+            parts.append(f"# file {rel}: {text.count(chr(10))} lines\n")
+            parts += _fingerprint(rel, text)
         else:
             parts += [f"# file {rel}\n", text]
     return "".join(parts)
+
+
+def _differences(got: str, want: str) -> list[str]:
+    """The lines where ``got`` differs from ``want``: in its text, or in a number beyond :data:`RTOL`."""
+    a, b = got.splitlines(), want.splitlines()
+    if len(a) != len(b):
+        return [f"{len(a)} lines; expected {len(b)}"]
+    out = []
+    for n, (x, y) in enumerate(zip(a, b, strict=True), start=1):
+        if x == y:
+            continue
+        xs, ys = NUMBER.split(x), NUMBER.split(y)
+        same = len(xs) == len(ys) and all(
+            u == v if k % 2 == 0 else math.isclose(float(u), float(v), rel_tol=RTOL, abs_tol=ATOL)
+            for k, (u, v) in enumerate(zip(xs, ys, strict=True)))
+        if not same:
+            out.append(f"line {n}: {x!r}; expected {y!r}")
+    return out
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
@@ -99,4 +156,15 @@ def test_cli_output_is_unchanged(name, tmp_path, monkeypatch):
         golden.parent.mkdir(parents=True, exist_ok=True)
         golden.write_text(got)
     assert golden.is_file(), f"no golden output {golden}; run with MAG_WRITE_GOLDEN=1"
-    assert got == golden.read_text()
+    differences = _differences(got, golden.read_text())
+    assert not differences, "\n".join(differences[:10])
+
+
+def test_the_comparison_takes_last_digits_and_nothing_else():
+    """Numbers equal to RTOL pass, a number beyond it, a word or a line more fails."""
+    want = "1,0.7407538158760093,RUN,1e-17\n"
+    assert _differences("1,0.7407538158760092,RUN,1.00000000001e-17\n", want) == []
+    assert _differences("1,0.7407538158,RUN,1e-17\n", want)
+    assert _differences("1,0.7407538158760093,LUN,1e-17\n", want)
+    assert _differences("2,0.7407538158760093,RUN,1e-17\n", want)
+    assert _differences(want + "x\n", want)

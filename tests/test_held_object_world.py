@@ -4,6 +4,8 @@ geometry placed along the task here (a sphere against a box in closed form), not
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -216,3 +218,33 @@ def test_the_held_object_is_checked_against_the_arms_base_link():
                 assert verdict.reason.kind is ReasonKind.COLLISION and verdict.reason.t <= ev.t[inside[0]]
             checked += 1
     assert checked >= 2
+
+
+def test_the_clearance_counts_the_held_object_against_an_obstacle_it_passes(ur5_box):
+    """A sphere 1.5 cm beyond the box's +x face at mid-path, far from the arm: the held object passes it at the
+    least gap of the box and the sphere along the task (closed form here), so every pair's clearance is at most that
+    gap, the pairs whose arm stays farther have exactly it, and --min-clearance just above it refuses every pair
+    (the object's distance to the obstacles was left out of the clearance, so a pair 8 mm from an obstacle passed a
+    2 cm minimum; found by a helper). The table the box rests on at t = 0 stays out of it (near 0 by design)."""
+    robot, box, task, free = ur5_box
+    path, half = task.sample(), np.asarray(box.size) / 2
+    k = len(path.t) // 2
+    centre = path.p[k] + path.R[k] @ np.array([half[0] + 0.015 + 0.02, 0.0, 0.0])
+    ball = Obstacle(name="ball", shape="sphere", size=(0.02,), pose=pin.SE3(np.eye(3), centre))
+    least = min(_sphere_box_gap(centre, 0.02, path.p[j], path.R[j], half) for j in range(len(path.t)))
+    assert 0.0 < least <= 0.015 + 1e-9
+    ev = mag.evaluate(robot, box, task, environment=[ball])
+    clear = ev.clearances()[ev.feasible]
+    fine = dataclasses.replace(task, samples=2001).sample()  # the task's path between the samples too
+    dense = min(_sphere_box_gap(centre, 0.02, fine.p[j], fine.R[j], half) for j in range(len(fine.t)))
+    assert clear.size and np.all(clear <= least + 1e-9)  # the box turns: its least gap falls between two samples
+    assert np.any(np.abs(clear - dense) < 2e-5)  # the pairs whose arm stays farther: the object's gap itself
+    refused = mag.evaluate(robot, box, task, environment=[ball], min_clearance=least + 1e-4, require_feasible=False)
+    assert not refused.feasible.any()
+    assert all(r.startswith("clearance") for r, f in zip(refused.reasons, ev.feasible, strict=True) if f)
+    top = path.p[0][2] - half[2]
+    table = Obstacle(name="table", shape="box", size=(0.3, 0.3, 0.1),
+                     pose=pin.SE3(np.eye(3), np.array([path.p[0][0], path.p[0][1], top - 0.05])))
+    rest = mag.evaluate(robot, box, task, environment=[table])
+    resting = rest.clearances()[rest.feasible]
+    assert resting.size and np.min(resting) > 0.0 and np.max(resting) > 0.02  # counted, the table would make all 0

@@ -315,7 +315,8 @@ EV_APPROACH = typer.Option(None, "--approach", metavar="M", rich_help_panel=PANE
                            "open is collision-free (reason: approach).")
 EV_MIN_CLEARANCE = typer.Option(None, "--min-clearance", metavar="M", rich_help_panel=PANEL_SCORING,
                                 help="Least distance [m] a feasible path keeps to the obstacles, the mount plane and "
-                                "the arm itself (reason: clearance); the CSV's clearance column has each pair's.")
+                                "the arm itself, arm and held object alike (reason: clearance); the CSV's clearance "
+                                "column has each pair's.")
 EV_MEASURES = typer.Option(False, "--measures", metavar="", rich_help_panel=PANEL_SCORING,
                            help="Also compute the manipulability measures beside MAG (their time averages and "
                            "minima in --out, per sample in --trace; --rank-by a measure turns them on). Their "

@@ -329,8 +329,6 @@ class PathCollisions:
         own = np.arange(self.geom_model.ngeoms) < self.arm.geom_model.ngeoms  # the arm's own (its base too)
         own |= np.array([name == MOUNT_NAME for name in self.names], dtype=bool)
         self._clear &= ~(((parents[ja] == jb) & (ja != 0) & own[b]) | ((parents[jb] == ja) & (jb != 0) & own[a]))
-        if len(self.world_pairs) == len(self._clear):  # the held object leaves and reaches its supports: near 0
-            self._clear &= ~self.world_pairs
         try:
             self._chain = chain_motion(self.arm.model)
         except ModelError as exc:
@@ -907,8 +905,9 @@ class PathCollisions:
     def _mask(self, kind: str, K: int, resting: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
         """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
         one joint at the first sample, the held object against the obstacles it rests on (``resting`` (2, P),
-        :meth:`_resting`) not at the first and last); ``count`` in the clearance (:attr:`_clear`, which leaves
-        the held object against the obstacles out)."""
+        :meth:`_resting`) not at the first and last); ``count`` in the clearance (:attr:`_clear`, less the held
+        object against the obstacles it rests on at the first or last sample: it leaves and reaches them, so that
+        distance is near zero by the task's design; against the others it counts)."""
         key = (kind, K, None if resting is None else resting.tobytes())
         mask = self._masks.get(key)
         if mask is None:
@@ -918,7 +917,8 @@ class PathCollisions:
                     mask[0] &= ~resting[0]
                     mask[K - 1] &= ~resting[1]
             else:
-                mask = np.broadcast_to(self._clear, (K, len(self._pairs))).copy()
+                supports = resting.any(axis=0) if resting is not None and resting.size else False
+                mask = np.broadcast_to(self._clear & ~supports, (K, len(self._pairs))).copy()
             mask[1:, self._same] = False
             mask.flags.writeable = False
             self._masks[key] = mask
@@ -936,7 +936,7 @@ class PathCollisions:
         distance, which is recorded; it stops when the least lower bound left is not below the least distance
         recorded. Mesh distances are taken only where the hulls' (pieces') bound is below the least distance
         (the meshes cost most)."""
-        count, lb, exact, t = self._mask("count", len(walk.t)), walk.lb, walk.exact, walk.t
+        count, lb, exact, t = self._mask("count", len(walk.t), walk.resting), walk.lb, walk.exact, walk.t
         known = count & exact
         if known.any():
             k0, c0 = (int(i) for i in np.unravel_index(int(np.argmin(np.where(known, lb, np.inf))), known.shape))
@@ -1122,16 +1122,17 @@ class PathCollisions:
         walk.subdivisions += 1
         lower, exact = self._lower(pairs)
         t = float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k]))
+        counts = self._mask("count", len(walk.t), walk.resting)[-1]  # (P,) in the clearance (not on one joint)
         for n, c in enumerate(pairs.tolist()):
             if (not exact[n] and c in self._pieces
-                    and (lower[n] - self._margin[c] <= 0.0 or (self._clear[c] and lower[n] < walk.best))):
+                    and (lower[n] - self._margin[c] <= 0.0 or (counts[c] and lower[n] < walk.best))):
                 lower[n] = max(float(lower[n]), self._pieces_lower(c))
             if lower[n] - self._margin[c] <= 0.0:
                 if self._collides(c, float(lower[n]), bool(exact[n])):
                     return lower, True
                 if not exact[n]:
                     lower[n], exact[n] = self._exact(c), True
-            if self._clear[c] and lower[n] < walk.best:
+            if counts[c] and lower[n] < walk.best:
                 if not exact[n]:
                     lower[n], exact[n] = self._exact(c), True
                 self._record(walk, c, float(lower[n]), t)

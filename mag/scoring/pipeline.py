@@ -272,11 +272,12 @@ def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] |
 
 def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True, notes: Sequence[str] = ()
                     ) -> None:
-    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its most common reasons and, after
+    """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its reasons, most common first (all of
+    them: the last check, a clearance or the approach, may be the one that refused the pairs left), and, after
     them, ``notes`` (obstacles overlapping its base) and the task's notes (given twists that do not match)."""
     if series.feasible.any():
         return
-    counts = Counter(w.kind.value for w in series.why if w is not None).most_common(3)
+    counts = Counter(w.kind.value for w in series.why if w is not None).most_common()
     kinds = ", ".join(f"{kind} {n}" for kind, n in counts)
     where = scene.source or scene.name
     hint = "".join(f"; {note}" for note in (*notes, *getattr(scene.task, "notes", ())))
