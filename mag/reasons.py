@@ -50,6 +50,7 @@ class Reason:
         detail: Free text rendered after the time, in parentheses (may be empty).
         bodies: The bodies in contact (collision, approach): pairs of link, object or obstacle names.
         depth: Penetration depth of the first contact [m] (collision), or None.
+        unit: The unit of ``value`` and ``limit`` where the kind does not fix it (a joint limit: rad or m).
     """
 
     kind: ReasonKind
@@ -60,6 +61,7 @@ class Reason:
     detail: str = ""
     bodies: tuple[tuple[str, str], ...] = ()
     depth: float | None = None
+    unit: str = "rad"
 
     @property
     def text(self) -> str:
@@ -69,7 +71,7 @@ class Reason:
             return f"saturated: {self.detail}"
         if self.kind is ReasonKind.JOINT_LIMIT and isinstance(self.limit, tuple):
             lo, hi = self.limit
-            return f"joint {self.joint} limit [{lo:.6g}, {hi:.6g}] rad violated{where} (q = {self.value:.6g})"
+            return f"joint {self.joint} limit [{lo:.6g}, {hi:.6g}] {self.unit} violated{where} (q = {self.value:.6g})"
         if self.kind is ReasonKind.SINGULAR:
             between = f", {self.detail}" if self.detail else ""
             return f"singular task Jacobian{where} (sigma_min/sigma_max = {self.value:.3g}{between})"

@@ -195,3 +195,35 @@ def test_evaluate_says_the_robot_warnings_once(tmp_path):
     assert result.exit_code == 0, result.output
     assert result.output.count("effort limit 0 in the URDF for j1") == 1, result.output
     assert result.output.count("tool frame not given: using tip") == 1, result.output
+
+
+def test_a_joint_limit_reason_names_the_joint_and_its_unit(tmp_path):
+    """With a continuous joint before it (two coordinates, cos and sin), a joint's q index is not its own: the reason
+    names the joint (it said q[1]); a prismatic joint's limit is in metres (it said rad)."""
+    import numpy as np
+
+    from mag.physics.ik.base import check_limits
+
+    t = np.array([0.0, 1.0])
+    wheel = mag.load_robot(two_joint_urdf(tmp_path, 'type="continuous"><limit effort="10" velocity="1"/>', OK_JOINT,
+                                          name="wheel"))
+    q = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 1.5]])  # j1 at 0 then pi/2 (cos, sin); j2 past its upper limit 1
+    assert wheel.model.nq == 3
+    assert check_limits(wheel, q, t).text == "joint j2 limit [-1, 1] rad violated at t = 1 s (q = 1.5)"
+    rail = mag.load_robot(two_joint_urdf(tmp_path, 'type="prismatic"><limit lower="-0.5" upper="0.5" effort="10" '
+                                         'velocity="1"/>', OK_JOINT, name="rail"))
+    assert check_limits(rail, np.array([[0.0, 0.0], [0.6, 0.0]]), t).text == \
+        "joint j1 limit [-0.5, 0.5] m violated at t = 1 s (q = 0.6)"
+
+
+def test_a_continuous_joint_is_locked_at_an_angle(tmp_path):
+    """locked_joints on a continuous joint (nq = 2) takes an angle [rad], as (cos, sin): the tool frame on l2 is
+    turned by it about z (it was refused: 'only 1-DoF joints can be locked')."""
+    import numpy as np
+    import pinocchio as pin
+
+    urdf = two_joint_urdf(tmp_path, OK_JOINT, 'type="continuous"><limit effort="10" velocity="1"/>')
+    robot = mag.load_robot(urdf, mag.RobotOptions(ee_frame="l2", locked_joints={"j2": 0.3}))
+    assert robot.nv == 1
+    pin.framesForwardKinematics(robot.model, robot.data, np.zeros(1))
+    np.testing.assert_allclose(robot.data.oMf[robot.ee_frame_id].rotation, pin.rpy.rpyToMatrix(0, 0, 0.3), atol=1e-12)

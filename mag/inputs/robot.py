@@ -731,6 +731,9 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
     q_ref = pin.neutral(model)
     for jname, value in locked.items():
         j = model.getJointId(jname)
+        if model.nqs[j] == 2 and model.nvs[j] == 1:  # a continuous joint: locked at an angle, as (cos, sin)
+            q_ref[model.idx_qs[j]:model.idx_qs[j] + 2] = np.cos(value), np.sin(value)
+            continue
         if model.nqs[j] != 1:
             raise ModelError(f"joint {jname!r} has nq = {model.nqs[j]}; only 1-DoF joints can be locked at a value",
                              source=source, field=field)

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.inputs.robot import Robot
+from mag.inputs.robot import PRISMATIC_JOINTS, Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
@@ -106,9 +106,18 @@ def check_limits(robot: Robot, q: NDArray[np.float64], t: NDArray[np.float64]) -
     if not bad.any():
         return None
     k, i = np.argwhere(bad)[0]
-    name = robot.joint_names[i] if robot.nq == robot.nv else f"q[{i}]"
+    name, unit = joint_of_coordinate(robot.model, int(i))
     return Reason(ReasonKind.JOINT_LIMIT, t=float(t[k]), joint=name, value=float(q[k, i]),
-                  limit=(float(lo[i]), float(hi[i])))
+                  limit=(float(lo[i]), float(hi[i])), unit=unit)
+
+
+def joint_of_coordinate(model: pin.Model, i: int) -> tuple[str, str]:
+    """The name of the joint whose configuration holds coordinate ``i`` of q, and its unit (``m`` for a prismatic
+    joint, else ``rad``): with a continuous joint (two coordinates, cos and sin) q's index is not the joint's."""
+    for j in range(1, model.njoints):
+        if model.idx_qs[j] <= i < model.idx_qs[j] + model.nqs[j]:
+            return str(model.names[j]), "m" if model.joints[j].shortname() in PRISMATIC_JOINTS else "rad"
+    return f"q[{i}]", "rad"
 
 
 class Targets(NamedTuple):
