@@ -19,7 +19,7 @@ from mag.inputs.robot import Robot, load_robot_by_name_or_path
 from mag.inputs.scene import Arm, LoadSharing, Scene
 from mag.inputs.task import Task, TaskSpace, load_task
 from mag.inputs.weights import Weights, parse_weights
-from mag.options import check_jobs, check_lc
+from mag.options import check_effects, check_jobs, check_lc
 from mag.physics.ik import IKSolver
 from mag.physics.start_state import check_q_start
 from mag.results.evaluation import Evaluation, joint_layout
@@ -129,6 +129,8 @@ def evaluate(
     """
     w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
+    check_effects(bool(collisions), approach, min_clearance, rolls, candidates is not None,
+                  task.space is TaskSpace.SPATIAL)
     start, obstacles = _start_state(robot, q_start, nearest_branch), besides_the_task(task, environment)
     scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),

@@ -52,3 +52,26 @@ def check_cap(value: object) -> int | None:
     if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1):
         raise UsageError(f"got {value!r}; expected a positive number of tuples", field="max_tuples")
     return None if value is None else int(value)
+
+
+def check_effects(collisions: bool, approach: float | None, min_clearance: float | None, rolls: int | None,
+                  candidates_given: bool, spatial: bool, names: tuple[str, str, str, str] = (
+                      "approach", "min_clearance", "rolls", "collisions=False")) -> None:
+    """Refuse options that would do nothing rather than drop them: the approach and a least clearance are
+    collision checks (none with the collisions off), rolls turn mag's default candidates about their approach
+    axis (not candidates given, nor a planar task's). ``names``: how the caller calls the approach, the least
+    clearance, the rolls and the collisions turned off (the CLI's options, the API's arguments).
+
+    Raises:
+        UsageError: one of them given where it has no effect.
+    """
+    for value, name in ((approach, names[0]), (min_clearance, names[1])):
+        if value is not None and not collisions:
+            raise UsageError(f"has no effect with {names[3]}: it is checked with the collisions; expected one of "
+                             "the two", field=name)
+    if rolls is not None and candidates_given:
+        raise UsageError("turns mag's default candidates about their approach axis; the candidates given are taken "
+                         "as given: expected no rolls with them", field=names[2])
+    if rolls is not None and not spatial:
+        raise UsageError("turns a spatial task's default candidates about their approach axis; a planar task's have "
+                         "none: expected no rolls with a planar task", field=names[2])

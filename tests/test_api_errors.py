@@ -253,3 +253,27 @@ def test_a_joint_locked_outside_its_limits_is_refused(joint, value, limits):
         assert mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": near})).model.nq < full.nq
     with pytest.raises(mag.MagError, match="locked at 2.8985, outside its limits"):
         mag.load_robot("panda", mag.RobotOptions(locked_joints={"panda_joint7": 2.8985}))
+
+
+@pytest.mark.parametrize(("kwargs", "field", "needle"), [
+    ({"collisions": False, "approach": 0.1}, "approach", "has no effect with collisions=False"),
+    ({"collisions": False, "min_clearance": 0.01}, "min_clearance", "has no effect with collisions=False"),
+    ({"rolls": 2, "candidates": [[0.0, 0.0, 0.02]]}, "rolls", "the candidates given are taken as given"),
+])
+def test_options_without_effect_are_refused(kwargs, field, needle):
+    """An option that would change nothing is refused, not dropped: the approach and a least clearance with the
+    collision checks off, rolls with the user's candidates (they were accepted and the ranking was the same); the
+    CLI says the same with its option names."""
+    with pytest.raises(UsageError) as info:
+        mag.evaluate("ur5", "box", "spatial_line", **kwargs)
+    assert info.value.field == field and needle in str(info.value)
+    cli = {"approach": ["--approach", "0.1"], "min_clearance": ["--min-clearance", "0.01"]}.get(field)
+    if cli is not None:
+        r = run_main("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--no-collisions", *cli)
+        assert r.code == 2 and r.error_line().startswith(f"error: {cli[0]}: has no effect with --no-collisions")
+
+
+def test_rolls_on_a_planar_task_are_refused():
+    """A planar task's default candidates have no approach axis to turn about."""
+    with pytest.raises(UsageError, match="a planar task's have none"):
+        mag.evaluate("planar_3r", "bar", "paper_line", rolls=2)

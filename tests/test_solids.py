@@ -124,7 +124,7 @@ def test_csv_points_alone_take_the_default_orientation_as_api_points_do(tmp_path
     found = read_candidate_points_or_poses(points)
     np.testing.assert_array_equal(found, [[0, 0, 0.04], [0.02, 0, 0.04]])
     box, task = mag.load_object("box"), mag.load_task("spatial_line")
-    api = mag.evaluate("ur5", box, task, candidates=found, rolls=1)
+    api = mag.evaluate("ur5", box, task, candidates=found)
     assert api.feasible.any()
     down = np.array([api.grasp(i).grasp_in_object.rotation[:, 2] for i in range(len(api))])
     np.testing.assert_allclose(down, np.tile([0.0, 0.0, -1.0], (len(api), 1)), atol=1e-12)  # z into the top face

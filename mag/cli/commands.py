@@ -38,6 +38,7 @@ from mag.inputs.robot_library import NAMED_ROBOTS
 from mag.inputs.scene import LoadSharing, load_scene
 from mag.inputs.task import Task, TaskSpace, load_task
 from mag.inputs.weights import Weights, parse_weights
+from mag.options import check_effects
 from mag.physics.start_state import check_q_start
 from mag.results.evaluation import OUTPUT_FORMATS, Evaluation
 from mag.scoring.indices import LcOption
@@ -526,6 +527,8 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
             raise UsageError(f"got {q_start!r}; expected comma-separated joint values [rad, m] in the order "
                              f"{', '.join(run.robot.joint_names)}", field="--q-start") from None
         start = check_q_start(run.robot, values, field="--q-start")
+    check_effects(world[1], executable[1], executable[2], executable[0], run.candidates is not None,
+                  run.task.space is TaskSpace.SPATIAL, ("--approach", "--min-clearance", "--rolls", "--no-collisions"))
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
                                rank_by="MAG" if rank_by == "mag" else measure,
                                obstacles=besides_the_task(run.task, world[0]), collisions=world[1],
