@@ -225,3 +225,33 @@ def test_paper_report_embeds_images_and_warns(paper_run):
     assert "link 3 at 100% of the samples" in report
     assert [c[0] for c in calls] == list(range(1, 21)) and {c[1] for c in calls} == {20}
     assert calls[1][2] == "fig6_l_shape_map.png"
+
+
+def test_a_7r_arms_indices_are_drawn_by_posture():
+    """The Panda names a branch by posture and held value (``LUF@+1.13``), nearly one name per candidate: the
+    figure drew one panel per name (95 for 109 pairs, a 35,000 px tall image); now one per posture, each
+    candidate's best pair of that posture (the values, checked against the evaluation here), and at most
+    MAX_PANELS; a two-Panda pair map draws one panel of each candidate pair's best branch pair (it drew 80,898)."""
+    ev = mag.evaluate("panda", "box", "spatial_line")
+    fig = plots.index_comparison(ev)
+    postures = sorted({str(b).split("@")[0] for b, f in zip(ev.branches, ev.feasible, strict=True) if f})
+    assert 1 < len(fig.axes) == len(postures) <= plots.MAX_PANELS
+    for ax in fig.axes:
+        name = ax.get_title().split(", ")[-1].removesuffix(" postures")
+        assert name in postures
+        mine = [i for i in np.flatnonzero(ev.feasible) if str(ev.branches[i]).split("@")[0] == name]
+        best = {}
+        for i in mine:
+            best[int(ev.ids[i])] = max(best.get(int(ev.ids[i]), -np.inf), float(ev.MAG[i]))
+        drawn = _line(ax, "MAG")
+        assert dict(zip(drawn.get_xdata().tolist(), drawn.get_ydata().tolist(), strict=True)) == pytest.approx(best)
+    scene = mag.load_scene(ROOT / "scenes" / "two_panda_box.yaml")
+    pairs = plots.pair_map(mag.evaluate_scene(scene))
+    assert len(pairs.axes) <= plots.MAX_PANELS + 2  # the panels, the outline and the colour bar
+    rows = [(f"{a}@+{k / 100:.2f}", f"{b}@-{k / 100:.2f}") for k in range(100) for a in ("LUF", "RUF")
+            for b in ("LUF", "RDF")]
+    keys, panels = plots.panel_groups(rows, np.ones(len(rows), dtype=bool))
+    assert panels == ["LUF | LUF", "LUF | RDF", "RUF | LUF", "RUF | RDF"] and keys[1] == "LUF | RDF"
+    rows += [(f"{a}@+0.10", f"{b}@+0.20") for a in ("LDN", "LDF", "RDN") for b in ("LDN", "LDF")]  # 10 pairs
+    assert plots.panel_groups(rows, np.ones(len(rows), dtype=bool))[1] == ["best branch pair"]
+    assert plots.panel_groups([("b1",), ("b2",)] * 5, np.ones(10, dtype=bool))[1] == ["b1", "b2"]

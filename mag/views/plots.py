@@ -131,6 +131,40 @@ def named_branches(ev: Evaluation) -> bool:
     return len(names) <= PANELS_PER_BRANCH and not all(re.fullmatch(r"b\d+", b) for b in names)
 
 
+MAX_PANELS = 8
+"""Most panels a figure draws one per branch (or branch pair); beyond, the branches are grouped by their posture
+label (a 7R arm's ``LUF@+1.13`` and ``LUF@-2.14`` are posture LUF), and beyond that again, or for per-candidate
+numbers b1, b2, ..., each candidate (pair) shows its best branch: a 7R arm's held values gave one panel per
+candidate's branch, 80,898 for two Pandas."""
+
+
+def posture(name: str) -> str | None:
+    """The posture part of a branch name (``LUF`` of ``LUF@+1.13#2``; ``positive``), None for a per-candidate
+    number ``b1``."""
+    if re.fullmatch(r"b\d+", name):
+        return None
+    return name.split("@")[0].split("#")[0]
+
+
+def panel_groups(rows: Sequence[tuple[str, ...]], drawn: NDArray[np.bool_]) -> tuple[list[str], list[str]]:
+    """Per row of branch names (one per arm), the panel it is drawn in, and the panels in order, from the rows
+    ``drawn`` (the feasible ones; the others' panel is ""): one per distinct names while at most
+    :data:`MAX_PANELS`, else one per posture labels (:func:`posture`) while at most that, else one, ``best
+    branch``."""
+    shown = [r for r, d in zip(rows, drawn, strict=True) if d]
+    names = [" | ".join(r) for r in rows]
+    if len(dict.fromkeys(" | ".join(r) for r in shown)) <= MAX_PANELS:
+        return names, list(dict.fromkeys(n for n, d in zip(names, drawn, strict=True) if d))
+    postures = [tuple(posture(n) for n in r) for r in rows]
+    if all(None not in p for p, d in zip(postures, drawn, strict=True) if d):
+        keys = ["" if not d else " | ".join(f"{p} postures" if len(r) == 1 else str(p) for p in r_p)
+                for r_p, r, d in zip(postures, rows, drawn, strict=True)]
+        if len(dict.fromkeys(k for k in keys if k)) <= MAX_PANELS:
+            return keys, list(dict.fromkeys(k for k in keys if k))
+    best = "best branch" if rows and len(rows[0]) == 1 else "best branch pair"
+    return [best if d else "" for d in drawn], [best]
+
+
 def _norm(maps: Sequence[_Points]) -> Normalize:
     vals = np.concatenate([m.values[m.ok] for m in maps]) if maps else np.array([])
     if vals.size == 0:
@@ -314,12 +348,16 @@ def index_comparison(ev: Evaluation, *, branches: Sequence[str] | None = None) -
     Points, not lines: candidate ids are labels (a grid's neighbours in id order are not neighbours
     on the object) and numerical IK's branch b1 of one candidate is unrelated to b1 of the next.
     """
-    names = list(branches) if branches is not None else branch_names(ev)
+    if branches is not None:
+        keys, names = [str(b) for b in ev.branches], list(branches)
+    else:
+        keys, names = panel_groups([(str(b),) for b in ev.branches], ev.feasible)
+    group = np.array(keys, dtype=object)
     fig = MagFigure(figsize=(10.5, 2.9 * len(names) + 0.4), layout="constrained")
     axes = fig.subplots(len(names), 1, squeeze=False, sharex=True)
     shapes = {"C": "o", "D": "s", "R": "^", "MAG": "D"}
     for ax, b in zip(axes[:, 0], names, strict=True):
-        sel = (ev.branches == b) & ev.feasible
+        sel = _best_per_candidate(ev, (group == b) & ev.feasible)
         ids = ev.ids[sel]
         for key, values in (("C", ev.C), ("D", ev.D), ("R", ev.R), ("MAG", ev.MAG)):
             v = values[sel]
@@ -330,7 +368,8 @@ def index_comparison(ev: Evaluation, *, branches: Sequence[str] | None = None) -
                 ax.plot([ids[k]], [v[k]], marker="v", color=INDEX_COLOURS[key], ms=10, ls="none", clip_on=False,
                         label=f"best {key} (id {ids[k]})")
         ax.set_ylabel("index")
-        ax.set_title(f"{ev.object_name}: indices per candidate, branch {b}", fontsize=10)
+        what = b if b.startswith("best") else f"branch {b}" if b in set(map(str, ev.branches)) else b
+        ax.set_title(f"{ev.object_name}: indices per candidate, {what}", fontsize=10)
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         ax.grid(alpha=0.3)
         ax.xaxis.set_major_locator(MaxNLocator(10, integer=True))
@@ -461,6 +500,15 @@ def save(fig: Figure, path) -> None:
         fig.savefig(tmp, dpi=130, format=suffix[1:])
 
 
+def _best_per_candidate(ev: Evaluation, mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """The rows of ``mask``, one per candidate id: its best by MAG (in id order)."""
+    rows = np.flatnonzero(mask)
+    if not rows.size:
+        return rows
+    order = rows[np.lexsort((-ev.MAG[rows], ev.ids[rows]))]
+    return order[np.r_[True, ev.ids[order][1:] != ev.ids[order][:-1]]]
+
+
 def pair_map(ev) -> Figure:
     """Two-arm scenes: MAG over (candidate of arm 1) x (candidate of arm 2), one panel per branch pair,
     plus the object's outline with the best pair drawn.
@@ -471,7 +519,8 @@ def pair_map(ev) -> Figure:
     if ev.n_arms != 2:
 
         raise UsageError(f"a pair map needs two arms; the scene has {ev.n_arms}", field="plot")
-    combos = list(dict.fromkeys((str(a), str(b)) for a, b in ev.branches))
+    keys, combos = panel_groups([(str(a), str(b)) for a, b in ev.branches], ev.feasible)
+    group = np.array(keys, dtype=object)
     ids = np.unique(ev.ids)
     pos = {int(c): k for k, c in enumerate(ids)}
     cols = int(np.ceil(np.sqrt(len(combos))))
@@ -483,10 +532,10 @@ def pair_map(ev) -> Figure:
     feas = ev.feasible
     lo, hi = float(np.nanmin(ev.MAG[feas])), float(np.nanmax(ev.MAG[feas]))
     best = ev.best()
-    for ax, (b1, b2) in zip(axes, combos, strict=False):
+    for ax, combo in zip(axes, combos, strict=False):
         grid = np.full((len(ids), len(ids)), np.nan)
-        sel = np.flatnonzero(feas & (ev.branches[:, 0] == b1) & (ev.branches[:, 1] == b2))
-        for i in sel:
+        sel = np.flatnonzero(feas & (group == combo))
+        for i in sel[np.argsort(ev.MAG[sel], kind="stable")]:  # the best of a cell's branch pairs drawn last
             grid[pos[int(ev.ids[i, 1])], pos[int(ev.ids[i, 0])]] = ev.MAG[i]
         image = ax.imshow(grid, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect="auto",
                           extent=(ids[0] - 0.5, ids[-1] + 0.5, ids[0] - 0.5, ids[-1] + 0.5))
@@ -496,7 +545,7 @@ def pair_map(ev) -> Figure:
                     label="best")
         ax.set_xlabel(f"candidate of {ev.arm_names[0]}")
         ax.set_ylabel(f"candidate of {ev.arm_names[1]}")
-        ax.set_title(f"{b1} | {b2}")
+        ax.set_title(combo)
     fig.colorbar(image, ax=axes[:-1], shrink=0.85, ticks=MaxNLocator(6, steps=[1, 2, 2.5, 5, 10]),
                  label=f"MAG  (range {lo:.4f} to {hi:.4f})")
     ax = axes[-1]
