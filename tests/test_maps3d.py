@@ -58,6 +58,31 @@ def test_box_faces_follow_the_inward_normal():
         np.testing.assert_allclose(uv, np.delete(c.r_p, axis))
 
 
+def test_grasps_inside_the_surface_are_drawn_on_the_face_they_approach():
+    """A gripper's default candidates sit at its finger depth inside the surface and on the middle of their chord:
+    the Panda's, 2 cm inside, were drawn on the face nearest the point (its best grasp, approaching along +y, on the
+    +x face; found by a helper). With the approach axes the face is the one each grasp comes through, for a box
+    and a cylinder; and mag map's points are on them."""
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    down, side = np.array([[0.0, 0.0, -1.0]]), np.array([[0.0, 1.0, 0.0]])
+    corner = np.array([[0.09, 0.0, 0.02]])  # 2 cm below the top face, 1 cm from the +x face
+    names = [p.name for p in layout(box, corner).panels]
+    assert names[layout(box, corner).panel_of[0]] == "+x face"  # the nearest, relative to the size
+    assert names[layout(box, corner, down).panel_of[0]] == "+z face"
+    assert names[layout(box, np.array([[0.09, -0.01, 0.01]]), side).panel_of[0]] == "-y face"
+    cyl = mag.load_object(ROOT / "objects" / "cylinder.yaml")
+    r, length = cyl.size
+    rim = np.array([[r - 0.005, 0.0, length / 2 - 0.02]])  # 2 cm below the top cap, 5 mm inside the side
+    assert layout(cyl, rim).panel_of[0] == 0 and layout(cyl, rim, down).panel_of[0] == 1
+    ev = mag.evaluate("panda", box, "spatial_line")
+    lay = layout(box, ev.r_p, ev.R_g[:, :, 2])
+    names = [p.name for p in lay.panels]
+    for k, R in zip(lay.panel_of, ev.R_g, strict=True):
+        outward = -R[:, 2]
+        axis = int(np.argmax(np.abs(outward)))
+        assert names[k] == f"{'+' if outward[axis] > 0 else '-'}{'xyz'[axis]} face"
+
+
 def test_cylinder_side_is_unrolled():
     """Side candidates get (r * angle, z); cap candidates their (x, y)."""
     cyl = mag.load_object(ROOT / "objects" / "cylinder.yaml")

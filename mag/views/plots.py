@@ -82,6 +82,7 @@ class _Points:
     feasible: NDArray[np.bool_]
     ids: NDArray[np.int64]
     title: str
+    approach: NDArray[np.float64] | None = None  # (N, 3) approach axes in the object frame (the face drawn on)
 
     @property
     def ok(self) -> NDArray[np.bool_]:
@@ -93,30 +94,39 @@ class _Points:
 
 
 def _per_point(r_p: NDArray[np.float64], values: NDArray[np.float64], feasible: NDArray[np.bool_],
-               ids: NDArray[np.int64], title: str) -> _Points:
+               ids: NDArray[np.int64], title: str, approach: NDArray[np.float64] | None = None) -> _Points:
     """One point per grasp point (candidates that differ only by their roll about the approach axis share one):
     the best feasible value there and the id of the candidate that has it (else the first), infeasible only
     when none of them is feasible."""
     ok = feasible & np.isfinite(values)
-    keys = [tuple(v) for v in np.round(np.asarray(r_p, dtype=float).reshape(-1, 3), 9).tolist()]
+    flat = np.asarray(r_p, dtype=float).reshape(-1, 3)
+    if approach is not None:  # a point approached from two faces is two points of the map
+        flat = np.hstack([flat, np.asarray(approach, dtype=float).reshape(-1, 3)])
+    keys = [tuple(v) for v in np.round(flat, 9).tolist()]
     groups: dict[tuple[float, ...], list[int]] = {}
     for i, key in enumerate(keys):
         groups.setdefault(key, []).append(i)
     rows = [g[int(np.argmax(np.where(ok[g], values[g], -np.inf)))] if ok[g].any() else g[0] for g in groups.values()]
     pick = np.array(rows, dtype=np.int64)
     return _Points(np.asarray(r_p, dtype=float).reshape(-1, 3)[pick], np.where(ok[pick], values[pick], np.nan),
-                   ok[pick], np.asarray(ids)[pick], title)
+                   ok[pick], np.asarray(ids)[pick], title,
+                   None if approach is None else np.asarray(approach, dtype=float).reshape(-1, 3)[pick])
 
 
 def _branch_points(ev: Evaluation, values: NDArray[np.float64], branch: str, title: str) -> _Points:
     sel = ev.branches == branch
-    return _per_point(ev.r_p[sel], values[sel], ev.feasible[sel], ev.ids[sel], title)
+    return _per_point(ev.r_p[sel], values[sel], ev.feasible[sel], ev.ids[sel], title, _approach(ev)[sel])
+
+
+def _approach(ev: Evaluation) -> NDArray[np.float64]:
+    """(N, 3) each pair's approach axis in the object frame (z of its grasp orientation)."""
+    return np.asarray(ev.R_g, dtype=float).reshape(-1, 3, 3)[:, :, 2]
 
 
 def _best_branch_points(ev: Evaluation, values: NDArray[np.float64], title: str) -> _Points:
     """One point per grasp point: the value of its best feasible (candidate, branch) pair (general arms name
     branches per candidate; rolls share a point)."""
-    return _per_point(ev.r_p, values, ev.feasible, ev.ids, title)
+    return _per_point(ev.r_p, values, ev.feasible, ev.ids, title, _approach(ev))
 
 
 PANELS_PER_BRANCH = 2
@@ -282,7 +292,8 @@ def _draw_maps(fig: Figure, obj: GraspObject, grid: list[list[_Points]], show_id
             sub = fig.subplots(len(grid), len(grid[0]), squeeze=False)
             for r, row in enumerate(grid):
                 for c, pts in enumerate(row):
-                    _panel(sub[r, c], pts, layout(obj, pts.r_p), 0, norm, show_ids, True, drawn)  # type: ignore[arg-type]
+                    _panel(sub[r, c], pts, layout(obj, pts.r_p, pts.approach), 0, norm, show_ids, True,  # type: ignore[arg-type]
+                           drawn)
                     sub[r, c].set_title(pts.title, fontsize=9)
                     axes.append(sub[r, c])
         else:
@@ -290,9 +301,10 @@ def _draw_maps(fig: Figure, obj: GraspObject, grid: list[list[_Points]], show_id
             sub = fig.subplots(len(grid), n_panels, squeeze=False, gridspec_kw={"width_ratios": widths})
             for r, row in enumerate(grid):
                 pts = row[0]
-                here = layout(obj, pts.r_p)
+                here = layout(obj, pts.r_p, pts.approach)
                 for k in range(n_panels):
                     _panel(sub[r, k], pts, here, k, norm, show_ids, False, drawn)  # type: ignore[arg-type]
+                    sub[r, k].xaxis.set_major_locator(MaxNLocator(3 if widths[k] < 0.5 * max(widths) else 5))
                     sub[r, k].set_title(f"{pts.title}\n{lay.panels[k].name}" if k == 0 else lay.panels[k].name,
                                         fontsize=9, loc="left" if k == 0 else "center")
                     axes.append(sub[r, k])

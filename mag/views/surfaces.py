@@ -60,7 +60,7 @@ def _circle(r: float, n: int = 73) -> NDArray[np.float64]:
     return np.column_stack([r * np.cos(ang), r * np.sin(ang)])
 
 
-def _box(obj: GraspObject, r_p: NDArray[np.float64]) -> Layout:
+def _box(obj: GraspObject, r_p: NDArray[np.float64], approach: NDArray[np.float64] | None = None) -> Layout:
     half = np.asarray(obj.size, dtype=float) / 2
     names = "xyz"
     panels = []
@@ -69,15 +69,19 @@ def _box(obj: GraspObject, r_p: NDArray[np.float64]) -> Layout:
         for sign in "+-":
             panels.append(Panel(f"{sign}{names[axis]} face", f"r{names[u]} [m]", f"r{names[v]} [m]",
                                 _rectangle(half[u], half[v]), np.zeros(2)))
-    ratio = np.abs(r_p) / half
-    axis = np.argmax(ratio, axis=1)
-    negative = r_p[np.arange(len(r_p)), axis] < 0
+    if approach is None:  # the face the point is nearest, relative to the box's size
+        ratio = np.abs(r_p) / half
+        axis = np.argmax(ratio, axis=1)
+        negative = r_p[np.arange(len(r_p)), axis] < 0
+    else:  # the face the hand approaches: its outward normal against the approach axis
+        axis = np.argmax(np.abs(approach), axis=1)
+        negative = approach[np.arange(len(approach)), axis] > 0
     panel_of = 2 * axis + negative.astype(int)
     uv = np.array([[p[k] for k in range(3) if k != a] for p, a in zip(r_p, axis, strict=True)]).reshape(-1, 2)
     return Layout(tuple(panels), panel_of.astype(np.int64), uv)
 
 
-def _cylinder(obj: GraspObject, r_p: NDArray[np.float64]) -> Layout:
+def _cylinder(obj: GraspObject, r_p: NDArray[np.float64], approach: NDArray[np.float64] | None = None) -> Layout:
     r, length = obj.size
     panels = (
         Panel("side (unrolled)", "arc r atan2(ry, rx) [m]", "rz [m]", _rectangle(np.pi * r, length / 2), None),
@@ -85,25 +89,35 @@ def _cylinder(obj: GraspObject, r_p: NDArray[np.float64]) -> Layout:
         Panel("-z cap", "rx [m]", "ry [m]", _circle(r), np.zeros(2)),
     )
     rho = np.hypot(r_p[:, 0], r_p[:, 1])
-    side = (r - rho) < (length / 2 - np.abs(r_p[:, 2]))
-    panel_of = np.where(side, 0, np.where(r_p[:, 2] >= 0, 1, 2))
+    if approach is None:  # the nearer of the side and the caps
+        side = (r - rho) < (length / 2 - np.abs(r_p[:, 2]))
+        top = r_p[:, 2] >= 0
+    else:  # approached across the axis: the side; along it: the cap it comes through
+        side = np.abs(approach[:, 2]) < np.hypot(approach[:, 0], approach[:, 1])
+        top = approach[:, 2] < 0
+    panel_of = np.where(side, 0, np.where(top, 1, 2))
     arc = r * np.arctan2(r_p[:, 1], r_p[:, 0])
     uv = np.where(side[:, None], np.column_stack([arc, r_p[:, 2]]), r_p[:, :2])
     return Layout(panels, panel_of.astype(np.int64), uv)
 
 
-def layout(obj: GraspObject, r_p: NDArray[np.float64]) -> Layout | None:
-    """Panels for the grasp points ``r_p`` (N, 3) [m] of ``obj``; None for a mesh (draw it in 3D)."""
+def layout(obj: GraspObject, r_p: NDArray[np.float64], approach: NDArray[np.float64] | None = None) -> Layout | None:
+    """Panels for the grasp points ``r_p`` (N, 3) [m] of ``obj``; None for a mesh (draw it in 3D). ``approach``
+    (N, 3): each grasp's approach axis in the object frame (its ``R_g``'s z, into the object), which picks the
+    face of a box or cylinder it is drawn on (a tool point inside the object, at a gripper's finger depth and on
+    the middle of its chord, may be nearer another face); without it, the face nearest the point."""
     r_p = np.asarray(r_p, dtype=float).reshape(-1, 3)
+    if approach is not None:
+        approach = np.asarray(approach, dtype=float).reshape(-1, 3)
     if is_planar(obj, r_p):
         assert obj.outline is not None
         border = np.vstack([obj.outline, obj.outline[:1]])
         return Layout((Panel("outline", "rx [m]", "ry [m]", border, np.zeros(2)),),
                       np.zeros(len(r_p), dtype=np.int64), r_p[:, :2].copy())
     if obj.shape == "box":
-        return _box(obj, r_p)
+        return _box(obj, r_p, approach)
     if obj.shape == "cylinder":
-        return _cylinder(obj, r_p)
+        return _cylinder(obj, r_p, approach)
     return None
 
 
