@@ -93,6 +93,27 @@ def test_static_png_and_glb(ur5_box, tmp_path):
     assert (tmp_path / "v.glb").read_bytes()[:4] == b"glTF"
 
 
+def test_a_plane_obstacle_stays_under_the_arm_in_the_png(ur5_box, tmp_path, monkeypatch):
+    """A table plane (the README's) in the static view: the picture is framed on the arm and the object, not on the
+    plane's 2 m square (framed alone, it filled the image and hid the arm; found by a helper), and the plane is one
+    see-through quadrilateral inside that frame."""
+    import mag.views.plots as plots
+
+    robot, ev, box = ur5_box
+    table = [{"name": "table", "shape": "plane"}]
+    plain = grasp_scene(robot, ev, ev.best_index(), box, every=25)
+    scene = grasp_scene(robot, ev, ev.best_index(), box, every=25, environment=mag.load_environment(table))
+    figures = []
+    monkeypatch.setattr(plots, "save", lambda fig, path: figures.append(fig))
+    for s in (plain, scene):
+        write_static(s, tmp_path / "v.png")
+    (alone, with_table) = ([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()] for ax in (f.axes[0] for f in figures))
+    span = lambda lims: max(hi - lo for lo, hi in lims)  # noqa: E731
+    assert span(with_table) < 1.5 * span(alone) < 2.0  # framed on the arm (the plane's square is 2 m)
+    grounds = [c for c in figures[1].axes[0].collections if c.get_label() == "_ground"]
+    assert len(grounds) == 1 and grounds[0].get_facecolor()[0][3] < 0.5
+
+
 def test_view_cli_static_3r_and_errors(tmp_path):
     """`mag view --out` on the paper's 3R (no meshes: cylinders) writes a PNG; bad ids and suffixes are refused."""
     out = tmp_path / "v.png"

@@ -49,6 +49,8 @@ class Part:
             instead of ``colour``.
         face_colours: (F, 3) RGB 0-255 of each face, from the mesh file's own materials, or None: every face
             in ``colour``. Read-only.
+        ground: A half-space obstacle's square (:data:`PLANE_SIDE`): the static picture frames the other parts and
+            draws the plane once, under them and see-through, cut to their frame.
     """
 
     name: str
@@ -57,6 +59,7 @@ class Part:
     link: str = ""
     hit: bool = False
     face_colours: NDArray[np.uint8] | None = None
+    ground: bool = False  # a half-space obstacle's square (the static picture draws it under the rest, once)
 
     def __post_init__(self) -> None:
         """Make the face colours read-only (checked against the face count)."""
@@ -220,4 +223,5 @@ def obstacle_part(obstacle: Obstacle) -> Part:
         mesh.apply_translation([0.0, 0.0, -0.002])
     else:
         mesh, _ = load_mesh_file(str(obstacle.mesh), np.full(3, size[0]))
-    return Part(f"{OBSTACLE_NODE}/{obstacle.name}", mesh, OBSTACLE_COLOUR, obstacle.body)  # named as reasons do
+    return Part(f"{OBSTACLE_NODE}/{obstacle.name}", mesh, OBSTACLE_COLOUR, obstacle.body,  # named as reasons do
+                ground=obstacle.shape == "plane")

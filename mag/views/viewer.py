@@ -562,6 +562,8 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
     for n, k in enumerate(ks):
         alpha = 0.25 + 0.75 * (n + 1) / len(ks)
         for i, (part, T) in enumerate(zip(scene.parts, scene.poses[k], strict=True)):
+            if part.ground:  # framed by the rest, drawn once below (a 2 m square framed alone hid the arm)
+                continue
             mesh = part.mesh
             if len(mesh.faces) > 4000:
                 mesh = mesh.convex_hull  # keep the PNG light; the browser view has the full meshes
@@ -577,6 +579,7 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
                                                  alpha)]), edgecolor="none", label="_part"))
     allv = np.vstack(corners)
     centre, half = (allv.max(axis=0) + allv.min(axis=0)) / 2, (allv.max(axis=0) - allv.min(axis=0)).max() / 2
+    _draw_grounds(ax, scene, hide, centre, half)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
@@ -589,6 +592,26 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
     why = "".join(f"{line}\n" for line in textwrap.wrap(scene.reason, 100))
     ax.set_title(f"{scene.title}\n{why}t = {times} s (fainter: earlier)", fontsize=9)
     plots.save(fig, path)
+
+
+def _draw_grounds(ax, scene: GraspScene, hide: Sequence[int], centre: NDArray[np.float64],  # noqa: ANN001
+                  half: float) -> None:
+    """The half-space obstacles of ``scene`` on ``ax``: each plane's part of the frame (a cube of half side
+    ``half`` [m] about ``centre``) as one see-through quadrilateral, red when in contact, under the rest."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    for i, (part, T) in enumerate(zip(scene.parts, scene.poses[scene.start], strict=True)):
+        if not part.ground or i in hide:
+            continue
+        normal, origin = T[:3, 2], T[:3, 3]  # the square's top face is the plane (its z up, at its origin)
+        a = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(normal, a)
+        foot = centre - ((centre - origin) @ normal) * normal  # the frame's centre dropped onto the plane
+        quad = np.array([foot + half * (sa * a + sb * b) for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+        colour = np.asarray(part.shown_colour, dtype=float) / 255.0
+        ax.add_collection3d(Poly3DCollection([quad], facecolors=[(*colour, 0.18)], edgecolor=(*colour, 0.6),
+                                             label="_ground", zorder=-1))
 
 
 def _write_glb(scene: GraspScene, path: Path) -> None:
