@@ -183,7 +183,8 @@ class CoopEvaluation(RankedResult):
             w.writerows(zip(*columns, strict=True))
 
     def trace_to_csv(self, path: str | Path, top: int = 5) -> None:
-        """Per-sample values of the ``top`` best tuples, one row per (tuple, arm, sample) (atomic).
+        """Per-sample values of the ``top`` best feasible tuples (0: all of them, as ``--top 0`` prints all), one row
+        per (tuple, arm, sample) (atomic).
 
         Columns: ``ids, branches, arm, k, t`` [s], ``q_j`` [rad] (a continuous joint's angle), ``qd_j`` [rad/s],
         ``qdd_j`` [rad/s^2], ``tau_j`` [N m] (this arm's share), ``D`` and ``P`` [W] of the arm. With min-norm load
@@ -191,7 +192,7 @@ class CoopEvaluation(RankedResult):
         """
         if isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 0:
             raise UsageError(f"got {top!r}; expected a number of tuples >= 0", field="top")
-        chosen = self.ranking()[:top]
+        chosen = self.ranking()[:top] if top else self.ranking()
         taus = _tuple_torques(self, chosen)
         with atomic_text(path) as fh:
             w = csv.writer(fh, lineterminator="\n")

@@ -290,3 +290,24 @@ def test_tuple_lookups_and_the_trace_refuse_bad_rows(tmp_path):
     with pytest.raises(UsageError, match=r"^top: got -1; expected a number of tuples >= 0$"):
         ev.trace_to_csv(tmp_path / "t.csv", top=-1)
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_the_scene_trace_takes_top(tmp_path):
+    """A scene's --trace writes the --top best feasible tuples (it wrote 5 whatever --top said; found by a helper),
+    --top 0 all of them, as the ranking prints all; the API's top=0 is all too (it wrote none)."""
+    ev = evaluate_scene(load_scene(SCENES / "two_3r_bar.yaml"), max_tuples=7)
+    feasible = int(ev.feasible.sum())
+    assert feasible > 3
+
+    def traced(path):
+        return len({r["ids"] for r in csv.DictReader(path.open())})
+
+    ev.trace_to_csv(tmp_path / "all.csv", top=0)
+    assert traced(tmp_path / "all.csv") == feasible
+    for top in ("3", "0"):
+        out = tmp_path / f"t{top}.csv"
+        result = CliRunner().invoke(app, ["evaluate", "--scene", str(SCENES / "two_3r_bar.yaml"), "--top", top,
+                                          "--trace", str(out), "--quiet", "--jobs", "1"])
+        assert result.exit_code == 0, result.output
+        n = traced(out)
+        assert n == 3 if top == "3" else n > 10

@@ -673,7 +673,7 @@ def _evaluate_scene(path: str, weights: str | None, load_sharing: str | None, mi
                 write_scene_table(ev, out)
                 wrote.append(f"wrote {out}")
             if trace is not None:
-                ev.trace_to_csv(trace)
+                ev.trace_to_csv(trace, top=top)
                 wrote.append(f"wrote {trace}")
             if plot is not None:
                 import mag.views.plots as plots
