@@ -167,7 +167,7 @@ def test_reject_saturated_makes_the_pair_infeasible(tmp_path):
     assert all(r["feasible"] == "true" for r in ahead)
     n_bad = sum(r["feasible"] == "false" for r in rows)
     n_rejected = sum(r["reason"].startswith("saturated") for r in rows)
-    assert f"{n_bad} infeasible, {n_rejected} of them saturated (reasons in --out)" in result.output
+    assert f"{n_bad} infeasible, {n_rejected} of them saturated (--out lists their reasons)" in result.output
 
 
 @pytest.mark.parametrize("flag", [False, True])
@@ -201,7 +201,7 @@ def test_joint_limit_check_on_a_path_touching_both_limits(arm):
 
 def test_joint_limit_names_the_coordinate_when_nq_differs_from_nv(tmp_path):
     """joint1 continuous: q = (cos, sin, theta2, theta3), nq = 4 != nv = 3, so a violation in column 2
-    (theta2) is named q[2], not by the joint list (which is in velocity order)."""
+    (theta2) is joint2's: named by the joint whose coordinates hold that column (it was q[2])."""
     urdf = arm_copy(tmp_path)
     tree = ET.parse(urdf)
     for joint in tree.getroot().iter("joint"):
@@ -212,7 +212,7 @@ def test_joint_limit_names_the_coordinate_when_nq_differs_from_nv(tmp_path):
     assert (robot.nq, robot.nv) == (4, 3)
     q = np.array([[1.0, 0.0, 7.0, 0.0]])  # theta2 = 7 rad > 2 pi
     reason = check_limits(robot, q, np.array([0.0]))
-    assert reason is not None and reason.joint == "q[2]" and reason.value == 7.0
+    assert reason is not None and reason.joint == "joint2" and reason.value == 7.0
 
 
 def test_singularity_between_samples_makes_the_pair_infeasible(tmp_path):

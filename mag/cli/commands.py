@@ -129,7 +129,8 @@ def _fail(exc: MagError) -> None:
 
 
 def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[str] | None = None) -> str:
-    """The ranking as a text table, best first (``by``: see :meth:`Evaluation.ranking_indices`); the COM
+    """The ranking as a text table, best first (``by``: see :meth:`Evaluation.ranking_indices`), with each pair's
+    peak torque and joint speed over their URDF limits (``tau/eff``, ``qd/lim``: above 1, ``SATURATED``); the COM
     row is marked; a ``dq0`` column [rad, m] when a ``q_start`` was given; ``notes`` (default: the
     evaluation's) as ``note:`` lines at the end."""
     ranked = ev.ranking_indices(by=by)
@@ -143,7 +144,7 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
         f"{ev.object_name} on {ev.robot}, task {ev.task}: weights (W1, W2, W3) = ({w.w1:g}, {w.w2:g}, {w.w3:g}), "
         f"Lc = {ev.lc if isinstance(ev.lc, str) else f'{ev.lc:g} m'}",
         f"{'rank':>4} {'id':>4} {'rx [m]':>9} {'ry [m]':>9} {'rz [m]':>7} {'branch':<10} "
-        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7}" + (f" {'dq0':>7}" if with_start else "")
+        f"{'C':>7} {'D':>7} {'R':>7} {'MAG':>7} {'tau/eff':>7} {'qd/lim':>6}" + (f" {'dq0':>7}" if with_start else "")
         + (f" {by:>10}" if by_measure else ""),
     ]
     rank_of = {int(i): r + 1 for r, i in enumerate(ranked)}
@@ -154,7 +155,7 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
             mark += "  SATURATED"
         return (f"{rank_of[int(i)]:>4} {ev.ids[i]:>4} {ev.r_p[i, 0]:>9.4f} {ev.r_p[i, 1]:>9.4f} {ev.r_p[i, 2]:>7.3f} "
                 f"{ev.branches[i]:<10} {ev.C[i]:>7.4f} {ev.D[i]:>7.4f} {ev.R[i]:>7.4f} {ev.MAG[i]:>7.4f} "
-                f"{ev.max_tau_ratio[i]:>7.3f}" + (f" {dist[i]:>7.3f}" if with_start else "")
+                f"{ev.max_tau_ratio[i]:>7.3f} {ev.max_qd_ratio[i]:>6.3f}" + (f" {dist[i]:>7.3f}" if with_start else "")
                 + (f" {value[i]:>10.4g}" if value is not None else "") + mark)
 
     lines += [line(i) for i in shown]
@@ -167,7 +168,7 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
     n_rejected = int((ev.saturated & ~ev.feasible & np.char.startswith(ev.reasons.astype(str), "saturated")).sum())
     rejected = f", {n_rejected} of them saturated" if n_rejected else ""
     lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected}"
-                 + (" (reasons in --out)" if n_bad else ""))
+                 + (" (--out lists their reasons)" if n_bad else ""))
     lines += [f"note: {n}" for n in (ev.notes if notes is None else notes)]
     return "\n".join(lines)
 
