@@ -6,16 +6,28 @@ signals before Pinocchio and the rest load (a Ctrl-C then is one line, never a t
 
 from __future__ import annotations
 
-import importlib
-import sys
-import types
-from typing import TYPE_CHECKING, Any
+import importlib as _importlib
+import sys as _sys
+import types as _types
+from typing import TYPE_CHECKING
+from typing import Any as _Any
 
 if TYPE_CHECKING:
     from mag.allocator import tune_allocator
     from mag.coop import CoopEvaluation, evaluate_scene
     from mag.evaluate import evaluate
-    from mag.exceptions import MagError
+    from mag.exceptions import (
+        BudgetError,
+        FrameNotFound,
+        IndexUsageError,
+        InputFileError,
+        MagError,
+        ModelError,
+        NoFeasibleError,
+        OutputError,
+        TaskError,
+        UsageError,
+    )
     from mag.inputs.candidates import Candidate, grid_candidates, read_candidates_csv
     from mag.inputs.environment import Obstacle, load_environment
     from mag.inputs.objects import GraspObject, load_object
@@ -34,6 +46,15 @@ _EXPORTS = {
     "evaluate_scene": "mag.coop",
     "evaluate": "mag.evaluate",
     "MagError": "mag.exceptions",
+    "BudgetError": "mag.exceptions",
+    "FrameNotFound": "mag.exceptions",
+    "IndexUsageError": "mag.exceptions",
+    "InputFileError": "mag.exceptions",
+    "ModelError": "mag.exceptions",
+    "NoFeasibleError": "mag.exceptions",
+    "OutputError": "mag.exceptions",
+    "TaskError": "mag.exceptions",
+    "UsageError": "mag.exceptions",
     "Candidate": "mag.inputs.candidates",
     "grid_candidates": "mag.inputs.candidates",
     "read_candidates_csv": "mag.inputs.candidates",
@@ -63,15 +84,22 @@ _EXPORTS = {
 """Where each public name lives (imported by :func:`__getattr__` when first asked for)."""
 
 __all__ = [
+    "BudgetError",
     "Candidate",
     "CoopEvaluation",
     "Evaluation",
+    "FrameNotFound",
     "Grasp",
     "GraspObject",
+    "IndexUsageError",
+    "InputFileError",
     "LineTask",
     "LoadSharing",
     "MagError",
+    "ModelError",
+    "NoFeasibleError",
     "Obstacle",
+    "OutputError",
     "PRESETS",
     "Preset",
     "Robot",
@@ -79,7 +107,9 @@ __all__ = [
     "SampledTask",
     "Scene",
     "Task",
+    "TaskError",
     "TaskSpace",
+    "UsageError",
     "Weights",
     "evaluate",
     "evaluate_scene",
@@ -98,33 +128,36 @@ __all__ = [
 
 if not TYPE_CHECKING:  # type checkers read the imports above: a misspelt name stays an error for them
 
-    def __getattr__(name: str) -> Any:
+    def __getattr__(name: str) -> _Any:
         """The public name ``name``, imported from its module on first use; else the submodule ``mag.<name>``
         (``mag.budget`` after ``import mag``, as when this package imported everything)."""
         module = _EXPORTS.get(name)
         if module is None:
             try:
-                return importlib.import_module(f"{__name__}.{name}")
+                return _importlib.import_module(f"{__name__}.{name}")
             except ModuleNotFoundError as exc:
                 if exc.name != f"{__name__}.{name}":  # the submodule exists but fails to import
                     raise
                 raise AttributeError(f"module 'mag' has no attribute {name!r}") from None
-        value = getattr(importlib.import_module(module), name)
+        value = getattr(_importlib.import_module(module), name)
         globals()[name] = value
         return value
 
     def __dir__() -> list[str]:
-        return sorted(set(globals()) | set(__all__))
+        """The public names and the submodules imported so far (not this file's own helpers)."""
+        return sorted(set(__all__) | {"__version__"} | {k for k, v in globals().items()
+                                                         if isinstance(v, _types.ModuleType) and not k.startswith("_")})
 
 
-class _Package(types.ModuleType):
+class _Package(_types.ModuleType):
     """The package's module type: a submodule that shares its name with the function it exports
     (``mag.evaluate``) leaves the function, not itself, as the package's attribute when it is imported."""
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == value.__name__:
+    def __setattr__(self, name: str, value: _Any) -> None:
+        if isinstance(value, _types.ModuleType) and _EXPORTS.get(name) == value.__name__:
             value = getattr(value, name)
         super().__setattr__(name, value)
 
 
-sys.modules[__name__].__class__ = _Package
+_sys.modules[__name__].__class__ = _Package
+del annotations, TYPE_CHECKING  # not public names of mag

@@ -93,9 +93,7 @@ def evaluate(
     q_start: NDArray[np.float64] | None = None,
     nearest_branch: bool = False,
     environment: Sequence[Obstacle] | Sequence[dict] | str | Path | None = None,
-    collisions: bool = True,
-    rolls: int | None = None,
-    approach: float | None = None,
+    collisions: bool = True, rolls: int | None = None, approach: float | None = None,
     min_clearance: float | None = None, measures: bool = False, require_feasible: bool = True,
 ) -> Evaluation:
     """Score every (candidate, branch) pair of an arm carrying an object along a task.
@@ -129,17 +127,21 @@ def evaluate(
     """
     w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    check_effects(bool(collisions), approach, min_clearance, rolls, candidates is not None,
-                  task.space is TaskSpace.SPATIAL)
+    check_effects(bool(collisions), approach, min_clearance, rolls, candidates is not None, _spatial(task))
     start, obstacles = _start_state(robot, q_start, nearest_branch), besides_the_task(task, environment)
     scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
-                                   progress=progress, scene_messages=False, starts=(start,),
+                                   progress=progress, scene_messages=False, starts=(start,), obstacles=obstacles,
                                    nearest_branch=bool(nearest_branch), collisions=bool(collisions),
                                    approach=check_length(approach, "approach"), measures=bool(measures),
                                    min_clearance=check_length(min_clearance, "min_clearance"),
-                                   require_feasible=bool(require_feasible), obstacles=obstacles))
+                                   require_feasible=bool(require_feasible)))
     return as_evaluation(scene, result)
+
+
+def _spatial(task: Task) -> bool:
+    """True for a spatial task (six task rows)."""
+    return task.space is TaskSpace.SPATIAL
 
 
 def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: object | None,

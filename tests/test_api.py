@@ -104,3 +104,18 @@ def test_ranking_top_and_row_range_are_checked(paper_results):
     with pytest.raises(IndexError):
         ev.joint_rows([-len(ev) - 1])
     np.testing.assert_array_equal(ev.joint_rows([-1]).q[0], ev.q[len(ev) - 1])
+
+
+def test_the_package_exports_its_errors_and_nothing_of_its_own_machinery():
+    """docs/python-api.md says mag.evaluate raises a TaskError: every error of mag.exceptions is a name of mag
+    (mag.TaskError did not exist), and the package shows no helper of its own file (Any, sys, types, importlib,
+    TYPE_CHECKING, annotations were among its names)."""
+    import inspect
+
+    import mag.exceptions as errors
+
+    for name, cls in inspect.getmembers(errors, inspect.isclass):
+        if issubclass(cls, errors.MagError):
+            assert getattr(mag, name) is cls and name in mag.__all__
+    for helper in ("Any", "sys", "types", "importlib", "TYPE_CHECKING", "annotations"):
+        assert helper not in dir(mag) and not hasattr(mag, helper)
