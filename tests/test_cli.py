@@ -271,3 +271,9 @@ def test_progress_bar_only_on_a_terminal_after_the_delay(monkeypatch):
     assert now.bar is not None and now.bar.tasks[0].completed == 3
     now.close()
     assert now.bar is None
+
+
+def test_inspect_names_its_argument():
+    """`mag inspect nope`: the robot is the command's argument (it said --robot, an option inspect has not)."""
+    result = run("inspect", "nope")
+    assert result.exit_code == 2 and error_line(result).startswith("error: ROBOT: unknown robot 'nope'")

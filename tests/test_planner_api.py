@@ -222,7 +222,7 @@ def test_json_keeps_infeasible_rows_with_null_indices(arm, objects, paper_task, 
 def test_missing_pandas_is_a_clear_error(paper_results, monkeypatch):
     """Without pandas, to_dataframe() raises a MagError naming the extra."""
     monkeypatch.setitem(sys.modules, "pandas", None)
-    with pytest.raises(MagError, match=r"pip install 'mag\[pandas\]'"):
+    with pytest.raises(MagError, match=r"pip install -e '\.\[pandas\]' in mag's folder"):
         paper_results["rectangle"].to_dataframe()
 
 

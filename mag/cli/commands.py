@@ -336,8 +336,9 @@ EV_OUT = typer.Option(
     None, "--out", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write results CSV: id,rx,ry,rz [m],branch,feasible,reason,C,D,R,MAG, then "
     "max_tau_ratio,max_qd_ratio,saturated, the grasp quaternion, is_com, start_distance [rad], clearance [m] "
-    "and each measure's _mean and _min (empty without --measures); .json writes JSON, .parquet "
-    "Parquet, '-' CSV to stdout. With several objects, one file per object: STEM_OBJECT.csv.")
+    "and each measure's _mean and _min (empty without --measures); .csv, .txt or no suffix CSV, .json JSON, "
+    ".parquet Parquet, '-' CSV to stdout (another suffix is refused). With several objects, one file per object: "
+    "STEM_OBJECT.csv.")
 EV_TRACE = typer.Option(
     None, "--trace", metavar="PATH", rich_help_panel=PANEL_OUTPUTS,
     help="Write per-sample CSV, one row per (candidate, branch, sample): id, branch, feasible, the grasp, "
@@ -844,7 +845,7 @@ def view_cmd(
 ) -> None:
     """Show the arm holding the object at a grasp, animated along the task, in the browser (viser).
 
-    Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install 'mag[view]'. The
+    Serves on 127.0.0.1 only; stop with Ctrl-C. Needs the optional extra: pip install -e '.[view]' in mag's folder. The
     robot, input and scoring options are `mag evaluate`'s: with the same ones the same pairs and verdicts (the best
     by MAG; --reject-saturated, --q-start and --rank-by are evaluate's only).
     """
@@ -927,6 +928,8 @@ def inspect_cmd(
     try:
         guard.echo(inspect_robot(robot, RobotOptions(ee_frame=ee_frame)))
     except MagError as exc:
+        if exc.field == "robot":  # the robot is this command's argument, not the option --robot
+            exc = type(exc)(exc.detail, source=exc.source, field="ROBOT")
         _fail(exc)
 
 

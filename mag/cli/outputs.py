@@ -49,7 +49,7 @@ def _require_parquet(path: Path, option: str) -> None:
         import pyarrow  # noqa: F401
     except ImportError:
         raise UsageError(f"{str(path)!r}: Parquet output needs pandas and pyarrow; expected "
-                         "`pip install 'mag[pandas]'` or a .csv or .json path", field=option) from None
+                         "`pip install -e '.[pandas]' in mag's folder` or a .csv or .json path", field=option) from None
 
 
 def check_outputs(outputs: Mapping[str, Iterable[Path | None]], inputs: Iterable[str | Path | None]) -> bool:

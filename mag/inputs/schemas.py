@@ -694,6 +694,12 @@ _TYPE_ERRORS = {"model_type": "", "list_type": "a list", "dict_type": "a mapping
 """Pydantic's wrong-type errors and what they expect (``model_type``: the model's :func:`model_form`)."""
 
 
+def _summary(doc: str | None) -> str:
+    """A docstring's first paragraph as one line (a table's description; its first line alone was cut mid-sentence)."""
+    first = (doc or "").strip().split("\n\n")[0]
+    return " ".join(line.strip() for line in first.splitlines())
+
+
 _BOUND_NOTES = {"samples": "K uniform samples on [0, T], both ends included; at least 3 for a line that moves"}
 """What a field's lower bound means, said with it (a task of 1 sample, told '>= 2', would next be told 3)."""
 
@@ -1022,7 +1028,7 @@ def _field_rows(model: type[BaseModel], prefix: str = "") -> list[str]:
         default = ("required" if f.is_required() else f"`{f.default!r}`" if f.default is not None
                    else str(extra.get(DEFAULT_KEY, "none")))
         if inner:
-            desc.append((inner[0].__doc__ or "").strip().splitlines()[0])
+            desc.append(_summary(inner[0].__doc__))
         kind = _plain_type(f.annotation)
         rows.append(f"| `{key}` | {kind} | {rng} | {default} | {'; '.join(dict.fromkeys(desc))} |")
         for m in inner:
@@ -1063,7 +1069,7 @@ def reference_tables() -> str:
         for model in models:
             shape = next((k for k, v in schema.items() if v is model), "") if isinstance(schema, dict) else ""
             title = f"{kind} (`shape: {shape}`)" if shape else kind
-            doc = (model.__doc__ or "").strip().splitlines()[0]
+            doc = _summary(model.__doc__)
             out += [f"#### {title}", "", doc, "", "| key | type | range | default | meaning |", "|---|---|---|---|---|",
                     *_field_rows(model), ""]
             out += _entry_tables(kind, model)
@@ -1081,7 +1087,7 @@ def _entry_tables(kind: str, model: type[BaseModel]) -> list[str]:
     out: list[str] = []
     for m in models:
         tag = ", ".join(str(t) for t in sorted(_tags(m)) if tag_key in m.model_fields)
-        doc = (m.__doc__ or "").strip().splitlines()[0]
+        doc = _summary(m.__doc__)
         out += [f"#### {kind} (`{tag_key}: {tag}`)", "", doc, "", "| key | type | range | default | meaning |",
                 "|---|---|---|---|---|", *_field_rows(m), ""]
     return out

@@ -525,7 +525,7 @@ class Evaluation(RankedResult):
         EE pose ``ee_x..ee_qw`` in the world).
 
         Raises:
-            MagError: pandas is not installed (``pip install 'mag[pandas]'``).
+            MagError: pandas is not installed (``pip install -e '.[pandas]' in mag's folder``).
         """
         pd = _pandas()
         if per_sample:
@@ -572,14 +572,14 @@ class Evaluation(RankedResult):
         """Write :meth:`to_dataframe` as Parquet (atomic: a temporary file, then renamed).
 
         Raises:
-            MagError: pandas or pyarrow is not installed (``pip install 'mag[pandas]'``).
+            MagError: pandas or pyarrow is not installed (``pip install -e '.[pandas]' in mag's folder``).
         """
 
         frame = self.to_dataframe()
         try:
             import pyarrow  # noqa: F401
         except ImportError:
-            raise MagError("Parquet output needs pyarrow; expected `pip install 'mag[pandas]'`",
+            raise MagError("Parquet output needs pyarrow; expected `pip install -e '.[pandas]' in mag's folder`",
                            field="parquet") from None
         with atomic_path(path) as tmp:
             frame.to_parquet(tmp, index=False)
@@ -681,6 +681,7 @@ def _pandas() -> Any:
     try:
         import pandas
     except ImportError:
-        raise MagError("DataFrame and Parquet output need pandas; expected `pip install 'mag[pandas]'`",
+        raise MagError("DataFrame and Parquet output need pandas; expected `pip install -e '.[pandas]' in mag's "
+                       "folder`",
                        field="pandas") from None
     return pandas

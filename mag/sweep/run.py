@@ -50,7 +50,8 @@ def require_sweep_extra() -> None:
         import pandas  # noqa: F401
         import pyarrow  # noqa: F401
     except ImportError as exc:
-        raise UsageError(f"{exc.name} is not installed; expected the sweep extra: pip install 'mag[sweep]'",
+        raise UsageError(f"{exc.name} is not installed; expected the sweep extra: pip install -e '.[sweep]' in mag's "
+                         "folder",
                          field="sweep") from None
 
 

@@ -333,7 +333,7 @@ def _import_viser():
     except ImportError:
 
         raise MagError("the 3D viewer needs the optional package viser; expected it installed: "
-                       "pip install 'mag[view]'") from None
+                       "pip install -e '.[view]' in mag's folder") from None
     return viser
 
 
