@@ -255,3 +255,28 @@ def test_a_7r_arms_indices_are_drawn_by_posture():
     rows += [(f"{a}@+0.10", f"{b}@+0.20") for a in ("LDN", "LDF", "RDN") for b in ("LDN", "LDF")]  # 10 pairs
     assert plots.panel_groups(rows, np.ones(len(rows), dtype=bool))[1] == ["best branch pair"]
     assert plots.panel_groups([("b1",), ("b2",)] * 5, np.ones(10, dtype=bool))[1] == ["b1", "b2"]
+
+
+def test_map_takes_the_options_of_evaluate(tmp_path, monkeypatch):
+    """mag map takes evaluate's environment, collision, scoring, robot and performance options (it had none of
+    --environment, --no-collisions, --rolls, --approach, --min-clearance, --jobs, so a map could not show a table's
+    verdicts; found by a helper): with a table 0.35 m under the box's path and a TCP offset, the map draws the very
+    pairs and verdicts mag.evaluate gives with them."""
+    import mag.cli.commands as commands
+
+    table = tmp_path / "table.yaml"
+    table.write_text("environment:\n  - {name: table, shape: box, size: [0.6, 0.6, 0.1], "
+                     "pose: {xyz: [0.5, 0, 0.05]}}\n")
+    drawn = []
+    real = commands._map_figure
+    monkeypatch.setattr(commands, "_map_figure", lambda kind, ev, *a: drawn.append(ev) or real(kind, ev, *a))
+    result = runner.invoke(app, ["map", "--robot", "ur5", "--object", str(ROOT / "objects" / "box.yaml"), "--task",
+                                 str(ROOT / "tasks" / "spatial_line.yaml"), "--environment", str(table), "--tcp",
+                                 "0,0,0.01", "--min-clearance", "0.005", "--jobs", "1", "--out",
+                                 str(tmp_path / "m.png")])
+    assert result.exit_code == 0, result.output
+    want = mag.evaluate(mag.load_robot("ur5", mag.RobotOptions(tcp=[0, 0, 0.01])), "box", "spatial_line",
+                        environment=table, min_clearance=0.005)
+    np.testing.assert_array_equal(drawn[0].reasons, want.reasons)
+    assert any("table" in r for r in want.reasons)
+    np.testing.assert_array_equal(drawn[0].MAG, want.MAG)

@@ -710,10 +710,16 @@ def map_cmd(
     ids: bool = typer.Option(False, "--ids", metavar="", help="Write candidate ids on the map."),
     quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
     max_memory: Optional[str] = typer.Option(None, "--max-memory", metavar="SIZE", help=guard.MAX_MEMORY_HELP),
+    ee_frame: Optional[str] = EV_EE_FRAME, tcp: Optional[str] = EV_TCP, base: Optional[str] = EV_BASE,
+    lock: Optional[list[str]] = EV_LOCK, armature: Optional[str] = EV_ARMATURE,
+    environment: Optional[Path] = EV_ENVIRONMENT, collisions: bool = EV_COLLISIONS, rolls: Optional[int] = EV_ROLLS,
+    approach: Optional[float] = EV_APPROACH, min_clearance: Optional[float] = EV_MIN_CLEARANCE,
+    jobs: Optional[int] = EV_JOBS,
 ) -> None:
     """Draw a figure of an evaluation: grasp map, index comparison, weights maps, time series or arm.
 
-    Planar objects are mapped over their outline; boxes face by face, cylinders unrolled, meshes in 3D.
+    Planar objects are mapped over their outline; boxes face by face, cylinders unrolled, meshes in 3D. The robot,
+    input and scoring options are `mag evaluate`'s: with the same ones the same pairs and verdicts.
     """
     import mag.views.plots as plots
 
@@ -722,16 +728,12 @@ def map_cmd(
         if kind not in kinds:
             raise UsageError(f"got {kind!r}; expected one of {', '.join(kinds)}", field="--kind")
         check_output(out, "--out", FIGURE_SUFFIXES)
-        robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates)
-        guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
-                                + [obj.source, task_model.source, candidates])
-        bar = _evaluation_bar(obj.name, quiet)
-        try:
-            with guard.budget(max_memory):
-                ev = evaluate(robot_model, obj, task_model, candidates=cands, weights=parse_weights(weights),
-                              lc=check_lc(lc), progress=bar)
-        finally:
-            bar.close()
+        with guard.budget(max_memory):
+            robot_model, obj, _, _, ev = _view_evaluation(
+                (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature), out, quiet,
+                dict(weights=parse_weights(weights), lc=check_lc(lc), collisions=collisions, rolls=rolls,
+                     approach=check_length(approach, "--approach"), jobs=jobs,
+                     min_clearance=check_length(min_clearance, "--min-clearance")))
         plots.save(_map_figure(kind, ev, robot_model, obj, branch, ids), out)
         guard.echo(f"wrote {out}")
     except MagError as exc:
@@ -741,12 +743,15 @@ def map_cmd(
 def _view_evaluation(inputs: tuple[str | None, str, str | None, Path | None, Path | None],
                      overrides: tuple[Any, ...], out: Path | None, quiet: bool, options: dict[str, Any]
                      ) -> tuple[Robot, GraspObject, Task, tuple[Obstacle, ...], Evaluation]:
-    """The evaluation `mag view` shows a pair of: ``inputs`` (robot, object, task, candidates, environment
-    file), the robot ``overrides`` and the scoring ``options`` of :func:`mag.evaluate`; also the environment
-    file's obstacles (besides the task's)."""
+    """The evaluation `mag view` shows a pair of (and `mag map` draws): ``inputs`` (robot, object, task,
+    candidates, environment file), the robot ``overrides`` and the scoring ``options`` of :func:`mag.evaluate`;
+    also the environment file's obstacles (besides the task's)."""
     robot, object_, task, candidates, environment = inputs
     robot_model, obj, task_model, cands = _one_object_inputs(robot, object_, task, candidates,
                                                              robot_options(*overrides))
+    check_effects(options.get("collisions", True), options.get("approach"), options.get("min_clearance"),
+                  options.get("rolls"), cands is not None, task_model.space is TaskSpace.SPATIAL,
+                  ("--approach", "--min-clearance", "--rolls", "--no-collisions"))
     obstacles = besides_the_task(task_model, environment)
     if out is not None:
         guard.check_run_outputs({"--out": out}, [], False, guard.robot_inputs(robot_model)
