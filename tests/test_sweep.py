@@ -235,7 +235,7 @@ def test_summary_of_a_missing_sweep_is_one_line_error(tmp_path):
 def test_missing_extra_is_a_usage_error(tmp_path, monkeypatch):
     """Without pyarrow the sweep stops with a UsageError naming the mag[sweep] extra."""
     monkeypatch.setitem(sys.modules, "pyarrow", None)
-    with pytest.raises(UsageError, match=r"mag\[sweep\]"):
+    with pytest.raises(UsageError, match=r"pip install -e '\.\[sweep\]' in mag's folder"):
         run_sweep(cube(tmp_path), tmp_path / "out")
 
 

@@ -40,6 +40,7 @@ from mag.inputs.task import Task, TaskSpace, load_task
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_effects
 from mag.physics.start_state import check_q_start
+from mag.reasons import ReasonKind
 from mag.results.evaluation import OUTPUT_FORMATS, Evaluation
 from mag.scoring.indices import LcOption
 from mag.scoring.measures import MEASURES
@@ -165,8 +166,11 @@ def format_ranking(ev: Evaluation, top: int = 10, by: str = "MAG", notes: list[s
         lines += [line(i) for i in hidden_com]
     n_bad = int((~ev.feasible).sum())
     n_sat = int((ev.saturated & ev.feasible).sum())
-    n_rejected = int((ev.saturated & ~ev.feasible & np.char.startswith(ev.reasons.astype(str), "saturated")).sum())
-    rejected = f", {n_rejected} of them saturated" if n_rejected else ""
+    reasons = ev.reasons.astype(str)
+    n_rejected = int((ev.saturated & ~ev.feasible & np.char.startswith(reasons, "saturated")).sum())
+    n_farther = int((~ev.feasible & np.char.startswith(reasons, ReasonKind.NOT_NEAREST.value)).sum())
+    rejected = (f", {n_rejected} of them saturated" if n_rejected else "") + \
+        (f", {n_farther} of them not the branch nearest q_start" if n_farther else "")
     lines.append(f"{len(ranked)} feasible pairs of {len(ev)} ({n_sat} saturated); {n_bad} infeasible{rejected}"
                  + (" (--out lists their reasons)" if n_bad else ""))
     lines += [f"note: {n}" for n in (ev.notes if notes is None else notes)]
@@ -953,7 +957,7 @@ def sweep_cmd(
                                                 "combinations (see docs/cli.md)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output directory: results/<job_id>.parquet per job and "
                                        "the index sweep.parquet. Finished jobs found there are skipped."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", help="Worker processes (default: one per core)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Worker processes (default: one per core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://HOST:8786), or "
                                             "'local' for a LocalCluster of --jobs workers on 127.0.0.1."),
     summary: Optional[Path] = typer.Option(None, "--summary", help="Print the best combination per object and a "

@@ -574,6 +574,6 @@ def pair_map(ev) -> Figure:
     ax.set_xlabel("rx [m]")
     ax.set_ylabel("ry [m]")
     ax.set_title(f"best pair {ev.label(best)[0]}: MAG {ev.MAG[best]:.4f}")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3))
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.0), borderaxespad=5.0)  # below rx [m]
     fig.suptitle(f"{ev.object_name}: two-arm grasp pairs, scene {ev.scene}")
     return fig
