@@ -311,7 +311,7 @@ def test_parquet_without_its_extra_is_refused_before_any_work(tmp_path, monkeypa
     out = tmp_path / "r.parquet"
     result = run_cli("evaluate", "--object", "rectangle", "--out", str(out), "--quiet")
     assert result.exit_code == 2
-    assert "mag[pandas]" in error_line(result) and "rank" not in result.output
+    assert "pip install -e '.[pandas]' in mag's folder" in error_line(result) and "rank" not in result.output
     assert not out.exists() and not list(tmp_path.iterdir())
 
 
