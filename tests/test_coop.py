@@ -210,7 +210,7 @@ def test_cli_scene(tmp_path):
     assert "|" in rows[0]["ids"] and rows[0]["branches"].count("|") == 1
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     trace_rows = list(csv.DictReader(trace.open()))
-    assert len(trace_rows) == 5 * 2 * 101
+    assert len(trace_rows) == 3 * 2 * 101  # the --top 3 tuples, 2 arms, 101 samples
     lines = result.output.splitlines()
     assert lines[2].split()[0] == "1" and "|" in lines[2].split()[1]
 
