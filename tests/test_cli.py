@@ -85,6 +85,8 @@ def test_help_states_units():
     (["--armature", "-1"], 2, "error: --armature: got -1.0; expected a finite armature >= 0"),
     (["--out", "r.xlsx"], 2, "error: --out: got 'r.xlsx'; expected a .csv, .txt, .json, .parquet or .pq file"),
     (["--trace", "t.json"], 2, "error: --trace: got 't.json'; expected a .csv or .txt file"),
+    (["--plot", "-"], 2, "error: --plot: got '-'; expected a .png, .svg or .pdf file"),  # before the run
+    (["--plot", "figure"], 2, "error: --plot: got 'figure'; expected a .png, .svg or .pdf file"),
     (["--lock", "nojoint=0.1"], 1, "--lock / locked_joints option: unknown joint 'nojoint'; expected one of: joint1"),
     (["--armature", "nan"], 2, "--armature: got 'nan'; expected 1 to 64 comma-separated finite numbers (kg m^2"),
     (["--armature", "0.1,abc"], 2, "--armature: got '0.1,abc'; expected 1 to 64 comma-separated finite numbers"),
@@ -277,3 +279,11 @@ def test_inspect_names_its_argument():
     """`mag inspect nope`: the robot is the command's argument (it said --robot, an option inspect has not)."""
     result = run("inspect", "nope")
     assert result.exit_code == 2 and error_line(result).startswith("error: ROBOT: unknown robot 'nope'")
+
+
+@pytest.mark.parametrize("command", ["map", "view"])
+def test_a_figure_without_a_suffix_is_refused_before_the_run(command, tmp_path):
+    """mag map's and mag view's --out must name a figure's suffix: no suffix (CSV for mag evaluate's table) is
+    refused at once, not after the evaluation."""
+    result = run(command, "--object", "bar", "--out", str(tmp_path / "figure"))
+    assert result.exit_code == 2 and error_line(result).startswith("error: --out: got 'figure'; expected a .png")

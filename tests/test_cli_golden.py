@@ -99,17 +99,23 @@ def _table(rel: str, text: str) -> tuple[list[str], list[list[str]], list[str]]:
 
 
 def _fingerprint(rel: str, text: str) -> list[str]:
-    """One line per column of a large file (:func:`_table`): the sum of its numbers' magnitudes (and how many), or
-    for a column of text the SHA-256 of its values."""
+    """One line per column of a large file (:func:`_table`): for numbers, the sums of their positive and of their
+    negative parts, each weighted by a weight of the row (1 + (i mod 7) / 7 + (i mod 11) / 11: a sign flipped or
+    two rows swapped moves them; neither sum cancels, so both compare to RTOL) and which rows are empty; for text,
+    the SHA-256 of its values."""
     header, rows, lines = _table(rel, text)
     for j, name in enumerate(header):
-        values = [r[j] for r in rows if j < len(r)]
+        values = [r[j] if j < len(r) else "" for r in rows]
         try:
-            numbers = [abs(float(v)) for v in values if v != ""]
+            numbers = [(i, float(v)) for i, v in enumerate(values) if v != ""]
         except ValueError:
             lines.append(f"#   {name}: text sha256 {hashlib.sha256(chr(10).join(values).encode()).hexdigest()}\n")
             continue
-        lines.append(f"#   {name}: {math.fsum(numbers)!r} ({len(numbers)} numbers)\n")
+        weight = [1.0 + (i % 7) / 7 + (i % 11) / 11 for i, _ in numbers]
+        plus = math.fsum(w * v for w, (_, v) in zip(weight, numbers, strict=True) if v > 0)
+        minus = math.fsum(-w * v for w, (_, v) in zip(weight, numbers, strict=True) if v < 0)
+        empty = hashlib.sha256(bytes(v == "" for v in values)).hexdigest()[:16]
+        lines.append(f"#   {name}: + {plus!r} - {minus!r} ({len(numbers)} numbers, empty {empty})\n")
     return lines
 
 
@@ -158,6 +164,22 @@ def test_cli_output_is_unchanged(name, tmp_path, monkeypatch):
     assert golden.is_file(), f"no golden output {golden}; run with MAG_WRITE_GOLDEN=1"
     differences = _differences(got, golden.read_text())
     assert not differences, "\n".join(differences[:10])
+
+
+def test_a_large_files_fingerprint_sees_a_sign_or_an_order_changed():
+    """A sign flipped in a column, two rows swapped or a value emptied changes the fingerprint beyond RTOL; the
+    last digits of every value do not."""
+    rows = [f"{k},{0.1 * k - 2.0!r},{(-1) ** k * 1.5!r},x{k % 3}" for k in range(3000)]
+    text = "k,a,b,c\n" + "\n".join(rows) + "\n"
+    want = "".join(_fingerprint("t.csv", text))
+    noisy = "k,a,b,c\n" + "\n".join(f"{k},{(0.1 * k - 2.0) * (1 + 1e-15)!r},{(-1) ** k * 1.5!r},x{k % 3}"
+                                      for k in range(3000)) + "\n"
+    assert _differences("".join(_fingerprint("t.csv", noisy)), want) == []
+    flipped = text.replace("\n5,-1.5,", "\n5,1.5,")
+    swapped = "k,a,b,c\n" + "\n".join([rows[1], rows[0]] + rows[2:]) + "\n"
+    emptied = text.replace("\n7,", "\n,")
+    for changed in (flipped, swapped, emptied):
+        assert changed != text and _differences("".join(_fingerprint("t.csv", changed)), want)
 
 
 def test_the_comparison_takes_last_digits_and_nothing_else():

@@ -229,12 +229,12 @@ TRACE_SUFFIXES = (".csv", ".txt")
 """Suffixes ``--trace`` writes (CSV; none is CSV too)."""
 
 
-def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None) -> None:
-    """Refuse an output path before any computation: its directory must exist, its suffix be known (a table's
-    or trace's may also be none: CSV; ``-`` is standard output)."""
-    if path is None or str(path) == "-":
+def check_output(path: Path | None, option: str, suffixes: tuple[str, ...] | None = None, csv: bool = False) -> None:
+    """Refuse an output path before any computation: its directory must exist, its suffix be known; ``csv``: a
+    table or trace of ``mag evaluate``, which may also have no suffix (CSV) or be ``-`` (standard output)."""
+    if path is None or (csv and str(path) == "-"):
         return
-    if option in ("--out", "--trace") and suffixes is not None and path.suffix == "":
+    if csv and path.suffix == "":
         suffixes = None
     if suffixes is not None and path.suffix.lower() not in suffixes:
         raise UsageError(f"got {path.name!r}; expected a {', '.join(suffixes[:-1])} or {suffixes[-1]} file"
@@ -461,8 +461,8 @@ SCENE_NAMES = ("--robot", "--object", "--task", "--candidates", "--lc", "--tcp",
 def _check_evaluate_options(out: Path | None, trace: Path | None, plot: Path | None, max_memory: str | None,
                             scene: str | None, single_arm: dict[str, Any], scene_only: dict[str, Any]) -> None:
     """Output suffixes, the memory size, and no option of the other mode (single arm vs ``--scene``)."""
-    check_output(out, "--out", TABLE_SUFFIXES)
-    check_output(trace, "--trace", TRACE_SUFFIXES)
+    check_output(out, "--out", TABLE_SUFFIXES, csv=True)
+    check_output(trace, "--trace", TRACE_SUFFIXES, csv=True)
     check_output(plot, "--plot", FIGURE_SUFFIXES)
     if max_memory is not None:
         parse_size(max_memory)
