@@ -139,6 +139,12 @@ def evaluate(
     return as_evaluation(scene, result)
 
 
+def _tool_approach(robot: Robot) -> tuple[float, float, float]:
+    """The hand's approach axis in ``robot``'s tool frame (z without a gripper)."""
+    axis = (0.0, 0.0, 1.0) if robot.gripper is None else robot.gripper.tool_approach
+    return (float(axis[0]), float(axis[1]), float(axis[2]))
+
+
 def _spatial(task: Task) -> bool:
     """True for a spatial task (six task rows)."""
     return task.space is TaskSpace.SPATIAL
@@ -203,6 +209,7 @@ def as_evaluation(scene: Scene, result: Run) -> Evaluation:
         P=take(series.P),
         joint_names=tuple(scene.arms[0].robot.joint_names),
         joint_nq=joint_layout(scene.arms[0].robot.model),
+        tool_approach=_tool_approach(scene.arms[0].robot),
         max_tau_ratio=take(limits.max_tau_ratio),
         max_qd_ratio=take(limits.max_qd_ratio),
         saturated=take(limits.saturated),

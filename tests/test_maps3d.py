@@ -83,6 +83,22 @@ def test_grasps_inside_the_surface_are_drawn_on_the_face_they_approach():
         assert names[k] == f"{'+' if outward[axis] > 0 else '-'}{'xyz'[axis]} face"
 
 
+def test_a_turned_tool_frame_keeps_each_grasp_on_its_face():
+    """A --tcp turning the tool's z away from the hand's approach (90 deg about x): the evaluation is the same, and
+    so is the face each pair is drawn on (the map took the tool's z: 47 of 109 pairs moved face; found by a
+    helper)."""
+    import pinocchio as pin
+
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    turned = mag.load_robot("panda", mag.RobotOptions(tcp=pin.SE3(pin.rpy.rpyToMatrix(np.pi / 2, 0.0, 0.0),
+                                                                   np.zeros(3))))
+    own, moved = mag.evaluate("panda", box, "spatial_line"), mag.evaluate(turned, box, "spatial_line")
+    assert not np.allclose(moved.R_g[:, :, 2], own.R_g[:, :, 2])
+    np.testing.assert_allclose(moved.approach_axes, own.approach_axes, atol=1e-12)
+    faces = [layout(box, ev.r_p, ev.approach_axes).panel_of for ev in (own, moved)]
+    np.testing.assert_array_equal(faces[0], faces[1])
+
+
 def test_cylinder_side_is_unrolled():
     """Side candidates get (r * angle, z); cap candidates their (x, y)."""
     cyl = mag.load_object(ROOT / "objects" / "cylinder.yaml")

@@ -155,6 +155,8 @@ class Evaluation(RankedResult):
         C, D, R, MAG: (N,) indices in [0, 1] (NaN when infeasible).
         q, qd, qdd, tau: (N, K, nq|nv) joint path [rad], rates [rad/s, rad/s^2], torques [N m].
         CN, Dm, P: (N, K) inverse condition number, manipulability D, actuator power P [W].
+        tool_approach: The hand's approach axis in the tool frame (z, or the gripper's where the tool frame was
+            moved from it); :attr:`approach_axes` per pair in the object frame (the face a map draws it on).
         joint_names: names of the joints, velocity order. joint_nq: each joint's number of coordinates in q
             (2 for a continuous joint's (cos, sin)); None: not known (the trace then writes q as it is).
         max_tau_ratio, max_qd_ratio: (N,) peak |tau| / effort limit and |qd| / velocity limit.
@@ -214,6 +216,14 @@ class Evaluation(RankedResult):
     measures: NDArray[np.float64] | None = None
     measure_stats: NDArray[np.float64] | None = None
     joint_nq: tuple[int, ...] | None = None
+    tool_approach: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    @property
+    def approach_axes(self) -> NDArray[np.float64]:
+        """(N, 3) each pair's approach axis in the object frame: ``R_g`` times :attr:`tool_approach`, the hand's
+        approach in the tool frame (its z, unless the tool frame was moved from the gripper's:
+        :attr:`mag.inputs.gripper.Gripper.tool_approach`)."""
+        return np.asarray(self.R_g, dtype=float).reshape(-1, 3, 3) @ np.asarray(self.tool_approach, dtype=float)
 
     @functools.cached_property
     def measure_table(self) -> NDArray[np.float64]:

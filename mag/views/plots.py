@@ -119,8 +119,8 @@ def _branch_points(ev: Evaluation, values: NDArray[np.float64], branch: str, tit
 
 
 def _approach(ev: Evaluation) -> NDArray[np.float64]:
-    """(N, 3) each pair's approach axis in the object frame (z of its grasp orientation)."""
-    return np.asarray(ev.R_g, dtype=float).reshape(-1, 3, 3)[:, :, 2]
+    """(N, 3) each pair's approach axis in the object frame (the hand's: :attr:`Evaluation.approach_axes`)."""
+    return ev.approach_axes
 
 
 def _best_branch_points(ev: Evaluation, values: NDArray[np.float64], title: str) -> _Points:
