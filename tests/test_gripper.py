@@ -335,3 +335,23 @@ def test_default_candidates_sit_on_the_middle_of_their_chord(tmp_path):
     poses = {(np.round(np.concatenate([c.r_p, c.R_g.ravel()]), 9) + 0.0).tobytes() for c in cands}
     assert len(poses) == len(cands) and [c.id for c in cands] == list(range(1, len(cands) + 1))
     assert mag.evaluate(robot, mesh_box, task).feasible.any()
+
+
+def test_a_sidecar_without_a_tool_frame_gives_its_gripper_in_the_default_one(tmp_path):
+    """A Panda sidecar with the Franka hand but no ee_frame: its gripper is given in the default tool frame
+    (panda_hand_tcp, the deepest of the 7R chain); an --ee-frame panda_hand of the caller's moves the tool frame
+    0.1034 m behind it, and the gripper stays on the hand (it was taken in the caller's frame: no pair feasible;
+    found by a helper)."""
+    from mag.inputs.robot_library import urdf_for
+
+    side = tmp_path / "side.yaml"
+    side.write_text("\n".join(line for line in (ROOT / "robots" / "named" / "panda.yaml").read_text().splitlines()
+                              if not line.startswith("ee_frame")) + "\n")
+    urdf, _ = urdf_for("panda")
+    own = mag.load_robot(urdf, sidecar=side)
+    assert own.ee_frame == "panda_hand_tcp" and not own.gripper.moved
+    hand = mag.load_robot(urdf, mag.RobotOptions(ee_frame="panda_hand"), sidecar=side)
+    np.testing.assert_allclose(hand.gripper.frame_p, [0.0, 0.0, 0.1034], atol=1e-12)
+    box = mag.load_object(ROOT / "objects" / "box.yaml")
+    counts = [int(mag.evaluate(r, box, "spatial_line").feasible.sum()) for r in (hand, own)]
+    assert counts[0] == counts[1] > 0

@@ -482,7 +482,7 @@ def _checked_urdf(urdf: Path) -> list[str]:
 
 
 def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *, sidecar: str | Path | None = None,
-               name: str | None = None) -> Robot:
+               name: str | None = None, default_ee_frame: str | None = None) -> Robot:
     """Load a serial arm from a URDF (+ sidecar YAML next to it, if any) into one Pinocchio model.
 
     The chain from the root to the EE frame is kept; every other joint is locked with
@@ -498,6 +498,8 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         options: Overrides of the sidecar values.
         sidecar: Sidecar path (default: ``<urdf stem>.yaml`` when it exists).
         name: Robot name (default: the URDF stem, or the given robot name).
+        default_ee_frame: The tool frame when neither ``options`` nor the sidecar name one (a named robot's;
+            default: the deepest frame of the longest revolute chain). A sidecar's gripper is given in it then.
 
     Raises:
         InputFileError: missing or malformed file, a bad gripper block. ModelError: bad inertial values, a
@@ -514,7 +516,10 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     urdf = resolve(urdf)
     warnings = _checked_urdf(urdf)
     side, opts = _robot_options(urdf, sidecar, options)
+    if opts.ee_frame is None and default_ee_frame:
+        opts = _merge(opts, RobotOptions(ee_frame=default_ee_frame))
     model = _build_fixed_base_model(urdf)
+    hand = _hand_frame(model, opts, options, side, default_ee_frame)
     model, fid, ee_name = _arm_to_tool_frame(model, opts, options, urdf, side, warnings)
     base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
     if opts.base is not None:
@@ -523,8 +528,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if payload_joint == 0:
         raise ModelError(f"frame {ee_name!r} is fixed to the world; expected a frame on a moving link", source=urdf,
                          field="ee_frame")
-    gripper = _gripper_in_tool(_checked_gripper(opts.gripper, model, fid, side), model, fid, side, options,
-                               ee_name if opts.tcp is None else str(model.frames[model.frames[fid].parentFrame].name))
+    gripper = _gripper_in_tool(_checked_gripper(opts.gripper, model, fid, side), model, fid, side, hand)
     return Robot(
         name=name or urdf.stem,
         model=model, data=model.createData(),
@@ -541,23 +545,34 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     )
 
 
-def _gripper_in_tool(gripper: Gripper | None, model: pin.Model, fid: int, side: Path, caller: RobotOptions | None,
-                     ee_name: str) -> Gripper | None:
-    """The sidecar's ``gripper`` placed in the tool frame ``fid`` when the caller moved the tool frame from the one
-    the sidecar gives it in (its ``ee_frame`` and ``tcp``: an ``--ee-frame`` or ``--tcp`` of the caller's), so that
-    its closing axis and the point the fingers close about stay on the hand (:meth:`Gripper.in_tool`); a gripper the
-    caller gives is in the caller's tool frame. ``ee_name``: the URDF frame the tool frame is on.
+def _hand_frame(model: pin.Model, opts: RobotOptions, caller: RobotOptions | None, side: Path,
+                default_ee_frame: str | None) -> tuple[str, pin.SE3] | None:
+    """The frame the sidecar's gripper is given in, when the caller moved the tool frame from it (an ``--ee-frame``
+    or ``--tcp`` of the caller's): the sidecar's tool frame (its ``ee_frame``, else ``default_ee_frame``, else the
+    default of the full ``model``) and its ``tcp``; None when there is nothing to move (no gripper, one the caller
+    gives, in the caller's tool frame, or the tool frame not moved)."""
+    if opts.gripper is None or caller is None or caller.gripper is not None or (caller.ee_frame is None
+                                                                                and caller.tcp is None):
+        return None
+    own = read_sidecar(side) if side.is_file() else RobotOptions()
+    name = own.ee_frame or default_ee_frame or _default_ee_frame(model)[0]
+    return name, own.tcp.to_se3() if own.tcp is not None else pin.SE3.Identity()
+
+
+def _gripper_in_tool(gripper: Gripper | None, model: pin.Model, fid: int, side: Path,
+                     hand_frame: tuple[str, pin.SE3] | None) -> Gripper | None:
+    """``gripper`` placed in the tool frame ``fid`` when the caller moved the tool frame from ``hand_frame``, the
+    frame the sidecar gives it in (:func:`_hand_frame`: a URDF frame and a TCP), so that its closing axis and the
+    point the fingers close about stay on the hand (:meth:`Gripper.in_tool`).
 
     Raises:
         ModelError: the tool frame is not fixed to the link of the frame the gripper is given in.
     """
-    if gripper is None or caller is None or caller.gripper is not None or (caller.ee_frame is None
-                                                                            and caller.tcp is None):
+    if gripper is None or hand_frame is None:
         return gripper
-    own = read_sidecar(side) if side.is_file() else RobotOptions()
-    hand = own.ee_frame or ee_name
+    hand, tcp = hand_frame
     g = frame_id(model, hand, side, field_name="ee_frame")
-    M_g = model.frames[g].placement * (own.tcp.to_se3() if own.tcp is not None else pin.SE3.Identity())
+    M_g = model.frames[g].placement * tcp
     if int(model.frames[g].parentJoint) != int(model.frames[fid].parentJoint):
         raise ModelError(f"the tool frame {model.frames[fid].name!r} moves apart from {hand!r}, the frame the gripper "
                          "is given in; expected a tool frame on the hand's link", source=side, field="ee_frame")
@@ -700,13 +715,11 @@ def load_robot_by_name_or_path(spec: str | Path, options: RobotOptions | None = 
     urdf, entry = urdf_for(spec)
     if entry is None:
         return load_robot(urdf, options)
-    opts = options or RobotOptions()
     sidecar = sidecar_path(urdf)
     if not sidecar.is_file() and entry.settings is not None:
         sidecar = data_root() / entry.settings  # mag's settings for a robot of example-robot-data
-    if opts.ee_frame is None and not (sidecar.is_file() and read_sidecar(sidecar).ee_frame):
-        opts = _merge(opts, RobotOptions(ee_frame=entry.ee_frame))
-    return load_robot(urdf, opts, name=entry.name, sidecar=sidecar if sidecar.is_file() else None)
+    return load_robot(urdf, options, name=entry.name, sidecar=sidecar if sidecar.is_file() else None,
+                      default_ee_frame=entry.ee_frame)
 
 
 LOCK_SLACK = 1e-3
