@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.exceptions import TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
-from mag.feasibility.grasp_fit import centred_along, grasp_fit
+from mag.feasibility.grasp_fit import centred_along, grasp_fit, hand_poses_in_tool
 from mag.inputs.scene import LoadSharing, Scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
@@ -297,18 +297,30 @@ def centred_scene(scene: Scene) -> Scene:
     """``scene`` with its default candidates (:attr:`Scene.default_candidates`, while they are its candidates)
     moved to the middle of their chords along the closing axis of its arms' grippers
     (:func:`mag.feasibility.grasp_fit.centred_along`), as a single arm's are: the fingers open symmetrically
-    about the tool point; candidates that become one pose are kept once, ids renumbered. Left as they are on a
-    planar task, when no arm's gripper opens, or when the arms' closing axes (``R_g`` of the arm times its
-    gripper's) differ: no one middle fits every arm."""
+    about the tool point; candidates that become one pose are kept once, ids renumbered. Where the tool frames
+    were moved from the hands (an arm's ``ee_frame`` or ``tcp``), the grid is first built for the hands
+    (:func:`mag.feasibility.grasp_fit.hand_poses_in_tool`) when every arm has the same gripper frame and no grasp
+    orientation of its own. Left as they are on a planar task, when no arm's gripper opens, when the arms' closing
+    axes (``R_g`` of the arm times its gripper's) differ, or moved hands differ: no one grid fits every arm."""
     if not isinstance(scene, Scene) or scene.default_candidates is None or \
             scene.candidates is not scene.default_candidates:
         return scene
+    grippers = [a.robot.gripper for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
     hands = [a for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
-    axes = [a.R_g @ a.robot.gripper.tool_axis for a in hands if a.robot.gripper is not None]
+    axes = [a.R_g @ g.tool_axis for a, g in zip(hands, grippers, strict=True)]
     if scene.task.space is not TaskSpace.SPATIAL or not axes or \
-            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]) or \
-            any(a.robot.gripper is not None and a.robot.gripper.moved for a in hands):
+            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]):
         return scene
+    if any(g.moved for g in grippers):  # tool frames moved from the hands: the grid built for them, if one fits all
+        g0 = grippers[0]
+        alike = len(hands) == len(scene.arms) and all(
+            np.allclose(a.R_g, np.eye(3), atol=1e-12) and np.allclose(g.frame_R, g0.frame_R, atol=1e-12)
+            and np.allclose(g.frame_p, g0.frame_p, atol=1e-12) for a, g in zip(hands, grippers, strict=True))
+        if not alike:
+            return scene
+        held = hand_poses_in_tool(g0, scene.candidates)
+        return dataclasses.replace(scene, candidates=centred_along(scene.object, held, g0.tool_axis, g0.frame_p),
+                                   default_candidates=None)
     return dataclasses.replace(scene, candidates=centred_along(scene.object, scene.candidates, axes[0]),
                                default_candidates=None)
 

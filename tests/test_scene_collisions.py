@@ -416,3 +416,21 @@ def test_a_scenes_default_candidates_straddle_the_object_as_a_single_arms_do():
     for row in np.flatnonzero(ev.feasible):
         for r in ev.r_p[row]:
             assert np.min(np.linalg.norm(points - r, axis=1)) < 1e-12
+
+
+def test_a_scenes_grid_is_built_for_the_hands_when_the_tool_frames_move(tmp_path):
+    """Both Pandas of two_panda_box with ee_frame: panda_hand (their tool frames 0.1034 m behind the pads): the
+    default grid is built for the hands, as a single arm's is, and the same tuples are feasible with the same
+    branches (the tool points sat on the hands' grid: 'no candidate is reachable', 467 pairs refused by the
+    gripper; found by a helper)."""
+    text = (ROOT / "scenes" / "two_panda_box.yaml").read_text()
+    text = text.replace("../objects/", f"{ROOT}/objects/").replace("../tasks/", f"{ROOT}/tasks/")
+    moved = tmp_path / "hands.yaml"
+    moved.write_text(text.replace("    robot: panda\n", "    robot: panda\n    ee_frame: panda_hand\n"))
+    results = []
+    for path in (ROOT / "scenes" / "two_panda_box.yaml", moved):
+        scene = load_scene(path)
+        scene = dataclasses.replace(scene, task=dataclasses.replace(scene.task, samples=21), max_tuples=None)
+        ev = evaluate_scene(scene)
+        results.append(sorted(ev.label(i) for i in np.flatnonzero(ev.feasible)))
+    assert results[0] and results[1] == results[0]
