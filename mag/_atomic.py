@@ -78,14 +78,15 @@ def umask_mode() -> int:
     return 0o666 & ~mask
 
 
-def _cleanup_all() -> None:
+def cleanup_all() -> None:
+    """Remove every temporary file still in the making (at exit, and before an interrupted run leaves)."""
     for tmp in list(_LIVE):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         _LIVE.discard(tmp)
 
 
-atexit.register(_cleanup_all)
+atexit.register(cleanup_all)
 
 
 SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")

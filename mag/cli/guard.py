@@ -19,7 +19,15 @@ from typing import Any
 
 import typer
 
-from mag._atomic import Interrupted, install_signal_cleanup, os_error, regular_target, silence_stdout, transaction
+from mag._atomic import (
+    Interrupted,
+    cleanup_all,
+    install_signal_cleanup,
+    os_error,
+    regular_target,
+    silence_stdout,
+    transaction,
+)
 from mag.budget import DEFAULT_FRACTION, memory_limit
 from mag.cli.outputs import check_output_dir, check_outputs, derived
 from mag.exceptions import MagError, UsageError
@@ -142,6 +150,18 @@ def error_text(exc: MagError) -> str:
     return _one_line(f"{option}: {exc.detail}" if option else str(exc))
 
 
+def _leave_now(code: int) -> None:
+    """End an interrupted run at once with ``code``: the stack has unwound (its ``finally`` blocks removed the
+    temporary files), so skip the interpreter's shutdown, where a process pool's threads, stopped mid-message
+    (:func:`mag._atomic.stop_pool`), could print a stray traceback, and a large figure could take a minute to
+    free."""
+    cleanup_all()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
 def run(app: Any, argv: list[str] | None = None) -> None:
     """Run the typer ``app`` and exit with mag's codes and one-line messages (see the module docstring)."""
 
@@ -164,7 +184,7 @@ def run(app: Any, argv: list[str] | None = None) -> None:
     except Interrupted as exc:
         print("interrupted" if exc.signum == signal.SIGINT else f"interrupted (signal {exc.signum})",
               file=sys.stderr)
-        code = 128 + exc.signum
+        _leave_now(128 + exc.signum)
     except cx.NoArgsIsHelpError as exc:
         print(exc.ctx.get_help() if exc.ctx else str(exc), file=sys.stderr)
         code = 2
