@@ -240,3 +240,26 @@ def test_cli_out_suffixes(tmp_path):
     result = run_cli("evaluate", "--out", "-")
     assert result.exit_code == 2
     assert "expected one --object" in error_line(result)
+
+
+def test_a_path_that_starts_moving_is_followed_from_its_first_step():
+    """A planner's path that does not start at rest: the box held still at one point turning about world z at 3 rad/s,
+    11 samples over 1 s, grasped from above (the tool's z is the spin axis). Every UR5 branch follows it, its last
+    joint turning 0.3 rad a step (3 rad/s x 0.1 s, as the geometry says); the first step was predicted at rest, so
+    the 0.3 rad of the first interval exceeded the 0.2 rad jump tolerance and lost every branch at t = 0.1 s (found
+    by a helper)."""
+    K, rate = 11, 3.0
+    t = np.linspace(0.0, 1.0, K)
+    yaw = rate * t
+    poses = np.column_stack([np.full(K, 0.45), np.full(K, 0.1), np.full(K, 0.3), np.zeros(K), np.zeros(K),
+                             np.sin(yaw / 2), np.cos(yaw / 2)])
+    twists = np.zeros((K, 6))
+    twists[:, 5] = rate
+    task = mag.Task.from_samples(t, poses, twists, np.zeros((K, 6)), gravity=[0, 0, -9.81], name="spin")
+    down = np.array([[0.0, 0.0, 0.02, 1.0, 0.0, 0.0, 0.0]])
+    ev = mag.evaluate("ur5", "box", task, candidates=down, collisions=False, require_feasible=False)
+    assert len(ev) == 8 and ev.feasible.all(), ev.reasons
+    for i in range(len(ev)):
+        steps = np.diff(ev.q[i], axis=0)
+        np.testing.assert_allclose(np.abs(steps[:, 5]), 0.3, atol=1e-9)
+        np.testing.assert_allclose(steps[:, :5], 0.0, atol=1e-9)

@@ -714,12 +714,13 @@ class EAIKSolver:
 
     # ------------------------------------------------------------------ tracking
     def track(self, starts: NDArray[np.float64], solve: BlockSolve, K: int, t: NDArray[np.float64],
-              names: Sequence[str] | None = None, block: int = TRACK_BLOCK
-              ) -> tuple[NDArray[np.float64], list[Reason | None]]:
+              names: Sequence[str] | None = None, block: int = TRACK_BLOCK,
+              rates: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], list[Reason | None]]:
         """Follow B branches along K samples by continuity.
 
         At each sample a branch takes the exact solution nearest to its prediction (linear
-        extrapolation of its last two samples in time, :func:`step_ratios`), shifted by whole turns to continue
+        extrapolation of its last two samples in time, :func:`step_ratios`; at the first step its start plus
+        its start ``rates`` times the step), shifted by whole turns to continue
         its path; it is lost when there is none (out of reach), when the nearest is beyond :attr:`jump_tolerance`, or
         when the second nearest is less than twice as far (two solutions meet). Block by block, each
         branch is first assumed to keep the solution index it takes at the block's first sample, and
@@ -735,6 +736,9 @@ class EAIKSolver:
             t: (K,) times [s].
             names: (n,) joint names used in the reasons.
             block: Samples per call of ``solve``.
+            rates: (B, n) the branches' joint rates at sample 0 [rad/s] (a path that starts moving: without
+                them its first step was predicted at rest, and a joint moving more than the jump tolerance in
+                the first interval lost the branch); None: at rest.
 
         Returns:
             ``(angles, reasons)``: (B, K, n) continuous angle paths (NaN after a loss) and per branch
@@ -745,6 +749,8 @@ class EAIKSolver:
         held = "" if self.chain.locked is None else f" with {names[self.chain.locked]} held"
         path = np.full((B, K, n), np.nan)
         path[:, 0] = starts
+        # the sample before the first, as the linear prediction of the first step takes it: at rest, the start
+        ahead = starts if rates is None or K < 2 else starts - np.asarray(rates, dtype=float) * float(t[1] - t[0])
         alive = np.ones(B, dtype=bool)
         reasons: list[Reason | None] = [None] * B
         for k0 in range(1, K, block):
@@ -753,32 +759,34 @@ class EAIKSolver:
                 break
             k1 = min(K, k0 + block)
             sols, far = solve(idx, k0, k1)
-            checked = self._checked_prefix(path, idx, k0, sols, far, t)  # (A,) samples taken as assumed
+            checked = self._checked_prefix(path, idx, k0, sols, far, t, ahead[idx])  # (A,) samples as assumed
             for k in range(k0 + int(checked.min()), k1):
                 rows = np.flatnonzero(alive[idx] & (checked <= k - k0))
                 if rows.size:
                     self._step(path, alive, reasons, idx[rows], k, sols[rows, k - k0], far[rows, k - k0], t, names,
-                               held)
+                               held, ahead[idx[rows]])
         return path, reasons
 
     def _checked_prefix(self, path: NDArray[np.float64], idx: NDArray[np.int64], k0: int,
-                        sols: NDArray[np.float64], far: NDArray[np.bool_], t: NDArray[np.float64]) -> NDArray[np.int64]:
+                        sols: NDArray[np.float64], far: NDArray[np.bool_], t: NDArray[np.float64],
+                        ahead: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
         """Fill ``path`` of branches ``idx`` from sample ``k0`` on, as long as each keeps the solution index it
-        takes at ``k0`` and passes every test of :meth:`_step` (times ``t`` [s]); (A,) how many samples each
-        kept."""
+        takes at ``k0`` and passes every test of :meth:`_step` (times ``t`` [s]; ``ahead``: (A, n) the sample
+        before the first, :meth:`track`); (A,) how many samples each kept."""
         A, nk = far.shape
         r = np.arange(A)
         principal = _principal(sols)
         ratio = step_ratios(t, k0, k0 + nk)
         prev1 = path[idx, k0 - 1]
-        pred0 = prev1 if k0 == 1 else _linear_prediction(prev1, path[idx, k0 - 2], float(ratio[0]))
+        ahead = prev1 if ahead is None else ahead
+        pred0 = _linear_prediction(prev1, ahead if k0 == 1 else path[idx, k0 - 2], float(ratio[0]))
         d0 = _angle_gap(sols[:, 0], pred0[:, None, :], principal)
         d0[~np.isfinite(d0)] = np.inf
         s = np.argmin(d0, axis=1)
         seq = sols[r, :, s]  # (A, nk, n) the assumed solution at each sample
         # The path _step makes of them: it continues each sample from the linear prediction, so its rate
         # changes by the wrapped second difference (a whole number of turns away from seq, whatever the speed).
-        prev2 = prev1 if k0 == 1 else path[idx, k0 - 2]  # sample 1 is predicted by sample 0 alone
+        prev2 = ahead if k0 == 1 else path[idx, k0 - 2]  # sample 1 is predicted by sample 0 and its rate
         ext = np.concatenate([prev2[:, None], prev1[:, None], seq], axis=1)
         rates = (prev1 - prev2)[:, None] + np.cumsum(_wrap_fast(ext[:, 2:] - 2.0 * ext[:, 1:-1] + ext[:, :-2]), axis=1)
         turns = np.round((prev1[:, None] + np.cumsum(rates, axis=1) - seq) / (2.0 * np.pi))
@@ -805,10 +813,12 @@ class EAIKSolver:
 
     def _step(self, path: NDArray[np.float64], alive: NDArray[np.bool_], reasons: list[Reason | None],
               idx: NDArray[np.int64], k: int, sols: NDArray[np.float64], far: NDArray[np.bool_],
-              t: NDArray[np.float64], names: list[str], held: str) -> None:
-        """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost."""
+              t: NDArray[np.float64], names: list[str], held: str, ahead: NDArray[np.float64] | None = None) -> None:
+        """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost
+        (``ahead``: (A, n) the sample before the first, :meth:`track`; None: the start, at rest)."""
         prev = path[idx, k - 1]
-        pred = prev if k == 1 else _linear_prediction(prev, path[idx, k - 2], float(step_ratios(t, k, k + 1)[0]))
+        before = (prev if ahead is None else ahead) if k == 1 else path[idx, k - 2]
+        pred = _linear_prediction(prev, before, float(step_ratios(t, k, k + 1)[0]))
         diff = _wrap_fast(sols - pred[:, None, :])  # (A, S, n)
         dist = max_abs_last(diff)
         dist[~np.isfinite(dist)] = np.inf
@@ -871,7 +881,8 @@ class EAIKSolver:
             if go:
                 tracked = [owners[i] for i in go]
                 paths, found = self.track(np.array([a for _, a in tracked]), self._block_solver(T, tracked), K,
-                                          ees.t, robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK)
+                                          ees.t, robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK,
+                                          rates=self._start_rates(robot, ees, tracked))
                 q[go] = angles_to_q(self.chain, paths)
                 for i, why in zip(go, found, strict=True):
                     reasons[i] = why
@@ -908,6 +919,22 @@ class EAIKSolver:
             return s.reshape(len(idx), k1 - k0, -1, n), f.reshape(len(idx), k1 - k0)
 
         return solve
+
+    def _start_rates(self, robot: Robot, ees: EETrajectory, owners: list[tuple[int, NDArray[np.float64]]]
+                     ) -> NDArray[np.float64] | None:
+        """(B, n) each branch's joint rates at sample 0 [rad/s], from the tool's twist there (world-aligned, the
+        batch's ``ees``) through Pinocchio's world-aligned Jacobian, least squares (a 7R arm's held joint at
+        rest); None when every twist there is zero (a path that starts at rest: the prediction is the start)."""
+        twist = np.asarray(ees.twist, dtype=float).reshape(-1, len(ees.t), 6)[:, 0]
+        if not np.any(twist):
+            return None
+        model, data, fid, L = robot.model, robot.data, robot.ee_frame_id, self.chain.locked
+        out = np.zeros((len(owners), self.chain.n))
+        keep = [i for i in range(self.chain.n) if i != L]
+        for b, (c, a) in enumerate(owners):
+            J = pin.computeFrameJacobian(model, data, angles_to_q(self.chain, a), fid, LWA)[:, keep]
+            out[b, keep] = np.linalg.lstsq(J, twist[c], rcond=None)[0]
+        return out
 
     def _velocity_index(self, robot: Robot, joint: int) -> int:
         return int(robot.model.idx_vs[joint + 1])
