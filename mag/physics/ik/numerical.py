@@ -535,7 +535,8 @@ class NumericalIK:
                 reasons[b] = Reason(ReasonKind.BRANCH_LOST, t=float(ees.t[k + 1]), value=float(jump[row]),
                                     limit=self.jump_tolerance,
                                     detail=f"IK correction {jump[row]:.3g} rad > {self.jump_tolerance:g} or no "
-                                           "convergence")
+                                           "convergence: a singularity or the workspace boundary, or samples too "
+                                           "far apart for numerical IK to follow (more samples may)")
             q[idx[~lost], k + 1] = qn[~lost]
         return q, reasons
 
