@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import mag
 from mag.exceptions import InputFileError
 from mag.inputs.candidates import grid_candidates, inside_polygon, read_candidates_csv
 
@@ -75,3 +76,23 @@ def test_bad_candidate_csv(tmp_path, text, match):
     with pytest.raises(InputFileError, match=match) as info:
         read_candidates_csv(f)
     assert str(f) in str(info.value)
+
+
+def test_a_results_csv_is_read_back_as_its_grasps(tmp_path):
+    """A planner keeps some rows of `mag evaluate --out` and ranks them again: the results CSV read as candidates
+    gives each candidate id's grasp pose once (rx, ry, rz and the grasp quaternion; a candidate has a row per
+    branch), with its id; their verdicts are the rows' own (feasibility does not depend on the other candidates)."""
+    from mag.inputs.candidates import read_candidates_csv
+
+    ev = mag.evaluate("ur5", "box", "spatial_line")
+    out = tmp_path / "r.csv"
+    ev.to_csv(out)
+    cands = read_candidates_csv(out)
+    first = {int(i): k for k, i in reversed(list(enumerate(ev.ids)))}
+    assert [c.id for c in cands] == list(dict.fromkeys(int(i) for i in ev.ids))
+    for c in cands:
+        np.testing.assert_allclose(c.r_p, ev.r_p[first[c.id]], atol=1e-15)
+        np.testing.assert_allclose(c.R_g, ev.R_g[first[c.id]], atol=1e-12)
+    again = mag.evaluate("ur5", "box", "spatial_line", candidates=cands)
+    assert sorted(zip(again.ids.tolist(), again.branches.tolist(), again.feasible.tolist(), strict=True)) == \
+        sorted(zip(ev.ids.tolist(), ev.branches.tolist(), ev.feasible.tolist(), strict=True))

@@ -300,6 +300,9 @@ def _read_csv(path: str | Path) -> tuple[list[str], tuple[Candidate, ...]]:
     if not rows:
         raise InputFileError("empty candidate list; expected a header rx,ry[,rz] and at least one row", source=path)
     header = [c.strip().lower() for c in rows[0]]
+    ids: list[int] | None = None
+    if header[:5] == ["id", "rx", "ry", "rz", "branch"] and set(RESULT_POSE) <= set(header):
+        header, numbered, ids = _from_results(header, numbered, path)
     if header not in HEADERS:
         raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
                              "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
@@ -320,10 +323,37 @@ def _read_csv(path: str | Path) -> tuple[list[str], tuple[Candidate, ...]]:
         parsed.append((line_no, vals))
     validate_rows("candidates", [dict(zip(header, vals, strict=True)) for _, vals in parsed], path,
                   [f"line {n}" for n, _ in parsed], joiner=", column ")
-    out = [_candidate(i, vals, path, line_no) for i, (line_no, vals) in enumerate(parsed, start=1)]
+    out = [_candidate(i if ids is None else ids[i - 1], vals, path, line_no)
+           for i, (line_no, vals) in enumerate(parsed, start=1)]
     if not out:
         raise InputFileError("empty candidate list; expected at least one row after the header", source=path)
     return header, tuple(out)
+
+
+RESULT_POSE = ("rx", "ry", "rz", "grasp_qx", "grasp_qy", "grasp_qz", "grasp_qw")
+"""The columns of ``mag evaluate --out`` that give a row's grasp pose: a results CSV read as candidates."""
+
+
+def _from_results(header: list[str], numbered: list[tuple[int, list[str]]], path: Path
+                  ) -> tuple[list[str], list[tuple[int, list[str]]], list[int]]:
+    """A ``mag evaluate --out`` CSV as candidates: each candidate id's grasp pose once (its first row; a candidate
+    has a row per branch), as the columns ``rx,ry,rz,qx,qy,qz,qw``, with the ids it had (a planner re-ranks the
+    rows it kept)."""
+    cols, at = [header.index(c) for c in RESULT_POSE], header.index("id")
+    kept: list[tuple[int, list[str]]] = [(numbered[0][0], ["rx", "ry", "rz", "qx", "qy", "qz", "qw"])]
+    ids: list[int] = []
+    for line_no, row in numbered[1:]:
+        if len(row) != len(header):
+            raise InputFileError(f"{len(row)} values; expected {len(header)}", source=path, field=f"line {line_no}")
+        try:
+            cid = int(row[at])
+        except ValueError:
+            raise InputFileError(f"id {row[at]!r}; expected a whole number", source=path,
+                                 field=f"line {line_no}") from None
+        if cid not in ids:
+            ids.append(cid)
+            kept.append((line_no, [row[j] for j in cols]))
+    return kept[0][1], kept, ids
 
 
 def _non_empty_rows(path: Path) -> list[tuple[int, list[str]]]:
