@@ -396,3 +396,22 @@ def test_zero_workers_is_a_usage_error(tmp_path, engine):
     result = run_cli("sweep", str(cube(tmp_path)), "--out", str(tmp_path / "out"), "--jobs", "0", *engine)
     assert result.exit_code == 2
     assert error_line(result) == "error: --jobs: got 0; expected at least 1 worker"
+
+
+def test_ctrl_c_on_a_local_dask_cluster_is_one_line(tmp_path):
+    """Ctrl-C (SIGINT to the terminal's process group) while a LocalCluster runs the jobs: one line and exit 130.
+    The cluster's worker processes got the SIGINT too and each printed its KeyboardInterrupt traceback (found by a
+    helper); they now start with SIGINT ignored and mag closes them. Leaving at once after the line must not leave
+    the cluster's semaphores for the resource tracker to warn of."""
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "mag", "sweep", str(ROOT / "sweeps" / "paper_arms.yaml"), "--out",
+                          str(out), "--jobs", "2", "--scheduler", "local", "--quiet"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=ROOT)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and p.poll() is None and not list((out / "results").glob("*.parquet")):
+        time.sleep(0.05)  # the first job done: the cluster's workers are up and busy
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the sweep finished before the signal")
+    assert p.returncode == 130 and err.strip().splitlines() == ["interrupted"], err

@@ -156,6 +156,10 @@ def _leave_now(code: int) -> None:
     (:func:`mag._atomic.stop_pool`), could print a stray traceback, and a large figure could take a minute to
     free."""
     cleanup_all()
+    with contextlib.suppress(Exception):  # unlink multiprocessing's named semaphores (a Dask cluster's), as an exit
+        import multiprocessing.util  # does: left, the resource tracker warns of them on stderr
+
+        multiprocessing.util._run_finalizers(0)  # type: ignore[attr-defined]  # priority >= 0: semaphores, no joins
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()

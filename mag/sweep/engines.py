@@ -165,6 +165,22 @@ class PoolEngine:
         on_result(result)
 
 
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """SIGINT ignored while a LocalCluster starts its worker processes, which keep it ignored (an ignored signal
+    stays so across exec): a Ctrl-C to the terminal's process group then reaches mag alone, which closes the
+    cluster, instead of printing each worker's KeyboardInterrupt traceback. Main thread only; else a no-op."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class DaskEngine:
     """``--scheduler ADDRESS`` (a running ``dask.distributed`` scheduler) or ``--scheduler local`` (a
     LocalCluster of ``workers`` single-threaded processes on 127.0.0.1)."""
@@ -201,7 +217,7 @@ class DaskEngine:
             finally:
                 client.close()
             return
-        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}), _workers_ignore_sigint():
             cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, silence_logs=40)
         try:
