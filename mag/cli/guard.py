@@ -10,6 +10,7 @@ run's files are still written.
 from __future__ import annotations
 
 import contextlib
+import multiprocessing.util
 import os
 import signal
 import sys
@@ -157,9 +158,8 @@ def _leave_now(code: int) -> None:
     free."""
     cleanup_all()
     with contextlib.suppress(Exception):  # unlink multiprocessing's named semaphores (a Dask cluster's), as an exit
-        import multiprocessing.util  # does: left, the resource tracker warns of them on stderr
-
-        multiprocessing.util._run_finalizers(0)  # type: ignore[attr-defined]  # priority >= 0: semaphores, no joins
+        # does (left, the resource tracker warns of them on stderr): the finalizers of priority >= 0, no joins
+        multiprocessing.util._run_finalizers(0)  # type: ignore[attr-defined]
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
