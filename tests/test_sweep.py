@@ -402,8 +402,17 @@ def test_ctrl_c_on_a_local_dask_cluster_is_one_line(tmp_path):
     """Ctrl-C (SIGINT to the terminal's process group) while a LocalCluster runs the jobs: one line and exit 130.
     The cluster's worker processes got the SIGINT too and each printed its KeyboardInterrupt traceback (found by a
     helper); they now start with SIGINT ignored and mag closes them. Leaving at once after the line must not leave
-    the cluster's semaphores for the resource tracker to warn of."""
+    the cluster's semaphores for the resource tracker to warn of. Port 8787 is held busy (another cluster's, as
+    another test's in the suite once was): the scheduler's HTTP server moves off it with a Dask warning, which is
+    not mag's to print."""
+    import contextlib
+    import socket
+
     out = tmp_path / "out"
+    busy = socket.socket()
+    with contextlib.suppress(OSError):  # already in use: busy all the same
+        busy.bind(("0.0.0.0", 8787))
+        busy.listen(1)
     p = subprocess.Popen([sys.executable, "-m", "mag", "sweep", str(ROOT / "sweeps" / "paper_arms.yaml"), "--out",
                           str(out), "--jobs", "2", "--scheduler", "local", "--quiet"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=ROOT)
@@ -412,6 +421,7 @@ def test_ctrl_c_on_a_local_dask_cluster_is_one_line(tmp_path):
         time.sleep(0.05)  # the first job done: the cluster's workers are up and busy
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=120)
+    busy.close()
     if p.returncode == 0:
         pytest.skip("the sweep finished before the signal")
     assert p.returncode == 130 and err.strip().splitlines() == ["interrupted"], err

@@ -12,6 +12,7 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import warnings
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -217,7 +218,10 @@ class DaskEngine:
             finally:
                 client.close()
             return
-        with dask.config.set({"distributed.scheduler.allowed-failures": 1}), _workers_ignore_sigint():
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}), _workers_ignore_sigint(), \
+                warnings.catch_warnings():
+            # the scheduler's HTTP server moves off a busy port 8787 (another cluster) with a warning, not ours
+            warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
             cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, silence_logs=40)
         try:
