@@ -305,23 +305,19 @@ def centred_scene(scene: Scene) -> Scene:
     if not isinstance(scene, Scene) or scene.default_candidates is None or \
             scene.candidates is not scene.default_candidates:
         return scene
-    grippers = [a.robot.gripper for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
-    hands = [a for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
-    axes = [a.R_g @ g.tool_axis for a, g in zip(hands, grippers, strict=True)]
-    if scene.task.space is not TaskSpace.SPATIAL or not axes or \
-            any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]):
+    hands = [(a, a.robot.gripper) for a in scene.arms if a.robot.gripper is not None and a.robot.gripper.has_opening]
+    if scene.task.space is not TaskSpace.SPATIAL or not hands:
         return scene
-    if any(g.moved for g in grippers):  # tool frames moved from the hands: the grid built for them, if one fits all
-        g0 = grippers[0]
-        alike = len(hands) == len(scene.arms) and all(
-            np.allclose(a.R_g, np.eye(3), atol=1e-12) and np.allclose(g.frame_R, g0.frame_R, atol=1e-12)
-            and np.allclose(g.frame_p, g0.frame_p, atol=1e-12) for a, g in zip(hands, grippers, strict=True))
-        if not alike:
-            return scene
-        held = hand_poses_in_tool(g0, scene.candidates)
-        return dataclasses.replace(scene, candidates=centred_along(scene.object, held, g0.tool_axis, g0.frame_p),
-                                   default_candidates=None)
-    return dataclasses.replace(scene, candidates=centred_along(scene.object, scene.candidates, axes[0]),
+    axes = [a.R_g @ g.tool_axis for a, g in hands]
+    g0 = hands[0][1]
+    one_hand = len(hands) == len(scene.arms) and all(  # moved hands: one frame for all, no grasp_rpy
+        np.allclose(a.R_g, np.eye(3), atol=1e-12) and np.allclose(g.frame_R, g0.frame_R, atol=1e-12)
+        and np.allclose(g.frame_p, g0.frame_p, atol=1e-12) for a, g in hands)
+    if any(abs(float(x @ axes[0])) < 1.0 - 1e-9 for x in axes[1:]) or (any(g.moved for _, g in hands)
+                                                                        and not one_hand):
+        return scene
+    held = hand_poses_in_tool(g0, scene.candidates)  # as they are for hands not moved
+    return dataclasses.replace(scene, candidates=centred_along(scene.object, held, axes[0], g0.frame_p),
                                default_candidates=None)
 
 

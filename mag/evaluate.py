@@ -155,7 +155,7 @@ def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: ob
     """The given candidates (as given), else the defaults: at the gripper's finger depth, with its rolls, for the
     hand's frame (:func:`mag.feasibility.grasp_fit.hand_poses_in_tool`), each on the middle of its chord along
     the closing axis (:func:`mag.feasibility.grasp_fit.centred_on_chords`)."""
-    spatial = task.space is TaskSpace.SPATIAL
+    spatial = _spatial(task)
     if candidates is not None:
         return as_candidates(candidates, obj, spatial)
     defaults = default_candidates(obj, spatial, depth=finger_depth(robot.gripper),

@@ -89,7 +89,7 @@ def centred_along(obj: GraspObject, candidates: Sequence[Candidate], axis: NDArr
         key = (np.round(np.concatenate([r, c.R_g.ravel()]), 9) + 0.0).tobytes()  # + 0.0: -0.0 is 0.0
         if key not in seen:
             seen.add(key)
-            out.append(Candidate(id=len(out) + 1, r_p=r, R_g=c.R_g, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+            out.append(Candidate.at(len(out) + 1, r, c.R_g))
     return tuple(out)
 
 
@@ -104,7 +104,7 @@ def hand_poses_in_tool(gripper: Gripper | None, candidates: Sequence[Candidate])
     for c in candidates:
         R = c.R_g @ gripper.frame_R.T
         r = c.r_p - R @ gripper.frame_p
-        out.append(Candidate(id=c.id, r_p=r, R_g=R, is_com=bool(np.linalg.norm(r) <= 1e-12)))
+        out.append(Candidate.at(c.id, r, R))
     return tuple(out)
 
 

@@ -171,6 +171,7 @@ class _Walk:
     object_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))  # held object at the first sample
     object_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
     resting: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((2, 0), dtype=bool))  # (2, P) supports
+    counted: NDArray[np.bool_] | None = None  # (P,) pairs in the clearance between samples (PathCollisions._counted)
     best: float = np.inf
     best_t: float | None = None
     best_pair: int = -1
@@ -780,6 +781,13 @@ class PathCollisions:
             pin.updateGeometryPlacements(self.arm.model, self.arm.data, self.geom_model, self.geom_data)
             self._meshes_at_joints = True
 
+    def _counted(self, walk: _Walk) -> NDArray[np.bool_]:
+        """(P,) the pairs that count in ``walk``'s clearance inside its intervals (the ``count`` mask's, not those on
+        one joint), found once per walk."""
+        if walk.counted is None:
+            walk.counted = self._mask("count", len(walk.t), walk.resting)[-1]
+        return walk.counted
+
     def _lower(self, pairs: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Lower bounds of the distances of ``pairs`` at the placed configuration and where they are exact
         (:meth:`_lower_one`)."""
@@ -1122,7 +1130,7 @@ class PathCollisions:
         walk.subdivisions += 1
         lower, exact = self._lower(pairs)
         t = float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k]))
-        counts = self._mask("count", len(walk.t), walk.resting)[-1]  # (P,) in the clearance (not on one joint)
+        counts = self._counted(walk)
         for n, c in enumerate(pairs.tolist()):
             if (not exact[n] and c in self._pieces
                     and (lower[n] - self._margin[c] <= 0.0 or (counts[c] and lower[n] < walk.best))):

@@ -64,6 +64,14 @@ class Candidate:
         object.__setattr__(self, "r_p", readonly(r))
         object.__setattr__(self, "R_g", readonly(R))
 
+    @classmethod
+    def at(cls, cid: int, r_p: NDArray[np.float64], R_g: NDArray[np.float64] | None = None) -> Candidate:
+        """Candidate ``cid`` at ``r_p`` [m] with orientation ``R_g`` (identity), the COM when ``|r_p|`` is within
+        :data:`mag.tolerances.COM_RADIUS`."""
+        r = np.asarray(r_p, dtype=float)
+        return cls(id=cid, r_p=r, R_g=np.eye(3) if R_g is None else R_g,
+                   is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS))
+
 
 _EYE = np.eye(3)
 
@@ -382,7 +390,7 @@ def _candidate(cid: int, vals: list[float], path: Path, line_no: int) -> Candida
                                  field=f"line {line_no}") from None
     elif len(vals) == 6:
         R_g = rotation_from_rpy(vals[3:])
-    return Candidate(id=cid, r_p=r, R_g=R_g, is_com=bool(np.linalg.norm(r) <= tol.COM_RADIUS))
+    return Candidate.at(cid, r, R_g)
 
 
 def outward_normal(obj: GraspObject, point: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -482,11 +490,9 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
         if arr.ndim == 2 and arr.shape[1] == 3:
             if not np.all(np.isfinite(arr)):
                 raise UsageError("non-finite grasp point; expected finite numbers in m", field="candidates")
-            return tuple(Candidate(id=i + 1, r_p=r, R_g=default_orientation(obj, r, spatial),
-                                   is_com=bool(np.linalg.norm(r) <= 1e-12)) for i, r in enumerate(arr))
+            return tuple(Candidate.at(i + 1, r, default_orientation(obj, r, spatial)) for i, r in enumerate(arr))
         if not ((arr.ndim == 3 and arr.shape[1:] == (4, 4)) or (arr.ndim == 2 and arr.shape[1] == 7)):
             raise UsageError(f"shape {arr.shape}; expected (N, 3) grasp points, (N, 4, 4) or (N, 7) grasp poses in "
                              "the object frame", field="candidates")
         p, R = poses_to_arrays(arr, None, "candidates")
-    return tuple(Candidate(id=i + 1, r_p=p[i], R_g=R[i], is_com=bool(np.linalg.norm(p[i]) <= 1e-12))
-                 for i in range(len(p)))
+    return tuple(Candidate.at(i + 1, p[i], R[i]) for i in range(len(p)))

@@ -412,6 +412,11 @@ PRISMATIC_JOINTS = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "J
 """Pinocchio joint models of URDF prismatic joints."""
 
 
+def joint_unit(model: pin.Model, j: int) -> str:
+    """The unit of joint ``j``'s position: ``m`` for a prismatic joint, else ``rad``."""
+    return "m" if model.joints[j].shortname() in PRISMATIC_JOINTS else "rad"
+
+
 def _fixed_depth(model: pin.Model, f: int) -> int:
     """Frames between frame ``f`` and its joint's frame (two per fixed joint: the joint's and the link's)."""
     depth = 0
@@ -515,11 +520,11 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         return load_robot_by_name_or_path(urdf, options)
     urdf = resolve(urdf)
     warnings = _checked_urdf(urdf)
-    side, opts = _robot_options(urdf, sidecar, options)
+    side, own, opts = _robot_options(urdf, sidecar, options)
     if opts.ee_frame is None and default_ee_frame:
         opts = _merge(opts, RobotOptions(ee_frame=default_ee_frame))
     model = _build_fixed_base_model(urdf)
-    hand = _hand_frame(model, opts, options, side, default_ee_frame)
+    hand = _hand_frame(model, opts, options, own, default_ee_frame)
     model, fid, ee_name = _arm_to_tool_frame(model, opts, options, urdf, side, warnings)
     base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
     if opts.base is not None:
@@ -541,16 +546,15 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     )
 
 
-def _hand_frame(model: pin.Model, opts: RobotOptions, caller: RobotOptions | None, side: Path,
+def _hand_frame(model: pin.Model, opts: RobotOptions, caller: RobotOptions | None, own: RobotOptions,
                 default_ee_frame: str | None) -> tuple[str, pin.SE3] | None:
     """The frame the sidecar's gripper is given in, when the caller moved the tool frame from it (an ``--ee-frame``
-    or ``--tcp`` of the caller's): the sidecar's tool frame (its ``ee_frame``, else ``default_ee_frame``, else the
-    default of the full ``model``) and its ``tcp``; None when there is nothing to move (no gripper, one the caller
-    gives, in the caller's tool frame, or the tool frame not moved)."""
+    or ``--tcp`` of the caller's): the sidecar's (``own``) tool frame (its ``ee_frame``, else ``default_ee_frame``,
+    else the default of the full ``model``) and its ``tcp``; None when there is nothing to move (no gripper, one the
+    caller gives, in the caller's tool frame, or the tool frame not moved)."""
     if opts.gripper is None or caller is None or caller.gripper is not None or (caller.ee_frame is None
                                                                                 and caller.tcp is None):
         return None
-    own = read_sidecar(side) if side.is_file() else RobotOptions()
     name = own.ee_frame or default_ee_frame or _default_ee_frame(model)[0]
     return name, own.tcp.to_se3() if own.tcp is not None else pin.SE3.Identity()
 
@@ -594,15 +598,14 @@ def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: 
     return gripper
 
 
-def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions | None) -> tuple[Path, RobotOptions]:
-    """The sidecar path (given, or ``<urdf stem>.yaml``) and its options overridden by ``options``."""
+def _robot_options(urdf: Path, sidecar: str | Path | None, options: RobotOptions | None
+                   ) -> tuple[Path, RobotOptions, RobotOptions]:
+    """The sidecar path (given, or ``<urdf stem>.yaml``), its own options and those overridden by ``options``."""
     side = Path(sidecar) if sidecar is not None else sidecar_path(urdf)
     if sidecar is not None and not side.is_file():
         raise InputFileError.missing(side, "a robot sidecar YAML")
-    opts = read_sidecar(side) if side.is_file() else RobotOptions()
-    if options is not None:
-        opts = _merge(opts, options)
-    return side, opts
+    own = read_sidecar(side) if side.is_file() else RobotOptions()
+    return side, own, own if options is None else _merge(own, options)
 
 
 def _build_fixed_base_model(urdf: Path) -> pin.Model:
@@ -748,9 +751,8 @@ def _reduce_to_chain(model: pin.Model, fid: int, locked: dict[str, float], sourc
                              source=source, field=field)
         lo, hi = float(model.lowerPositionLimit[model.idx_qs[j]]), float(model.upperPositionLimit[model.idx_qs[j]])
         if lo < hi and not lo - LOCK_SLACK <= value <= hi + LOCK_SLACK:  # lo == hi: limits not given
-            unit = "rad" if model.joints[j].shortname().startswith("JointModelR") else "m"
             raise ModelError(f"joint {jname!r} locked at {value:.10g}, outside its limits [{lo:.10g}, {hi:.10g}] "
-                             f"[{unit}]; expected a value within them", source=source, field=field)
+                             f"[{joint_unit(model, j)}]; expected a value within them", source=source, field=field)
         q_ref[model.idx_qs[j]] = value
     armature = {str(model.names[j]): model.armature[model.idx_vs[j]:model.idx_vs[j] + model.nvs[j]].copy()
                 for j in range(1, model.njoints)}

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from mag.inputs.robot import PRISMATIC_JOINTS, Robot
+from mag.inputs.robot import Robot, joint_unit
 from mag.inputs.task import TaskSpace
 from mag.physics.kinematics import EETrajectory
 from mag.reasons import Reason, ReasonKind
@@ -116,7 +116,7 @@ def joint_of_coordinate(model: pin.Model, i: int) -> tuple[str, str]:
     joint, else ``rad``): with a continuous joint (two coordinates, cos and sin) q's index is not the joint's."""
     for j in range(1, model.njoints):
         if model.idx_qs[j] <= i < model.idx_qs[j] + model.nqs[j]:
-            return str(model.names[j]), "m" if model.joints[j].shortname() in PRISMATIC_JOINTS else "rad"
+            return str(model.names[j]), joint_unit(model, j)
     return f"q[{i}]", "rad"
 
 
