@@ -16,7 +16,8 @@ out of reach (:mod:`mag.physics.ik.reach`) get no starts. Tracking is a predicto
 the first two steps, then the quadratic extrapolation ``3 q_k - 3 q_k-1 + q_k-2`` of uniform
 samples) and a Newton corrector on the free joints, started from the cubic extrapolation of the
 last four samples; a corrector that does not converge, or whose solution is more than
-:attr:`NumericalIK.jump_tolerance` from the predictor, means the branch is lost. The rates the
+:attr:`NumericalIK.jump_tolerance` from the predictor, sends the branch across the interval in
+sub-steps (:meth:`NumericalIK._substeps`), and it is lost when they cannot carry it. The rates the
 evaluator reports come from differential kinematics at the tracked configurations, not from the
 predictor. Nothing passes between candidates, and the work units are fixed: results do not depend on --jobs.
 """
@@ -41,6 +42,10 @@ from mag.physics.ik.reach import out_of_reach
 from mag.physics.ik.se3_log import log6_world
 from mag.physics.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
+
+
+MAX_SUBSTEPS = 16
+"""Sub-steps at most into which :meth:`NumericalIK._substeps` splits an interval a branch cannot cross in one."""
 
 
 def _uniform(steps: list[float], k: int, n: int) -> bool:
@@ -529,6 +534,12 @@ class NumericalIK:
                 break
             tk = Targets(ees.R[owner[idx], k + 1], ees.p[owner[idx], k + 1])
             qn, jump, lost = self._track_step(robot, q, idx, k, steps, free[idx], v[idx, k], tk, rows)
+            if lost.any():  # follow those across the interval in sub-steps before calling them lost
+                again = np.flatnonzero(lost)
+                start = Targets(ees.R[owner[idx[again]], k], ees.p[owner[idx[again]], k])
+                qs, kept = self._substeps(robot, q[idx[again], k], free[idx[again]], start, tk.take(again), rows,
+                                          jump[again])
+                qn[again[kept]], lost[again[kept]] = qs[kept], False
             for row in np.flatnonzero(lost):
                 b = idx[row]
                 alive[b] = False
@@ -561,6 +572,42 @@ class NumericalIK:
         qn, conv = self._correct(robot, past, qp, targets, rows, free)
         jump = max_abs_last(self._difference(robot, qp, qn))
         return qn, jump, ~conv | (jump > self.jump_tolerance)
+
+    def _substeps(self, robot: Robot, q: NDArray[np.float64], free: NDArray[np.bool_], start: Targets, end: Targets,
+                  rows: list[int], jump: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Follow M branches from (M, nq) ``q`` at poses ``start`` to poses ``end`` in 2, 4, ... up to
+        :data:`MAX_SUBSTEPS` equal sub-steps between the two poses (position along the segment, orientation along
+        the geodesic), each predicted to first order from the pose left to go (``q + J_f^+ e``) and corrected, and
+        passed when the correction is within :attr:`jump_tolerance`: a branch that moves smoothly but too far
+        between two samples for the interval's predictor. A branch goes on to twice the sub-steps only while its
+        largest correction (``jump`` (M,): the interval's) at least halves (a first-order predictor's error
+        shrinks fourfold; at a singularity or a jump to another branch it does not). Returns the (M, nq)
+        configurations at ``end`` and (M,) True where the branch got there."""
+        out, kept = np.array(q, dtype=float), np.zeros(len(q), dtype=bool)
+        turn = np.array([pin.log3(a.T @ b) for a, b in zip(start.R, end.R, strict=True)]).reshape(-1, 3)
+        worst, n = np.where(np.isfinite(jump), jump, np.inf), 2
+        todo = np.arange(len(q))
+        while n <= MAX_SUBSTEPS and todo.size:
+            qa, ok, largest = out[todo], np.ones(todo.size, dtype=bool), np.zeros(todo.size)
+            for j in range(1, n + 1):
+                go = np.flatnonzero(ok)
+                if not go.size:
+                    break
+                rows_at = todo[go]
+                R = np.array([a @ pin.exp3(j / n * w) for a, w in zip(start.R[rows_at], turn[rows_at], strict=True)])
+                target = Targets(R.reshape(-1, 3, 3), start.p[rows_at] + j / n * (end.p[rows_at] - start.p[rows_at]))
+                err, J = self._errors(robot, qa[go], target, rows)
+                step = (np.linalg.pinv(J * free[rows_at][:, None, :]) @ err[..., None])[..., 0]
+                qp = self._integrate(robot, qa[go], step)
+                qa[go], conv = self.solve_many(robot, qp, target, rows, free[rows_at], max_iterations=20)
+                moved = np.where(conv, max_abs_last(self._difference(robot, qp, qa[go])), np.inf)
+                largest[go] = np.maximum(largest[go], moved)
+                ok[go] = moved <= self.jump_tolerance
+            out[todo[ok]], kept[todo[ok]] = qa[ok], True
+            better = ~ok & (largest <= 0.5 * worst[todo])
+            worst[todo] = largest
+            todo, n = todo[better], 2 * n
+        return out, kept
 
     def _correct(self, robot: Robot, past: NDArray[np.float64], qp: NDArray[np.float64], targets: Targets,
                  rows: list[int], free: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

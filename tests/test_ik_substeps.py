@@ -1,0 +1,82 @@
+"""Numerical IK follows a coarsely sampled path as it follows the same path finely sampled.
+
+The xArm7 has no EAIK decomposition (numerical IK). On the box task sampled 11 times, the first interval's
+predictor (the rates at rest are zero) is 0.013 rad from the solution, beyond the 0.01 rad jump tolerance: every
+branch used to be lost at t = 0.2 s. The sub-steps (docs/method.md#redundant-arms) carry a branch across such an
+interval. The reference is the same task sampled 101 times (every 10th sample at the same time), where the
+ordinary predictor follows each branch in steps of 0.02 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mag
+from mag.inputs.data import data_root
+from mag.inputs.robot import load_robot_by_name_or_path
+from mag.physics.ik.base import Targets
+from mag.physics.ik.numerical import NumericalIK
+
+
+@pytest.fixture(scope="module")
+def xarm_runs() -> tuple[mag.Robot, mag.Task, mag.Evaluation, mag.Evaluation]:
+    """The xArm7 on the box task, 11 and 101 samples, kinematics only."""
+    root = data_root()
+    box = mag.load_object(root / "objects" / "box.yaml")
+    robot = load_robot_by_name_or_path("xarm7", mag.RobotOptions())
+    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
+    coarse, fine = (dataclasses.replace(task, samples=n) for n in (11, 101))
+    return (robot, coarse, mag.evaluate(robot, box, coarse, jobs=1, collisions=False),
+            mag.evaluate(robot, box, fine, jobs=1, collisions=False))
+
+
+def test_coarse_samples_keep_the_fine_samples_branches(xarm_runs) -> None:
+    """The same pairs are feasible at 11 samples as at 101, with the same joint values at the common times."""
+    _, _, coarse, fine = xarm_runs
+    assert np.array_equal(coarse.ids, fine.ids) and list(coarse.branches) == list(fine.branches)
+    assert np.array_equal(coarse.feasible, fine.feasible)
+    assert coarse.feasible.sum() > 50
+    ok = coarse.feasible
+    assert np.allclose(coarse.q[ok], fine.q[ok][:, ::10], atol=1e-7, rtol=0)
+    lost = [r for r in coarse.reasons if r.startswith("branch lost")]
+    assert len(lost) == sum(r.startswith("branch lost") for r in fine.reasons)
+
+
+def test_coarse_paths_reach_their_poses(xarm_runs) -> None:
+    """Forward kinematics of every feasible pair's coarse path puts the tool point on the task's ``p + R r_p`` at
+    each sample, within the joint limits, with the tool turned the same way in the object's frame throughout."""
+    robot, _, coarse, _ = xarm_runs
+    model, data, fid = robot.model, robot.data, robot.ee_frame_id
+    path = coarse.object_path
+    for n in np.flatnonzero(coarse.feasible).tolist():
+        turned = []
+        for k, q in enumerate(coarse.q[n]):
+            pin.framesForwardKinematics(model, data, q)
+            assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+            tool = data.oMf[fid]
+            assert np.allclose(tool.translation, path.p[k] + path.R[k] @ coarse.r_p[n], atol=1e-9, rtol=0)
+            turned.append(path.R[k].T @ tool.rotation)
+        assert np.allclose(turned, turned[0], atol=1e-9, rtol=0)
+
+
+def test_substeps_refuse_a_configuration_off_the_branch() -> None:
+    """Sub-steps carry a branch only where each sub-step's correction is within the jump tolerance: from a
+    configuration 0.3 rad off the pose's solution on every joint, the sub-steps to that same pose (whose Newton
+    corrector converges from there to some solution) are refused, not passed as the branch's next sample."""
+    robot = load_robot_by_name_or_path("xarm7", mag.RobotOptions())
+    rng = np.random.default_rng(3)
+    q_a = 0.5 * (robot.model.lowerPositionLimit + robot.model.upperPositionLimit)
+    pin.framesForwardKinematics(robot.model, robot.data, q_a)
+    pose = robot.data.oMf[robot.ee_frame_id]
+    start = Targets(pose.rotation[None].copy(), pose.translation[None].copy())
+    q_b = q_a + 0.3 * rng.choice([-1.0, 1.0], robot.nv)
+    free, rows = np.ones((1, robot.nv), dtype=bool), list(range(6))
+    solver = NumericalIK()
+    _, converged = solver.solve_many(robot, q_b[None], start, rows, free, max_iterations=20)
+    assert converged[0]  # without the jump test, the sub-steps would pass it
+    _, kept = solver._substeps(robot, q_b[None], free, start, start, rows, np.array([0.3]))
+    assert not kept[0]
