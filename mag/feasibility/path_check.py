@@ -805,8 +805,7 @@ class PathCollisions:
             self._meshes_placed()
             pin.computeDistance(self.geom_model, self.geom_data, pair)
             return float(self.geom_data.distanceResults[pair].min_distance), True
-        pin.computeDistance(self._hulls, self._hull_data, pair)
-        d = float(self._hull_data.distanceResults[pair].min_distance)
+        d = float(pin.computeDistance(self._hulls, self._hull_data, pair).min_distance)
         if kind == _HULLS_EXACT:
             return d, True
         return hull_lower(d), False
@@ -834,8 +833,7 @@ class PathCollisions:
     def _exact(self, pair: int) -> float:
         """The distance [m] of ``pair``'s meshes at the placed configuration (coal; they must not intersect)."""
         self._meshes_placed()
-        pin.computeDistance(self.geom_model, self.geom_data, pair)
-        return float(self.geom_data.distanceResults[pair].min_distance)
+        return float(pin.computeDistance(self.geom_model, self.geom_data, pair).min_distance)
 
     def _collides(self, pair: int, lower: float, exact: bool) -> bool:
         """Whether ``pair`` intersects at the placed configuration (coal on the meshes, with the pair's security
@@ -957,19 +955,41 @@ class PathCollisions:
             key, c = heapq.heappop(heap)
             if key >= walk.best:
                 break
-            while True:  # the pair while its least bound is the least of all (its placement is then reused)
-                column = lb[:, c] + skip[c]
-                k = int(np.argmin(column))
-                now = float(column[k])
-                if now >= walk.best:
-                    break
-                if heap and now > heap[0][0]:  # raised past another pair's: back in its place
-                    heapq.heappush(heap, (now, c))
-                    break
-                self._refine_one(walk, k, c, self._level(walk, k, c))
-                if exact[k, c]:
-                    self._record(walk, c, float(lb[k, c]), float(t[k]))
-                    skip[c, k] = np.inf
+            self._clear_pair(walk, c, skip[c], heap)
+
+    def _clear_pair(self, walk: _Walk, c: int, skip: NDArray[np.float64], heap: list[tuple[float, int]]) -> None:
+        """:meth:`_sample_clearance`'s refinements of pair ``c`` while its least bound is the least of all (its
+        placement is then reused): the sample of least bound gets the next bound (:meth:`_level`, as
+        :meth:`_refine_one` raises it), until that bound is not below the least distance recorded, or is above
+        the next pair's on the ``heap`` (then the pair goes back on it). ``skip`` (K,): + inf at the samples not
+        to look at (its exact ones among them)."""
+        lb, exact, inexact = walk.lb[:, c], walk.exact[:, c], walk.inexact[:, c]  # views: column-major
+        refined, pieced = walk.refined[:, c], walk.pieced[:, c]
+        reach = walk.reach[:, c] if walk.reach.size else None
+        while True:
+            column = lb + skip
+            k = int(column.argmin())
+            now = float(column[k])
+            if now >= walk.best:
+                return
+            if heap and now > heap[0][0]:  # raised past another pair's: back in its place
+                heapq.heappush(heap, (now, c))
+                return
+            self._put(walk, k)
+            if refined[k]:
+                d, is_exact = self._exact(c), True
+            elif not pieced[k]:
+                d, is_exact = self._pieces_lower(c), False
+                pieced[k] = True
+            else:
+                d, is_exact = self._lower_one(c)
+            value = d if is_exact else max(float(lb[k]), d)
+            lb[k], exact[k], inexact[k], refined[k] = value, is_exact, not is_exact, True
+            if reach is not None:  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
+                np.maximum(lb, value - np.abs(reach - reach[k]), out=lb, where=inexact)
+            if is_exact:
+                self._record(walk, c, value, float(walk.t[k]))
+                skip[k] = np.inf
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
