@@ -1,10 +1,12 @@
-"""Numerical IK follows a coarsely sampled path as it follows the same path finely sampled.
+"""IK follows a coarsely sampled path as it follows the same path finely sampled (sub-steps).
 
 The xArm7 has no EAIK decomposition (numerical IK). On the box task sampled 11 times, the first interval's
 predictor (the rates at rest are zero) is 0.013 rad from the solution, beyond the 0.01 rad jump tolerance: every
 branch used to be lost at t = 0.2 s. The sub-steps (docs/method.md#redundant-arms) carry a branch across such an
 interval. The reference is the same task sampled 101 times (every 10th sample at the same time), where the
-ordinary predictor follows each branch in steps of 0.02 s.
+ordinary predictor follows each branch in steps of 0.02 s. The Panda (EAIK, joint 7 held) at 41 samples lost two
+branches whose joint 1 moves 0.22-0.29 rad farther than the linear prediction in 0.05 s; at 101 samples it
+follows them.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import pytest
 import mag
 from mag.inputs.data import data_root
 from mag.inputs.robot import load_robot_by_name_or_path
+from mag.physics.ik import solver_for
 from mag.physics.ik.base import Targets
 from mag.physics.ik.numerical import NumericalIK
 
@@ -80,3 +83,60 @@ def test_substeps_refuse_a_configuration_off_the_branch() -> None:
     assert converged[0]  # without the jump test, the sub-steps would pass it
     _, kept = solver._substeps(robot, q_b[None], free, start, start, rows, np.array([0.3]))
     assert not kept[0]
+
+
+def test_eaik_coarse_samples_keep_the_fine_samples_branches() -> None:
+    """The Panda on the box task at 41 samples: the same feasible pairs as at 101, with the same joint values at
+    the common times (every 0.1 s), and the branches the rules lose lost at 41 too."""
+    root = data_root()
+    box = mag.load_object(root / "objects" / "box.yaml")
+    robot = load_robot_by_name_or_path("panda", mag.RobotOptions())
+    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
+    coarse, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
+                    for n in (41, 101))
+    assert np.array_equal(coarse.ids, fine.ids) and list(coarse.branches) == list(fine.branches)
+    assert np.array_equal(coarse.feasible, fine.feasible) and coarse.feasible.sum() > 40
+    ok = coarse.feasible
+    assert np.allclose(coarse.q[ok][:, ::2], fine.q[ok][:, ::5], atol=1e-9, rtol=0)
+    lost = [r.startswith("branch lost") for r in coarse.reasons]
+    assert lost == [r.startswith("branch lost") for r in fine.reasons]
+
+
+def _eaik_panda() -> tuple[mag.Robot, object]:
+    """The Panda and its EAIK solver."""
+    robot = load_robot_by_name_or_path("panda", mag.RobotOptions())
+    return robot, solver_for(robot)
+
+
+def _sub_steps(solutions) -> bool:  # noqa: ANN001
+    """Whether the EAIK solver's sub-steps carry a 7-joint branch moving 0.1 rad per 0.1 s sample in every joint
+    (it is at 0 at sample 0, 0.1 at sample 1) from sample 1 to sample 2, when the solutions at fraction f of the
+    way are ``solutions(f)`` ((S, 7) each)."""
+    _, solver = _eaik_panda()
+    t = np.array([0.0, 0.1, 0.2])
+    path = np.full((1, 3, 7), np.nan)
+    path[0, 0], path[0, 1] = 0.0, 0.1
+
+    def between(idx, k, fractions):  # noqa: ANN001, ANN202
+        sols = np.array([solutions(float(f)) for f in fractions])[None]
+        return sols, np.zeros(sols.shape[:2], dtype=bool)
+
+    kept, _ = solver._substeps(path, np.array([0]), 2, between, t, path[:, 0], np.array([0.5]))
+    return bool(kept[0])
+
+
+def test_eaik_substeps_follow_a_smooth_branch_and_refuse_a_jump() -> None:
+    """A branch whose only solution moves on smoothly is carried; one whose solution jumps by 0.5 rad halfway
+    (more than the 0.2 rad tolerance however fine the steps) is not."""
+    other = np.full(7, 3.0)  # a second solution far away
+    assert _sub_steps(lambda f: np.stack([np.full(7, 0.1 + 0.1 * f), other]))
+    assert not _sub_steps(lambda f: np.stack([np.full(7, 0.1 + 0.1 * f + (0.5 if f >= 0.5 else 0.0)), other]))
+
+
+def test_eaik_substeps_refuse_two_solutions_meeting() -> None:
+    """Two solutions that meet halfway (a singularity) stop the sub-steps, as they stop the tracking."""
+    def curve(f: float) -> np.ndarray:  # curved: the linear predictions miss it a little (two solutions meet
+        return np.full(7, 0.1 + 0.1 * f + 0.05 * f * f)  # only beyond 1e-6 rad of a prediction)
+
+    assert not _sub_steps(lambda f: np.stack([curve(f), curve(f) + abs(f - 0.5) * 0.02 + 1e-5]))
+    assert _sub_steps(lambda f: np.stack([curve(f), curve(f) + 0.3]))

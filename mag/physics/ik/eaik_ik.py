@@ -85,6 +85,15 @@ CORRECTIONS = 20
 """Most Newton corrections onto the pose of a step across a fold of a 7R self-motion curve."""
 
 BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], NDArray[np.bool_]]]
+BetweenSolve = Callable[[NDArray[np.int64], int, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.bool_]]]
+"""``between(idx, k, fractions)``: for branches ``idx`` (A,), their exact IK solutions (A, F, S, n) (NaN-padded) and
+(A, F) True where there is none, at the poses ``fractions`` (F,) of the way from sample k - 1 to sample k."""
+
+MAX_SUBSTEPS = 16
+"""Sub-steps at most into which :meth:`EAIKSolver._substeps` splits an interval a branch cannot cross in one."""
+
+SUBSTEP_GAIN = 0.75
+"""A branch's sub-steps double while its largest distance from a prediction falls to this share or less."""
 """``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
 
 
@@ -715,7 +724,8 @@ class EAIKSolver:
     # ------------------------------------------------------------------ tracking
     def track(self, starts: NDArray[np.float64], solve: BlockSolve, K: int, t: NDArray[np.float64],
               names: Sequence[str] | None = None, block: int = TRACK_BLOCK,
-              rates: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], list[Reason | None]]:
+              rates: NDArray[np.float64] | None = None, between: BetweenSolve | None = None
+              ) -> tuple[NDArray[np.float64], list[Reason | None]]:
         """Follow B branches along K samples by continuity.
 
         At each sample a branch takes the exact solution nearest to its prediction (linear
@@ -739,6 +749,9 @@ class EAIKSolver:
             rates: (B, n) the branches' joint rates at sample 0 [rad/s] (a path that starts moving: without
                 them its first step was predicted at rest, and a joint moving more than the jump tolerance in
                 the first interval lost the branch); None: at rest.
+            between: The solutions between two samples (:data:`BetweenSolve`): a branch the rules would lose
+                by its jump (not by two solutions meeting: a singularity) is first followed across the interval
+                in sub-steps (:meth:`_substeps`); None: not.
 
         Returns:
             ``(angles, reasons)``: (B, K, n) continuous angle paths (NaN after a loss) and per branch
@@ -764,7 +777,7 @@ class EAIKSolver:
                 rows = np.flatnonzero(alive[idx] & (checked <= k - k0))
                 if rows.size:
                     self._step(path, alive, reasons, idx[rows], k, sols[rows, k - k0], far[rows, k - k0], t, names,
-                               held, ahead[idx[rows]])
+                               held, ahead[idx[rows]], between)
         return path, reasons
 
     def _checked_prefix(self, path: NDArray[np.float64], idx: NDArray[np.int64], k0: int,
@@ -813,9 +826,11 @@ class EAIKSolver:
 
     def _step(self, path: NDArray[np.float64], alive: NDArray[np.bool_], reasons: list[Reason | None],
               idx: NDArray[np.int64], k: int, sols: NDArray[np.float64], far: NDArray[np.bool_],
-              t: NDArray[np.float64], names: list[str], held: str, ahead: NDArray[np.float64] | None = None) -> None:
+              t: NDArray[np.float64], names: list[str], held: str, ahead: NDArray[np.float64] | None = None,
+              between: BetweenSolve | None = None) -> None:
         """Advance branches ``idx`` to sample ``k`` given their (A, S, n) solutions there, or mark them lost
-        (``ahead``: (A, n) the sample before the first, :meth:`track`; None: the start, at rest)."""
+        (``ahead``: (A, n) the sample before the first, :meth:`track`; None: the start, at rest); one the rules
+        would lose by its jump goes across in sub-steps first (``between``)."""
         prev = path[idx, k - 1]
         before = (prev if ahead is None else ahead) if k == 1 else path[idx, k - 2]
         pred = _linear_prediction(prev, before, float(step_ratios(t, k, k + 1)[0]))
@@ -831,12 +846,55 @@ class EAIKSolver:
         jump = ~far & (d1 > self.jump_tolerance)
         meet = ~far & ~jump & _solutions_meet(d1, d2)
         lost = far | jump | meet
+        if between is not None and jump.any():  # two solutions meeting is a singularity: not carried across
+            again = np.flatnonzero(jump)
+            went, there = self._substeps(path, idx[again], k, between, t, before[again], d1[again])
+            lost[again[went]] = False
+            step[again[went]] = there[went] - pred[again[went]]
         for i in np.flatnonzero(lost).tolist():
             other = diff[i, order[i, 1]] - diff[i, best[i]] if meet[i] else None
             reasons[int(idx[i])] = self._loss(float(t[k]), bool(far[i]), float(d1[i]), other, names, held)
         alive[idx[lost]] = False
         keep = ~lost
         path[idx[keep], k] = pred[keep] + step[keep]
+
+    def _substeps(self, path: NDArray[np.float64], idx: NDArray[np.int64], k: int, between: BetweenSolve,
+                  t: NDArray[np.float64], before: NDArray[np.float64], d1: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """Follow branches ``idx`` from sample k - 1 to k in 2, 4, ... up to :data:`MAX_SUBSTEPS` equal sub-steps
+        (the poses between the two samples' of :data:`BetweenSolve`), each by :meth:`track`'s rules: the nearest
+        exact solution to the linear prediction, within :attr:`jump_tolerance`, and the second nearest at least
+        twice as far. A branch goes on to twice the sub-steps only while its largest distance from a prediction
+        up to the sub-step that fails (``d1`` (A,): the interval's) falls to :data:`SUBSTEP_GAIN` of it or less
+        (a linear prediction's error shrinks two- to fourfold; a jump to another solution does not). ``before``
+        (A, n): the point before sample k - 1 as the prediction takes it. Returns (A,) True where a branch got to
+        sample k and (A, n) its angles there."""
+        last0 = path[idx, k - 1]
+        ratio0 = float(step_ratios(t, k, k + 1)[0])  # the interval over the one before
+        worst, m = np.where(np.isfinite(d1), d1, np.inf), 2
+        kept, out = np.zeros(len(idx), dtype=bool), np.full(last0.shape, np.nan)
+        todo = np.arange(len(idx))
+        while m <= MAX_SUBSTEPS and todo.size:
+            sols, far = between(idx[todo], k, np.arange(1, m + 1) / m)
+            last, prev = last0[todo], before[todo]
+            ok, largest = np.ones(todo.size, dtype=bool), np.zeros(todo.size)
+            r = np.arange(todo.size)
+            for j in range(m):
+                pred = last + (ratio0 / m if j == 0 else 1.0) * (last - prev)
+                diff = _wrap_fast(sols[:, j] - pred[:, None, :])
+                dist = max_abs_last(diff)
+                dist[~np.isfinite(dist)] = np.inf
+                order = np.argsort(dist, axis=1)
+                near = dist[r, order[:, 0]]
+                second = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(todo.size, np.inf)
+                largest = np.where(ok, np.maximum(largest, near), largest)  # up to the sub-step that fails
+                ok &= ~far[:, j] & (near <= self.jump_tolerance) & ~_solutions_meet(near, second)
+                prev, last = last, pred + np.where(ok[:, None], diff[r, order[:, 0]], 0.0)
+            kept[todo[ok]], out[todo[ok]] = True, last[ok]
+            better = ~ok & (largest <= SUBSTEP_GAIN * worst[todo])
+            worst[todo] = largest
+            todo, m = todo[better], 2 * m
+        return kept, out
 
     def _loss(self, t: float, far: bool, d1: float, other: NDArray[np.float64] | None, names: list[str],
               held: str) -> Reason:
@@ -882,7 +940,8 @@ class EAIKSolver:
                 tracked = [owners[i] for i in go]
                 paths, found = self.track(np.array([a for _, a in tracked]), self._block_solver(T, tracked), K,
                                           ees.t, robot.joint_names, block=TRACK_BLOCK_6R if L is None else TRACK_BLOCK,
-                                          rates=self._start_rates(robot, ees, tracked))
+                                          rates=self._start_rates(robot, ees, tracked),
+                                          between=self._between_solver(T, tracked))
                 q[go] = angles_to_q(self.chain, paths)
                 for i, why in zip(go, found, strict=True):
                     reasons[i] = why
@@ -919,6 +978,34 @@ class EAIKSolver:
             return s.reshape(len(idx), k1 - k0, -1, n), f.reshape(len(idx), k1 - k0)
 
         return solve
+
+    def _between_solver(self, T: NDArray[np.float64], owners: list[tuple[int, NDArray[np.float64]]]) -> BetweenSolve:
+        """The ``between`` of :meth:`track` for branches ``owners`` on (C, K, 4, 4) base-frame poses: the poses
+        between two samples with the position along the segment and the orientation along the geodesic, solved
+        in one call (a 7R branch at its redundancy value)."""
+        n, L = self.chain.n, self.chain.locked
+        cand = np.array([c for c, _ in owners])
+        locked = None if L is None else np.array([a[L] for _, a in owners])
+
+        def between(idx: NDArray[np.int64], k: int, fractions: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+            A, F = len(idx), len(fractions)
+            T0, T1 = T[cand[idx], k - 1], T[cand[idx], k]
+            turn = np.array([pin.log3(a[:3, :3].T @ b[:3, :3]) for a, b in zip(T0, T1, strict=True)]).reshape(A, 3)
+            poses = np.zeros((A, F, 4, 4))
+            poses[..., 3, 3] = 1.0
+            for i in range(A):
+                for j, f in enumerate(fractions.tolist()):
+                    poses[i, j, :3, :3] = T0[i, :3, :3] @ pin.exp3(f * turn[i])
+            poses[..., :3, 3] = T0[:, None, :3, 3] + fractions[None, :, None] * (T1 - T0)[:, None, :3, 3]
+            flat = poses.reshape(-1, 4, 4)
+            if locked is None:
+                sol, far = _solve_batch(self._robot(), flat, n)
+            else:
+                sol, far = self.solve_locked(flat, np.repeat(locked[idx], F))
+            return sol.reshape(A, F, -1, n), far.reshape(A, F)
+
+        return between
 
     def _start_rates(self, robot: Robot, ees: EETrajectory, owners: list[tuple[int, NDArray[np.float64]]]
                      ) -> NDArray[np.float64] | None:

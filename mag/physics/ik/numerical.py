@@ -43,7 +43,6 @@ from mag.physics.ik.se3_log import log6_world
 from mag.physics.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
 
-
 MAX_SUBSTEPS = 16
 """Sub-steps at most into which :meth:`NumericalIK._substeps` splits an interval a branch cannot cross in one."""
 
