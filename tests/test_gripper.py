@@ -235,14 +235,16 @@ def test_an_opening_beyond_the_finger_joints_travel_is_refused():
     0.04 m limit (the fingers' geometry would be placed where the URDF cannot move them)."""
     from mag.scoring.series import collision_model
 
-    hand = mag.load_robot("panda").gripper
+    panda = mag.load_robot("panda")
+    hand = panda.gripper
     assert hand is not None and hand.opening == (0.0, 0.08)  # its full travel: accepted
     wide = dataclasses.replace(hand, opening=(0.0, 0.5))
-    robot = mag.load_robot("panda", mag.RobotOptions(gripper=wide))
-    with pytest.raises(mag.MagError, match=r"gripper.opening: the fingers open to 0.5 m: finger joint "
-                                           r"'panda_finger_joint1' would move from 0 to 0.25 m, outside its limits "
-                                           r"\[0, 0.04\] \[m\]; expected an opening of at most 0.08 m"):
-        collision_model(robot, mag.load_object("box"), ())
+    refused = (r"gripper.opening: the fingers open to 0.5 m: finger joint 'panda_finger_joint1' would move from 0 to "
+               r"0.25 m, outside its limits \[0, 0.04\] \[m\]; expected an opening of at most 0.08 m")
+    with pytest.raises(mag.MagError, match=r"panda.urdf: " + refused):  # when the robot is loaded
+        mag.load_robot("panda", mag.RobotOptions(gripper=wide))
+    with pytest.raises(mag.MagError, match=refused):  # a Robot put together by hand: by its collision model
+        collision_model(dataclasses.replace(panda, gripper=wide), mag.load_object("box"), ())
     with pytest.raises(mag.MagError, match=r"'panda_finger_joint1' named twice; expected each finger joint once"):
         dataclasses.replace(hand, finger_joints=("panda_finger_joint1",) * 2)  # the API's gripper too
 

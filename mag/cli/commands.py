@@ -8,6 +8,7 @@ import math
 import signal
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Optional
@@ -558,6 +559,8 @@ def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str |
     objects = [load_object(p) for p in paths]
     cands = read_candidate_points_or_poses(candidates) if candidates is not None else None
     several = len(objects) > 1
+    if several and (out, trace, plot) != (None, None, None):
+        _distinct_object_names(objects, paths)
     to_stdout = out is not None and str(out) == "-"
     if to_stdout and several:
         raise UsageError("--out - writes one CSV to stdout; expected one --object", field="--out")
@@ -566,6 +569,18 @@ def _single_arm_inputs(robot: str | None, object_: list[str] | None, task: str |
                                      guard.robot_inputs(robot_model) + [o.source for o in objects]
                                      + [task_model.source, candidates]) or to_stdout
     return _SingleArmRun(robot_model, task_model, objects, cands, w, lc_value, several, to_err, top, out, trace, plot)
+
+
+def _distinct_object_names(objects: list[GraspObject], paths: Sequence[str | Path]) -> None:
+    """Raise :class:`UsageError` when two objects of one run have the same name: each writes
+    ``<stem>_<name><suffix>``, so the second would overwrite the first's files."""
+    seen: dict[str, str] = {}
+    for obj, path in zip(objects, paths, strict=True):
+        if obj.name in seen:
+            raise UsageError(f"{seen[obj.name]} and {path} are both objects named {obj.name!r}: with several objects "
+                             "each writes <stem>_<name> files, and the second would overwrite the first's; expected "
+                             "objects with different names", field="--object")
+        seen[obj.name] = str(path)
 
 
 def _evaluate_object(run: _SingleArmRun, obj: GraspObject, reject_saturated: bool, quiet: bool,
@@ -916,9 +931,11 @@ def pick_pair(ev: Evaluation, candidate: int | None, branch: str | None) -> int:
                              f"{int(ev.ids.max())}", field="--id")
         sel &= ev.ids == candidate
     if branch is not None:
-        names = list(dict.fromkeys(str(b) for b in ev.branches))
+        mine = ev.branches if candidate is None else ev.branches[ev.ids == candidate]  # the candidate's own
+        names = list(dict.fromkeys(str(b) for b in mine))
         if branch not in names:
-            raise UsageError(f"got {branch!r}; expected one of {', '.join(names)}", field="--branch")
+            whose = "" if candidate is None else f" (candidate {candidate}'s branches)"
+            raise UsageError(f"got {branch!r}; expected one of {', '.join(names)}{whose}", field="--branch")
         sel &= ev.branches == branch
     if not sel.any():
         raise UsageError("no feasible pair matches; expected a feasible candidate and branch (see `mag evaluate`)",

@@ -76,6 +76,33 @@ def _not_special(path: Path, option: str) -> None:
         regular_target(p)  # raises the one-line usage error naming ``path``
 
 
+def _refuse_repeats(group: Any, args: list[str], cx: Any) -> None:  # noqa: ANN401 - click's types
+    """Raise click's UsageError when an option of the command in ``args`` that takes one value (or a flag and
+    its ``--no-`` form) is given more than once: click would keep the last and drop the others unsaid."""
+    name = next((a for a in args if not a.startswith("-")), None)
+    command = getattr(group, "commands", {}).get(name) if name is not None else None
+    if command is None or name is None:
+        return
+    counts: dict[str, int] = {}
+    owners = {}
+    for param in command.params:
+        if getattr(param, "multiple", True) or getattr(param, "count", False) or param.is_eager:
+            continue
+        for opt in (*param.opts, *param.secondary_opts):
+            owners[opt] = param
+    for token in args[args.index(name) + 1:]:
+        if token == "--":
+            break
+        opt = token.split("=", 1)[0] if token.startswith("--") else token[:2] if token.startswith("-") else None
+        param = owners.get(opt) if opt else None
+        if param is not None:
+            counts[param.name] = counts.get(param.name, 0) + 1
+            if counts[param.name] == 2:
+                shown = "/".join((*param.opts, *param.secondary_opts))
+                raise cx.UsageError(f"{shown} given more than once; expected it once (only the last would count)",
+                                    ctx=command.context_class(command, info_name=f"mag {name}"))
+
+
 def check_run_outputs(options: dict[str, Path | None], names: list[str], several: bool,
                       inputs: Iterable[str | Path | None]) -> bool:
     """Check the outputs of a run (one file per object name when ``several``); True when one is ``-``."""
@@ -180,6 +207,7 @@ def run(app: Any, argv: list[str] | None = None) -> None:
     command = typer.main.get_command(app)
     code = 0
     try:
+        _refuse_repeats(command, list(sys.argv[1:] if argv is None else argv), cx)
         rv = command.main(args=argv, prog_name="mag", standalone_mode=False)
         code = rv if isinstance(rv, int) else 0
     except (abort, KeyboardInterrupt):

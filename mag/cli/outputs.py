@@ -103,5 +103,11 @@ def check_output_dir(path: Path, option: str = "--out") -> None:
     if path.exists() and not path.is_dir():
         raise UsageError(f"{str(path)!r} exists and is not a directory; expected a directory", field=option)
     parent = path if path.exists() else path.parent
-    probe = parent / ".mag-probe"
-    regular_target(probe)  # the directory (or its parent) exists and is writable
+    where = os.path.realpath(parent)
+    if where.startswith(("/dev/", "/proc/")) or where in ("/dev", "/proc"):
+        raise UsageError(f"{str(path)!r} is in a device or process folder ({where}); expected a directory for the "
+                         "output files", field=option)
+    try:
+        regular_target(parent / ".mag-probe")  # the directory (or its parent) exists and is writable
+    except UsageError as exc:  # named by the user's path, not the probe's
+        raise UsageError(f"{str(path)!r}: {exc.detail}", field=option) from None

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mag.exceptions import InputFileError, ModelError, UsageError
 from mag.feasibility.convex_bounds import geometry_data
+from mag.inputs.gripper import check_finger_travel
 from mag.inputs.robot import Robot, place_base, sidecar_path
 from mag.inputs.robot_library import example_robot_data_root
 from mag.quiet import quiet_stderr
@@ -200,22 +201,9 @@ def arm_collisions(robot: Robot, srdf: str | Path | None = None,
 
 
 def _check_travel(robot: Robot, name: str, need: float, fingers: int, limits: tuple[float, float]) -> None:
-    """A finger joint must reach ``need`` [m] (the full opening's share: mag opens each finger from 0 along +axis).
-
-    Raises:
-        ModelError: limits that do not cover [0, need], naming the sidecar's gripper block (or the URDF).
-    """
-    lo, hi = limits
-    if not lo < hi or (lo <= 1e-9 and need <= hi + 1e-9):  # lo == hi: limits not given
-        return
+    """:func:`mag.inputs.gripper.check_finger_travel`, naming the sidecar's gripper block (or the URDF)."""
     side = sidecar_path(robot.source) if robot.source is not None else None
-    where = side if side is not None and side.is_file() else robot.source
-    advice = (f"an opening of at most {fingers * hi:g} m" if lo <= 1e-9 and hi > 0.0 else
-              "finger joints that open from 0 towards positive values (mag opens each finger by the opening / "
-              f"{fingers} along its axis)")
-    raise ModelError(f"the fingers open to {need * fingers:g} m: finger joint {name!r} would move from 0 to "
-                     f"{need:g} m, outside its limits [{lo:g}, {hi:g}] [m]; expected {advice}", source=where,
-                     field="gripper.opening")
+    check_finger_travel(name, need, fingers, limits, side if side is not None and side.is_file() else robot.source)
 
 
 def _carried_by_fingers(robot: Robot, full: pin.Model, geom: pin.GeometryModel) -> dict[str, FingerMotion]:

@@ -142,7 +142,9 @@ def as_float(value: Any, path: Path, field: str, what: str = "a number") -> floa
     except (TypeError, ValueError):
         raise InputFileError(f"got {value!r}; expected {what}", source=path, field=field) from None
     if not np.isfinite(out):
-        raise InputFileError(f"got {value!r}; expected a finite {what}", source=path, field=field)
+        finite = (f"a finite {what[2:]}" if what.startswith("a ") else f"a finite {what[3:]}" if what.startswith("an ")
+                  else f"finite {what}")
+        raise InputFileError(f"got {value!r}; expected {finite}", source=path, field=field)
     return out
 
 

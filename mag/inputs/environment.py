@@ -135,7 +135,8 @@ def _mesh_path(mesh: Any, shape: str, label: str) -> Path | None:
         raise UsageError(f"got {mesh!r}; expected the path of an existing mesh file", source=label, field="mesh")
     path = Path(mesh)
     if not path.is_file():
-        raise UsageError(f"mesh file {str(path)!r} not found; expected an existing mesh file", source=label,
+        what = "is a directory, not a file" if path.is_dir() else "not found"
+        raise UsageError(f"mesh file {str(path)!r} {what}; expected an existing mesh file", source=label,
                          field="mesh")
     try:  # coal's loader keeps triangles only: a file with none (points, lines) is an error here too
         coal.MeshLoader().load(str(path), np.ones(3))
@@ -301,6 +302,6 @@ def _mesh_file(file: str, base: Path | None, where: str | Path | None, at: str) 
     path = rel if rel.is_absolute() or base is None else base / rel
     if not path.is_file():
         origin = f"relative to {str(base)!r}" if base is not None and not rel.is_absolute() else "as given"
-        raise InputFileError(f"mesh file {str(path)!r} not found ({origin}); expected an existing mesh file",
-                             source=where, field=at)
+        what = "is a directory, not a file" if path.is_dir() else f"not found ({origin})"
+        raise InputFileError(f"mesh file {str(path)!r} {what}; expected an existing mesh file", source=where, field=at)
     return path

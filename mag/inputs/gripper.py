@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._arrays import readonly
-from mag.exceptions import UsageError
+from mag.exceptions import ModelError, UsageError
 
 OPENING_TOLERANCE = 1e-9
 """[m] A chord up to this much wider than the full opening still fits (the boundary is holdable)."""
@@ -99,6 +99,24 @@ class Gripper:
 DEFAULT_ROLLS = 4
 """Rolls about the approach axis of mag's default candidates for an arm with an opening gripper (every 90
 degrees: a box's thin side lies along the closing axis in one of them); 1 for a bare flange."""
+
+
+def check_finger_travel(name: str, need: float, fingers: int, limits: tuple[float, float],
+                        where: Path | str | None) -> None:
+    """A finger joint must reach ``need`` [m] (the full opening's share: mag opens each finger from 0 along +axis).
+
+    Raises:
+        ModelError: limits that do not cover [0, need] (``where``: the file of the gripper block, or the URDF).
+    """
+    lo, hi = limits
+    if not lo < hi or (lo <= 1e-9 and need <= hi + 1e-9):  # lo == hi: limits not given
+        return
+    advice = (f"an opening of at most {fingers * hi:g} m" if lo <= 1e-9 and hi > 0.0 else
+              "finger joints that open from 0 towards positive values (mag opens each finger by the opening / "
+              f"{fingers} along its axis)")
+    raise ModelError(f"the fingers open to {need * fingers:g} m: finger joint {name!r} would move from 0 to "
+                     f"{need:g} m, outside its limits [{lo:g}, {hi:g}] [m]; expected {advice}", source=where,
+                     field="gripper.opening")
 
 
 def default_rolls(gripper: Gripper | None) -> int:

@@ -217,12 +217,16 @@ def _load_solid(data: dict[str, Any], path: Path, shape: str) -> GraspObject:
     rel = Path(str(require(data, "file", path, "a mesh file path (relative to the YAML file)")))
     mesh_path = rel if rel.is_absolute() else path.parent / rel
     if not mesh_path.is_file():
-        raise InputFileError(f"mesh file {str(mesh_path)!r} not found; expected an existing STL/OBJ/PLY file",
+        what = "is a directory, not a file" if mesh_path.is_dir() else "not found"
+        raise InputFileError(f"mesh file {str(mesh_path)!r} {what}; expected an existing STL/OBJ/PLY file",
                              source=path, field="file")
     try:
         mesh = trimesh.load_mesh(mesh_path, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise InputFileError(f"cannot read mesh {str(mesh_path)!r}: {exc}", source=path, field="file") from None
+    if len(getattr(mesh, "faces", ())) == 0:  # trimesh reads a file it cannot parse as an empty mesh
+        raise InputFileError(f"cannot read mesh {str(mesh_path)!r}: no triangles in it; expected an STL/OBJ/PLY "
+                             "triangle mesh", source=path, field="file")
     scale = as_float(data.get("scale", 1.0), path, "scale")
     mesh.apply_scale(scale)
     if not mesh.is_watertight or mesh.volume <= 0:

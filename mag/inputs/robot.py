@@ -17,7 +17,7 @@ from mag import tolerances as tol
 from mag.exceptions import FrameNotFound, InputFileError, ModelError, UsageError
 from mag.inputs._yaml import as_choice, as_float, load_yaml_mapping
 from mag.inputs.data import data_root, resolve
-from mag.inputs.gripper import Gripper, gripper_from_mapping
+from mag.inputs.gripper import Gripper, check_finger_travel, gripper_from_mapping
 from mag.inputs.pose import Pose, read_pose
 from mag.inputs.robot_library import urdf_for
 from mag.inputs.schemas import validate
@@ -63,6 +63,8 @@ class Robot:
             of :func:`mag.feasibility.collisions.arm_collisions`).
         mount: ``"plane"``: the plane z = 0 of the base frame is an obstacle for the moving links; ``"none"``.
         gripper: The gripper on the tool frame (sidecar ``gripper:``), None for a bare flange.
+        ik_source: The sidecar whose ``ik:`` chose ``ik`` (named by an error of that solver); None: the caller's
+            option, or the default.
     """
 
     name: str
@@ -81,6 +83,15 @@ class Robot:
     package_dirs: tuple[Path, ...] | None = None
     mount: str = "plane"
     gripper: Gripper | None = None
+    ik_source: Path | None = None
+
+    @property
+    def ik_field(self) -> tuple[Path | None, str]:
+        """The file and field an error of the chosen IK solver names: the sidecar's ``ik``, else the URDF and the
+        ``--ik / ik option``."""
+        if self.ik_source is not None:
+            return self.ik_source, "ik"
+        return self.source, "ik" if self.ik is IKKind.AUTO else "--ik / ik option"
 
     @property
     def nq(self) -> int:
@@ -524,6 +535,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
     if opts.ee_frame is None and default_ee_frame:
         opts = _merge(opts, RobotOptions(ee_frame=default_ee_frame))
     model = _build_fixed_base_model(urdf)
+    _checked_travel(model, opts.gripper, None if options is not None and options.gripper is not None else side, urdf)
     hand = _hand_frame(model, opts, options, own, default_ee_frame)
     model, fid, ee_name = _arm_to_tool_frame(model, opts, options, urdf, side, warnings)
     base = opts.base.to_se3() if opts.base is not None else pin.SE3.Identity()
@@ -543,6 +555,7 @@ def load_robot(urdf: Robot | str | Path, options: RobotOptions | None = None, *,
         source=urdf, base_in_world=base, warnings=warnings,
         srdf=opts.srdf, package_dirs=opts.package_dirs,
         mount=opts.mount or "plane", gripper=gripper,
+        ik_source=side if own.ik is not None and (options is None or options.ik is None) else None,
     )
 
 
@@ -578,6 +591,23 @@ def _gripper_in_tool(gripper: Gripper | None, model: pin.Model, fid: int, side: 
                          "is given in; expected a tool frame on the hand's link", source=side, field="ee_frame")
     P = model.frames[fid].placement.inverse() * M_g
     return gripper.in_tool(P.rotation, P.translation)
+
+
+def _checked_travel(full: pin.Model, gripper: Gripper | None, side: Path | None, urdf: Path) -> None:
+    """Each finger joint of ``gripper`` must open to its share of the full opening within its limits in the URDF's
+    ``full`` model (:func:`mag.inputs.gripper.check_finger_travel`), when the robot is loaded (a finger joint the
+    URDF lacks, or one not of 1 DoF, is named later); errors name the sidecar ``side`` that gives the gripper, else
+    the ``urdf`` (None: the caller's gripper)."""
+    if gripper is None or not gripper.finger_joints:
+        return
+    where = side if side is not None and side.is_file() else urdf
+    for name in gripper.finger_joints:
+        j = full.getJointId(name) if full.existJointName(name) else 0
+        if j == 0 or full.nqs[j] != 1:
+            continue
+        iq = full.idx_qs[j]
+        check_finger_travel(name, gripper.opening[1] / len(gripper.finger_joints), len(gripper.finger_joints),
+                            (float(full.lowerPositionLimit[iq]), float(full.upperPositionLimit[iq])), where)
 
 
 def _checked_gripper(gripper: Gripper | None, model: pin.Model, fid: int, side: Path) -> Gripper | None:
@@ -647,8 +677,10 @@ def _arm_to_tool_frame(model: pin.Model, opts: RobotOptions, caller: RobotOption
         _set_armature(model, fid, opts.armature, None if given else side,
                       "--armature / armature option" if given else "armature")
     fingers = set(opts.gripper.finger_joints) if opts.gripper is not None else set()
-    lock_field = "--lock / locked_joints option" if caller is not None and caller.locked_joints else "locked_joints"
-    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf, warnings, fingers, lock_field)
+    by_caller = caller is not None and bool(caller.locked_joints)
+    lock_field = "--lock / locked_joints option" if by_caller else "locked_joints"
+    model = _reduce_to_chain(model, fid, opts.locked_joints or {}, urdf if by_caller else side, warnings, fingers,
+                             lock_field)
     fid = frame_id(model, ee_name, side)
     prismatic = _prismatic_on_chain(model, fid)
     if prismatic:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 import typing
 from collections.abc import Iterator
 from pathlib import Path
@@ -227,7 +228,7 @@ class PolygonObject(_ObjectCommon):
 def _mass_or_density(m: Any) -> Any:
     """A solid's mass [kg] (with its inertia or not) or its density [kg/m^3], one of them."""
     if m.mass is None and m.density is None:
-        raise ValueError("missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")
+        raise ValueError("mass: missing; expected mass [kg] (and optionally inertia) or density [kg/m^3]")
     if m.mass is not None and m.density is not None:
         raise ValueError("both mass and density given; expected one of them")
     if m.inertia is not None and m.mass is None:
@@ -440,6 +441,9 @@ class TaskSchema(Strict):
     @model_validator(mode="after")
     def _line_fields(self) -> TaskSchema:
         kinds = [k for k in ("start", "waypoints", "trajectory") if getattr(self, k) is not None]
+        if not kinds and self.end is not None:
+            raise ValueError("start: missing (end given); expected start and end poses for a line (or waypoints, "
+                             "or trajectory, without end)")
         if len(kinds) != 1:
             raise ValueError(f"has {', '.join(kinds) or 'none'}; expected exactly one of start/end (a line), "
                              "waypoints or trajectory")
@@ -877,6 +881,9 @@ def translate(exc: ValidationError, model: type[BaseModel], source: str | Path |
     detail = f"got {_short(err.get('input'))}; expected {expected}"
     if err["type"] == "value_error":
         detail = _expected(err)
+        named = re.fullmatch(r"([a-z_][a-z0-9_]*): (.+)", detail, flags=re.DOTALL)
+        if named is not None and not loc:  # a whole-mapping rule that names its field ("mass: missing; ...")
+            field, detail = f"{field}{joiner}{named.group(1)}" if field else named.group(1), named.group(2)
     return InputFileError(detail, source=source, field=field or None)
 
 

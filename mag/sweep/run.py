@@ -288,7 +288,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
 def _run_jobs(engine: Any, run: _Run) -> bool:
     """Run the jobs on the engine, reporting progress; True when Ctrl-C stopped the run after it began."""
     try:
-        with engine.open():
+        with engine.open() if run.plan.to_run else contextlib.nullcontext():  # no workers for nothing to run
             run.begin()
             run.progress.start(len(run.plan.to_run), len(run.order) - len(run.plan.to_run))
             try:

@@ -30,6 +30,7 @@ from mag.inputs.robot import (
 )
 from mag.inputs.robot_library import urdf_for
 from mag.inputs.weights import parse_weights
+from mag.physics.ik.select import choose_ik
 from mag.scoring.indices import LcOption
 
 TOP_FIELDS = ("name", "robots", "objects", "tasks", "weights", "bases", "lc", "combinations", "reject_saturated")
@@ -191,10 +192,11 @@ def _robot(raw: Any, i: int, path: Path) -> _RobotEntry:
 
 def _check_loads(spec: str, options: RobotOptions, overrides: dict[str, Any], path: Path, field: str) -> None:
     """Load the robot once with the entry's overrides, so that a value the robot refuses (a joint it has not, a
-    lock outside its limits, an unknown frame) is this file's ``robots[i].<field>`` before any job runs; the
+    lock outside its limits, an unknown frame, an IK solver the chain does not allow, fingers that cannot open as
+    far as the gripper says) is this file's ``robots[i].<field>`` before any job runs; the
     URDF's and the sidecar's own faults keep naming their file."""
     try:
-        load_robot_by_name_or_path(spec, options)
+        choose_ik(load_robot_by_name_or_path(spec, options))  # an ik: the chain does not allow, too
     except MagError as exc:
         key = option_key(exc.field, overrides)
         if key is None:

@@ -224,7 +224,7 @@ def _shown_path(robot: Robot, ev: Evaluation, index: int, every: int, reason: Re
     if q_path.shape[:1] == (n,):
         exists = np.asarray(np.isfinite(q_path).all(axis=1), dtype=bool)
     if not exists.any():
-        raise UsageError(f"pair {index} (candidate {ev.ids[index]}, branch {ev.branches[index]}) has no joint path "
+        raise UsageError(f"candidate {ev.ids[index]}, branch {ev.branches[index]} has no joint path "
                          f"to show: {ev.reasons[index]}; expected a pair that reaches its first sample", field="--id")
     ks = np.unique(np.r_[np.arange(0, n, max(1, every)), n - 1])
     ks = ks[exists[ks]]

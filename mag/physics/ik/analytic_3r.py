@@ -106,7 +106,8 @@ class Analytic3R:
         """Both branches for every candidate of a batch, vectorised over candidates and samples; a branch the
         ``screen`` gives a reason at its start keeps only its start and that reason."""
         if space is not TaskSpace.PLANAR:
-            raise ModelError("analytic_3r IK needs a planar task", source=robot.source, field="ik")
+            where, field = robot.ik_field
+            raise ModelError("analytic_3r IK needs a planar task", source=where, field=field)
         check_planar_base(robot)
         g = self.geometry(robot)
         base = robot.base_in_world

@@ -29,16 +29,20 @@ class IKChoice:
 
 def choose_ik(robot: Robot) -> IKChoice:
     """The solver ``robot``'s ``ik`` setting resolves to, with the reason (for ``mag inspect``)."""
+    where, field = robot.ik_field  # the sidecar's ik:, or the caller's option
     if robot.ik is IKKind.ANALYTIC_3R:
-        planar_3r_geometry(robot)  # raises a ModelError naming what does not fit
+        try:
+            planar_3r_geometry(robot)
+        except ModelError as exc:  # what does not fit, named where the solver was asked for
+            raise ModelError(exc.detail, source=where, field=field) from None
         return IKChoice(IKKind.ANALYTIC_3R, "the sidecar asks for analytic_3r")
     if robot.ik is IKKind.NUMERICAL:
         return IKChoice(IKKind.NUMERICAL, "the sidecar asks for numerical IK")
     chain, why_not = chain_of(robot)
     if robot.ik is IKKind.EAIK:
         if chain is None:
-            raise ModelError(f"EAIK does not apply: {why_not}; expected ik: auto or numerical", source=robot.source,
-                             field="ik")
+            raise ModelError(f"EAIK does not apply: {why_not}; expected ik: auto or numerical", source=where,
+                             field=field)
         return IKChoice(IKKind.EAIK, _eaik_why(robot, chain), chain)
     if robot.model.njoints == 4:
         try:
