@@ -28,6 +28,7 @@ def _mag(*args: str) -> subprocess.CompletedProcess[str]:
     (["evaluate", "--collisions", "--no-collisions"], "--collisions/--no-collisions"),
     (["map", "--object", "l_shape", "--object=bar"], "--object"),
     (["sweep", "x.yaml", "-j", "1", "--jobs=2"], "--jobs/-j"),
+    (["evaluate", "--ee-frame", "--robot", "--robot", "ur5", "--robot", "panda"], "--robot"),
 ])
 def test_an_option_given_twice_is_refused(args: list[str], option: str) -> None:
     """click keeps the last of a repeated one-value option: the first was dropped unsaid (``mag map`` with two
@@ -37,6 +38,16 @@ def test_an_option_given_twice_is_refused(args: list[str], option: str) -> None:
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert lines == [f"error: {option} given more than once; expected it once (only the last would count) "
                      f"(see: mag {args[0]} --help)"]
+
+
+def test_a_flag_repeated_as_it_is_and_an_option_value_like_an_option_are_taken() -> None:
+    """``--no-collisions`` twice loses nothing; ``--ee-frame --robot`` gives the frame the value ``--robot`` (a
+    frame the arm has not: the loader's error, not a repeat)."""
+    done = _mag("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--no-collisions",
+                "--no-collisions", "--top", "1", "--quiet")
+    assert done.returncode == 0, done.stderr
+    done = _mag("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--ee-frame", "--robot")
+    assert done.returncode == 1 and "unknown frame '--robot'" in done.stderr
 
 
 def test_two_objects_of_one_name_are_refused_with_outputs(tmp_path: Path) -> None:
@@ -93,7 +104,7 @@ def test_sidecar_locks_and_ik_are_named_by_the_sidecar(tmp_path: Path) -> None:
         choose_ik(mag.load_robot(urdf))
     (tmp_path / "panda.yaml").write_text(f"package_dirs: [{example_robot_data_root().parents[1]}]\n")
     robot = mag.load_robot(urdf, mag.RobotOptions(ik=IKKind.ANALYTIC_3R))  # the caller's: the option's
-    with pytest.raises(mag.MagError, match=r"panda\.urdf: --ik / ik option: joints"):
+    with pytest.raises(mag.MagError, match=r"panda\.urdf: ik option: joints"):
         choose_ik(robot)
 
 

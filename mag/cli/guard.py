@@ -77,30 +77,35 @@ def _not_special(path: Path, option: str) -> None:
 
 
 def _refuse_repeats(group: Any, args: list[str], cx: Any) -> None:  # noqa: ANN401 - click's types
-    """Raise click's UsageError when an option of the command in ``args`` that takes one value (or a flag and
-    its ``--no-`` form) is given more than once: click would keep the last and drop the others unsaid."""
+    """Raise click's UsageError when an option of the command in ``args`` that takes one value is given more than
+    once, or a flag with its ``--no-`` form as well: click would keep the last and drop the others unsaid (a flag
+    repeated as it is loses nothing). A value-taking option's value is skipped, whatever it looks like."""
     name = next((a for a in args if not a.startswith("-")), None)
     command = getattr(group, "commands", {}).get(name) if name is not None else None
     if command is None or name is None:
         return
-    counts: dict[str, int] = {}
-    owners = {}
-    for param in command.params:
-        if getattr(param, "multiple", True) or getattr(param, "count", False) or param.is_eager:
-            continue
-        for opt in (*param.opts, *param.secondary_opts):
-            owners[opt] = param
-    for token in args[args.index(name) + 1:]:
+    owners = {opt: param for param in command.params if not param.is_eager
+              for opt in (*param.opts, *getattr(param, "secondary_opts", ()))}
+    seen: dict[str, set[str]] = {}
+    tokens = iter(args[args.index(name) + 1:])
+    for token in tokens:
         if token == "--":
             break
         opt = token.split("=", 1)[0] if token.startswith("--") else token[:2] if token.startswith("-") else None
         param = owners.get(opt) if opt else None
-        if param is not None:
-            counts[param.name] = counts.get(param.name, 0) + 1
-            if counts[param.name] == 2:
-                shown = "/".join((*param.opts, *param.secondary_opts))
-                raise cx.UsageError(f"{shown} given more than once; expected it once (only the last would count)",
-                                    ctx=command.context_class(command, info_name=f"mag {name}"))
+        if param is None or opt is None:
+            continue
+        flag = bool(getattr(param, "is_flag", False))
+        if not flag and "=" not in token and not (opt != token and not token.startswith("--")):
+            next(tokens, None)  # its value
+        if getattr(param, "multiple", False) or getattr(param, "count", False):
+            continue
+        forms = seen.setdefault(param.name, set())
+        if (flag and forms and opt not in forms) or (not flag and forms):
+            shown = "/".join((*param.opts, *param.secondary_opts))
+            raise cx.UsageError(f"{shown} given more than once; expected it once (only the last would count)",
+                                ctx=command.context_class(command, info_name=f"mag {name}"))
+        forms.add(opt)
 
 
 def check_run_outputs(options: dict[str, Path | None], names: list[str], several: bool,

@@ -88,10 +88,10 @@ class Robot:
     @property
     def ik_field(self) -> tuple[Path | None, str]:
         """The file and field an error of the chosen IK solver names: the sidecar's ``ik``, else the URDF and the
-        ``--ik / ik option``."""
+        caller's ``ik option`` (:class:`RobotOptions`; a sweep entry's ``ik``)."""
         if self.ik_source is not None:
             return self.ik_source, "ik"
-        return self.source, "ik" if self.ik is IKKind.AUTO else "--ik / ik option"
+        return self.source, "ik" if self.ik is IKKind.AUTO else "ik option"
 
     @property
     def nq(self) -> int:

@@ -201,7 +201,8 @@ def _check_loads(spec: str, options: RobotOptions, overrides: dict[str, Any], pa
         key = option_key(exc.field, overrides)
         if key is None:
             raise
-        raise _fail(path, f"{field}.{key}", exc.detail) from None
+        sub = exc.field if exc.field and exc.field.startswith((f"{key}.", f"{key}[")) else key  # gripper.opening
+        raise _fail(path, f"{field}.{sub}", exc.detail) from None
 
 
 def _file_entry(raw: Any, i: int, path: Path, key: str, folder: str) -> tuple[str, Path]:

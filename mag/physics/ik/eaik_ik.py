@@ -85,6 +85,8 @@ CORRECTIONS = 20
 """Most Newton corrections onto the pose of a step across a fold of a 7R self-motion curve."""
 
 BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], NDArray[np.bool_]]]
+"""``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
+
 BetweenSolve = Callable[[NDArray[np.int64], int, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.bool_]]]
 """``between(idx, k, fractions)``: for branches ``idx`` (A,), their exact IK solutions (A, F, S, n) (NaN-padded) and
 (A, F) True where there is none, at the poses ``fractions`` (F,) of the way from sample k - 1 to sample k."""
@@ -94,7 +96,6 @@ MAX_SUBSTEPS = 16
 
 SUBSTEP_GAIN = 0.75
 """A branch's sub-steps double while its largest distance from a prediction falls to this share or less."""
-"""``solve(idx, k0, k1)``: branches ``idx``' exact IK solutions at samples ``k0:k1`` (see :meth:`EAIKSolver.track`)."""
 
 
 @dataclass(frozen=True)

@@ -542,11 +542,12 @@ class NumericalIK:
             for row in np.flatnonzero(lost):
                 b = idx[row]
                 alive[b] = False
+                tol = self.jump_tolerance
+                what = f"IK correction {jump[row]:.3g} rad > {tol:g}" if jump[row] > tol else "IK did not converge"
                 reasons[b] = Reason(ReasonKind.BRANCH_LOST, t=float(ees.t[k + 1]), value=float(jump[row]),
                                     limit=self.jump_tolerance,
-                                    detail=f"IK correction {jump[row]:.3g} rad > {self.jump_tolerance:g} or no "
-                                           "convergence: a singularity or the workspace boundary, or samples too "
-                                           "far apart for numerical IK to follow (more samples may)")
+                                    detail=f"{what}: a singularity or the workspace boundary, or samples too far "
+                                           "apart for numerical IK to follow (more samples may)")
             q[idx[~lost], k + 1] = qn[~lost]
         return q, reasons
 
