@@ -140,3 +140,25 @@ def test_eaik_substeps_refuse_two_solutions_meeting() -> None:
 
     assert not _sub_steps(lambda f: np.stack([curve(f), curve(f) + abs(f - 0.5) * 0.02 + 1e-5]))
     assert _sub_steps(lambda f: np.stack([curve(f), curve(f) + 0.3]))
+
+
+def test_a_joint_limit_crossed_between_coarse_samples_is_caught() -> None:
+    """The xArm7 on the box task at 6 samples (0.4 s apart): pair (6, RUN@-2.95) stays inside its limits at the
+    samples, but its joint 4 passes its 3.927 rad limit between t = 0.8 and 1.2 s; the 101-sample run finds it at the
+    sample t = 0.82 s (q = 3.92743). The refined points near a limit (docs/method.md#peaks-between-samples) find it
+    at 6 samples too, between samples; every pair feasible at 6 samples is feasible at 101."""
+    root = data_root()
+    box = mag.load_object(root / "objects" / "box.yaml")
+    robot = load_robot_by_name_or_path("xarm7", mag.RobotOptions())
+    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
+    coarse, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
+                    for n in (6, 101))
+    i = int(np.flatnonzero((coarse.ids == 6) & (coarse.branches == "RUN@-2.95"))[0])
+    assert fine.reasons[i].startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = 0.82 s")
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    assert np.all(coarse.q[i] >= lo) and np.all(coarse.q[i] <= hi)  # inside at every one of the 6 samples
+    said = coarse.reasons[i]
+    assert said.startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = "), said
+    t_out = float(said.split("at t = ")[1].split(" s")[0])
+    assert 0.8 < t_out < 1.2 and not np.any(np.isclose(t_out, coarse.t))
+    assert not np.any(coarse.feasible & ~fine.feasible)

@@ -6,7 +6,8 @@ samples must be caught whatever K is. Around every sampled local maximum of the 
 ratio (|tau_k| / effort_k, |qd_k| / velocity_k) above :data:`RATIO_FLOOR` that the samples do not
 resolve (a sharp peak, or a smooth one whose parabola rises above it by more than
 :data:`RESOLVED`), and every sampled local
-minimum of the Jacobian's sigma_min / sigma_max below :data:`SINGULAR_WATCH`, the two adjacent
+minimum of the Jacobian's sigma_min / sigma_max below :data:`SINGULAR_WATCH`, and every sampled local maximum
+of a joint's position within :data:`POSITION_WATCH` of its half range from its middle, the two adjacent
 intervals are bisected :data:`LEVELS` times, following the peak: at each level the midpoints of
 the intervals next to the current extreme are evaluated exactly (the task's path at that time,
 IK corrected from a cubic Hermite guess of q, rates by differential kinematics, RNEA with the
@@ -27,7 +28,7 @@ from mag.inputs.robot import Robot
 from mag.inputs.space import TaskSpace
 from mag.inputs.task import ObjectTrajectory
 from mag.physics.dynamics import BatchedRNEA, payload_torques
-from mag.physics.ik.base import Targets
+from mag.physics.ik.base import LIMIT_TOLERANCE, Targets
 from mag.physics.ik.numerical import NumericalIK
 from mag.physics.kinematics import joint_motion_held, joint_motion_stacked
 
@@ -42,6 +43,10 @@ RESOLVED = 2e-4
 
 SINGULAR_WATCH = 1e-3
 """Sampled sigma_min / sigma_max below this are refined (a singularity may sit between samples)."""
+
+POSITION_WATCH = 0.97
+"""Sampled joint positions this close to a limit (|q - mid| / half range) are refined: a joint may cross its limit
+between samples (every such sampled local maximum is refined, resolved or not)."""
 
 POINT_JUMP = NumericalIK.jump_tolerance
 """Largest distance [rad] (any joint) of a refined point's IK solution from its Hermite guess."""
@@ -67,6 +72,8 @@ class PeakCheck:
         jacobian_ratio: (N,) min over time of sigma_min / sigma_max of the rates' Jacobian.
         t_jacobian: (N,) time of that minimum [s].
         refined: (N,) number of points evaluated between samples.
+        t_limit: (N,) time [s] of the first refined point found outside a joint's position limits (NaN: none);
+            limit_coordinate: (N,) its coordinate of q (-1: none); limit_value: (N,) q there [rad or m].
     """
 
     tau_ratio: NDArray[np.float64]
@@ -74,6 +81,9 @@ class PeakCheck:
     jacobian_ratio: NDArray[np.float64]
     t_jacobian: NDArray[np.float64]
     refined: NDArray[np.int64]
+    t_limit: NDArray[np.float64] | None = None
+    limit_coordinate: NDArray[np.int64] | None = None
+    limit_value: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -84,6 +94,7 @@ class PointState:
     tau: NDArray[np.float64]
     qd: NDArray[np.float64]
     jacobian_ratio: NDArray[np.float64]
+    q: NDArray[np.float64] | None = None
 
 
 def _limits(values: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -92,6 +103,16 @@ def _limits(values: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[
     use = np.isfinite(limit) & (limit > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(use, np.abs(values) / np.where(use, limit, 1.0), np.nan)
+
+
+def _position_ratios(q: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64]
+                     ) -> NDArray[np.float64]:
+    """(..., nq) ``|q - mid| / half range`` of each joint (above 1: outside its limits), NaN where a joint has no
+    limits (lower >= upper, or not finite)."""
+    use = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+    mid, half = np.where(use, 0.5 * (lower + upper), 0.0), np.where(use, 0.5 * (upper - lower), 1.0)
+    with np.errstate(invalid="ignore"):
+        return np.where(use, np.abs(q - mid) / half, np.nan)
 
 
 def _max_ignoring_nan(values: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
@@ -163,7 +184,7 @@ def evaluate_points(arm: Robot, space: TaskSpace, at: ObjectTrajectory, candidat
         slot = {id(c): g for g, c in enumerate(grasps)}
         owner = np.array([slot[id(candidates[i])] for i in moving.tolist()], dtype=np.int64)
         tau[moving] = payload_torques(rnea, mass, inertia, grasps, owner, q[moving], qd[moving], qdd[moving])
-    return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio)
+    return PointState(ok=ok, tau=tau, qd=qd, jacobian_ratio=ratio, q=q)
 
 
 def _unresolved_peaks(values: NDArray[np.float64], floor: float, resolved: float | None) -> NDArray[np.bool_]:
@@ -224,13 +245,14 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
     if at_times is None or arm.nq != arm.nv or N == 0:
         return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
     corrector = NumericalIK() if corrector is None else corrector
-    watches = _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible)
+    lower, upper = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    limit = _LimitFound.start(N)
+    watches = _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible, _position_ratios(q, lower, upper))
     for _ in range(LEVELS):
         points = _watch_points(watches, t)
         if not points:
             break
-        pair = np.array([p[0] for p in points])
-        tp = np.array([p[1] for p in points])
+        pair, tp = np.array([p[0] for p in points]), np.array([p[1] for p in points])
         kk = np.clip(np.searchsorted(t, tp) - 1, 0, len(t) - 2)
         h = t[kk + 1] - t[kk]
         guess = _hermite(q[pair, kk], qd[pair, kk], q[pair, kk + 1], qd[pair, kk + 1], h, (tp - t[kk]) / h)
@@ -245,14 +267,41 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             i = int(pair[row])
             if jac_p[row] < out_jac[i]:
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
+        q_p = np.where(state.ok[:, None], state.q if state.q is not None else np.nan, np.nan)
+        limit.record(pair, tp, q_p, lower, upper)
         value_of = {"tau": _max_ignoring_nan(tau_pj, 1), "qd": _max_ignoring_nan(qd_pj, 1),
-                    "jac": -np.log10(np.maximum(jac_p, 1e-300))}
+                    "jac": -np.log10(np.maximum(jac_p, 1e-300)),
+                    "pos": _max_ignoring_nan(_position_ratios(q_p, lower, upper), 1)}
         watches = _moved_watches(watches, points, value_of)
-    return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined)
+    return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined, limit.t, limit.coordinate, limit.value)
+
+
+@dataclass
+class _LimitFound:
+    """Per pair, the earliest refined point outside a joint's position limits (beyond ``LIMIT_TOLERANCE``)."""
+
+    t: NDArray[np.float64]
+    coordinate: NDArray[np.int64]
+    value: NDArray[np.float64]
+
+    @classmethod
+    def start(cls, N: int) -> _LimitFound:
+        """None found yet for N pairs."""
+        return cls(np.full(N, np.nan), np.full(N, -1, dtype=np.int64), np.full(N, np.nan))
+
+    def record(self, pair: NDArray[np.int64], tp: NDArray[np.float64], q: NDArray[np.float64],
+               lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
+        """Keep the points (pair ``pair``, time ``tp``, (M, nq) ``q``, NaN where not evaluated) outside the limits."""
+        with np.errstate(invalid="ignore"):
+            out = (q < lower - LIMIT_TOLERANCE) | (q > upper + LIMIT_TOLERANCE)
+        for row in np.flatnonzero(out.any(axis=1)).tolist():
+            i, j = int(pair[row]), int(np.argmax(out[row]))
+            if not tp[row] >= self.t[i]:  # NaN (none yet) or earlier
+                self.t[i], self.coordinate[i], self.value[i] = tp[row], j, q[row, j]
 
 
 _Watch = tuple[int, str, float, float, float]
-"""One watch per (pair, quantity, sampled extreme): pair, quantity ("tau", "qd", "jac"), the current best
+"""One watch per (pair, quantity, sampled extreme): pair, quantity ("tau", "qd", "jac", "pos"), the current best
 time [s], the half-width of the bracket around it [s], and the value there."""
 
 
@@ -271,18 +320,22 @@ def _sampled_extremes(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: 
 
 
 def _initial_watches(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: NDArray[np.float64],
-                     jacobian_ratio: NDArray[np.float64], feasible: NDArray[np.bool_]) -> list[_Watch]:
+                     jacobian_ratio: NDArray[np.float64], feasible: NDArray[np.bool_],
+                     position: NDArray[np.float64] | None = None) -> list[_Watch]:
     """A watch at every unresolved sampled peak of a feasible pair's torque, speed and -log10(Jacobian
-    ratio), bracketed by the longer sample interval next to it."""
+    ratio), and at every sampled local maximum of its joints' (N, K, nq) ``position`` ratios near a limit,
+    bracketed by the longer sample interval next to it."""
     dt = np.diff(t)
     series = {"tau": _max_ignoring_nan(np.where(feasible[:, None, None], tau_r, np.nan), 2),
               "qd": _max_ignoring_nan(np.where(feasible[:, None, None], qd_r, np.nan), 2),
               "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
-    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
+    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH), "pos": POSITION_WATCH}
+    if position is not None:
+        series["pos"] = _max_ignoring_nan(np.where(feasible[:, None, None], position, np.nan), 2)
     width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample
     watches: list[_Watch] = []
     for name, values in series.items():
-        mask = _unresolved_peaks(values, floors[name], None if name == "jac" else RESOLVED)
+        mask = _unresolved_peaks(values, floors[name], None if name in ("jac", "pos") else RESOLVED)
         for i, k in zip(*np.nonzero(mask), strict=True):
             watches.append((int(i), name, float(t[k]), float(width_at[k]), float(values[i, k])))
     return watches

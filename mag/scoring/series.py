@@ -37,7 +37,15 @@ from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.inputs.task import ObjectTrajectory, TaskSpace
 from mag.physics.dynamics import BatchedRNEA, batched_rnea, payload_torques
-from mag.physics.ik.base import BranchPath, IKSolver, ScreeningSolver, StartScreen, check_limits, screened_after
+from mag.physics.ik.base import (
+    BranchPath,
+    IKSolver,
+    ScreeningSolver,
+    StartScreen,
+    check_limits,
+    joint_of_coordinate,
+    screened_after,
+)
 from mag.physics.ik.eaik_ik import EAIKSolver
 from mag.physics.kinematics import (
     SINGULAR_RATIO,
@@ -46,7 +54,7 @@ from mag.physics.kinematics import (
     joint_motion_held,
     joint_motion_stacked,
 )
-from mag.physics.peaks import check_peaks
+from mag.physics.peaks import PeakCheck, check_peaks
 from mag.reasons import Reason, ReasonKind
 from mag.scoring.indices import (
     LcOption,
@@ -399,9 +407,7 @@ def unit_series(job: SeriesJob, start: int, stop: int) -> PairSeries:
                         tau, ratio, list(pairs.held), good, rnea, job.load_fraction * job.obj.mass,
                         job.load_fraction * job.obj.inertia,
                         corrector=exact_corrector(job))
-    for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
-        why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
-                        limit=SINGULAR_RATIO, detail="between samples")
+    mark_between(arm, peaks, good, why)
     good = np.array([w is None for w in why], dtype=bool)
     gi = np.flatnonzero(good)
     if gi.size:
@@ -639,6 +645,23 @@ def joint_rates(robot: Robot, ees: EETrajectory, pairs: FlatBranches, space: Tas
             if bad.any():
                 k = int(np.argmax(bad))
                 why[i] = Reason(ReasonKind.SINGULAR, t=float(t[k]), value=float(ratio[row, k]), limit=SINGULAR_RATIO)
+
+
+def mark_between(robot: Robot, peaks: PeakCheck, good: NDArray[np.bool_], why: list[Reason | None]) -> None:
+    """Mark the ``good`` pairs that the refined points of :func:`mag.physics.peaks.check_peaks` find singular
+    (``singular``, between samples), or outside a joint's position limits (``joint limit`` at that time)."""
+    for i in np.flatnonzero(good & (peaks.jacobian_ratio < SINGULAR_RATIO)).tolist():
+        why[i] = Reason(ReasonKind.SINGULAR, t=float(peaks.t_jacobian[i]), value=float(peaks.jacobian_ratio[i]),
+                        limit=SINGULAR_RATIO, detail="between samples")
+    if peaks.t_limit is None or peaks.limit_coordinate is None or peaks.limit_value is None:
+        return
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for i in np.flatnonzero(good & np.isfinite(peaks.t_limit)).tolist():
+        if why[i] is None:
+            j = int(peaks.limit_coordinate[i])
+            name, unit = joint_of_coordinate(robot.model, j)
+            why[i] = Reason(ReasonKind.JOINT_LIMIT, t=float(peaks.t_limit[i]), joint=name,
+                            value=float(peaks.limit_value[i]), limit=(float(lo[j]), float(hi[j])), unit=unit)
 
 
 def exact_corrector(job: SeriesJob) -> EAIKSolver | None:
