@@ -46,7 +46,12 @@ SINGULAR_WATCH = 1e-3
 
 POSITION_WATCH = 0.97
 """Sampled joint positions this close to a limit (|q - mid| / half range) are refined: a joint may cross its limit
-between samples (every such sampled local maximum is refined, resolved or not)."""
+between samples (a sampled local maximum is refined where the cubic Hermite of q and qd between the samples next
+to it comes within :data:`POSITION_REACH` of the limit)."""
+
+POSITION_REACH = 1e-3
+"""A sampled position peak is refined where the Hermite between its samples reaches this share of the half range
+from the limit (``|q - mid| / half >= 1 - POSITION_REACH``)."""
 
 POINT_JUMP = NumericalIK.jump_tolerance
 """Largest distance [rad] (any joint) of a refined point's IK solution from its Hermite guess."""
@@ -113,6 +118,23 @@ def _position_ratios(q: NDArray[np.float64], lower: NDArray[np.float64], upper: 
     mid, half = np.where(use, 0.5 * (lower + upper), 0.0), np.where(use, 0.5 * (upper - lower), 1.0)
     with np.errstate(invalid="ignore"):
         return np.where(use, np.abs(q - mid) / half, np.nan)
+
+
+def _reaches(q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64], lower: NDArray[np.float64],
+             upper: NDArray[np.float64], watch: tuple[int, str, float, float, float]) -> bool:
+    """Whether the cubic Hermite of (N, K, nq) ``q`` and ``qd`` over the intervals next to a position ``watch``'s
+    sample (15 points inside each) comes within :data:`POSITION_REACH` of its joint's limit."""
+    i, name, tb = watch[0], watch[1], watch[2]
+    j, k = int(name[3:]), int(np.argmin(np.abs(t - tb)))
+    for a in (k - 1, k):
+        if 0 <= a < len(t) - 1:
+            h, s = t[a + 1] - t[a], np.linspace(0.0, 1.0, 17)[1:-1]
+            H = ((2 * s**3 - 3 * s**2 + 1) * q[i, a, j] + (s**3 - 2 * s**2 + s) * h * qd[i, a, j]
+                 + (-2 * s**3 + 3 * s**2) * q[i, a + 1, j] + (s**3 - s**2) * h * qd[i, a + 1, j])
+            mid, half = 0.5 * (lower[j] + upper[j]), 0.5 * (upper[j] - lower[j])
+            if np.any(np.abs(H - mid) / half >= 1.0 - POSITION_REACH):
+                return True
+    return False
 
 
 def _max_ignoring_nan(values: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
@@ -247,7 +269,8 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
     corrector = NumericalIK() if corrector is None else corrector
     lower, upper = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
     limit = _LimitFound.start(N)
-    watches = _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible, _position_ratios(q, lower, upper))
+    watches = [w for w in _initial_watches(t, tau_r, qd_r, jacobian_ratio, feasible, _position_ratios(q, lower, upper))
+               if not w[1].startswith("pos") or _reaches(q, qd, t, lower, upper, w)]  # a limit the Hermite nears
     for _ in range(LEVELS):
         points = _watch_points(watches, t)
         if not points:
@@ -269,9 +292,10 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
         q_p = np.where(state.ok[:, None], state.q if state.q is not None else np.nan, np.nan)
         limit.record(pair, tp, q_p, lower, upper)
+        pos_p = _position_ratios(q_p, lower, upper)
         value_of = {"tau": _max_ignoring_nan(tau_pj, 1), "qd": _max_ignoring_nan(qd_pj, 1),
                     "jac": -np.log10(np.maximum(jac_p, 1e-300)),
-                    "pos": _max_ignoring_nan(_position_ratios(q_p, lower, upper), 1)}
+                    **{f"pos{j}": np.where(np.isfinite(pos_p[:, j]), pos_p[:, j], -np.inf) for j in range(arm.nq)}}
         watches = _moved_watches(watches, points, value_of)
     return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined, limit.t, limit.coordinate, limit.value)
 
@@ -301,7 +325,7 @@ class _LimitFound:
 
 
 _Watch = tuple[int, str, float, float, float]
-"""One watch per (pair, quantity, sampled extreme): pair, quantity ("tau", "qd", "jac", "pos"), the current best
+"""One watch per (pair, quantity, sampled extreme): pair, quantity ("tau", "qd", "jac", "pos<j>"), the current best
 time [s], the half-width of the bracket around it [s], and the value there."""
 
 
@@ -329,16 +353,29 @@ def _initial_watches(t: NDArray[np.float64], tau_r: NDArray[np.float64], qd_r: N
     series = {"tau": _max_ignoring_nan(np.where(feasible[:, None, None], tau_r, np.nan), 2),
               "qd": _max_ignoring_nan(np.where(feasible[:, None, None], qd_r, np.nan), 2),
               "jac": np.where(feasible[:, None], -np.log10(np.maximum(jacobian_ratio, 1e-300)), -np.inf)}
-    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH), "pos": POSITION_WATCH}
-    if position is not None:
-        series["pos"] = _max_ignoring_nan(np.where(feasible[:, None, None], position, np.nan), 2)
+    floors = {"tau": RATIO_FLOOR, "qd": RATIO_FLOOR, "jac": -np.log10(SINGULAR_WATCH)}
+    if position is not None:  # per joint: a joint held near its limit must not hide another moving near its own
+        for j in np.flatnonzero(np.any(np.isfinite(position), axis=(0, 1))).tolist():
+            series[f"pos{j}"], floors[f"pos{j}"] = np.where(feasible[:, None], position[..., j], np.nan), POSITION_WATCH
     width_at = np.maximum(np.r_[0.0, dt], np.r_[dt, 0.0])  # (K,) the longer interval next to each sample
     watches: list[_Watch] = []
     for name, values in series.items():
-        mask = _unresolved_peaks(values, floors[name], None if name in ("jac", "pos") else RESOLVED)
+        position_peak = name.startswith("pos")
+        mask = _unresolved_peaks(values, floors[name], None if name == "jac" or position_peak else RESOLVED)
+        if position_peak:  # a joint standing still (a plateau: a held joint) does not cross its limit
+            mask &= _moving(values)
         for i, k in zip(*np.nonzero(mask), strict=True):
             watches.append((int(i), name, float(t[k]), float(width_at[k]), float(values[i, k])))
     return watches
+
+
+def _moving(values: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(N, K) samples of (N, K) ``values`` that differ from a neighbour (not inside a plateau)."""
+    v = np.where(np.isfinite(values), values, -np.inf)
+    pad = np.full((len(v), 1), np.nan)
+    left, right = np.concatenate([pad, v[:, :-1]], axis=1), np.concatenate([v[:, 1:], pad], axis=1)
+    with np.errstate(invalid="ignore"):
+        return (v > left) | (v > right)
 
 
 def _watch_points(watches: list[_Watch], t: NDArray[np.float64]) -> list[tuple[int, float]]:
