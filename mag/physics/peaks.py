@@ -290,12 +290,8 @@ def check_peaks(arm: Robot, space: TaskSpace, t: NDArray[np.float64], at_times, 
             i = int(pair[row])
             if jac_p[row] < out_jac[i]:
                 out_jac[i], out_tj[i] = jac_p[row], tp[row]
-        q_p = np.where(state.ok[:, None], state.q if state.q is not None else np.nan, np.nan)
-        limit.record(pair, tp, q_p, lower, upper)
-        pos_p = _position_ratios(q_p, lower, upper)
         value_of = {"tau": _max_ignoring_nan(tau_pj, 1), "qd": _max_ignoring_nan(qd_pj, 1),
-                    "jac": -np.log10(np.maximum(jac_p, 1e-300)),
-                    **{f"pos{j}": np.where(np.isfinite(pos_p[:, j]), pos_p[:, j], -np.inf) for j in range(arm.nq)}}
+                    "jac": -np.log10(np.maximum(jac_p, 1e-300)), **limit.record(pair, tp, state, lower, upper)}
         watches = _moved_watches(watches, points, value_of)
     return PeakCheck(out_tau, out_qd, out_jac, out_tj, refined, limit.t, limit.coordinate, limit.value)
 
@@ -313,15 +309,19 @@ class _LimitFound:
         """None found yet for N pairs."""
         return cls(np.full(N, np.nan), np.full(N, -1, dtype=np.int64), np.full(N, np.nan))
 
-    def record(self, pair: NDArray[np.int64], tp: NDArray[np.float64], q: NDArray[np.float64],
-               lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
-        """Keep the points (pair ``pair``, time ``tp``, (M, nq) ``q``, NaN where not evaluated) outside the limits."""
+    def record(self, pair: NDArray[np.int64], tp: NDArray[np.float64], state: PointState,
+               lower: NDArray[np.float64], upper: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Keep the evaluated points (pair ``pair``, time ``tp``) outside the limits; their position ratios per
+        joint, as the watches' values (``pos<j>``; -inf where not evaluated)."""
+        q = np.where(state.ok[:, None], state.q if state.q is not None else np.nan, np.nan)
         with np.errstate(invalid="ignore"):
             out = (q < lower - LIMIT_TOLERANCE) | (q > upper + LIMIT_TOLERANCE)
         for row in np.flatnonzero(out.any(axis=1)).tolist():
             i, j = int(pair[row]), int(np.argmax(out[row]))
             if not tp[row] >= self.t[i]:  # NaN (none yet) or earlier
                 self.t[i], self.coordinate[i], self.value[i] = tp[row], j, q[row, j]
+        ratio = _position_ratios(q, lower, upper)
+        return {f"pos{j}": np.where(np.isfinite(ratio[:, j]), ratio[:, j], -np.inf) for j in range(q.shape[1])}
 
 
 _Watch = tuple[int, str, float, float, float]
