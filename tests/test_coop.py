@@ -307,7 +307,7 @@ def test_the_scene_trace_takes_top(tmp_path):
     for top in ("3", "0"):
         out = tmp_path / f"t{top}.csv"
         result = CliRunner().invoke(app, ["evaluate", "--scene", str(SCENES / "two_3r_bar.yaml"), "--top", top,
-                                          "--trace", str(out), "--quiet", "--jobs", "1"])
+                                          "--trace", str(out), "--quiet", "--jobs", "1", "--max-tuples", "7"])
         assert result.exit_code == 0, result.output
         n = traced(out)
-        assert n == 3 if top == "3" else n > 10
+        assert n == (3 if top == "3" else feasible)  # all of them: 9888 tuples without --max-tuples (a 0.6 GB trace)
