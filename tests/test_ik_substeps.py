@@ -162,3 +162,21 @@ def test_a_joint_limit_crossed_between_coarse_samples_is_caught() -> None:
     t_out = float(said.split("at t = ")[1].split(" s")[0])
     assert 0.8 < t_out < 1.2 and not np.any(np.isclose(t_out, coarse.t))
     assert not np.any(coarse.feasible & ~fine.feasible)
+
+
+def test_two_solutions_meeting_on_a_coarse_path_says_more_samples_may_follow_it() -> None:
+    """The UR5 on the box task at 6 samples loses (8, RUN) at t = 2 s as two solutions meeting, 0.145 rad from its
+    prediction: the reason says the samples may be too far apart (at 101 samples the pair is feasible). At 51
+    samples its branches meet at t = 1.52 s within 0.06 rad of the prediction, a wrist singularity: no such hedge."""
+    root = data_root()
+    box = mag.load_object(root / "objects" / "box.yaml")
+    robot = load_robot_by_name_or_path("ur5", mag.RobotOptions())
+    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
+    coarse, default, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
+                             for n in (6, 51, 101))
+    i = int(np.flatnonzero((coarse.ids == 8) & (coarse.branches == "RUN"))[0])
+    assert fine.feasible[i]
+    assert coarse.reasons[i].startswith("branch lost at t = 2 s (two IK solutions meet")
+    assert "or samples too far apart to tell them apart (the nearest is 0.145 rad" in coarse.reasons[i]
+    met = [r for r in default.reasons if "two IK solutions meet" in r]
+    assert met and all("t = 1.52 s" in r and "too far apart" not in r for r in met)

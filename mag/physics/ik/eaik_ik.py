@@ -94,6 +94,10 @@ BetweenSolve = Callable[[NDArray[np.int64], int, NDArray[np.float64]], tuple[NDA
 MAX_SUBSTEPS = 16
 """Sub-steps at most into which :meth:`EAIKSolver._substeps` splits an interval a branch cannot cross in one."""
 
+MEET_COARSE = 0.5
+"""Two solutions meeting where the nearest is this share of the jump tolerance or more from the branch's prediction
+may be a prediction too coarse to tell them apart: the reason says so (more samples may follow the branch)."""
+
 SUBSTEP_GAIN = 0.75
 """A branch's sub-steps double while its largest distance from a prediction falls to this share or less."""
 
@@ -910,9 +914,11 @@ class EAIKSolver:
                                  "prediction: it ends at a workspace boundary or singularity between samples, or "
                                  "the samples are too far apart to follow it")
         j = int(np.argmax(np.round(np.abs(other), 12)))  # ties within rounding go to the first joint
+        coarse = (f", or samples too far apart to tell them apart (the nearest is {d1:.3g} rad from the "
+                  "branch's prediction; more samples may)" if d1 > MEET_COARSE * self.jump_tolerance else "")
         return Reason(ReasonKind.BRANCH_LOST, t=t, joint=names[j], value=d1,
                       detail=f"two IK solutions meet{held}, {abs(other[j]):.3g} rad apart in {names[j]}: "
-                             "a singularity or the workspace boundary")
+                             f"a singularity or the workspace boundary{coarse}")
 
     # ------------------------------------------------------------------ the solver interface
     def branches(self, robot: Robot, ee: EETrajectory, space: TaskSpace) -> list[BranchPath]:
