@@ -25,21 +25,26 @@ from mag.physics.ik.base import Targets
 from mag.physics.ik.numerical import NumericalIK
 
 
-@pytest.fixture(scope="module")
-def xarm_runs() -> tuple[mag.Robot, mag.Task, mag.Evaluation, mag.Evaluation]:
-    """The xArm7 on the box task, 11 and 101 samples, kinematics only."""
+def _box_task(name: str, *samples: int) -> tuple[mag.Robot, list[mag.Evaluation]]:
+    """Robot ``name`` and its evaluations (kinematics only) on the box task sampled ``samples`` times each."""
     root = data_root()
     box = mag.load_object(root / "objects" / "box.yaml")
-    robot = load_robot_by_name_or_path("xarm7", mag.RobotOptions())
+    robot = load_robot_by_name_or_path(name, mag.RobotOptions())
     task = mag.load_task(root / "tasks" / "spatial_line.yaml")
-    coarse, fine = (dataclasses.replace(task, samples=n) for n in (11, 101))
-    return (robot, coarse, mag.evaluate(robot, box, coarse, jobs=1, collisions=False),
-            mag.evaluate(robot, box, fine, jobs=1, collisions=False))
+    return robot, [mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
+                   for n in samples]
+
+
+@pytest.fixture(scope="module")
+def xarm_runs() -> tuple[mag.Robot, mag.Evaluation, mag.Evaluation]:
+    """The xArm7 on the box task, 11 and 101 samples, kinematics only."""
+    robot, (coarse, fine) = _box_task("xarm7", 11, 101)
+    return robot, coarse, fine
 
 
 def test_coarse_samples_keep_the_fine_samples_branches(xarm_runs) -> None:
     """The same pairs are feasible at 11 samples as at 101, with the same joint values at the common times."""
-    _, _, coarse, fine = xarm_runs
+    _, coarse, fine = xarm_runs
     assert np.array_equal(coarse.ids, fine.ids) and list(coarse.branches) == list(fine.branches)
     assert np.array_equal(coarse.feasible, fine.feasible)
     assert coarse.feasible.sum() > 50
@@ -52,7 +57,7 @@ def test_coarse_samples_keep_the_fine_samples_branches(xarm_runs) -> None:
 def test_coarse_paths_reach_their_poses(xarm_runs) -> None:
     """Forward kinematics of every feasible pair's coarse path puts the tool point on the task's ``p + R r_p`` at
     each sample, within the joint limits, with the tool turned the same way in the object's frame throughout."""
-    robot, _, coarse, _ = xarm_runs
+    robot, coarse, _ = xarm_runs
     model, data, fid = robot.model, robot.data, robot.ee_frame_id
     path = coarse.object_path
     for n in np.flatnonzero(coarse.feasible).tolist():
@@ -88,12 +93,7 @@ def test_substeps_refuse_a_configuration_off_the_branch() -> None:
 def test_eaik_coarse_samples_keep_the_fine_samples_branches() -> None:
     """The Panda on the box task at 41 samples: the same feasible pairs as at 101, with the same joint values at
     the common times (every 0.1 s), and the branches the rules lose lost at 41 too."""
-    root = data_root()
-    box = mag.load_object(root / "objects" / "box.yaml")
-    robot = load_robot_by_name_or_path("panda", mag.RobotOptions())
-    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
-    coarse, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
-                    for n in (41, 101))
+    robot, (coarse, fine) = _box_task("panda", 41, 101)
     assert np.array_equal(coarse.ids, fine.ids) and list(coarse.branches) == list(fine.branches)
     assert np.array_equal(coarse.feasible, fine.feasible) and coarse.feasible.sum() > 40
     ok = coarse.feasible
@@ -147,12 +147,7 @@ def test_a_joint_limit_crossed_between_coarse_samples_is_caught() -> None:
     samples, but its joint 4 passes its 3.927 rad limit between t = 0.8 and 1.2 s; the 101-sample run finds it at the
     sample t = 0.82 s (q = 3.92743). The refined points near a limit (docs/method.md#peaks-between-samples) find it
     at 6 samples too, between samples; every pair feasible at 6 samples is feasible at 101."""
-    root = data_root()
-    box = mag.load_object(root / "objects" / "box.yaml")
-    robot = load_robot_by_name_or_path("xarm7", mag.RobotOptions())
-    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
-    coarse, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
-                    for n in (6, 101))
+    robot, (coarse, fine) = _box_task("xarm7", 6, 101)
     i = int(np.flatnonzero((coarse.ids == 6) & (coarse.branches == "RUN@-2.95"))[0])
     assert fine.reasons[i].startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = 0.82 s")
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
@@ -168,12 +163,7 @@ def test_two_solutions_meeting_on_a_coarse_path_says_more_samples_may_follow_it(
     """The UR5 on the box task at 6 samples loses (8, RUN) at t = 2 s as two solutions meeting, 0.145 rad from its
     prediction: the reason says the samples may be too far apart (at 101 samples the pair is feasible). At 51
     samples its branches meet at t = 1.52 s within 0.06 rad of the prediction, a wrist singularity: no such hedge."""
-    root = data_root()
-    box = mag.load_object(root / "objects" / "box.yaml")
-    robot = load_robot_by_name_or_path("ur5", mag.RobotOptions())
-    task = mag.load_task(root / "tasks" / "spatial_line.yaml")
-    coarse, default, fine = (mag.evaluate(robot, box, dataclasses.replace(task, samples=n), jobs=1, collisions=False)
-                             for n in (6, 51, 101))
+    robot, (coarse, default, fine) = _box_task("ur5", 6, 51, 101)
     i = int(np.flatnonzero((coarse.ids == 8) & (coarse.branches == "RUN"))[0])
     assert fine.feasible[i]
     assert coarse.reasons[i].startswith("branch lost at t = 2 s (two IK solutions meet")

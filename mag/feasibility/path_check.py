@@ -21,6 +21,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import coal
 import numpy as np
@@ -115,10 +116,6 @@ _VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
 """How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
 shape against a plane by coal, two hulls exactly (no mesh), two hulls by :func:`hull_lower`."""
 
-_HULL_LEVEL, _PIECES_LEVEL, _EXACT_LEVEL = range(3)
-"""What :meth:`PathCollisions._refine_one` raises a bound to: the hulls' distance, the convex pieces' (a mesh
-and a convex shape counted in the clearance: instead of the hulls'), coal's mesh distance."""
-
 
 @dataclass(frozen=True)
 class PathVerdict:
@@ -176,6 +173,24 @@ class _Walk:
     best_t: float | None = None
     best_pair: int = -1
     subdivisions: int = 0
+
+
+class _Column(NamedTuple):
+    """One pair's columns of a :class:`_Walk` (views: the walk's arrays are column-major): (K,) lower bounds, where
+    exact, inexact, refined and pieced, and the cumulated interval bounds (None without intervals)."""
+
+    lb: NDArray[np.float64]
+    exact: NDArray[np.bool_]
+    inexact: NDArray[np.bool_]
+    refined: NDArray[np.bool_]
+    pieced: NDArray[np.bool_]
+    reach: NDArray[np.float64] | None
+
+    @classmethod
+    def of(cls, walk: _Walk, pair: int) -> _Column:
+        """``pair``'s columns of ``walk``."""
+        return cls(walk.lb[:, pair], walk.exact[:, pair], walk.inexact[:, pair], walk.refined[:, pair],
+                   walk.pieced[:, pair], walk.reach[:, pair] if walk.reach.size else None)
 
 
 @dataclass
@@ -847,33 +862,27 @@ class PathCollisions:
         """Raise the lower bounds of ``pairs`` at sample ``k`` to the hulls' distances (the convex pieces' for a
         pair that has them)."""
         for c in pairs[~walk.refined[k, pairs]].tolist():
-            self._refine_one(walk, k, c, self._level(walk, k, c))
+            self._refine_at(walk, k, c, _Column.of(walk, c))
 
-    def _level(self, walk: _Walk, k: int, pair: int) -> int:
-        """The next bound of ``pair`` at sample ``k``: after its first bound, its convex pieces' where it has
-        them (tighter than its hulls', whose union they are within), else its hulls'; then coal's mesh distance."""
-        if walk.refined[k, pair]:
-            return _EXACT_LEVEL
-        return _HULL_LEVEL if walk.pieced[k, pair] else _PIECES_LEVEL
-
-    def _refine_one(self, walk: _Walk, k: int, pair: int, level: int) -> None:
-        """Raise ``pair``'s lower bound at sample ``k`` to its hulls' distance (or its convex pieces', or coal's
-        mesh distance, by ``level``), and those at the other samples to it less the bounds of the intervals
-        between."""
+    def _refine_at(self, walk: _Walk, k: int, pair: int, col: _Column) -> tuple[float, bool]:
+        """Raise ``pair``'s lower bound at sample ``k`` to its next bound and those at the other samples to it less
+        the bounds of the intervals between (``col``: the pair's columns of the walk); the bound and whether it is
+        the distance itself. The next bound: after its first bound, its convex pieces' where it has them (tighter
+        than its hulls', whose union they are within), else its hulls'; then coal's mesh distance."""
         self._put(walk, k)
-        if level == _EXACT_LEVEL:
+        if col.refined[k]:
             d, is_exact = self._exact(pair), True
-        elif level == _PIECES_LEVEL:
+        elif not col.pieced[k]:
             d, is_exact = self._pieces_lower(pair), False
-            walk.pieced[k, pair] = True
+            col.pieced[k] = True
         else:
             d, is_exact = self._lower_one(pair)
-        lb = walk.lb[:, pair]  # a view: the walk's arrays are column-major
+        lb = col.lb
         value = d if is_exact else max(float(lb[k]), d)
-        lb[k], walk.exact[k, pair], walk.inexact[k, pair], walk.refined[k, pair] = value, is_exact, not is_exact, True
-        if walk.reach.size:
-            reach = walk.reach[:, pair]  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
-            np.maximum(lb, value - np.abs(reach - reach[k]), out=lb, where=walk.inexact[:, pair])
+        lb[k], col.exact[k], col.inexact[k], col.refined[k] = value, is_exact, not is_exact, True
+        if col.reach is not None:  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
+            np.maximum(lb, value - np.abs(col.reach - col.reach[k]), out=lb, where=col.inexact)
+        return value, is_exact
 
     def _pieces_lower(self, pair: int) -> float:
         """``pair``'s convex pieces' lower bound [m] at the placed configuration (the pieces moved to the held
@@ -938,7 +947,7 @@ class PathCollisions:
     def _sample_clearance(self, walk: _Walk) -> None:
         """The least distance at the samples over the pairs that count (:meth:`check_path`), exact, by best-first
         branch and bound: the (sample, pair) of least lower bound comes first; a first bound is raised to the
-        hulls' distance (the convex pieces' where the pair has them, :meth:`_level`), that to coal's mesh
+        hulls' distance (the convex pieces' where the pair has them, :meth:`_refine_at`), that to coal's mesh
         distance, which is recorded; it stops when the least lower bound left is not below the least distance
         recorded. Mesh distances are taken only where the hulls' (pieces') bound is below the least distance
         (the meshes cost most)."""
@@ -959,15 +968,12 @@ class PathCollisions:
 
     def _clear_pair(self, walk: _Walk, c: int, skip: NDArray[np.float64], heap: list[tuple[float, int]]) -> None:
         """:meth:`_sample_clearance`'s refinements of pair ``c`` while its least bound is the least of all (its
-        placement is then reused): the sample of least bound gets the next bound (:meth:`_level`, as
-        :meth:`_refine_one` raises it), until that bound is not below the least distance recorded, or is above
-        the next pair's on the ``heap`` (then the pair goes back on it). ``skip`` (K,): + inf at the samples not
-        to look at (its exact ones among them)."""
-        lb, exact, inexact = walk.lb[:, c], walk.exact[:, c], walk.inexact[:, c]  # views: column-major
-        refined, pieced = walk.refined[:, c], walk.pieced[:, c]
-        reach = walk.reach[:, c] if walk.reach.size else None
+        placement is then reused): the sample of least bound gets its next bound (:meth:`_refine_at`), until that
+        bound is not below the least distance recorded, or is above the next pair's on the ``heap`` (then the pair
+        goes back on it). ``skip`` (K,): + inf at the samples not to look at (its exact ones among them)."""
+        col = _Column.of(walk, c)
         while True:
-            column = lb + skip
+            column = col.lb + skip
             k = int(column.argmin())
             now = float(column[k])
             if now >= walk.best:
@@ -975,18 +981,7 @@ class PathCollisions:
             if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                 heapq.heappush(heap, (now, c))
                 return
-            self._put(walk, k)
-            if refined[k]:
-                d, is_exact = self._exact(c), True
-            elif not pieced[k]:
-                d, is_exact = self._pieces_lower(c), False
-                pieced[k] = True
-            else:
-                d, is_exact = self._lower_one(c)
-            value = d if is_exact else max(float(lb[k]), d)
-            lb[k], exact[k], inexact[k], refined[k] = value, is_exact, not is_exact, True
-            if reach is not None:  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
-                np.maximum(lb, value - np.abs(reach - reach[k]), out=lb, where=inexact)
+            value, is_exact = self._refine_at(walk, k, c, col)
             if is_exact:
                 self._record(walk, c, value, float(walk.t[k]))
                 skip[k] = np.inf

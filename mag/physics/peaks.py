@@ -126,13 +126,13 @@ def _reaches(q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.floa
     sample (15 points inside each) comes within :data:`POSITION_REACH` of its joint's limit."""
     i, name, tb = watch[0], watch[1], watch[2]
     j, k = int(name[3:]), int(np.argmin(np.abs(t - tb)))
+    s = np.linspace(0.0, 1.0, 17)[1:-1]
     for a in (k - 1, k):
         if 0 <= a < len(t) - 1:
-            h, s = t[a + 1] - t[a], np.linspace(0.0, 1.0, 17)[1:-1]
-            H = ((2 * s**3 - 3 * s**2 + 1) * q[i, a, j] + (s**3 - 2 * s**2 + s) * h * qd[i, a, j]
-                 + (-2 * s**3 + 3 * s**2) * q[i, a + 1, j] + (s**3 - s**2) * h * qd[i, a + 1, j])
-            mid, half = 0.5 * (lower[j] + upper[j]), 0.5 * (upper[j] - lower[j])
-            if np.any(np.abs(H - mid) / half >= 1.0 - POSITION_REACH):
+            one = np.ones((len(s), 1))
+            H = _hermite(one * q[i, a], one * qd[i, a], one * q[i, a + 1], one * qd[i, a + 1],
+                         np.full(len(s), t[a + 1] - t[a]), s)
+            if np.any(_position_ratios(H, lower, upper)[:, j] >= 1.0 - POSITION_REACH):
                 return True
     return False
 

@@ -19,6 +19,10 @@ from mag.tolerances import JOINT_LIMIT_SLACK
 LIMIT_TOLERANCE = JOINT_LIMIT_SLACK
 """A joint counts as inside its position limits up to this margin [rad or m]."""
 
+MAX_SUBSTEPS = 16
+"""Sub-steps at most into which a solver's tracking splits an interval a branch cannot cross in one (2, 4, ...:
+:meth:`mag.physics.ik.numerical.NumericalIK._substeps`, :meth:`mag.physics.ik.eaik_ik.EAIKSolver._substeps`)."""
+
 
 @dataclass(frozen=True)
 class BranchPath:

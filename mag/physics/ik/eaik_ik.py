@@ -30,9 +30,9 @@ from mag.inputs.robot import Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.angles import into_limits, wrap_to_pi
 from mag.physics.ik.axes import joint_axis
-from mag.physics.ik.base import LIMIT_TOLERANCE, BranchPath, StartScreen, Targets, screened_start
+from mag.physics.ik.base import LIMIT_TOLERANCE, MAX_SUBSTEPS, BranchPath, StartScreen, Targets, screened_start
 from mag.physics.ik.labels import name_branches
-from mag.physics.ik.se3_log import log6_world
+from mag.physics.ik.se3_log import log6_world, poses_between
 from mag.physics.kinematics import EETrajectory, frame_jacobians
 from mag.reasons import Reason, ReasonKind
 
@@ -90,9 +90,6 @@ BlockSolve = Callable[[NDArray[np.int64], int, int], tuple[NDArray[np.float64], 
 BetweenSolve = Callable[[NDArray[np.int64], int, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.bool_]]]
 """``between(idx, k, fractions)``: for branches ``idx`` (A,), their exact IK solutions (A, F, S, n) (NaN-padded) and
 (A, F) True where there is none, at the poses ``fractions`` (F,) of the way from sample k - 1 to sample k."""
-
-MAX_SUBSTEPS = 16
-"""Sub-steps at most into which :meth:`EAIKSolver._substeps` splits an interval a branch cannot cross in one."""
 
 MEET_COARSE = 0.5
 """Two solutions meeting where the nearest is this share of the jump tolerance or more from the branch's prediction
@@ -292,6 +289,19 @@ def _angle_gap(solutions: NDArray[np.float64], pred: NDArray[np.float64], princi
     for j in range(1, x.shape[-1]):
         np.minimum(out, x[..., j], out=out)
     return np.pi - out
+
+
+def _two_nearest(sols: NDArray[np.float64], pred: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Of (A, S, n) NaN-padded solutions and (A, n) predictions: the wrapped differences (A, S, n), the solutions
+    ordered by distance (A, S), the nearest's distance and the second's (A,) [rad] (inf where there is none)."""
+    diff = _wrap_fast(sols - pred[:, None, :])
+    dist = max_abs_last(diff)
+    dist[~np.isfinite(dist)] = np.inf
+    order = np.argsort(dist, axis=1)
+    r = np.arange(len(pred))
+    second = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(pred), np.inf)
+    return diff, order, dist[r, order[:, 0]], second
 
 
 def _solutions_meet(d1: NDArray[np.float64], d2: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -839,14 +849,9 @@ class EAIKSolver:
         prev = path[idx, k - 1]
         before = (prev if ahead is None else ahead) if k == 1 else path[idx, k - 2]
         pred = _linear_prediction(prev, before, float(step_ratios(t, k, k + 1)[0]))
-        diff = _wrap_fast(sols - pred[:, None, :])  # (A, S, n)
-        dist = max_abs_last(diff)
-        dist[~np.isfinite(dist)] = np.inf
-        order = np.argsort(dist, axis=1)
+        diff, order, d1, d2 = _two_nearest(sols, pred)
         r = np.arange(len(idx))
         best = order[:, 0]
-        d1 = dist[r, best]
-        d2 = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(len(idx), np.inf)
         step = diff[r, best]
         jump = ~far & (d1 > self.jump_tolerance)
         meet = ~far & ~jump & _solutions_meet(d1, d2)
@@ -886,12 +891,7 @@ class EAIKSolver:
             r = np.arange(todo.size)
             for j in range(m):
                 pred = last + (ratio0 / m if j == 0 else 1.0) * (last - prev)
-                diff = _wrap_fast(sols[:, j] - pred[:, None, :])
-                dist = max_abs_last(diff)
-                dist[~np.isfinite(dist)] = np.inf
-                order = np.argsort(dist, axis=1)
-                near = dist[r, order[:, 0]]
-                second = dist[r, order[:, 1]] if dist.shape[1] > 1 else np.full(todo.size, np.inf)
+                diff, order, near, second = _two_nearest(sols[:, j], pred)
                 largest = np.where(ok, np.maximum(largest, near), largest)  # up to the sub-step that fails
                 ok &= ~far[:, j] & (near <= self.jump_tolerance) & ~_solutions_meet(near, second)
                 prev, last = last, pred + np.where(ok[:, None], diff[r, order[:, 0]], 0.0)
@@ -998,13 +998,10 @@ class EAIKSolver:
                     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
             A, F = len(idx), len(fractions)
             T0, T1 = T[cand[idx], k - 1], T[cand[idx], k]
-            turn = np.array([pin.log3(a[:3, :3].T @ b[:3, :3]) for a, b in zip(T0, T1, strict=True)]).reshape(A, 3)
             poses = np.zeros((A, F, 4, 4))
             poses[..., 3, 3] = 1.0
-            for i in range(A):
-                for j, f in enumerate(fractions.tolist()):
-                    poses[i, j, :3, :3] = T0[i, :3, :3] @ pin.exp3(f * turn[i])
-            poses[..., :3, 3] = T0[:, None, :3, 3] + fractions[None, :, None] * (T1 - T0)[:, None, :3, 3]
+            poses[..., :3, :3], poses[..., :3, 3] = poses_between(T0[:, :3, :3], T0[:, :3, 3], T1[:, :3, :3],
+                                                                  T1[:, :3, 3], fractions)
             flat = poses.reshape(-1, 4, 4)
             if locked is None:
                 sol, far = _solve_batch(self._robot(), flat, n)

@@ -36,15 +36,12 @@ from mag._arrays import max_abs_last
 from mag.inputs.robot import Robot
 from mag.inputs.task import TaskSpace
 from mag.physics.angles import into_limits, wrap_to_pi
-from mag.physics.ik.base import BranchPath, StartScreen, Targets, screened_start
+from mag.physics.ik.base import MAX_SUBSTEPS, BranchPath, StartScreen, Targets, screened_start
 from mag.physics.ik.labels import name_branches
 from mag.physics.ik.reach import out_of_reach
-from mag.physics.ik.se3_log import log6_world
+from mag.physics.ik.se3_log import log6_world, poses_between
 from mag.physics.kinematics import LWA, EETrajectory
 from mag.reasons import Reason, ReasonKind
-
-MAX_SUBSTEPS = 16
-"""Sub-steps at most into which :meth:`NumericalIK._substeps` splits an interval a branch cannot cross in one."""
 
 
 def _uniform(steps: list[float], k: int, n: int) -> bool:
@@ -584,18 +581,17 @@ class NumericalIK:
         shrinks fourfold; at a singularity or a jump to another branch it does not). Returns the (M, nq)
         configurations at ``end`` and (M,) True where the branch got there."""
         out, kept = np.array(q, dtype=float), np.zeros(len(q), dtype=bool)
-        turn = np.array([pin.log3(a.T @ b) for a, b in zip(start.R, end.R, strict=True)]).reshape(-1, 3)
         worst, n = np.where(np.isfinite(jump), jump, np.inf), 2
         todo = np.arange(len(q))
         while n <= MAX_SUBSTEPS and todo.size:
             qa, ok, largest = out[todo], np.ones(todo.size, dtype=bool), np.zeros(todo.size)
-            for j in range(1, n + 1):
+            Rs, ps = poses_between(start.R[todo], start.p[todo], end.R[todo], end.p[todo], np.arange(1, n + 1) / n)
+            for j in range(n):
                 go = np.flatnonzero(ok)
                 if not go.size:
                     break
                 rows_at = todo[go]
-                R = np.array([a @ pin.exp3(j / n * w) for a, w in zip(start.R[rows_at], turn[rows_at], strict=True)])
-                target = Targets(R.reshape(-1, 3, 3), start.p[rows_at] + j / n * (end.p[rows_at] - start.p[rows_at]))
+                target = Targets(Rs[go, j], ps[go, j])
                 err, J = self._errors(robot, qa[go], target, rows)
                 step = (np.linalg.pinv(J * free[rows_at][:, None, :]) @ err[..., None])[..., 0]
                 qp = self._integrate(robot, qa[go], step)

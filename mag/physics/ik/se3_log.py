@@ -45,6 +45,35 @@ def log3_many(Re: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.
     return w, theta
 
 
+def exp3_many(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, 3, 3) rotations ``exp([w]x)`` of (M, 3) angle-axis vectors [rad] (Rodrigues; Taylor terms below
+    :data:`SMALL_ANGLE`)."""
+    theta = np.sqrt(np.einsum("ij,ij->i", w, w))
+    small = theta < SMALL_ANGLE
+    t2 = theta * theta
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(small, 1.0 - t2 / 6.0, np.sin(theta) / theta)
+        b = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(theta)) / t2)
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
+def poses_between(R0: NDArray[np.float64], p0: NDArray[np.float64], R1: NDArray[np.float64], p1: NDArray[np.float64],
+                  fractions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The poses ``fractions`` (F,) of the way from M poses (``R0`` (M, 3, 3), ``p0`` (M, 3)) to M others: the
+    position along the segment, the orientation along the geodesic ``R0 exp(f log(R0^T R1))``; (M, F, 3, 3)
+    rotations and (M, F, 3) positions [m], the end poses themselves at a fraction of 1."""
+    M, F = len(R0), len(fractions)
+    w = log3_many(np.swapaxes(R0, 1, 2) @ R1)[0]  # body frame
+    R = R0[:, None] @ exp3_many((fractions[None, :, None] * w[:, None, :]).reshape(-1, 3)).reshape(M, F, 3, 3)
+    p = p0[:, None] + fractions[None, :, None] * (p1 - p0)[:, None]
+    at_end = fractions == 1.0
+    R[:, at_end], p[:, at_end] = R1[:, None], p1[:, None]
+    return R, p
+
+
 def log6_world(H: NDArray[np.float64], Rt: NDArray[np.float64], pt: NDArray[np.float64]) -> NDArray[np.float64]:
     """(M, 6) errors ``blkdiag(R, R) log6(M^-1 T)`` (linear [m], then angular [rad], world-aligned).
 
