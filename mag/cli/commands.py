@@ -34,7 +34,7 @@ from mag.inputs.data import PAPER_OBJECTS, data_root, paper_object, paper_robot,
 from mag.inputs.environment import Obstacle, besides_the_task
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import parse_pose_option
-from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path
+from mag.inputs.robot import IKKind, Robot, RobotOptions, load_robot_by_name_or_path
 from mag.inputs.robot_library import NAMED_ROBOTS
 from mag.inputs.scene import LoadSharing, load_scene
 from mag.inputs.task import Task, TaskSpace, load_task
@@ -193,9 +193,12 @@ def _floats(text: str | None, sizes: tuple[int, ...], option: str, unit: str) ->
 
 
 def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock: list[str] | None,
-                  armature: str | None) -> RobotOptions:
+                  armature: str | None, ik: str | None = None) -> RobotOptions:
     """RobotOptions from the CLI strings (None where not given)."""
     arm_v = _floats(armature, tuple(range(1, 65)), "--armature", "kg m^2, one or one per joint")
+    kinds = [kind.value for kind in IKKind]
+    if ik is not None and ik not in kinds:
+        raise UsageError(f"got {ik!r}; expected one of {', '.join(kinds)}", field="--ik")
     locked = None
     if lock:
         locked = {}
@@ -214,6 +217,7 @@ def robot_options(ee_frame: str | None, tcp: str | None, base: str | None, lock:
             base=parse_pose_option(base, "--base"),
             armature=(arm_v[0] if len(arm_v) == 1 else arm_v) if arm_v else None,
             locked_joints=locked,
+            ik=None if ik is None else IKKind(ik),
         )
     except UsageError as exc:  # RobotOptions names its own fields: here they are the options
         if exc.field in ("armature", "ee_frame", "locked_joints"):
@@ -367,6 +371,10 @@ EV_LOCK = typer.Option(None, "--lock", metavar="JOINT=VALUE", rich_help_panel=PA
                        "chain to the tool frame are locked at 0 by default.")
 EV_ARMATURE = typer.Option(None, "--armature", metavar="KG_M2[,...]", rich_help_panel=PANEL_ROBOT,
                            help="Reflected rotor inertia [kg m^2]: one value or one per joint.")
+EV_IK = typer.Option(None, "--ik", metavar="auto|analytic_3r|eaik|numerical", rich_help_panel=PANEL_ROBOT,
+                     help="IK solver (overrides the sidecar's ik:): auto takes the first that applies, analytic "
+                     "3R, then EAIK, then numerical. The Panda's EAIK holds joint 7 along the task; numerical holds "
+                     "another joint, for tasks that turn the object about the tool axis.")
 EV_JOBS = typer.Option(None, "--jobs", "-j", metavar="N", rich_help_panel=PANEL_PERFORMANCE,
                        help="Worker processes over the candidates (default: all cores). Results "
                        "are byte-identical whatever N is.")
@@ -412,6 +420,7 @@ def evaluate_cmd(
     base: Optional[str] = EV_BASE,
     lock: Optional[list[str]] = EV_LOCK,
     armature: Optional[str] = EV_ARMATURE,
+    ik: Optional[str] = EV_IK,
     jobs: Optional[int] = EV_JOBS,
     scene: Optional[str] = EV_SCENE,
     load_sharing: Optional[str] = EV_LOAD_SHARING,
@@ -433,7 +442,8 @@ def evaluate_cmd(
     try:
         _check_evaluate_options(out, trace, plot, max_memory, scene, single_arm={
             "--robot": robot, "--object": object_, "--task": task, "--candidates": candidates, "--lc": lc, "--tcp": tcp,
-            "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--q-start": q_start,
+            "--ee-frame": ee_frame, "--base": base, "--lock": lock, "--armature": armature, "--ik": ik,
+            "--q-start": q_start,
             "--reject-saturated": reject_saturated or None, "--nearest-branch": nearest_branch or None,
             "--measures": measures or None, "--rolls": rolls, "--approach": approach, "--min-clearance": min_clearance,
             "--environment": environment, "--rank-by": None if rank_by == "mag" else rank_by}, scene_only={
@@ -444,7 +454,7 @@ def evaluate_cmd(
                 return _evaluate_scene(scene, weights, load_sharing, min_distance, max_tuples, prefilter, out, trace,
                                        plot, top, quiet, jobs, collisions)
         run = _single_arm_inputs(robot, object_, task, candidates, weights, lc,
-                                 (ee_frame, tcp, base, lock, armature), top, out, trace, plot)
+                                 (ee_frame, tcp, base, lock, armature, ik), top, out, trace, plot)
         run = dataclasses.replace(_with_start(run, q_start, nearest_branch, rank_by, (environment, collisions),
                                               (rolls, approach, min_clearance)), measures=measures)
         with guard.budget(max_memory), guard.all_or_nothing():
@@ -455,7 +465,7 @@ def evaluate_cmd(
 
 
 SCENE_NAMES = ("--robot", "--object", "--task", "--candidates", "--lc", "--tcp", "--ee-frame", "--base", "--lock",
-               "--armature", "--environment")
+               "--armature", "--ik", "--environment")
 """`mag evaluate`'s single-arm options whose values a scene file gives (for its error with --scene)."""
 
 
@@ -730,7 +740,7 @@ def map_cmd(
     quiet: bool = typer.Option(False, "--quiet", metavar="", help="No progress bar."),
     max_memory: Optional[str] = typer.Option(None, "--max-memory", metavar="SIZE", help=guard.MAX_MEMORY_HELP),
     ee_frame: Optional[str] = EV_EE_FRAME, tcp: Optional[str] = EV_TCP, base: Optional[str] = EV_BASE,
-    lock: Optional[list[str]] = EV_LOCK, armature: Optional[str] = EV_ARMATURE,
+    lock: Optional[list[str]] = EV_LOCK, armature: Optional[str] = EV_ARMATURE, ik: Optional[str] = EV_IK,
     environment: Optional[Path] = EV_ENVIRONMENT, collisions: bool = EV_COLLISIONS, rolls: Optional[int] = EV_ROLLS,
     approach: Optional[float] = EV_APPROACH, min_clearance: Optional[float] = EV_MIN_CLEARANCE,
     jobs: Optional[int] = EV_JOBS,
@@ -749,7 +759,7 @@ def map_cmd(
         check_output(out, "--out", FIGURE_SUFFIXES)
         with guard.budget(max_memory):
             robot_model, obj, _, _, ev = _view_evaluation(
-                (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature), out, quiet,
+                (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature, ik), out, quiet,
                 dict(weights=parse_weights(weights), lc=check_lc(lc), collisions=collisions, rolls=rolls,
                      approach=check_length(approach, "--approach"), jobs=jobs,
                      min_clearance=check_length(min_clearance, "--min-clearance")))
@@ -864,6 +874,7 @@ def view_cmd(
     collision: bool = VW_COLLISION, quiet: bool = VW_QUIET,
     lc: Optional[str] = EV_LC, ee_frame: Optional[str] = EV_EE_FRAME, tcp: Optional[str] = EV_TCP,
     base: Optional[str] = EV_BASE, lock: Optional[list[str]] = EV_LOCK, armature: Optional[str] = EV_ARMATURE,
+    ik: Optional[str] = EV_IK,
     environment: Optional[Path] = EV_ENVIRONMENT, collisions: bool = EV_COLLISIONS, rolls: Optional[int] = EV_ROLLS,
     approach: Optional[float] = EV_APPROACH, min_clearance: Optional[float] = EV_MIN_CLEARANCE,
 ) -> None:
@@ -881,7 +892,7 @@ def view_cmd(
         else:
             view.check_serving(port)
         robot_model, obj, task_model, obstacles, ev = _view_evaluation(
-            (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature), out, quiet,
+            (robot, object_, task, candidates, environment), (ee_frame, tcp, base, lock, armature, ik), out, quiet,
             dict(weights=parse_weights(weights), lc=check_lc(lc if lc is not None else "1.0"), collisions=collisions,
                  rolls=rolls, approach=check_length(approach, "--approach"),
                  min_clearance=check_length(min_clearance, "--min-clearance"),

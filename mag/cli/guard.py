@@ -176,10 +176,14 @@ API_OPTIONS = {"jobs": "--jobs", "max_tuples": "--max-tuples", "weights": "--wei
                "rolls": "--rolls", "robot": "--robot", "load_sharing": "--load-sharing", "top": "--top"}
 """The options whose checks, shared with the API, name the API's argument: the CLI says the option instead."""
 
+OPTION_FIELDS = {"ik option": "--ik"}
+"""The fields of a robot's own errors that, from the CLI, can only come from an option (the robot's ``ik option``,
+:attr:`mag.inputs.robot.Robot.ik_field`, is ``--ik``): the CLI says the option instead of the robot's file."""
+
 
 def error_text(exc: MagError) -> str:
     """The one line the CLI prints for ``exc`` (after ``error: ``), naming the option where the check is the API's."""
-    option = API_OPTIONS.get(exc.field or "") if exc.source is None else None
+    option = OPTION_FIELDS.get(exc.field or "") or (API_OPTIONS.get(exc.field or "") if exc.source is None else None)
     return _one_line(f"{option}: {exc.detail}" if option else str(exc))
 
 
