@@ -1,6 +1,7 @@
 """Benchmark: general arms (Panda 7-DoF, UR5 6-DoF, xarm7 7-DoF) carrying a box along a spatial line.
 
-200 surface candidates, all IK branches, 101 samples. For each arm it times the whole evaluation
+mag's default candidates for each arm (``--candidates N``: N on a finer surface grid), all IK branches, 101
+samples. For each arm it times the whole evaluation
 (`mag.evaluate`, with ``--jobs`` processes) with collisions on and off, interleaved in one run (on,
 off, on, off, ...), and, after each evaluation with collisions on, the floor of benchmarks/floor.py at
 its evaluated states: one batched RNEA (``pin.rneaInParallel``, ``--jobs`` threads), one batched SVD

@@ -21,7 +21,7 @@ from mag._atomic import atomic_text
 from mag.exceptions import TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
 from mag.feasibility.grasp_fit import centred_along, grasp_fit, hand_poses_in_tool
-from mag.inputs.scene import LoadSharing, Scene
+from mag.inputs.scene import LoadSharing, Scene, load_scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
@@ -254,7 +254,7 @@ def tuple_reasons(scene: Scene, series: tuple[PairSeries, ...], tuples: NDArray[
 
 # ---------------------------------------------------------------------------------------------- evaluation
 def evaluate_scene(
-    scene: Scene,
+    scene: Scene | str | Path,
     *,
     weights: str | Weights | tuple[float, float, float] | None = None,
     load_sharing: LoadSharing | str | None = None,
@@ -270,7 +270,8 @@ def evaluate_scene(
     The stages are those of :mod:`mag.scoring.pipeline` (a single arm, :func:`mag.evaluate`, is the case n = 1).
 
     Args:
-        scene: The scene (arms with base poses, object, task, candidates).
+        scene: The scene (arms with base poses, object, task, candidates), or a scene YAML's path
+            (:func:`mag.load_scene`).
         weights: Override of the scene's weights.
         load_sharing: ``equal`` (each arm carries 1/n of the object, fused to its last link) or
             ``min-norm`` (the object wrench distributed by ``G^+``, no internal force).
@@ -286,6 +287,11 @@ def evaluate_scene(
         UsageError: more arms than candidates, bad weights.
         TaskError: an arm reaches no candidate, or no tuple is feasible.
     """
+    if isinstance(scene, (str, Path)):
+        scene = load_scene(scene)
+    elif not isinstance(scene, Scene):
+        raise UsageError(f"got {type(scene).__name__}; expected a Scene or a scene YAML's path (mag.load_scene)",
+                         field="scene")
     scene = centred_scene(scene)
     opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
                          collisions=collisions)

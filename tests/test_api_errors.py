@@ -277,3 +277,20 @@ def test_rolls_on_a_planar_task_are_refused():
     """A planar task's default candidates have no approach axis to turn about."""
     with pytest.raises(UsageError, match="a planar task's have none"):
         mag.evaluate("planar_3r", "bar", "paper_line", rolls=2)
+
+
+def test_a_scene_is_given_as_a_path_or_a_scene(tmp_path):
+    """evaluate_scene takes a scene YAML's path as mag.evaluate takes an object's: the same result as the loaded
+    scene's; something else is a one-line UsageError naming both."""
+    (tmp_path / "line.yaml").write_text((ROOT / "tasks" / "paper_line.yaml").read_text().replace(
+        "samples: 101", "samples: 5"))
+    (tmp_path / "bar.csv").write_text("rx,ry\n0.1,0.0\n-0.1,0.0\n0.2,0.01\n")
+    text = (ROOT / "scenes" / "one_3r_bar.yaml").read_text()
+    path = tmp_path / "one.yaml"
+    path.write_text(text.replace("../objects/", f"{ROOT / 'objects'}/").replace("../robots/", f"{ROOT / 'robots'}/")
+                    .replace("task: ../tasks/paper_line.yaml", "task: line.yaml\ncandidates: bar.csv"))
+    by_path = evaluate_scene(str(path))
+    loaded = evaluate_scene(mag.load_scene(path))
+    assert np.array_equal(by_path.MAG, loaded.MAG, equal_nan=True) and len(by_path.MAG) > 0
+    with pytest.raises(UsageError, match=r"scene: got int; expected a Scene or a scene YAML's path"):
+        evaluate_scene(3)  # type: ignore[arg-type]

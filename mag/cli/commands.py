@@ -286,8 +286,8 @@ EV_OBJECT = typer.Option(
     "repeatable. Default: the paper's three objects (l_shape, rectangle, bar).")
 EV_CANDIDATES = typer.Option(
     None, "--candidates", metavar="PATH", rich_help_panel=PANEL_INPUTS,
-    help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame], optionally followed by the "
-    "grasp orientation in the object frame: qx,qy,qz,qw (unit quaternion) or roll,pitch,yaw [rad]. "
+    help="CSV of grasp points with header rx,ry or rx,ry,rz [m, object frame]; rx,ry,rz optionally followed by "
+    "the grasp orientation in the object frame: qx,qy,qz,qw (unit quaternion) or roll,pitch,yaw [rad]. "
     "Default: a grid at <= 0.1 m pitch over the outline, plus the COM (surface cells for solids).")
 EV_TASK = typer.Option(
     None, "--task", metavar="PATH", rich_help_panel=PANEL_TASK,
@@ -722,7 +722,8 @@ def map_cmd(
     robot: Optional[str] = typer.Option(None, "--robot", metavar="PATH|NAME",
                                         help="Robot URDF path or name (default: the paper's 3R)."),
     object_: str = typer.Option("rectangle", "--object", metavar="PATH|NAME",
-                                help="Object YAML or a paper object name (l_shape, rectangle, bar)."),
+                                help="Object YAML or a bundled object's name: l_shape, rectangle, bar (the paper's), "
+                                "box, long_box, cylinder (default: rectangle)."),
     task: Optional[str] = typer.Option(None, "--task", metavar="PATH",
                                        help="Task YAML (default for planar arms: the paper's line)."),
     candidates: Optional[Path] = typer.Option(None, "--candidates", metavar="PATH",
@@ -850,7 +851,8 @@ def paper_cmd(
 
 VW_ROBOT = typer.Option(None, "--robot", metavar="PATH|NAME", help="Robot URDF path or name (default: the paper's 3R).")
 VW_OBJECT = typer.Option("rectangle", "--object", metavar="PATH|NAME",
-                         help="Object YAML or a paper object name (l_shape, rectangle, bar).")
+                         help="Object YAML or a bundled object's name: l_shape, rectangle, bar (the paper's), box, "
+                         "long_box, cylinder (default: rectangle).")
 VW_TASK = typer.Option(None, "--task", metavar="PATH", help="Task YAML (default for planar arms: the paper's line).")
 VW_CANDIDATES = typer.Option(None, "--candidates", metavar="PATH", help="CSV of grasp points (as for `mag evaluate`).")
 VW_WEIGHTS = typer.Option("default", "--weights", metavar="NAME|W1,W2,W3", help="Weights that pick the best grasp.")

@@ -312,8 +312,9 @@ def _read_csv(path: str | Path) -> tuple[list[str], tuple[Candidate, ...]]:
     if header[:5] == ["id", "rx", "ry", "rz", "branch"] and set(RESULT_POSE) <= set(header):
         header, numbered, ids = _from_results(header, numbered, path)
     if header not in HEADERS:
-        raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (optionally followed "
-                             "by qx,qy,qz,qw or roll,pitch,yaw)", source=path, field="header")
+        raise InputFileError(f"header {','.join(rows[0])!r}; expected 'rx,ry' or 'rx,ry,rz' (the latter optionally "
+                             "followed by qx,qy,qz,qw or roll,pitch,yaw: an orientation needs rz, 0 for a planar "
+                             "object)", source=path, field="header")
     parsed: list[tuple[int, list[float]]] = []
     for line_no, row in numbered[1:]:
         if len(row) != len(header):
