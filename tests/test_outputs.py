@@ -128,6 +128,31 @@ def test_paper_out_existing_file_is_a_usage_error(tmp_path):
     assert r.code == 2 and "exists and is not a directory" in r.error_line()
 
 
+@pytest.mark.parametrize("existed", [False, True])
+def test_a_failed_paper_run_leaves_no_folder_it_created(tmp_path, monkeypatch, existed):
+    """`mag paper --out DIR` that fails after making DIR (here: its first figure's write) removes DIR when the run
+    created it, and keeps it when it was there before; the file it began is rolled back either way."""
+    import mag.views.report as report
+    from mag._atomic import atomic_text
+    from mag.exceptions import OutputError
+
+    def failing(out: Path, progress=None):
+        out.mkdir(parents=True, exist_ok=True)
+        with atomic_text(out / "report.md") as f:  # committed with the run's transaction, rolled back here
+            f.write("begun")
+        raise OutputError("disk full", source=out / "fig.png")
+
+    monkeypatch.setattr(report, "write_paper", failing)
+    out = tmp_path / "figures"
+    if existed:
+        out.mkdir()
+    r = run_main("paper", "--out", str(out), "--quiet")
+    assert r.code == 1 and "disk full" in r.error_line()
+    assert out.exists() == existed
+    if existed:
+        assert list(out.iterdir()) == []
+
+
 def _cli(*args, **kw):
     env = {**os.environ, "PYTHONPATH": str(ROOT), **kw.pop("env", {})}
     return subprocess.run([sys.executable, "-m", "mag.cli", *args], capture_output=True, text=True, env=env,

@@ -839,7 +839,7 @@ def paper_cmd(
     bar = DelayedProgress("paper", quiet)
     try:
         guard.check_output_dir(out)
-        with guard.all_or_nothing(), guard.os_errors(out):
+        with guard.folder_of_the_run(out), guard.all_or_nothing(), guard.os_errors(out):
             files = write_paper(out, progress=bar)
     except MagError as exc:
         _fail(exc)

@@ -129,6 +129,21 @@ def all_or_nothing() -> Iterator[None]:
 
 
 @contextlib.contextmanager
+def folder_of_the_run(path: Path) -> Iterator[None]:
+    """A run that fails in the block (an error, Ctrl-C, a signal) removes the folder ``path`` when the run created
+    it and it is empty (its files are rolled back by :func:`all_or_nothing`): a failed run leaves no folder it
+    created behind; one that was there stays."""
+    existed = os.path.lexists(path)
+    try:
+        yield
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                os.rmdir(path)
+        raise
+
+
+@contextlib.contextmanager
 def os_errors(path: Path) -> Iterator[None]:
     """Turn an ``OSError`` raised in the block into a one-line :class:`~mag.exceptions.OutputError`."""
     try:
