@@ -248,3 +248,46 @@ def test_the_clearance_counts_the_held_object_against_an_obstacle_it_passes(ur5_
     rest = mag.evaluate(robot, box, task, environment=[table])
     resting = rest.clearances()[rest.feasible]
     assert resting.size and np.min(resting) > 0.0 and np.max(resting) > 0.02  # counted, the table would make all 0
+
+
+def test_an_object_lifted_from_inside_its_support_may_leave_it():
+    """The README's lift (minimum-jerk, 41 samples) from a table whose top is 0.5 mm above the box's bottom face:
+    the box is inside the table (coal on the box and the half-space placed along the task, here) at the first
+    two samples, within path_check.SUPPORT_GAP, so it rests on it until it has left it: the same pairs are
+    feasible as on a table it touches, and so for the same move reversed (set down 0.5 mm into it). A slab under
+    the box only, 2 mm into it at the start, is no support: every pair collides with it at t = 0."""
+    import coal
+
+    from mag.feasibility.path_check import SUPPORT_GAP
+
+    K, T = 41, 2.0
+    t = np.linspace(0.0, T, K)
+    s = 10 * (t / T) ** 3 - 15 * (t / T) ** 4 + 6 * (t / T) ** 5
+    yaw = np.deg2rad(30.0) * s
+    zero = np.zeros(K)
+    poses = np.column_stack([np.full(K, 0.5), zero, 0.04 + 0.25 * s, zero, zero, np.sin(yaw / 2), np.cos(yaw / 2)])
+    lift = mag.Task.from_samples(t, poses, gravity=[0.0, 0.0, -9.81], name="lift")
+    place = mag.Task.from_samples(t, poses[::-1].copy(), gravity=[0.0, 0.0, -9.81], name="place")
+    down = [1.0, 0.0, 0.0, 0.0]
+    grasps = np.array([[0.0, 0.0, 0.02, *down], [0.06, 0.0, 0.02, *down], [-0.06, 0.0, 0.02, *down]])
+    box, robot = mag.load_object("box"), mag.load_robot("panda")
+    top = 5e-4
+    shape, half_space = coal.Box(*box.size), coal.Halfspace(np.array([0.0, 0.0, 1.0]), top)
+    path = lift.sample()
+
+    def into_table(k: int) -> float:
+        return coal.distance(shape, coal.Transform3s(path.R[k], path.p[k]), half_space, coal.Transform3s(),
+                             coal.DistanceRequest(), coal.DistanceResult())
+
+    assert -SUPPORT_GAP < into_table(0) < 0.0 and into_table(1) < 0.0  # still inside at the second sample
+    for task in (lift, place):
+        touching = mag.evaluate(robot, box, task, candidates=grasps, require_feasible=False,
+                                environment=[{"name": "table", "shape": "plane"}])
+        inside = mag.evaluate(robot, box, task, candidates=grasps, require_feasible=False,
+                              environment=[{"name": "table", "shape": "plane", "pose": {"xyz": [0.0, 0.0, top]}}])
+        assert touching.feasible.any()
+        assert np.array_equal(inside.feasible, touching.feasible), task.name
+    slab = [{"name": "slab", "shape": "box", "size": [0.3, 0.2, 0.1], "pose": {"xyz": [0.5, 0.0, -0.05 + 0.002]}}]
+    deep = mag.evaluate(robot, box, lift, candidates=grasps, require_feasible=False, environment=slab)
+    reached = [r for r in deep.reasons if not r.startswith(("unreachable", "gripper"))]
+    assert reached and all(r.startswith("collision at t = 0 s (held object with obstacle slab") for r in reached)

@@ -1,19 +1,18 @@
 """Executable along the task: a pair's joint path against the arm itself, the held object and the world.
 
-One Pinocchio GeometryModel per (arm, object, obstacles): the arm's collision geometry and its
-self-collision pairs (:mod:`mag.feasibility.collisions`); the held object (:func:`object_shape`), carried
-by the holding joint at the grasp's offset, paired with every arm geometry (the base link's too: it is
-fixed in the world as an obstacle is) except, for an arm without a gripper, those on the holding joint (a
-bare flange touches it); with a gripper, the fingers open
-to the pair's opening and may touch the object (up to :data:`TOUCH_DEPTH`), the rest of the hand may not;
-each obstacle and the mount plane (world frame, fixed) paired with every moving arm geometry and with the
-held object, except the object against the obstacles it rests on (within :data:`SUPPORT_GAP`) at the first
-(last) sample, there and inside the first (last) interval. :meth:`PathCollisions.check_path` checks the
-samples and the intervals between them (certified against the bound of :mod:`mag.feasibility.motion_bound`,
-bisected where it is not enough) and measures the clearance; :meth:`PathCollisions.check_paths` does so for
-the pairs of a work unit, their samples placed and bounded together; :meth:`PathCollisions.first_collision`
-checks the samples only. Lengths in metres, poses in the world frame (docs/method.md#collisions,
-docs/method.md#between-samples-collisions).
+One Pinocchio GeometryModel per (arm, object, obstacles): the arm's collision geometry and its self-collision
+pairs (:mod:`mag.feasibility.collisions`); the held object (:func:`object_shape`), carried by the holding
+joint at the grasp's offset, paired with every arm geometry (the base link's too: it is fixed in the world as
+an obstacle is) except, for an arm without a gripper, those on the holding joint (a bare flange touches it);
+with a gripper, the fingers open to the pair's opening and may touch the object (up to :data:`TOUCH_DEPTH`),
+the rest of the hand may not; each obstacle and the mount plane (world frame, fixed) paired with every moving
+arm geometry and with the held object, except the object against the obstacles it rests on (within
+:data:`SUPPORT_GAP`) from the first (back from the last) sample while it stays so, and inside the interval
+after. :meth:`PathCollisions.check_path` checks the samples and the intervals between them (certified against
+the bound of :mod:`mag.feasibility.motion_bound`, bisected where it is not enough) and measures the clearance;
+:meth:`PathCollisions.check_paths` does so for the pairs of a work unit, their samples placed and bounded
+together; :meth:`PathCollisions.first_collision` checks the samples only. Lengths in metres, poses in the
+world frame (docs/method.md#collisions, docs/method.md#between-samples-collisions).
 """
 
 from __future__ import annotations
@@ -73,8 +72,9 @@ NEAR = 0.01
 covers the placement's rounding)."""
 SUPPORT_GAP = 1e-3
 """An obstacle whose surface the held object is within this distance [m] of at the first (last) sample, outside
-it or inside it, is one it rests on there: the object may touch it at that sample and inside the first (last)
-interval, where it leaves (reaches) it. An object deeper inside an obstacle there collides with it."""
+it or inside it, is one it rests on there: the object may touch it at the samples from there on (back from
+there) while it stays within this distance of it, and inside the interval after them, where it leaves
+(reaches) it (:meth:`PathCollisions._resting`). An object deeper inside an obstacle there collides with it."""
 
 ENDS_KEPT = 256
 """Tasks whose held object's distances to the obstacles at the first and last pose a model keeps."""
@@ -167,7 +167,7 @@ class _Walk:
     opening: float | None = None
     object_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))  # held object at the first sample
     object_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
-    resting: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((2, 0), dtype=bool))  # (2, P) supports
+    resting: NDArray[np.int64] = field(default_factory=lambda: np.zeros((2, 0), dtype=np.int64))  # (2, P) spans
     counted: NDArray[np.bool_] | None = None  # (P,) pairs in the clearance between samples (PathCollisions._counted)
     best: float = np.inf
     best_t: float | None = None
@@ -205,8 +205,8 @@ class PathCollisions:
         notes: One-line remarks (no geometry, a polygon extruded, a mesh's hull).
         holder: The joint holding the object (the tool frame's).
         world_pairs: Per pair, True for the held object against an obstacle or the arm's base link (and what is
-            fixed to it: in the world too); not checked at an end sample nor inside the interval next to it where
-            the object rests on it there (:meth:`_resting`).
+            fixed to it: in the world too); not checked where the object rests on it at the ends, nor inside the
+            interval after (:meth:`_resting`).
         base_overlap: The collision of obstacles overlapping the arm's base link or what is fixed to it
             (:func:`mag.feasibility.base_overlap.base_overlaps`): every path checked has it at its first sample;
             None when no obstacle does. overlap_notes: A line per (base link, obstacle) (also among ``notes``).
@@ -247,6 +247,7 @@ class PathCollisions:
     _box_pairs: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=dict, repr=False)
     _masks: dict[tuple[object, ...], NDArray[np.bool_]] = field(default_factory=dict, repr=False)
     _ends: dict[tuple[object, ...], NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    _spans: dict[tuple[object, ...], NDArray[np.int64]] = field(default_factory=dict, repr=False)
     _pieces: dict[int, PairPieces] = field(default_factory=dict, repr=False)
     _no_pieces: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     _stale: set[int] = field(default_factory=set, repr=False)
@@ -416,7 +417,7 @@ class PathCollisions:
         hit = self._sample_hit(walk)
         if hit is None:
             return None
-        return self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit == 0, hit == len(walk.q) - 1),
+        return self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit, interval=False),
                             gap=walk.gap[hit])
 
     def check_path(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
@@ -433,7 +434,7 @@ class PathCollisions:
         distances are lower bounds found cheapest first: bounding spheres, then convex hulls (less
         :func:`hull_lower`), exact for a mesh, box or hull against a plane (its vertices); coal on the meshes
         only when the hulls touch. The held object against an obstacle it rests on at the first (last) sample is
-        not checked there nor inside the first (last) interval (:meth:`_resting`); pairs on one joint
+        not checked while it stays on it nor inside the interval after (:meth:`_resting`); pairs on one joint
         (the object and the hand) keep their distance and are checked at the first sample.
 
         The clearance is the least distance [m] between the arm and itself, the arm and the obstacles and
@@ -569,13 +570,12 @@ class PathCollisions:
 
     def _verdict(self, walk: _Walk, hit: int | None, between: tuple[int, float] | None) -> PathVerdict:
         """The verdict from the first sample in collision and the first collision between samples."""
-        K = len(walk.t)
         if between is not None:
             k, s = between
             reason = self._reason(self._config(walk, k, s), float(walk.t[k] + s * (walk.t[k + 1] - walk.t[k])),
-                                  _exempt(walk, k == 0, k == K - 2))
+                                  _exempt(walk, k, interval=True))
         elif hit is not None:
-            reason = self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit == 0, hit == K - 1),
+            reason = self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit, interval=False),
                                   gap=walk.gap[hit])
         else:
             bodies = None if walk.best_pair < 0 else self._pair_names(walk.best_pair)
@@ -917,10 +917,10 @@ class PathCollisions:
                 return k
         return first
 
-    def _mask(self, kind: str, K: int, resting: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+    def _mask(self, kind: str, K: int, resting: NDArray[np.int64] | None = None) -> NDArray[np.bool_]:
         """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
         one joint at the first sample, the held object against the obstacles it rests on (``resting`` (2, P),
-        :meth:`_resting`) not at the first and last); ``count`` in the clearance (:attr:`_clear`, less the held
+        :meth:`_resting`) not where it rests on them); ``count`` in the clearance (:attr:`_clear`, less the held
         object against the obstacles it rests on at the first or last sample: it leaves and reaches them, so that
         distance is near zero by the task's design; against the others it counts)."""
         key = (kind, K, None if resting is None else resting.tobytes())
@@ -929,8 +929,7 @@ class PathCollisions:
             if kind == "check":
                 mask = np.ones((K, len(self._pairs)), dtype=bool)
                 if resting is not None and resting.size:  # the object rests on its supports at the ends
-                    mask[0] &= ~resting[0]
-                    mask[K - 1] &= ~resting[1]
+                    mask &= ~_on_supports(resting, K, intervals=False)
             else:
                 supports = resting.any(axis=0) if resting is not None and resting.size else False
                 mask = np.broadcast_to(self._clear & ~supports, (K, len(self._pairs))).copy()
@@ -1016,26 +1015,63 @@ class PathCollisions:
                     del state[c]
         return None
 
-    def _active(self, K: int, resting: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    def _active(self, K: int, resting: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(K-1, P) the pairs checked inside each interval: not those on one joint, nor the held object against
-        the obstacles it rests on (``resting`` (2, P), :meth:`_resting`) inside the first and last interval (it
-        leaves and reaches its supports); read only."""
+        the obstacles it rests on (``resting`` (2, P), :meth:`_resting`) inside the intervals of its spans at the
+        ends (it leaves and reaches its supports: :func:`_on_supports`); read only."""
         key = ("active", K, resting.tobytes())
         active = self._masks.get(key)
         if active is None:
             active = np.broadcast_to(~self._same, (K - 1, len(self._same))).copy()
             if resting.size:
-                active[0] &= ~resting[0]
-                active[K - 2] &= ~resting[1]
+                active &= ~_on_supports(resting, K, intervals=True)
             active.flags.writeable = False
             self._masks[key] = active
         return active
 
-    def _resting(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """(2, P) the held object's pairs with the obstacles it rests on at the first and at the last of its (K, 3)
-        positions and (K, 3, 3) orientations in the world: within :data:`SUPPORT_GAP` of its surface there, outside
-        or inside (:meth:`_end_distances`)."""
-        return np.abs(self._end_distances(object_p, object_R)) <= SUPPORT_GAP
+    def _resting(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.int64]:
+        """(2, P) per pair of the held object and an obstacle it rests on at the first (row 0) or the last (row 1) of
+        its (K, 3) positions and (K, 3, 3) orientations in the world, within :data:`SUPPORT_GAP` of its surface there,
+        outside or inside (:meth:`_end_distances`): the samples from that end through which it stays so (0: it does
+        not rest on it there). A box lifted off a table from 0.5 mm inside it is still inside at the second sample
+        of a minimum-jerk lift; the pair is not checked at those samples nor inside the interval after them (where
+        the object leaves the support, or reaches it at the last)."""
+        ends = self._end_distances(object_p, object_R)
+        spans = (np.abs(ends) <= SUPPORT_GAP).astype(np.int64)
+        if not spans.any():
+            return spans
+        p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+        key = ("spans", p.tobytes(), R.tobytes())
+        kept = self._spans.get(key)
+        if kept is not None:
+            return kept
+        for row, c in zip(*np.nonzero(spans), strict=True):
+            spans[row, c] = self._support_span(int(c), p, R, last=bool(row))
+        spans.flags.writeable = False
+        if len(self._spans) >= ENDS_KEPT:  # a planner's many tasks in one process: the memory stays bounded
+            self._spans.clear()
+        self._spans[key] = spans
+        return spans
+
+    def _support_span(self, pair: int, object_p: NDArray[np.float64], object_R: NDArray[np.float64], last: bool
+                      ) -> int:
+        """How many samples from the first (``last``: from the last) the held object stays within
+        :data:`SUPPORT_GAP` of the obstacle of ``pair`` (coal's signed distance, object poses as in
+        :meth:`_resting`); at least 1, the end itself."""
+        shapes, p, R = self.geom_model.geometryObjects, np.asarray(object_p, dtype=float), np.asarray(object_R)
+        cp = self.geom_model.collisionPairs[pair]
+        other = shapes[cp.second if cp.first == self.object_index else cp.first]
+        held = shapes[self.object_index].geometry if self.object_index is not None else None
+        M = coal.Transform3s(other.placement.rotation, other.placement.translation)
+        order = range(len(p) - 2, -1, -1) if last else range(1, len(p))
+        span = 1
+        for k in order:
+            d = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry, M, coal.DistanceRequest(),
+                              coal.DistanceResult())
+            if abs(d) > SUPPORT_GAP:
+                break
+            span += 1
+        return span
 
     def _end_distances(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.float64]:
         """(2, P) coal's signed distance [m] of the held object's shape at its first and at its last pose to each
@@ -1195,12 +1231,22 @@ def _checked_object_path(object_p: NDArray[np.float64], object_R: NDArray[np.flo
                          f"and ({K}, 3, 3), one per sample", field="object_p")
 
 
-def _exempt(walk: _Walk, first: bool, last: bool) -> NDArray[np.bool_] | None:
-    """(P,) the pairs of the held object and the obstacles it rests on at the path's first sample (``first``: at
-    it or inside the first interval) or its last (``last``); None when neither."""
-    if not (first or last) or not walk.resting.size:
+def _on_supports(spans: NDArray[np.int64], K: int, intervals: bool) -> NDArray[np.bool_]:
+    """(K, P) (``intervals``: (K - 1, P)) where the held object is on a support it rests on, from the (2, P) ``spans``
+    of :meth:`PathCollisions._resting`: the samples of a span, and the intervals from its first sample up to the
+    one after its last (the object leaves the support, or reaches it, inside it)."""
+    n = K - 1 if intervals else K
+    k = np.arange(n)[:, None]
+    return (k < spans[0]) | (k >= n - spans[1])
+
+
+def _exempt(walk: _Walk, k: int, interval: bool) -> NDArray[np.bool_] | None:
+    """(P,) the pairs of the held object and the obstacles it rests on at sample ``k`` of the path (``interval``:
+    inside interval ``k``; :func:`_on_supports`); None when none is."""
+    if not walk.resting.size:
         return None
-    return (walk.resting[0] & first) | (walk.resting[1] & last)
+    on = _on_supports(walk.resting, len(walk.t), interval)[k]
+    return on if on.any() else None
 
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
