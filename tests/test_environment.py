@@ -118,6 +118,10 @@ BAD = [
      "missing; expected a length in m (along the pose's z)"),
     ("  - {name: t, shape: plane}\n  - {name: t, shape: sphere, radius: 1}\n", "environment[1].name",
      "duplicate obstacle name 't' (also environment[0]); expected unique names"),
+    ("  - {name: t, shape: plane}\n  - {name: mount plane, shape: sphere, radius: 1}\n", "environment[1].name",
+     "got 'mount plane', the name mag gives the plane the arm stands on; expected another name"),
+    ("  - {name: held object, shape: sphere, radius: 1}\n", "environment[0].name",
+     "got 'held object', the name mag gives the object the arm holds; expected another name"),
     ("  - {name: t, shape: plane}\n  - {name: b, shape: box, size: [1, 1, 1], colour: red}\n", "environment[1]",
      "unknown key 'colour' (expected one of: name, pose, shape, size)"),
     ("  - {name: b, shape: box, sise: [1, 1, 1]}\n", "environment[0]", "unknown key 'sise'; did you mean 'size'?"),
@@ -413,3 +417,28 @@ def test_json_schema_accepts_both_file_forms(tmp_path):
     tables = schemas.reference_tables()
     for shape in ("box", "cylinder", "sphere", "plane", "mesh"):
         assert f"#### environment (`shape: {shape}`)" in tables
+
+
+def test_a_concave_mesh_obstacle_says_its_hull_is_the_shape(tmp_path):
+    """A mesh obstacle collides as its convex hull: two posts in one STL are one solid block between them. The
+    collision model says so in a note (the volumes: trimesh's of the mesh and of its hull, here); a box mesh, its
+    own hull, gets none."""
+    import trimesh
+
+    from mag.feasibility.path_check import path_collisions
+    from mag.inputs.environment import Obstacle
+
+    posts = trimesh.util.concatenate([trimesh.creation.box([0.05, 0.05, 0.6]).apply_translation([0, y, 0.3])
+                                      for y in (-0.6, 0.6)])
+    posts.export(tmp_path / "posts.stl")
+    trimesh.creation.box([0.1, 0.2, 0.3]).export(tmp_path / "cube.stl")
+    assert posts.convex_hull.volume > 10 * posts.volume
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    model = path_collisions(robot, box, [Obstacle(name="posts", shape="mesh", size=(1.0,), mesh=tmp_path / "posts.stl",
+                                                  pose=pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.0])))])
+    hull = [n for n in model.notes if "obstacle posts" in n]
+    assert len(hull) == 1 and "the convex hull of mesh posts.stl" in hull[0], model.notes
+    assert f"{posts.convex_hull.volume:.3g}" in hull[0] and "the hull is the collision shape" in hull[0]
+    cube = path_collisions(robot, box, [Obstacle(name="cube", shape="mesh", size=(1.0,), mesh=tmp_path / "cube.stl",
+                                                 pose=pin.SE3(np.eye(3), np.array([0.5, 0.5, 0.5])))])
+    assert not [n for n in cube.notes if "obstacle cube" in n], cube.notes

@@ -20,6 +20,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import NamedTuple
 
 import coal
@@ -52,17 +53,11 @@ from mag.feasibility.motion_bound import (
     pair_weights,
     prismatic_extent,
 )
-from mag.feasibility.shapes import object_shape
-from mag.inputs.environment import Obstacle
+from mag.feasibility.shapes import HULL_VOLUME_TOLERANCE, object_shape
+from mag.inputs.environment import MOUNT_NAME, OBJECT_NAME, Obstacle
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.reasons import Reason, ReasonKind
-
-OBJECT_NAME = "held object"
-"""Name of the held object's geometry in the reasons."""
-
-MOUNT_NAME = "mount plane"
-"""Name of the plane the base stands on (an obstacle unless the robot's ``mount`` is ``none``)."""
 
 TOUCH_DEPTH = 5e-4
 """[m] How far a touch link (a finger) may sink into the held object: fingers resting on it are allowed."""
@@ -1278,7 +1273,9 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
         world.append(mount_plane(robot))
     given = []  # the obstacles' indices (not the mount plane's)
     for n, ob in enumerate(world):
-        index = _add_fixed(geom, ob.name, obstacle_shape(ob), ob.pose)
+        shape, hull_notes = obstacle_shape(ob)
+        notes += hull_notes
+        index = _add_fixed(geom, ob.name, shape, ob.pose)
         names.append(ob.name if ob.name == MOUNT_NAME else ob.body)
         if n < len(obstacles):
             given.append(index)
@@ -1331,20 +1328,29 @@ def _add_fixed(geom: pin.GeometryModel, name: str, shape: coal.CollisionGeometry
     return int(geom.addGeometryObject(pin.GeometryObject(name, 0, 0, pose, shape)))
 
 
-def obstacle_shape(ob: Obstacle) -> coal.CollisionGeometry:
-    """The coal shape of an obstacle in its own frame (a plane: the half-space below its +z)."""
+def obstacle_shape(ob: Obstacle) -> tuple[coal.CollisionGeometry, list[str]]:
+    """The coal shape of an obstacle in its own frame (a plane: the half-space below its +z; a mesh: its convex
+    hull) and a note when that hull differs from the mesh by more than :data:`HULL_VOLUME_TOLERANCE` of its
+    volume, as for a held object (a bin or a shelf is solid inside its hull)."""
     if ob.shape == "box":
-        return coal.Box(*ob.size)
+        return coal.Box(*ob.size), []
     if ob.shape == "cylinder":
-        return coal.Cylinder(ob.size[0], ob.size[1])
+        return coal.Cylinder(ob.size[0], ob.size[1]), []
     if ob.shape == "sphere":
-        return coal.Sphere(ob.size[0])
+        return coal.Sphere(ob.size[0]), []
     if ob.shape == "plane":
-        return coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+        return coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0), []
     loader = coal.MeshLoader()
     scale = ob.size[0] if ob.size else 1.0
     mesh = loader.load(str(ob.mesh), np.full(3, scale))
-    return solid_hull(mesh.vertices())
+    hull = solid_hull(mesh.vertices())
+    volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
+    if volume > 0.0 and abs(hull_volume - volume) <= HULL_VOLUME_TOLERANCE * volume:
+        return hull, []
+    name = Path(str(ob.mesh)).name
+    return hull, [f"{ob.body}: the convex hull of mesh {name} ({hull_volume:.6g} m^3) differs from the mesh "
+                  f"({volume:.6g} m^3) by more than {100 * HULL_VOLUME_TOLERANCE:g} %; the hull is the collision "
+                  "shape, solid inside (give a concave obstacle's parts as obstacles of their own)"]
 
 
 __all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",

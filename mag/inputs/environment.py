@@ -49,6 +49,16 @@ SIZE_FORMS = {
 FIELD = "environment"
 """The YAML key of an environment, and the field its errors name (``environment[2].size``)."""
 
+OBJECT_NAME = "held object"
+"""Name of the held object's geometry in collision reasons (not an obstacle's)."""
+
+MOUNT_NAME = "mount plane"
+"""Name of the plane the base stands on in collision reasons (an obstacle unless the robot's ``mount`` is ``none``;
+mag's own, not a user's: the clearance knows it by that name)."""
+
+RESERVED_NAMES = (MOUNT_NAME, OBJECT_NAME)
+"""Names an environment's obstacle may not take: the reasons and the clearance would take it for mag's own."""
+
 
 @dataclass(frozen=True)
 class Obstacle:
@@ -255,6 +265,10 @@ def _build(items: list[Any], base: Path | None, where: str | Path | None) -> tup
     out = [item if isinstance(item, Obstacle) else _from_mapping(item, i, base, where) for i, item in enumerate(items)]
     seen: dict[str, int] = {}
     for i, o in enumerate(out):
+        if o.name.strip() in RESERVED_NAMES:
+            whose = "plane the arm stands on" if o.name.strip() == MOUNT_NAME else "object the arm holds"
+            raise InputFileError(f"got {o.name!r}, the name mag gives the {whose}; expected another name",
+                                 source=where, field=f"{FIELD}[{i}].name")
         if o.name in seen:
             raise InputFileError(f"duplicate obstacle name {o.name!r} (also {FIELD}[{seen[o.name]}]); expected "
                                  "unique names", source=where, field=f"{FIELD}[{i}].name")

@@ -374,7 +374,8 @@ class PlaneObstacle(_Obstacle):
 
 
 class MeshObstacle(_Obstacle):
-    """A triangle mesh file (path relative to this file), its coordinates times scale [m] in the pose's frame."""
+    """A triangle mesh file (path relative to this file), its coordinates times scale [m] in the pose's frame; it
+    collides as its convex hull, solid inside (a note says so when the hull differs from the mesh)."""
 
     expects: ClassVar[dict[str, str]] = {**_Obstacle.expects, "file": "a mesh file path (relative to this file)"}
     name: ObstacleName

@@ -56,7 +56,7 @@ STATIC_FORMATS = (".png", ".glb")
 LIGHT = np.array([0.4, -0.5, 0.77]) / np.linalg.norm([0.4, -0.5, 0.77])
 """Direction of the light of static PNG views (world frame)."""
 HELD_OBJECT = "held object"
-"""The held object's name in collision reasons (:data:`mag.feasibility.path_check.OBJECT_NAME`)."""
+"""The held object's name in collision reasons (:data:`mag.inputs.environment.OBJECT_NAME`)."""
 
 
 @dataclass(frozen=True)
