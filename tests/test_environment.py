@@ -442,3 +442,23 @@ def test_a_concave_mesh_obstacle_says_its_hull_is_the_shape(tmp_path):
     cube = path_collisions(robot, box, [Obstacle(name="cube", shape="mesh", size=(1.0,), mesh=tmp_path / "cube.stl",
                                                  pose=pin.SE3(np.eye(3), np.array([0.5, 0.5, 0.5])))])
     assert not [n for n in cube.notes if "obstacle cube" in n], cube.notes
+
+
+def test_api_obstacle_mappings_take_arrays_tuples_and_transforms():
+    """A planner's mapping may give numpy arrays, numpy numbers and tuples where YAML gives lists, and a pose as a
+    pin.SE3 or a 4 x 4 transform: the same obstacles as the plain mappings; a transform that is not rigid is the
+    entry's pose error."""
+    from mag.inputs.environment import load_environment
+
+    M = np.eye(4)
+    M[:3, 3] = [0.5, 0.2, 0.3]
+    plain = load_environment([{"name": "b", "shape": "box", "size": [0.1, 0.2, 0.3], "pose": {"xyz": [0.5, 0.2, 0.3]}},
+                              {"name": "s", "shape": "sphere", "radius": 0.1, "pose": {"xyz": [0.5, 0.2, 0.3]}}])
+    for box_pose, sphere_pose in (({"xyz": (0.5, 0.2, 0.3)}, pin.SE3(M)), ({"xyz": np.array([0.5, 0.2, 0.3])}, M)):
+        given = load_environment([{"name": "b", "shape": "box", "size": np.array([0.1, 0.2, 0.3]), "pose": box_pose},
+                                  {"name": "s", "shape": "sphere", "radius": np.float64(0.1), "pose": sphere_pose}])
+        assert given == plain
+    bad = M.copy()
+    bad[:3, :3] = 0.0
+    with pytest.raises(UsageError, match=r"environment\[0\]\.pose: expected a rotation matrix"):
+        load_environment([{"name": "s", "shape": "sphere", "radius": 0.1, "pose": bad}])

@@ -276,9 +276,30 @@ def _build(items: list[Any], base: Path | None, where: str | Path | None) -> tup
     return tuple(out)
 
 
+def _plain(value: Any) -> Any:
+    """``value`` with numpy arrays, numpy scalars and tuples as the lists and numbers YAML gives (an API mapping)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None) -> Obstacle:
-    """Entry ``i``: checked against its shape's schema, then built (a relative mesh file is read from ``base``)."""
+    """Entry ``i``: checked against its shape's schema, then built (a relative mesh file is read from ``base``). An
+    API mapping may give arrays and tuples for lists, and a ``pose`` as anything :meth:`Pose.of` takes (a
+    ``pin.SE3``, a 4 x 4 transform)."""
     at = f"{FIELD}[{i}]"
+    given_pose = raw.get("pose") if isinstance(raw, dict) else None
+    if isinstance(given_pose, (pin.SE3, np.ndarray)):  # a transform: Obstacle checks it
+        raw = {k: v for k, v in raw.items() if k != "pose"}
+    else:
+        given_pose = None
+    raw = _plain(raw)
     try:
         validate("environment", {FIELD: [raw]}, where)
     except InputFileError as exc:  # validated alone: renumber its field
@@ -287,7 +308,7 @@ def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None)
         raise InputFileError(exc.detail, source=where, field=name) from None
     shape = raw["shape"]
     size = _entry_size(raw, shape)
-    pose = pin.SE3.Identity() if raw.get("pose") is None else \
+    pose = given_pose if given_pose is not None else pin.SE3.Identity() if raw.get("pose") is None else \
         read_pose(raw["pose"], cast(Path, where), f"{at}.pose").to_se3()
     mesh = _mesh_file(raw["file"], base, where, f"{at}.file") if shape == "mesh" else None
     try:
