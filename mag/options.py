@@ -75,3 +75,6 @@ def check_effects(collisions: bool, approach: float | None, min_clearance: float
     if rolls is not None and not spatial:
         raise UsageError("turns a spatial task's default candidates about their approach axis; a planar task's have "
                          "none: expected no rolls with a planar task", field=names[2])
+    if approach is not None and not spatial:
+        raise UsageError("backs the tool off along its z axis, out of a planar task's plane: expected no approach "
+                         "with a planar task", field=names[0])

@@ -200,3 +200,39 @@ def test_an_arm_without_geometry_checks_the_reach_only(panda):
     q = np.array([0.3, 0.6, 0.4])[: robot.nq]
     far = approach_check(robot, model, q, np.zeros(3), np.eye(3), 5.0)
     assert far is not None and "out of reach" in far.detail
+
+
+def test_an_evaluation_checks_the_approach_of_an_arm_without_geometry(tmp_path):
+    """An evaluation with an approach on an arm whose URDF has no collision geometry (the UR5's, stripped) still
+    checks its reach: a pair whose pre-grasp point, 2 m back along the tool's z from its start, is farther from
+    the shoulder joint than the arm is long (its joints' and tool frame's offsets summed; forward kinematics here)
+    is infeasible with an approach reason, and a pair left feasible has its point within that length; 10 cm back
+    keeps pairs. A planar task has no approach (the tool backs off out of its plane): refused."""
+    import re
+
+    src = mag.load_robot("ur5").source
+    text = re.sub(r"<collision>.*?</collision>|<visual>.*?</visual>", "", Path(src).read_text(), flags=re.S)
+    bare = tmp_path / "ur5_bare.urdf"
+    bare.write_text(text)
+    robot = mag.load_robot(bare, mag.RobotOptions(ee_frame="tool0"))
+    assert not collision_model(robot, mag.load_object("box"), ()).checked
+    box, task = mag.load_object("box"), mag.load_task("spatial_line")
+    model, data = robot.model, robot.data
+    length = sum(np.linalg.norm(model.jointPlacements[j].translation) for j in range(3, model.njoints))
+    length += np.linalg.norm(model.frames[robot.ee_frame_id].placement.translation)
+    free = mag.evaluate(robot, box, task, require_feasible=False, jobs=1)
+    far = mag.evaluate(robot, box, task, approach=2.0, require_feasible=False, jobs=1)
+    beyond = 0
+    for i in np.flatnonzero(free.feasible):
+        pin.framesForwardKinematics(model, data, free.q[i, 0])
+        tool, shoulder = data.oMf[robot.ee_frame_id], data.oMi[2].translation
+        out = np.linalg.norm(tool.translation - 2.0 * tool.rotation[:, 2] - shoulder) > length
+        beyond += out
+        if out or not far.feasible[i]:
+            assert far.reasons[i].startswith("approach at t = 0 s (pre-grasp pose 2 m back is out of reach"), \
+                far.reasons[i]
+    assert beyond > 0 and far.feasible.sum() < free.feasible.sum()
+    near = mag.evaluate(robot, box, task, approach=0.1, jobs=1)
+    assert near.feasible.any()
+    with pytest.raises(mag.MagError, match="approach: backs the tool off along its z axis, out of a planar task"):
+        mag.evaluate(mag.load_robot(ROBOTS / "planar_3r.urdf"), "rectangle", "paper_line", approach=0.1)

@@ -79,7 +79,7 @@ def test_a_turn_about_the_tool_axis_needs_the_numerical_ik_on_the_panda(tmp_path
     assert held.exit_code == 1, held.output
     line = error_line(held)
     assert "no (candidate, branch) pair is feasible" in line
-    assert "most branches are lost with panda_joint7 held still" in line and "--ik numerical" in line, line
+    assert "the branches lost were lost with panda_joint7 held still" in line and "--ik numerical" in line, line
 
     out = tmp_path / "numerical.csv"
     free = run_cli("evaluate", "--robot", "panda", "--object", BOX, "--task", task, "--ik", "numerical", "--quiet",

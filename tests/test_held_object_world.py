@@ -291,3 +291,38 @@ def test_an_object_lifted_from_inside_its_support_may_leave_it():
     deep = mag.evaluate(robot, box, lift, candidates=grasps, require_feasible=False, environment=slab)
     reached = [r for r in deep.reasons if not r.startswith(("unreachable", "gripper"))]
     assert reached and all(r.startswith("collision at t = 0 s (held object with obstacle slab") for r in reached)
+
+
+def test_a_support_span_ends_where_the_object_first_leaves_it():
+    """The box 0.5 mm into a table for three samples, 1 cm above it for five, back 0.5 mm into it for two (a dip),
+    then up: its span on the table (coal on the box and the half-space, here) is the first three samples only, so
+    the dip is checked; the last samples are clear of it (no span there). An obstacle given mag's own body's name
+    is refused however it reaches the collision model."""
+    import coal
+
+    from mag.exceptions import UsageError
+    from mag.feasibility.path_check import SUPPORT_GAP
+
+    box = mag.load_object("box")
+    half = box.size[2] / 2
+    z = np.array([-5e-4] * 3 + [0.01] * 5 + [-5e-4] * 2 + [0.05] * 11) + half
+    K = len(z)
+    p = np.column_stack([np.full(K, 0.5), np.zeros(K), z])
+    R = np.repeat(np.eye(3)[None], K, axis=0)
+    table = Obstacle(name="table", shape="plane", size=())
+    model = path_collisions(mag.load_robot("ur5"), box, [table])
+    pair = next(c for c in range(len(model.geom_model.collisionPairs))
+                if set(model._pair_names(c)) == {"held object", "obstacle table"})
+    shape, plane = coal.Box(*box.size), coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+    gaps = [coal.distance(shape, coal.Transform3s(R[k], p[k]), plane, coal.Transform3s(), coal.DistanceRequest(),
+                          coal.DistanceResult()) for k in range(K)]
+    on = [abs(g) <= SUPPORT_GAP for g in gaps]
+    first_off = on.index(False)
+    assert first_off == 3 and on[8] and on[9] and not on[-1]
+    spans = model._resting(p, R)
+    assert spans[0, pair] == first_off and spans[1, pair] == 0
+    checked = model._mask("check", K, spans)[:, pair]
+    assert not checked[:first_off].any() and checked[first_off:].all()  # the dip at samples 8 and 9 is checked
+    for name in ("mount plane", "held object"):
+        with pytest.raises(UsageError, match=f"obstacle named '{name}', the name of mag's own {name}"):
+            path_collisions(mag.load_robot("ur5"), box, [Obstacle(name=name, shape="sphere", size=(0.05,))])

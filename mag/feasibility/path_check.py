@@ -54,7 +54,7 @@ from mag.feasibility.motion_bound import (
     prismatic_extent,
 )
 from mag.feasibility.shapes import HULL_VOLUME_TOLERANCE, object_shape
-from mag.inputs.environment import MOUNT_NAME, OBJECT_NAME, Obstacle
+from mag.inputs.environment import MOUNT_NAME, OBJECT_NAME, RESERVED_NAMES, Obstacle
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
 from mag.reasons import Reason, ReasonKind
@@ -892,7 +892,7 @@ class PathCollisions:
 
     def _sample_hit(self, walk: _Walk) -> int | None:
         """The first sample where a pair collides (None: every sample is free); pairs on one joint are decided
-        at the first sample, the held object against the obstacles it rests on not at the first and last. A
+        at the first sample, the held object against the obstacles it rests on not where it rests on them. A
         pair is looked at where its lower bound is within :data:`NEAR`; a vertex shape against a plane (exact)
         collides where it is at most 0, the others as coal finds them (the geometries placed, not their hulls),
         but for a box and a geometry whose bounding sphere is farther from it than :data:`BOX_CLEAR` (free)."""
@@ -918,7 +918,8 @@ class PathCollisions:
         :meth:`_resting`) not where it rests on them); ``count`` in the clearance (:attr:`_clear`, less the held
         object against the obstacles it rests on at the first or last sample: it leaves and reaches them, so that
         distance is near zero by the task's design; against the others it counts)."""
-        key = (kind, K, None if resting is None else resting.tobytes())
+        spans = None if resting is None else (resting > 0).any(axis=0) if kind == "count" else resting
+        key = (kind, K, None if spans is None else spans.tobytes())  # the clearance's: which pairs, not how long
         mask = self._masks.get(key)
         if mask is None:
             if kind == "check":
@@ -930,7 +931,7 @@ class PathCollisions:
                 mask = np.broadcast_to(self._clear & ~supports, (K, len(self._pairs))).copy()
             mask[1:, self._same] = False
             mask.flags.writeable = False
-            self._masks[key] = mask
+            self._keep_mask(key, mask)
         return mask
 
     def _record(self, walk: _Walk, pair: int, distance: float, t: float) -> None:
@@ -1010,6 +1011,13 @@ class PathCollisions:
                     del state[c]
         return None
 
+    def _keep_mask(self, key: tuple[object, ...], mask: NDArray[np.bool_]) -> None:
+        """Keep ``mask`` under ``key``; a planner's many tasks in one process (other lengths, other support spans)
+        keep the memory bounded: the masks go when there are :data:`ENDS_KEPT` of them."""
+        if len(self._masks) >= ENDS_KEPT:
+            self._masks.clear()
+        self._masks[key] = mask
+
     def _active(self, K: int, resting: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(K-1, P) the pairs checked inside each interval: not those on one joint, nor the held object against
         the obstacles it rests on (``resting`` (2, P), :meth:`_resting`) inside the intervals of its spans at the
@@ -1021,7 +1029,7 @@ class PathCollisions:
             if resting.size:
                 active &= ~_on_supports(resting, K, intervals=True)
             active.flags.writeable = False
-            self._masks[key] = active
+            self._keep_mask(key, active)
         return active
 
     def _resting(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -1196,7 +1204,7 @@ class PathCollisions:
                 gap: NDArray[np.float64] | None = None) -> Reason:
         """The collision at ``q``: every pair whose bounding spheres are within :data:`NEAR` computed again with
         its contact to name them, with the deepest penetration [m]; ``exempt``: (P,) the pairs of the object and
-        the obstacles it rests on there (at the first or last sample, or inside the first or last interval:
+        the obstacles it rests on there (the samples of its spans at the ends and the interval after them:
         :func:`_exempt`); ``gap``: (P,) the first lower bounds at ``q`` when known."""
         if gap is None:
             gap = self._sample_gaps(self._joint_placements(q[None]))[0][0]
@@ -1246,7 +1254,16 @@ def _exempt(walk: _Walk, k: int, interval: bool) -> NDArray[np.bool_] | None:
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
     """The collision model of ``robot`` holding ``obj`` among ``obstacles`` and its mount plane (module
-    docstring)."""
+    docstring).
+
+    Raises:
+        UsageError: an obstacle named as one of mag's own bodies (:data:`mag.inputs.environment.RESERVED_NAMES`:
+            its reasons and the clearance would take it for that body), however the obstacles were put together.
+    """
+    for ob in obstacles:
+        if ob.name.strip() in RESERVED_NAMES:
+            raise UsageError(f"obstacle named {ob.name!r}, the name of mag's own {ob.name.strip()}; expected another "
+                             "name", field="environment")
     arm = arm_collisions(robot)
     notes = [] if arm.has_geometry else [arm.note]
     geom = arm.geom_model.copy()
@@ -1348,9 +1365,11 @@ def obstacle_shape(ob: Obstacle) -> tuple[coal.CollisionGeometry, list[str]]:
     if volume > 0.0 and abs(hull_volume - volume) <= HULL_VOLUME_TOLERANCE * volume:
         return hull, []
     name = Path(str(ob.mesh)).name
-    return hull, [f"{ob.body}: the convex hull of mesh {name} ({hull_volume:.6g} m^3) differs from the mesh "
-                  f"({volume:.6g} m^3) by more than {100 * HULL_VOLUME_TOLERANCE:g} %; the hull is the collision "
-                  "shape, solid inside (give a concave obstacle's parts as obstacles of their own)"]
+    what = (f"mesh {name} encloses no volume (open or flat): its convex hull ({hull_volume:.6g} m^3)" if volume <= 0.0
+            else f"the convex hull of mesh {name} ({hull_volume:.6g} m^3) differs from the mesh ({volume:.6g} m^3) by "
+            f"more than {100 * HULL_VOLUME_TOLERANCE:g} %; the hull")
+    return hull, [f"{ob.body}: {what} is the collision shape, solid inside (give a concave obstacle's parts as "
+                  "obstacles of their own)"]
 
 
 __all__ = ["MOUNT_NAME", "OBJECT_NAME", "TOUCH_DEPTH", "PathCollisions", "PathVerdict", "mount_plane", "obstacle_shape",

@@ -291,11 +291,11 @@ def _plain(value: Any) -> Any:
 
 def _from_mapping(raw: Any, i: int, base: Path | None, where: str | Path | None) -> Obstacle:
     """Entry ``i``: checked against its shape's schema, then built (a relative mesh file is read from ``base``). An
-    API mapping may give arrays and tuples for lists, and a ``pose`` as anything :meth:`Pose.of` takes (a
-    ``pin.SE3``, a 4 x 4 transform)."""
+    API mapping may give arrays and tuples for lists, and a ``pose`` as a :class:`Pose`, a ``pin.SE3`` or a 4 x 4
+    transform (array)."""
     at = f"{FIELD}[{i}]"
     given_pose = raw.get("pose") if isinstance(raw, dict) else None
-    if isinstance(given_pose, (pin.SE3, np.ndarray)):  # a transform: Obstacle checks it
+    if isinstance(given_pose, (pin.SE3, Pose)) or (isinstance(given_pose, np.ndarray) and given_pose.shape == (4, 4)):
         raw = {k: v for k, v in raw.items() if k != "pose"}
     else:
         given_pose = None

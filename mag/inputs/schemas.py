@@ -318,7 +318,8 @@ class PoseSchema(Strict):
 
 # ---------------------------------------------------------------------------------------------- environments
 ObstacleName = Annotated[str, Field(min_length=1, max_length=200, description="obstacle name, unique in the "
-                                    "environment (a task's and its scene's together)")]
+                                    "environment (a task's and its scene's together); not 'mount plane' nor "
+                                    "'held object', mag's own bodies in collision reasons")]
 ObstacleSize = Annotated[float, Field(gt=0, le=MAX_OBSTACLE_SIZE, description="length [m]")]
 OBSTACLE_POSE_DEFAULT = "identity: the obstacle frame is the world frame"
 ObstaclePose = Annotated[PoseSchema | None, _default(OBSTACLE_POSE_DEFAULT)]

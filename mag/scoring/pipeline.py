@@ -271,9 +271,10 @@ def apply_start(robot: Robot, series: PairSeries, q_start: NDArray[np.float64] |
     return dataclasses.replace(series, why=tuple(why)), dist
 
 
-def _held_joint_hint(series: PairSeries, counts: list[tuple[str, int]]) -> str:
-    """The hint of :func:`check_reachable` when most pairs are lost along the task with a redundancy joint held
-    (a 7R arm's EAIK holds it still): the numerical IK holds another joint."""
+def _held_joint_hint(series: PairSeries, counts: list[tuple[str, int]], scene_arm: bool) -> str:
+    """The hint of :func:`check_reachable` when losing the branch is the most common reason and the branches were
+    lost with a redundancy joint held (a 7R arm's EAIK holds it still): the numerical IK holds another joint
+    (``scene_arm``: an arm of a scene, whose robot's sidecar says so; a single arm's ``--ik`` too)."""
     if not counts or counts[0][0] != ReasonKind.BRANCH_LOST.value:
         return ""
     held = [m.group(1) for w in series.why if w is not None and w.kind is ReasonKind.BRANCH_LOST
@@ -281,9 +282,11 @@ def _held_joint_hint(series: PairSeries, counts: list[tuple[str, int]]) -> str:
     if not held:
         return ""
     joint = Counter(held).most_common(1)[0][0]
-    return (f"; most branches are lost with {joint} held still along the task (EAIK's redundancy parameter): a task "
-            "that turns the object about the tool axis may need it to move; the numerical IK (ik: numerical, CLI "
-            "--ik numerical) holds the joint its start posture's Jacobian ranks last instead, another at most starts")
+    how = "ik: numerical in the sidecar of the arm's robot URDF" if scene_arm else \
+        "ik: numerical in the robot's sidecar, CLI --ik numerical"
+    return (f"; the branches lost were lost with {joint} held still along the task (EAIK's redundancy parameter): "
+            f"a task that turns the object about the tool axis may need it to move; the numerical IK ({how}) holds "
+            "the joint its start posture's Jacobian ranks last instead, another at most starts")
 
 
 def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True, notes: Sequence[str] = ()
@@ -303,7 +306,7 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
                 "the approach axis or candidates of your own may, or the object is too large for the gripper"
                 + (" (an arm has no gripper: a scene's default candidates then take one roll, on the surface)"
                    if bare else "") + hint)
-    hint += _held_joint_hint(series, counts)
+    hint += _held_joint_hint(series, counts, scene_arm=name_arm)
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "
                         f"{kinds}); expected grasp candidates the arm can hold along a task inside its workspace{hint}",

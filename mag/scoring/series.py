@@ -553,7 +553,11 @@ def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray
     if not job.collisions or fit is None:
         return clearance
     model, path = collision_model(arm, job.obj, job.obstacles), job.path
-    if not model.checked:
+    if not model.checked:  # no collision geometry: the approach's reach only
+        if job.approach is not None:
+            for i in [i for i, w in enumerate(why) if w is None]:
+                why[i] = approach_check(arm, model, pairs.q[i, 0], path.p[0], path.R[0], job.approach,
+                                        float(path.t[0]))
         return clearance
     todo = [i for i, w in enumerate(why) if w is None]
     widths = fit.opening[pairs.index[todo]] if todo else np.zeros(0)
