@@ -1254,16 +1254,8 @@ def _exempt(walk: _Walk, k: int, interval: bool) -> NDArray[np.bool_] | None:
 
 def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle] = ()) -> PathCollisions:
     """The collision model of ``robot`` holding ``obj`` among ``obstacles`` and its mount plane (module
-    docstring).
-
-    Raises:
-        UsageError: an obstacle named as one of mag's own bodies (:data:`mag.inputs.environment.RESERVED_NAMES`:
-            its reasons and the clearance would take it for that body), however the obstacles were put together.
-    """
-    for ob in obstacles:
-        if ob.name.strip() in RESERVED_NAMES:
-            raise UsageError(f"obstacle named {ob.name!r}, the name of mag's own {ob.name.strip()}; expected another "
-                             "name", field="environment")
+    docstring); :func:`_refuse_reserved` names first."""
+    _refuse_reserved(obstacles)
     arm = arm_collisions(robot)
     notes = [] if arm.has_geometry else [arm.note]
     geom = arm.geom_model.copy()
@@ -1316,6 +1308,16 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
         model.notes += model.overlap_notes
         model.base_overlap = contact_reason([b for b, _ in overlaps], max(d for _, d in overlaps), 0.0)
     return model
+
+
+def _refuse_reserved(obstacles: Sequence[Obstacle]) -> None:
+    """Raise :class:`UsageError` for an obstacle named as one of mag's own bodies
+    (:data:`mag.inputs.environment.RESERVED_NAMES`: its reasons and the clearance would take it for that body),
+    however the obstacles were put together."""
+    for ob in obstacles:
+        if ob.name.strip() in RESERVED_NAMES:
+            raise UsageError(f"obstacle named {ob.name!r}, the name of mag's own {ob.name.strip()}; expected another "
+                             "name", field="environment")
 
 
 def contact_reason(bodies: list[tuple[str, str]], depth: float, t: float) -> Reason:
