@@ -236,3 +236,42 @@ def test_an_evaluation_checks_the_approach_of_an_arm_without_geometry(tmp_path):
     assert near.feasible.any()
     with pytest.raises(mag.MagError, match="approach: backs the tool off along its z axis, out of a planar task"):
         mag.evaluate(mag.load_robot(ROBOTS / "planar_3r.urdf"), "rectangle", "paper_line", approach=0.1)
+
+
+def test_an_obstacle_smaller_than_a_step_is_caught_between_steps(monkeypatch):
+    """A ball of 1.5 mm radius 12 mm behind the Franka hand's back (a top grasp of the box lowered 0.15 m): at the
+    approach's steps 10 mm and 15 mm back it is outside the hand and then wholly inside it, clear of its
+    triangles both times (trimesh on the hand's mesh moved back along the tool's z, here), so only a check
+    between the steps finds it: the approach is blocked by the hand and the ball between 10 and 15 mm back.
+    Without that check the pair would pass."""
+    robot, box = mag.load_robot("panda"), mag.load_object("box")
+    K, T = 21, 2.0
+    t = np.linspace(0.0, T, K)
+    s = 10 * (t / T) ** 3 - 15 * (t / T) ** 4 + 6 * (t / T) ** 5
+    zero = np.zeros(K)
+    poses = np.column_stack([np.full(K, 0.5), zero, 0.45 - 0.15 * s, zero, zero, zero, np.ones(K)])
+    task = mag.Task.from_samples(t, poses, gravity=[0.0, 0.0, -9.81], name="lower")
+    grasp = np.array([[0.0, 0.0, 0.02, 1.0, 0.0, 0.0, 0.0]])
+    free = mag.evaluate(robot, box, task, candidates=grasp)
+    q = free.q[0, 0]
+    radius, centre = 0.0015, np.array([0.5, 0.08, 0.6117])
+    hand = _in_tool(robot, collision_model(robot, box, ()), q, "panda_hand")
+    in_tool = _tool(robot, q).actInv(centre)
+
+    def seen(back: float) -> tuple[bool, float]:
+        x = (in_tool + np.array([0.0, 0.0, back]))[None]  # the ball in the tool frame once it backed off
+        return bool(hand.contains(x)[0]), float(trimesh.proximity.closest_point(hand, x)[1][0])
+
+    assert STEP == 0.005 and hand.is_watertight
+    assert seen(0.010)[0] is False and seen(0.010)[1] > radius  # outside, clear, at one step
+    assert seen(0.015)[0] is True and seen(0.015)[1] > radius  # inside, clear of every triangle, at the next
+    assert seen(0.012)[1] < radius  # the surface passes through it between them
+    env = [{"name": "ball", "shape": "sphere", "radius": radius, "pose": {"xyz": centre.tolist()}}]
+    ev = mag.evaluate(robot, box, task, candidates=grasp, environment=env, approach=DISTANCE, require_feasible=False)
+    assert not ev.feasible.any()
+    for reason in ev.reasons:
+        assert reason.startswith("approach at t = 0 s (panda_hand with obstacle ball at "), reason
+        assert 0.010 < float(reason.split(" at ")[2].split(" m")[0]) <= 0.015
+    monkeypatch.setattr(approach, "_between_steps", lambda *args, **kwargs: None)
+    unchecked = mag.evaluate(robot, box, task, candidates=grasp, environment=env, approach=DISTANCE)
+    assert unchecked.feasible.all()

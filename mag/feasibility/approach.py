@@ -5,8 +5,9 @@ The pre-grasp pose is the grasp's tool pose moved back by ``distance`` [m] along
 the gripper is given in): ``p_pre = p_grasp - distance * z_tool``, same orientation. :func:`approach_path`
 follows that straight line from the grasp configuration in Cartesian steps of at most :data:`STEP` with
 damped-least-squares Newton corrections on the Robot's frame Jacobian (``LOCAL_WORLD_ALIGNED``), so the
-branch is kept by continuity; :func:`approach_check` checks each step's configuration for collisions with the
-gripper fully open and the object resting at its world pose.
+branch is kept by continuity; :func:`approach_check` checks each step's configuration, and the motion between
+two steps (:func:`first_contact`), for collisions with the gripper fully open and the object resting at its
+world pose.
 Lengths in metres, poses in the world frame (docs/method.md#the-approach).
 """
 
@@ -21,7 +22,9 @@ from numpy.typing import NDArray
 
 from mag import tolerances as tol
 from mag.exceptions import UsageError
-from mag.feasibility.path_check import PathCollisions
+from mag.feasibility.convex_bounds import hull_lower
+from mag.feasibility.motion_bound import by_velocity, geometry_weights
+from mag.feasibility.path_check import MAX_BISECTIONS, RESOLUTION, PathCollisions
 from mag.inputs.robot import Robot
 from mag.reasons import Reason, ReasonKind
 
@@ -212,8 +215,9 @@ def approach_check(robot: Robot, model: PathCollisions, q_grasp: NDArray[np.floa
     if hit is None:
         return None
     k, (a, b) = hit
-    return Reason(ReasonKind.APPROACH, t=t0, value=float(path.s[k]), bodies=((a, b),),
-                  detail=f"{a} with {b} at {path.s[k]:.3g} m from the grasp")
+    s = float(np.interp(k, np.arange(len(path.s)), path.s))  # a contact between two steps: where it is found
+    return Reason(ReasonKind.APPROACH, t=t0, value=s, bodies=((a, b),),
+                  detail=f"{a} with {b} at {s:.3g} m from the grasp")
 
 
 def _open(robot: Robot) -> float | None:
@@ -222,38 +226,126 @@ def _open(robot: Robot) -> float | None:
 
 
 def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDArray[np.float64],
-                  object_R: NDArray[np.float64], opening: float | None) -> tuple[int, tuple[str, str]] | None:
-    """The first configuration of ``qs`` (S, nq) where a pair other than held object vs obstacle touches, with
-    the object fixed at its world pose (p, R) and the fingers at ``opening`` [m]; its index and the two body
-    names, or None.
+                  object_R: NDArray[np.float64], opening: float | None) -> tuple[float, tuple[str, str]] | None:
+    """The first contact of a pair other than held object vs obstacle along the approach ``qs`` (S, nq), with the
+    object fixed at its world pose (p, R) and the fingers at ``opening`` [m]: where (an index into ``qs``,
+    fractional between two steps) and the two body names, or None.
 
-    Every such pair is checked at every configuration, stopping at the first contact: a mesh against a
-    plane obstacle by its vertices (a triangle meets the half-space below a plane exactly when one of its
-    vertices does; coal walks every triangle, 40-60 us a Panda link), every other pair by coal
-    (``pin.computeCollisions``), with the held object's pairs with obstacles and the mesh-plane pairs
-    deactivated meanwhile (reactivated on return)."""
-    geom, gd = model.geom_model, model.geom_data
+    Each step's configuration is checked: a mesh against a plane obstacle by its vertices (a triangle meets the
+    half-space below a plane exactly when one of its vertices does; coal walks every triangle, 40-60 us a
+    Panda link), every other pair by coal (``pin.computeCollisions``), with the held object's pairs with
+    obstacles and the mesh-plane pairs deactivated meanwhile (reactivated on return). Between two steps (the
+    joints interpolated linearly) a pair is free when its hulls' distance at either step, less its margin,
+    exceeds how far its geometries can move (:func:`_step_bounds`); else the interval is bisected, down to
+    :data:`~mag.feasibility.path_check.RESOLUTION` of motion (:func:`_between_steps`)."""
+    gd = model.geom_data
     below = list(model._mesh_below)  # the model's own mesh-plane pairs, decided by its vertex test
     skip = np.flatnonzero(model.world_pairs).tolist() + below
     p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+    bounds, pairs = _step_bounds(model, qs)
     for c in skip:
         gd.deactivateCollisionPair(c)
     try:
+        lower = None
         for k, q in enumerate(qs):
-            pin.forwardKinematics(model.arm.model, model.arm.data, q)
-            model.hold(q, p, R, opening)  # the object re-attached where it rests, the fingers at the opening
-            pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, gd)
-            hit = next((c for c in below if model._below(c)), None)
-            if hit is None and pin.computeCollisions(geom, gd, True):
-                hit = next(c for c in range(len(geom.collisionPairs))
-                           if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
+            hit = _contact_at(model, q, p, R, opening, below)
             if hit is not None:
-                pair = geom.collisionPairs[hit]
-                return k, (model.names[pair.first], model.names[pair.second])
+                return float(k), hit
+            if bounds is None or k + 1 == len(qs):
+                continue
+            lower = _lowers(model, pairs) if lower is None else lower
+            _contact_at(model, qs[k + 1], p, R, opening, below, check=False)
+            after = _lowers(model, pairs)
+            near = np.maximum(lower, after) <= bounds[k]  # neither end's distance outruns the motion
+            found = _between_steps(model, (qs[k], qs[k + 1]), (p, R, opening), below, pairs[near], bounds[k][near])
+            if found is not None:
+                return k + found[0], found[1]
+            lower = after
         return None
     finally:
         for c in skip:
             gd.activateCollisionPair(c)
+
+
+def _contact_at(model: PathCollisions, q: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64],
+                opening: float | None, below: list[int], check: bool = True) -> tuple[str, str] | None:
+    """Place every geometry at ``q`` (the object re-attached where it rests, the fingers at ``opening``) and, when
+    ``check``, the two bodies of the first pair in contact there (None: free)."""
+    geom, gd = model.geom_model, model.geom_data
+    pin.forwardKinematics(model.arm.model, model.arm.data, q)
+    model.hold(q, p, R, opening)
+    pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, gd)
+    if not check:
+        return None
+    hit = next((c for c in below if model._below(c)), None)
+    if hit is None and pin.computeCollisions(geom, gd, True):
+        hit = next(c for c in range(len(geom.collisionPairs))
+                   if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
+    if hit is None:
+        return None
+    pair = geom.collisionPairs[hit]
+    return model.names[pair.first], model.names[pair.second]
+
+
+def _step_bounds(model: PathCollisions, qs: NDArray[np.float64]) -> tuple[NDArray[np.float64] | None,
+                                                                          NDArray[np.int64]]:
+    """(S - 1, P') how far the two geometries of each pair the approach checks can move, together, between two
+    steps of ``qs`` with the joints interpolated linearly [m] (each geometry's own motion: the sum over its
+    supporting joints of ``|dq_i|`` times its largest distance from joint i's axis,
+    :func:`~mag.feasibility.motion_bound.geometry_weights`; the object and the obstacles rest), and those pairs
+    P' (not the object against the obstacles, nor two arm geometries on one joint); None without a motion bound
+    (the steps alone are checked)."""
+    chain = model._chain
+    pairs = np.flatnonzero(~model.world_pairs[:len(model._pairs)] & ~model._same).astype(np.int64)
+    if chain is None or len(qs) < 2:
+        return None, pairs
+    G = model.geom_model.ngeoms
+    joint = model._joint.copy()
+    if model.object_index is not None:
+        joint[model.object_index] = 0  # it rests during the approach
+    extent = np.zeros(chain.njoints)
+    for j in (np.flatnonzero(~chain.revolute[1:]) + 1).tolist():
+        extent[j] = float(np.max(np.abs(qs[:, chain.idx_q[j]])))
+    weights = by_velocity(chain, geometry_weights(chain, joint, model._local, model._radius, extent))  # (nv, G)
+    dq = np.abs(np.array([pin.difference(model.arm.model, a, b) for a, b in zip(qs[:-1], qs[1:], strict=True)]))
+    motion = dq @ weights  # (S - 1, G)
+    a, b = model._pairs[pairs].T
+    assert motion.shape[1] == G
+    return motion[:, a] + motion[:, b], pairs
+
+
+def _lowers(model: PathCollisions, pairs: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Lower bounds [m] of the distances of ``pairs`` less their margins at the placed configuration: their hulls'
+    (:func:`~mag.feasibility.convex_bounds.hull_lower`)."""
+    pin.updateGeometryPlacements(model.arm.model, model.arm.data, model._hulls, model._hull_data)
+    return np.array([hull_lower(float(pin.computeDistance(model._hulls, model._hull_data, c).min_distance))
+                     for c in pairs.tolist()]) - model._margin[pairs]
+
+
+def _between_steps(model: PathCollisions, ends: tuple[NDArray[np.float64], NDArray[np.float64]],
+                   held: tuple[NDArray[np.float64], NDArray[np.float64], float | None], below: list[int],
+                   pairs: NDArray[np.int64], bound: NDArray[np.float64], depth: int = 0
+                   ) -> tuple[float, tuple[str, str]] | None:
+    """The first contact inside the interval between the configurations ``ends``, for ``pairs`` whose distance
+    bound at both ends is not above their motion ``bound``: the midpoint checked, then each half with its pairs
+    whose bounds at its ends are still within half the motion; (the fraction of the interval, the bodies)."""
+    if not pairs.size or depth >= MAX_BISECTIONS or float(np.max(bound)) <= RESOLUTION:
+        return None
+    p, R, opening = held
+    q0, q1 = ends
+    mid = pin.interpolate(model.arm.model, q0, q1, 0.5)
+    hit = _contact_at(model, mid, p, R, opening, below)
+    if hit is not None:
+        return 0.5, hit
+    half = bound * 0.5
+    at_mid = _lowers(model, pairs)
+    for n, (a, b) in enumerate(((q0, mid), (mid, q1))):
+        _contact_at(model, (q0, q1)[n], p, R, opening, below, check=False)  # the half's other end
+        keep = np.maximum(_lowers(model, pairs), at_mid) <= half
+        found = _between_steps(model, (a, b), held, below, pairs[keep], half[keep], depth + 1)
+        if found is not None:
+            return 0.5 * n + 0.5 * found[0], found[1]
+    return None
 
 
 __all__ = ["DAMPING", "NEWTON_ITERATIONS", "NEWTON_TOLERANCE", "STEP", "ApproachPath", "approach_check",
