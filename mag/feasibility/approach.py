@@ -242,6 +242,8 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
     below = list(model._mesh_below)  # the model's own mesh-plane pairs, decided by its vertex test
     skip = np.flatnonzero(model.world_pairs).tolist() + below
     p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+    if len(qs):
+        model.hold(qs[0], p, R, opening)  # the fingers' spheres at the opening for the motion bound
     bounds, pairs = _step_bounds(model, qs)
     for c in skip:
         gd.deactivateCollisionPair(c)
