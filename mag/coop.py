@@ -18,13 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_text
-from mag.exceptions import TaskError, UsageError
+from mag.exceptions import InputFileError, MagError, TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
 from mag.feasibility.grasp_fit import centred_along, grasp_fit, hand_poses_in_tool
 from mag.inputs.scene import LoadSharing, Scene, load_scene
 from mag.inputs.task import TaskSpace
 from mag.inputs.weights import Weights, parse_weights
 from mag.options import check_cap, check_jobs, check_lc, check_min_distance
+from mag.physics.ik.select import choose_ik
 from mag.reasons import Reason
 from mag.results.evaluation import (
     RankedResult,
@@ -292,11 +293,24 @@ def evaluate_scene(
     elif not isinstance(scene, Scene):
         raise UsageError(f"got {type(scene).__name__}; expected a Scene or a scene YAML's path (mag.load_scene)",
                          field="scene")
+    _check_ik(scene)
     scene = centred_scene(scene)
     opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
                          collisions=collisions)
     result, contacts = check_arms_apart(scene, opts, run(scene, opts, tuple_check(scene, opts)))
     return as_coop_evaluation(scene, opts, result, contacts)
+
+
+def _check_ik(scene: Scene) -> None:
+    """Each arm's IK solver applies to its chain: an arm entry's ``ik:`` that does not is the scene file's error
+    (``arms[i].ik``) before any work, as a sweep's ``robots[i].ik`` is."""
+    for i, arm in enumerate(scene.arms):
+        try:
+            choose_ik(arm.robot)
+        except MagError as exc:
+            if exc.field != "ik option" or scene.source is None:
+                raise
+            raise InputFileError(exc.detail, source=scene.source, field=f"arms[{i}].ik") from None
 
 
 def centred_scene(scene: Scene) -> Scene:

@@ -104,3 +104,26 @@ def test_a_turn_about_the_tool_axis_needs_the_numerical_ik_on_the_panda(tmp_path
         assert np.allclose(tool.rotation, want_R, atol=1e-8) and np.allclose(tool.translation, want_p, atol=1e-8)
     turned = np.degrees(np.arctan2(path.R[-1][1, 0], path.R[-1][0, 0]))
     assert turned == pytest.approx(TURN)
+
+
+def test_a_scene_arm_entry_chooses_its_ik(tmp_path):
+    """A scene's arm entry takes ``ik:`` as a sidecar does (a named robot in a scene has no sidecar to edit): the
+    paper's 3R bar scene with ``ik: numerical`` scores each tuple as the analytic one to 1e-9; ``ik: eaik``, which
+    the 3-joint chain does not allow, is the scene file's arms[0].ik error before any work."""
+    (tmp_path / "bar.csv").write_text("rx,ry\n0.1,0.0\n-0.1,0.0\n0.2,0.01\n-0.2,-0.01\n0.0,0.015\n")
+    text = (ROOT / "scenes" / "one_3r_bar.yaml").read_text()
+    text = (text.replace("../objects/", f"{ROOT / 'objects'}/").replace("../robots/", f"{ROOT / 'robots'}/")
+            .replace("../tasks/", f"{ROOT / 'tasks'}/") + "candidates: bar.csv\n")
+    scores = {}
+    for ik in ("auto", "numerical"):
+        path = tmp_path / f"{ik}.yaml"
+        path.write_text(text.replace("    robot:", f"    ik: {ik}\n    robot:"))
+        coop = mag.evaluate_scene(path)
+        scores[ik] = sorted(coop.MAG.tolist())
+    assert len(scores["auto"]) == 10 and np.all(np.isfinite(scores["auto"]))
+    assert scores["numerical"] == pytest.approx(scores["auto"], abs=1e-9)
+    bad = tmp_path / "eaik.yaml"
+    bad.write_text(text.replace("    robot:", "    ik: eaik\n    robot:"))
+    with pytest.raises(mag.MagError) as info:
+        mag.evaluate_scene(bad)
+    assert str(info.value).startswith(f"{bad}: arms[0].ik: EAIK does not apply: 3 joints"), str(info.value)

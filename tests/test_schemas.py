@@ -261,7 +261,7 @@ def test_sidecar_pose_forms(pose, needle):
     ("object", {"shape": "box", "size": [1, 1, 1], "mass": 1.0, "inertia": 5},
      "inertia: got 5; expected a mapping {ixx, iyy, izz[, ixy, ixz, iyz]} or a list"),
     ("scene", {"object": "o.yaml", "task": "t.yaml", "arms": [3]},
-     "arms[0]: got 3; expected a mapping {robot[, name, base, tcp, ee_frame, locked_joints, mount, grasp_rpy]}"),
+     "arms[0]: got 3; expected a mapping {robot[, name, base, tcp, ee_frame, locked_joints, mount, ik, grasp_rpy]}"),
     ("scene", {"object": "o.yaml", "task": "t.yaml", "arms": [{"robot": "ur5"}], "candidates": 5},
      "candidates: got 5; expected a string or a mapping with any of {pitch}"),
     ("task", {"gravity": [0, 0, -9.81], "waypoints": [1, 2, 3, 4]},

@@ -18,7 +18,7 @@ from mag.inputs.environment import Obstacle, load_environment, merge_environment
 from mag.inputs.gripper import default_rolls, finger_depth
 from mag.inputs.objects import GraspObject, load_object
 from mag.inputs.pose import read_pose, rotation_from_rpy
-from mag.inputs.robot import Robot, RobotOptions, load_robot_by_name_or_path, option_key
+from mag.inputs.robot import IKKind, Robot, RobotOptions, load_robot_by_name_or_path, option_key
 from mag.inputs.schemas import validate
 from mag.inputs.space import TaskSpace
 from mag.inputs.task import Task, load_task
@@ -208,7 +208,7 @@ def _load_arms(arms_raw: list[Any], path: Path) -> tuple[Arm, ...]:
     return tuple(arms)
 
 
-ARM_ROBOT_KEYS = ("ee_frame", "locked_joints", "mount")
+ARM_ROBOT_KEYS = ("ee_frame", "locked_joints", "mount", "ik")
 """An arm entry's keys that are robot options: errors in them are the scene file's."""
 
 
@@ -227,7 +227,8 @@ def _load_arm(raw: dict[str, Any], name: str, path: Path, field: str) -> Arm:
     joints = {str(k): as_float(v, path, f"{field}.locked_joints.{k}") for k, v in locked.items()} if locked else None
     try:  # RobotOptions checks its values, the loader the frame and joint names against the robot
         opts = RobotOptions(ee_frame=raw.get("ee_frame"), base=base, tcp=tcp, locked_joints=joints,
-                            mount=None if raw.get("mount") is None else str(raw["mount"]))
+                            mount=None if raw.get("mount") is None else str(raw["mount"]),
+                            ik=None if raw.get("ik") is None else IKKind(str(raw["ik"])))
         robot = load_robot_by_name_or_path(robot_spec, opts)
     except MagError as exc:  # the arm entry's own values are this file's fields; the URDF's faults stay its own
         key = option_key(exc.field, ARM_ROBOT_KEYS)

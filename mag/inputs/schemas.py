@@ -554,6 +554,8 @@ class ArmSchema(Strict):
     locked_joints: Annotated[LockedJoints | None, _default(LOCKED_DEFAULT)] = None
     mount: Annotated[Literal["plane", "none"] | None,
                      _default("the robot sidecar's mount; else " + MOUNT_DEFAULT)] = None
+    ik: Annotated[Literal["auto", "analytic_3r", "eaik", "numerical"] | None,
+                  _default("the robot sidecar's ik; else " + IK_DEFAULT)] = None
     grasp_rpy: Vec3Rad = [0.0, 0.0, 0.0]
 
 

@@ -282,7 +282,7 @@ def _held_joint_hint(series: PairSeries, counts: list[tuple[str, int]], scene_ar
     if not held:
         return ""
     joint = Counter(held).most_common(1)[0][0]
-    how = "ik: numerical in the sidecar of the arm's robot URDF" if scene_arm else \
+    how = "ik: numerical in the arm's entry of the scene" if scene_arm else \
         "ik: numerical in the robot's sidecar, CLI --ik numerical"
     return (f"; the branches lost were lost with {joint} held still along the task (EAIK's redundancy parameter): "
             f"a task that turns the object about the tool axis may need it to move; the numerical IK ({how}) holds "
