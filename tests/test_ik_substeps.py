@@ -19,7 +19,7 @@ import pytest
 
 import mag
 from mag.inputs.data import data_root
-from mag.inputs.robot import load_robot_by_name_or_path
+from mag.inputs.robot import IKKind, load_robot_by_name_or_path
 from mag.physics.ik import solver_for
 from mag.physics.ik.base import Targets
 from mag.physics.ik.numerical import NumericalIK
@@ -86,7 +86,7 @@ def test_substeps_refuse_a_configuration_off_the_branch() -> None:
     solver = NumericalIK()
     _, converged = solver.solve_many(robot, q_b[None], start, rows, free, max_iterations=20)
     assert converged[0]  # without the jump test, the sub-steps would pass it
-    _, kept = solver._substeps(robot, q_b[None], free, start, start, rows, np.array([0.3]))
+    _, kept = solver._substeps(robot, q_b[None], free, start, start, rows)
     assert not kept[0]
 
 
@@ -170,3 +170,20 @@ def test_two_solutions_meeting_on_a_coarse_path_says_more_samples_may_follow_it(
     assert "or samples too far apart to tell them apart (the nearest is 0.145 rad" in coarse.reasons[i]
     met = [r for r in default.reasons if "two IK solutions meet" in r]
     assert met and all("t = 1.52 s" in r and "too far apart" not in r for r in met)
+
+
+def test_numerical_substeps_split_once_whatever_the_intervals_predictor_did() -> None:
+    """The paper's 3R carrying the bar at 11 samples: the numerical IK, sub-steps and all, follows the candidates
+    the analytic solver follows (both exact at the samples: the same MAG to 1e-9). It once lost three of them at
+    t = 0.6 s: their interval's quadratic predictor was off by 0.02 rad, and the first split's first-order
+    sub-steps, no better than that, were taken for a jump that does not shrink."""
+    bar = mag.load_object("bar")
+    task = dataclasses.replace(mag.load_task("paper_line"), samples=11)
+    analytic = mag.load_robot(data_root() / "robots" / "planar_3r.urdf")
+    full = mag.evaluate(analytic, bar, task, require_feasible=False, jobs=1)
+    points = np.array([full.r_p[np.flatnonzero(full.ids == c)[0]] for c in (22, 64, 86)])
+    numerical = mag.load_robot(data_root() / "robots" / "planar_3r.urdf", mag.RobotOptions(ik=IKKind.NUMERICAL))
+    a = mag.evaluate(analytic, bar, task, candidates=points, jobs=1)
+    n = mag.evaluate(numerical, bar, task, candidates=points, jobs=1)
+    assert a.feasible.all() and n.feasible.all() and len(n) == len(a) == 6
+    assert sorted(n.MAG.tolist()) == pytest.approx(sorted(a.MAG.tolist()), abs=1e-9)

@@ -533,8 +533,7 @@ class NumericalIK:
             if lost.any():  # follow those across the interval in sub-steps before calling them lost
                 again = np.flatnonzero(lost)
                 start = Targets(ees.R[owner[idx[again]], k], ees.p[owner[idx[again]], k])
-                qs, kept = self._substeps(robot, q[idx[again], k], free[idx[again]], start, tk.take(again), rows,
-                                          jump[again])
+                qs, kept = self._substeps(robot, q[idx[again], k], free[idx[again]], start, tk.take(again), rows)
                 qn[again[kept]], lost[again[kept]] = qs[kept], False
             for row in np.flatnonzero(lost):
                 b = idx[row]
@@ -571,17 +570,20 @@ class NumericalIK:
         return qn, jump, ~conv | (jump > self.jump_tolerance)
 
     def _substeps(self, robot: Robot, q: NDArray[np.float64], free: NDArray[np.bool_], start: Targets, end: Targets,
-                  rows: list[int], jump: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+                  rows: list[int]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Follow M branches from (M, nq) ``q`` at poses ``start`` to poses ``end`` in 2, 4, ... up to
         :data:`MAX_SUBSTEPS` equal sub-steps between the two poses (position along the segment, orientation along
         the geodesic), each predicted to first order from the pose left to go (``q + J_f^+ e``) and corrected, and
         passed when the correction is within :attr:`jump_tolerance`: a branch that moves smoothly but too far
-        between two samples for the interval's predictor. A branch goes on to twice the sub-steps only while its
-        largest correction (``jump`` (M,): the interval's) at least halves (a first-order predictor's error
-        shrinks fourfold; at a singularity or a jump to another branch it does not). Returns the (M, nq)
+        between two samples for the interval's predictor. The first split is always tried (the interval's
+        predictor, a quadratic extrapolation of the last samples, may do better than a first-order sub-step: its
+        correction is no yardstick); a branch goes on to twice the sub-steps only while its largest correction at
+        least halves from one split to the next (a first-order predictor's error shrinks fourfold; at a
+        singularity or a jump to another branch it does not). Returns the (M, nq)
         configurations at ``end`` and (M,) True where the branch got there."""
         out, kept = np.array(q, dtype=float), np.zeros(len(q), dtype=bool)
-        worst, n = np.where(np.isfinite(jump), jump, np.inf), 2
+        # the first split is always tried: the interval's predictor may be of higher order than a sub-step's
+        worst, n = np.full(len(q), np.inf), 2
         todo = np.arange(len(q))
         while n <= MAX_SUBSTEPS and todo.size:
             qa, ok, largest = out[todo], np.ones(todo.size, dtype=bool), np.zeros(todo.size)
