@@ -241,44 +241,51 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
     gd = model.geom_data
     below = list(model._mesh_below)  # the model's own mesh-plane pairs, decided by its vertex test
     skip = np.flatnonzero(model.world_pairs).tolist() + below
-    p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
+    held = (np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float), opening)
     if len(qs):
-        model.hold(qs[0], p, R, opening)  # the fingers' spheres at the opening for the motion bound
+        model.hold(qs[0], *held)  # the fingers' spheres at the opening for the motion bound
     bounds, pairs = _step_bounds(model, qs)
     for c in skip:
         gd.deactivateCollisionPair(c)
     try:
-        lower = None
+        previous = None
         for k, q in enumerate(qs):
-            hit = _contact_at(model, q, p, R, opening, below)
+            _place_at(model, q, held)
+            if bounds is not None:
+                here = _lowers(model, pairs)
+                if previous is not None:  # the interval before this step: where neither end outruns the motion
+                    near = np.maximum(previous, here) <= bounds[k - 1]
+                    if near.any():
+                        found = _between_steps(model, (qs[k - 1], q), (previous[near], here[near]), held, below,
+                                               pairs[near], bounds[k - 1][near])
+                        if found is not None:
+                            return k - 1 + found[0], found[1]
+                        _place_at(model, q, held)  # the bisection moved the geometries
+                previous = here
+            hit = _contact(model, below)
             if hit is not None:
                 return float(k), hit
-            if bounds is None or k + 1 == len(qs):
-                continue
-            lower = _lowers(model, pairs) if lower is None else lower
-            _contact_at(model, qs[k + 1], p, R, opening, below, check=False)
-            after = _lowers(model, pairs)
-            near = np.maximum(lower, after) <= bounds[k]  # neither end's distance outruns the motion
-            found = _between_steps(model, (qs[k], qs[k + 1]), (p, R, opening), below, pairs[near], bounds[k][near])
-            if found is not None:
-                return k + found[0], found[1]
-            lower = after
         return None
     finally:
         for c in skip:
             gd.activateCollisionPair(c)
 
 
-def _contact_at(model: PathCollisions, q: NDArray[np.float64], p: NDArray[np.float64], R: NDArray[np.float64],
-                opening: float | None, below: list[int], check: bool = True) -> tuple[str, str] | None:
-    """Place every geometry at ``q`` (the object re-attached where it rests, the fingers at ``opening``) and, when
-    ``check``, the two bodies of the first pair in contact there (None: free)."""
+Held = tuple[NDArray[np.float64], NDArray[np.float64], float | None]
+"""The object's world pose (p, R) during the approach and the fingers' opening [m] (None: as locked)."""
+
+
+def _place_at(model: PathCollisions, q: NDArray[np.float64], held: Held) -> None:
+    """Place every geometry at ``q``: the object re-attached where it rests, the fingers at the opening."""
+    model.hold(q, *held)  # its forward kinematics at q, when there is an object
+    if model.object_index is None:
+        pin.forwardKinematics(model.arm.model, model.arm.data, q)
+    pin.updateGeometryPlacements(model.arm.model, model.arm.data, model.geom_model, model.geom_data)
+
+
+def _contact(model: PathCollisions, below: list[int]) -> tuple[str, str] | None:
+    """The two bodies of the first pair in contact at the placed configuration (None: free)."""
     geom, gd = model.geom_model, model.geom_data
-    pin.forwardKinematics(model.arm.model, model.arm.data, q)
-    model.hold(q, p, R, opening)
-    pin.updateGeometryPlacements(model.arm.model, model.arm.data, geom, gd)
-    if not check:
-        return None
     hit = next((c for c in below if model._below(c)), None)
     if hit is None and pin.computeCollisions(geom, gd, True):
         hit = next(c for c in range(len(geom.collisionPairs))
@@ -301,7 +308,6 @@ def _step_bounds(model: PathCollisions, qs: NDArray[np.float64]) -> tuple[NDArra
     pairs = np.flatnonzero(~model.world_pairs[:len(model._pairs)] & ~model._same).astype(np.int64)
     if chain is None or len(qs) < 2:
         return None, pairs
-    G = model.geom_model.ngeoms
     joint = model._joint.copy()
     if model.object_index is not None:
         joint[model.object_index] = 0  # it rests during the approach
@@ -312,7 +318,6 @@ def _step_bounds(model: PathCollisions, qs: NDArray[np.float64]) -> tuple[NDArra
     dq = np.abs(np.array([pin.difference(model.arm.model, a, b) for a, b in zip(qs[:-1], qs[1:], strict=True)]))
     motion = dq @ weights  # (S - 1, G)
     a, b = model._pairs[pairs].T
-    assert motion.shape[1] == G
     return motion[:, a] + motion[:, b], pairs
 
 
@@ -325,26 +330,24 @@ def _lowers(model: PathCollisions, pairs: NDArray[np.int64]) -> NDArray[np.float
 
 
 def _between_steps(model: PathCollisions, ends: tuple[NDArray[np.float64], NDArray[np.float64]],
-                   held: tuple[NDArray[np.float64], NDArray[np.float64], float | None], below: list[int],
+                   lows: tuple[NDArray[np.float64], NDArray[np.float64]], held: Held, below: list[int],
                    pairs: NDArray[np.int64], bound: NDArray[np.float64], depth: int = 0
                    ) -> tuple[float, tuple[str, str]] | None:
     """The first contact inside the interval between the configurations ``ends``, for ``pairs`` whose distance
-    bound at both ends is not above their motion ``bound``: the midpoint checked, then each half with its pairs
-    whose bounds at its ends are still within half the motion; (the fraction of the interval, the bodies)."""
+    bounds at both ends (``lows``, :func:`_lowers`) are not above their motion ``bound``: the midpoint checked,
+    then each half with its pairs whose bounds at its ends are still within half the motion; (the fraction of the
+    interval, the bodies)."""
     if not pairs.size or depth >= MAX_BISECTIONS or float(np.max(bound)) <= RESOLUTION:
         return None
-    p, R, opening = held
-    q0, q1 = ends
-    mid = pin.interpolate(model.arm.model, q0, q1, 0.5)
-    hit = _contact_at(model, mid, p, R, opening, below)
+    mid = pin.interpolate(model.arm.model, ends[0], ends[1], 0.5)
+    _place_at(model, mid, held)
+    hit = _contact(model, below)
     if hit is not None:
         return 0.5, hit
-    half = bound * 0.5
-    at_mid = _lowers(model, pairs)
-    for n, (a, b) in enumerate(((q0, mid), (mid, q1))):
-        _contact_at(model, (q0, q1)[n], p, R, opening, below, check=False)  # the half's other end
-        keep = np.maximum(_lowers(model, pairs), at_mid) <= half
-        found = _between_steps(model, (a, b), held, below, pairs[keep], half[keep], depth + 1)
+    half, at_mid = bound * 0.5, _lowers(model, pairs)
+    for n, (a, b, la, lb) in enumerate(((ends[0], mid, lows[0], at_mid), (mid, ends[1], at_mid, lows[1]))):
+        keep = np.maximum(la, lb) <= half
+        found = _between_steps(model, (a, b), (la[keep], lb[keep]), held, below, pairs[keep], half[keep], depth + 1)
         if found is not None:
             return 0.5 * n + 0.5 * found[0], found[1]
     return None

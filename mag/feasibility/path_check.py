@@ -1061,20 +1061,23 @@ class PathCollisions:
         """How many samples from the first (``last``: from the last) the held object stays within
         :data:`SUPPORT_GAP` of the obstacle of ``pair`` (coal's signed distance, object poses as in
         :meth:`_resting`); at least 1, the end itself."""
-        shapes, p, R = self.geom_model.geometryObjects, np.asarray(object_p, dtype=float), np.asarray(object_R)
-        cp = self.geom_model.collisionPairs[pair]
-        other = shapes[cp.second if cp.first == self.object_index else cp.first]
-        held = shapes[self.object_index].geometry if self.object_index is not None else None
-        M = coal.Transform3s(other.placement.rotation, other.placement.translation)
-        order = range(len(p) - 2, -1, -1) if last else range(1, len(p))
+        p, R = np.asarray(object_p, dtype=float), np.asarray(object_R, dtype=float)
         span = 1
-        for k in order:
-            d = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry, M, coal.DistanceRequest(),
-                              coal.DistanceResult())
-            if abs(d) > SUPPORT_GAP:
+        for k in range(len(p) - 2, -1, -1) if last else range(1, len(p)):
+            if abs(self._held_distance(pair, p[k], R[k])) > SUPPORT_GAP:
                 break
             span += 1
         return span
+
+    def _held_distance(self, pair: int, p: NDArray[np.float64], R: NDArray[np.float64]) -> float:
+        """coal's signed distance [m] of the held object's shape at world pose (p, R) to the obstacle of ``pair``
+        (one of :attr:`world_pairs`: fixed in the world)."""
+        shapes, cp = self.geom_model.geometryObjects, self.geom_model.collisionPairs[pair]
+        other = shapes[cp.second if cp.first == self.object_index else cp.first]
+        M = other.placement
+        return float(coal.distance(shapes[self.object_index].geometry, coal.Transform3s(R, p), other.geometry,
+                                   coal.Transform3s(M.rotation, M.translation), coal.DistanceRequest(),
+                                   coal.DistanceResult()))
 
     def _end_distances(self, object_p: NDArray[np.float64], object_R: NDArray[np.float64]) -> NDArray[np.float64]:
         """(2, P) coal's signed distance [m] of the held object's shape at its first and at its last pose to each
@@ -1085,16 +1088,9 @@ class PathCollisions:
         if distances is None:
             distances = np.full((2, len(self._pairs)), np.inf)
             if self.object_index is not None:
-                shapes = self.geom_model.geometryObjects
-                held = shapes[self.object_index].geometry
                 for c in np.flatnonzero(self.world_pairs[:len(self._pairs)]).tolist():
-                    pair = self.geom_model.collisionPairs[c]
-                    other = shapes[pair.second if pair.first == self.object_index else pair.first]
-                    M = other.placement  # an obstacle is fixed to the world
                     for row, k in enumerate((0, len(p) - 1)[:min(len(p), 2)]):  # one pose: first and last
-                        distances[row, c] = coal.distance(held, coal.Transform3s(R[k], p[k]), other.geometry,
-                                                          coal.Transform3s(M.rotation, M.translation),
-                                                          coal.DistanceRequest(), coal.DistanceResult())
+                        distances[row, c] = self._held_distance(c, p[k], R[k])
                 if len(p) == 1:
                     distances[1] = distances[0]
             distances.flags.writeable = False
