@@ -56,6 +56,23 @@ def hull_lower(d: float) -> float:
     return d - HULL_TOLERANCE * (1.0 + abs(d) + SWEPT_RADIUS) - 1e-12 - (EPA_SLACK if d <= 0.0 else 0.0)
 
 
+PROJECTION_SLACK = 1e-12
+"""[m] Taken off :func:`projection_gaps` for the rounding of the placements and projections (metre-sized arms)."""
+
+
+def projection_gaps(points_b: NDArray[np.float64], points_a: NDArray[np.float64], direction: NDArray[np.float64]
+                    ) -> NDArray[np.float64]:
+    """(K,) lower bounds [m] of the distance between the convex hulls of two vertex sets at K placements of one, from
+    one direction fixed in the other's frame (separating axis): the hulls' projections on any unit direction are
+    apart by at most their distance (by exactly it on the direction joining their nearest points; where they
+    overlap on it the gap is negative, and the signed distance of overlapping hulls, minus their penetration depth,
+    is at least that too). ``points_b`` (V, K, 3): b's vertices at each placement, in a's frame; ``points_a`` (W,
+    3): a's; ``direction`` (3,): a unit vector in a's frame, from a toward b."""
+    V, K = points_b.shape[:2]
+    low_b = (points_b.reshape(V * K, 3) @ direction).reshape(V, K).min(axis=0)
+    return low_b - float((points_a @ direction).max()) - PROJECTION_SLACK
+
+
 def geometry_data(model: pin.GeometryModel, hulls: bool = False) -> pin.GeometryData:
     """A GeometryData of ``model`` whose queries start cold: Pinocchio's requests keep coal's last GJK guess per
     pair and start from it, so that a penetration depth or a distance found at one configuration moved (by up to
@@ -218,5 +235,5 @@ class PairPieces:
         return hull_lower(float(self.data.distanceResults[n].min_distance))
 
 
-__all__ = ["HULL_TOLERANCE", "PIECES", "PairPieces", "capsule_of", "geometry_data", "hull_lower", "hull_request",
-           "mesh_pieces", "nearly_convex", "shape_points", "solid_hull"]
+__all__ = ["HULL_TOLERANCE", "PIECES", "PROJECTION_SLACK", "PairPieces", "capsule_of", "geometry_data", "hull_lower",
+           "hull_request", "mesh_pieces", "nearly_convex", "projection_gaps", "shape_points", "solid_hull"]

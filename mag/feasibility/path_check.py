@@ -38,6 +38,7 @@ from mag.feasibility.convex_bounds import (
     hull_lower,
     mesh_pieces,
     nearly_convex,
+    projection_gaps,
     shape_points,
     solid_hull,
 )
@@ -106,6 +107,11 @@ stops (the UR5 box task: 32 of 76; the Panda's: 1 of 39)."""
 BLOCK = 64
 """Pairs whose samples :meth:`PathCollisions.check_paths` places and bounds at once (bounded memory)."""
 
+PROJECT_AFTER = 4
+"""The clearance search bounds a pair's other samples by its hulls' projections (:meth:`PathCollisions._project`)
+from the hulls' distance it takes at this many samples of a path on: most pairs need a few, some most of the
+path's (a projection costs a few distances, its set-up for the path a few more)."""
+
 
 _VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
 """How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
@@ -164,6 +170,8 @@ class _Walk:
     object_R: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
     resting: NDArray[np.int64] = field(default_factory=lambda: np.zeros((2, 0), dtype=np.int64))  # (2, P) spans
     counted: NDArray[np.bool_] | None = None  # (P,) pairs in the clearance between samples (PathCollisions._counted)
+    joints: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 4, 4)))  # (K, nj, 4, 4) placements
+    frames: dict[int, tuple[NDArray[np.float64], ...]] = field(default_factory=dict)  # PathCollisions._pair_frames
     best: float = np.inf
     best_t: float | None = None
     best_pair: int = -1
@@ -251,6 +259,12 @@ class PathCollisions:
     _meshes_at_joints: bool = field(default=False, repr=False)  # geom_data placed at arm.data's joints
     _capsules: dict[int, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], float]] = field(
         default_factory=dict, repr=False)
+    _projected: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+    _box_geoms: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
+    _box_half: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    _box_of: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
+    _box_pair: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
+    _box_other: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), repr=False)
 
     def __post_init__(self) -> None:
         """Bounding spheres of every geometry (local centre, radius [m]), the pairs as index arrays, the planes
@@ -321,13 +335,7 @@ class PathCollisions:
         self._hull_exact = ~(meshes[a] | meshes[b])
         self._kinds = [_VERTICES if c in self._on_plane else _PLANE if self._plane[b[c]] else
                        _HULLS_EXACT if self._hull_exact[c] else _HULLS for c in range(len(self._pairs))]
-        boxes = np.array([isinstance(go.geometry, coal.Box) for go in self.geom_model.geometryObjects], dtype=bool)
-        side = np.where(boxes[b] & (~boxes[a] | (self._radius[b] >= self._radius[a])), 1, 0)  # the box (the larger)
-        box = np.where(side == 1, b, a)
-        for g in np.flatnonzero(boxes).tolist():
-            pairs = np.flatnonzero((boxes[a] | boxes[b]) & ~self._plane[b] & (box == g))
-            if pairs.size:
-                self._box_pairs[g] = (pairs, self._pairs[pairs, 1 - side[pairs]])
+        self._boxes_setup(hulls)
         self._same = self._joint[a] == self._joint[b]
         self._margin = np.array([float(r.security_margin) for r in self.geom_data.collisionRequests])
         on_holder = self._joint == self.holder
@@ -359,6 +367,29 @@ class PathCollisions:
         self._no_pieces = ~np.isin(np.arange(len(self._pairs)), list(self._pieces))
         self._moving_pieces = frozenset(c for c, p in self._pieces.items()  # made stale when those move
                                         if p.mesh in self._varying or p.other in self._varying)
+
+    def _boxes_setup(self, hulls: pin.GeometryModel) -> None:
+        """The pairs with a box, against the other geometry's bounding sphere (:meth:`_box_gaps`: each box, the
+        larger of two, its pairs and the other geometries, also flattened), and the pairs :meth:`_project` bounds
+        (two vertex shapes, not on one joint, without coal's swept-sphere radius)."""
+        a, b = self._pairs.T
+        swept = np.array([float(go.geometry.getSweptSphereRadius()) for go in hulls.geometryObjects])
+        vertices = np.array([g in self._points for g in range(hulls.ngeoms)], dtype=bool)
+        self._projected = (vertices[a] & vertices[b] & ~self._plane[b] & (swept[a] == 0.0) & (swept[b] == 0.0)
+                           & (self._joint[a] != self._joint[b]))  # pairs bounded by :meth:`_project`
+        boxes = np.array([isinstance(go.geometry, coal.Box) for go in self.geom_model.geometryObjects], dtype=bool)
+        side = np.where(boxes[b] & (~boxes[a] | (self._radius[b] >= self._radius[a])), 1, 0)  # the box (the larger)
+        box = np.where(side == 1, b, a)
+        for g in np.flatnonzero(boxes).tolist():
+            pairs = np.flatnonzero((boxes[a] | boxes[b]) & ~self._plane[b] & (box == g))
+            if pairs.size:
+                self._box_pairs[g] = (pairs, self._pairs[pairs, 1 - side[pairs]])
+        self._box_geoms = np.array(list(self._box_pairs), dtype=np.int64)
+        self._box_half = np.array([self.geom_model.geometryObjects[g].geometry.halfSide for g in self._box_pairs],
+                                  dtype=float).reshape(-1, 3)
+        parts = [(np.full(len(p), n), p, o) for n, (p, o) in enumerate(self._box_pairs.values())]
+        self._box_of, self._box_pair, self._box_other = (np.concatenate([x[i] for x in parts]).astype(np.int64)
+                                                         if parts else np.zeros(0, dtype=np.int64) for i in range(3))
 
     @property
     def checked(self) -> bool:
@@ -629,13 +660,14 @@ class PathCollisions:
             local[n] = self._local
             for g, out in placed.items():
                 out[n] = self.geom_model.geometryObjects[g].placement.homogeneous
-        joints = self._joint_placements(q.reshape(B * K, -1))
+        joints = self._joint_placements(q.reshape(B * K, -1)).reshape((B, K, -1, 4, 4))
         bounds = None if qd is None else self._interval_bounds(q, qd, t, local)
-        lb, exact, box_gap = self._gaps(joints.reshape((B, K) + joints.shape[1:]), local, placed)
+        lb, exact, box_gap = self._gaps(joints, local, placed)
         walks = [_Walk(q=q[n], t=t, lb=np.array(lb[n], order="F"), exact=np.array(exact[n], order="F"),
                        refined=np.array(exact[n], order="F"), pieced=np.array(exact[n] | self._no_pieces, order="F"),
                        inexact=np.array(~exact[n], order="F"), gap=lb[n],
-                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0, resting=resting)
+                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0, resting=resting,
+                       joints=joints[n])
                  for n in range(B)]  # copies, column-major: a pair along the path contiguous
         if bounds is not None:
             coef, roots, at_roots, weights, bound, reach = bounds
@@ -673,30 +705,23 @@ class PathCollisions:
         height over the plane less the radius), or for a box the box's distance to the other's sphere where
         that is larger; a mesh, hull or box against a plane: its lowest vertex's height
         over the plane, exact (each face is the hull of its vertices; the lowest vertex is one of its convex
-        hull's), where its sphere comes within :data:`EXACT_WITHIN` of it."""
-        on = joints[:, :, self._joint]  # (B, K, G, 4, 4)
-        R, x = on[..., :3, :], local[:, None, :, None, :]  # R x + t, summed as einsum does ((0 + 2) + 1)
-        centres = (R[..., 0] * x[..., 0] + R[..., 2] * x[..., 2]) + R[..., 1] * x[..., 1] + R[..., 3]
+        hull's), where its sphere comes within :data:`EXACT_WITHIN` of it. Computed component by component on
+        (B, K, ...) arrays (numpy's fastest here)."""
+        on = np.moveaxis(joints[..., :3, :], (-2, -1), (0, 1))[..., self._joint]  # (3, 4, B, K, G): R | t per geometry
+        x = np.moveaxis(local, -1, 0)[:, :, None, :]  # (3, B, 1, G)
+        centres = (on[:, 0] * x[0] + on[:, 2] * x[2]) + on[:, 1] * x[1] + on[:, 3]  # (3, B, K, G), world
         a, b = self._pairs.T
-        ca, cb = centres[:, :, a], centres[:, :, b]
-        dx, dy, dz = (ca[..., i] - cb[..., i] for i in range(3))
+        dx, dy, dz = (centres[i][..., a] - centres[i][..., b] for i in range(3))
         gap = np.sqrt(dx * dx + dy * dy + dz * dz) - self._radius[a] - self._radius[b]
         exact = np.zeros(gap.shape, dtype=bool)
         planes = np.flatnonzero(self._plane[b])
         if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
-            n, off = self._normal[b[planes]], self._offset[b[planes]]
-            gap[..., planes] = np.einsum("bkpi,pi->bkp", centres[:, :, a[planes]], n) - off - self._radius[a[planes]]
+            n, on_a = self._normal[b[planes]], a[planes]
+            height = centres[0][..., on_a] * n[:, 0] + centres[1][..., on_a] * n[:, 1] + centres[2][..., on_a] * n[:, 2]
+            gap[..., planes] = height - self._offset[b[planes]] - self._radius[on_a]
         box_gap = np.full(gap.shape, -np.inf)
-        for g, (pairs, others) in self._box_pairs.items():  # the other's sphere against the box (exact)
-            fixed = placed.get(g)
-            M = on[:, :, g] @ (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
-                               else fixed[:, None])
-            rel = centres[:, :, others] - M[:, :, None, :3, 3]  # (B, K, n, 3) in the world, then the box's axes
-            half, R = self.geom_model.geometryObjects[g].geometry.halfSide, M[:, :, None, :3, :3]
-            out = [np.maximum(np.abs(R[..., 0, i] * rel[..., 0] + R[..., 1, i] * rel[..., 1]
-                                     + R[..., 2, i] * rel[..., 2]) - float(half[i]), 0.0) for i in range(3)]
-            box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[others]
-            gap[..., pairs] = np.maximum(gap[..., pairs], box_gap[..., pairs])  # the box itself, not its sphere
+        if self._box_pair.size:
+            self._box_gaps(on, centres, placed, gap, box_gap)
         self._capsule_gaps(on, centres, gap)
         for c, (g, normal, offset) in self._on_plane.items():
             rows = gap[..., c] <= EXACT_WITHIN  # (B, K) where the sphere comes near the plane
@@ -705,23 +730,47 @@ class PathCollisions:
             fixed = placed.get(g)
             local_g = (self.geom_model.geometryObjects[g].placement.homogeneous if fixed is None
                        else np.broadcast_to(fixed[:, None], rows.shape + (4, 4))[rows])
-            M = on[:, :, g][rows] @ local_g  # (m, 4, 4)
+            M = joints[:, :, self._joint[g]][rows] @ local_g  # (m, 4, 4)
             heights = np.einsum("mji,j->mi", M[:, :3, :3], normal) @ self._points[g].T  # (m, V)
             gap[..., c][rows] = heights.min(axis=-1) + M[:, :3, 3] @ normal - offset
             exact[..., c][rows] = True
         return gap, exact, box_gap
 
+    def _box_gaps(self, on: NDArray[np.float64], centres: NDArray[np.float64], placed: dict[int, NDArray[np.float64]],
+                  gap: NDArray[np.float64], box_gap: NDArray[np.float64]) -> None:
+        """Each box pair's distance of the box to the other geometry's bounding sphere into the (B, K, P) ``box_gap``
+        (exact), and ``gap`` raised to it, from :meth:`_gaps`' (3, 4, B, K, G) joint placements per geometry and (3,
+        B, K, G) sphere centres, with the boxes' placements on their joints (``placed``: (B, 4, 4) per path where
+        held: the object)."""
+        B = on.shape[2]
+        boxes = self._box_geoms
+        fixed = np.array([self.geom_model.geometryObjects[g].placement.homogeneous for g in boxes.tolist()])
+        L = np.broadcast_to(fixed, (B,) + fixed.shape).copy()  # (B, nbox, 4, 4) the boxes on their joints
+        for n, g in enumerate(boxes.tolist()):
+            if g in placed:
+                L[:, n] = placed[g]
+        L = np.moveaxis(L[..., :3, :], (-2, -1), (0, 1))[:, :, :, None]  # (3, 4, B, 1, nbox)
+        J = on[..., boxes]  # (3, 4, B, K, nbox)
+        R = [[J[i, 0] * L[0, m] + J[i, 1] * L[1, m] + J[i, 2] * L[2, m] for m in range(3)] for i in range(3)]
+        t = [J[i, 0] * L[0, 3] + J[i, 1] * L[1, 3] + J[i, 2] * L[2, 3] + J[i, 3] for i in range(3)]
+        of, other = self._box_of, self._box_other
+        rel = [centres[i][..., other] - t[i][..., of] for i in range(3)]  # (B, K, nb) world, then the box's axes
+        out = [np.maximum(np.abs(R[0][m][..., of] * rel[0] + R[1][m][..., of] * rel[1] + R[2][m][..., of] * rel[2])
+                          - self._box_half[of, m], 0.0) for m in range(3)]
+        pairs = self._box_pair
+        box_gap[..., pairs] = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]) - self._radius[other]
+        gap[..., pairs] = np.maximum(gap[..., pairs], box_gap[..., pairs])  # the box itself, not its sphere
+
     def _capsule_gaps(self, on: NDArray[np.float64], centres: NDArray[np.float64], gap: NDArray[np.float64]) -> None:
         """Raise the (B, K, P) ``gap`` of each pair with a capsule to the capsule's distance to the other
-        geometry's bounding sphere, from the (B, K, G, 4, 4) joints of the geometries and the (B, K, G, 3)
-        spheres' centres in the world (component by component: numpy's fastest here)."""
+        geometry's bounding sphere, from :meth:`_gaps`' (3, 4, B, K, G) joint placements per geometry and (3, B, K,
+        G) spheres' centres in the world (component by component: numpy's fastest here)."""
         for g, (pairs, others, ends, radius) in self._capsules.items():
-            M = on[:, :, g]
-            R, span = M[..., :3, :3], ends[1] - ends[0]
-            start = [R[..., i, 0] * ends[0][0] + R[..., i, 1] * ends[0][1] + R[..., i, 2] * ends[0][2] + M[..., i, 3]
-                     for i in range(3)]
-            axis = [R[..., i, 0] * span[0] + R[..., i, 1] * span[1] + R[..., i, 2] * span[2] for i in range(3)]
-            rel = [centres[:, :, others, i] - start[i][..., None] for i in range(3)]  # (B, K, n) each
+            M = on[..., g]  # (3, 4, B, K)
+            span = ends[1] - ends[0]
+            start = [M[i, 0] * ends[0][0] + M[i, 1] * ends[0][1] + M[i, 2] * ends[0][2] + M[i, 3] for i in range(3)]
+            axis = [M[i, 0] * span[0] + M[i, 1] * span[1] + M[i, 2] * span[2] for i in range(3)]
+            rel = [centres[i][..., others] - start[i][..., None] for i in range(3)]  # (B, K, n) each
             s = (rel[0] * axis[0][..., None] + rel[1] * axis[1][..., None] + rel[2] * axis[2][..., None])
             np.clip(s / max(float(span @ span), 1e-300), 0.0, 1.0, out=s)
             off = [rel[i] - s * axis[i][..., None] for i in range(3)]
@@ -872,12 +921,23 @@ class PathCollisions:
             col.pieced[k] = True
         else:
             d, is_exact = self._lower_one(pair)
+        return self._raised(col, k, d, is_exact), is_exact
+
+    @staticmethod
+    def _raised(col: _Column, k: int, d: float, is_exact: bool, scratch: NDArray[np.float64] | None = None) -> float:
+        """Take bound ``d`` [m] of ``col``'s pair at sample ``k`` (the distance itself when ``is_exact``; else kept
+        only where it is above the bound there) and raise the inexact bounds at the other samples to it less the
+        bounds of the intervals between (``scratch``: a (K,) array to work in); the bound taken."""
         lb = col.lb
         value = d if is_exact else max(float(lb[k]), d)
         lb[k], col.exact[k], col.inexact[k], col.refined[k] = value, is_exact, not is_exact, True
         if col.reach is not None:  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
-            np.maximum(lb, value - np.abs(col.reach - col.reach[k]), out=lb, where=col.inexact)
-        return value, is_exact
+            tmp = np.empty_like(lb) if scratch is None else scratch
+            np.subtract(col.reach, col.reach[k], out=tmp)
+            np.abs(tmp, out=tmp)
+            np.subtract(value, tmp, out=tmp)
+            np.maximum(lb, tmp, out=lb, where=col.inexact)
+        return value
 
     def _pieces_lower(self, pair: int) -> float:
         """``pair``'s convex pieces' lower bound [m] at the placed configuration (the pieces moved to the held
@@ -965,21 +1025,72 @@ class PathCollisions:
         """:meth:`_sample_clearance`'s refinements of pair ``c`` while its least bound is the least of all (its
         placement is then reused): the sample of least bound gets its next bound (:meth:`_refine_at`), until that
         bound is not below the least distance recorded, or is above the next pair's on the ``heap`` (then the pair
-        goes back on it). ``skip`` (K,): + inf at the samples not to look at (its exact ones among them)."""
+        goes back on it). ``skip`` (K,): + inf at the samples not to look at (its exact ones among them).
+
+        The hulls' distances of a pair without convex pieces, most of the refinements, are taken here in line
+        (the same placement and query as :meth:`_refine_at`'s, without its calls)."""
         col = _Column.of(walk, c)
+        key, scratch = col.lb + skip, np.empty_like(col.lb)
+        next_key = heap[0][0] if heap else np.inf  # the heap does not change in here
+        kind = self._kinds[c]
+        in_line = kind in (_HULLS, _HULLS_EXACT)
+        model, data, hulls, hull_data, q = self.arm.model, self.arm.data, self._hulls, self._hull_data, walk.q
+        refined, pieced = col.refined, col.pieced
+        projected = bool(self._projected[c]) and walk.joints.size > 0
+        taken = int(np.count_nonzero(refined))  # the hulls' distances (or more) taken along the path so far
         while True:
-            column = col.lb + skip
-            k = int(column.argmin())
-            now = float(column[k])
+            k = int(key.argmin())
+            now = float(key[k])
             if now >= walk.best:
                 return
-            if heap and now > heap[0][0]:  # raised past another pair's: back in its place
+            if now > next_key:  # raised past another pair's: back in its place
                 heapq.heappush(heap, (now, c))
                 return
-            value, is_exact = self._refine_at(walk, k, c, col)
+            if in_line and pieced[k] and not refined[k]:
+                if walk.placed != (k, 0.0):
+                    pin.forwardKinematics(model, data, q[k])
+                    pin.updateGeometryPlacements(model, data, hulls, hull_data)
+                    self._meshes_at_joints, walk.placed = False, (k, 0.0)
+                result = pin.computeDistance(hulls, hull_data, c)
+                d = float(result.min_distance)
+                is_exact = kind == _HULLS_EXACT
+                value = self._raised(col, k, d if is_exact else hull_lower(d), is_exact, scratch)
+                taken += 1
+                if projected and d > 0.0 and taken >= PROJECT_AFTER:
+                    self._project(walk, c, col, k, np.asarray(result.normal, dtype=float))
+            else:
+                value, is_exact = self._refine_at(walk, k, c, col)
             if is_exact:
                 self._record(walk, c, value, float(walk.t[k]))
                 skip[k] = np.inf
+            np.add(col.lb, skip, out=key)
+
+    def _project(self, walk: _Walk, c: int, col: _Column, k: int, normal: NDArray[np.float64]) -> None:
+        """Raise pair ``c``'s inexact bounds along ``walk`` to the gaps of its hulls' projections on the direction
+        of their nearest points at sample ``k`` (``normal``: world frame, from the pair's first geometry to its
+        second), kept fixed in one geometry's frame (:func:`projection_gaps`): where the pair's relative placement
+        changes little along the path (the Panda's link 5 and a finger), that bound is within micrometres of its
+        distance at every sample, and the search takes the hulls' distance at a few samples instead of most."""
+        a, b = (int(g) for g in self._pairs[c])
+        if len(self._points[a]) < len(self._points[b]):  # the direction fixed on the larger: its extent is one number
+            a, b, normal = b, a, -normal
+        frames = walk.frames.get(c)
+        if frames is None:
+            frames = walk.frames[c] = self._pair_frames(walk, a, b)
+        rotation, points_b = frames
+        gaps = projection_gaps(points_b, self._points[a], rotation[k].T @ normal)
+        np.maximum(col.lb, gaps, out=col.lb, where=col.inexact)
+
+    def _pair_frames(self, walk: _Walk, a: int, b: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Geometry ``a``'s (K, 3, 3) world rotations along ``walk`` and geometry ``b``'s (V, K, 3) vertices in
+        ``a``'s frame [m] (from the walk's joint placements and the hulls' placements on their joints, as held)."""
+        K, hulls = len(walk.joints), self._hulls.geometryObjects
+        A, B = (walk.joints[:, self._joint[g], :3] @ hulls[g].placement.homogeneous for g in (a, b))  # (K, 3, 4)
+        Ra = A[:, :, :3]
+        to_a = np.matmul(Ra.transpose(0, 2, 1), B).reshape(3 * K, 4)  # R_a^T [R_b | t_b] stacked
+        offset = np.einsum("kji,kj->ki", Ra, A[:, :, 3])  # R_a^T t_a
+        points = (to_a[:, :3] @ self._points[b].T + to_a[:, 3:]).reshape(K, 3, -1).transpose(2, 0, 1) - offset
+        return Ra, np.ascontiguousarray(points)  # (V, K, 3)
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));

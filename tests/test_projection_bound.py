@@ -1,0 +1,105 @@
+"""The hulls' projection bound of the clearance search (docs/method.md#clearance).
+
+:func:`mag.feasibility.convex_bounds.projection_gaps` against coal's GJK on random convex hulls built here, and the
+Panda box task's clearances with and without the projections."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mag
+from mag.feasibility import path_check
+from mag.feasibility.convex_bounds import projection_gaps
+
+
+def _hull(points: np.ndarray) -> coal.Convex:
+    """coal's convex hull of ``points`` (built here, not by mag)."""
+    vec = coal.StdVec_Vec3s()
+    for p in points:
+        vec.append(p)
+    return coal.Convex.convexHull(vec, False, None)
+
+
+def _placements(rng: np.random.Generator, K: int) -> list[pin.SE3]:
+    """K placements 0.4-0.5 m from the origin near one another, as along a path: a random start, then turned and
+    moved a little each step (in its own frame)."""
+    M = pin.SE3(pin.exp3(rng.normal(size=3)), np.array([0.45, 0.0, 0.0]) + rng.normal(scale=0.02, size=3))
+    out = []
+    for _ in range(K):
+        out.append(M.copy())
+        M = M * pin.exp6(pin.Motion(rng.normal(scale=0.003, size=6)))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_projection_gaps_bound_the_hulls_distance(seed):
+    """Hull a at the origin, hull b at 20 placements about 0.45 m away: the gap on any direction never exceeds coal's
+    distance, and on the direction of the nearest points at one placement it equals the distance there (1e-9) and
+    stays within a millimetre of it at the placements next to it."""
+    rng = np.random.default_rng(seed)
+    pa, pb = rng.normal(scale=0.05, size=(40, 3)), rng.normal(scale=0.03, size=(12, 3))
+    a, b = _hull(pa), _hull(pb)
+    pa, pb = np.asarray(a.points(), dtype=float), np.asarray(b.points(), dtype=float)
+    placements = _placements(rng, 20)
+    request, distances, normals = coal.DistanceRequest(), [], []
+    request.gjk_tolerance = 1e-12
+    for M in placements:
+        result = coal.DistanceResult()
+        distances.append(coal.distance(a, coal.Transform3s(), b, coal.Transform3s(M.rotation, M.translation),
+                                       request, result))
+        normals.append(np.asarray(result.normal, dtype=float).copy())
+    distances = np.array(distances)
+    assert np.all(distances > 0.1)
+    points_b = np.stack([pb @ M.rotation.T + M.translation for M in placements], axis=1)  # (V, K, 3) in a's frame
+    for direction in rng.normal(size=(30, 3)):
+        direction /= np.linalg.norm(direction)
+        assert np.all(projection_gaps(points_b, pa, direction) <= distances + 1e-9)
+    k = 7
+    gaps = projection_gaps(points_b, pa, normals[k])
+    assert abs(gaps[k] - distances[k]) < 1e-9
+    assert np.all(gaps <= distances + 1e-9)
+    assert np.all(distances[k - 1:k + 2] - gaps[k - 1:k + 2] < 1e-3)
+
+
+def test_an_overlapping_pair_gets_a_negative_bound():
+    """Two unit cubes overlapping by 0.25 m along x: the gap along x is -0.25 (minus the penetration depth)."""
+    cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+    points_b = (cube + np.array([0.75, 0.0, 0.0]))[:, None, :]
+    assert projection_gaps(points_b, cube, np.array([1.0, 0.0, 0.0]))[0] == pytest.approx(-0.25, abs=1e-11)
+
+
+@pytest.fixture(scope="module")
+def panda_task():
+    robot = mag.load_robot("panda")
+    box = mag.load_object("box")
+    task = mag.load_task("spatial_line")
+    return robot, box, dataclasses.replace(task, samples=31)
+
+
+def test_the_projections_change_no_clearance_and_save_hull_distances(panda_task, monkeypatch):
+    """The Panda box task at 31 samples: the same clearances, times and bodies with the projections as without,
+    and fewer hull distances (the Panda's link 5 stays within a fraction of a millimetre of a finger along most
+    paths: without the projections the search takes the hulls' distance at most of their samples)."""
+    robot, box, task = panda_task
+    taken = {"n": 0}
+    distance = pin.computeDistance
+
+    def counted(*args):
+        taken["n"] += 1
+        return distance(*args)
+
+    monkeypatch.setattr(path_check.pin, "computeDistance", counted)
+    with_projections = mag.evaluate(robot, box, task, jobs=1)
+    with_count = taken["n"]
+    monkeypatch.setattr(path_check.PathCollisions, "_project", lambda *args: None)
+    taken["n"] = 0
+    without = mag.evaluate(robot, box, task, jobs=1)
+    assert int(with_projections.feasible.sum()) > 10
+    np.testing.assert_array_equal(with_projections.clearance, without.clearance)
+    np.testing.assert_array_equal(with_projections.feasible, without.feasible)
+    assert with_count < 0.6 * taken["n"], (with_count, taken["n"])
