@@ -58,9 +58,9 @@ def test_projection_gaps_bound_the_hulls_distance(seed):
     points_b = np.stack([pb @ M.rotation.T + M.translation for M in placements], axis=1)  # (V, K, 3) in a's frame
     for direction in rng.normal(size=(30, 3)):
         direction /= np.linalg.norm(direction)
-        assert np.all(projection_gaps(points_b, pa, direction) <= distances + 1e-9)
+        assert np.all(projection_gaps(points_b, pa, direction[None])[:, 0] <= distances + 1e-9)
     k = 7
-    gaps = projection_gaps(points_b, pa, normals[k])
+    gaps = projection_gaps(points_b, pa, normals[k][None])[:, 0]
     assert abs(gaps[k] - distances[k]) < 1e-9
     assert np.all(gaps <= distances + 1e-9)
     assert np.all(distances[k - 1:k + 2] - gaps[k - 1:k + 2] < 1e-3)
@@ -70,7 +70,7 @@ def test_an_overlapping_pair_gets_a_negative_bound():
     """Two unit cubes overlapping by 0.25 m along x: the gap along x is -0.25 (minus the penetration depth)."""
     cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
     points_b = (cube + np.array([0.75, 0.0, 0.0]))[:, None, :]
-    assert projection_gaps(points_b, cube, np.array([1.0, 0.0, 0.0]))[0] == pytest.approx(-0.25, abs=1e-11)
+    assert projection_gaps(points_b, cube, np.array([[1.0, 0.0, 0.0]]))[0, 0] == pytest.approx(-0.25, abs=1e-11)
 
 
 @pytest.fixture(scope="module")
@@ -103,3 +103,61 @@ def test_the_projections_change_no_clearance_and_save_hull_distances(panda_task,
     np.testing.assert_array_equal(with_projections.clearance, without.clearance)
     np.testing.assert_array_equal(with_projections.feasible, without.feasible)
     assert with_count < 0.6 * taken["n"], (with_count, taken["n"])
+
+
+def test_pieces_gaps_bound_each_piece_distance():
+    """Three hulls a_i given one after the other (as a mesh's convex pieces), one hull b at 10 placements: each
+    column of the gaps, on its own piece's direction of nearest points at one placement, never exceeds that
+    piece's distance from coal and equals it there."""
+    rng = np.random.default_rng(7)
+    pieces = [rng.normal(scale=0.03, size=(20, 3)) + np.array([0.0, 0.08 * i, 0.0]) for i in range(3)]
+    hulls = [_hull(p) for p in pieces]
+    pieces = [np.asarray(h.points(), dtype=float) for h in hulls]
+    b = _hull(rng.normal(scale=0.02, size=(10, 3)))
+    pb = np.asarray(b.points(), dtype=float)
+    placements = _placements(rng, 10)
+    request = coal.DistanceRequest()
+    request.gjk_tolerance = 1e-12
+    distances, normals = np.empty((10, 3)), np.empty((3, 3))
+    for k, M in enumerate(placements):
+        for i, h in enumerate(hulls):
+            result = coal.DistanceResult()
+            distances[k, i] = coal.distance(h, coal.Transform3s(), b, coal.Transform3s(M.rotation, M.translation),
+                                            request, result)
+            if k == 4:
+                normals[i] = result.normal
+    points_b = np.stack([pb @ M.rotation.T + M.translation for M in placements], axis=1)
+    starts = np.cumsum([0] + [len(p) for p in pieces[:-1]])
+    gaps = projection_gaps(points_b, np.concatenate(pieces), normals, starts)
+    assert gaps.shape == (10, 3)
+    assert np.all(gaps <= distances + 1e-9)
+    np.testing.assert_allclose(gaps[4], distances[4], atol=1e-9)
+
+
+@pytest.mark.parametrize("arm", ["ur5", "panda"])
+def test_the_tightened_bounds_change_no_verdict_and_save_coal_checks(arm, monkeypatch):
+    """The box task at 31 samples on the UR5 (its forearm's hollow comes within a centimetre of the held box along
+    most paths, and paths collide at their first sample and later) and the Panda: the same feasibility, reasons
+    and clearances with the pairs near at many samples bounded by projection before coal checks them as without,
+    and at most half the coal collision checks."""
+    robot, box = mag.load_robot(arm), mag.load_object("box")
+    task = dataclasses.replace(mag.load_task("spatial_line"), samples=31)
+    checks = {"n": 0}
+    collide = pin.computeCollision
+
+    def counted(*args):
+        checks["n"] += 1
+        return collide(*args)
+
+    monkeypatch.setattr(path_check.pin, "computeCollision", counted)
+    tightened = mag.evaluate(robot, box, task, jobs=1)
+    with_count = checks["n"]
+    monkeypatch.setattr(path_check.PathCollisions, "_tightened", lambda self, walk, ask: ask)
+    checks["n"] = 0
+    plain = mag.evaluate(robot, box, task, jobs=1)
+    assert 0 < int(tightened.feasible.sum()) < len(tightened)
+    assert any("collision" in r for r in plain.reasons)
+    np.testing.assert_array_equal(tightened.feasible, plain.feasible)
+    assert list(tightened.reasons) == list(plain.reasons)
+    np.testing.assert_array_equal(tightened.clearance, plain.clearance)
+    assert with_count < 0.5 * checks["n"], (with_count, checks["n"])

@@ -17,7 +17,7 @@ GeometryModel, so that Pinocchio places them and coal measures them in one call 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import coal
 import numpy as np
@@ -60,17 +60,28 @@ PROJECTION_SLACK = 1e-12
 """[m] Taken off :func:`projection_gaps` for the rounding of the placements and projections (metre-sized arms)."""
 
 
-def projection_gaps(points_b: NDArray[np.float64], points_a: NDArray[np.float64], direction: NDArray[np.float64]
+def projection_gaps(points_b: NDArray[np.float64], points_a: NDArray[np.float64], directions: NDArray[np.float64],
+                    starts: NDArray[np.int64] | None = None, owner: NDArray[np.int64] | None = None
                     ) -> NDArray[np.float64]:
-    """(K,) lower bounds [m] of the distance between the convex hulls of two vertex sets at K placements of one, from
-    one direction fixed in the other's frame (separating axis): the hulls' projections on any unit direction are
-    apart by at most their distance (by exactly it on the direction joining their nearest points; where they
-    overlap on it the gap is negative, and the signed distance of overlapping hulls, minus their penetration depth,
-    is at least that too). ``points_b`` (V, K, 3): b's vertices at each placement, in a's frame; ``points_a`` (W,
-    3): a's; ``direction`` (3,): a unit vector in a's frame, from a toward b."""
+    """(K, n) lower bounds [m] of the distances between the convex hulls of n vertex sets a_i and of a vertex set b
+    at K placements of b, all in a's frame, each from one direction fixed in that frame (separating axis): two
+    hulls' projections on any unit direction are apart by at most their distance (by exactly it on the direction
+    joining their nearest points; where they overlap on it the gap is negative, and the signed distance of
+    overlapping hulls, minus their penetration depth, is at least that too). ``points_b`` (V, K, 3): b's vertices
+    at each placement; ``points_a`` (W, 3): the a_i's vertices one set after the other, a_i's from row
+    ``starts[i]`` (None: one set; ``owner`` (W,): each row's set, found from ``starts`` when not given);
+    ``directions`` (n, 3): unit vectors, from a_i toward b."""
     V, K = points_b.shape[:2]
-    low_b = (points_b.reshape(V * K, 3) @ direction).reshape(V, K).min(axis=0)
-    return low_b - float((points_a @ direction).max()) - PROJECTION_SLACK
+    n = len(directions)
+    low_b = (points_b.reshape(V * K, 3) @ directions.T).reshape(V, K, n).min(axis=0)  # (K, n)
+    extent = points_a @ directions.T  # (W, n)
+    if starts is None:
+        high_a = extent.max(axis=0)
+    else:  # a_i's own column
+        if owner is None:
+            owner = np.repeat(np.arange(n), np.diff(np.append(starts, len(points_a))))
+        high_a = np.maximum.reduceat(np.take_along_axis(extent, owner[:, None], axis=1)[:, 0], starts)
+    return low_b - high_a - PROJECTION_SLACK
 
 
 def geometry_data(model: pin.GeometryModel, hulls: bool = False) -> pin.GeometryData:
@@ -202,6 +213,9 @@ class PairPieces:
     data: pin.GeometryData
     mesh: int
     other: int
+    vertices: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))  # the pieces', mesh's frame [m]
+    starts: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # each piece's first row
+    owner: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # each vertex's piece
 
     @classmethod
     def of(cls, geom_model: pin.GeometryModel, mesh: int, pieces: list[coal.ConvexBase], other: int) -> PairPieces:
@@ -216,7 +230,10 @@ class PairPieces:
                                                           other_go.geometry))
         for n in range(last):
             model.addCollisionPair(pin.CollisionPair(n, last))
-        return cls(model, geometry_data(model, hulls=True), mesh, other)
+        vertices = [np.asarray(piece.points(), dtype=float).reshape(-1, 3) for piece in pieces]
+        starts = np.cumsum([0] + [len(v) for v in vertices[:-1]]).astype(np.int64)
+        owner = np.repeat(np.arange(len(vertices)), [len(v) for v in vertices])
+        return cls(model, geometry_data(model, hulls=True), mesh, other, np.concatenate(vertices), starts, owner)
 
     def place(self, mesh: pin.SE3 | None, other: pin.SE3 | None) -> None:
         """Set the placements on their joints of the mesh (its pieces) and of the other geometry (the held
@@ -226,6 +243,11 @@ class PairPieces:
                 self.model.geometryObjects[g].placement = mesh
         if other is not None:
             self.model.geometryObjects[self.model.ngeoms - 1].placement = other
+
+    def normals(self) -> NDArray[np.float64]:
+        """(n, 3) each piece's direction toward the other geometry (world) at the last :meth:`lower`."""
+        results = self.data.distanceResults
+        return np.array([results[n].normal for n in range(self.model.ngeoms - 1)], dtype=float)
 
     def lower(self, model: pin.Model, data: pin.Data) -> float:
         """A lower bound [m] of the pair's distance with the joints placed in ``data`` (forward kinematics

@@ -112,6 +112,11 @@ PROJECT_AFTER = 4
 from the hulls' distance it takes at this many samples of a path on: most pairs need a few, some most of the
 path's (a projection costs a few distances, its set-up for the path a few more)."""
 
+TIGHTEN_AFTER = 6
+"""A pair whose first bounds come within :data:`NEAR` of it at more than this many samples of a path is first
+bounded by projection (:meth:`PathCollisions._tightened`) before coal checks it there (the UR5's forearm and the
+held box, in the forearm's hollow along most box-task paths; the Panda's links 2 and 5)."""
+
 
 _VERTICES, _PLANE, _HULLS_EXACT, _HULLS = range(4)
 """How :meth:`PathCollisions._lower_one` bounds a pair: a vertex shape against a plane by its vertices, another
@@ -960,7 +965,7 @@ class PathCollisions:
         below = np.flatnonzero((near & walk.exact & (margin <= 0.0)).any(axis=1))
         first = int(below[0]) if below.size else None
         clear = walk.box_gap[:first] - np.maximum(self._margin, 0.0) > BOX_CLEAR
-        ks, cs = np.nonzero(near[:first] & ~walk.exact[:first] & ~clear)
+        ks, cs = np.nonzero(self._tightened(walk, near[:first] & ~walk.exact[:first] & ~clear))
         model, data, geom, gd = self.arm.model, self.arm.data, self.geom_model, self.geom_data
         placed = -1
         for k, c in zip(ks.tolist(), cs.tolist(), strict=True):
@@ -971,6 +976,29 @@ class PathCollisions:
             if pin.computeCollision(geom, gd, c):
                 return k
         return first
+
+    def _tightened(self, walk: _Walk, ask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """``ask`` (k, P), the (sample, pair) :meth:`_sample_hit` would hand coal, less those a tighter bound
+        certifies free: a pair asked at more than :data:`TIGHTEN_AFTER` samples gets its hulls' (convex pieces')
+        distance at the one of least bound (:meth:`_refine_at`) and the projection bound from there at all
+        (:meth:`_project`); a sample whose bound then exceeds the pair's margin is free (the bound is one of the
+        meshes' distance, rounding included)."""
+        cols = np.flatnonzero((np.count_nonzero(ask, axis=0) > TIGHTEN_AFTER) & self._projected)
+        if not cols.size or not walk.joints.size:
+            return ask
+        ask = ask.copy()
+        for c in cols.tolist():
+            col, rows = _Column.of(walk, c), np.flatnonzero(ask[:, c])
+            k = int(rows[np.argmin(col.lb[rows])])
+            if col.refined[k]:
+                continue
+            value = self._refine_at(walk, k, c, col)[0]
+            if c in self._pieces:
+                self._project(walk, c, col, k)
+            elif value > 0.0:
+                self._project(walk, c, col, k, np.asarray(self._hull_data.distanceResults[c].normal, dtype=float))
+            ask[rows, c] = col.lb[rows] - self._margin[c] <= 0.0
+        return ask
 
     def _mask(self, kind: str, K: int, resting: NDArray[np.int64] | None = None) -> NDArray[np.bool_]:
         """(K, P) the pairs looked at per sample of a K-sample path (read only): ``check`` for collisions (pairs on
@@ -1065,32 +1093,46 @@ class PathCollisions:
                 skip[k] = np.inf
             np.add(col.lb, skip, out=key)
 
-    def _project(self, walk: _Walk, c: int, col: _Column, k: int, normal: NDArray[np.float64]) -> None:
+    def _project(self, walk: _Walk, c: int, col: _Column, k: int, normal: NDArray[np.float64] | None = None) -> None:
         """Raise pair ``c``'s inexact bounds along ``walk`` to the gaps of its hulls' projections on the direction
         of their nearest points at sample ``k`` (``normal``: world frame, from the pair's first geometry to its
-        second), kept fixed in one geometry's frame (:func:`projection_gaps`): where the pair's relative placement
-        changes little along the path (the Panda's link 5 and a finger), that bound is within micrometres of its
-        distance at every sample, and the search takes the hulls' distance at a few samples instead of most."""
-        a, b = (int(g) for g in self._pairs[c])
-        if len(self._points[a]) < len(self._points[b]):  # the direction fixed on the larger: its extent is one number
-            a, b, normal = b, a, -normal
+        second), kept fixed in one geometry's frame (:func:`projection_gaps`); a pair with convex pieces (its
+        pieces' distances just taken at ``k``; ``normal`` not used): to the least of its pieces' gaps, each on its
+        own direction. Where the pair's relative placement changes little along the path (the Panda's link 5 and
+        a finger, the UR5's forearm and the held box), that bound is within micrometres of its distance at every
+        sample, where the bounds of the intervals between grow by millimetres a sample."""
+        pieces = self._pieces.get(c)
+        if pieces is not None:
+            a, b, points_a, starts, owner = pieces.mesh, pieces.other, pieces.vertices, pieces.starts, pieces.owner
+            directions = pieces.normals()
+        else:
+            assert normal is not None
+            a, b = (int(g) for g in self._pairs[c])
+            if len(self._points[a]) < len(self._points[b]):  # the direction fixed on the larger: one extent
+                a, b, normal = b, a, -normal
+            points_a, starts, owner, directions = self._points[a], None, None, normal[None]
         frames = walk.frames.get(c)
         if frames is None:
             frames = walk.frames[c] = self._pair_frames(walk, a, b)
         rotation, points_b = frames
-        gaps = projection_gaps(points_b, self._points[a], rotation[k].T @ normal)
+        gaps = projection_gaps(points_b, points_a, directions @ rotation[k], starts, owner).min(axis=1)
         np.maximum(col.lb, gaps, out=col.lb, where=col.inexact)
 
     def _pair_frames(self, walk: _Walk, a: int, b: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Geometry ``a``'s (K, 3, 3) world rotations along ``walk`` and geometry ``b``'s (V, K, 3) vertices in
         ``a``'s frame [m] (from the walk's joint placements and the hulls' placements on their joints, as held)."""
         K, hulls = len(walk.joints), self._hulls.geometryObjects
-        A, B = (walk.joints[:, self._joint[g], :3] @ hulls[g].placement.homogeneous for g in (a, b))  # (K, 3, 4)
-        Ra = A[:, :, :3]
-        to_a = np.matmul(Ra.transpose(0, 2, 1), B).reshape(3 * K, 4)  # R_a^T [R_b | t_b] stacked
-        offset = np.einsum("kji,kj->ki", Ra, A[:, :, 3])  # R_a^T t_a
-        points = (to_a[:, :3] @ self._points[b].T + to_a[:, 3:]).reshape(K, 3, -1).transpose(2, 0, 1) - offset
-        return Ra, np.ascontiguousarray(points)  # (V, K, 3)
+        A, B = ((walk.joints[:, self._joint[g], :3].reshape(3 * K, 4) @ hulls[g].placement.homogeneous).reshape(K, 3, 4)
+                for g in (a, b))  # the geometries' [R | t] along the path
+        Ra = np.ascontiguousarray(A[:, :, :3])
+        B[:, :, 3] -= A[:, :, 3]
+        to_a = Ra[:, 0, :, None] * B[:, 0, None, :]  # R_a^T [R_b | t_b - t_a]
+        to_a += Ra[:, 1, :, None] * B[:, 1, None, :]
+        to_a += Ra[:, 2, :, None] * B[:, 2, None, :]
+        V = len(self._points[b])
+        points = (np.ascontiguousarray(to_a[:, :, :3]).reshape(3 * K, 3) @ self._points[b].T).reshape(K, 3, V)
+        points += to_a[:, :, 3:]
+        return Ra, np.ascontiguousarray(points.transpose(2, 0, 1))  # (V, K, 3)
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));
