@@ -31,6 +31,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 import mag
 from mag.openmp import threads_kept
@@ -145,7 +146,9 @@ def evaluation_floor(robot: mag.Robot, ev: mag.Evaluation, rows: Sequence[int], 
     f = ev.feasible
     q, qd, qdd = (x[f].reshape(-1, x.shape[-1]) for x in (ev.q, ev.qd, ev.qdd))
     rnea, tau = rnea_seconds(robot.model, q, qd, qdd, threads)
-    svd = svd_seconds(task_jacobians(robot.model, robot.data, robot.ee_frame_id, q, rows))
+    J = task_jacobians(robot.model, robot.data, robot.ee_frame_id, q, rows)
+    with threadpool_limits(limits=threads, user_api="blas"):  # as mag's work units (mag/blas.py)
+        svd = svd_seconds(J)
     eaik, poses = 0.0, 0
     if isinstance(solver, EAIKSolver):
         work = eaik_work(robot, solver, ev)

@@ -168,8 +168,8 @@ def test_every_module_lives_in_a_wing():
     """ls mag shows the wings: besides the package files, the top level holds only the entry points and the
     ground floor (listed here, so that a new top-level module is a decision)."""
     top = sorted(p.stem for p in MAG.glob("*.py") if p.stem not in ("__init__", "__main__"))
-    assert top == ["_arrays", "_atomic", "allocator", "budget", "coop", "evaluate", "exceptions", "openmp", "options",
-                   "quiet", "reasons", "tolerances"]
+    assert top == ["_arrays", "_atomic", "allocator", "blas", "budget", "coop", "evaluate", "exceptions", "openmp",
+                   "options", "quiet", "reasons", "tolerances"]
     assert sorted(p.name for p in MAG.iterdir() if p.is_dir() and (p / "__init__.py").is_file()) == sorted(
         w for w in WINGS if w not in ("ground", "entry"))
 

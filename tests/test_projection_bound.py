@@ -36,6 +36,12 @@ def _placements(rng: np.random.Generator, K: int) -> list[pin.SE3]:
     return out
 
 
+def _relative(placements: list[pin.SE3]) -> tuple[np.ndarray, np.ndarray]:
+    """b's placements in a's frame (a at the origin) as :func:`projection_gaps` takes them: ``R_b^T`` stacked and
+    b's origins."""
+    return (np.concatenate([M.rotation.T for M in placements]), np.array([M.translation for M in placements]))
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_projection_gaps_bound_the_hulls_distance(seed):
     """Hull a at the origin, hull b at 20 placements about 0.45 m away: the gap on any direction never exceeds coal's
@@ -55,12 +61,12 @@ def test_projection_gaps_bound_the_hulls_distance(seed):
         normals.append(np.asarray(result.normal, dtype=float).copy())
     distances = np.array(distances)
     assert np.all(distances > 0.1)
-    points_b = np.stack([pb @ M.rotation.T + M.translation for M in placements], axis=1)  # (V, K, 3) in a's frame
+    relative, offset = _relative(placements)
     for direction in rng.normal(size=(30, 3)):
         direction /= np.linalg.norm(direction)
-        assert np.all(projection_gaps(points_b, pa, direction[None])[:, 0] <= distances + 1e-9)
+        assert np.all(projection_gaps(relative, offset, pa, pb, direction[None])[:, 0] <= distances + 1e-9)
     k = 7
-    gaps = projection_gaps(points_b, pa, normals[k][None])[:, 0]
+    gaps = projection_gaps(relative, offset, pa, pb, normals[k][None])[:, 0]
     assert abs(gaps[k] - distances[k]) < 1e-9
     assert np.all(gaps <= distances + 1e-9)
     assert np.all(distances[k - 1:k + 2] - gaps[k - 1:k + 2] < 1e-3)
@@ -69,8 +75,8 @@ def test_projection_gaps_bound_the_hulls_distance(seed):
 def test_an_overlapping_pair_gets_a_negative_bound():
     """Two unit cubes overlapping by 0.25 m along x: the gap along x is -0.25 (minus the penetration depth)."""
     cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
-    points_b = (cube + np.array([0.75, 0.0, 0.0]))[:, None, :]
-    assert projection_gaps(points_b, cube, np.array([[1.0, 0.0, 0.0]]))[0, 0] == pytest.approx(-0.25, abs=1e-11)
+    gap = projection_gaps(np.eye(3), np.array([[0.75, 0.0, 0.0]]), cube, cube, np.array([[1.0, 0.0, 0.0]]))
+    assert gap[0, 0] == pytest.approx(-0.25, abs=1e-11)
 
 
 @pytest.fixture(scope="module")
@@ -126,9 +132,10 @@ def test_pieces_gaps_bound_each_piece_distance():
                                             request, result)
             if k == 4:
                 normals[i] = result.normal
-    points_b = np.stack([pb @ M.rotation.T + M.translation for M in placements], axis=1)
+    relative, offset = _relative(placements)
     starts = np.cumsum([0] + [len(p) for p in pieces[:-1]])
-    gaps = projection_gaps(points_b, np.concatenate(pieces), normals, starts)
+    owner = np.repeat(np.arange(3), [len(p) for p in pieces])
+    gaps = projection_gaps(relative, offset, np.concatenate(pieces), pb, normals, owner, starts)
     assert gaps.shape == (10, 3)
     assert np.all(gaps <= distances + 1e-9)
     np.testing.assert_allclose(gaps[4], distances[4], atol=1e-9)

@@ -60,27 +60,30 @@ PROJECTION_SLACK = 1e-12
 """[m] Taken off :func:`projection_gaps` for the rounding of the placements and projections (metre-sized arms)."""
 
 
-def projection_gaps(points_b: NDArray[np.float64], points_a: NDArray[np.float64], directions: NDArray[np.float64],
-                    starts: NDArray[np.int64] | None = None, owner: NDArray[np.int64] | None = None
+def projection_gaps(relative: NDArray[np.float64], offset: NDArray[np.float64], points_a: NDArray[np.float64],
+                    points_b: NDArray[np.float64], directions: NDArray[np.float64],
+                    owner: NDArray[np.int64] | None = None, starts: NDArray[np.int64] | None = None
                     ) -> NDArray[np.float64]:
-    """(K, n) lower bounds [m] of the distances between the convex hulls of n vertex sets a_i and of a vertex set b
-    at K placements of b, all in a's frame, each from one direction fixed in that frame (separating axis): two
-    hulls' projections on any unit direction are apart by at most their distance (by exactly it on the direction
-    joining their nearest points; where they overlap on it the gap is negative, and the signed distance of
-    overlapping hulls, minus their penetration depth, is at least that too). ``points_b`` (V, K, 3): b's vertices
-    at each placement; ``points_a`` (W, 3): the a_i's vertices one set after the other, a_i's from row
-    ``starts[i]`` (None: one set; ``owner`` (W,): each row's set, found from ``starts`` when not given);
-    ``directions`` (n, 3): unit vectors, from a_i toward b."""
-    V, K = points_b.shape[:2]
-    n = len(directions)
-    low_b = (points_b.reshape(V * K, 3) @ directions.T).reshape(V, K, n).min(axis=0)  # (K, n)
-    extent = points_a @ directions.T  # (W, n)
-    if starts is None:
-        high_a = extent.max(axis=0)
-    else:  # a_i's own column
-        if owner is None:
-            owner = np.repeat(np.arange(n), np.diff(np.append(starts, len(points_a))))
-        high_a = np.maximum.reduceat(np.take_along_axis(extent, owner[:, None], axis=1)[:, 0], starts)
+    """(K, n) lower bounds [m] of the distances between the convex hulls of n vertex sets a_i (in a's frame) and of a
+    vertex set b (in its own) at K placements of b in a's frame, each from one direction fixed in a's frame
+    (separating axis): two hulls' projections on any unit direction are apart by at most their distance (by
+    exactly it on the direction joining their nearest points; where they overlap on it the gap is negative, and
+    the signed distance of overlapping hulls, minus their penetration depth, is at least that too).
+
+    ``relative`` (3K, 3): the K rotations ``R_b^T R_a`` stacked; ``offset`` (K, 3): b's origin in a's frame,
+    ``R_a^T (t_b - t_a)`` [m]; ``points_a`` (W, 3): the a_i's vertices one set after the other, ``owner`` (W,) each
+    row's set and ``starts`` (n,) each set's first row (None: one set); ``points_b`` (V, 3); ``directions`` (n, 3):
+    unit vectors, from a_i toward b."""
+    K, n = len(offset), len(directions)
+    toward = (relative @ directions.T).reshape(K, 3, n)  # the directions in b's frame at each placement
+    if n > 1:
+        toward = toward.transpose(1, 0, 2)
+    low_b = (points_b @ toward.reshape(3, K * n) if n > 1 else points_b @ toward[:, :, 0].T).min(axis=0)
+    low_b = low_b.reshape(K, n) + offset @ directions.T
+    if owner is None or starts is None:
+        high_a = (points_a @ directions.T).max(axis=0)
+    else:  # each set along its own direction
+        high_a = np.maximum.reduceat(np.einsum("ij,ij->i", points_a, directions[owner]), starts)
     return low_b - high_a - PROJECTION_SLACK
 
 

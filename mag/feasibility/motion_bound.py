@@ -248,30 +248,33 @@ def prismatic_extent(chain: ChainMotion, q: NDArray[np.float64], lo: NDArray[np.
 
 def joint_placements(chain: ChainMotion, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """(K, nj, 4, 4) placement of every joint in the world at each of the (K, nq) configurations (the same as
-    ``pin.forwardKinematics``' ``oMi``, batched)."""
+    ``pin.forwardKinematics``' ``oMi``, batched). A revolute joint's motion ``exp(theta S)`` is ``I + sin(theta) S +
+    (1 - cos(theta)) S^2`` (Rodrigues), so each joint's placement is three products of the (K, 4, 4) placements
+    before it with one fixed 4 x 4 matrix each (one matrix product over all K), summed with the sine and cosine
+    weights; a prismatic joint adds its axis times q to the translation."""
     K, nj = len(q), chain.njoints
     out = np.empty((K, nj, 4, 4))
     out[:, 0] = np.eye(4)
     for j in range(1, nj):
         i = chain.idx_q[j]
         value = np.arctan2(q[:, i + 1], q[:, i]) if chain.continuous[j] else q[:, i]
-        motion = np.zeros((K, 4, 4))
-        motion[:, 3, 3] = 1.0
+        before = (out[:, chain.parents[j]].reshape(4 * K, 4) @ chain.placement[j])  # (4K, 4): parent, then placement
         if chain.revolute[j]:
-            motion[:, :3, :3] = _rotations(chain.axis[j], value)
+            S = np.zeros((4, 4))
+            S[:3, :3] = _skew(chain.axis[j])
+            turn = (before @ S).reshape(K, 4, 4) * np.sin(value)[:, None, None]
+            turn += (before @ (S @ S)).reshape(K, 4, 4) * (1.0 - np.cos(value))[:, None, None]
+            out[:, j] = before.reshape(K, 4, 4) + turn
         else:
-            motion[:, :3, :3] = np.eye(3)
-            motion[:, :3, 3] = value[:, None] * chain.axis[j]
-        out[:, j] = out[:, chain.parents[j]] @ chain.placement[j] @ motion
+            out[:, j] = before.reshape(K, 4, 4)
+            out[:, j, :, 3] += value[:, None] * (out[:, j, :, :3] @ chain.axis[j])
     return out
 
 
-def _rotations(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(K, 3, 3) rotations by ``angle`` (K,) about the unit ``axis`` (Rodrigues)."""
+def _skew(axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3, 3) the cross-product matrix of ``axis``."""
     x, y, z = axis
-    S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * S + (1 - c) * (S @ S)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 __all__ = ["PRISMATIC", "REVOLUTE", "ChainMotion", "chain_motion", "geometry_weights", "hermite_at",

@@ -1114,25 +1114,24 @@ class PathCollisions:
         frames = walk.frames.get(c)
         if frames is None:
             frames = walk.frames[c] = self._pair_frames(walk, a, b)
-        rotation, points_b = frames
-        gaps = projection_gaps(points_b, points_a, directions @ rotation[k], starts, owner).min(axis=1)
-        np.maximum(col.lb, gaps, out=col.lb, where=col.inexact)
+        rotation, relative, offset = frames
+        gaps = projection_gaps(relative, offset, points_a, self._points[b], directions @ rotation[k], owner, starts)
+        np.maximum(col.lb, gaps.min(axis=1), out=col.lb, where=col.inexact)
 
-    def _pair_frames(self, walk: _Walk, a: int, b: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Geometry ``a``'s (K, 3, 3) world rotations along ``walk`` and geometry ``b``'s (V, K, 3) vertices in
-        ``a``'s frame [m] (from the walk's joint placements and the hulls' placements on their joints, as held)."""
+    def _pair_frames(self, walk: _Walk, a: int, b: int) -> tuple[NDArray[np.float64], ...]:
+        """Geometry ``a``'s (K, 3, 3) world rotations along ``walk``, and ``b``'s placement in ``a``'s frame: the
+        rotations ``R_b^T R_a`` stacked (3K, 3) and (K, 3) ``R_a^T (t_b - t_a)`` [m] (from the walk's joint
+        placements and the hulls' placements on their joints, as held)."""
         K, hulls = len(walk.joints), self._hulls.geometryObjects
         A, B = ((walk.joints[:, self._joint[g], :3].reshape(3 * K, 4) @ hulls[g].placement.homogeneous).reshape(K, 3, 4)
                 for g in (a, b))  # the geometries' [R | t] along the path
         Ra = np.ascontiguousarray(A[:, :, :3])
         B[:, :, 3] -= A[:, :, 3]
-        to_a = Ra[:, 0, :, None] * B[:, 0, None, :]  # R_a^T [R_b | t_b - t_a]
-        to_a += Ra[:, 1, :, None] * B[:, 1, None, :]
-        to_a += Ra[:, 2, :, None] * B[:, 2, None, :]
-        V = len(self._points[b])
-        points = (np.ascontiguousarray(to_a[:, :, :3]).reshape(3 * K, 3) @ self._points[b].T).reshape(K, 3, V)
-        points += to_a[:, :, 3:]
-        return Ra, np.ascontiguousarray(points.transpose(2, 0, 1))  # (V, K, 3)
+        relative = B[:, 0, :3, None] * Ra[:, 0, None, :]  # R_b^T R_a, row i: sum_j Rb[j, i] Ra[j, :]
+        relative += B[:, 1, :3, None] * Ra[:, 1, None, :]
+        relative += B[:, 2, :3, None] * Ra[:, 2, None, :]
+        offset = Ra[:, 0] * B[:, 0, 3:] + Ra[:, 1] * B[:, 1, 3:] + Ra[:, 2] * B[:, 2, 3:]  # R_a^T (t_b - t_a)
+        return Ra, relative.reshape(3 * K, 3), offset
 
     def _between(self, walk: _Walk, upto: int) -> tuple[int, float] | None:
         """The first interval (of the first ``upto``) with a collision inside and where in it (``s`` in (0, 1));

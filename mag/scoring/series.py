@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from mag import budget
 from mag._atomic import SIGNALS, die_with_parent, stop_pool
 from mag.allocator import release_free_memory, tune_allocator
+from mag.blas import one_blas_thread
 from mag.exceptions import UsageError
 from mag.feasibility.approach import approach_check
 from mag.feasibility.grasp_fit import GraspFit, grasp_fit
@@ -302,7 +303,8 @@ def run_units(job: SeriesJob, units: list[tuple[int, int]], jobs: int,
     parts: list[PairSeries] = []
     if jobs <= 1 or len(units) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         for start, stop in units:
-            parts.append(unit_series(job, start, stop))
+            with one_blas_thread():
+                parts.append(unit_series(job, start, stop))
             if progress is not None:
                 progress(stop, total)
         return parts
@@ -354,7 +356,8 @@ def _default_signals(parent_pid: int | None = None) -> None:
 
 def _unit_in_worker(unit: tuple[int, int]) -> PairSeries:
     assert _JOB is not None
-    return unit_series(_JOB, *unit)
+    with one_blas_thread():
+        return unit_series(_JOB, *unit)
 
 
 def concatenate(parts: Sequence[PairSeries]) -> PairSeries:
