@@ -147,7 +147,8 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
     holding the box over a table, at 200 random configurations: every bound is at most coal's distance of the
     pair (to 1e-9 m); a mesh or box against a plane is exactly coal's distance where it is marked exact, which
     it is wherever its bounding sphere comes within EXACT_WITHIN of the plane; a box's gap to the other
-    geometry's sphere is at most their distance; near pairs occur (the bounds are not vacuous)."""
+    geometry's sphere is at most their distance; near pairs occur (the bounds are not vacuous). The bounding spheres'
+    gaps at one configuration (PathCollisions._sphere_gaps, the collision reason's) are at most the first bounds."""
     robot, box = mag.load_robot("ur5"), mag.load_object("box")
     model = collision_model(robot, box, (TABLE,))
     rng = np.random.default_rng(5)
@@ -159,10 +160,11 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
     assert model._on_plane and boxes
     close = planes = 0
     for k in range(len(q)):
-        lb, exact = model._sample_gaps(model._joint_placements(q[k:k + 1]))
-        box_gap = model._gaps(model._joint_placements(q[k:k + 1])[None], model._local[None],
-                              {g: model.geom_model.geometryObjects[g].placement.homogeneous[None]
-                               for g in model._varying})[2][0, 0]
+        lb, exact, box_gap = model._gaps(model._joint_placements(q[k:k + 1])[None], model._local[None],
+                                         {g: model.geom_model.geometryObjects[g].placement.homogeneous[None]
+                                          for g in model._varying})
+        lb, exact, box_gap = lb[0], exact[0], box_gap[0, 0]
+        spheres = model._sphere_gaps(q[k])  # the collision reason's, at one configuration
         model._place(q[k])
         for c in range(len(model._pairs)):
             pin.computeDistance(model.geom_model, model.geom_data, c)
@@ -170,6 +172,7 @@ def test_the_first_bounds_are_bounds_of_coal_distances():
             if d <= 0:
                 continue  # coal's distance of intersecting meshes is not a depth
             assert lb[0, c] <= d + 1e-9, (k, model._pair_names(c))
+            assert spheres[c] <= lb[0, c] + 1e-9, (k, model._pair_names(c))
             if c in model._on_plane:
                 g, normal, offset = model._on_plane[c]
                 sphere = float(normal @ model.geom_data.oMg[g].act(model._centre[g])) - offset - model._radius[g]

@@ -693,11 +693,19 @@ class PathCollisions:
             joints[k] = [M.homogeneous for M in data.oMi]
         return joints
 
-    def _sample_gaps(self, joints: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """(K, P) :meth:`_gaps` at the (K, nj, 4, 4) joint placements, with the object and fingers as held."""
-        placed = {g: self.geom_model.geometryObjects[g].placement.homogeneous[None] for g in self._varying}
-        lb, exact, _ = self._gaps(joints[None], self._local[None], placed)
-        return lb[0], exact[0]
+    def _sphere_gaps(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(P,) the bounding spheres' gaps of the pairs at configuration ``q`` (a sphere and a plane: its centre's
+        height over the plane less its radius), with the object and fingers as held: lower bounds of the pairs'
+        distances, looser than :meth:`_gaps`' (no boxes, capsules or vertices), for one configuration."""
+        pin.forwardKinematics(self.arm.model, self.arm.data, q)
+        joints = np.array([M.homogeneous for M in self.arm.data.oMi])[self._joint]  # (G, 4, 4)
+        centres = np.einsum("gij,gj->gi", joints[:, :3, :3], self._local) + joints[:, :3, 3]
+        a, b = self._pairs.T
+        gap = np.linalg.norm(centres[a] - centres[b], axis=1) - self._radius[a] - self._radius[b]
+        planes = self._plane[b]
+        gap[planes] = (np.einsum("pi,pi->p", centres[a[planes]], self._normal[b[planes]]) - self._offset[b[planes]]
+                       - self._radius[a[planes]])
+        return gap
 
     def _gaps(self, joints: NDArray[np.float64], local: NDArray[np.float64], placed: dict[int, NDArray[np.float64]]
               ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
@@ -1355,7 +1363,7 @@ class PathCollisions:
         the obstacles it rests on there (the samples of its spans at the ends and the interval after them:
         :func:`_exempt`); ``gap``: (P,) the first lower bounds at ``q`` when known."""
         if gap is None:
-            gap = self._sample_gaps(self._joint_placements(q[None]))[0][0]
+            gap = self._sphere_gaps(q)
         self._place(q)
         gd = self.geom_data
         bodies: list[tuple[str, str]] = []
