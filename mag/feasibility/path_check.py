@@ -107,6 +107,10 @@ stops (the UR5 box task: 32 of 76; the Panda's: 1 of 39)."""
 BLOCK = 64
 """Pairs whose samples :meth:`PathCollisions.check_paths` places and bounds at once (bounded memory)."""
 
+FIRST_BLOCK = 1024
+"""Paths whose first samples :meth:`PathCollisions.start_collisions` places and bounds at once (one sample each: the
+numpy set-up of a batch, about 2 ms, is then paid once for a whole ranking)."""
+
 PROJECT_AFTER = 4
 """The clearance search bounds a pair's other samples by its hulls' projections (:meth:`PathCollisions._project`)
 from the hulls' distance it takes at this many samples of a path on: most pairs need a few, some most of the
@@ -554,9 +558,9 @@ class PathCollisions:
         :meth:`check_path` gives them: nothing before it is checked), by index; their first samples placed
         and bounded together, :data:`FIRST_CHUNK` paths at a time, and no more once fewer than
         :data:`FIRST_RATE` of those looked at collide there (the look costs a little per path); ``every``: all of
-        them, :data:`BLOCK` at a time."""
+        them, :data:`FIRST_BLOCK` at a time."""
         early: dict[int, PathVerdict] = {}
-        size = BLOCK if every else FIRST_CHUNK
+        size = FIRST_BLOCK if every else FIRST_CHUNK
         for n0 in range(0, len(q), size):
             chunk = slice(n0, n0 + size)
             walks = self._starts(q[chunk, :1], None, t[:1], object_p, object_R, list(openings[chunk]))
