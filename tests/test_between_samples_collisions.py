@@ -227,6 +227,27 @@ def test_batched_joint_placements_equal_pinocchio():
         assert rng is not None
 
 
+def test_batched_joint_placements_equal_pinocchio_on_every_joint_kind():
+    """A chain built here of a revolute, a continuous (nq = 2), a prismatic and an unaligned revolute and prismatic
+    joint at random placements: joint_placements gives Pinocchio's oMi (Rodrigues' three products per revolute joint,
+    the axis times q for a prismatic one)."""
+    rng = np.random.default_rng(3)
+    model, parent = pin.Model(), 0
+    kinds = [pin.JointModelRZ(), pin.JointModelRUBY(), pin.JointModelPX(),
+             pin.JointModelRevoluteUnaligned(np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])),
+             pin.JointModelPrismaticUnaligned(np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5]))]
+    for n, kind in enumerate(kinds):
+        parent = model.addJoint(parent, kind, pin.SE3(pin.exp3(rng.normal(size=3)), 0.2 * rng.normal(size=3)), f"j{n}")
+    model.lowerPositionLimit[:], model.upperPositionLimit[:] = -2.0, 2.0
+    data = model.createData()
+    q = np.array([pin.randomConfiguration(model) for _ in range(7)])
+    got = motion_bound.joint_placements(motion_bound.chain_motion(model), q)
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k])
+        for j in range(model.njoints):
+            np.testing.assert_allclose(got[k, j], data.oMi[j].homogeneous, atol=1e-12)
+
+
 def _brute_clearance(q: np.ndarray, object_pose: pin.SE3, extra: np.ndarray | None = None) -> float:
     """The least pin.computeDistances over the pairs that count, at the samples (and at the configurations
     ``extra``, inside intervals), on geometry built here: the SRDF's self pairs, every moving link against the
