@@ -101,7 +101,9 @@ def bare_pinocchio_seconds(model: pin.Model, data: pin.Data, frame_id: int, q: N
     """Seconds of the floor's Pinocchio part at M states: one batched RNEA plus one batched SVD of the
     task-row Jacobians (computed untimed). (M, nq) q, (M, nv) qd and qdd [rad, rad/s, rad/s^2]."""
     rnea, _ = rnea_seconds(model, q, qd, qdd, threads)
-    return rnea + svd_seconds(task_jacobians(model, data, frame_id, q, rows))
+    J = task_jacobians(model, data, frame_id, q, rows)
+    with threadpool_limits(limits=threads, user_api="blas"):  # as mag's work units (mag/blas.py)
+        return rnea + svd_seconds(J)
 
 
 def tool_poses(robot: mag.Robot, ev: mag.Evaluation, rows: NDArray[np.int64]) -> NDArray[np.float64]:

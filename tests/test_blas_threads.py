@@ -49,3 +49,31 @@ def test_one_blas_thread_gives_the_setting_back_after_an_error():
         except RuntimeError:
             pass
         assert _blas_threads() == before
+
+
+def test_units_in_other_threads_leave_the_setting_alone(monkeypatch):
+    """Four threads evaluating at once (a planner's pool): their units leave the process's BLAS setting as the caller
+    set it (OpenBLAS takes no new count from a thread other than the one that last set it), and it is the caller's
+    after them."""
+    import threading
+
+    seen: list[list[int]] = []
+    unit = series.unit_series
+
+    def watched(*args, **kwargs):
+        seen.append(_blas_threads())
+        return unit(*args, **kwargs)
+
+    monkeypatch.setattr(series, "unit_series", watched)
+    robot, box = mag.load_robot("ur5"), mag.load_object("box")
+    task = dataclasses.replace(mag.load_task("spatial_line"), samples=11)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        threads = [threading.Thread(target=mag.evaluate, args=(robot, box, task), kwargs={"jobs": 1})
+                   for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert _blas_threads() == before
+    assert len(seen) >= 4 and all(s == before for s in seen), (seen, before)

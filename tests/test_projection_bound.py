@@ -45,8 +45,8 @@ def _relative(placements: list[pin.SE3]) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("seed", range(6))
 def test_projection_gaps_bound_the_hulls_distance(seed):
     """Hull a at the origin, hull b at 20 placements about 0.45 m away: the gap on any direction never exceeds coal's
-    distance, and on the direction of the nearest points at one placement it equals the distance there (1e-9) and
-    stays within a millimetre of it at the placements next to it."""
+    distance, and on the direction of the nearest points at one placement it equals the distance there (to the
+    slack, GJK's tolerance) and stays within a millimetre of it at the placements next to it."""
     rng = np.random.default_rng(seed)
     pa, pb = rng.normal(scale=0.05, size=(40, 3)), rng.normal(scale=0.03, size=(12, 3))
     a, b = _hull(pa), _hull(pb)
@@ -67,7 +67,7 @@ def test_projection_gaps_bound_the_hulls_distance(seed):
         assert np.all(projection_gaps(relative, offset, pa, pb, direction[None])[:, 0] <= distances + 1e-9)
     k = 7
     gaps = projection_gaps(relative, offset, pa, pb, normals[k][None])[:, 0]
-    assert abs(gaps[k] - distances[k]) < 1e-9
+    assert abs(gaps[k] - distances[k]) < 5e-9  # the slack: GJK's tolerance
     assert np.all(gaps <= distances + 1e-9)
     assert np.all(distances[k - 1:k + 2] - gaps[k - 1:k + 2] < 1e-3)
 
@@ -76,7 +76,7 @@ def test_an_overlapping_pair_gets_a_negative_bound():
     """Two unit cubes overlapping by 0.25 m along x: the gap along x is -0.25 (minus the penetration depth)."""
     cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
     gap = projection_gaps(np.eye(3), np.array([[0.75, 0.0, 0.0]]), cube, cube, np.array([[1.0, 0.0, 0.0]]))
-    assert gap[0, 0] == pytest.approx(-0.25, abs=1e-11)
+    assert -0.25 - 1e-8 < gap[0, 0] < -0.25
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_pieces_gaps_bound_each_piece_distance():
     gaps = projection_gaps(relative, offset, np.concatenate(pieces), pb, normals, owner, starts)
     assert gaps.shape == (10, 3)
     assert np.all(gaps <= distances + 1e-9)
-    np.testing.assert_allclose(gaps[4], distances[4], atol=1e-9)
+    np.testing.assert_allclose(gaps[4], distances[4], atol=5e-9)
 
 
 @pytest.mark.parametrize("arm", ["ur5", "panda"])

@@ -57,7 +57,9 @@ def hull_lower(d: float) -> float:
 
 
 PROJECTION_SLACK = 1e-12
-"""[m] Taken off :func:`projection_gaps` for the rounding of the placements and projections (metre-sized arms)."""
+"""[m] Taken off :func:`projection_gaps`, with :data:`HULL_TOLERANCE` times (1 + the gap), for the rounding of the
+placements and projections and so that a bound stays below coal's own distance of the same shapes (GJK stops
+within its tolerance of the distance and reports up to about 3e-11 m less on the Panda's links and the held box)."""
 
 
 def projection_gaps(relative: NDArray[np.float64], offset: NDArray[np.float64], points_a: NDArray[np.float64],
@@ -84,7 +86,8 @@ def projection_gaps(relative: NDArray[np.float64], offset: NDArray[np.float64], 
         high_a = (points_a @ directions.T).max(axis=0)
     else:  # each set along its own direction
         high_a = np.maximum.reduceat(np.einsum("ij,ij->i", points_a, directions[owner]), starts)
-    return low_b - high_a - PROJECTION_SLACK
+    gaps = low_b - high_a
+    return gaps - HULL_TOLERANCE * (1.0 + np.abs(gaps)) - PROJECTION_SLACK
 
 
 def geometry_data(model: pin.GeometryModel, hulls: bool = False) -> pin.GeometryData:

@@ -382,7 +382,7 @@ class PathCollisions:
         larger of two, its pairs and the other geometries, also flattened), and the pairs :meth:`_project` bounds
         (two vertex shapes, not on one joint, without coal's swept-sphere radius)."""
         a, b = self._pairs.T
-        swept = np.array([float(go.geometry.getSweptSphereRadius()) for go in hulls.geometryObjects])
+        swept = np.array([float(go.geometry.getSweptSphereRadius()) for go in hulls.geometryObjects])  # a mesh has none
         vertices = np.array([g in self._points for g in range(hulls.ngeoms)], dtype=bool)
         self._projected = (vertices[a] & vertices[b] & ~self._plane[b] & (swept[a] == 0.0) & (swept[b] == 0.0)
                            & (self._joint[a] != self._joint[b]))  # pairs bounded by :meth:`_project`
@@ -1126,6 +1126,8 @@ class PathCollisions:
         frames = walk.frames.get(c)
         if frames is None:
             frames = walk.frames[c] = self._pair_frames(walk, a, b)
+        if not np.all(np.isfinite(directions)):  # coal gave no direction: no bound
+            return
         rotation, relative, offset = frames
         gaps = projection_gaps(relative, offset, points_a, self._points[b], directions @ rotation[k], owner, starts)
         np.maximum(col.lb, gaps.min(axis=1), out=col.lb, where=col.inexact)

@@ -183,7 +183,8 @@ class PairSeries:
             unit = self._units.pop(start, None)
             if unit is None:
                 job = dataclasses.replace(self.source, keep_joint_series=True)
-                unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
+                with one_blas_thread():
+                    unit = unit_series(job, start, min(len(job.candidates), start + CHUNK))
             self._units[start] = unit  # most recent last
             while len(self._units) > CACHED_UNITS:
                 self._units.pop(next(iter(self._units)))
