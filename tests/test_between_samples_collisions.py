@@ -212,19 +212,21 @@ def test_the_hermite_range_brackets_the_cubic():
         assert np.all(lo <= grid.min(axis=1) + 1e-15) and np.all(hi >= grid.max(axis=1) - 1e-15)
 
 
+def _assert_placements_are_pinocchios(model: pin.Model, count: int) -> None:
+    """joint_placements at ``count`` random configurations of ``model`` equals Pinocchio's oMi (1e-12)."""
+    data = model.createData()
+    q = np.array([pin.randomConfiguration(model) for _ in range(count)])
+    got = motion_bound.joint_placements(motion_bound.chain_motion(model), q)
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k])
+        for j in range(model.njoints):
+            np.testing.assert_allclose(got[k, j], data.oMi[j].homogeneous, atol=1e-12)
+
+
 def test_batched_joint_placements_equal_pinocchio():
     """joint_placements gives Pinocchio's oMi at every sample (UR5 and Panda)."""
-    rng = np.random.default_rng(2)
     for name in ("ur5", "panda"):
-        model, _ = own_model(name)
-        data = model.createData()
-        q = np.array([pin.randomConfiguration(model) for _ in range(5)])
-        got = motion_bound.joint_placements(motion_bound.chain_motion(model), q)
-        for k in range(len(q)):
-            pin.forwardKinematics(model, data, q[k])
-            for j in range(model.njoints):
-                np.testing.assert_allclose(got[k, j], data.oMi[j].homogeneous, atol=1e-12)
-        assert rng is not None
+        _assert_placements_are_pinocchios(own_model(name)[0], 5)
 
 
 def test_batched_joint_placements_equal_pinocchio_on_every_joint_kind():
@@ -239,13 +241,7 @@ def test_batched_joint_placements_equal_pinocchio_on_every_joint_kind():
     for n, kind in enumerate(kinds):
         parent = model.addJoint(parent, kind, pin.SE3(pin.exp3(rng.normal(size=3)), 0.2 * rng.normal(size=3)), f"j{n}")
     model.lowerPositionLimit[:], model.upperPositionLimit[:] = -2.0, 2.0
-    data = model.createData()
-    q = np.array([pin.randomConfiguration(model) for _ in range(7)])
-    got = motion_bound.joint_placements(motion_bound.chain_motion(model), q)
-    for k in range(len(q)):
-        pin.forwardKinematics(model, data, q[k])
-        for j in range(model.njoints):
-            np.testing.assert_allclose(got[k, j], data.oMi[j].homogeneous, atol=1e-12)
+    _assert_placements_are_pinocchios(model, 7)
 
 
 def _brute_clearance(q: np.ndarray, object_pose: pin.SE3, extra: np.ndarray | None = None) -> float:

@@ -1,11 +1,13 @@
-"""One BLAS thread per work unit (mag/blas.py): numpy's OpenBLAS is limited while a unit runs, and the caller's
-setting comes back after."""
+"""One BLAS thread per work unit (mag/blas.py): numpy's OpenBLAS is limited while a unit runs in the main thread,
+and the caller's setting comes back after."""
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
+import pytest
 from threadpoolctl import ThreadpoolController, threadpool_limits
 
 import mag
@@ -17,9 +19,8 @@ def _blas_threads() -> list[int]:
     return [lib["num_threads"] for lib in ThreadpoolController().info() if lib["user_api"] == "blas"]
 
 
-def test_a_work_unit_runs_on_one_blas_thread_and_gives_the_setting_back(monkeypatch):
-    """Inside each work unit of an evaluation (jobs = 1) every BLAS library has one thread; after it, the two the
-    caller set."""
+def _watched_units(monkeypatch: pytest.MonkeyPatch) -> list[list[int]]:
+    """The BLAS thread counts each work unit starts with, from here on."""
     seen: list[list[int]] = []
     unit = series.unit_series
 
@@ -28,8 +29,18 @@ def test_a_work_unit_runs_on_one_blas_thread_and_gives_the_setting_back(monkeypa
         return unit(*args, **kwargs)
 
     monkeypatch.setattr(series, "unit_series", watched)
-    robot, box = mag.load_robot("ur5"), mag.load_object("box")
-    task = dataclasses.replace(mag.load_task("spatial_line"), samples=11)
+    return seen
+
+
+def _ur5_task() -> tuple[mag.Robot, mag.GraspObject, mag.Task]:
+    return mag.load_robot("ur5"), mag.load_object("box"), dataclasses.replace(mag.load_task("spatial_line"), samples=11)
+
+
+def test_a_work_unit_runs_on_one_blas_thread_and_gives_the_setting_back(monkeypatch):
+    """Inside each work unit of an evaluation (jobs = 1) every BLAS library has one thread; after it, the two the
+    caller set."""
+    seen = _watched_units(monkeypatch)
+    robot, box, task = _ur5_task()
     with threadpool_limits(limits=2, user_api="blas"):
         before = _blas_threads()  # a BLAS loaded under OPENBLAS_NUM_THREADS=1 (by another test) stays at 1
         assert max(before) == 2, before
@@ -55,18 +66,8 @@ def test_units_in_other_threads_leave_the_setting_alone(monkeypatch):
     """Four threads evaluating at once (a planner's pool): their units leave the process's BLAS setting as the caller
     set it (OpenBLAS takes no new count from a thread other than the one that last set it), and it is the caller's
     after them."""
-    import threading
-
-    seen: list[list[int]] = []
-    unit = series.unit_series
-
-    def watched(*args, **kwargs):
-        seen.append(_blas_threads())
-        return unit(*args, **kwargs)
-
-    monkeypatch.setattr(series, "unit_series", watched)
-    robot, box = mag.load_robot("ur5"), mag.load_object("box")
-    task = dataclasses.replace(mag.load_task("spatial_line"), samples=11)
+    seen = _watched_units(monkeypatch)
+    robot, box, task = _ur5_task()
     with threadpool_limits(limits=2, user_api="blas"):
         before = _blas_threads()
         threads = [threading.Thread(target=mag.evaluate, args=(robot, box, task), kwargs={"jobs": 1})

@@ -79,27 +79,29 @@ def test_an_overlapping_pair_gets_a_negative_bound():
     assert -0.25 - 1e-8 < gap[0, 0] < -0.25
 
 
-@pytest.fixture(scope="module")
-def panda_task():
-    robot = mag.load_robot("panda")
-    box = mag.load_object("box")
-    task = mag.load_task("spatial_line")
-    return robot, box, dataclasses.replace(task, samples=31)
+def _box_task(arm: str) -> tuple[mag.Robot, mag.GraspObject, mag.Task]:
+    """``arm`` carrying the bundled box along the spatial line at 31 samples."""
+    return mag.load_robot(arm), mag.load_object("box"), dataclasses.replace(mag.load_task("spatial_line"), samples=31)
 
 
-def test_the_projections_change_no_clearance_and_save_hull_distances(panda_task, monkeypatch):
+def _counted(monkeypatch: pytest.MonkeyPatch, name: str) -> dict[str, int]:
+    """The calls to Pinocchio's ``name`` from here on, counted in ``["n"]`` (which the caller may reset)."""
+    calls, real = {"n": 0}, getattr(pin, name)
+
+    def counted(*args):
+        calls["n"] += 1
+        return real(*args)
+
+    monkeypatch.setattr(path_check.pin, name, counted)
+    return calls
+
+
+def test_the_projections_change_no_clearance_and_save_hull_distances(monkeypatch):
     """The Panda box task at 31 samples: the same clearances, times and bodies with the projections as without,
     and fewer hull distances (the Panda's link 5 stays within a fraction of a millimetre of a finger along most
     paths: without the projections the search takes the hulls' distance at most of their samples)."""
-    robot, box, task = panda_task
-    taken = {"n": 0}
-    distance = pin.computeDistance
-
-    def counted(*args):
-        taken["n"] += 1
-        return distance(*args)
-
-    monkeypatch.setattr(path_check.pin, "computeDistance", counted)
+    robot, box, task = _box_task("panda")
+    taken = _counted(monkeypatch, "computeDistance")
     with_projections = mag.evaluate(robot, box, task, jobs=1)
     with_count = taken["n"]
     monkeypatch.setattr(path_check.PathCollisions, "_project", lambda *args: None)
@@ -134,8 +136,7 @@ def test_pieces_gaps_bound_each_piece_distance():
                 normals[i] = result.normal
     relative, offset = _relative(placements)
     starts = np.cumsum([0] + [len(p) for p in pieces[:-1]])
-    owner = np.repeat(np.arange(3), [len(p) for p in pieces])
-    gaps = projection_gaps(relative, offset, np.concatenate(pieces), pb, normals, owner, starts)
+    gaps = projection_gaps(relative, offset, np.concatenate(pieces), pb, normals, starts)
     assert gaps.shape == (10, 3)
     assert np.all(gaps <= distances + 1e-9)
     np.testing.assert_allclose(gaps[4], distances[4], atol=5e-9)
@@ -147,16 +148,8 @@ def test_the_tightened_bounds_change_no_verdict_and_save_coal_checks(arm, monkey
     most paths, and paths collide at their first sample and later) and the Panda: the same feasibility, reasons
     and clearances with the pairs near at many samples bounded by projection before coal checks them as without,
     and at most half the coal collision checks."""
-    robot, box = mag.load_robot(arm), mag.load_object("box")
-    task = dataclasses.replace(mag.load_task("spatial_line"), samples=31)
-    checks = {"n": 0}
-    collide = pin.computeCollision
-
-    def counted(*args):
-        checks["n"] += 1
-        return collide(*args)
-
-    monkeypatch.setattr(path_check.pin, "computeCollision", counted)
+    robot, box, task = _box_task(arm)
+    checks = _counted(monkeypatch, "computeCollision")
     tightened = mag.evaluate(robot, box, task, jobs=1)
     with_count = checks["n"]
     monkeypatch.setattr(path_check.PathCollisions, "_tightened", lambda self, walk, ask: ask)

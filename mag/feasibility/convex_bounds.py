@@ -64,8 +64,7 @@ within its tolerance of the distance and reports up to about 3e-11 m less on the
 
 def projection_gaps(relative: NDArray[np.float64], offset: NDArray[np.float64], points_a: NDArray[np.float64],
                     points_b: NDArray[np.float64], directions: NDArray[np.float64],
-                    owner: NDArray[np.int64] | None = None, starts: NDArray[np.int64] | None = None
-                    ) -> NDArray[np.float64]:
+                    starts: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
     """(K, n) lower bounds [m] of the distances between the convex hulls of n vertex sets a_i (in a's frame) and of a
     vertex set b (in its own) at K placements of b in a's frame, each from one direction fixed in a's frame
     (separating axis): two hulls' projections on any unit direction are apart by at most their distance (by
@@ -73,18 +72,19 @@ def projection_gaps(relative: NDArray[np.float64], offset: NDArray[np.float64], 
     the signed distance of overlapping hulls, minus their penetration depth, is at least that too).
 
     ``relative`` (3K, 3): the K rotations ``R_b^T R_a`` stacked; ``offset`` (K, 3): b's origin in a's frame,
-    ``R_a^T (t_b - t_a)`` [m]; ``points_a`` (W, 3): the a_i's vertices one set after the other, ``owner`` (W,) each
-    row's set and ``starts`` (n,) each set's first row (None: one set); ``points_b`` (V, 3); ``directions`` (n, 3):
-    unit vectors, from a_i toward b."""
+    ``R_a^T (t_b - t_a)`` [m]; ``points_a`` (W, 3): the a_i's vertices one set after the other, ``starts`` (n,)
+    each set's first row (None: one set); ``points_b`` (V, 3); ``directions`` (n, 3): unit vectors, from a_i toward
+    b."""
     K, n = len(offset), len(directions)
     toward = (relative @ directions.T).reshape(K, 3, n)  # the directions in b's frame at each placement
     if n > 1:
         toward = toward.transpose(1, 0, 2)
     low_b = (points_b @ toward.reshape(3, K * n) if n > 1 else points_b @ toward[:, :, 0].T).min(axis=0)
     low_b = low_b.reshape(K, n) + offset @ directions.T
-    if owner is None or starts is None:
+    if starts is None:
         high_a = (points_a @ directions.T).max(axis=0)
     else:  # each set along its own direction
+        owner = np.repeat(np.arange(n), np.diff(np.append(starts, len(points_a))))
         high_a = np.maximum.reduceat(np.einsum("ij,ij->i", points_a, directions[owner]), starts)
     gaps = low_b - high_a
     return gaps - HULL_TOLERANCE * (1.0 + np.abs(gaps)) - PROJECTION_SLACK
@@ -221,7 +221,6 @@ class PairPieces:
     other: int
     vertices: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))  # the pieces', mesh's frame [m]
     starts: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # each piece's first row
-    owner: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # each vertex's piece
 
     @classmethod
     def of(cls, geom_model: pin.GeometryModel, mesh: int, pieces: list[coal.ConvexBase], other: int) -> PairPieces:
@@ -238,8 +237,7 @@ class PairPieces:
             model.addCollisionPair(pin.CollisionPair(n, last))
         vertices = [np.asarray(piece.points(), dtype=float).reshape(-1, 3) for piece in pieces]
         starts = np.cumsum([0] + [len(v) for v in vertices[:-1]]).astype(np.int64)
-        owner = np.repeat(np.arange(len(vertices)), [len(v) for v in vertices])
-        return cls(model, geometry_data(model, hulls=True), mesh, other, np.concatenate(vertices), starts, owner)
+        return cls(model, geometry_data(model, hulls=True), mesh, other, np.concatenate(vertices), starts)
 
     def place(self, mesh: pin.SE3 | None, other: pin.SE3 | None) -> None:
         """Set the placements on their joints of the mesh (its pieces) and of the other geometry (the held

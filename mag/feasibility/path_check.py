@@ -938,23 +938,20 @@ class PathCollisions:
             col.pieced[k] = True
         else:
             d, is_exact = self._lower_one(pair)
-        return self._raised(col, k, d, is_exact), is_exact
-
-    @staticmethod
-    def _raised(col: _Column, k: int, d: float, is_exact: bool, scratch: NDArray[np.float64] | None = None) -> float:
-        """Take bound ``d`` [m] of ``col``'s pair at sample ``k`` (the distance itself when ``is_exact``; else kept
-        only where it is above the bound there) and raise the inexact bounds at the other samples to it less the
-        bounds of the intervals between (``scratch``: a (K,) array to work in); the bound taken."""
         lb = col.lb
         value = d if is_exact else max(float(lb[k]), d)
         lb[k], col.exact[k], col.inexact[k], col.refined[k] = value, is_exact, not is_exact, True
         if col.reach is not None:  # |reach[j] - reach[k]|: the bounds of the intervals between k and j
-            tmp = np.empty_like(lb) if scratch is None else scratch
-            np.subtract(col.reach, col.reach[k], out=tmp)
-            np.abs(tmp, out=tmp)
-            np.subtract(value, tmp, out=tmp)
-            np.maximum(lb, tmp, out=lb, where=col.inexact)
-        return value
+            np.maximum(lb, value - np.abs(col.reach - col.reach[k]), out=lb, where=col.inexact)
+        return value, is_exact
+
+    def _project_from(self, walk: _Walk, c: int, col: _Column, k: int, value: float) -> None:
+        """:meth:`_project` from the bound :meth:`_refine_at` just took at sample ``k`` (``value`` [m]): its convex
+        pieces' directions, or its hulls' when they are apart (their direction of nearest points)."""
+        if c in self._pieces:
+            self._project(walk, c, col, k)
+        elif value > 0.0:
+            self._project(walk, c, col, k, np.asarray(self._hull_data.distanceResults[c].normal, dtype=float))
 
     def _pieces_lower(self, pair: int) -> float:
         """``pair``'s convex pieces' lower bound [m] at the placed configuration (the pieces moved to the held
@@ -990,25 +987,20 @@ class PathCollisions:
         return first
 
     def _tightened(self, walk: _Walk, ask: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """``ask`` (k, P), the (sample, pair) :meth:`_sample_hit` would hand coal, less those a tighter bound
-        certifies free: a pair asked at more than :data:`TIGHTEN_AFTER` samples gets its hulls' (convex pieces')
-        distance at the one of least bound (:meth:`_refine_at`) and the projection bound from there at all
-        (:meth:`_project`); a sample whose bound then exceeds the pair's margin is free (the bound is one of the
-        meshes' distance, rounding included)."""
+        """``ask`` (k, P), the (sample, pair) :meth:`_sample_hit` would hand coal (its own array, changed here),
+        less those a tighter bound certifies free: a pair asked at more than :data:`TIGHTEN_AFTER` samples gets its
+        hulls' (convex pieces') distance at the one of least bound (:meth:`_refine_at`) and the projection bound
+        from there at all (:meth:`_project_from`); a sample whose bound then exceeds the pair's margin is free (the
+        bound is one of the meshes' distance, rounding included)."""
         cols = np.flatnonzero((np.count_nonzero(ask, axis=0) > TIGHTEN_AFTER) & self._projected)
         if not cols.size or not walk.joints.size:
             return ask
-        ask = ask.copy()
         for c in cols.tolist():
             col, rows = _Column.of(walk, c), np.flatnonzero(ask[:, c])
             k = int(rows[np.argmin(col.lb[rows])])
             if col.refined[k]:
                 continue
-            value = self._refine_at(walk, k, c, col)[0]
-            if c in self._pieces:
-                self._project(walk, c, col, k)
-            elif value > 0.0:
-                self._project(walk, c, col, k, np.asarray(self._hull_data.distanceResults[c].normal, dtype=float))
+            self._project_from(walk, c, col, k, self._refine_at(walk, k, c, col)[0])
             ask[rows, c] = col.lb[rows] - self._margin[c] <= 0.0
         return ask
 
@@ -1065,45 +1057,29 @@ class PathCollisions:
         """:meth:`_sample_clearance`'s refinements of pair ``c`` while its least bound is the least of all (its
         placement is then reused): the sample of least bound gets its next bound (:meth:`_refine_at`), until that
         bound is not below the least distance recorded, or is above the next pair's on the ``heap`` (then the pair
-        goes back on it). ``skip`` (K,): + inf at the samples not to look at (its exact ones among them).
-
-        The hulls' distances of a pair without convex pieces, most of the refinements, are taken here in line
-        (the same placement and query as :meth:`_refine_at`'s, without its calls)."""
+        goes back on it). ``skip`` (K,): + inf at the samples not to look at (its exact ones among them). From the
+        pair's :data:`PROJECT_AFTER`-th hulls' distance along the path on, each raises its bounds at every sample
+        by projection (:meth:`_project`; not from convex pieces here: their projections cost more than they save)."""
         col = _Column.of(walk, c)
-        key, scratch = col.lb + skip, np.empty_like(col.lb)
-        next_key = heap[0][0] if heap else np.inf  # the heap does not change in here
-        kind = self._kinds[c]
-        in_line = kind in (_HULLS, _HULLS_EXACT)
-        model, data, hulls, hull_data, q = self.arm.model, self.arm.data, self._hulls, self._hull_data, walk.q
-        refined, pieced = col.refined, col.pieced
-        projected = bool(self._projected[c]) and walk.joints.size > 0
-        taken = int(np.count_nonzero(refined))  # the hulls' distances (or more) taken along the path so far
+        projected = bool(self._projected[c]) and walk.joints.size > 0 and c not in self._pieces
+        taken = int(np.count_nonzero(col.refined))  # the hulls' distances (or more) taken along the path so far
         while True:
-            k = int(key.argmin())
-            now = float(key[k])
+            column = col.lb + skip
+            k = int(column.argmin())
+            now = float(column[k])
             if now >= walk.best:
                 return
-            if now > next_key:  # raised past another pair's: back in its place
+            if heap and now > heap[0][0]:  # raised past another pair's: back in its place
                 heapq.heappush(heap, (now, c))
                 return
-            if in_line and pieced[k] and not refined[k]:
-                if walk.placed != (k, 0.0):
-                    pin.forwardKinematics(model, data, q[k])
-                    pin.updateGeometryPlacements(model, data, hulls, hull_data)
-                    self._meshes_at_joints, walk.placed = False, (k, 0.0)
-                result = pin.computeDistance(hulls, hull_data, c)
-                d = float(result.min_distance)
-                is_exact = kind == _HULLS_EXACT
-                value = self._raised(col, k, d if is_exact else hull_lower(d), is_exact, scratch)
-                taken += 1
-                if projected and d > 0.0 and taken >= PROJECT_AFTER:
-                    self._project(walk, c, col, k, np.asarray(result.normal, dtype=float))
-            else:
-                value, is_exact = self._refine_at(walk, k, c, col)
+            hulls = not col.refined[k]  # the hulls' distance comes next there (this pair has no pieces)
+            value, is_exact = self._refine_at(walk, k, c, col)
+            taken += hulls
+            if projected and hulls and taken >= PROJECT_AFTER:
+                self._project_from(walk, c, col, k, value)
             if is_exact:
                 self._record(walk, c, value, float(walk.t[k]))
                 skip[k] = np.inf
-            np.add(col.lb, skip, out=key)
 
     def _project(self, walk: _Walk, c: int, col: _Column, k: int, normal: NDArray[np.float64] | None = None) -> None:
         """Raise pair ``c``'s inexact bounds along ``walk`` to the gaps of its hulls' projections on the direction
@@ -1115,21 +1091,21 @@ class PathCollisions:
         sample, where the bounds of the intervals between grow by millimetres a sample."""
         pieces = self._pieces.get(c)
         if pieces is not None:
-            a, b, points_a, starts, owner = pieces.mesh, pieces.other, pieces.vertices, pieces.starts, pieces.owner
+            a, b, points_a, starts = pieces.mesh, pieces.other, pieces.vertices, pieces.starts
             directions = pieces.normals()
         else:
             assert normal is not None
             a, b = (int(g) for g in self._pairs[c])
             if len(self._points[a]) < len(self._points[b]):  # the direction fixed on the larger: one extent
                 a, b, normal = b, a, -normal
-            points_a, starts, owner, directions = self._points[a], None, None, normal[None]
+            points_a, starts, directions = self._points[a], None, normal[None]
         frames = walk.frames.get(c)
         if frames is None:
             frames = walk.frames[c] = self._pair_frames(walk, a, b)
         if not np.all(np.isfinite(directions)):  # coal gave no direction: no bound
             return
         rotation, relative, offset = frames
-        gaps = projection_gaps(relative, offset, points_a, self._points[b], directions @ rotation[k], owner, starts)
+        gaps = projection_gaps(relative, offset, points_a, self._points[b], directions @ rotation[k], starts)
         np.maximum(col.lb, gaps.min(axis=1), out=col.lb, where=col.inexact)
 
     def _pair_frames(self, walk: _Walk, a: int, b: int) -> tuple[NDArray[np.float64], ...]:
