@@ -66,6 +66,10 @@ TOUCH_DEPTH = 5e-4
 NEAR = 0.01
 """[m] Bounding spheres closer than this hand their pair to coal (any positive margin is exact; this one
 covers the placement's rounding)."""
+REASON_SLACK = 1e-6
+"""[m] A collision's reason asks coal again (with contacts) for the pairs whose lower bound at that configuration is
+within this of their margin: the others cannot collide (the bounds are sound to about 1e-10 m, rounding of the
+placements and GJK's tolerance included: tests/test_projection_bound.py)."""
 SUPPORT_GAP = 1e-3
 """An obstacle whose surface the held object is within this distance [m] of at the first (last) sample, outside
 it or inside it, is one it rests on there: the object may touch it at the samples from there on (back from
@@ -453,7 +457,7 @@ class PathCollisions:
         if hit is None:
             return None
         return self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit, interval=False),
-                            gap=walk.gap[hit])
+                            gap=walk.lb[hit])
 
     def check_path(self, q: NDArray[np.float64], qd: NDArray[np.float64], t: NDArray[np.float64],
                    object_p: NDArray[np.float64], object_R: NDArray[np.float64],
@@ -611,7 +615,7 @@ class PathCollisions:
                                   _exempt(walk, k, interval=True))
         elif hit is not None:
             reason = self._reason(walk.q[hit], float(walk.t[hit]), _exempt(walk, hit, interval=False),
-                                  gap=walk.gap[hit])
+                                  gap=walk.lb[hit])
         else:
             bodies = None if walk.best_pair < 0 else self._pair_names(walk.best_pair)
             return PathVerdict(None, float(walk.best), walk.best_t, bodies, walk.subdivisions)
@@ -992,8 +996,10 @@ class PathCollisions:
         hulls' (convex pieces') distance at the one of least bound (:meth:`_refine_at`) and the projection bound
         from there at all (:meth:`_project_from`); a sample whose bound then exceeds the pair's margin is free (the
         bound is one of the meshes' distance, rounding included)."""
+        if np.count_nonzero(ask) <= TIGHTEN_AFTER or not walk.joints.size:  # no pair asked often enough (a cheap look)
+            return ask
         cols = np.flatnonzero((np.count_nonzero(ask, axis=0) > TIGHTEN_AFTER) & self._projected)
-        if not cols.size or not walk.joints.size:
+        if not cols.size:
             return ask
         for c in cols.tolist():
             col, rows = _Column.of(walk, c), np.flatnonzero(ask[:, c])
@@ -1340,17 +1346,18 @@ class PathCollisions:
 
     def _reason(self, q: NDArray[np.float64], t: float, exempt: NDArray[np.bool_] | None = None,
                 gap: NDArray[np.float64] | None = None) -> Reason:
-        """The collision at ``q``: every pair whose bounding spheres are within :data:`NEAR` computed again with
-        its contact to name them, with the deepest penetration [m]; ``exempt``: (P,) the pairs of the object and
-        the obstacles it rests on there (the samples of its spans at the ends and the interval after them:
-        :func:`_exempt`); ``gap``: (P,) the first lower bounds at ``q`` when known."""
+        """The collision at ``q``: every pair whose lower bound is within :data:`REASON_SLACK` of its margin computed
+        again with its contact to name them, with the deepest penetration [m] (a pair whose bound is farther cannot
+        collide); ``exempt``: (P,) the pairs of the object and the obstacles it rests on there (the samples of its
+        spans at the ends and the interval after them: :func:`_exempt`); ``gap``: (P,) lower bounds of the pairs'
+        distances at ``q`` when known (else the bounding spheres' gaps)."""
         if gap is None:
             gap = self._sphere_gaps(q)
         self._place(q)
         gd = self.geom_data
         bodies: list[tuple[str, str]] = []
         depth = 0.0
-        for c in np.flatnonzero(gap - self._margin <= NEAR).tolist():
+        for c in np.flatnonzero(gap - self._margin <= REASON_SLACK).tolist():
             if exempt is not None and exempt[c]:
                 continue
             request = gd.collisionRequests[c]
