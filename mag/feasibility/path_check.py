@@ -21,7 +21,7 @@ import heapq
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import coal
 import numpy as np
@@ -176,7 +176,6 @@ class _Walk:
     bound: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K-1, P) [m]
     reach: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) cumulated bound [m]
     placed: tuple[int, float] | None = None
-    gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) the first lower bounds
     box_gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))  # (K, P) sphere to box, or -inf
     opening: float | None = None
     object_p: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))  # held object at the first sample
@@ -676,17 +675,19 @@ class PathCollisions:
         joints = self._joint_placements(q.reshape(B * K, -1)).reshape((B, K, -1, 4, 4))
         bounds = None if qd is None else self._interval_bounds(q, qd, t, local)
         lb, exact, box_gap = self._gaps(joints, local, placed)
-        walks = [_Walk(q=q[n], t=t, lb=np.array(lb[n], order="F"), exact=np.array(exact[n], order="F"),
-                       refined=np.array(exact[n], order="F"), pieced=np.array(exact[n] | self._no_pieces, order="F"),
-                       inexact=np.array(~exact[n], order="F"), gap=lb[n],
-                       box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0, resting=resting,
-                       joints=joints[n])
-                 for n in range(B)]  # copies, column-major: a pair along the path contiguous
+        # each walk's (K, P) arrays column-major (a pair along the path contiguous): views of (B, P, K) copies
+        lb, exact = _pair_major(lb), _pair_major(exact)
+        refined, pieced, inexact = exact.copy(), exact | self._no_pieces[None, :, None], ~exact
+        walks = [_Walk(q=q[n], t=t, lb=lb[n].T, exact=exact[n].T, refined=refined[n].T, pieced=pieced[n].T,
+                       inexact=inexact[n].T, box_gap=box_gap[n], opening=openings[n], object_p=p0, object_R=R0,
+                       resting=resting, joints=joints[n])
+                 for n in range(B)]
         if bounds is not None:
             coef, roots, at_roots, weights, bound, reach = bounds
+            reach = _pair_major(reach)
             for n, walk in enumerate(walks):
                 walk.coef, walk.weights, walk.bound = coef[:, n], weights[n], bound[n]
-                walk.reach, walk.roots, walk.at_roots = np.array(reach[n], order="F"), roots[:, n], at_roots[:, n]
+                walk.reach, walk.roots, walk.at_roots = reach[n].T, roots[:, n], at_roots[:, n]
         return walks
 
     def _joint_placements(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -1370,6 +1371,14 @@ class PathCollisions:
                 if result.numContacts():
                     depth = max(depth, abs(float(result.getContact(0).penetration_depth)))
         return contact_reason(list(dict.fromkeys(bodies)), depth, t)
+
+
+_A = TypeVar("_A", bound=np.generic)
+
+
+def _pair_major(x: NDArray[_A]) -> NDArray[_A]:
+    """A (B, K, P) array as a C-contiguous (B, P, K) copy: its [n].T is path n's (K, P) array, column-major."""
+    return np.ascontiguousarray(np.swapaxes(x, 1, 2))
 
 
 def _checked_object_path(object_p: NDArray[np.float64], object_R: NDArray[np.float64], K: int) -> None:
