@@ -256,3 +256,24 @@ def test_a_grasp_point_is_crossed_only_when_none_of_its_rolls_is_feasible():
     assert len(pts.r_p) == 2
     assert pts.ok.tolist() == [True, False]
     assert pts.values[0] == 0.72 and pts.ids.tolist() == [2, 4] and np.isnan(pts.values[1])
+
+
+@pytest.mark.parametrize("name", ["box", "cylinder"])
+def test_no_two_tick_labels_of_a_face_map_overlap(solids, name):
+    """Rendered (Agg), the tick labels of every panel of a solid's grasp map lie apart: the box's narrow +-x faces
+    had theirs written over each other."""
+    obj, ev = solids[name]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = plots.grasp_map(ev, obj)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    for ax in fig.axes[:-1]:  # the panels (the last axes is the colour bar)
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            at = 1 if axis is ax.yaxis else 0
+            shown = [t for t in axis.get_ticklabels() if lo <= t.get_position()[at] <= hi and t.get_text()]
+            boxes = [t.get_window_extent(renderer) for t in shown]
+            assert len(boxes) >= 2, (ax.get_title(), [t.get_text() for t in shown])
+            for a, b in zip(boxes, boxes[1:], strict=False):
+                assert not a.overlaps(b), (ax.get_title(), [t.get_text() for t in shown])

@@ -21,7 +21,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patheffects import withStroke
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FixedLocator, MaxNLocator
 from numpy.typing import NDArray
 
 from mag._atomic import atomic_path
@@ -236,6 +236,14 @@ def _panel(ax, pts: _Points, lay: Layout, k: int, norm: Normalize, show_ids: boo
     ax.yaxis.set_major_locator(MaxNLocator(5 if panel.name == "outline" else 3))
 
 
+def _narrow_ticks(ax) -> FixedLocator:  # noqa: ANN001 - a matplotlib Axes
+    """Two x ticks for a narrow panel (a box's short face), the outermost of three nice ones within its view: three
+    labels there run into each other."""
+    lo, hi = ax.get_xlim()
+    ticks = [float(v) for v in MaxNLocator(2).tick_values(lo, hi) if lo <= v <= hi]
+    return FixedLocator([ticks[0], ticks[-1]] if len(ticks) > 1 else ticks)
+
+
 def _panel_3d(ax, pts: _Points, norm: Normalize, show_ids: bool, drawn: set[str]) -> None:
     """The grasp points in 3D coloured by value (meshes and off-plane points)."""
     ok = pts.ok
@@ -304,7 +312,8 @@ def _draw_maps(fig: Figure, obj: GraspObject, grid: list[list[_Points]], show_id
                 here = layout(obj, pts.r_p, pts.approach)
                 for k in range(n_panels):
                     _panel(sub[r, k], pts, here, k, norm, show_ids, False, drawn)  # type: ignore[arg-type]
-                    sub[r, k].xaxis.set_major_locator(MaxNLocator(3 if widths[k] < 0.5 * max(widths) else 5))
+                    sub[r, k].xaxis.set_major_locator(_narrow_ticks(sub[r, k]) if widths[k] < 0.5 * max(widths)
+                                                      else MaxNLocator(5))
                     sub[r, k].set_title(f"{pts.title}\n{lay.panels[k].name}" if k == 0 else lay.panels[k].name,
                                         fontsize=9, loc="left" if k == 0 else "center")
                     axes.append(sub[r, k])
