@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,6 +15,7 @@ import trimesh  # reads the hand's mesh independently of coal
 import mag
 from mag.feasibility import approach
 from mag.feasibility.approach import STEP, approach_check, approach_path, first_contact, pre_grasp_pose
+from mag.feasibility.path_check import RESOLUTION
 from mag.inputs.environment import Obstacle
 from mag.reasons import ReasonKind
 from mag.scoring.series import collision_model
@@ -146,7 +148,9 @@ def test_an_obstacle_behind_the_hand_blocks_the_approach(panda):
     why = approach_check(robot, model, q, p, R, DISTANCE, t0=0.25)
     assert why is not None and why.kind is ReasonKind.APPROACH and why.t == 0.25
     assert why.bodies == ((link, "obstacle blocker"),)
-    assert travel - 1e-9 <= why.value < travel + STEP + 1e-9
+    # within a step after the straight line's contact, or a few micrometres before it: the joints move linearly
+    # between the steps, and the contact is the first the bisection finds on that path
+    assert travel - RESOLUTION <= why.value < travel + STEP + 1e-9
     assert why.text == f"approach at t = 0.25 s ({link} with obstacle blocker at {why.value:.3g} m from the grasp)"
     assert 0.0 < travel <= GAP + 1e-9
 
@@ -275,3 +279,89 @@ def test_an_obstacle_smaller_than_a_step_is_caught_between_steps(monkeypatch):
     monkeypatch.setattr(approach, "_between_steps", lambda *args, **kwargs: None)
     unchecked = mag.evaluate(robot, box, task, candidates=grasp, environment=env, approach=DISTANCE)
     assert unchecked.feasible.all()
+
+
+def _coal_hits(model, q: np.ndarray, p: np.ndarray, R: np.ndarray, opening: float | None) -> set[tuple[str, str]]:
+    """The pairs coal finds in collision at ``q`` with the object resting at (p, R) and the fingers at ``opening``:
+    every pair but the object's with the obstacles, on a fresh GeometryData with each pair's own margin."""
+    model.hold(q, p, R, opening)  # the object re-attached where it rests, as the approach places it
+    geom, arm = model.geom_model, model.arm
+    data = pin.GeometryData(geom)
+    for k, request in enumerate(data.collisionRequests):
+        request.security_margin = model.geom_data.collisionRequests[k].security_margin
+    pin.forwardKinematics(arm.model, arm.data, q)
+    pin.updateGeometryPlacements(arm.model, arm.data, geom, data)
+    return {model._pair_names(k) for k in range(len(geom.collisionPairs))
+            if not model.world_pairs[k] and pin.computeCollision(geom, data, k)}
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "xarm7"])
+def test_the_first_contact_agrees_with_coal_sampled_densely(name):
+    """On the box task's first feasible pairs of each arm (the Panda's fingers slide on the box, the UR5's forearm
+    holds it in its hollow, the xArm7's link 4 passes near it), the approach's first contact against coal at 24
+    configurations inside every interval between its steps (the joints interpolated as the check takes them, a
+    fresh GeometryData): nothing collides before the contact it reports (none: nowhere), and the bodies it names
+    collide within a step after it (a contact between the samples may be shallower than they see)."""
+    robot, box = mag.load_robot(name), mag.load_object("box")
+    ev = mag.evaluate(robot, box, "spatial_line", jobs=1)
+    model, path = collision_model(robot, box, ()), ev.object_path
+    opening = None if robot.gripper is None else float(robot.gripper.opening[1])
+    u = np.linspace(0.0, 1.0, 26)[1:-1]
+    for i in np.flatnonzero(ev.feasible)[:6].tolist():
+        walk = approach_path(robot, ev.q[i, 0], DISTANCE)
+        hit = first_contact(model, walk.q, path.p[0], path.R[0], opening)
+        upto = len(walk.q) - 1 if hit is None else hit[0]
+        for k in range(len(walk.q) - 1):
+            for x in u:
+                if k + x < upto - 1e-9:
+                    q = pin.interpolate(robot.model, walk.q[k], walk.q[k + 1], float(x))
+                    assert not _coal_hits(model, q, path.p[0], path.R[0], opening), (i, k, x, hit)
+        if hit is not None:
+            k = int(np.floor(hit[0]))
+            near = [pin.interpolate(robot.model, walk.q[k], walk.q[min(k + 1, len(walk.q) - 1)], float(x))
+                    for x in np.linspace(hit[0] - k, 1.0, 12)]
+            assert any(hit[1] in _coal_hits(model, q, path.p[0], path.R[0], opening) for q in near), (i, hit)
+
+
+def _geometry_points(model, g: int) -> np.ndarray:
+    """(V, 3) points of geometry ``g`` in its own frame: a mesh's vertices (trimesh, scaled) or a box's corners."""
+    go = model.geom_model.geometryObjects[g]
+    if isinstance(go.geometry, coal.Box):
+        half = np.asarray(go.geometry.halfSide)
+        return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    return np.asarray(trimesh.load(go.meshPath, force="mesh").vertices) * np.asarray(go.meshScale)
+
+
+def test_the_hand_and_fingers_are_bounded_against_the_resting_object():
+    """Between two steps of a Panda approach the hand and the fingers move against the object, which rests: their
+    pairs are among those the intervals bound (they are on the object's joint while it is held), and each pair's
+    bound covers how far the points of the hand's mesh and the fingers' boxes move between the steps (Pinocchio's
+    placements at 20 points of the interval, the mesh read by trimesh)."""
+    robot, box = mag.load_robot("panda"), mag.load_object("box")
+    ev = mag.evaluate(robot, box, "spatial_line", jobs=1)
+    model, path = collision_model(robot, box, ()), ev.object_path
+    walk = approach_path(robot, ev.q[int(np.flatnonzero(ev.feasible)[0]), 0], DISTANCE)
+    opening = float(robot.gripper.opening[1])
+    model.hold(walk.q[0], path.p[0], path.R[0], opening)
+    bounds, pairs = approach._step_bounds(model, walk.q)
+    hand = {"panda_hand", "panda_leftfinger", "panda_rightfinger"}
+    checked = set()
+    for n, c in enumerate(pairs.tolist()):
+        a, b = (int(x) for x in model._pairs[c])
+        g = a if b == model.object_index else b if a == model.object_index else None
+        if g is None or model.names[g] not in hand:
+            continue
+        points = _geometry_points(model, g)
+        for k in (0, len(walk.q) // 2, len(walk.q) - 2):
+            placed = []
+            for x in np.linspace(0.0, 1.0, 20):
+                q = pin.interpolate(robot.model, walk.q[k], walk.q[k + 1], float(x))
+                model.hold(walk.q[0], path.p[0], path.R[0], opening)  # the fingers at the opening
+                pin.forwardKinematics(robot.model, robot.data, q)
+                pin.updateGeometryPlacements(robot.model, robot.data, model.geom_model, model.geom_data)
+                M = model.geom_data.oMg[g]
+                placed.append(points @ M.rotation.T + M.translation)
+            moved = max(float(np.max(np.linalg.norm(p - placed[0], axis=1))) for p in placed)
+            assert 0.0 < moved <= bounds[k, n], (model.names[g], k, moved, bounds[k, n])
+        checked.add(model.names[g])
+    assert checked == hand

@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 from mag import tolerances as tol
 from mag.exceptions import UsageError
 from mag.feasibility.convex_bounds import hull_lower
-from mag.feasibility.motion_bound import by_velocity, geometry_weights
-from mag.feasibility.path_check import MAX_BISECTIONS, RESOLUTION, PathCollisions
+from mag.feasibility.motion_bound import geometry_weights, pair_weights
+from mag.feasibility.path_check import MAX_BISECTIONS, REASON_SLACK, RESOLUTION, PathCollisions
 from mag.inputs.robot import Robot
 from mag.reasons import Reason, ReasonKind
 
@@ -233,11 +233,14 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
 
     Each step's configuration is checked: a mesh against a plane obstacle by its vertices (a triangle meets the
     half-space below a plane exactly when one of its vertices does; coal walks every triangle, 40-60 us a
-    Panda link), every other pair by coal (``pin.computeCollisions``), with the held object's pairs with
-    obstacles and the mesh-plane pairs deactivated meanwhile (reactivated on return). Between two steps (the
-    joints interpolated linearly) a pair is free when its hulls' distance at either step, less its margin,
-    exceeds how far its geometries can move (:func:`_step_bounds`); else the interval is bisected, down to
-    :data:`~mag.feasibility.path_check.RESOLUTION` of motion (:func:`_between_steps`)."""
+    Panda link), every other pair by coal, with the held object's pairs with obstacles and the mesh-plane pairs
+    deactivated meanwhile (reactivated on return): at the first step every pair (``pin.computeCollisions``), after
+    it only the pairs whose lower bound there (bounding spheres, then hulls or convex pieces: :func:`_step_lowers`)
+    is within :data:`~mag.feasibility.path_check.REASON_SLACK` of their margin. Between two steps (the joints
+    interpolated linearly) a pair is free when its lower bounds at the two steps, less its margin, together exceed
+    how far its geometries can move relative to each other (:func:`_step_bounds`, :func:`_certified`); a pair they
+    leave open takes its meshes' distance at a free step, and what is still open is bisected, its first half first,
+    down to :data:`~mag.feasibility.path_check.RESOLUTION` of motion (:func:`_between_steps`)."""
     gd = model.geom_data
     below = list(model._mesh_below)  # the model's own mesh-plane pairs, decided by its vertex test
     skip = np.flatnonzero(model.world_pairs).tolist() + below
@@ -251,18 +254,21 @@ def first_contact(model: PathCollisions, qs: NDArray[np.float64], object_p: NDAr
         previous = None
         for k, q in enumerate(qs):
             _place_at(model, q, held)
-            if bounds is not None:
-                here = _lowers(model, pairs)
-                if previous is not None:  # the interval before this step: where neither end outruns the motion
-                    near = np.maximum(previous, here) <= bounds[k - 1]
-                    if near.any():
-                        found = _between_steps(model, (qs[k - 1], q), (previous[near], here[near]), held, below,
-                                               pairs[near], bounds[k - 1][near])
-                        if found is not None:
-                            return k - 1 + found[0], found[1]
-                        _place_at(model, q, held)  # the bisection moved the geometries
-                previous = here
-            hit = _contact(model, below)
+            if bounds is None:  # no motion bound: the steps alone, every pair at each
+                hit = _contact(model, below)
+                if hit is not None:
+                    return float(k), hit
+                continue
+            here = _step_lowers(model, pairs, q, np.max(bounds[max(k - 1, 0):k + 1], axis=0))
+            # this step's own contact (reported unless one comes before it): at the first step every pair (those on
+            # one joint too, which keep their distance), after it only the pairs whose bounds allow one
+            hit = _contact(model, below, None if k == 0 else pairs[here <= REASON_SLACK])
+            if previous is not None:  # the interval before this step
+                found = _interval_contact(model, (qs[k - 1], q), (previous, here), hit is None, held, below, pairs,
+                                          bounds[k - 1])
+                if found is not None:
+                    return k - 1 + found[0], found[1]
+            previous = here
             if hit is not None:
                 return float(k), hit
         return None
@@ -283,13 +289,21 @@ def _place_at(model: PathCollisions, q: NDArray[np.float64], held: Held) -> None
     pin.updateGeometryPlacements(model.arm.model, model.arm.data, model.geom_model, model.geom_data)
 
 
-def _contact(model: PathCollisions, below: list[int]) -> tuple[str, str] | None:
-    """The two bodies of the first pair in contact at the placed configuration (None: free)."""
+def _contact(model: PathCollisions, below: list[int], pairs: NDArray[np.int64] | None = None) -> tuple[str, str] | None:
+    """The two bodies of the first pair in contact at the placed configuration (None: free): the mesh-plane pairs
+    ``below`` first (by their vertices), then the others in the model's order; ``pairs``: only those (the others
+    are known free there)."""
     geom, gd = model.geom_model, model.geom_data
-    hit = next((c for c in below if model._below(c)), None)
-    if hit is None and pin.computeCollisions(geom, gd, True):
-        hit = next(c for c in range(len(geom.collisionPairs))
-                   if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
+    if pairs is None:
+        hit = next((c for c in below if model._below(c)), None)
+        if hit is None and pin.computeCollisions(geom, gd, True):
+            hit = next(c for c in range(len(geom.collisionPairs))
+                       if gd.activeCollisionPairs[c] and gd.collisionResults[c].isCollision())
+    else:
+        asked = set(pairs.tolist())
+        hit = next((c for c in below if c in asked and model._below(c)), None)
+        if hit is None:
+            hit = next((c for c in sorted(asked - set(below)) if pin.computeCollision(geom, gd, c)), None)
     if hit is None:
         return None
     pair = geom.collisionPairs[hit]
@@ -298,35 +312,86 @@ def _contact(model: PathCollisions, below: list[int]) -> tuple[str, str] | None:
 
 def _step_bounds(model: PathCollisions, qs: NDArray[np.float64]) -> tuple[NDArray[np.float64] | None,
                                                                           NDArray[np.int64]]:
-    """(S - 1, P') how far the two geometries of each pair the approach checks can move, together, between two
-    steps of ``qs`` with the joints interpolated linearly [m] (each geometry's own motion: the sum over its
-    supporting joints of ``|dq_i|`` times its largest distance from joint i's axis,
-    :func:`~mag.feasibility.motion_bound.geometry_weights`; the object and the obstacles rest), and those pairs
-    P' (not the object against the obstacles, nor two arm geometries on one joint); None without a motion bound
-    (the steps alone are checked)."""
+    """(S - 1, P') how far the two geometries of each pair the approach checks can move relative to each other
+    between two steps of ``qs`` with the joints interpolated linearly [m]: the sum over the joints that move one
+    but not the other of ``|dq_i|`` times the geometries' largest distances from joint i's axis
+    (:func:`~mag.feasibility.motion_bound.pair_weights`; the object and the obstacles rest), and those pairs P'
+    (not the object against the obstacles, nor two arm geometries on one joint; the hand and fingers against the
+    resting object are among them); None without a motion bound (the steps alone are checked)."""
     chain = model._chain
-    pairs = np.flatnonzero(~model.world_pairs[:len(model._pairs)] & ~model._same).astype(np.int64)
-    if chain is None or len(qs) < 2:
-        return None, pairs
     joint = model._joint.copy()
     if model.object_index is not None:
         joint[model.object_index] = 0  # it rests during the approach
+    a, b = model._pairs.T
+    pairs = np.flatnonzero(~model.world_pairs[:len(model._pairs)] & (joint[a] != joint[b])).astype(np.int64)
+    if chain is None or len(qs) < 2:
+        return None, pairs
     extent = np.zeros(chain.njoints)
     for j in (np.flatnonzero(~chain.revolute[1:]) + 1).tolist():
         extent[j] = float(np.max(np.abs(qs[:, chain.idx_q[j]])))
-    weights = by_velocity(chain, geometry_weights(chain, joint, model._local, model._radius, extent))  # (nv, G)
+    weights = geometry_weights(chain, joint, model._local, model._radius, extent)  # (nj, G)
     dq = np.abs(np.array([pin.difference(model.arm.model, a, b) for a, b in zip(qs[:-1], qs[1:], strict=True)]))
-    motion = dq @ weights  # (S - 1, G)
-    a, b = model._pairs[pairs].T
-    return motion[:, a] + motion[:, b], pairs
+    return dq @ pair_weights(chain, weights, joint, model._pairs[pairs]).T, pairs
 
 
 def _lowers(model: PathCollisions, pairs: NDArray[np.int64]) -> NDArray[np.float64]:
     """Lower bounds [m] of the distances of ``pairs`` less their margins at the placed configuration: their hulls'
-    (:func:`~mag.feasibility.convex_bounds.hull_lower`)."""
+    (:func:`~mag.feasibility.convex_bounds.hull_lower`), or, where the hulls touch, the convex pieces' of a pair that
+    has them (a hollow link around the object: the UR5's forearm, whose hull holds the box along most paths)."""
     pin.updateGeometryPlacements(model.arm.model, model.arm.data, model._hulls, model._hull_data)
-    return np.array([hull_lower(float(pin.computeDistance(model._hulls, model._hull_data, c).min_distance))
-                     for c in pairs.tolist()]) - model._margin[pairs]
+    lows = np.array([hull_lower(float(pin.computeDistance(model._hulls, model._hull_data, c).min_distance))
+                     for c in pairs.tolist()])
+    for i in np.flatnonzero(lows <= 0.0).tolist():
+        if int(pairs[i]) in model._pieces:
+            lows[i] = max(lows[i], model._pieces_lower(int(pairs[i])))
+    return lows - model._margin[pairs]
+
+
+def _interval_contact(model: PathCollisions, ends: tuple[NDArray[np.float64], NDArray[np.float64]],
+                      lows: tuple[NDArray[np.float64], NDArray[np.float64]], free: bool, held: Held, below: list[int],
+                      pairs: NDArray[np.int64], bound: NDArray[np.float64]) -> tuple[float, tuple[str, str]] | None:
+    """The first contact inside the interval between two steps ``ends`` (the second placed, ``free`` when nothing
+    touches there): the pairs whose ``lows`` (:func:`_step_lowers`) do not certify it against their motion ``bound``
+    (:func:`_certified`) take their meshes' distances at the second step when it is free (``lows[1]`` raised in
+    place: the next interval starts there), and those still open are bisected (:func:`_between_steps`)."""
+    near = ~_certified(lows[0], lows[1], bound)
+    if near.any() and free:
+        lows[1][near] = _exact_lowers(model, pairs[near], lows[1][near])
+        near = ~_certified(lows[0], lows[1], bound)
+    if not near.any():
+        return None
+    return _between_steps(model, ends, (lows[0][near], lows[1][near]), held, below, pairs[near], bound[near])
+
+
+def _step_lowers(model: PathCollisions, pairs: NDArray[np.int64], q: NDArray[np.float64], motion: NDArray[np.float64]
+                 ) -> NDArray[np.float64]:
+    """Lower bounds [m] of the distances of ``pairs`` less their margins at a step's placed configuration ``q``: the
+    bounding spheres' gaps (:meth:`PathCollisions._sphere_gaps`), and :func:`_lowers` where those are not above the
+    pair's ``motion`` (the larger of its motion bounds over the intervals on either side): a pair beyond it is
+    certified free on both by its spheres alone."""
+    lows = model._sphere_gaps(q)[pairs] - model._margin[pairs]
+    near = np.flatnonzero(lows <= motion)
+    if near.size:
+        lows[near] = np.maximum(lows[near], _lowers(model, pairs[near]))
+    return lows
+
+
+def _exact_lowers(model: PathCollisions, pairs: NDArray[np.int64], lows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``lows`` of ``pairs`` (:func:`_lowers`) raised to their meshes' distances less their margins, at a placed
+    configuration where no pair is in contact (coal's distance is then the meshes' own): for the pairs whose hulls
+    cannot certify an interval (a hull far from its mesh, the xArm7's link 4 near the box, would need bisections
+    down to the resolution)."""
+    exact = [float(pin.computeDistance(model.geom_model, model.geom_data, c).min_distance) for c in pairs.tolist()]
+    return np.maximum(lows, np.array(exact) - model._margin[pairs])
+
+
+def _certified(low0: NDArray[np.float64], low1: NDArray[np.float64], bound: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Where a pair cannot touch inside an interval: the lower bounds ``low0``, ``low1`` [m] of its distance less its
+    margin at the two ends against ``bound``, how far its geometries can move relative to each other over it (the
+    joints move linearly in the interval's parameter, so the distance d(u) changes by at most ``bound * |du|``). A
+    contact at u* would need d(0) <= bound u* and d(1) <= bound (1 - u*), so their sum <= bound: certified where
+    ``low0 + low1 > bound``, or where either end alone exceeds it."""
+    return (low0 + low1 > bound) | (np.maximum(low0, low1) > bound)
 
 
 def _between_steps(model: PathCollisions, ends: tuple[NDArray[np.float64], NDArray[np.float64]],
@@ -334,23 +399,30 @@ def _between_steps(model: PathCollisions, ends: tuple[NDArray[np.float64], NDArr
                    pairs: NDArray[np.int64], bound: NDArray[np.float64], depth: int = 0
                    ) -> tuple[float, tuple[str, str]] | None:
     """The first contact inside the interval between the configurations ``ends``, for ``pairs`` whose distance
-    bounds at both ends (``lows``, :func:`_lowers`) are not above their motion ``bound``: the midpoint checked,
-    then each half with its pairs whose bounds at its ends are still within half the motion; (the fraction of the
-    interval, the bodies)."""
+    bounds at the ends (``lows``, :func:`_lowers`) do not certify it free against their motion ``bound``
+    (:func:`_certified`): the midpoint checked, then the first half with its pairs still not certified against half
+    the motion, the midpoint's own contact, the second half; (the fraction of the interval, the bodies). Only
+    ``pairs`` are checked at the midpoints: the others are free over the interval."""
     if not pairs.size or depth >= MAX_BISECTIONS or float(np.max(bound)) <= RESOLUTION:
         return None
     mid = pin.interpolate(model.arm.model, ends[0], ends[1], 0.5)
     _place_at(model, mid, held)
-    hit = _contact(model, below)
+    hit = _contact(model, below, pairs)  # the other pairs are certified free over the interval
+    half, at_mid = bound * 0.5, _lowers(model, pairs)
+    open_ = ~_certified(lows[0], at_mid, half) | ~_certified(at_mid, lows[1], half)
+    if hit is None and open_.any():  # a free midpoint: the meshes' distances where the hulls leave a half open
+        at_mid[open_] = _exact_lowers(model, pairs[open_], at_mid[open_])
+    keep = ~_certified(lows[0], at_mid, half)
+    found = _between_steps(model, (ends[0], mid), (lows[0][keep], at_mid[keep]), held, below, pairs[keep], half[keep],
+                           depth + 1)
+    if found is not None:  # a contact before the midpoint
+        return 0.5 * found[0], found[1]
     if hit is not None:
         return 0.5, hit
-    half, at_mid = bound * 0.5, _lowers(model, pairs)
-    for n, (a, b, la, lb) in enumerate(((ends[0], mid, lows[0], at_mid), (mid, ends[1], at_mid, lows[1]))):
-        keep = np.maximum(la, lb) <= half
-        found = _between_steps(model, (a, b), (la[keep], lb[keep]), held, below, pairs[keep], half[keep], depth + 1)
-        if found is not None:
-            return 0.5 * n + 0.5 * found[0], found[1]
-    return None
+    keep = ~_certified(at_mid, lows[1], half)
+    found = _between_steps(model, (mid, ends[1]), (at_mid[keep], lows[1][keep]), held, below, pairs[keep], half[keep],
+                           depth + 1)
+    return None if found is None else (0.5 + 0.5 * found[0], found[1])
 
 
 __all__ = ["DAMPING", "NEWTON_ITERATIONS", "NEWTON_TOLERANCE", "STEP", "ApproachPath", "approach_check",
