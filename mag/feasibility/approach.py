@@ -378,10 +378,14 @@ def _step_lowers(model: PathCollisions, pairs: NDArray[np.int64], q: NDArray[np.
 
 def _exact_lowers(model: PathCollisions, pairs: NDArray[np.int64], lows: NDArray[np.float64]) -> NDArray[np.float64]:
     """``lows`` of ``pairs`` (:func:`_lowers`) raised to their meshes' distances less their margins, at a placed
-    configuration where no pair is in contact (coal's distance is then the meshes' own): for the pairs whose hulls
+    configuration where no pair is in contact (coal's distance is then the meshes' own, less its GJK tolerance times
+    (1 + the distance), where GJK stops): for the pairs whose hulls
     cannot certify an interval (a hull far from its mesh, the xArm7's link 4 near the box, would need bisections
     down to the resolution)."""
-    exact = [float(pin.computeDistance(model.geom_model, model.geom_data, c).min_distance) for c in pairs.tolist()]
+    gd, exact = model.geom_data, []
+    for c in pairs.tolist():
+        d = float(pin.computeDistance(model.geom_model, gd, c).min_distance)
+        exact.append(d - float(gd.distanceRequests[c].gjk_tolerance) * (1.0 + abs(d)))  # GJK's stop, rounding in
     return np.maximum(lows, np.array(exact) - model._margin[pairs])
 
 
