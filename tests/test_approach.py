@@ -295,19 +295,20 @@ def _coal_hits(model, q: np.ndarray, p: np.ndarray, R: np.ndarray, opening: floa
             if not model.world_pairs[k] and pin.computeCollision(geom, data, k)}
 
 
-@pytest.mark.parametrize("name", ["ur5", "panda", "xarm7"])
-def test_the_first_contact_agrees_with_coal_sampled_densely(name):
+@pytest.mark.parametrize(("name", "pairs", "inside"), [("ur5", 6, 24), ("panda", 6, 24), ("xarm7", 2, 8)])
+def test_the_first_contact_agrees_with_coal_sampled_densely(name, pairs, inside):
     """On the box task's first feasible pairs of each arm (the Panda's fingers slide on the box, the UR5's forearm
     holds it in its hollow, the xArm7's link 4 passes near it), the approach's first contact against coal at 24
-    configurations inside every interval between its steps (the joints interpolated as the check takes them, a
-    fresh GeometryData): nothing collides before the contact it reports (none: nowhere), and the bodies it names
-    collide within a step after it (a contact between the samples may be shallower than they see)."""
+    configurations inside every interval between its steps (8 for the xArm7, whose meshes cost most; the joints
+    interpolated as the check takes them, a fresh GeometryData): nothing collides before the contact it reports
+    (none: nowhere), and the bodies it names collide within a step after it (a contact between the samples may be
+    shallower than they see)."""
     robot, box = mag.load_robot(name), mag.load_object("box")
     ev = mag.evaluate(robot, box, "spatial_line", jobs=1)
     model, path = collision_model(robot, box, ()), ev.object_path
     opening = None if robot.gripper is None else float(robot.gripper.opening[1])
-    u = np.linspace(0.0, 1.0, 26)[1:-1]
-    for i in np.flatnonzero(ev.feasible)[:6].tolist():
+    u = np.linspace(0.0, 1.0, inside + 2)[1:-1]
+    for i in np.flatnonzero(ev.feasible)[:pairs].tolist():
         walk = approach_path(robot, ev.q[i, 0], DISTANCE)
         hit = first_contact(model, walk.q, path.p[0], path.R[0], opening)
         upto = len(walk.q) - 1 if hit is None else hit[0]
