@@ -49,3 +49,17 @@ def placed_urdf_geometry(robot: str, q: dict[str, float] | None = None
 def link_geometry(full: pin.Model, geom: pin.GeometryModel, link: str) -> int:
     """The index of the collision geometry of ``link`` (the first one on it)."""
     return next(g for g, go in enumerate(geom.geometryObjects) if full.frames[go.parentFrame].name == link)
+
+
+def coal_contacts(model, q: np.ndarray, skip: np.ndarray | None = None) -> set[tuple[str, str]]:  # noqa: ANN001
+    """The pairs of a mag collision model that coal finds in collision at ``q`` with the object and fingers as the
+    model holds them: every pair (but those flagged in ``skip`` (P,)) asked on a fresh GeometryData, on the placed
+    meshes, with each pair's own security margin (not the model's bounds, filters or cached queries)."""
+    robot, geom = model.arm, model.geom_model
+    data = pin.GeometryData(geom)
+    for k, request in enumerate(data.collisionRequests):
+        request.security_margin = model.geom_data.collisionRequests[k].security_margin
+    pin.forwardKinematics(robot.model, robot.data, q)
+    pin.updateGeometryPlacements(robot.model, robot.data, geom, data)
+    return {model._pair_names(k) for k in range(len(geom.collisionPairs))
+            if (skip is None or not skip[k]) and pin.computeCollision(geom, data, k)}

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import trimesh  # reads the hand's mesh independently of coal
+from scene_geometry import coal_contacts
 
 import mag
 from mag.feasibility import approach
@@ -282,17 +283,10 @@ def test_an_obstacle_smaller_than_a_step_is_caught_between_steps(monkeypatch):
 
 
 def _coal_hits(model, q: np.ndarray, p: np.ndarray, R: np.ndarray, opening: float | None) -> set[tuple[str, str]]:
-    """The pairs coal finds in collision at ``q`` with the object resting at (p, R) and the fingers at ``opening``:
-    every pair but the object's with the obstacles, on a fresh GeometryData with each pair's own margin."""
+    """The pairs coal finds in collision at ``q`` with the object resting at (p, R) and the fingers at ``opening``
+    (:func:`scene_geometry.coal_contacts`), but the object's with the obstacles."""
     model.hold(q, p, R, opening)  # the object re-attached where it rests, as the approach places it
-    geom, arm = model.geom_model, model.arm
-    data = pin.GeometryData(geom)
-    for k, request in enumerate(data.collisionRequests):
-        request.security_margin = model.geom_data.collisionRequests[k].security_margin
-    pin.forwardKinematics(arm.model, arm.data, q)
-    pin.updateGeometryPlacements(arm.model, arm.data, geom, data)
-    return {model._pair_names(k) for k in range(len(geom.collisionPairs))
-            if not model.world_pairs[k] and pin.computeCollision(geom, data, k)}
+    return coal_contacts(model, q, skip=model.world_pairs)
 
 
 @pytest.mark.parametrize(("name", "pairs", "inside"), [("ur5", 6, 24), ("panda", 6, 24), ("xarm7", 2, 8)])

@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 import trimesh  # reads the links' meshes independently of coal
 from conftest import run_cli
+from scene_geometry import coal_contacts
 
 import mag
 from mag.feasibility.path_check import _HULLS, EXACT_WITHIN
@@ -418,18 +419,6 @@ def test_a_collision_depth_does_not_depend_on_the_queries_before_it():
         assert model._reason(q, 0.0, model.world_pairs).depth == depth
 
 
-def _coal_contacts(model, q: np.ndarray) -> set[tuple[str, str]]:
-    """The pairs coal finds in collision at ``q`` on the placed meshes, every pair asked on a fresh GeometryData
-    with each pair's own security margin (the object held as the model holds it)."""
-    robot, geom = model.arm, model.geom_model
-    data = pin.GeometryData(geom)
-    for k, request in enumerate(data.collisionRequests):
-        request.security_margin = model.geom_data.collisionRequests[k].security_margin
-    pin.forwardKinematics(robot.model, robot.data, q)
-    pin.updateGeometryPlacements(robot.model, robot.data, geom, data)
-    return {model._pair_names(k) for k in range(len(geom.collisionPairs)) if pin.computeCollision(geom, data, k)}
-
-
 def _reasons_at(model, q: np.ndarray, p: np.ndarray, R: np.ndarray) -> list[set[tuple[str, str]]]:
     """The bodies of the collision reason at ``q`` holding the box at (p, R), from the first lower bounds there (a
     sample) and from the bounding spheres (between samples)."""
@@ -441,7 +430,7 @@ def _reasons_at(model, q: np.ndarray, p: np.ndarray, R: np.ndarray) -> list[set[
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_a_collision_reason_names_every_pair_coal_finds_in_contact(name):
     """At random configurations holding the box over a table, a collision's reason names exactly the pairs coal
-    finds in collision (:func:`_coal_contacts`)."""
+    finds in collision (:func:`scene_geometry.coal_contacts`)."""
     robot, box = mag.load_robot(name), mag.load_object("box")
     model = collision_model(robot, box, (TABLE,))
     rng = np.random.default_rng(21)
@@ -450,7 +439,7 @@ def test_a_collision_reason_names_every_pair_coal_finds_in_contact(name):
     for q in rng.uniform(lo, hi, size=(60, robot.model.nq)):
         p, R = _box_at_tool(robot, q)
         model.hold(q, p, R)
-        found = _coal_contacts(model, q)
+        found = coal_contacts(model, q)
         assert _reasons_at(model, q, p, R) == [found, found]
         hits += bool(found)
     assert hits >= 10
@@ -467,6 +456,6 @@ def test_a_contact_a_micrometre_deep_is_named():
     table = Obstacle(name="table", shape="plane", size=(), pose=pin.SE3(np.eye(3), np.array([0.0, 0.0, lowest + 1e-6])))
     model = collision_model(robot, box, (table,))
     model.hold(q, p, R)
-    found = _coal_contacts(model, q)
+    found = coal_contacts(model, q)
     assert ("forearm_link", "obstacle table") in found or ("obstacle table", "forearm_link") in found, found
     assert _reasons_at(model, q, p, R) == [found, found]
