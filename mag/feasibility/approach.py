@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 
 from mag import tolerances as tol
 from mag.exceptions import UsageError
-from mag.feasibility.convex_bounds import hull_lower
 from mag.feasibility.motion_bound import geometry_weights, pair_weights
 from mag.feasibility.path_check import MAX_BISECTIONS, REASON_SLACK, RESOLUTION, PathCollisions
 from mag.inputs.robot import Robot
@@ -335,12 +334,12 @@ def _step_bounds(model: PathCollisions, qs: NDArray[np.float64]) -> tuple[NDArra
 
 
 def _lowers(model: PathCollisions, pairs: NDArray[np.int64]) -> NDArray[np.float64]:
-    """Lower bounds [m] of the distances of ``pairs`` less their margins at the placed configuration: their hulls'
-    (:func:`~mag.feasibility.convex_bounds.hull_lower`), or, where the hulls touch, the convex pieces' of a pair that
-    has them (a hollow link around the object: the UR5's forearm, whose hull holds the box along most paths)."""
+    """Lower bounds [m] of the distances of ``pairs`` less their margins at the placed configuration: the path check's
+    (:meth:`PathCollisions._lower`: the hulls', exact for a plane pair), or, where the hulls touch, the convex pieces'
+    of a pair that has them (a hollow link around the object: the UR5's forearm, whose hull holds the box along most
+    paths)."""
     pin.updateGeometryPlacements(model.arm.model, model.arm.data, model._hulls, model._hull_data)
-    lows = np.array([hull_lower(float(pin.computeDistance(model._hulls, model._hull_data, c).min_distance))
-                     for c in pairs.tolist()])
+    lows = model._lower(pairs)[0]
     for i in np.flatnonzero(lows <= 0.0).tolist():
         if int(pairs[i]) in model._pieces:
             lows[i] = max(lows[i], model._pieces_lower(int(pairs[i])))
@@ -384,7 +383,7 @@ def _exact_lowers(model: PathCollisions, pairs: NDArray[np.int64], lows: NDArray
     down to the resolution)."""
     gd, exact = model.geom_data, []
     for c in pairs.tolist():
-        d = float(pin.computeDistance(model.geom_model, gd, c).min_distance)
+        d = model._exact(c)
         exact.append(d - float(gd.distanceRequests[c].gjk_tolerance) * (1.0 + abs(d)))  # GJK's stop, rounding in
     return np.maximum(lows, np.array(exact) - model._margin[pairs])
 
