@@ -708,12 +708,20 @@ class PathCollisions:
         distances, looser than :meth:`_gaps`' (no boxes, capsules or vertices), for one configuration."""
         pin.forwardKinematics(self.arm.model, self.arm.data, q)
         joints = np.array([M.homogeneous for M in self.arm.data.oMi])[self._joint]  # (G, 4, 4)
-        centres = np.einsum("gij,gj->gi", joints[:, :3, :3], self._local) + joints[:, :3, 3]
+        return self._centre_gaps(np.einsum("gij,gj->ig", joints[:, :3, :3], self._local) + joints[:, :3, 3].T)
+
+    def _centre_gaps(self, centres: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(..., P) the bounding spheres' gaps of the pairs from their (3, ..., G) world centres, component by
+        component: the centres' distance less both radii, or for a sphere and a plane the centre's height over the
+        plane less its radius."""
         a, b = self._pairs.T
-        gap = np.linalg.norm(centres[a] - centres[b], axis=1) - self._radius[a] - self._radius[b]
-        planes = self._plane[b]
-        gap[planes] = (np.einsum("pi,pi->p", centres[a[planes]], self._normal[b[planes]]) - self._offset[b[planes]]
-                       - self._radius[a[planes]])
+        dx, dy, dz = (centres[i][..., a] - centres[i][..., b] for i in range(3))
+        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - self._radius[a] - self._radius[b]
+        planes = np.flatnonzero(self._plane[b])
+        if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
+            n, on_a = self._normal[b[planes]], a[planes]
+            height = centres[0][..., on_a] * n[:, 0] + centres[1][..., on_a] * n[:, 1] + centres[2][..., on_a] * n[:, 2]
+            gap[..., planes] = height - self._offset[b[planes]] - self._radius[on_a]
         return gap
 
     def _gaps(self, joints: NDArray[np.float64], local: NDArray[np.float64], placed: dict[int, NDArray[np.float64]]
@@ -732,15 +740,8 @@ class PathCollisions:
         on = np.moveaxis(joints[..., :3, :], (-2, -1), (0, 1))[..., self._joint]  # (3, 4, B, K, G): R | t per geometry
         x = np.moveaxis(local, -1, 0)[:, :, None, :]  # (3, B, 1, G)
         centres = (on[:, 0] * x[0] + on[:, 2] * x[2]) + on[:, 1] * x[1] + on[:, 3]  # (3, B, K, G), world
-        a, b = self._pairs.T
-        dx, dy, dz = (centres[i][..., a] - centres[i][..., b] for i in range(3))
-        gap = np.sqrt(dx * dx + dy * dy + dz * dz) - self._radius[a] - self._radius[b]
+        gap = self._centre_gaps(centres)
         exact = np.zeros(gap.shape, dtype=bool)
-        planes = np.flatnonzero(self._plane[b])
-        if planes.size:  # sphere of a vs the half-space below plane b: height of a's centre over the plane
-            n, on_a = self._normal[b[planes]], a[planes]
-            height = centres[0][..., on_a] * n[:, 0] + centres[1][..., on_a] * n[:, 1] + centres[2][..., on_a] * n[:, 2]
-            gap[..., planes] = height - self._offset[b[planes]] - self._radius[on_a]
         box_gap = np.full(gap.shape, -np.inf)
         if self._box_pair.size:
             self._box_gaps(on, centres, placed, gap, box_gap)
