@@ -18,6 +18,7 @@ import mag
 from mag.feasibility.grasp_fit import chords, grasp_fit
 from mag.feasibility.path_check import MOUNT_NAME, TOUCH_DEPTH, path_collisions
 from mag.inputs.candidates import Candidate
+from mag.inputs.gripper import Gripper
 from mag.inputs.objects import GraspObject, box_inertia
 from mag.inputs.robot_library import example_robot_data_root, resolve_named_robot
 from mag.reasons import ReasonKind
@@ -163,6 +164,42 @@ def test_fingers_may_touch_the_object_but_not_sink_into_it(panda_box):
     inside = model.first_collision(q, p, R, t, chord - 0.01)  # each finger 5 mm inside the box
     assert inside is not None and inside.kind is ReasonKind.COLLISION
     assert any("finger" in a + b and "held object" in a + b for a, b in inside.bodies)
+
+
+def test_a_touch_link_with_a_mesh_may_touch_the_object_but_not_sink_into_it():
+    """A gripper whose touch link has a collision mesh (the UR5's wrist_3_link): coal refuses a negative security
+    margin on a mesh, so that link is its convex hull; the box placed against the hull by coal's own distance, 0.4
+    of the allowance deep is free, 4 times it deep collides and names the two bodies."""
+    ur5 = mag.load_robot("ur5")
+    flange = Gripper(opening=(0.0, 0.085), closing_axis=np.array([0.0, 1.0, 0.0]), finger_depth=0.0,
+                         touch_links=("wrist_3_link",))
+    robot = dataclasses.replace(ur5, gripper=flange)
+    box = dataclasses.replace(mag.load_object("box"), size=(0.06, 0.05, 0.04))
+    model = path_collisions(robot, box)
+    link = model.names.index("wrist_3_link")
+    hull = model.geom_model.geometryObjects[link].geometry
+    assert isinstance(hull, coal.ConvexBase)
+    q = pin.neutral(robot.model)
+    q[1], q[2] = -1.2, 1.0  # the wrist well above the mount plane, away from the other links
+    pin.forwardKinematics(robot.model, robot.data, q)
+    pin.updateGeometryPlacements(robot.model, robot.data, model.geom_model, model.geom_data)
+    at = model.geom_data.oMg[link]
+    toward = at.rotation @ np.array([0.0, 0.0, 1.0])  # the box beside the flange, along the tool axis
+    far = at.translation + 0.2 * toward
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    placed = coal.Transform3s(np.eye(3), far)
+    gap = coal.distance(hull, coal.Transform3s(at.rotation, at.translation), coal.Box(*box.size), placed, request,
+                        result)
+    normal = np.asarray(result.normal, dtype=float)  # from the hull to the box
+    t = np.zeros(1)
+    for depth, free in ((0.4 * TOUCH_DEPTH, True), (4 * TOUCH_DEPTH, False)):
+        p = far - (gap + depth) * normal
+        reason = model.first_collision(q[None], p[None], np.eye(3)[None], t)
+        assert (reason is None) is free, (depth, reason)
+        if not free:
+            assert ("wrist_3_link", "held object") in reason.bodies
+    ev = mag.evaluate(robot, box, "spatial_line", candidates=None, require_feasible=False)
+    assert ev.feasible.any()  # it ranks (a mesh with a negative margin raised inside coal)
 
 
 def test_default_candidates_sit_at_finger_depth_with_rolls(panda_box):

@@ -1425,6 +1425,7 @@ def path_collisions(robot: Robot, obj: GraspObject, obstacles: Sequence[Obstacle
     object_index = int(geom.addGeometryObject(pin.GeometryObject(OBJECT_NAME, holder, pin.SE3.Identity(), shape)))
     names.append(OBJECT_NAME)
     touch = _touching(robot, arm, geom, moving, holder)
+    notes += _convex_touch(geom, touch, names)
     for i in moving:
         if i in touch or geom.geometryObjects[i].parentJoint != holder or robot.gripper is not None:
             geom.addCollisionPair(pin.CollisionPair(i, object_index))
@@ -1490,6 +1491,27 @@ def _touching(robot: Robot, arm: ArmCollisions, geom: pin.GeometryModel, moving:
         return set()
     links = set(robot.gripper.touch_links)
     return {i for i in moving if arm.link_of(i) in links and geom.geometryObjects[i].parentJoint == holder}
+
+
+def _convex_touch(geom: pin.GeometryModel, touch: set[int], names: list[str]) -> list[str]:
+    """Make each touch geometry of ``geom`` that is a mesh its convex hull (in place): the allowance of
+    :data:`TOUCH_DEPTH` is a negative security margin, which coal takes on convex shapes only (on a mesh it
+    raises). The notes name a hull that differs from its mesh by more than :data:`HULL_VOLUME_TOLERANCE` of
+    its volume (it is the touch link's collision shape against everything, solid inside)."""
+    notes = []
+    for i in sorted(touch):
+        go = geom.geometryObjects[i]
+        if not isinstance(go.geometry, coal.BVHModelBase):
+            continue
+        mesh = go.geometry
+        hull = solid_hull(np.asarray(mesh.vertices(), dtype=float))
+        volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
+        go.geometry = hull
+        if volume <= 0.0 or abs(hull_volume - volume) > HULL_VOLUME_TOLERANCE * volume:
+            notes.append(f"{names[i]}: a touch link's collision mesh is taken as its convex hull "
+                         f"({hull_volume:.6g} m^3, the mesh {volume:.6g} m^3), solid inside: the fingers' allowance "
+                         "on the held object needs convex shapes (docs/method.md#collisions)")
+    return notes
 
 
 def mount_plane(robot: Robot) -> Obstacle:
