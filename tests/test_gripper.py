@@ -5,6 +5,7 @@ full Panda model with its fingers moved, brute-force chords), not with mag's own
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 from pathlib import Path
 
 import coal
@@ -325,6 +326,23 @@ def test_no_feasible_pair_for_the_gripper_says_so():
     text = str(err.value)
     assert "reasons: gripper" in text and "most candidates do not fit the gripper's opening" in text
     assert "grippers differ" not in text
+
+
+def test_a_gripper_share_short_of_most_is_told_as_its_count():
+    """The Panda turning the box half a turn about x: the gripper is the most common reason but refuses fewer than
+    half the pairs; the error counts them instead of saying most, and shows one such reason."""
+    turn = mag.Task(name="half turn", space=mag.TaskSpace.SPATIAL, p0=[0.5, 0.0, 0.3], p1=[0.5, 0.0, 0.3],
+                    R0=np.eye(3), R1=pin.rpy.rpyToMatrix(np.pi, 0.0, 0.0), duration=2.0, samples=31,
+                    gravity=[0.0, 0.0, -9.81])
+    ev = mag.evaluate("panda", "box", turn, require_feasible=False)
+    assert not ev.feasible.any()
+    gripper = sum(r.startswith(ReasonKind.GRIPPER.value) for r in ev.reasons)
+    assert gripper == max(Counter(r.split(" ")[0] for r in ev.reasons).values()) and 2 * gripper < len(ev)
+    with pytest.raises(mag.MagError) as err:
+        mag.evaluate("panda", "box", turn)
+    text = str(err.value)
+    assert f"the candidates of {gripper} of {len(ev)} pairs do not fit the gripper's opening" in text
+    assert "most candidates" not in text and "the most common: gripper (chord " in text
 
 
 def test_a_scene_with_a_bare_flange_says_its_default_candidates_take_one_roll(tmp_path):

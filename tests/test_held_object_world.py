@@ -5,6 +5,7 @@ geometry placed along the task here (a sphere against a box in closed form), not
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -169,6 +170,38 @@ def test_min_clearance_drops_the_pairs_that_pass_too_close(ur5_box):
     np.testing.assert_array_equal(kept.clearances()[dropped], clear[dropped])
     with pytest.raises(mag.MagError, match="min_clearance"):
         mag.evaluate(robot, box, task, min_clearance=-1.0)
+
+
+def test_a_clearance_reason_names_the_bodies_and_time_of_the_least_distance(ur5_box):
+    """A pair refused for its clearance says when and between which bodies: coal's distance of those two bodies
+    at that sample (the object held as from the first) is the clearance; with the limit above every pair's, the
+    no-feasible error shows the pair nearest to passing (the largest clearance)."""
+    robot, box, task, free = ur5_box
+    clear = free.clearances()
+    limit = float(np.median(clear[free.feasible]))
+    kept = mag.evaluate(robot, box, task, min_clearance=limit)
+    model, path = path_collisions(robot, box), free.object_path
+    pattern = re.compile(r"clearance at t = ([0-9.e+-]+) s \(clearance [0-9.]+ mm < [0-9.]+ mm between (.+) and (.+)\)")
+    dropped = np.flatnonzero(free.feasible & ~kept.feasible)
+    assert dropped.size
+    for i in dropped.tolist():
+        found = pattern.fullmatch(str(kept.reasons[i]))
+        assert found, kept.reasons[i]
+        k = int(np.argmin(np.abs(free.t - float(found.group(1)))))
+        assert abs(free.t[k] - float(found.group(1))) < 1e-3 * free.t[-1]  # a sample's time, to the text's digits
+        model.hold(free.q[i, 0], path.p[0], path.R[0])
+        pin.forwardKinematics(robot.model, robot.data, free.q[i, k])
+        pin.updateGeometryPlacements(robot.model, robot.data, model.geom_model, model.geom_data)
+        named = {found.group(2), found.group(3)}
+        between = [c for c, pair in enumerate(model.geom_model.collisionPairs)
+                   if {model.names[pair.first], model.names[pair.second]} == named]
+        d = min(pin.computeDistance(model.geom_model, model.geom_data, c).min_distance for c in between)
+        assert d == pytest.approx(clear[i], abs=1e-9)
+    with pytest.raises(mag.MagError) as err:
+        mag.evaluate(robot, box, task, min_clearance=float(np.max(clear[free.feasible])) + 1e-3)
+    best = float(np.max(clear[free.feasible]))
+    assert "the most common: clearance at t = " in str(err.value)
+    assert f"(clearance {best * 1000:.3g} mm < " in str(err.value)
 
 
 def _rod_task(x0: float, x1: float, z: float) -> mag.Task:

@@ -289,6 +289,15 @@ def _held_joint_hint(series: PairSeries, counts: list[tuple[str, int]], scene_ar
             "the joint its start posture's Jacobian ranks last instead, another at most starts")
 
 
+def _example(why: Sequence[Reason | None], kind: str) -> str:
+    """One reason of ``kind`` among ``why``, as text: the pair nearest to passing for a clearance (the largest
+    clearance the arm keeps), else the first."""
+    of_kind = [w for w in why if w is not None and w.kind.value == kind]
+    if kind == ReasonKind.CLEARANCE.value:
+        return max(of_kind, key=lambda w: float(w.value if w.value is not None else -np.inf)).text
+    return of_kind[0].text
+
+
 def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = True, notes: Sequence[str] = ()
                     ) -> None:
     """Raise :class:`TaskError` when arm ``a`` has no feasible pair, naming its reasons, most common first (all of
@@ -302,10 +311,14 @@ def check_reachable(scene: Scene, a: int, series: PairSeries, name_arm: bool = T
     hint = "".join(f"; {note}" for note in (*notes, *getattr(scene.task, "notes", ())))
     if counts and counts[0][0] == ReasonKind.GRIPPER.value:  # the candidates, not the base or the task
         bare = {arm.robot.gripper is None for arm in scene.arms} == {True, False}  # scene.py's default candidates
-        hint = ("; most candidates do not fit the gripper's opening along its closing axis: other rolls about "
+        n, total = counts[0][1], len(series.why)
+        most = "most candidates" if 2 * n > total else f"the candidates of {n} of {total} pairs"
+        hint = (f"; {most} do not fit the gripper's opening along its closing axis: other rolls about "
                 "the approach axis or candidates of your own may, or the object is too large for the gripper"
                 + (" (an arm has no gripper: a scene's default candidates then take one roll, on the surface)"
                    if bare else "") + hint)
+    if counts:
+        kinds += f"; the most common: {_example(series.why, counts[0][0])}"
     hint += _held_joint_hint(series, counts, scene_arm=name_arm)
     if not name_arm:
         raise TaskError(f"no (candidate, branch) pair is feasible along the task ({len(series.why)} pairs; reasons: "

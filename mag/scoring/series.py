@@ -31,7 +31,7 @@ from mag.blas import one_blas_thread
 from mag.exceptions import UsageError
 from mag.feasibility.approach import approach_check
 from mag.feasibility.grasp_fit import GraspFit, grasp_fit
-from mag.feasibility.path_check import PathCollisions, path_collisions
+from mag.feasibility.path_check import PathCollisions, PathVerdict, path_collisions
 from mag.inputs.candidates import Candidate
 from mag.inputs.environment import Obstacle
 from mag.inputs.objects import GraspObject
@@ -571,11 +571,19 @@ def mark_executable(job: SeriesJob, arm: Robot, pairs: FlatBranches, qd: NDArray
         clearance[i] = verdict.clearance
         why[i] = verdict.reason
         if why[i] is None and job.min_clearance is not None and verdict.clearance < job.min_clearance:
-            why[i] = Reason(ReasonKind.CLEARANCE, value=float(verdict.clearance), limit=float(job.min_clearance),
-                            detail=f"clearance {verdict.clearance * 1000:.3g} mm < {job.min_clearance * 1000:.3g} mm")
+            why[i] = clearance_reason(verdict, job.min_clearance)
         if why[i] is None and job.approach is not None:
             why[i] = approach_check(arm, model, pairs.q[i, 0], path.p[0], path.R[0], job.approach, float(path.t[0]))
     return clearance
+
+
+def clearance_reason(verdict: PathVerdict, limit: float) -> Reason:
+    """The CLEARANCE reason of a path free of collisions whose clearance (``verdict``) is below ``limit`` [m]: the
+    clearance, the limit, the two bodies and the time of the least distance (the pair to move apart: a link that
+    keeps its distance to the mount plane by construction, the UR5's upper arm at its shoulder, says so)."""
+    where = f" between {verdict.bodies[0]} and {verdict.bodies[1]}" if verdict.bodies else ""
+    return Reason(ReasonKind.CLEARANCE, t=verdict.t, value=float(verdict.clearance), limit=float(limit),
+                  detail=f"clearance {verdict.clearance * 1000:.3g} mm < {limit * 1000:.3g} mm{where}")
 
 
 @dataclass(frozen=True)
