@@ -127,8 +127,9 @@ def evaluate(
     """
     w, lc, n_jobs, progress = parse_weights(weights), check_lc(lc), check_jobs(jobs), check_progress(progress)
     robot, obj, task = _as_robot(robot), _as_object(obj), _as_task(task)
-    check_effects(bool(collisions), approach, min_clearance, rolls, candidates is not None, _spatial(task))
     start, obstacles = _start_state(robot, q_start, nearest_branch), besides_the_task(task, environment)
+    check_effects(bool(collisions), approach, min_clearance, rolls, candidates is not None, _spatial(task),
+                  environment="environment" if obstacles else None)
     scene = one_arm_scene(robot, obj, task, chosen_candidates(robot, obj, task, candidates, rolls), w, lc)
     result = run(scene, RunOptions(weights=w, reject_saturated=reject_saturated, jobs=n_jobs, solvers=(ik,),
                                    progress=progress, scene_messages=False, starts=(start,), obstacles=obstacles,

@@ -56,8 +56,10 @@ def check_cap(value: object) -> int | None:
 
 def check_effects(collisions: bool, approach: float | None, min_clearance: float | None, rolls: int | None,
                   candidates_given: bool, spatial: bool, names: tuple[str, str, str, str] = (
-                      "approach", "min_clearance", "rolls", "collisions=False")) -> None:
-    """Refuse options that would do nothing rather than drop them: the approach and a least clearance are
+                      "approach", "min_clearance", "rolls", "collisions=False"), environment: str | None = None
+                  ) -> None:
+    """Refuse options that would do nothing rather than drop them: the approach, a least clearance and obstacles
+    given besides the task's (``environment``: how the caller calls them, None when none are given) are
     collision checks (none with the collisions off), rolls turn mag's default candidates about their approach
     axis (not candidates given, nor a planar task's). ``names``: how the caller calls the approach, the least
     clearance, the rolls and the collisions turned off (the CLI's options, the API's arguments).
@@ -65,7 +67,7 @@ def check_effects(collisions: bool, approach: float | None, min_clearance: float
     Raises:
         UsageError: one of them given where it has no effect.
     """
-    for value, name in ((approach, names[0]), (min_clearance, names[1])):
+    for value, name in ((approach, names[0]), (min_clearance, names[1]), (environment, environment)):
         if value is not None and not collisions:
             raise UsageError(f"has no effect with {names[3]}: it is checked with the collisions; expected one of "
                              "the two", field=name)

@@ -259,15 +259,21 @@ def test_a_joint_locked_outside_its_limits_is_refused(joint, value, limits):
     ({"collisions": False, "approach": 0.1}, "approach", "has no effect with collisions=False"),
     ({"collisions": False, "min_clearance": 0.01}, "min_clearance", "has no effect with collisions=False"),
     ({"rolls": 2, "candidates": [[0.0, 0.0, 0.02]]}, "rolls", "the candidates given are taken as given"),
+    ({"collisions": False, "environment": [{"name": "post", "shape": "sphere", "radius": 0.05,
+                                            "pose": {"xyz": [0.3, 0.3, 0.2]}}]},
+     "environment", "has no effect with collisions=False"),
 ])
-def test_options_without_effect_are_refused(kwargs, field, needle):
+def test_options_without_effect_are_refused(kwargs, field, needle, tmp_path):
     """An option that would change nothing is refused, not dropped: the approach and a least clearance with the
-    collision checks off, rolls with the user's candidates (they were accepted and the ranking was the same); the
-    CLI says the same with its option names."""
+    collision checks off, obstacles given besides the task's with them off too, rolls with the user's candidates
+    (they were accepted and the ranking was the same); the CLI says the same with its option names."""
     with pytest.raises(UsageError) as info:
         mag.evaluate("ur5", "box", "spatial_line", **kwargs)
     assert info.value.field == field and needle in str(info.value)
-    cli = {"approach": ["--approach", "0.1"], "min_clearance": ["--min-clearance", "0.01"]}.get(field)
+    env = tmp_path / "env.yaml"
+    env.write_text("- {name: post, shape: sphere, radius: 0.05, pose: {xyz: [0.3, 0.3, 0.2]}}\n")
+    cli = {"approach": ["--approach", "0.1"], "min_clearance": ["--min-clearance", "0.01"],
+           "environment": ["--environment", str(env)]}.get(field)
     if cli is not None:
         r = run_main("evaluate", "--robot", "ur5", "--object", "box", "--task", "spatial_line", "--no-collisions", *cli)
         assert r.code == 2 and r.error_line().startswith(f"error: {cli[0]}: has no effect with --no-collisions")

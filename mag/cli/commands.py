@@ -545,7 +545,8 @@ def _with_start(run: _SingleArmRun, q_start: str | None, nearest: bool, rank_by:
                              f"{', '.join(run.robot.joint_names)}", field="--q-start") from None
         start = check_q_start(run.robot, values, field="--q-start")
     check_effects(world[1], executable[1], executable[2], executable[0], run.candidates is not None,
-                  run.task.space is TaskSpace.SPATIAL, ("--approach", "--min-clearance", "--rolls", "--no-collisions"))
+                  run.task.space is TaskSpace.SPATIAL, ("--approach", "--min-clearance", "--rolls", "--no-collisions"),
+                  environment=None if world[0] is None else "--environment")
     return dataclasses.replace(run, q_start=start, nearest_branch=nearest,
                                rank_by="MAG" if rank_by == "mag" else measure,
                                obstacles=besides_the_task(run.task, world[0]), collisions=world[1],
