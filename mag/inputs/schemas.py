@@ -431,8 +431,8 @@ class TaskSchema(Strict):
     start: PoseSchema | None = None
     end: PoseSchema | None = None
     duration: Annotated[float, Field(ge=MIN_DURATION, le=MAX_DURATION, description="T [s]")] | None = None
-    samples: Annotated[int, Field(ge=2, le=MAX_SAMPLES, description="K (line: required; waypoints: default 101)")] \
-        | None = None
+    samples: Annotated[int, Field(ge=2, le=MAX_SAMPLES, description="K (line: required, at least 3 when it "
+                                  "moves; waypoints: default 101)")] | None = None
     gravity: Annotated[list[Annotated[float, _num(-MAX_GRAVITY, MAX_GRAVITY, unit="m/s^2")]],
                        Field(min_length=3, max_length=3, description="[m/s^2], world")]
     waypoints: Annotated[list[WaypointSchema], Field(max_length=MAX_WAYPOINTS,
