@@ -300,3 +300,29 @@ def test_uneven_sample_times_do_not_lose_the_pandas_branches():
     assert sum(verdicts["even"].values()) >= 5
     assert verdicts["jittered"] == verdicts["even"]
     assert verdicts["coarse, extra"] == verdicts["coarse"]
+
+
+@pytest.mark.parametrize(("start", "end", "said", "turn"), [
+    ([0, 0, 0], [0, 0, 270], "by 270 deg in yaw", 90.0),
+    ([0, 0, 0], [0, 0, 720], "by 720 deg in yaw", 0.0),
+    ([0, 0, 170], [0, 0, -170], "by 340 deg in yaw", 20.0),
+    ([0, 0, 0], [0, 0, 90], None, 90.0),
+])
+def test_a_line_given_more_than_half_a_turn_says_it_turns_the_short_way(tmp_path, start, end, said, turn):
+    """A line turns along the shortest rotation between its orientations (the geodesic): an end given more than
+    half a turn from the start (yaw 270: a quarter turn back; 720: none) gets a note saying so, which reaches the
+    evaluation's notes; half a turn or less none. The turn is the task's own: the angle of R0^T R1."""
+    path = tmp_path / "turn.yaml"
+    path.write_text(f"name: turn\nspace: spatial\nstart: {{position: [0.5, 0.0, 0.3], rpy_deg: {start}}}\n"
+                    f"end: {{position: [0.5, 0.0, 0.3], rpy_deg: {end}}}\nduration: 2.0\nsamples: 21\n"
+                    "gravity: [0, 0, -9.81]\n")
+    task = mag.load_task(path)
+    angle = float(np.degrees(np.linalg.norm(pin.log3(task.R0.T @ task.R1))))
+    assert angle == pytest.approx(turn, abs=1e-9)
+    if said is None:
+        assert task.notes == ()
+        return
+    (note,) = task.notes
+    assert said in note and f"{turn:.4g} deg in all" in note and "needs waypoints" in note
+    if turn == 90.0:
+        assert note in mag.evaluate("ur5", "box", task, require_feasible=False).notes

@@ -229,6 +229,8 @@ class LineTask(Task):
         source: File the task was read from, or None.
         environment: Obstacles fixed in the world (world frame, m); given as anything
             :func:`~mag.inputs.environment.load_environment` takes, stored as a checked tuple.
+        notes: One-line remarks passed on to the evaluation's notes (the loader's: an end orientation given
+            more than half a turn from the start's, which the line turns the short way).
     """
 
     name: str
@@ -242,6 +244,7 @@ class LineTask(Task):
     gravity: NDArray[np.float64]
     source: Path | None = None
     environment: tuple[Obstacle, ...] = ()
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         """Check the values and make arrays read-only."""
@@ -541,6 +544,25 @@ def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str
     return dataclasses.replace(task, fitted=("twists", "accels"), between=spline)
 
 
+def _long_turn(data: dict[str, Any], path: Path, R0: NDArray[np.float64], R1: NDArray[np.float64]) -> tuple[str, ...]:
+    """A note when a line task's end angles (``rpy_deg`` or ``rpy``, both poses alike) differ from its start's by
+    more than half a turn in one of them: the line turns along the shortest rotation between the two orientations
+    (docs/method.md#the-task), so ``yaw: 270`` is a turn of 90 degrees the other way and ``720`` none."""
+    for key, to_deg in (("rpy_deg", 1.0), ("rpy", 180.0 / np.pi)):
+        a, b = (data[end].get(key) if isinstance(data.get(end), dict) else None for end in ("start", "end"))
+        if a is None or b is None:
+            continue
+        delta = (np.asarray(b, dtype=float) - np.asarray(a, dtype=float)) * to_deg
+        if delta.shape != (3,) or np.max(np.abs(delta)) <= 180.0 + 1e-9:
+            return ()
+        turn = abs(round(float(np.degrees(np.linalg.norm(pin.log3(np.asarray(R0).T @ np.asarray(R1))))), 6))
+        i = int(np.argmax(np.abs(delta)))
+        return (f"{path}: end.{key} differs from start.{key} by {abs(float(delta[i])):.6g} deg in "
+                f"{('roll', 'pitch', 'yaw')[i]}: a line turns the shortest way between its two orientations, "
+                f"{turn:.4g} deg in all; a longer turn needs waypoints",)
+    return ()
+
+
 def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:
     """A task YAML's ``start``/``end`` poses, ``duration`` and ``samples``: a :class:`LineTask`."""
     start: Pose = read_pose(require(data, "start", path, "a pose {position, rpy_deg}"), path, "start",
@@ -549,6 +571,7 @@ def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gr
                           require_position=True)
     p0, R0, p1, R1 = start.position, start.rotation, end.position, end.rotation
     return LineTask(
+        notes=_long_turn(data, path, R0, R1),
         name=name,
         space=space,
         p0=p0,
