@@ -131,3 +131,58 @@ def test_view_cli_on_infeasible_pairs(ur5_two, tmp_path):
     assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1
     assert "candidate 2" in error_line(result) and "has no joint path to show: unreachable" in error_line(result)
     assert not (tmp_path / "u.png").exists()
+
+
+def test_an_obstacle_hit_between_the_ends_is_drawn_once_in_red(tmp_path, monkeypatch):
+    """The static PNG draws a part that stays put (an obstacle) once, at the failing instant, in RED when it is
+    in contact there: copies at the later instants, in the obstacle's own colour, covered the red one (found by a
+    helper). A ball on the box's way halfway along the line: every pair's held object hits it then."""
+    import pinocchio as pin
+
+    import mag.views.plots as plots
+    from mag.inputs.environment import Obstacle
+    from mag.views.meshes import OBSTACLE_COLOUR
+
+    robot = load_robot_by_name_or_path("ur5")
+    box, task = mag.load_object("box"), mag.load_task("spatial_line")
+    path = task.sample()
+    k = len(path.t) // 2
+    ball = Obstacle(name="ball", shape="sphere", size=(0.02,),
+                    pose=pin.SE3(np.eye(3), path.p[k] + path.R[k] @ np.array([box.size[0] / 2 + 0.01, 0.0, 0.0])))
+    ev = mag.evaluate(robot, box, task, environment=[ball], require_feasible=False)
+    i = next(int(i) for i in range(len(ev)) if (w := pair_reason(ev, i)) is not None and w.bodies
+             and any("ball" in b for pair in w.bodies for b in pair) and 0 < w.t < path.t[-1])
+    scene = grasp_scene(robot, ev, i, box, task=task, environment=[ball])
+    j = next(n for n, p in enumerate(scene.parts) if "ball" in p.name)
+    assert scene.parts[j].hit and scene.start < len(scene.t) - 1
+    drawn = []
+    monkeypatch.setattr(plots, "save", lambda fig, out: drawn.append(fig))
+    write_static(scene, tmp_path / "v.png")
+    (fig,) = drawn
+    faces = len(scene.parts[j].mesh.faces)
+    copies = [c for ax in fig.axes for c in ax.collections if len(c.get_facecolor()) == faces]
+    assert len(copies) == 1, len(copies)
+    rgb = copies[0].get_facecolor()[:, :3]
+
+    def along(colour) -> np.ndarray:
+        u = np.asarray(colour, dtype=float) / np.linalg.norm(colour)
+        return rgb @ u / np.linalg.norm(rgb, axis=1)
+
+    assert np.all(along(RED) > 0.999) and np.all(along(OBSTACLE_COLOUR) < 0.99)
+
+
+def test_a_mesh_obstacle_is_drawn_as_the_hull_mag_checks(tmp_path):
+    """A torus obstacle is checked as its convex hull, solid inside (its hole is not free: docs/method.md): the
+    view draws that hull, not the torus a link seemed to pass through (found by a helper)."""
+    from mag.feasibility.path_check import obstacle_shape
+    from mag.inputs.environment import Obstacle
+    from mag.views.meshes import obstacle_part
+
+    stl = tmp_path / "torus.stl"
+    trimesh.creation.torus(0.1, 0.03).export(stl)
+    torus = Obstacle(name="ring", shape="mesh", size=(1.0,), mesh=stl)
+    drawn = obstacle_part(torus).mesh
+    checked, notes = obstacle_shape(torus)
+    assert drawn.is_convex and notes  # the hull, said to differ from the mesh
+    assert drawn.volume == pytest.approx(float(checked.computeVolume()), rel=1e-6)
+    assert drawn.volume > 1.5 * trimesh.load_mesh(stl).volume

@@ -210,7 +210,8 @@ def object_mesh(obj: GraspObject) -> trimesh.Trimesh:
 
 def obstacle_part(obstacle: Obstacle) -> Part:
     """An obstacle of the task's environment as a part in its own frame (placed by ``obstacle.pose``); a
-    half-space is drawn as a thin :data:`PLANE_SIDE` square just below its plane."""
+    half-space is drawn as a thin :data:`PLANE_SIDE` square just below its plane, a mesh as its convex hull (what
+    the collision checks take)."""
     size = obstacle.size
     if obstacle.shape == "box":
         mesh = trimesh.creation.box(extents=size)
@@ -221,7 +222,7 @@ def obstacle_part(obstacle: Obstacle) -> Part:
     elif obstacle.shape == "plane":
         mesh = trimesh.creation.box(extents=(PLANE_SIDE, PLANE_SIDE, 0.004))
         mesh.apply_translation([0.0, 0.0, -0.002])
-    else:
-        mesh, _ = load_mesh_file(str(obstacle.mesh), np.full(3, size[0]))
+    else:  # its convex hull: the collision shape mag checks (solid inside; a torus's hole is not free)
+        mesh = load_mesh_file(str(obstacle.mesh), np.full(3, size[0]))[0].convex_hull
     return Part(f"{OBSTACLE_NODE}/{obstacle.name}", mesh, OBSTACLE_COLOUR, obstacle.body,  # named as reasons do
                 ground=obstacle.shape == "plane")

@@ -558,11 +558,17 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
     ax = fig.add_subplot(111, projection="3d")
     ks = np.linspace(0, len(scene.t) - 1, instants).round().astype(int)
     ks = np.unique(np.r_[ks, scene.start] if scene.reason else ks)
+    # a part that stays put (an obstacle) is drawn once, at the failing instant (red there) or the last, opaque:
+    # copies at the other instants drew over its red
+    still = [bool(np.allclose(scene.poses[ks, i], scene.poses[ks[0], i])) for i in range(len(scene.parts))]
+    once = scene.start if scene.reason else ks[-1]
     corners = []
     for n, k in enumerate(ks):
         alpha = 0.25 + 0.75 * (n + 1) / len(ks)
         for i, (part, T) in enumerate(zip(scene.parts, scene.poses[k], strict=True)):
             if part.ground:  # framed by the rest, drawn once below (a 2 m square framed alone hid the arm)
+                continue
+            if still[i] and k != once:
                 continue
             mesh = part.mesh
             if len(mesh.faces) > 4000:
@@ -575,8 +581,9 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
             corners.append(v)
             if i in hide:
                 continue
+            shade = 1.0 if still[i] else alpha
             ax.add_collection3d(Poly3DCollection(v[mesh.faces], facecolors=np.column_stack([rgb, np.full(len(rgb),
-                                                 alpha)]), edgecolor="none", label="_part"))
+                                                 shade)]), edgecolor="none", label="_part"))
     allv = np.vstack(corners)
     centre, half = (allv.max(axis=0) + allv.min(axis=0)) / 2, (allv.max(axis=0) - allv.min(axis=0)).max() / 2
     _draw_grounds(ax, scene, hide, centre, half)
