@@ -553,37 +553,11 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
 
     import mag.views.plots as plots  # matplotlib only for a PNG: a served view starts without it
 
-
     fig = plots.MagFigure(figsize=(7.5, 6.5), layout="constrained")
     ax = fig.add_subplot(111, projection="3d")
     ks = np.linspace(0, len(scene.t) - 1, instants).round().astype(int)
     ks = np.unique(np.r_[ks, scene.start] if scene.reason else ks)
-    # a part that stays put (an obstacle) is drawn once, at the failing instant (red there) or the last, opaque:
-    # copies at the other instants drew over its red
-    still = [bool(np.allclose(scene.poses[ks, i], scene.poses[ks[0], i])) for i in range(len(scene.parts))]
-    once = scene.start if scene.reason else ks[-1]
-    corners = []
-    for n, k in enumerate(ks):
-        alpha = 0.25 + 0.75 * (n + 1) / len(ks)
-        for i, (part, T) in enumerate(zip(scene.parts, scene.poses[k], strict=True)):
-            if part.ground:  # framed by the rest, drawn once below (a 2 m square framed alone hid the arm)
-                continue
-            if still[i] and k != once:
-                continue
-            mesh = part.mesh
-            if len(mesh.faces) > 4000:
-                mesh = mesh.convex_hull  # keep the PNG light; the browser view has the full meshes
-            v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
-            normals = mesh.face_normals @ T[:3, :3].T
-            light = 0.35 + 0.65 * np.abs(normals @ LIGHT)  # two-sided Lambert shading
-            colour = part.shown_colour if k == scene.start else part.colour  # red at the collision only
-            rgb = np.clip(np.outer(light, np.asarray(colour) / 255.0), 0.0, 1.0)
-            corners.append(v)
-            if i in hide:
-                continue
-            shade = 1.0 if still[i] else alpha
-            ax.add_collection3d(Poly3DCollection(v[mesh.faces], facecolors=np.column_stack([rgb, np.full(len(rgb),
-                                                 shade)]), edgecolor="none", label="_part"))
+    corners = _draw_parts(ax, scene, ks, hide, Poly3DCollection)
     allv = np.vstack(corners)
     centre, half = (allv.max(axis=0) + allv.min(axis=0)) / 2, (allv.max(axis=0) - allv.min(axis=0)).max() / 2
     _draw_grounds(ax, scene, hide, centre, half)
@@ -599,6 +573,37 @@ def write_static(scene: GraspScene, path: Path, instants: int = 3, hide: Sequenc
     why = "".join(f"{line}\n" for line in textwrap.wrap(scene.reason, 100))
     ax.set_title(f"{scene.title}\n{why}t = {times} s (fainter: earlier)", fontsize=9)
     plots.save(fig, path)
+
+
+def _draw_parts(ax, scene: GraspScene, ks: NDArray[np.int64], hide: Sequence[int],  # noqa: ANN001
+                collection: type) -> list[NDArray[np.float64]]:
+    """Draw the parts of ``scene`` (not its grounds) at the instants ``ks`` on the 3D ``ax``, fainter earlier, but
+    none at the indices ``hide``; the (V, 3) world vertices of every part drawn or hidden, to frame the view. A
+    part that stays put (an obstacle) is drawn once, at the failing instant (red there) or the last, opaque:
+    copies at the other instants drew over its red. ``collection``: matplotlib's Poly3DCollection."""
+    still = [bool(np.allclose(scene.poses[ks, i], scene.poses[ks[0], i])) for i in range(len(scene.parts))]
+    once = scene.start if scene.reason else ks[-1]
+    corners = []
+    for n, k in enumerate(ks):
+        alpha = 0.25 + 0.75 * (n + 1) / len(ks)
+        for i, (part, T) in enumerate(zip(scene.parts, scene.poses[k], strict=True)):
+            if part.ground or (still[i] and k != once):  # a ground is framed by the rest, drawn once (a 2 m square
+                continue  # framed alone hid the arm)
+            mesh = part.mesh
+            if len(mesh.faces) > 4000:
+                mesh = mesh.convex_hull  # keep the PNG light; the browser view has the full meshes
+            v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
+            normals = mesh.face_normals @ T[:3, :3].T
+            light = 0.35 + 0.65 * np.abs(normals @ LIGHT)  # two-sided Lambert shading
+            colour = part.shown_colour if k == scene.start else part.colour  # red at the collision only
+            rgb = np.clip(np.outer(light, np.asarray(colour) / 255.0), 0.0, 1.0)
+            corners.append(v)
+            if i in hide:
+                continue
+            shade = np.full(len(rgb), 1.0 if still[i] else alpha)
+            ax.add_collection3d(collection(v[mesh.faces], facecolors=np.column_stack([rgb, shade]), edgecolor="none",
+                                           label="_part"))
+    return corners
 
 
 def _draw_grounds(ax, scene: GraspScene, hide: Sequence[int], centre: NDArray[np.float64],  # noqa: ANN001
