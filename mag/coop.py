@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from mag._atomic import atomic_text
 from mag.exceptions import InputFileError, MagError, TaskError, UsageError
 from mag.feasibility.between_arms import BetweenArms, JointPaths, between_arms
+from mag.feasibility.collisions import arm_collisions
 from mag.feasibility.grasp_fit import centred_along, grasp_fit, hand_poses_in_tool
 from mag.inputs.scene import LoadSharing, Scene, load_scene
 from mag.inputs.task import TaskSpace
@@ -294,6 +295,8 @@ def evaluate_scene(
         raise UsageError(f"got {type(scene).__name__}; expected a Scene or a scene YAML's path (mag.load_scene)",
                          field="scene")
     _check_ik(scene)
+    if collisions:
+        _check_separate_models(scene)
     scene = centred_scene(scene)
     opts = scene_options(scene, weights, load_sharing, min_distance, max_tuples, prefilter, progress, jobs,
                          collisions=collisions)
@@ -311,6 +314,27 @@ def _check_ik(scene: Scene) -> None:
             if exc.field != "ik option" or scene.source is None:
                 raise
             raise InputFileError(exc.detail, source=scene.source, field=f"arms[{i}].ik") from None
+
+
+def _check_separate_models(scene: Scene) -> None:
+    """Refuse two arms that are two chains of one URDF (a dual-arm robot's left and right: the same file, no joint
+    in common) when collisions are checked: each arm's collision model holds the whole URDF, the other arm's links
+    parked at their locked values, so each arm would be checked against a parked copy of the other, and the arms
+    against each other's copies of themselves."""
+    for i, a in enumerate(scene.arms):
+        for j in range(i):
+            b = scene.arms[j]
+            if a.robot.source is None or b.robot.source is None:
+                continue
+            same = Path(a.robot.source).resolve() == Path(b.robot.source).resolve()
+            if same and not set(a.robot.joint_names) & set(b.robot.joint_names) \
+                    and arm_collisions(a.robot).has_geometry:  # rare: built only then
+                raise InputFileError(
+                    f"arms {b.name!r} and {a.name!r} are two chains of one URDF ({Path(a.robot.source).name}): each "
+                    "arm's collision model holds the other's links, parked where they are locked, so each would "
+                    "collide with a parked copy of the other; expected a URDF of its own for each arm (its chain "
+                    "and the shared base), or the collisions off (--no-collisions)",
+                    source=scene.source or scene.name, field=f"arms[{i}].robot")
 
 
 def centred_scene(scene: Scene) -> Scene:

@@ -434,3 +434,46 @@ def test_a_scenes_grid_is_built_for_the_hands_when_the_tool_frames_move(tmp_path
         ev = evaluate_scene(scene)
         results.append(sorted(ev.label(i) for i in np.flatnonzero(ev.feasible)))
     assert results[0] and results[1] == results[0]
+
+
+def _dual_3r(tmp_path):
+    """A dual-arm robot in one URDF: a torso carrying two Table 2 arms (l_*, r_*) 1.5 m apart, each link with a
+    collision cylinder; and a scene of its two chains (ee_frame l_ee, r_ee) carrying the bar."""
+    import re
+
+    src = (ROOT / "robots" / "planar_3r.urdf").read_text()
+    body = src[src.index(">", src.index("<robot")) + 1: src.rindex("</robot>")]
+    names = r"(base_link|link1|link2|link3|ee|joint1|joint2|joint3|ee_joint)"
+
+    def side(p: str) -> str:
+        text = re.sub(rf'(name|link)="{names}"', lambda m: f'{m.group(1)}="{p}{m.group(2)}"', body)
+        for link, length in (("link1", 1.04), ("link2", 1.04), ("link3", 0.92)):
+            text = text.replace(f'<link name="{p}{link}">', f'<link name="{p}{link}"><collision><origin xyz="'
+                                f'{length / 2} 0 0" rpy="0 1.5707963 0"/><geometry><cylinder radius="0.04" length="'
+                                f'{0.8 * length}"/></geometry></collision>')
+        return text
+
+    (tmp_path / "dual_3r.urdf").write_text(
+        '<?xml version="1.0"?>\n<robot name="dual_3r">\n<link name="torso"/>\n' + side("l_") + side("r_")
+        + '<joint name="l_mount" type="fixed"><parent link="torso"/><child link="l_base_link"/></joint>\n'
+        '<joint name="r_mount" type="fixed"><parent link="torso"/><child link="r_base_link"/>'
+        '<origin xyz="1.5 0 0"/></joint>\n</robot>\n')
+    scene = tmp_path / "dual.yaml"
+    scene.write_text(f"name: dual\nobject: {ROOT / 'objects' / 'bar.yaml'}\n"
+                     f"task: {ROOT / 'tasks' / 'paper_line.yaml'}\n"
+                     "candidates: {pitch: 0.4}\narms:\n  - {name: left, robot: dual_3r.urdf, ee_frame: l_ee}\n"
+                     "  - {name: right, robot: dual_3r.urdf, ee_frame: r_ee}\n")
+    return scene
+
+
+def test_two_chains_of_one_urdf_are_refused_with_collisions_on(tmp_path):
+    """Each chain's collision model holds the whole URDF, the other arm parked where it is locked: every tuple
+    'collided' with a parked copy of the other arm and the error blamed the bases (found by a helper). With the
+    collisions on that is refused, naming the arms and the URDF; with them off the chains are two arms."""
+    scene = _dual_3r(tmp_path)
+    with pytest.raises(mag.MagError) as err:
+        evaluate_scene(scene)
+    assert err.value.field == "arms[1].robot" and "'left' and 'right' are two chains of one URDF (dual_3r.urdf)" \
+        in str(err.value)
+    ev = evaluate_scene(scene, collisions=False)
+    assert ev.feasible.any()
