@@ -47,7 +47,7 @@ def test_coarse_samples_keep_the_fine_samples_branches(xarm_runs) -> None:
     _, coarse, fine = xarm_runs
     assert np.array_equal(coarse.ids, fine.ids) and list(coarse.branches) == list(fine.branches)
     assert np.array_equal(coarse.feasible, fine.feasible)
-    assert coarse.feasible.sum() > 50
+    assert coarse.feasible.sum() > 40  # 43 of 59 pairs
     ok = coarse.feasible
     assert np.allclose(coarse.q[ok], fine.q[ok][:, ::10], atol=1e-7, rtol=0)
     lost = [r for r in coarse.reasons if r.startswith("branch lost")]
@@ -143,19 +143,19 @@ def test_eaik_substeps_refuse_two_solutions_meeting() -> None:
 
 
 def test_a_joint_limit_crossed_between_coarse_samples_is_caught() -> None:
-    """The xArm7 on the box task at 6 samples (0.4 s apart): pair (6, RUN@-2.95) stays inside its limits at the
-    samples, but its joint 4 passes its 3.927 rad limit between t = 0.8 and 1.2 s; the 101-sample run finds it at the
-    sample t = 0.82 s (q = 3.92743). The refined points near a limit (docs/method.md#peaks-between-samples) find it
+    """The xArm7 on the box task at 6 samples (0.4 s apart): pair (8, RUN@-2.09) stays inside its limits at the
+    samples, but its joint 4 passes its 3.927 rad limit between t = 0.4 and 0.8 s; the 101-sample run finds it at the
+    sample t = 0.56 s (q = 3.92785). The refined points near a limit (docs/method.md#peaks-between-samples) find it
     at 6 samples too, between samples; every pair feasible at 6 samples is feasible at 101."""
     robot, (coarse, fine) = _box_task("xarm7", 6, 101)
-    i = int(np.flatnonzero((coarse.ids == 6) & (coarse.branches == "RUN@-2.95"))[0])
-    assert fine.reasons[i].startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = 0.82 s")
+    i = int(np.flatnonzero((coarse.ids == 8) & (coarse.branches == "RUN@-2.09"))[0])
+    assert fine.reasons[i].startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = 0.56 s")
     lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     assert np.all(coarse.q[i] >= lo) and np.all(coarse.q[i] <= hi)  # inside at every one of the 6 samples
     said = coarse.reasons[i]
     assert said.startswith("joint joint4 limit [-0.19198, 3.927] rad violated at t = "), said
     t_out = float(said.split("at t = ")[1].split(" s")[0])
-    assert 0.8 < t_out < 1.2 and not np.any(np.isclose(t_out, coarse.t))
+    assert 0.4 < t_out < 0.8 and not np.any(np.isclose(t_out, coarse.t))
     assert not np.any(coarse.feasible & ~fine.feasible)
 
 

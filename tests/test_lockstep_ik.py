@@ -9,7 +9,6 @@ import pytest
 from mag.inputs.candidates import surface_candidates
 from mag.inputs.robot import load_robot_by_name_or_path
 from mag.inputs.task import TaskSpace
-from mag.physics.angles import wrap_to_pi
 from mag.physics.ik.numerical import NumericalIK, Targets, null_basis
 from mag.physics.ik.reach import out_of_reach
 from mag.physics.ik.se3_log import log6_world
@@ -115,29 +114,36 @@ def test_null_basis_spans_the_null_space():
         np.testing.assert_allclose(np.swapaxes(N, 1, 2) @ N, np.broadcast_to(np.eye(k), (len(A), k, k)), atol=1e-12)
 
 
-def test_xarm7_branches_are_distinct_posture_minima(box, spatial_task):
-    """Every xarm7 branch at t = 0 reaches the pose (1e-10), lies at a minimum of the joint-centring cost
+DOWN_AT = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.array([0.4, -0.1, 0.32]))
+"""The Panda's tool pointing down at (0.4, -0.1, 0.32) m: a seed's solution there has joint 1 slide past pi."""
+
+
+@pytest.mark.parametrize(("name", "at"), [("xarm7", None), ("panda", DOWN_AT)], ids=["xarm7", "panda"])
+def test_redundant_branches_are_distinct_posture_minima(box, spatial_task, name, at):
+    """Every branch of a 7R arm under the numerical IK (the xArm7, the Panda) at t = 0 reaches the pose (1e-10),
+    lies at a minimum of the joint-centring cost
     along its self-motion (zero slope, and higher cost a little way along either side), and the
-    branches are distinct. The slide measures the cost with the angles wrapped into (-pi, pi] (a
-    branch is then moved into the limits by whole turns, joint 4 of xarm7 here), so the test does too."""
-    robot = load_robot_by_name_or_path("xarm7")
+    branches are distinct. The cost is the branch's own, on its angles as reported (moved into the limits by
+    whole turns, joint 4 of xarm7 here: 3.8 rad, not -2.5); the slide measured it on angles wrapped into
+    (-pi, pi] and left branches mid-slope on their own angles, two of them on one curve (found by a helper)."""
+    robot = load_robot_by_name_or_path(name)
     ik = NumericalIK()
     ee = ee_trajectory(spatial_task.sample(), surface_candidates(box)[7])
-    target = pin.SE3(ee.R[0], ee.p[0])
+    target = pin.SE3(ee.R[0], ee.p[0]) if at is None else at
     branches = ik.start_branches(robot, target, TaskSpace.SPATIAL)
     assert len(branches) >= 2
     model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
     posture, scale = ik._centring(robot)
 
     def cost(q):
-        return float(np.sum(((wrap_to_pi(q) - posture) / scale) ** 2))
+        return float(np.sum(((ik._canonical(robot, q[None])[0][0] - posture) / scale) ** 2))
 
     for q in branches:
         pin.framesForwardKinematics(model, data, q)
         assert np.linalg.norm(pin.log6(data.oMf[fid].actInv(target)).vector) < 1e-10
         J = pin.computeFrameJacobian(model, data, q, fid, LWA)
         n = np.linalg.svd(J)[2][-1]
-        slope = 2.0 * np.sum(n * (wrap_to_pi(q) - posture) / scale**2)
+        slope = 2.0 * np.sum(n * (q - posture) / scale**2)
         assert abs(slope) < 1e-5
         for side in (-1.0, 1.0):
             moved, ok = ik.solve_many(robot, (q + side * 0.02 * n)[None], [target], list(range(6)))

@@ -98,6 +98,11 @@ def null_basis(J: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+SLIDE_PASSES = 3
+"""Slides of a redundant start from its canonical angles after the first, where the first ended with an angle a
+turn away from them (:meth:`NumericalIK._slid_canonical`)."""
+
+
 @dataclass
 class _Slide:
     """State of the lockstep posture slide (:meth:`NumericalIK.posture_optimal_many`) over M problems.
@@ -440,14 +445,30 @@ class NumericalIK:
         q, ok = self.solve_many(robot, q0, owner_targets, rows, exact=True)
         if robot.nv > len(rows) and ok.any():
             idx = np.flatnonzero(ok)
-            slid, good = self.posture_optimal_many(robot, self._wrapped(robot, q[idx]),
-                                                   owner_targets.take(idx), rows)
-            q[idx] = slid
-            ok[idx] = good
+            q[idx], ok[idx] = self._slid_canonical(robot, self._wrapped(robot, q[idx]), owner_targets.take(idx), rows)
         out: list[list[NDArray[np.float64]]] = [[] for _ in range(C)]
         for r, c in enumerate(reach.tolist()):
             out[c] = self._distinct(robot, q[r * S:(r + 1) * S], ok[r * S:(r + 1) * S])
         return out
+
+    def _slid_canonical(self, robot: Robot, q: NDArray[np.float64], targets: Targets, rows: list[int]
+                        ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """:meth:`posture_optimal_many` of (M, nq) solutions, each ending at a minimum of the cost as its branch
+        reports it: the slide measures the cost on the angles it walks, and where it ends with an angle past
+        pi the branch's canonical angle (:meth:`_canonical`, shifted a turn) is no minimum (the cost is not
+        periodic: the Panda's joint 1 slid to 4.76 rad is -1.52 rad, mid-slope). Such a point slides again from
+        its canonical angles, up to :data:`SLIDE_PASSES` times; one still past pi then is dropped."""
+        slid, good = self.posture_optimal_many(robot, q, targets, rows)
+        for n in range(SLIDE_PASSES + 1):
+            canon, valid = self._canonical(robot, slid)
+            again = np.flatnonzero(good & valid & (max_abs_last(canon - slid) > 0.0))
+            if not again.size:
+                break
+            if n == SLIDE_PASSES:
+                good[again] = False
+                break
+            slid[again], good[again] = self.posture_optimal_many(robot, canon[again], targets.take(again), rows)
+        return slid, good
 
     def _distinct(self, robot: Robot, q: NDArray[np.float64], ok: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
         """The distinct canonical solutions among the converged rows of ``q``: at most :attr:`max_branches`
