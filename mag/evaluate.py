@@ -83,7 +83,7 @@ def evaluate(
     obj: GraspObject | str | Path,
     task: Task | str | Path,
     *,
-    candidates: Sequence[Candidate] | Sequence[pin.SE3] | NDArray[np.float64] | None = None,
+    candidates: Sequence[Candidate] | Sequence[pin.SE3] | NDArray[np.float64] | str | Path | None = None,
     weights: str | Weights | tuple[float, float, float] = "default",
     lc: LcOption = 1.0,
     ik: IKSolver | None = None,
@@ -104,7 +104,8 @@ def evaluate(
             or trajectory CSV/NPZ) path, or a bundled name (``"rectangle"``, ``"spatial_line"``).
         candidates: Grasp candidates in the object frame, ids 1..N in order (Candidates keep theirs): (N, 3)
             points [m] (the object kind's default orientation), (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz,
-            qw`` EE poses, or ``pinocchio.SE3``s. Default: docs/method.md#candidate-grid.
+            qw`` EE poses, ``pinocchio.SE3``s, or a candidates CSV's path (as ``--candidates``: grasp points
+            alone take the default orientation). Default: docs/method.md#candidate-grid.
         weights: Preset (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple. lc: Lc [m] or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
         reject_saturated: Pairs over the URDF effort or velocity limit are infeasible (else flagged ``saturated``).

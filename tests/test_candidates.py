@@ -96,3 +96,23 @@ def test_a_results_csv_is_read_back_as_its_grasps(tmp_path):
     again = mag.evaluate("ur5", "box", "spatial_line", candidates=cands)
     assert sorted(zip(again.ids.tolist(), again.branches.tolist(), again.feasible.tolist(), strict=True)) == \
         sorted(zip(ev.ids.tolist(), ev.branches.tolist(), ev.feasible.tolist(), strict=True))
+
+
+@pytest.mark.parametrize("text", ["rx,ry,rz\n0.05,0.0,0.04\n-0.05,0.0,0.04\n",
+                                  "rx,ry,rz,qx,qy,qz,qw\n0.05,0.0,0.04,1,0,0,0\n-0.05,0.0,0.04,1,0,0,0\n"])
+def test_the_api_takes_a_candidates_csv_as_the_cli_does(tmp_path, text):
+    """mag.evaluate(candidates=PATH) reads the file as --candidates does (points alone: the default orientation at
+    them; it was refused, 'candidates: got str', though robot, object and task take paths): the same grasps and
+    results as the points or Candidates read from it; a missing file names itself."""
+    from mag.inputs.candidates import read_candidate_points_or_poses
+
+    csv = tmp_path / "c.csv"
+    csv.write_text(text)
+    by_path = mag.evaluate("ur5", "box", "spatial_line", candidates=str(csv), require_feasible=False)
+    given = mag.evaluate("ur5", "box", "spatial_line", candidates=read_candidate_points_or_poses(csv),
+                         require_feasible=False)
+    assert np.array_equal(by_path.ids, given.ids) and list(by_path.branches) == list(given.branches)
+    np.testing.assert_array_equal(by_path.R_g, given.R_g)
+    np.testing.assert_array_equal(by_path.MAG, given.MAG)
+    with pytest.raises(InputFileError, match="missing.csv"):
+        mag.evaluate("ur5", "box", "spatial_line", candidates=tmp_path / "missing.csv")

@@ -79,7 +79,7 @@ def test_points_on_solids_get_the_surface_orientation():
     ([pin.SE3.Identity(), mag.Candidate(id=1, r_p=np.zeros(3))], "mixed types"),
     (np.array([[0.0, 0.0, np.nan]]), "non-finite grasp point"),
     (np.array([[0, 0, 0, 0, 0, 0, 2.0]]), r"candidates\[0\]: quaternion norm 2"),
-    ("rx,ry", "expected a list of Candidate"),
+    (b"rx,ry", "expected a list of Candidate"),  # a str is a CSV path (tests/test_candidates.py)
 ])
 def test_bad_candidates_are_usage_errors(arm, objects, paper_task, cands, message):
     """Wrong shapes, mixed lists, NaNs and non-unit quaternions are one-line UsageErrors."""

@@ -6,6 +6,7 @@ import csv
 import functools
 import logging
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -458,7 +459,8 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
         candidates: A sequence of :class:`Candidate`; (N, 3) grasp points ``r_p`` in the object frame
             [m] (orientation: :func:`default_orientation`); (N, 4, 4) grasp poses or (N, 7) rows
             ``x, y, z, qx, qy, qz, qw`` (EE frame in the object frame, [m] and a unit quaternion);
-            or a sequence of ``pinocchio.SE3`` (same meaning).
+            or a sequence of ``pinocchio.SE3`` (same meaning); or a candidates CSV's path
+            (:func:`read_candidate_points_or_poses`).
         obj: The object (its kind sets the default orientation of bare points).
         spatial: True for a spatial task.
 
@@ -466,8 +468,10 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
         UsageError: empty, wrong shape, mixed types, non-finite values or a non-rigid pose.
     """
 
-    forms = "a list of Candidate or pinocchio.SE3, or an (N, 3), (N, 4, 4) or (N, 7) array"
-    if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__len__"):
+    forms = "a list of Candidate or pinocchio.SE3, an (N, 3), (N, 4, 4) or (N, 7) array, or a candidates CSV's path"
+    if isinstance(candidates, (str, os.PathLike)):  # as --candidates: a file of points alone is (N, 3) points
+        return as_candidates(read_candidate_points_or_poses(Path(candidates)), obj, spatial)
+    if isinstance(candidates, bytes) or not hasattr(candidates, "__len__"):
         raise UsageError(f"got {type(candidates).__name__}; expected {forms}", field="candidates")
     if isinstance(candidates, (list, tuple)):
         for i, c in enumerate(candidates):
