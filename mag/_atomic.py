@@ -34,7 +34,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from mag.exceptions import OutputError, UsageError
 
@@ -102,13 +102,40 @@ class Interrupted(BaseException):  # noqa: N818 - mirrors KeyboardInterrupt
         self.signum = signum
 
 
+PENDING: list[int] = []
+"""Signals the handlers of :func:`install_signal_cleanup` took, in order: the :class:`Interrupted` a handler raises
+is lost where the signal lands in a finalizer or a weak-reference callback (Python prints "Exception ignored" and
+goes on), so :func:`raise_pending` raises it again at the next safe point."""
+
+
+def raise_pending() -> None:
+    """Raise :class:`Interrupted` for the first signal taken and not yet raised through (see :data:`PENDING`)."""
+    if PENDING:
+        raise Interrupted(PENDING[0])
+
+
+_DEFAULT_UNRAISABLE = sys.unraisablehook
+
+
+def _quiet_interrupted(info: Any) -> None:  # noqa: ANN401 - sys.UnraisableHookArgs
+    """``sys.unraisablehook`` of a run: an :class:`Interrupted` Python cannot raise (in a finalizer) prints nothing
+    (:func:`raise_pending` raises it again); anything else goes to Python's own hook."""
+    if not isinstance(info.exc_value, Interrupted):
+        _DEFAULT_UNRAISABLE(info)
+
+
 def install_signal_cleanup() -> None:
     """Turn SIGINT, SIGTERM, SIGHUP and SIGQUIT into :class:`Interrupted` (temporary files are then removed
-    as the stack unwinds, and no library turns Ctrl-C into its own exit). Main thread only; a no-op elsewhere."""
+    as the stack unwinds, and no library turns Ctrl-C into its own exit). Main thread only; a no-op elsewhere.
+    An :class:`Interrupted` Python swallows (raised inside a finalizer) prints nothing: it stays in
+    :data:`PENDING` for :func:`raise_pending`."""
 
     def handler(signum: int, frame: object) -> None:
+        PENDING.append(signum)
         raise Interrupted(signum)
 
+    PENDING.clear()  # a run's own signals only (a process may run several, as the tests do)
+    sys.unraisablehook = _quiet_interrupted
     for name in SIGNALS:
         sig = getattr(signal, name, None)
         if sig is None:
@@ -125,12 +152,14 @@ class Transaction:
     stdout: list[str] = field(default_factory=list)
 
     def commit(self) -> None:
-        """Rename every staged file into place, then write what goes to standard output.
+        """Rename every staged file into place, then write what goes to standard output (not after a signal
+        whose interruption was lost: :func:`raise_pending`).
 
         With several files, the previous content of each target is kept under a hard link (or moved
         aside) until every rename succeeded: when one fails (the directory turned read-only, the
         target became a directory, ...), the targets already replaced get their previous content back.
         """
+        raise_pending()
         several = len(self.staged) > 1
         kept: list[tuple[Path, str | None, bool]] = []  # target, its previous content, replaced
         try:

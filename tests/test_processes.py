@@ -148,3 +148,49 @@ def test_the_next_run_removes_temporary_files_of_dead_runs_only(tmp_path):
     assert names["dead"] not in left and names["dead_png"] not in left
     assert {names[k] for k in ("live", "other_host", "not_mag", "user")} <= left
     assert "other.csv" in left
+
+
+SWALLOWED = """
+import os, signal, sys
+import typer
+from mag._atomic import atomic_text, transaction
+from mag.cli import guard
+
+app = typer.Typer()
+
+
+@app.command()
+def go(out: str) -> None:
+    class Finalized:
+        def __del__(self) -> None:  # Ctrl-C lands in a finalizer: Python swallows what the handler raises there
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+
+    f = Finalized()
+    del f
+    with transaction(), atomic_text(out) as f:
+        f.write("results\\n")
+    print("finished")
+
+
+@app.command()
+def other() -> None:
+    pass
+
+
+guard.run(app, ["go", sys.argv[1]])
+"""
+
+
+def test_ctrl_c_in_a_finalizer_still_interrupts_the_run(tmp_path):
+    """A SIGINT that lands in a finalizer or weak-reference callback raised its Interrupted where Python swallows
+    it ("Exception ignored in ..." and a traceback): the run went on, wrote its outputs and exited 0 (found by a
+    helper, 2 of ~80 Ctrl-Cs). The signal is kept and raised again before any output is committed: one line,
+    exit 130, nothing written."""
+    out = tmp_path / "r.csv"
+    done = subprocess.run([sys.executable, "-c", SWALLOWED, str(out)], capture_output=True, text=True, timeout=120,
+                          cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 130, (done.returncode, done.stderr)
+    assert done.stderr.splitlines() == ["interrupted"], done.stderr
+    assert not out.exists() and "finished" not in done.stdout

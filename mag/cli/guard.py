@@ -25,6 +25,7 @@ from mag._atomic import (
     cleanup_all,
     install_signal_cleanup,
     os_error,
+    raise_pending,
     regular_target,
     silence_stdout,
     transaction,
@@ -233,6 +234,7 @@ def run(app: Any, argv: list[str] | None = None) -> None:
     try:
         _refuse_repeats(command, list(sys.argv[1:] if argv is None else argv), cx)
         rv = command.main(args=argv, prog_name="mag", standalone_mode=False)
+        raise_pending()  # a signal whose Interrupted Python swallowed (in a finalizer) still ends the run so
         code = rv if isinstance(rv, int) else 0
     except (abort, KeyboardInterrupt):
         print("interrupted", file=sys.stderr)
