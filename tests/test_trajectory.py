@@ -326,3 +326,16 @@ def test_a_line_given_more_than_half_a_turn_says_it_turns_the_short_way(tmp_path
     assert said in note and f"{turn:.4g} deg in all" in note and "needs waypoints" in note
     if turn == 90.0:
         assert note in mag.evaluate("ur5", "box", task, require_feasible=False).notes
+
+
+@pytest.mark.parametrize(("start", "end"), [("", ", rpy_deg: [0, 0, 270]"),
+                                            (", rpy: [0, 0, 0]", ", rpy: [0, 0, 4.712389]"),
+                                            (", rpy_deg: [0, 0, 0]", ", rpy: [0, 0, 4.712389]")])
+def test_the_half_turn_note_reads_each_pose_as_given(tmp_path, start, end):
+    """The note compares each pose's angles as given: a start without an orientation is at zero angles, rpy [rad]
+    and rpy_deg [deg] alike (it was said only when both poses gave rpy_deg; found by a helper)."""
+    path = tmp_path / "turn.yaml"
+    path.write_text(f"name: turn\nspace: spatial\nstart: {{position: [0.5, 0.0, 0.3]{start}}}\n"
+                    f"end: {{position: [0.5, 0.0, 0.3]{end}}}\nduration: 2.0\nsamples: 21\ngravity: [0, 0, -9.81]\n")
+    (note,) = mag.load_task(path).notes
+    assert "by 270 deg in yaw" in note and "90 deg in all" in note

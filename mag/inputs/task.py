@@ -545,22 +545,35 @@ def _waypoint_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str
 
 
 def _long_turn(data: dict[str, Any], path: Path, R0: NDArray[np.float64], R1: NDArray[np.float64]) -> tuple[str, ...]:
-    """A note when a line task's end angles (``rpy_deg`` or ``rpy``, both poses alike) differ from its start's by
-    more than half a turn in one of them: the line turns along the shortest rotation between the two orientations
-    (docs/method.md#the-task), so ``yaw: 270`` is a turn of 90 degrees the other way and ``720`` none."""
+    """A note when a line task's end angles differ from its start's by more than half a turn in one of them (each
+    pose's ``rpy_deg`` or ``rpy``; a pose without an orientation is at zero angles; a quaternion has none): the line
+    turns along the shortest rotation between the two orientations (docs/method.md#the-task), so ``yaw: 270`` is a
+    turn of 90 degrees the other way and ``720`` none."""
+    angles = [_rpy_degrees(data.get(end)) for end in ("start", "end")]
+    a, b = angles
+    if a is None or b is None or not any(isinstance(data.get(e), dict) and ({"rpy", "rpy_deg"} & set(data[e]))
+                                         for e in ("start", "end")):
+        return ()
+    delta = b - a
+    if np.max(np.abs(delta)) <= 180.0 + 1e-9:
+        return ()
+    turn = abs(round(float(np.degrees(np.linalg.norm(pin.log3(np.asarray(R0).T @ np.asarray(R1))))), 6))
+    i = int(np.argmax(np.abs(delta)))
+    return (f"{path}: the end's angles differ from the start's by {abs(float(delta[i])):.6g} deg in "
+            f"{('roll', 'pitch', 'yaw')[i]}: a line turns the shortest way between its two orientations, "
+            f"{turn:.4g} deg in all; a longer turn needs waypoints",)
+
+
+def _rpy_degrees(pose: object) -> NDArray[np.float64] | None:
+    """A task pose's roll, pitch, yaw [deg] as given (``rpy_deg``, or ``rpy`` [rad]); zeros without an orientation;
+    None for a quaternion (or an entry that is not a mapping of three angles)."""
+    if not isinstance(pose, dict):
+        return None
     for key, to_deg in (("rpy_deg", 1.0), ("rpy", 180.0 / np.pi)):
-        a, b = (data[end].get(key) if isinstance(data.get(end), dict) else None for end in ("start", "end"))
-        if a is None or b is None:
-            continue
-        delta = (np.asarray(b, dtype=float) - np.asarray(a, dtype=float)) * to_deg
-        if delta.shape != (3,) or np.max(np.abs(delta)) <= 180.0 + 1e-9:
-            return ()
-        turn = abs(round(float(np.degrees(np.linalg.norm(pin.log3(np.asarray(R0).T @ np.asarray(R1))))), 6))
-        i = int(np.argmax(np.abs(delta)))
-        return (f"{path}: end.{key} differs from start.{key} by {abs(float(delta[i])):.6g} deg in "
-                f"{('roll', 'pitch', 'yaw')[i]}: a line turns the shortest way between its two orientations, "
-                f"{turn:.4g} deg in all; a longer turn needs waypoints",)
-    return ()
+        if key in pose:
+            v = np.asarray(pose[key], dtype=float).reshape(-1) * to_deg
+            return v if v.shape == (3,) else None
+    return None if "quaternion" in pose else np.zeros(3)
 
 
 def _line_task(data: dict[str, Any], path: Path, space: TaskSpace, name: str, gravity: NDArray[np.float64]) -> Task:
