@@ -425,3 +425,22 @@ def test_ctrl_c_on_a_local_dask_cluster_is_one_line(tmp_path):
     if p.returncode == 0:
         pytest.skip("the sweep finished before the signal")
     assert p.returncode == 130 and err.strip().splitlines() == ["interrupted"], err
+
+
+def test_a_sweep_starts_no_more_workers_than_jobs(tmp_path):
+    """--jobs N above the jobs left to run starts one worker per job: a 1-job sweep with --jobs 200 started 200
+    processes, and --jobs 100000 never reached its job (found by a helper)."""
+    from mag.sweep.engines import make_engine
+
+    sweep = tmp_path / "one.yaml"
+    sweep.write_text("robots: [planar_3r]\nobjects: [rectangle]\ntasks: [paper_line]\n")
+    asked = []
+
+    def engine(jobs, scheduler):  # noqa: ANN001, ANN202 - records what the run asks for
+        asked.append(jobs)
+        return make_engine(jobs, scheduler)
+
+    done = run_sweep(sweep, tmp_path / "out", jobs=200, engine_factory=engine)
+    assert done.done == 1 and asked == [1]
+    with pytest.raises(UsageError, match="expected at least 1 worker"):
+        run_sweep(sweep, tmp_path / "zero", jobs=0)

@@ -270,7 +270,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
             stack.enter_context(sweep_lock(out))
             plan = _plan(sweep.jobs, out, retry_failed, fresh)
             run = _Run(out, [j.job_id for j in sweep.jobs], plan, progress or Progress(), fresh)
-            interrupted = _run_jobs(engine_factory(jobs, scheduler), run)
+            interrupted = _run_jobs(engine_factory(_workers(jobs, len(plan.to_run)), scheduler), run)
         except BaseException:
             if run is None or run.journal is None:
                 _undo(out, created, had)  # under the lock: nothing of this run is left
@@ -283,6 +283,16 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
                     skipped=len(sweep.jobs) - len(plan.to_run),
                     pending=sum(1 for r in rows if r["this_run"] == "pending"), interrupted=interrupted,
                     index=out / INDEX_NAME)
+
+
+def _workers(jobs: int | None, to_run: int) -> int | None:
+    """The workers to start for ``to_run`` jobs with ``--jobs`` (None: one per core): no more than the jobs (a
+    1-job sweep with --jobs 200 started 200 processes, and --jobs 100000 never got to its job); a bad value is
+    left for the engine to refuse."""
+    workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        return jobs
+    return min(workers, max(1, to_run))
 
 
 def _run_jobs(engine: Any, run: _Run) -> bool:
