@@ -102,10 +102,9 @@ def evaluate(
         robot: A loaded :class:`~mag.inputs.robot.Robot`, a URDF path (sidecar next to it) or a name (``"panda"``).
         obj, task: A :class:`~mag.inputs.objects.GraspObject`, :class:`~mag.inputs.task.Task`, their YAML (a task:
             or trajectory CSV/NPZ) path, or a bundled name (``"rectangle"``, ``"spatial_line"``).
-        candidates: Grasp candidates in the object frame, ids 1..N in order (Candidates keep theirs): (N, 3)
-            points [m] (the object kind's default orientation), (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz,
-            qw`` EE poses, ``pinocchio.SE3``s, or a candidates CSV's path (as ``--candidates``: grasp points
-            alone take the default orientation). Default: docs/method.md#candidate-grid.
+        candidates: Grasp candidates in the object frame, ids 1..N in order (Candidates keep theirs): (N, 3) points
+            [m] (the object kind's default orientation), (N, 4, 4) or (N, 7) ``x, y, z, qx, qy, qz, qw`` EE poses,
+            ``pinocchio.SE3``s, or a CSV's path (as ``--candidates``). Default: docs/method.md#candidate-grid.
         weights: Preset (default, static, kinematic, dynamic), ``"W1,W2,W3"`` or a 3-tuple. lc: Lc [m] or ``"unit"``.
         ik: IK solver (default: the one the robot's sidecar names).
         reject_saturated: Pairs over the URDF effort or velocity limit are infeasible (else flagged ``saturated``).

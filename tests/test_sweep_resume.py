@@ -204,3 +204,35 @@ def test_run_failing_before_its_jobs_removes_the_directory_it_created(tmp_path):
     before = sorted(p.relative_to(out) for p in out.rglob("*"))
     assert run_cli("sweep", str(sweep), "--out", str(out), "--jobs", "0").exit_code == 2
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+
+
+def test_a_file_an_input_names_moves_the_job_id(tmp_path):
+    """A job id hashes the files the job reads through its inputs too: a mesh object's mesh, a task's trajectory
+    file and mesh obstacles, the robot's collision meshes and SRDF. An edited mesh or trajectory kept the old id, so
+    a resume skipped the job and kept its stale results (found by a helper); now each edit gives a new id."""
+    import numpy as np
+    import trimesh
+
+    from mag.sweep.spec import load_sweep
+
+    trimesh.creation.box(extents=[0.2, 0.06, 0.08]).export(tmp_path / "box.stl")
+    trimesh.creation.box(extents=[0.1, 0.1, 0.1]).export(tmp_path / "block.stl")
+    (tmp_path / "mbox.yaml").write_text("name: mbox\nshape: mesh\nfile: box.stl\nmass: 2.0\n")
+    rows = [f"{a:.6g},0.5,0.0,{0.3 + 0.05 * a:.6g},0,0,0,1" for a in np.linspace(0.0, 2.0, 21)]
+    (tmp_path / "tr.csv").write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(rows) + "\n")
+    (tmp_path / "task.yaml").write_text("name: lift\ntrajectory: tr.csv\ngravity: [0, 0, -9.81]\nenvironment:\n"
+                                        "  - {name: blk, shape: mesh, file: block.stl, pose: {xyz: [0.5, 0, 0.9]}}\n")
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("robots: [ur5]\nobjects: [mbox.yaml]\ntasks: [task.yaml]\n")
+    first = load_sweep(sweep).jobs[0]
+    assert {str(tmp_path / n) for n in ("box.stl", "tr.csv", "block.stl")} <= {f for f, _ in first.digests}
+    assert any(f.endswith(".srdf") for f, _ in first.digests) and any(f.endswith((".stl", ".dae"))
+                                                                       and "ur_description" in f
+                                                                       for f, _ in first.digests)
+    ids = {first.job_id}
+    for name, edit in (("box.stl", lambda p: trimesh.creation.box(extents=[0.16, 0.06, 0.08]).export(p)),
+                       ("tr.csv", lambda p: p.write_text(p.read_text().replace("0.5,0.0,", "0.45,0.0,"))),
+                       ("block.stl", lambda p: trimesh.creation.box(extents=[0.6, 0.6, 0.5]).export(p))):
+        edit(tmp_path / name)
+        ids.add(load_sweep(sweep).jobs[0].job_id)
+    assert len(ids) == 4

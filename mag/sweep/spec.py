@@ -1,7 +1,8 @@
 """The sweep file: lists of robots, objects, tasks, weights, bases and Lc, and the jobs they make.
 
 Every error names the sweep file and the field (``robots[1].armature``, ``combinations[0].task``).
-A job id is a hash of the job's resolved inputs: the bytes of every file it reads, the robot
+A job id is a hash of the job's resolved inputs: the bytes of every file it reads (the URDF, sidecar, SRDF and
+collision meshes, the object and task files and the meshes and trajectories they name), the robot
 overrides, base, weights, Lc, its keys and the mag version, so an edited input file gives a new id.
 """
 
@@ -17,11 +18,13 @@ from typing import Any
 
 import mag
 from mag.exceptions import InputFileError, MagError
+from mag.feasibility.collisions import arm_collisions
 from mag.inputs._yaml import as_float, as_vector, load_yaml_mapping
 from mag.inputs.data import data_root, resolve
 from mag.inputs.pose import ORIENTATION_KEYS, POSITION_KEYS, Pose, read_pose
 from mag.inputs.robot import (
     SIDECAR_FIELDS,
+    Robot,
     RobotOptions,
     load_robot_by_name_or_path,
     option_key,
@@ -181,28 +184,62 @@ def _robot(raw: Any, i: int, path: Path) -> _RobotEntry:
         options = options_from_mapping(overrides, path)
     except InputFileError as exc:
         raise _fail(path, f"{field}.{exc.field}" if exc.field else field, exc.detail) from None
-    _check_loads(spec, options, overrides, path, field)
+    robot = _check_loads(spec, options, overrides, path, field)
     files = [urdf.resolve()]
     if sidecar_path(urdf).is_file():
         files.append(sidecar_path(urdf).resolve())
+    files += _robot_files_read(robot)
     label = _label(entry["name"], path, f"{field}.name") if "name" in entry else \
         (named.name if named is not None else urdf.stem)
     return _RobotEntry(label, spec, options, tuple(files), overrides)
 
 
-def _check_loads(spec: str, options: RobotOptions, overrides: dict[str, Any], path: Path, field: str) -> None:
+def _check_loads(spec: str, options: RobotOptions, overrides: dict[str, Any], path: Path, field: str) -> Robot:
     """Load the robot once with the entry's overrides, so that a value the robot refuses (a joint it has not, a
     lock outside its limits, an unknown frame, an IK solver the chain does not allow, fingers that cannot open as
     far as the gripper says) is this file's ``robots[i].<field>`` before any job runs; the
     URDF's and the sidecar's own faults keep naming their file."""
     try:
-        choose_ik(load_robot_by_name_or_path(spec, options))  # an ik: the chain does not allow, too
+        robot = load_robot_by_name_or_path(spec, options)
+        choose_ik(robot)  # an ik: the chain does not allow, too
+        return robot
     except MagError as exc:
         key = option_key(exc.field, overrides)
         if key is None:
             raise
         sub = exc.field if exc.field and exc.field.startswith((f"{key}.", f"{key}[")) else key  # gripper.opening
         raise _fail(path, f"{field}.{sub}", exc.detail) from None
+
+
+def _robot_files_read(robot: Robot) -> list[Path]:
+    """The files a job reads for ``robot`` besides its URDF and sidecar: its SRDF and its collision meshes (their
+    edits must give new job ids, as the URDF's do); none where they cannot be read now (the job says why)."""
+    files = [Path(robot.srdf)] if robot.srdf is not None else []
+    try:
+        arm = arm_collisions(robot)
+    except MagError:
+        return [f.resolve() for f in files if f.is_file()]
+    files += [Path(arm.srdf)] if arm.srdf is not None else []  # the one used: the sidecar's, or the one shipped
+    files += [Path(str(go.meshPath)) for go in arm.geom_model.geometryObjects if str(go.meshPath)]
+    return sorted({f.resolve() for f in files if f.is_file()})
+
+
+def _files_read(file: Path, kind: str) -> list[Path]:
+    """The files a job reads through an object or task file (``kind``): a mesh object's mesh; a task's trajectory
+    file and its mesh obstacles. Their edits must give new job ids, as the YAML's own do (a resume kept the stale
+    results); none where the file cannot be loaded now (the job says why)."""
+    try:
+        if kind == "objects":
+            mesh = mag.load_object(file).mesh_file
+            found = [] if mesh is None else [Path(mesh)]
+        else:
+            task = mag.load_task(file)
+            source = getattr(task, "source", None)
+            found = [Path(source)] if source is not None and Path(source).resolve() != file.resolve() else []
+            found += [Path(o.mesh) for o in getattr(task, "environment", ()) if o.mesh is not None]
+    except MagError:
+        return []
+    return sorted({f.resolve() for f in found if f.is_file()})
 
 
 def _file_entry(raw: Any, i: int, path: Path, key: str, folder: str) -> tuple[str, Path]:
@@ -294,12 +331,14 @@ def load_sweep(path: str | Path) -> Sweep:
     combos = _combinations(data.get("combinations", "product"), axes, path)
 
     version = mag.__version__
+    read = {(f, kind): _files_read(f, kind) for kind, entries in (("objects", objects), ("tasks", tasks))
+            for _, f in entries}
     jobs = []
     seen: dict[str, int] = {}
     for n, (r, (olab, ofile), (tlab, tfile), (wlab, wval), (blab, base), (clab, cval)) in enumerate(combos):
         options = r.options if base is None else dataclasses.replace(r.options, base=base)
         base_key = None if base is None else [base.position.tolist(), base.rotation.tolist()]
-        files = (*r.files, ofile, tfile)
+        files = (*r.files, ofile, *read[ofile, "objects"], tfile, *read[tfile, "tasks"])
         digests = tuple((str(f), file_digest(f)) for f in files)
         keys = {"robot": r.label, "object": olab, "task": tlab, "weights": wlab, "base": blab, "lc": clab}
         job_id = _job_id({"mag": version, "keys": keys, "robot": r.spec if not Path(r.spec).is_absolute() else "",
