@@ -116,3 +116,21 @@ def test_the_api_takes_a_candidates_csv_as_the_cli_does(tmp_path, text):
     np.testing.assert_array_equal(by_path.MAG, given.MAG)
     with pytest.raises(InputFileError, match="missing.csv"):
         mag.evaluate("ur5", "box", "spatial_line", candidates=tmp_path / "missing.csv")
+
+
+def test_candidates_off_the_object_are_said(tmp_path):
+    """A grasp point outside its object (a planar outline, a box's surface) is scored as given, but the evaluation's
+    notes say so with its id and how far (a bare flange there holds nothing: it ranked as feasible silently; found by
+    a helper); points on the surface, inside it at a finger depth, or at an outline's corner are not."""
+    from mag.inputs.candidates import Candidate
+
+    rect = mag.evaluate("planar_3r", "rectangle", "paper_line",
+                        candidates=np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 0.0], [-0.7, 0.0, 0.0], [0.625, 0.25, 0.0]]),
+                        require_feasible=False)
+    assert "candidates 2, 3 lie outside the object" in " ".join(rect.notes)
+    # tool z down onto the box's top face (z = +0.04 m): on it, 2 cm into it, 6 cm above it
+    cands = [Candidate(id=i + 1, r_p=np.array(p), R_g=np.diag([1.0, -1.0, -1.0]))
+             for i, p in enumerate([(0.05, 0.0, 0.04), (0.05, 0.0, 0.02), (0.05, 0.0, 0.10)])]
+    box = mag.evaluate("ur5", "box", "spatial_line", candidates=cands, require_feasible=False)
+    (note,) = [n for n in box.notes if "outside the object" in n]
+    assert note.startswith("candidate 3 lies outside the object, up to 60 mm")

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from mag import budget
 from mag.exceptions import TaskError
-from mag.inputs.candidates import Candidate
+from mag.inputs.candidates import Candidate, off_object_notes
 from mag.inputs.environment import Obstacle
 from mag.inputs.robot import Robot
 from mag.inputs.scene import Arm, LoadSharing, Scene
@@ -347,7 +347,8 @@ def run(scene: Scene, opts: RunOptions,
     keeps = keeps_joint_series(scene, solvers, K, min_norm, opts.scene_messages)
     path = sample_task(scene.task)
     series, limits, starts = [], [], []
-    notes = [*getattr(scene.task, "notes", ()), *collision_notes(scene, opts)]
+    notes = [*getattr(scene.task, "notes", ()), *off_object_notes(scene.object, scene.candidates),
+             *collision_notes(scene, opts)]
     for a, arm in enumerate(scene.arms):
         s = arm_series(scene, a, path, solvers[a], keeps[a], opts)
         s, lim = apply_limits(arm.robot, s, opts.reject_saturated)
