@@ -213,7 +213,9 @@ def test_bad_combination_is_recorded_and_the_rest_done(tmp_path):
     assert all("planar_3r has 3 joints" in r["error"] and r["MAG"] is None for r in failed)
     assert all(r["status"] == "done" and r["MAG"] > 0 and r["error"] == "" for r in rows if r["task"] == "paper_line")
     again = run_sweep(sweep, out, jobs=1)
-    assert (again.skipped, again.done, again.failed) == (4, 0, 0)
+    assert (again.skipped, again.done, again.failed, again.failed_before) == (4, 0, 0, 2)
+    rerun = run_cli("sweep", str(sweep), "--out", str(out), "--jobs", "1")  # exited 0 with '0 failed' (a helper)
+    assert rerun.exit_code == 1 and "2 of the skipped jobs failed in an earlier run (--retry-failed" in rerun.output
     retried = run_sweep(sweep, out, jobs=1, retry_failed=True)
     assert (retried.skipped, retried.failed) == (2, 2)
     summary = run_cli("sweep", "--summary", str(out))

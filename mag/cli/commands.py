@@ -1024,7 +1024,10 @@ def sweep_cmd(
     if run.interrupted:
         typer.echo("interrupted: the finished jobs are on disk; run the same command again to finish", err=True)
         raise typer.Exit(130)
-    if run.failed:
+    if run.failed_before:
+        typer.echo(f"note: {run.failed_before} of the skipped jobs failed in an earlier run (--retry-failed runs them "
+                   "again)", err=True)
+    if run.failed or run.failed_before:
         raise typer.Exit(1)
 
 

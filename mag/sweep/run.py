@@ -66,6 +66,8 @@ class SweepRun:
     pending: int
     interrupted: bool
     index: Path
+    failed_before: int = 0
+    """Jobs skipped as finished whose recorded result is a failure (``--retry-failed`` runs them again)."""
 
 
 class Progress:
@@ -282,7 +284,8 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, jobs: int | None = Non
     return SweepRun(total=len(sweep.jobs), done=run.counts["done"], failed=run.counts["failed"],
                     skipped=len(sweep.jobs) - len(plan.to_run),
                     pending=sum(1 for r in rows if r["this_run"] == "pending"), interrupted=interrupted,
-                    index=out / INDEX_NAME)
+                    index=out / INDEX_NAME,
+                    failed_before=sum(1 for r in rows if r["this_run"] == "skipped" and r["status"] == "failed"))
 
 
 def _workers(jobs: int | None, to_run: int) -> int | None:
