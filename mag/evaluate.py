@@ -158,12 +158,27 @@ def chosen_candidates(robot: Robot, obj: GraspObject, task: Task, candidates: ob
     the closing axis (:func:`mag.feasibility.grasp_fit.centred_on_chords`)."""
     spatial = _spatial(task)
     if candidates is not None:
-        return as_candidates(candidates, obj, spatial)
+        return _in_plane(as_candidates(candidates, obj, spatial), spatial)
     defaults = default_candidates(obj, spatial, depth=finger_depth(robot.gripper),
                                   rolls=default_rolls(robot.gripper) if rolls is None else rolls)
     if not spatial:
         return defaults
     return centred_on_chords(robot.gripper, obj, hand_poses_in_tool(robot.gripper, defaults))
+
+
+def _in_plane(candidates: tuple[Candidate, ...], spatial: bool) -> tuple[Candidate, ...]:
+    """``candidates``, refusing for a planar task one whose grasp orientation turns the tool out of the plane (a
+    roll or pitch other than 0 or a half turn): it was the robot URDF's error, far from the candidate."""
+    if spatial:
+        return candidates
+    for c in candidates:
+        z = float(np.asarray(c.R_g, dtype=float)[2, 2])
+        if abs(abs(z) - 1.0) > 1e-9:
+            tilt = float(np.degrees(np.arccos(np.clip(abs(z), -1.0, 1.0))))
+            raise UsageError(f"candidate {c.id}: its grasp orientation tilts the tool z axis {tilt:.4g} deg out of a "
+                             "planar task's z (a roll or pitch); expected a turn about z only (roll, pitch 0; or a "
+                             "half turn, rpy [pi, 0, 0], for an arm hung upside down)", field="candidates")
+    return candidates
 
 
 def one_arm_scene(robot: Robot, obj: GraspObject, task: Task, candidates: tuple[Candidate, ...], weights: Weights,

@@ -80,6 +80,8 @@ def test_points_on_solids_get_the_surface_orientation():
     (np.array([[0.0, 0.0, np.nan]]), "non-finite grasp point"),
     (np.array([[0, 0, 0, 0, 0, 0, 2.0]]), r"candidates\[0\]: quaternion norm 2"),
     (b"rx,ry", "expected a list of Candidate"),  # a str is a CSV path (tests/test_candidates.py)
+    # a roll on a planar task: it was the robot URDF's error ("the EE target's z axis is not ..."; a helper)
+    (np.array([[0.1, 0.1, 0.0, np.sin(0.5), 0.0, 0.0, np.cos(0.5)]]), "candidate 1: .* tilts the tool z axis 57.3 deg"),
 ])
 def test_bad_candidates_are_usage_errors(arm, objects, paper_task, cands, message):
     """Wrong shapes, mixed lists, NaNs and non-unit quaternions are one-line UsageErrors."""
