@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mag.feasibility.shapes import object_shape
-from mag.inputs.candidates import Candidate
+from mag.inputs.candidates import Candidate, inside_outline
 from mag.inputs.gripper import Gripper
 from mag.inputs.objects import GraspObject
 from mag.reasons import Reason, ReasonKind
@@ -182,4 +182,46 @@ def grasp_fit(gripper: Gripper | None, obj: GraspObject, candidates: Sequence[Ca
     return GraspFit(chord, opening, tuple(why))
 
 
-__all__ = ["GraspFit", "centred_along", "centred_on_chords", "chord_spans", "chords", "grasp_fit", "hand_poses_in_tool"]
+
+
+OFF_OBJECT = 1e-3
+"""[m] How far outside its object's surface a grasp point may lie before :func:`off_object_notes` says so."""
+
+
+def off_object_notes(obj: GraspObject, candidates: Sequence[Candidate]) -> tuple[str, ...]:
+    """One-line notes on candidates whose grasp point lies outside ``obj`` by more than :data:`OFF_OBJECT` (coal's
+    distance to the object's collision shape; a planar outline by the point-in-outline test, notches included), and
+    on a planar object's candidates with ``rz`` off its plane (not used): they are scored as given, though a hand
+    there holds nothing (found by a helper)."""
+    if not candidates:
+        return ()
+    r = np.array([np.asarray(c.r_p, dtype=float).reshape(-1)[:3] for c in candidates], dtype=float)
+    ids = np.array([c.id for c in candidates])
+    notes = []
+    if obj.shape == "polygon" and obj.outline is not None:
+        out, gap = ~inside_outline(r[:, :2], obj.outline, tol=OFF_OBJECT), None
+        lifted = np.abs(r[:, 2]) > OFF_OBJECT
+        if lifted.any():
+            notes.append(f"{_ids(ids[lifted], 'has', 'have')} rz off the planar object's plane: rz is not used")
+    else:
+        shape, point = object_shape(obj)[0], coal.Sphere(1e-12)
+        request, at_origin = coal.DistanceRequest(), coal.Transform3s()
+        gap = np.array([coal.distance(shape, at_origin, point, coal.Transform3s(np.eye(3), p), request,
+                                      coal.DistanceResult()) for p in r])
+        out = gap > OFF_OBJECT
+    if out.any():
+        far = "" if gap is None else f", up to {1000 * float(np.max(gap[out])):.3g} mm"
+        notes.append(f"{_ids(ids[out], 'lies', 'lie')} outside the object{far}: scored as given (a hand there holds "
+                     "nothing; a gripper's fit refuses them, a bare flange does not)")
+    return tuple(notes)
+
+
+def _ids(ids: NDArray[np.int64], one: str, many: str) -> str:
+    """Candidate ids and their verb for a note (``one``/``many``: its singular and plural): the first five ids, then
+    how many more."""
+    shown = ", ".join(str(int(i)) for i in ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
+    return f"candidate {shown} {one}" if len(ids) == 1 else f"candidates {shown} {many}"
+
+
+__all__ = ["OFF_OBJECT", "GraspFit", "centred_along", "centred_on_chords", "chord_spans", "chords", "grasp_fit",
+           "hand_poses_in_tool", "off_object_notes"]

@@ -54,7 +54,7 @@ from mag.feasibility.motion_bound import (
     pair_weights,
     prismatic_extent,
 )
-from mag.feasibility.shapes import HULL_VOLUME_TOLERANCE, object_shape
+from mag.feasibility.shapes import HULL_VOLUME_TOLERANCE, mesh_hull, object_shape
 from mag.inputs.environment import MOUNT_NAME, OBJECT_NAME, RESERVED_NAMES, Obstacle
 from mag.inputs.objects import GraspObject
 from mag.inputs.robot import Robot
@@ -1503,11 +1503,9 @@ def _convex_touch(geom: pin.GeometryModel, touch: set[int], names: list[str]) ->
         go = geom.geometryObjects[i]
         if not isinstance(go.geometry, coal.BVHModelBase):
             continue
-        mesh = go.geometry
-        hull = solid_hull(np.asarray(mesh.vertices(), dtype=float))
-        volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
+        hull, volume, hull_volume, differs = mesh_hull(go.geometry)
         go.geometry = hull
-        if volume <= 0.0 or abs(hull_volume - volume) > HULL_VOLUME_TOLERANCE * volume:
+        if differs:
             notes.append(f"{names[i]}: a touch link's collision mesh is taken as its convex hull "
                          f"({hull_volume:.6g} m^3, the mesh {volume:.6g} m^3), solid inside: the fingers' allowance "
                          "on the held object needs convex shapes (docs/method.md#collisions)")
@@ -1538,10 +1536,8 @@ def obstacle_shape(ob: Obstacle) -> tuple[coal.CollisionGeometry, list[str]]:
         return coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0), []
     loader = coal.MeshLoader()
     scale = ob.size[0] if ob.size else 1.0
-    mesh = loader.load(str(ob.mesh), np.full(3, scale))
-    hull = solid_hull(mesh.vertices())
-    volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
-    if volume > 0.0 and abs(hull_volume - volume) <= HULL_VOLUME_TOLERANCE * volume:
+    hull, volume, hull_volume, differs = mesh_hull(loader.load(str(ob.mesh), np.full(3, scale)))
+    if not differs:
         return hull, []
     name = Path(str(ob.mesh)).name
     what = (f"mesh {name} encloses no volume (open or flat): its convex hull ({hull_volume:.6g} m^3)" if volume <= 0.0

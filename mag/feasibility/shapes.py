@@ -9,6 +9,8 @@ warning says so.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import coal
 import numpy as np
 from numpy.typing import NDArray
@@ -112,12 +114,30 @@ def _mesh_hull(obj: GraspObject) -> tuple[coal.Convex, list[str]]:
     except (ValueError, RuntimeError) as exc:
         raise InputFileError(f"coal cannot read mesh {str(obj.mesh_file)!r}: {exc}", source=obj.source,
                              field="file") from None
-    vertices = np.asarray(mesh.vertices(), dtype=float) - np.asarray(obj.mesh_offset, dtype=float)
-    hull = solid_hull(vertices)
-    volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
+    hull, volume, hull_volume, differs = mesh_hull(mesh, np.asarray(obj.mesh_offset, dtype=float))
     warnings = []
-    if volume <= 0.0 or abs(hull_volume - volume) > HULL_VOLUME_TOLERANCE * volume:
+    if differs:
         warnings.append(f"object {obj.name}: the convex hull of mesh {obj.mesh_file.name} ({hull_volume:.6g} m^3) "
                         f"differs from the mesh ({volume:.6g} m^3) by more than {100 * HULL_VOLUME_TOLERANCE:g} %; "
                         "the hull is the collision shape")
     return hull, warnings
+
+
+class MeshHull(NamedTuple):
+    """A mesh's solid convex hull (:func:`mesh_hull`): the hull, the mesh's and the hull's volumes [m^3], and whether
+    they differ by more than :data:`HULL_VOLUME_TOLERANCE` of the mesh's (or the mesh encloses none)."""
+
+    hull: coal.Convex
+    volume: float
+    hull_volume: float
+    differs: bool
+
+
+def mesh_hull(mesh: coal.BVHModelBase, offset: NDArray[np.float64] | None = None) -> MeshHull:
+    """The solid convex hull of a coal mesh's vertices (less ``offset`` (3,) [m]) as the collision shape of a held
+    object, an obstacle or a touch link, and how far it is from the mesh (their notes say when it differs)."""
+    vertices = np.asarray(mesh.vertices(), dtype=float)
+    hull = solid_hull(vertices if offset is None else vertices - offset)
+    volume, hull_volume = abs(float(mesh.computeVolume())), float(hull.computeVolume())
+    differs = volume <= 0.0 or abs(hull_volume - volume) > HULL_VOLUME_TOLERANCE * volume
+    return MeshHull(hull, volume, hull_volume, differs)

@@ -7,7 +7,6 @@ import functools
 import logging
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -503,46 +502,3 @@ def as_candidates(candidates: object, obj: GraspObject, spatial: bool) -> tuple[
         p, R = poses_to_arrays(arr, None, "candidates")
     return tuple(Candidate.at(i + 1, p[i], R[i]) for i in range(len(p)))
 
-
-OFF_OBJECT = 1e-3
-"""[m] How far outside its object's surface a grasp point may lie before :func:`off_object_notes` says so."""
-
-
-def off_object_notes(obj: GraspObject, candidates: Sequence[Candidate]) -> tuple[str, ...]:
-    """One-line notes on candidates whose grasp point lies outside ``obj`` by more than :data:`OFF_OBJECT` (a box,
-    cylinder or planar outline; a mesh is not measured), and on a planar object's candidates with ``rz`` off its
-    plane (not used): they are scored as given, though a hand there holds nothing (found by a helper)."""
-    if not candidates:
-        return ()
-    r = np.array([np.asarray(c.r_p, dtype=float).reshape(-1)[:3] for c in candidates], dtype=float)
-    ids = np.array([c.id for c in candidates])
-    notes = []
-    if obj.shape == "polygon" and obj.outline is not None:
-        out = ~inside_outline(r[:, :2], obj.outline, tol=OFF_OBJECT)
-        gap = np.full(len(r), np.nan)
-        lifted = np.abs(r[:, 2]) > OFF_OBJECT if r.shape[1] > 2 else np.zeros(len(r), dtype=bool)
-        if lifted.any():
-            notes.append(f"{_ids(ids[lifted], 'has', 'have')} rz off the planar object's plane: rz is not used")
-    elif obj.shape in ("box", "cylinder"):
-        if obj.shape == "box":
-            excess = np.maximum(np.abs(r) - np.asarray(obj.size, dtype=float) / 2, 0.0)
-        else:
-            radius, length = float(obj.size[0]), float(obj.size[1])
-            excess = np.column_stack([np.maximum(np.hypot(r[:, 0], r[:, 1]) - radius, 0.0),
-                                      np.maximum(np.abs(r[:, 2]) - length / 2, 0.0)])
-        gap = np.linalg.norm(excess, axis=1)
-        out = gap > OFF_OBJECT
-    else:
-        return ()
-    if out.any():
-        far = "" if np.all(np.isnan(gap[out])) else f", up to {1000 * float(np.nanmax(gap[out])):.3g} mm"
-        notes.append(f"{_ids(ids[out], 'lies', 'lie')} outside the object{far}: scored as given (a hand there holds "
-                     "nothing; a gripper's fit refuses them, a bare flange does not)")
-    return tuple(notes)
-
-
-def _ids(ids: NDArray[np.int64], one: str, many: str) -> str:
-    """Candidate ids and their verb for a note (``one``/``many``: its singular and plural): the first five ids, then
-    how many more."""
-    shown = ", ".join(str(int(i)) for i in ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
-    return f"candidate {shown} {one}" if len(ids) == 1 else f"candidates {shown} {many}"

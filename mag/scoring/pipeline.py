@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 
 from mag import budget
 from mag.exceptions import TaskError
-from mag.inputs.candidates import Candidate, off_object_notes
+from mag.feasibility.grasp_fit import off_object_notes
+from mag.inputs.candidates import Candidate
 from mag.inputs.environment import Obstacle
 from mag.inputs.robot import Robot
 from mag.inputs.scene import Arm, LoadSharing, Scene
